@@ -1,0 +1,77 @@
+"""Atomic file output: a file is either its previous complete version or the new one.
+
+Every result file of the package is written through these helpers: the bytes go
+to a temporary file in the same folder, are flushed to disk, and replace the
+target with one ``os.replace`` (atomic on POSIX). A crash, a full disk or a
+signal mid-write leaves the old file (or none), never half of a new one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from drake_imit.errors import InputError
+
+
+def ensure_writable_dir(path: str | Path) -> Path:
+    """Create ``path`` (and parents) and check that files can be written in it.
+
+    Raises
+    ------
+    InputError
+        If the folder cannot be created or written to.
+    """
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".write-probe-"):
+            pass
+    except OSError as exc:
+        raise InputError(f"{out}: output folder is not writable ({exc.strerror or exc})") from None
+    return out
+
+
+def write_bytes(path: str | Path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` atomically; returns the path."""
+    target = Path(path)
+    target.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as handle:
+            handle.write(data)
+            handle.flush()
+            os.fsync(handle.fileno())
+        os.replace(tmp, target)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return target
+
+
+def write_text(path: str | Path, text: str) -> Path:
+    """Write UTF-8 ``text`` to ``path`` atomically; returns the path."""
+    return write_bytes(path, text.encode("utf-8"))
+
+
+def _finite_or_none(obj: Any) -> Any:
+    """Replace NaN and infinities by ``None`` so the JSON is standard JSON."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {key: _finite_or_none(value) for key, value in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_finite_or_none(value) for value in obj]
+    return obj
+
+
+def write_json(path: str | Path, obj: Any) -> Path:
+    """Write ``obj`` as indented standard JSON (NaN/inf become null), atomically."""
+    text = json.dumps(_finite_or_none(obj), indent=2, sort_keys=False, allow_nan=False)
+    return write_text(path, text + "\n")

@@ -1,0 +1,139 @@
+"""The ``drake-imit`` command line.
+
+Exit status: 0 on success, 2 on bad input (one line on stderr naming the file,
+field and value), 1 on an internal failure, 130 when interrupted. Stage modules
+are imported inside the commands so that ``--help`` and input errors are fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import traceback
+from collections.abc import Sequence
+from pathlib import Path
+
+from drake_imit.errors import DrakeImitError, InputError
+
+EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+def _cmd_kinematics(args: argparse.Namespace) -> int:
+    from drake_imit.robot_model import ArmKinematics, kinematics_summary
+    from drake_imit.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    for body in (scenario.robot, scenario.demonstrator):
+        kin = ArmKinematics(
+            body.model, base_position_m=body.base_position_m, base_yaw_rad=body.base_yaw
+        )
+        print(kinematics_summary(kin, body.rest_posture))
+    return EXIT_OK
+
+
+def _cmd_experiment(args: argparse.Namespace) -> int:
+    from drake_imit.experiment import run_experiment_command
+
+    return run_experiment_command(
+        args.scenario,
+        demos=args.demos,
+        out=args.out,
+        solver=args.solver,
+        preferences=args.preference,
+        quiet=args.quiet,
+    )
+
+
+def _cmd_demonstrate(args: argparse.Namespace) -> int:
+    from drake_imit.demonstrations import synthesise_demonstrations
+    from drake_imit.recordings import write_demonstrations
+    from drake_imit.scenario import load_scenario
+
+    scenario = load_scenario(args.scenario)
+    demos = synthesise_demonstrations(scenario)
+    folder = write_demonstrations(demos, args.out, scenario=scenario)
+    print(f"wrote {len(demos)} demonstrations to {folder}")
+    return EXIT_OK
+
+
+def _add_common_scenario(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "scenario",
+        nargs="?",
+        default=None,
+        help="scenario TOML file, or a name in problems/ (default: bekkering)",
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``drake-imit`` (sub-commands register their handler)."""
+    parser = argparse.ArgumentParser(
+        prog="drake-imit",
+        description="Goal-directed imitation (Calinon et al., ICRA 2005) on Drake.",
+    )
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    p = sub.add_parser("experiment", help="run the Bekkering experiment end to end")
+    _add_common_scenario(p)
+    p.add_argument("--demos", type=Path, help="a recorded demonstration folder to use")
+    p.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    p.add_argument("--solver", help="reproduce with this solver first (default: scenario order)")
+    p.add_argument(
+        "--preference",
+        action="append",
+        help="only this goal-preference setting (repeatable; default: all in the scenario)",
+    )
+    p.add_argument("--quiet", action="store_true", help="print only the summary")
+    p.set_defaults(handler=_cmd_experiment)
+
+    p = sub.add_parser("demonstrate", help="write synthetic demonstrations to a folder")
+    _add_common_scenario(p)
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.set_defaults(handler=_cmd_demonstrate)
+
+    p = sub.add_parser("kinematics", help="print each arm's reach and rest hand position")
+    _add_common_scenario(p)
+    p.set_defaults(handler=_cmd_kinematics)
+
+    return parser
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the console script; returns the exit status."""
+    os.environ.setdefault("MPLBACKEND", "Agg")
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return int(args.handler(args) or EXIT_OK)
+    except InputError as exc:
+        print(f"drake-imit: error: {exc}", file=sys.stderr)
+        return EXIT_INPUT
+    except DrakeImitError as exc:
+        print(f"drake-imit: failed: {exc}", file=sys.stderr)
+        return EXIT_INTERNAL
+    except KeyboardInterrupt:
+        print("drake-imit: interrupted; no partial result was written", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    except Exception as exc:  # the last line of defence of a CLI
+        if args.debug:
+            traceback.print_exc()
+        first = str(exc).splitlines()[0] if str(exc) else ""
+        print(
+            f"drake-imit: internal error: {type(exc).__name__}: {first} (rerun with --debug)",
+            file=sys.stderr,
+        )
+        return EXIT_INTERNAL
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

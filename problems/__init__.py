@@ -1,0 +1,1 @@
+"""Scenario files shipped with drake-imit (installed as ``drake_imit.problems``)."""
