@@ -1,1 +1,1 @@
-"""Robot and demonstrator URDF models, shipped as package data (ROS package ``drake_imit_models``)."""
+"""Robot and demonstrator URDF models, package data (ROS package ``drake_imit_models``)."""
