@@ -1,0 +1,245 @@
+"""The paper's reproduction method (Section IV): the baseline the Drake program must beat.
+
+1. Resolved-rate inverse kinematics with the damped Jacobian pseudo-inverse and a
+   null-space pull to the middle of each joint's range::
+
+       T+ = T^T (T T^T + lambda^2 I)^-1
+       thetadot_c = T+ xdot + k (I - T+ T) (theta_r - theta)
+
+   where ``xdot`` is the candidate hand path's velocity plus a feedback term on
+   the hand's position error (so the roll-out does not drift), and
+   ``theta_r`` the middle of the joint range. The damping (lambda ~ 1e-2 m) keeps
+   the step bounded near the almost straight arm (``prototype_findings.md``).
+2. Blend with the demonstrated joint velocities (eq. 6):
+   ``thetadot = gamma thetadot_c + (1 - gamma) thetadot_d``, joint angles kept
+   inside their limits.
+3. Gradient descent on gamma from gamma = 0 to a local optimum of J_tot: the best
+   gamma found is kept, so the result is never worse than gamma = 0.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from drake_imit.candidates import Candidate
+from drake_imit.cost import ConditionReference, goal_costs, total_cost
+
+LIMIT_MARGIN = 1e-3
+"""Joint angles are kept this far (rad) inside their limits, away from the stops."""
+
+
+@dataclass(frozen=True)
+class BaselineSettings:
+    """Gains of the resolved-rate IK and of the gamma descent.
+
+    Attributes
+    ----------
+    null_space_gain : float
+        k, 1/s: pull of the null-space term towards mid-range.
+    position_gain : float
+        1/s: feedback on the hand-position error.
+    damping_m : float
+        lambda of the damped pseudo-inverse, metres.
+    gamma_step : float
+        Finite-difference and initial step of the gamma descent.
+    gamma_tolerance : float
+        The descent stops when its step falls below this.
+    max_evaluations : int
+        At most this many roll-outs per descent.
+    """
+
+    null_space_gain: float = 2.0
+    position_gain: float = 20.0
+    damping_m: float = 1e-2
+    gamma_step: float = 0.1
+    gamma_tolerance: float = 0.01
+    max_evaluations: int = 16
+
+
+@dataclass(frozen=True)
+class ArmLimits:
+    """Anatomical joint limits (4,) of one arm, radians."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @property
+    def middle(self) -> np.ndarray:
+        """theta_r: the middle of each joint's range."""
+        return 0.5 * (self.lower + self.upper)
+
+    def clip(self, q: np.ndarray) -> np.ndarray:
+        return np.clip(q, self.lower + LIMIT_MARGIN, self.upper - LIMIT_MARGIN)
+
+
+@dataclass(frozen=True)
+class BaselineResult:
+    """The baseline's reproduction of one candidate under one goal preference.
+
+    Attributes
+    ----------
+    gamma : float
+        The gamma of eq. 6 the descent ended at, in [0, 1].
+    joint_angles : array, shape (T, 4)
+        Anatomical joint angles of the moving arm, radians, on the reference's time base.
+    hand_path : array, shape (T, 3)
+        Its hand positions in W, metres.
+    goal_costs : array, shape (4,)
+    J_tot : float
+    evaluations : int
+        Roll-outs the descent used.
+    time_s : float
+        Wall time of the descent, seconds.
+    """
+
+    gamma: float
+    joint_angles: np.ndarray
+    hand_path: np.ndarray
+    goal_costs: np.ndarray
+    J_tot: float
+    evaluations: int
+    time_s: float
+
+
+def pseudo_inverse_velocity(
+    jacobian: np.ndarray,
+    hand_velocity: np.ndarray,
+    q: np.ndarray,
+    q_middle: np.ndarray,
+    *,
+    null_space_gain: float,
+    damping_m: float,
+) -> np.ndarray:
+    """thetadot_c = T+ xdot + k (I - T+ T)(theta_r - theta) (4,), rad/s.
+
+    Parameters
+    ----------
+    jacobian : array, shape (3, 4)
+        T, the hand's translational Jacobian, m/rad.
+    hand_velocity : array, shape (3,)
+        xdot, the requested hand velocity, m/s.
+    q, q_middle : array, shape (4,)
+        Current joint angles and the middle of the ranges, radians.
+    """
+    J = np.asarray(jacobian, dtype=float)
+    pinv = J.T @ np.linalg.inv(J @ J.T + damping_m**2 * np.eye(3))
+    null = np.eye(J.shape[1]) - pinv @ J
+    return pinv @ hand_velocity + null_space_gain * null @ (q_middle - q)
+
+
+def roll_out(
+    kinematics,
+    candidate: Candidate,
+    reference: ConditionReference,
+    rest_posture: np.ndarray,
+    limits: ArmLimits,
+    gamma: float,
+    settings: BaselineSettings = BaselineSettings(),
+) -> tuple[np.ndarray, np.ndarray]:
+    """Integrate eq. 6 along the reference time base for one gamma.
+
+    Returns
+    -------
+    joint_angles : array, shape (T, 4), radians
+    hand_path : array, shape (T, 3), metres
+    """
+    time_s = reference.time_s
+    path = candidate.hand_path
+    demo_velocity = np.gradient(reference.joint_reference, time_s, axis=0)
+    q = limits.clip(np.asarray(rest_posture, dtype=float))
+    Q = np.empty((len(time_s), 4))
+    H = np.empty((len(time_s), 3))
+    for k in range(len(time_s)):
+        Q[k] = q
+        H[k] = kinematics.hand_position(candidate.arm, q)
+        if k + 1 == len(time_s):
+            break
+        dt = time_s[k + 1] - time_s[k]
+        qdot = (1.0 - gamma) * demo_velocity[k]
+        if gamma > 0.0:
+            xdot = (path[k + 1] - path[k]) / dt + settings.position_gain * (path[k] - H[k])
+            qdot = qdot + gamma * pseudo_inverse_velocity(
+                kinematics.hand_jacobian(candidate.arm, q),
+                xdot,
+                q,
+                limits.middle,
+                null_space_gain=settings.null_space_gain,
+                damping_m=settings.damping_m,
+            )
+        q = limits.clip(q + dt * qdot)
+    return Q, H
+
+
+def descend_gamma(
+    cost_of: Callable[[float], float], settings: BaselineSettings = BaselineSettings()
+) -> tuple[float, float, int]:
+    """Projected gradient descent on gamma in [0, 1], from gamma = 0.
+
+    The gradient is a finite difference (one-sided at the bounds); a step that
+    does not lower the cost is halved. The best gamma seen is returned, so the
+    result is never worse than gamma = 0.
+
+    Returns
+    -------
+    gamma, cost, evaluations
+    """
+    cache: dict[float, float] = {}
+
+    def f(gamma: float) -> float:
+        gamma = round(min(max(gamma, 0.0), 1.0), 9)
+        if gamma not in cache:
+            cache[gamma] = cost_of(gamma)
+        return cache[gamma]
+
+    h = settings.gamma_step
+    gamma, best = 0.0, f(0.0)
+    step = settings.gamma_step
+    while step >= settings.gamma_tolerance and len(cache) < settings.max_evaluations:
+        ahead = gamma + h if gamma + h <= 1.0 else gamma - h
+        slope = (f(ahead) - best) / (ahead - gamma)
+        if slope == 0.0:
+            break
+        trial = min(max(gamma - np.sign(slope) * step, 0.0), 1.0)
+        if trial != gamma and f(trial) < best:
+            gamma, best = trial, f(trial)
+            step *= 1.5
+        else:
+            step *= 0.5
+        h = max(min(h, step), settings.gamma_tolerance / 2)
+    return gamma, best, len(cache)
+
+
+def reproduce_baseline(
+    kinematics,
+    candidate: Candidate,
+    reference: ConditionReference,
+    alpha: np.ndarray,
+    rest_posture: np.ndarray,
+    limits: ArmLimits,
+    settings: BaselineSettings = BaselineSettings(),
+) -> BaselineResult:
+    """The paper's reproduction of one candidate under goal preference ``alpha``."""
+    start = time.perf_counter()
+    rollouts: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def cost_of(gamma: float) -> float:
+        Q, H = roll_out(kinematics, candidate, reference, rest_posture, limits, gamma, settings)
+        G = goal_costs(reference, candidate.arm, reference.time_s, Q, H)
+        rollouts[gamma] = (Q, H, G)
+        return total_cost(alpha, G)
+
+    gamma, best, evaluations = descend_gamma(cost_of, settings)
+    Q, H, G = rollouts[round(gamma, 9)]
+    return BaselineResult(
+        gamma=gamma,
+        joint_angles=Q,
+        hand_path=H,
+        goal_costs=G,
+        J_tot=best,
+        evaluations=evaluations,
+        time_s=time.perf_counter() - start,
+    )
