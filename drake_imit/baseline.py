@@ -57,7 +57,7 @@ class BaselineSettings:
     damping_m: float = 1e-2
     gamma_step: float = 0.1
     gamma_tolerance: float = 0.01
-    max_evaluations: int = 16
+    max_evaluations: int = 12
 
 
 @dataclass(frozen=True)
@@ -153,24 +153,26 @@ def roll_out(
     q = limits.clip(np.asarray(rest_posture, dtype=float))
     Q = np.empty((len(time_s), 4))
     H = np.empty((len(time_s), 3))
+    dt = np.diff(time_s)
+    path_velocity = np.diff(path, axis=0) / dt[:, None]
+    damping = settings.damping_m**2 * np.eye(3)
     for k in range(len(time_s)):
         Q[k] = q
-        H[k] = kinematics.hand_position(candidate.arm, q)
+        if gamma == 0.0:  # pure joint-space imitation: no IK needed
+            if k + 1 < len(time_s):
+                q = limits.clip(q + dt[k] * demo_velocity[k])
+            continue
+        H[k], J = kinematics.hand_position_and_jacobian(candidate.arm, q)
         if k + 1 == len(time_s):
             break
-        dt = time_s[k + 1] - time_s[k]
-        qdot = (1.0 - gamma) * demo_velocity[k]
-        if gamma > 0.0:
-            xdot = (path[k + 1] - path[k]) / dt + settings.position_gain * (path[k] - H[k])
-            qdot = qdot + gamma * pseudo_inverse_velocity(
-                kinematics.hand_jacobian(candidate.arm, q),
-                xdot,
-                q,
-                limits.middle,
-                null_space_gain=settings.null_space_gain,
-                damping_m=settings.damping_m,
-            )
-        q = limits.clip(q + dt * qdot)
+        xdot = path_velocity[k] + settings.position_gain * (path[k] - H[k])
+        pinv = np.linalg.solve(J @ J.T + damping, J).T
+        qdot_c = pinv @ xdot + settings.null_space_gain * (
+            (limits.middle - q) - pinv @ (J @ (limits.middle - q))
+        )
+        q = limits.clip(q + dt[k] * (gamma * qdot_c + (1.0 - gamma) * demo_velocity[k]))
+    if gamma == 0.0:
+        H = kinematics.hand_positions(candidate.arm, Q)
     return Q, H
 
 
@@ -198,7 +200,7 @@ def descend_gamma(
     h = settings.gamma_step
     gamma, best = 0.0, f(0.0)
     step = settings.gamma_step
-    while step >= settings.gamma_tolerance and len(cache) < settings.max_evaluations:
+    while step >= settings.gamma_tolerance and len(cache) + 2 <= settings.max_evaluations:
         ahead = gamma + h if gamma + h <= 1.0 else gamma - h
         slope = (f(ahead) - best) / (ahead - gamma)
         if slope == 0.0:
@@ -213,33 +215,83 @@ def descend_gamma(
     return gamma, best, len(cache)
 
 
-def reproduce_baseline(
-    kinematics,
-    candidate: Candidate,
-    reference: ConditionReference,
-    alpha: np.ndarray,
-    rest_posture: np.ndarray,
-    limits: ArmLimits,
-    settings: BaselineSettings = BaselineSettings(),
-) -> BaselineResult:
-    """The paper's reproduction of one candidate under goal preference ``alpha``."""
+class Rollouts:
+    """The roll-outs of one candidate, memoised by gamma.
+
+    A roll-out does not depend on the goal preference, only its cost does, so
+    the gamma descents of every preference setting share these.
+
+    Parameters are those of :func:`roll_out`.
+    """
+
+    def __init__(
+        self,
+        kinematics,
+        candidate: Candidate,
+        reference: ConditionReference,
+        rest_posture: np.ndarray,
+        limits: ArmLimits,
+        settings: BaselineSettings = BaselineSettings(),
+    ) -> None:
+        self.kinematics = kinematics
+        self.candidate = candidate
+        self.reference = reference
+        self.rest_posture = np.asarray(rest_posture, dtype=float)
+        self.limits = limits
+        self.settings = settings
+        self._rollouts: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._costs: dict[tuple[float, bool], np.ndarray] = {}
+
+    def motion(self, gamma: float) -> tuple[np.ndarray, np.ndarray]:
+        """Joint angles (T, 4) and hand path (T, 3) of the roll-out with ``gamma``."""
+        key = round(float(gamma), 9)
+        if key not in self._rollouts:
+            self._rollouts[key] = roll_out(
+                self.kinematics,
+                self.candidate,
+                self.reference,
+                self.rest_posture,
+                self.limits,
+                key,
+                self.settings,
+            )
+        return self._rollouts[key]
+
+    def goal_costs(self, gamma: float, *, exact: bool) -> np.ndarray:
+        """G (4,) of the roll-out; ``exact`` uses the Viterbi alignment (eq. 1)."""
+        key = (round(float(gamma), 9), exact)
+        if key not in self._costs:
+            Q, H = self.motion(gamma)
+            self._costs[key] = goal_costs(
+                self.reference, self.candidate.arm, self.reference.time_s, Q, H, exact=exact
+            )
+        return self._costs[key]
+
+
+def reproduce_baseline(rollouts: Rollouts, alpha: np.ndarray) -> BaselineResult:
+    """The paper's reproduction of one candidate under goal preference ``alpha``.
+
+    The gamma descent runs on the fixed-time-base cost (the optimiser's view,
+    cheap and smooth in gamma); the result is scored with the exact cost, and
+    gamma = 0 is kept instead if it is better on the exact cost too.
+    """
     start = time.perf_counter()
-    rollouts: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-
-    def cost_of(gamma: float) -> float:
-        Q, H = roll_out(kinematics, candidate, reference, rest_posture, limits, gamma, settings)
-        G = goal_costs(reference, candidate.arm, reference.time_s, Q, H)
-        rollouts[gamma] = (Q, H, G)
-        return total_cost(alpha, G)
-
-    gamma, best, evaluations = descend_gamma(cost_of, settings)
-    Q, H, G = rollouts[round(gamma, 9)]
+    alpha = np.asarray(alpha, dtype=float)
+    gamma, _, evaluations = descend_gamma(
+        lambda g: total_cost(alpha, rollouts.goal_costs(g, exact=False)), rollouts.settings
+    )
+    if total_cost(alpha, rollouts.goal_costs(0.0, exact=True)) < total_cost(
+        alpha, rollouts.goal_costs(gamma, exact=True)
+    ):
+        gamma = 0.0
+    Q, H = rollouts.motion(gamma)
+    G = rollouts.goal_costs(gamma, exact=True)
     return BaselineResult(
         gamma=gamma,
         joint_angles=Q,
         hand_path=H,
         goal_costs=G,
-        J_tot=best,
+        J_tot=total_cost(alpha, G),
         evaluations=evaluations,
         time_s=time.perf_counter() - start,
     )
