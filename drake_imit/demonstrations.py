@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from drake_imit.errors import InputError, ModelError
+from drake_imit.errors import InputError
 from drake_imit.robot_model import ArmKinematics
 from drake_imit.scenario import ARMS, GESTURES, BodySpec, Condition, Dot, Scenario, Sensors
 
@@ -72,10 +72,10 @@ MAX_TIME_WARP = 0.6
 """Largest |k| of the time warp ``u + k u (1 - u)`` (|k| < 1 keeps it monotone)."""
 RANDOM_SEGMENT_RANGE = (0.6, 1.4)
 """Random-motion segment durations, as fractions of the mean reach duration."""
-RANDOM_TARGET_TRIES = 64
-"""Joint targets drawn at once when looking for one in front of the body."""
-RANDOM_TARGET_BATCHES = 50
-"""Batches tried before concluding that no target lies in front of the body."""
+MIN_START_HEIGHT_M = 0.01
+"""A varied start posture keeps the hand at least this far above the table, metres."""
+RANDOM_IK_ITERATIONS = 30
+"""IK steps from rest towards each random hand target of the calibration motion."""
 
 _FLOAT = np.float64
 
@@ -357,6 +357,9 @@ class ReachVariation:
         Height of the arc above the straight line, metres.
     posture_offset : array, shape (4,)
         Deviation of the null-space posture target from rest at the end, radians.
+    start_offset : array, shape (4,)
+        Deviation of this demonstration's start posture from the rest posture,
+        radians (a person never returns to exactly the same posture).
     """
 
     duration_s: float
@@ -364,6 +367,7 @@ class ReachVariation:
     end_offset_m: NDArray[np.float64]
     arc_height_m: float
     posture_offset: NDArray[np.float64]
+    start_offset: NDArray[np.float64]
 
 
 def draw_variation(scenario: Scenario, rng: np.random.Generator) -> ReachVariation:
@@ -376,7 +380,8 @@ def draw_variation(scenario: Scenario, rng: np.random.Generator) -> ReachVariati
     end[:2] = settings.end_point_spread_m * rng.standard_normal(2)
     arc = ARC_HEIGHT_M * max(0.0, 1.0 + ARC_HEIGHT_SPREAD * rng.standard_normal())
     posture = np.asarray(settings.posture_spread) * rng.standard_normal(4)
-    return ReachVariation(duration, peak, end, arc, posture)
+    start = np.asarray(settings.start_posture_spread) * rng.standard_normal(4)
+    return ReachVariation(duration, peak, end, arc, posture, start)
 
 
 def hand_path(
@@ -470,17 +475,23 @@ def synthesise_reach(
     """
     sensors, settings = scenario.sensors, scenario.demonstrations
     variation = draw_variation(scenario, rng)
+    lower, upper = kin.joint_limits(condition.arm)
     rest = np.asarray(scenario.demonstrator.rest_posture, dtype=float)
+    start_q = np.clip(rest + variation.start_offset, lower, upper)
+    for _ in range(8):  # a start posture with the hand in the table is shrunk towards rest
+        if kin.hand_position(condition.arm, start_q)[2] >= MIN_START_HEIGHT_M:
+            break
+        start_q = 0.5 * (start_q + rest)
     arm = ARMS.index(condition.arm)
     dot = target_dot(scenario, kin, condition.arm, condition.gesture)
 
     total_s = variation.duration_s + settings.hold_s
     joint_t = sample_times(total_s, sensors.joint_rate_hz)
-    start = kin.hand_position(condition.arm, rest).copy()
+    start = kin.hand_position(condition.arm, start_q).copy()
     end = np.asarray(dot.position_m) + variation.end_offset_m
     path, phase = hand_path(joint_t, start, end, variation)
-    posture = rest + np.outer(phase, variation.posture_offset)
-    q_arm = track_path(kin, condition.arm, rest, path, posture)
+    posture = start_q + np.outer(phase, rest + variation.posture_offset - start_q)
+    q_arm = track_path(kin, condition.arm, start_q, path, posture)
 
     joints = np.broadcast_to(rest, (len(joint_t), 2, 4)).copy()
     joints[:, arm] = q_arm
@@ -549,31 +560,55 @@ def synthesise_demonstrations(
 # -- random motion -------------------------------------------------------------
 
 
+def set_up_workspace(
+    scenario: Scenario, kin: ArmKinematics, rest: NDArray, margin: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The box (lower (3,), upper (3,)) in W, metres, that the set-up's motions span.
+
+    The box around both rest hands and both dots, grown by ``margin`` times the
+    arm's reach on every side, from the table top (z = 0) up to shoulder height
+    plus the margin. The paper's sigma_max comes from arms moving randomly
+    "around the set-up": this is that region, for each body at its own scale.
+    """
+    points = [kin.hand_position(arm, rest) for arm in ARMS]
+    points += [np.asarray(dot.position_m, dtype=float) for dot in scenario.dots]
+    points = np.array(points)
+    grow = margin * kin.reach(ARMS[0])
+    lower = points.min(axis=0) - grow
+    upper = points.max(axis=0) + grow
+    lower[2] = 0.0
+    upper[2] = max(kin.shoulder_position(arm)[2] for arm in ARMS) + grow
+    return lower, upper
+
+
 def _random_targets(
     kin: ArmKinematics,
     arm: str,
     count: int,
-    forward: NDArray,
+    workspace: tuple[NDArray, NDArray],
+    rest: NDArray,
     rng: np.random.Generator,
 ) -> NDArray[np.float64]:
-    """``count`` joint targets (count, 4), radians, uniform within the limits, whose
-    hand lies above the table (z >= 0) and in front of the shoulder (forward >= 0)."""
+    """``count`` joint targets (count, 4), radians: the arm's natural postures for
+    hand targets drawn uniformly in the set-up's workspace box.
+
+    Each hand target is reached by damped least-squares IK from the rest posture
+    with a null-space pull back to rest (:data:`RANDOM_IK_ITERATIONS` steps), the
+    way a person moves the hand about without contorting the arm; targets out of
+    reach end at the closest posture the IK finds within the joint limits.
+    """
     lower, upper = kin.joint_limits(arm)
-    shoulder = kin.shoulder_position(arm)
+    box_low, box_high = workspace
+    damping = IK_DAMPING_M**2 * np.eye(3)
     targets = np.empty((count, 4))
-    for i in range(count):
-        for _ in range(RANDOM_TARGET_BATCHES):
-            candidates = rng.uniform(lower, upper, size=(RANDOM_TARGET_TRIES, 4))
-            hands = kin.hand_positions(arm, candidates)
-            ok = (hands[:, 2] >= 0.0) & ((hands - shoulder) @ forward >= 0.0)
-            if np.any(ok):
-                targets[i] = candidates[np.argmax(ok)]
-                break
-        else:
-            raise ModelError(
-                f"{kin.model_file}: no posture of the {arm} arm puts the hand above the "
-                "table in front of the body; expected a body standing at the table"
-            )
+    for i, hand_target in enumerate(rng.uniform(box_low, box_high, size=(count, 3))):
+        q = np.asarray(rest, dtype=float).copy()
+        for _ in range(RANDOM_IK_ITERATIONS):
+            p, J = kin.hand_position_and_jacobian(arm, q)
+            J_pinv = np.linalg.solve(J @ J.T + damping, J).T
+            pull = NULL_SPACE_GAIN * (rest - q)
+            q = np.clip(q + J_pinv @ (hand_target - p) + pull - J_pinv @ (J @ pull), lower, upper)
+        targets[i] = q
     return targets
 
 
@@ -597,9 +632,9 @@ def random_motion(
     """Smooth random motion of both arms of a body, sampled like the sensors.
 
     Each arm moves by minimum-jerk segments (durations 0.6-1.4 times the mean
-    reach duration) between random joint targets drawn uniformly within its
-    anatomical limits and kept only if the hand is above the table and in front
-    of the shoulder (the half-space the set-up's motions live in). The motion
+    reach duration) between the postures that reach random hand targets in the
+    set-up's workspace (:func:`set_up_workspace`: around the rest hands and the
+    dots, above the table), found by IK from rest (:func:`_random_targets`). The motion
     starts at the rest posture. Joint noise, camera noise and missed detections
     are those of ``scenario.sensors``.
 
@@ -623,8 +658,8 @@ def random_motion(
     seed = scenario.seed if seed is None else int(seed)
     rng = _stream(seed, f"random-motion-{body}")
     sensors = scenario.sensors
-    forward = np.array([math.cos(spec.base_yaw), math.sin(spec.base_yaw), 0.0])
     rest = np.asarray(spec.rest_posture, dtype=float)
+    workspace = set_up_workspace(scenario, kin, rest, scenario.ramp.calibration_margin)
     mean_segment = scenario.demonstrations.duration_s
 
     joint_t = sample_times(duration, sensors.joint_rate_hz)
@@ -638,7 +673,7 @@ def random_motion(
         knot_t = np.concatenate([[0.0], np.cumsum(steps)])
         used = int(np.searchsorted(knot_t, duration)) + 1
         knot_t = knot_t[: used + 1]
-        knots = np.vstack([rest, _random_targets(kin, arm, used, forward, rng)])
+        knots = np.vstack([rest, _random_targets(kin, arm, used, workspace, rest, rng)])
         joints[:, index] = _piecewise_minimum_jerk(knot_t, knots, joint_t)
         hands[:, index] = kin.hand_positions(arm, _piecewise_minimum_jerk(knot_t, knots, vision_t))
     noisy = joints + rng.normal(0.0, sensors.joint_noise, size=joints.shape)

@@ -1,0 +1,341 @@
+"""Benchmarks of the reproduction solvers: timings, scaling in K, solver comparison.
+
+Benchmarks report ratios and scaling; they do not pass or fail on wall-clock
+times. ``run_bench`` times every solver cold (rest posture at every knot) and
+warm (from the baseline), the baseline itself, side by side in one process,
+medians of ``repeats`` runs, and fits the log-log slope of time against K.
+``compare_solvers`` writes one table of exact J_tot, time, iterations and
+status per solver per candidate.
+
+Without the lead's prepared experiment, :func:`synthetic_case` builds a
+realistic stand-in: a reach of the robot's left arm from rest to the
+ipsilateral dot whose demonstrated joint angles and hand path disagree a
+little (a lifted hand path, a different elbow/humeral posture), so no term can
+be met exactly.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from drake_imit.atomic_io import ensure_writable_dir, write_json, write_text
+from drake_imit.baseline import ArmLimits, BaselineResult, Rollouts, reproduce_baseline
+from drake_imit.candidates import Candidate, make_candidates, mirror
+from drake_imit.cost import ConditionReference, GoalWeights, RampLimits
+from drake_imit.program import build_program, knots_from_dense
+from drake_imit.robot_model import ARMS, ArmKinematics
+from drake_imit.solvers import SOLVER_FUNCTIONS, solve_program
+
+GOAL_DIRECTED = np.array([1 / 7, 2 / 7, 4 / 7, 0.0])
+"""alpha of the paper's goal-directed setting."""
+
+
+@dataclass(frozen=True)
+class Case:
+    """One benchmark case: the model, a condition reference and its candidates."""
+
+    kinematics: ArmKinematics
+    reference: ConditionReference
+    candidates: tuple[Candidate, ...]
+    rest_posture: np.ndarray
+    alpha: np.ndarray
+
+
+def synthetic_case(
+    *,
+    duration_s: float = 1.5,
+    samples: int = 151,
+    lift_m: float = 0.03,
+    posture_offset: tuple[float, float, float, float] = (0.0, -0.08, 0.15, -0.1),
+) -> Case:
+    """A default-scenario-like condition built from a smooth reach (see module docstring).
+
+    Parameters
+    ----------
+    duration_s : float
+        Length of the reach, seconds.
+    samples : int
+        T, samples of the reference time base.
+    lift_m : float
+        Height of the bump added to the hand path half-way, metres.
+    posture_offset : tuple of 4 float
+        Added to the demonstrated joint angles at the end of the reach, radians.
+    """
+    kin = ArmKinematics("hoap2_arms.urdf", base_position_m=(-0.106, 0.0, 0.03))
+    rest = np.radians([20.0, 10.0, 0.0, 80.0])
+    dots = np.array([[0.0, 0.09, 0.0], [0.0, -0.09, 0.0]])
+    q_end, _ = kin.closest_reach("left", dots[0])
+    t = np.linspace(0.0, duration_s, samples)
+    s = 0.5 * (1.0 - np.cos(np.pi * t / duration_s))  # cosine interpolation
+    Q = rest + s[:, None] * (q_end - rest)
+    H = kin.hand_positions("left", Q)
+    H[:, 2] += lift_m * np.sin(np.pi * s)
+    joint_reference = Q + s[:, None] * np.asarray(posture_offset)
+    reference = ConditionReference(
+        condition_id="right-ipsilateral-dots",
+        time_s=t,
+        joint_reference=joint_reference,
+        hand_reference=H,
+        dot_positions=dots,
+        dot_reference=H[-1] - dots,
+        weights=GoalWeights(np.ones(4), np.ones(3), np.ones((2, 3)), 1.0),
+        p_left=1.0,
+        joint_ramp=RampLimits(np.radians(1.5), np.radians(40.0)),
+        position_ramp=RampLimits(0.01, 0.06),
+    )
+    rest_hand = {arm: kin.hand_position(arm, rest) for arm in ARMS}
+    candidates = make_candidates(mirror(H), "right", rest_hand, dots[0])
+    return Case(kin, reference, candidates, rest, GOAL_DIRECTED)
+
+
+def _limits(kinematics: ArmKinematics, arm: str) -> ArmLimits:
+    return ArmLimits(*kinematics.joint_limits(arm))
+
+
+def baseline_of(case: Case, candidate: Candidate) -> BaselineResult:
+    """The baseline reproduction of ``candidate`` (fresh roll-outs, so it can be timed)."""
+    rollouts = Rollouts(
+        case.kinematics,
+        candidate,
+        case.reference,
+        case.rest_posture,
+        _limits(case.kinematics, candidate.arm),
+    )
+    return reproduce_baseline(rollouts, case.alpha)
+
+
+def _slope(knots: list[int], times: list[float]) -> float:
+    """Log-log slope of time against K (least squares)."""
+    return float(np.polyfit(np.log(knots), np.log(times), 1)[0])
+
+
+def run_bench(
+    case: Case,
+    *,
+    candidate_index: int = 0,
+    solvers: tuple[str, ...] = tuple(SOLVER_FUNCTIONS),
+    knots: tuple[int, ...] = (25, 50, 100, 200, 400),
+    repeats: int = 5,
+    tolerance: float = 1e-6,
+    max_time_s: float = 20.0,
+    slow_solver_max_knots: int = 100,
+) -> dict:
+    """Time each solver cold and warm at each K, with the baseline, in one process.
+
+    Parameters
+    ----------
+    case : Case
+    candidate_index : int
+        Which candidate of ``case`` to solve.
+    solvers : tuple of str
+    knots : tuple of int
+    repeats : int
+        Runs per (solver, K, start); the median is reported.
+    slow_solver_max_knots : int
+        SNOPT / IPOPT / NLopt are run only up to this K (one run each past 50:
+        they take seconds to minutes there, see ``prototype_findings.md``).
+
+    Returns
+    -------
+    dict
+        ``{"rows": [...], "scaling": {solver: slope}, "baseline_s": float, ...}``;
+        each row has solver, knots, start, median_s, J_tot, surrogate, success, status.
+    """
+    candidate = case.candidates[candidate_index]
+    limits = _limits(case.kinematics, candidate.arm)
+    baseline_times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        baseline = baseline_of(case, candidate)
+        baseline_times.append(time.perf_counter() - start)
+    rows = []
+    for K in knots:
+        program = build_program(
+            case.kinematics,
+            candidate,
+            case.reference,
+            case.alpha,
+            case.rest_posture,
+            limits,
+            knots=K,
+        )
+        warm = np.clip(
+            knots_from_dense(case.reference.time_s, baseline.joint_angles, program.knot_times),
+            program.lower,
+            program.upper,
+        )
+        cold = np.tile(case.rest_posture, (K, 1))
+        for solver in solvers:
+            slow = solver in ("snopt", "ipopt", "nlopt")
+            if slow and slow_solver_max_knots < K:
+                continue
+            runs = 1 if slow and K > 50 else repeats
+            for label, guess in (("cold", cold), ("warm", warm)):
+                times, result = [], None
+                for _ in range(runs):
+                    result = solve_program(
+                        program, solver, guess, tolerance=tolerance, max_time_s=max_time_s
+                    )
+                    times.append(result.time_s)
+                rows.append(
+                    {
+                        "solver": solver,
+                        "knots": K,
+                        "start": label,
+                        "median_s": float(np.median(times)),
+                        "runs": runs,
+                        "J_tot": result.solution_J_tot,
+                        "surrogate": result.solution_surrogate,
+                        "success": result.success,
+                        "status": result.status,
+                        "iterations": result.iterations,
+                    }
+                )
+    scaling = {}
+    for solver in solvers:
+        pts = [
+            (r["knots"], r["median_s"])
+            for r in rows
+            if r["solver"] == solver and r["start"] == "warm" and r["knots"] >= 25
+        ]
+        if len(pts) >= 2:
+            scaling[solver] = _slope([p[0] for p in pts], [p[1] for p in pts])
+    return {
+        "condition": case.reference.condition_id,
+        "arm": candidate.arm,
+        "alpha": [float(a) for a in case.alpha],
+        "repeats": repeats,
+        "baseline_s": float(np.median(baseline_times)),
+        "baseline_J_tot": baseline.J_tot,
+        "rows": rows,
+        "scaling": scaling,
+    }
+
+
+def bench_markdown(bench: dict) -> str:
+    """The bench result as a Markdown report (times in ms)."""
+    lines = [
+        f"# Solver bench: {bench['condition']}, {bench['arm']} arm",
+        "",
+        f"Medians of {bench['repeats']} runs (1 run for SNOPT/IPOPT/NLopt past K = 50).",
+        f"Baseline: {1e3 * bench['baseline_s']:.1f} ms, J_tot {bench['baseline_J_tot']:.4f}.",
+        "",
+        "| solver | K | start | time (ms) | exact J_tot | surrogate | success | status |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for r in bench["rows"]:
+        lines.append(
+            f"| {r['solver']} | {r['knots']} | {r['start']} | {1e3 * r['median_s']:.1f} | "
+            f"{r['J_tot']:.5f} | {r['surrogate']:.7f} | {r['success']} | {r['status'][:50]} |"
+        )
+    lines += ["", "Fitted growth (log-log slope of warm time vs K):", ""]
+    lines += [f"- {name}: K^{slope:.2f}" for name, slope in bench["scaling"].items()]
+    return "\n".join(lines) + "\n"
+
+
+def bench_command(out_dir: str | Path, *, repeats: int = 5) -> dict:
+    """Run the bench on :func:`synthetic_case`; write ``bench.json`` and ``bench.md``."""
+    out = ensure_writable_dir(out_dir)
+    bench = run_bench(synthetic_case(), repeats=repeats)
+    write_json(out / "bench.json", bench)
+    write_text(out / "bench.md", bench_markdown(bench))
+    return bench
+
+
+def compare_solvers(
+    prepared_conditions: list[tuple[Case, str]],
+    out_dir: str | Path,
+    *,
+    solvers: tuple[str, ...] = tuple(SOLVER_FUNCTIONS),
+    knots: int = 50,
+    tolerance: float = 1e-6,
+    max_time_s: float = 10.0,
+) -> list[dict]:
+    """Every solver on every candidate, cold and warm; a Markdown and a CSV table.
+
+    Parameters
+    ----------
+    prepared_conditions : list of (Case, label)
+        Each case's candidates are solved under its ``alpha``; ``label`` names it.
+    out_dir : path
+        Gets ``compare_solvers.md`` and ``compare_solvers.csv``.
+
+    Returns
+    -------
+    list of dict
+        One row per (case, candidate, solver, start): exact J_tot, its ratio to
+        the baseline's, time, iterations, status, success.
+    """
+    out = ensure_writable_dir(out_dir)
+    rows = []
+    for case, label in prepared_conditions:
+        for candidate in case.candidates:
+            baseline = baseline_of(case, candidate)
+            program = build_program(
+                case.kinematics,
+                candidate,
+                case.reference,
+                case.alpha,
+                case.rest_posture,
+                _limits(case.kinematics, candidate.arm),
+                knots=knots,
+            )
+            warm = np.clip(
+                knots_from_dense(case.reference.time_s, baseline.joint_angles, program.knot_times),
+                program.lower,
+                program.upper,
+            )
+            cold = np.tile(case.rest_posture, (knots, 1))
+            for solver in solvers:
+                for start_label, guess in (("cold", cold), ("warm", warm)):
+                    r = solve_program(
+                        program,
+                        solver,
+                        guess,
+                        tolerance=tolerance,
+                        max_time_s=max_time_s,
+                        fallback=(baseline.joint_angles, baseline.hand_path),
+                    )
+                    rows.append(
+                        {
+                            "case": label,
+                            "arm": candidate.arm,
+                            "solver": solver,
+                            "start": start_label,
+                            "J_tot": r.J_tot,
+                            "solution_J_tot": r.solution_J_tot,
+                            "baseline_J_tot": baseline.J_tot,
+                            "ratio_to_baseline": r.J_tot / baseline.J_tot
+                            if baseline.J_tot > 0
+                            else float("nan"),
+                            "time_s": r.time_s,
+                            "iterations": r.iterations,
+                            "success": r.success,
+                            "status": r.status,
+                        }
+                    )
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else ["case"])
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text(out / "compare_solvers.csv", buffer.getvalue())
+    lines = [
+        "# Solvers compared (exact J_tot of eq. 4; time in ms)",
+        "",
+        "| case | arm | solver | start | J_tot | / baseline | time | iterations | status |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['case']} | {r['arm']} | {r['solver']} | {r['start']} | {r['J_tot']:.5f} | "
+            f"{r['ratio_to_baseline']:.3f} | {1e3 * r['time_s']:.1f} | {r['iterations']} | "
+            f"{r['status'][:50]} |"
+        )
+    write_text(out / "compare_solvers.md", "\n".join(lines) + "\n")
+    return rows

@@ -1,0 +1,547 @@
+"""The reproduction of one candidate as a Drake ``MathematicalProgram`` (build step).
+
+Decision variables: the URDF plant positions of both arms, ``q`` (K, nq = 8),
+at K knots on a uniform time base over ``reference.time_s[0] .. [-1]``. The
+idle arm is held at the rest posture (bounding box lower = upper), so is the
+moving arm's first knot.
+
+Surrogate objective (what every solver minimises), a least-squares stand-in for
+the alpha-weighted eq. 4 goal costs; with ``s_joint`` / ``s_pos`` the spans
+``sigma_max - sigma_min`` of the reference's ramps (the slope of f)::
+
+    sum_k sum_i (a1 w1_i / N) (q_ki - ref_ki)^2 / s_joint^2 / K        joint term
+  + sum_k sum_j (a2 w2_j / P) (p_kj - ref_kj)^2 / s_pos^2 / K          hand path
+  + sum_o sum_j (a3 w3_oj / (O P)) (p_Kj - dot_oj - mu_oj)^2 / s_pos^2  hand-dot
+  + SMOOTHNESS_WEIGHT (K - 1) sum_k |q_k+1 - q_k|^2                   smoothness
+
+The squared error over the ramp span replaces the ramp of a mean absolute error
+(smooth, least-squares form); the laterality term is constant per candidate and
+left out. The smoothness term, ``SMOOTHNESS_WEIGHT (K-1) sum |dq|^2 ~
+SMOOTHNESS_WEIGHT * int |dq/dtau|^2 dtau`` over normalised time tau in [0, 1],
+does not change with K; its weight 1e-3 (per rad^2) is small next to the goal
+terms (~0.1) and only removes knot-to-knot jitter the goal terms do not see.
+Since ``q_urdf = +-q_anat + offset``, every squared joint error is the same in
+either convention.
+
+Each term is bound to its own knot's variables (sparse): the joint term by
+``AddQuadraticErrorCost``, the hand terms by ``PositionCost`` (C++ evaluators),
+the smoothness by one ``AddQuadraticCost`` per knot interval. Constraints at
+every knot: joint limits, start at rest, joint velocity limits (a linear
+constraint per interval), hand above the table (``PositionConstraint``, z >= 0
+in W) and no collision of the moving arm with the torso or the other arm
+(``MinimumDistanceLowerBoundConstraint`` on a plant with a scene graph; the
+collisions within one arm are filtered out, its links are chained).
+
+The *reported* cost is always the exact one (``cost.goal_costs``) of the dense
+trajectory: knots interpolated onto ``reference.time_s`` by a shape-preserving
+cubic (PCHIP, so the dense joints stay inside the knot values and hence the
+limits), hand path by forward kinematics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.autodiffutils import InitializeAutoDiff
+from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+from pydrake.multibody.inverse_kinematics import (
+    MinimumDistanceLowerBoundConstraint,
+    PositionConstraint,
+    PositionCost,
+)
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.solvers import MathematicalProgram
+from pydrake.systems.framework import DiagramBuilder
+from scipy.interpolate import PchipInterpolator
+
+from drake_imit.baseline import ArmLimits
+from drake_imit.candidates import Candidate
+from drake_imit.cost import N_COORDS, N_JOINTS, ConditionReference, goal_costs, total_cost
+from drake_imit.errors import InputError
+from drake_imit.robot_model import (
+    ARMS,
+    ArmKinematics,
+    anatomical_to_urdf,
+    build_arms,
+    urdf_to_anatomical,
+)
+
+SMOOTHNESS_WEIGHT = 1e-3
+"""Weight of the knot-difference term, per rad^2 of normalised-time joint speed."""
+
+MIN_DISTANCE_M = 0.002
+"""Smallest allowed distance between the moving arm and the torso / other arm, metres."""
+
+INFLUENCE_DISTANCE_M = 0.008
+"""Pairs farther apart than this do not enter the minimum-distance constraint, metres."""
+
+TABLE_BOX_M = 10.0
+"""Finite x, y (and upper z) bounds of the hand-above-table constraint, metres; far
+beyond any reach, finite because Drake's NLopt wrapper fails on rows with two
+infinite bounds."""
+
+START_TOLERANCE = 1e-9
+"""Slack (rad) allowed when checking the rest posture against the joint limits."""
+
+
+@dataclass(frozen=True)
+class LeastSquaresTerms:
+    """The surrogate objective as weighted residuals over the moving arm's knots.
+
+    All joint quantities in the anatomical convention (radians); positions in W (m).
+
+    Attributes
+    ----------
+    knot_times : array, shape (K,), seconds
+    joint_target : array, shape (K, 4), radians
+        The joint reference at the knots.
+    joint_weight : array, shape (4,)
+        Coefficient of each squared joint error, 1/rad^2.
+    hand_target : array, shape (K, 3), metres
+    hand_weight : array, shape (3,)
+        Coefficient of each squared hand-path error, 1/m^2.
+    dot_target : array, shape (O, 3), metres
+        Where eq. 4's hand-dot term wants the final hand: ``dot + mu``.
+    dot_weight : array, shape (O, 3)
+        Coefficient of each squared final hand-dot error, 1/m^2.
+    smooth_weight : float
+        Coefficient of each squared knot difference, 1/rad^2.
+    """
+
+    knot_times: np.ndarray
+    joint_target: np.ndarray
+    joint_weight: np.ndarray
+    hand_target: np.ndarray
+    hand_weight: np.ndarray
+    dot_target: np.ndarray
+    dot_weight: np.ndarray
+    smooth_weight: float
+
+    @property
+    def knots(self) -> int:
+        return len(self.knot_times)
+
+
+def least_squares_terms(
+    reference: ConditionReference, alpha: np.ndarray, knots: int
+) -> LeastSquaresTerms:
+    """The surrogate's targets and weights (module docstring) at ``knots`` knots."""
+    alpha = np.asarray(alpha, dtype=float)
+    t = np.linspace(reference.time_s[0], reference.time_s[-1], knots)
+    joint_times = np.repeat(t[:, None], N_JOINTS, axis=1)
+    joint_target, hand_target = reference.reference_at(joint_times, t)
+    s_joint = reference.joint_ramp.sigma_max - reference.joint_ramp.sigma_min
+    s_pos = reference.position_ramp.sigma_max - reference.position_ramp.sigma_min
+    w = reference.weights
+    n_dots = max(len(reference.dot_positions), 1)
+    dot_weight = alpha[2] * np.asarray(w.dot, dtype=float) / (n_dots * N_COORDS) / s_pos**2
+    return LeastSquaresTerms(
+        knot_times=t,
+        joint_target=joint_target,
+        joint_weight=alpha[0] * np.asarray(w.joint, dtype=float) / N_JOINTS / s_joint**2 / knots,
+        hand_target=hand_target,
+        hand_weight=alpha[1] * np.asarray(w.hand, dtype=float) / N_COORDS / s_pos**2 / knots,
+        dot_target=np.asarray(reference.dot_positions, float).reshape(-1, 3)
+        + np.asarray(reference.dot_reference, float).reshape(-1, 3),
+        dot_weight=dot_weight.reshape(-1, 3),
+        smooth_weight=SMOOTHNESS_WEIGHT * (knots - 1),
+    )
+
+
+def surrogate_value(terms: LeastSquaresTerms, X: np.ndarray, P: np.ndarray) -> float:
+    """The surrogate objective at knots X (K, 4) rad with hand positions P (K, 3) m."""
+    joint = np.sum(terms.joint_weight * (X - terms.joint_target) ** 2)
+    hand = np.sum(terms.hand_weight * (P - terms.hand_target) ** 2)
+    dot = np.sum(terms.dot_weight * (P[-1] - terms.dot_target) ** 2)
+    smooth = terms.smooth_weight * np.sum(np.diff(X, axis=0) ** 2)
+    return float(joint + hand + dot + smooth)
+
+
+# -- collision geometry -------------------------------------------------------
+@dataclass
+class CollisionModel:
+    """A plant with a scene graph for the minimum-distance constraint (built once per model).
+
+    The constraint sees the pairs moving arm - torso and moving arm - idle arm.
+    """
+
+    diagram: object
+    plant: object
+    context: object
+    constraint: MinimumDistanceLowerBoundConstraint
+
+    def value_and_gradient(self, q_plant: np.ndarray) -> tuple[float, np.ndarray]:
+        """The constraint's penalty value (<= 1 is feasible) and its gradient (nq,)."""
+        y = self.constraint.Eval(InitializeAutoDiff(q_plant))[0]
+        return float(y.value()), np.asarray(y.derivatives(), dtype=float)
+
+    def value(self, q_plant: np.ndarray) -> float:
+        """The constraint's penalty value (<= 1 is feasible)."""
+        return float(self.constraint.Eval(q_plant)[0])
+
+    def clearance(self, q_plant: np.ndarray, horizon_m: float = 0.05) -> float:
+        """Smallest distance (m) between unfiltered geometry pairs, capped at ``horizon_m``."""
+        self.plant.SetPositions(self.context, q_plant)
+        query = self.plant.get_geometry_query_input_port().Eval(self.context)
+        pairs = query.ComputeSignedDistancePairwiseClosestPoints(horizon_m)
+        return min((pair.distance for pair in pairs), default=horizon_m)
+
+
+_COLLISION_CACHE: dict[tuple, CollisionModel] = {}
+
+
+def _base_pose(kinematics: ArmKinematics) -> tuple[np.ndarray, float]:
+    """The weld of the model's root link in W: position (3,) m and yaw (rad)."""
+    plant = kinematics.plant
+    chest = plant.GetJointByName("left_shoulder_pitch").parent_body()
+    X_WB = plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), chest)
+    R = X_WB.rotation().matrix()
+    return X_WB.translation().copy(), float(np.arctan2(R[1, 0], R[0, 0]))
+
+
+def collision_model(kinematics: ArmKinematics, arm_moving: str) -> CollisionModel:
+    """The (cached) collision model of the arms, welded where ``kinematics`` has them.
+
+    Only pairs that can change when ``arm_moving`` moves are kept: collisions
+    within each arm, and between the idle arm and the torso, are filtered out.
+    """
+    p_WB, yaw = _base_pose(kinematics)
+    key = (str(kinematics.model_file), tuple(np.round(p_WB, 12)), round(yaw, 12), arm_moving)
+    if key not in _COLLISION_CACHE:
+        builder = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+        instance = build_arms(plant, kinematics.model_file, base_position_m=p_WB, base_yaw_rad=yaw)
+        plant.Finalize()
+        diagram = builder.Build()
+        root_context = diagram.CreateDefaultContext()
+        manager = scene_graph.collision_filter_manager(
+            scene_graph.GetMyMutableContextFromRoot(root_context)
+        )
+        geometries_of = {}
+        for arm in ARMS:
+            geometries_of[arm] = [
+                g
+                for b in plant.GetBodyIndices(instance)
+                if plant.get_body(b).name().startswith(f"{arm}_")
+                for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))
+            ]
+            manager.Apply(
+                CollisionFilterDeclaration().ExcludeWithin(GeometrySet(geometries_of[arm]))
+            )
+        chest = plant.GetJointByName("left_shoulder_pitch").parent_body()
+        fixed = geometries_of[_other(arm_moving)] + list(plant.GetCollisionGeometriesForBody(chest))
+        manager.Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(fixed)))
+        context = plant.GetMyMutableContextFromRoot(root_context)
+        constraint = MinimumDistanceLowerBoundConstraint(
+            plant, MIN_DISTANCE_M, context, None, INFLUENCE_DISTANCE_M
+        )
+        _COLLISION_CACHE[key] = CollisionModel(diagram, plant, context, constraint)
+    return _COLLISION_CACHE[key]
+
+
+# -- the program ----------------------------------------------------------------
+@dataclass(frozen=True)
+class ReproductionProgram:
+    """A built reproduction program and what its solvers need.
+
+    Attributes
+    ----------
+    prog : MathematicalProgram
+    q : array of Variable, shape (K, nq)
+        URDF plant positions at the knots; decision-vector order is knot-major,
+        i.e. ``prog.decision_variables()`` equals ``q.ravel()``.
+    knot_times : array, shape (K,), seconds
+    arm : str
+        The moving arm.
+    moving_index, idle_index : array of int, shape (4,)
+        Indices of each arm's joints in the plant position vector.
+    terms : LeastSquaresTerms
+        The surrogate in residual form (same weights as the bound costs).
+    lower, upper : array, shape (K, 4)
+        Anatomical bounds of the moving arm per knot (knot 0 fixed at rest), rad.
+    velocity_limit : float
+        rad/s, per joint.
+    rest_posture : array, shape (4,), radians
+    bindings : dict str -> list of Binding
+        The program's bindings by term: ``joint``, ``hand``, ``dot``, ``smooth``,
+        ``limits``, ``velocity``, ``table``, ``collision``.
+    kinematics, candidate, reference, alpha : the inputs
+    collision : CollisionModel or None
+    """
+
+    prog: MathematicalProgram
+    q: np.ndarray
+    knot_times: np.ndarray
+    arm: str
+    moving_index: np.ndarray
+    idle_index: np.ndarray
+    terms: LeastSquaresTerms
+    lower: np.ndarray
+    upper: np.ndarray
+    velocity_limit: float
+    rest_posture: np.ndarray
+    bindings: dict
+    kinematics: ArmKinematics
+    candidate: Candidate
+    reference: ConditionReference
+    alpha: np.ndarray
+    collision: CollisionModel | None = field(default=None, repr=False)
+    cache: dict = field(default_factory=dict, repr=False, compare=False)
+    """Solver-side objects built once per program (e.g. the Gauss-Newton step QP)."""
+
+    @property
+    def knots(self) -> int:
+        return len(self.knot_times)
+
+    def plant_positions(self, X: np.ndarray) -> np.ndarray:
+        """Plant positions (K, nq) from the moving arm's anatomical knots X (K, 4) rad."""
+        rest = np.asarray(self.rest_posture, dtype=float)
+        Q = np.empty((len(X), self.q.shape[1]))
+        Q[:, self.moving_index] = anatomical_to_urdf(self.arm, X)
+        Q[:, self.idle_index] = anatomical_to_urdf(_other(self.arm), rest)
+        return Q
+
+    def moving_angles(self, Q: np.ndarray) -> np.ndarray:
+        """The moving arm's anatomical knots (K, 4) from plant positions (K, nq)."""
+        return urdf_to_anatomical(self.arm, np.asarray(Q)[:, self.moving_index])
+
+
+def _other(arm: str) -> str:
+    return ARMS[1 - ARMS.index(arm)]
+
+
+def _urdf_box(arm: str, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    a, b = anatomical_to_urdf(arm, lower), anatomical_to_urdf(arm, upper)
+    return np.minimum(a, b), np.maximum(a, b)
+
+
+def check_start(rest_posture: np.ndarray, limits: ArmLimits) -> np.ndarray:
+    """The rest posture (4,) rad, or InputError when it lies outside the joint limits."""
+    rest = np.asarray(rest_posture, dtype=float)
+    if rest.shape != (4,) or not np.all(np.isfinite(rest)):
+        raise InputError.at(None, "rest_posture", rest_posture, "4 finite angles in rad")
+    outside = (rest < limits.lower - START_TOLERANCE) | (rest > limits.upper + START_TOLERANCE)
+    if np.any(outside):
+        i = int(np.argmax(outside))
+        raise InputError.at(
+            None,
+            f"rest_posture[{i}]",
+            float(rest[i]),
+            f"an angle within the joint limits [{limits.lower[i]:.4f}, {limits.upper[i]:.4f}] rad"
+            " (the start posture is infeasible)",
+        )
+    return rest
+
+
+def build_program(
+    kinematics: ArmKinematics,
+    candidate: Candidate,
+    reference: ConditionReference,
+    alpha: np.ndarray,
+    rest_posture: np.ndarray,
+    limits: ArmLimits,
+    *,
+    knots: int,
+    velocity_limit: float = 5.0,
+    with_collision: bool = True,
+) -> ReproductionProgram:
+    """Build the reproduction program of one candidate (see the module docstring).
+
+    Parameters
+    ----------
+    kinematics : ArmKinematics
+    candidate : Candidate
+        Gives the moving arm.
+    reference : ConditionReference
+    alpha : array, shape (4,)
+        Goal preference of eq. 4.
+    rest_posture : array, shape (4,)
+        Anatomical start posture of both arms, radians.
+    limits : ArmLimits
+        The moving arm's anatomical joint limits, radians.
+    knots : int
+        K >= 3.
+    velocity_limit : float
+        Joint speed limit, rad/s (the URDF's 5 rad/s by default).
+    with_collision : bool
+        Add the minimum-distance constraint at every knot after the first.
+
+    Raises
+    ------
+    InputError
+        Too few knots, or a rest posture outside the limits (infeasible start).
+    """
+    if int(knots) < 3:
+        raise InputError.at(None, "knots", knots, "at least 3 knots")
+    if not velocity_limit > 0:
+        raise InputError.at(None, "velocity_limit", velocity_limit, "a positive speed in rad/s")
+    knots = int(knots)
+    rest = check_start(rest_posture, limits)
+    arm = candidate.arm
+    terms = least_squares_terms(reference, alpha, knots)
+    collision = collision_model(kinematics, candidate.arm) if with_collision else None
+    plant = collision.plant if collision else kinematics.plant
+    context = collision.context if collision else kinematics.plant.CreateDefaultContext()
+    nq = plant.num_positions()
+    moving = np.array([plant.GetJointByName(f"{arm}_{s}").position_start() for s in _SUFFIXES])
+    idle = np.array(
+        [plant.GetJointByName(f"{_other(arm)}_{s}").position_start() for s in _SUFFIXES]
+    )
+    hand_frame = plant.GetFrameByName(f"{arm}_hand")
+    world = plant.world_frame()
+
+    prog = MathematicalProgram()
+    q = np.array([prog.NewContinuousVariables(nq, f"q{k}") for k in range(knots)])
+    lower = np.tile(np.asarray(limits.lower, float), (knots, 1))
+    upper = np.tile(np.asarray(limits.upper, float), (knots, 1))
+    lower[0] = upper[0] = rest
+    idle_urdf = anatomical_to_urdf(_other(arm), rest)
+    joint_target_urdf = anatomical_to_urdf(arm, terms.joint_target)
+    bindings: dict[str, list] = {
+        name: []
+        for name in ("joint", "hand", "dot", "smooth", "limits", "velocity", "table", "collision")
+    }
+    dt = np.diff(terms.knot_times)
+    for k in range(knots):
+        lb, ub = np.empty(nq), np.empty(nq)
+        lb[moving], ub[moving] = _urdf_box(arm, lower[k], upper[k])
+        lb[idle] = ub[idle] = idle_urdf
+        bindings["limits"].append(prog.AddBoundingBoxConstraint(lb, ub, q[k]))
+        bindings["joint"].append(
+            prog.AddQuadraticErrorCost(
+                np.diag(terms.joint_weight), joint_target_urdf[k], q[k, moving]
+            )
+        )
+        bindings["hand"].append(
+            prog.AddCost(
+                PositionCost(
+                    plant,
+                    world,
+                    terms.hand_target[k],
+                    hand_frame,
+                    np.zeros(3),
+                    np.diag(terms.hand_weight),
+                    context,
+                ),
+                q[k],
+            )
+        )
+        if k == 0:
+            continue
+        block = (
+            2.0 * terms.smooth_weight * np.block([[np.eye(4), -np.eye(4)], [-np.eye(4), np.eye(4)]])
+        )
+        pair = np.concatenate([q[k - 1, moving], q[k, moving]])
+        bindings["smooth"].append(prog.AddQuadraticCost(block, np.zeros(8), pair, is_convex=True))
+        step = velocity_limit * dt[k - 1]
+        bindings["velocity"].append(
+            prog.AddLinearConstraint(
+                np.hstack([-np.eye(4), np.eye(4)]), -step * np.ones(4), step * np.ones(4), pair
+            )
+        )
+        bindings["table"].append(
+            prog.AddConstraint(
+                PositionConstraint(
+                    plant,
+                    world,
+                    np.array([-TABLE_BOX_M, -TABLE_BOX_M, 0.0]),
+                    np.full(3, TABLE_BOX_M),
+                    hand_frame,
+                    np.zeros(3),
+                    context,
+                ),
+                q[k],
+            )
+        )
+        if collision is not None:
+            bindings["collision"].append(prog.AddConstraint(collision.constraint, q[k]))
+    for target, weight in zip(terms.dot_target, terms.dot_weight, strict=True):
+        if np.any(weight > 0):
+            bindings["dot"].append(
+                prog.AddCost(
+                    PositionCost(
+                        plant, world, target, hand_frame, np.zeros(3), np.diag(weight), context
+                    ),
+                    q[-1],
+                )
+            )
+    return ReproductionProgram(
+        prog=prog,
+        q=q,
+        knot_times=terms.knot_times,
+        arm=arm,
+        moving_index=moving,
+        idle_index=idle,
+        terms=terms,
+        lower=lower,
+        upper=upper,
+        velocity_limit=float(velocity_limit),
+        rest_posture=rest,
+        bindings=bindings,
+        kinematics=kinematics,
+        candidate=candidate,
+        reference=reference,
+        alpha=np.asarray(alpha, dtype=float),
+        collision=collision,
+    )
+
+
+_SUFFIXES = ("shoulder_pitch", "shoulder_roll", "humeral_rotation", "elbow")
+
+
+# -- evaluation of a knot trajectory ----------------------------------------------
+def hand_at_knots(program: ReproductionProgram, X: np.ndarray) -> np.ndarray:
+    """Hand positions (K, 3) m at the moving arm's anatomical knots X (K, 4) rad."""
+    return program.kinematics.hand_positions(program.arm, X)
+
+
+def densify(knot_times: np.ndarray, X: np.ndarray, time_s: np.ndarray) -> np.ndarray:
+    """Knots X (K, 4) rad at ``knot_times`` (K,) -> joint angles (T, 4) at ``time_s`` (PCHIP)."""
+    return PchipInterpolator(knot_times, X, axis=0)(np.clip(time_s, knot_times[0], knot_times[-1]))
+
+
+def knots_from_dense(time_s: np.ndarray, Q: np.ndarray, knot_times: np.ndarray) -> np.ndarray:
+    """A dense trajectory Q (T, 4) sampled at the knots (K, 4) by linear interpolation."""
+    return np.column_stack([np.interp(knot_times, time_s, Q[:, i]) for i in range(Q.shape[1])])
+
+
+def exact_cost(
+    program: ReproductionProgram, X: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """The dense trajectory of knots X (K, 4) rad and its exact eq. 4 cost.
+
+    Returns
+    -------
+    joint_angles : array, shape (T, 4), radians, on ``reference.time_s``
+    hand_path : array, shape (T, 3), metres
+    goal_costs : array, shape (4,)
+    J_tot : float
+    """
+    time_s = program.reference.time_s
+    Q = densify(program.knot_times, X, time_s)
+    H = program.kinematics.hand_positions(program.arm, Q)
+    G = goal_costs(program.reference, program.arm, time_s, Q, H)
+    return Q, H, G, total_cost(program.alpha, G)
+
+
+def constraint_violations(program: ReproductionProgram, X: np.ndarray) -> dict[str, float]:
+    """Largest violation of each constraint kind at knots X (K, 4) rad (0 = satisfied).
+
+    Keys: ``limits`` and ``start`` (rad), ``velocity`` (rad/s), ``table`` (m below
+    z = 0), ``collision`` (penalty above 1; 0 without a collision model).
+    """
+    X = np.asarray(X, dtype=float)
+    P = hand_at_knots(program, X)
+    speed = np.abs(np.diff(X, axis=0)) / np.diff(program.knot_times)[:, None]
+    out = {
+        "limits": float(max(np.max(program.lower - X), np.max(X - program.upper), 0.0)),
+        "start": float(np.max(np.abs(X[0] - program.rest_posture))),
+        "velocity": float(max(np.max(speed - program.velocity_limit), 0.0)),
+        "table": float(max(-np.min(P[1:, 2]), 0.0)),
+        "collision": 0.0,
+    }
+    if program.collision is not None:
+        Q = program.plant_positions(X)
+        out["collision"] = float(max(max(program.collision.value(q) for q in Q[1:]) - 1.0, 0.0))
+    return out

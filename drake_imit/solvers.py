@@ -1,0 +1,672 @@
+"""Solving a reproduction program: one interface over five solvers, with fallback.
+
+``solve_program(program, name, initial_guess)`` runs one solver and returns a
+:class:`ProgramResult` scored by the exact eq. 4 cost; ``reproduce`` tries the
+scenario's solvers in order until one succeeds and never returns something
+worse (exact J_tot) than the warm start.
+
+Solvers (``scenario.SOLVER_NAMES``):
+
+- ``"gauss_newton"``: a Gauss-Newton SQP on the least-squares surrogate. Each
+  iteration solves ``min |r + J dx|^2 + mu |dx|^2`` subject to the linearised
+  constraints (limits, velocity limits, hand z >= 0, minimum distance, start
+  fixed) with OSQP through one Drake ``MathematicalProgram`` built once and
+  updated in place (per-knot ``QuadraticCost.UpdateCoefficients``, bounds);
+  Levenberg damping mu, stop when the relative decrease falls below the
+  tolerance. The minimum-distance constraint is only linearised at knots that
+  can be near contact: a knot whose last evaluation found every pair beyond the
+  influence distance is skipped until its joints have moved by more than
+  ``(clearance - influence) / reach`` rad in the 1-norm (no point of the arm
+  moves farther than ``reach * |dq|_1``).
+- ``"snopt"``, ``"ipopt"``, ``"nlopt"`` (SLSQP): the built program itself.
+- ``"scipy"``: ``scipy.optimize.least_squares`` (dogbox, sparse analytic
+  Jacobian) on the same residuals, an outside reference. It handles bounds only
+  (limits, start); velocity, table and collision constraints are checked after
+  the fact and a violation is reported as a failure.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import scipy.optimize
+import scipy.sparse
+from pydrake.solvers import (
+    IpoptSolver,
+    MathematicalProgram,
+    NloptSolver,
+    OsqpSolver,
+    SnoptSolver,
+    SolverOptions,
+)
+
+from drake_imit.baseline import ArmLimits, BaselineResult
+from drake_imit.candidates import Candidate
+from drake_imit.cost import ConditionReference, goal_costs, total_cost
+from drake_imit.errors import SolveError
+from drake_imit.program import (
+    INFLUENCE_DISTANCE_M,
+    ReproductionProgram,
+    build_program,
+    constraint_violations,
+    exact_cost,
+    hand_at_knots,
+    knots_from_dense,
+    surrogate_value,
+)
+from drake_imit.robot_model import anatomical_to_urdf
+from drake_imit.scenario import SOLVER_NAMES, SolverSettings
+
+FEASIBILITY_TOLERANCE = {
+    "limits": 1e-6,
+    "start": 1e-9,
+    "velocity": 1e-4,
+    "table": 1e-5,
+    "collision": 1e-3,
+}
+"""Largest violation of each constraint kind (units of ``constraint_violations``) accepted."""
+
+TABLE_WINDOW_M = 0.05
+"""The Gauss-Newton step linearises hand z >= 0 only at knots whose hand is this low, m."""
+
+MAX_ITERATIONS = 100
+"""Cap on Gauss-Newton iterations."""
+
+
+@dataclass(frozen=True)
+class ProgramResult:
+    """A solved reproduction of one candidate, scored by the exact eq. 4 cost.
+
+    Attributes
+    ----------
+    solver : str
+    success : bool
+        The solver reported success and its knots satisfy every constraint.
+    status : str
+        The solver's own status.
+    iterations : int or None
+        Major iterations, when the solver reports them.
+    time_s : float
+        Wall time in the solver, seconds.
+    joint_angles : array, shape (T, 4)
+        The moving arm's anatomical joint angles on ``reference.time_s``, radians.
+    hand_path : array, shape (T, 3)
+        Its hand positions in W, metres.
+    goal_costs : array, shape (4,)
+    J_tot : float
+        Exact eq. 4 cost of ``joint_angles``.
+    surrogate : float
+        The surrogate objective of the returned knots.
+    used_warm_start : bool
+        The warm start was returned because it was better on exact J_tot.
+    knot_angles : array, shape (K, 4)
+        The returned knots, anatomical, radians.
+    solution_J_tot, solution_surrogate : float
+        The solver's own solution's exact cost and surrogate (equal to the
+        above unless ``used_warm_start``).
+    violations : dict str -> float
+        See ``program.constraint_violations`` (of the solver's own solution).
+    attempts : tuple of (str, str)
+        (solver, status) of every solver tried, in order.
+    """
+
+    solver: str
+    success: bool
+    status: str
+    iterations: int | None
+    time_s: float
+    joint_angles: np.ndarray
+    hand_path: np.ndarray
+    goal_costs: np.ndarray
+    J_tot: float
+    surrogate: float
+    used_warm_start: bool
+    knot_angles: np.ndarray
+    solution_J_tot: float
+    solution_surrogate: float
+    violations: dict = field(default_factory=dict)
+    attempts: tuple = ()
+
+
+@dataclass(frozen=True)
+class RawSolution:
+    """What a solver function returns: knots (K, 4) rad, success, status, iterations."""
+
+    knots: np.ndarray
+    success: bool
+    status: str
+    iterations: int | None
+
+
+# -- shared residual evaluation ---------------------------------------------------
+def _hand_and_jacobians(
+    program: ReproductionProgram, X: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Hand positions (K, 3) m and Jacobians (K, 3, 4) m/rad at knots X (K, 4) rad."""
+    K = len(X)
+    P, J = np.empty((K, 3)), np.empty((K, 3, 4))
+    for k in range(K):
+        P[k], J[k] = program.kinematics.hand_position_and_jacobian(program.arm, X[k])
+    return P, J
+
+
+def _arm_sign(arm: str) -> np.ndarray:
+    """d q_urdf / d q_anat (4,) = the sign table's signs."""
+    return anatomical_to_urdf(arm, np.ones(4)) - anatomical_to_urdf(arm, np.zeros(4))
+
+
+# -- Gauss-Newton SQP over OSQP --------------------------------------------------
+class GaussNewtonQP:
+    """The step QP of the Gauss-Newton SQP, built once per program and updated in place.
+
+    Its variables are the new knots y (K, 4) (not the step), so the joint limits,
+    the start and the velocity limits are constant bounds and the smoothness a
+    constant quadratic; each iteration updates only the per-knot Gauss-Newton
+    costs, the linearised table rows of knots whose hand is within
+    ``TABLE_WINDOW_M`` of the table, and the linearised collision rows.
+    """
+
+    def __init__(self, program: ReproductionProgram) -> None:
+        K = program.knots
+        self.program = program
+        self.qp = MathematicalProgram()
+        self.y = [self.qp.NewContinuousVariables(4, f"y{k}") for k in range(K)]
+        self.costs = [
+            self.qp.AddQuadraticCost(np.eye(4), np.zeros(4), self.y[k], is_convex=True)
+            for k in range(K)
+        ]
+        ws = program.terms.smooth_weight
+        block = 2.0 * ws * np.block([[np.eye(4), -np.eye(4)], [-np.eye(4), np.eye(4)]])
+        self.table, self.collision = [None], [None]
+        inf1 = np.array([np.inf])
+        step = program.velocity_limit * np.diff(program.knot_times)
+        for k in range(K):
+            self.qp.AddBoundingBoxConstraint(program.lower[k], program.upper[k], self.y[k])
+            if k == 0:
+                continue
+            pair = np.concatenate([self.y[k - 1], self.y[k]])
+            self.qp.AddQuadraticCost(block, np.zeros(8), pair, is_convex=True)
+            self.qp.AddLinearConstraint(
+                np.hstack([-np.eye(4), np.eye(4)]),
+                np.full(4, -step[k - 1]),
+                np.full(4, step[k - 1]),
+                pair,
+            )
+            self.table.append(self.qp.AddLinearConstraint(np.zeros((1, 4)), -inf1, inf1, self.y[k]))
+            if program.collision is not None:
+                self.collision.append(
+                    self.qp.AddLinearConstraint(np.zeros((1, 4)), -inf1, inf1, self.y[k])
+                )
+        self.solver = OsqpSolver()
+        self.options = SolverOptions()
+        for name, value in (("eps_abs", 1e-6), ("eps_rel", 1e-6), ("polishing", 0), ("verbose", 0)):
+            self.options.SetOption(self.solver.solver_id(), name, value)
+        self.reach = program.kinematics.reach(program.arm)
+        self.sign = _arm_sign(program.arm)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the previous solve's linearisations and collision screening."""
+        K = self.program.knots
+        self.collision_at: list[np.ndarray | None] = [None] * K  # knots at last evaluation
+        self.clearance = np.zeros(K)
+        self.table_on = np.zeros(K, dtype=bool)
+        self.collision_on = np.zeros(K, dtype=bool)
+        for k in range(1, K):
+            self._off(self.table[k])
+            if self.program.collision is not None:
+                self._off(self.collision[k])
+
+    @staticmethod
+    def _off(binding) -> None:
+        binding.evaluator().UpdateCoefficients(
+            np.zeros((1, 4)), np.array([-np.inf]), np.array([np.inf])
+        )
+
+    def collision_rows(self, X: np.ndarray) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
+        """(knot, penalty, gradient (4,) per rad, x_k (4,)) at knots that may be near contact.
+
+        A knot is skipped while ``reach * |x_k - x_last|_1`` stays below its last
+        measured clearance beyond the influence distance (no pair can have entered it).
+        """
+        program = self.program
+        rows = []
+        if program.collision is None:
+            return rows
+        Q = program.plant_positions(X)
+        for k in range(1, len(X)):
+            last = self.collision_at[k]
+            if last is not None and self.reach * np.sum(np.abs(X[k] - last)) < self.clearance[k]:
+                continue
+            distance = program.collision.clearance(Q[k])
+            self.collision_at[k] = X[k].copy()
+            self.clearance[k] = distance - INFLUENCE_DISTANCE_M
+            if self.clearance[k] <= 0.0:
+                value, gradient = program.collision.value_and_gradient(Q[k])
+                rows.append((k, value, gradient[program.moving_index] * self.sign, X[k].copy()))
+        return rows
+
+    def step(
+        self, X: np.ndarray, P: np.ndarray, J: np.ndarray, mu: float, rows: list
+    ) -> tuple[np.ndarray | None, str]:
+        """The new knots (K, 4) rad of one damped Gauss-Newton step, or None and OSQP's status.
+
+        Minimises ``|r + J (y - x)|^2 + mu |y - x|^2`` (the smoothness exactly) over y.
+        """
+        program, terms = self.program, self.program.terms
+        K = len(X)
+        g = terms.joint_weight * (X - terms.joint_target)
+        g += np.einsum("kji,kj->ki", J, terms.hand_weight * (P - terms.hand_target))
+        H = np.einsum("kji,j,kjl->kil", J, terms.hand_weight, J)
+        H += np.diag(terms.joint_weight + mu)
+        if len(terms.dot_weight):
+            wd = terms.dot_weight.sum(axis=0)
+            H[-1] += J[-1].T @ (wd[:, None] * J[-1])
+            g[-1] += J[-1].T @ np.sum(terms.dot_weight * (P[-1] - terms.dot_target), axis=0)
+        b = g - np.einsum("kij,kj->ki", H, X)  # gradient at y = 0 of the model
+        for k in range(K):
+            self.costs[k].evaluator().UpdateCoefficients(2.0 * H[k], 2.0 * b[k])
+        near = P[:, 2] < TABLE_WINDOW_M
+        for k in range(1, K):
+            if near[k]:
+                self.table[k].evaluator().UpdateCoefficients(
+                    J[k, 2:3], np.array([J[k, 2] @ X[k] - P[k, 2]]), np.array([np.inf])
+                )
+            elif self.table_on[k]:
+                self._off(self.table[k])
+        self.table_on = near
+        if program.collision is not None:
+            active = np.zeros(K, dtype=bool)
+            for k, value, gradient, x_k in rows:  # penalty(y) ~ value + gradient (y - x_k) <= 1
+                active[k] = True
+                self.collision[k].evaluator().UpdateCoefficients(
+                    gradient[None, :], np.array([-np.inf]), np.array([1.0 - value + gradient @ x_k])
+                )
+            for k in np.flatnonzero(self.collision_on & ~active):
+                self._off(self.collision[k])
+            self.collision_on = active
+        result = self.solver.Solve(self.qp, X.ravel(), self.options)
+        status = result.get_solution_result().name
+        if not result.is_success():
+            return None, status
+        return np.asarray(result.get_x_val()).reshape(K, 4), status
+
+
+def gauss_newton(
+    program: ReproductionProgram, X0: np.ndarray, *, tolerance: float, max_time_s: float
+) -> RawSolution:
+    """Levenberg-damped Gauss-Newton SQP from knots X0 (K, 4) rad (module docstring)."""
+    start = time.perf_counter()
+    qp = program.cache.get("gauss_newton")
+    if qp is None:
+        qp = program.cache["gauss_newton"] = GaussNewtonQP(program)
+    qp.reset()
+    X = np.clip(X0, program.lower, program.upper)
+    P, J = _hand_and_jacobians(program, X)
+    f = surrogate_value(program.terms, X, P)
+    mu = 1e-6
+    rows = qp.collision_rows(X)
+    status, converged, iterations = "iteration limit", False, 0
+    while iterations < MAX_ITERATIONS:
+        if time.perf_counter() - start > max_time_s:
+            status = "time limit"
+            break
+        iterations += 1
+        Y, qp_status = qp.step(X, P, J, mu, rows)
+        if Y is None:
+            status = f"step QP failed: {qp_status}"
+            break
+        X_new = np.clip(Y, program.lower, program.upper)
+        P_new, J_new = _hand_and_jacobians(program, X_new)
+        f_new = surrogate_value(program.terms, X_new, P_new)
+        rows_new = qp.collision_rows(X_new)
+        collides = any(v > 1.0 + FEASIBILITY_TOLERANCE["collision"] for _, v, _, _ in rows_new)
+        if f_new <= f and not collides:
+            decrease = f - f_new
+            X, P, J, f, rows = X_new, P_new, J_new, f_new, rows_new
+            mu = max(mu * 0.3, 1e-9)
+            if decrease <= tolerance * max(f, 1e-12):
+                status, converged = "converged", True
+                break
+        else:
+            if collides:  # keep the old rows and add the new contacts, linearised where met
+                known = {row[0] for row in rows}
+                rows = rows + [row for row in rows_new if row[0] not in known]
+            mu *= 10.0
+            if mu > 1e6:
+                status = "stalled (no decrease at any damping)"
+                break
+    return RawSolution(X, converged, status, iterations)
+
+
+# -- scipy least_squares (outside reference) ----------------------------------------
+def _residuals_and_jacobian(
+    program: ReproductionProgram,
+) -> tuple[Callable[[np.ndarray], np.ndarray], Callable[[np.ndarray], scipy.sparse.csr_matrix]]:
+    """Residual r(z) and its sparse Jacobian over the free knots z = X[1:].ravel()."""
+    terms = program.terms
+    K = program.knots
+    x0 = program.rest_posture
+    sj, sh = np.sqrt(terms.joint_weight), np.sqrt(terms.hand_weight)
+    sd, ss = np.sqrt(terms.dot_weight), np.sqrt(terms.smooth_weight)
+    n_free = 4 * (K - 1)
+    n_dots = len(terms.dot_weight)
+    cache: dict[str, object] = {}
+
+    def knots(z: np.ndarray) -> np.ndarray:
+        return np.vstack([x0, z.reshape(K - 1, 4)])
+
+    def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        key = z.tobytes()
+        if cache.get("key") != key:
+            X = knots(z)
+            P, J = _hand_and_jacobians(program, X)
+            cache.update(key=key, value=(X, P, J))
+        return cache["value"]  # type: ignore[return-value]
+
+    def residual(z: np.ndarray) -> np.ndarray:
+        X, P, _ = evaluate(z)
+        return np.concatenate(
+            [
+                (sj * (X - terms.joint_target)).ravel(),
+                (sh * (P - terms.hand_target)).ravel(),
+                (sd * (P[-1] - terms.dot_target)).ravel(),
+                (ss * np.diff(X, axis=0)).ravel(),
+            ]
+        )
+
+    rows, cols = [], []
+    n_joint = 4 * K
+    # joint rows 4..4K-1 (knot 0 is fixed): diagonal
+    rows.append(np.arange(4, n_joint))
+    cols.append(np.arange(n_free))
+    # hand rows: 3 per knot k >= 1, 4 columns each
+    k = np.arange(1, K)
+    r_hand = n_joint + 3 * k[:, None, None] + np.arange(3)[None, :, None]
+    c_hand = 4 * (k[:, None, None] - 1) + np.arange(4)[None, None, :]
+    rh, ch = np.broadcast_arrays(r_hand, c_hand)
+    rows.append(rh.ravel())
+    cols.append(ch.ravel())
+    r0 = n_joint + 3 * K
+    rd, cd = np.broadcast_arrays(
+        r0 + np.arange(3 * n_dots).reshape(n_dots, 3)[:, :, None],
+        4 * (K - 2) + np.arange(4)[None, None, :],
+    )
+    rows.append(rd.ravel())
+    cols.append(cd.ravel())
+    r1 = r0 + 3 * n_dots
+    # smoothness rows: (x_{k+1} - x_k), k = 0..K-2; x_0 fixed
+    i = np.arange(4 * (K - 1))
+    rows.append(r1 + i)
+    cols.append(i)
+    rows.append(r1 + i[4:])
+    cols.append(i[:-4])
+    row, col = np.concatenate(rows), np.concatenate(cols)
+    shape = (r1 + 4 * (K - 1), n_free)
+
+    def jacobian(z: np.ndarray) -> scipy.sparse.csr_matrix:
+        _, _, J = evaluate(z)
+        data = [
+            np.tile(sj, K - 1),
+            (sh[None, :, None] * J[1:]).ravel(),
+            (sd[:, :, None] * J[-1][None]).ravel(),
+            np.full(4 * (K - 1), ss),
+            np.full(4 * (K - 2), -ss),
+        ]
+        return scipy.sparse.csr_matrix((np.concatenate(data), (row, col)), shape=shape)
+
+    return residual, jacobian
+
+
+def scipy_least_squares(
+    program: ReproductionProgram, X0: np.ndarray, *, tolerance: float, max_time_s: float
+) -> RawSolution:
+    """``scipy.optimize.least_squares`` (dogbox) on the surrogate; bounds only."""
+    residual, jacobian = _residuals_and_jacobian(program)
+    lower, upper = program.lower[1:].ravel(), program.upper[1:].ravel()
+    margin = 1e-6 * (upper - lower)
+    z0 = np.clip(X0[1:].ravel(), lower + margin, upper - margin)
+    result = scipy.optimize.least_squares(
+        residual,
+        z0,
+        jac=jacobian,
+        bounds=(lower, upper),
+        method="dogbox",
+        ftol=tolerance,
+        xtol=1e-10,
+        gtol=1e-10,
+        tr_solver="lsmr",
+        max_nfev=1000,
+    )
+    X = np.vstack([program.rest_posture, result.x.reshape(-1, 4)])
+    return RawSolution(X, bool(result.success), result.message, int(result.nfev))
+
+
+# -- Drake NLP solvers -----------------------------------------------------------------
+def _drake_solver(name: str, tolerance: float, max_time_s: float) -> tuple[object, SolverOptions]:
+    options = SolverOptions()
+    if name == "snopt":
+        solver = SnoptSolver()
+        for key, value in (
+            ("Major optimality tolerance", tolerance),
+            ("Major feasibility tolerance", 1e-7),
+            ("Time limit", max_time_s),
+        ):
+            options.SetOption(solver.solver_id(), key, value)
+    elif name == "ipopt":
+        solver = IpoptSolver()
+        for key, value in (("tol", tolerance), ("max_cpu_time", max_time_s), ("print_level", 0)):
+            options.SetOption(solver.solver_id(), key, value)
+    else:
+        solver = NloptSolver()
+        options.SetOption(solver.solver_id(), NloptSolver.AlgorithmName(), "LD_SLSQP")
+        options.SetOption(solver.solver_id(), NloptSolver.MaxTimeName(), max_time_s)
+        options.SetOption(solver.solver_id(), NloptSolver.XRelativeToleranceName(), tolerance)
+    return solver, options
+
+
+def _drake_solve(name: str) -> Callable[..., RawSolution]:
+    def solve(
+        program: ReproductionProgram, X0: np.ndarray, *, tolerance: float, max_time_s: float
+    ) -> RawSolution:
+        solver, options = _drake_solver(name, tolerance, max_time_s)
+        if not solver.available() or not solver.enabled():
+            return RawSolution(X0, False, "unavailable", None)
+        guess = program.plant_positions(X0).ravel()  # knot-major = decision-variable order
+        result = solver.Solve(program.prog, guess, options)
+        Q = np.asarray(result.GetSolution(program.q), dtype=float)
+        details = result.get_solver_details()
+        status = result.get_solution_result().name
+        if name == "ipopt":
+            status += f" ({details.ConvertStatusToString()})"
+        elif name == "snopt":
+            status += f" (info {details.info})"
+        else:
+            status += f" (status {details.status})"
+        return RawSolution(program.moving_angles(Q), bool(result.is_success()), status, None)
+
+    return solve
+
+
+SOLVER_FUNCTIONS: dict[str, Callable[..., RawSolution]] = {
+    "gauss_newton": gauss_newton,
+    "snopt": _drake_solve("snopt"),
+    "ipopt": _drake_solve("ipopt"),
+    "nlopt": _drake_solve("nlopt"),
+    "scipy": scipy_least_squares,
+}
+"""Solver name -> function(program, X0 (K, 4), *, tolerance, max_time_s) -> RawSolution."""
+
+
+def _feasible(violations: dict[str, float]) -> bool:
+    return all(violations[key] <= FEASIBILITY_TOLERANCE[key] for key in violations)
+
+
+def solve_program(
+    program: ReproductionProgram,
+    solver: str,
+    initial_guess: np.ndarray,
+    *,
+    tolerance: float = 1e-6,
+    max_time_s: float = 10.0,
+    fallback: tuple[np.ndarray, np.ndarray] | None = None,
+) -> ProgramResult:
+    """Solve a built program with one named solver, scored by the exact eq. 4 cost.
+
+    Parameters
+    ----------
+    program : ReproductionProgram
+    solver : str
+        One of ``scenario.SOLVER_NAMES``.
+    initial_guess : array, shape (K, 4)
+        The moving arm's anatomical knots, radians.
+    tolerance : float
+        Relative tolerance handed to the solver.
+    max_time_s : float
+        Time cap handed to the solver, seconds.
+    fallback : (joint_angles (T, 4), hand_path (T, 3)), optional
+        The dense warm start to return instead when it is better on exact
+        J_tot; by default the densified initial guess.
+
+    Returns
+    -------
+    ProgramResult
+        ``success`` is False when the solver failed, returned NaN or broke a
+        constraint; the returned trajectory is then the warm start's.
+    """
+    if solver not in SOLVER_FUNCTIONS:
+        raise SolveError(f"unknown solver {solver!r}", solver=solver, status="unknown solver")
+    X0 = np.asarray(initial_guess, dtype=float)
+    if X0.shape != (program.knots, 4):
+        raise SolveError(
+            f"initial guess of shape {X0.shape}, expected ({program.knots}, 4)",
+            solver=solver,
+            status="bad initial guess",
+        )
+    start = time.perf_counter()
+    try:
+        raw = SOLVER_FUNCTIONS[solver](program, X0, tolerance=tolerance, max_time_s=max_time_s)
+    except RuntimeError as error:  # a solver that throws is a failed attempt, not a crash
+        raw = RawSolution(X0, False, f"error: {str(error).splitlines()[0]}", None)
+    elapsed = time.perf_counter() - start
+    X = raw.knots
+    finite = bool(np.all(np.isfinite(X)))
+    if not finite:
+        X = X0
+    Q, H, G, J_tot = exact_cost(program, X)
+    surrogate = surrogate_value(program.terms, X, hand_at_knots(program, X))
+    violations = constraint_violations(program, X)
+    success = raw.success and finite and _feasible(violations)
+    status = raw.status if finite else f"{raw.status} (NaN in solution)"
+    if raw.success and finite and not success:
+        bad = [k for k in violations if violations[k] > FEASIBILITY_TOLERANCE[k]]
+        status += f" (violates {', '.join(bad)})"
+
+    if fallback is None:
+        fallback = exact_cost(program, X0)[:2]
+    wG = goal_costs(program.reference, program.arm, program.reference.time_s, *fallback)
+    wJ = total_cost(program.alpha, wG)
+    use_warm = (not success) or wJ < J_tot
+    if use_warm:
+        Qr, Hr, Gr, Jr = fallback[0], fallback[1], wG, wJ
+        Xr = knots_from_dense(program.reference.time_s, Qr, program.knot_times)
+        Sr = surrogate_value(program.terms, Xr, hand_at_knots(program, Xr))
+    else:
+        Qr, Hr, Gr, Jr, Xr, Sr = Q, H, G, J_tot, X, surrogate
+    return ProgramResult(
+        solver=solver,
+        success=success,
+        status=status,
+        iterations=raw.iterations,
+        time_s=elapsed,
+        joint_angles=Qr,
+        hand_path=Hr,
+        goal_costs=Gr,
+        J_tot=Jr,
+        surrogate=Sr,
+        used_warm_start=use_warm,
+        knot_angles=Xr,
+        solution_J_tot=J_tot,
+        solution_surrogate=surrogate,
+        violations=violations,
+        attempts=((solver, status),),
+    )
+
+
+def reproduce(
+    kinematics,
+    candidate: Candidate,
+    reference: ConditionReference,
+    alpha: np.ndarray,
+    rest_posture: np.ndarray,
+    limits: ArmLimits,
+    warm_start: BaselineResult,
+    settings: SolverSettings,
+    *,
+    solver: str | None = None,
+    with_collision: bool = True,
+) -> ProgramResult:
+    """Reproduce one candidate: build its program, try the solvers in order, keep the best.
+
+    Parameters
+    ----------
+    warm_start : BaselineResult
+        The baseline's reproduction: the initial guess and the floor on J_tot.
+    settings : SolverSettings
+        Knots, solver order, tolerance and time cap.
+    solver : str, optional
+        Try only this solver (still falling back to the warm start).
+
+    Returns
+    -------
+    ProgramResult
+        From the first solver that succeeds (or the last tried); ``attempts``
+        lists every (solver, status); never worse than the warm start on exact J_tot.
+
+    Raises
+    ------
+    InputError
+        The rest posture lies outside the joint limits (an infeasible start).
+    """
+    program = build_program(
+        kinematics,
+        candidate,
+        reference,
+        alpha,
+        rest_posture,
+        limits,
+        knots=settings.knots,
+        with_collision=with_collision,
+    )
+    X0 = np.clip(
+        knots_from_dense(reference.time_s, warm_start.joint_angles, program.knot_times),
+        program.lower,
+        program.upper,
+    )
+    order = (solver,) if solver is not None else tuple(settings.solvers)
+    unknown = [name for name in order if name not in SOLVER_NAMES]
+    if unknown:
+        raise SolveError(f"unknown solver {unknown[0]!r}", solver=unknown[0], status="unknown")
+    attempts: list[tuple[str, str]] = []
+    result = None
+    for name in order:
+        result = solve_program(
+            program,
+            name,
+            X0,
+            tolerance=settings.tolerance,
+            max_time_s=settings.max_time_s,
+            fallback=(warm_start.joint_angles, warm_start.hand_path),
+        )
+        attempts.append((name, result.status))
+        if result.success:
+            break
+    assert result is not None  # order is non-empty (SolverSettings is validated)
+    return _with_attempts(result, tuple(attempts))
+
+
+def _with_attempts(result: ProgramResult, attempts: tuple) -> ProgramResult:
+    return replace(result, attempts=attempts)

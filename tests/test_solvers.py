@@ -1,0 +1,125 @@
+"""Solving the reproduction program: constraint satisfaction, agreement, fallback."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drake_imit.baseline import ArmLimits
+from drake_imit.bench import baseline_of, synthetic_case
+from drake_imit.errors import SolveError
+from drake_imit.program import build_program, knots_from_dense
+from drake_imit.scenario import SolverSettings
+from drake_imit.solvers import (
+    FEASIBILITY_TOLERANCE,
+    SOLVER_FUNCTIONS,
+    RawSolution,
+    reproduce,
+    solve_program,
+)
+
+KNOTS = 15
+
+
+@pytest.fixture(scope="module")
+def case():
+    return synthetic_case()
+
+
+@pytest.fixture(scope="module")
+def left(case):
+    """(program, warm-start knots, baseline) of the reachable mirror candidate."""
+    candidate = case.candidates[0]
+    limits = ArmLimits(*case.kinematics.joint_limits(candidate.arm))
+    program = build_program(
+        case.kinematics,
+        candidate,
+        case.reference,
+        case.alpha,
+        case.rest_posture,
+        limits,
+        knots=KNOTS,
+    )
+    baseline = baseline_of(case, candidate)
+    warm = np.clip(
+        knots_from_dense(case.reference.time_s, baseline.joint_angles, program.knot_times),
+        program.lower,
+        program.upper,
+    )
+    return program, warm, baseline
+
+
+def test_gauss_newton_satisfies_every_constraint_and_beats_the_baseline(left, case):
+    program, warm, baseline = left
+    result = solve_program(
+        program, "gauss_newton", warm, fallback=(baseline.joint_angles, baseline.hand_path)
+    )
+    assert result.success, result.status
+    for key, value in result.violations.items():
+        assert value <= FEASIBILITY_TOLERANCE[key], key
+    assert result.J_tot <= baseline.J_tot
+    assert not result.used_warm_start
+    dot = case.reference.dot_positions[0]
+    assert np.linalg.norm(result.hand_path[-1] - dot) < 0.01
+
+
+def test_gauss_newton_and_scipy_agree_on_the_surrogate(left):
+    program, warm, _ = left
+    gn = solve_program(program, "gauss_newton", warm)
+    sp = solve_program(program, "scipy", warm)
+    # scipy enforces bounds only; on this case no other constraint is active but
+    # the table by a few micrometres, so the optima agree closely.
+    assert gn.solution_surrogate == pytest.approx(sp.solution_surrogate, rel=1e-3)
+
+
+def test_a_failing_solver_falls_back_to_the_next(case, monkeypatch):
+    def broken(program, X0, *, tolerance, max_time_s):
+        return RawSolution(np.full_like(X0, np.nan), True, "forced NaN", 1)
+
+    monkeypatch.setitem(SOLVER_FUNCTIONS, "snopt", broken)
+    candidate = case.candidates[0]
+    limits = ArmLimits(*case.kinematics.joint_limits(candidate.arm))
+    baseline = baseline_of(case, candidate)
+    settings = SolverSettings(
+        knots=KNOTS, solvers=("snopt", "gauss_newton"), tolerance=1e-6, max_time_s=5.0
+    )
+    result = reproduce(
+        case.kinematics,
+        candidate,
+        case.reference,
+        case.alpha,
+        case.rest_posture,
+        limits,
+        baseline,
+        settings,
+    )
+    assert [a[0] for a in result.attempts] == ["snopt", "gauss_newton"]
+    assert "NaN" in result.attempts[0][1]
+    assert result.solver == "gauss_newton" and result.success
+    assert result.J_tot <= baseline.J_tot
+
+
+def test_result_is_never_worse_than_the_warm_start(case):
+    candidate = case.candidates[1]  # the crossing arm, which cannot reach the dot
+    limits = ArmLimits(*case.kinematics.joint_limits(candidate.arm))
+    baseline = baseline_of(case, candidate)
+    settings = SolverSettings(knots=KNOTS, solvers=("scipy",), tolerance=1e-6, max_time_s=5.0)
+    result = reproduce(
+        case.kinematics,
+        candidate,
+        case.reference,
+        case.alpha,
+        case.rest_posture,
+        limits,
+        baseline,
+        settings,
+    )
+    assert result.J_tot <= baseline.J_tot + 1e-12
+    if result.used_warm_start:
+        np.testing.assert_array_equal(result.joint_angles, baseline.joint_angles)
+
+
+def test_unknown_solver_is_a_solve_error(left):
+    program, warm, _ = left
+    with pytest.raises(SolveError):
+        solve_program(program, "simplex", warm)
