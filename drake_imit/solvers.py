@@ -130,6 +130,19 @@ class ProgramResult:
     violations: dict = field(default_factory=dict)
     attempts: tuple = ()
 
+    def as_dict(self) -> dict:
+        """The ``program`` entry of ``results.json`` (DESIGN.md keys first)."""
+        return {
+            "solver": self.solver,
+            "success": bool(self.success),
+            "status": self.status,
+            "time_s": float(self.time_s),
+            "iterations": self.iterations,
+            "used_warm_start": bool(self.used_warm_start),
+            "solution_J_tot": float(self.solution_J_tot),
+            "attempts": [{"solver": name, "status": status} for name, status in self.attempts],
+        }
+
 
 @dataclass(frozen=True)
 class RawSolution:
