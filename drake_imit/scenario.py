@@ -111,6 +111,9 @@ class DemonstrationSettings:
         nominal reach, radians (the elbow and humeral rotation vary most).
     hold_s : float
         Time the hand rests at the end point after the reach, seconds.
+    start_posture_spread : tuple of 4 float
+        Standard deviation of each anatomical joint angle of the start posture
+        around the rest posture, radians.
     """
 
     per_condition: int
@@ -120,6 +123,7 @@ class DemonstrationSettings:
     end_point_spread_m: float
     posture_spread: tuple[float, float, float, float]
     hold_s: float
+    start_posture_spread: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -141,7 +145,9 @@ class Ramp:
     """Limits of the ramp f (Section III) for joint angles (rad) and positions (m).
 
     ``sigma_min`` is the sensor accuracy. A ``None`` ``sigma_max`` means: calibrate
-    it from ``calibration_duration_s`` of random arm motion, as the paper does.
+    it from ``calibration_duration_s`` of random arm motion, as the paper does,
+    with the hand kept "around the set-up": within the box of the rest hands and
+    the dots grown by ``calibration_margin`` times the arm's reach.
     """
 
     joint_sigma_min: float
@@ -149,6 +155,7 @@ class Ramp:
     position_sigma_min_m: float
     position_sigma_max_m: float | None
     calibration_duration_s: float
+    calibration_margin: float = 0.25
 
 
 @dataclass(frozen=True)
@@ -492,6 +499,12 @@ def _demonstrations(section: _Section) -> tuple[DemonstrationSettings, tuple[Con
             )
         ),
         hold_s=section.number("hold_s", 0.4, low=0.0, high=10.0),
+        start_posture_spread=tuple(  # type: ignore[arg-type]
+            math.radians(v)
+            for v in section.vector(
+                "start_posture_spread_deg", 4, [0.0, 0.0, 0.0, 0.0], low=0.0, high=90.0
+            )
+        ),
     )
     arms = section.choice_list("arms", ["left", "right"], ARMS)
     gestures = section.choice_list("gestures", list(GESTURES), GESTURES)
@@ -514,6 +527,7 @@ def _ramp(section: _Section, sensors: Sensors) -> Ramp:
     position_min = section.number("position_sigma_min_m", sensors.vision_noise_m, low=0.0, high=1.0)
     position_max = section._get("position_sigma_max_m", "calibrate")
     duration = section.number("calibration_duration_s", 60.0, low=1.0, high=3600.0)
+    margin = section.number("calibration_margin", 0.25, low=0.0, high=2.0)
     section.done()
 
     def limit(key: str, value: Any, low: float, to_si: float) -> float | None:
@@ -530,6 +544,7 @@ def _ramp(section: _Section, sensors: Sensors) -> Ramp:
         position_sigma_min_m=position_min,
         position_sigma_max_m=position_max_m,
         calibration_duration_s=duration,
+        calibration_margin=margin,
     )
 
 

@@ -102,8 +102,12 @@ def test_reach_starts_at_rest_and_ends_on_the_target_dot(
 ) -> None:
     rest = np.asarray(scenario.demonstrator.rest_posture)
     tolerance = 4 * scenario.demonstrations.end_point_spread_m * np.sqrt(2) + 1e-3
+    start_spread = np.asarray(scenario.demonstrations.start_posture_spread)
     for demo in clean:
-        np.testing.assert_array_equal(demo.joint_angles[0], np.stack([rest, rest]))
+        idle = 1 - demo.arm_index
+        np.testing.assert_array_equal(demo.joint_angles[0, idle], rest)
+        start = demo.joint_angles[0, demo.arm_index]
+        assert np.all(np.abs(start - rest) <= 4 * start_spread + 1e-12), demo.condition_id
         dot = np.asarray(target_dot(scenario, human, demo.arm, demo.gesture).position_m)
         end = demo.hand_positions[-1, demo.arm_index]
         assert np.linalg.norm(end - dot) < tolerance, demo.condition_id

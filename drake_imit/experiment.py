@@ -1,0 +1,328 @@
+"""The Bekkering experiment, end to end: the one place that knows the order of the stages.
+
+Read :func:`run_experiment` top to bottom to follow the demonstrations from
+file (or synthesis) to the robot's chosen, simulated motion:
+
+1. models          the robot and the demonstrator as Drake plants (``robot_model``)
+2. demonstrations  synthetic (``demonstrations``) or recorded (``recordings``)
+3. calibration     ramp limits from a minute of random motion (``condition_model``)
+4. encoding        HMMs, generalisation and weights per condition (``condition_model``)
+5. candidates      per robot arm, mirrored and rescaled (``candidates``)
+6. baseline        pseudo-inverse IK + gamma descent (``baseline``)
+7. program         the Drake MathematicalProgram, warm-started (``program``/``solvers``)
+8. choice          lowest exact J_tot per preference setting (``cost``)
+9. simulation      the chosen motion on a simulated HOAP-2 (``simulation``)
+
+``report`` turns the outcome into ``results.json`` and the tables.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drake_imit.baseline import ArmLimits, BaselineResult, Rollouts, reproduce_baseline
+from drake_imit.candidates import Candidate
+from drake_imit.condition_model import (
+    EncodedCondition,
+    calibrate_ramps,
+    encode_condition,
+    robot_reference,
+)
+from drake_imit.cost import ConditionReference
+from drake_imit.scenario import ARMS, Scenario
+
+
+@dataclass
+class Timings:
+    """Wall time per stage, seconds, in the order the stages ran."""
+
+    stages: dict[str, float] = field(default_factory=dict)
+    start: float = field(default_factory=time.perf_counter)
+
+    @contextmanager
+    def stage(self, name: str) -> Iterator[None]:
+        begin = time.perf_counter()
+        try:
+            yield
+        finally:
+            self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - begin
+
+    def as_dict(self) -> dict[str, float]:
+        return {"total": time.perf_counter() - self.start, **self.stages}
+
+
+@dataclass(frozen=True, eq=False)
+class CandidateOutcome:
+    """One candidate's reproduction under one preference setting.
+
+    ``joint_angles`` (T, 4) and ``hand_path`` (T, 3) are the reproduction the
+    choice is based on (the program's, or the baseline's if it was better).
+    """
+
+    candidate: Candidate
+    baseline: BaselineResult
+    program: Any  # solvers.ProgramResult
+    goal_costs: np.ndarray
+    J_tot: float
+    joint_angles: np.ndarray
+    hand_path: np.ndarray
+
+
+@dataclass(frozen=True, eq=False)
+class PreferenceOutcome:
+    """The candidates of one condition under one goal preference, and the choice."""
+
+    name: str
+    alpha: np.ndarray
+    candidates: tuple[CandidateOutcome, ...]
+    chosen: int
+    simulation: Any = None  # simulation.SimulationCheck
+
+
+@dataclass(frozen=True, eq=False)
+class ConditionOutcome:
+    """Everything computed for one demonstrated condition."""
+
+    encoded: EncodedCondition
+    reference: ConditionReference
+    preferences: dict[str, PreferenceOutcome]
+
+
+@dataclass(frozen=True, eq=False)
+class Experiment:
+    """The outcome of :func:`run_experiment`; ``results`` is the ``results.json`` dict."""
+
+    scenario: Scenario
+    conditions: tuple[ConditionOutcome, ...]
+    results: dict[str, Any]
+
+
+Progress = Callable[[str], None]
+
+
+def _quiet(_: str) -> None:
+    pass
+
+
+def run_experiment(
+    scenario: Scenario,
+    *,
+    demonstrations: Sequence[Any] | None = None,
+    solver: str | None = None,
+    preferences: Sequence[str] | None = None,
+    simulate: bool = True,
+    progress: Progress = _quiet,
+) -> Experiment:
+    """Run the whole experiment on one scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    demonstrations : sequence of Demonstration, optional
+        Recorded demonstrations; synthesised from the scenario when ``None``.
+    solver : str, optional
+        Try this solver first (default: the scenario's order).
+    preferences : sequence of str, optional
+        Names of the goal-preference settings to run (default: all).
+    simulate : bool
+        Check each chosen reproduction in a Drake simulation.
+    progress : callable
+        Receives one line per step of long work.
+    """
+    from drake_imit.demonstrations import synthesise_demonstrations
+    from drake_imit.robot_model import ArmKinematics
+    from drake_imit.simulation import simulate_reproduction
+    from drake_imit.solvers import reproduce
+
+    timings = Timings()
+    settings = [(name, np.asarray(scenario.preference(name))) for name in
+                (preferences or [n for n, _ in scenario.preferences])]  # fmt: skip
+
+    with timings.stage("models"):
+        robot = scenario.robot
+        kinematics = ArmKinematics(
+            robot.model, base_position_m=robot.base_position_m, base_yaw_rad=robot.base_yaw
+        )
+        rest = np.asarray(robot.rest_posture)
+        limits = {arm: ArmLimits(*kinematics.joint_limits(arm)) for arm in ARMS}
+        rest_hand = {arm: kinematics.hand_position(arm, rest).copy() for arm in ARMS}
+
+    with timings.stage("demonstrations"):
+        if demonstrations is None:
+            progress("synthesising demonstrations")
+            demonstrations = synthesise_demonstrations(scenario)
+        demonstrations = tuple(demonstrations)
+
+    with timings.stage("calibration"):
+        human_ramps = calibrate_ramps(scenario, "demonstrator")
+        robot_ramps = calibrate_ramps(scenario, "robot")
+
+    outcomes = []
+    for condition in scenario.conditions:
+        progress(f"{condition.id}: encoding")
+        with timings.stage("encoding"):
+            encoded = encode_condition(condition, demonstrations, scenario, human_ramps)
+        with timings.stage("candidates"):
+            reference, candidates = robot_reference(encoded, rest_hand, rest, robot_ramps)
+
+        rollouts = [
+            Rollouts(kinematics, candidate, reference, rest, limits[candidate.arm])
+            for candidate in candidates
+        ]
+        per_preference = {}
+        for name, alpha in settings:
+            results = []
+            for candidate, candidate_rollouts in zip(candidates, rollouts, strict=True):
+                with timings.stage("baseline"):
+                    base = reproduce_baseline(candidate_rollouts, alpha)
+                with timings.stage("program"):
+                    program = reproduce(
+                        kinematics,
+                        candidate,
+                        reference,
+                        alpha,
+                        rest,
+                        limits[candidate.arm],
+                        base,
+                        scenario.solver,
+                        solver=solver,
+                    )
+                results.append(
+                    CandidateOutcome(
+                        candidate=candidate,
+                        baseline=base,
+                        program=program,
+                        goal_costs=np.asarray(program.goal_costs),
+                        J_tot=float(program.J_tot),
+                        joint_angles=program.joint_angles,
+                        hand_path=program.hand_path,
+                    )
+                )
+            with timings.stage("choice"):
+                chosen = int(np.argmin([r.J_tot for r in results]))
+            check = None
+            if simulate:
+                progress(
+                    f"{condition.id}: {name}: simulating the {results[chosen].candidate.arm} arm"
+                )
+                with timings.stage("simulation"):
+                    best = results[chosen]
+                    dot = best.candidate.target_m if condition.dots else None
+                    check, _ = simulate_reproduction(
+                        scenario, best.candidate.arm, reference.time_s, best.joint_angles,
+                        target_dot_m=dot,
+                    )  # fmt: skip
+            per_preference[name] = PreferenceOutcome(
+                name=name, alpha=alpha, candidates=tuple(results), chosen=chosen, simulation=check
+            )
+        outcomes.append(
+            ConditionOutcome(encoded=encoded, reference=reference, preferences=per_preference)
+        )
+
+    results = results_dict(scenario, outcomes, timings.as_dict())
+    return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
+
+
+def results_dict(
+    scenario: Scenario, outcomes: Sequence[ConditionOutcome], timings: dict[str, float]
+) -> dict[str, Any]:
+    """The ``results.json`` contract of ``DESIGN.md``."""
+    import pydrake
+
+    conditions = []
+    for outcome in outcomes:
+        condition = outcome.encoded.condition
+        preferences = {}
+        for name, pref in outcome.preferences.items():
+            candidates = []
+            for r in pref.candidates:
+                program = r.program
+                candidates.append(
+                    {
+                        "arm": r.candidate.arm,
+                        "gesture": r.candidate.gesture,
+                        "goal_costs": [float(g) for g in r.goal_costs],
+                        "J_tot": r.J_tot,
+                        "baseline": {
+                            "J_tot": r.baseline.J_tot,
+                            "gamma": r.baseline.gamma,
+                            "time_s": r.baseline.time_s,
+                        },
+                        "program": program.as_dict(),
+                        "final_hand_m": [float(v) for v in r.hand_path[-1]],
+                    }
+                )
+            chosen = pref.candidates[pref.chosen].candidate
+            preferences[name] = {
+                "alpha": [float(a) for a in pref.alpha],
+                "candidates": candidates,
+                "chosen": {"arm": chosen.arm, "gesture": chosen.gesture},
+                "simulation": pref.simulation.as_dict() if pref.simulation is not None else None,
+            }
+        conditions.append(
+            {
+                "id": condition.id,
+                "demonstrated_arm": condition.arm,
+                "gesture": condition.gesture,
+                "dots": condition.dots,
+                "weights": outcome.encoded.weights.as_dict(),
+                "preferences": preferences,
+            }
+        )
+    return {
+        "scenario": scenario.name,
+        "scenario_file": str(scenario.source) if scenario.source else None,
+        "seed": scenario.seed,
+        "drake_version": getattr(pydrake, "__version__", "unknown"),
+        "timings_s": timings,
+        "conditions": conditions,
+    }
+
+
+def run_experiment_command(
+    scenario_path: str | Path | None,
+    *,
+    demos: Path | None,
+    out: Path,
+    solver: str | None,
+    preferences: Sequence[str] | None,
+    quiet: bool,
+) -> int:
+    """``drake-imit experiment``: run, print the summary, write the outputs atomically."""
+    import sys
+
+    from drake_imit import atomic_io, report
+    from drake_imit.scenario import load_scenario
+
+    scenario = load_scenario(scenario_path)
+    for name in preferences or ():
+        scenario.preference(name)  # bad names fail before any work
+    out = atomic_io.ensure_writable_dir(out)
+    demonstrations = None
+    if demos is not None:
+        from drake_imit.recordings import load_demonstrations
+
+        demonstrations = load_demonstrations(demos)
+
+    def progress(line: str) -> None:
+        if not quiet:
+            print(f"  {line}", file=sys.stderr, flush=True)
+
+    experiment = run_experiment(
+        scenario,
+        demonstrations=demonstrations,
+        solver=solver,
+        preferences=preferences,
+        progress=progress,
+    )
+    report.write_outputs(experiment, out)
+    print(report.summary_text(experiment.results))
+    print(f"\nwrote {out}/results.json")
+    return 0

@@ -1,0 +1,208 @@
+"""The report stage: ``results.json``, Table I and Table II, written atomically.
+
+``results.json`` follows the contract of ``DESIGN.md``; the tables put the
+computed numbers beside the paper's (Table I) or its stated outcome (Table II,
+whose numbers did not survive the paper's text extraction).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drake_imit import atomic_io
+
+PAPER_TABLE_I = {
+    "joint": (0.96, 0.98, 0.88, 0.73),
+    "hand": (0.89, 0.93, 0.82),
+    "dot": (1.00,) * 6,
+    "laterality": (1.00,),
+}
+"""Table I of the paper: mean weights with the dots present."""
+
+TABLE_I_ROWS = (
+    ("joint", ("w1_1 shoulder flexion", "w1_2 shoulder abduction", "w1_3 humeral rotation",
+               "w1_4 elbow flexion")),
+    ("hand", ("w2_1 hand x", "w2_2 hand y", "w2_3 hand z")),
+    ("dot", ("w3_11 dot 1 x", "w3_12 dot 1 y", "w3_13 dot 1 z",
+             "w3_21 dot 2 x", "w3_22 dot 2 y", "w3_23 dot 2 z")),
+    ("laterality", ("w4 laterality",)),
+)  # fmt: skip
+
+PAPER_TABLE_II_CONDITION = "right-contralateral"
+"""Table II of the paper: a right-arm contralateral demonstration."""
+
+
+def _flat_weights(weights: Mapping[str, Any], kind: str) -> list[float]:
+    value = weights[kind]
+    return [float(v) for v in np.ravel(value)]
+
+
+def mean_weights(conditions: Sequence[Mapping[str, Any]], dots: bool) -> dict[str, list[float]]:
+    """Mean of each weight over the conditions with (or without) dots."""
+    chosen = [c for c in conditions if c["dots"] == dots]
+    if not chosen:
+        return {}
+    return {
+        kind: list(np.mean([_flat_weights(c["weights"], kind) for c in chosen], axis=0))
+        for kind, _ in TABLE_I_ROWS
+    }
+
+
+def table1_markdown(results: Mapping[str, Any]) -> str:
+    """Table I: mean weights with and without dots, beside the paper's values."""
+    with_dots = mean_weights(results["conditions"], True)
+    without = mean_weights(results["conditions"], False)
+    lines = [
+        "# Table I: weights of the cost function",
+        "",
+        f"Scenario `{results['scenario']}`, seed {results['seed']}: the mean over the "
+        "demonstrated conditions of each weight w (eq. 3), from the HMM spreads.",
+        "",
+        "| variable | paper (dots) | ours, dots | ours, no dots |",
+        "|---|---|---|---|",
+    ]
+    for kind, names in TABLE_I_ROWS:
+        for i, name in enumerate(names):
+            paper = PAPER_TABLE_I[kind][i]
+            ours = f"{with_dots[kind][i]:.2f}" if with_dots else "-"
+            ours_no = f"{without[kind][i]:.2f}" if without else "-"
+            lines.append(f"| {name} | {paper:.2f} | {ours} | {ours_no} |")
+    return "\n".join(lines) + "\n"
+
+
+def table2_rows(results: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """One row per condition, preference and candidate: J_tot, goal costs, chosen or not."""
+    rows = []
+    for condition in results["conditions"]:
+        for name, pref in condition["preferences"].items():
+            chosen = pref["chosen"]
+            for cand in pref["candidates"]:
+                rows.append(
+                    {
+                        "condition": condition["id"],
+                        "preference": name,
+                        "arm": cand["arm"],
+                        "gesture": cand["gesture"],
+                        "J_tot": cand["J_tot"],
+                        "G1": cand["goal_costs"][0],
+                        "G2": cand["goal_costs"][1],
+                        "G3": cand["goal_costs"][2],
+                        "G4": cand["goal_costs"][3],
+                        "baseline_J_tot": cand["baseline"]["J_tot"],
+                        "chosen": cand["arm"] == chosen["arm"],
+                    }
+                )
+    return rows
+
+
+def table2_csv(results: Mapping[str, Any]) -> str:
+    """Table II for every condition, as CSV."""
+    rows = table2_rows(results)
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else ["condition"])
+    writer.writeheader()
+    for row in rows:
+        writer.writerow({k: (f"{v:.6f}" if isinstance(v, float) else v) for k, v in row.items()})
+    return buffer.getvalue()
+
+
+def _candidate_label(cand: Mapping[str, Any]) -> str:
+    return f"{cand['arm']} arm, {cand['gesture']}"
+
+
+def table2_markdown(results: Mapping[str, Any]) -> str:
+    """Table II: J_tot of each candidate per setting, dots and no dots; chosen in bold."""
+    names = list(results["conditions"][0]["preferences"]) if results["conditions"] else []
+    lines = [
+        "# Table II: J_tot of the candidate reproductions",
+        "",
+        "J_tot (eq. 4) of each robot candidate; the chosen one (lowest J_tot) in bold.",
+        "The paper's Table II is the right-arm contralateral demonstration; its outcome:",
+        "no preference -> mirror imitation (left arm, contralateral) with and without dots;",
+        "goal-directed -> the closest hand (right arm, ipsilateral) with dots, mirror without.",
+        "",
+    ]
+    by_prefix: dict[str, list[Mapping[str, Any]]] = {}
+    for condition in results["conditions"]:
+        prefix = condition["id"].rsplit("-", 1)[0]
+        by_prefix.setdefault(prefix, []).append(condition)
+    ordered = sorted(by_prefix, key=lambda p: (p != PAPER_TABLE_II_CONDITION, p))
+    for prefix in ordered:
+        header = "| candidate | " + " | ".join(
+            f"{n} ({'dots' if c['dots'] else 'no dots'})" for c in by_prefix[prefix] for n in names
+        )
+        lines += [f"## Demonstration: {prefix}", "", header + " |"]
+        lines.append("|---" * (1 + len(names) * len(by_prefix[prefix])) + "|")
+        first = by_prefix[prefix][0]["preferences"][names[0]]["candidates"]
+        for index, cand in enumerate(first):
+            cells = []
+            for condition in by_prefix[prefix]:
+                for n in names:
+                    pref = condition["preferences"][n]
+                    this = pref["candidates"][index]
+                    text = f"{this['J_tot']:.3f}"
+                    cells.append(f"**{text}**" if this["arm"] == pref["chosen"]["arm"] else text)
+            lines.append(f"| {_candidate_label(cand)} | " + " | ".join(cells) + " |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def summary_text(results: Mapping[str, Any]) -> str:
+    """The short summary the command prints: hand choices and timings."""
+    lines = [f"scenario {results['scenario']} (seed {results['seed']})", ""]
+    names = list(results["conditions"][0]["preferences"]) if results["conditions"] else []
+    width = max((len(c["id"]) for c in results["conditions"]), default=10)
+    lines.append(f"{'demonstration':<{width}}  " + "  ".join(f"{n:<28}" for n in names))
+    for condition in results["conditions"]:
+        cells = []
+        for n in names:
+            pref = condition["preferences"][n]
+            chosen = pref["chosen"]
+            j = min(c["J_tot"] for c in pref["candidates"])
+            cells.append(f"{chosen['arm']:>5} {chosen['gesture']:<13} J={j:.3f}")
+        lines.append(f"{condition['id']:<{width}}  " + "  ".join(f"{c:<28}" for c in cells))
+    timings = results["timings_s"]
+    stages = ", ".join(f"{k} {v:.2f}" for k, v in timings.items() if k != "total")
+    lines += ["", f"time {timings['total']:.2f} s ({stages})"]
+    return "\n".join(lines)
+
+
+def write_tables(results: Mapping[str, Any], out: Path) -> list[Path]:
+    """Write ``results.json``, ``table1.md``, ``table2.md`` and ``table2.csv`` atomically.
+
+    ``results.json`` is written last, so its presence means the set is complete.
+    """
+    out = Path(out)
+    written = [
+        atomic_io.write_text(out / "table1.md", table1_markdown(results)),
+        atomic_io.write_text(out / "table2.md", table2_markdown(results)),
+        atomic_io.write_text(out / "table2.csv", table2_csv(results)),
+    ]
+    written.append(atomic_io.write_json(out / "results.json", results))
+    return written
+
+
+def write_outputs(experiment: Any, out: Path) -> list[Path]:
+    """Write every output of an experiment into ``out``; ``results.json`` last.
+
+    Figures and the replay go first; the stage timings of this report are
+    added to ``results["timings_s"]`` before ``results.json`` is written, so a
+    complete ``results.json`` always describes a complete output folder.
+    """
+    import time
+
+    from drake_imit import figures
+
+    out = Path(out)
+    results = experiment.results
+    begin = time.perf_counter()
+    written = figures.write_figures(experiment, out / "figures")
+    results["timings_s"]["figures"] = time.perf_counter() - begin
+    results["timings_s"]["total"] += results["timings_s"]["figures"]
+    return written + write_tables(results, out)
