@@ -58,6 +58,84 @@ def _cmd_demonstrate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_compare_solvers(args: argparse.Namespace) -> int:
+    from drake_imit.bench import compare_solvers_command
+
+    return compare_solvers_command(args.scenarios or [None], args.out)
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    from drake_imit.bench import bench_command
+
+    return bench_command(args.out)
+
+
+def _experiment_results(scenario: str | None, results_file: Path | None) -> dict:
+    """Results of a run: read from ``results_file``, or computed (without simulation)."""
+    import json
+
+    if results_file is not None:
+        try:
+            return json.loads(results_file.read_text())
+        except (OSError, ValueError) as exc:
+            raise InputError(f"{results_file}: cannot read results ({exc})") from None
+    from drake_imit.experiment import run_experiment
+    from drake_imit.scenario import load_scenario
+
+    return run_experiment(load_scenario(scenario), simulate=False).results
+
+
+def _cmd_preference_map(args: argparse.Namespace) -> int:
+    from drake_imit import atomic_io
+    from drake_imit.preference import (
+        preference_markdown,
+        preference_summary,
+        write_preference_report,
+    )
+
+    out = atomic_io.ensure_writable_dir(args.out)
+    results = _experiment_results(args.scenario, args.results)
+    write_preference_report(results, out)
+    print(preference_markdown(preference_summary(results)))
+    print(f"wrote {out}/preference_map.json")
+    return EXIT_OK
+
+
+def _cmd_learn_preference(args: argparse.Namespace) -> int:
+    from drake_imit import atomic_io
+    from drake_imit.preference import GOAL_NAMES, learn_preference, load_feedback
+
+    labels = load_feedback(args.feedback)
+    learned = learn_preference(labels)
+    alpha = ", ".join(f"{name} {a:.4f}" for name, a in zip(GOAL_NAMES, learned.alpha, strict=True))
+    if learned.feasible:
+        print(f"alpha: {alpha}")
+        print(f"margin: {learned.margin:.6f} (every label is chosen by at least this J_tot gap)")
+    else:
+        names = [labels[i].condition or f"label {i}" for i in learned.conflicting]
+        print("no alpha makes every label the robot's choice; these labels conflict:")
+        for name in names:
+            print(f"  {name}")
+    if args.out is not None:
+        atomic_io.write_json(
+            args.out,
+            {
+                "feasible": learned.feasible,
+                "alpha": [float(a) for a in learned.alpha],
+                "margin": float(learned.margin),
+                "conflicting": [int(i) for i in learned.conflicting],
+                "status": learned.status,
+            },
+        )
+    return EXIT_OK
+
+
+def _cmd_sweep(args: argparse.Namespace) -> int:
+    from drake_imit.sweep import sweep_command
+
+    return sweep_command(args.sweep, args.out, args.scheduler, args.workers)
+
+
 def _add_common_scenario(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "scenario",
@@ -93,6 +171,33 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common_scenario(p)
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.set_defaults(handler=_cmd_demonstrate)
+
+    p = sub.add_parser("compare-solvers", help="every solver on every candidate, cold and warm")
+    p.add_argument("scenarios", nargs="*", help="scenario files (default: bekkering)")
+    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.set_defaults(handler=_cmd_compare_solvers)
+
+    p = sub.add_parser("bench", help="solver time and cost against the number of knots")
+    p.add_argument("--out", type=Path, default=Path("results/bench"), help="output folder")
+    p.set_defaults(handler=_cmd_bench)
+
+    p = sub.add_parser("preference-map", help="where in the alpha simplex each hand is chosen")
+    _add_common_scenario(p)
+    p.add_argument("--results", type=Path, help="use this results.json instead of running")
+    p.add_argument("--out", type=Path, default=Path("results/preference"), help="output folder")
+    p.set_defaults(handler=_cmd_preference_map)
+
+    p = sub.add_parser("learn-preference", help="the alpha that reproduces labelled choices")
+    p.add_argument("feedback", type=Path, help="feedback TOML file (see docs)")
+    p.add_argument("--out", type=Path, help="also write the learned alpha to this JSON file")
+    p.set_defaults(handler=_cmd_learn_preference)
+
+    p = sub.add_parser("sweep", help="many scenarios through the pipeline, on Dask")
+    p.add_argument("sweep", type=Path, help="sweep TOML file")
+    p.add_argument("--out", type=Path, required=True, help="output folder (resumable)")
+    p.add_argument("--scheduler", help="address of an existing Dask scheduler")
+    p.add_argument("--workers", type=int, default=2, help="local workers (default 2)")
+    p.set_defaults(handler=_cmd_sweep)
 
     p = sub.add_parser("kinematics", help="print each arm's reach and rest hand position")
     _add_common_scenario(p)

@@ -36,7 +36,8 @@ from drake_imit.condition_model import (
     robot_reference,
 )
 from drake_imit.cost import ConditionReference
-from drake_imit.scenario import ARMS, Scenario
+from drake_imit.errors import InputError
+from drake_imit.scenario import ARMS, SOLVER_NAMES, Scenario
 
 
 @dataclass
@@ -304,6 +305,8 @@ def run_experiment_command(
     scenario = load_scenario(scenario_path)
     for name in preferences or ():
         scenario.preference(name)  # bad names fail before any work
+    if solver is not None and solver not in SOLVER_NAMES:
+        raise InputError.at(None, "--solver", solver, "one of " + ", ".join(SOLVER_NAMES))
     out = atomic_io.ensure_writable_dir(out)
     demonstrations = None
     if demos is not None:

@@ -777,3 +777,97 @@ def plot_preference_map(
         fig.savefig(buf, format=Path(out).suffix.lstrip(".") or "png", dpi=120)
         write_bytes(out, buf.getvalue())
     return fig
+
+
+# -- reports over an experiment's results --------------------------------------------
+
+
+def labels_from_results(results: Mapping[str, Any], preference: str) -> list[FeedbackLabel]:
+    """The choices one preference setting made in ``results.json``, as feedback labels.
+
+    Learning alpha back from them (:func:`learn_preference`) must find a setting
+    that reproduces every one of those choices.
+    """
+    labels = []
+    for condition in results["conditions"]:
+        pref = condition["preferences"].get(preference)
+        if pref is None:
+            raise InputError.at(None, "preference", preference, "a setting present in results")
+        candidates = pref["candidates"]
+        chosen = [c["arm"] for c in candidates].index(pref["chosen"]["arm"])
+        labels.append(
+            FeedbackLabel(
+                goal_costs=np.array([c["goal_costs"] for c in candidates], dtype=float),
+                chosen=chosen,
+                condition=condition["id"],
+                arms=tuple(c["arm"] for c in candidates),
+            )
+        )
+    return labels
+
+
+def preference_summary(results: Mapping[str, Any]) -> dict[str, Any]:
+    """Per condition: each setting's choice, its J_tot gap and its flip margin.
+
+    Returns the plain dict written as ``preference_map.json``.
+    """
+    summary: dict[str, Any] = {"scenario": results.get("scenario"), "conditions": []}
+    for condition in results["conditions"]:
+        entry: dict[str, Any] = {"id": condition["id"], "settings": {}}
+        for name, pref in condition["preferences"].items():
+            costs = np.array([c["goal_costs"] for c in pref["candidates"]], dtype=float)
+            margin = flip_margin(costs, np.asarray(pref["alpha"], dtype=float))
+            entry["settings"][name] = {
+                "alpha": pref["alpha"],
+                "chosen": pref["candidates"][margin.chosen]["arm"],
+                "J_tot_gap": margin.jtot_gap,
+                "flip_margin": margin.distance,
+                "nearest_flip_alpha": (
+                    None if margin.nearest is None else [float(a) for a in margin.nearest]
+                ),
+            }
+            entry["goal_costs"] = costs.tolist()
+            entry["candidates"] = [f"{c['arm']} {c['gesture']}" for c in pref["candidates"]]
+        summary["conditions"].append(entry)
+    return summary
+
+
+def preference_markdown(summary: Mapping[str, Any]) -> str:
+    """The margins table: how far each paper setting lies from a change of hand."""
+    lines = [
+        "# Goal-preference map: margins to a change of hand",
+        "",
+        "Distance in the alpha simplex from each setting to the nearest alpha where the",
+        "choice flips (exact, from the stored goal costs), and the J_tot gap to the runner-up.",
+        "",
+        "| condition | setting | chosen | J_tot gap | flip margin |",
+        "|---|---|---|---|---|",
+    ]
+    for condition in summary["conditions"]:
+        for name, s in condition["settings"].items():
+            lines.append(
+                f"| {condition['id']} | {name} | {s['chosen']} | {s['J_tot_gap']:.4f} "
+                f"| {s['flip_margin']:.4f} |"
+            )
+    return "\n".join(lines) + "\n"
+
+
+def write_preference_report(results: Mapping[str, Any], out: str | Path) -> list[Path]:
+    """Write ``preference_map.json``, ``preference_map.md`` and one PNG per condition."""
+    from drake_imit import atomic_io
+
+    out = Path(out)
+    summary = preference_summary(results)
+    written = []
+    for condition in summary["conditions"]:
+        settings = {n: np.asarray(s["alpha"]) for n, s in condition["settings"].items()}
+        plot_preference_map(
+            np.asarray(condition["goal_costs"]),
+            condition["candidates"],
+            settings=settings,
+            out=out / f"preference_map_{condition['id']}.png",
+        )
+        written.append(out / f"preference_map_{condition['id']}.png")
+    written.append(atomic_io.write_text(out / "preference_map.md", preference_markdown(summary)))
+    written.append(atomic_io.write_json(out / "preference_map.json", summary))
+    return written

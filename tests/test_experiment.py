@@ -1,0 +1,177 @@
+"""The paper's result, from a real run of ``drake-imit experiment`` (issue 5).
+
+One run of the default scenario (and one of the close-dots variant) per test
+session; the tests read its ``results.json`` like any outside script would.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_imit.cli import main
+
+pytestmark = pytest.mark.slow
+
+
+def run_cli(*args: str) -> int:
+    return main(list(args))
+
+
+@pytest.fixture(scope="session")
+def default_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("bekkering")
+    assert run_cli("experiment", "--out", str(out), "--quiet") == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def results(default_run: Path) -> dict:
+    return json.loads((default_run / "results.json").read_text())
+
+
+@pytest.fixture(scope="session")
+def close_results(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    out = tmp_path_factory.mktemp("dots_close")
+    code = run_cli(
+        "experiment", "dots_close", "--out", str(out), "--quiet", "--preference", "goal_directed"
+    )
+    assert code == 0
+    return json.loads((out / "results.json").read_text())
+
+
+def chosen(results: dict, condition_id: str, preference: str) -> tuple[str, str]:
+    for condition in results["conditions"]:
+        if condition["id"] == condition_id:
+            choice = condition["preferences"][preference]["chosen"]
+            return choice["arm"], choice["gesture"]
+    raise AssertionError(f"no condition {condition_id}")
+
+
+MIRROR = {"right": "left", "left": "right"}
+
+
+@pytest.mark.parametrize("arm", ["right", "left"])
+def test_contralateral_demonstration_is_imitated_like_bekkerings_children(
+    results: dict, arm: str
+) -> None:
+    mirror = MIRROR[arm]
+    # No preference: mirror imitation, with and without dots.
+    assert chosen(results, f"{arm}-contralateral-dots", "no_preference") == (
+        mirror,
+        "contralateral",
+    )
+    assert chosen(results, f"{arm}-contralateral-nodots", "no_preference") == (
+        mirror,
+        "contralateral",
+    )
+    # Goal-directed: with dots, the closest hand reaches the dot; without, mirror imitation.
+    assert chosen(results, f"{arm}-contralateral-dots", "goal_directed") == (arm, "ipsilateral")
+    assert chosen(results, f"{arm}-contralateral-nodots", "goal_directed") == (
+        mirror,
+        "contralateral",
+    )
+
+
+@pytest.mark.parametrize("arm", ["right", "left"])
+@pytest.mark.parametrize("dots", ["dots", "nodots"])
+@pytest.mark.parametrize("preference", ["no_preference", "goal_directed"])
+def test_ipsilateral_demonstrations_are_imitated_in_mirror_fashion(
+    results: dict, arm: str, dots: str, preference: str
+) -> None:
+    assert chosen(results, f"{arm}-ipsilateral-{dots}", preference) == (MIRROR[arm], "ipsilateral")
+
+
+def test_choice_follows_reachability_not_a_rule(close_results: dict) -> None:
+    # With the dots near the mid-line the crossing arm can touch the far dot,
+    # so mirror imitation wins under the goal-directed setting too.
+    for arm in ("right", "left"):
+        assert chosen(close_results, f"{arm}-contralateral-dots", "goal_directed") == (
+            MIRROR[arm],
+            "contralateral",
+        )
+
+
+def test_j_tot_is_linear_in_alpha_and_goal_costs_lie_in_the_unit_interval(results: dict) -> None:
+    for condition in results["conditions"]:
+        for pref in condition["preferences"].values():
+            alpha = np.array(pref["alpha"])
+            for cand in pref["candidates"]:
+                G = np.array(cand["goal_costs"])
+                assert np.all((G >= 0.0) & (G <= 1.0))
+                assert cand["J_tot"] == pytest.approx(float(alpha @ G), abs=1e-12)
+
+
+def test_chosen_candidate_has_the_lowest_j_tot(results: dict) -> None:
+    for condition in results["conditions"]:
+        for pref in condition["preferences"].values():
+            best = min(pref["candidates"], key=lambda c: c["J_tot"])
+            assert best["arm"] == pref["chosen"]["arm"]
+
+
+def test_baseline_gamma_stays_in_range_and_program_never_loses_to_it(results: dict) -> None:
+    for condition in results["conditions"]:
+        for pref in condition["preferences"].values():
+            for cand in pref["candidates"]:
+                assert 0.0 <= cand["baseline"]["gamma"] <= 1.0
+                assert cand["J_tot"] <= cand["baseline"]["J_tot"] + 1e-12
+
+
+def test_table_one_weights_match_the_paper_within_tolerance(results: dict) -> None:
+    from drake_imit.report import PAPER_TABLE_I, mean_weights
+
+    ours = mean_weights(results["conditions"], dots=True)
+    for kind in ("joint", "hand"):
+        np.testing.assert_allclose(ours[kind], PAPER_TABLE_I[kind], atol=0.15)
+    np.testing.assert_allclose(ours["dot"], 1.0, atol=0.01)
+    assert ours["laterality"] == [1.0]
+    without = mean_weights(results["conditions"], dots=False)
+    assert without["dot"] == [0.0] * 6
+
+
+def test_goal_directed_reach_touches_the_dot(results: dict) -> None:
+    for arm in ("right", "left"):
+        condition = next(c for c in results["conditions"] if c["id"] == f"{arm}-contralateral-dots")
+        pref = condition["preferences"]["goal_directed"]
+        sim = pref["simulation"]
+        assert sim["final_hand_dot_distance_m"] < 0.015
+        assert sim["collision_free"] and sim["joint_limits_respected"]
+
+
+def test_every_output_is_written(default_run: Path, results: dict) -> None:
+    for name in ("results.json", "table1.md", "table2.md", "table2.csv"):
+        assert (default_run / name).stat().st_size > 0
+    assert not list(default_run.glob("**/.*.tmp"))
+    assert set(results["timings_s"]) >= {"total", "encoding", "baseline", "program"}
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["experiment", "no/such/scenario.toml"],
+        ["experiment", "--preference", "goal_directd"],
+        ["experiment", "--solver", "magic"],
+        ["experiment", "--demos", "no/such/folder"],
+    ],
+)
+def test_bad_cli_input_exits_2_with_one_line(
+    args: list[str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    code = run_cli(*args, "--out", str(tmp_path / "out"))
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and err.startswith("drake-imit: error:")
+    assert not (tmp_path / "out" / "results.json").exists()
+
+
+def test_unwritable_output_folder_exits_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    code = run_cli("experiment", "--out", str(blocker / "out"))
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and "not writable" in err and len(err.splitlines()) == 1
