@@ -74,6 +74,7 @@ class CandidateOutcome:
     J_tot: float
     joint_angles: np.ndarray
     hand_path: np.ndarray
+    best_reach_m: float = float("nan")
 
 
 @dataclass(frozen=True, eq=False)
@@ -106,6 +107,23 @@ class Experiment:
 
 
 Progress = Callable[[str], None]
+
+REACHABLE_TOLERANCE_M = 0.005
+"""A target is reachable by an arm if some posture within the limits puts the hand this close."""
+
+
+class _BestReach:
+    """The closest any posture of an arm comes to a target (Drake IK), memoised."""
+
+    def __init__(self, kinematics: Any) -> None:
+        self.kinematics = kinematics
+        self.cache: dict[tuple, float] = {}
+
+    def __call__(self, arm: str, target_m: np.ndarray) -> float:
+        key = (arm, *np.round(np.asarray(target_m, dtype=float), 6))
+        if key not in self.cache:
+            self.cache[key] = float(self.kinematics.closest_reach(arm, target_m)[1])
+        return self.cache[key]
 
 
 def _quiet(_: str) -> None:
@@ -154,6 +172,7 @@ def run_experiment(
         rest = np.asarray(robot.rest_posture)
         limits = {arm: ArmLimits(*kinematics.joint_limits(arm)) for arm in ARMS}
         rest_hand = {arm: kinematics.hand_position(arm, rest).copy() for arm in ARMS}
+        best_reach = _BestReach(kinematics)
 
     with timings.stage("demonstrations"):
         if demonstrations is None:
@@ -172,6 +191,7 @@ def run_experiment(
             encoded = encode_condition(condition, demonstrations, scenario, human_ramps)
         with timings.stage("candidates"):
             reference, candidates = robot_reference(encoded, rest_hand, rest, robot_ramps)
+            reach = [best_reach(c.arm, c.target_m) for c in candidates]
 
         rollouts = [
             Rollouts(kinematics, candidate, reference, rest, limits[candidate.arm])
@@ -180,7 +200,9 @@ def run_experiment(
         per_preference = {}
         for name, alpha in settings:
             results = []
-            for candidate, candidate_rollouts in zip(candidates, rollouts, strict=True):
+            for candidate, candidate_rollouts, reach_m in zip(
+                candidates, rollouts, reach, strict=True
+            ):
                 with timings.stage("baseline"):
                     base = reproduce_baseline(candidate_rollouts, alpha)
                 with timings.stage("program"):
@@ -204,6 +226,7 @@ def run_experiment(
                         J_tot=float(program.J_tot),
                         joint_angles=program.joint_angles,
                         hand_path=program.hand_path,
+                        best_reach_m=reach_m,
                     )
                 )
             with timings.stage("choice"):
@@ -258,6 +281,11 @@ def results_dict(
                         },
                         "program": program.as_dict(),
                         "final_hand_m": [float(v) for v in r.hand_path[-1]],
+                        "target_m": [float(v) for v in r.candidate.target_m],
+                        "target": {
+                            "reachable": bool(r.best_reach_m <= REACHABLE_TOLERANCE_M),
+                            "best_reach_distance_m": r.best_reach_m,
+                        },
                     }
                 )
             chosen = pref.candidates[pref.chosen].candidate

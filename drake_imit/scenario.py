@@ -13,7 +13,9 @@ dataclasses hold radians and metres (the ``_deg`` suffix is dropped).
 
 from __future__ import annotations
 
+import json
 import math
+import re
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
@@ -28,6 +30,16 @@ GESTURES = ("ipsilateral", "contralateral")
 N_GOALS = 4
 MAX_SCENARIO_BYTES = 1_000_000
 ALPHA_SUM_TOLERANCE = 1e-6
+_PLAIN_FIELD = re.compile(r"[A-Za-z0-9_.\[\]-]+")
+
+
+def display_key(key: str) -> str:
+    """A key (or field path such as ``dots[1].name``) as an error message shows it.
+
+    Plain names stay as they are; any other key is quoted, which escapes
+    newlines and control characters, so a message stays one line.
+    """
+    return key if _PLAIN_FIELD.fullmatch(key) else json.dumps(key)
 
 
 @dataclass(frozen=True)
@@ -202,7 +214,7 @@ class Scenario:
         for key, alpha in self.preferences:
             if key == name:
                 return alpha
-        names = ", ".join(key for key, _ in self.preferences)
+        names = ", ".join(display_key(key) for key, _ in self.preferences)
         raise InputError.at(self.source, "preferences", name, f"one of: {names}")
 
     def condition(self, condition_id: str) -> Condition:
@@ -251,6 +263,7 @@ class _Section:
         self.known: set[str] = set()
 
     def _name(self, key: str) -> str:
+        key = display_key(key)
         return f"{self.prefix}.{key}" if self.prefix else key
 
     def error(self, key: str, value: Any, expected: str) -> InputError:
@@ -348,6 +361,49 @@ class _Section:
             raise self.error(key, self.data[key], "no such key (typo?) in this table")
 
 
+MAX_EXTENDS_DEPTH = 5
+
+
+def _merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
+    """Deep merge: tables merge key by key; any other value (arrays too) replaces."""
+    merged = dict(base)
+    for key, value in override.items():
+        if isinstance(value, dict) and isinstance(merged.get(key), dict):
+            merged[key] = _merge(merged[key], value)
+        else:
+            merged[key] = value
+    return merged
+
+
+def _resolve_extends(
+    data: dict[str, Any], source: Path, *, seen: tuple[Path, ...]
+) -> dict[str, Any]:
+    """Apply ``extends = "other.toml"``: this file's tables over the other's.
+
+    The other file is looked up next to this one, then in the shipped
+    ``problems/``. A variant then states only what it changes.
+    """
+    if "extends" not in data:
+        return data
+    parent = data.pop("extends")
+    if not isinstance(parent, str) or not parent.strip():
+        raise InputError.at(source, "extends", parent, "the name of a scenario file")
+    candidate = source.parent / parent
+    path = candidate if candidate.exists() else resolve_scenario_path(parent)
+    if path.resolve() in seen or len(seen) > MAX_EXTENDS_DEPTH:
+        raise InputError.at(source, "extends", parent, "no cycle of extends (and at most 5)")
+    try:
+        base = tomllib.loads(path.read_bytes().decode("utf-8"))
+    except FileNotFoundError:
+        raise InputError.at(source, "extends", parent, "an existing scenario file") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        raise InputError(
+            f"{path}: cannot read the extended scenario ({exc})".splitlines()[0]
+        ) from None
+    base = _resolve_extends(base, path, seen=(*seen, path.resolve()))
+    return _merge(base, data)
+
+
 def load_scenario(path: str | Path | None = None) -> Scenario:
     """Load and validate a scenario file.
 
@@ -355,7 +411,8 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
     ----------
     path : str or Path or None
         A TOML file; ``None`` loads ``problems/bekkering.toml``; a bare name such
-        as ``"bekkering"`` is looked up in the shipped ``problems/``.
+        as ``"bekkering"`` is looked up in the shipped ``problems/``. A file may
+        start with ``extends = "bekkering.toml"`` and give only what it changes.
 
     Raises
     ------
@@ -373,13 +430,14 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
     if len(blob) > MAX_SCENARIO_BYTES:
         raise InputError(f"{source}: scenario file is {len(blob)} bytes; expected < 1 MB")
     try:
-        text = blob.decode("utf-8")
+        text = blob.decode("utf-8-sig")  # a byte-order mark, as some editors write, is fine
     except UnicodeDecodeError as exc:
         raise InputError(f"{source}: not UTF-8 text (byte {exc.start})") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{source}: TOML syntax error: {exc}".splitlines()[0]) from None
+    data = _resolve_extends(data, source, seen=(source.resolve(),))
     return scenario_from_dict(data, source=source)
 
 

@@ -107,3 +107,29 @@ def test_dots_on_one_side_are_rejected(tmp_path: Path) -> None:
 def test_unknown_preference_name_lists_the_known_ones() -> None:
     with pytest.raises(InputError, match="no_preference, goal_directed"):
         load_scenario().preference("goal_directd")
+
+
+def test_a_variant_extends_the_default_and_changes_only_what_it_says(tmp_path: Path) -> None:
+    variant = tmp_path / "variant.toml"
+    variant.write_text(
+        f'extends = "{default_scenario_path()}"\nname = "variant"\nseed = 11\n'
+        "[sensors]\njoint_noise_deg = 0.5\n"
+    )
+    base, loaded = load_scenario(), load_scenario(variant)
+    assert loaded.seed == 11 and loaded.name == "variant"
+    assert math.isclose(math.degrees(loaded.sensors.joint_noise), 0.5)
+    # The rest of [sensors] and every other table come from the base.
+    assert loaded.sensors.vision_rate_hz == base.sensors.vision_rate_hz
+    assert loaded.dots == base.dots and loaded.robot == base.robot
+
+
+def test_extends_cycle_and_missing_base_are_one_line_errors(tmp_path: Path) -> None:
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.write_text('extends = "b.toml"\n')
+    b.write_text('extends = "a.toml"\n')
+    with pytest.raises(InputError, match="cycle"):
+        load_scenario(a)
+    c = tmp_path / "c.toml"
+    c.write_text('extends = "nowhere.toml"\n')
+    with pytest.raises(InputError, match="extends"):
+        load_scenario(c)
