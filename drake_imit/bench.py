@@ -30,6 +30,7 @@ from drake_imit.candidates import Candidate, make_candidates, mirror
 from drake_imit.cost import ConditionReference, GoalWeights, RampLimits
 from drake_imit.program import build_program, knots_from_dense
 from drake_imit.robot_model import ARMS, ArmKinematics
+from drake_imit.scenario import Scenario
 from drake_imit.solvers import SOLVER_FUNCTIONS, solve_program
 
 GOAL_DIRECTED = np.array([1 / 7, 2 / 7, 4 / 7, 0.0])
@@ -239,13 +240,74 @@ def bench_markdown(bench: dict) -> str:
     return "\n".join(lines) + "\n"
 
 
-def bench_command(out_dir: str | Path, *, repeats: int = 5) -> dict:
-    """Run the bench on :func:`synthetic_case`; write ``bench.json`` and ``bench.md``."""
+def bench_command(out_dir: str | Path, *, repeats: int = 5) -> int:
+    """``drake-imit bench``: the bench on :func:`synthetic_case` into ``bench.json`` / ``.md``.
+
+    Returns the exit code (0); the report is in the files.
+    """
     out = ensure_writable_dir(out_dir)
     bench = run_bench(synthetic_case(), repeats=repeats)
     write_json(out / "bench.json", bench)
     write_text(out / "bench.md", bench_markdown(bench))
-    return bench
+    return 0
+
+
+def prepare_cases(scenario: Scenario) -> list[tuple[Case, str]]:
+    """The experiment's stages up to the candidates, as one :class:`Case` per condition and
+    preference setting (label ``"<condition id>/<preference name>"``).
+
+    Uses the experiment's own stage functions (models as in ``run_experiment``,
+    synthetic demonstrations, calibration, encoding, robot reference); the
+    baseline is left to :func:`baseline_of`, so it can be timed.
+    """
+    from drake_imit.condition_model import calibrate_ramps, encode_condition, robot_reference
+    from drake_imit.demonstrations import synthesise_demonstrations
+
+    robot = scenario.robot
+    kinematics = ArmKinematics(
+        robot.model, base_position_m=robot.base_position_m, base_yaw_rad=robot.base_yaw
+    )
+    rest = np.asarray(robot.rest_posture, dtype=float)
+    rest_hand = {arm: kinematics.hand_position(arm, rest).copy() for arm in ARMS}
+    demonstrations = tuple(synthesise_demonstrations(scenario))
+    human_ramps = calibrate_ramps(scenario, "demonstrator")
+    robot_ramps = calibrate_ramps(scenario, "robot")
+    cases = []
+    for condition in scenario.conditions:
+        encoded = encode_condition(condition, demonstrations, scenario, human_ramps)
+        reference, candidates = robot_reference(encoded, rest_hand, rest, robot_ramps)
+        for name, alpha in scenario.preferences:
+            case = Case(kinematics, reference, tuple(candidates), rest, np.asarray(alpha, float))
+            cases.append((case, f"{condition.id}/{name}"))
+    return cases
+
+
+def compare_solvers_command(scenario_paths: list, out_dir: str | Path) -> int:
+    """``drake-imit compare-solvers``: :func:`compare_solvers` on each scenario's cases.
+
+    Parameters
+    ----------
+    scenario_paths : list of path or None
+        Scenario files; ``None`` is the default scenario (``bekkering``).
+    out_dir : path
+        Gets ``compare_solvers.md`` and ``compare_solvers.csv``.
+
+    Returns the exit code (0).
+    """
+    from drake_imit.scenario import load_scenario
+
+    prepared = []
+    solvers: tuple[str, ...] = tuple(SOLVER_FUNCTIONS)
+    knots = 50
+    for path in scenario_paths:
+        scenario = load_scenario(path)
+        prefix = "" if len(scenario_paths) == 1 else f"{scenario.name}:"
+        prepared += [(case, prefix + label) for case, label in prepare_cases(scenario)]
+        knots = scenario.solver.knots
+    rows = compare_solvers(prepared, out_dir, solvers=solvers, knots=knots)
+    print(f"compared {len(solvers)} solvers on {len(rows) // (2 * len(solvers))} candidates;"
+          f" wrote {Path(out_dir) / 'compare_solvers.md'}")  # fmt: skip
+    return 0
 
 
 def compare_solvers(

@@ -57,7 +57,14 @@ from scipy.interpolate import PchipInterpolator
 
 from drake_imit.baseline import ArmLimits
 from drake_imit.candidates import Candidate
-from drake_imit.cost import N_COORDS, N_JOINTS, ConditionReference, goal_costs, total_cost
+from drake_imit.cost import (
+    N_COORDS,
+    N_JOINTS,
+    ConditionReference,
+    RampLimits,
+    goal_costs,
+    total_cost,
+)
 from drake_imit.errors import InputError
 from drake_imit.robot_model import (
     ARMS,
@@ -158,6 +165,126 @@ def surrogate_value(terms: LeastSquaresTerms, X: np.ndarray, P: np.ndarray) -> f
     return float(joint + hand + dot + smooth)
 
 
+@dataclass(frozen=True)
+class RampTerms:
+    """Eq. 4's goal terms at the knots, for the Gauss-Newton solver's reweighting.
+
+    Each term is ``coef * f(error)`` with f the ramp of its kind; the errors are
+    those of :class:`LeastSquaresTerms` (same targets), taken as the mean over
+    the knots of the absolute error (joint, hand path) or the absolute final
+    error (hand-dot): the fixed-time cost of ``cost.goal_costs`` with the knots
+    as the samples. The laterality term is constant per candidate and left out.
+
+    Attributes
+    ----------
+    joint_coef : array, shape (4,)
+        ``a1 w1_i / N``.
+    hand_coef : array, shape (3,)
+        ``a2 w2_j / P``.
+    dot_coef : array, shape (O, 3)
+        ``a3 w3_oj / (O P)``.
+    joint_ramp, position_ramp : RampLimits
+        Radians and metres.
+    """
+
+    joint_coef: np.ndarray
+    hand_coef: np.ndarray
+    dot_coef: np.ndarray
+    joint_ramp: RampLimits
+    position_ramp: RampLimits
+
+
+def ramp_terms(reference: ConditionReference, alpha: np.ndarray) -> RampTerms:
+    """The coefficients of eq. 4's joint, hand-path and hand-dot terms (see RampTerms)."""
+    alpha = np.asarray(alpha, dtype=float)
+    w = reference.weights
+    n_dots = max(len(reference.dot_positions), 1)
+    return RampTerms(
+        joint_coef=alpha[0] * np.asarray(w.joint, dtype=float) / N_JOINTS,
+        hand_coef=alpha[1] * np.asarray(w.hand, dtype=float) / N_COORDS,
+        dot_coef=(alpha[2] * np.asarray(w.dot, dtype=float) / (n_dots * N_COORDS)).reshape(-1, 3),
+        joint_ramp=reference.joint_ramp,
+        position_ramp=reference.position_ramp,
+    )
+
+
+@dataclass(frozen=True)
+class KnotErrors:
+    """Signed errors of a knot trajectory against the surrogate's targets.
+
+    Attributes
+    ----------
+    joint : array, shape (K, 4), radians
+    hand : array, shape (K, 3), metres
+    dot : array, shape (O, 3), metres (final hand minus ``dot + mu``)
+    """
+
+    joint: np.ndarray
+    hand: np.ndarray
+    dot: np.ndarray
+
+
+def knot_errors(terms: LeastSquaresTerms, X: np.ndarray, P: np.ndarray) -> KnotErrors:
+    """The errors at knots X (K, 4) rad with hand positions P (K, 3) m."""
+    return KnotErrors(X - terms.joint_target, P - terms.hand_target, P[-1] - terms.dot_target)
+
+
+def knot_goal_cost(ramps: RampTerms, errors: KnotErrors) -> float:
+    """Eq. 4 without laterality, on the knots as samples (fixed time base)."""
+    joint = ramps.joint_ramp(np.mean(np.abs(errors.joint), axis=0))
+    hand = ramps.position_ramp(np.mean(np.abs(errors.hand), axis=0))
+    dot = ramps.position_ramp(np.abs(errors.dot))
+    return float(
+        np.dot(ramps.joint_coef, joint)
+        + np.dot(ramps.hand_coef, hand)
+        + np.sum(ramps.dot_coef * dot)
+    )
+
+
+def _ramp_slope(limits: RampLimits, value: np.ndarray, off_slope: float) -> np.ndarray:
+    """The ramp's slope (per unit of ``value``) where it is linear, ``off_slope`` times it
+    in the dead zone and in saturation (where it is 0: kept small, not 0, so every
+    error stays weighted and the step problem well posed)."""
+    span = limits.sigma_max - limits.sigma_min
+    linear = (value >= limits.sigma_min) & (value <= limits.sigma_max)
+    return np.where(linear, 1.0, off_slope) / span
+
+
+def irls_weights(
+    ramps: RampTerms,
+    errors: KnotErrors,
+    *,
+    off_slope: float,
+    floor_fraction: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-sample weights of the squared errors whose gradient is that of the ramp cost.
+
+    For a term ``c f(mean_k |e_k|)`` in the ramp's linear region the gradient
+    with respect to ``e_k`` is ``c / (span K) sign(e_k)``; the weight
+    ``W_k = c / (2 span K max(|e_k|, delta))`` gives ``d/de_k sum W_k e_k^2`` the same
+    value (iteratively reweighted least squares for a mean absolute error; the
+    quadratic majorises ``|e|`` at the current error). ``delta = floor_fraction *
+    sigma_min`` keeps the weights finite near zero error.
+
+    Returns
+    -------
+    joint : array, shape (K, 4), 1/rad^2
+    hand : array, shape (K, 3), 1/m^2
+    dot : array, shape (O, 3), 1/m^2
+    """
+    K = len(errors.joint)
+    jr, pr = ramps.joint_ramp, ramps.position_ramp
+    aj, ah, ad = np.abs(errors.joint), np.abs(errors.hand), np.abs(errors.dot)
+    sj = ramps.joint_coef * _ramp_slope(jr, aj.mean(axis=0), off_slope) / K
+    sh = ramps.hand_coef * _ramp_slope(pr, ah.mean(axis=0), off_slope) / K
+    sd = ramps.dot_coef * _ramp_slope(pr, ad, off_slope)
+    return (
+        sj / (2.0 * np.maximum(aj, floor_fraction * jr.sigma_min)),
+        sh / (2.0 * np.maximum(ah, floor_fraction * pr.sigma_min)),
+        sd / (2.0 * np.maximum(ad, floor_fraction * pr.sigma_min)),
+    )
+
+
 # -- collision geometry -------------------------------------------------------
 @dataclass
 class CollisionModel:
@@ -242,8 +369,8 @@ def collision_model(kinematics: ArmKinematics, arm_moving: str) -> CollisionMode
 
 # -- the program ----------------------------------------------------------------
 @dataclass(frozen=True)
-class ReproductionProgram:
-    """A built reproduction program and what its solvers need.
+class DrakeProgram:
+    """The ``MathematicalProgram`` of a reproduction (see the module docstring).
 
     Attributes
     ----------
@@ -251,53 +378,93 @@ class ReproductionProgram:
     q : array of Variable, shape (K, nq)
         URDF plant positions at the knots; decision-vector order is knot-major,
         i.e. ``prog.decision_variables()`` equals ``q.ravel()``.
+    bindings : dict str -> list of Binding
+        The program's bindings by term: ``joint``, ``hand``, ``dot``, ``smooth``,
+        ``limits``, ``velocity``, ``table``, ``collision``.
+    """
+
+    prog: MathematicalProgram
+    q: np.ndarray
+    bindings: dict
+
+
+@dataclass(frozen=True)
+class ReproductionProgram:
+    """A reproduction program and what its solvers need.
+
+    The Drake ``MathematicalProgram`` itself (``prog``, ``q``, ``bindings``) is
+    built on first use and kept: the Gauss-Newton and scipy solvers work on
+    ``terms`` / ``ramps`` and the kinematics directly and never need it, and
+    building its ~400 bindings costs ~20 ms at K = 50.
+
+    Attributes
+    ----------
     knot_times : array, shape (K,), seconds
     arm : str
         The moving arm.
+    nq : int
+        Plant positions (both arms).
     moving_index, idle_index : array of int, shape (4,)
         Indices of each arm's joints in the plant position vector.
     terms : LeastSquaresTerms
         The surrogate in residual form (same weights as the bound costs).
+    ramps : RampTerms
+        Eq. 4's terms at the knots (what the Gauss-Newton reweighting follows).
     lower, upper : array, shape (K, 4)
         Anatomical bounds of the moving arm per knot (knot 0 fixed at rest), rad.
     velocity_limit : float
         rad/s, per joint.
     rest_posture : array, shape (4,), radians
-    bindings : dict str -> list of Binding
-        The program's bindings by term: ``joint``, ``hand``, ``dot``, ``smooth``,
-        ``limits``, ``velocity``, ``table``, ``collision``.
     kinematics, candidate, reference, alpha : the inputs
     collision : CollisionModel or None
     """
 
-    prog: MathematicalProgram
-    q: np.ndarray
     knot_times: np.ndarray
     arm: str
+    nq: int
     moving_index: np.ndarray
     idle_index: np.ndarray
     terms: LeastSquaresTerms
+    ramps: RampTerms
     lower: np.ndarray
     upper: np.ndarray
     velocity_limit: float
     rest_posture: np.ndarray
-    bindings: dict
     kinematics: ArmKinematics
     candidate: Candidate
     reference: ConditionReference
     alpha: np.ndarray
     collision: CollisionModel | None = field(default=None, repr=False)
     cache: dict = field(default_factory=dict, repr=False, compare=False)
-    """Solver-side objects built once per program (e.g. the Gauss-Newton step QP)."""
+    """Objects built once per program on demand (the Drake program, the Gauss-Newton QP)."""
 
     @property
     def knots(self) -> int:
         return len(self.knot_times)
 
+    @property
+    def drake(self) -> DrakeProgram:
+        """The Drake ``MathematicalProgram`` (built on first use)."""
+        if "drake" not in self.cache:
+            self.cache["drake"] = _drake_program(self)
+        return self.cache["drake"]
+
+    @property
+    def prog(self) -> MathematicalProgram:
+        return self.drake.prog
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.drake.q
+
+    @property
+    def bindings(self) -> dict:
+        return self.drake.bindings
+
     def plant_positions(self, X: np.ndarray) -> np.ndarray:
         """Plant positions (K, nq) from the moving arm's anatomical knots X (K, 4) rad."""
         rest = np.asarray(self.rest_posture, dtype=float)
-        Q = np.empty((len(X), self.q.shape[1]))
+        Q = np.empty((len(X), self.nq))
         Q[:, self.moving_index] = anatomical_to_urdf(self.arm, X)
         Q[:, self.idle_index] = anatomical_to_urdf(_other(self.arm), rest)
         return Q
@@ -332,6 +499,13 @@ def check_start(rest_posture: np.ndarray, limits: ArmLimits) -> np.ndarray:
             " (the start posture is infeasible)",
         )
     return rest
+
+
+def _plant_and_context(program: ReproductionProgram) -> tuple[object, object]:
+    if program.collision is not None:
+        return program.collision.plant, program.collision.context
+    plant = program.kinematics.plant
+    return plant, plant.CreateDefaultContext()
 
 
 def build_program(
@@ -382,30 +556,53 @@ def build_program(
     terms = least_squares_terms(reference, alpha, knots)
     collision = collision_model(kinematics, candidate.arm) if with_collision else None
     plant = collision.plant if collision else kinematics.plant
-    context = collision.context if collision else kinematics.plant.CreateDefaultContext()
-    nq = plant.num_positions()
     moving = np.array([plant.GetJointByName(f"{arm}_{s}").position_start() for s in _SUFFIXES])
     idle = np.array(
         [plant.GetJointByName(f"{_other(arm)}_{s}").position_start() for s in _SUFFIXES]
     )
-    hand_frame = plant.GetFrameByName(f"{arm}_hand")
-    world = plant.world_frame()
-
-    prog = MathematicalProgram()
-    q = np.array([prog.NewContinuousVariables(nq, f"q{k}") for k in range(knots)])
     lower = np.tile(np.asarray(limits.lower, float), (knots, 1))
     upper = np.tile(np.asarray(limits.upper, float), (knots, 1))
     lower[0] = upper[0] = rest
-    idle_urdf = anatomical_to_urdf(_other(arm), rest)
+    return ReproductionProgram(
+        knot_times=terms.knot_times,
+        arm=arm,
+        nq=plant.num_positions(),
+        moving_index=moving,
+        idle_index=idle,
+        terms=terms,
+        ramps=ramp_terms(reference, alpha),
+        lower=lower,
+        upper=upper,
+        velocity_limit=float(velocity_limit),
+        rest_posture=rest,
+        kinematics=kinematics,
+        candidate=candidate,
+        reference=reference,
+        alpha=np.asarray(alpha, dtype=float),
+        collision=collision,
+    )
+
+
+def _drake_program(program: ReproductionProgram) -> DrakeProgram:
+    """The MathematicalProgram of ``program``: costs and constraints bound knot by knot."""
+    terms, arm, knots, nq = program.terms, program.arm, program.knots, program.nq
+    moving, idle = program.moving_index, program.idle_index
+    plant, context = _plant_and_context(program)
+    hand_frame = plant.GetFrameByName(f"{arm}_hand")
+    world = plant.world_frame()
+    prog = MathematicalProgram()
+    q = np.array([prog.NewContinuousVariables(nq, f"q{k}") for k in range(knots)])
+    idle_urdf = anatomical_to_urdf(_other(arm), program.rest_posture)
     joint_target_urdf = anatomical_to_urdf(arm, terms.joint_target)
     bindings: dict[str, list] = {
         name: []
         for name in ("joint", "hand", "dot", "smooth", "limits", "velocity", "table", "collision")
     }
     dt = np.diff(terms.knot_times)
+    block = 2.0 * terms.smooth_weight * np.block([[np.eye(4), -np.eye(4)], [-np.eye(4), np.eye(4)]])
     for k in range(knots):
         lb, ub = np.empty(nq), np.empty(nq)
-        lb[moving], ub[moving] = _urdf_box(arm, lower[k], upper[k])
+        lb[moving], ub[moving] = _urdf_box(arm, program.lower[k], program.upper[k])
         lb[idle] = ub[idle] = idle_urdf
         bindings["limits"].append(prog.AddBoundingBoxConstraint(lb, ub, q[k]))
         bindings["joint"].append(
@@ -429,12 +626,9 @@ def build_program(
         )
         if k == 0:
             continue
-        block = (
-            2.0 * terms.smooth_weight * np.block([[np.eye(4), -np.eye(4)], [-np.eye(4), np.eye(4)]])
-        )
         pair = np.concatenate([q[k - 1, moving], q[k, moving]])
         bindings["smooth"].append(prog.AddQuadraticCost(block, np.zeros(8), pair, is_convex=True))
-        step = velocity_limit * dt[k - 1]
+        step = program.velocity_limit * dt[k - 1]
         bindings["velocity"].append(
             prog.AddLinearConstraint(
                 np.hstack([-np.eye(4), np.eye(4)]), -step * np.ones(4), step * np.ones(4), pair
@@ -454,8 +648,8 @@ def build_program(
                 q[k],
             )
         )
-        if collision is not None:
-            bindings["collision"].append(prog.AddConstraint(collision.constraint, q[k]))
+        if program.collision is not None:
+            bindings["collision"].append(prog.AddConstraint(program.collision.constraint, q[k]))
     for target, weight in zip(terms.dot_target, terms.dot_weight, strict=True):
         if np.any(weight > 0):
             bindings["dot"].append(
@@ -466,25 +660,7 @@ def build_program(
                     q[-1],
                 )
             )
-    return ReproductionProgram(
-        prog=prog,
-        q=q,
-        knot_times=terms.knot_times,
-        arm=arm,
-        moving_index=moving,
-        idle_index=idle,
-        terms=terms,
-        lower=lower,
-        upper=upper,
-        velocity_limit=float(velocity_limit),
-        rest_posture=rest,
-        bindings=bindings,
-        kinematics=kinematics,
-        candidate=candidate,
-        reference=reference,
-        alpha=np.asarray(alpha, dtype=float),
-        collision=collision,
-    )
+    return DrakeProgram(prog=prog, q=q, bindings=bindings)
 
 
 _SUFFIXES = ("shoulder_pitch", "shoulder_roll", "humeral_rotation", "elbow")

@@ -7,7 +7,19 @@ worse (exact J_tot) than the warm start.
 
 Solvers (``scenario.SOLVER_NAMES``):
 
-- ``"gauss_newton"``: a Gauss-Newton SQP on the least-squares surrogate. Each
+- ``"gauss_newton"``: a Gauss-Newton SQP that tracks the *exact* eq. 4 cost:
+  its merit is eq. 4 on the knots (fixed time base, ``program.knot_goal_cost``)
+  plus the smoothness term, and every iteration re-weights the squared errors
+  (IRLS for a mean absolute error, ``program.irls_weights``: weight
+  ``c / (2 span K max(|e|, sigma_min/4))`` in a ramp's linear region, 5 % of it
+  in the dead zone or saturation). An infeasible warm start (the baseline
+  ignores the table and collisions) is first made feasible: while infeasible a
+  step is accepted when it lowers the violation (up to
+  ``RESTORATION_ITERATIONS`` extra iterations). A run that stops at its
+  iteration cap (``MAX_ITERATIONS_EXACT``) or stalls after accepted steps, and
+  is feasible, is a success: fallbacks are for real failures.
+  ``"gauss_newton_surrogate"`` is the same SQP on the least-squares surrogate
+  (for comparing solvers on one objective). Each
   iteration solves ``min |r + J dx|^2 + mu |dx|^2`` subject to the linearised
   constraints (limits, velocity limits, hand z >= 0, minimum distance, start
   fixed) with OSQP through one Drake ``MathematicalProgram`` built once and
@@ -54,6 +66,9 @@ from drake_imit.program import (
     constraint_violations,
     exact_cost,
     hand_at_knots,
+    irls_weights,
+    knot_errors,
+    knot_goal_cost,
     knots_from_dense,
     surrogate_value,
 )
@@ -73,7 +88,38 @@ TABLE_WINDOW_M = 0.05
 """The Gauss-Newton step linearises hand z >= 0 only at knots whose hand is this low, m."""
 
 MAX_ITERATIONS = 100
-"""Cap on Gauss-Newton iterations."""
+"""Cap on Gauss-Newton iterations on the surrogate."""
+
+MAX_ITERATIONS_EXACT = 8
+"""Cap on Gauss-Newton iterations on the exact cost (a run that reaches it is usable)."""
+
+EXACT_TOLERANCE = 1e-4
+"""Smallest relative decrease of the exact-cost merit that continues a run."""
+
+IRLS_OFF_SLOPE = 0.05
+"""Weight of a term in its ramp's dead zone or saturation, relative to the linear region."""
+
+IRLS_FLOOR_FRACTION = 0.25
+"""Errors below this fraction of sigma_min get the weight of that error (IRLS delta)."""
+
+RESTORATION_ITERATIONS = 10
+"""Extra Gauss-Newton iterations allowed while an infeasible warm start is made feasible."""
+
+REUSE_LINEARISATION_M = 5e-4
+"""A knot whose points moved less than this (m, bound ``reach * |dq|_1``) keeps its
+collision linearisation."""
+
+MU_START, MU_MIN, MU_MAX = 1e-6, 1e-9, 1e3
+"""Levenberg damping: start, floor, and the value past which a run has stalled."""
+
+OSQP_OPTIONS = {
+    "eps_abs": 1e-6,
+    "eps_rel": 1e-6,
+    "polishing": 0,
+    "verbose": 0,
+    "max_iter": 4000,
+}
+"""OSQP settings of the step QP."""
 
 
 @dataclass(frozen=True)
@@ -172,6 +218,59 @@ def _arm_sign(arm: str) -> np.ndarray:
 
 
 # -- Gauss-Newton SQP over OSQP --------------------------------------------------
+@dataclass(frozen=True)
+class Weights:
+    """Per-sample coefficients of the squared errors in one Gauss-Newton model.
+
+    Attributes
+    ----------
+    joint : array, shape (K, 4) or (4,), 1/rad^2
+    hand : array, shape (K, 3) or (3,), 1/m^2
+    dot : array, shape (O, 3), 1/m^2
+    """
+
+    joint: np.ndarray
+    hand: np.ndarray
+    dot: np.ndarray
+
+
+class Objective:
+    """What a Gauss-Newton run minimises: its merit value and its model's weights.
+
+    ``"surrogate"``: the least-squares surrogate (fixed weights, the program's
+    costs). ``"exact"``: eq. 4 at the knots (``program.knot_goal_cost``) plus the
+    same smoothness term, with iteratively reweighted least-squares models
+    (``program.irls_weights``).
+    """
+
+    def __init__(self, program: ReproductionProgram, kind: str) -> None:
+        if kind not in ("surrogate", "exact"):
+            raise SolveError(f"unknown objective {kind!r}", solver="gauss_newton", status=kind)
+        self.program, self.kind = program, kind
+        t = program.terms
+        self.fixed = Weights(t.joint_weight, t.hand_weight, t.dot_weight)
+
+    def value(self, X: np.ndarray, P: np.ndarray) -> float:
+        terms = self.program.terms
+        if self.kind == "surrogate":
+            return surrogate_value(terms, X, P)
+        smooth = terms.smooth_weight * float(np.sum(np.diff(X, axis=0) ** 2))
+        return knot_goal_cost(self.program.ramps, knot_errors(terms, X, P)) + smooth
+
+    def weights(self, X: np.ndarray, P: np.ndarray) -> Weights:
+        if self.kind == "surrogate":
+            return self.fixed
+        errors = knot_errors(self.program.terms, X, P)
+        return Weights(
+            *irls_weights(
+                self.program.ramps,
+                errors,
+                off_slope=IRLS_OFF_SLOPE,
+                floor_fraction=IRLS_FLOOR_FRACTION,
+            )
+        )
+
+
 class GaussNewtonQP:
     """The step QP of the Gauss-Newton SQP, built once per program and updated in place.
 
@@ -215,7 +314,7 @@ class GaussNewtonQP:
                 )
         self.solver = OsqpSolver()
         self.options = SolverOptions()
-        for name, value in (("eps_abs", 1e-6), ("eps_rel", 1e-6), ("polishing", 0), ("verbose", 0)):
+        for name, value in OSQP_OPTIONS.items():
             self.options.SetOption(self.solver.solver_id(), name, value)
         self.reach = program.kinematics.reach(program.arm)
         self.sign = _arm_sign(program.arm)
@@ -225,6 +324,7 @@ class GaussNewtonQP:
         """Forget the previous solve's linearisations and collision screening."""
         K = self.program.knots
         self.collision_at: list[np.ndarray | None] = [None] * K  # knots at last evaluation
+        self.row_at: list[tuple | None] = [None] * K  # linearisation made there, if near
         self.clearance = np.zeros(K)
         self.table_on = np.zeros(K, dtype=bool)
         self.collision_on = np.zeros(K, dtype=bool)
@@ -249,39 +349,55 @@ class GaussNewtonQP:
         rows = []
         if program.collision is None:
             return rows
-        Q = program.plant_positions(X)
+        Q = None
         for k in range(1, len(X)):
             last = self.collision_at[k]
-            if last is not None and self.reach * np.sum(np.abs(X[k] - last)) < self.clearance[k]:
-                continue
+            if last is not None:
+                moved = self.reach * np.sum(np.abs(X[k] - last))
+                if moved < self.clearance[k]:
+                    continue
+                row = self.row_at[k]
+                if row is not None and moved < REUSE_LINEARISATION_M:
+                    rows.append(row)  # the knot has not moved: its linearisation still holds
+                    continue
+            if Q is None:
+                Q = program.plant_positions(X)
             distance = program.collision.clearance(Q[k])
             self.collision_at[k] = X[k].copy()
             self.clearance[k] = distance - INFLUENCE_DISTANCE_M
+            self.row_at[k] = None
             if self.clearance[k] <= 0.0:
                 value, gradient = program.collision.value_and_gradient(Q[k])
-                rows.append((k, value, gradient[program.moving_index] * self.sign, X[k].copy()))
+                self.row_at[k] = (k, value, gradient[program.moving_index] * self.sign, X[k].copy())
+                rows.append(self.row_at[k])
         return rows
 
     def step(
-        self, X: np.ndarray, P: np.ndarray, J: np.ndarray, mu: float, rows: list
+        self, X: np.ndarray, P: np.ndarray, J: np.ndarray, W: Weights, mu: float, rows: list
     ) -> tuple[np.ndarray | None, str]:
         """The new knots (K, 4) rad of one damped Gauss-Newton step, or None and OSQP's status.
 
-        Minimises ``|r + J (y - x)|^2 + mu |y - x|^2`` (the smoothness exactly) over y.
+        Minimises ``sum W e(y)^2 + mu |y - x|^2`` with e linearised at x (the
+        smoothness exactly) over y.
         """
-        program, terms = self.program, self.program.terms
+        terms = self.program.terms
         K = len(X)
-        g = terms.joint_weight * (X - terms.joint_target)
-        g += np.einsum("kji,kj->ki", J, terms.hand_weight * (P - terms.hand_target))
-        H = np.einsum("kji,j,kjl->kil", J, terms.hand_weight, J)
-        H += np.diag(terms.joint_weight + mu)
-        if len(terms.dot_weight):
-            wd = terms.dot_weight.sum(axis=0)
+        wj = np.broadcast_to(W.joint, X.shape)
+        wh = np.broadcast_to(W.hand, P.shape)
+        g = wj * (X - terms.joint_target)
+        g += np.einsum("kji,kj->ki", J, wh * (P - terms.hand_target))
+        H = np.einsum("kji,kj,kjl->kil", J, wh, J)
+        idx = np.arange(4)
+        H[:, idx, idx] += wj + mu
+        if len(W.dot):
+            wd = W.dot.sum(axis=0)
             H[-1] += J[-1].T @ (wd[:, None] * J[-1])
-            g[-1] += J[-1].T @ np.sum(terms.dot_weight * (P[-1] - terms.dot_target), axis=0)
+            g[-1] += J[-1].T @ np.sum(W.dot * (P[-1] - terms.dot_target), axis=0)
         b = g - np.einsum("kij,kj->ki", H, X)  # gradient at y = 0 of the model
+        H *= 2.0
+        b *= 2.0
         for k in range(K):
-            self.costs[k].evaluator().UpdateCoefficients(2.0 * H[k], 2.0 * b[k])
+            self.costs[k].evaluator().UpdateCoefficients(H[k], b[k])
         near = P[:, 2] < TABLE_WINDOW_M
         for k in range(1, K):
             if near[k]:
@@ -291,7 +407,7 @@ class GaussNewtonQP:
             elif self.table_on[k]:
                 self._off(self.table[k])
         self.table_on = near
-        if program.collision is not None:
+        if self.program.collision is not None:
             active = np.zeros(K, dtype=bool)
             for k, value, gradient, x_k in rows:  # penalty(y) ~ value + gradient (y - x_k) <= 1
                 active[k] = True
@@ -308,51 +424,104 @@ class GaussNewtonQP:
         return np.asarray(result.get_x_val()).reshape(K, 4), status
 
 
+def _linearised_violation(P: np.ndarray, rows: list) -> float:
+    """Constraint violation seen by a Gauss-Newton run: table (cm below z = 0) and
+    collision (penalty above 1 + tolerance) at the screened knots; 0 when feasible."""
+    table = max(-float(np.min(P[1:, 2])) - FEASIBILITY_TOLERANCE["table"], 0.0) / 0.01
+    collision = max(
+        (value - 1.0 - FEASIBILITY_TOLERANCE["collision"] for _, value, _, _ in rows), default=0.0
+    )
+    return max(table, collision, 0.0)
+
+
 def gauss_newton(
-    program: ReproductionProgram, X0: np.ndarray, *, tolerance: float, max_time_s: float
+    program: ReproductionProgram,
+    X0: np.ndarray,
+    *,
+    tolerance: float,
+    max_time_s: float,
+    objective: str = "exact",
 ) -> RawSolution:
-    """Levenberg-damped Gauss-Newton SQP from knots X0 (K, 4) rad (module docstring)."""
+    """Levenberg-damped Gauss-Newton SQP from knots X0 (K, 4) rad (module docstring).
+
+    Parameters
+    ----------
+    objective : str
+        ``"exact"`` (eq. 4 at the knots, reweighted every iteration) or
+        ``"surrogate"`` (the least-squares surrogate); see :class:`Objective`.
+
+    Returns
+    -------
+    RawSolution
+        ``success`` when the run converged, or stopped at its iteration or
+        time limit or stalled after at least one accepted step (the knots are
+        then feasible for the linearised constraints and better than the start
+        on the merit; ``solve_program`` checks the constraints exactly).
+    """
     start = time.perf_counter()
     qp = program.cache.get("gauss_newton")
     if qp is None:
         qp = program.cache["gauss_newton"] = GaussNewtonQP(program)
     qp.reset()
+    model = Objective(program, objective)
+    limit = MAX_ITERATIONS if objective == "surrogate" else MAX_ITERATIONS_EXACT
+    tol = tolerance if objective == "surrogate" else max(tolerance, EXACT_TOLERANCE)
     X = np.clip(X0, program.lower, program.upper)
     P, J = _hand_and_jacobians(program, X)
-    f = surrogate_value(program.terms, X, P)
-    mu = 1e-6
+    f = model.value(X, P)
+    mu = MU_START
     rows = qp.collision_rows(X)
-    status, converged, iterations = "iteration limit", False, 0
-    while iterations < MAX_ITERATIONS:
+    v = _linearised_violation(P, rows)
+    status, converged, iterations, accepted = "iteration limit", False, 0, 0
+    restoring = 0
+    while iterations < limit + restoring:
         if time.perf_counter() - start > max_time_s:
             status = "time limit"
             break
         iterations += 1
-        Y, qp_status = qp.step(X, P, J, mu, rows)
+        Y, qp_status = qp.step(X, P, J, model.weights(X, P), mu, rows)
         if Y is None:
             status = f"step QP failed: {qp_status}"
             break
         X_new = np.clip(Y, program.lower, program.upper)
         P_new, J_new = _hand_and_jacobians(program, X_new)
-        f_new = surrogate_value(program.terms, X_new, P_new)
+        f_new = model.value(X_new, P_new)
         rows_new = qp.collision_rows(X_new)
-        collides = any(v > 1.0 + FEASIBILITY_TOLERANCE["collision"] for _, v, _, _ in rows_new)
-        if f_new <= f and not collides:
+        v_new = _linearised_violation(P_new, rows_new)
+        if v > 0.0:  # restoring feasibility (an infeasible warm start): any less violation
+            better = v_new < v
+            restoring = min(restoring + 1, RESTORATION_ITERATIONS)
+        else:
+            better = v_new == 0.0 and f_new <= f
+        if better:
             decrease = f - f_new
-            X, P, J, f, rows = X_new, P_new, J_new, f_new, rows_new
-            mu = max(mu * 0.3, 1e-9)
-            if decrease <= tolerance * max(f, 1e-12):
+            was_feasible = v == 0.0
+            X, P, J, f, rows, v = X_new, P_new, J_new, f_new, rows_new, v_new
+            accepted += 1
+            mu = max(mu * 0.3, MU_MIN)
+            if was_feasible and decrease <= tol * max(f, 1e-12):
                 status, converged = "converged", True
                 break
         else:
-            if collides:  # keep the old rows and add the new contacts, linearised where met
+            if v_new > 0.0:  # keep the old rows and add the new contacts, linearised where met
                 known = {row[0] for row in rows}
                 rows = rows + [row for row in rows_new if row[0] not in known]
             mu *= 10.0
-            if mu > 1e6:
+            if mu > MU_MAX:
                 status = "stalled (no decrease at any damping)"
                 break
-    return RawSolution(X, converged, status, iterations)
+    if v > 0.0:
+        status += " (infeasible)"
+    return RawSolution(X, v == 0.0 and (converged or accepted > 0), status, iterations)
+
+
+def gauss_newton_surrogate(
+    program: ReproductionProgram, X0: np.ndarray, *, tolerance: float, max_time_s: float
+) -> RawSolution:
+    """:func:`gauss_newton` on the least-squares surrogate (to compare with the other solvers)."""
+    return gauss_newton(
+        program, X0, tolerance=tolerance, max_time_s=max_time_s, objective="surrogate"
+    )
 
 
 # -- scipy least_squares (outside reference) ----------------------------------------
@@ -506,6 +675,7 @@ def _drake_solve(name: str) -> Callable[..., RawSolution]:
 
 SOLVER_FUNCTIONS: dict[str, Callable[..., RawSolution]] = {
     "gauss_newton": gauss_newton,
+    "gauss_newton_surrogate": gauss_newton_surrogate,
     "snopt": _drake_solve("snopt"),
     "ipopt": _drake_solve("ipopt"),
     "nlopt": _drake_solve("nlopt"),
@@ -526,6 +696,7 @@ def solve_program(
     tolerance: float = 1e-6,
     max_time_s: float = 10.0,
     fallback: tuple[np.ndarray, np.ndarray] | None = None,
+    fallback_goal_costs: np.ndarray | None = None,
 ) -> ProgramResult:
     """Solve a built program with one named solver, scored by the exact eq. 4 cost.
 
@@ -543,6 +714,8 @@ def solve_program(
     fallback : (joint_angles (T, 4), hand_path (T, 3)), optional
         The dense warm start to return instead when it is better on exact
         J_tot; by default the densified initial guess.
+    fallback_goal_costs : array, shape (4,), optional
+        Its exact goal costs when already known (saves one Viterbi alignment).
 
     Returns
     -------
@@ -562,7 +735,7 @@ def solve_program(
     start = time.perf_counter()
     try:
         raw = SOLVER_FUNCTIONS[solver](program, X0, tolerance=tolerance, max_time_s=max_time_s)
-    except RuntimeError as error:  # a solver that throws is a failed attempt, not a crash
+    except Exception as error:  # a solver that throws is a failed attempt, not a crash
         raw = RawSolution(X0, False, f"error: {str(error).splitlines()[0]}", None)
     elapsed = time.perf_counter() - start
     X = raw.knots
@@ -580,12 +753,17 @@ def solve_program(
 
     if fallback is None:
         fallback = exact_cost(program, X0)[:2]
-    wG = goal_costs(program.reference, program.arm, program.reference.time_s, *fallback)
+    if fallback_goal_costs is None:
+        wG = goal_costs(program.reference, program.arm, program.reference.time_s, *fallback)
+    else:
+        wG = np.asarray(fallback_goal_costs, dtype=float)
     wJ = total_cost(program.alpha, wG)
-    use_warm = (not success) or wJ < J_tot
+    Xw = knots_from_dense(program.reference.time_s, fallback[0], program.knot_times)
+    # The warm start wins only if it is better AND a valid reproduction: a baseline
+    # that goes through the table or the torso does not beat a feasible answer.
+    use_warm = (not success) or (wJ < J_tot and _feasible(constraint_violations(program, Xw)))
     if use_warm:
-        Qr, Hr, Gr, Jr = fallback[0], fallback[1], wG, wJ
-        Xr = knots_from_dense(program.reference.time_s, Qr, program.knot_times)
+        Qr, Hr, Gr, Jr, Xr = fallback[0], fallback[1], wG, wJ, Xw
         Sr = surrogate_value(program.terms, Xr, hand_at_knots(program, Xr))
     else:
         Qr, Hr, Gr, Jr, Xr, Sr = Q, H, G, J_tot, X, surrogate
@@ -673,6 +851,7 @@ def reproduce(
             tolerance=settings.tolerance,
             max_time_s=settings.max_time_s,
             fallback=(warm_start.joint_angles, warm_start.hand_path),
+            fallback_goal_costs=warm_start.goal_costs,
         )
         attempts.append((name, result.status))
         if result.success:

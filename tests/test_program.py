@@ -137,3 +137,54 @@ def test_constraint_check_flags_a_speed_and_table_violation(program, case):
     jump = X.copy()
     jump[1:] = program.upper[1:]  # an instant jump to the upper limits
     assert constraint_violations(program, jump)["velocity"] > 0.0
+
+
+def test_knot_goal_cost_is_the_fixed_time_cost_when_knots_are_the_samples(case):
+    """With K = T the knot cost is cost.goal_costs(exact=False) without laterality."""
+    from drake_imit.cost import goal_costs
+    from drake_imit.program import knot_errors, knot_goal_cost
+
+    candidate = case.candidates[0]
+    limits = ArmLimits(*case.kinematics.joint_limits(candidate.arm))
+    T = len(case.reference.time_s)
+    prog = build_program(
+        case.kinematics, candidate, case.reference, case.alpha, case.rest_posture, limits, knots=T
+    )
+    X = np.clip(prog.terms.joint_target + 0.05, prog.lower, prog.upper)
+    P = hand_at_knots(prog, X)
+    G = goal_costs(case.reference, candidate.arm, case.reference.time_s, X, P, exact=False)
+    expected = float(np.dot(case.alpha[:3], G[:3]))
+    assert knot_goal_cost(prog.ramps, knot_errors(prog.terms, X, P)) == pytest.approx(
+        expected, rel=1e-9
+    )
+
+
+def test_irls_weights_give_the_ramp_cost_gradient(program):
+    """d/de sum W e^2 at the current errors equals the finite-difference gradient of the
+    ramp cost in the linear region (errors kept away from the IRLS floor)."""
+    from drake_imit.program import KnotErrors, irls_weights, knot_goal_cost
+
+    rng = np.random.default_rng(3)
+    ramps = program.ramps
+    jr, pr = ramps.joint_ramp, ramps.position_ramp
+    K = program.knots
+    mid_j = 0.5 * (jr.sigma_min + jr.sigma_max)
+    mid_p = 0.5 * (pr.sigma_min + pr.sigma_max)
+    sign = rng.choice([-1.0, 1.0], size=(K, 4))
+    errors = KnotErrors(
+        joint=sign * mid_j * rng.uniform(0.8, 1.2, (K, 4)),
+        hand=rng.choice([-1.0, 1.0], (K, 3)) * mid_p * rng.uniform(0.8, 1.2, (K, 3)),
+        dot=np.full((2, 3), mid_p),
+    )
+    wj, wh, wd = irls_weights(ramps, errors, off_slope=0.05, floor_fraction=0.25)
+    h = 1e-7
+    for name, weight in (("joint", wj), ("hand", wh), ("dot", wd)):
+        e = getattr(errors, name)
+        for index in [(0, 0), (K // 2, 1), (1, 2)] if name != "dot" else [(0, 0), (1, 2)]:
+            bumped = {n: getattr(errors, n).copy() for n in ("joint", "hand", "dot")}
+            bumped[name][index] += h
+            up = knot_goal_cost(ramps, KnotErrors(**bumped))
+            bumped[name][index] -= 2 * h
+            down = knot_goal_cost(ramps, KnotErrors(**bumped))
+            numeric = (up - down) / (2 * h)
+            assert 2 * weight[index] * e[index] == pytest.approx(numeric, rel=1e-5), (name, index)

@@ -66,7 +66,7 @@ def test_bare_name_finds_the_shipped_scenario() -> None:
         ("base_yaw_deg = 0.0", "base_yaw_deg = [0.0]", "robot.base_yaw_deg"),
         ('arms = ["left", "right"]', 'arms = ["left", "middle"]', "demonstrations.arms"),
         ('solvers = ["gauss_newton"', 'solvers = ["gauss_newtn"', "solver.solvers"),
-        ("knots = 50", "knots = 0", "solver.knots"),
+        ("knots = 25", "knots = 0", "solver.knots"),
     ],
 )
 def test_bad_field_gives_one_line_naming_file_field_and_value(

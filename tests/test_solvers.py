@@ -8,7 +8,12 @@ import pytest
 from drake_imit.baseline import ArmLimits
 from drake_imit.bench import baseline_of, synthetic_case
 from drake_imit.errors import SolveError
-from drake_imit.program import build_program, knots_from_dense
+from drake_imit.program import (
+    build_program,
+    constraint_violations,
+    hand_at_knots,
+    knots_from_dense,
+)
 from drake_imit.scenario import SolverSettings
 from drake_imit.solvers import (
     FEASIBILITY_TOLERANCE,
@@ -49,6 +54,45 @@ def left(case):
     return program, warm, baseline
 
 
+def test_gauss_newton_lowers_the_exact_cost_well_below_the_baseline(left):
+    """The exact-cost Gauss-Newton run beats the baseline by a margin (not only the guard)."""
+    program, warm, baseline = left
+    result = solve_program(
+        program,
+        "gauss_newton",
+        warm,
+        fallback=(baseline.joint_angles, baseline.hand_path),
+        fallback_goal_costs=baseline.goal_costs,
+    )
+    assert result.success, result.status
+    assert not result.used_warm_start
+    assert result.J_tot < 0.8 * baseline.J_tot
+
+
+def test_an_infeasible_warm_start_is_made_feasible(left):
+    """Knots pushed 2 cm below the table: the run restores feasibility first."""
+    program, warm, _ = left
+    low = warm.copy()
+    P = hand_at_knots(program, low)
+    k = int(np.argmin(P[1:, 2])) + 1
+    # lower the hand at one knot (within the joint limits) until it is 5 mm below the table
+    for joint, direction in [(j, d) for j in range(4) for d in (1.0, -1.0)]:
+        trial = low.copy()
+        while hand_at_knots(program, trial)[k, 2] >= -0.005:
+            trial[k, joint] += 0.01 * direction
+            if not program.lower[k, joint] <= trial[k, joint] <= program.upper[k, joint]:
+                break
+        else:
+            low = trial
+            break
+    bad = constraint_violations(program, low)
+    result = solve_program(program, "gauss_newton", low)
+    assert bad["table"] > FEASIBILITY_TOLERANCE["table"]
+    assert result.success, result.status
+    for key, value in result.violations.items():
+        assert value <= FEASIBILITY_TOLERANCE[key], key
+
+
 def test_gauss_newton_satisfies_every_constraint_and_beats_the_baseline(left, case):
     program, warm, baseline = left
     result = solve_program(
@@ -65,8 +109,9 @@ def test_gauss_newton_satisfies_every_constraint_and_beats_the_baseline(left, ca
 
 def test_gauss_newton_and_scipy_agree_on_the_surrogate(left):
     program, warm, _ = left
-    gn = solve_program(program, "gauss_newton", warm)
+    gn = solve_program(program, "gauss_newton_surrogate", warm)
     sp = solve_program(program, "scipy", warm)
+    assert gn.success  # scipy ignores the table; it dips a few micrometres below it
     # scipy enforces bounds only; on this case no other constraint is active but
     # the table by a few micrometres, so the optima agree closely.
     assert gn.solution_surrogate == pytest.approx(sp.solution_surrogate, rel=1e-3)
