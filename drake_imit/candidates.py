@@ -3,9 +3,10 @@
 Section IV of the paper. The generalised hand path of the demonstrator is
 mirrored by the vertical symmetry between the two bodies (``p -> (-x, y, z)``,
 so the default is mirror imitation: the demonstrator's right arm corresponds to
-the robot's left arm) and mapped by a similarity (uniform scale + rotation +
-translation) that takes the mirrored start of the hand path to the arm's rest
-hand position and its end to the target: the dot the demonstrator reached when
+the robot's left arm) and mapped by a :class:`ReachMap` (a similarity in the
+horizontal plane, an affine map of the height above the table) that takes the
+mirrored start of the hand path to the arm's rest hand position and its end to
+the target: the dot the demonstrator reached when
 dots are present, else the place on the table where its hand ended.
 
 The reference every candidate is scored against (``ConditionReference``) is the
@@ -53,71 +54,88 @@ def gesture_of(arm: str, target_m: np.ndarray) -> str:
 
 
 @dataclass(frozen=True)
-class SimilarityMap:
-    """``p -> target_origin + scale * rotation @ (p - source_origin)`` for points in W.
+class ReachMap:
+    """Demonstrator space -> robot space for a reach over the table (points in W).
+
+    Horizontally a similarity (uniform scale ``scale``, rotation about z,
+    translation); vertically an affine map of the height with its own scale
+    ``height_scale``::
+
+        p'_xy = target_xy + scale * R (p_xy - source_xy)
+        p'_z  = target_z  + height_scale * (p_z - source_z)
+
+    The table top stays horizontal and "up" stays up, so a path that arcs above
+    the table in the demonstration arcs above it for the robot (a full 3-D
+    similarity tilts the arc into the table when the robot's reach is steeper
+    than the human's).
 
     Attributes
     ----------
     scale : float
-        Uniform scale, robot length per demonstrator length (about 0.4 here).
-    rotation : array, shape (3, 3)
+        Horizontal scale, robot length per demonstrator length.
+    rotation : array, shape (2, 2)
+        Rotation about z.
+    height_scale : float
     source_origin, target_origin : array, shape (3,), metres
     """
 
     scale: float
     rotation: np.ndarray
+    height_scale: float
     source_origin: np.ndarray
     target_origin: np.ndarray
 
     def apply(self, points: np.ndarray) -> np.ndarray:
         """Map points (..., 3) from the (mirrored) demonstrator's space into the robot's."""
         p = np.asarray(points, dtype=float) - self.source_origin
-        return self.target_origin + self.scale * p @ self.rotation.T
+        out = np.empty_like(p)
+        out[..., :2] = self.scale * p[..., :2] @ self.rotation.T
+        out[..., 2] = self.height_scale * p[..., 2]
+        return self.target_origin + out
 
     def invert(self, points: np.ndarray) -> np.ndarray:
         """The inverse map (robot space -> mirrored demonstrator space)."""
-        p = (np.asarray(points, dtype=float) - self.target_origin) / self.scale
-        return self.source_origin + p @ self.rotation
+        p = np.asarray(points, dtype=float) - self.target_origin
+        out = np.empty_like(p)
+        out[..., :2] = (p[..., :2] / self.scale) @ self.rotation
+        out[..., 2] = p[..., 2] / self.height_scale
+        return self.source_origin + out
 
 
-def _minimal_rotation(u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """The rotation (3, 3) of least angle that turns unit vector ``u`` into ``v``."""
-    axis = np.cross(u, v)
-    s, c = np.linalg.norm(axis), float(np.dot(u, v))
-    if s < 1e-12:
-        if c > 0:
-            return np.eye(3)
-        # Opposite directions: half a turn about any axis normal to u (z-up first).
-        normal = np.cross(u, [0.0, 0.0, 1.0])
-        if np.linalg.norm(normal) < 1e-9:
-            normal = np.cross(u, [1.0, 0.0, 0.0])
-        normal /= np.linalg.norm(normal)
-        return 2.0 * np.outer(normal, normal) - np.eye(3)
-    k = axis / s
-    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return np.eye(3) + s * K + (1 - c) * K @ K
+MIN_SPAN_M = 1e-3
+"""Below this horizontal or vertical span a scale is undefined and taken as 1."""
 
 
-def similarity_between(
+def reach_map_between(
     source_start: np.ndarray,
     source_end: np.ndarray,
     target_start: np.ndarray,
     target_end: np.ndarray,
-) -> SimilarityMap:
-    """The similarity that maps ``source_start -> target_start`` and ``source_end -> target_end``.
+) -> ReachMap:
+    """The :class:`ReachMap` taking ``source_start -> target_start``, ``source_end -> target_end``.
 
-    Scale is the ratio of the two segment lengths; the rotation is the smallest
-    one that aligns the segments (so "up" stays nearly up for reaches on a table).
+    The horizontal scale is the ratio of the horizontal spans and the rotation
+    the one about z that aligns them; the height scale is the ratio of the
+    height changes. A span shorter than :data:`MIN_SPAN_M` (nothing to rescale)
+    keeps the horizontal scale (or 1) there, and the end point then maps only
+    approximately.
     """
     a, b = np.asarray(source_start, float), np.asarray(source_end, float)
     c, d = np.asarray(target_start, float), np.asarray(target_end, float)
-    source, target = b - a, d - c
-    n_source, n_target = np.linalg.norm(source), np.linalg.norm(target)
-    if n_source < 1e-9 or n_target < 1e-9:
-        # No motion to rescale: translate only (a degenerate, documented fallback).
-        return SimilarityMap(1.0, np.eye(3), a, c)
-    rotation = _minimal_rotation(source / n_source, target / n_target)
-    return SimilarityMap(n_target / n_source, rotation, a, c)
+    u, v = (b - a)[:2], (d - c)[:2]
+    nu, nv = np.linalg.norm(u), np.linalg.norm(v)
+    if nu < MIN_SPAN_M or nv < MIN_SPAN_M:
+        scale, rotation = 1.0, np.eye(2)
+    else:
+        angle = np.arctan2(v[1], v[0]) - np.arctan2(u[1], u[0])
+        cos, sin = np.cos(angle), np.sin(angle)
+        scale, rotation = nv / nu, np.array([[cos, -sin], [sin, cos]])
+    dz_source, dz_target = b[2] - a[2], d[2] - c[2]
+    if abs(dz_source) < MIN_SPAN_M or abs(dz_target) < MIN_SPAN_M:
+        height_scale = scale
+    else:
+        height_scale = dz_target / dz_source
+    return ReachMap(scale, rotation, height_scale, a, c)
 
 
 @dataclass(frozen=True)
@@ -136,7 +154,7 @@ class Candidate:
         The hand path this arm should follow (IK target), in W, metres.
     target_m : array, shape (3,)
         The end of ``hand_path``: the dot, or where the demonstrator's hand ended.
-    path_map : SimilarityMap
+    path_map : ReachMap
         Mirrored demonstrator space -> this arm's space.
     """
 
@@ -145,7 +163,7 @@ class Candidate:
     is_mirror: bool
     hand_path: np.ndarray
     target_m: np.ndarray
-    path_map: SimilarityMap
+    path_map: ReachMap
 
 
 def target_location(
@@ -192,7 +210,7 @@ def make_candidates(
     first = mirror_arm(demonstrated_arm)
     candidates = []
     for arm in (first, other_arm(first)):
-        path_map = similarity_between(mirrored[0], mirrored[-1], rest_hand_m[arm], target_m)
+        path_map = reach_map_between(mirrored[0], mirrored[-1], rest_hand_m[arm], target_m)
         candidates.append(
             Candidate(
                 arm=arm,

@@ -9,7 +9,7 @@ from drake_imit.candidates import (
     make_candidates,
     mirror,
     mirror_arm,
-    similarity_between,
+    reach_map_between,
     target_location,
 )
 
@@ -36,29 +36,31 @@ def test_mirror_correspondence_swaps_arms() -> None:
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_similarity_maps_both_end_points_and_scales_every_distance(seed: int) -> None:
+def test_reach_map_takes_both_end_points_and_keeps_the_table_level(seed: int) -> None:
     rng = np.random.default_rng(seed)
     a, b, c, d = rng.normal(size=(4, 3))
-    smap = similarity_between(a, b, c, d)
-    np.testing.assert_allclose(smap.apply(a), c, atol=1e-12)
-    np.testing.assert_allclose(smap.apply(b), d, atol=1e-12)
+    rmap = reach_map_between(a, b, c, d)
+    np.testing.assert_allclose(rmap.apply(a), c, atol=1e-12)
+    np.testing.assert_allclose(rmap.apply(b), d, atol=1e-12)
     points = rng.normal(size=(10, 3))
-    mapped = smap.apply(points)
-    ratio = np.linalg.norm(mapped[1:] - mapped[:-1], axis=1) / np.linalg.norm(
-        points[1:] - points[:-1], axis=1
+    mapped = rmap.apply(points)
+    # Horizontal distances scale by `scale`, heights by `height_scale`: a plane of
+    # constant height (the table top) maps to a plane of constant height.
+    ratio = np.linalg.norm(np.diff(mapped[:, :2], axis=0), axis=1) / np.linalg.norm(
+        np.diff(points[:, :2], axis=0), axis=1
     )
-    np.testing.assert_allclose(ratio, smap.scale, rtol=1e-10)
-    np.testing.assert_allclose(smap.invert(mapped), points, atol=1e-12)
-    np.testing.assert_allclose(smap.rotation @ smap.rotation.T, np.eye(3), atol=1e-12)
-    assert np.linalg.det(smap.rotation) == pytest.approx(1.0)
+    np.testing.assert_allclose(ratio, rmap.scale, rtol=1e-10)
+    np.testing.assert_allclose(
+        np.diff(mapped[:, 2]), rmap.height_scale * np.diff(points[:, 2]), atol=1e-12
+    )
+    np.testing.assert_allclose(rmap.invert(mapped), points, atol=1e-12)
+    np.testing.assert_allclose(rmap.rotation @ rmap.rotation.T, np.eye(2), atol=1e-12)
 
 
-def test_similarity_of_opposite_directions_is_a_proper_rotation() -> None:
-    smap = similarity_between(
-        np.zeros(3), np.array([1.0, 0, 0]), np.zeros(3), np.array([-2.0, 0, 0])
-    )
-    np.testing.assert_allclose(smap.apply([1.0, 0, 0]), [-2.0, 0, 0], atol=1e-12)
-    assert np.linalg.det(smap.rotation) == pytest.approx(1.0)
+def test_reach_map_of_a_purely_vertical_motion_keeps_scale_one() -> None:
+    rmap = reach_map_between(np.zeros(3), np.array([0, 0, 1.0]), np.ones(3), np.array([1, 1, 3.0]))
+    np.testing.assert_allclose(rmap.apply([0, 0, 1.0]), [1, 1, 3.0], atol=1e-12)
+    assert rmap.scale == 1.0
 
 
 def test_target_is_the_dot_nearest_the_demonstrated_end() -> None:
@@ -84,5 +86,7 @@ def test_candidates_of_a_right_arm_contralateral_demonstration() -> None:
         np.testing.assert_allclose(cand.hand_path[-1], target, atol=1e-12)
     # The robot is ~3x smaller: the rescaled path is shorter than the demonstrated one.
     assert mirror_c.path_map.scale < 0.8
+    # The whole path stays above the table top (the demonstration's does).
+    assert mirror_c.hand_path[:, 2].min() >= -1e-12 and other.hand_path[:, 2].min() >= -1e-12
     # The arc above the table survives the map (the path is not flattened into the table).
     assert mirror_c.hand_path[len(demo) // 2, 2] > 0.0
