@@ -14,6 +14,7 @@ import sys
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
+from typing import NoReturn
 
 from drake_imit.errors import DrakeImitError, InputError
 
@@ -145,9 +146,19 @@ def _add_common_scenario(parser: argparse.ArgumentParser) -> None:
     )
 
 
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose usage errors are one line, like input errors (status 2)."""
+
+    def error(self, message: str) -> NoReturn:
+        first = message.splitlines()[0] if message else "bad arguments"
+        self.exit(EXIT_INPUT, f"drake-imit: error: {first} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``drake-imit`` (sub-commands register their handler)."""
-    parser = argparse.ArgumentParser(
+    from drake_imit.scenario import SOLVER_NAMES
+
+    parser = _Parser(
         prog="drake-imit",
         description="Goal-directed imitation (Calinon et al., ICRA 2005) on Drake.",
     )
@@ -158,7 +169,11 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common_scenario(p)
     p.add_argument("--demos", type=Path, help="a recorded demonstration folder to use")
     p.add_argument("--out", type=Path, default=Path("results"), help="output folder")
-    p.add_argument("--solver", help="reproduce with this solver first (default: scenario order)")
+    p.add_argument(
+        "--solver",
+        choices=SOLVER_NAMES,
+        help="reproduce with this solver first (default: scenario order)",
+    )
     p.add_argument(
         "--preference",
         action="append",

@@ -335,12 +335,12 @@ def run_experiment_command(
         scenario.preference(name)  # bad names fail before any work
     if solver is not None and solver not in SOLVER_NAMES:
         raise InputError.at(None, "--solver", solver, "one of " + ", ".join(SOLVER_NAMES))
-    out = atomic_io.ensure_writable_dir(out)
     demonstrations = None
     if demos is not None:
         from drake_imit.recordings import load_demonstrations
 
         demonstrations = load_demonstrations(demos)
+    out = atomic_io.ensure_writable_dir(out)
 
     def progress(line: str) -> None:
         if not quiet:

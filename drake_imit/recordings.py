@@ -77,7 +77,7 @@ from drake_imit.atomic_io import ensure_writable_dir, write_text
 from drake_imit.demonstrations import Demonstration
 from drake_imit.errors import InputError
 from drake_imit.robot_model import ANATOMICAL_JOINTS
-from drake_imit.scenario import ARMS, GESTURES, Scenario
+from drake_imit.scenario import ARMS, GESTURES, Scenario, display_key
 
 __all__ = [
     "FORMAT",
@@ -303,7 +303,8 @@ def _check_rate(
 
 def _unknown_keys(table: Mapping[str, Any], known: set[str], source: Path, prefix: str) -> None:
     for key in sorted(set(table) - known):
-        raise InputError.at(source, f"{prefix}{key}", table[key], "no such key (typo?)")
+        field = f"{prefix}{display_key(key)}"
+        raise InputError.at(source, field, table[key], "no such key (typo?)")
 
 
 def _get(table: Mapping[str, Any], key: str, source: Path, field: str) -> Any:
@@ -338,6 +339,8 @@ def _read_manifest(folder: Path) -> dict[str, Any]:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{source}: TOML syntax error: {exc}".splitlines()[0]) from None
+    except RecursionError:  # tomllib recurses into nested arrays and inline tables
+        raise InputError(f"{source}: TOML syntax error: arrays or tables nested too deep") from None
 
     _unknown_keys(data, _TOP_KEYS | {"demonstrations"}, source, "")
     if data.get("format") != FORMAT:
@@ -449,13 +452,31 @@ def _number(cell: str, path: Path, row: int, column: str) -> Decimal:
         raise InputError.at(path, f"row {row}, {column}", cell, "a number") from None
 
 
+def _finite_float(
+    value: Decimal, scale: Decimal | None, cell: str, where: tuple[Path, str], expected: str
+) -> float:
+    """``value`` (times ``scale``, exactly, one rounding) as a finite float, or an InputError.
+
+    A finite decimal such as ``1e400`` overflows to an infinite float (or the
+    exact product overflows the decimal context); both are rejected here.
+    """
+    try:
+        number = float(value if scale is None else _WIDE.multiply(value, scale))
+    except ArithmeticError:  # decimal.Overflow and friends
+        number = math.inf
+    if not math.isfinite(number):
+        raise InputError.at(where[0], where[1], cell, expected)
+    return number
+
+
 def _times(rows: list[list[str]], path: Path, rate_hz: float, *, from_zero: bool) -> NDArray:
     times = np.empty(len(rows))
     for i, cells in enumerate(rows):
+        where = (path, f"row {i + 2}, time_s")
         value = _number(cells[0], path, i + 2, "time_s")
         if not value.is_finite():
-            raise InputError.at(path, f"row {i + 2}, time_s", cells[0], "a finite time in s")
-        times[i] = float(value)
+            raise InputError.at(*where, cells[0], "a finite time in s")
+        times[i] = _finite_float(value, None, cells[0], where, "a finite time in s")
     if from_zero and times[0] != 0.0:
         raise InputError.at(path, "row 2, time_s", rows[0][0], "0 (joint samples start at 0 s)")
     if times[0] < 0.0:
@@ -479,12 +500,13 @@ def _read_joints(path: Path, rate_hz: float) -> tuple[NDArray, NDArray]:
     angles = np.empty((len(rows), 8))
     for i, cells in enumerate(rows):
         for j, cell in enumerate(cells[1:]):
+            where = (path, f"row {i + 2}, {columns[j + 1]}")
             value = _number(cell, path, i + 2, columns[j + 1]) if cell else Decimal("nan")
             if not value.is_finite():
-                raise InputError.at(
-                    path, f"row {i + 2}, {columns[j + 1]}", cell, "a finite angle in degrees"
-                )
-            angles[i, j] = float(_WIDE.multiply(value, _RAD_PER_DEG))
+                raise InputError.at(*where, cell, "a finite angle in degrees")
+            angles[i, j] = _finite_float(
+                value, _RAD_PER_DEG, cell, where, "a finite angle in degrees"
+            )
     return times, angles.reshape(len(rows), 2, 4)
 
 
@@ -500,10 +522,11 @@ def _read_vision(
             if not cell or cell.lower() == "nan":
                 values[i, j] = np.nan
                 continue
+            where = (path, f"row {i + 2}, {columns[j + 1]}")
             value = _number(cell, path, i + 2, columns[j + 1])
             if not value.is_finite():
-                raise InputError.at(path, f"row {i + 2}, {columns[j + 1]}", cell, "a finite m")
-            values[i, j] = float(value)
+                raise InputError.at(*where, cell, "a finite m")
+            values[i, j] = _finite_float(value, None, cell, where, "a finite m")
     points = values.reshape(len(rows), -1, 3)
     partial = np.isnan(points).any(axis=2) & ~np.isnan(points).all(axis=2)
     if partial.any():

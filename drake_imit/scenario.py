@@ -393,15 +393,24 @@ def _resolve_extends(
     if path.resolve() in seen or len(seen) > MAX_EXTENDS_DEPTH:
         raise InputError.at(source, "extends", parent, "no cycle of extends (and at most 5)")
     try:
-        base = tomllib.loads(path.read_bytes().decode("utf-8"))
+        blob = read_limited(path)
+        if len(blob) > MAX_SCENARIO_BYTES:
+            raise InputError(f"{path}: scenario file is over {MAX_SCENARIO_BYTES} bytes")
+        base = tomllib.loads(blob.decode("utf-8-sig"))
     except FileNotFoundError:
         raise InputError.at(source, "extends", parent, "an existing scenario file") from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError) as exc:
         raise InputError(
             f"{path}: cannot read the extended scenario ({exc})".splitlines()[0]
         ) from None
     base = _resolve_extends(base, path, seen=(*seen, path.resolve()))
     return _merge(base, data)
+
+
+def read_limited(path: Path, limit: int = MAX_SCENARIO_BYTES) -> bytes:
+    """At most ``limit + 1`` bytes of ``path``: a device such as ``/dev/zero`` cannot hang us."""
+    with path.open("rb") as handle:
+        return handle.read(limit + 1)
 
 
 def load_scenario(path: str | Path | None = None) -> Scenario:
@@ -422,13 +431,15 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
     """
     source = resolve_scenario_path(path)
     try:
-        blob = source.read_bytes()
+        blob = read_limited(source)
     except FileNotFoundError:
         raise InputError(f"{source}: scenario file not found") from None
     except OSError as exc:
         raise InputError(f"{source}: cannot read scenario file ({exc.strerror})") from None
     if len(blob) > MAX_SCENARIO_BYTES:
-        raise InputError(f"{source}: scenario file is {len(blob)} bytes; expected < 1 MB")
+        raise InputError(
+            f"{source}: scenario file is over {MAX_SCENARIO_BYTES} bytes; expected < 1 MB"
+        )
     try:
         text = blob.decode("utf-8-sig")  # a byte-order mark, as some editors write, is fine
     except UnicodeDecodeError as exc:
@@ -437,6 +448,8 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{source}: TOML syntax error: {exc}".splitlines()[0]) from None
+    except RecursionError:  # tomllib recurses into nested arrays and inline tables
+        raise InputError(f"{source}: TOML syntax error: arrays or tables nested too deep") from None
     data = _resolve_extends(data, source, seen=(source.resolve(),))
     return scenario_from_dict(data, source=source)
 

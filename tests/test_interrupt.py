@@ -1,0 +1,105 @@
+"""Interrupted runs (issue 9): SIGINT or SIGTERM during ``drake-imit experiment``.
+
+An interrupted run exits with status 130 and leaves the output folder as it
+was -- no ``results.json`` or the previous complete one, no temporary file --
+and a rerun writes results identical (apart from wall times) to an
+uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import signal
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import pytest
+from reliability import LEDGER
+from test_fuzz_inputs import toml_text
+
+from drake_imit.scenario import default_scenario_path
+
+ENTRY = Path(sys.executable).with_name("drake-imit")
+TIMING_KEYS = {"timings_s", "time_s", "wall_time_s"}
+
+
+def small_scenario_file(folder: Path) -> Path:
+    """One condition, one preference, Gauss-Newton only (deterministic, a few seconds)."""
+    data = tomllib.loads(default_scenario_path().read_text())
+    data = copy.deepcopy(data)
+    data["demonstrations"].update(
+        arms=["right"], gestures=["contralateral"], dots=[True], per_condition=3
+    )
+    data["ramp"]["calibration_duration_s"] = 20.0
+    data["preferences"] = {"goal_directed": data["preferences"]["goal_directed"]}
+    data["solver"].update(knots=20, solvers=["gauss_newton"], max_time_s=600.0)
+    path = folder / "small.toml"
+    path.write_text(toml_text(data))
+    return path
+
+
+def without_timings(obj: Any) -> Any:
+    """The results with every wall-time entry removed."""
+    if isinstance(obj, dict):
+        return {k: without_timings(v) for k, v in obj.items() if k not in TIMING_KEYS}
+    if isinstance(obj, list):
+        return [without_timings(v) for v in obj]
+    return obj
+
+
+def run(scenario: Path, out: Path, *, interrupt_after_s: float | None = None,
+        sig: int = signal.SIGTERM) -> subprocess.CompletedProcess:  # fmt: skip
+    argv = [str(ENTRY), "experiment", str(scenario), "--out", str(out), "--quiet"]
+    process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    if interrupt_after_s is not None:
+        time.sleep(interrupt_after_s)
+        process.send_signal(sig)
+    stdout, stderr = process.communicate(timeout=600)
+    return subprocess.CompletedProcess(argv, process.returncode, stdout, stderr)
+
+
+def leftovers(out: Path) -> list[Path]:
+    return [p for p in out.rglob("*") if p.name.endswith(".tmp")] if out.exists() else []
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_an_interrupted_first_run_leaves_no_results(tmp_path: Path, sig: int) -> None:
+    scenario = small_scenario_file(tmp_path)
+    out = tmp_path / "out"
+    done = run(scenario, out, interrupt_after_s=1.5, sig=sig)
+    behaved = done.returncode == 130 and not (out / "results.json").exists() and not leftovers(out)
+    LEDGER.fault(f"{signal.Signals(sig).name} during a first run", behaved=behaved)
+    assert done.returncode == 130, done.stderr
+    assert done.stderr.strip().splitlines()[-1].startswith("drake-imit: interrupted")
+    assert "Traceback" not in done.stderr
+    assert not (out / "results.json").exists()
+    assert not leftovers(out)
+
+
+@pytest.mark.slow
+def test_an_interrupted_rerun_keeps_the_previous_results_and_a_rerun_matches(
+    tmp_path: Path,
+) -> None:
+    scenario = small_scenario_file(tmp_path)
+    out = tmp_path / "out"
+    first = run(scenario, out)
+    assert first.returncode == 0, first.stderr
+    complete = (out / "results.json").read_bytes()
+
+    interrupted = run(scenario, out, interrupt_after_s=1.5)
+    kept = (out / "results.json").read_bytes() == complete
+    behaved = interrupted.returncode == 130 and kept and not leftovers(out)
+    LEDGER.fault("SIGTERM during a rerun over complete results", behaved=behaved)
+    assert interrupted.returncode == 130, interrupted.stderr
+    assert kept and not leftovers(out)
+
+    again = run(scenario, out)
+    assert again.returncode == 0, again.stderr
+    rerun = json.loads((out / "results.json").read_text())
+    assert without_timings(rerun) == without_timings(json.loads(complete))
