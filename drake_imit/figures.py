@@ -9,7 +9,8 @@ tests and on servers).
 from __future__ import annotations
 
 import io
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -24,8 +25,25 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from drake_imit.demonstrations import Demonstration
+    from drake_imit.experiment import (
+        CandidateOutcome,
+        ConditionOutcome,
+        Experiment,
+        PreferenceOutcome,
+    )
+    from drake_imit.scenario import Scenario
 
-__all__ = ["plot_demonstrations", "save_figure"]
+__all__ = [
+    "figure_png",
+    "plot_condition",
+    "plot_demonstrations",
+    "plot_hand_paths",
+    "plot_preference_maps",
+    "plot_table1_weights",
+    "plot_table2_heatmap",
+    "save_figure",
+    "write_figures",
+]
 
 DOT_COLOURS = {"red": "tab:red", "green": "tab:green", "blue": "tab:blue", "yellow": "gold"}
 
@@ -103,3 +121,366 @@ def plot_demonstrations(
     if out is not None:
         save_figure(figure, out)
     return figure
+
+
+# ---------------------------------------------------------------- the experiment's figures
+
+ARM_COLOURS = {"left": "tab:blue", "right": "tab:orange"}
+"""One colour per robot arm in every figure of an experiment."""
+
+FIGURE_DPI = 80
+"""Resolution of the experiment's PNGs (the whole set renders in a few seconds)."""
+
+_TABLE_TOP = "#f3ead8"
+_SHORT_GESTURE = {"ipsilateral": "ipsi.", "contralateral": "contra."}
+
+
+def _new_figure(width_in: float, height_in: float, *, layout: str | None = "constrained") -> Figure:
+    """A pyplot-free figure: nothing leaks into pyplot's global state."""
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width_in, height_in), layout=layout)
+
+
+def figure_png(figure: Figure, *, dpi: int = FIGURE_DPI) -> bytes:
+    """The PNG bytes of a figure (one render, no tight bbox); e.g. to show it in a notebook."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=dpi)
+    return buffer.getvalue()
+
+
+def _save(figure: Figure, out: str | Path) -> Path:
+    """Save a figure as a PNG atomically."""
+    return write_bytes(out, figure_png(figure))
+
+
+def _draw_dots(ax: Axes, scenario: Scenario, positions_m: np.ndarray, *, present: bool) -> None:
+    """Mark the dots seen from above: filled where present, hollow grey where absent."""
+    for dot, p in zip(scenario.dots, np.asarray(positions_m), strict=True):
+        if present:
+            colour = DOT_COLOURS.get(dot.name, "black")
+            ax.plot(p[0], p[1], "o", ms=12, color=colour, alpha=0.7, zorder=1)
+        else:
+            ax.plot(p[0], p[1], "o", ms=12, mfc="none", color="0.6", zorder=1)
+
+
+def _top_view(ax: Axes, title: str, *, adjustable: str = "datalim") -> None:
+    ax.set(xlabel="x [m] (towards the demonstrator)", ylabel="y [m]", title=title)
+    ax.set_aspect("equal", adjustable=adjustable)
+    ax.set_facecolor(_TABLE_TOP)
+
+
+def _chosen(pref: PreferenceOutcome) -> CandidateOutcome:
+    return pref.candidates[pref.chosen]
+
+
+def plot_condition(outcome: ConditionOutcome, scenario: Scenario) -> Figure:
+    """Figure 6 analogue for one condition: demonstrations | generalisation | reproduction.
+
+    Rows 1-4 are the anatomical joint angles (degrees against seconds), row 5
+    the hand path seen from above (x, y in metres, W). Left column: the
+    demonstrating arm in each demonstration. Middle: the HMM generalisation
+    (:mod:`drake_imit.encoding`) with its keypoints marked, over the
+    demonstrations in grey. Right: the robot's chosen reproduction per goal
+    preference (the chosen arm's angles; its hand path with the dots), with
+    the robot-space joint reference dashed grey.
+
+    Parameters
+    ----------
+    outcome : ConditionOutcome
+    scenario : Scenario
+        For the dots' names and colours.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    encoded = outcome.encoded
+    condition = encoded.condition
+    # a fixed layout: constrained layout costs three times the render on 15 axes
+    figure = _new_figure(12.0, 12.0, layout=None)
+    figure.subplots_adjust(left=0.07, right=0.98, bottom=0.05, top=0.94, hspace=0.42, wspace=0.22)
+    axes = figure.subplots(5, 3)
+    for row in range(4):  # the joint rows share time; demonstrations and model share angles
+        for col in range(3):
+            if (row, col) != (0, 0):
+                axes[row, col].sharex(axes[0, 0])
+            axes[row, col].tick_params(labelbottom=row == 3)
+        axes[row, 1].sharey(axes[row, 0])
+    figure.suptitle(f"{condition.id}: demonstrations | HMM generalisation | robot reproduction")
+    for number, demo in enumerate(encoded.demonstrations, start=1):
+        a = demo.arm_index
+        hand = demo.hand_positions[:, a]
+        (line,) = axes[4, 0].plot(hand[:, 0], hand[:, 1], "-o", ms=2, lw=0.9)
+        axes[4, 0].plot(*hand[-1, :2], "s", ms=5, color=line.get_color())
+        axes[4, 1].plot(hand[:, 0], hand[:, 1], color="0.75", lw=0.8)
+        for j in range(4):
+            angle_deg = np.degrees(demo.joint_angles[:, a, j])
+            axes[j, 0].plot(demo.joint_time_s, angle_deg, lw=1.0, color=line.get_color(),
+                            label=f"demo {number}")  # fmt: skip
+            axes[j, 1].plot(demo.joint_time_s, angle_deg, color="0.75", lw=0.8)
+    for j, variable in enumerate(encoded.joints):
+        g = variable.generalised
+        axes[j, 1].plot(g.time_base_s, np.degrees(g.values[:, 0]), color="black", lw=1.8,
+                        label="generalised")  # fmt: skip
+        axes[j, 1].plot(g.keypoints.time_s, np.degrees(g.keypoints.values[:, 0]), "o",
+                        color="tab:red", ms=6, label="keypoints")  # fmt: skip
+        axes[j, 0].set_ylabel(f"{ANATOMICAL_JOINTS[j].replace('_', ' ')} [deg]")
+        axes[j, 2].plot(outcome.reference.time_s,
+                        np.degrees(outcome.reference.joint_reference[:, j]),
+                        color="0.5", ls="--", lw=1.0, label="reference")  # fmt: skip
+    hand_g = encoded.hand.generalised
+    axes[4, 1].plot(hand_g.values[:, 0], hand_g.values[:, 1], color="black", lw=1.8)
+    axes[4, 1].plot(hand_g.keypoints.values[:, 0], hand_g.keypoints.values[:, 1], "o",
+                    color="tab:red", ms=6)  # fmt: skip
+    styles = ("-", "--", "-.", ":")
+    for k, (name, pref) in enumerate(outcome.preferences.items()):
+        best = _chosen(pref)
+        arm = best.candidate.arm
+        style = {"ls": styles[k % len(styles)], "color": ARM_COLOURS[arm], "lw": 1.8}
+        label = f"{name}: {arm} arm, {best.candidate.gesture}"
+        for j in range(4):
+            axes[j, 2].plot(outcome.reference.time_s, np.degrees(best.joint_angles[:, j]),
+                            label=label, **style)  # fmt: skip
+        path = best.hand_path
+        axes[4, 2].plot(path[:, 0], path[:, 1], label=label, **style)
+        axes[4, 2].plot(path[-1, 0], path[-1, 1], "s", ms=6, color=ARM_COLOURS[arm])
+    for col, title in enumerate(("demonstrations", "HMM generalisation", "robot, chosen arm")):
+        axes[0, col].set_title(title)
+        axes[3, col].set_xlabel("time [s]")
+        axes[0, col].legend(fontsize="x-small", loc="upper right")
+        _draw_dots(axes[4, col], scenario, encoded.dot_positions, present=condition.dots)
+    _top_view(axes[4, 0], "demonstrated hand paths")
+    _top_view(axes[4, 1], "generalised hand path (keypoints)")
+    _top_view(axes[4, 2], "robot hand path (end: square)")
+    axes[4, 2].legend(fontsize="x-small", loc="center right", framealpha=0.6)
+    return figure
+
+
+def _layout(conditions: Sequence[ConditionOutcome]) -> tuple[list[str], list[bool]]:
+    """Rows (demonstration arm-gesture, in order) and dot columns (present first)."""
+    prefixes, dots = [], []
+    for c in conditions:
+        prefix = f"{c.encoded.condition.arm}-{c.encoded.condition.gesture}"
+        if prefix not in prefixes:
+            prefixes.append(prefix)
+        if c.encoded.condition.dots not in dots:
+            dots.append(c.encoded.condition.dots)
+    return prefixes, sorted(dots, reverse=True)
+
+
+def plot_hand_paths(experiment: Experiment) -> Figure:
+    """Figures 4-5 analogue: every candidate's hand path, per condition and preference.
+
+    One panel per (demonstration, dots, preference setting), seen from above
+    (x, y in metres, W): the reproduction of each candidate in its arm's colour,
+    the chosen one bold, the others thin dashed; dots filled when present.
+
+    Parameters
+    ----------
+    experiment : Experiment
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    conditions = experiment.conditions
+    if not conditions:
+        raise InputError.at(None, "experiment.conditions", (), "at least one condition")
+    prefixes, dots = _layout(conditions)
+    names = list(conditions[0].preferences)
+    n_cols = len(dots) * len(names)
+    figure = _new_figure(3.2 * n_cols, 3.0 * len(prefixes) + 0.6)
+    axes = figure.subplots(len(prefixes), n_cols, squeeze=False)
+    points = [experiment.conditions[0].encoded.dot_positions[:, :2]]
+    points += [r.hand_path[:, :2] for c in conditions for p in c.preferences.values()
+               for r in p.candidates]  # fmt: skip
+    low, high = np.min(np.vstack(points), axis=0), np.max(np.vstack(points), axis=0)
+    centre, half = (low + high) / 2, 0.55 * float(np.max(high - low)) + 0.01
+    figure.suptitle("Robot hand paths of every candidate (chosen: bold), top view")
+    for ax in axes.flat:
+        ax.set_visible(False)
+    for outcome in conditions:
+        condition = outcome.encoded.condition
+        row = prefixes.index(f"{condition.arm}-{condition.gesture}")
+        for k, name in enumerate(names):
+            ax = axes[row, dots.index(condition.dots) * len(names) + k]
+            ax.set_visible(True)
+            pref = outcome.preferences[name]
+            _draw_dots(ax, experiment.scenario, outcome.encoded.dot_positions,
+                       present=condition.dots)  # fmt: skip
+            for index, result in enumerate(pref.candidates):
+                chosen = index == pref.chosen
+                path = result.hand_path
+                ax.plot(path[:, 0], path[:, 1], color=ARM_COLOURS[result.candidate.arm],
+                        lw=3.0 if chosen else 1.0, ls="-" if chosen else "--",
+                        label=f"{result.candidate.arm} ({result.candidate.gesture})"
+                        + (" chosen" if chosen else ""))  # fmt: skip
+                ax.plot(path[-1, 0], path[-1, 1], "s", ms=5 if chosen else 3,
+                        color=ARM_COLOURS[result.candidate.arm])  # fmt: skip
+            _top_view(ax, f"{condition.id}\n{name}", adjustable="box")
+            ax.set(xlim=(centre[0] - half, centre[0] + half),
+                   ylim=(centre[1] - half, centre[1] + half))  # fmt: skip
+            ax.legend(fontsize="x-small", loc="center right", framealpha=0.6)
+    return figure
+
+
+def table2_matrix(
+    experiment: Experiment,
+) -> tuple[np.ndarray, np.ndarray, list[str], list[str], list[list[str]]]:
+    """Table II as a matrix: J_tot per condition (rows) and (preference, robot arm) (columns).
+
+    Returns
+    -------
+    J_tot : array, shape (n_conditions, n_preferences * 2)
+        NaN where a condition lacks a candidate for that arm.
+    chosen : array of bool, same shape
+    rows : list of str
+        Condition ids.
+    columns : list of str
+        ``"<preference>\\n<arm> arm"``.
+    gestures : list of list of str
+        The candidate's gesture in each cell ("" where missing).
+    """
+    from drake_imit.scenario import ARMS
+
+    names = list(experiment.conditions[0].preferences) if experiment.conditions else []
+    columns = [f"{name}\n{arm} arm" for name in names for arm in ARMS]
+    shape = (len(experiment.conditions), len(columns))
+    values, chosen = np.full(shape, np.nan), np.zeros(shape, dtype=bool)
+    gestures = [["" for _ in columns] for _ in experiment.conditions]
+    for i, outcome in enumerate(experiment.conditions):
+        for k, name in enumerate(names):
+            pref = outcome.preferences[name]
+            for index, result in enumerate(pref.candidates):
+                col = k * len(ARMS) + ARMS.index(result.candidate.arm)
+                values[i, col] = result.J_tot
+                chosen[i, col] = index == pref.chosen
+                gestures[i][col] = result.candidate.gesture
+    rows = [outcome.encoded.condition.id for outcome in experiment.conditions]
+    return values, chosen, rows, columns, gestures
+
+
+def plot_table2_heatmap(experiment: Experiment) -> Figure:
+    """Table II as a heat map: J_tot (eq. 4) of each candidate, the chosen one boxed.
+
+    Rows are the conditions, columns (preference setting, robot arm); each cell
+    gives J_tot and the candidate's gesture; the chosen (lowest J_tot) cell of
+    each setting is framed in black and its number bold.
+    """
+    from matplotlib.patches import Rectangle
+
+    values, chosen, rows, columns, gestures = table2_matrix(experiment)
+    figure = _new_figure(1.6 * len(columns) + 3.0, 0.55 * len(rows) + 2.0)
+    ax = figure.add_subplot()
+    image = ax.imshow(values, cmap="viridis_r", aspect="auto", vmin=0.0,
+                      vmax=max(float(np.nanmax(values)), 1e-9))  # fmt: skip
+    figure.colorbar(image, ax=ax, label="J_tot")
+    for (i, j), v in np.ndenumerate(values):
+        if not np.isfinite(v):
+            continue
+        text = f"{v:.3f}\n{_SHORT_GESTURE.get(gestures[i][j], gestures[i][j])}"
+        colour = "white" if v > 0.6 * np.nanmax(values) else "black"
+        ax.text(j, i, text, ha="center", va="center", fontsize=8, color=colour,
+                fontweight="bold" if chosen[i, j] else "normal")  # fmt: skip
+        if chosen[i, j]:
+            ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, lw=2.5, ec="black"))
+    ax.set_xticks(range(len(columns)), columns, fontsize=8)
+    ax.set_yticks(range(len(rows)), rows, fontsize=8)
+    ax.set_title("Table II: J_tot of each candidate (chosen: framed)")
+    return figure
+
+
+def plot_table1_weights(results: dict) -> Figure:
+    """Table I as bars: our mean weights with and without dots beside the paper's.
+
+    Parameters
+    ----------
+    results : dict
+        The ``results.json`` dict (``Experiment.results``).
+    """
+    from drake_imit.report import PAPER_TABLE_I, TABLE_I_ROWS, mean_weights
+
+    labels = [name for _, names in TABLE_I_ROWS for name in names]
+    paper = [v for kind, _ in TABLE_I_ROWS for v in PAPER_TABLE_I[kind]]
+    series = [("paper (dots)", paper, "0.55")]
+    for dots, colour in ((True, "tab:green"), (False, "tab:purple")):
+        ours = mean_weights(results["conditions"], dots)
+        if ours:
+            flat = [v for kind, _ in TABLE_I_ROWS for v in ours[kind]]
+            series.append((f"ours, {'dots' if dots else 'no dots'}", flat, colour))
+    figure = _new_figure(11.0, 4.2)
+    ax = figure.add_subplot()
+    x = np.arange(len(labels))
+    width = 0.8 / len(series)
+    for k, (name, heights, colour) in enumerate(series):
+        ax.bar(x + (k - (len(series) - 1) / 2) * width, heights, width, label=name, color=colour)
+    ax.set_xticks(x, [label.split(" ", 1)[0] for label in labels], fontsize=8)
+    ax.set(ylabel="weight w (eq. 3)", ylim=(0.0, 1.08),
+           title="Table I: weights of the cost function, ours against the paper's")  # fmt: skip
+    ax.legend(fontsize="small", loc="lower left")
+    return figure
+
+
+def preference_map_conditions(experiment: Experiment) -> list[ConditionOutcome]:
+    """The conditions whose preference map is drawn: contralateral with dots (Table II's)."""
+    return [
+        c
+        for c in experiment.conditions
+        if c.encoded.condition.gesture == "contralateral" and c.encoded.condition.dots
+    ]
+
+
+def plot_preference_maps(outcome: ConditionOutcome) -> Figure:
+    """The goal-preference map of one condition (:func:`preference.plot_preference_map`).
+
+    The candidates' goal costs differ per setting (each reproduction is
+    optimised for its alpha), so there is one row of ternary slices per setting,
+    drawn from the goal costs of that setting's reproductions; every row marks
+    all the settings.
+    """
+    from drake_imit.preference import plot_preference_map
+
+    settings = {name: pref.alpha for name, pref in outcome.preferences.items()}
+    slices = sorted({round(float(a[3]), 12) for a in settings.values()})
+    figure = _new_figure(4.2 * len(slices), 4.0 * len(settings) + 0.4)
+    axes = figure.subplots(len(settings), len(slices), squeeze=False)
+    for row, (name, pref) in enumerate(outcome.preferences.items()):
+        goal_costs = np.array([r.goal_costs for r in pref.candidates])
+        labels = [f"{r.candidate.arm} arm ({r.candidate.gesture})" for r in pref.candidates]
+        plot_preference_map(goal_costs, labels, settings=settings, slices=slices,
+                            axes=list(axes[row]))  # fmt: skip
+        axes[row, 0].text(-0.12, 0.5, f"G of the {name}\nreproductions", rotation=90,
+                          transform=axes[row, 0].transAxes, ha="center", va="center")  # fmt: skip
+    figure.suptitle(f"{outcome.encoded.condition.id}: goal-preference map")
+    return figure
+
+
+def write_figures(experiment: Experiment, folder: str | Path) -> list[Path]:
+    """Write every figure of an experiment as PNGs into ``folder`` (atomically, each).
+
+    Files: ``fig6_<condition>.png`` (:func:`plot_condition`),
+    ``fig45_hand_paths.png`` (:func:`plot_hand_paths`), ``table2_heatmap.png``
+    (:func:`plot_table2_heatmap`), ``table1_weights.png``
+    (:func:`plot_table1_weights`) and ``preference_map_<condition>.png``
+    (:func:`plot_preference_maps`) for the contralateral conditions with dots.
+
+    Returns
+    -------
+    list of Path
+        The files written, in that order.
+    """
+    folder = Path(folder)
+    jobs: list[tuple[str, Callable[[], Figure]]] = []
+    for outcome in experiment.conditions:
+        jobs.append((f"fig6_{outcome.encoded.condition.id}.png",
+                     partial(plot_condition, outcome, experiment.scenario)))  # fmt: skip
+    jobs += [
+        ("fig45_hand_paths.png", partial(plot_hand_paths, experiment)),
+        ("table2_heatmap.png", partial(plot_table2_heatmap, experiment)),
+        ("table1_weights.png", partial(plot_table1_weights, experiment.results)),
+    ]
+    for outcome in preference_map_conditions(experiment):
+        jobs.append((f"preference_map_{outcome.encoded.condition.id}.png",
+                     partial(plot_preference_maps, outcome)))  # fmt: skip
+    return [_save(make(), folder / name) for name, make in jobs]

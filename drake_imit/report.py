@@ -194,15 +194,27 @@ def write_outputs(experiment: Any, out: Path) -> list[Path]:
     Figures and the replay go first; the stage timings of this report are
     added to ``results["timings_s"]`` before ``results.json`` is written, so a
     complete ``results.json`` always describes a complete output folder.
+    The replay (``replay.html``) plays the chosen reproduction of every
+    condition under every preference setting, in that order.
     """
     import time
 
-    from drake_imit import figures
+    from drake_imit import figures, replay
 
     out = Path(out)
     results = experiment.results
+    timings = results["timings_s"]
     begin = time.perf_counter()
     written = figures.write_figures(experiment, out / "figures")
-    results["timings_s"]["figures"] = time.perf_counter() - begin
-    results["timings_s"]["total"] += results["timings_s"]["figures"]
+    timings["figures"] = time.perf_counter() - begin
+    begin = time.perf_counter()
+    motions = []  # (label, arm, time_s (T,) s, joint_angles (T, 4) rad) per chosen reproduction
+    for outcome in experiment.conditions:
+        for name, pref in outcome.preferences.items():
+            best = pref.candidates[pref.chosen]
+            label = f"{outcome.encoded.condition.id}, {name}: {best.candidate.arm} arm"
+            motions.append((label, best.candidate.arm, outcome.reference.time_s, best.joint_angles))
+    written.append(replay.write_replay(experiment.scenario, motions, out / "replay.html"))
+    timings["replay"] = time.perf_counter() - begin
+    timings["total"] += timings["figures"] + timings["replay"]
     return written + write_tables(results, out)
