@@ -84,18 +84,18 @@ def write_text(path: str | Path, text: str) -> Path:
     return write_bytes(path, text.encode("utf-8"))
 
 
-def _finite_or_none(obj: Any) -> Any:
+def finite_or_none(obj: Any) -> Any:
     """Replace NaN and infinities by ``None`` so the JSON is standard JSON."""
     if isinstance(obj, float):
         return obj if math.isfinite(obj) else None
     if isinstance(obj, dict):
-        return {key: _finite_or_none(value) for key, value in obj.items()}
+        return {key: finite_or_none(value) for key, value in obj.items()}
     if isinstance(obj, list | tuple):
-        return [_finite_or_none(value) for value in obj]
+        return [finite_or_none(value) for value in obj]
     return obj
 
 
 def write_json(path: str | Path, obj: Any) -> Path:
     """Write ``obj`` as indented standard JSON (NaN/inf become null), atomically."""
-    text = json.dumps(_finite_or_none(obj), indent=2, sort_keys=False, allow_nan=False)
+    text = json.dumps(finite_or_none(obj), indent=2, sort_keys=False, allow_nan=False)
     return write_text(path, text + "\n")
