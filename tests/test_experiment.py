@@ -18,7 +18,11 @@ pytestmark = pytest.mark.slow
 
 
 def run_cli(*args: str) -> int:
-    return main(list(args))
+    """The exit status of ``drake-imit ARGS`` (argument errors exit through SystemExit)."""
+    try:
+        return main(list(args))
+    except SystemExit as exit_:
+        return int(exit_.code)
 
 
 @pytest.fixture(scope="session")
