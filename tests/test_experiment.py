@@ -179,3 +179,36 @@ def test_unwritable_output_folder_exits_2(
     code = run_cli("experiment", "--out", str(blocker / "out"))
     err = capsys.readouterr().err.strip()
     assert code == 2 and "not writable" in err and len(err.splitlines()) == 1
+
+
+def _without_timings(obj):
+    """A results dict with its wall-clock fields removed (they differ run to run)."""
+    if isinstance(obj, dict):
+        return {
+            k: _without_timings(v)
+            for k, v in obj.items()
+            if k not in ("timings_s", "time_s", "wall_time_s", "scenario_file")
+        }
+    if isinstance(obj, list):
+        return [_without_timings(v) for v in obj]
+    return obj
+
+
+def test_recorded_demonstrations_give_the_same_results_as_synthesised_ones(
+    tmp_path: Path,
+) -> None:
+    from drake_imit.scenario import default_scenario_path
+
+    small = tmp_path / "small.toml"
+    small.write_text(
+        f'extends = "{default_scenario_path()}"\nname = "small"\n'
+        '[demonstrations]\narms = ["right"]\ngestures = ["contralateral"]\n'
+    )
+    demos, direct, recorded = tmp_path / "demos", tmp_path / "direct", tmp_path / "recorded"
+    assert run_cli("demonstrate", str(small), "--out", str(demos)) == 0
+    assert run_cli("experiment", str(small), "--out", str(direct), "--quiet") == 0
+    args = ("experiment", str(small), "--demos", str(demos), "--out", str(recorded), "--quiet")
+    assert run_cli(*args) == 0
+    a = json.loads((direct / "results.json").read_text())
+    b = json.loads((recorded / "results.json").read_text())
+    assert _without_timings(a) == _without_timings(b)
