@@ -9,6 +9,8 @@ tests and on servers).
 from __future__ import annotations
 
 import io
+import multiprocessing
+import os
 from collections.abc import Callable, Sequence
 from functools import partial
 from pathlib import Path
@@ -483,4 +485,34 @@ def write_figures(experiment: Experiment, folder: str | Path) -> list[Path]:
     for outcome in preference_map_conditions(experiment):
         jobs.append((f"preference_map_{outcome.encoded.condition.id}.png",
                      partial(plot_preference_maps, outcome)))  # fmt: skip
-    return [_save(make(), folder / name) for name, make in jobs]
+    return _render(jobs, folder)
+
+
+_JOBS: list[tuple[str, Callable[[], Figure]]] = []
+"""The jobs of the :func:`_render` call under way (read by its forked workers)."""
+
+
+def _render_one(args: tuple[int, str]) -> str:
+    index, folder = args
+    name, make = _JOBS[index]
+    return str(_save(make(), Path(folder) / name))
+
+
+def _render(jobs: list[tuple[str, Callable[[], Figure]]], folder: Path) -> list[Path]:
+    """Render and save the jobs, on two forked processes where the machine has two cores.
+
+    Matplotlib renders on one core; the figures are independent, so forked
+    workers (which inherit the experiment in memory: nothing is pickled but an
+    index and a path) halve the wall time. Each file is still written
+    atomically by its worker. Falls back to one process where fork is missing.
+    """
+    workers = min(2, os.cpu_count() or 1, len(jobs))
+    if workers < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        return [_save(make(), folder / name) for name, make in jobs]
+    _JOBS[:] = jobs
+    try:
+        with multiprocessing.get_context("fork").Pool(workers) as pool:
+            paths = pool.map(_render_one, [(i, str(folder)) for i in range(len(jobs))], 1)
+    finally:
+        _JOBS.clear()
+    return [Path(p) for p in paths]
