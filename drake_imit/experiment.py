@@ -278,6 +278,7 @@ def results_dict(
                             "J_tot": r.baseline.J_tot,
                             "gamma": r.baseline.gamma,
                             "time_s": r.baseline.time_s,
+                            "feasible": bool(program.warm_start_feasible),
                         },
                         "program": program.as_dict(),
                         "final_hand_m": [float(v) for v in r.hand_path[-1]],

@@ -32,10 +32,20 @@ in W) and no collision of the moving arm with the torso or the other arm
 (``MinimumDistanceLowerBoundConstraint`` on a plant with a scene graph; the
 collisions within one arm are filtered out, its links are chained).
 
-The *reported* cost is always the exact one (``cost.goal_costs``) of the dense
-trajectory: knots interpolated onto ``reference.time_s`` by a shape-preserving
-cubic (PCHIP, so the dense joints stay inside the knot values and hence the
-limits), hand path by forward kinematics.
+Table clearance (:class:`TableClearance`): the whole moving arm stays above the
+table plane z = 0, not only the fingertip. The signed distance of a convex
+shape to the half-space z <= 0 is the height of its lowest point, so the
+constraint is ``z_WQ >= lower`` for a few points Q per shape: the 8 corners of
+every collision box of the upper arm and forearm (lower ``TABLE_MARGIN_M``), the
+fingertip (the hand frame, lower 0) and the centre of the simulation's
+fingertip sphere (lower ``radius - FINGERTIP_TOUCH_M``: the fingertip may press
+2 mm into the table, the arm may not touch it). The palm box is left out, as in
+the simulation, which filters it against the table (it is a coarse bound of a
+hand that tapers to the fingers). The plane is unbounded in x, y: the table
+(1.2 m x 1.0 m in the scenarios) lies under every reach. Since the knots are
+interpolated (PCHIP), :func:`constraint_violations` also checks the dense
+trajectory (``table_dense``); the knot margin keeps its dips small.
+
 """
 
 from __future__ import annotations
@@ -71,22 +81,31 @@ from drake_imit.robot_model import (
     ArmKinematics,
     anatomical_to_urdf,
     build_arms,
+    collision_shapes,
     urdf_to_anatomical,
 )
+from drake_imit.simulation import FINGERTIP_RADIUS_M
 
 SMOOTHNESS_WEIGHT = 1e-3
 """Weight of the knot-difference term, per rad^2 of normalised-time joint speed."""
 
-MIN_DISTANCE_M = 0.002
+MIN_DISTANCE_M = 0.006
 """Smallest allowed distance between the moving arm and the torso / other arm, metres."""
 
-INFLUENCE_DISTANCE_M = 0.008
+INFLUENCE_DISTANCE_M = 0.010
 """Pairs farther apart than this do not enter the minimum-distance constraint, metres."""
 
 TABLE_BOX_M = 10.0
 """Finite x, y (and upper z) bounds of the hand-above-table constraint, metres; far
 beyond any reach, finite because Drake's NLopt wrapper fails on rows with two
 infinite bounds."""
+
+TABLE_MARGIN_M = 0.001
+"""Smallest height (m) of the upper-arm and forearm collision boxes above the table at
+the knots; covers the dips of the interpolated trajectory between knots."""
+
+FINGERTIP_TOUCH_M = 0.002
+"""How far (m) the fingertip sphere may press into the table at the knots (the touch)."""
 
 START_TOLERANCE = 1e-9
 """Slack (rad) allowed when checking the rest posture against the joint limits."""
@@ -367,6 +386,151 @@ def collision_model(kinematics: ArmKinematics, arm_moving: str) -> CollisionMode
     return _COLLISION_CACHE[key]
 
 
+# -- table clearance ------------------------------------------------------------
+@dataclass(frozen=True)
+class TableClearance:
+    """Points of one arm that must stay above the table plane z = 0 (module docstring).
+
+    Attributes
+    ----------
+    frame_points : tuple of (str, array of shape (n_i, 3))
+        Points p_FQ (metres) in the named frames, as ``ArmKinematics.points_and_jacobian``
+        takes them.
+    lower : array, shape (N,)
+        Smallest allowed height z_WQ of each point, metres.
+    labels : tuple of str, length N
+        What each point bounds (``"fingertip"``, ``"fingertip_sphere"`` or a geometry name).
+    lever_m : float
+        No point moves farther than ``lever_m * |dq|_1`` (m, dq in rad) for a joint
+        change dq (the sum of the link lengths to the farthest point).
+    """
+
+    frame_points: tuple
+    lower: np.ndarray
+    labels: tuple
+    lever_m: float
+
+    @property
+    def size(self) -> int:
+        return len(self.lower)
+
+    def evaluate(
+        self, kinematics: ArmKinematics, arm: str, X: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Fingertip and clearance margins, with Jacobians, at knots X (K, 4) rad.
+
+        Returns
+        -------
+        P : array, shape (K, 3), metres
+            The fingertip (hand frame origin, the first point) in W.
+        J : array, shape (K, 3, 4), m/rad
+            d P / d q_anat.
+        M : array, shape (K, N), metres
+            Height of each point above its bound (>= 0 is clear).
+        JM : array, shape (K, N, 4), m/rad
+            d M / d q_anat.
+        """
+        X = np.asarray(X, dtype=float).reshape(-1, 4)
+        K = len(X)
+        P, J = np.empty((K, 3)), np.empty((K, 3, 4))
+        M, JM = np.empty((K, self.size)), np.empty((K, self.size, 4))
+        for k, x in enumerate(X):
+            p, Jp = kinematics.points_and_jacobian(arm, x, self.frame_points)
+            P[k], J[k] = p[0], Jp[0]
+            M[k], JM[k] = p[:, 2] - self.lower, Jp[:, 2, :]
+        return P, J, M, JM
+
+    def margins(self, kinematics: ArmKinematics, arm: str, X: np.ndarray) -> np.ndarray:
+        """Heights (K, N) m of the points above their bounds at knots X (K, 4) rad."""
+        return self.evaluate(kinematics, arm, X)[2]
+
+
+_CLEARANCE_CACHE: dict[tuple, TableClearance] = {}
+
+
+def table_clearance(kinematics: ArmKinematics, arm: str) -> TableClearance:
+    """The (cached) table-clearance points of ``arm`` (see the module docstring).
+
+    Every collision shape on the arm's links except the palm (the link the hand
+    frame hangs on, and the hand link itself) contributes its lowest-point candidates.
+    """
+    key = (str(kinematics.model_file), arm)
+    if key not in _CLEARANCE_CACHE:
+        plant = kinematics.plant
+        hand = plant.GetFrameByName(f"{arm}_hand")
+        palm = {hand.body().name()} | {
+            plant.get_joint(j).parent_body().name()
+            for j in plant.GetJointIndices(hand.body().model_instance())
+            if plant.get_joint(j).child_body().index() == hand.body().index()
+        }
+        frame_points = [  # the fingertip first (TableClearance.evaluate returns it as P)
+            (hand.name(), np.zeros((1, 3))),
+            (hand.name(), np.array([[-FINGERTIP_RADIUS_M, 0.0, 0.0]])),
+        ]
+        lower = [0.0, FINGERTIP_RADIUS_M - FINGERTIP_TOUCH_M]
+        labels = ["fingertip", "fingertip_sphere"]
+        for shape in collision_shapes(kinematics.model_file):
+            if not shape.body.startswith(f"{arm}_") or shape.body in palm:
+                continue
+            points = shape.support_points()
+            radius = float(shape.size_m[0]) if shape.kind == "sphere" else 0.0
+            frame_points.append((shape.body, points))
+            lower += [TABLE_MARGIN_M + radius] * len(points)
+            labels += [shape.name] * len(points)
+        frame_points = _merge_frames(frame_points)
+        rest = np.zeros(4)
+        p, _ = kinematics.points_and_jacobian(arm, rest, frame_points)
+        shoulder = kinematics.shoulder_position(arm)
+        elbow = kinematics.elbow_position(arm, rest)
+        lever = np.linalg.norm(elbow - shoulder) + np.max(np.linalg.norm(p - elbow, axis=1))
+        _CLEARANCE_CACHE[key] = TableClearance(
+            tuple(frame_points), np.array(lower), tuple(labels), float(lever)
+        )
+    return _CLEARANCE_CACHE[key]
+
+
+def _merge_frames(frame_points: list) -> list[tuple[str, np.ndarray]]:
+    """Consecutive groups of points on the same frame joined into one (one FK call each)."""
+    merged: list[tuple[str, np.ndarray]] = []
+    for name, points in frame_points:
+        if merged and merged[-1][0] == name:
+            merged[-1] = (name, np.vstack([merged[-1][1], points]))
+        else:
+            merged.append((name, np.asarray(points, dtype=float)))
+    return merged
+
+
+def dense_table_violation(
+    program: ReproductionProgram, X: np.ndarray, M: np.ndarray | None = None
+) -> float:
+    """Deepest dip (m) of a clearance point below its bound on the dense trajectory of X.
+
+    The dense trajectory is the PCHIP interpolation of the knots X (K, 4) rad on
+    ``reference.time_s``. PCHIP keeps every joint between its two knot values
+    within an interval, so an interval whose knots clear their bounds by more than
+    ``lever * |x_k+1 - x_k|_1`` cannot dip and is skipped. ``M`` (K, N) m: the
+    knot margins, when already known.
+    """
+    table = program.table
+    if M is None:
+        M = table.margins(program.kinematics, program.arm, X)
+    time_s = program.reference.time_s
+    t = program.knot_times
+    step = table.lever_m * np.sum(np.abs(np.diff(X, axis=0)), axis=1)  # (K-1,)
+    low = np.minimum(M[:-1].min(axis=1), M[1:].min(axis=1))
+    worst = max(-float(np.min(M[1:])), 0.0)
+    intervals = np.flatnonzero(low <= step)
+    if len(intervals) == 0:
+        return worst
+    inside = (time_s > t[intervals, None]) & (time_s < t[intervals + 1, None])
+    samples = time_s[inside.any(axis=0)]
+    if len(samples) == 0:
+        return worst
+    Q = densify(t, X, samples)
+    M_dense = table.margins(program.kinematics, program.arm, Q)
+    return max(worst, -float(np.min(M_dense)))
+
+
 # -- the program ----------------------------------------------------------------
 @dataclass(frozen=True)
 class DrakeProgram:
@@ -416,6 +580,8 @@ class ReproductionProgram:
         rad/s, per joint.
     rest_posture : array, shape (4,), radians
     kinematics, candidate, reference, alpha : the inputs
+    table : TableClearance
+        The moving arm's points kept above the table.
     collision : CollisionModel or None
     """
 
@@ -434,6 +600,7 @@ class ReproductionProgram:
     candidate: Candidate
     reference: ConditionReference
     alpha: np.ndarray
+    table: TableClearance = field(repr=False)
     collision: CollisionModel | None = field(default=None, repr=False)
     cache: dict = field(default_factory=dict, repr=False, compare=False)
     """Objects built once per program on demand (the Drake program, the Gauss-Newton QP)."""
@@ -579,6 +746,7 @@ def build_program(
         candidate=candidate,
         reference=reference,
         alpha=np.asarray(alpha, dtype=float),
+        table=table_clearance(kinematics, arm),
         collision=collision,
     )
 
@@ -598,6 +766,12 @@ def _drake_program(program: ReproductionProgram) -> DrakeProgram:
         name: []
         for name in ("joint", "hand", "dot", "smooth", "limits", "velocity", "table", "collision")
     }
+    table_points = [
+        (plant.GetFrameByName(name), point, lower)
+        for (name, point), lower in zip(
+            _expand(program.table.frame_points), program.table.lower, strict=True
+        )
+    ]
     dt = np.diff(terms.knot_times)
     block = 2.0 * terms.smooth_weight * np.block([[np.eye(4), -np.eye(4)], [-np.eye(4), np.eye(4)]])
     for k in range(knots):
@@ -634,20 +808,21 @@ def _drake_program(program: ReproductionProgram) -> DrakeProgram:
                 np.hstack([-np.eye(4), np.eye(4)]), -step * np.ones(4), step * np.ones(4), pair
             )
         )
-        bindings["table"].append(
-            prog.AddConstraint(
-                PositionConstraint(
-                    plant,
-                    world,
-                    np.array([-TABLE_BOX_M, -TABLE_BOX_M, 0.0]),
-                    np.full(3, TABLE_BOX_M),
-                    hand_frame,
-                    np.zeros(3),
-                    context,
-                ),
-                q[k],
+        for frame, point, lower in table_points:
+            bindings["table"].append(
+                prog.AddConstraint(
+                    PositionConstraint(
+                        plant,
+                        world,
+                        np.array([-TABLE_BOX_M, -TABLE_BOX_M, lower]),
+                        np.full(3, TABLE_BOX_M),
+                        frame,
+                        point,
+                        context,
+                    ),
+                    q[k],
+                )
             )
-        )
         if program.collision is not None:
             bindings["collision"].append(prog.AddConstraint(program.collision.constraint, q[k]))
     for target, weight in zip(terms.dot_target, terms.dot_weight, strict=True):
@@ -664,6 +839,11 @@ def _drake_program(program: ReproductionProgram) -> DrakeProgram:
 
 
 _SUFFIXES = ("shoulder_pitch", "shoulder_roll", "humeral_rotation", "elbow")
+
+
+def _expand(frame_points: tuple) -> list[tuple[str, np.ndarray]]:
+    """(frame name, point (3,)) per clearance point, in the order of ``TableClearance.lower``."""
+    return [(name, point) for name, points in frame_points for point in np.asarray(points)]
 
 
 # -- evaluation of a knot trajectory ----------------------------------------------
@@ -705,16 +885,20 @@ def constraint_violations(program: ReproductionProgram, X: np.ndarray) -> dict[s
     """Largest violation of each constraint kind at knots X (K, 4) rad (0 = satisfied).
 
     Keys: ``limits`` and ``start`` (rad), ``velocity`` (rad/s), ``table`` (m below
-    z = 0), ``collision`` (penalty above 1; 0 without a collision model).
+    its bound, the deepest table-clearance point at the knots after the first),
+    ``table_dense`` (the same on the dense trajectory, see
+    :func:`dense_table_violation`), ``collision`` (penalty above 1; 0 without a
+    collision model).
     """
     X = np.asarray(X, dtype=float)
-    P = hand_at_knots(program, X)
+    M = program.table.margins(program.kinematics, program.arm, X)
     speed = np.abs(np.diff(X, axis=0)) / np.diff(program.knot_times)[:, None]
     out = {
         "limits": float(max(np.max(program.lower - X), np.max(X - program.upper), 0.0)),
         "start": float(np.max(np.abs(X[0] - program.rest_posture))),
         "velocity": float(max(np.max(speed - program.velocity_limit), 0.0)),
-        "table": float(max(-np.min(P[1:, 2]), 0.0)),
+        "table": float(max(-np.min(M[1:]), 0.0)),
+        "table_dense": dense_table_violation(program, X, M),
         "collision": 0.0,
     }
     if program.collision is not None:

@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
+from pydrake.geometry import Box, SceneGraph, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
@@ -427,6 +428,41 @@ class ArmKinematics:
         """Translational Jacobian d p_WH / d q_anat, shape (3, 4), in m/rad."""
         return self.hand_position_and_jacobian(arm, q)[1]
 
+    def points_and_jacobian(
+        self, arm: str, q: ArrayLike, frame_points: Sequence[tuple[str, ArrayLike]]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Points fixed on the arm's frames, in W, and their Jacobians, with one state update.
+
+        Parameters
+        ----------
+        arm : {"left", "right"}
+        q : array, shape (4,)
+            Anatomical angles, radians.
+        frame_points : sequence of (frame name, array of shape (n_i, 3))
+            Points p_FQ in metres, each in the named frame of the model (a body
+            frame such as ``"right_forearm"`` or the hand frame).
+
+        Returns
+        -------
+        p_WQ : array, shape (N, 3), metres
+            N = sum of n_i, in the order given.
+        J : array, shape (N, 3, 4), m/rad
+            d p_WQ / d q_anat.
+        """
+        index = self._set(arm, q)
+        positions, jacobians = [], []
+        for name, points in frame_points:
+            frame = self.plant.GetFrameByName(name, self.model_instance)
+            p_FQ = np.asarray(points, dtype=float).reshape(-1, 3).T
+            positions.append(
+                self.plant.CalcPointsPositions(self._context, frame, p_FQ, self._world)
+            )
+            J = self.plant.CalcJacobianTranslationalVelocity(
+                self._context, JacobianWrtVariable.kQDot, frame, p_FQ, self._world, self._world
+            )
+            jacobians.append(J[:, index.q_slice].reshape(-1, 3, 4) * _SIGN[arm])
+        return np.hstack(positions).T, np.concatenate(jacobians)
+
     def shoulder_position(self, arm: str) -> NDArray[np.float64]:
         """Shoulder joint centre in W, shape (3,), in metres (independent of q)."""
         frame = self._arms[_check_arm(arm)].shoulder_frame
@@ -512,6 +548,81 @@ class ArmKinematics:
             if d < best_d:
                 best_q, best_d = q, d
         return best_q, best_d
+
+
+@dataclass(frozen=True)
+class CollisionShape:
+    """One collision geometry of a model link, as the model file declares it.
+
+    Attributes
+    ----------
+    name : str
+        The geometry's name (``"hoap2_arms::right_forearm_collision"``).
+    body : str
+        The link (body) it is fixed to.
+    X_BG : array, shape (4, 4)
+        Its pose in the body frame (homogeneous transform, metres).
+    kind : str
+        ``"box"`` or ``"sphere"``.
+    size_m : array, shape (3,) or (1,)
+        Box edge lengths, or the sphere radius, metres.
+    """
+
+    name: str
+    body: str
+    X_BG: NDArray[np.float64]
+    kind: str
+    size_m: NDArray[np.float64]
+
+    def support_points(self) -> NDArray[np.float64]:
+        """Points (n, 3) in the body frame, metres, whose lowest height is the shape's
+        lowest height (a box's 8 corners; a sphere's centre, lower by the radius)."""
+        if self.kind == "box":
+            signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+            p_GQ = 0.5 * signs * self.size_m
+        else:
+            p_GQ = np.zeros((1, 3))
+        return p_GQ @ self.X_BG[:3, :3].T + self.X_BG[:3, 3]
+
+
+_SHAPES_CACHE: dict[Path, tuple[CollisionShape, ...]] = {}
+
+
+def collision_shapes(model: str | Path) -> tuple[CollisionShape, ...]:
+    """The collision geometries (boxes and spheres) of every link of a model (cached).
+
+    Raises
+    ------
+    ModelError
+        A collision geometry of another shape (the table clearance of
+        ``drake_imit.program`` handles boxes and spheres only).
+    """
+    path = model_path(model)
+    if path not in _SHAPES_CACHE:
+        plant = MultibodyPlant(time_step=0.0)
+        scene_graph = SceneGraph()
+        plant.RegisterAsSourceForSceneGraph(scene_graph)
+        instance = build_arms(plant, path, base_position_m=np.zeros(3))
+        _finalize(plant, path)
+        inspector = scene_graph.model_inspector()
+        shapes = []
+        for b in plant.GetBodyIndices(instance):
+            body = plant.get_body(b)
+            for gid in plant.GetCollisionGeometriesForBody(body):
+                shape = inspector.GetShape(gid)
+                X_BG = inspector.GetPoseInFrame(gid).GetAsMatrix4()
+                if isinstance(shape, Box):
+                    kind, size = "box", np.array([shape.width(), shape.depth(), shape.height()])
+                elif isinstance(shape, Sphere):
+                    kind, size = "sphere", np.array([shape.radius()])
+                else:
+                    raise ModelError(
+                        f"{path}: collision geometry {inspector.GetName(gid)!r} is a "
+                        f"{type(shape).__name__}; only boxes and spheres are supported"
+                    )
+                shapes.append(CollisionShape(inspector.GetName(gid), body.name(), X_BG, kind, size))
+        _SHAPES_CACHE[path] = tuple(shapes)
+    return _SHAPES_CACHE[path]
 
 
 def kinematics_summary(kin: ArmKinematics, rest_posture: Sequence[float] | NDArray) -> str:

@@ -21,7 +21,8 @@ Solvers (``scenario.SOLVER_NAMES``):
   ``"gauss_newton_surrogate"`` is the same SQP on the least-squares surrogate
   (for comparing solvers on one objective). Each
   iteration solves ``min |r + J dx|^2 + mu |dx|^2`` subject to the linearised
-  constraints (limits, velocity limits, hand z >= 0, minimum distance, start
+  constraints (limits, velocity limits, table clearance of the whole arm
+  (``program.TableClearance``), minimum distance, start
   fixed) with OSQP through one Drake ``MathematicalProgram`` built once and
   updated in place (per-knot ``QuadraticCost.UpdateCoefficients``, bounds);
   Levenberg damping mu, stop when the relative decrease falls below the
@@ -80,12 +81,14 @@ FEASIBILITY_TOLERANCE = {
     "start": 1e-9,
     "velocity": 1e-4,
     "table": 1e-5,
+    "table_dense": 1e-3,
     "collision": 1e-3,
 }
 """Largest violation of each constraint kind (units of ``constraint_violations``) accepted."""
 
 TABLE_WINDOW_M = 0.05
-"""The Gauss-Newton step linearises hand z >= 0 only at knots whose hand is this low, m."""
+"""The Gauss-Newton step linearises a table-clearance point only where it is within this
+height (m) of its bound."""
 
 MAX_ITERATIONS = 100
 """Cap on Gauss-Newton iterations on the surrogate."""
@@ -104,6 +107,10 @@ IRLS_FLOOR_FRACTION = 0.25
 
 RESTORATION_ITERATIONS = 10
 """Extra Gauss-Newton iterations allowed while an infeasible warm start is made feasible."""
+
+TABLE_ROWS = 6
+"""Table-clearance rows per knot in the step QP: the lowest points (relative to their
+bounds) within ``TABLE_WINDOW_M``; a small fixed number keeps the QP small."""
 
 REUSE_LINEARISATION_M = 5e-4
 """A knot whose points moved less than this (m, bound ``reach * |dq|_1``) keeps its
@@ -147,7 +154,11 @@ class ProgramResult:
     surrogate : float
         The surrogate objective of the returned knots.
     used_warm_start : bool
-        The warm start was returned because it was better on exact J_tot.
+        The warm start was returned: every solver failed, or it was feasible
+        and better on exact J_tot.
+    warm_start_feasible : bool
+        The warm start (the baseline) satisfies every constraint of the program;
+        an infeasible one (through the table or the torso) never wins.
     knot_angles : array, shape (K, 4)
         The returned knots, anatomical, radians.
     solution_J_tot, solution_surrogate : float
@@ -175,6 +186,7 @@ class ProgramResult:
     solution_surrogate: float
     violations: dict = field(default_factory=dict)
     attempts: tuple = ()
+    warm_start_feasible: bool = True
 
     def as_dict(self) -> dict:
         """The ``program`` entry of ``results.json`` (DESIGN.md keys first)."""
@@ -185,6 +197,7 @@ class ProgramResult:
             "time_s": float(self.time_s),
             "iterations": self.iterations,
             "used_warm_start": bool(self.used_warm_start),
+            "warm_start_feasible": bool(self.warm_start_feasible),
             "solution_J_tot": float(self.solution_J_tot),
             "attempts": [{"solver": name, "status": status} for name, status in self.attempts],
         }
@@ -210,6 +223,13 @@ def _hand_and_jacobians(
     for k in range(K):
         P[k], J[k] = program.kinematics.hand_position_and_jacobian(program.arm, X[k])
     return P, J
+
+
+def _evaluate(
+    program: ReproductionProgram, X: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Hand P (K, 3) m, J (K, 3, 4) m/rad and table margins M (K, N) m, JM (K, N, 4) m/rad."""
+    return program.table.evaluate(program.kinematics, program.arm, X)
 
 
 def _arm_sign(arm: str) -> np.ndarray:
@@ -277,8 +297,9 @@ class GaussNewtonQP:
     Its variables are the new knots y (K, 4) (not the step), so the joint limits,
     the start and the velocity limits are constant bounds and the smoothness a
     constant quadratic; each iteration updates only the per-knot Gauss-Newton
-    costs, the linearised table rows of knots whose hand is within
-    ``TABLE_WINDOW_M`` of the table, and the linearised collision rows.
+    costs, the linearised table-clearance rows (one per clearance point, active
+    where the point is within ``TABLE_WINDOW_M`` of its bound), and the linearised
+    collision rows.
     """
 
     def __init__(self, program: ReproductionProgram) -> None:
@@ -294,6 +315,8 @@ class GaussNewtonQP:
         block = 2.0 * ws * np.block([[np.eye(4), -np.eye(4)], [-np.eye(4), np.eye(4)]])
         self.table, self.collision = [None], [None]
         inf1 = np.array([np.inf])
+        n_table = min(TABLE_ROWS, program.table.size)
+        infs = np.full(n_table, np.inf)
         step = program.velocity_limit * np.diff(program.knot_times)
         for k in range(K):
             self.qp.AddBoundingBoxConstraint(program.lower[k], program.upper[k], self.y[k])
@@ -307,7 +330,9 @@ class GaussNewtonQP:
                 np.full(4, step[k - 1]),
                 pair,
             )
-            self.table.append(self.qp.AddLinearConstraint(np.zeros((1, 4)), -inf1, inf1, self.y[k]))
+            self.table.append(
+                self.qp.AddLinearConstraint(np.zeros((n_table, 4)), -infs, infs, self.y[k])
+            )
             if program.collision is not None:
                 self.collision.append(
                     self.qp.AddLinearConstraint(np.zeros((1, 4)), -inf1, inf1, self.y[k])
@@ -316,6 +341,7 @@ class GaussNewtonQP:
         self.options = SolverOptions()
         for name, value in OSQP_OPTIONS.items():
             self.options.SetOption(self.solver.solver_id(), name, value)
+        self.table_rows = n_table
         self.reach = program.kinematics.reach(program.arm)
         self.sign = _arm_sign(program.arm)
         self.reset()
@@ -329,14 +355,14 @@ class GaussNewtonQP:
         self.table_on = np.zeros(K, dtype=bool)
         self.collision_on = np.zeros(K, dtype=bool)
         for k in range(1, K):
-            self._off(self.table[k])
+            self._off(self.table[k], self.table_rows)
             if self.program.collision is not None:
                 self._off(self.collision[k])
 
     @staticmethod
-    def _off(binding) -> None:
+    def _off(binding, rows: int = 1) -> None:
         binding.evaluator().UpdateCoefficients(
-            np.zeros((1, 4)), np.array([-np.inf]), np.array([np.inf])
+            np.zeros((rows, 4)), np.full(rows, -np.inf), np.full(rows, np.inf)
         )
 
     def collision_rows(self, X: np.ndarray) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
@@ -373,13 +399,19 @@ class GaussNewtonQP:
         return rows
 
     def step(
-        self, X: np.ndarray, P: np.ndarray, J: np.ndarray, W: Weights, mu: float, rows: list
+        self,
+        X: np.ndarray,
+        evaluation: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        W: Weights,
+        mu: float,
+        rows: list,
     ) -> tuple[np.ndarray | None, str]:
         """The new knots (K, 4) rad of one damped Gauss-Newton step, or None and OSQP's status.
 
         Minimises ``sum W e(y)^2 + mu |y - x|^2`` with e linearised at x (the
-        smoothness exactly) over y.
+        smoothness exactly) over y; ``evaluation`` is ``_evaluate(program, X)``.
         """
+        P, J, M, JM = evaluation
         terms = self.program.terms
         K = len(X)
         wj = np.broadcast_to(W.joint, X.shape)
@@ -398,15 +430,18 @@ class GaussNewtonQP:
         b *= 2.0
         for k in range(K):
             self.costs[k].evaluator().UpdateCoefficients(H[k], b[k])
-        near = P[:, 2] < TABLE_WINDOW_M
+        n_table = self.table_rows  # the lowest points: margin(y) ~ M + JM (y - x) >= 0
+        lowest = np.argsort(M, axis=1)[:, :n_table]
+        near = np.take_along_axis(M, lowest, axis=1) < TABLE_WINDOW_M  # (K, n_table)
         for k in range(1, K):
-            if near[k]:
-                self.table[k].evaluator().UpdateCoefficients(
-                    J[k, 2:3], np.array([J[k, 2] @ X[k] - P[k, 2]]), np.array([np.inf])
-                )
+            if near[k].any():
+                i = lowest[k]
+                A = np.where(near[k, :, None], JM[k, i], 0.0)
+                lb = np.where(near[k], JM[k, i] @ X[k] - M[k, i], -np.inf)
+                self.table[k].evaluator().UpdateCoefficients(A, lb, np.full(n_table, np.inf))
             elif self.table_on[k]:
-                self._off(self.table[k])
-        self.table_on = near
+                self._off(self.table[k], n_table)
+        self.table_on = near.any(axis=1)
         if self.program.collision is not None:
             active = np.zeros(K, dtype=bool)
             for k, value, gradient, x_k in rows:  # penalty(y) ~ value + gradient (y - x_k) <= 1
@@ -424,10 +459,11 @@ class GaussNewtonQP:
         return np.asarray(result.get_x_val()).reshape(K, 4), status
 
 
-def _linearised_violation(P: np.ndarray, rows: list) -> float:
-    """Constraint violation seen by a Gauss-Newton run: table (cm below z = 0) and
-    collision (penalty above 1 + tolerance) at the screened knots; 0 when feasible."""
-    table = max(-float(np.min(P[1:, 2])) - FEASIBILITY_TOLERANCE["table"], 0.0) / 0.01
+def _linearised_violation(M: np.ndarray, rows: list) -> float:
+    """Constraint violation seen by a Gauss-Newton run: table clearance (cm below the
+    bounds, margins M (K, N) m) and collision (penalty above 1 + tolerance) at the
+    screened knots; 0 when feasible."""
+    table = max(-float(np.min(M[1:])) - FEASIBILITY_TOLERANCE["table"], 0.0) / 0.01
     collision = max(
         (value - 1.0 - FEASIBILITY_TOLERANCE["collision"] for _, value, _, _ in rows), default=0.0
     )
@@ -467,11 +503,11 @@ def gauss_newton(
     limit = MAX_ITERATIONS if objective == "surrogate" else MAX_ITERATIONS_EXACT
     tol = tolerance if objective == "surrogate" else max(tolerance, EXACT_TOLERANCE)
     X = np.clip(X0, program.lower, program.upper)
-    P, J = _hand_and_jacobians(program, X)
-    f = model.value(X, P)
+    E = _evaluate(program, X)
+    f = model.value(X, E[0])
     mu = MU_START
     rows = qp.collision_rows(X)
-    v = _linearised_violation(P, rows)
+    v = _linearised_violation(E[2], rows)
     status, converged, iterations, accepted = "iteration limit", False, 0, 0
     restoring = 0
     while iterations < limit + restoring:
@@ -479,15 +515,15 @@ def gauss_newton(
             status = "time limit"
             break
         iterations += 1
-        Y, qp_status = qp.step(X, P, J, model.weights(X, P), mu, rows)
+        Y, qp_status = qp.step(X, E, model.weights(X, E[0]), mu, rows)
         if Y is None:
             status = f"step QP failed: {qp_status}"
             break
         X_new = np.clip(Y, program.lower, program.upper)
-        P_new, J_new = _hand_and_jacobians(program, X_new)
-        f_new = model.value(X_new, P_new)
+        E_new = _evaluate(program, X_new)
+        f_new = model.value(X_new, E_new[0])
         rows_new = qp.collision_rows(X_new)
-        v_new = _linearised_violation(P_new, rows_new)
+        v_new = _linearised_violation(E_new[2], rows_new)
         if v > 0.0:  # restoring feasibility (an infeasible warm start): any less violation
             better = v_new < v
             restoring = min(restoring + 1, RESTORATION_ITERATIONS)
@@ -496,7 +532,7 @@ def gauss_newton(
         if better:
             decrease = f - f_new
             was_feasible = v == 0.0
-            X, P, J, f, rows, v = X_new, P_new, J_new, f_new, rows_new, v_new
+            X, E, f, rows, v = X_new, E_new, f_new, rows_new, v_new
             accepted += 1
             mu = max(mu * 0.3, MU_MIN)
             if was_feasible and decrease <= tol * max(f, 1e-12):
@@ -761,7 +797,8 @@ def solve_program(
     Xw = knots_from_dense(program.reference.time_s, fallback[0], program.knot_times)
     # The warm start wins only if it is better AND a valid reproduction: a baseline
     # that goes through the table or the torso does not beat a feasible answer.
-    use_warm = (not success) or (wJ < J_tot and _feasible(constraint_violations(program, Xw)))
+    warm_feasible = _feasible(constraint_violations(program, Xw))
+    use_warm = (not success) or (wJ < J_tot and warm_feasible)
     if use_warm:
         Qr, Hr, Gr, Jr, Xr = fallback[0], fallback[1], wG, wJ, Xw
         Sr = surrogate_value(program.terms, Xr, hand_at_knots(program, Xr))
@@ -779,6 +816,7 @@ def solve_program(
         J_tot=Jr,
         surrogate=Sr,
         used_warm_start=use_warm,
+        warm_start_feasible=warm_feasible,
         knot_angles=Xr,
         solution_J_tot=J_tot,
         solution_surrogate=surrogate,

@@ -116,12 +116,18 @@ def test_chosen_candidate_has_the_lowest_j_tot(results: dict) -> None:
             assert best["arm"] == pref["chosen"]["arm"]
 
 
-def test_baseline_gamma_stays_in_range_and_program_never_loses_to_it(results: dict) -> None:
+def test_baseline_gamma_stays_in_range_and_program_never_loses_to_a_valid_baseline(
+    results: dict,
+) -> None:
+    feasible = 0
     for condition in results["conditions"]:
         for pref in condition["preferences"].values():
             for cand in pref["candidates"]:
                 assert 0.0 <= cand["baseline"]["gamma"] <= 1.0
-                assert cand["J_tot"] <= cand["baseline"]["J_tot"] + 1e-12
+                if cand["baseline"]["feasible"]:  # one through the table is no reproduction
+                    feasible += 1
+                    assert cand["J_tot"] <= cand["baseline"]["J_tot"] + 1e-12
+    assert feasible > 0
 
 
 def test_table_one_weights_match_the_paper_within_tolerance(results: dict) -> None:

@@ -60,7 +60,7 @@ def test_term_and_constraint_counts(program):
         "smooth": KNOTS - 1,
         "limits": KNOTS,
         "velocity": KNOTS - 1,
-        "table": KNOTS - 1,
+        "table": (KNOTS - 1) * program.table.size,
         "collision": KNOTS - 1,
     }
     n_costs = sum(counts[k] for k in ("joint", "hand", "dot", "smooth"))
@@ -68,9 +68,11 @@ def test_term_and_constraint_counts(program):
 
 
 def test_each_cost_is_bound_to_its_own_knot_only(program):
+    n_table = program.table.size
     for name in ("joint", "hand", "table", "collision", "limits"):
         offset = 1 if name in ("table", "collision") else 0
-        for k, binding in enumerate(program.bindings[name], start=offset):
+        for i, binding in enumerate(program.bindings[name]):
+            k = offset + (i // n_table if name == "table" else i)
             ids = {v.get_id() for v in binding.variables()}
             assert ids <= {v.get_id() for v in program.q[k]}, (name, k)
     for k, binding in enumerate(program.bindings["smooth"], start=1):
@@ -188,3 +190,93 @@ def test_irls_weights_give_the_ramp_cost_gradient(program):
             down = knot_goal_cost(ramps, KnotErrors(**bumped))
             numeric = (up - down) / (2 * h)
             assert 2 * weight[index] * e[index] == pytest.approx(numeric, rel=1e-5), (name, index)
+
+
+# -- table clearance of the whole arm ------------------------------------------------
+def _box_heights(kinematics, arm: str, Q: np.ndarray) -> dict[str, np.ndarray]:
+    """Lowest corner height (T,) m of every upper-arm / forearm collision box, computed
+    independently from the model's shapes (rigid transforms, not the program's points)."""
+    from drake_imit.robot_model import collision_shapes
+
+    plant = kinematics.plant
+    context = plant.CreateDefaultContext()
+    out = {}
+    for shape in collision_shapes(kinematics.model_file):
+        if not shape.body.startswith(f"{arm}_") or "palm" in shape.body:
+            continue
+        half = 0.5 * shape.size_m
+        heights = []
+        for q in Q:
+            plant.SetPositions(context, kinematics.to_plant_positions(q, q))
+            X_WB = plant.GetBodyByName(shape.body).EvalPoseInWorld(context).GetAsMatrix4()
+            R = (X_WB @ shape.X_BG)[:3, :3]
+            z = (X_WB @ shape.X_BG)[2, 3]
+            heights.append(z - np.sum(half * np.abs(R[2])))  # the box's signed height
+        out[shape.name] = np.array(heights)
+    return out
+
+
+@pytest.fixture(scope="module")
+def touching():
+    """A reach whose fingertip ends on the table at the dot, with the demonstrated end
+    posture rotated so that a level forearm would lie on the table: (program, results
+    of the Gauss-Newton solver with the whole arm / only the fingertip kept above it)."""
+    import dataclasses
+
+    from drake_imit.program import TableClearance
+    from drake_imit.solvers import solve_program
+
+    case = synthetic_case(posture_offset=(0.0, -0.2, 1.0, 0.0))
+    candidate = case.candidates[0]
+    limits = ArmLimits(*case.kinematics.joint_limits(candidate.arm))
+    program = build_program(
+        case.kinematics, candidate, case.reference, case.alpha, case.rest_posture, limits, knots=15
+    )
+    name, points = program.table.frame_points[0]
+    hand_only = TableClearance(((name, points[:1]),), program.table.lower[:1], ("fingertip",), 0.3)
+    loose = dataclasses.replace(program, table=hand_only, cache={})
+    warm = np.clip(program.terms.joint_target, program.lower, program.upper)
+    results = {}
+    for name, prog in (("arm", program), ("fingertip", loose)):
+        results[name] = solve_program(prog, "gauss_newton", warm)
+    return program, results
+
+
+def test_reach_keeps_forearm_and_upper_arm_out_of_the_table(case, touching):
+    """Signed heights of the boxes (computed from the shapes, not the program's points)."""
+    program, results = touching
+    result = results["arm"]
+    assert result.success, result.status
+    dot = case.reference.dot_positions[0]
+    assert np.min(result.hand_path[:, 2]) > -1e-3
+    assert abs(result.hand_path[-1, 2]) < 0.01  # the reach ends at the table
+    assert np.linalg.norm(result.hand_path[-1] - dot) < 0.02
+    knots = _box_heights(case.kinematics, program.arm, result.knot_angles)
+    dense = _box_heights(case.kinematics, program.arm, result.joint_angles)
+    for name in knots:
+        assert knots[name][1:].min() >= -1e-4, name
+        assert dense[name].min() >= -1e-3, name
+
+
+def test_without_the_arm_clearance_the_forearm_enters_the_table(case, touching):
+    """The same reach with only the fingertip kept above z = 0 puts a forearm box
+    into the table: the arm-clearance points are what keeps it out."""
+    program, results = touching
+    result = results["fingertip"]
+    dense = _box_heights(case.kinematics, program.arm, result.joint_angles)
+    assert min(h.min() for h in dense.values()) < -2e-3
+    assert constraint_violations(program, result.knot_angles)["table"] > 2e-3
+
+
+def test_dense_check_equals_the_unscreened_dense_minimum(case, touching):
+    """The screened dense check returns the deepest dip of a brute-force evaluation of
+    every dense sample (on a trajectory that does go into the table)."""
+    from drake_imit.program import dense_table_violation, densify
+
+    program, results = touching
+    X = results["fingertip"].knot_angles
+    Q = densify(program.knot_times, X, case.reference.time_s)
+    M = program.table.margins(program.kinematics, program.arm, Q[1:])
+    brute = max(-M.min(), 0.0)
+    assert brute > 2e-3
+    assert dense_table_violation(program, X) == pytest.approx(brute, abs=1e-9)

@@ -370,3 +370,34 @@ def test_kinematics_summary_reports_reach_and_rest_hands(robot: ArmKinematics) -
     assert f"reach {robot.reach('left'):.3f} m" in lines[1]
     hand = robot.hand_position("right", rest)
     assert f"({', '.join(f'{v:+.3f}' for v in hand)})" in lines[2]
+
+
+def test_collision_shapes_are_the_urdf_boxes():
+    from drake_imit.robot_model import collision_shapes
+
+    shapes = {s.name.split("::")[-1]: s for s in collision_shapes("hoap2_arms.urdf")}
+    forearm = shapes["right_forearm_collision"]
+    assert forearm.body == "right_forearm" and forearm.kind == "box"
+    np.testing.assert_allclose(forearm.size_m, [0.06, 0.042, 0.03])
+    np.testing.assert_allclose(forearm.X_BG[:3, 3], [0.05, 0.0, 0.0])
+    corners = forearm.support_points()
+    assert corners.shape == (8, 3)
+    np.testing.assert_allclose(corners.min(axis=0), [0.02, -0.021, -0.015])
+    np.testing.assert_allclose(corners.max(axis=0), [0.08, 0.021, 0.015])
+    assert len(shapes) == 11
+
+
+def test_points_and_jacobian_match_fk_and_finite_differences():
+    kin = ArmKinematics("hoap2_arms.urdf", base_position_m=(-0.106, 0.0, 0.03))
+    q = np.radians([30.0, 20.0, -10.0, 70.0])
+    frame_points = [("right_hand", np.zeros((1, 3))), ("right_forearm", np.eye(3) * 0.05)]
+    p, J = kin.points_and_jacobian("right", q, frame_points)
+    assert p.shape == (4, 3) and J.shape == (4, 3, 4)
+    np.testing.assert_allclose(p[0], kin.hand_position("right", q), atol=1e-12)
+    np.testing.assert_allclose(J[0], kin.hand_jacobian("right", q), atol=1e-12)
+    h = 1e-6
+    for i in range(4):
+        e = np.eye(4)[i] * h
+        up = kin.points_and_jacobian("right", q + e, frame_points)[0]
+        down = kin.points_and_jacobian("right", q - e, frame_points)[0]
+        np.testing.assert_allclose(J[:, :, i], (up - down) / (2 * h), atol=1e-7)

@@ -59,8 +59,8 @@ def test_bare_name_finds_the_shipped_scenario() -> None:
             "no_preference = [0.75, 0.5, -0.25, 0.0]",
             "preferences.no_preference",
         ),
-        ("position_m = [0.0, 0.09, 0.0]", "position_m = [0.0, 2.0, 0.0]", "dots[0].position_m"),
-        ("position_m = [0.0, 0.09, 0.0]", "position_m = [0.0, 0.09, 0.1]", "dots[0].position_m"),
+        ("position_m = [0.0, 0.07, 0.0]", "position_m = [0.0, 2.0, 0.0]", "dots[0].position_m"),
+        ("position_m = [0.0, 0.07, 0.0]", "position_m = [0.0, 0.09, 0.1]", "dots[0].position_m"),
         ("joint_noise_deg = 1.5", "joint_noise_deg = nan", "sensors.joint_noise_deg"),
         ("joint_noise_deg = 1.5", "joint_noise_deg = inf", "sensors.joint_noise_deg"),
         ("base_yaw_deg = 0.0", "base_yaw_deg = [0.0]", "robot.base_yaw_deg"),
@@ -99,7 +99,7 @@ def test_non_utf8_file_is_rejected(tmp_path: Path) -> None:
 
 
 def test_dots_on_one_side_are_rejected(tmp_path: Path) -> None:
-    path = write_variant(tmp_path, "position_m = [0.0, -0.09, 0.0]", "position_m = [0.0, 0.2, 0.0]")
+    path = write_variant(tmp_path, "position_m = [0.0, -0.07, 0.0]", "position_m = [0.0, 0.2, 0.0]")
     with pytest.raises(InputError, match="each side"):
         load_scenario(path)
 

@@ -111,10 +111,13 @@ def test_gauss_newton_and_scipy_agree_on_the_surrogate(left):
     program, warm, _ = left
     gn = solve_program(program, "gauss_newton_surrogate", warm)
     sp = solve_program(program, "scipy", warm)
-    assert gn.success  # scipy ignores the table; it dips a few micrometres below it
-    # scipy enforces bounds only; on this case no other constraint is active but
-    # the table by a few micrometres, so the optima agree closely.
-    assert gn.solution_surrogate == pytest.approx(sp.solution_surrogate, rel=1e-3)
+    assert gn.success
+    # scipy enforces bounds only: it solves a relaxation (no table clearance), so its
+    # optimum is a lower bound; here only the fingertip sphere's touch at the dot is
+    # active, so the two stay within a few per cent.
+    assert sp.solution_surrogate <= gn.solution_surrogate * (1 + 1e-6)
+    assert gn.solution_surrogate == pytest.approx(sp.solution_surrogate, rel=5e-2)
+    assert gn.violations["table"] <= FEASIBILITY_TOLERANCE["table"]
 
 
 def test_a_failing_solver_falls_back_to_the_next(case, monkeypatch):
