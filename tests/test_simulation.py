@@ -16,6 +16,7 @@ from drake_imit.simulation import (
 )
 
 TRACKING_BOUND_RAD = 0.03
+TOUCH_HEIGHT_M = 0.003
 """Stated bound on the joint tracking error of a reach that touches the table (1.7 deg)."""
 
 FREE_TRACKING_BOUND_RAD = 0.005
@@ -60,7 +61,9 @@ def good_reach(
 ) -> tuple[str, np.ndarray, SimulationCheck, SimulationRecord]:
     arm = request.param
     dot = ipsilateral_dot(scenario, arm)
-    q_touch, distance = kin.closest_reach(arm, dot)
+    # Aim the fingertip 3 mm above the dot: its 5 mm sphere then rests on the table
+    # (a reproduction touches the dot; it does not push the hand through it).
+    q_touch, distance = kin.closest_reach(arm, dot + np.array([0.0, 0.0, TOUCH_HEIGHT_M]))
     assert distance < 1e-4  # the dot is reachable: the test's premise
     t, Q = cosine_reach(scenario, q_touch)
     check, record = simulate_reproduction(scenario, arm, t, Q, target_dot_m=dot)
