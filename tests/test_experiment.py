@@ -218,3 +218,38 @@ def test_recorded_demonstrations_give_the_same_results_as_synthesised_ones(
     a = json.loads((direct / "results.json").read_text())
     b = json.loads((recorded / "results.json").read_text())
     assert _without_timings(a) == _without_timings(b)
+
+
+def test_alpha_learned_from_the_goal_directed_choices_reproduces_them(
+    results: dict, tmp_path: Path
+) -> None:
+    from drake_imit.preference import choose, labels_from_results
+
+    labels = labels_from_results(results, "goal_directed")
+    lines = []
+    for label in labels:
+        lines += [f'[[label]]\ncondition = "{label.condition}"\nchosen = {label.chosen}']
+        for costs in label.goal_costs:
+            lines += ["[[label.candidates]]", f"goal_costs = {[float(g) for g in costs]}"]
+    feedback = tmp_path / "feedback.toml"
+    feedback.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "alpha.json"
+    assert run_cli("learn-preference", str(feedback), "--out", str(out)) == 0
+    learned = json.loads(out.read_text())
+    alpha = np.array(learned["alpha"])
+    assert learned["feasible"] and learned["margin"] > 0
+    assert np.all(alpha >= -1e-12) and abs(alpha.sum() - 1.0) < 1e-9
+    for label in labels:
+        assert choose(label.goal_costs, alpha) == label.chosen
+
+
+def test_preference_map_command_writes_the_margins(default_run: Path, tmp_path: Path) -> None:
+    out = tmp_path / "map"
+    args = ("preference-map", "--results", str(default_run / "results.json"), "--out", str(out))
+    assert run_cli(*args) == 0
+    summary = json.loads((out / "preference_map.json").read_text())
+    assert len(summary["conditions"]) == 8
+    for condition in summary["conditions"]:
+        for setting in condition["settings"].values():
+            assert setting["flip_margin"] is None or setting["flip_margin"] >= 0.0
+    assert (out / "preference_map_right-contralateral-dots.png").stat().st_size > 10_000
