@@ -28,7 +28,7 @@ from drake_imit.atomic_io import ensure_writable_dir, write_json, write_text
 from drake_imit.baseline import ArmLimits, BaselineResult, Rollouts, reproduce_baseline
 from drake_imit.candidates import Candidate, make_candidates, mirror
 from drake_imit.cost import ConditionReference, GoalWeights, RampLimits
-from drake_imit.program import build_program, knots_from_dense
+from drake_imit.program import ReproductionProgram, build_program, knots_from_dense
 from drake_imit.robot_model import ARMS, ArmKinematics
 from drake_imit.scenario import Scenario
 from drake_imit.solvers import SOLVER_FUNCTIONS, solve_program
@@ -46,6 +46,28 @@ class Case:
     candidates: tuple[Candidate, ...]
     rest_posture: np.ndarray
     alpha: np.ndarray
+
+    def program(self, candidate: Candidate, knots: int, **options) -> ReproductionProgram:
+        """The reproduction program of one of this case's candidates with ``knots`` knots."""
+        return build_program(
+            self.kinematics,
+            candidate,
+            self.reference,
+            self.alpha,
+            self.rest_posture,
+            _limits(self.kinematics, candidate.arm),
+            knots=knots,
+            **options,
+        )
+
+
+def warm_knots(program: ReproductionProgram, baseline: BaselineResult) -> np.ndarray:
+    """The baseline's joint angles at the program's knots (K, 4), inside the bounds."""
+    return np.clip(
+        knots_from_dense(program.reference.time_s, baseline.joint_angles, program.knot_times),
+        program.lower,
+        program.upper,
+    )
 
 
 def synthetic_case(
@@ -149,7 +171,6 @@ def run_bench(
         each row has solver, knots, start, median_s, J_tot, surrogate, success, status.
     """
     candidate = case.candidates[candidate_index]
-    limits = _limits(case.kinematics, candidate.arm)
     baseline_times = []
     for _ in range(repeats):
         start = time.perf_counter()
@@ -157,20 +178,8 @@ def run_bench(
         baseline_times.append(time.perf_counter() - start)
     rows = []
     for K in knots:
-        program = build_program(
-            case.kinematics,
-            candidate,
-            case.reference,
-            case.alpha,
-            case.rest_posture,
-            limits,
-            knots=K,
-        )
-        warm = np.clip(
-            knots_from_dense(case.reference.time_s, baseline.joint_angles, program.knot_times),
-            program.lower,
-            program.upper,
-        )
+        program = case.program(candidate, K)
+        warm = warm_knots(program, baseline)
         cold = np.tile(case.rest_posture, (K, 1))
         for solver in solvers:
             slow = solver in ("snopt", "ipopt", "nlopt")
@@ -339,20 +348,8 @@ def compare_solvers(
     for case, label in prepared_conditions:
         for candidate in case.candidates:
             baseline = baseline_of(case, candidate)
-            program = build_program(
-                case.kinematics,
-                candidate,
-                case.reference,
-                case.alpha,
-                case.rest_posture,
-                _limits(case.kinematics, candidate.arm),
-                knots=knots,
-            )
-            warm = np.clip(
-                knots_from_dense(case.reference.time_s, baseline.joint_angles, program.knot_times),
-                program.lower,
-                program.upper,
-            )
+            program = case.program(candidate, knots)
+            warm = warm_knots(program, baseline)
             cold = np.tile(case.rest_posture, (knots, 1))
             for solver in solvers:
                 for start_label, guess in (("cold", cold), ("warm", warm)):

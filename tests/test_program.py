@@ -27,17 +27,7 @@ def case():
 
 @pytest.fixture(scope="module")
 def program(case):
-    candidate = case.candidates[0]
-    limits = ArmLimits(*case.kinematics.joint_limits(candidate.arm))
-    return build_program(
-        case.kinematics,
-        candidate,
-        case.reference,
-        case.alpha,
-        case.rest_posture,
-        limits,
-        knots=KNOTS,
-    )
+    return case.program(case.candidates[0], KNOTS)
 
 
 def _reach_knots(program, case) -> np.ndarray:

@@ -6,13 +6,11 @@ import numpy as np
 import pytest
 
 from drake_imit.baseline import ArmLimits
-from drake_imit.bench import baseline_of, synthetic_case
+from drake_imit.bench import baseline_of, synthetic_case, warm_knots
 from drake_imit.errors import SolveError
 from drake_imit.program import (
-    build_program,
     constraint_violations,
     hand_at_knots,
-    knots_from_dense,
 )
 from drake_imit.scenario import SolverSettings
 from drake_imit.solvers import (
@@ -35,22 +33,9 @@ def case():
 def left(case):
     """(program, warm-start knots, baseline) of the reachable mirror candidate."""
     candidate = case.candidates[0]
-    limits = ArmLimits(*case.kinematics.joint_limits(candidate.arm))
-    program = build_program(
-        case.kinematics,
-        candidate,
-        case.reference,
-        case.alpha,
-        case.rest_posture,
-        limits,
-        knots=KNOTS,
-    )
+    program = case.program(candidate, KNOTS)
     baseline = baseline_of(case, candidate)
-    warm = np.clip(
-        knots_from_dense(case.reference.time_s, baseline.joint_angles, program.knot_times),
-        program.lower,
-        program.upper,
-    )
+    warm = warm_knots(program, baseline)
     return program, warm, baseline
 
 
