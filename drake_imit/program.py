@@ -61,6 +61,7 @@ from pydrake.multibody.inverse_kinematics import (
     PositionCost,
 )
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import MathematicalProgram
 from pydrake.systems.framework import DiagramBuilder
 from scipy.interpolate import PchipInterpolator
@@ -431,18 +432,69 @@ class TableClearance:
             d M / d q_anat.
         """
         X = np.asarray(X, dtype=float).reshape(-1, 4)
-        K = len(X)
-        P, J = np.empty((K, 3)), np.empty((K, 3, 4))
-        M, JM = np.empty((K, self.size)), np.empty((K, self.size, 4))
-        for k, x in enumerate(X):
-            p, Jp = kinematics.points_and_jacobian(arm, x, self.frame_points)
-            P[k], J[k] = p[0], Jp[0]
-            M[k], JM[k] = p[:, 2] - self.lower, Jp[:, 2, :]
-        return P, J, M, JM
+        p, Jp = _point_kinematics(kinematics, arm, self.frame_points).evaluate(X)
+        return p[:, 0], Jp[:, 0], p[:, :, 2] - self.lower, Jp[:, :, 2, :]
 
     def margins(self, kinematics: ArmKinematics, arm: str, X: np.ndarray) -> np.ndarray:
         """Heights (K, N) m of the points above their bounds at knots X (K, 4) rad."""
         return self.evaluate(kinematics, arm, X)[2]
+
+
+class _PointKinematics:
+    """Points fixed on an arm's frames and their Jacobians at many postures (batched).
+
+    The same Drake queries as ``ArmKinematics.points_and_jacobian`` on a context of
+    its own, with the frames looked up once and the results written in place.
+    """
+
+    def __init__(self, kinematics: ArmKinematics, arm: str, frame_points: tuple) -> None:
+        plant = kinematics.plant
+        self.kinematics = kinematics  # kept alive: the cache is keyed by its id
+        self.plant, self.context = plant, plant.CreateDefaultContext()
+        self.world = plant.world_frame()
+        self.frames = [
+            (plant.GetFrameByName(name, kinematics.model_instance), np.asarray(p, float).T.copy())
+            for name, p in frame_points
+        ]
+        self.counts = [points.shape[1] for _, points in self.frames]
+        zero = np.zeros(4)
+        probe = np.arange(1.0, 5.0)
+        args = (probe, zero) if arm == ARMS[0] else (zero, probe)
+        self.offset = kinematics.to_plant_positions(zero, zero)
+        step = kinematics.to_plant_positions(*args) - self.offset
+        self.index = np.array([int(np.flatnonzero(np.abs(step) == i + 1)[0]) for i in range(4)])
+        self.sign = np.sign(step[self.index])
+        self.q = self.offset.copy()
+
+    def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Points (K, N, 3) m in W and d p / d q_anat (K, N, 3, 4) m/rad at knots X (K, 4) rad."""
+        K, N = len(X), sum(self.counts)
+        p, J = np.empty((K, N, 3)), np.empty((K, N, 3, 4))
+        plant, context, world, q = self.plant, self.context, self.world, self.q
+        kqdot = JacobianWrtVariable.kQDot
+        for k in range(K):
+            q[self.index] = self.sign * X[k] + self.offset[self.index]
+            plant.SetPositions(context, q)
+            row = 0
+            for (frame, p_FQ), n in zip(self.frames, self.counts, strict=True):
+                p[k, row : row + n] = plant.CalcPointsPositions(context, frame, p_FQ, world).T
+                Jv = plant.CalcJacobianTranslationalVelocity(
+                    context, kqdot, frame, p_FQ, world, world
+                )
+                J[k, row : row + n] = Jv[:, self.index].reshape(n, 3, 4)
+                row += n
+        J *= self.sign
+        return p, J
+
+
+_POINT_KINEMATICS: dict[tuple, _PointKinematics] = {}
+
+
+def _point_kinematics(kinematics: ArmKinematics, arm: str, frame_points: tuple) -> _PointKinematics:
+    key = (id(kinematics), arm, id(frame_points))
+    if key not in _POINT_KINEMATICS:
+        _POINT_KINEMATICS[key] = _PointKinematics(kinematics, arm, frame_points)
+    return _POINT_KINEMATICS[key]
 
 
 _CLEARANCE_CACHE: dict[tuple, TableClearance] = {}

@@ -295,11 +295,14 @@ class GaussNewtonQP:
     """The step QP of the Gauss-Newton SQP, built once per program and updated in place.
 
     Its variables are the new knots y (K, 4) (not the step), so the joint limits,
-    the start and the velocity limits are constant bounds and the smoothness a
-    constant quadratic; each iteration updates only the per-knot Gauss-Newton
-    costs, the linearised table-clearance rows (one per clearance point, active
-    where the point is within ``TABLE_WINDOW_M`` of its bound), and the linearised
-    collision rows.
+    the start and the velocity limits are constant bounds (one bounding box, one
+    sparse linear constraint, built once). Few bindings keep Drake's per-solve
+    conversion to OSQP cheap: one quadratic cost per knot (over ``(y_k-1, y_k)``:
+    its Gauss-Newton model plus the smoothness of the interval that ends there)
+    and one linear constraint per knot holding its linearised table-clearance
+    rows (one per clearance point, active where the point is within
+    ``TABLE_WINDOW_M`` of its bound) and its linearised collision row; each
+    iteration updates only these coefficients.
     """
 
     def __init__(self, program: ReproductionProgram) -> None:
@@ -307,41 +310,46 @@ class GaussNewtonQP:
         self.program = program
         self.qp = MathematicalProgram()
         self.y = [self.qp.NewContinuousVariables(4, f"y{k}") for k in range(K)]
-        self.costs = [
-            self.qp.AddQuadraticCost(np.eye(4), np.zeros(4), self.y[k], is_convex=True)
-            for k in range(K)
-        ]
         ws = program.terms.smooth_weight
-        block = 2.0 * ws * np.block([[np.eye(4), -np.eye(4)], [-np.eye(4), np.eye(4)]])
-        self.table, self.collision = [None], [None]
-        inf1 = np.array([np.inf])
-        n_table = min(TABLE_ROWS, program.table.size)
-        infs = np.full(n_table, np.inf)
-        step = program.velocity_limit * np.diff(program.knot_times)
-        for k in range(K):
-            self.qp.AddBoundingBoxConstraint(program.lower[k], program.upper[k], self.y[k])
-            if k == 0:
-                continue
+        eye = np.eye(4)
+        self.smooth = 2.0 * ws * np.block([[eye, -eye], [-eye, eye]])  # (8, 8) per interval
+        self.costs = [self.qp.AddQuadraticCost(eye, np.zeros(4), self.y[0], is_convex=True)]
+        for k in range(1, K):
             pair = np.concatenate([self.y[k - 1], self.y[k]])
-            self.qp.AddQuadraticCost(block, np.zeros(8), pair, is_convex=True)
-            self.qp.AddLinearConstraint(
-                np.hstack([-np.eye(4), np.eye(4)]),
-                np.full(4, -step[k - 1]),
-                np.full(4, step[k - 1]),
-                pair,
+            self.costs.append(
+                self.qp.AddQuadraticCost(self.smooth, np.zeros(8), pair, is_convex=True)
             )
-            self.table.append(
-                self.qp.AddLinearConstraint(np.zeros((n_table, 4)), -infs, infs, self.y[k])
-            )
-            if program.collision is not None:
-                self.collision.append(
-                    self.qp.AddLinearConstraint(np.zeros((1, 4)), -inf1, inf1, self.y[k])
+        every = np.concatenate(self.y)
+        self.qp.AddBoundingBoxConstraint(program.lower.ravel(), program.upper.ravel(), every)
+        step = np.repeat(program.velocity_limit * np.diff(program.knot_times), 4)
+        n = 4 * (K - 1)  # rows y_k+1,i - y_k,i for k = 0..K-2
+        i = np.arange(n)
+        velocity = scipy.sparse.csc_matrix(
+            (np.r_[-np.ones(n), np.ones(n)], (np.r_[i, i], np.r_[i, i + 4])), shape=(n, 4 * K)
+        )
+        self.qp.AddLinearConstraint(velocity, -step, step, every)
+        n_table = min(TABLE_ROWS, program.table.size)
+        n_rows = n_table + (program.collision is not None)
+        self.rows = [None]
+        for k in range(1, K):
+            self.rows.append(
+                self.qp.AddLinearConstraint(
+                    np.zeros((n_rows, 4)),
+                    np.full(n_rows, -np.inf),
+                    np.full(n_rows, np.inf),
+                    self.y[k],
                 )
+            )
         self.solver = OsqpSolver()
         self.options = SolverOptions()
         for name, value in OSQP_OPTIONS.items():
             self.options.SetOption(self.solver.solver_id(), name, value)
         self.table_rows = n_table
+        self.A = np.zeros((K, n_rows, 4))  # the per-knot rows: lb <= A y_k <= ub
+        self.lb = np.full((K, n_rows), -np.inf)
+        self.ub = np.full((K, n_rows), np.inf)
+        self.H8 = np.zeros((K, 8, 8))  # the per-knot costs over (y_k-1, y_k)
+        self.b8 = np.zeros((K, 8))
         self.reach = program.kinematics.reach(program.arm)
         self.sign = _arm_sign(program.arm)
         self.reset()
@@ -352,18 +360,12 @@ class GaussNewtonQP:
         self.collision_at: list[np.ndarray | None] = [None] * K  # knots at last evaluation
         self.row_at: list[tuple | None] = [None] * K  # linearisation made there, if near
         self.clearance = np.zeros(K)
-        self.table_on = np.zeros(K, dtype=bool)
-        self.collision_on = np.zeros(K, dtype=bool)
+        self.on = np.zeros(K, dtype=bool)  # knots whose constraint has an active row
+        self.A[:] = 0.0
+        self.lb[:] = -np.inf
+        self.ub[:] = np.inf
         for k in range(1, K):
-            self._off(self.table[k], self.table_rows)
-            if self.program.collision is not None:
-                self._off(self.collision[k])
-
-    @staticmethod
-    def _off(binding, rows: int = 1) -> None:
-        binding.evaluator().UpdateCoefficients(
-            np.zeros((rows, 4)), np.full(rows, -np.inf), np.full(rows, np.inf)
-        )
+            self.rows[k].evaluator().UpdateCoefficients(self.A[k], self.lb[k], self.ub[k])
 
     def collision_rows(self, X: np.ndarray) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
         """(knot, penalty, gradient (4,) per rad, x_k (4,)) at knots that may be near contact.
@@ -426,32 +428,37 @@ class GaussNewtonQP:
             H[-1] += J[-1].T @ (wd[:, None] * J[-1])
             g[-1] += J[-1].T @ np.sum(W.dot * (P[-1] - terms.dot_target), axis=0)
         b = g - np.einsum("kij,kj->ki", H, X)  # gradient at y = 0 of the model
-        H *= 2.0
-        b *= 2.0
-        for k in range(K):
-            self.costs[k].evaluator().UpdateCoefficients(H[k], b[k])
+        H8, b8 = self.H8, self.b8
+        H8[1:] = self.smooth
+        H8[1:, 4:, 4:] += 2.0 * H[1:]
+        b8[1:, 4:] = 2.0 * b[1:]
+        costs = self.costs
+        costs[0].evaluator().UpdateCoefficients(2.0 * H[0], 2.0 * b[0])
+        for k in range(1, K):
+            costs[k].evaluator().UpdateCoefficients(H8[k], b8[k])
         n_table = self.table_rows  # the lowest points: margin(y) ~ M + JM (y - x) >= 0
         lowest = np.argsort(M, axis=1)[:, :n_table]
         near = np.take_along_axis(M, lowest, axis=1) < TABLE_WINDOW_M  # (K, n_table)
-        for k in range(1, K):
-            if near[k].any():
-                i = lowest[k]
-                A = np.where(near[k, :, None], JM[k, i], 0.0)
-                lb = np.where(near[k], JM[k, i] @ X[k] - M[k, i], -np.inf)
-                self.table[k].evaluator().UpdateCoefficients(A, lb, np.full(n_table, np.inf))
-            elif self.table_on[k]:
-                self._off(self.table[k], n_table)
-        self.table_on = near.any(axis=1)
+        JMl = np.take_along_axis(JM, lowest[:, :, None], axis=1)  # (K, n_table, 4)
+        A, lb, ub = self.A, self.lb, self.ub
+        A[:, :n_table] = np.where(near[:, :, None], JMl, 0.0)
+        lb[:, :n_table] = np.where(
+            near,
+            np.einsum("kri,ki->kr", JMl, X) - np.take_along_axis(M, lowest, axis=1),
+            -np.inf,
+        )
+        active = near.any(axis=1)
         if self.program.collision is not None:
-            active = np.zeros(K, dtype=bool)
+            A[:, n_table] = 0.0
+            ub[:, n_table] = np.inf
             for k, value, gradient, x_k in rows:  # penalty(y) ~ value + gradient (y - x_k) <= 1
                 active[k] = True
-                self.collision[k].evaluator().UpdateCoefficients(
-                    gradient[None, :], np.array([-np.inf]), np.array([1.0 - value + gradient @ x_k])
-                )
-            for k in np.flatnonzero(self.collision_on & ~active):
-                self._off(self.collision[k])
-            self.collision_on = active
+                A[k, n_table] = gradient
+                ub[k, n_table] = 1.0 - value + gradient @ x_k
+        for k in np.flatnonzero(active | self.on):
+            if k > 0:
+                self.rows[k].evaluator().UpdateCoefficients(A[k], lb[k], ub[k])
+        self.on = active
         result = self.solver.Solve(self.qp, X.ravel(), self.options)
         status = result.get_solution_result().name
         if not result.is_success():
