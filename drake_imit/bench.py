@@ -305,15 +305,22 @@ def compare_solvers_command(scenario_paths: list, out_dir: str | Path) -> int:
     """
     from drake_imit.scenario import load_scenario
 
-    prepared = []
     solvers: tuple[str, ...] = tuple(SOLVER_FUNCTIONS)
-    knots = 50
-    for path in scenario_paths:
-        scenario = load_scenario(path)
-        prefix = "" if len(scenario_paths) == 1 else f"{scenario.name}:"
+    scenarios = [load_scenario(path) for path in scenario_paths]  # bad input fails first
+    ensure_writable_dir(out_dir)
+    prepared = []
+    for scenario in scenarios:
+        prefix = "" if len(scenarios) == 1 else f"{scenario.name}:"
         prepared += [(case, prefix + label) for case, label in prepare_cases(scenario)]
-        knots = scenario.solver.knots
-    rows = compare_solvers(prepared, out_dir, solvers=solvers, knots=knots)
+    settings = scenarios[-1].solver
+    rows = compare_solvers(
+        prepared,
+        out_dir,
+        solvers=solvers,
+        knots=settings.knots,
+        tolerance=settings.tolerance,
+        max_time_s=settings.max_time_s,
+    )
     print(f"compared {len(solvers)} solvers on {len(rows) // (2 * len(solvers))} candidates;"
           f" wrote {Path(out_dir) / 'compare_solvers.md'}")  # fmt: skip
     return 0

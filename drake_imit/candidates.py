@@ -43,14 +43,18 @@ def mirror_arm(demonstrated_arm: str) -> str:
     return other_arm(demonstrated_arm)
 
 
-def arm_side(arm: str) -> float:
-    """+1 for the robot's left arm (at +y in W), -1 for its right arm."""
-    return 1.0 if arm == "left" else -1.0
+def gesture_of(arm: str, target_m: np.ndarray, rest_hand_m: dict[str, np.ndarray]) -> str:
+    """``"ipsilateral"`` if the target lies on the robot arm's own side, else contralateral.
 
-
-def gesture_of(arm: str, target_m: np.ndarray) -> str:
-    """``"ipsilateral"`` if the target lies on the robot arm's own side of x-z plane."""
-    return "ipsilateral" if arm_side(arm) * float(target_m[1]) > 0 else "contralateral"
+    The sides are those of the robot's own mid-plane, halfway between its two
+    rest hands (not of W's y = 0), so the label follows the robot wherever the
+    scene stands.
+    """
+    middle = 0.5 * (rest_hand_m["left"] + rest_hand_m["right"])
+    to_left = (rest_hand_m["left"] - rest_hand_m["right"])[:2]
+    side = float(np.dot(np.asarray(target_m, dtype=float)[:2] - middle[:2], to_left))
+    on_left = side > 0
+    return "ipsilateral" if on_left == (arm == "left") else "contralateral"
 
 
 @dataclass(frozen=True)
@@ -214,7 +218,7 @@ def make_candidates(
         candidates.append(
             Candidate(
                 arm=arm,
-                gesture=gesture_of(arm, target_m),
+                gesture=gesture_of(arm, target_m, rest_hand_m),
                 is_mirror=arm == first,
                 hand_path=path_map.apply(mirrored),
                 target_m=np.asarray(target_m, dtype=float),

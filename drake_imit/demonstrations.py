@@ -45,7 +45,16 @@ from numpy.typing import NDArray
 
 from drake_imit.errors import InputError
 from drake_imit.robot_model import ArmKinematics
-from drake_imit.scenario import ARMS, GESTURES, BodySpec, Condition, Dot, Scenario, Sensors
+from drake_imit.scenario import (
+    ARMS,
+    GESTURES,
+    BodySpec,
+    Condition,
+    Dot,
+    Scenario,
+    Sensors,
+    side_of_robot,
+)
 
 __all__ = [
     "ARC_HEIGHT_M",
@@ -309,11 +318,17 @@ def body_kinematics(scenario: Scenario, body: str) -> tuple[ArmKinematics, BodyS
 def target_dot(scenario: Scenario, kin: ArmKinematics, arm: str, gesture: str) -> Dot:
     """The dot an arm reaches in a gesture: ipsilateral = the dot on the arm's own side.
 
-    The side is the sign of y of the arm's shoulder in W, so it holds for any
-    body yaw (the demonstrator's right arm is at +y).
+    Sides are those of the robot's mid-plane (:func:`scenario.side_of_robot`),
+    which the demonstrator faces; the arm's side is its shoulder's, so it holds
+    for any body yaw (the demonstrator's right arm is at the robot's left).
     """
-    side = math.copysign(1.0, kin.shoulder_position(arm)[1])
-    same_side = [dot for dot in scenario.dots if math.copysign(1.0, dot.position_m[1]) == side]
+    robot = scenario.robot
+    side = math.copysign(1.0, side_of_robot(robot, kin.shoulder_position(arm)))
+    same_side = [
+        dot
+        for dot in scenario.dots
+        if math.copysign(1.0, side_of_robot(robot, dot.position_m)) == side
+    ]
     other_side = [dot for dot in scenario.dots if dot not in same_side]
     return (same_side if gesture == "ipsilateral" else other_side)[0]
 

@@ -466,7 +466,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -
     robot = _body(top.section("robot"), "hoap2_arms.urdf")
     demonstrator = _body(top.section("demonstrator"), "human_arms.urdf")
     table = _table(top.section("table"))
-    dots = _dots(top, table)
+    dots = _dots(top, table, robot)
     sensors = _sensors(top.section("sensors", {}))
     demonstrations, conditions = _demonstrations(top.section("demonstrations", {}))
     ramp = _ramp(top.section("ramp", {}), sensors)
@@ -515,7 +515,19 @@ def _table(section: _Section) -> Table:
     return Table(centre_m=centre, size_m=size)  # type: ignore[arg-type]
 
 
-def _dots(top: _Section, table: Table) -> tuple[Dot, ...]:
+def side_of_robot(robot: BodySpec, point_m: Iterable[float]) -> float:
+    """Signed distance (m) of a point from the robot's mid-plane, > 0 on the robot's left.
+
+    The mid-plane is vertical, through the robot's base, along its facing
+    direction; "each side of the mid-line" means each side of this plane, so a
+    scene moved as a whole keeps its meaning.
+    """
+    x, y = (float(v) for v in list(point_m)[:2])
+    left = (-math.sin(robot.base_yaw), math.cos(robot.base_yaw))
+    return (x - robot.base_position_m[0]) * left[0] + (y - robot.base_position_m[1]) * left[1]
+
+
+def _dots(top: _Section, table: Table, robot: BodySpec) -> tuple[Dot, ...]:
     raw = top._get("dots", _REQUIRED)
     if not isinstance(raw, list) or len(raw) != 2:
         count = len(raw) if isinstance(raw, list) else raw
@@ -533,11 +545,11 @@ def _dots(top: _Section, table: Table) -> tuple[Dot, ...]:
         dots.append(Dot(name=name, position_m=position))  # type: ignore[arg-type]
     if dots[0].name == dots[1].name:
         raise top.error("dots[1].name", dots[1].name, "a name different from dots[0]")
-    if dots[0].position_m[1] * dots[1].position_m[1] >= 0:
+    if side_of_robot(robot, dots[0].position_m) * side_of_robot(robot, dots[1].position_m) >= 0:
         raise top.error(
             "dots[1].position_m",
             list(dots[1].position_m),
-            "one dot on each side of the mid-line (y of opposite signs)",
+            "one dot on each side of the robot's mid-line",
         )
     return tuple(dots)
 

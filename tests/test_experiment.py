@@ -253,3 +253,39 @@ def test_preference_map_command_writes_the_margins(default_run: Path, tmp_path: 
         for setting in condition["settings"].values():
             assert setting["flip_margin"] is None or setting["flip_margin"] >= 0.0
     assert (out / "preference_map_right-contralateral-dots.png").stat().st_size > 10_000
+
+
+def test_hand_choice_is_invariant_to_a_rigid_shift_of_the_whole_scene() -> None:
+    from drake_imit.experiment import run_experiment
+    from drake_imit.scenario import load_scenario, scenario_from_dict
+
+    base = load_scenario()
+    data = dict(base.raw)
+    data["demonstrations"] = {
+        **data["demonstrations"],
+        "arms": ["right"],
+        "gestures": ["contralateral"],
+    }
+    shift = np.array([0.13, -0.07, 0.0])
+    moved = dict(data)
+    for body in ("robot", "demonstrator"):
+        position = np.array(data[body]["base_position_m"]) + shift
+        moved[body] = {**data[body], "base_position_m": position.tolist()}
+    moved["table"] = {
+        **data["table"],
+        "centre_m": (np.array(data["table"].get("centre_m", [0.0, 0.0])) + shift[:2]).tolist(),
+    }
+    moved["dots"] = [
+        {**dot, "position_m": (np.array(dot["position_m"]) + shift).tolist()}
+        for dot in data["dots"]
+    ]
+    runs = [
+        run_experiment(scenario_from_dict(d, source=base.source), simulate=False).results
+        for d in (data, moved)
+    ]
+    for a, b in zip(runs[0]["conditions"], runs[1]["conditions"], strict=True):
+        for name in a["preferences"]:
+            pa, pb = a["preferences"][name], b["preferences"][name]
+            assert pa["chosen"] == pb["chosen"], (a["id"], name)
+            for ca, cb in zip(pa["candidates"], pb["candidates"], strict=True):
+                np.testing.assert_allclose(ca["goal_costs"], cb["goal_costs"], atol=0.02)
