@@ -146,6 +146,11 @@ def test_goal_directed_reach_touches_the_dot(results: dict) -> None:
     for arm in ("right", "left"):
         condition = next(c for c in results["conditions"] if c["id"] == f"{arm}-contralateral-dots")
         pref = condition["preferences"]["goal_directed"]
+        best = min(pref["candidates"], key=lambda c: c["J_tot"])
+        # The program's reach ends within 1 cm of the dot (issue 6) ...
+        reach_error = np.linalg.norm(np.subtract(best["final_hand_m"], best["target_m"]))
+        assert reach_error < 0.01
+        # ... and the simulated robot ends within 1.5 cm of it (issue 7).
         sim = pref["simulation"]
         assert sim["final_hand_dot_distance_m"] < 0.015
         assert sim["collision_free"] and sim["joint_limits_respected"]
@@ -289,3 +294,21 @@ def test_hand_choice_is_invariant_to_a_rigid_shift_of_the_whole_scene() -> None:
             assert pa["chosen"] == pb["chosen"], (a["id"], name)
             for ca, cb in zip(pa["candidates"], pb["candidates"], strict=True):
                 np.testing.assert_allclose(ca["goal_costs"], cb["goal_costs"], atol=0.02)
+
+
+TRACKING_BOUND_RAD = 0.15
+"""Largest tracking error of a simulated reproduction. A reach that ends on the table
+has its fingertip commanded up to 2 mm into the table top; while the hand rests there
+the contact holds the arm back, so the error is the contact's deflection, not drift."""
+
+
+def test_every_chosen_reproduction_passes_the_simulation_checks(results: dict) -> None:
+    for condition in results["conditions"]:
+        for name, pref in condition["preferences"].items():
+            sim = pref["simulation"]
+            where = f"{condition['id']}/{name}"
+            assert sim["collision_free"], where
+            assert sim["joint_limits_respected"], where
+            assert sim["max_tracking_error_rad"] < TRACKING_BOUND_RAD, (where, sim)
+            if condition["dots"] and pref["chosen"]["gesture"] == "ipsilateral":
+                assert sim["touched_table_near_dot"], (where, sim)
