@@ -292,7 +292,9 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
     prefixes, dots = _layout(conditions)
     names = list(conditions[0].preferences)
     n_cols = len(dots) * len(names)
-    figure = _new_figure(3.2 * n_cols, 3.0 * len(prefixes) + 0.6)
+    # a fixed layout: constrained layout triples the render time of 16 panels
+    figure = _new_figure(3.2 * n_cols, 3.0 * len(prefixes) + 0.6, layout=None)
+    figure.subplots_adjust(left=0.05, right=0.98, bottom=0.05, top=0.92, hspace=0.45, wspace=0.3)
     axes = figure.subplots(len(prefixes), n_cols, squeeze=False)
     points = [experiment.conditions[0].encoded.dot_positions[:, :2]]
     points += [r.hand_path[:, :2] for c in conditions for p in c.preferences.values()
@@ -473,12 +475,14 @@ def write_figures(experiment: Experiment, folder: str | Path) -> list[Path]:
         The files written, in that order.
     """
     folder = Path(folder)
-    jobs: list[tuple[str, Callable[[], Figure]]] = []
+    # The slowest figure first, so that the two workers finish together.
+    jobs: list[tuple[str, Callable[[], Figure]]] = [
+        ("fig45_hand_paths.png", partial(plot_hand_paths, experiment))
+    ]
     for outcome in experiment.conditions:
         jobs.append((f"fig6_{outcome.encoded.condition.id}.png",
                      partial(plot_condition, outcome, experiment.scenario)))  # fmt: skip
     jobs += [
-        ("fig45_hand_paths.png", partial(plot_hand_paths, experiment)),
         ("table2_heatmap.png", partial(plot_table2_heatmap, experiment)),
         ("table1_weights.png", partial(plot_table1_weights, experiment.results)),
     ]
