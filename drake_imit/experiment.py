@@ -21,7 +21,8 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -157,7 +158,6 @@ def run_experiment(
     """
     from drake_imit.demonstrations import synthesise_demonstrations
     from drake_imit.robot_model import ArmKinematics
-    from drake_imit.simulation import simulate_reproduction
     from drake_imit.solvers import reproduce
 
     timings = Timings()
@@ -231,27 +231,51 @@ def run_experiment(
                 )
             with timings.stage("choice"):
                 chosen = int(np.argmin([r.J_tot for r in results]))
-            check = None
-            if simulate:
-                progress(
-                    f"{condition.id}: {name}: simulating the {results[chosen].candidate.arm} arm"
-                )
-                with timings.stage("simulation"):
-                    best = results[chosen]
-                    dot = best.candidate.target_m if condition.dots else None
-                    check, _ = simulate_reproduction(
-                        scenario, best.candidate.arm, reference.time_s, best.joint_angles,
-                        target_dot_m=dot,
-                    )  # fmt: skip
             per_preference[name] = PreferenceOutcome(
-                name=name, alpha=alpha, candidates=tuple(results), chosen=chosen, simulation=check
+                name=name, alpha=alpha, candidates=tuple(results), chosen=chosen
             )
         outcomes.append(
             ConditionOutcome(encoded=encoded, reference=reference, preferences=per_preference)
         )
 
+    if simulate:
+        progress(f"simulating the {2 * len(outcomes)} chosen reproductions")
+        with timings.stage("simulation"):
+            _simulate_choices(scenario, outcomes)
+
     results = results_dict(scenario, outcomes, timings.as_dict())
     return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
+
+
+def _simulation_check(
+    scenario: Scenario, outcome: ConditionOutcome, preference: PreferenceOutcome
+) -> Any:
+    """The simulation check (``simulation.SimulationCheck``) of one chosen reproduction."""
+    from drake_imit.simulation import simulate_reproduction
+
+    best = preference.candidates[preference.chosen]
+    dot = best.candidate.target_m if outcome.encoded.condition.dots else None
+    check, _ = simulate_reproduction(
+        scenario, best.candidate.arm, outcome.reference.time_s, best.joint_angles,
+        target_dot_m=dot,
+    )  # fmt: skip
+    return check
+
+
+def _simulate_choices(scenario: Scenario, outcomes: Sequence[ConditionOutcome]) -> None:
+    """Check every chosen reproduction in simulation, on the machine's cores.
+
+    Each simulation builds its own Drake diagram in the process that runs it;
+    only the plain check comes back (:func:`drake_imit.parallel.fork_map`).
+    """
+    from drake_imit.parallel import fork_map
+
+    pairs = [(o, name) for o in outcomes for name in o.preferences]
+    checks = fork_map(
+        [partial(_simulation_check, scenario, o, o.preferences[name]) for o, name in pairs]
+    )
+    for (outcome, name), check in zip(pairs, checks, strict=True):
+        outcome.preferences[name] = replace(outcome.preferences[name], simulation=check)
 
 
 def results_dict(

@@ -9,8 +9,6 @@ tests and on servers).
 from __future__ import annotations
 
 import io
-import multiprocessing
-import os
 from collections.abc import Callable, Sequence
 from functools import partial
 from pathlib import Path
@@ -20,6 +18,7 @@ import numpy as np
 
 from drake_imit.atomic_io import write_bytes
 from drake_imit.errors import InputError
+from drake_imit.parallel import fork_map
 from drake_imit.robot_model import ANATOMICAL_JOINTS
 
 if TYPE_CHECKING:
@@ -492,31 +491,13 @@ def write_figures(experiment: Experiment, folder: str | Path) -> list[Path]:
     return _render(jobs, folder)
 
 
-_JOBS: list[tuple[str, Callable[[], Figure]]] = []
-"""The jobs of the :func:`_render` call under way (read by its forked workers)."""
-
-
-def _render_one(args: tuple[int, str]) -> str:
-    index, folder = args
-    name, make = _JOBS[index]
-    return str(_save(make(), Path(folder) / name))
-
-
 def _render(jobs: list[tuple[str, Callable[[], Figure]]], folder: Path) -> list[Path]:
-    """Render and save the jobs, on two forked processes where the machine has two cores.
+    """Render and save the jobs on the machine's cores (:func:`parallel.fork_map`).
 
-    Matplotlib renders on one core; the figures are independent, so forked
-    workers (which inherit the experiment in memory: nothing is pickled but an
-    index and a path) halve the wall time. Each file is still written
-    atomically by its worker. Falls back to one process where fork is missing.
+    Each file is written atomically by the process that renders it.
     """
-    workers = min(2, os.cpu_count() or 1, len(jobs))
-    if workers < 2 or "fork" not in multiprocessing.get_all_start_methods():
-        return [_save(make(), folder / name) for name, make in jobs]
-    _JOBS[:] = jobs
-    try:
-        with multiprocessing.get_context("fork").Pool(workers) as pool:
-            paths = pool.map(_render_one, [(i, str(folder)) for i in range(len(jobs))], 1)
-    finally:
-        _JOBS.clear()
-    return [Path(p) for p in paths]
+    return fork_map([partial(_render_and_save, make, folder / name) for name, make in jobs])
+
+
+def _render_and_save(make: Callable[[], Figure], out: Path) -> Path:
+    return _save(make(), out)

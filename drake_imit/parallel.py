@@ -1,0 +1,44 @@
+"""Independent jobs on the machine's cores, by fork: nothing but an index crosses over.
+
+Figures and simulation checks are independent per chosen reproduction and each
+is single-threaded. :func:`fork_map` runs ``len(jobs)`` zero-argument callables
+on up to two forked worker processes: the workers inherit the jobs (and the
+experiment they close over) in memory, so only job indices and the jobs'
+plain results (paths, frozen dataclasses of numbers) cross the process
+boundary; no Drake object is pickled. Where fork is unavailable, or there is a
+single core or job, the jobs run in this process.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+from collections.abc import Callable, Sequence
+from typing import Any
+
+MAX_WORKERS = 2
+
+_JOBS: list[Callable[[], Any]] = []
+"""The jobs of the :func:`fork_map` call under way (read by its forked workers)."""
+
+
+def _run(index: int) -> Any:
+    return _JOBS[index]()
+
+
+def fork_map(jobs: Sequence[Callable[[], Any]]) -> list[Any]:
+    """The results of ``job()`` for every job, in order; in parallel where possible.
+
+    The first jobs should be the slowest: they are handed out in order, one at a
+    time, so the workers then finish together. An exception in a job is raised
+    here, as it would be in a plain loop.
+    """
+    workers = min(MAX_WORKERS, os.cpu_count() or 1, len(jobs))
+    if workers < 2 or "fork" not in multiprocessing.get_all_start_methods():
+        return [job() for job in jobs]
+    _JOBS[:] = jobs
+    try:
+        with multiprocessing.get_context("fork").Pool(workers) as pool:
+            return pool.map(_run, range(len(jobs)), 1)
+    finally:
+        _JOBS.clear()
