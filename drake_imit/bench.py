@@ -146,7 +146,7 @@ def run_bench(
     knots: tuple[int, ...] = (25, 50, 100, 200, 400),
     repeats: int = 5,
     tolerance: float = 1e-6,
-    max_time_s: float = 20.0,
+    max_time_s: float = 5.0,
     slow_solver_max_knots: int = 100,
 ) -> dict:
     """Time each solver cold and warm at each K, with the baseline, in one process.
@@ -185,7 +185,7 @@ def run_bench(
             slow = solver in ("snopt", "ipopt", "nlopt")
             if slow and slow_solver_max_knots < K:
                 continue
-            runs = 1 if slow and K > 50 else repeats
+            runs = 1 if slow and K > 25 else repeats
             for label, guess in (("cold", cold), ("warm", warm)):
                 times, result = [], None
                 for _ in range(runs):
@@ -221,6 +221,8 @@ def run_bench(
         "arm": candidate.arm,
         "alpha": [float(a) for a in case.alpha],
         "repeats": repeats,
+        "max_time_s": max_time_s,
+        "slow_solver_max_knots": slow_solver_max_knots,
         "baseline_s": float(np.median(baseline_times)),
         "baseline_J_tot": baseline.J_tot,
         "rows": rows,
@@ -233,7 +235,8 @@ def bench_markdown(bench: dict) -> str:
     lines = [
         f"# Solver bench: {bench['condition']}, {bench['arm']} arm",
         "",
-        f"Medians of {bench['repeats']} runs (1 run for SNOPT/IPOPT/NLopt past K = 50).",
+        f"Medians of {bench['repeats']} runs (SNOPT/IPOPT/NLopt: 1 run past K = 25, capped at "
+        f"{bench['max_time_s']:g} s, none past K = {bench['slow_solver_max_knots']}).",
         f"Baseline: {1e3 * bench['baseline_s']:.1f} ms, J_tot {bench['baseline_J_tot']:.4f}.",
         "",
         "| solver | K | start | time (ms) | exact J_tot | surrogate | success | status |",

@@ -66,9 +66,25 @@ def _cmd_compare_solvers(args: argparse.Namespace) -> int:
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    if args.sweep:
+        return _bench_sweep(args.out, args.sweep_points)
     from drake_imit.bench import bench_command
 
     return bench_command(args.out)
+
+
+def _bench_sweep(out: Path, max_points: int) -> int:
+    """``drake-imit bench --sweep``: the shipped sweep's throughput on 1 and 2 workers."""
+    from drake_imit import atomic_io
+    from drake_imit.sweep import bench_sweep, load_sweep
+
+    folder = atomic_io.ensure_writable_dir(out)
+    report = bench_sweep(load_sweep(), (1, 2), max_points=max_points)
+    atomic_io.write_json(folder / "sweep_bench.json", report)
+    for run in report["runs"]:
+        print(f"{run['n_workers']} worker(s): {run['scenarios_per_minute']:.2f} scenarios/min")
+    print(f"wrote {folder / 'sweep_bench.json'}")
+    return EXIT_OK
 
 
 def _experiment_results(scenario: str | None, results_file: Path | None) -> dict:
@@ -194,6 +210,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("bench", help="solver time and cost against the number of knots")
     p.add_argument("--out", type=Path, default=Path("results/bench"), help="output folder")
+    p.add_argument(
+        "--sweep", action="store_true", help="instead: sweep throughput, 1 and 2 workers"
+    )
+    p.add_argument("--sweep-points", type=int, default=4, help="grid points of the sweep bench")
     p.set_defaults(handler=_cmd_bench)
 
     p = sub.add_parser("preference-map", help="where in the alpha simplex each hand is chosen")
