@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -57,3 +59,19 @@ def test_gamma_descent_stays_in_range_and_never_ends_worse_than_gamma_zero(cost)
 def test_gamma_descent_finds_an_interior_optimum() -> None:
     gamma, _, _ = descend_gamma(lambda g: (g - 0.63) ** 2, BaselineSettings())
     assert gamma == pytest.approx(0.63, abs=0.02)
+
+
+@pytest.mark.parametrize("gamma", [0.0, 0.3, 1.0])
+def test_baseline_roll_outs_respect_the_joint_limits(gamma: float) -> None:
+    from drake_imit.baseline import ArmLimits, roll_out
+    from drake_imit.bench import synthetic_case
+
+    case = synthetic_case()
+    for candidate in case.candidates:
+        limits = ArmLimits(*case.kinematics.joint_limits(candidate.arm))
+        # A reference that asks for far more than the limits allow, to make the bound bite.
+        wild = case.reference.joint_reference * 3.0
+        reference = dataclasses.replace(case.reference, joint_reference=wild)
+        Q, H = roll_out(case.kinematics, candidate, reference, case.rest_posture, limits, gamma)
+        assert np.all((limits.lower <= Q) & (limits.upper >= Q))
+        np.testing.assert_allclose(H, case.kinematics.hand_positions(candidate.arm, Q), atol=1e-12)
