@@ -44,7 +44,6 @@ from __future__ import annotations
 
 import itertools
 import math
-import tomllib
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,6 +53,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from drake_imit.errors import InputError, SolveError
+from drake_imit.toml_input import read_toml
 
 N_GOALS = 4
 GOAL_NAMES = ("joint", "hand_path", "hand_dot", "laterality")
@@ -512,12 +512,7 @@ def load_feedback(path: str | Path) -> list[FeedbackLabel]:
         One line naming the file, the field and the value.
     """
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise InputError.at(path, None, str(exc), "a readable file") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError.at(path, None, str(exc), "valid TOML") from exc
+    data = read_toml(path, kind="feedback file")
     raw_labels = data.get("label")
     if not isinstance(raw_labels, list) or not raw_labels:
         raise InputError.at(path, "label", raw_labels, "one or more [[label]] tables")

@@ -64,7 +64,6 @@ from __future__ import annotations
 
 import json
 import math
-import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from decimal import Context, Decimal, InvalidOperation
 from pathlib import Path
@@ -78,6 +77,7 @@ from drake_imit.demonstrations import Demonstration
 from drake_imit.errors import InputError
 from drake_imit.robot_model import ANATOMICAL_JOINTS
 from drake_imit.scenario import ARMS, GESTURES, Scenario, display_key
+from drake_imit.toml_input import read_toml
 
 __all__ = [
     "FORMAT",
@@ -329,18 +329,7 @@ def _read_manifest(folder: Path) -> dict[str, Any]:
     source = folder / MANIFEST
     if not folder.is_dir():
         raise InputError(f"{folder}: demonstration folder not found")
-    try:
-        text = source.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{source}: manifest file not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{source}: cannot read the manifest ({exc})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{source}: TOML syntax error: {exc}".splitlines()[0]) from None
-    except RecursionError:  # tomllib recurses into nested arrays and inline tables
-        raise InputError(f"{source}: TOML syntax error: arrays or tables nested too deep") from None
+    data = read_toml(source, kind="manifest file")
 
     _unknown_keys(data, _TOP_KEYS | {"demonstrations"}, source, "")
     if data.get("format") != FORMAT:

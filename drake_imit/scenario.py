@@ -16,7 +16,6 @@ from __future__ import annotations
 import json
 import math
 import re
-import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
@@ -24,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from drake_imit.errors import InputError
+from drake_imit.toml_input import read_toml
 
 ARMS = ("left", "right")
 GESTURES = ("ipsilateral", "contralateral")
@@ -392,25 +392,11 @@ def _resolve_extends(
     path = candidate if candidate.exists() else resolve_scenario_path(parent)
     if path.resolve() in seen or len(seen) > MAX_EXTENDS_DEPTH:
         raise InputError.at(source, "extends", parent, "no cycle of extends (and at most 5)")
-    try:
-        blob = read_limited(path)
-        if len(blob) > MAX_SCENARIO_BYTES:
-            raise InputError(f"{path}: scenario file is over {MAX_SCENARIO_BYTES} bytes")
-        base = tomllib.loads(blob.decode("utf-8-sig"))
-    except FileNotFoundError:
-        raise InputError.at(source, "extends", parent, "an existing scenario file") from None
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError) as exc:
-        raise InputError(
-            f"{path}: cannot read the extended scenario ({exc})".splitlines()[0]
-        ) from None
+    if not path.exists():
+        raise InputError.at(source, "extends", parent, "an existing scenario file")
+    base = read_toml(path, kind="extended scenario file", max_bytes=MAX_SCENARIO_BYTES)
     base = _resolve_extends(base, path, seen=(*seen, path.resolve()))
     return _merge(base, data)
-
-
-def read_limited(path: Path, limit: int = MAX_SCENARIO_BYTES) -> bytes:
-    """At most ``limit + 1`` bytes of ``path``: a device such as ``/dev/zero`` cannot hang us."""
-    with path.open("rb") as handle:
-        return handle.read(limit + 1)
 
 
 def load_scenario(path: str | Path | None = None) -> Scenario:
@@ -430,26 +416,7 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
         with a wrong type, a value out of range or an unknown key.
     """
     source = resolve_scenario_path(path)
-    try:
-        blob = read_limited(source)
-    except FileNotFoundError:
-        raise InputError(f"{source}: scenario file not found") from None
-    except OSError as exc:
-        raise InputError(f"{source}: cannot read scenario file ({exc.strerror})") from None
-    if len(blob) > MAX_SCENARIO_BYTES:
-        raise InputError(
-            f"{source}: scenario file is over {MAX_SCENARIO_BYTES} bytes; expected < 1 MB"
-        )
-    try:
-        text = blob.decode("utf-8-sig")  # a byte-order mark, as some editors write, is fine
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{source}: not UTF-8 text (byte {exc.start})") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{source}: TOML syntax error: {exc}".splitlines()[0]) from None
-    except RecursionError:  # tomllib recurses into nested arrays and inline tables
-        raise InputError(f"{source}: TOML syntax error: arrays or tables nested too deep") from None
+    data = read_toml(source, kind="scenario file", max_bytes=MAX_SCENARIO_BYTES)
     data = _resolve_extends(data, source, seen=(source.resolve(),))
     return scenario_from_dict(data, source=source)
 

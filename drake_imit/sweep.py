@@ -49,7 +49,6 @@ import os
 import re
 import sys
 import time
-import tomllib
 import uuid
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -61,6 +60,7 @@ from typing import Any
 from drake_imit import atomic_io
 from drake_imit.errors import InputError
 from drake_imit.scenario import load_scenario, resolve_scenario_path, scenario_from_dict
+from drake_imit.toml_input import read_toml
 
 DOTS_Y_KEY = "dots.y_m"
 SWEEP_KEYS = ("name", "description", "base", "grid", "preferences", "simulate", "retries")
@@ -334,16 +334,7 @@ def load_sweep(path: str | Path | None = None) -> Sweep:
         point that is not a valid scenario (the message names file, field, value).
     """
     source = Path(path) if path is not None else default_sweep_path()
-    try:
-        data = tomllib.loads(source.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise InputError(f"{source}: sweep file not found") from None
-    except OSError as exc:
-        raise InputError(f"{source}: cannot read sweep file ({exc.strerror})") from None
-    except UnicodeDecodeError as exc:
-        raise InputError(f"{source}: not UTF-8 text (byte {exc.start})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{source}: TOML syntax error: {exc}".splitlines()[0]) from None
+    data = read_toml(source, kind="sweep file")
     return sweep_from_dict(data, source=source)
 
 

@@ -357,7 +357,7 @@ def test_load_feedback_bad_file_gives_one_line_error(
 
 
 def test_load_feedback_missing_file(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="readable file"):
+    with pytest.raises(InputError, match="feedback file not found"):
         pref.load_feedback(tmp_path / "nope.toml")
 
 
