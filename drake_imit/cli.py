@@ -241,7 +241,12 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _on_sigterm(signum: int, frame: object) -> None:
+_SIGNALLED: list[int] = []
+"""Signals received during this run (SIGINT, SIGTERM)."""
+
+
+def _on_signal(signum: int, frame: object) -> None:
+    _SIGNALLED.append(signum)
     raise KeyboardInterrupt
 
 
@@ -250,7 +255,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     os.environ.setdefault("MPLBACKEND", "Agg")
     parser = build_parser()
     args = parser.parse_args(argv)
-    previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    _SIGNALLED.clear()
+    previous = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         return int(args.handler(args) or EXIT_OK)
     except InputError as exc:
@@ -263,6 +269,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("drake-imit: interrupted; no partial result was written", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:  # the last line of defence of a CLI
+        if _SIGNALLED:  # an interrupt inside a C extension's import surfaces as ImportError
+            print("drake-imit: interrupted; no partial result was written", file=sys.stderr)
+            return EXIT_INTERRUPTED
         if args.debug:
             traceback.print_exc()
         first = str(exc).splitlines()[0] if str(exc) else ""
@@ -272,7 +281,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         )
         return EXIT_INTERNAL
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import signal
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -24,6 +25,12 @@ _JOBS: list[Callable[[], Any]] = []
 
 def _run(index: int) -> Any:
     return _JOBS[index]()
+
+
+def _worker_signals() -> None:
+    """Workers leave interrupts to the parent: it stops them (SIGTERM, default action)."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def fork_map(jobs: Sequence[Callable[[], Any]]) -> list[Any]:
@@ -38,7 +45,7 @@ def fork_map(jobs: Sequence[Callable[[], Any]]) -> list[Any]:
         return [job() for job in jobs]
     _JOBS[:] = jobs
     try:
-        with multiprocessing.get_context("fork").Pool(workers) as pool:
+        with multiprocessing.get_context("fork").Pool(workers, _worker_signals) as pool:
             return pool.map(_run, range(len(jobs)), 1)
     finally:
         _JOBS.clear()

@@ -103,3 +103,19 @@ def test_an_interrupted_rerun_keeps_the_previous_results_and_a_rerun_matches(
     assert again.returncode == 0, again.stderr
     rerun = json.loads((out / "results.json").read_text())
     assert without_timings(rerun) == without_timings(json.loads(complete))
+
+
+@pytest.mark.parametrize("after_s", [0.8, 1.2])
+def test_an_interrupt_while_the_libraries_load_is_still_an_interrupt(
+    tmp_path: Path, after_s: float
+) -> None:
+    # A signal that lands inside a C extension's import surfaces as ImportError; it is
+    # still an interrupt (exit 130), not an internal error.
+    scenario = small_scenario_file(tmp_path)
+    out = tmp_path / "out"
+    done = run(scenario, out, interrupt_after_s=after_s)
+    behaved = done.returncode == 130 and not (out / "results.json").exists()
+    LEDGER.fault(f"SIGTERM {after_s} s into start-up", behaved=behaved)
+    assert done.returncode == 130, done.stderr
+    assert "Traceback" not in done.stderr
+    assert not (out / "results.json").exists()
