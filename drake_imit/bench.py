@@ -274,13 +274,10 @@ def prepare_cases(scenario: Scenario) -> list[tuple[Case, str]]:
     """
     from drake_imit.condition_model import calibrate_ramps, encode_condition, robot_reference
     from drake_imit.demonstrations import synthesise_demonstrations
+    from drake_imit.experiment import robot_setup
 
-    robot = scenario.robot
-    kinematics = ArmKinematics(
-        robot.model, base_position_m=robot.base_position_m, base_yaw_rad=robot.base_yaw
-    )
-    rest = np.asarray(robot.rest_posture, dtype=float)
-    rest_hand = {arm: kinematics.hand_position(arm, rest).copy() for arm in ARMS}
+    setup = robot_setup(scenario)
+    kinematics, rest, rest_hand = setup.kinematics, setup.rest_posture, setup.rest_hand_m
     demonstrations = tuple(synthesise_demonstrations(scenario))
     human_ramps = calibrate_ramps(scenario, "demonstrator")
     robot_ramps = calibrate_ramps(scenario, "robot")

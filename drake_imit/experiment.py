@@ -109,6 +109,45 @@ class Experiment:
 
 Progress = Callable[[str], None]
 
+
+@dataclass(frozen=True, eq=False)
+class RobotSetup:
+    """The robot of a scenario, ready for the reproduction stages.
+
+    Attributes
+    ----------
+    kinematics : robot_model.ArmKinematics
+        At the scenario's base pose.
+    rest_posture : array, shape (4,)
+        Anatomical rest posture of both arms, radians.
+    limits : dict arm -> ArmLimits
+    rest_hand_m : dict arm -> array (3,)
+        Hand positions at rest in W, metres.
+    """
+
+    kinematics: Any
+    rest_posture: np.ndarray
+    limits: dict[str, ArmLimits]
+    rest_hand_m: dict[str, np.ndarray]
+
+
+def robot_setup(scenario: Scenario) -> RobotSetup:
+    """The robot's kinematics, rest posture, joint limits and rest hand positions."""
+    from drake_imit.robot_model import ArmKinematics
+
+    robot = scenario.robot
+    kinematics = ArmKinematics(
+        robot.model, base_position_m=robot.base_position_m, base_yaw_rad=robot.base_yaw
+    )
+    rest = np.asarray(robot.rest_posture, dtype=float)
+    return RobotSetup(
+        kinematics=kinematics,
+        rest_posture=rest,
+        limits={arm: ArmLimits(*kinematics.joint_limits(arm)) for arm in ARMS},
+        rest_hand_m={arm: kinematics.hand_position(arm, rest).copy() for arm in ARMS},
+    )
+
+
 REACHABLE_TOLERANCE_M = 0.005
 """A target is reachable by an arm if some posture within the limits puts the hand this close."""
 
@@ -157,7 +196,6 @@ def run_experiment(
         Receives one line per step of long work.
     """
     from drake_imit.demonstrations import synthesise_demonstrations
-    from drake_imit.robot_model import ArmKinematics
     from drake_imit.solvers import reproduce
 
     timings = Timings()
@@ -165,13 +203,9 @@ def run_experiment(
                 (preferences or [n for n, _ in scenario.preferences])]  # fmt: skip
 
     with timings.stage("models"):
-        robot = scenario.robot
-        kinematics = ArmKinematics(
-            robot.model, base_position_m=robot.base_position_m, base_yaw_rad=robot.base_yaw
-        )
-        rest = np.asarray(robot.rest_posture)
-        limits = {arm: ArmLimits(*kinematics.joint_limits(arm)) for arm in ARMS}
-        rest_hand = {arm: kinematics.hand_position(arm, rest).copy() for arm in ARMS}
+        setup = robot_setup(scenario)
+        kinematics, rest, limits = setup.kinematics, setup.rest_posture, setup.limits
+        rest_hand = setup.rest_hand_m
         best_reach = _BestReach(kinematics)
 
     with timings.stage("demonstrations"):

@@ -32,13 +32,13 @@ from hypothesis import strategies as st
 from reliability import LEDGER
 
 from drake_imit import atomic_io, experiment, solvers
-from drake_imit.baseline import ArmLimits, Rollouts, reproduce_baseline
+from drake_imit.baseline import Rollouts, reproduce_baseline
 from drake_imit.cli import main
 from drake_imit.condition_model import calibrate_ramps, encode_condition, robot_reference
 from drake_imit.cost import goal_costs, total_cost
 from drake_imit.demonstrations import Demonstration, synthesise_demonstrations
 from drake_imit.errors import InputError
-from drake_imit.robot_model import ArmKinematics
+from drake_imit.experiment import robot_setup
 from drake_imit.scenario import ARMS, Scenario, default_scenario_path, scenario_from_dict
 from drake_imit.solvers import RawSolution
 
@@ -97,13 +97,13 @@ def faulty_solvers(monkeypatch: pytest.MonkeyPatch) -> None:
 def stages() -> dict[str, Any]:
     """The experiment's stages up to the baseline, for one candidate (built once)."""
     scenario = small_scenario()
-    robot = scenario.robot
-    kin = ArmKinematics(
-        robot.model, base_position_m=robot.base_position_m, base_yaw_rad=robot.base_yaw
+    setup = robot_setup(scenario)
+    kin, rest, limits, rest_hand = (
+        setup.kinematics,
+        setup.rest_posture,
+        setup.limits,
+        setup.rest_hand_m,
     )
-    rest = np.asarray(robot.rest_posture)
-    limits = {arm: ArmLimits(*kin.joint_limits(arm)) for arm in ARMS}
-    rest_hand = {arm: kin.hand_position(arm, rest).copy() for arm in ARMS}
     demos = synthesise_demonstrations(scenario)
     encoded = encode_condition(
         scenario.conditions[0], demos, scenario, calibrate_ramps(scenario, "demonstrator")
