@@ -15,6 +15,7 @@ simulated angles.
 from __future__ import annotations
 
 import html
+import logging
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -144,7 +145,13 @@ def write_replay(
 
     builder = DiagramBuilder()
     robot = add_robot_scene(builder, scenario)
-    meshcat = Meshcat(MeshcatParams(host="localhost", show_stats_plot=False))
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.WARNING)  # not "Meshcat listening ...": nobody connects to it
+    try:
+        meshcat = Meshcat(MeshcatParams(host="localhost", show_stats_plot=False))
+    finally:
+        drake_log.setLevel(level)
     visualizer = MeshcatVisualizer.AddToBuilder(
         builder, robot.scene_graph, meshcat, MeshcatVisualizerParams()
     )
