@@ -10,6 +10,8 @@ file (or synthesis) to the robot's chosen, simulated motion:
 5. candidates      per robot arm, mirrored and rescaled (``candidates``)
 6. baseline        pseudo-inverse IK + gamma descent (``baseline``)
 7. program         the Drake MathematicalProgram, warm-started (``program``/``solvers``)
+                   (6 and 7 run per candidate on the machine's cores; ``timings_s``
+                   holds their CPU seconds, ``reproduction`` the wall time)
 8. choice          lowest exact J_tot per preference setting (``cost``)
 9. simulation      the chosen motion on a simulated HOAP-2 (``simulation``)
 
@@ -196,7 +198,7 @@ def run_experiment(
         Receives one line per step of long work.
     """
     from drake_imit.demonstrations import synthesise_demonstrations
-    from drake_imit.solvers import reproduce
+    from drake_imit.parallel import fork_map
 
     timings = Timings()
     settings = [(name, np.asarray(scenario.preference(name))) for name in
@@ -204,9 +206,8 @@ def run_experiment(
 
     with timings.stage("models"):
         setup = robot_setup(scenario)
-        kinematics, rest, limits = setup.kinematics, setup.rest_posture, setup.limits
-        rest_hand = setup.rest_hand_m
-        best_reach = _BestReach(kinematics)
+        rest, rest_hand = setup.rest_posture, setup.rest_hand_m
+        best_reach = _BestReach(setup.kinematics)
 
     with timings.stage("demonstrations"):
         if demonstrations is None:
@@ -218,7 +219,7 @@ def run_experiment(
         human_ramps = calibrate_ramps(scenario, "demonstrator")
         robot_ramps = calibrate_ramps(scenario, "robot")
 
-    outcomes = []
+    prepared = []
     for condition in scenario.conditions:
         progress(f"{condition.id}: encoding")
         with timings.stage("encoding"):
@@ -226,47 +227,43 @@ def run_experiment(
         with timings.stage("candidates"):
             reference, candidates = robot_reference(encoded, rest_hand, rest, robot_ramps)
             reach = [best_reach(c.arm, c.target_m) for c in candidates]
+        prepared.append((encoded, reference, candidates, reach))
 
-        rollouts = [
-            Rollouts(kinematics, candidate, reference, rest, limits[candidate.arm])
-            for candidate in candidates
-        ]
+    # Baseline and program of every candidate, under every setting: independent
+    # jobs on the machine's cores (only their plain results come back).
+    jobs = [
+        partial(_reproduce_candidate, setup, scenario.solver, reference, cand, settings, solver)
+        for _, reference, candidates, _ in prepared
+        for cand in candidates
+    ]
+    progress(f"reproducing {len(jobs)} candidates under {len(settings)} settings")
+    with timings.stage("reproduction"):
+        reproduced = iter(fork_map(jobs))
+
+    outcomes = []
+    for encoded, reference, candidates, reach in prepared:
+        per_candidate = [next(reproduced) for _ in candidates]
+        for done in per_candidate:
+            timings.stages["baseline"] = timings.stages.get("baseline", 0.0) + done.baseline_s
+            timings.stages["program"] = timings.stages.get("program", 0.0) + done.program_s
         per_preference = {}
         for name, alpha in settings:
-            results = []
-            for candidate, candidate_rollouts, reach_m in zip(
-                candidates, rollouts, reach, strict=True
-            ):
-                with timings.stage("baseline"):
-                    base = reproduce_baseline(candidate_rollouts, alpha)
-                with timings.stage("program"):
-                    program = reproduce(
-                        kinematics,
-                        candidate,
-                        reference,
-                        alpha,
-                        rest,
-                        limits[candidate.arm],
-                        base,
-                        scenario.solver,
-                        solver=solver,
-                    )
-                results.append(
-                    CandidateOutcome(
-                        candidate=candidate,
-                        baseline=base,
-                        program=program,
-                        goal_costs=np.asarray(program.goal_costs),
-                        J_tot=float(program.J_tot),
-                        joint_angles=program.joint_angles,
-                        hand_path=program.hand_path,
-                        best_reach_m=reach_m,
-                    )
+            results = tuple(
+                CandidateOutcome(
+                    candidate=candidate,
+                    baseline=done.results[name][0],
+                    program=done.results[name][1],
+                    goal_costs=np.asarray(done.results[name][1].goal_costs),
+                    J_tot=float(done.results[name][1].J_tot),
+                    joint_angles=done.results[name][1].joint_angles,
+                    hand_path=done.results[name][1].hand_path,
+                    best_reach_m=reach_m,
                 )
-            with timings.stage("choice"):
-                chosen = int(np.argmin([r.J_tot for r in results]))
+                for candidate, done, reach_m in zip(candidates, per_candidate, reach, strict=True)
+            )
+            chosen = int(np.argmin([r.J_tot for r in results]))
             per_preference[name] = PreferenceOutcome(
-                name=name, alpha=alpha, candidates=tuple(results), chosen=chosen
+                name=name, alpha=alpha, candidates=results, chosen=chosen
             )
         outcomes.append(
             ConditionOutcome(encoded=encoded, reference=reference, preferences=per_preference)
@@ -279,6 +276,46 @@ def run_experiment(
 
     results = results_dict(scenario, outcomes, timings.as_dict())
     return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
+
+
+@dataclass(frozen=True, eq=False)
+class _Reproduced:
+    """One candidate reproduced under every setting, with the CPU time of each method."""
+
+    results: dict[str, tuple[BaselineResult, Any]]
+    baseline_s: float
+    program_s: float
+
+
+def _reproduce_candidate(
+    setup: RobotSetup,
+    solver_settings: Any,
+    reference: ConditionReference,
+    candidate: Candidate,
+    settings: Sequence[tuple[str, np.ndarray]],
+    solver: str | None,
+) -> _Reproduced:
+    """The baseline (the warm start) and then the program, for each preference setting.
+
+    The baseline's roll-outs do not depend on alpha and are shared by the settings.
+    """
+    from drake_imit.solvers import reproduce
+
+    limits = setup.limits[candidate.arm]
+    rollouts = Rollouts(setup.kinematics, candidate, reference, setup.rest_posture, limits)
+    results, baseline_s, program_s = {}, 0.0, 0.0
+    for name, alpha in settings:
+        begin = time.perf_counter()
+        base = reproduce_baseline(rollouts, alpha)
+        middle = time.perf_counter()
+        program = reproduce(
+            setup.kinematics, candidate, reference, alpha, setup.rest_posture, limits, base,
+            solver_settings, solver=solver,
+        )  # fmt: skip
+        baseline_s += middle - begin
+        program_s += time.perf_counter() - middle
+        results[name] = (base, program)
+    return _Reproduced(results, baseline_s, program_s)
 
 
 def _simulation_check(
