@@ -21,7 +21,7 @@ collides with the torso and the other arm).
 Checks (:class:`SimulationCheck`), each able to fail:
 
 - final fingertip-to-dot distance;
-- maximum joint tracking error (both arms, every 1 ms step);
+- maximum joint tracking error (both arms, every plant step);
 - joint limits: the commanded samples within the model's limits, and the
   simulated angles within them up to :data:`JOINT_LIMIT_TOLERANCE_RAD`;
 - collision free: no arm-torso or arm-arm contact, in the simulation or in the
@@ -253,7 +253,7 @@ class SimulationRecord:
     tracking_error_rad : array, shape (n,)
         Largest |q - q_commanded| over the 8 joints at each frame, radians.
     contacts : ContactLog
-        All contact pairs of the run, at the 1 ms step rate.
+        All contact pairs of the run, at every plant step (:data:`TIME_STEP_S`).
     """
 
     arm: str

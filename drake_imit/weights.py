@@ -278,6 +278,27 @@ def viterbi_time_warp(
     return warp
 
 
+def _mean_error(
+    encoded: EncodedVariable,
+    time_s: np.ndarray,
+    values: np.ndarray,
+    scale: np.ndarray | float,
+    offset: np.ndarray | float,
+    reference: np.ndarray | None,
+    *,
+    viterbi: bool,
+) -> np.ndarray:
+    """e of eq. 1 per output; ``viterbi`` chooses the Viterbi warp or the identity."""
+    t, x = as_variable(time_s, values)
+    s, o = _affine(scale, offset, x.shape[1])
+    ref = _reference(encoded, reference, s, o)
+    if ref.shape[1] != x.shape[1]:
+        raise InputError.at(None, "values", x.shape, f"{ref.shape[1]} columns")
+    model_t = viterbi_time_warp(encoded, t, (x - o) / s) if viterbi else t - t[0]
+    mu = _evaluate(encoded.time_base_s, ref, model_t)
+    return np.mean(np.abs(x - mu), axis=0)
+
+
 def exact_error(
     encoded: EncodedVariable,
     time_s: np.ndarray,
@@ -308,14 +329,7 @@ def exact_error(
     -------
     array, shape (d,), same unit as ``values``.
     """
-    t, x = as_variable(time_s, values)
-    s, o = _affine(scale, offset, x.shape[1])
-    ref = _reference(encoded, reference, s, o)
-    if ref.shape[1] != x.shape[1]:
-        raise InputError.at(None, "values", x.shape, f"{ref.shape[1]} columns")
-    warp = viterbi_time_warp(encoded, t, (x - o) / s)
-    mu = _evaluate(encoded.time_base_s, ref, warp)
-    return np.mean(np.abs(x - mu), axis=0)
+    return _mean_error(encoded, time_s, values, scale, offset, reference, viterbi=True)
 
 
 def fixed_time_error(
@@ -331,13 +345,7 @@ def fixed_time_error(
 
     Same arguments and result as :func:`exact_error`.
     """
-    t, x = as_variable(time_s, values)
-    s, o = _affine(scale, offset, x.shape[1])
-    ref = _reference(encoded, reference, s, o)
-    if ref.shape[1] != x.shape[1]:
-        raise InputError.at(None, "values", x.shape, f"{ref.shape[1]} columns")
-    mu = _evaluate(encoded.time_base_s, ref, t - t[0])
-    return np.mean(np.abs(x - mu), axis=0)
+    return _mean_error(encoded, time_s, values, scale, offset, reference, viterbi=False)
 
 
 def exact_cost(
@@ -355,7 +363,7 @@ def exact_cost(
 
     sigma_min, sigma_max are in the reproduction's space. Returns shape (d,), in [0, 1].
     """
-    e = exact_error(encoded, time_s, values, scale=scale, offset=offset, reference=reference)
+    e = _mean_error(encoded, time_s, values, scale, offset, reference, viterbi=True)
     return ramp(e, sigma_min, sigma_max)
 
 
@@ -371,5 +379,5 @@ def fixed_time_cost(
     reference: np.ndarray | None = None,
 ) -> np.ndarray:
     """J of eq. 1 with the identity warp (:func:`fixed_time_error`), shape (d,)."""
-    e = fixed_time_error(encoded, time_s, values, scale=scale, offset=offset, reference=reference)
+    e = _mean_error(encoded, time_s, values, scale, offset, reference, viterbi=False)
     return ramp(e, sigma_min, sigma_max)

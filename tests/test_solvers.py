@@ -24,6 +24,15 @@ from drake_imit.solvers import (
 KNOTS = 15
 
 
+def reproduce_candidate(case, candidate, baseline, settings):
+    """`solvers.reproduce` on one of the synthetic case's candidates."""
+    limits = ArmLimits(*case.kinematics.joint_limits(candidate.arm))
+    return reproduce(
+        case.kinematics, candidate, case.reference, case.alpha, case.rest_posture, limits,
+        baseline, settings,
+    )  # fmt: skip
+
+
 @pytest.fixture(scope="module")
 def case():
     return synthetic_case()
@@ -111,21 +120,11 @@ def test_a_failing_solver_falls_back_to_the_next(case, monkeypatch):
 
     monkeypatch.setitem(SOLVER_FUNCTIONS, "snopt", broken)
     candidate = case.candidates[0]
-    limits = ArmLimits(*case.kinematics.joint_limits(candidate.arm))
     baseline = baseline_of(case, candidate)
     settings = SolverSettings(
         knots=KNOTS, solvers=("snopt", "gauss_newton"), tolerance=1e-6, max_time_s=5.0
     )
-    result = reproduce(
-        case.kinematics,
-        candidate,
-        case.reference,
-        case.alpha,
-        case.rest_posture,
-        limits,
-        baseline,
-        settings,
-    )
+    result = reproduce_candidate(case, candidate, baseline, settings)
     assert [a[0] for a in result.attempts] == ["snopt", "gauss_newton"]
     assert "NaN" in result.attempts[0][1]
     assert result.solver == "gauss_newton" and result.success
@@ -134,19 +133,9 @@ def test_a_failing_solver_falls_back_to_the_next(case, monkeypatch):
 
 def test_result_is_never_worse_than_the_warm_start(case):
     candidate = case.candidates[1]  # the crossing arm, which cannot reach the dot
-    limits = ArmLimits(*case.kinematics.joint_limits(candidate.arm))
     baseline = baseline_of(case, candidate)
     settings = SolverSettings(knots=KNOTS, solvers=("scipy",), tolerance=1e-6, max_time_s=5.0)
-    result = reproduce(
-        case.kinematics,
-        candidate,
-        case.reference,
-        case.alpha,
-        case.rest_posture,
-        limits,
-        baseline,
-        settings,
-    )
+    result = reproduce_candidate(case, candidate, baseline, settings)
     assert result.J_tot <= baseline.J_tot + 1e-12
     if result.used_warm_start:
         np.testing.assert_array_equal(result.joint_angles, baseline.joint_angles)
