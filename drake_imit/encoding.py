@@ -362,13 +362,42 @@ class LeftRightHMM:
             alpha = logsumexp(alpha[:, None] + log_a, axis=0) + row
         return float(logsumexp(alpha + log_end))
 
-    def decode(self, seq: np.ndarray) -> tuple[float, np.ndarray]:
-        """Viterbi: ``(log-probability in nats, states (k,) int)`` of one sequence."""
+    def decode(self, seq: np.ndarray, *, use_end: bool = False) -> tuple[float, np.ndarray]:
+        """Viterbi: ``(log-probability in nats, states (k,) int)`` of one sequence.
+
+        With ``use_end`` the path must also stop: its last state is weighted by
+        ``end_prob_``, as in :meth:`score` (a complete reproduction ends in the
+        gesture's last state, not in a broad middle state whose variance happens
+        to cover its final keypoint); without it this is hmmlearn's Viterbi in
+        the original units.
+        """
+        if use_end:
+            return self._decode_with_end(seq)
         z, log_jac = self._scaled(seq)
         messages: list[str] = []
         with _quiet_hmmlearn(messages):
             logprob, states = self.model_.decode(z, algorithm="viterbi")
         return float(logprob) - log_jac, np.asarray(states, dtype=int)
+
+    def _decode_with_end(self, seq: np.ndarray) -> tuple[float, np.ndarray]:
+        """Max-product Viterbi with the end-state term (see :meth:`decode`)."""
+        log_b = self.log_emission(seq)
+        with np.errstate(divide="ignore"):
+            log_a = np.log(self.model_.transmat_)
+            log_start = np.log(self.model_.startprob_)
+            log_end = np.log(self.end_prob_)
+        delta = log_start + log_b[0]
+        back = np.empty((len(log_b), self.n_states_), dtype=int)
+        for t, row in enumerate(log_b[1:], start=1):
+            scores = delta[:, None] + log_a
+            back[t] = np.argmax(scores, axis=0)
+            delta = scores[back[t], np.arange(self.n_states_)] + row
+        delta = delta + log_end
+        states = np.empty(len(log_b), dtype=int)
+        states[-1] = int(np.argmax(delta))
+        for t in range(len(log_b) - 1, 0, -1):
+            states[t - 1] = back[t, states[t]]
+        return float(delta[states[-1]]), states
 
 
 # -- recognition -------------------------------------------------------------------

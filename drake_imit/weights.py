@@ -264,7 +264,7 @@ def viterbi_time_warp(
     t, x = as_variable(time_s, values_model)
     t = t - t[0]
     kp = find_keypoints(t, x, noise_std=encoded.noise_std)
-    _, states = encoded.model.decode(kp.as_sequence())
+    _, states = encoded.model.decode(kp.as_sequence(), use_end=True)
     model_t = encoded.generalised.state_time_s[states]
     anchors_rep, anchors_model = [kp.time_s[0]], [model_t[0]]
     for tr, tm in zip(kp.time_s[1:], model_t[1:], strict=True):

@@ -90,6 +90,35 @@ def test_viterbi_recovers_one_state_per_keypoint() -> None:
         np.testing.assert_array_equal(model.decode(seq)[1], np.arange(5))
 
 
+def test_viterbi_with_the_end_term_matches_brute_force_and_hmmlearn() -> None:
+    """``decode(use_end=True)`` maximises start + transitions + emissions + end over all paths
+    (enumerated); without the end term it is hmmlearn's Viterbi."""
+    import itertools
+
+    rng = np.random.default_rng(4)
+    model = LeftRightHMM(n_states=3).fit(
+        sequences_of([variant(GESTURES["two_peaks"], rng) for _ in range(4)])
+    )
+    seq = model.training_sequences_[0][:5]
+    log_b = model.log_emission(seq)
+    with np.errstate(divide="ignore"):
+        log_a, log_start = np.log(model.transmat_), np.log(model.model_.startprob_)
+        log_end = np.log(model.end_prob_)
+
+    def path_score(path, end):
+        total = log_start[path[0]] + log_b[0, path[0]] + (log_end[path[-1]] if end else 0.0)
+        for t in range(1, len(path)):
+            total += log_a[path[t - 1], path[t]] + log_b[t, path[t]]
+        return total
+
+    for end in (False, True):
+        paths = list(itertools.product(range(3), repeat=len(seq)))
+        best = max(paths, key=lambda p: path_score(p, end))
+        logprob, states = model.decode(seq, use_end=end)
+        np.testing.assert_array_equal(states, best)
+        assert logprob == pytest.approx(path_score(best, end), rel=1e-9)
+
+
 def test_score_is_the_gaussian_density_in_original_units() -> None:
     """One state: the forward log-likelihood is a plain sum of Gaussian log-densities."""
     rng = np.random.default_rng(2)
