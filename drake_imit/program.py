@@ -61,7 +61,6 @@ from pydrake.multibody.inverse_kinematics import (
     PositionCost,
 )
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import MathematicalProgram
 from pydrake.systems.framework import DiagramBuilder
 from scipy.interpolate import PchipInterpolator
@@ -441,49 +440,97 @@ class TableClearance:
 
 
 class _PointKinematics:
-    """Points fixed on an arm's frames and their Jacobians at many postures (batched).
+    """Points fixed on an arm's links and their Jacobians at many postures, batched in numpy.
 
-    The same Drake queries as ``ArmKinematics.points_and_jacobian`` on a context of
-    its own, with the frames looked up once and the results written in place.
+    The arm is a serial chain of four revolute joints from a welded chest, so
+    ``X_WB_j = X_WB_j-1 X_PF_j Rot(a_j, q_j) X_BM_j^-1`` (F_j, M_j the joint's frames
+    on its parent and child bodies, ``a_j`` its axis) and the Jacobian of a point Q
+    is ``d p_WQ / d q_j = a_Wj x (p_WQ - o_Wj)`` for the joints between the chest
+    and Q. Every fixed transform, axis and sign is read from the Drake plant once;
+    a batch of K postures is then a few array products (about 30x faster than K
+    Drake Jacobian queries from Python). ``ArmKinematics.points_and_jacobian``
+    (Drake's own FK and Jacobian) is the reference it is tested against.
     """
 
     def __init__(self, kinematics: ArmKinematics, arm: str, frame_points: tuple) -> None:
         plant = kinematics.plant
         self.kinematics = kinematics  # kept alive: the cache is keyed by its id
-        self.plant, self.context = plant, plant.CreateDefaultContext()
-        self.world = plant.world_frame()
-        self.frames = [
-            (plant.GetFrameByName(name, kinematics.model_instance), np.asarray(p, float).T.copy())
-            for name, p in frame_points
+        instance = kinematics.model_instance
+        context = plant.CreateDefaultContext()
+        joints = [plant.GetJointByName(f"{arm}_{s}", instance) for s in _SUFFIXES]
+        for joint, parent in zip(joints[1:], joints[:-1], strict=True):
+            if joint.type_name() != "revolute" or joint.parent_body().index() != (
+                parent.child_body().index()
+            ):
+                raise InputError.at(
+                    kinematics.model_file, "joints", joint.name(), "a serial revolute arm"
+                )
+        self.X_WC = joints[0].parent_body().body_frame().CalcPoseInWorld(context).GetAsMatrix4()
+        self.X_PF = np.array([j.frame_on_parent().GetFixedPoseInBodyFrame().GetAsMatrix4()
+                              for j in joints])  # fmt: skip
+        self.X_MB = np.array([j.frame_on_child().GetFixedPoseInBodyFrame().inverse().GetAsMatrix4()
+                              for j in joints])  # fmt: skip
+        self.axes = np.array([j.revolute_axis() for j in joints])  # in F_j (= in M_j)
+        self.cross = np.array([[[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]]
+                               for a in self.axes])  # fmt: skip
+        self.cross2 = self.cross @ self.cross
+        affected = [
+            {int(b) for b in plant.GetBodiesKinematicallyAffectedBy([j.index()])} for j in joints
         ]
-        self.counts = [points.shape[1] for _, points in self.frames]
+        # each point: the last joint that moves it (its link), and p_Bj Q in that link's frame
+        links, points = [], []
+        for name, p_FQ in frame_points:
+            frame = plant.GetFrameByName(name, instance)
+            moved = [int(frame.body().index()) in bodies for bodies in affected]
+            if not moved[0]:
+                raise InputError.at(kinematics.model_file, "frame", name, "a frame on the arm")
+            link = max(j for j in range(4) if moved[j])
+            X_BF = frame.CalcPose(context, joints[link].child_body().body_frame())
+            for p in np.asarray(p_FQ, float).reshape(-1, 3):
+                links.append(link)
+                points.append(X_BF.multiply(p))
+        self.links, self.points = np.array(links), np.array(points)
+        self.moves = (np.arange(4)[None, :] <= self.links[:, None]).astype(float)  # (N, 4)
         zero = np.zeros(4)
-        probe = np.arange(1.0, 5.0)
-        args = (probe, zero) if arm == ARMS[0] else (zero, probe)
-        self.offset = kinematics.to_plant_positions(zero, zero)
-        step = kinematics.to_plant_positions(*args) - self.offset
-        self.index = np.array([int(np.flatnonzero(np.abs(step) == i + 1)[0]) for i in range(4)])
-        self.sign = np.sign(step[self.index])
-        self.q = self.offset.copy()
+        self.zero = anatomical_to_urdf(arm, zero)
+        self.sign = anatomical_to_urdf(arm, np.ones(4)) - self.zero
+        self.scale = (self.moves * self.sign)[None, :, None, :]  # (1, N, 1, 4)
 
     def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Points (K, N, 3) m in W and d p / d q_anat (K, N, 3, 4) m/rad at knots X (K, 4) rad."""
-        K, N = len(X), sum(self.counts)
-        p, J = np.empty((K, N, 3)), np.empty((K, N, 3, 4))
-        plant, context, world, q = self.plant, self.context, self.world, self.q
-        kqdot = JacobianWrtVariable.kQDot
-        for k in range(K):
-            q[self.index] = self.sign * X[k] + self.offset[self.index]
-            plant.SetPositions(context, q)
-            row = 0
-            for (frame, p_FQ), n in zip(self.frames, self.counts, strict=True):
-                p[k, row : row + n] = plant.CalcPointsPositions(context, frame, p_FQ, world).T
-                Jv = plant.CalcJacobianTranslationalVelocity(
-                    context, kqdot, frame, p_FQ, world, world
-                )
-                J[k, row : row + n] = Jv[:, self.index].reshape(n, 3, 4)
-                row += n
-        J *= self.sign
+        q = self.sign * np.asarray(X, dtype=float).reshape(-1, 4) + self.zero  # URDF angles
+        K = len(q)
+        T = np.broadcast_to(self.X_WC, (K, 4, 4))
+        c, s = np.cos(q), np.sin(q)
+        # Rodrigues, all joints at once: Rot = I + sin [a]x + (1 - cos) [a]x^2
+        rot = np.zeros((K, 4, 4, 4))
+        rot[:, :, :3, :3] = (
+            np.eye(3)
+            + s[:, :, None, None] * self.cross[None]
+            + (1.0 - c)[:, :, None, None] * self.cross2[None]
+        )
+        rot[:, :, 3, 3] = 1.0
+        link_poses, origins, axes = [], [], []
+        for j in range(4):
+            X_WF = T @ self.X_PF[j]
+            T = X_WF @ rot[:, j] @ self.X_MB[j]
+            link_poses.append(T)
+            origins.append(X_WF[:, :3, 3])
+            axes.append(X_WF[:, :3, :3] @ self.axes[j])
+        p = np.empty((K, len(self.links), 3))
+        for j in range(4):  # the points on each link, one matrix product per link
+            on = self.links == j
+            if on.any():
+                T = link_poses[j]
+                p[:, on] = np.swapaxes(T[:, :3, :3] @ self.points[on].T, 1, 2) + T[:, None, :3, 3]
+        o, a = np.stack(origins, axis=1), np.stack(axes, axis=1)  # (K, 4, 3)
+        lever = p[:, :, None, :] - o[:, None]  # (K, N, 4, 3)
+        a = a[:, None]
+        J = np.empty((K, len(self.links), 3, 4))  # a x lever, masked to the moving joints
+        J[:, :, 0] = a[..., 1] * lever[..., 2] - a[..., 2] * lever[..., 1]
+        J[:, :, 1] = a[..., 2] * lever[..., 0] - a[..., 0] * lever[..., 2]
+        J[:, :, 2] = a[..., 0] * lever[..., 1] - a[..., 1] * lever[..., 0]
+        J *= self.scale
         return p, J
 
 

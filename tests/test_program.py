@@ -270,3 +270,24 @@ def test_dense_check_equals_the_unscreened_dense_minimum(case, touching):
     brute = max(-M.min(), 0.0)
     assert brute > 2e-3
     assert dense_table_violation(program, X) == pytest.approx(brute, abs=1e-9)
+
+
+@pytest.mark.parametrize("arm", ["left", "right"])
+def test_batched_point_kinematics_equal_drake_fk_and_jacobian(case, arm):
+    """The numpy chain of the table-clearance points equals Drake's FK and Jacobian, at
+    random postures and with a yawed, shifted base."""
+    from drake_imit.program import _point_kinematics, table_clearance
+    from drake_imit.robot_model import ArmKinematics
+
+    rng = np.random.default_rng(5)
+    for kinematics in (
+        case.kinematics,
+        ArmKinematics("human_arms.urdf", base_position_m=(0.5, 0.1, 0.3), base_yaw_rad=2.0),
+    ):
+        table = table_clearance(kinematics, arm)
+        X = rng.uniform(-1.5, 1.5, (6, 4))
+        p, J = _point_kinematics(kinematics, arm, table.frame_points).evaluate(X)
+        for k in range(len(X)):
+            p_drake, J_drake = kinematics.points_and_jacobian(arm, X[k], table.frame_points)
+            np.testing.assert_allclose(p[k], p_drake, atol=1e-12)
+            np.testing.assert_allclose(J[k], J_drake, atol=1e-12)
