@@ -45,6 +45,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import numpy as np
+import scipy.linalg
 import scipy.optimize
 import scipy.sparse
 from pydrake.solvers import (
@@ -112,17 +113,35 @@ TABLE_ROWS = 6
 """Table-clearance rows per knot in the step QP: the lowest points (relative to their
 bounds) within ``TABLE_WINDOW_M``; a small fixed number keeps the QP small."""
 
-REUSE_LINEARISATION_M = 5e-4
+REUSE_LINEARISATION_M = 1e-6
 """A knot whose points moved less than this (m, bound ``reach * |dq|_1``) keeps its
 collision linearisation."""
 
-MU_START, MU_MIN, MU_MAX = 1e-6, 1e-9, 1e3
-"""Levenberg damping: start, floor, and the value past which a run has stalled."""
+COLLISION_MARGIN = 0.01
+"""The linearised minimum-distance row aims this far (in penalty units) inside the bound,
+so that the curvature of the penalty does not leave accepted steps just outside it."""
+
+ACTIVE_SET_ITERATIONS = 60
+"""Working-set changes allowed in one step QP before Drake's OSQP solves it instead."""
+
+ACTIVE_SET_MAX_ROWS = 120
+"""Largest working set of the active-set step; past it (a cold start far from the
+optimum can bind hundreds of limits) Drake's OSQP solves the step instead."""
+
+ACTIVE_SET_TOLERANCE = 1e-10
+"""Constraint violation (rad or m) and negative multiplier tolerated at an active-set solution."""
+
+MU_START, MU_MIN, MU_MAX = 1e-2, 1e-6, 1e4
+"""Levenberg damping relative to the mean diagonal of the Gauss-Newton model: start, floor,
+and the value past which a run has stalled."""
+
+MU_DOWN, MU_UP = 0.3, 10.0
+"""Damping factors after an accepted and after a rejected step."""
 
 OSQP_OPTIONS = {
-    "eps_abs": 1e-6,
-    "eps_rel": 1e-6,
-    "polishing": 0,
+    "eps_abs": 1e-5,
+    "eps_rel": 1e-5,
+    "polishing": 1,
     "verbose": 0,
     "max_iter": 4000,
 }
@@ -328,6 +347,9 @@ class GaussNewtonQP:
             (np.r_[-np.ones(n), np.ones(n)], (np.r_[i, i], np.r_[i, i + 4])), shape=(n, 4 * K)
         )
         self.qp.AddLinearConstraint(velocity, -step, step, every)
+        self.velocity_step = program.velocity_limit * np.diff(program.knot_times)
+        self.fixed_rows = self._fixed_rows()
+        self.working: list[int] = []
         n_table = min(TABLE_ROWS, program.table.size)
         n_rows = n_table + (program.collision is not None)
         self.rows = [None]
@@ -361,6 +383,7 @@ class GaussNewtonQP:
         self.row_at: list[tuple | None] = [None] * K  # linearisation made there, if near
         self.clearance = np.zeros(K)
         self.on = np.zeros(K, dtype=bool)  # knots whose constraint has an active row
+        self.working = []
         self.A[:] = 0.0
         self.lb[:] = -np.inf
         self.ub[:] = np.inf
@@ -377,7 +400,7 @@ class GaussNewtonQP:
         rows = []
         if program.collision is None:
             return rows
-        Q = None
+        Q, moving = None, program.moving_index
         for k in range(1, len(X)):
             last = self.collision_at[k]
             if last is not None:
@@ -390,15 +413,156 @@ class GaussNewtonQP:
                     continue
             if Q is None:
                 Q = program.plant_positions(X)
-            distance = program.collision.clearance(Q[k])
             self.collision_at[k] = X[k].copy()
+            if self.row_at[k] is not None:  # near contact last time: linearise straight away
+                value, gradient = program.collision.value_and_gradient(Q[k])
+                if value > 0.0:  # still within the influence distance
+                    self.row_at[k] = (k, value, gradient[moving] * self.sign, X[k].copy())
+                    rows.append(self.row_at[k])
+                    continue
+            distance = program.collision.clearance(Q[k])
             self.clearance[k] = distance - INFLUENCE_DISTANCE_M
             self.row_at[k] = None
             if self.clearance[k] <= 0.0:
                 value, gradient = program.collision.value_and_gradient(Q[k])
-                self.row_at[k] = (k, value, gradient[program.moving_index] * self.sign, X[k].copy())
+                self.row_at[k] = (k, value, gradient[moving] * self.sign, X[k].copy())
                 rows.append(self.row_at[k])
         return rows
+
+    def _fixed_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The step's constant constraints as rows ``G z <= h`` over z = y_1..y_K-1 (knot-major):
+        the joint limits (two rows per variable) and the velocity limits (two per
+        variable: ``+-(y_k+1 - y_k) <= step``, the fixed first knot moved to h).
+
+        Rows are stored sparsely, four (column, value) pairs each (zero-padded):
+        ``G z = sum(values * z[columns], axis=1)``.
+        """
+        program, K = self.program, self.program.knots
+        n = 4 * (K - 1)
+        i = np.arange(n)
+        pad = np.zeros((n, 3))
+        one = np.column_stack([np.ones(n), pad])
+        col_one = np.column_stack([i, np.zeros((n, 3), dtype=int)])
+        # y_k+1 - y_k over z: row i is variable i minus variable i - 4 (absent for knot 1)
+        diff = np.column_stack([np.ones(n), np.where(i >= 4, -1.0, 0.0), np.zeros((n, 2))])
+        col_diff = np.column_stack([i, np.maximum(i - 4, 0), np.zeros((n, 2), dtype=int)])
+        step = np.repeat(self.velocity_step, 4)
+        shift = np.zeros(n)
+        shift[:4] = program.lower[0]  # row block 0 is y_1 - y_0, y_0 fixed
+        columns = np.concatenate([col_one, col_one, col_diff, col_diff])
+        values = np.concatenate([one, -one, diff, -diff])
+        h = np.concatenate(
+            [program.upper[1:].ravel(), -program.lower[1:].ravel(), step + shift, step - shift]
+        )
+        return columns, values, h
+
+    def _step_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The fixed rows and this step's linearised table / collision rows, ``G z <= h``
+        (lb <= A y_k becomes ``-A y_k <= -lb``), in the layout of :meth:`_fixed_rows`.
+
+        Every (knot, row, side) has a fixed place, so a working set carries over from
+        one step to the next; a row without a bound has ``h = inf``.
+        """
+        A, lb, ub = self.A[1:], self.lb[1:], self.ub[1:]
+        Km1, R = A.shape[0], A.shape[1]
+        cols = np.broadcast_to((4 * np.arange(Km1)[:, None, None] + np.arange(4)), (Km1, R, 4))
+        cols = cols.reshape(-1, 4)
+        c0, v0, h0 = self.fixed_rows
+        columns = np.concatenate([c0, cols, cols])
+        values = np.concatenate([v0, -A.reshape(-1, 4), A.reshape(-1, 4)])
+        h = np.concatenate([h0, -lb.ravel(), ub.ravel()])
+        return columns, values, h
+
+    def active_set_step(self, H: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+        """The exact minimiser (K, 4) of the step QP by a primal active-set method on the
+        banded normal equations; None when the model is not positive definite or the
+        working set does not settle within ``ACTIVE_SET_ITERATIONS`` changes (the Drake
+        QP then solves the step).
+
+        The model is ``1/2 z' M z + c' z`` over z = y_1..y_K-1 with ``M``
+        block-tridiagonal (each knot's Gauss-Newton block plus the smoothness
+        coupling: bandwidth 4), and the rows ``G z <= h`` of the limits, velocity
+        limits and linearised table and collision rows. With the working set W held
+        as equalities, ``z = z_u - M^-1 G_W' lambda`` with
+        ``(G_W M^-1 G_W') lambda = G_W z_u - h_W``. The constraint with the most
+        negative multiplier leaves W; otherwise every violated one enters; when
+        neither happens z satisfies the KKT conditions of the (convex) QP, whatever
+        W started from. The previous step's working set is the first guess.
+        """
+        K = len(H)
+        n = 4 * (K - 1)
+        ws = self.program.terms.smooth_weight
+        y0 = self.program.lower[0]
+        Hb = H[1:].copy()
+        idx = np.arange(4)
+        Hb[:, idx, idx] += 2.0 * ws
+        Hb[-1, idx, idx] -= ws  # the last knot has one neighbour
+        ab = np.zeros((5, n))  # upper banded form: ab[4 + i - j, j] = M[i, j]
+        base = 4 * np.arange(K - 1)[:, None]
+        for d in range(4):
+            i = np.arange(4 - d)
+            ab[4 - d, (base + i + d).ravel()] = Hb[:, i, i + d].ravel()
+        ab[0, 4:] = -ws
+        c = b[1:].ravel().copy()
+        c[:4] -= ws * y0
+        try:
+            factor = (scipy.linalg.cholesky_banded(ab, check_finite=False), False)
+        except np.linalg.LinAlgError:
+            return None
+        z_u = scipy.linalg.cho_solve_banded(factor, -c, check_finite=False)
+        columns, values, h = self._step_rows()
+        finite = np.isfinite(h)
+        working = [i for i in self.working if finite[i]]
+        z = z_u
+        solved: dict[int, np.ndarray] = {}  # M^-1 g_i of the rows met in this step
+        for _ in range(ACTIVE_SET_ITERATIONS):
+            lam = np.zeros(0)
+            if working:
+                w = np.asarray(working)
+                Gw = np.zeros((len(w), n))
+                np.add.at(Gw, (np.arange(len(w))[:, None], columns[w]), values[w])
+                new = [r for r, i in enumerate(working) if i not in solved]
+                if new:
+                    cols = scipy.linalg.cho_solve_banded(factor, Gw[new].T, check_finite=False)
+                    for r, col in zip(new, cols.T, strict=True):
+                        solved[working[r]] = col
+                MinvGt = np.column_stack([solved[i] for i in working])
+                try:
+                    lam = np.linalg.solve(Gw @ MinvGt, Gw @ z_u - h[w])
+                except np.linalg.LinAlgError:
+                    return None
+                z = z_u - MinvGt @ lam
+            if len(lam) and np.min(lam) < -ACTIVE_SET_TOLERANCE:
+                del working[int(np.argmin(lam))]
+                continue
+            with np.errstate(invalid="ignore"):
+                slack = np.sum(values * z[columns], axis=1) - h
+            violated = np.flatnonzero(slack > ACTIVE_SET_TOLERANCE)
+            if len(violated) == 0:
+                self.working = working
+                return np.vstack([y0, z.reshape(K - 1, 4)])
+            known = set(working)
+            working += [int(i) for i in violated if int(i) not in known]
+            if len(working) > ACTIVE_SET_MAX_ROWS:
+                return None
+        return None
+
+    def push(self, H: np.ndarray, b: np.ndarray, active: np.ndarray) -> None:
+        """Write the step model (H, b) and the active rows into the Drake QP's bindings."""
+        K = len(H)
+        H8, b8 = self.H8, self.b8
+        H8[1:] = self.smooth
+        H8[1:, 4:, 4:] += 2.0 * H[1:]
+        b8[1:, 4:] = 2.0 * b[1:]
+        costs = self.costs
+        costs[0].evaluator().UpdateCoefficients(2.0 * H[0], 2.0 * b[0])
+        for k in range(1, K):
+            costs[k].evaluator().UpdateCoefficients(H8[k], b8[k])
+        A, lb, ub = self.A, self.lb, self.ub
+        for k in np.flatnonzero(active | self.on):
+            if k > 0:
+                self.rows[k].evaluator().UpdateCoefficients(A[k], lb[k], ub[k])
+        self.on = active.copy()
 
     def step(
         self,
@@ -422,20 +586,13 @@ class GaussNewtonQP:
         g += np.einsum("kji,kj->ki", J, wh * (P - terms.hand_target))
         H = np.einsum("kji,kj,kjl->kil", J, wh, J)
         idx = np.arange(4)
-        H[:, idx, idx] += wj + mu
+        H[:, idx, idx] += wj
         if len(W.dot):
             wd = W.dot.sum(axis=0)
             H[-1] += J[-1].T @ (wd[:, None] * J[-1])
             g[-1] += J[-1].T @ np.sum(W.dot * (P[-1] - terms.dot_target), axis=0)
+        H[:, idx, idx] += mu * float(np.mean(H[:, idx, idx]))  # damping relative to the model
         b = g - np.einsum("kij,kj->ki", H, X)  # gradient at y = 0 of the model
-        H8, b8 = self.H8, self.b8
-        H8[1:] = self.smooth
-        H8[1:, 4:, 4:] += 2.0 * H[1:]
-        b8[1:, 4:] = 2.0 * b[1:]
-        costs = self.costs
-        costs[0].evaluator().UpdateCoefficients(2.0 * H[0], 2.0 * b[0])
-        for k in range(1, K):
-            costs[k].evaluator().UpdateCoefficients(H8[k], b8[k])
         n_table = self.table_rows  # the lowest points: margin(y) ~ M + JM (y - x) >= 0
         lowest = np.argsort(M, axis=1)[:, :n_table]
         near = np.take_along_axis(M, lowest, axis=1) < TABLE_WINDOW_M  # (K, n_table)
@@ -454,11 +611,12 @@ class GaussNewtonQP:
             for k, value, gradient, x_k in rows:  # penalty(y) ~ value + gradient (y - x_k) <= 1
                 active[k] = True
                 A[k, n_table] = gradient
-                ub[k, n_table] = 1.0 - value + gradient @ x_k
-        for k in np.flatnonzero(active | self.on):
-            if k > 0:
-                self.rows[k].evaluator().UpdateCoefficients(A[k], lb[k], ub[k])
-        self.on = active
+                ub[k, n_table] = 1.0 - COLLISION_MARGIN - value + gradient @ x_k
+        Y = self.active_set_step(H, b)
+        if Y is not None:
+            return Y, "active set"
+        self.working = []
+        self.push(H, b, active)
         result = self.solver.Solve(self.qp, X.ravel(), self.options)
         status = result.get_solution_result().name
         if not result.is_success():
@@ -541,7 +699,7 @@ def gauss_newton(
             was_feasible = v == 0.0
             X, E, f, rows, v = X_new, E_new, f_new, rows_new, v_new
             accepted += 1
-            mu = max(mu * 0.3, MU_MIN)
+            mu = max(mu * MU_DOWN, MU_MIN)
             if was_feasible and decrease <= tol * max(f, 1e-12):
                 status, converged = "converged", True
                 break
@@ -549,7 +707,7 @@ def gauss_newton(
             if v_new > 0.0:  # keep the old rows and add the new contacts, linearised where met
                 known = {row[0] for row in rows}
                 rows = rows + [row for row in rows_new if row[0] not in known]
-            mu *= 10.0
+            mu *= MU_UP
             if mu > MU_MAX:
                 status = "stalled (no decrease at any damping)"
                 break

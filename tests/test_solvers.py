@@ -145,3 +145,45 @@ def test_unknown_solver_is_a_solve_error(left):
     program, warm, _ = left
     with pytest.raises(SolveError):
         solve_program(program, "simplex", warm)
+
+
+def test_active_set_step_equals_drake_osqp_on_the_same_step_qp(left):
+    """The banded active-set solve of a Gauss-Newton step is the step QP's optimum: it
+    satisfies every row exactly, and OSQP (through Drake, on the same QP) finds no lower
+    objective; the two agree to OSQP's accuracy."""
+    from drake_imit.solvers import GaussNewtonQP, Objective, _evaluate
+
+    program, warm, _ = left
+    qp = GaussNewtonQP(program)
+    X = warm.copy()
+    X[1:] += 0.05  # away from the optimum, so that some constraints bind
+    X = np.clip(X, program.lower, program.upper)
+    E = _evaluate(program, X)
+    W = Objective(program, "exact").weights(X, E[0])
+    rows = qp.collision_rows(X)
+    captured = {}
+    original = qp.active_set_step
+
+    def capture(H, b):
+        captured["H"], captured["b"] = H.copy(), b.copy()
+        return original(H, b)
+
+    qp.active_set_step = capture
+    Y, status = qp.step(X, E, W, 1e-2, rows)
+    assert status == "active set"
+    columns, values, h = qp._step_rows()
+    z = Y[1:].ravel()
+    finite = np.isfinite(h)
+    slack = np.sum(values[finite] * z[columns[finite]], axis=1) - h[finite]
+    assert np.max(slack) <= 1e-9
+    assert np.any(slack > -1e-9), "no constraint is active: the test would not test the QP"
+    qp.push(captured["H"], captured["b"], np.ones(program.knots, dtype=bool))
+    osqp = qp.solver.Solve(qp.qp, X.ravel(), qp.options)
+    assert osqp.is_success()
+
+    def objective(y):
+        return sum(qp.qp.EvalBinding(c, y)[0] for c in qp.qp.GetAllCosts())
+
+    y_osqp = np.asarray(osqp.get_x_val())
+    assert objective(Y.ravel()) <= objective(y_osqp) + 1e-6 * abs(objective(y_osqp))
+    np.testing.assert_allclose(Y.ravel(), y_osqp, atol=2e-3)
