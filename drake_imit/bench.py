@@ -216,7 +216,7 @@ def run_bench(
         ]
         if len(pts) >= 2:
             scaling[solver] = _slope([p[0] for p in pts], [p[1] for p in pts])
-    return {
+    bench = {
         "condition": case.reference.condition_id,
         "arm": candidate.arm,
         "alpha": [float(a) for a in case.alpha],
@@ -228,6 +228,53 @@ def run_bench(
         "rows": rows,
         "scaling": scaling,
     }
+    bench["summary"] = bench_summary(bench)
+    return bench
+
+
+DRAKE_SOLVERS = ("gauss_newton", "gauss_newton_surrogate", "snopt", "ipopt", "nlopt")
+"""The solvers that solve the Drake program (scipy is the outside reference)."""
+
+SURROGATE_SOLVERS = ("gauss_newton_surrogate", "snopt", "ipopt", "nlopt", "scipy")
+"""The solvers that minimise the least-squares surrogate (the program's bound costs)."""
+
+
+def bench_summary(bench: dict) -> dict:
+    """The issue's performance questions answered from the bench rows.
+
+    Returns
+    -------
+    dict
+        ``fastest_drake_at_50``: the fastest successful Drake solver (warm, K = 50)
+        and its time; ``scipy_at_50``: scipy's time; ``ratio_to_scipy``;
+        ``agreement``: per K, the largest difference of exact J_tot between
+        successful warm runs of the surrogate solvers (scipy only if it satisfied
+        every constraint).
+    """
+    rows = bench["rows"]
+    warm50 = [r for r in rows if r["knots"] == 50 and r["start"] == "warm"]
+    drake = [r for r in warm50 if r["solver"] in DRAKE_SOLVERS and r["success"]]
+    scipy_rows = [r for r in warm50 if r["solver"] == "scipy"]
+    summary: dict = {}
+    if drake and scipy_rows:
+        best = min(drake, key=lambda r: r["median_s"])
+        summary["fastest_drake_at_50"] = {"solver": best["solver"], "median_s": best["median_s"]}
+        summary["scipy_at_50"] = {"median_s": scipy_rows[0]["median_s"]}
+        summary["ratio_to_scipy"] = best["median_s"] / scipy_rows[0]["median_s"]
+    agreement = {}
+    for K in sorted({r["knots"] for r in rows}):
+        values = [
+            r["J_tot"]
+            for r in rows
+            if r["knots"] == K
+            and r["start"] == "warm"
+            and r["success"]
+            and r["solver"] in SURROGATE_SOLVERS
+        ]
+        if len(values) >= 2:
+            agreement[str(K)] = {"solvers": len(values), "spread": max(values) - min(values)}
+    summary["agreement"] = agreement
+    return summary
 
 
 def bench_markdown(bench: dict) -> str:
@@ -249,6 +296,22 @@ def bench_markdown(bench: dict) -> str:
         )
     lines += ["", "Fitted growth (log-log slope of warm time vs K):", ""]
     lines += [f"- {name}: K^{slope:.2f}" for name, slope in bench["scaling"].items()]
+    summary = bench.get("summary", {})
+    if "ratio_to_scipy" in summary:
+        best = summary["fastest_drake_at_50"]
+        lines += [
+            "",
+            f"Fastest Drake-solved path at K = 50 (warm): {best['solver']}, "
+            f"{1e3 * best['median_s']:.1f} ms; scipy least_squares "
+            f"{1e3 * summary['scipy_at_50']['median_s']:.1f} ms (ratio "
+            f"{summary['ratio_to_scipy']:.2f}; scipy bounds the joints only).",
+        ]
+    if summary.get("agreement"):
+        lines += ["", "Agreement of the successful surrogate solvers (warm), exact J_tot:", ""]
+        lines += [
+            f"- K = {K}: {a['solvers']} solvers within {a['spread']:.1e}"
+            for K, a in summary["agreement"].items()
+        ]
     return "\n".join(lines) + "\n"
 
 
@@ -326,6 +389,78 @@ def compare_solvers_command(scenario_paths: list, out_dir: str | Path) -> int:
     return 0
 
 
+RELAXED = "gauss_newton (baseline's constraints)"
+"""The ``compare-solvers`` row of the like-for-like run: the program without the table
+and collision constraints, i.e. with the constraints the baseline also meets."""
+
+
+def _row(label: str, candidate, solver: str, start: str, r, baseline: BaselineResult) -> dict:
+    return {
+        "case": label,
+        "arm": candidate.arm,
+        "solver": solver,
+        "start": start,
+        "J_tot": r.J_tot,
+        "solution_J_tot": r.solution_J_tot,
+        "baseline_J_tot": baseline.J_tot,
+        "ratio_to_baseline": r.J_tot / baseline.J_tot if baseline.J_tot > 0 else float("nan"),
+        "solution_ratio": r.solution_J_tot / baseline.J_tot if baseline.J_tot > 0 else float("nan"),
+        "baseline_feasible": r.warm_start_feasible,
+        "time_s": r.time_s,
+        "iterations": r.iterations,
+        "success": r.success,
+        "status": r.status,
+    }
+
+
+def compare_summary(rows: list[dict]) -> list[str]:
+    """Markdown lines: per solver (warm starts), how its own solutions compare with the
+    baseline, how often it succeeds and how long it takes; and how far the successful
+    surrogate solvers are apart."""
+    lines = [
+        "Warm starts. `own / baseline`: the solver's own solution (before the"
+        " never-worse-than-the-warm-start guard), mean over its successful runs.",
+        "",
+        "| solver | success | own / baseline (mean) | own <= baseline | median time |",
+        "|---|---|---|---|---|",
+    ]
+    warm = [r for r in rows if r["start"] == "warm"]
+    for solver in dict.fromkeys(r["solver"] for r in warm):
+        mine = [r for r in warm if r["solver"] == solver]
+        ok = [r for r in mine if r["success"]]
+        ratio = np.mean([r["solution_ratio"] for r in ok]) if ok else float("nan")
+        better = sum(r["solution_J_tot"] <= r["baseline_J_tot"] for r in ok)
+        time_ms = 1e3 * float(np.median([r["time_s"] for r in mine]))
+        lines.append(
+            f"| {solver} | {len(ok)}/{len(mine)} | {ratio:.3f} | {better}/{len(ok)} |"
+            f" {time_ms:.1f} ms |"
+        )
+    full = [r for r in warm if r["solver"] != RELAXED]
+    candidates = {(r["case"], r["arm"]) for r in full}
+    feasible = {(r["case"], r["arm"]) for r in full if r["baseline_feasible"]}
+    spreads = []
+    for key in candidates:
+        values = [
+            r["solution_J_tot"]
+            for r in warm
+            if (r["case"], r["arm"]) == key and r["success"] and r["solver"] in SURROGATE_SOLVERS
+        ]
+        if len(values) >= 2:
+            spreads.append(max(values) - min(values))
+    lines += [
+        "",
+        f"The baseline satisfies the program's constraints on {len(feasible)} of"
+        f" {len(candidates)} candidates.",
+    ]
+    if spreads:
+        lines.append(
+            f"Successful surrogate solvers agree on exact J_tot within {max(spreads):.1e}"
+            f" (largest spread over {len(spreads)} candidates; median"
+            f" {float(np.median(spreads)):.1e})."
+        )
+    return lines
+
+
 def compare_solvers(
     prepared_conditions: list[tuple[Case, str]],
     out_dir: str | Path,
@@ -368,31 +503,26 @@ def compare_solvers(
                         max_time_s=max_time_s,
                         fallback=(baseline.joint_angles, baseline.hand_path),
                     )
-                    rows.append(
-                        {
-                            "case": label,
-                            "arm": candidate.arm,
-                            "solver": solver,
-                            "start": start_label,
-                            "J_tot": r.J_tot,
-                            "solution_J_tot": r.solution_J_tot,
-                            "baseline_J_tot": baseline.J_tot,
-                            "ratio_to_baseline": r.J_tot / baseline.J_tot
-                            if baseline.J_tot > 0
-                            else float("nan"),
-                            "time_s": r.time_s,
-                            "iterations": r.iterations,
-                            "success": r.success,
-                            "status": r.status,
-                        }
-                    )
+                    rows.append(_row(label, candidate, solver, start_label, r, baseline))
+            # like for like: the baseline's constraints only (limits, start, velocity)
+            relaxed = case.program(candidate, knots, with_collision=False, with_table=False)
+            r = solve_program(
+                relaxed,
+                "gauss_newton",
+                warm_knots(relaxed, baseline),
+                tolerance=tolerance,
+                max_time_s=max_time_s,
+                fallback=(baseline.joint_angles, baseline.hand_path),
+            )
+            rows.append(_row(label, candidate, RELAXED, "warm", r, baseline))
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else ["case"])
     writer.writeheader()
     writer.writerows(rows)
     write_text(out / "compare_solvers.csv", buffer.getvalue())
-    lines = [
-        "# Solvers compared (exact J_tot of eq. 4; time in ms)",
+    lines = ["# Solvers compared (exact J_tot of eq. 4; time in ms)", ""]
+    lines += compare_summary(rows)
+    lines += [
         "",
         "| case | arm | solver | start | J_tot | / baseline | time | iterations | status |",
         "|---|---|---|---|---|---|---|---|---|",

@@ -141,6 +141,7 @@ def goal_costs(
     hand_path: np.ndarray,
     *,
     exact: bool = True,
+    alignment: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """The goal costs G (4,) of a robot reproduction, each in [0, 1] (eq. 1-4).
 
@@ -158,6 +159,8 @@ def goal_costs(
     exact : bool
         Use the reference's Viterbi alignment (the paper's eq. 1); ``False`` compares
         sample by sample on the fixed time base (the optimiser's view).
+    alignment : (joint_times (T, 4), hand_times (T,)), optional
+        ``reference.align(time_s, joint_angles, hand_path)`` when already computed.
 
     Returns
     -------
@@ -167,7 +170,9 @@ def goal_costs(
     time_s = np.asarray(time_s, dtype=float)
     joint_angles = np.asarray(joint_angles, dtype=float)
     hand_path = np.asarray(hand_path, dtype=float)
-    if exact and reference.align is not None:
+    if exact and alignment is not None:
+        joint_times, hand_times = alignment
+    elif exact and reference.align is not None:
         joint_times, hand_times = reference.align(time_s, joint_angles, hand_path)
     else:
         joint_times, hand_times = np.repeat(time_s[:, None], N_JOINTS, axis=1), time_s

@@ -26,6 +26,7 @@ values are read from the smoothed signal.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -132,7 +133,20 @@ def smooth(time_s: np.ndarray, values: np.ndarray, *, smoothing_s: float = 0.2) 
         window = n if n % 2 == 1 else n - 1
     if window < 5:
         return values.copy()
-    return savgol_filter(values, window_length=window, polyorder=2, axis=0, mode="interp")
+    return _savgol_operator(n, window) @ values
+
+
+@functools.lru_cache(maxsize=64)
+def _savgol_operator(n: int, window: int) -> np.ndarray:
+    """The (n, n) matrix of scipy's quadratic Savitzky-Golay filter (mode "interp").
+
+    The filter is linear, so filtering the identity gives its matrix; applying it is
+    one product instead of scipy's per-call edge polynomial fits (eq. 1's alignment
+    smooths every reproduction it scores).
+    """
+    operator = savgol_filter(np.eye(n), window_length=window, polyorder=2, axis=0, mode="interp")
+    operator.flags.writeable = False
+    return operator
 
 
 def _component_extrema(x: np.ndarray, prominence: float) -> tuple[np.ndarray, np.ndarray]:

@@ -100,7 +100,7 @@ TABLE_BOX_M = 10.0
 beyond any reach, finite because Drake's NLopt wrapper fails on rows with two
 infinite bounds."""
 
-TABLE_MARGIN_M = 0.001
+TABLE_MARGIN_M = 0.002
 """Smallest height (m) of the upper-arm and forearm collision boxes above the table at
 the knots; covers the dips of the interpolated trajectory between knots."""
 
@@ -496,8 +496,11 @@ class _PointKinematics:
         self.sign = anatomical_to_urdf(arm, np.ones(4)) - self.zero
         self.scale = (self.moves * self.sign)[None, :, None, :]  # (1, N, 1, 4)
 
-    def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Points (K, N, 3) m in W and d p / d q_anat (K, N, 3, 4) m/rad at knots X (K, 4) rad."""
+    def evaluate(
+        self, X: np.ndarray, *, jacobian: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Points (K, N, 3) m in W and d p / d q_anat (K, N, 3, 4) m/rad (None without
+        ``jacobian``) at knots X (K, 4) rad."""
         q = self.sign * np.asarray(X, dtype=float).reshape(-1, 4) + self.zero  # URDF angles
         K = len(q)
         T = np.broadcast_to(self.X_WC, (K, 4, 4))
@@ -523,6 +526,8 @@ class _PointKinematics:
             if on.any():
                 T = link_poses[j]
                 p[:, on] = np.swapaxes(T[:, :3, :3] @ self.points[on].T, 1, 2) + T[:, None, :3, 3]
+        if not jacobian:
+            return p, None
         o, a = np.stack(origins, axis=1), np.stack(axes, axis=1)  # (K, 4, 3)
         lever = p[:, :, None, :] - o[:, None]  # (K, N, 4, 3)
         a = a[:, None]
@@ -542,6 +547,38 @@ def _point_kinematics(kinematics: ArmKinematics, arm: str, frame_points: tuple) 
     if key not in _POINT_KINEMATICS:
         _POINT_KINEMATICS[key] = _PointKinematics(kinematics, arm, frame_points)
     return _POINT_KINEMATICS[key]
+
+
+_CORNERS_CACHE: dict[tuple, tuple | None] = {}
+
+
+def arm_corners(kinematics: ArmKinematics, arm: str) -> tuple | None:
+    """The corners of every collision box of ``arm`` as frame points (cached), or None
+    when the arm has a shape that is not a box.
+
+    A rigid motion moves the points of a box by an affine function of their body
+    coordinates, so no point of the box moves farther than its farthest-moving
+    corner: the largest corner displacement bounds how much any distance between
+    the arm and fixed geometry can have changed.
+    """
+    key = (str(kinematics.model_file), arm)
+    if key not in _CORNERS_CACHE:
+        shapes = [
+            s for s in collision_shapes(kinematics.model_file) if s.body.startswith(f"{arm}_")
+        ]
+        if any(s.kind != "box" for s in shapes):
+            _CORNERS_CACHE[key] = None
+        else:
+            _CORNERS_CACHE[key] = tuple(
+                _merge_frames([(s.body, s.support_points()) for s in shapes])
+            )
+    return _CORNERS_CACHE[key]
+
+
+def corner_positions(kinematics: ArmKinematics, arm: str, X: np.ndarray) -> np.ndarray:
+    """Positions (K, N, 3) m in W of :func:`arm_corners` at knots X (K, 4) rad."""
+    points = arm_corners(kinematics, arm)
+    return _point_kinematics(kinematics, arm, points).evaluate(X, jacobian=False)[0]
 
 
 _CLEARANCE_CACHE: dict[tuple, TableClearance] = {}
@@ -584,6 +621,20 @@ def table_clearance(kinematics: ArmKinematics, arm: str) -> TableClearance:
         lever = np.linalg.norm(elbow - shoulder) + np.max(np.linalg.norm(p - elbow, axis=1))
         _CLEARANCE_CACHE[key] = TableClearance(
             tuple(frame_points), np.array(lower), tuple(labels), float(lever)
+        )
+    return _CLEARANCE_CACHE[key]
+
+
+def no_table(kinematics: ArmKinematics, arm: str) -> TableClearance:
+    """A :class:`TableClearance` that bounds nothing: the fingertip alone (which
+    ``TableClearance.evaluate`` returns as the hand), ``TABLE_BOX_M`` below any table."""
+    key = (str(kinematics.model_file), arm, "none")
+    if key not in _CLEARANCE_CACHE:
+        _CLEARANCE_CACHE[key] = TableClearance(
+            ((f"{arm}_hand", np.zeros((1, 3))),),
+            np.array([-TABLE_BOX_M]),
+            ("fingertip",),
+            table_clearance(kinematics, arm).lever_m,
         )
     return _CLEARANCE_CACHE[key]
 
@@ -785,6 +836,7 @@ def build_program(
     knots: int,
     velocity_limit: float = 5.0,
     with_collision: bool = True,
+    with_table: bool = True,
 ) -> ReproductionProgram:
     """Build the reproduction program of one candidate (see the module docstring).
 
@@ -806,6 +858,11 @@ def build_program(
         Joint speed limit, rad/s (the URDF's 5 rad/s by default).
     with_collision : bool
         Add the minimum-distance constraint at every knot after the first.
+    with_table : bool
+        Keep the arm above the table (:class:`TableClearance`). Without it and
+        without the collision constraint the program has the baseline's
+        constraints only (joint limits, start, velocity): the like-for-like
+        comparison of ``compare-solvers``.
 
     Raises
     ------
@@ -845,7 +902,7 @@ def build_program(
         candidate=candidate,
         reference=reference,
         alpha=np.asarray(alpha, dtype=float),
-        table=table_clearance(kinematics, arm),
+        table=table_clearance(kinematics, arm) if with_table else no_table(kinematics, arm),
         collision=collision,
     )
 
@@ -946,9 +1003,20 @@ def _expand(frame_points: tuple) -> list[tuple[str, np.ndarray]]:
 
 
 # -- evaluation of a knot trajectory ----------------------------------------------
+def hand_positions(kinematics: ArmKinematics, arm: str, Q: np.ndarray) -> np.ndarray:
+    """Fingertip positions (T, 3) m at anatomical angles Q (T, 4) rad, all at once
+    (the batched chain of the table-clearance points; equal to
+    ``ArmKinematics.hand_positions``)."""
+    key = (id(kinematics), arm, "hand")
+    if key not in _POINT_KINEMATICS:
+        points = ((f"{arm}_hand", np.zeros((1, 3))),)
+        _POINT_KINEMATICS[key] = _PointKinematics(kinematics, arm, points)
+    return _POINT_KINEMATICS[key].evaluate(np.asarray(Q, float), jacobian=False)[0][:, 0]
+
+
 def hand_at_knots(program: ReproductionProgram, X: np.ndarray) -> np.ndarray:
     """Hand positions (K, 3) m at the moving arm's anatomical knots X (K, 4) rad."""
-    return program.kinematics.hand_positions(program.arm, X)
+    return hand_positions(program.kinematics, program.arm, X)
 
 
 def densify(knot_times: np.ndarray, X: np.ndarray, time_s: np.ndarray) -> np.ndarray:
@@ -975,7 +1043,7 @@ def exact_cost(
     """
     time_s = program.reference.time_s
     Q = densify(program.knot_times, X, time_s)
-    H = program.kinematics.hand_positions(program.arm, Q)
+    H = hand_positions(program.kinematics, program.arm, Q)
     G = goal_costs(program.reference, program.arm, time_s, Q, H)
     return Q, H, G, total_cost(program.alpha, G)
 

@@ -7,30 +7,46 @@ worse (exact J_tot) than the warm start.
 
 Solvers (``scenario.SOLVER_NAMES``):
 
-- ``"gauss_newton"``: a Gauss-Newton SQP that tracks the *exact* eq. 4 cost:
-  its merit is eq. 4 on the knots (fixed time base, ``program.knot_goal_cost``)
-  plus the smoothness term, and every iteration re-weights the squared errors
-  (IRLS for a mean absolute error, ``program.irls_weights``: weight
+- ``"gauss_newton"``: a Gauss-Newton SQP on the *exact* eq. 4 cost, the one the
+  result is scored by (the dense trajectory, Viterbi-aligned; the constant
+  laterality term left out) plus the smoothness term. Each iteration builds a
+  least-squares model of it (:class:`Objective`): the Viterbi alignment of the
+  current knots gives the model times at which the reference is the target
+  (held fixed within the step), and the squared errors are re-weighted (IRLS for
+  a mean absolute error, ``program.irls_weights``: weight
   ``c / (2 span K max(|e|, sigma_min/4))`` in a ramp's linear region, 5 % of it
-  in the dead zone or saturation). An infeasible warm start (the baseline
-  ignores the table and collisions) is first made feasible: while infeasible a
-  step is accepted when it lowers the violation (up to
-  ``RESTORATION_ITERATIONS`` extra iterations). A run that stops at its
-  iteration cap (``MAX_ITERATIONS_EXACT``) or stalls after accepted steps, and
-  is feasible, is a success: fallbacks are for real failures.
-  ``"gauss_newton_surrogate"`` is the same SQP on the least-squares surrogate
-  (for comparing solvers on one objective). Each
-  iteration solves ``min |r + J dx|^2 + mu |dx|^2`` subject to the linearised
-  constraints (limits, velocity limits, table clearance of the whole arm
-  (``program.TableClearance``), minimum distance, start
-  fixed) with OSQP through one Drake ``MathematicalProgram`` built once and
-  updated in place (per-knot ``QuadraticCost.UpdateCoefficients``, bounds);
-  Levenberg damping mu, stop when the relative decrease falls below the
-  tolerance. The minimum-distance constraint is only linearised at knots that
-  can be near contact: a knot whose last evaluation found every pair beyond the
-  influence distance is skipped until its joints have moved by more than
-  ``(clearance - influence) / reach`` rad in the 1-norm (no point of the arm
-  moves farther than ``reach * |dq|_1``).
+  in the dead zone or saturation); a step is kept only if the exact merit falls.
+  An infeasible warm start (the baseline ignores the table and collisions) is
+  first made feasible: while infeasible a step is kept when it lowers the
+  violation (up to ``RESTORATION_ITERATIONS`` extra iterations). Where the
+  dense (interpolated) trajectory dips into the table between feasible knots,
+  the bounds of those knots are raised by the dip and the run goes on
+  (``DENSE_REPAIRS`` rounds). A run that stops at its iteration cap
+  (``MAX_ITERATIONS_EXACT``) or stalls after kept steps, and is feasible, is a
+  success: fallbacks are for real failures. ``"fixed_time"`` (an
+  :class:`Objective`, not a listed solver) is the same on the knots' fixed time
+  base. ``"gauss_newton_surrogate"`` is the same SQP on the least-squares
+  surrogate (for comparing solvers on one objective); it stops when the
+  relative decrease, or the decrease its model predicts, falls below the
+  tolerance.
+
+  Each iteration solves ``min |r + J dx|^2 + mu |dx|^2`` subject to the
+  linearised constraints (limits, velocity limits, table clearance of the whole
+  arm (``program.TableClearance``), minimum distance, start fixed). The model is
+  block-tridiagonal in the knots, so the step QP is solved exactly by an
+  active-set method on the banded normal equations
+  (:meth:`GaussNewtonQP.active_set_step`: one banded Cholesky factorisation, the
+  working set carried over from the previous step); Drake's OSQP (polished), on
+  one ``MathematicalProgram`` built once and updated in place, solves a step the
+  active set does not settle. Levenberg damping mu is relative to the model's
+  mean diagonal. The minimum-distance constraint is only linearised at knots
+  that can be near contact: a knot whose last evaluation found every pair beyond
+  the influence distance is skipped until a corner of the arm's collision boxes
+  has moved farther than that margin (``program.arm_corners``: no point of a box
+  moves farther than its farthest corner); its linearised row aims
+  ``COLLISION_MARGIN`` inside the bound. The kinematics of all knots come at
+  once from ``program.hand_positions`` and the batched chain of
+  ``program.TableClearance``.
 - ``"snopt"``, ``"ipopt"``, ``"nlopt"`` (SLSQP): the built program itself.
 - ``"scipy"``: ``scipy.optimize.least_squares`` (dogbox, sparse analytic
   Jacobian) on the same residuals, an outside reference. It handles bounds only
@@ -40,6 +56,7 @@ Solvers (``scenario.SOLVER_NAMES``):
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
@@ -63,11 +80,17 @@ from drake_imit.cost import ConditionReference, goal_costs, total_cost
 from drake_imit.errors import SolveError
 from drake_imit.program import (
     INFLUENCE_DISTANCE_M,
+    KnotErrors,
     ReproductionProgram,
+    arm_corners,
     build_program,
     constraint_violations,
+    corner_positions,
+    dense_table_violation,
+    densify,
     exact_cost,
     hand_at_knots,
+    hand_positions,
     irls_weights,
     knot_errors,
     knot_goal_cost,
@@ -105,6 +128,15 @@ IRLS_OFF_SLOPE = 0.05
 
 IRLS_FLOOR_FRACTION = 0.25
 """Errors below this fraction of sigma_min get the weight of that error (IRLS delta)."""
+
+DENSE_REPAIRS = 2
+"""Rounds of tightening the knot bounds where the dense trajectory dips into the table."""
+
+DENSE_REPAIR_ITERATIONS = 4
+"""Gauss-Newton iterations granted to each round of tightening."""
+
+DENSE_REPAIR_MARGIN_M = 5e-4
+"""Extra height (m) given at the knots of an interval that dipped, beyond the dip itself."""
 
 RESTORATION_ITERATIONS = 10
 """Extra Gauss-Newton iterations allowed while an infeasible warm start is made feasible."""
@@ -259,55 +291,112 @@ def _arm_sign(arm: str) -> np.ndarray:
 # -- Gauss-Newton SQP over OSQP --------------------------------------------------
 @dataclass(frozen=True)
 class Weights:
-    """Per-sample coefficients of the squared errors in one Gauss-Newton model.
+    """Per-sample coefficients of the squared errors in one Gauss-Newton model, and the
+    targets they pull toward.
 
     Attributes
     ----------
     joint : array, shape (K, 4) or (4,), 1/rad^2
     hand : array, shape (K, 3) or (3,), 1/m^2
     dot : array, shape (O, 3), 1/m^2
+    joint_target, hand_target : array (K, 4) rad / (K, 3) m, optional
+        Default: the program's fixed-time targets (``program.terms``).
     """
 
     joint: np.ndarray
     hand: np.ndarray
     dot: np.ndarray
+    joint_target: np.ndarray | None = None
+    hand_target: np.ndarray | None = None
 
 
 class Objective:
     """What a Gauss-Newton run minimises: its merit value and its model's weights.
 
     ``"surrogate"``: the least-squares surrogate (fixed weights, the program's
-    costs). ``"exact"``: eq. 4 at the knots (``program.knot_goal_cost``) plus the
-    same smoothness term, with iteratively reweighted least-squares models
-    (``program.irls_weights``).
+    costs). ``"fixed_time"``: eq. 4 at the knots (``program.knot_goal_cost``, the
+    fixed time base) plus the same smoothness term, with iteratively reweighted
+    least-squares models (``program.irls_weights``). ``"exact"``: the exact eq. 4
+    cost that the result is scored by (dense trajectory, Viterbi-aligned, without
+    the constant laterality term) plus the smoothness; each model re-aligns: its
+    targets are the reference at the model times the Viterbi alignment of the
+    current knots gives (the alignment is held fixed within one step), and its
+    IRLS weights come from the errors against those targets.
     """
 
+    KINDS = ("surrogate", "fixed_time", "exact")
+
     def __init__(self, program: ReproductionProgram, kind: str) -> None:
-        if kind not in ("surrogate", "exact"):
+        if kind not in self.KINDS:
             raise SolveError(f"unknown objective {kind!r}", solver="gauss_newton", status=kind)
         self.program, self.kind = program, kind
         t = program.terms
         self.fixed = Weights(t.joint_weight, t.hand_weight, t.dot_weight)
+        self._aligned: dict[bytes, tuple[float, np.ndarray, np.ndarray]] = {}
+
+    def _alignment(self, X: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+        """Exact goal cost (alpha . G without laterality) of knots X and the reference's
+        joint (K, 4) and hand (K, 3) targets at the knots' aligned model times."""
+        key = X.tobytes()
+        if key not in self._aligned:
+            program = self.program
+            reference, time_s = program.reference, program.reference.time_s
+            Q = densify(program.knot_times, X, time_s)
+            H = hand_positions(program.kinematics, program.arm, Q)
+            if reference.align is not None:
+                joint_times, hand_times = reference.align(time_s, Q, H)
+            else:
+                joint_times, hand_times = np.repeat(time_s[:, None], 4, axis=1), time_s
+            G = goal_costs(
+                reference, program.arm, time_s, Q, H, alignment=(joint_times, hand_times)
+            )
+            knots = program.knot_times
+            joint_at = np.column_stack(
+                [np.interp(knots, time_s, joint_times[:, i]) for i in range(4)]
+            )
+            hand_at = np.interp(knots, time_s, hand_times)
+            targets = reference.reference_at(joint_at, hand_at)
+            value = float(np.dot(program.alpha[:3], G[:3]))
+            if len(self._aligned) >= 2:  # keep the current and the trial knots
+                del self._aligned[next(iter(self._aligned))]
+            self._aligned[key] = (value, *targets)
+        return self._aligned[key]
+
+    def predicted_decrease(self, X: np.ndarray, evaluation: tuple, Y: np.ndarray) -> float:
+        """The decrease of the surrogate from X to Y that the linearised hand path predicts
+        (``evaluation = _evaluate(program, X)``); +inf for the IRLS objectives (they stop
+        at their iteration cap)."""
+        if self.kind != "surrogate":
+            return math.inf
+        P, J = evaluation[0], evaluation[1]
+        P_lin = P + np.einsum("kji,ki->kj", J, Y - X)
+        terms = self.program.terms
+        return surrogate_value(terms, X, P) - surrogate_value(terms, Y, P_lin)
 
     def value(self, X: np.ndarray, P: np.ndarray) -> float:
         terms = self.program.terms
         if self.kind == "surrogate":
             return surrogate_value(terms, X, P)
         smooth = terms.smooth_weight * float(np.sum(np.diff(X, axis=0) ** 2))
+        if self.kind == "exact":
+            return self._alignment(X)[0] + smooth
         return knot_goal_cost(self.program.ramps, knot_errors(terms, X, P)) + smooth
 
     def weights(self, X: np.ndarray, P: np.ndarray) -> Weights:
         if self.kind == "surrogate":
             return self.fixed
-        errors = knot_errors(self.program.terms, X, P)
-        return Weights(
-            *irls_weights(
-                self.program.ramps,
-                errors,
-                off_slope=IRLS_OFF_SLOPE,
-                floor_fraction=IRLS_FLOOR_FRACTION,
-            )
+        terms = self.program.terms
+        joint_target, hand_target = terms.joint_target, terms.hand_target
+        if self.kind == "exact":
+            _, joint_target, hand_target = self._alignment(X)
+        errors = KnotErrors(X - joint_target, P - hand_target, P[-1] - terms.dot_target)
+        weights = irls_weights(
+            self.program.ramps,
+            errors,
+            off_slope=IRLS_OFF_SLOPE,
+            floor_fraction=IRLS_FLOOR_FRACTION,
         )
+        return Weights(*weights, joint_target=joint_target, hand_target=hand_target)
 
 
 class GaussNewtonQP:
@@ -376,10 +465,33 @@ class GaussNewtonQP:
         self.sign = _arm_sign(program.arm)
         self.reset()
 
+    def tighten_dense_dips(self, X: np.ndarray) -> bool:
+        """Raise the knot bounds of the table-clearance points that dip below their bound
+        between knots X (K, 4) (the dense PCHIP trajectory), at both knots of the
+        interval, by the dip plus ``DENSE_REPAIR_MARGIN_M``; False when nothing dips
+        beyond the dense tolerance."""
+        program = self.program
+        if dense_table_violation(program, X) <= FEASIBILITY_TOLERANCE["table_dense"]:
+            return False
+        time_s, t = program.reference.time_s, program.knot_times
+        inside = (time_s > t[0]) & (time_s < t[-1])
+        samples = time_s[inside]
+        M = program.table.margins(program.kinematics, program.arm, densify(t, X, samples))
+        interval = np.searchsorted(t, samples) - 1  # (T',)
+        for s, j in zip(*np.nonzero(M < 0.0), strict=True):
+            k = interval[s]
+            need = -M[s, j] + DENSE_REPAIR_MARGIN_M
+            for knot in (k, k + 1):
+                self.extra[knot, j] = max(self.extra[knot, j], need)
+        self.extra[0] = 0.0  # the start is fixed
+        return True
+
     def reset(self) -> None:
         """Forget the previous solve's linearisations and collision screening."""
         K = self.program.knots
+        self.extra = np.zeros((K, self.program.table.size))  # tightened clearance bounds, m
         self.collision_at: list[np.ndarray | None] = [None] * K  # knots at last evaluation
+        self.corners_at: np.ndarray | None = None  # their arm corners (K, N, 3) m
         self.row_at: list[tuple | None] = [None] * K  # linearisation made there, if near
         self.clearance = np.zeros(K)
         self.on = np.zeros(K, dtype=bool)  # knots whose constraint has an active row
@@ -401,10 +513,20 @@ class GaussNewtonQP:
         if program.collision is None:
             return rows
         Q, moving = None, program.moving_index
+        corners = moved_by = None
+        if arm_corners(program.kinematics, program.arm) is not None:
+            corners = corner_positions(program.kinematics, program.arm, X)
+            if self.corners_at is None:
+                self.corners_at = np.full_like(corners, np.nan)
+            # the farthest any point of the arm has moved since each knot's last evaluation
+            moved_by = np.max(np.linalg.norm(corners - self.corners_at, axis=2), axis=1)
         for k in range(1, len(X)):
             last = self.collision_at[k]
             if last is not None:
-                moved = self.reach * np.sum(np.abs(X[k] - last))
+                if moved_by is not None:
+                    moved = float(moved_by[k])
+                else:
+                    moved = self.reach * np.sum(np.abs(X[k] - last))
                 if moved < self.clearance[k]:
                     continue
                 row = self.row_at[k]
@@ -414,6 +536,8 @@ class GaussNewtonQP:
             if Q is None:
                 Q = program.plant_positions(X)
             self.collision_at[k] = X[k].copy()
+            if corners is not None:
+                self.corners_at[k] = corners[k]
             if self.row_at[k] is not None:  # near contact last time: linearise straight away
                 value, gradient = program.collision.value_and_gradient(Q[k])
                 if value > 0.0:  # still within the influence distance
@@ -582,8 +706,10 @@ class GaussNewtonQP:
         K = len(X)
         wj = np.broadcast_to(W.joint, X.shape)
         wh = np.broadcast_to(W.hand, P.shape)
-        g = wj * (X - terms.joint_target)
-        g += np.einsum("kji,kj->ki", J, wh * (P - terms.hand_target))
+        joint_target = terms.joint_target if W.joint_target is None else W.joint_target
+        hand_target = terms.hand_target if W.hand_target is None else W.hand_target
+        g = wj * (X - joint_target)
+        g += np.einsum("kji,kj->ki", J, wh * (P - hand_target))
         H = np.einsum("kji,kj,kjl->kil", J, wh, J)
         idx = np.arange(4)
         H[:, idx, idx] += wj
@@ -668,49 +794,67 @@ def gauss_newton(
     limit = MAX_ITERATIONS if objective == "surrogate" else MAX_ITERATIONS_EXACT
     tol = tolerance if objective == "surrogate" else max(tolerance, EXACT_TOLERANCE)
     X = np.clip(X0, program.lower, program.upper)
-    E = _evaluate(program, X)
-    f = model.value(X, E[0])
+
+    def evaluate(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        P, J, M, JM = _evaluate(program, X)
+        return P, J, M - qp.extra, JM  # the margins against the (tightened) bounds
+
+    E = evaluate(X)
     mu = MU_START
     rows = qp.collision_rows(X)
     v = _linearised_violation(E[2], rows)
+    f = model.value(X, E[0]) if v == 0.0 else math.inf
     status, converged, iterations, accepted = "iteration limit", False, 0, 0
     restoring = 0
-    while iterations < limit + restoring:
-        if time.perf_counter() - start > max_time_s:
-            status = "time limit"
-            break
-        iterations += 1
-        Y, qp_status = qp.step(X, E, model.weights(X, E[0]), mu, rows)
-        if Y is None:
-            status = f"step QP failed: {qp_status}"
-            break
-        X_new = np.clip(Y, program.lower, program.upper)
-        E_new = _evaluate(program, X_new)
-        f_new = model.value(X_new, E_new[0])
-        rows_new = qp.collision_rows(X_new)
-        v_new = _linearised_violation(E_new[2], rows_new)
-        if v > 0.0:  # restoring feasibility (an infeasible warm start): any less violation
-            better = v_new < v
-            restoring = min(restoring + 1, RESTORATION_ITERATIONS)
-        else:
-            better = v_new == 0.0 and f_new <= f
-        if better:
-            decrease = f - f_new
-            was_feasible = v == 0.0
-            X, E, f, rows, v = X_new, E_new, f_new, rows_new, v_new
-            accepted += 1
-            mu = max(mu * MU_DOWN, MU_MIN)
-            if was_feasible and decrease <= tol * max(f, 1e-12):
-                status, converged = "converged", True
+    for repair in range(DENSE_REPAIRS + 1):
+        while iterations < limit + restoring:
+            if time.perf_counter() - start > max_time_s:
+                status = "time limit"
                 break
-        else:
-            if v_new > 0.0:  # keep the old rows and add the new contacts, linearised where met
-                known = {row[0] for row in rows}
-                rows = rows + [row for row in rows_new if row[0] not in known]
-            mu *= MU_UP
-            if mu > MU_MAX:
-                status = "stalled (no decrease at any damping)"
+            iterations += 1
+            Y, qp_status = qp.step(X, E, model.weights(X, E[0]), mu, rows)
+            if Y is None:
+                status = f"step QP failed: {qp_status}"
                 break
+            X_new = np.clip(Y, program.lower, program.upper)
+            E_new = evaluate(X_new)
+            rows_new = qp.collision_rows(X_new)
+            v_new = _linearised_violation(E_new[2], rows_new)
+            # the merit is only needed at feasible knots (the exact one costs an alignment)
+            f_new = model.value(X_new, E_new[0]) if v_new == 0.0 else math.inf
+            if v > 0.0:  # restoring feasibility (an infeasible warm start): any less violation
+                better = v_new < v
+                restoring = min(restoring + 1, RESTORATION_ITERATIONS * (repair + 1))
+            else:
+                better = v_new == 0.0 and f_new <= f
+            if better:
+                decrease = f - f_new
+                was_feasible = v == 0.0
+                X, E, f, rows, v = X_new, E_new, f_new, rows_new, v_new
+                accepted += 1
+                mu = max(mu * MU_DOWN, MU_MIN)
+                if was_feasible and decrease <= tol * max(f, 1e-12):
+                    status, converged = "converged", True
+                    break
+            elif v == 0.0 and v_new == 0.0 and model.predicted_decrease(X, E, X_new) <= tol * f:
+                status, converged = "converged", True  # the model sees no more to gain
+                break
+            else:
+                if v_new > 0.0:  # keep the old rows, add the new contacts, linearised where met
+                    known = {row[0] for row in rows}
+                    rows = rows + [row for row in rows_new if row[0] not in known]
+                mu *= MU_UP
+                if mu > MU_MAX:
+                    status = "stalled (no decrease at any damping)"
+                    break
+        if v > 0.0 or repair == DENSE_REPAIRS or not qp.tighten_dense_dips(X):
+            break
+        # a dip between knots: the tightened knots are infeasible, restore and go on
+        limit = iterations - restoring + DENSE_REPAIR_ITERATIONS
+        E = evaluate(X)
+        v = _linearised_violation(E[2], rows)
+        f = model.value(X, E[0]) if v == 0.0 else math.inf
+        converged, status = False, "iteration limit"
     if v > 0.0:
         status += " (infeasible)"
     return RawSolution(X, v == 0.0 and (converged or accepted > 0), status, iterations)
