@@ -187,3 +187,77 @@ def test_active_set_step_equals_drake_osqp_on_the_same_step_qp(left):
     y_osqp = np.asarray(osqp.get_x_val())
     assert objective(Y.ravel()) <= objective(y_osqp) + 1e-6 * abs(objective(y_osqp))
     np.testing.assert_allclose(Y.ravel(), y_osqp, atol=2e-3)
+
+
+@pytest.fixture(scope="module")
+def scenario_reach():
+    """(program, warm-start knots) of the default scenario's goal-directed mirror reach of a
+    left ipsilateral demonstration: a reference with a real (Viterbi) alignment."""
+    from drake_imit.bench import prepare_cases
+    from drake_imit.scenario import load_scenario
+
+    cases = dict((label, case) for case, label in prepare_cases(load_scenario()))
+    case = cases["left-ipsilateral-dots/goal_directed"]
+    candidate = case.candidates[0]
+    program = case.program(candidate, 25)
+    return program, warm_knots(program, baseline_of(case, candidate))
+
+
+def test_exact_objective_is_the_scored_cost_and_its_targets_are_the_aligned_reference(
+    scenario_reach,
+):
+    """The "exact" merit equals eq. 4 as ``solve_program`` scores it (without the
+    constant laterality term) plus the smoothness; its targets are the reference at
+    the model times of the Viterbi alignment of the same knots."""
+    from drake_imit.program import densify, exact_cost, hand_positions
+    from drake_imit.solvers import Objective
+
+    program, warm = scenario_reach
+    X = warm.copy()
+    P = hand_at_knots(program, X)
+    model = Objective(program, "exact")
+    _, _, G, _ = exact_cost(program, X)
+    smooth = program.terms.smooth_weight * np.sum(np.diff(X, axis=0) ** 2)
+    assert model.value(X, P) == pytest.approx(np.dot(program.alpha[:3], G[:3]) + smooth, rel=1e-12)
+    reference, t = program.reference, program.reference.time_s
+    Q = densify(program.knot_times, X, t)
+    H = hand_positions(program.kinematics, program.arm, Q)
+    joint_times, hand_times = reference.align(t, Q, H)
+    W = model.weights(X, P)
+    for k in (3, len(X) // 2, len(X) - 1):
+        expected = reference.reference_at(
+            np.array([[np.interp(program.knot_times[k], t, joint_times[:, i]) for i in range(4)]]),
+            np.array([np.interp(program.knot_times[k], t, hand_times)]),
+        )
+        np.testing.assert_allclose(W.joint_target[k], expected[0][0], atol=1e-12)
+        np.testing.assert_allclose(W.hand_target[k], expected[1][0], atol=1e-12)
+    assert np.max(np.abs(W.hand_target - program.terms.hand_target)) > 1e-3  # it re-aligned
+
+
+def test_exact_objective_beats_the_fixed_time_one_on_the_exact_cost(scenario_reach):
+    """Minimising the aligned cost ends lower on the exact cost (by at least 20 % here)
+    than minimising the fixed-time one from the same start: the fixed-time optimum
+    arrives early and the Viterbi alignment of eq. 1 charges for it."""
+    from drake_imit.program import exact_cost
+    from drake_imit.solvers import gauss_newton
+
+    program, warm = scenario_reach
+    costs = {}
+    for objective in ("fixed_time", "exact"):
+        raw = gauss_newton(program, warm, tolerance=1e-6, max_time_s=10.0, objective=objective)
+        assert raw.success, raw.status
+        costs[objective] = exact_cost(program, raw.knots)[3]
+    assert costs["exact"] < 0.8 * costs["fixed_time"]
+
+
+def test_with_the_baselines_constraints_only_the_program_never_loses_to_it(case):
+    """Like for like (limits, start and velocity only, as the baseline): the solver's own
+    answer (not the never-worse guard's) is at most the baseline's exact J_tot, on every
+    candidate."""
+    for candidate in case.candidates:
+        program = case.program(candidate, KNOTS, with_collision=False, with_table=False)
+        assert program.collision is None and program.table.size == 1
+        baseline = baseline_of(case, candidate)
+        result = solve_program(program, "gauss_newton", warm_knots(program, baseline))
+        assert result.success, result.status
+        assert result.solution_J_tot <= baseline.J_tot + 1e-12

@@ -1,0 +1,67 @@
+"""The bench and compare-solvers reports: their summaries are computed from their rows."""
+
+from __future__ import annotations
+
+import pytest
+
+from drake_imit.bench import RELAXED, bench_summary, compare_summary
+
+
+def _row(solver, knots, seconds, J, success=True, start="warm"):
+    return {
+        "solver": solver,
+        "knots": knots,
+        "start": start,
+        "median_s": seconds,
+        "J_tot": J,
+        "success": success,
+    }
+
+
+def test_bench_summary_compares_the_fastest_successful_drake_solver_with_scipy():
+    rows = [
+        _row("snopt", 50, 0.004, 0.0101, success=False),  # fastest, but failed
+        _row("gauss_newton_surrogate", 50, 0.009, 0.0100),
+        _row("ipopt", 50, 0.5, 0.0102),
+        _row("scipy", 50, 0.012, 0.0099),
+        _row("gauss_newton_surrogate", 50, 0.001, 0.5, start="cold"),  # cold: not compared
+        _row("gauss_newton_surrogate", 100, 0.02, 0.0100),
+        _row("ipopt", 100, 1.0, 0.0100),
+    ]
+    summary = bench_summary({"rows": rows})
+    assert summary["fastest_drake_at_50"] == {"solver": "gauss_newton_surrogate", "median_s": 0.009}
+    assert summary["ratio_to_scipy"] == pytest.approx(0.75)
+    # K = 50: gauss_newton_surrogate, ipopt and scipy succeeded; snopt did not
+    assert summary["agreement"]["50"]["solvers"] == 3
+    assert summary["agreement"]["50"]["spread"] == pytest.approx(0.0003)
+    assert summary["agreement"]["100"]["spread"] == pytest.approx(0.0)
+
+
+def test_compare_summary_counts_own_solutions_and_feasible_baselines():
+    def row(case, solver, own, base, feasible, success=True):
+        return {
+            "case": case,
+            "arm": "left",
+            "solver": solver,
+            "start": "warm",
+            "solution_J_tot": own,
+            "baseline_J_tot": base,
+            "solution_ratio": own / base,
+            "baseline_feasible": feasible,
+            "time_s": 0.01,
+            "success": success,
+        }
+
+    rows = [
+        row("a", "gauss_newton", 0.5, 1.0, False),
+        row("b", "gauss_newton", 2.0, 1.0, True),
+        row("a", "snopt", 0.6, 1.0, False),
+        row("b", "snopt", 9.0, 1.0, True, success=False),
+        row("a", RELAXED, 0.4, 1.0, True),  # the like-for-like run is always feasible
+        row("b", RELAXED, 0.8, 1.0, True),
+    ]
+    text = "\n".join(compare_summary(rows))
+    assert "| gauss_newton | 2/2 | 1.250 | 1/2 |" in text
+    assert "| snopt | 1/2 | 0.600 | 1/1 |" in text
+    assert f"| {RELAXED} | 2/2 | 0.600 | 2/2 |" in text
+    assert "on 1 of 2 candidates" in text
