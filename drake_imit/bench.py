@@ -384,7 +384,8 @@ def compare_solvers_command(scenario_paths: list, out_dir: str | Path) -> int:
         tolerance=settings.tolerance,
         max_time_s=settings.max_time_s,
     )
-    print(f"compared {len(solvers)} solvers on {len(rows) // (2 * len(solvers))} candidates;"
+    candidates = len({(r["case"], r["arm"]) for r in rows})
+    print(f"compared {len(solvers)} solvers on {candidates} candidates;"
           f" wrote {Path(out_dir) / 'compare_solvers.md'}")  # fmt: skip
     return 0
 
