@@ -158,7 +158,7 @@ def goal_costs(
         The moving hand's positions in W (by forward kinematics), metres.
     exact : bool
         Use the reference's Viterbi alignment (the paper's eq. 1); ``False`` compares
-        sample by sample on the fixed time base (the optimiser's view).
+        sample by sample on the fixed time base (the least-squares surrogate's view).
     alignment : (joint_times (T, 4), hand_times (T,)), optional
         ``reference.align(time_s, joint_angles, hand_path)`` when already computed.
 

@@ -5,9 +5,11 @@ at K knots on a uniform time base over ``reference.time_s[0] .. [-1]``. The
 idle arm is held at the rest posture (bounding box lower = upper), so is the
 moving arm's first knot.
 
-Surrogate objective (what every solver minimises), a least-squares stand-in for
-the alpha-weighted eq. 4 goal costs; with ``s_joint`` / ``s_pos`` the spans
-``sigma_max - sigma_min`` of the reference's ramps (the slope of f)::
+Surrogate objective (the program's bound costs: what SNOPT, IPOPT, NLopt and scipy
+minimise; the Gauss-Newton solver minimises the exact cost itself, see
+``solvers``), a least-squares stand-in for the alpha-weighted eq. 4 goal costs;
+with ``s_joint`` / ``s_pos`` the spans ``sigma_max - sigma_min`` of the
+reference's ramps (the slope of f)::
 
     sum_k sum_i (a1 w1_i / N) (q_ki - ref_ki)^2 / s_joint^2 / K        joint term
   + sum_k sum_j (a2 w2_j / P) (p_kj - ref_kj)^2 / s_pos^2 / K          hand path

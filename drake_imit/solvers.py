@@ -774,8 +774,10 @@ def gauss_newton(
     Parameters
     ----------
     objective : str
-        ``"exact"`` (eq. 4 at the knots, reweighted every iteration) or
-        ``"surrogate"`` (the least-squares surrogate); see :class:`Objective`.
+        ``"exact"`` (the scored eq. 4 cost, re-aligned and re-weighted every
+        iteration), ``"fixed_time"`` (eq. 4 on the knots' fixed time base,
+        re-weighted) or ``"surrogate"`` (the least-squares surrogate); see
+        :class:`Objective`.
 
     Returns
     -------
