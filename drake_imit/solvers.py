@@ -23,7 +23,12 @@ Solvers (``scenario.SOLVER_NAMES``):
   the bounds of those knots are raised by the dip and the run goes on
   (``DENSE_REPAIRS`` rounds). A run that stops at its iteration cap
   (``MAX_ITERATIONS_EXACT``) or stalls after kept steps, and is feasible, is a
-  success: fallbacks are for real failures. ``"fixed_time"`` (an
+  success: fallbacks are for real failures. A trial step that ends only a little
+  outside the constraints (the curvature of the table heights and the collision
+  penalty) is first projected back onto the constraints linearised at it (a
+  second-order correction, :meth:`GaussNewtonQP.project`) and then judged;
+  without it a run on a candidate with many active rows crept along them under
+  heavy damping. ``"fixed_time"`` (an
   :class:`Objective`, not a listed solver) is the same on the knots' fixed time
   base. ``"gauss_newton_surrogate"`` is the same SQP on the least-squares
   surrogate (for comparing solvers on one objective); it stops when the
@@ -148,6 +153,10 @@ bounds) within ``TABLE_WINDOW_M``; a small fixed number keeps the QP small."""
 REUSE_LINEARISATION_M = 1e-6
 """A knot whose points moved less than this (m, bound ``reach * |dq|_1``) keeps its
 collision linearisation."""
+
+CORRECTION_VIOLATION = 1.0
+"""A trial step whose linearised violation (``_linearised_violation``: cm below the table,
+or penalty above 1) is at most this is projected back before it is judged."""
 
 COLLISION_MARGIN = 0.01
 """The linearised minimum-distance row aims this far (in penalty units) inside the bound,
@@ -597,7 +606,9 @@ class GaussNewtonQP:
         h = np.concatenate([h0, -lb.ravel(), ub.ravel()])
         return columns, values, h
 
-    def active_set_step(self, H: np.ndarray, b: np.ndarray) -> np.ndarray | None:
+    def active_set_step(
+        self, H: np.ndarray, b: np.ndarray, *, smooth: bool = True
+    ) -> np.ndarray | None:
         """The exact minimiser (K, 4) of the step QP by a primal active-set method on the
         banded normal equations; None when the model is not positive definite or the
         working set does not settle within ``ACTIVE_SET_ITERATIONS`` changes (the Drake
@@ -615,7 +626,7 @@ class GaussNewtonQP:
         """
         K = len(H)
         n = 4 * (K - 1)
-        ws = self.program.terms.smooth_weight
+        ws = self.program.terms.smooth_weight if smooth else 0.0
         y0 = self.program.lower[0]
         Hb = H[1:].copy()
         idx = np.arange(4)
@@ -671,11 +682,13 @@ class GaussNewtonQP:
                 return None
         return None
 
-    def push(self, H: np.ndarray, b: np.ndarray, active: np.ndarray) -> None:
+    def push(
+        self, H: np.ndarray, b: np.ndarray, active: np.ndarray, *, smooth: bool = True
+    ) -> None:
         """Write the step model (H, b) and the active rows into the Drake QP's bindings."""
         K = len(H)
         H8, b8 = self.H8, self.b8
-        H8[1:] = self.smooth
+        H8[1:] = self.smooth if smooth else 0.0
         H8[1:, 4:, 4:] += 2.0 * H[1:]
         b8[1:, 4:] = 2.0 * b[1:]
         costs = self.costs
@@ -703,7 +716,6 @@ class GaussNewtonQP:
         """
         P, J, M, JM = evaluation
         terms = self.program.terms
-        K = len(X)
         wj = np.broadcast_to(W.joint, X.shape)
         wh = np.broadcast_to(W.hand, P.shape)
         joint_target = terms.joint_target if W.joint_target is None else W.joint_target
@@ -719,6 +731,24 @@ class GaussNewtonQP:
             g[-1] += J[-1].T @ np.sum(W.dot * (P[-1] - terms.dot_target), axis=0)
         H[:, idx, idx] += mu * float(np.mean(H[:, idx, idx]))  # damping relative to the model
         b = g - np.einsum("kij,kj->ki", H, X)  # gradient at y = 0 of the model
+        return self._solve(X, H, b, self._linearise(X, M, JM, rows), smooth=True)
+
+    def project(
+        self,
+        X: np.ndarray,
+        evaluation: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
+        rows: list,
+    ) -> tuple[np.ndarray | None, str]:
+        """The knots nearest X (K, 4) that satisfy the constraints linearised at X: the
+        second-order correction of a step that ended a little outside them."""
+        K = len(X)
+        H = np.broadcast_to(np.eye(4), (K, 4, 4)).copy()
+        _, _, M, JM = evaluation
+        return self._solve(X, H, -X, self._linearise(X, M, JM, rows), smooth=False)
+
+    def _linearise(self, X: np.ndarray, M: np.ndarray, JM: np.ndarray, rows: list) -> np.ndarray:
+        """Fill the per-knot rows (A, lb, ub) with the table and collision constraints
+        linearised at X; returns the knots that have an active row."""
         n_table = self.table_rows  # the lowest points: margin(y) ~ M + JM (y - x) >= 0
         lowest = np.argsort(M, axis=1)[:, :n_table]
         near = np.take_along_axis(M, lowest, axis=1) < TABLE_WINDOW_M  # (K, n_table)
@@ -738,16 +768,23 @@ class GaussNewtonQP:
                 active[k] = True
                 A[k, n_table] = gradient
                 ub[k, n_table] = 1.0 - COLLISION_MARGIN - value + gradient @ x_k
-        Y = self.active_set_step(H, b)
+        return active
+
+    def _solve(
+        self, X: np.ndarray, H: np.ndarray, b: np.ndarray, active: np.ndarray, *, smooth: bool
+    ) -> tuple[np.ndarray | None, str]:
+        """Minimise ``sum_k y_k' H_k y_k + 2 b_k' y_k`` (plus the smoothness, if ``smooth``)
+        over the rows set by :meth:`_linearise`: the active-set method, else Drake's OSQP."""
+        Y = self.active_set_step(H, b, smooth=smooth)
         if Y is not None:
             return Y, "active set"
         self.working = []
-        self.push(H, b, active)
+        self.push(H, b, active, smooth=smooth)
         result = self.solver.Solve(self.qp, X.ravel(), self.options)
         status = result.get_solution_result().name
         if not result.is_success():
             return None, status
-        return np.asarray(result.get_x_val()).reshape(K, 4), status
+        return np.asarray(result.get_x_val()).reshape(len(X), 4), status
 
 
 def _linearised_violation(M: np.ndarray, rows: list) -> float:
@@ -759,6 +796,22 @@ def _linearised_violation(M: np.ndarray, rows: list) -> float:
         (value - 1.0 - FEASIBILITY_TOLERANCE["collision"] for _, value, _, _ in rows), default=0.0
     )
     return max(table, collision, 0.0)
+
+
+def _corrected(qp, program, model, evaluate, X, E, rows, fallback):
+    """A trial step (knots X, evaluation E, collision rows) projected back onto the
+    constraints linearised at it (``GaussNewtonQP.project``); the trial itself
+    (``fallback``) when the correction does not end feasible."""
+    Y, _ = qp.project(X, E, rows)
+    if Y is None:
+        return fallback
+    X2 = np.clip(Y, program.lower, program.upper)
+    E2 = evaluate(X2)
+    rows2 = qp.collision_rows(X2)
+    v2 = _linearised_violation(E2[2], rows2)
+    if v2 > 0.0:
+        return fallback
+    return X2, E2, rows2, v2, model.value(X2, E2[0])
 
 
 def gauss_newton(
@@ -824,6 +877,17 @@ def gauss_newton(
             v_new = _linearised_violation(E_new[2], rows_new)
             # the merit is only needed at feasible knots (the exact one costs an alignment)
             f_new = model.value(X_new, E_new[0]) if v_new == 0.0 else math.inf
+            if v == 0.0 < v_new <= CORRECTION_VIOLATION:  # just outside: correct the step
+                X_new, E_new, rows_new, v_new, f_new = _corrected(
+                    qp,
+                    program,
+                    model,
+                    evaluate,
+                    X_new,
+                    E_new,
+                    rows_new,
+                    (X_new, E_new, rows_new, v_new, f_new),
+                )
             if v > 0.0:  # restoring feasibility (an infeasible warm start): any less violation
                 better = v_new < v
                 restoring = min(restoring + 1, RESTORATION_ITERATIONS * (repair + 1))
@@ -838,7 +902,12 @@ def gauss_newton(
                 if was_feasible and decrease <= tol * max(f, 1e-12):
                     status, converged = "converged", True
                     break
-            elif v == 0.0 and v_new == 0.0 and model.predicted_decrease(X, E, X_new) <= tol * f:
+            elif (
+                v == 0.0
+                and v_new == 0.0
+                and mu <= MU_START  # a damped model predicts little whatever is left
+                and model.predicted_decrease(X, E, X_new) <= tol * f
+            ):
                 status, converged = "converged", True  # the model sees no more to gain
                 break
             else:

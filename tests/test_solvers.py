@@ -164,9 +164,9 @@ def test_active_set_step_equals_drake_osqp_on_the_same_step_qp(left):
     captured = {}
     original = qp.active_set_step
 
-    def capture(H, b):
+    def capture(H, b, **options):
         captured["H"], captured["b"] = H.copy(), b.copy()
-        return original(H, b)
+        return original(H, b, **options)
 
     qp.active_set_step = capture
     Y, status = qp.step(X, E, W, 1e-2, rows)
@@ -261,3 +261,29 @@ def test_with_the_baselines_constraints_only_the_program_never_loses_to_it(case)
         result = solve_program(program, "gauss_newton", warm_knots(program, baseline))
         assert result.success, result.status
         assert result.solution_J_tot <= baseline.J_tot + 1e-12
+
+
+def test_the_correction_projects_onto_the_linearised_constraints(left):
+    """``GaussNewtonQP.project``: knots below the table come back onto the constraints
+    linearised at them; knots that already satisfy them stay where they are."""
+    from drake_imit.solvers import GaussNewtonQP, _evaluate
+
+    program, warm, _ = left
+    qp = GaussNewtonQP(program)
+    E = _evaluate(program, warm)
+    assert np.min(E[2][1:]) >= 0.0, "the warm start should clear the table"
+    Y, status = qp.project(warm, E, qp.collision_rows(warm))
+    assert status == "active set"
+    np.testing.assert_allclose(Y, warm, atol=1e-9)
+    low = warm.copy()
+    k = int(np.argmin(E[2][1:, 0])) + 1  # the knot whose fingertip is lowest
+    low[k, 3] -= 0.2  # straighten the elbow there: the hand goes down
+    E_low = _evaluate(program, low)
+    assert np.min(E_low[2][k]) < -1e-3
+    Y, _ = qp.project(low, E_low, qp.collision_rows(low))
+    columns, values, h = qp._step_rows()
+    finite = np.isfinite(h)
+    z = Y[1:].ravel()
+    assert np.max(np.sum(values[finite] * z[columns[finite]], axis=1) - h[finite]) <= 1e-9
+    assert np.max(np.abs(Y - low)) > 1e-4  # it moved
+    np.testing.assert_allclose(np.delete(Y, k, axis=0), np.delete(low, k, axis=0), atol=1e-9)
