@@ -246,6 +246,9 @@ def run_experiment(
         for done in per_candidate:
             timings.stages["baseline"] = timings.stages.get("baseline", 0.0) + done.baseline_s
             timings.stages["program"] = timings.stages.get("program", 0.0) + done.program_s
+            timings.stages["optimisation"] = timings.stages.get("optimisation", 0.0) + sum(
+                program.solve_time_s for _, program in done.results.values()
+            )
         per_preference = {}
         for name, alpha in settings:
             results = tuple(

@@ -228,6 +228,9 @@ class ProgramResult:
         See ``program.constraint_violations`` (of the solver's own solution).
     attempts : tuple of (str, str)
         (solver, status) of every solver tried, in order.
+    solve_time_s : float
+        Wall time in all the solvers tried, seconds (``time_s`` is the last one's);
+        without building the program or scoring the answers.
     """
 
     solver: str
@@ -247,6 +250,7 @@ class ProgramResult:
     violations: dict = field(default_factory=dict)
     attempts: tuple = ()
     warm_start_feasible: bool = True
+    solve_time_s: float = 0.0
 
     def as_dict(self) -> dict:
         """The ``program`` entry of ``results.json`` (DESIGN.md keys first)."""
@@ -255,6 +259,7 @@ class ProgramResult:
             "success": bool(self.success),
             "status": self.status,
             "time_s": float(self.time_s),
+            "solve_time_s": float(self.solve_time_s or self.time_s),
             "iterations": self.iterations,
             "used_warm_start": bool(self.used_warm_start),
             "warm_start_feasible": bool(self.warm_start_feasible),
@@ -1261,6 +1266,7 @@ def reproduce(
         raise SolveError(f"unknown solver {unknown[0]!r}", solver=unknown[0], status="unknown")
     attempts: list[tuple[str, str]] = []
     result = None
+    spent = 0.0
     for name in order:
         result = solve_program(
             program,
@@ -1272,11 +1278,8 @@ def reproduce(
             fallback_goal_costs=warm_start.goal_costs,
         )
         attempts.append((name, result.status))
+        spent += result.time_s
         if result.success:
             break
     assert result is not None  # order is non-empty (SolverSettings is validated)
-    return _with_attempts(result, tuple(attempts))
-
-
-def _with_attempts(result: ProgramResult, attempts: tuple) -> ProgramResult:
-    return replace(result, attempts=attempts)
+    return replace(result, attempts=tuple(attempts), solve_time_s=spent)

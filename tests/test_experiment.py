@@ -198,7 +198,7 @@ def _without_timings(obj):
         return {
             k: _without_timings(v)
             for k, v in obj.items()
-            if k not in ("timings_s", "time_s", "wall_time_s", "scenario_file")
+            if k not in ("timings_s", "time_s", "solve_time_s", "wall_time_s", "scenario_file")
         }
     if isinstance(obj, list):
         return [_without_timings(v) for v in obj]

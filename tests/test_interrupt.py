@@ -25,7 +25,7 @@ from test_fuzz_inputs import toml_text
 from drake_imit.scenario import default_scenario_path
 
 ENTRY = Path(sys.executable).with_name("drake-imit")
-TIMING_KEYS = {"timings_s", "time_s", "wall_time_s"}
+TIMING_KEYS = {"timings_s", "time_s", "solve_time_s", "wall_time_s"}
 
 
 def small_scenario_file(folder: Path) -> Path:
