@@ -396,12 +396,14 @@ class Objective:
             return self._alignment(X)[0] + smooth
         return knot_goal_cost(self.program.ramps, knot_errors(terms, X, P)) + smooth
 
-    def weights(self, X: np.ndarray, P: np.ndarray) -> Weights:
+    def weights(self, X: np.ndarray, P: np.ndarray, *, align: bool = True) -> Weights:
+        """The model at knots X with hand P; ``align=False`` keeps the fixed-time targets
+        (while an infeasible start is restored, only the constraints matter)."""
         if self.kind == "surrogate":
             return self.fixed
         terms = self.program.terms
         joint_target, hand_target = terms.joint_target, terms.hand_target
-        if self.kind == "exact":
+        if self.kind == "exact" and align:
             _, joint_target, hand_target = self._alignment(X)
         errors = KnotErrors(X - joint_target, P - hand_target, P[-1] - terms.dot_target)
         weights = irls_weights(
@@ -653,28 +655,41 @@ class GaussNewtonQP:
         columns, values, h = self._step_rows()
         finite = np.isfinite(h)
         working = [i for i in self.working if finite[i]]
+        # the working set's rows G_W (m, n) and M^-1 G_W' (n, m), kept in step with it
+        cap = ACTIVE_SET_MAX_ROWS
+        Gw, MG, m = np.zeros((cap, n)), np.zeros((n, cap)), 0
+
+        def add(rows: list[int]) -> None:
+            nonlocal m
+            block = np.zeros((len(rows), n))
+            np.add.at(block, (np.arange(len(rows))[:, None], columns[rows]), values[rows])
+            Gw[m : m + len(rows)] = block
+            MG[:, m : m + len(rows)] = scipy.linalg.cho_solve_banded(
+                factor, block.T, check_finite=False
+            )
+            m += len(rows)
+
+        if len(working) > cap:
+            return None
+        if working:
+            add(working)
         z = z_u
-        solved: dict[int, np.ndarray] = {}  # M^-1 g_i of the rows met in this step
         for _ in range(ACTIVE_SET_ITERATIONS):
-            lam = np.zeros(0)
-            if working:
-                w = np.asarray(working)
-                Gw = np.zeros((len(w), n))
-                np.add.at(Gw, (np.arange(len(w))[:, None], columns[w]), values[w])
-                new = [r for r, i in enumerate(working) if i not in solved]
-                if new:
-                    cols = scipy.linalg.cho_solve_banded(factor, Gw[new].T, check_finite=False)
-                    for r, col in zip(new, cols.T, strict=True):
-                        solved[working[r]] = col
-                MinvGt = np.column_stack([solved[i] for i in working])
+            if m:
                 try:
-                    lam = np.linalg.solve(Gw @ MinvGt, Gw @ z_u - h[w])
+                    lam = np.linalg.solve(Gw[:m] @ MG[:, :m], Gw[:m] @ z_u - h[working])
                 except np.linalg.LinAlgError:
                     return None
-                z = z_u - MinvGt @ lam
-            if len(lam) and np.min(lam) < -ACTIVE_SET_TOLERANCE:
-                del working[int(np.argmin(lam))]
-                continue
+                z = z_u - MG[:, :m] @ lam
+                r = int(np.argmin(lam))
+                if lam[r] < -ACTIVE_SET_TOLERANCE:  # drop it: the last row takes its place
+                    m -= 1
+                    working[r] = working[m]
+                    Gw[r], MG[:, r] = Gw[m], MG[:, m]
+                    working.pop()
+                    continue
+            else:
+                z = z_u
             with np.errstate(invalid="ignore"):
                 slack = np.sum(values * z[columns], axis=1) - h
             violated = np.flatnonzero(slack > ACTIVE_SET_TOLERANCE)
@@ -682,9 +697,11 @@ class GaussNewtonQP:
                 self.working = working
                 return np.vstack([y0, z.reshape(K - 1, 4)])
             known = set(working)
-            working += [int(i) for i in violated if int(i) not in known]
-            if len(working) > ACTIVE_SET_MAX_ROWS:
+            new = [int(i) for i in violated if int(i) not in known]
+            if m + len(new) > cap:
                 return None
+            working += new
+            add(new)
         return None
 
     def push(
@@ -872,7 +889,7 @@ def gauss_newton(
                 status = "time limit"
                 break
             iterations += 1
-            Y, qp_status = qp.step(X, E, model.weights(X, E[0]), mu, rows)
+            Y, qp_status = qp.step(X, E, model.weights(X, E[0], align=v == 0.0), mu, rows)
             if Y is None:
                 status = f"step QP failed: {qp_status}"
                 break
