@@ -820,22 +820,6 @@ def _linearised_violation(M: np.ndarray, rows: list) -> float:
     return max(table, collision, 0.0)
 
 
-def _corrected(qp, program, model, evaluate, X, E, rows, fallback):
-    """A trial step (knots X, evaluation E, collision rows) projected back onto the
-    constraints linearised at it (``GaussNewtonQP.project``); the trial itself
-    (``fallback``) when the correction does not end feasible."""
-    Y, _ = qp.project(X, E, rows)
-    if Y is None:
-        return fallback
-    X2 = np.clip(Y, program.lower, program.upper)
-    E2 = evaluate(X2)
-    rows2 = qp.collision_rows(X2)
-    v2 = _linearised_violation(E2[2], rows2)
-    if v2 > 0.0:
-        return fallback
-    return X2, E2, rows2, v2, model.value(X2, E2[0])
-
-
 def gauss_newton(
     program: ReproductionProgram,
     X0: np.ndarray,
@@ -876,6 +860,16 @@ def gauss_newton(
         P, J, M, JM = _evaluate(program, X)
         return P, J, M - qp.extra, JM  # the margins against the (tightened) bounds
 
+    def trial(Y: np.ndarray) -> tuple:
+        """Knots Y clipped to the bounds, with their evaluation, collision rows,
+        linearised violation and merit (only needed, and only computed, when feasible:
+        the exact one costs an alignment)."""
+        X_t = np.clip(Y, program.lower, program.upper)
+        E_t = evaluate(X_t)
+        rows_t = qp.collision_rows(X_t)
+        v_t = _linearised_violation(E_t[2], rows_t)
+        return X_t, E_t, rows_t, v_t, model.value(X_t, E_t[0]) if v_t == 0.0 else math.inf
+
     E = evaluate(X)
     mu = MU_START
     rows = qp.collision_rows(X)
@@ -893,23 +887,12 @@ def gauss_newton(
             if Y is None:
                 status = f"step QP failed: {qp_status}"
                 break
-            X_new = np.clip(Y, program.lower, program.upper)
-            E_new = evaluate(X_new)
-            rows_new = qp.collision_rows(X_new)
-            v_new = _linearised_violation(E_new[2], rows_new)
-            # the merit is only needed at feasible knots (the exact one costs an alignment)
-            f_new = model.value(X_new, E_new[0]) if v_new == 0.0 else math.inf
+            X_new, E_new, rows_new, v_new, f_new = trial(Y)
             if v == 0.0 < v_new <= CORRECTION_VIOLATION:  # just outside: correct the step
-                X_new, E_new, rows_new, v_new, f_new = _corrected(
-                    qp,
-                    program,
-                    model,
-                    evaluate,
-                    X_new,
-                    E_new,
-                    rows_new,
-                    (X_new, E_new, rows_new, v_new, f_new),
-                )
+                Y, _ = qp.project(X_new, E_new, rows_new)
+                corrected = trial(Y) if Y is not None else None
+                if corrected is not None and corrected[3] == 0.0:
+                    X_new, E_new, rows_new, v_new, f_new = corrected
             if v > 0.0:  # restoring feasibility (an infeasible warm start): any less violation
                 better = v_new < v
                 restoring = min(restoring + 1, RESTORATION_ITERATIONS * (repair + 1))
