@@ -154,6 +154,10 @@ REUSE_LINEARISATION_M = 1e-6
 """A knot whose points moved less than this (m, bound ``reach * |dq|_1``) keeps its
 collision linearisation."""
 
+TIME_CAP_SLACK_S = 0.25
+"""A solver that returns this much (s) after its time cap has its overrun noted in its
+status (it is still used: the cap is the solver's own option)."""
+
 CORRECTION_VIOLATION = 1.0
 """A trial step whose linearised violation (``_linearised_violation``: cm below the table,
 or penalty above 1) is at most this is projected back before it is judged."""
@@ -1168,6 +1172,8 @@ def solve_program(
     violations = constraint_violations(program, X)
     success = raw.success and finite and _feasible(violations)
     status = raw.status if finite else f"{raw.status} (NaN in solution)"
+    if elapsed > max_time_s + TIME_CAP_SLACK_S:  # SNOPT (Drake 1.51) ignores "Time limit"
+        status += f" (took {elapsed:.1f} s against a {max_time_s:g} s cap)"
     if raw.success and finite and not success:
         bad = [k for k in violations if violations[k] > FEASIBILITY_TOLERANCE[k]]
         status += f" (violates {', '.join(bad)})"

@@ -287,3 +287,19 @@ def test_the_correction_projects_onto_the_linearised_constraints(left):
     assert np.max(np.sum(values[finite] * z[columns[finite]], axis=1) - h[finite]) <= 1e-9
     assert np.max(np.abs(Y - low)) > 1e-4  # it moved
     np.testing.assert_allclose(np.delete(Y, k, axis=0), np.delete(low, k, axis=0), atol=1e-9)
+
+
+def test_a_solver_that_overruns_its_time_cap_says_so(left, monkeypatch):
+    """SNOPT as bundled ignores its "Time limit"; any overrun is named in the status."""
+    import time
+
+    def slow(program, X0, *, tolerance, max_time_s):
+        time.sleep(max_time_s + 0.4)
+        return RawSolution(X0, True, "done", 1)
+
+    monkeypatch.setitem(SOLVER_FUNCTIONS, "snopt", slow)
+    program, warm, _ = left
+    result = solve_program(program, "snopt", warm, max_time_s=0.05)
+    assert "against a 0.05 s cap" in result.status
+    quick = solve_program(program, "scipy", warm, max_time_s=5.0)
+    assert "cap" not in quick.status
