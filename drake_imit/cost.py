@@ -117,6 +117,15 @@ class ConditionReference:
     position_ramp: RampLimits
     align: Alignment | None = None
 
+    def model_times(
+        self, time_s: np.ndarray, joint_angles: np.ndarray, hand_path: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Model times of a reproduction's samples: joints (T, 4) and hand (T,), by the
+        exact (Viterbi) alignment, or the reproduction's own times without one."""
+        if self.align is not None:
+            return self.align(time_s, joint_angles, hand_path)
+        return np.repeat(np.asarray(time_s)[:, None], N_JOINTS, axis=1), np.asarray(time_s)
+
     def reference_at(
         self, joint_times: np.ndarray, hand_times: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -160,7 +169,7 @@ def goal_costs(
         Use the reference's Viterbi alignment (the paper's eq. 1); ``False`` compares
         sample by sample on the fixed time base (the least-squares surrogate's view).
     alignment : (joint_times (T, 4), hand_times (T,)), optional
-        ``reference.align(time_s, joint_angles, hand_path)`` when already computed.
+        ``reference.model_times(time_s, joint_angles, hand_path)`` when already computed.
 
     Returns
     -------
@@ -172,8 +181,8 @@ def goal_costs(
     hand_path = np.asarray(hand_path, dtype=float)
     if exact and alignment is not None:
         joint_times, hand_times = alignment
-    elif exact and reference.align is not None:
-        joint_times, hand_times = reference.align(time_s, joint_angles, hand_path)
+    elif exact:
+        joint_times, hand_times = reference.model_times(time_s, joint_angles, hand_path)
     else:
         joint_times, hand_times = np.repeat(time_s[:, None], N_JOINTS, axis=1), time_s
     joint_ref, hand_ref = reference.reference_at(joint_times, hand_times)

@@ -345,6 +345,15 @@ class LeftRightHMM:
         r = (s[:, None, :] - self.means_[None]) / self.stds_[None]
         return np.sum(-0.5 * r**2 - np.log(self.stds_ * np.sqrt(2.0 * np.pi))[None], axis=2)
 
+    def _log_parameters(self, use_end: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """log start (n,), log transitions (n, n) and log end (n,; zeros without
+        ``use_end``) probabilities, -inf where a probability is 0."""
+        with np.errstate(divide="ignore"):
+            log_start = np.log(self.model_.startprob_)
+            log_a = np.log(self.model_.transmat_)
+            log_end = np.log(self.end_prob_) if use_end else np.zeros(self.n_states_)
+        return log_start, log_a, log_end
+
     def score(self, seq: np.ndarray, *, use_end: bool = True) -> float:
         """Forward-algorithm log-likelihood of one sequence (k, 1 + d), in nats.
 
@@ -353,10 +362,7 @@ class LeftRightHMM:
         without it this equals hmmlearn's ``score`` in the original units.
         """
         log_b = self.log_emission(seq)
-        with np.errstate(divide="ignore"):
-            log_a = np.log(self.model_.transmat_)
-            log_start = np.log(self.model_.startprob_)
-            log_end = np.log(self.end_prob_) if use_end else np.zeros(self.n_states_)
+        log_start, log_a, log_end = self._log_parameters(use_end)
         alpha = log_start + log_b[0]
         for row in log_b[1:]:
             alpha = logsumexp(alpha[:, None] + log_a, axis=0) + row
@@ -382,10 +388,7 @@ class LeftRightHMM:
     def _decode_with_end(self, seq: np.ndarray) -> tuple[float, np.ndarray]:
         """Max-product Viterbi with the end-state term (see :meth:`decode`)."""
         log_b = self.log_emission(seq)
-        with np.errstate(divide="ignore"):
-            log_a = np.log(self.model_.transmat_)
-            log_start = np.log(self.model_.startprob_)
-            log_end = np.log(self.end_prob_)
+        log_start, log_a, log_end = self._log_parameters(use_end=True)
         delta = log_start + log_b[0]
         back = np.empty((len(log_b), self.n_states_), dtype=int)
         for t, row in enumerate(log_b[1:], start=1):

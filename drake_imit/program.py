@@ -1009,11 +1009,13 @@ def hand_positions(kinematics: ArmKinematics, arm: str, Q: np.ndarray) -> np.nda
     """Fingertip positions (T, 3) m at anatomical angles Q (T, 4) rad, all at once
     (the batched chain of the table-clearance points; equal to
     ``ArmKinematics.hand_positions``)."""
-    key = (id(kinematics), arm, "hand")
-    if key not in _POINT_KINEMATICS:
-        points = ((f"{arm}_hand", np.zeros((1, 3))),)
-        _POINT_KINEMATICS[key] = _PointKinematics(kinematics, arm, points)
-    return _POINT_KINEMATICS[key].evaluate(np.asarray(Q, float), jacobian=False)[0][:, 0]
+    points = _point_kinematics(kinematics, arm, _HAND_POINT[arm])
+    return points.evaluate(np.asarray(Q, float), jacobian=False)[0][:, 0]
+
+
+_HAND_POINT = {arm: ((f"{arm}_hand", np.zeros((1, 3))),) for arm in ARMS}
+"""The fingertip as the frame points of :func:`hand_positions` (one object per arm: the
+point-kinematics cache is keyed by it)."""
 
 
 def hand_at_knots(program: ReproductionProgram, X: np.ndarray) -> np.ndarray:

@@ -151,8 +151,8 @@ TABLE_ROWS = 6
 bounds) within ``TABLE_WINDOW_M``; a small fixed number keeps the QP small."""
 
 REUSE_LINEARISATION_M = 1e-6
-"""A knot whose points moved less than this (m, bound ``reach * |dq|_1``) keeps its
-collision linearisation."""
+"""A knot whose arm moved less than this (m: the farthest box corner, or the bound
+``reach * |dq|_1``) keeps its collision linearisation, i.e. only an unmoved knot does."""
 
 TIME_CAP_SLACK_S = 0.25
 """A solver that returns this much (s) after its time cap has its overrun noted in its
@@ -233,8 +233,8 @@ class ProgramResult:
     attempts : tuple of (str, str)
         (solver, status) of every solver tried, in order.
     solve_time_s : float
-        Wall time in all the solvers tried, seconds (``time_s`` is the last one's);
-        without building the program or scoring the answers.
+        Wall time in all the solvers tried, seconds (``time_s`` is the last one's;
+        equal for a single solve), without building the program or scoring the answers.
     """
 
     solver: str
@@ -263,7 +263,7 @@ class ProgramResult:
             "success": bool(self.success),
             "status": self.status,
             "time_s": float(self.time_s),
-            "solve_time_s": float(self.solve_time_s or self.time_s),
+            "solve_time_s": float(self.solve_time_s),
             "iterations": self.iterations,
             "used_warm_start": bool(self.used_warm_start),
             "warm_start_feasible": bool(self.warm_start_feasible),
@@ -361,10 +361,7 @@ class Objective:
             reference, time_s = program.reference, program.reference.time_s
             Q = densify(program.knot_times, X, time_s)
             H = hand_positions(program.kinematics, program.arm, Q)
-            if reference.align is not None:
-                joint_times, hand_times = reference.align(time_s, Q, H)
-            else:
-                joint_times, hand_times = np.repeat(time_s[:, None], 4, axis=1), time_s
+            joint_times, hand_times = reference.model_times(time_s, Q, H)
             G = goal_costs(
                 reference, program.arm, time_s, Q, H, alignment=(joint_times, hand_times)
             )
@@ -1201,6 +1198,7 @@ def solve_program(
         status=status,
         iterations=raw.iterations,
         time_s=elapsed,
+        solve_time_s=elapsed,
         joint_angles=Qr,
         hand_path=Hr,
         goal_costs=Gr,
