@@ -65,7 +65,6 @@ from pydrake.multibody.inverse_kinematics import (
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.solvers import MathematicalProgram
 from pydrake.systems.framework import DiagramBuilder
-from scipy.interpolate import PchipInterpolator
 
 from drake_imit.baseline import ArmLimits
 from drake_imit.candidates import Candidate
@@ -78,6 +77,7 @@ from drake_imit.cost import (
     total_cost,
 )
 from drake_imit.errors import InputError
+from drake_imit.pchip import densify
 from drake_imit.robot_model import (
     ARMS,
     ArmKinematics,
@@ -1021,11 +1021,6 @@ point-kinematics cache is keyed by it)."""
 def hand_at_knots(program: ReproductionProgram, X: np.ndarray) -> np.ndarray:
     """Hand positions (K, 3) m at the moving arm's anatomical knots X (K, 4) rad."""
     return hand_positions(program.kinematics, program.arm, X)
-
-
-def densify(knot_times: np.ndarray, X: np.ndarray, time_s: np.ndarray) -> np.ndarray:
-    """Knots X (K, 4) rad at ``knot_times`` (K,) -> joint angles (T, 4) at ``time_s`` (PCHIP)."""
-    return PchipInterpolator(knot_times, X, axis=0)(np.clip(time_s, knot_times[0], knot_times[-1]))
 
 
 def knots_from_dense(time_s: np.ndarray, Q: np.ndarray, knot_times: np.ndarray) -> np.ndarray:
