@@ -36,7 +36,7 @@ from drake_imit.weights import (
     end_point_weight,
     laterality_weight,
     sigma_max_from_random_motion,
-    viterbi_time_warp,
+    viterbi_time_warps,
     weight_from_spread,
 )
 
@@ -273,14 +273,13 @@ def robot_reference(
     def align(
         time_s: np.ndarray, joint_angles: np.ndarray, hand_path: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
-        joint_times = np.column_stack(
-            [
-                viterbi_time_warp(variable, time_s, joint_angles[:, i : i + 1] - offset[i])
-                for i, variable in enumerate(encoded.joints)
-            ]
-        )
         demo_space = mirror(path_map.invert(hand_path))
-        return joint_times, viterbi_time_warp(encoded.hand, time_s, demo_space)
+        *joint_times, hand_times = viterbi_time_warps(
+            (*encoded.joints, encoded.hand),
+            time_s,
+            (*(joint_angles - offset).T, demo_space),
+        )
+        return np.column_stack(joint_times), hand_times
 
     reference = ConditionReference(
         condition_id=encoded.condition.id,

@@ -34,7 +34,7 @@ from scipy.signal import find_peaks, savgol_filter
 
 from drake_imit.errors import InputError
 
-__all__ = ["Keypoints", "as_variable", "find_keypoints", "smooth"]
+__all__ = ["Keypoints", "as_variable", "find_keypoints", "keypoints_of_smoothed", "smooth"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,6 +151,9 @@ def _savgol_operator(n: int, window: int) -> np.ndarray:
 
 def _component_extrema(x: np.ndarray, prominence: float) -> tuple[np.ndarray, np.ndarray]:
     """Indices and prominences of the maxima and minima of a 1-D signal."""
+    trend = np.diff(np.sign(np.diff(x)))
+    if not np.any(trend):  # monotone (or constant): no extremum, skip the peak search
+        return np.zeros(0, dtype=int), np.zeros(0)
     idx_max, p_max = find_peaks(x, prominence=prominence)
     idx_min, p_min = find_peaks(-x, prominence=prominence)
     idx = np.concatenate([idx_max, idx_min])
@@ -201,8 +204,28 @@ def find_keypoints(
         raise InputError.at(None, "noise_std", noise_std, "a positive standard deviation")
     if min_separation_s is None:
         min_separation_s = smoothing_s
-    xs = smooth(t, x, smoothing_s=smoothing_s)
+    return keypoints_of_smoothed(
+        t,
+        smooth(t, x, smoothing_s=smoothing_s),
+        noise_std=noise_std,
+        prominence_factor=prominence_factor,
+        min_separation_s=min_separation_s,
+    )
 
+
+def keypoints_of_smoothed(
+    t: np.ndarray,
+    xs: np.ndarray,
+    *,
+    noise_std: float,
+    prominence_factor: float = 3.0,
+    min_separation_s: float = 0.2,
+) -> Keypoints:
+    """:func:`find_keypoints` of samples already validated and smoothed.
+
+    Several variables sampled at the same times can share one :func:`smooth` (it
+    is linear); ``t`` (n,) s and ``xs`` (n, d) are taken as they are.
+    """
     idx_all: list[np.ndarray] = []
     prom_all: list[np.ndarray] = []
     for j in range(xs.shape[1]):

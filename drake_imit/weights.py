@@ -35,7 +35,7 @@ import numpy as np
 
 from drake_imit.encoding import EncodedVariable
 from drake_imit.errors import InputError
-from drake_imit.keypoints import as_variable, find_keypoints
+from drake_imit.keypoints import Keypoints, as_variable, keypoints_of_smoothed, smooth
 
 __all__ = [
     "arm_probability",
@@ -51,6 +51,7 @@ __all__ = [
     "ramp",
     "sigma_max_from_random_motion",
     "viterbi_time_warp",
+    "viterbi_time_warps",
     "weight_from_spread",
 ]
 
@@ -261,9 +262,31 @@ def viterbi_time_warp(
     array, shape (n,)
         Model time (s from the model's start) of each reproduction sample.
     """
-    t, x = as_variable(time_s, values_model)
+    return viterbi_time_warps((encoded,), time_s, (values_model,))[0]
+
+
+def viterbi_time_warps(
+    variables: Sequence[EncodedVariable], time_s: np.ndarray, values_model: Sequence[np.ndarray]
+) -> list[np.ndarray]:
+    """:func:`viterbi_time_warp` of several variables sampled at the same times.
+
+    Their samples are validated and smoothed together (one product with the
+    smoothing operator: eq. 1's alignment of a reproduction warps five variables).
+    """
+    values = [np.asarray(v, dtype=float) for v in values_model]
+    values = [v[:, None] if v.ndim == 1 else v for v in values]
+    t, x = as_variable(time_s, np.hstack(values))
     t = t - t[0]
-    kp = find_keypoints(t, x, noise_std=encoded.noise_std)
+    xs = smooth(t, x)
+    ends = np.cumsum([v.shape[1] for v in values])
+    return [
+        _warp(encoded, t, keypoints_of_smoothed(t, part, noise_std=encoded.noise_std))
+        for encoded, part in zip(variables, np.split(xs, ends[:-1], axis=1), strict=True)
+    ]
+
+
+def _warp(encoded: EncodedVariable, t: np.ndarray, kp: Keypoints) -> np.ndarray:
+    """The warp of samples at times t (n,) s whose keypoints are kp (Viterbi-decoded)."""
     _, states = encoded.model.decode(kp.as_sequence(), use_end=True)
     model_t = encoded.generalised.state_time_s[states]
     anchors_rep, anchors_model = [kp.time_s[0]], [model_t[0]]
