@@ -889,7 +889,7 @@ def gauss_newton(
                 status = f"step QP failed: {qp_status}"
                 break
             X_new, E_new, rows_new, v_new, f_new = trial(Y)
-            if v == 0.0 < v_new <= CORRECTION_VIOLATION:  # just outside: correct the step
+            if 0.0 < v_new <= CORRECTION_VIOLATION:  # just outside: correct the step
                 Y, _ = qp.project(X_new, E_new, rows_new)
                 corrected = trial(Y) if Y is not None else None
                 if corrected is not None and corrected[3] == 0.0:
