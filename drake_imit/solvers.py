@@ -166,8 +166,9 @@ COLLISION_MARGIN = 0.01
 """The linearised minimum-distance row aims this far (in penalty units) inside the bound,
 so that the curvature of the penalty does not leave accepted steps just outside it."""
 
-ACTIVE_SET_ITERATIONS = 60
-"""Working-set changes allowed in one step QP before Drake's OSQP solves it instead."""
+ACTIVE_SET_ITERATIONS = 150
+"""Working-set changes allowed in one step QP before Drake's OSQP solves it instead (on the
+default scenario some steps need 60-70; only linearly dependent rows then reach OSQP)."""
 
 ACTIVE_SET_MAX_ROWS = 120
 """Largest working set of the active-set step; past it (a cold start far from the
