@@ -438,7 +438,9 @@ class TableClearance:
 
     def margins(self, kinematics: ArmKinematics, arm: str, X: np.ndarray) -> np.ndarray:
         """Heights (K, N) m of the points above their bounds at knots X (K, 4) rad."""
-        return self.evaluate(kinematics, arm, X)[2]
+        X = np.asarray(X, dtype=float).reshape(-1, 4)
+        p, _ = _point_kinematics(kinematics, arm, self.frame_points).evaluate(X, jacobian=False)
+        return p[:, :, 2] - self.lower
 
 
 class _PointKinematics:
@@ -467,11 +469,15 @@ class _PointKinematics:
                 raise InputError.at(
                     kinematics.model_file, "joints", joint.name(), "a serial revolute arm"
                 )
-        self.X_WC = joints[0].parent_body().body_frame().CalcPoseInWorld(context).GetAsMatrix4()
-        self.X_PF = np.array([j.frame_on_parent().GetFixedPoseInBodyFrame().GetAsMatrix4()
-                              for j in joints])  # fmt: skip
-        self.X_MB = np.array([j.frame_on_child().GetFixedPoseInBodyFrame().inverse().GetAsMatrix4()
-                              for j in joints])  # fmt: skip
+        X_WC = joints[0].parent_body().body_frame().CalcPoseInWorld(context).GetAsMatrix4()
+        X_PF = np.array([j.frame_on_parent().GetFixedPoseInBodyFrame().GetAsMatrix4()
+                         for j in joints])  # fmt: skip
+        X_MB = np.array([j.frame_on_child().GetFixedPoseInBodyFrame().inverse().GetAsMatrix4()
+                         for j in joints])  # fmt: skip
+        self.R_WC, self.p_WC = X_WC[:3, :3], X_WC[:3, 3]
+        self.R_PF, self.p_PF = X_PF[:, :3, :3], X_PF[:, :3, 3]
+        self.R_MB, self.p_MB = X_MB[:, :3, :3], X_MB[:, :3, 3]
+        self.child_at_joint = [np.allclose(X, np.eye(4), rtol=0, atol=0) for X in X_MB]
         self.axes = np.array([j.revolute_axis() for j in joints])  # in F_j (= in M_j)
         self.cross = np.array([[[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]]
                                for a in self.axes])  # fmt: skip
@@ -505,29 +511,32 @@ class _PointKinematics:
         ``jacobian``) at knots X (K, 4) rad."""
         q = self.sign * np.asarray(X, dtype=float).reshape(-1, 4) + self.zero  # URDF angles
         K = len(q)
-        T = np.broadcast_to(self.X_WC, (K, 4, 4))
         c, s = np.cos(q), np.sin(q)
         # Rodrigues, all joints at once: Rot = I + sin [a]x + (1 - cos) [a]x^2
-        rot = np.zeros((K, 4, 4, 4))
-        rot[:, :, :3, :3] = (
+        rot = (
             np.eye(3)
             + s[:, :, None, None] * self.cross[None]
             + (1.0 - c)[:, :, None, None] * self.cross2[None]
-        )
-        rot[:, :, 3, 3] = 1.0
+        )  # (K, 4, 3, 3)
+        R, o = self.R_WC, self.p_WC  # the pose of the current link in W
         link_poses, origins, axes = [], [], []
         for j in range(4):
-            X_WF = T @ self.X_PF[j]
-            T = X_WF @ rot[:, j] @ self.X_MB[j]
-            link_poses.append(T)
-            origins.append(X_WF[:, :3, 3])
-            axes.append(X_WF[:, :3, :3] @ self.axes[j])
+            o_F = o + R @ self.p_PF[j]  # the joint's frame F_j on its parent, in W
+            R_F = R @ self.R_PF[j]
+            R = R_F @ rot[:, j]
+            o = o_F
+            if not self.child_at_joint[j]:
+                o = o_F + R @ self.p_MB[j]
+                R = R @ self.R_MB[j]
+            link_poses.append((R, o))
+            origins.append(np.broadcast_to(o_F, (K, 3)))
+            axes.append(np.broadcast_to(R_F @ self.axes[j], (K, 3)))
         p = np.empty((K, len(self.links), 3))
         for j in range(4):  # the points on each link, one matrix product per link
             on = self.links == j
             if on.any():
-                T = link_poses[j]
-                p[:, on] = np.swapaxes(T[:, :3, :3] @ self.points[on].T, 1, 2) + T[:, None, :3, 3]
+                R, o = link_poses[j]
+                p[:, on] = np.swapaxes(R @ self.points[on].T, -1, -2) + o[..., None, :]
         if not jacobian:
             return p, None
         o, a = np.stack(origins, axis=1), np.stack(axes, axis=1)  # (K, 4, 3)
