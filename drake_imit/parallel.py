@@ -6,7 +6,9 @@ on up to two forked worker processes: the workers inherit the jobs (and the
 experiment they close over) in memory, so only job indices and the jobs'
 plain results (paths, frozen dataclasses of numbers) cross the process
 boundary; no Drake object is pickled. Where fork is unavailable, or there is a
-single core or job, the jobs run in this process.
+single core or job, the jobs run in this process. Each worker keeps BLAS to one
+thread: the workers already fill the cores, and OpenBLAS threads of their own
+made the reproduction stage about 10 % slower on the 2-core machine.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ import os
 import signal
 from collections.abc import Callable, Sequence
 from typing import Any
+
+from threadpoolctl import threadpool_limits
 
 MAX_WORKERS = 2
 
@@ -27,10 +31,12 @@ def _run(index: int) -> Any:
     return _JOBS[index]()
 
 
-def _worker_signals() -> None:
-    """Workers leave interrupts to the parent: it stops them (SIGTERM, default action)."""
+def _worker_init() -> None:
+    """Workers leave interrupts to the parent (it stops them: SIGTERM, default action) and
+    run BLAS on one thread."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    threadpool_limits(limits=1)
 
 
 def fork_map(jobs: Sequence[Callable[[], Any]]) -> list[Any]:
@@ -45,7 +51,7 @@ def fork_map(jobs: Sequence[Callable[[], Any]]) -> list[Any]:
         return [job() for job in jobs]
     _JOBS[:] = jobs
     try:
-        with multiprocessing.get_context("fork").Pool(workers, _worker_signals) as pool:
+        with multiprocessing.get_context("fork").Pool(workers, _worker_init) as pool:
             return pool.map(_run, range(len(jobs)), 1)
     finally:
         _JOBS.clear()
