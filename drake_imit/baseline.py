@@ -295,3 +295,11 @@ def reproduce_baseline(rollouts: Rollouts, alpha: np.ndarray) -> BaselineResult:
         evaluations=evaluations,
         time_s=time.perf_counter() - start,
     )
+
+
+def other_starts(rollouts: Rollouts, result: BaselineResult) -> tuple[np.ndarray, ...]:
+    """Further starts for a program warm-started from ``result``: the joint angles (T, 4)
+    of the gamma descent's own start, gamma = 0 (the demonstrated joint motion), unless
+    the result is that roll-out. The IK's roll-outs (gamma > 0) carry its postures into
+    the table, and restoring them can end in a worse basin of the saturating ramps."""
+    return () if result.gamma == 0.0 else (rollouts.motion(0.0)[0],)

@@ -25,10 +25,16 @@ from pathlib import Path
 import numpy as np
 
 from drake_imit.atomic_io import ensure_writable_dir, write_json, write_text
-from drake_imit.baseline import ArmLimits, BaselineResult, Rollouts, reproduce_baseline
+from drake_imit.baseline import (
+    ArmLimits,
+    BaselineResult,
+    Rollouts,
+    other_starts,
+    reproduce_baseline,
+)
 from drake_imit.candidates import Candidate, make_candidates, mirror
 from drake_imit.cost import ConditionReference, GoalWeights, RampLimits
-from drake_imit.program import ReproductionProgram, build_program, knots_from_dense
+from drake_imit.program import ReproductionProgram, build_program, start_knots
 from drake_imit.robot_model import ARMS, ArmKinematics
 from drake_imit.scenario import Scenario
 from drake_imit.solvers import SOLVER_FUNCTIONS, solve_program
@@ -63,11 +69,7 @@ class Case:
 
 def warm_knots(program: ReproductionProgram, baseline: BaselineResult) -> np.ndarray:
     """The baseline's joint angles at the program's knots (K, 4), inside the bounds."""
-    return np.clip(
-        knots_from_dense(program.reference.time_s, baseline.joint_angles, program.knot_times),
-        program.lower,
-        program.upper,
-    )
+    return start_knots(program, baseline.joint_angles)
 
 
 def synthetic_case(
@@ -121,16 +123,15 @@ def _limits(kinematics: ArmKinematics, arm: str) -> ArmLimits:
     return ArmLimits(*kinematics.joint_limits(arm))
 
 
+def rollouts_of(case: Case, candidate: Candidate) -> Rollouts:
+    """Fresh baseline roll-outs of ``candidate`` (nothing memoised yet, so they can be timed)."""
+    limits = _limits(case.kinematics, candidate.arm)
+    return Rollouts(case.kinematics, candidate, case.reference, case.rest_posture, limits)
+
+
 def baseline_of(case: Case, candidate: Candidate) -> BaselineResult:
     """The baseline reproduction of ``candidate`` (fresh roll-outs, so it can be timed)."""
-    rollouts = Rollouts(
-        case.kinematics,
-        candidate,
-        case.reference,
-        case.rest_posture,
-        _limits(case.kinematics, candidate.arm),
-    )
-    return reproduce_baseline(rollouts, case.alpha)
+    return reproduce_baseline(rollouts_of(case, candidate), case.alpha)
 
 
 def _slope(knots: list[int], times: list[float]) -> float:
@@ -390,9 +391,13 @@ def compare_solvers_command(scenario_paths: list, out_dir: str | Path) -> int:
     return 0
 
 
-RELAXED = "gauss_newton (baseline's constraints)"
-"""The ``compare-solvers`` row of the like-for-like run: the program without the table
-and collision constraints, i.e. with the constraints the baseline also meets."""
+TWO_STARTS = "gauss_newton, two starts"
+"""The ``compare-solvers`` row of the experiment's program: Gauss-Newton from the baseline
+and from its gamma = 0 roll-out (``baseline.other_starts``)."""
+
+RELAXED = "gauss_newton, two starts, baseline's constraints"
+"""The ``compare-solvers`` row of the like-for-like run: the experiment's program without
+the table and collision constraints, i.e. with the constraints the baseline also meets."""
 
 
 def _row(label: str, candidate, solver: str, start: str, r, baseline: BaselineResult) -> dict:
@@ -490,7 +495,9 @@ def compare_solvers(
     rows = []
     for case, label in prepared_conditions:
         for candidate in case.candidates:
-            baseline = baseline_of(case, candidate)
+            rollouts = rollouts_of(case, candidate)
+            baseline = reproduce_baseline(rollouts, case.alpha)
+            others = other_starts(rollouts, baseline)
             program = case.program(candidate, knots)
             warm = warm_knots(program, baseline)
             cold = np.tile(case.rest_posture, (knots, 1))
@@ -505,17 +512,20 @@ def compare_solvers(
                         fallback=(baseline.joint_angles, baseline.hand_path),
                     )
                     rows.append(_row(label, candidate, solver, start_label, r, baseline))
-            # like for like: the baseline's constraints only (limits, start, velocity)
+            # the experiment's program, and the same with the baseline's constraints only
+            # (limits, start, velocity): like for like
             relaxed = case.program(candidate, knots, with_collision=False, with_table=False)
-            r = solve_program(
-                relaxed,
-                "gauss_newton",
-                warm_knots(relaxed, baseline),
-                tolerance=tolerance,
-                max_time_s=max_time_s,
-                fallback=(baseline.joint_angles, baseline.hand_path),
-            )
-            rows.append(_row(label, candidate, RELAXED, "warm", r, baseline))
+            for name, built in ((TWO_STARTS, program), (RELAXED, relaxed)):
+                r = solve_program(
+                    built,
+                    "gauss_newton",
+                    warm_knots(built, baseline),
+                    tolerance=tolerance,
+                    max_time_s=max_time_s,
+                    fallback=(baseline.joint_angles, baseline.hand_path),
+                    starts=[start_knots(built, Q) for Q in others],
+                )
+                rows.append(_row(label, candidate, name, "warm", r, baseline))
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else ["case"])
     writer.writeheader()

@@ -30,7 +30,13 @@ from typing import Any
 
 import numpy as np
 
-from drake_imit.baseline import ArmLimits, BaselineResult, Rollouts, reproduce_baseline
+from drake_imit.baseline import (
+    ArmLimits,
+    BaselineResult,
+    Rollouts,
+    other_starts,
+    reproduce_baseline,
+)
 from drake_imit.candidates import Candidate
 from drake_imit.condition_model import (
     EncodedCondition,
@@ -313,7 +319,7 @@ def _reproduce_candidate(
         middle = time.perf_counter()
         program = reproduce(
             setup.kinematics, candidate, reference, alpha, setup.rest_posture, limits, base,
-            solver_settings, solver=solver,
+            solver_settings, solver=solver, other_starts=other_starts(rollouts, base),
         )  # fmt: skip
         baseline_s += middle - begin
         program_s += time.perf_counter() - middle

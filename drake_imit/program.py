@@ -1037,6 +1037,16 @@ def knots_from_dense(time_s: np.ndarray, Q: np.ndarray, knot_times: np.ndarray) 
     return np.column_stack([np.interp(knot_times, time_s, Q[:, i]) for i in range(Q.shape[1])])
 
 
+def start_knots(program: ReproductionProgram, joint_angles: np.ndarray) -> np.ndarray:
+    """A dense joint trajectory (T, 4) rad on ``reference.time_s`` at the program's knots
+    (K, 4), inside the bounds: an initial guess."""
+    return np.clip(
+        knots_from_dense(program.reference.time_s, joint_angles, program.knot_times),
+        program.lower,
+        program.upper,
+    )
+
+
 def exact_cost(
     program: ReproductionProgram, X: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:

@@ -28,7 +28,13 @@ Solvers (``scenario.SOLVER_NAMES``):
   penalty) is first projected back onto the constraints linearised at it (a
   second-order correction, :meth:`GaussNewtonQP.project`) and then judged;
   without it a run on a candidate with many active rows crept along them under
-  heavy damping. ``"fixed_time"`` (an
+  heavy damping. Given further starts (``reproduce``'s ``other_starts``: the
+  experiment passes the baseline's gamma = 0 roll-out, ``baseline.other_starts``),
+  each start is first restored to feasibility alone and the run goes on from the
+  one with the lowest merit there, with that restoration's damping: the ramps of
+  eq. 4 saturate, so a start whose posture the IK carried into the table can end
+  in a worse basin (on the default scenario one candidate ended at 0.22 from the
+  baseline and 0.08 from gamma = 0). ``"fixed_time"`` (an
   :class:`Objective`, not a listed solver) is the same on the knots' fixed time
   base. ``"gauss_newton_surrogate"`` is the same SQP on the least-squares
   surrogate (for comparing solvers on one objective); it stops when the
@@ -63,7 +69,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -100,6 +106,7 @@ from drake_imit.program import (
     knot_errors,
     knot_goal_cost,
     knots_from_dense,
+    start_knots,
     surrogate_value,
 )
 from drake_imit.robot_model import anatomical_to_urdf
@@ -122,8 +129,10 @@ height (m) of its bound."""
 MAX_ITERATIONS = 100
 """Cap on Gauss-Newton iterations on the surrogate."""
 
-MAX_ITERATIONS_EXACT = 8
-"""Cap on Gauss-Newton iterations on the exact cost (a run that reaches it is usable)."""
+MAX_ITERATIONS_EXACT = 6
+"""Cap on Gauss-Newton iterations on the exact cost (a run that reaches it is usable); with
+two starts, 6 costs what 8 cost from one start, and ends lower (default scenario: mean
+J/baseline 0.845 against 0.898)."""
 
 EXACT_TOLERANCE = 1e-4
 """Smallest relative decrease of the exact-cost merit that continues a run."""
@@ -829,6 +838,8 @@ def gauss_newton(
     tolerance: float,
     max_time_s: float,
     objective: str = "exact",
+    starts: Sequence[np.ndarray] = (),
+    restore_only: bool = False,
 ) -> RawSolution:
     """Levenberg-damped Gauss-Newton SQP from knots X0 (K, 4) rad (module docstring).
 
@@ -839,6 +850,11 @@ def gauss_newton(
         iteration), ``"fixed_time"`` (eq. 4 on the knots' fixed time base,
         re-weighted) or ``"surrogate"`` (the least-squares surrogate); see
         :class:`Objective`.
+    starts : sequence of arrays (K, 4)
+        Further initial knots: X0 and each of them are first made feasible, and
+        the run goes on from the one with the lowest merit there (ties: the first).
+    restore_only : bool
+        Stop as soon as the knots are feasible (the restoration phase alone).
 
     Returns
     -------
@@ -848,6 +864,44 @@ def gauss_newton(
         then feasible for the linearised constraints and better than the start
         on the merit; ``solve_program`` checks the constraints exactly).
     """
+    if not starts:
+        return _gauss_newton(program, X0, tolerance, max_time_s, objective, restore_only)[0]
+    start = time.perf_counter()
+    best, spent = None, 0
+    for X in (X0, *starts):  # restore each; go on from the lowest merit (ties: the first)
+        raw, state = _gauss_newton(program, X, tolerance, max_time_s, objective, True)
+        spent += raw.iterations
+        if raw.success and (best is None or state.merit < best[1].merit):
+            best = (raw, state)
+    if best is None:  # none became feasible: the first start, as without starts
+        return _gauss_newton(program, X0, tolerance, max_time_s, objective, restore_only)[0]
+    if restore_only:
+        return replace(best[0], iterations=spent)
+    left = max_time_s - (time.perf_counter() - start)
+    raw, _ = _gauss_newton(program, best[0].knots, tolerance, left, objective, False, best[1])
+    return replace(raw, iterations=spent + raw.iterations)
+
+
+@dataclass(frozen=True)
+class _RunState:
+    """Where a restoration ended, for the run that goes on from it."""
+
+    merit: float
+    damping: float
+    accepted: int
+
+
+def _gauss_newton(
+    program: ReproductionProgram,
+    X0: np.ndarray,
+    tolerance: float,
+    max_time_s: float,
+    objective: str,
+    restore_only: bool,
+    resume: _RunState | None = None,
+) -> tuple[RawSolution, _RunState]:
+    """One Gauss-Newton run (:func:`gauss_newton` without ``starts``), with its end state;
+    ``resume`` carries the damping and the kept steps of a restoration it goes on from."""
     start = time.perf_counter()
     qp = program.cache.get("gauss_newton")
     if qp is None:
@@ -855,6 +909,8 @@ def gauss_newton(
     qp.reset()
     model = Objective(program, objective)
     limit = MAX_ITERATIONS if objective == "surrogate" else MAX_ITERATIONS_EXACT
+    if restore_only:  # only the restoration's own budget
+        limit = 0
     tol = tolerance if objective == "surrogate" else max(tolerance, EXACT_TOLERANCE)
     X = np.clip(X0, program.lower, program.upper)
 
@@ -873,14 +929,18 @@ def gauss_newton(
         return X_t, E_t, rows_t, v_t, model.value(X_t, E_t[0]) if v_t == 0.0 else math.inf
 
     E = evaluate(X)
-    mu = MU_START
+    mu = MU_START if resume is None else resume.damping
     rows = qp.collision_rows(X)
     v = _linearised_violation(E[2], rows)
     f = model.value(X, E[0]) if v == 0.0 else math.inf
-    status, converged, iterations, accepted = "iteration limit", False, 0, 0
-    restoring = 0
+    status, converged, iterations = "iteration limit", False, 0
+    accepted = 0 if resume is None else resume.accepted
+    restoring = RESTORATION_ITERATIONS if restore_only else 0
     for repair in range(DENSE_REPAIRS + 1):
         while iterations < limit + restoring:
+            if restore_only and v == 0.0:
+                status = "restored"
+                break
             if time.perf_counter() - start > max_time_s:
                 status = "time limit"
                 break
@@ -925,7 +985,7 @@ def gauss_newton(
                 if mu > MU_MAX:
                     status = "stalled (no decrease at any damping)"
                     break
-        if v > 0.0 or repair == DENSE_REPAIRS or not qp.tighten_dense_dips(X):
+        if restore_only or v > 0.0 or repair == DENSE_REPAIRS or not qp.tighten_dense_dips(X):
             break
         # a dip between knots: the tightened knots are infeasible, restore and go on
         limit = iterations - restoring + DENSE_REPAIR_ITERATIONS
@@ -935,16 +995,23 @@ def gauss_newton(
         converged, status = False, "iteration limit"
     if v > 0.0:
         status += " (infeasible)"
-    return RawSolution(X, v == 0.0 and (converged or accepted > 0), status, iterations)
+    usable = v == 0.0 and (converged or accepted > 0 or restore_only)
+    return RawSolution(X, usable, status, iterations), _RunState(f, mu, accepted)
 
 
 def gauss_newton_surrogate(
-    program: ReproductionProgram, X0: np.ndarray, *, tolerance: float, max_time_s: float
+    program: ReproductionProgram,
+    X0: np.ndarray,
+    *,
+    tolerance: float,
+    max_time_s: float,
+    starts: Sequence[np.ndarray] = (),
 ) -> RawSolution:
     """:func:`gauss_newton` on the least-squares surrogate (to compare with the other solvers)."""
     return gauss_newton(
-        program, X0, tolerance=tolerance, max_time_s=max_time_s, objective="surrogate"
-    )
+        program, X0, tolerance=tolerance, max_time_s=max_time_s, objective="surrogate",
+        starts=starts,
+    )  # fmt: skip
 
 
 # -- scipy least_squares (outside reference) ----------------------------------------
@@ -1104,7 +1171,11 @@ SOLVER_FUNCTIONS: dict[str, Callable[..., RawSolution]] = {
     "nlopt": _drake_solve("nlopt"),
     "scipy": scipy_least_squares,
 }
-"""Solver name -> function(program, X0 (K, 4), *, tolerance, max_time_s) -> RawSolution."""
+"""Solver name -> function(program, X0 (K, 4), *, tolerance, max_time_s) -> RawSolution; the
+``MULTI_START_SOLVERS`` also take ``starts`` (when there are any)."""
+
+MULTI_START_SOLVERS = ("gauss_newton", "gauss_newton_surrogate")
+"""The solvers that also take further initial guesses (``starts``), see :func:`gauss_newton`."""
 
 
 def _feasible(violations: dict[str, float]) -> bool:
@@ -1120,6 +1191,7 @@ def solve_program(
     max_time_s: float = 10.0,
     fallback: tuple[np.ndarray, np.ndarray] | None = None,
     fallback_goal_costs: np.ndarray | None = None,
+    starts: Sequence[np.ndarray] = (),
 ) -> ProgramResult:
     """Solve a built program with one named solver, scored by the exact eq. 4 cost.
 
@@ -1139,6 +1211,9 @@ def solve_program(
         J_tot; by default the densified initial guess.
     fallback_goal_costs : array, shape (4,), optional
         Its exact goal costs when already known (saves one Viterbi alignment).
+    starts : sequence of arrays (K, 4)
+        Further initial guesses, for the ``MULTI_START_SOLVERS`` (the others start
+        from ``initial_guess`` alone).
 
     Returns
     -------
@@ -1157,7 +1232,10 @@ def solve_program(
         )
     start = time.perf_counter()
     try:
-        raw = SOLVER_FUNCTIONS[solver](program, X0, tolerance=tolerance, max_time_s=max_time_s)
+        options = {"starts": tuple(starts)} if starts and solver in MULTI_START_SOLVERS else {}
+        raw = SOLVER_FUNCTIONS[solver](
+            program, X0, tolerance=tolerance, max_time_s=max_time_s, **options
+        )
     except Exception as error:  # a solver that throws is a failed attempt, not a crash
         raw = RawSolution(X0, False, f"error: {str(error).splitlines()[0]}", None)
     elapsed = time.perf_counter() - start
@@ -1227,6 +1305,7 @@ def reproduce(
     *,
     solver: str | None = None,
     with_collision: bool = True,
+    other_starts: Sequence[np.ndarray] = (),
 ) -> ProgramResult:
     """Reproduce one candidate: build its program, try the solvers in order, keep the best.
 
@@ -1238,6 +1317,9 @@ def reproduce(
         Knots, solver order, tolerance and time cap.
     solver : str, optional
         Try only this solver (still falling back to the warm start).
+    other_starts : sequence of arrays (T, 4)
+        Further dense joint trajectories (rad, on ``reference.time_s``) to start from,
+        e.g. the baseline's gamma = 0 roll-out (see ``solve_program``'s ``starts``).
 
     Returns
     -------
@@ -1260,11 +1342,7 @@ def reproduce(
         knots=settings.knots,
         with_collision=with_collision,
     )
-    X0 = np.clip(
-        knots_from_dense(reference.time_s, warm_start.joint_angles, program.knot_times),
-        program.lower,
-        program.upper,
-    )
+    X0, *starts = (start_knots(program, Q) for Q in (warm_start.joint_angles, *other_starts))
     order = (solver,) if solver is not None else tuple(settings.solvers)
     unknown = [name for name in order if name not in SOLVER_NAMES]
     if unknown:
@@ -1281,6 +1359,7 @@ def reproduce(
             max_time_s=settings.max_time_s,
             fallback=(warm_start.joint_angles, warm_start.hand_path),
             fallback_goal_costs=warm_start.goal_costs,
+            starts=starts,
         )
         attempts.append((name, result.status))
         spent += result.time_s

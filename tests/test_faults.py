@@ -59,25 +59,30 @@ def small_scenario(dots: list[list[float]] | None = None, **solver: Any) -> Scen
 
 
 # -- injected solvers ------------------------------------------------------------------
+# (``**options``: the further starts solve_program hands the Gauss-Newton solvers)
 
 
-def throws(program: Any, X0: np.ndarray, *, tolerance: float, max_time_s: float) -> RawSolution:
+def throws(
+    program: Any, X0: np.ndarray, *, tolerance: float, max_time_s: float, **options: Any
+) -> RawSolution:
     raise RuntimeError("injected solver failure\nsecond line")
 
 
 def returns_nan(
-    program: Any, X0: np.ndarray, *, tolerance: float, max_time_s: float
+    program: Any, X0: np.ndarray, *, tolerance: float, max_time_s: float, **options: Any
 ) -> RawSolution:
     return RawSolution(np.full_like(X0, np.nan), True, "injected NaN", 1)
 
 
-def times_out(program: Any, X0: np.ndarray, *, tolerance: float, max_time_s: float) -> RawSolution:
+def times_out(
+    program: Any, X0: np.ndarray, *, tolerance: float, max_time_s: float, **options: Any
+) -> RawSolution:
     time.sleep(min(max_time_s, 0.05))
     return RawSolution(X0 + 0.01, False, "time limit (injected)", None)
 
 
 def returns_start(
-    program: Any, X0: np.ndarray, *, tolerance: float, max_time_s: float
+    program: Any, X0: np.ndarray, *, tolerance: float, max_time_s: float, **options: Any
 ) -> RawSolution:
     return RawSolution(X0.copy(), True, "injected success", 0)
 

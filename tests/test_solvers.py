@@ -303,3 +303,41 @@ def test_a_solver_that_overruns_its_time_cap_says_so(left, monkeypatch):
     assert "against a 0.05 s cap" in result.status
     quick = solve_program(program, "scipy", warm, max_time_s=5.0)
     assert "cap" not in quick.status
+
+
+def test_restoration_alone_stops_at_the_first_feasible_knots(scenario_reach):
+    """The baseline goes through the table here; restore_only returns feasible knots
+    (for the knot constraints) as soon as it has them, in few iterations."""
+    from drake_imit.solvers import gauss_newton
+
+    program, warm = scenario_reach
+    before = constraint_violations(program, warm)
+    raw = gauss_newton(program, warm, tolerance=1e-6, max_time_s=10.0, restore_only=True)
+    after = constraint_violations(program, raw.knots)
+    assert before["table"] > FEASIBILITY_TOLERANCE["table"]
+    assert raw.success and raw.status == "restored"
+    for key in ("limits", "start", "velocity", "table", "collision"):
+        assert after[key] <= FEASIBILITY_TOLERANCE[key], key
+    full = gauss_newton(program, warm, tolerance=1e-6, max_time_s=10.0)
+    assert raw.iterations < full.iterations
+
+
+def test_several_starts_go_on_from_the_one_with_the_lowest_merit(scenario_reach):
+    """Given the baseline and a better feasible start (a finished run), the run goes on
+    from the better one, whatever their order, and ends no higher than it."""
+    from drake_imit.solvers import Objective, gauss_newton
+
+    program, warm = scenario_reach
+    good = gauss_newton(program, warm, tolerance=1e-6, max_time_s=10.0).knots
+
+    def merit(X):
+        return Objective(program, "exact").value(X, hand_at_knots(program, X))
+
+    ends = [
+        gauss_newton(program, first, tolerance=1e-6, max_time_s=10.0, starts=(second,))
+        for first, second in ((warm, good), (good, warm))
+    ]
+    for raw in ends:
+        assert raw.success, raw.status
+        assert merit(raw.knots) <= merit(good) + 1e-12
+    np.testing.assert_array_equal(ends[0].knots, ends[1].knots)
