@@ -477,7 +477,9 @@ class _PointKinematics:
         self.R_WC, self.p_WC = X_WC[:3, :3], X_WC[:3, 3]
         self.R_PF, self.p_PF = X_PF[:, :3, :3], X_PF[:, :3, 3]
         self.R_MB, self.p_MB = X_MB[:, :3, :3], X_MB[:, :3, 3]
-        self.child_at_joint = [np.allclose(X, np.eye(4), rtol=0, atol=0) for X in X_MB]
+        # fixed transforms that are the identity, or rotate nothing, are skipped
+        self.child_at_joint = [np.array_equal(X, np.eye(4)) for X in X_MB]
+        self.parallel_frame = [np.array_equal(R, np.eye(3)) for R in self.R_PF]
         self.axes = np.array([j.revolute_axis() for j in joints])  # in F_j (= in M_j)
         self.cross = np.array([[[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]]
                                for a in self.axes])  # fmt: skip
@@ -519,18 +521,20 @@ class _PointKinematics:
             + (1.0 - c)[:, :, None, None] * self.cross2[None]
         )  # (K, 4, 3, 3)
         R, o = self.R_WC, self.p_WC  # the pose of the current link in W
-        link_poses, origins, axes = [], [], []
+        link_poses = []
+        origins, axes = np.empty((K, 4, 3)), np.empty((K, 4, 3))  # of the joints, in W
         for j in range(4):
             o_F = o + R @ self.p_PF[j]  # the joint's frame F_j on its parent, in W
-            R_F = R @ self.R_PF[j]
+            R_F = R if self.parallel_frame[j] else R @ self.R_PF[j]
             R = R_F @ rot[:, j]
             o = o_F
             if not self.child_at_joint[j]:
                 o = o_F + R @ self.p_MB[j]
                 R = R @ self.R_MB[j]
             link_poses.append((R, o))
-            origins.append(np.broadcast_to(o_F, (K, 3)))
-            axes.append(np.broadcast_to(R_F @ self.axes[j], (K, 3)))
+            if jacobian:
+                origins[:, j] = o_F
+                axes[:, j] = R_F @ self.axes[j]
         p = np.empty((K, len(self.links), 3))
         for j in range(4):  # the points on each link, one matrix product per link
             on = self.links == j
@@ -539,9 +543,8 @@ class _PointKinematics:
                 p[:, on] = np.swapaxes(R @ self.points[on].T, -1, -2) + o[..., None, :]
         if not jacobian:
             return p, None
-        o, a = np.stack(origins, axis=1), np.stack(axes, axis=1)  # (K, 4, 3)
-        lever = p[:, :, None, :] - o[:, None]  # (K, N, 4, 3)
-        a = a[:, None]
+        lever = p[:, :, None, :] - origins[:, None]  # (K, N, 4, 3)
+        a = axes[:, None]
         J = np.empty((K, len(self.links), 3, 4))  # a x lever, masked to the moving joints
         J[:, :, 0] = a[..., 1] * lever[..., 2] - a[..., 2] * lever[..., 1]
         J[:, :, 1] = a[..., 2] * lever[..., 0] - a[..., 0] * lever[..., 2]

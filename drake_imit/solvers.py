@@ -84,6 +84,7 @@ from pydrake.solvers import (
     SnoptSolver,
     SolverOptions,
 )
+from scipy.linalg.lapack import dgesv as gesv
 
 from drake_imit.baseline import ArmLimits, BaselineResult
 from drake_imit.candidates import Candidate
@@ -687,9 +688,9 @@ class GaussNewtonQP:
         z = z_u
         for _ in range(ACTIVE_SET_ITERATIONS):
             if m:
-                try:
-                    lam = np.linalg.solve(Gw[:m] @ MG[:, :m], Gw[:m] @ z_u - h[working])
-                except np.linalg.LinAlgError:
+                # LAPACK gesv directly (numpy's solve costs 3x more in checks at this size)
+                _, _, lam, info = gesv(Gw[:m] @ MG[:, :m], Gw[:m] @ z_u - h[working])
+                if info != 0:  # singular: dependent rows in the working set
                     return None
                 z = z_u - MG[:, :m] @ lam
                 r = int(np.argmin(lam))
