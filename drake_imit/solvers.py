@@ -868,12 +868,12 @@ def gauss_newton(
     if not starts:
         return _gauss_newton(program, X0, tolerance, max_time_s, objective, restore_only)[0]
     start = time.perf_counter()
-    best, spent = None, 0
-    for X in (X0, *starts):  # restore each; go on from the lowest merit (ties: the first)
+    best, spent, every = None, 0, (X0, *starts)
+    for i, X in enumerate(every):  # restore each; go on from the lowest merit (ties: the first)
         raw, state = _gauss_newton(program, X, tolerance, max_time_s, objective, True)
         spent += raw.iterations
         if raw.success and (best is None or state.merit < best[1].merit):
-            best = (raw, state)
+            best = (raw, replace(state, last=i == len(every) - 1))
     if best is None:  # none became feasible: the first start, as without starts
         return _gauss_newton(program, X0, tolerance, max_time_s, objective, restore_only)[0]
     if restore_only:
@@ -885,11 +885,15 @@ def gauss_newton(
 
 @dataclass(frozen=True)
 class _RunState:
-    """Where a restoration ended, for the run that goes on from it."""
+    """Where a restoration ended, for the run that goes on from it: its merit, damping,
+    kept steps, its model (holding the alignment of its knots) and whether it was the
+    last run on the program's step QP."""
 
     merit: float
     damping: float
     accepted: int
+    model: Objective
+    last: bool = False
 
 
 def _gauss_newton(
@@ -907,8 +911,9 @@ def _gauss_newton(
     qp = program.cache.get("gauss_newton")
     if qp is None:
         qp = program.cache["gauss_newton"] = GaussNewtonQP(program)
-    qp.reset()
-    model = Objective(program, objective)
+    if resume is None or not resume.last:
+        qp.reset()  # (the restoration that ran last left its screening and rows to go on with)
+    model = Objective(program, objective) if resume is None else resume.model
     limit = MAX_ITERATIONS if objective == "surrogate" else MAX_ITERATIONS_EXACT
     if restore_only:  # only the restoration's own budget
         limit = 0
@@ -997,7 +1002,7 @@ def _gauss_newton(
     if v > 0.0:
         status += " (infeasible)"
     usable = v == 0.0 and (converged or accepted > 0 or restore_only)
-    return RawSolution(X, usable, status, iterations), _RunState(f, mu, accepted)
+    return RawSolution(X, usable, status, iterations), _RunState(f, mu, accepted, model)
 
 
 def gauss_newton_surrogate(
