@@ -21,20 +21,21 @@ Solvers (``scenario.SOLVER_NAMES``):
   violation (up to ``RESTORATION_ITERATIONS`` extra iterations). Where the
   dense (interpolated) trajectory dips into the table between feasible knots,
   the bounds of those knots are raised by the dip and the run goes on
-  (``DENSE_REPAIRS`` rounds). A run that stops at its iteration cap
-  (``MAX_ITERATIONS_EXACT``) or stalls after kept steps, and is feasible, is a
-  success: fallbacks are for real failures. A trial step that ends only a little
-  outside the constraints (the curvature of the table heights and the collision
-  penalty) is first projected back onto the constraints linearised at it (a
-  second-order correction, :meth:`GaussNewtonQP.project`) and then judged;
-  without it a run on a candidate with many active rows crept along them under
-  heavy damping. Given further starts (``reproduce``'s ``other_starts``: the
-  experiment passes the baseline's gamma = 0 roll-out, ``baseline.other_starts``),
-  each start is first restored to feasibility alone and the run goes on from the
-  one with the lowest merit there, with that restoration's damping: the ramps of
-  eq. 4 saturate, so a start whose posture the IK carried into the table can end
-  in a worse basin (on the default scenario one candidate ended at 0.22 from the
-  baseline and 0.08 from gamma = 0). ``"fixed_time"`` (an
+  (``DENSE_REPAIRS`` rounds). A run that ends feasible is a success, also at its
+  iteration cap (``MAX_ITERATIONS_EXACT``) or when it stalls (a feasible start
+  that no step improves on is its own answer): fallbacks are for real failures.
+  A trial step that ends only a little outside the constraints (the curvature of
+  the table heights and the collision penalty) is first projected back onto the
+  constraints linearised at it (a second-order correction,
+  :meth:`GaussNewtonQP.project`) and then judged; without it a run on a
+  candidate with many active rows crept along them under heavy damping. Given
+  further starts (``reproduce``'s ``other_starts``: the experiment passes the
+  baseline's gamma = 0 roll-out, ``baseline.other_starts``), each start is first
+  restored to feasibility alone and the run goes on from the one with the lowest
+  merit there, with that restoration's damping: the ramps of eq. 4 saturate, so
+  a start whose posture the IK carried into the table can end in a worse basin
+  (on the default scenario one candidate ended at 0.22 from the baseline and
+  0.08 from gamma = 0). ``"fixed_time"`` (an
   :class:`Objective`, not a listed solver) is the same on the knots' fixed time
   base. ``"gauss_newton_surrogate"`` is the same SQP on the least-squares
   surrogate (for comparing solvers on one objective); it stops when the
@@ -860,10 +861,11 @@ def gauss_newton(
     Returns
     -------
     RawSolution
-        ``success`` when the run converged, or stopped at its iteration or
-        time limit or stalled after at least one accepted step (the knots are
-        then feasible for the linearised constraints and better than the start
-        on the merit; ``solve_program`` checks the constraints exactly).
+        ``success`` when the run ends feasible for the linearised constraints
+        (converged, or stopped at its iteration or time limit, or stalled; the
+        knots are then at least as good as the start on the merit, and a
+        feasible start that no step improves on is its own answer);
+        ``solve_program`` checks the constraints exactly.
     """
     if not starts:
         return _gauss_newton(program, X0, tolerance, max_time_s, objective, restore_only)[0]
@@ -886,12 +888,11 @@ def gauss_newton(
 @dataclass(frozen=True)
 class _RunState:
     """Where a restoration ended, for the run that goes on from it: its merit, damping,
-    kept steps, its model (holding the alignment of its knots) and whether it was the
-    last run on the program's step QP."""
+    its model (holding the alignment of its knots) and whether it was the last run on
+    the program's step QP."""
 
     merit: float
     damping: float
-    accepted: int
     model: Objective
     last: bool = False
 
@@ -906,7 +907,7 @@ def _gauss_newton(
     resume: _RunState | None = None,
 ) -> tuple[RawSolution, _RunState]:
     """One Gauss-Newton run (:func:`gauss_newton` without ``starts``), with its end state;
-    ``resume`` carries the damping and the kept steps of a restoration it goes on from."""
+    ``resume`` carries the damping and the model of a restoration it goes on from."""
     start = time.perf_counter()
     qp = program.cache.get("gauss_newton")
     if qp is None:
@@ -939,8 +940,7 @@ def _gauss_newton(
     rows = qp.collision_rows(X)
     v = _linearised_violation(E[2], rows)
     f = model.value(X, E[0]) if v == 0.0 else math.inf
-    status, converged, iterations = "iteration limit", False, 0
-    accepted = 0 if resume is None else resume.accepted
+    status, iterations = "iteration limit", 0
     restoring = RESTORATION_ITERATIONS if restore_only else 0
     for repair in range(DENSE_REPAIRS + 1):
         while iterations < limit + restoring:
@@ -970,10 +970,9 @@ def _gauss_newton(
                 decrease = f - f_new
                 was_feasible = v == 0.0
                 X, E, f, rows, v = X_new, E_new, f_new, rows_new, v_new
-                accepted += 1
                 mu = max(mu * MU_DOWN, MU_MIN)
                 if was_feasible and decrease <= tol * max(f, 1e-12):
-                    status, converged = "converged", True
+                    status = "converged"
                     break
             elif (
                 v == 0.0
@@ -981,7 +980,7 @@ def _gauss_newton(
                 and mu <= MU_START  # a damped model predicts little whatever is left
                 and model.predicted_decrease(X, E, X_new) <= tol * f
             ):
-                status, converged = "converged", True  # the model sees no more to gain
+                status = "converged"  # the model sees no more to gain
                 break
             else:
                 if v_new > 0.0:  # keep the old rows, add the new contacts, linearised where met
@@ -998,11 +997,11 @@ def _gauss_newton(
         E = evaluate(X)
         v = _linearised_violation(E[2], rows)
         f = model.value(X, E[0]) if v == 0.0 else math.inf
-        converged, status = False, "iteration limit"
+        status = "iteration limit"
     if v > 0.0:
         status += " (infeasible)"
-    usable = v == 0.0 and (converged or accepted > 0 or restore_only)
-    return RawSolution(X, usable, status, iterations), _RunState(f, mu, accepted, model)
+    usable = v == 0.0  # feasible: kept steps, or a feasible start no step improves on
+    return RawSolution(X, usable, status, iterations), _RunState(f, mu, model)
 
 
 def gauss_newton_surrogate(

@@ -341,3 +341,27 @@ def test_several_starts_go_on_from_the_one_with_the_lowest_merit(scenario_reach)
         assert raw.success, raw.status
         assert merit(raw.knots) <= merit(good) + 1e-12
     np.testing.assert_array_equal(ends[0].knots, ends[1].knots)
+
+
+def test_a_feasible_start_no_step_improves_on_is_its_own_answer():
+    """Solving again from a solution is a success, no worse on the merit (here the
+    crossing candidate of a goal-directed reach, where no second step is kept: it
+    used to count as a failure and cost a SNOPT fallback)."""
+    from drake_imit.bench import prepare_cases
+    from drake_imit.scenario import load_scenario
+    from drake_imit.solvers import Objective, gauss_newton
+
+    cases = dict((label, case) for case, label in prepare_cases(load_scenario()))
+    case = cases["left-ipsilateral-dots/goal_directed"]
+    candidate = case.candidates[1]
+    program = case.program(candidate, 25)
+    first = gauss_newton(
+        program, warm_knots(program, baseline_of(case, candidate)), tolerance=1e-6,
+        max_time_s=10.0,
+    )  # fmt: skip
+    again = gauss_newton(program, first.knots, tolerance=1e-6, max_time_s=10.0)
+    model = Objective(program, "exact")
+    assert first.success and again.success, again.status
+    assert model.value(again.knots, hand_at_knots(program, again.knots)) <= model.value(
+        first.knots, hand_at_knots(program, first.knots)
+    )
