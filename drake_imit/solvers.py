@@ -819,7 +819,23 @@ class GaussNewtonQP:
         status = result.get_solution_result().name
         if not result.is_success():
             return None, status
-        return np.asarray(result.get_x_val()).reshape(len(X), 4), status
+        return self._exactly_within_limits(
+            np.asarray(result.get_x_val()).reshape(len(X), 4)
+        ), status
+
+    def _exactly_within_limits(self, Y: np.ndarray) -> np.ndarray:
+        """Knots Y (K, 4) moved onto the joint and velocity limits, which OSQP meets only to
+        its tolerance (1e-5: at K = 200 that broke the velocity limit by 1e-3 rad/s).
+        Knot by knot from the fixed start, each is clamped to the limits intersected with
+        the velocity step from the one before (never empty: that one is within them)."""
+        program, Y = self.program, Y.copy()
+        Y[0] = program.lower[0]
+        for k in range(1, len(Y)):
+            step = self.velocity_step[k - 1]
+            low = np.maximum(program.lower[k], Y[k - 1] - step)
+            high = np.minimum(program.upper[k], Y[k - 1] + step)
+            Y[k] = np.clip(Y[k], low, high)
+        return Y
 
 
 def _linearised_violation(M: np.ndarray, rows: list) -> float:

@@ -365,3 +365,16 @@ def test_a_feasible_start_no_step_improves_on_is_its_own_answer():
     assert model.value(again.knots, hand_at_knots(program, again.knots)) <= model.value(
         first.knots, hand_at_knots(program, first.knots)
     )
+
+
+def test_steps_from_osqp_meet_the_velocity_limits_exactly(case):
+    """A cold start at K = 200 binds more rows than the active set takes, so OSQP solves
+    steps; its 1e-5 tolerance broke the velocity limit by 1e-3 rad/s there before the
+    step was moved onto the joint and velocity limits."""
+    candidate = case.candidates[0]
+    program = case.program(candidate, 200)
+    cold = np.tile(case.rest_posture, (200, 1))
+    result = solve_program(program, "gauss_newton_surrogate", cold, max_time_s=10.0)
+    assert result.success, result.status
+    assert result.violations["velocity"] == 0.0
+    assert result.violations["limits"] == 0.0
