@@ -968,9 +968,13 @@ def _gauss_newton(
                 break
             iterations += 1
             Y, qp_status = qp.step(X, E, model.weights(X, E[0], align=v == 0.0), mu, rows)
-            if Y is None:
+            if Y is None:  # a more damped step QP is better conditioned: retry as a rejection
                 status = f"step QP failed: {qp_status}"
-                break
+                mu *= MU_UP
+                if mu > MU_MAX:
+                    break
+                continue
+            status = "iteration limit"  # (until something else ends the run)
             X_new, E_new, rows_new, v_new, f_new = trial(Y)
             if 0.0 < v_new <= CORRECTION_VIOLATION:  # just outside: correct the step
                 Y, _ = qp.project(X_new, E_new, rows_new)

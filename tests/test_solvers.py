@@ -378,3 +378,24 @@ def test_steps_from_osqp_meet_the_velocity_limits_exactly(case):
     assert result.success, result.status
     assert result.violations["velocity"] == 0.0
     assert result.violations["limits"] == 0.0
+
+
+def test_a_failed_step_qp_is_retried_with_more_damping(left, monkeypatch):
+    """The step QP fails once (as OSQP did on a cold start at K = 400); the run retries the
+    step with more damping instead of stopping where it is."""
+    from drake_imit.solvers import GaussNewtonQP
+
+    program, warm, baseline = left
+    original, calls = GaussNewtonQP._solve, []
+
+    def fails_first(self, *args, **kwargs):
+        calls.append(1)
+        return (None, "injected") if len(calls) == 1 else original(self, *args, **kwargs)
+
+    monkeypatch.setattr(GaussNewtonQP, "_solve", fails_first)
+    result = solve_program(
+        program, "gauss_newton", warm, fallback=(baseline.joint_angles, baseline.hand_path)
+    )
+    assert len(calls) > 2 and result.success, result.status
+    assert "step QP failed" not in result.status
+    assert result.solution_J_tot < 0.8 * baseline.J_tot
