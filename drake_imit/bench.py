@@ -7,11 +7,13 @@ medians of ``repeats`` runs, and fits the log-log slope of time against K.
 ``compare_solvers`` writes one table of exact J_tot, time, iterations and
 status per solver per candidate.
 
-Without the lead's prepared experiment, :func:`synthetic_case` builds a
-realistic stand-in: a reach of the robot's left arm from rest to the
-ipsilateral dot whose demonstrated joint angles and hand path disagree a
+``bench`` runs on :func:`synthetic_case`, a reach that needs no HMM encoding (so
+the bench times the solvers alone): the robot's left arm from rest to the
+ipsilateral dot, whose demonstrated joint angles and hand path disagree a
 little (a lifted hand path, a different elbow/humeral posture), so no term can
-be met exactly.
+be met exactly. Its reference has no Viterbi alignment, so on it the exact and
+the fixed-time cost coincide; ``compare-solvers`` runs on the scenario's own
+conditions.
 """
 
 from __future__ import annotations
@@ -281,7 +283,7 @@ def bench_summary(bench: dict) -> dict:
 def bench_markdown(bench: dict) -> str:
     """The bench result as a Markdown report (times in ms)."""
     lines = [
-        f"# Solver bench: {bench['condition']}, {bench['arm']} arm",
+        f"# Solver bench: synthetic reach ({bench['condition']}), {bench['arm']} arm",
         "",
         f"Medians of {bench['repeats']} runs (SNOPT/IPOPT/NLopt: 1 run past K = 25, capped at "
         f"{bench['max_time_s']:g} s, none past K = {bench['slow_solver_max_knots']}).",
