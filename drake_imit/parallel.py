@@ -8,7 +8,8 @@ plain results (paths, frozen dataclasses of numbers) cross the process
 boundary; no Drake object is pickled. Where fork is unavailable, or there is a
 single core or job, the jobs run in this process. Each worker keeps BLAS to one
 thread: the workers already fill the cores, and OpenBLAS threads of their own
-made the reproduction stage about 10 % slower on the 2-core machine.
+oversubscribe them (on the 2-core machine the reproduction stage took 1.40-1.45 s
+with one BLAS thread per worker against 1.55 s without the limit).
 """
 
 from __future__ import annotations
