@@ -77,6 +77,13 @@ class GoalWeights:
         }
 
 
+def fixed_times(time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The identity alignment: each sample's own time as its model time, for the joints
+    (T, 4) and the hand (T,)."""
+    time_s = np.asarray(time_s, dtype=float)
+    return np.repeat(time_s[:, None], N_JOINTS, axis=1), time_s
+
+
 @dataclass(frozen=True)
 class ConditionReference:
     """What eq. 4 compares a robot reproduction of one condition with, in robot space.
@@ -124,7 +131,7 @@ class ConditionReference:
         exact (Viterbi) alignment, or the reproduction's own times without one."""
         if self.align is not None:
             return self.align(time_s, joint_angles, hand_path)
-        return np.repeat(np.asarray(time_s)[:, None], N_JOINTS, axis=1), np.asarray(time_s)
+        return fixed_times(time_s)
 
     def reference_at(
         self, joint_times: np.ndarray, hand_times: np.ndarray
@@ -184,7 +191,7 @@ def goal_costs(
     elif exact:
         joint_times, hand_times = reference.model_times(time_s, joint_angles, hand_path)
     else:
-        joint_times, hand_times = np.repeat(time_s[:, None], N_JOINTS, axis=1), time_s
+        joint_times, hand_times = fixed_times(time_s)
     joint_ref, hand_ref = reference.reference_at(joint_times, hand_times)
     w = reference.weights
 

@@ -43,7 +43,7 @@ from scipy.interpolate import CubicSpline
 from scipy.special import logsumexp
 
 from drake_imit.errors import InputError
-from drake_imit.keypoints import Keypoints, as_variable, find_keypoints
+from drake_imit.keypoints import SMOOTHING_S, Keypoints, as_variable, find_keypoints
 
 __all__ = [
     "EncodedVariable",
@@ -638,7 +638,7 @@ def encode_variable(
     time_base_s: np.ndarray | None = None,
     random_state: int | None = None,
     n_states: int | None = None,
-    smoothing_s: float = 0.2,
+    smoothing_s: float = SMOOTHING_S,
 ) -> EncodedVariable:
     """Segment, encode and generalise one variable over its demonstrations.
 

@@ -62,7 +62,11 @@ class Timings:
         try:
             yield
         finally:
-            self.stages[name] = self.stages.get(name, 0.0) + time.perf_counter() - begin
+            self.add(name, time.perf_counter() - begin)
+
+    def add(self, name: str, seconds: float) -> None:
+        """Count ``seconds`` more to stage ``name``."""
+        self.stages[name] = self.stages.get(name, 0.0) + seconds
 
     def as_dict(self) -> dict[str, float]:
         return {"total": time.perf_counter() - self.start, **self.stages}
@@ -250,11 +254,9 @@ def run_experiment(
     for encoded, reference, candidates, reach in prepared:
         per_candidate = [next(reproduced) for _ in candidates]
         for done in per_candidate:
-            timings.stages["baseline"] = timings.stages.get("baseline", 0.0) + done.baseline_s
-            timings.stages["program"] = timings.stages.get("program", 0.0) + done.program_s
-            timings.stages["optimisation"] = timings.stages.get("optimisation", 0.0) + sum(
-                program.solve_time_s for _, program in done.results.values()
-            )
+            timings.add("baseline", done.baseline_s)
+            timings.add("program", done.program_s)
+            timings.add("optimisation", sum(p.solve_time_s for _, p in done.results.values()))
         per_preference = {}
         for name, alpha in settings:
             results = tuple(

@@ -34,7 +34,18 @@ from scipy.signal import find_peaks, savgol_filter
 
 from drake_imit.errors import InputError
 
-__all__ = ["Keypoints", "as_variable", "find_keypoints", "keypoints_of_smoothed", "smooth"]
+__all__ = [
+    "SMOOTHING_S",
+    "Keypoints",
+    "as_variable",
+    "find_keypoints",
+    "keypoints_of_smoothed",
+    "smooth",
+]
+
+SMOOTHING_S = 0.2
+"""Savitzky-Golay window (s) of keypoint extraction, and the distance (s) within which
+extrema merge unless told otherwise."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -108,7 +119,9 @@ def as_variable(time_s: np.ndarray, values: np.ndarray, *, field: str = "values"
     return t, x
 
 
-def smooth(time_s: np.ndarray, values: np.ndarray, *, smoothing_s: float = 0.2) -> np.ndarray:
+def smooth(
+    time_s: np.ndarray, values: np.ndarray, *, smoothing_s: float = SMOOTHING_S
+) -> np.ndarray:
     """Savitzky-Golay smoothing with a window of ``smoothing_s`` seconds.
 
     Parameters
@@ -167,7 +180,7 @@ def find_keypoints(
     *,
     noise_std: float,
     prominence_factor: float = 3.0,
-    smoothing_s: float = 0.2,
+    smoothing_s: float = SMOOTHING_S,
     min_separation_s: float | None = None,
 ) -> Keypoints:
     """Keypoints of one trajectory: start, end and its robust local extrema.
@@ -219,7 +232,7 @@ def keypoints_of_smoothed(
     *,
     noise_std: float,
     prominence_factor: float = 3.0,
-    min_separation_s: float = 0.2,
+    min_separation_s: float = SMOOTHING_S,
 ) -> Keypoints:
     """:func:`find_keypoints` of samples already validated and smoothed.
 

@@ -73,6 +73,7 @@ from drake_imit.cost import (
     N_JOINTS,
     ConditionReference,
     RampLimits,
+    fixed_times,
     goal_costs,
     total_cost,
 )
@@ -157,8 +158,7 @@ def least_squares_terms(
     """The surrogate's targets and weights (module docstring) at ``knots`` knots."""
     alpha = np.asarray(alpha, dtype=float)
     t = np.linspace(reference.time_s[0], reference.time_s[-1], knots)
-    joint_times = np.repeat(t[:, None], N_JOINTS, axis=1)
-    joint_target, hand_target = reference.reference_at(joint_times, t)
+    joint_target, hand_target = reference.reference_at(*fixed_times(t))
     s_joint = reference.joint_ramp.sigma_max - reference.joint_ramp.sigma_min
     s_pos = reference.position_ramp.sigma_max - reference.position_ramp.sigma_min
     w = reference.weights
