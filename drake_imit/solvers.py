@@ -34,8 +34,8 @@ Solvers (``scenario.SOLVER_NAMES``):
   restored to feasibility alone and the run goes on from the one with the lowest
   merit there, with that restoration's damping: the ramps of eq. 4 saturate, so
   a start whose posture the IK carried into the table can end in a worse basin
-  (on the default scenario one candidate ended at 0.22 from the baseline and
-  0.08 from gamma = 0). ``"fixed_time"`` (an
+  (on the default scenario one candidate ended at 0.17 from the baseline and
+  0.09 from gamma = 0). ``"fixed_time"`` (an
   :class:`Objective`, not a listed solver) is the same on the knots' fixed time
   base. ``"gauss_newton_surrogate"`` is the same SQP on the least-squares
   surrogate (for comparing solvers on one objective); it stops when the
@@ -132,9 +132,10 @@ MAX_ITERATIONS = 100
 """Cap on Gauss-Newton iterations on the surrogate."""
 
 MAX_ITERATIONS_EXACT = 6
-"""Cap on Gauss-Newton iterations on the exact cost (a run that reaches it is usable); with
-two starts, 6 costs what 8 cost from one start, and ends lower (default scenario: mean
-J/baseline 0.845 against 0.898)."""
+"""Cap on Gauss-Newton iterations on the exact cost (a run that reaches it is usable). On the
+default scenario, with two starts, 5, 6, 7 and 8 end at mean J/baseline 0.824, 0.817,
+0.812 and 0.812, each iteration costing about a tenth of the solver time; from the
+baseline alone, 8 end at 0.910."""
 
 EXACT_TOLERANCE = 1e-4
 """Smallest relative decrease of the exact-cost merit that continues a run."""
@@ -188,12 +189,33 @@ optimum can bind hundreds of limits) Drake's OSQP solves the step instead."""
 ACTIVE_SET_TOLERANCE = 1e-10
 """Constraint violation (rad or m) and negative multiplier tolerated at an active-set solution."""
 
-MU_START, MU_MIN, MU_MAX = 1e-2, 1e-6, 1e4
-"""Levenberg damping relative to the mean diagonal of the Gauss-Newton model: start, floor,
+MU_MIN, MU_MAX = 1e-6, 1e4
+"""Levenberg damping relative to the mean diagonal of the Gauss-Newton model: its floor,
 and the value past which a run has stalled."""
 
-MU_DOWN, MU_UP = 0.3, 10.0
-"""Damping factors after an accepted and after a rejected step."""
+
+@dataclass(frozen=True)
+class Damping:
+    """A Levenberg damping schedule: the damping a run starts with, and the factors it is
+    multiplied by after an accepted and after a rejected step."""
+
+    start: float
+    down: float
+    up: float = 10.0
+
+
+DAMPING = {
+    "surrogate": Damping(start=1e-2, down=0.3),
+    "fixed_time": Damping(start=0.5, down=0.5),
+    "exact": Damping(start=0.5, down=0.5),
+}
+"""Damping per objective. The surrogate's model is its cost's own Gauss-Newton model, and
+lightly damped steps converge fast (0.5 / 0.5 took it from 9 to 13 ms at K = 50, from
+the baseline). The reweighted, re-aligned models of eq. 4 hold only near the knots they
+were built at: started at 1e-2 / 0.3, 59 % of the exact runs' steps on the default
+scenario were rejected, against 40 % at 0.5 / 0.5, and the mean J/baseline went from
+0.845 to 0.817 with 15 % less solver time (measured interleaved on five scenarios: the
+default, seeds 1-3 of it and dots_close; mean J/baseline 0.911 -> 0.866)."""
 
 OSQP_OPTIONS = {
     "eps_abs": 1e-5,
@@ -952,7 +974,8 @@ def _gauss_newton(
         return X_t, E_t, rows_t, v_t, model.value(X_t, E_t[0]) if v_t == 0.0 else math.inf
 
     E = evaluate(X)
-    mu = MU_START if resume is None else resume.damping
+    damping = DAMPING[objective]
+    mu = damping.start if resume is None else resume.damping
     rows = qp.collision_rows(X)
     v = _linearised_violation(E[2], rows)
     f = model.value(X, E[0]) if v == 0.0 else math.inf
@@ -970,7 +993,7 @@ def _gauss_newton(
             Y, qp_status = qp.step(X, E, model.weights(X, E[0], align=v == 0.0), mu, rows)
             if Y is None:  # a more damped step QP is better conditioned: retry as a rejection
                 status = f"step QP failed: {qp_status}"
-                mu *= MU_UP
+                mu *= damping.up
                 if mu > MU_MAX:
                     break
                 continue
@@ -990,14 +1013,14 @@ def _gauss_newton(
                 decrease = f - f_new
                 was_feasible = v == 0.0
                 X, E, f, rows, v = X_new, E_new, f_new, rows_new, v_new
-                mu = max(mu * MU_DOWN, MU_MIN)
+                mu = max(mu * damping.down, MU_MIN)
                 if was_feasible and decrease <= tol * max(f, 1e-12):
                     status = "converged"
                     break
             elif (
                 v == 0.0
                 and v_new == 0.0
-                and mu <= MU_START  # a damped model predicts little whatever is left
+                and mu <= damping.start  # a damped model predicts little whatever is left
                 and model.predicted_decrease(X, E, X_new) <= tol * f
             ):
                 status = "converged"  # the model sees no more to gain
@@ -1006,7 +1029,7 @@ def _gauss_newton(
                 if v_new > 0.0:  # keep the old rows, add the new contacts, linearised where met
                     known = {row[0] for row in rows}
                     rows = rows + [row for row in rows_new if row[0] not in known]
-                mu *= MU_UP
+                mu *= damping.up
                 if mu > MU_MAX:
                     status = "stalled (no decrease at any damping)"
                     break
