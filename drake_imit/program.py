@@ -52,6 +52,7 @@ trajectory (``table_dense``); the knot margin keeps its dips small.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -95,8 +96,10 @@ SMOOTHNESS_WEIGHT = 1e-3
 MIN_DISTANCE_M = 0.006
 """Smallest allowed distance between the moving arm and the torso / other arm, metres."""
 
-INFLUENCE_DISTANCE_M = 0.010
-"""Pairs farther apart than this do not enter the minimum-distance constraint, metres."""
+INFLUENCE_OFFSET_M = 0.010
+"""Drake's ``influence_distance_offset``: pairs farther apart than ``MIN_DISTANCE_M`` plus
+this (16 mm) do not enter the minimum-distance constraint, metres. Its value is then not 0
+but a floor (about 0.03 here: Drake takes a smooth maximum over the candidate pairs)."""
 
 TABLE_BOX_M = 10.0
 """Finite x, y (and upper z) bounds of the hand-above-table constraint, metres; far
@@ -336,6 +339,18 @@ class CollisionModel:
         return min((pair.distance for pair in pairs), default=horizon_m)
 
 
+def pair_penalty(distance_m: float) -> float:
+    """The minimum-distance constraint's penalty for one pair at ``distance_m`` (<= 1 is
+    feasible): Drake's default, the exponentially smoothed hinge
+    ``phi(x) = -x exp(1/x)`` (0 from x = 0) of ``x = (d - d_influence) / (d_influence -
+    MIN_DISTANCE_M)``, over ``phi(-1)``. The constraint's value is a smooth maximum over
+    the pairs: where no pair is inside the bound it is at least the penalty of the nearest
+    pair (tested against Drake)."""
+    influence = MIN_DISTANCE_M + INFLUENCE_OFFSET_M
+    x = (distance_m - influence) / INFLUENCE_OFFSET_M
+    return 0.0 if x >= 0.0 else float(-x * math.exp(1.0 / x) / math.exp(-1.0))
+
+
 _COLLISION_CACHE: dict[tuple, CollisionModel] = {}
 
 
@@ -382,7 +397,7 @@ def collision_model(kinematics: ArmKinematics, arm_moving: str) -> CollisionMode
         manager.Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(fixed)))
         context = plant.GetMyMutableContextFromRoot(root_context)
         constraint = MinimumDistanceLowerBoundConstraint(
-            plant, MIN_DISTANCE_M, context, None, INFLUENCE_DISTANCE_M
+            plant, MIN_DISTANCE_M, context, None, INFLUENCE_OFFSET_M
         )
         _COLLISION_CACHE[key] = CollisionModel(diagram, plant, context, constraint)
     return _COLLISION_CACHE[key]

@@ -52,8 +52,8 @@ Solvers (``scenario.SOLVER_NAMES``):
   one ``MathematicalProgram`` built once and updated in place, solves a step the
   active set does not settle. Levenberg damping mu is relative to the model's
   mean diagonal. The minimum-distance constraint is only linearised at knots
-  that can be near contact: a knot whose last evaluation found every pair beyond
-  the influence distance is skipped until a corner of the arm's collision boxes
+  that can be near contact: a knot whose last evaluation found every pair farther
+  than ``NEAR_CONTACT_M`` is skipped until a corner of the arm's collision boxes
   has moved farther than that margin (``program.arm_corners``: no point of a box
   moves farther than its farthest corner); its linearised row aims
   ``COLLISION_MARGIN`` inside the bound. The kinematics of all knots come at
@@ -92,7 +92,6 @@ from drake_imit.candidates import Candidate
 from drake_imit.cost import ConditionReference, goal_costs, total_cost
 from drake_imit.errors import SolveError
 from drake_imit.program import (
-    INFLUENCE_DISTANCE_M,
     KnotErrors,
     ReproductionProgram,
     arm_corners,
@@ -108,6 +107,7 @@ from drake_imit.program import (
     knot_errors,
     knot_goal_cost,
     knots_from_dense,
+    pair_penalty,
     start_knots,
     surrogate_value,
 )
@@ -161,6 +161,15 @@ RESTORATION_ITERATIONS = 10
 TABLE_ROWS = 6
 """Table-clearance rows per knot in the step QP: the lowest points (relative to their
 bounds) within ``TABLE_WINDOW_M``; a small fixed number keeps the QP small."""
+
+NEAR_CONTACT_M = 0.010
+"""A knot's minimum-distance constraint is linearised while some pair is nearer than this
+(m; 4 mm from the bound); a farther knot is skipped until it can have come this near
+(its arm moved farther than its clearance beyond it)."""
+
+NEAR_PENALTY = pair_penalty(NEAR_CONTACT_M)
+"""The penalty of one pair at ``NEAR_CONTACT_M`` (0.31): a linearised knot whose penalty
+is lower may have moved away, and the distance query decides."""
 
 REUSE_LINEARISATION_M = 1e-6
 """A knot whose arm moved less than this (m: the farthest box corner, or the bound
@@ -556,8 +565,9 @@ class GaussNewtonQP:
     def collision_rows(self, X: np.ndarray) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
         """(knot, penalty, gradient (4,) per rad, x_k (4,)) at knots that may be near contact.
 
-        A knot is skipped while ``reach * |x_k - x_last|_1`` stays below its last
-        measured clearance beyond the influence distance (no pair can have entered it).
+        A knot is skipped while its arm has moved less than its last measured clearance
+        beyond ``NEAR_CONTACT_M`` (the farthest corner of its collision boxes, or the
+        bound ``reach * |x_k - x_last|_1``): no pair can have come that near.
         """
         program = self.program
         rows = []
@@ -589,17 +599,18 @@ class GaussNewtonQP:
             self.collision_at[k] = X[k].copy()
             if corners is not None:
                 self.corners_at[k] = corners[k]
+            near = None
             if self.row_at[k] is not None:  # near contact last time: linearise straight away
-                value, gradient = program.collision.value_and_gradient(Q[k])
-                if value > 0.0:  # still within the influence distance
-                    self.row_at[k] = (k, value, gradient[moving] * self.sign, X[k].copy())
+                near = program.collision.value_and_gradient(Q[k])
+                if near[0] >= NEAR_PENALTY:  # still near
+                    self.row_at[k] = (k, near[0], near[1][moving] * self.sign, X[k].copy())
                     rows.append(self.row_at[k])
                     continue
             distance = program.collision.clearance(Q[k])
-            self.clearance[k] = distance - INFLUENCE_DISTANCE_M
+            self.clearance[k] = distance - NEAR_CONTACT_M
             self.row_at[k] = None
             if self.clearance[k] <= 0.0:
-                value, gradient = program.collision.value_and_gradient(Q[k])
+                value, gradient = near or program.collision.value_and_gradient(Q[k])
                 self.row_at[k] = (k, value, gradient[moving] * self.sign, X[k].copy())
                 rows.append(self.row_at[k])
         return rows

@@ -123,6 +123,32 @@ def test_start_outside_the_limits_is_reported_as_infeasible(case):
         )
 
 
+def test_collision_value_is_at_least_its_nearest_pairs_penalty(program):
+    """``pair_penalty`` (what the Gauss-Newton screening relies on) bounds Drake's
+    minimum-distance value from below: at random postures clear of the bound the value is
+    at least the penalty of the nearest pair, nearly equal to it near the bound, at its floor
+    (not 0) where every pair is beyond the influence distance."""
+    from drake_imit.program import INFLUENCE_OFFSET_M, MIN_DISTANCE_M, pair_penalty
+
+    rng = np.random.default_rng(3)
+    X = rng.uniform(program.lower[1], program.upper[1], size=(400, 4))
+    Q = program.plant_positions(X)
+    distance = np.array([program.collision.clearance(q, 0.1) for q in Q])
+    value = np.array([program.collision.value(q) for q in Q])
+    penalty = np.array([pair_penalty(d) for d in distance])
+    influence = MIN_DISTANCE_M + INFLUENCE_OFFSET_M
+    near = (distance > 0.0) & (distance < influence)
+    assert near.sum() >= 10, "too few postures near contact: the test would not test"
+    clear = distance >= MIN_DISTANCE_M  # (inside the bound Drake's value grows a little slower)
+    assert np.all(value[clear] >= penalty[clear] - 1e-9)
+    at_bound = np.abs(distance - MIN_DISTANCE_M) < 0.002
+    assert at_bound.any()
+    np.testing.assert_allclose(value[at_bound], penalty[at_bound], atol=0.05)
+    far = distance > influence
+    assert far.any() and np.ptp(value[far]) < 1e-9 and value[far][0] > 0.0
+    assert pair_penalty(MIN_DISTANCE_M) == pytest.approx(1.0)
+
+
 def test_constraint_check_flags_a_speed_and_table_violation(program, case):
     X = _reach_knots(program, case)
     assert constraint_violations(program, X)["start"] < 1e-12

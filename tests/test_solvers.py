@@ -147,6 +147,27 @@ def test_unknown_solver_is_a_solve_error(left):
         solve_program(program, "simplex", warm)
 
 
+def test_a_knot_that_moves_away_from_the_torso_leaves_the_collision_rows(left):
+    """A knot linearised near contact is dropped once its arm is far: the constraint's
+    value never falls to 0 (Drake's smooth maximum has a floor), so "value > 0" would
+    keep it, and re-linearise it at every iteration, for good."""
+    from drake_imit.solvers import NEAR_CONTACT_M, GaussNewtonQP
+
+    program, warm, _ = left
+    rng = np.random.default_rng(5)
+    postures = rng.uniform(program.lower[1], program.upper[1], size=(400, 4))
+    Q = program.plant_positions(postures)
+    distance = np.array([program.collision.clearance(q, 0.1) for q in Q])
+    near = postures[(distance > 0.007) & (distance < NEAR_CONTACT_M - 0.001)][0]
+    far = postures[np.argmax(distance)]
+    qp = GaussNewtonQP(program)
+    X = warm.copy()
+    X[5] = near
+    assert 5 in [row[0] for row in qp.collision_rows(X)]
+    X[5] = far
+    assert 5 not in [row[0] for row in qp.collision_rows(X)]
+
+
 def test_active_set_step_equals_drake_osqp_on_the_same_step_qp(left):
     """The banded active-set solve of a Gauss-Newton step is the step QP's optimum: it
     satisfies every row exactly, and OSQP (through Drake, on the same QP) finds no lower
