@@ -329,6 +329,15 @@ class LeftRightHMM:
         """Fitted transition matrix, shape (n_states, n_states)."""
         return self.model_.transmat_
 
+    def _checked(self, seq: np.ndarray) -> np.ndarray:
+        """One sequence (k, 1 + d) as floats, validated as ``_scaled`` does (the quick test
+        first: eq. 1's alignment decodes five sequences per scored reproduction)."""
+        s = np.asarray(seq, dtype=float)
+        n = getattr(self, "scale_", np.empty(0)).shape[0]
+        if not (s.ndim == 2 and len(s) and s.shape[1] == n >= 2 and np.isfinite(s).all()):
+            self._scaled(seq)  # raises the error that names what is wrong
+        return s
+
     def _scaled(self, seq: np.ndarray) -> tuple[np.ndarray, float]:
         if not hasattr(self, "model_"):
             raise InputError.at(None, "model", "unfitted", "a fitted LeftRightHMM (call fit)")
@@ -340,8 +349,7 @@ class LeftRightHMM:
 
         Diagonal Gaussians in the original units.
         """
-        self._scaled(seq)  # validation
-        s = np.asarray(seq, dtype=float)
+        s = self._checked(seq)
         r = (s[:, None, :] - self.means_[None]) / self.stds_[None]
         return np.sum(-0.5 * r**2 - np.log(self.stds_ * np.sqrt(2.0 * np.pi))[None], axis=2)
 
