@@ -205,26 +205,32 @@ and the value past which a run has stalled."""
 
 @dataclass(frozen=True)
 class Damping:
-    """A Levenberg damping schedule: the damping a run starts with, and the factors it is
-    multiplied by after an accepted and after a rejected step."""
+    """A Levenberg damping schedule: the damping a run starts with (from an infeasible start,
+    which it first restores, and from a feasible one), and the factors it is multiplied by
+    after an accepted and after a rejected step. A run that goes on from a restoration keeps
+    the restoration's damping."""
 
     start: float
+    feasible_start: float
     down: float
     up: float = 10.0
 
 
 DAMPING = {
-    "surrogate": Damping(start=1e-2, down=0.3),
-    "fixed_time": Damping(start=0.5, down=0.5),
-    "exact": Damping(start=0.5, down=0.5),
+    "surrogate": Damping(start=1e-2, feasible_start=1e-2, down=0.3),
+    "fixed_time": Damping(start=0.5, feasible_start=0.1, down=0.5),
+    "exact": Damping(start=0.5, feasible_start=0.1, down=0.5),
 }
 """Damping per objective. The surrogate's model is its cost's own Gauss-Newton model, and
 lightly damped steps converge fast (0.5 / 0.5 took it from 9 to 13 ms at K = 50, from
 the baseline). The reweighted, re-aligned models of eq. 4 hold only near the knots they
-were built at: started at 1e-2 / 0.3, 59 % of the exact runs' steps on the default
-scenario were rejected, against 40 % at 0.5 / 0.5, and the mean J/baseline went from
-0.845 to 0.817 with 15 % less solver time (measured interleaved on five scenarios: the
-default, seeds 1-3 of it and dots_close; mean J/baseline 0.911 -> 0.866)."""
+were built at, and least of all while a start is pulled out of the table and the torso:
+restoring from 1e-2 / 0.3, 59 % of the exact runs' steps on the default scenario were
+rejected, against 40 % from 0.5 / 0.5, and the mean J/baseline went from 0.845 to 0.817
+with 15 % less solver time (interleaved on five scenarios, the default, seeds 1-3 of it
+and dots_close: 0.911 -> 0.866). From a feasible start (the like-for-like runs with the
+baseline's constraints only) 0.1 ends lower than 0.5 (four scenarios: 0.726 against
+0.744; 1e-2 / 0.3 gave 0.733)."""
 
 OSQP_OPTIONS = {
     "eps_abs": 1e-5,
@@ -986,9 +992,12 @@ def _gauss_newton(
 
     E = evaluate(X)
     damping = DAMPING[objective]
-    mu = damping.start if resume is None else resume.damping
     rows = qp.collision_rows(X)
     v = _linearised_violation(E[2], rows)
+    if resume is not None:
+        mu = resume.damping
+    else:
+        mu = damping.start if v > 0.0 else damping.feasible_start
     f = model.value(X, E[0]) if v == 0.0 else math.inf
     status, iterations = "iteration limit", 0
     restoring = RESTORATION_ITERATIONS if restore_only else 0
