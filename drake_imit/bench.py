@@ -436,11 +436,11 @@ def compare_summary(rows: list[dict]) -> list[str]:
     for solver in dict.fromkeys(r["solver"] for r in warm):
         mine = [r for r in warm if r["solver"] == solver]
         ok = [r for r in mine if r["success"]]
-        ratio = np.mean([r["solution_ratio"] for r in ok]) if ok else float("nan")
-        better = sum(r["solution_J_tot"] <= r["baseline_J_tot"] for r in ok)
+        ratio = f"{np.mean([r['solution_ratio'] for r in ok]):.3f}" if ok else "-"
+        better = f"{sum(r['solution_J_tot'] <= r['baseline_J_tot'] for r in ok)}/{len(ok)}"
         time_ms = 1e3 * float(np.median([r["time_s"] for r in mine]))
         lines.append(
-            f"| {solver} | {len(ok)}/{len(mine)} | {ratio:.3f} | {better}/{len(ok)} |"
+            f"| {solver} | {len(ok)}/{len(mine)} | {ratio} | {better if ok else '-'} |"
             f" {time_ms:.1f} ms |"
         )
     full = [r for r in warm if r["solver"] != RELAXED]

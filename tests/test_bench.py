@@ -59,8 +59,10 @@ def test_compare_summary_counts_own_solutions_and_feasible_baselines():
         row("b", "snopt", 9.0, 1.0, True, success=False),
         row("a", RELAXED, 0.4, 1.0, True),  # the like-for-like run is always feasible
         row("b", RELAXED, 0.8, 1.0, True),
+        row("a", "nlopt", 0.7, 1.0, False, success=False),
     ]
     text = "\n".join(compare_summary(rows))
+    assert "| nlopt | 0/1 | - | - |" in text  # no success: nothing to average
     assert "| gauss_newton | 2/2 | 1.250 | 1/2 |" in text
     assert "| snopt | 1/2 | 0.600 | 1/1 |" in text
     assert f"| {RELAXED} | 2/2 | 0.600 | 2/2 |" in text
