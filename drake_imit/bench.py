@@ -402,10 +402,13 @@ RELAXED = "gauss_newton, two starts, baseline's constraints"
 the table and collision constraints, i.e. with the constraints the baseline also meets."""
 
 
-def _row(label: str, candidate, solver: str, start: str, r, baseline: BaselineResult) -> dict:
+def _row(
+    label: str, candidate, mirror: bool, solver: str, start: str, r, baseline: BaselineResult
+) -> dict:
     return {
         "case": label,
         "arm": candidate.arm,
+        "mirror": mirror,
         "solver": solver,
         "start": start,
         "J_tot": r.J_tot,
@@ -466,6 +469,25 @@ def compare_summary(rows: list[dict]) -> list[str]:
             f" (largest spread over {len(spreads)} candidates; median"
             f" {float(np.median(spreads)):.1e})."
         )
+    parts = []
+    for solver in (TWO_STARTS, RELAXED):
+        ok = [r for r in warm if r["solver"] == solver and r["success"] and "mirror" in r]
+        groups = [
+            f"{name} {np.mean(ratios):.3f} ({len(ratios)})"
+            for name, ratios in (
+                ("mirror arm", [r["solution_ratio"] for r in ok if r["mirror"]]),
+                ("other arm", [r["solution_ratio"] for r in ok if not r["mirror"]]),
+            )
+            if ratios
+        ]
+        if groups:
+            parts.append(f"`{solver}`: " + ", ".join(groups))
+    if parts:
+        lines.append(
+            "Own / baseline by candidate (the mirror arm imitates in mirror fashion): "
+            + "; ".join(parts)
+            + "."
+        )
     return lines
 
 
@@ -497,6 +519,7 @@ def compare_solvers(
     rows = []
     for case, label in prepared_conditions:
         for candidate in case.candidates:
+            mirror = candidate is case.candidates[0]  # (make_candidates: the mirror arm first)
             rollouts = rollouts_of(case, candidate)
             baseline = reproduce_baseline(rollouts, case.alpha)
             others = other_starts(rollouts, baseline)
@@ -513,7 +536,7 @@ def compare_solvers(
                         max_time_s=max_time_s,
                         fallback=(baseline.joint_angles, baseline.hand_path),
                     )
-                    rows.append(_row(label, candidate, solver, start_label, r, baseline))
+                    rows.append(_row(label, candidate, mirror, solver, start_label, r, baseline))
             # the experiment's program, and the same with the baseline's constraints only
             # (limits, start, velocity): like for like
             relaxed = case.program(candidate, knots, with_collision=False, with_table=False)
@@ -527,7 +550,7 @@ def compare_solvers(
                     fallback=(baseline.joint_angles, baseline.hand_path),
                     starts=[start_knots(built, Q) for Q in others],
                 )
-                rows.append(_row(label, candidate, name, "warm", r, baseline))
+                rows.append(_row(label, candidate, mirror, name, "warm", r, baseline))
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else ["case"])
     writer.writeheader()

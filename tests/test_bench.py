@@ -42,6 +42,7 @@ def test_compare_summary_counts_own_solutions_and_feasible_baselines():
         return {
             "case": case,
             "arm": "left",
+            "mirror": case == "a",
             "solver": solver,
             "start": "warm",
             "solution_J_tot": own,
@@ -63,6 +64,7 @@ def test_compare_summary_counts_own_solutions_and_feasible_baselines():
     ]
     text = "\n".join(compare_summary(rows))
     assert "| nlopt | 0/1 | - | - |" in text  # no success: nothing to average
+    assert f"`{RELAXED}`: mirror arm 0.400 (1), other arm 0.800 (1)." in text
     assert "| gauss_newton | 2/2 | 1.250 | 1/2 |" in text
     assert "| snopt | 1/2 | 0.600 | 1/1 |" in text
     assert f"| {RELAXED} | 2/2 | 0.600 | 2/2 |" in text
