@@ -191,6 +191,14 @@ ACTIVE_SET_ITERATIONS = 150
 """Working-set changes allowed in one step QP before Drake's OSQP solves it instead (on the
 default scenario some steps need 60-70; only linearly dependent rows then reach OSQP)."""
 
+ACTIVE_SET_ADDS = 8
+"""Violated rows that enter the working set per round, the most violated first. Letting
+every violated row in made most of them leave again, one per round (default scenario:
+6514 entered and 5356 left over 375 step QPs; with 8 entering at a time, and the
+previous step's rows that pull the wrong way dropped all at once rather than one by
+one, the active set's rounds fell from 5706 to 1793 and its time by a third). Dropping
+several rows at once after that cycles."""
+
 ACTIVE_SET_MAX_ROWS = 120
 """Largest working set of the active-set step; past it (a cold start far from the
 optimum can bind hundreds of limits) Drake's OSQP solves the step instead."""
@@ -679,9 +687,11 @@ class GaussNewtonQP:
         limits and linearised table and collision rows. With the working set W held
         as equalities, ``z = z_u - M^-1 G_W' lambda`` with
         ``(G_W M^-1 G_W') lambda = G_W z_u - h_W``. The constraint with the most
-        negative multiplier leaves W; otherwise every violated one enters; when
-        neither happens z satisfies the KKT conditions of the (convex) QP, whatever
-        W started from. The previous step's working set is the first guess.
+        negative multiplier leaves W; otherwise the ``ACTIVE_SET_ADDS`` most violated
+        ones enter; when neither happens z satisfies the KKT conditions of the
+        (convex) QP, whatever W started from. The previous step's working set is the
+        first guess, and its rows with negative multipliers at the first solve all
+        leave at once.
         """
         K = len(H)
         n = 4 * (K - 1)
@@ -726,6 +736,7 @@ class GaussNewtonQP:
         if working:
             add(working)
         z = z_u
+        carried = bool(working)  # the previous step's working set: a guess, pruned at once
         for _ in range(ACTIVE_SET_ITERATIONS):
             if m:
                 # LAPACK gesv directly (numpy's solve costs 3x more in checks at this size)
@@ -734,6 +745,12 @@ class GaussNewtonQP:
                     return None
                 z = z_u - MG[:, :m] @ lam
                 r = int(np.argmin(lam))
+                if lam[r] < -ACTIVE_SET_TOLERANCE and carried:  # every guessed row that pulls
+                    keep = np.flatnonzero(lam >= -ACTIVE_SET_TOLERANCE)
+                    Gw[: len(keep)], MG[:, : len(keep)] = Gw[keep], MG[:, keep]
+                    working, m = [working[i] for i in keep], len(keep)
+                    carried = False
+                    continue
                 if lam[r] < -ACTIVE_SET_TOLERANCE:  # drop it: the last row takes its place
                     m -= 1
                     working[r] = working[m]
@@ -742,6 +759,7 @@ class GaussNewtonQP:
                     continue
             else:
                 z = z_u
+            carried = False
             with np.errstate(invalid="ignore"):
                 slack = np.sum(values * z[columns], axis=1) - h
             violated = np.flatnonzero(slack > ACTIVE_SET_TOLERANCE)
@@ -749,7 +767,8 @@ class GaussNewtonQP:
                 self.working = working
                 return np.vstack([y0, z.reshape(K - 1, 4)])
             known = set(working)
-            new = [int(i) for i in violated if int(i) not in known]
+            worst = violated[np.argsort(-slack[violated], kind="stable")]
+            new = [int(i) for i in worst if int(i) not in known][:ACTIVE_SET_ADDS]
             if m + len(new) > cap:
                 return None
             working += new
