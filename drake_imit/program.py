@@ -519,7 +519,6 @@ class _PointKinematics:
         zero = np.zeros(4)
         self.zero = anatomical_to_urdf(arm, zero)
         self.sign = anatomical_to_urdf(arm, np.ones(4)) - self.zero
-        self.scale = (self.moves * self.sign)[None, :, None, :]  # (1, N, 1, 4)
 
     def evaluate(
         self, X: np.ndarray, *, jacobian: bool = True
@@ -558,13 +557,13 @@ class _PointKinematics:
                 p[:, on] = np.swapaxes(R @ self.points[on].T, -1, -2) + o[..., None, :]
         if not jacobian:
             return p, None
-        lever = p[:, :, None, :] - origins[:, None]  # (K, N, 4, 3)
-        a = axes[:, None]
-        J = np.empty((K, len(self.links), 3, 4))  # a x lever, masked to the moving joints
-        J[:, :, 0] = a[..., 1] * lever[..., 2] - a[..., 2] * lever[..., 1]
-        J[:, :, 1] = a[..., 2] * lever[..., 0] - a[..., 0] * lever[..., 2]
-        J[:, :, 2] = a[..., 0] * lever[..., 1] - a[..., 1] * lever[..., 0]
-        J *= self.scale
+        # a x lever, coordinate by coordinate on contiguous (K, N, 4) arrays; the lever is
+        # masked to the joints that move each point, the axes carry the URDF signs
+        lx, ly, lz = (
+            (p[:, :, c, None] - origins[:, None, :, c]) * self.moves[None] for c in range(3)
+        )
+        ax, ay, az = (axes[:, None, :, c] * self.sign for c in range(3))
+        J = np.stack([ay * lz - az * ly, az * lx - ax * lz, ax * ly - ay * lx], axis=2)
         return p, J
 
 
