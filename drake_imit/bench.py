@@ -3,7 +3,8 @@
 Benchmarks report ratios and scaling; they do not pass or fail on wall-clock
 times. ``run_bench`` times every solver cold (rest posture at every knot) and
 warm (from the baseline), the baseline itself, side by side in one process,
-medians of ``repeats`` runs, and fits the log-log slope of time against K.
+medians of ``repeats`` runs taken in turn (a change in the machine's load falls on
+every solver alike), and fits the log-log slope of time against K.
 ``compare_solvers`` writes one table of exact J_tot, time, iterations and
 status per solver per candidate.
 
@@ -152,7 +153,8 @@ def run_bench(
     max_time_s: float = 5.0,
     slow_solver_max_knots: int = 100,
 ) -> dict:
-    """Time each solver cold and warm at each K, with the baseline, in one process.
+    """Time each solver cold and warm at each K, with the baseline, in one process (the
+    solvers' repetitions taken in turn, round robin).
 
     Parameters
     ----------
@@ -184,32 +186,39 @@ def run_bench(
         program = case.program(candidate, K)
         warm = warm_knots(program, baseline)
         cold = np.tile(case.rest_posture, (K, 1))
+        runs = {}
         for solver in solvers:
             slow = solver in ("snopt", "ipopt", "nlopt")
-            if slow and slow_solver_max_knots < K:
-                continue
-            runs = 1 if slow and K > 25 else repeats
-            for label, guess in (("cold", cold), ("warm", warm)):
-                times, result = [], None
-                for _ in range(runs):
-                    result = solve_program(
-                        program, solver, guess, tolerance=tolerance, max_time_s=max_time_s
-                    )
-                    times.append(result.time_s)
-                rows.append(
-                    {
-                        "solver": solver,
-                        "knots": K,
-                        "start": label,
-                        "median_s": float(np.median(times)),
-                        "runs": runs,
-                        "J_tot": result.solution_J_tot,
-                        "surrogate": result.solution_surrogate,
-                        "success": result.success,
-                        "status": result.status,
-                        "iterations": result.iterations,
-                    }
-                )
+            if not (slow and slow_solver_max_knots < K):
+                runs[solver] = 1 if slow and K > 25 else repeats
+        times = {(solver, label): [] for solver in runs for label in ("cold", "warm")}
+        last = {}
+        # round robin over the solvers, so that a change in the machine's load between
+        # repetitions falls on every solver alike (their ratios are what is reported)
+        for label, guess in (("cold", cold), ("warm", warm)):
+            for repeat in range(max(runs.values(), default=0)):
+                for solver, n in runs.items():
+                    if repeat < n:
+                        last[solver, label] = solve_program(
+                            program, solver, guess, tolerance=tolerance, max_time_s=max_time_s
+                        )
+                        times[solver, label].append(last[solver, label].time_s)
+        for solver, label in times:
+            result = last[solver, label]
+            rows.append(
+                {
+                    "solver": solver,
+                    "knots": K,
+                    "start": label,
+                    "median_s": float(np.median(times[solver, label])),
+                    "runs": runs[solver],
+                    "J_tot": result.solution_J_tot,
+                    "surrogate": result.solution_surrogate,
+                    "success": result.success,
+                    "status": result.status,
+                    "iterations": result.iterations,
+                }
+            )
     scaling = {}
     for solver in solvers:
         pts = [
