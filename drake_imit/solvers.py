@@ -745,17 +745,17 @@ class GaussNewtonQP:
                     return None
                 z = z_u - MG[:, :m] @ lam
                 r = int(np.argmin(lam))
-                if lam[r] < -ACTIVE_SET_TOLERANCE and carried:  # every guessed row that pulls
-                    keep = np.flatnonzero(lam >= -ACTIVE_SET_TOLERANCE)
-                    Gw[: len(keep)], MG[:, : len(keep)] = Gw[keep], MG[:, keep]
-                    working, m = [working[i] for i in keep], len(keep)
+                if lam[r] < -ACTIVE_SET_TOLERANCE:
+                    if carried:  # the previous step's guess: every row that pulls leaves
+                        keep = np.flatnonzero(lam >= -ACTIVE_SET_TOLERANCE)
+                        Gw[: len(keep)], MG[:, : len(keep)] = Gw[keep], MG[:, keep]
+                        working, m = [working[i] for i in keep], len(keep)
+                    else:  # the most negative leaves: the last row takes its place
+                        m -= 1
+                        working[r] = working[m]
+                        Gw[r], MG[:, r] = Gw[m], MG[:, m]
+                        working.pop()
                     carried = False
-                    continue
-                if lam[r] < -ACTIVE_SET_TOLERANCE:  # drop it: the last row takes its place
-                    m -= 1
-                    working[r] = working[m]
-                    Gw[r], MG[:, r] = Gw[m], MG[:, m]
-                    working.pop()
                     continue
             else:
                 z = z_u
