@@ -3,7 +3,8 @@
 Every result file of the package is written through these helpers: the bytes go
 to a temporary file in the same folder, are flushed to disk, and replace the
 target with one ``os.replace`` (atomic on POSIX). A crash, a full disk or a
-signal mid-write leaves the old file (or none), never half of a new one.
+signal mid-write leaves the old file (or none), never half of a new one; after
+an interrupt (:mod:`drake_imit.interrupts`) no file is replaced at all.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+from drake_imit import interrupts
 from drake_imit.errors import InputError
 
 
@@ -69,6 +71,7 @@ def write_bytes(path: str | Path, data: bytes) -> Path:
             handle.flush()
             os.fsync(handle.fileno())
         os.chmod(tmp, _FILE_MODE)  # mkstemp makes 0600; results are for everyone to read
+        interrupts.check()  # nothing is committed after an interrupt, even a swallowed one
         os.replace(tmp, target)
     except BaseException as exc:
         with contextlib.suppress(OSError):

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import argparse
 import os
-import signal
 import sys
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import NoReturn
 
+from drake_imit import interrupts
 from drake_imit.errors import DrakeImitError, InputError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -241,24 +241,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-_SIGNALLED: list[int] = []
-"""Signals received during this run (SIGINT, SIGTERM)."""
-
-
-def _on_signal(signum: int, frame: object) -> None:
-    _SIGNALLED.append(signum)
-    raise KeyboardInterrupt
-
-
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     os.environ.setdefault("MPLBACKEND", "Agg")
     parser = build_parser()
     args = parser.parse_args(argv)
-    _SIGNALLED.clear()
-    previous = {sig: signal.signal(sig, _on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
+    with interrupts.handled():
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
+    """The command's exit status; its failures as one line on stderr."""
     try:
-        return int(args.handler(args) or EXIT_OK)
+        status = int(args.handler(args) or EXIT_OK)
+        interrupts.check()  # an interrupt whose exception Python swallowed
+        return status
     except InputError as exc:
         print(f"drake-imit: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
@@ -269,7 +266,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("drake-imit: interrupted; no partial result was written", file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:  # the last line of defence of a CLI
-        if _SIGNALLED:  # an interrupt inside a C extension's import surfaces as ImportError
+        if interrupts.received():  # one inside a C extension's import surfaces as ImportError
             print("drake-imit: interrupted; no partial result was written", file=sys.stderr)
             return EXIT_INTERRUPTED
         if args.debug:
@@ -280,9 +277,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return EXIT_INTERNAL
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,8 @@ from typing import Any
 
 from threadpoolctl import threadpool_limits
 
+from drake_imit import interrupts
+
 MAX_WORKERS = 2
 
 _JOBS: list[Callable[[], Any]] = []
@@ -53,6 +55,9 @@ def fork_map(jobs: Sequence[Callable[[], Any]]) -> list[Any]:
     _JOBS[:] = jobs
     try:
         with multiprocessing.get_context("fork").Pool(workers, _worker_init) as pool:
-            return pool.map(_run, range(len(jobs)), 1)
+            interrupts.check()  # one that arrived in an at-fork hook was swallowed there
+            results = pool.map(_run, range(len(jobs)), 1)
+        interrupts.check()
+        return results
     finally:
         _JOBS.clear()

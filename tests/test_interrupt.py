@@ -22,6 +22,7 @@ import pytest
 from reliability import LEDGER
 from test_fuzz_inputs import toml_text
 
+from drake_imit import atomic_io, cli, experiment, interrupts, parallel
 from drake_imit.scenario import default_scenario_path
 
 ENTRY = Path(sys.executable).with_name("drake-imit")
@@ -97,6 +98,7 @@ def test_an_interrupted_rerun_keeps_the_previous_results_and_a_rerun_matches(
     behaved = interrupted.returncode == 130 and kept and not leftovers(out)
     LEDGER.fault("SIGTERM during a rerun over complete results", behaved=behaved)
     assert interrupted.returncode == 130, interrupted.stderr
+    assert "Traceback" not in interrupted.stderr
     assert kept and not leftovers(out)
 
     again = run(scenario, out)
@@ -119,3 +121,70 @@ def test_an_interrupt_while_the_libraries_load_is_still_an_interrupt(
     assert done.returncode == 130, done.stderr
     assert "Traceback" not in done.stderr
     assert not (out / "results.json").exists()
+
+
+# An interrupt whose KeyboardInterrupt Python swallows: it is raised inside an
+# at-fork hook, a __del__ or a weakref callback, and printed as "Exception ignored
+# in ...". In CI a SIGTERM landed in logging's after-fork hook while the figure
+# workers were forked; the run went on and replaced the complete results (exit 0).
+
+
+class _SignalsWhenCollected:
+    def __del__(self) -> None:
+        signal.raise_signal(signal.SIGTERM)  # the handler runs here, inside __del__
+
+
+def _swallowed_interrupt() -> None:
+    _SignalsWhenCollected()  # collected at once: its KeyboardInterrupt is swallowed
+
+
+def test_a_swallowed_interrupt_still_stops_every_later_write(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    target = atomic_io.write_text(tmp_path / "results.json", "complete\n")
+    with interrupts.handled():
+        _swallowed_interrupt()  # returns normally: Python swallowed the exception
+        assert interrupts.received()
+        with pytest.raises(KeyboardInterrupt):
+            atomic_io.write_text(target, "written after the interrupt\n")
+    assert target.read_text() == "complete\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.json"]
+    assert "Exception ignored" not in capsys.readouterr().err
+
+
+def test_an_interrupt_swallowed_in_an_at_fork_hook_stops_the_parallel_map(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    armed: list[bool] = []
+    os_module = parallel.os
+    os_module.register_at_fork(
+        after_in_parent=lambda: armed and signal.raise_signal(signal.SIGTERM)
+    )
+    monkeypatch.setattr(os_module, "cpu_count", lambda: 2)  # take the forking path
+    with interrupts.handled(), pytest.raises(KeyboardInterrupt):
+        armed.append(True)
+        try:
+            parallel.fork_map([int, int])
+        finally:
+            armed.clear()
+    assert parallel.fork_map([int, int]) == [0, 0]  # outside: no interrupt pending
+
+
+def test_the_command_line_exits_130_after_a_swallowed_interrupt(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "out"
+
+    def swallows_then_writes(*args: object, **kwargs: object) -> int:
+        _swallowed_interrupt()
+        atomic_io.write_json(out / "results.json", {"written": "after the interrupt"})
+        return cli.EXIT_OK
+
+    monkeypatch.setattr(experiment, "run_experiment_command", swallows_then_writes)
+    status = cli.main(["experiment", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == cli.EXIT_INTERRUPTED, err
+    assert err.strip().splitlines()[-1].startswith("drake-imit: interrupted")
+    assert "Exception ignored" not in err and "Traceback" not in err
+    assert not (out / "results.json").exists() and not leftovers(out)
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # handlers restored
