@@ -22,6 +22,7 @@ from __future__ import annotations
 import csv
 import io
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -142,6 +143,28 @@ def _slope(knots: list[int], times: list[float]) -> float:
     return float(np.polyfit(np.log(knots), np.log(times), 1)[0])
 
 
+def fitted_growth(
+    rows: list[dict], solvers: Sequence[str], max_time_s: float
+) -> tuple[dict[str, float], dict[str, list[int]]]:
+    """Each solver's log-log slope of warm time against K, and the K it was fitted over.
+
+    A run stopped by its time cap timed the cap, not the solver: only the K whose
+    warm run took less than ``max_time_s`` count, and a solver with fewer than two
+    of them gets no slope.
+    """
+    slopes, fitted = {}, {}
+    for solver in solvers:
+        points = [
+            (r["knots"], r["median_s"])
+            for r in rows
+            if r["solver"] == solver and r["start"] == "warm" and r["median_s"] < max_time_s
+        ]
+        if len(points) >= 2:
+            slopes[solver] = _slope([k for k, _ in points], [t for _, t in points])
+            fitted[solver] = [k for k, _ in points]
+    return slopes, fitted
+
+
 def run_bench(
     case: Case,
     *,
@@ -172,8 +195,10 @@ def run_bench(
     Returns
     -------
     dict
-        ``{"rows": [...], "scaling": {solver: slope}, "baseline_s": float, ...}``;
-        each row has solver, knots, start, median_s, J_tot, surrogate, success, status.
+        ``{"rows": [...], "scaling": {solver: slope}, "scaling_knots": {solver: [K, ...]},
+        "baseline_s": float, ...}``; each row has solver, knots, start, median_s, J_tot,
+        surrogate, success, status. A slope is fitted over the K whose warm run stopped
+        before ``max_time_s`` (a capped run times the cap), where there are two or more.
     """
     candidate = case.candidates[candidate_index]
     baseline_times = []
@@ -219,19 +244,12 @@ def run_bench(
                     "iterations": result.iterations,
                 }
             )
-    scaling = {}
-    for solver in solvers:
-        pts = [
-            (r["knots"], r["median_s"])
-            for r in rows
-            if r["solver"] == solver and r["start"] == "warm" and r["knots"] >= 25
-        ]
-        if len(pts) >= 2:
-            scaling[solver] = _slope([p[0] for p in pts], [p[1] for p in pts])
+    scaling, scaling_knots = fitted_growth(rows, solvers, max_time_s)
     bench = {
         "condition": case.reference.condition_id,
         "arm": candidate.arm,
         "alpha": [float(a) for a in case.alpha],
+        "solvers": list(solvers),
         "repeats": repeats,
         "max_time_s": max_time_s,
         "slow_solver_max_knots": slow_solver_max_knots,
@@ -239,6 +257,7 @@ def run_bench(
         "baseline_J_tot": baseline.J_tot,
         "rows": rows,
         "scaling": scaling,
+        "scaling_knots": scaling_knots,
     }
     bench["summary"] = bench_summary(bench)
     return bench
@@ -306,8 +325,14 @@ def bench_markdown(bench: dict) -> str:
             f"| {r['solver']} | {r['knots']} | {r['start']} | {1e3 * r['median_s']:.1f} | "
             f"{r['J_tot']:.5f} | {r['surrogate']:.7f} | {r['success']} | {r['status'][:50]} |"
         )
-    lines += ["", "Fitted growth (log-log slope of warm time vs K):", ""]
-    lines += [f"- {name}: K^{slope:.2f}" for name, slope in bench["scaling"].items()]
+    lines += ["", "Fitted growth (log-log slope of warm time vs K, runs under the cap):", ""]
+    fitted = bench.get("scaling_knots", {})
+    for name, slope in bench["scaling"].items():
+        over = f" (K = {', '.join(map(str, fitted[name]))})" if name in fitted else ""
+        lines.append(f"- {name}: K^{slope:.2f}{over}")
+    unfitted = [name for name in bench.get("solvers", ()) if name not in bench["scaling"]]
+    if unfitted:
+        lines.append(f"- not fitted (under the cap at fewer than two K): {', '.join(unfitted)}")
     summary = bench.get("summary", {})
     if "ratio_to_scipy" in summary:
         best = summary["fastest_drake_at_50"]

@@ -1205,6 +1205,19 @@ def scipy_least_squares(
 
 
 # -- Drake NLP solvers -----------------------------------------------------------------
+SNOPT_INFO = {
+    1: ": optimality conditions satisfied",
+    2: ": feasible point found",
+    3: ": requested accuracy could not be achieved",
+    31: ": iteration limit",
+    32: ": major iteration limit",
+    34: ": time limit",
+    41: ": current point cannot be improved",
+}
+"""Meanings of SNOPT's exit codes (its user's guide for version 7, section 8.6); Drake
+maps 34 to ``kSolverSpecificError``."""
+
+
 def _drake_solver(name: str, tolerance: float, max_time_s: float) -> tuple[object, SolverOptions]:
     options = SolverOptions()
     if name == "snopt":
@@ -1212,7 +1225,8 @@ def _drake_solver(name: str, tolerance: float, max_time_s: float) -> tuple[objec
         for key, value in (
             ("Major optimality tolerance", tolerance),
             ("Major feasibility tolerance", 1e-7),
-            ("Time limit", max_time_s),
+            ("Time limit", max_time_s),  # CPU seconds, checked once per major iteration
+            ("Timing level", 3),  # Drake sets it to 0, which turns SNOPT's clock (and limit) off
         ):
             options.SetOption(solver.solver_id(), key, value)
     elif name == "ipopt":
@@ -1242,7 +1256,7 @@ def _drake_solve(name: str) -> Callable[..., RawSolution]:
         if name == "ipopt":
             status += f" ({details.ConvertStatusToString()})"
         elif name == "snopt":
-            status += f" (info {details.info})"
+            status += f" (info {details.info}{SNOPT_INFO.get(details.info, '')})"
         else:
             status += f" (status {details.status})"
         return RawSolution(program.moving_angles(Q), bool(result.is_success()), status, None)
@@ -1335,7 +1349,7 @@ def solve_program(
     violations = constraint_violations(program, X)
     success = raw.success and finite and _feasible(violations)
     status = raw.status if finite else f"{raw.status} (NaN in solution)"
-    if elapsed > max_time_s + TIME_CAP_SLACK_S:  # SNOPT (Drake 1.51) ignores "Time limit"
+    if elapsed > max_time_s + TIME_CAP_SLACK_S:  # the NLP solvers check their caps coarsely
         status += f" (took {elapsed:.1f} s against a {max_time_s:g} s cap)"
     if raw.success and finite and not success:
         bad = [k for k in violations if violations[k] > FEASIBILITY_TOLERANCE[k]]

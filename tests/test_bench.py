@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from drake_imit.bench import RELAXED, bench_summary, compare_summary
+from drake_imit.bench import RELAXED, bench_summary, compare_summary, fitted_growth
 
 
 def _row(solver, knots, seconds, J, success=True, start="warm"):
@@ -35,6 +35,23 @@ def test_bench_summary_compares_the_fastest_successful_drake_solver_with_scipy()
     assert summary["agreement"]["50"]["solvers"] == 3
     assert summary["agreement"]["50"]["spread"] == pytest.approx(0.0003)
     assert summary["agreement"]["100"]["spread"] == pytest.approx(0.0)
+
+
+def test_growth_is_fitted_over_the_runs_that_stopped_before_their_cap():
+    cap = 5.0
+    rows = [_row("gauss_newton", K, 0.01 * (K / 25) ** 0.6, 0.01) for K in (25, 50, 100, 200)]
+    rows += [_row("gauss_newton", 25, 9.0, 0.01, start="cold")]  # cold: not fitted
+    rows += [_row("snopt", K, 0.5 * (K / 25) ** 2.5, 0.01) for K in (25, 50)]
+    rows += [_row("snopt", 100, cap, 0.02, success=False)]  # stopped by the cap
+    rows += [_row("ipopt", 25, 1.0, 0.01), _row("ipopt", 50, 5.02, 0.03, success=False)]
+    rows += [_row("scipy", K, 0.005 * K / 25, 0.01, success=False) for K in (25, 100)]
+    solvers = ("gauss_newton", "snopt", "ipopt", "scipy")
+    slopes, knots = fitted_growth(rows, solvers, cap)
+    assert slopes["gauss_newton"] == pytest.approx(0.6)
+    assert slopes["snopt"] == pytest.approx(2.5) and knots["snopt"] == [25, 50]
+    assert "ipopt" not in slopes  # under its cap at one K only
+    assert slopes["scipy"] == pytest.approx(1.0)  # unconstrained, so never "successful"
+    assert knots["gauss_newton"] == [25, 50, 100, 200]
 
 
 def test_compare_summary_counts_own_solutions_and_feasible_baselines():

@@ -310,8 +310,19 @@ def test_the_correction_projects_onto_the_linearised_constraints(left):
     np.testing.assert_allclose(np.delete(Y, k, axis=0), np.delete(low, k, axis=0), atol=1e-9)
 
 
+def test_snopt_stops_at_its_time_limit(left):
+    """Drake turns SNOPT's clock off ("Timing level" 0), and with it its "Time limit";
+    the solver turns it back on. A cap shorter than one major iteration stops it there."""
+    program, warm, _ = left
+    cold = np.tile(program.rest_posture, (len(warm), 1))
+    capped = solve_program(program, "snopt", cold, max_time_s=1e-4)
+    assert "info 34: time limit" in capped.status and not capped.success
+    free = solve_program(program, "snopt", cold, max_time_s=60.0)
+    assert "time limit" not in free.status
+
+
 def test_a_solver_that_overruns_its_time_cap_says_so(left, monkeypatch):
-    """SNOPT as bundled ignores its "Time limit"; any overrun is named in the status."""
+    """The NLP solvers check their caps coarsely; any overrun is named in the status."""
     import time
 
     def slow(program, X0, *, tolerance, max_time_s):
