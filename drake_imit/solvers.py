@@ -1206,13 +1206,14 @@ def scipy_least_squares(
 
 # -- Drake NLP solvers -----------------------------------------------------------------
 SNOPT_INFO = {
-    1: ": optimality conditions satisfied",
-    2: ": feasible point found",
-    3: ": requested accuracy could not be achieved",
+    1: ": optimal",
+    2: ": feasible point",
+    3: ": accuracy not achieved",
     31: ": iteration limit",
     32: ": major iteration limit",
     34: ": time limit",
-    41: ": current point cannot be improved",
+    41: ": cannot improve",
+    43: ": cannot satisfy the constraints",
 }
 """Meanings of SNOPT's exit codes (its user's guide for version 7, section 8.6); Drake
 maps 34 to ``kSolverSpecificError``."""
