@@ -437,12 +437,12 @@ the table and collision constraints, i.e. with the constraints the baseline also
 
 
 def _row(
-    label: str, candidate, mirror: bool, solver: str, start: str, r, baseline: BaselineResult
+    label: str, candidate: Candidate, solver: str, start: str, r, baseline: BaselineResult
 ) -> dict:
     return {
         "case": label,
         "arm": candidate.arm,
-        "mirror": mirror,
+        "mirror": candidate.is_mirror,
         "solver": solver,
         "start": start,
         "J_tot": r.J_tot,
@@ -553,7 +553,6 @@ def compare_solvers(
     rows = []
     for case, label in prepared_conditions:
         for candidate in case.candidates:
-            mirror = candidate is case.candidates[0]  # (make_candidates: the mirror arm first)
             rollouts = rollouts_of(case, candidate)
             baseline = reproduce_baseline(rollouts, case.alpha)
             others = other_starts(rollouts, baseline)
@@ -570,7 +569,7 @@ def compare_solvers(
                         max_time_s=max_time_s,
                         fallback=(baseline.joint_angles, baseline.hand_path),
                     )
-                    rows.append(_row(label, candidate, mirror, solver, start_label, r, baseline))
+                    rows.append(_row(label, candidate, solver, start_label, r, baseline))
             # the experiment's program, and the same with the baseline's constraints only
             # (limits, start, velocity): like for like
             relaxed = case.program(candidate, knots, with_collision=False, with_table=False)
@@ -584,7 +583,7 @@ def compare_solvers(
                     fallback=(baseline.joint_angles, baseline.hand_path),
                     starts=[start_knots(built, Q) for Q in others],
                 )
-                rows.append(_row(label, candidate, mirror, name, "warm", r, baseline))
+                rows.append(_row(label, candidate, name, "warm", r, baseline))
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else ["case"])
     writer.writeheader()
