@@ -39,8 +39,8 @@ from drake_imit.cost import goal_costs, total_cost
 from drake_imit.demonstrations import Demonstration, synthesise_demonstrations
 from drake_imit.errors import InputError
 from drake_imit.experiment import robot_setup
+from drake_imit.program import RawSolution
 from drake_imit.scenario import ARMS, Scenario, default_scenario_path, scenario_from_dict
-from drake_imit.solvers import RawSolution
 
 DEFAULT = tomllib.loads(default_scenario_path().read_text())
 

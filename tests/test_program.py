@@ -128,7 +128,7 @@ def test_collision_value_is_at_least_its_nearest_pairs_penalty(program):
     minimum-distance value from below: at random postures clear of the bound the value is
     at least the penalty of the nearest pair, nearly equal to it near the bound, at its floor
     (not 0) where every pair is beyond the influence distance."""
-    from drake_imit.program import INFLUENCE_OFFSET_M, MIN_DISTANCE_M, pair_penalty
+    from drake_imit.clearance import INFLUENCE_OFFSET_M, MIN_DISTANCE_M, pair_penalty
 
     rng = np.random.default_rng(3)
     X = rng.uniform(program.lower[1], program.upper[1], size=(400, 4))
@@ -239,7 +239,7 @@ def touching():
     of the Gauss-Newton solver with the whole arm / only the fingertip kept above it)."""
     import dataclasses
 
-    from drake_imit.program import TableClearance
+    from drake_imit.clearance import TableClearance
     from drake_imit.solvers import solve_program
 
     case = synthetic_case(posture_offset=(0.0, -0.2, 1.0, 0.0))
@@ -302,7 +302,7 @@ def test_dense_check_equals_the_unscreened_dense_minimum(case, touching):
 def test_batched_point_kinematics_equal_drake_fk_and_jacobian(case, arm):
     """The numpy chain of the table-clearance points equals Drake's FK and Jacobian, at
     random postures and with a yawed, shifted base."""
-    from drake_imit.program import _point_kinematics, table_clearance
+    from drake_imit.clearance import point_kinematics, table_clearance
     from drake_imit.robot_model import ArmKinematics
 
     rng = np.random.default_rng(5)
@@ -312,7 +312,7 @@ def test_batched_point_kinematics_equal_drake_fk_and_jacobian(case, arm):
     ):
         table = table_clearance(kinematics, arm)
         X = rng.uniform(-1.5, 1.5, (6, 4))
-        p, J = _point_kinematics(kinematics, arm, table.frame_points).evaluate(X)
+        p, J = point_kinematics(kinematics, arm, table.frame_points).evaluate(X)
         for k in range(len(X)):
             p_drake, J_drake = kinematics.points_and_jacobian(arm, X[k], table.frame_points)
             np.testing.assert_allclose(p[k], p_drake, atol=1e-12)

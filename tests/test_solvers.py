@@ -9,17 +9,13 @@ from drake_imit.baseline import ArmLimits
 from drake_imit.bench import baseline_of, synthetic_case, warm_knots
 from drake_imit.errors import SolveError
 from drake_imit.program import (
+    FEASIBILITY_TOLERANCE,
+    RawSolution,
     constraint_violations,
     hand_at_knots,
 )
 from drake_imit.scenario import SolverSettings
-from drake_imit.solvers import (
-    FEASIBILITY_TOLERANCE,
-    SOLVER_FUNCTIONS,
-    RawSolution,
-    reproduce,
-    solve_program,
-)
+from drake_imit.solvers import SOLVER_FUNCTIONS, reproduce, solve_program
 
 KNOTS = 15
 
@@ -151,7 +147,7 @@ def test_a_knot_that_moves_away_from_the_torso_leaves_the_collision_rows(left):
     """A knot linearised near contact is dropped once its arm is far: the constraint's
     value never falls to 0 (Drake's smooth maximum has a floor), so "value > 0" would
     keep it, and re-linearise it at every iteration, for good."""
-    from drake_imit.solvers import NEAR_CONTACT_M, GaussNewtonQP
+    from drake_imit.gauss_newton import NEAR_CONTACT_M, GaussNewtonQP
 
     program, warm, _ = left
     rng = np.random.default_rng(5)
@@ -172,7 +168,7 @@ def test_active_set_step_equals_drake_osqp_on_the_same_step_qp(left):
     """The banded active-set solve of a Gauss-Newton step is the step QP's optimum: it
     satisfies every row exactly, and OSQP (through Drake, on the same QP) finds no lower
     objective; the two agree to OSQP's accuracy."""
-    from drake_imit.solvers import GaussNewtonQP, Objective, _evaluate
+    from drake_imit.gauss_newton import GaussNewtonQP, Objective, _evaluate
 
     program, warm, _ = left
     qp = GaussNewtonQP(program)
@@ -230,8 +226,9 @@ def test_exact_objective_is_the_scored_cost_and_its_targets_are_the_aligned_refe
     """The "exact" merit equals eq. 4 as ``solve_program`` scores it (without the
     constant laterality term) plus the smoothness; its targets are the reference at
     the model times of the Viterbi alignment of the same knots."""
-    from drake_imit.program import densify, exact_cost, hand_positions
-    from drake_imit.solvers import Objective
+    from drake_imit.clearance import hand_positions
+    from drake_imit.gauss_newton import Objective
+    from drake_imit.program import densify, exact_cost
 
     program, warm = scenario_reach
     X = warm.copy()
@@ -259,8 +256,8 @@ def test_exact_objective_beats_the_fixed_time_one_on_the_exact_cost(scenario_rea
     """Minimising the aligned cost ends lower on the exact cost (by at least 20 % here)
     than minimising the fixed-time one from the same start: the fixed-time optimum
     arrives early and the Viterbi alignment of eq. 1 charges for it."""
+    from drake_imit.gauss_newton import gauss_newton
     from drake_imit.program import exact_cost
-    from drake_imit.solvers import gauss_newton
 
     program, warm = scenario_reach
     costs = {}
@@ -287,7 +284,7 @@ def test_with_the_baselines_constraints_only_the_program_never_loses_to_it(case)
 def test_the_correction_projects_onto_the_linearised_constraints(left):
     """``GaussNewtonQP.project``: knots below the table come back onto the constraints
     linearised at them; knots that already satisfy them stay where they are."""
-    from drake_imit.solvers import GaussNewtonQP, _evaluate
+    from drake_imit.gauss_newton import GaussNewtonQP, _evaluate
 
     program, warm, _ = left
     qp = GaussNewtonQP(program)
@@ -340,7 +337,7 @@ def test_a_solver_that_overruns_its_time_cap_says_so(left, monkeypatch):
 def test_restoration_alone_stops_at_the_first_feasible_knots(scenario_reach):
     """The baseline goes through the table here; restore_only returns feasible knots
     (for the knot constraints) as soon as it has them, in few iterations."""
-    from drake_imit.solvers import gauss_newton
+    from drake_imit.gauss_newton import gauss_newton
 
     program, warm = scenario_reach
     before = constraint_violations(program, warm)
@@ -357,7 +354,7 @@ def test_restoration_alone_stops_at_the_first_feasible_knots(scenario_reach):
 def test_several_starts_go_on_from_the_one_with_the_lowest_merit(scenario_reach):
     """Given the baseline and a better feasible start (a finished run), the run goes on
     from the better one, whatever their order, and ends no higher than it."""
-    from drake_imit.solvers import Objective, gauss_newton
+    from drake_imit.gauss_newton import Objective, gauss_newton
 
     program, warm = scenario_reach
     good = gauss_newton(program, warm, tolerance=1e-6, max_time_s=10.0).knots
@@ -380,8 +377,8 @@ def test_a_feasible_start_no_step_improves_on_is_its_own_answer():
     crossing candidate of a goal-directed reach, where no second step is kept: it
     used to count as a failure and cost a SNOPT fallback)."""
     from drake_imit.bench import prepare_cases
+    from drake_imit.gauss_newton import Objective, gauss_newton
     from drake_imit.scenario import load_scenario
-    from drake_imit.solvers import Objective, gauss_newton
 
     cases = dict((label, case) for case, label in prepare_cases(load_scenario()))
     case = cases["left-ipsilateral-dots/goal_directed"]
@@ -415,7 +412,7 @@ def test_steps_from_osqp_meet_the_velocity_limits_exactly(case):
 def test_a_failed_step_qp_is_retried_with_more_damping(left, monkeypatch):
     """The step QP fails once (as OSQP did on a cold start at K = 400); the run retries the
     step with more damping instead of stopping where it is."""
-    from drake_imit.solvers import GaussNewtonQP
+    from drake_imit.gauss_newton import GaussNewtonQP
 
     program, warm, baseline = left
     original, calls = GaussNewtonQP._solve, []
