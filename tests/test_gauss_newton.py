@@ -1,0 +1,296 @@
+"""The Gauss-Newton SQP: its objectives, step QP, restoration and starts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drake_imit.bench import baseline_of, warm_knots
+from drake_imit.program import FEASIBILITY_TOLERANCE, constraint_violations, hand_at_knots
+from drake_imit.solvers import solve_program
+
+
+def test_gauss_newton_lowers_the_exact_cost_well_below_the_baseline(left):
+    """The exact-cost Gauss-Newton run beats the baseline by a margin (not only the guard)."""
+    program, warm, baseline = left
+    result = solve_program(
+        program,
+        "gauss_newton",
+        warm,
+        fallback=(baseline.joint_angles, baseline.hand_path),
+        fallback_goal_costs=baseline.goal_costs,
+    )
+    assert result.success, result.status
+    assert not result.used_warm_start
+    assert result.J_tot < 0.8 * baseline.J_tot
+
+
+def test_an_infeasible_warm_start_is_made_feasible(left):
+    """Knots pushed 2 cm below the table: the run restores feasibility first."""
+    program, warm, _ = left
+    low = warm.copy()
+    P = hand_at_knots(program, low)
+    k = int(np.argmin(P[1:, 2])) + 1
+    # lower the hand at one knot (within the joint limits) until it is 5 mm below the table
+    for joint, direction in [(j, d) for j in range(4) for d in (1.0, -1.0)]:
+        trial = low.copy()
+        while hand_at_knots(program, trial)[k, 2] >= -0.005:
+            trial[k, joint] += 0.01 * direction
+            if not program.lower[k, joint] <= trial[k, joint] <= program.upper[k, joint]:
+                break
+        else:
+            low = trial
+            break
+    bad = constraint_violations(program, low)
+    result = solve_program(program, "gauss_newton", low)
+    assert bad["table"] > FEASIBILITY_TOLERANCE["table"]
+    assert result.success, result.status
+    for key, value in result.violations.items():
+        assert value <= FEASIBILITY_TOLERANCE[key], key
+
+
+def test_gauss_newton_satisfies_every_constraint_and_beats_the_baseline(left, case):
+    program, warm, baseline = left
+    result = solve_program(
+        program, "gauss_newton", warm, fallback=(baseline.joint_angles, baseline.hand_path)
+    )
+    assert result.success, result.status
+    for key, value in result.violations.items():
+        assert value <= FEASIBILITY_TOLERANCE[key], key
+    assert result.J_tot <= baseline.J_tot
+    assert not result.used_warm_start
+    dot = case.reference.dot_positions[0]
+    assert np.linalg.norm(result.hand_path[-1] - dot) < 0.01
+
+
+def test_a_knot_that_moves_away_from_the_torso_leaves_the_collision_rows(left):
+    """A knot linearised near contact is dropped once its arm is far: the constraint's
+    value never falls to 0 (Drake's smooth maximum has a floor), so "value > 0" would
+    keep it, and re-linearise it at every iteration, for good."""
+    from drake_imit.gauss_newton import NEAR_CONTACT_M, GaussNewtonQP
+
+    program, warm, _ = left
+    rng = np.random.default_rng(5)
+    postures = rng.uniform(program.lower[1], program.upper[1], size=(400, 4))
+    Q = program.plant_positions(postures)
+    distance = np.array([program.collision.clearance(q, 0.1) for q in Q])
+    near = postures[(distance > 0.007) & (distance < NEAR_CONTACT_M - 0.001)][0]
+    far = postures[np.argmax(distance)]
+    qp = GaussNewtonQP(program)
+    X = warm.copy()
+    X[5] = near
+    assert 5 in [row[0] for row in qp.collision_rows(X)]
+    X[5] = far
+    assert 5 not in [row[0] for row in qp.collision_rows(X)]
+
+
+def test_active_set_step_equals_drake_osqp_on_the_same_step_qp(left):
+    """The banded active-set solve of a Gauss-Newton step is the step QP's optimum: it
+    satisfies every row exactly, and OSQP (through Drake, on the same QP) finds no lower
+    objective; the two agree to OSQP's accuracy."""
+    from drake_imit.gauss_newton import GaussNewtonQP, Objective, _evaluate
+
+    program, warm, _ = left
+    qp = GaussNewtonQP(program)
+    X = warm.copy()
+    X[1:] += 0.05  # away from the optimum, so that some constraints bind
+    X = np.clip(X, program.lower, program.upper)
+    E = _evaluate(program, X)
+    W = Objective(program, "exact").weights(X, E[0])
+    rows = qp.collision_rows(X)
+    captured = {}
+    original = qp.active_set_step
+
+    def capture(H, b, **options):
+        captured["H"], captured["b"] = H.copy(), b.copy()
+        return original(H, b, **options)
+
+    qp.active_set_step = capture
+    Y, status = qp.step(X, E, W, 1e-2, rows)
+    assert status == "active set"
+    columns, values, h = qp._step_rows()
+    z = Y[1:].ravel()
+    finite = np.isfinite(h)
+    slack = np.sum(values[finite] * z[columns[finite]], axis=1) - h[finite]
+    assert np.max(slack) <= 1e-9
+    assert np.any(slack > -1e-9), "no constraint is active: the test would not test the QP"
+    qp.push(captured["H"], captured["b"], np.ones(program.knots, dtype=bool))
+    osqp = qp.solver.Solve(qp.qp, X.ravel(), qp.options)
+    assert osqp.is_success()
+
+    def objective(y):
+        return sum(qp.qp.EvalBinding(c, y)[0] for c in qp.qp.GetAllCosts())
+
+    y_osqp = np.asarray(osqp.get_x_val())
+    assert objective(Y.ravel()) <= objective(y_osqp) + 1e-6 * abs(objective(y_osqp))
+    np.testing.assert_allclose(Y.ravel(), y_osqp, atol=2e-3)
+
+
+def test_exact_objective_is_the_scored_cost_and_its_targets_are_the_aligned_reference(
+    scenario_reach,
+):
+    """The "exact" merit equals eq. 4 as ``solve_program`` scores it (without the
+    constant laterality term) plus the smoothness; its targets are the reference at
+    the model times of the Viterbi alignment of the same knots."""
+    from drake_imit.clearance import hand_positions
+    from drake_imit.gauss_newton import Objective
+    from drake_imit.program import densify, exact_cost
+
+    program, warm = scenario_reach
+    X = warm.copy()
+    P = hand_at_knots(program, X)
+    model = Objective(program, "exact")
+    _, _, G, _ = exact_cost(program, X)
+    smooth = program.terms.smooth_weight * np.sum(np.diff(X, axis=0) ** 2)
+    assert model.value(X, P) == pytest.approx(np.dot(program.alpha[:3], G[:3]) + smooth, rel=1e-12)
+    reference, t = program.reference, program.reference.time_s
+    Q = densify(program.knot_times, X, t)
+    H = hand_positions(program.kinematics, program.arm, Q)
+    joint_times, hand_times = reference.align(t, Q, H)
+    W = model.weights(X, P)
+    for k in (3, len(X) // 2, len(X) - 1):
+        expected = reference.reference_at(
+            np.array([[np.interp(program.knot_times[k], t, joint_times[:, i]) for i in range(4)]]),
+            np.array([np.interp(program.knot_times[k], t, hand_times)]),
+        )
+        np.testing.assert_allclose(W.joint_target[k], expected[0][0], atol=1e-12)
+        np.testing.assert_allclose(W.hand_target[k], expected[1][0], atol=1e-12)
+    assert np.max(np.abs(W.hand_target - program.terms.hand_target)) > 1e-3  # it re-aligned
+
+
+def test_exact_objective_beats_the_fixed_time_one_on_the_exact_cost(scenario_reach):
+    """Minimising the aligned cost ends lower on the exact cost (by at least 20 % here)
+    than minimising the fixed-time one from the same start: the fixed-time optimum
+    arrives early and the Viterbi alignment of eq. 1 charges for it."""
+    from drake_imit.gauss_newton import gauss_newton
+    from drake_imit.program import exact_cost
+
+    program, warm = scenario_reach
+    costs = {}
+    for objective in ("fixed_time", "exact"):
+        raw = gauss_newton(program, warm, tolerance=1e-6, max_time_s=10.0, objective=objective)
+        assert raw.success, raw.status
+        costs[objective] = exact_cost(program, raw.knots)[3]
+    assert costs["exact"] < 0.8 * costs["fixed_time"]
+
+
+def test_the_correction_projects_onto_the_linearised_constraints(left):
+    """``GaussNewtonQP.project``: knots below the table come back onto the constraints
+    linearised at them; knots that already satisfy them stay where they are."""
+    from drake_imit.gauss_newton import GaussNewtonQP, _evaluate
+
+    program, warm, _ = left
+    qp = GaussNewtonQP(program)
+    E = _evaluate(program, warm)
+    assert np.min(E[2][1:]) >= 0.0, "the warm start should clear the table"
+    Y, status = qp.project(warm, E, qp.collision_rows(warm))
+    assert status == "active set"
+    np.testing.assert_allclose(Y, warm, atol=1e-9)
+    low = warm.copy()
+    k = int(np.argmin(E[2][1:, 0])) + 1  # the knot whose fingertip is lowest
+    low[k, 3] -= 0.2  # straighten the elbow there: the hand goes down
+    E_low = _evaluate(program, low)
+    assert np.min(E_low[2][k]) < -1e-3
+    Y, _ = qp.project(low, E_low, qp.collision_rows(low))
+    columns, values, h = qp._step_rows()
+    finite = np.isfinite(h)
+    z = Y[1:].ravel()
+    assert np.max(np.sum(values[finite] * z[columns[finite]], axis=1) - h[finite]) <= 1e-9
+    assert np.max(np.abs(Y - low)) > 1e-4  # it moved
+    np.testing.assert_allclose(np.delete(Y, k, axis=0), np.delete(low, k, axis=0), atol=1e-9)
+
+
+def test_restoration_alone_stops_at_the_first_feasible_knots(scenario_reach):
+    """The baseline goes through the table here; restore_only returns feasible knots
+    (for the knot constraints) as soon as it has them, in few iterations."""
+    from drake_imit.gauss_newton import gauss_newton
+
+    program, warm = scenario_reach
+    before = constraint_violations(program, warm)
+    raw = gauss_newton(program, warm, tolerance=1e-6, max_time_s=10.0, restore_only=True)
+    after = constraint_violations(program, raw.knots)
+    assert before["table"] > FEASIBILITY_TOLERANCE["table"]
+    assert raw.success and raw.status == "restored"
+    for key in ("limits", "start", "velocity", "table", "collision"):
+        assert after[key] <= FEASIBILITY_TOLERANCE[key], key
+    full = gauss_newton(program, warm, tolerance=1e-6, max_time_s=10.0)
+    assert raw.iterations < full.iterations
+
+
+def test_several_starts_go_on_from_the_one_with_the_lowest_merit(scenario_reach):
+    """Given the baseline and a better feasible start (a finished run), the run goes on
+    from the better one, whatever their order, and ends no higher than it."""
+    from drake_imit.gauss_newton import Objective, gauss_newton
+
+    program, warm = scenario_reach
+    good = gauss_newton(program, warm, tolerance=1e-6, max_time_s=10.0).knots
+
+    def merit(X):
+        return Objective(program, "exact").value(X, hand_at_knots(program, X))
+
+    ends = [
+        gauss_newton(program, first, tolerance=1e-6, max_time_s=10.0, starts=(second,))
+        for first, second in ((warm, good), (good, warm))
+    ]
+    for raw in ends:
+        assert raw.success, raw.status
+        assert merit(raw.knots) <= merit(good) + 1e-12
+    np.testing.assert_array_equal(ends[0].knots, ends[1].knots)
+
+
+def test_a_feasible_start_no_step_improves_on_is_its_own_answer():
+    """Solving again from a solution is a success, no worse on the merit (here the
+    crossing candidate of a goal-directed reach, where no second step is kept: it
+    used to count as a failure and cost a SNOPT fallback)."""
+    from drake_imit.bench import prepare_cases
+    from drake_imit.gauss_newton import Objective, gauss_newton
+    from drake_imit.scenario import load_scenario
+
+    cases = dict((label, case) for case, label in prepare_cases(load_scenario()))
+    case = cases["left-ipsilateral-dots/goal_directed"]
+    candidate = case.candidates[1]
+    program = case.program(candidate, 25)
+    first = gauss_newton(
+        program, warm_knots(program, baseline_of(case, candidate)), tolerance=1e-6,
+        max_time_s=10.0,
+    )  # fmt: skip
+    again = gauss_newton(program, first.knots, tolerance=1e-6, max_time_s=10.0)
+    model = Objective(program, "exact")
+    assert first.success and again.success, again.status
+    assert model.value(again.knots, hand_at_knots(program, again.knots)) <= model.value(
+        first.knots, hand_at_knots(program, first.knots)
+    )
+
+
+def test_steps_from_osqp_meet_the_velocity_limits_exactly(case):
+    """A cold start at K = 200 binds more rows than the active set takes, so OSQP solves
+    steps; its 1e-5 tolerance broke the velocity limit by 1e-3 rad/s there before the
+    step was moved onto the joint and velocity limits."""
+    candidate = case.candidates[0]
+    program = case.program(candidate, 200)
+    cold = np.tile(case.rest_posture, (200, 1))
+    result = solve_program(program, "gauss_newton_surrogate", cold, max_time_s=10.0)
+    assert result.success, result.status
+    assert result.violations["velocity"] == 0.0
+    assert result.violations["limits"] == 0.0
+
+
+def test_a_failed_step_qp_is_retried_with_more_damping(left, monkeypatch):
+    """The step QP fails once (as OSQP did on a cold start at K = 400); the run retries the
+    step with more damping instead of stopping where it is."""
+    from drake_imit.gauss_newton import GaussNewtonQP
+
+    program, warm, baseline = left
+    original, calls = GaussNewtonQP._solve, []
+
+    def fails_first(self, *args, **kwargs):
+        calls.append(1)
+        return (None, "injected") if len(calls) == 1 else original(self, *args, **kwargs)
+
+    monkeypatch.setattr(GaussNewtonQP, "_solve", fails_first)
+    result = solve_program(
+        program, "gauss_newton", warm, fallback=(baseline.joint_angles, baseline.hand_path)
+    )
+    assert len(calls) > 2 and result.success, result.status
+    assert "step QP failed" not in result.status
+    assert result.solution_J_tot < 0.8 * baseline.J_tot
