@@ -1,35 +1,41 @@
 """The Gauss-Newton SQP over OSQP: the default solver of a reproduction program.
 
-``gauss_newton`` (the solver ``"gauss_newton"``) is a Gauss-Newton SQP on the *exact*
-eq. 4 cost, the one the result is scored by (the dense trajectory, Viterbi-aligned; the
-constant laterality term left out) plus the smoothness term. Each iteration builds a
-least-squares model of it (:class:`Objective`): the Viterbi alignment of the current
-knots gives the model times at which the reference is the target (held fixed within the
-step), and the squared errors are re-weighted (IRLS for a mean absolute error,
-``program.irls_weights``: weight ``c / (2 span K max(|e|, sigma_min/4))`` in a ramp's
-linear region, 5 % of it in the dead zone or saturation); a step is kept only if the
-exact merit falls. An infeasible warm start (the baseline ignores the table and
-collisions) is first made feasible: while infeasible a step is kept when it lowers the
-violation (up to ``RESTORATION_ITERATIONS`` extra iterations). Where the dense
-(interpolated) trajectory dips into the table between feasible knots, the bounds of
-those knots are raised by the dip and the run goes on (``DENSE_REPAIRS`` rounds). A run
-that ends feasible is a success, also at its iteration cap (``MAX_ITERATIONS_EXACT``) or
-when it stalls (a feasible start that no step improves on is its own answer): fallbacks
-are for real failures. A trial step that ends only a little outside the constraints (the
-curvature of the table heights and the collision penalty) is first projected back onto
-the constraints linearised at it (a second-order correction,
-:meth:`GaussNewtonQP.project`) and then judged; without it a run on a candidate with
-many active rows crept along them under heavy damping. Given further starts
-(``solvers.reproduce``'s ``other_starts``: the experiment passes the baseline's gamma = 0
-roll-out, ``baseline.other_starts``), each start is first restored to feasibility alone
-and the run goes on from the one with the lowest merit there, with that restoration's
-damping: the ramps of eq. 4 saturate, so a start whose posture the IK carried into the
-table can end in a worse basin (on the default scenario one candidate ended at 0.17 from
-the baseline and 0.09 from gamma = 0). ``"fixed_time"`` (an :class:`Objective`, not a
-listed solver) is the same on the knots' fixed time base. ``"gauss_newton_surrogate"``
-is the same SQP on the least-squares surrogate (for comparing solvers on one objective);
-it stops when the relative decrease, or the decrease its model predicts, falls below the
+``gauss_newton`` (the solver ``"gauss_newton"``) minimises the *exact* eq. 4 cost,
+the one the result is scored by (the dense trajectory, Viterbi-aligned; the
+constant laterality term left out), plus the smoothness term. Each iteration
+builds a least-squares model of it (:class:`Objective`): the Viterbi alignment of
+the current knots gives the model times at which the reference is the target
+(held fixed within the step), and the squared errors are re-weighted (IRLS for a
+mean absolute error, ``program.irls_weights``: weight
+``c / (2 span K max(|e|, sigma_min/4))`` in a ramp's linear region, 5 % of it in
+the dead zone or saturation); a step is kept only if the exact merit falls.
+``"fixed_time"`` (an :class:`Objective`, not a listed solver) is the same on the
+knots' fixed time base. ``gauss_newton_surrogate`` is the same SQP on the
+least-squares surrogate (for comparing solvers on one objective); it stops when
+the relative decrease, or the decrease its model predicts, falls below the
 tolerance.
+
+Feasibility. An infeasible warm start (the baseline ignores the table and
+collisions) is first made feasible: while infeasible a step is kept when it
+lowers the violation (up to ``RESTORATION_ITERATIONS`` extra iterations). Where
+the dense (interpolated) trajectory dips into the table between feasible knots,
+the bounds of those knots are raised by the dip and the run goes on
+(``DENSE_REPAIRS`` rounds). A trial step that ends only a little outside the
+constraints (the curvature of the table heights and the collision penalty) is
+first projected back onto the constraints linearised at it (a second-order
+correction, :meth:`GaussNewtonQP.project`) and then judged; without it a run on a
+candidate with many active rows crept along them under heavy damping. A run that
+ends feasible is a success, also at its iteration cap (``MAX_ITERATIONS_EXACT``)
+or when it stalls (a feasible start that no step improves on is its own answer):
+fallbacks are for real failures.
+
+Starts. Given further starts (``solvers.reproduce``'s ``other_starts``: the
+experiment passes the baseline's gamma = 0 roll-out, ``baseline.other_starts``),
+each start is first restored to feasibility alone and the run goes on from the
+one with the lowest merit there, with that restoration's damping: the ramps of
+eq. 4 saturate, so a start whose posture the IK carried into the table can end in
+a worse basin (on the default scenario one candidate ended at 0.17 from the
+baseline and 0.09 from gamma = 0).
 
 Each iteration solves ``min |r + J dx|^2 + mu |dx|^2`` subject to the
 linearised constraints (limits, velocity limits, table clearance of the whole
