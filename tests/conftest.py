@@ -5,8 +5,6 @@ from __future__ import annotations
 import pytest
 from reliability import LEDGER, Ledger
 
-from drake_imit.bench import baseline_of, synthetic_case, warm_knots
-
 LEFT_KNOTS = 15
 """Knots of the ``left`` fixture's program."""
 
@@ -32,12 +30,16 @@ def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
 @pytest.fixture(scope="module")
 def case():
     """The synthetic benchmark case (``bench.synthetic_case``)."""
+    from drake_imit.bench import synthetic_case  # (Drake loads only for the tests that use it)
+
     return synthetic_case()
 
 
 @pytest.fixture(scope="module")
 def left(case):
     """(program, warm-start knots, baseline) of the reachable mirror candidate."""
+    from drake_imit.bench import baseline_of, warm_knots
+
     candidate = case.candidates[0]
     program = case.program(candidate, LEFT_KNOTS)
     baseline = baseline_of(case, candidate)
@@ -49,7 +51,7 @@ def left(case):
 def scenario_reach():
     """(program, warm-start knots) of the default scenario's goal-directed mirror reach of a
     left ipsilateral demonstration: a reference with a real (Viterbi) alignment."""
-    from drake_imit.bench import prepare_cases
+    from drake_imit.bench import baseline_of, prepare_cases, warm_knots
     from drake_imit.scenario import load_scenario
 
     cases = dict((label, case) for case, label in prepare_cases(load_scenario()))
