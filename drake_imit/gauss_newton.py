@@ -784,7 +784,9 @@ def gauss_newton(
         :class:`Objective`.
     starts : sequence of arrays (K, 4)
         Further initial knots: X0 and each of them are first made feasible, and
-        the run goes on from the one with the lowest merit there (ties: the first).
+        the run goes on from the one with the lowest merit there (ties: the first);
+        when none becomes feasible, X0's own run follows (it restores for longer).
+        All of it shares the one ``max_time_s``.
     restore_only : bool
         Stop as soon as the knots are feasible (the restoration phase alone).
 
@@ -800,18 +802,26 @@ def gauss_newton(
     if not starts:
         return _gauss_newton(program, X0, tolerance, max_time_s, objective, restore_only)[0]
     start = time.perf_counter()
-    best, spent, every = None, 0, (X0, *starts)
+
+    def left() -> float:
+        return max_time_s - (time.perf_counter() - start)
+
+    best, spent, every, first = None, 0, (X0, *starts), None
     for i, X in enumerate(every):  # restore each; go on from the lowest merit (ties: the first)
-        raw, state = _gauss_newton(program, X, tolerance, max_time_s, objective, True)
+        raw, state = _gauss_newton(program, X, tolerance, left(), objective, True)
+        if first is None:
+            first = raw
         spent += raw.iterations
         if raw.success and (best is None or state.merit < best[1].merit):
             best = (raw, replace(state, last=i == len(every) - 1))
-    if best is None:  # none became feasible: the first start, as without starts
-        return _gauss_newton(program, X0, tolerance, max_time_s, objective, restore_only)[0]
-    if restore_only:
+    if best is None and restore_only:  # none became feasible: the first start's restoration
+        return replace(first, iterations=spent)
+    if best is None:  # the first start, as without starts (its run restores for longer)
+        raw, _ = _gauss_newton(program, X0, tolerance, left(), objective, False)
+    elif restore_only:
         return replace(best[0], iterations=spent)
-    left = max_time_s - (time.perf_counter() - start)
-    raw, _ = _gauss_newton(program, best[0].knots, tolerance, left, objective, False, best[1])
+    else:
+        raw, _ = _gauss_newton(program, best[0].knots, tolerance, left(), objective, False, best[1])
     return replace(raw, iterations=spent + raw.iterations)
 
 

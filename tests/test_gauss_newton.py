@@ -294,3 +294,35 @@ def test_a_failed_step_qp_is_retried_with_more_damping(left, monkeypatch):
     assert len(calls) > 2 and result.success, result.status
     assert "step QP failed" not in result.status
     assert result.solution_J_tot < 0.8 * baseline.J_tot
+
+
+def test_starts_that_never_become_feasible_share_one_time_cap(scenario_reach, monkeypatch):
+    """With a table no posture clears (every point 1 m higher) no start is restored: the
+    run reports the infeasibility, and its restorations and the final run share one time
+    cap, each getting what the ones before it left (they used to get a cap each)."""
+    import dataclasses
+    import itertools
+
+    from drake_imit import gauss_newton as gn
+
+    program, warm = scenario_reach
+    table = dataclasses.replace(program.table, lower=program.table.lower + 1.0)
+    impossible = dataclasses.replace(program, table=table, cache={})
+    budgets, run = [], gn._gauss_newton
+
+    def spy(program, X0, tolerance, max_time_s, *args, **kwargs):
+        budgets.append(max_time_s)
+        return run(program, X0, tolerance, max_time_s, *args, **kwargs)
+
+    monkeypatch.setattr(gn, "_gauss_newton", spy)
+    cap = 10.0
+    raw = gn.gauss_newton(impossible, warm, tolerance=1e-6, max_time_s=cap, starts=(warm, warm))
+    assert not raw.success and raw.status.endswith("(infeasible)"), raw.status
+    assert len(budgets) == 4  # three restorations, then the first start's own run
+    assert budgets[0] <= cap and all(b < a for a, b in itertools.pairwise(budgets))
+    budgets.clear()
+    restored = gn.gauss_newton(
+        impossible, warm, tolerance=1e-6, max_time_s=cap, restore_only=True, starts=(warm,)
+    )
+    assert not restored.success and restored.iterations > 0
+    assert len(budgets) == 2  # the restorations alone: nothing is run again
