@@ -112,6 +112,63 @@ def table2_csv(results: Mapping[str, Any]) -> str:
     return buffer.getvalue()
 
 
+def program_against_baseline(results: Mapping[str, Any]) -> dict[str, Any]:
+    """How the program's exact J_tot compares with the baseline's, over every candidate.
+
+    Returns a dict with ``candidates`` (count), ``mean_ratio`` (mean program /
+    baseline J_tot), ``mean_ratio_mirror`` and ``mean_ratio_other`` (the same over
+    the candidates whose arm imitates in mirror fashion, i.e. is not the
+    demonstrated arm, and over the others; ``None`` without any), ``at_most_baseline``
+    (candidates whose program is no worse), ``baseline_feasible`` (candidates
+    whose baseline satisfies the program's constraints) and ``at_most_feasible_baseline``
+    (those of them whose program is no worse).
+    """
+    ratios, mirror, better, feasible, better_feasible = [], [], 0, 0, 0
+    for condition in results["conditions"]:
+        for pref in condition["preferences"].values():
+            for cand in pref["candidates"]:
+                baseline = cand["baseline"]
+                ratios.append(cand["J_tot"] / max(baseline["J_tot"], 1e-12))
+                mirror.append(cand["arm"] != condition["demonstrated_arm"])
+                no_worse = cand["J_tot"] <= baseline["J_tot"]
+                better += no_worse
+                if baseline.get("feasible", False):
+                    feasible += 1
+                    better_feasible += no_worse
+    ratios_a, mirror_a = np.asarray(ratios), np.asarray(mirror, dtype=bool)
+
+    def mean(values: np.ndarray) -> float | None:
+        return float(np.mean(values)) if len(values) else None
+
+    return {
+        "candidates": len(ratios),
+        "mean_ratio": mean(ratios_a),
+        "mean_ratio_mirror": mean(ratios_a[mirror_a]),
+        "mean_ratio_other": mean(ratios_a[~mirror_a]),
+        "at_most_baseline": int(better),
+        "baseline_feasible": int(feasible),
+        "at_most_feasible_baseline": int(better_feasible),
+    }
+
+
+def _ratio_text(value: float | None) -> str:
+    return "-" if value is None else f"{value:.3f}"
+
+
+def program_against_baseline_text(results: Mapping[str, Any]) -> str:
+    """One line: :func:`program_against_baseline`."""
+    c = program_against_baseline(results)
+    if not c["candidates"]:
+        return "program / baseline J_tot: no candidates"
+    return (
+        f"program / baseline J_tot: mean {_ratio_text(c['mean_ratio'])} (mirror arm"
+        f" {_ratio_text(c['mean_ratio_mirror'])}, other arm {_ratio_text(c['mean_ratio_other'])});"
+        f" no worse on {c['at_most_baseline']}/{c['candidates']}, and on"
+        f" {c['at_most_feasible_baseline']}/{c['baseline_feasible']} where the baseline"
+        " satisfies the program's constraints"
+    )
+
+
 def _candidate_label(cand: Mapping[str, Any]) -> str:
     return f"{cand['arm']} arm, {cand['gesture']}"
 
@@ -150,6 +207,17 @@ def table2_markdown(results: Mapping[str, Any]) -> str:
                     cells.append(f"**{text}**" if this["arm"] == pref["chosen"]["arm"] else text)
             lines.append(f"| {_candidate_label(cand)} | " + " | ".join(cells) + " |")
         lines.append("")
+    lines += [
+        "## The program against the baseline",
+        "",
+        "Exact J_tot of the program's reproduction over the baseline's (pseudo-inverse IK",
+        "and gamma), every candidate of every condition and setting. The baseline ignores",
+        "the table and the torso; the program may not, so where the baseline breaks those",
+        "constraints a feasible motion can cost more.",
+        "",
+        program_against_baseline_text(results) + ".",
+        "",
+    ]
     return "\n".join(lines)
 
 
@@ -172,6 +240,7 @@ def summary_text(results: Mapping[str, Any]) -> str:
     stages = ", ".join(
         f"{k} {v:.2f}" + (" cpu" if k in cpu else "") for k, v in timings.items() if k != "total"
     )
+    lines += ["", program_against_baseline_text(results)]
     lines += ["", f"time {timings['total']:.2f} s ({stages})"]
     return "\n".join(lines)
 

@@ -1,0 +1,71 @@
+"""The report's program-against-baseline summary, on hand-made results."""
+
+from __future__ import annotations
+
+import pytest
+
+from drake_imit.report import (
+    program_against_baseline,
+    program_against_baseline_text,
+    table2_markdown,
+)
+
+
+def _candidate(arm: str, j: float, baseline_j: float, feasible: bool) -> dict:
+    return {
+        "arm": arm,
+        "gesture": "ipsilateral",
+        "J_tot": j,
+        "baseline": {"J_tot": baseline_j, "feasible": feasible},
+    }
+
+
+def _results() -> dict:
+    """Two settings of one right-arm demonstration: the left arm is the mirror arm."""
+    candidates = {
+        "no_preference": [
+            _candidate("left", 0.1, 0.2, False),  # mirror, ratio 0.5
+            _candidate("right", 0.3, 0.3, True),  # other, ratio 1.0, no worse
+        ],
+        "goal_directed": [
+            _candidate("left", 0.3, 0.2, False),  # mirror, ratio 1.5, worse
+            _candidate("right", 0.2, 0.4, False),  # other, ratio 0.5
+        ],
+    }
+    return {
+        "conditions": [
+            {
+                "id": "right-contralateral-dots",
+                "demonstrated_arm": "right",
+                "dots": True,
+                "preferences": {
+                    name: {"candidates": cands, "chosen": min(cands, key=lambda c: c["J_tot"])}
+                    for name, cands in candidates.items()
+                },
+            }
+        ]
+    }
+
+
+def test_program_against_baseline_splits_mirror_and_other_arm() -> None:
+    summary = program_against_baseline(_results())
+    assert summary["candidates"] == 4
+    assert summary["mean_ratio"] == pytest.approx((0.5 + 1.0 + 1.5 + 0.5) / 4)
+    assert summary["mean_ratio_mirror"] == pytest.approx(1.0)
+    assert summary["mean_ratio_other"] == pytest.approx(0.75)
+    assert summary["at_most_baseline"] == 3
+    assert summary["baseline_feasible"] == 1
+    assert summary["at_most_feasible_baseline"] == 1
+
+
+def test_table_two_reports_the_program_against_the_baseline() -> None:
+    text = table2_markdown(_results())
+    assert "## The program against the baseline" in text
+    assert program_against_baseline_text(_results()) in text
+    assert "mean 0.875 (mirror arm 1.000, other arm 0.750); no worse on 3/4" in text
+
+
+def test_summary_without_candidates_says_so() -> None:
+    empty = {"conditions": []}
+    assert program_against_baseline(empty)["mean_ratio"] is None
+    assert "no candidates" in program_against_baseline_text(empty)
