@@ -44,8 +44,8 @@ block-tridiagonal in the knots, so the step QP is solved exactly by an
 active-set method on the banded normal equations
 (:meth:`GaussNewtonQP.active_set_step`: one banded Cholesky factorisation, the
 working set carried over from the previous step); Drake's OSQP (polished), on
-one ``MathematicalProgram`` built once and updated in place, solves a step the
-active set does not settle. Levenberg damping mu is relative to the model's
+one ``MathematicalProgram`` built on first need and updated in place, solves a step
+the active set does not settle. Levenberg damping mu is relative to the model's
 mean diagonal. The minimum-distance constraint is only linearised at knots
 that can be near contact: a knot whose last evaluation found every pair farther
 than ``NEAR_CONTACT_M`` is skipped until a corner of the arm's collision boxes
@@ -329,62 +329,77 @@ class Objective:
         return Weights(*weights, joint_target=joint_target, hand_target=hand_target)
 
 
-class GaussNewtonQP:
-    """The step QP of the Gauss-Newton SQP, built once per program and updated in place.
+class _OsqpProgram:
+    """The step QP of :class:`GaussNewtonQP` as one Drake ``MathematicalProgram`` for OSQP.
 
-    Its variables are the new knots y (K, 4) (not the step), so the joint limits,
-    the start and the velocity limits are constant bounds (one bounding box, one
-    sparse linear constraint, built once). Few bindings keep Drake's per-solve
-    conversion to OSQP cheap: one quadratic cost per knot (over ``(y_k-1, y_k)``:
-    its Gauss-Newton model plus the smoothness of the interval that ends there)
-    and one linear constraint per knot holding its linearised table-clearance
-    rows (one per clearance point, active where the point is within
-    ``TABLE_WINDOW_M`` of its bound) and its linearised collision row; each
-    iteration updates only these coefficients.
+    Few bindings keep Drake's per-solve conversion to OSQP cheap: one quadratic cost
+    per knot (over ``(y_k-1, y_k)``: its Gauss-Newton model plus the smoothness of
+    the interval that ends there), the joint limits as one bounding box, the velocity
+    limits as one sparse linear constraint, and one linear constraint per knot holding
+    its linearised rows; each solve updates only the coefficients
+    (:meth:`GaussNewtonQP.push`).
     """
 
-    def __init__(self, program: ReproductionProgram) -> None:
+    def __init__(self, program: ReproductionProgram, smooth: np.ndarray, n_rows: int) -> None:
         K = program.knots
-        self.program = program
-        self.qp = MathematicalProgram()
-        self.y = [self.qp.NewContinuousVariables(4, f"y{k}") for k in range(K)]
-        ws = program.terms.smooth_weight
+        self.prog = MathematicalProgram()
+        self.y = [self.prog.NewContinuousVariables(4, f"y{k}") for k in range(K)]
         eye = np.eye(4)
-        self.smooth = 2.0 * ws * np.block([[eye, -eye], [-eye, eye]])  # (8, 8) per interval
-        self.costs = [self.qp.AddQuadraticCost(eye, np.zeros(4), self.y[0], is_convex=True)]
+        self.costs = [self.prog.AddQuadraticCost(eye, np.zeros(4), self.y[0], is_convex=True)]
         for k in range(1, K):
             pair = np.concatenate([self.y[k - 1], self.y[k]])
-            self.costs.append(
-                self.qp.AddQuadraticCost(self.smooth, np.zeros(8), pair, is_convex=True)
-            )
+            self.costs.append(self.prog.AddQuadraticCost(smooth, np.zeros(8), pair, is_convex=True))
         every = np.concatenate(self.y)
-        self.qp.AddBoundingBoxConstraint(program.lower.ravel(), program.upper.ravel(), every)
+        self.prog.AddBoundingBoxConstraint(program.lower.ravel(), program.upper.ravel(), every)
         step = np.repeat(program.velocity_limit * np.diff(program.knot_times), 4)
         n = 4 * (K - 1)  # rows y_k+1,i - y_k,i for k = 0..K-2
         i = np.arange(n)
         velocity = scipy.sparse.csc_matrix(
             (np.r_[-np.ones(n), np.ones(n)], (np.r_[i, i], np.r_[i, i + 4])), shape=(n, 4 * K)
         )
-        self.qp.AddLinearConstraint(velocity, -step, step, every)
+        self.prog.AddLinearConstraint(velocity, -step, step, every)
+        self.n_rows = n_rows
+        self.rows = [None] + [
+            self.prog.AddLinearConstraint(
+                np.zeros((n_rows, 4)), np.full(n_rows, -np.inf), np.full(n_rows, np.inf), y
+            )
+            for y in self.y[1:]
+        ]
+        self.solver = OsqpSolver()
+        self.options = SolverOptions()
+        for name, value in OSQP_OPTIONS.items():
+            self.options.SetOption(self.solver.solver_id(), name, value)
+
+    def clear_rows(self) -> None:
+        """Every knot's linearised rows back to none (0 within (-inf, inf))."""
+        zero, free = np.zeros((self.n_rows, 4)), np.full(self.n_rows, np.inf)
+        for row in self.rows[1:]:
+            row.evaluator().UpdateCoefficients(zero, -free, free)
+
+
+class GaussNewtonQP:
+    """The step QP of the Gauss-Newton SQP, built once per program and updated in place.
+
+    Its variables are the new knots y (K, 4) (not the step), so the joint limits,
+    the start and the velocity limits are constant bounds. Each knot has its
+    linearised table-clearance rows (the ``TABLE_ROWS`` lowest points within
+    ``TABLE_WINDOW_M`` of their bounds) and its linearised collision row. The
+    active-set method (:meth:`active_set_step`) solves a step; the same QP as a
+    Drake program for OSQP (:class:`_OsqpProgram`) is built only when a step needs
+    it (2 ms per program at K = 50, never needed on the default scenario).
+    """
+
+    def __init__(self, program: ReproductionProgram) -> None:
+        K = program.knots
+        self.program = program
+        ws = program.terms.smooth_weight
+        eye = np.eye(4)
+        self.smooth = 2.0 * ws * np.block([[eye, -eye], [-eye, eye]])  # (8, 8) per interval
         self.velocity_step = program.velocity_limit * np.diff(program.knot_times)
         self.fixed_rows = self._fixed_rows()
         self.working: list[int] = []
         n_table = min(TABLE_ROWS, program.table.size)
         n_rows = n_table + (program.collision is not None)
-        self.rows = [None]
-        for k in range(1, K):
-            self.rows.append(
-                self.qp.AddLinearConstraint(
-                    np.zeros((n_rows, 4)),
-                    np.full(n_rows, -np.inf),
-                    np.full(n_rows, np.inf),
-                    self.y[k],
-                )
-            )
-        self.solver = OsqpSolver()
-        self.options = SolverOptions()
-        for name, value in OSQP_OPTIONS.items():
-            self.options.SetOption(self.solver.solver_id(), name, value)
         self.table_rows = n_table
         self.A = np.zeros((K, n_rows, 4))  # the per-knot rows: lb <= A y_k <= ub
         self.lb = np.full((K, n_rows), -np.inf)
@@ -393,7 +408,16 @@ class GaussNewtonQP:
         self.b8 = np.zeros((K, 8))
         self.reach = program.kinematics.reach(program.arm)
         self.sign = _arm_sign(program.arm)
+        self._osqp: _OsqpProgram | None = None
         self.reset()
+
+    @property
+    def osqp(self) -> _OsqpProgram:
+        """The step QP as a Drake program for OSQP, built on first use: the active set
+        settles nearly every step (on the default scenario, all of them)."""
+        if self._osqp is None:
+            self._osqp = _OsqpProgram(self.program, self.smooth, self.A.shape[1])
+        return self._osqp
 
     def tighten_dense_dips(self, X: np.ndarray) -> bool:
         """Raise the knot bounds of the table-clearance points that dip below their bound
@@ -429,8 +453,8 @@ class GaussNewtonQP:
         self.A[:] = 0.0
         self.lb[:] = -np.inf
         self.ub[:] = np.inf
-        for k in range(1, K):
-            self.rows[k].evaluator().UpdateCoefficients(self.A[k], self.lb[k], self.ub[k])
+        if self._osqp is not None:
+            self._osqp.clear_rows()
 
     def collision_rows(self, X: np.ndarray) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
         """(knot, penalty, gradient (4,) per rad, x_k (4,)) at knots that may be near contact.
@@ -640,14 +664,14 @@ class GaussNewtonQP:
         H8[1:] = self.smooth if smooth else 0.0
         H8[1:, 4:, 4:] += 2.0 * H[1:]
         b8[1:, 4:] = 2.0 * b[1:]
-        costs = self.costs
-        costs[0].evaluator().UpdateCoefficients(2.0 * H[0], 2.0 * b[0])
+        osqp = self.osqp
+        osqp.costs[0].evaluator().UpdateCoefficients(2.0 * H[0], 2.0 * b[0])
         for k in range(1, K):
-            costs[k].evaluator().UpdateCoefficients(H8[k], b8[k])
+            osqp.costs[k].evaluator().UpdateCoefficients(H8[k], b8[k])
         A, lb, ub = self.A, self.lb, self.ub
         for k in np.flatnonzero(active | self.on):
             if k > 0:
-                self.rows[k].evaluator().UpdateCoefficients(A[k], lb[k], ub[k])
+                osqp.rows[k].evaluator().UpdateCoefficients(A[k], lb[k], ub[k])
         self.on = active.copy()
 
     def step(
@@ -729,7 +753,8 @@ class GaussNewtonQP:
             return Y, "active set"
         self.working = []
         self.push(H, b, active, smooth=smooth)
-        result = self.solver.Solve(self.qp, X.ravel(), self.options)
+        osqp = self.osqp
+        result = osqp.solver.Solve(osqp.prog, X.ravel(), osqp.options)
         status = result.get_solution_result().name
         if not result.is_success():
             return None, status

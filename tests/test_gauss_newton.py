@@ -115,11 +115,11 @@ def test_active_set_step_equals_drake_osqp_on_the_same_step_qp(left):
     assert np.max(slack) <= 1e-9
     assert np.any(slack > -1e-9), "no constraint is active: the test would not test the QP"
     qp.push(captured["H"], captured["b"], np.ones(program.knots, dtype=bool))
-    osqp = qp.solver.Solve(qp.qp, X.ravel(), qp.options)
+    osqp = qp.osqp.solver.Solve(qp.osqp.prog, X.ravel(), qp.osqp.options)
     assert osqp.is_success()
 
     def objective(y):
-        return sum(qp.qp.EvalBinding(c, y)[0] for c in qp.qp.GetAllCosts())
+        return sum(qp.osqp.prog.EvalBinding(c, y)[0] for c in qp.osqp.prog.GetAllCosts())
 
     y_osqp = np.asarray(osqp.get_x_val())
     assert objective(Y.ravel()) <= objective(y_osqp) + 1e-6 * abs(objective(y_osqp))
