@@ -163,9 +163,9 @@ def program_against_baseline_text(results: Mapping[str, Any]) -> str:
     return (
         f"program / baseline J_tot: mean {_ratio_text(c['mean_ratio'])} (mirror arm"
         f" {_ratio_text(c['mean_ratio_mirror'])}, other arm {_ratio_text(c['mean_ratio_other'])});"
-        f" no worse on {c['at_most_baseline']}/{c['candidates']}, and on"
-        f" {c['at_most_feasible_baseline']}/{c['baseline_feasible']} where the baseline"
-        " satisfies the program's constraints"
+        f" no worse on {c['at_most_baseline']}/{c['candidates']}"
+        f" ({c['at_most_feasible_baseline']}/{c['baseline_feasible']} where the baseline"
+        " meets the constraints)"
     )
 
 

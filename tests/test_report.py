@@ -62,7 +62,7 @@ def test_table_two_reports_the_program_against_the_baseline() -> None:
     text = table2_markdown(_results())
     assert "## The program against the baseline" in text
     assert program_against_baseline_text(_results()) in text
-    assert "mean 0.875 (mirror arm 1.000, other arm 0.750); no worse on 3/4" in text
+    assert "mean 0.875 (mirror arm 1.000, other arm 0.750); no worse on 3/4 (1/1 where" in text
 
 
 def test_summary_without_candidates_says_so() -> None:
