@@ -340,7 +340,13 @@ class _OsqpProgram:
     (:meth:`GaussNewtonQP.push`).
     """
 
-    def __init__(self, program: ReproductionProgram, smooth: np.ndarray, n_rows: int) -> None:
+    def __init__(
+        self,
+        program: ReproductionProgram,
+        smooth: np.ndarray,
+        velocity_step: np.ndarray,
+        n_rows: int,
+    ) -> None:
         K = program.knots
         self.prog = MathematicalProgram()
         self.y = [self.prog.NewContinuousVariables(4, f"y{k}") for k in range(K)]
@@ -351,7 +357,7 @@ class _OsqpProgram:
             self.costs.append(self.prog.AddQuadraticCost(smooth, np.zeros(8), pair, is_convex=True))
         every = np.concatenate(self.y)
         self.prog.AddBoundingBoxConstraint(program.lower.ravel(), program.upper.ravel(), every)
-        step = np.repeat(program.velocity_limit * np.diff(program.knot_times), 4)
+        step = np.repeat(velocity_step, 4)  # per interval (K - 1,) -> per variable
         n = 4 * (K - 1)  # rows y_k+1,i - y_k,i for k = 0..K-2
         i = np.arange(n)
         velocity = scipy.sparse.csc_matrix(
@@ -416,7 +422,9 @@ class GaussNewtonQP:
         """The step QP as a Drake program for OSQP, built on first use: the active set
         settles nearly every step (on the default scenario, all of them)."""
         if self._osqp is None:
-            self._osqp = _OsqpProgram(self.program, self.smooth, self.A.shape[1])
+            self._osqp = _OsqpProgram(
+                self.program, self.smooth, self.velocity_step, self.A.shape[1]
+            )
         return self._osqp
 
     def tighten_dense_dips(self, X: np.ndarray) -> bool:
@@ -831,10 +839,10 @@ def gauss_newton(
     def left() -> float:
         return max_time_s - (time.perf_counter() - start)
 
-    best, spent, every, first = None, 0, (X0, *starts), None
+    best, spent, every = None, 0, (X0, *starts)
     for i, X in enumerate(every):  # restore each; go on from the lowest merit (ties: the first)
         raw, state = _gauss_newton(program, X, tolerance, left(), objective, True)
-        if first is None:
+        if i == 0:
             first = raw
         spent += raw.iterations
         if raw.success and (best is None or state.merit < best[1].merit):

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from drake_imit import atomic_io
+from drake_imit.candidates import mirror_arm
 
 PAPER_TABLE_I = {
     "joint": (0.96, 0.98, 0.88, 0.73),
@@ -117,8 +118,8 @@ def program_against_baseline(results: Mapping[str, Any]) -> dict[str, Any]:
 
     Returns a dict with ``candidates`` (count), ``mean_ratio`` (mean program /
     baseline J_tot), ``mean_ratio_mirror`` and ``mean_ratio_other`` (the same over
-    the candidates whose arm imitates in mirror fashion, i.e. is not the
-    demonstrated arm, and over the others; ``None`` without any), ``at_most_baseline``
+    the candidates whose arm imitates in mirror fashion (``candidates.mirror_arm``)
+    and over the others; ``None`` without any), ``at_most_baseline``
     (candidates whose program is no worse), ``baseline_feasible`` (candidates
     whose baseline satisfies the program's constraints) and ``at_most_feasible_baseline``
     (those of them whose program is no worse).
@@ -129,7 +130,7 @@ def program_against_baseline(results: Mapping[str, Any]) -> dict[str, Any]:
             for cand in pref["candidates"]:
                 baseline = cand["baseline"]
                 ratios.append(cand["J_tot"] / max(baseline["J_tot"], 1e-12))
-                mirror.append(cand["arm"] != condition["demonstrated_arm"])
+                mirror.append(cand["arm"] == mirror_arm(condition["demonstrated_arm"]))
                 no_worse = cand["J_tot"] <= baseline["J_tot"]
                 better += no_worse
                 if baseline.get("feasible", False):
