@@ -379,12 +379,11 @@ def prepare_cases(scenario: Scenario) -> list[tuple[Case, str]]:
     setup = robot_setup(scenario)
     kinematics, rest, rest_hand = setup.kinematics, setup.rest_posture, setup.rest_hand_m
     demonstrations = tuple(synthesise_demonstrations(scenario))
-    human_ramps = calibrate_ramps(scenario, "demonstrator")
-    robot_ramps = calibrate_ramps(scenario, "robot")
+    ramps = calibrate_ramps(scenario, "demonstrator")
     cases = []
     for condition in scenario.conditions:
-        encoded = encode_condition(condition, demonstrations, scenario, human_ramps)
-        reference, candidates = robot_reference(encoded, rest_hand, rest, robot_ramps)
+        encoded = encode_condition(condition, demonstrations, scenario, ramps)
+        reference, candidates = robot_reference(encoded, rest_hand, rest, ramps)
         for name, alpha in scenario.preferences:
             case = Case(kinematics, reference, tuple(candidates), rest, np.asarray(alpha, float))
             cases.append((case, f"{condition.id}/{name}"))

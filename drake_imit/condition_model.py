@@ -7,9 +7,20 @@ spreads into the weights w of eq. 3, and builds the reference every robot
 candidate is scored against (``cost.ConditionReference``) in the robot's space.
 
 Choices (``method.md``, "Ambiguities"):
-- Weights are computed in the demonstrator's space with the demonstrator's
-  ramp limits (sigma_max from a minute of random *human* motion); costs are
-  computed in the robot's space with the robot's ramp limits.
+- One ramp f, as in the paper: its limits are calibrated once, on the
+  demonstrator (whom the paper's sensors measure), and serve both the weights
+  (eq. 3, in the demonstrator's space) and the costs of the robot's
+  reproductions (eq. 1-4, against references mapped into the robot's space).
+  sigma_min is the sensors' accuracy and sigma_max the spread of random arm
+  motion *around the set-up*: properties of the sensors and of the scene (the
+  same table, dots and cameras for both bodies), not of the body that moves. An
+  error of sigma_max is "as uninformative as random motion there"; below it the
+  cost still tells a near miss from a far one. (A calibration on the robot's own
+  random motion, 5.5 cm on the default scenario against 17.3 cm, saturated the
+  hand-dot term at 5.5 cm: a crossing arm stopped 4.7 cm short of the far dot
+  (f = 0.82 per coordinate) cost almost what ending on the other dot, 14 cm away
+  (f = 1), costs, and no crossing reproduction crossed. With the set-up's
+  17.3 cm the two cost 0.23 and 0.80.)
 - The joint reference is the demonstrated joint *displacement* added to the
   robot's rest posture, in the anatomical convention (same meaning for both arms).
 - The hand-dot reference (one-state model) is the mean over demonstrations of
@@ -240,7 +251,7 @@ def robot_reference(
     encoded: EncodedCondition,
     rest_hand_m: dict[str, np.ndarray],
     rest_posture: np.ndarray,
-    robot_ramps: Ramps,
+    ramps: Ramps,
 ) -> tuple[ConditionReference, tuple[Candidate, ...]]:
     """The candidates of a condition and the reference they are scored against.
 
@@ -251,8 +262,9 @@ def robot_reference(
         The robot's hand positions at rest, in W, metres.
     rest_posture : array, shape (4,)
         The robot's anatomical rest posture, radians.
-    robot_ramps : Ramps
-        The robot-space ramp limits of the costs.
+    ramps : Ramps
+        The ramp limits of the costs (the calibration the weights use: the paper's
+        one f, see the module docstring).
 
     Returns
     -------
@@ -290,8 +302,8 @@ def robot_reference(
         dot_reference=np.nan_to_num(encoded.dot_mean),
         weights=encoded.weights,
         p_left=1.0 - encoded.p_left,  # the demonstrator's right arm = the robot's left arm
-        joint_ramp=robot_ramps.joint,
-        position_ramp=robot_ramps.position,
+        joint_ramp=ramps.joint,
+        position_ramp=ramps.position,
         align=align,
     )
     return reference, candidates

@@ -8,10 +8,10 @@ With N = 4 joint angles, P = 3 hand coordinates, O = 2 dots::
 
 Each J is the ramp f (``sigma_min`` -> 0, ``sigma_max`` -> 1) of a mean absolute
 error (eq. 1). Everything is scored in the robot's space: the references are
-the demonstrations mirrored and mapped into it (``candidates``), and the ramp
-limits are the robot's own (``sigma_max`` from a minute of random *robot*
-motion), so a shortfall of a few centimetres at the dot costs what it costs a
-robot of this size (``method.md``, "Which space each variable lives in").
+the demonstrations mirrored and mapped into it (``candidates``). The ramp is the
+paper's one f, calibrated on random motion around the set-up (the sensors and
+the scene, shared by both bodies; ``condition_model``), so a goal the robot
+cannot reach still pulls it: a near miss costs less than a far one.
 
 Time alignment: the exact cost aligns the reproduction with the model by the
 Viterbi alignment that the encoding stage provides (``ConditionReference.align``);
@@ -107,7 +107,7 @@ class ConditionReference:
         Probability that the robot's *left* arm is the demonstrated one under
         the mirror correspondence (the demonstrator's right arm).
     joint_ramp, position_ramp : RampLimits
-        The robot-space ramp limits (radians, metres).
+        The ramp limits of the costs (radians, metres): the paper's one f.
     align : Alignment or None
         The exact (Viterbi) time alignment; ``None`` is the identity.
     """

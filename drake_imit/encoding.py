@@ -555,6 +555,33 @@ def _generalised_states(model: LeftRightHMM) -> np.ndarray:
     return np.array(sorted({0, *middle, end}), dtype=int)
 
 
+def _keypoint_times(model: LeftRightHMM, states: np.ndarray) -> np.ndarray:
+    """Times (k,) s of the generalised keypoints: for each state on the generalised path,
+    the mean over the training sequences of the time at which their Viterbi path is in
+    it (the first keypoint there), kept increasing by at least ``_MIN_LAG_GAP_S``.
+
+    Not the running sum of the states' mean lags: a demonstration whose path skips a
+    state that the generalisation keeps carries the skipped interval in its next lag,
+    so that sum counts it twice and ran past the motion's end (the default scenario's
+    right-contralateral humeral rotation ended at 2.1 s on a 1.9 s motion). Every
+    sequence ends its motion in the end state, so the last keypoint is at the mean
+    duration of the demonstrations that end there.
+    """
+    times: list[list[float]] = [[] for _ in range(model.n_states_)]
+    for sequence in model.training_sequences_:
+        path = model.decode(sequence)[1]
+        t = np.cumsum(np.asarray(sequence)[:, 0])
+        t -= t[0]
+        for state in np.unique(path):
+            times[state].append(float(t[np.flatnonzero(path == state)[0]]))
+    key_t = np.array([np.mean(times[s]) if times[s] else np.nan for s in states])
+    key_t[0] = 0.0
+    key_t = np.where(np.isfinite(key_t), key_t, model.means_[states, 0].cumsum())
+    for i in range(1, len(key_t)):
+        key_t[i] = max(key_t[i], key_t[i - 1] + _MIN_LAG_GAP_S)
+    return key_t
+
+
 def generalise(
     model: LeftRightHMM, time_base_s: np.ndarray | None = None, *, kind: Kind = "joint"
 ) -> Generalised:
@@ -577,9 +604,8 @@ def generalise(
     if kind not in _KINDS:
         raise InputError.at(None, "kind", kind, '"joint" or "position"')
     states = _generalised_states(model)
-    lags = np.maximum(model.means_[states, 0], _MIN_LAG_GAP_S)
-    lags[0] = 0.0
-    key_t = np.cumsum(lags)
+    key_t = _keypoint_times(model, states)
+    lags = np.diff(key_t, prepend=0.0)
     keypoints = Keypoints(time_s=key_t, lag_s=lags, values=model.means_[states, 1:].copy())
     key_sigma = model.stds_[states, 1:].copy()
     state_time = np.interp(np.arange(model.n_states_), states, key_t)

@@ -46,6 +46,7 @@ from drake_imit.condition_model import (
 )
 from drake_imit.cost import ConditionReference
 from drake_imit.errors import InputError
+from drake_imit.gesture_check import other_dot, reach_motion, reproduce_with_gesture_check
 from drake_imit.scenario import ARMS, SOLVER_NAMES, Scenario
 
 
@@ -88,6 +89,22 @@ class CandidateOutcome:
     joint_angles: np.ndarray
     hand_path: np.ndarray
     best_reach_m: float = float("nan")
+    gesture_check: Any = None  # gesture_check.GestureCheck
+    trajectory: tuple[np.ndarray, np.ndarray] | None = None
+    """The reproduction every 10 ms (``trajectory.dense_motion``): time (n,) s, anatomical
+    joint angles (n, 4) rad; what is simulated and exported."""
+
+
+def reproduction_trajectory(
+    reference: ConditionReference, program: Any
+) -> tuple[np.ndarray, np.ndarray]:
+    """The 10 ms trajectory of a program result (``solvers.ProgramResult``): the PCHIP curve
+    through its knots, or through the baseline's dense roll-out where that was kept."""
+    from drake_imit.trajectory import dense_motion
+
+    if program.used_warm_start:
+        return dense_motion(reference.time_s, program.joint_angles)
+    return dense_motion(program.knot_times, program.knot_angles)
 
 
 @dataclass(frozen=True, eq=False)
@@ -226,26 +243,26 @@ def run_experiment(
         demonstrations = tuple(demonstrations)
 
     with timings.stage("calibration"):
-        human_ramps = calibrate_ramps(scenario, "demonstrator")
-        robot_ramps = calibrate_ramps(scenario, "robot")
+        ramps = calibrate_ramps(scenario, "demonstrator")  # the paper's one f (condition_model)
 
     prepared = []
     for condition in scenario.conditions:
         progress(f"{condition.id}: encoding")
         with timings.stage("encoding"):
-            encoded = encode_condition(condition, demonstrations, scenario, human_ramps)
+            encoded = encode_condition(condition, demonstrations, scenario, ramps)
         with timings.stage("candidates"):
-            reference, candidates = robot_reference(encoded, rest_hand, rest, robot_ramps)
+            reference, candidates = robot_reference(encoded, rest_hand, rest, ramps)
             reach = [best_reach(c.arm, c.target_m) for c in candidates]
         prepared.append((encoded, reference, candidates, reach))
 
     # Baseline and program of every candidate, under every setting: independent
     # jobs on the machine's cores (only their plain results come back).
     jobs = [
-        partial(_reproduce_candidate, setup, scenario.solver, reference, cand, settings, solver)
-        for _, reference, candidates, _ in prepared
-        for cand in candidates
-    ]
+        partial(_reproduce_candidate, setup, scenario.solver, reference, cand, settings, solver,
+                reach_m, other_dot(cand.target_m, reference.dot_positions))
+        for _, reference, candidates, reach in prepared
+        for cand, reach_m in zip(candidates, reach, strict=True)
+    ]  # fmt: skip
     progress(f"reproducing {len(jobs)} candidates under {len(settings)} settings")
     with timings.stage("reproduction"):
         reproduced = iter(fork_map(jobs))
@@ -256,7 +273,7 @@ def run_experiment(
         for done in per_candidate:
             timings.add("baseline", done.baseline_s)
             timings.add("program", done.program_s)
-            timings.add("optimisation", sum(p.solve_time_s for _, p in done.results.values()))
+            timings.add("optimisation", done.solve_s)
         per_preference = {}
         for name, alpha in settings:
             results = tuple(
@@ -269,6 +286,8 @@ def run_experiment(
                     joint_angles=done.results[name][1].joint_angles,
                     hand_path=done.results[name][1].hand_path,
                     best_reach_m=reach_m,
+                    gesture_check=done.results[name][2],
+                    trajectory=reproduction_trajectory(reference, done.results[name][1]),
                 )
                 for candidate, done, reach_m in zip(candidates, per_candidate, reach, strict=True)
             )
@@ -293,9 +312,10 @@ def run_experiment(
 class _Reproduced:
     """One candidate reproduced under every setting, with the CPU time of each method."""
 
-    results: dict[str, tuple[BaselineResult, Any]]
+    results: dict[str, tuple[BaselineResult, Any, Any]]  # baseline, program, gesture check
     baseline_s: float
     program_s: float
+    solve_s: float  # inside the solvers, the gesture check's solves included
 
 
 def _reproduce_candidate(
@@ -305,8 +325,12 @@ def _reproduce_candidate(
     candidate: Candidate,
     settings: Sequence[tuple[str, np.ndarray]],
     solver: str | None,
+    best_reach_m: float,
+    other_dot_m: np.ndarray | None,
 ) -> _Reproduced:
-    """The baseline (the warm start) and then the program, for each preference setting.
+    """The baseline (the warm start), then the program and its gesture check, for each
+    preference setting (``gesture_check.reproduce_with_gesture_check``: a candidate that
+    stops short of its best reach is also solved with its end held there).
 
     The baseline's roll-outs do not depend on alpha and are shared by the settings.
     """
@@ -314,19 +338,34 @@ def _reproduce_candidate(
 
     limits = setup.limits[candidate.arm]
     rollouts = Rollouts(setup.kinematics, candidate, reference, setup.rest_posture, limits)
-    results, baseline_s, program_s = {}, 0.0, 0.0
+    results, baseline_s, program_s, solve_s = {}, 0.0, 0.0, [0.0]
     for name, alpha in settings:
         begin = time.perf_counter()
         base = reproduce_baseline(rollouts, alpha)
         middle = time.perf_counter()
-        program = reproduce(
-            setup.kinematics, candidate, reference, alpha, setup.rest_posture, limits, base,
-            solver_settings, solver=solver, other_starts=other_starts(rollouts, base),
-        )  # fmt: skip
+
+        def solve(end_reach=None, starts=None, alpha=alpha, base=base):
+            if starts is None:  # the baseline's gamma = 0 roll-out
+                starts = other_starts(rollouts, base)
+            result = reproduce(
+                setup.kinematics, candidate, reference, alpha, setup.rest_posture, limits, base,
+                solver_settings, solver=solver, end_reach=end_reach,
+                other_starts=starts,
+            )  # fmt: skip
+            solve_s[0] += result.solve_time_s
+            return result
+
+        def reach_start() -> np.ndarray:
+            posture, _ = setup.kinematics.closest_reach(candidate.arm, candidate.target_m)
+            return reach_motion(reference.time_s, setup.rest_posture, posture)
+
+        program, check = reproduce_with_gesture_check(
+            solve, solve(), candidate.target_m, other_dot_m, best_reach_m, reach_start
+        )
         baseline_s += middle - begin
         program_s += time.perf_counter() - middle
-        results[name] = (base, program)
-    return _Reproduced(results, baseline_s, program_s)
+        results[name] = (base, program, check)
+    return _Reproduced(results, baseline_s, program_s, solve_s[0])
 
 
 def _simulation_check(
@@ -338,9 +377,8 @@ def _simulation_check(
     best = preference.candidates[preference.chosen]
     dot = best.candidate.target_m if outcome.encoded.condition.dots else None
     check, _ = simulate_reproduction(
-        scenario, best.candidate.arm, outcome.reference.time_s, best.joint_angles,
-        target_dot_m=dot,
-    )  # fmt: skip
+        scenario, best.candidate.arm, *best.trajectory, target_dot_m=dot
+    )  # the exported trajectory itself
     return check
 
 
@@ -366,6 +404,8 @@ def results_dict(
     """The ``results.json`` contract of ``DESIGN.md``."""
     import pydrake
 
+    from drake_imit.trajectory import dense_motion, file_name, motion_check
+
     conditions = []
     for outcome in outcomes:
         condition = outcome.encoded.condition
@@ -385,6 +425,9 @@ def results_dict(
                             "gamma": r.baseline.gamma,
                             "time_s": r.baseline.time_s,
                             "feasible": bool(program.warm_start_feasible),
+                            "motion": motion_check(
+                                *dense_motion(outcome.reference.time_s, r.baseline.joint_angles)
+                            ).as_dict(),
                         },
                         "program": program.as_dict(),
                         "final_hand_m": [float(v) for v in r.hand_path[-1]],
@@ -393,6 +436,11 @@ def results_dict(
                             "reachable": bool(r.best_reach_m <= REACHABLE_TOLERANCE_M),
                             "best_reach_distance_m": r.best_reach_m,
                         },
+                        "gesture_check": r.gesture_check.as_dict(),
+                        "motion": motion_check(*r.trajectory).as_dict(),
+                        "trajectory_file": file_name(
+                            condition.id, name, r.candidate.arm, r.candidate.gesture
+                        ),
                     }
                 )
             chosen = pref.candidates[pref.chosen].candidate
@@ -462,5 +510,7 @@ def run_experiment_command(
     )
     report.write_outputs(experiment, out)
     print(report.summary_text(experiment.results))
+    for line in report.gesture_warnings(experiment.results):
+        print(line, file=sys.stderr)
     print(f"\nwrote {out}/results.json")
     return 0

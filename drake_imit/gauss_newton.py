@@ -81,6 +81,7 @@ from drake_imit.program import (
     irls_weights,
     knot_errors,
     knot_goal_cost,
+    motion_rows,
     surrogate_value,
 )
 from drake_imit.robot_model import anatomical_to_urdf
@@ -115,6 +116,10 @@ DENSE_REPAIR_ITERATIONS = 4
 
 DENSE_REPAIR_MARGIN_M = 5e-4
 """Extra height (m) given at the knots of an interval that dipped, beyond the dip itself."""
+
+END_REACH_MARGIN_M = 1e-4
+"""The linearised end-reach row aims this far (m) inside its radius (the hand's path is
+curved in the joint angles)."""
 
 RESTORATION_ITERATIONS = 10
 """Extra Gauss-Newton iterations allowed while an infeasible warm start is made feasible."""
@@ -334,8 +339,8 @@ class _OsqpProgram:
 
     Few bindings keep Drake's per-solve conversion to OSQP cheap: one quadratic cost
     per knot (over ``(y_k-1, y_k)``: its Gauss-Newton model plus the smoothness of
-    the interval that ends there), the joint limits as one bounding box, the velocity
-    limits as one sparse linear constraint, and one linear constraint per knot holding
+    the interval that ends there), the joint limits as one bounding box, the velocity and
+    acceleration limits as one sparse linear constraint, and one linear constraint per knot holding
     its linearised rows; each solve updates only the coefficients
     (:meth:`GaussNewtonQP.push`).
     """
@@ -344,7 +349,6 @@ class _OsqpProgram:
         self,
         program: ReproductionProgram,
         smooth: np.ndarray,
-        velocity_step: np.ndarray,
         n_rows: int,
     ) -> None:
         K = program.knots
@@ -357,13 +361,8 @@ class _OsqpProgram:
             self.costs.append(self.prog.AddQuadraticCost(smooth, np.zeros(8), pair, is_convex=True))
         every = np.concatenate(self.y)
         self.prog.AddBoundingBoxConstraint(program.lower.ravel(), program.upper.ravel(), every)
-        step = np.repeat(velocity_step, 4)  # per interval (K - 1,) -> per variable
-        n = 4 * (K - 1)  # rows y_k+1,i - y_k,i for k = 0..K-2
-        i = np.arange(n)
-        velocity = scipy.sparse.csc_matrix(
-            (np.r_[-np.ones(n), np.ones(n)], (np.r_[i, i], np.r_[i, i + 4])), shape=(n, 4 * K)
-        )
-        self.prog.AddLinearConstraint(velocity, -step, step, every)
+        D, bound = motion_rows(program)  # velocity and acceleration limits, the held end
+        self.prog.AddLinearConstraint(D.tocsc(), -bound, bound, every)
         self.n_rows = n_rows
         self.rows = [None] + [
             self.prog.AddLinearConstraint(
@@ -401,11 +400,11 @@ class GaussNewtonQP:
         ws = program.terms.smooth_weight
         eye = np.eye(4)
         self.smooth = 2.0 * ws * np.block([[eye, -eye], [-eye, eye]])  # (8, 8) per interval
-        self.velocity_step = program.velocity_limit * np.diff(program.knot_times)
+        self.velocity_step = program.velocity_steps
         self.fixed_rows = self._fixed_rows()
         self.working: list[int] = []
         n_table = min(TABLE_ROWS, program.table.size)
-        n_rows = n_table + (program.collision is not None)
+        n_rows = n_table + (program.collision is not None) + (program.end_reach is not None)
         self.table_rows = n_table
         self.A = np.zeros((K, n_rows, 4))  # the per-knot rows: lb <= A y_k <= ub
         self.lb = np.full((K, n_rows), -np.inf)
@@ -422,9 +421,7 @@ class GaussNewtonQP:
         """The step QP as a Drake program for OSQP, built on first use: the active set
         settles nearly every step (on the default scenario, all of them)."""
         if self._osqp is None:
-            self._osqp = _OsqpProgram(
-                self.program, self.smooth, self.velocity_step, self.A.shape[1]
-            )
+            self._osqp = _OsqpProgram(self.program, self.smooth, self.A.shape[1])
         return self._osqp
 
     def tighten_dense_dips(self, X: np.ndarray) -> bool:
@@ -519,8 +516,9 @@ class GaussNewtonQP:
 
     def _fixed_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The step's constant constraints as rows ``G z <= h`` over z = y_1..y_K-1 (knot-major):
-        the joint limits (two rows per variable) and the velocity limits (two per
-        variable: ``+-(y_k+1 - y_k) <= step``, the fixed first knot moved to h).
+        the joint limits (two rows per variable) and the motion rows of
+        ``program.motion_rows`` (velocity and acceleration limits, the held end; two
+        rows each, ``+-(D x) <= bound``, the fixed first knot moved to h).
 
         Rows are stored sparsely, four (column, value) pairs each (zero-padded):
         ``G z = sum(values * z[columns], axis=1)``.
@@ -528,19 +526,25 @@ class GaussNewtonQP:
         program, K = self.program, self.program.knots
         n = 4 * (K - 1)
         i = np.arange(n)
-        pad = np.zeros((n, 3))
-        one = np.column_stack([np.ones(n), pad])
+        one = np.column_stack([np.ones(n), np.zeros((n, 3))])
         col_one = np.column_stack([i, np.zeros((n, 3), dtype=int)])
-        # y_k+1 - y_k over z: row i is variable i minus variable i - 4 (absent for knot 1)
-        diff = np.column_stack([np.ones(n), np.where(i >= 4, -1.0, 0.0), np.zeros((n, 2))])
-        col_diff = np.column_stack([i, np.maximum(i - 4, 0), np.zeros((n, 2), dtype=int)])
-        step = np.repeat(self.velocity_step, 4)
-        shift = np.zeros(n)
-        shift[:4] = program.lower[0]  # row block 0 is y_1 - y_0, y_0 fixed
-        columns = np.concatenate([col_one, col_one, col_diff, col_diff])
-        values = np.concatenate([one, -one, diff, -diff])
+        D, bound = motion_rows(program)
+        D.sort_indices()
+        m = D.shape[0]
+        counts = np.diff(D.indptr)
+        row = np.repeat(np.arange(m), counts)
+        place = np.arange(D.nnz) - np.repeat(D.indptr[:-1], counts)
+        fixed = D.indices < 4  # columns of the first knot, y_0 = the rest posture
+        shift = np.zeros(m)
+        np.add.at(shift, row[fixed], D.data[fixed] * program.lower[0][D.indices[fixed]])
+        cols, vals = np.zeros((m, 4), dtype=int), np.zeros((m, 4))
+        free = ~fixed
+        cols[row[free], place[free]] = D.indices[free] - 4
+        vals[row[free], place[free]] = D.data[free]
+        columns = np.concatenate([col_one, col_one, cols, cols])
+        values = np.concatenate([one, -one, vals, -vals])
         h = np.concatenate(
-            [program.upper[1:].ravel(), -program.lower[1:].ravel(), step + shift, step - shift]
+            [program.upper[1:].ravel(), -program.lower[1:].ravel(), bound - shift, bound + shift]
         )
         return columns, values, h
 
@@ -695,7 +699,7 @@ class GaussNewtonQP:
         Minimises ``sum W e(y)^2 + mu |y - x|^2`` with e linearised at x (the
         smoothness exactly) over y; ``evaluation`` is ``_evaluate(program, X)``.
         """
-        P, J, M, JM = evaluation
+        P, J = evaluation[:2]
         terms = self.program.terms
         wj = np.broadcast_to(W.joint, X.shape)
         wh = np.broadcast_to(W.hand, P.shape)
@@ -712,7 +716,7 @@ class GaussNewtonQP:
             g[-1] += J[-1].T @ np.sum(W.dot * (P[-1] - terms.dot_target), axis=0)
         H[:, idx, idx] += mu * float(np.mean(H[:, idx, idx]))  # damping relative to the model
         b = g - np.einsum("kij,kj->ki", H, X)  # gradient at y = 0 of the model
-        return self._solve(X, H, b, self._linearise(X, M, JM, rows), smooth=True)
+        return self._solve(X, H, b, self._linearise(X, evaluation, rows), smooth=True)
 
     def project(
         self,
@@ -724,12 +728,23 @@ class GaussNewtonQP:
         second-order correction of a step that ended a little outside them."""
         K = len(X)
         H = np.broadcast_to(np.eye(4), (K, 4, 4)).copy()
-        _, _, M, JM = evaluation
-        return self._solve(X, H, -X, self._linearise(X, M, JM, rows), smooth=False)
+        return self._solve(X, H, -X, self._linearise(X, evaluation, rows), smooth=False)
 
-    def _linearise(self, X: np.ndarray, M: np.ndarray, JM: np.ndarray, rows: list) -> np.ndarray:
-        """Fill the per-knot rows (A, lb, ub) with the table and collision constraints
-        linearised at X; returns the knots that have an active row."""
+    def onto_motion_limits(self, X: np.ndarray) -> np.ndarray:
+        """The knots nearest X (K, 4) within the joint limits and the motion rows (velocity,
+        acceleration, the held end): a start that breaks them (a baseline does not end at
+        rest) is moved onto them before a run, with no table or collision row yet
+        (call after :meth:`reset`)."""
+        K = len(X)
+        H = np.broadcast_to(np.eye(4), (K, 4, 4)).copy()
+        Y, _ = self._solve(X, H, -X, np.zeros(K, dtype=bool), smooth=False)
+        return X if Y is None else Y
+
+    def _linearise(self, X: np.ndarray, evaluation: tuple, rows: list) -> np.ndarray:
+        """Fill the per-knot rows (A, lb, ub) with the table, collision and end-reach
+        constraints linearised at X (``evaluation = _evaluate(program, X)``); returns the
+        knots that have an active row."""
+        P, J, M, JM = evaluation
         n_table = self.table_rows  # the lowest points: margin(y) ~ M + JM (y - x) >= 0
         lowest = np.argsort(M, axis=1)[:, :n_table]
         near = np.take_along_axis(M, lowest, axis=1) < TABLE_WINDOW_M  # (K, n_table)
@@ -749,6 +764,14 @@ class GaussNewtonQP:
                 active[k] = True
                 A[k, n_table] = gradient
                 ub[k, n_table] = 1.0 - COLLISION_MARGIN - value + gradient @ x_k
+        if self.program.end_reach is not None:  # |p(y_K) - t| ~ |d| + n' J (y_K - x_K) <= R
+            target, radius = self.program.end_reach
+            d = P[-1] - target
+            n = d / max(float(np.linalg.norm(d)), 1e-12)
+            row = n @ J[-1]
+            A[-1, -1] = row
+            ub[-1, -1] = radius - END_REACH_MARGIN_M - float(np.linalg.norm(d)) + row @ X[-1]
+            active[-1] = True
         return active
 
     def _solve(
@@ -766,30 +789,53 @@ class GaussNewtonQP:
         status = result.get_solution_result().name
         if not result.is_success():
             return None, status
-        return self._exactly_within_limits(
-            np.asarray(result.get_x_val()).reshape(len(X), 4)
-        ), status
+        Y = np.asarray(result.get_x_val()).reshape(len(X), 4)
+        # OSQP meets the rows to its tolerance only: the nearest knots that meet them exactly
+        exact = self.active_set_step(np.broadcast_to(np.eye(4), H.shape).copy(), -Y, smooth=False)
+        if exact is not None:
+            return exact, status
+        Y = self._exactly_within_limits(Y)
+        if self._motion_violation(Y) > ACTIVE_SET_TOLERANCE:  # a failed step, not a bad one
+            return None, f"{status}, off the motion limits"
+        return Y, status
+
+    def _motion_violation(self, Y: np.ndarray) -> float:
+        """Largest excess (rad) of knots Y (K, 4) over the motion rows' bounds."""
+        D, bound = motion_rows(self.program)
+        return float(np.max(np.abs(D @ Y.ravel()) - bound, initial=0.0))
 
     def _exactly_within_limits(self, Y: np.ndarray) -> np.ndarray:
-        """Knots Y (K, 4) moved onto the joint and velocity limits, which OSQP meets only to
-        its tolerance (1e-5: at K = 200 that broke the velocity limit by 1e-3 rad/s).
-        Knot by knot from the fixed start, each is clamped to the limits intersected with
-        the velocity step from the one before (never empty: that one is within them)."""
+        """Knots Y (K, 4) moved onto the joint, velocity and acceleration limits, which OSQP
+        meets only to its tolerance (1e-5: at K = 200 that broke the velocity limit by
+        1e-3 rad/s). Knot by knot from the fixed start (at rest before it), each is clamped
+        to the limits intersected with the velocity step from the one before and the
+        acceleration window the two before allow (where the last would empty the window,
+        the first two decide: never empty, the knot before is within them)."""
         program, Y = self.program, Y.copy()
         Y[0] = program.lower[0]
+        accel = program.acceleration_step
         for k in range(1, len(Y)):
             step = self.velocity_step[k - 1]
             low = np.maximum(program.lower[k], Y[k - 1] - step)
             high = np.minimum(program.upper[k], Y[k - 1] + step)
-            Y[k] = np.clip(Y[k], low, high)
+            coast = 2.0 * Y[k - 1] - Y[max(k - 2, 0)]  # the same velocity as before
+            tight_low, tight_high = np.maximum(low, coast - accel), np.minimum(high, coast + accel)
+            ok = tight_low <= tight_high
+            Y[k] = np.clip(Y[k], np.where(ok, tight_low, low), np.where(ok, tight_high, high))
         return Y
 
 
-def _linearised_violation(M: np.ndarray, rows: list) -> float:
-    """Constraint violation seen by a Gauss-Newton run: table clearance (cm below the
-    bounds, margins M (K, N) m) and collision (penalty above 1 + tolerance) at the
-    screened knots; 0 when feasible."""
+def _linearised_violation(program: ReproductionProgram, E: tuple, rows: list) -> float:
+    """Constraint violation seen by a Gauss-Newton run at an evaluation E (``_evaluate``):
+    table clearance (cm below the bounds, margins M (K, N) m), collision (penalty above
+    1 + tolerance) at the screened knots and the end reach (cm beyond its radius, when
+    the program has one); 0 when feasible."""
+    M = E[2]
     table = max(-float(np.min(M[1:])) - FEASIBILITY_TOLERANCE["table"], 0.0) / 0.01
+    if program.end_reach is not None:
+        target, radius = program.end_reach
+        beyond = float(np.linalg.norm(E[0][-1] - target)) - radius
+        table = max(table, (beyond - FEASIBILITY_TOLERANCE["end_reach"]) / 0.01)
     collision = max(
         (value - 1.0 - FEASIBILITY_TOLERANCE["collision"] for _, value, _, _ in rows), default=0.0
     )
@@ -893,6 +939,8 @@ def _gauss_newton(
         limit = 0
     tol = tolerance if objective == "surrogate" else max(tolerance, EXACT_TOLERANCE)
     X = np.clip(X0, program.lower, program.upper)
+    if resume is None:
+        X = qp.onto_motion_limits(X)
 
     def evaluate(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         P, J, M, JM = _evaluate(program, X)
@@ -905,13 +953,13 @@ def _gauss_newton(
         X_t = np.clip(Y, program.lower, program.upper)
         E_t = evaluate(X_t)
         rows_t = qp.collision_rows(X_t)
-        v_t = _linearised_violation(E_t[2], rows_t)
+        v_t = _linearised_violation(program, E_t, rows_t)
         return X_t, E_t, rows_t, v_t, model.value(X_t, E_t[0]) if v_t == 0.0 else math.inf
 
     E = evaluate(X)
     damping = DAMPING[objective]
     rows = qp.collision_rows(X)
-    v = _linearised_violation(E[2], rows)
+    v = _linearised_violation(program, E, rows)
     if resume is not None:
         mu = resume.damping
     else:
@@ -976,7 +1024,7 @@ def _gauss_newton(
         # a dip between knots: the tightened knots are infeasible, restore and go on
         limit = iterations - restoring + DENSE_REPAIR_ITERATIONS
         E = evaluate(X)
-        v = _linearised_violation(E[2], rows)
+        v = _linearised_violation(program, E, rows)
         f = model.value(X, E[0]) if v == 0.0 else math.inf
         status = "iteration limit"
     if v > 0.0:

@@ -29,7 +29,9 @@ Each term is bound to its own knot's variables (sparse): the joint term by
 ``AddQuadraticErrorCost``, the hand terms by ``PositionCost`` (C++ evaluators),
 the smoothness by one ``AddQuadraticCost`` per knot interval. Constraints at
 every knot: joint limits, start at rest, joint velocity limits (a linear
-constraint per interval), hand above the table (``PositionConstraint``, z >= 0
+constraint per interval, the first interval starting from rest and the last one
+held: the motion ends at rest), joint accelerations (second differences of the
+knots, a linear constraint per knot), hand above the table (``PositionConstraint``, z >= 0
 in W) and no collision of the moving arm with the torso or the other arm
 (``MinimumDistanceLowerBoundConstraint`` on a plant with a scene graph; the
 collisions within one arm are filtered out, its links are chained); the whole
@@ -39,9 +41,11 @@ batched arm kinematics they are evaluated with, is in :mod:`drake_imit.clearance
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
+import scipy.sparse
 from pydrake.multibody.inverse_kinematics import PositionConstraint, PositionCost
 from pydrake.solvers import MathematicalProgram
 
@@ -65,7 +69,7 @@ from drake_imit.cost import (
     goal_costs,
     total_cost,
 )
-from drake_imit.errors import InputError
+from drake_imit.errors import InputError, SolveError
 from drake_imit.pchip import densify
 from drake_imit.robot_model import (
     URDF_JOINTS,
@@ -73,6 +77,19 @@ from drake_imit.robot_model import (
     anatomical_to_urdf,
     urdf_to_anatomical,
 )
+
+ACCELERATION_LIMIT = 4.0
+"""Joint acceleration limit at the knots, rad/s^2: ``|q_k+1 - 2 q_k + q_k-1| <= A h^2``
+(h the knot spacing), with the arm at rest before the start. The PCHIP curve through
+knots that meet it accelerates by a few times A between them (the slopes it blends
+differ by up to A h): 6 gave up to 25 rad/s^2 on the 10 ms export grid of the default
+scenario, 4 keeps it under 20. The generalised demonstrations peak at 0.4-1.7 rad/s^2,
+so the limit removes hooks, not the demonstrated motion."""
+
+END_HOLD_INTERVALS = 1
+"""Knot intervals at the end over which the moving arm is held still (velocity 0): every
+reproduction ends at rest, as the demonstrations do, instead of a last-instant hook
+toward the hand-dot term, which sees only the final hand position."""
 
 SMOOTHNESS_WEIGHT = 1e-3
 """Weight of the knot-difference term, per rad^2 of normalised-time joint speed."""
@@ -317,7 +334,7 @@ class DrakeProgram:
         i.e. ``prog.decision_variables()`` equals ``q.ravel()``.
     bindings : dict str -> list of Binding
         The program's bindings by term: ``joint``, ``hand``, ``dot``, ``smooth``,
-        ``limits``, ``velocity``, ``table``, ``collision``.
+        ``limits``, ``velocity``, ``acceleration``, ``table``, ``collision``.
     """
 
     prog: MathematicalProgram
@@ -351,10 +368,19 @@ class ReproductionProgram:
         Anatomical bounds of the moving arm per knot (knot 0 fixed at rest), rad.
     velocity_limit : float
         rad/s, per joint.
+    velocity_steps : array, shape (K - 1,)
+        Largest change of each joint over each knot interval, rad: ``velocity_limit *
+        dt``, at most ``acceleration_limit * dt^2`` over the first interval (from rest)
+        and 0 over the last ``END_HOLD_INTERVALS`` (the motion ends at rest).
+    acceleration_step : float
+        Largest ``|q_k+1 - 2 q_k + q_k-1|`` at the inner knots, rad (``inf``: none).
     rest_posture : array, shape (4,), radians
     kinematics, candidate, reference, alpha : the inputs
     table : TableClearance
         The moving arm's points kept above the table.
+    end_reach : (array (3,), float) or None
+        ``(target, radius)``: the final hand position within ``radius`` m of ``target``
+        (the gesture check's closest reach; only the Gauss-Newton solvers take it).
     collision : CollisionModel or None
     """
 
@@ -368,6 +394,8 @@ class ReproductionProgram:
     lower: np.ndarray
     upper: np.ndarray
     velocity_limit: float
+    velocity_steps: np.ndarray
+    acceleration_step: float
     rest_posture: np.ndarray
     kinematics: ArmKinematics
     candidate: Candidate
@@ -375,6 +403,7 @@ class ReproductionProgram:
     alpha: np.ndarray
     table: TableClearance = field(repr=False)
     collision: CollisionModel | None = field(default=None, repr=False)
+    end_reach: tuple[np.ndarray, float] | None = None
     cache: dict = field(default_factory=dict, repr=False, compare=False)
     """Objects built once per program on demand (the Drake program, the Gauss-Newton QP)."""
 
@@ -454,8 +483,11 @@ def build_program(
     *,
     knots: int,
     velocity_limit: float = 5.0,
+    acceleration_limit: float | None = ACCELERATION_LIMIT,
+    end_at_rest: bool = True,
     with_collision: bool = True,
     with_table: bool = True,
+    end_reach: tuple[np.ndarray, float] | None = None,
 ) -> ReproductionProgram:
     """Build the reproduction program of one candidate (see the module docstring).
 
@@ -475,13 +507,22 @@ def build_program(
         K >= 3.
     velocity_limit : float
         Joint speed limit, rad/s (the URDF's 5 rad/s by default).
+    acceleration_limit : float or None
+        Joint acceleration limit at the knots, rad/s^2 (``ACCELERATION_LIMIT``); None:
+        no acceleration constraint.
+    end_at_rest : bool
+        Hold the arm still over the last ``END_HOLD_INTERVALS`` knot intervals.
     with_collision : bool
         Add the minimum-distance constraint at every knot after the first.
     with_table : bool
         Keep the arm above the table (:class:`TableClearance`). Without it and
         without the collision constraint the program has the baseline's
-        constraints only (joint limits, start, velocity): the like-for-like
+        constraints only (joint limits, start, velocity; pass also
+        ``acceleration_limit=None, end_at_rest=False``): the like-for-like
         comparison of ``compare-solvers``.
+    end_reach : (array (3,), float), optional
+        ``(target, radius)``: end the motion with the hand within ``radius`` m of
+        ``target`` (m, in W).
 
     Raises
     ------
@@ -492,6 +533,10 @@ def build_program(
         raise InputError.at(None, "knots", knots, "at least 3 knots")
     if not velocity_limit > 0:
         raise InputError.at(None, "velocity_limit", velocity_limit, "a positive speed in rad/s")
+    if acceleration_limit is not None and not acceleration_limit > 0:
+        raise InputError.at(
+            None, "acceleration_limit", acceleration_limit, "a positive rate in rad/s^2"
+        )
     knots = int(knots)
     rest = check_start(rest_posture, limits)
     arm = candidate.arm
@@ -505,6 +550,9 @@ def build_program(
     lower = np.tile(np.asarray(limits.lower, float), (knots, 1))
     upper = np.tile(np.asarray(limits.upper, float), (knots, 1))
     lower[0] = upper[0] = rest
+    steps, acceleration_step = motion_steps(
+        terms.knot_times, velocity_limit, acceleration_limit, end_at_rest
+    )
     return ReproductionProgram(
         knot_times=terms.knot_times,
         arm=arm,
@@ -516,6 +564,8 @@ def build_program(
         lower=lower,
         upper=upper,
         velocity_limit=float(velocity_limit),
+        velocity_steps=steps,
+        acceleration_step=acceleration_step,
         rest_posture=rest,
         kinematics=kinematics,
         candidate=candidate,
@@ -523,11 +573,65 @@ def build_program(
         alpha=np.asarray(alpha, dtype=float),
         table=table_clearance(kinematics, arm) if with_table else no_table(kinematics, arm),
         collision=collision,
+        end_reach=None
+        if end_reach is None
+        else (np.asarray(end_reach[0], dtype=float), float(end_reach[1])),
     )
+
+
+def motion_steps(
+    knot_times: np.ndarray,
+    velocity_limit: float,
+    acceleration_limit: float | None,
+    end_at_rest: bool,
+) -> tuple[np.ndarray, float]:
+    """The per-interval joint steps (K - 1,) rad and the second-difference bound (rad) of
+    ``ReproductionProgram.velocity_steps`` / ``acceleration_step`` (uniform knots)."""
+    dt = np.diff(np.asarray(knot_times, dtype=float))
+    steps = float(velocity_limit) * dt
+    acceleration_step = math.inf
+    if acceleration_limit is not None:
+        h = float(np.mean(dt))
+        acceleration_step = float(acceleration_limit) * h**2
+        steps[0] = min(steps[0], acceleration_step)  # from rest: q_-1 = q_0
+    if end_at_rest:
+        steps[len(steps) - min(END_HOLD_INTERVALS, len(steps) - 1) :] = 0.0
+    return steps, acceleration_step
+
+
+def motion_rows(program: ReproductionProgram) -> tuple[scipy.sparse.csr_matrix, np.ndarray]:
+    """The linear motion constraints as ``|D x| <= bound`` over x = X.ravel() (4K,),
+    knot-major: the velocity rows ``x_k+1 - x_k`` (4 (K - 1), bound ``velocity_steps``)
+    and, with an acceleration limit, the second differences at the inner knots
+    (4 (K - 2), bound ``acceleration_step``). Every solver's form is built from these."""
+    K = program.knots
+    n = 4 * (K - 1)
+    i = np.arange(n)
+    rows, cols, vals = [i, i], [i + 4, i], [np.ones(n), -np.ones(n)]
+    bound = [np.repeat(program.velocity_steps, 4)]
+    if math.isfinite(program.acceleration_step) and K >= 3:
+        m = 4 * (K - 2)
+        a = np.arange(m)
+        rows += [n + a, n + a, n + a]
+        cols += [a + 8, a + 4, a]
+        vals += [np.ones(m), -2.0 * np.ones(m), np.ones(m)]
+        bound.append(np.full(m, program.acceleration_step))
+    bound = np.concatenate(bound)
+    D = scipy.sparse.csr_matrix(
+        (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+        shape=(len(bound), 4 * K),
+    )
+    return D, bound
 
 
 def _drake_program(program: ReproductionProgram) -> DrakeProgram:
     """The MathematicalProgram of ``program``: costs and constraints bound knot by knot."""
+    if program.end_reach is not None:
+        raise SolveError(
+            "the end reach is a constraint of the Gauss-Newton solvers only",
+            solver="drake",
+            status="unsupported constraint",
+        )
     terms, arm, knots, nq = program.terms, program.arm, program.knots, program.nq
     moving, idle = program.moving_index, program.idle_index
     plant, context = _plant_and_context(program)
@@ -539,7 +643,10 @@ def _drake_program(program: ReproductionProgram) -> DrakeProgram:
     joint_target_urdf = anatomical_to_urdf(arm, terms.joint_target)
     bindings: dict[str, list] = {
         name: []
-        for name in ("joint", "hand", "dot", "smooth", "limits", "velocity", "table", "collision")
+        for name in (
+            *("joint", "hand", "dot", "smooth"),
+            *("limits", "velocity", "acceleration", "table", "collision"),
+        )
     }
     table_points = [
         (plant.GetFrameByName(name), point, lower)
@@ -547,7 +654,6 @@ def _drake_program(program: ReproductionProgram) -> DrakeProgram:
             _expand(program.table.frame_points), program.table.lower, strict=True
         )
     ]
-    dt = np.diff(terms.knot_times)
     block = 2.0 * terms.smooth_weight * np.block([[np.eye(4), -np.eye(4)], [-np.eye(4), np.eye(4)]])
     for k in range(knots):
         lb, ub = np.empty(nq), np.empty(nq)
@@ -577,7 +683,7 @@ def _drake_program(program: ReproductionProgram) -> DrakeProgram:
             continue
         pair = np.concatenate([q[k - 1, moving], q[k, moving]])
         bindings["smooth"].append(prog.AddQuadraticCost(block, np.zeros(8), pair, is_convex=True))
-        step = program.velocity_limit * dt[k - 1]
+        step = program.velocity_steps[k - 1]
         bindings["velocity"].append(
             prog.AddLinearConstraint(
                 np.hstack([-np.eye(4), np.eye(4)]), -step * np.ones(4), step * np.ones(4), pair
@@ -600,6 +706,16 @@ def _drake_program(program: ReproductionProgram) -> DrakeProgram:
             )
         if program.collision is not None:
             bindings["collision"].append(prog.AddConstraint(program.collision.constraint, q[k]))
+        if k >= 2 and math.isfinite(program.acceleration_step):
+            triple = np.concatenate([q[k - 2, moving], q[k - 1, moving], q[k, moving]])
+            bindings["acceleration"].append(
+                prog.AddLinearConstraint(
+                    np.hstack([np.eye(4), -2.0 * np.eye(4), np.eye(4)]),
+                    -program.acceleration_step * np.ones(4),
+                    program.acceleration_step * np.ones(4),
+                    triple,
+                )
+            )
     for target, weight in zip(terms.dot_target, terms.dot_weight, strict=True):
         if np.any(weight > 0):
             bindings["dot"].append(
@@ -663,23 +779,32 @@ def exact_cost(
 def constraint_violations(program: ReproductionProgram, X: np.ndarray) -> dict[str, float]:
     """Largest violation of each constraint kind at knots X (K, 4) rad (0 = satisfied).
 
-    Keys: ``limits`` and ``start`` (rad), ``velocity`` (rad/s), ``table`` (m below
+    Keys: ``limits`` and ``start`` (rad), ``velocity`` (rad/s; over a held interval any
+    motion), ``acceleration`` (rad/s^2, the knots' second differences), ``table`` (m below
     its bound, the deepest table-clearance point at the knots after the first),
     ``table_dense`` (the same on the dense trajectory, see
     :func:`dense_table_violation`), ``collision`` (penalty above 1; 0 without a
-    collision model).
+    collision model), and, when the program has an end reach, ``end_reach`` (m beyond
+    its radius).
     """
     X = np.asarray(X, dtype=float)
     M = program.table.margins(program.kinematics, program.arm, X)
-    speed = np.abs(np.diff(X, axis=0)) / np.diff(program.knot_times)[:, None]
+    dt = np.diff(program.knot_times)
+    excess = np.abs(np.diff(X, axis=0)) - program.velocity_steps[:, None]
+    second = np.abs(np.diff(X, n=2, axis=0)) - program.acceleration_step
     out = {
         "limits": float(max(np.max(program.lower - X), np.max(X - program.upper), 0.0)),
         "start": float(np.max(np.abs(X[0] - program.rest_posture))),
-        "velocity": float(max(np.max(speed - program.velocity_limit), 0.0)),
+        "velocity": float(max(np.max(excess / dt[:, None]), 0.0)),
+        "acceleration": float(max(np.max(second, initial=0.0) / np.mean(dt) ** 2, 0.0)),
         "table": float(max(-np.min(M[1:]), 0.0)),
         "table_dense": dense_table_violation(program, X, M),
         "collision": 0.0,
     }
+    if program.end_reach is not None:
+        target, radius = program.end_reach
+        end = hand_positions(program.kinematics, program.arm, X[-1:])[0]
+        out["end_reach"] = max(float(np.linalg.norm(end - target)) - radius, 0.0)
     if program.collision is not None:
         Q = program.plant_positions(X)
         out["collision"] = float(max(max(program.collision.value(q) for q in Q[1:]) - 1.0, 0.0))
@@ -691,9 +816,11 @@ FEASIBILITY_TOLERANCE = {
     "limits": 1e-6,
     "start": 1e-9,
     "velocity": 1e-4,
+    "acceleration": 0.05,
     "table": 1e-5,
     "table_dense": 1e-3,
     "collision": 1e-3,
+    "end_reach": 1e-4,
 }
 """Largest violation of each constraint kind (units of ``constraint_violations``) accepted."""
 

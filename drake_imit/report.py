@@ -17,6 +17,7 @@ import numpy as np
 
 from drake_imit import atomic_io
 from drake_imit.candidates import mirror_arm
+from drake_imit.gesture_check import MADE_TOLERANCE_M
 
 PAPER_TABLE_I = {
     "joint": (0.96, 0.98, 0.88, 0.73),
@@ -261,6 +262,56 @@ def write_tables(results: Mapping[str, Any], out: Path) -> list[Path]:
     return written
 
 
+MADE_CM = 100 * MADE_TOLERANCE_M
+"""The gesture check's tolerance, cm (for the printed warnings)."""
+
+
+def write_reproductions(experiment: Any, out: Path) -> list[Path]:
+    """Every candidate's trajectory under every setting, as the CSV of ``trajectory``, at
+    the ``trajectory_file`` that ``results.json`` names."""
+    from drake_imit.trajectory import write_trajectory
+
+    written = []
+    by_id = {c["id"]: c for c in experiment.results["conditions"]}
+    for outcome in experiment.conditions:
+        entry = by_id[outcome.encoded.condition.id]
+        for name, pref in outcome.preferences.items():
+            for result, row in zip(
+                pref.candidates, entry["preferences"][name]["candidates"], strict=True
+            ):
+                path = Path(out) / row["trajectory_file"]
+                path.parent.mkdir(parents=True, exist_ok=True)
+                written.append(write_trajectory(path, result.candidate.arm, *result.trajectory))
+    return written
+
+
+def gesture_warnings(results: dict) -> list[str]:
+    """One line per chosen reproduction that does not make its gesture (``gesture_check``)."""
+    lines = []
+    for condition in results["conditions"]:
+        for name, pref in condition["preferences"].items():
+            chosen = next(
+                c for c in pref["candidates"]
+                if (c["arm"], c["gesture"]) == (pref["chosen"]["arm"], pref["chosen"]["gesture"])
+            )  # fmt: skip
+            check = chosen["gesture_check"]
+            if check["made"]:
+                continue
+            why = (
+                f"eq. 4 prefers it: ending within {MADE_CM:g} cm of the best reach costs "
+                f"J_tot {check['closest_reach_J_tot']:.3f} against {chosen['J_tot']:.3f}"
+                if check["closest_reach_J_tot"] is not None
+                else f"no motion ending there was found ({check['closest_reach_status']})"
+            )
+            lines.append(
+                f"warning: {condition['id']}, {name}: the chosen {chosen['arm']} arm "
+                f"({chosen['gesture']}) does not make its gesture: it ends "
+                f"{100 * check['final_to_target_m']:.1f} cm from its target, which the arm "
+                f"can reach to {100 * check['best_reach_m']:.1f} cm; {why}"
+            )
+    return lines
+
+
 def write_outputs(experiment: Any, out: Path) -> list[Path]:
     """Write every output of an experiment into ``out``; ``results.json`` last.
 
@@ -289,5 +340,6 @@ def write_outputs(experiment: Any, out: Path) -> list[Path]:
             motions.append((label, best.candidate.arm, outcome.reference.time_s, best.joint_angles))
     written.append(replay.write_replay(experiment.scenario, motions, out / "replay.html"))
     timings["replay"] = time.perf_counter() - begin
+    written += write_reproductions(experiment, out)
     timings["total"] += timings["figures"] + timings["replay"]
     return written + write_tables(results, out)

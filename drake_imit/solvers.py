@@ -95,6 +95,8 @@ class ProgramResult:
     solve_time_s : float
         Wall time in all the solvers tried, seconds (``time_s`` is the last one's;
         equal for a single solve), without building the program or scoring the answers.
+    knot_times : array, shape (K,), seconds
+        The program's knot times.
     """
 
     solver: str
@@ -115,6 +117,7 @@ class ProgramResult:
     attempts: tuple = ()
     warm_start_feasible: bool = True
     solve_time_s: float = 0.0
+    knot_times: np.ndarray | None = None
 
     def as_dict(self) -> dict:
         """The ``program`` entry of ``results.json`` (DESIGN.md keys first)."""
@@ -430,6 +433,7 @@ def solve_program(
         solution_surrogate=surrogate,
         violations=violations,
         attempts=((solver, status),),
+        knot_times=program.knot_times,
     )
 
 
@@ -446,6 +450,7 @@ def reproduce(
     solver: str | None = None,
     with_collision: bool = True,
     other_starts: Sequence[np.ndarray] = (),
+    end_reach: tuple[np.ndarray, float] | None = None,
 ) -> ProgramResult:
     """Reproduce one candidate: build its program, try the solvers in order, keep the best.
 
@@ -460,6 +465,9 @@ def reproduce(
     other_starts : sequence of arrays (T, 4)
         Further dense joint trajectories (rad, on ``reference.time_s``) to start from,
         e.g. the baseline's gamma = 0 roll-out (see ``solve_program``'s ``starts``).
+    end_reach : (array (3,), float), optional
+        End the motion with the hand within a radius (m) of a target (``build_program``);
+        only the Gauss-Newton solvers of the order are tried.
 
     Returns
     -------
@@ -481,9 +489,12 @@ def reproduce(
         limits,
         knots=settings.knots,
         with_collision=with_collision,
+        end_reach=end_reach,
     )
     X0, *starts = (start_knots(program, Q) for Q in (warm_start.joint_angles, *other_starts))
     order = (solver,) if solver is not None else tuple(settings.solvers)
+    if end_reach is not None:
+        order = tuple(name for name in order if name in MULTI_START_SOLVERS) or ("gauss_newton",)
     unknown = [name for name in order if name not in SOLVER_NAMES]
     if unknown:
         raise SolveError(f"unknown solver {unknown[0]!r}", solver=unknown[0], status="unknown")

@@ -93,7 +93,7 @@ def test_reach_keeps_forearm_and_upper_arm_out_of_the_table(case, touching):
     assert result.success, result.status
     dot = case.reference.dot_positions[0]
     assert np.min(result.hand_path[:, 2]) > -1e-3
-    assert abs(result.hand_path[-1, 2]) < 0.01  # the reach ends at the table
+    assert abs(result.hand_path[-1, 2]) < 0.012  # at the table (eq. 4: 1 cm dead zone)
     assert np.linalg.norm(result.hand_path[-1] - dot) < 0.02
     knots = _box_heights(case.kinematics, program.arm, result.knot_angles)
     dense = _box_heights(case.kinematics, program.arm, result.joint_angles)

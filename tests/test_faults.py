@@ -114,7 +114,7 @@ def stages() -> dict[str, Any]:
         scenario.conditions[0], demos, scenario, calibrate_ramps(scenario, "demonstrator")
     )
     reference, candidates = robot_reference(
-        encoded, rest_hand, rest, calibrate_ramps(scenario, "robot")
+        encoded, rest_hand, rest, calibrate_ramps(scenario, "demonstrator")
     )
     candidate = candidates[0]
     alpha = np.asarray(scenario.preference("goal_directed"))

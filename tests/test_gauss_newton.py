@@ -181,6 +181,7 @@ def test_the_correction_projects_onto_the_linearised_constraints(left):
 
     program, warm, _ = left
     qp = GaussNewtonQP(program)
+    warm = qp.onto_motion_limits(warm)  # the baseline does not end at rest
     E = _evaluate(program, warm)
     assert np.min(E[2][1:]) >= 0.0, "the warm start should clear the table"
     Y, status = qp.project(warm, E, qp.collision_rows(warm))
@@ -197,7 +198,10 @@ def test_the_correction_projects_onto_the_linearised_constraints(left):
     z = Y[1:].ravel()
     assert np.max(np.sum(values[finite] * z[columns[finite]], axis=1) - h[finite]) <= 1e-9
     assert np.max(np.abs(Y - low)) > 1e-4  # it moved
-    np.testing.assert_allclose(np.delete(Y, k, axis=0), np.delete(low, k, axis=0), atol=1e-9)
+    moved = np.abs(Y - low).sum(axis=1)  # most at the lowered knot (its neighbours follow
+    assert int(np.argmax(moved)) == k  # only as far as the acceleration rows make them)
+    far = np.abs(np.arange(len(Y)) - k) > 3
+    np.testing.assert_allclose(Y[far], low[far], atol=1e-9)
 
 
 def test_restoration_alone_stops_at_the_first_feasible_knots(scenario_reach):
@@ -262,16 +266,18 @@ def test_a_feasible_start_no_step_improves_on_is_its_own_answer():
     )
 
 
-def test_steps_from_osqp_meet_the_velocity_limits_exactly(case):
+def test_steps_from_osqp_meet_the_motion_limits_exactly(case):
     """A cold start at K = 200 binds more rows than the active set takes, so OSQP solves
     steps; its 1e-5 tolerance broke the velocity limit by 1e-3 rad/s there before the
-    step was moved onto the joint and velocity limits."""
+    step was moved onto the joint, velocity and acceleration limits (and a clamped step
+    that still broke the acceleration rows, by up to 220 rad/s^2, was kept)."""
     candidate = case.candidates[0]
     program = case.program(candidate, 200)
     cold = np.tile(case.rest_posture, (200, 1))
     result = solve_program(program, "gauss_newton_surrogate", cold, max_time_s=10.0)
     assert result.success, result.status
-    assert result.violations["velocity"] == 0.0
+    assert result.violations["velocity"] <= 1e-9
+    assert result.violations["acceleration"] <= 1e-9
     assert result.violations["limits"] == 0.0
 
 

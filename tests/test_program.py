@@ -44,6 +44,7 @@ def test_term_and_constraint_counts(program):
         "smooth": KNOTS - 1,
         "limits": KNOTS,
         "velocity": KNOTS - 1,
+        "acceleration": KNOTS - 2,
         "table": (KNOTS - 1) * program.table.size,
         "collision": KNOTS - 1,
     }
