@@ -563,9 +563,8 @@ def _keypoint_times(model: LeftRightHMM, states: np.ndarray) -> np.ndarray:
     Not the running sum of the states' mean lags: a demonstration whose path skips a
     state that the generalisation keeps carries the skipped interval in its next lag,
     so that sum counts it twice and ran past the motion's end (the default scenario's
-    right-contralateral humeral rotation ended at 2.1 s on a 1.9 s motion). Every
-    sequence ends its motion in the end state, so the last keypoint is at the mean
-    duration of the demonstrations that end there.
+    right-contralateral humeral rotation ended at 2.1 s on a 1.9 s motion). A mean of
+    times within the demonstrations stays within their mean duration.
     """
     times: list[list[float]] = [[] for _ in range(model.n_states_)]
     for sequence in model.training_sequences_:

@@ -344,12 +344,12 @@ def _reproduce_candidate(
         base = reproduce_baseline(rollouts, alpha)
         middle = time.perf_counter()
 
-        def solve(end_reach=None, starts=None, alpha=alpha, base=base):
+        def solve(end_reach=None, starts=None, initial=None, alpha=alpha, base=base):
             if starts is None:  # the baseline's gamma = 0 roll-out
                 starts = other_starts(rollouts, base)
             result = reproduce(
                 setup.kinematics, candidate, reference, alpha, setup.rest_posture, limits, base,
-                solver_settings, solver=solver, end_reach=end_reach,
+                solver_settings, solver=solver, end_reach=end_reach, initial=initial,
                 other_starts=starts,
             )  # fmt: skip
             solve_s[0] += result.solve_time_s

@@ -120,10 +120,10 @@ def reproduce_with_gesture_check(
     Parameters
     ----------
     reproduce : callable
-        ``reproduce(end_reach=None, starts=None)`` -> ``solvers.ProgramResult``: the
-        candidate's program solved by the default path (from the baseline and, unless
-        ``starts`` are given, its other starts), with an optional end reach
-        ``(target, radius)``.
+        ``reproduce(end_reach=None, starts=None, initial=None)`` ->
+        ``solvers.ProgramResult``: the candidate's program solved by the default path
+        (from ``initial``, by default the baseline, and, unless ``starts`` are given,
+        the baseline's other starts), with an optional end reach ``(target, radius)``.
     result : solvers.ProgramResult
         The candidate's reproduction.
     reach_start : callable
@@ -142,13 +142,15 @@ def reproduce_with_gesture_check(
         return result, check
     radius = best_reach_m + MADE_TOLERANCE_M
     closest = reproduce(end_reach=(np.asarray(target_m, dtype=float), radius),
-                        starts=(reach_start(), result.joint_angles))  # fmt: skip
+                        initial=reach_start(), starts=(result.joint_angles,))  # fmt: skip
     if not closest.success or closest.used_warm_start:
         return result, replace(check, closest_reach_status=closest.status)
     closest_J = float(closest.J_tot)
     restarted = False
     if closest_J < result.J_tot:  # the solver missed this motion: go on from it
-        again = reproduce(end_reach=None, starts=(closest.joint_angles, result.joint_angles))
+        again = reproduce(
+            end_reach=None, initial=closest.joint_angles, starts=(result.joint_angles,)
+        )
         if again.success and again.J_tot <= closest_J:
             result, restarted = again, True
         else:

@@ -451,6 +451,7 @@ def reproduce(
     with_collision: bool = True,
     other_starts: Sequence[np.ndarray] = (),
     end_reach: tuple[np.ndarray, float] | None = None,
+    initial: np.ndarray | None = None,
 ) -> ProgramResult:
     """Reproduce one candidate: build its program, try the solvers in order, keep the best.
 
@@ -468,6 +469,9 @@ def reproduce(
     end_reach : (array (3,), float), optional
         End the motion with the hand within a radius (m) of a target (``build_program``);
         only the Gauss-Newton solvers of the order are tried.
+    initial : array, shape (T, 4), optional
+        A dense joint trajectory (rad) to start from instead of the warm start (which
+        stays the floor on J_tot).
 
     Returns
     -------
@@ -491,7 +495,8 @@ def reproduce(
         with_collision=with_collision,
         end_reach=end_reach,
     )
-    X0, *starts = (start_knots(program, Q) for Q in (warm_start.joint_angles, *other_starts))
+    first = warm_start.joint_angles if initial is None else initial
+    X0, *starts = (start_knots(program, Q) for Q in (first, *other_starts))
     order = (solver,) if solver is not None else tuple(settings.solvers)
     if end_reach is not None:
         order = tuple(name for name in order if name in MULTI_START_SOLVERS) or ("gauss_newton",)

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import pytest
+from cli_run import run_cli
 from reliability import LEDGER, Ledger
 
 LEFT_KNOTS = 15
@@ -59,3 +63,18 @@ def scenario_reach():
     candidate = case.candidates[0]
     program = case.program(candidate, 25)
     return program, warm_knots(program, baseline_of(case, candidate))
+
+
+# -- one run of the default experiment per test session (the end-to-end tests) ----------
+@pytest.fixture(scope="session")
+def default_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The output folder of ``drake-imit experiment --out DIR`` on the default scenario."""
+    out = tmp_path_factory.mktemp("bekkering")
+    assert run_cli("experiment", "--out", str(out), "--quiet") == 0
+    return out
+
+
+@pytest.fixture(scope="session")
+def results(default_run: Path) -> dict:
+    """Its ``results.json``."""
+    return json.loads((default_run / "results.json").read_text())

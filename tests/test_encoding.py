@@ -266,3 +266,24 @@ def test_bad_sequences_raise_input_error() -> None:
         LeftRightHMM(covariance_type="full").fit([np.zeros((3, 2))])
     with pytest.raises(InputError):
         LeftRightHMM().score(np.zeros((3, 2)))
+
+
+def test_generalised_keypoints_lie_within_the_generalised_motion():
+    """No generalised keypoint lies past the end of the generalised motion (the mean
+    duration of the demonstrations): on the default scenario's
+    right-contralateral demonstrations the running sum of the states' mean lags put the
+    humeral rotation's last keypoint at 2.1 s on a 1.9 s motion."""
+    from drake_imit.condition_model import calibrate_ramps, encode_condition
+    from drake_imit.demonstrations import synthesise_demonstrations
+    from drake_imit.scenario import load_scenario
+
+    scenario = load_scenario()
+    ramps = calibrate_ramps(scenario, "demonstrator")
+    demos = tuple(synthesise_demonstrations(scenario))
+    for condition in scenario.conditions[:4]:
+        encoded = encode_condition(condition, demos, scenario, ramps)
+        end = encoded.time_s[-1]
+        for variable in (*encoded.joints, encoded.hand):
+            key_t = variable.generalised.keypoints.time_s
+            assert np.all(np.diff(key_t) > 0.0), condition.id
+            assert key_t[-1] <= end * 1.03, (condition.id, key_t[-1], end)

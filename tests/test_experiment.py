@@ -12,29 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drake_imit.cli import main
+from cli_run import run_cli
 
 pytestmark = pytest.mark.slow
-
-
-def run_cli(*args: str) -> int:
-    """The exit status of ``drake-imit ARGS`` (argument errors exit through SystemExit)."""
-    try:
-        return main(list(args))
-    except SystemExit as exit_:
-        return int(exit_.code)
-
-
-@pytest.fixture(scope="session")
-def default_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("bekkering")
-    assert run_cli("experiment", "--out", str(out), "--quiet") == 0
-    return out
-
-
-@pytest.fixture(scope="session")
-def results(default_run: Path) -> dict:
-    return json.loads((default_run / "results.json").read_text())
 
 
 @pytest.fixture(scope="session")

@@ -332,3 +332,41 @@ def test_starts_that_never_become_feasible_share_one_time_cap(scenario_reach, mo
     )
     assert not restored.success and restored.iterations > 0
     assert len(budgets) == 2  # the restorations alone: nothing is run again
+
+
+def test_a_reproduction_ends_at_rest_within_the_acceleration_limit(left):
+    """The held last interval and the second-difference rows hold on the default path's
+    answer: the last two knots are equal (zero velocity at the end) and the arm starts
+    and moves within the acceleration limit."""
+    from drake_imit.program import ACCELERATION_LIMIT
+    from drake_imit.solvers import solve_program
+
+    program, warm, _ = left
+    result = solve_program(program, "gauss_newton", warm)
+    assert result.success, result.status
+    X = result.knot_angles
+    np.testing.assert_allclose(X[-1], X[-2], atol=1e-9)
+    h = float(np.mean(np.diff(program.knot_times)))
+    assert np.max(np.abs(np.diff(X, n=2, axis=0))) <= ACCELERATION_LIMIT * h**2 + 1e-9
+    assert np.max(np.abs(X[1] - X[0])) <= ACCELERATION_LIMIT * h**2 + 1e-9  # from rest
+
+
+def test_the_end_reach_constraint_moves_the_final_hand(case, left):
+    """With an end reach 3 cm from where the free answer ends, the answer ends within its
+    radius (and the free answer did not)."""
+    from drake_imit.baseline import ArmLimits
+    from drake_imit.program import build_program
+    from drake_imit.solvers import solve_program
+
+    program, warm, _ = left
+    free = solve_program(program, "gauss_newton", warm)
+    target = free.hand_path[-1] + np.array([0.0, 0.03, 0.01])
+    limits = ArmLimits(program.lower[1], program.upper[1])
+    reach = build_program(
+        program.kinematics, program.candidate, program.reference, program.alpha,
+        program.rest_posture, limits, knots=program.knots, end_reach=(target, 0.01),
+    )  # fmt: skip
+    result = solve_program(reach, "gauss_newton", warm, starts=(free.knot_angles,))
+    assert result.success, result.status
+    assert np.linalg.norm(result.hand_path[-1] - target) <= 0.01 + 1e-4
+    assert np.linalg.norm(free.hand_path[-1] - target) > 0.02

@@ -1,0 +1,116 @@
+"""Reproductions that make the demonstrated gesture (issue 17), on a real default run.
+
+The run's ``results.json`` and exported trajectories are read as an outside script
+would: crossing reaches that cross under a goal-directed alpha, motions that end at
+rest without hooks, honest gesture checks, and trajectories a robot can run.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from drake_imit.gesture_check import MADE_TOLERANCE_M
+
+pytestmark = pytest.mark.slow
+
+
+def candidates(results: dict):
+    """(condition, setting name, setting, candidate) for every candidate of the run."""
+    for condition in results["conditions"]:
+        for name, pref in condition["preferences"].items():
+            for candidate in pref["candidates"]:
+                yield condition, name, pref, candidate
+
+
+def test_goal_directed_crossing_reaches_get_as_close_as_the_arm_allows(results: dict) -> None:
+    """Under goal_directed with dots, every crossing candidate ends within 2 cm of its
+    best reach (Drake IK): it crosses toward the far dot. On the code before this issue
+    they all ended 13-15 cm from the target, next to the other dot."""
+    crossing = [
+        (c, cand)
+        for c, name, _, cand in candidates(results)
+        if c["dots"] and name == "goal_directed" and cand["gesture"] == "contralateral"
+    ]
+    assert len(crossing) == 4
+    for condition, cand in crossing:
+        check = cand["gesture_check"]
+        where = (condition["id"], cand["arm"], check)
+        assert not cand["target"]["reachable"], where  # the far dot: out of reach
+        assert check["made"], where
+        assert check["final_to_target_m"] <= check["best_reach_m"] + MADE_TOLERANCE_M, where
+        assert check["final_to_other_dot_m"] > check["final_to_target_m"], where  # it crossed
+
+
+def test_goal_directed_reachable_dots_are_reached_within_1_5_cm(results: dict) -> None:
+    for condition, name, _, cand in candidates(results):
+        if condition["dots"] and name == "goal_directed" and cand["target"]["reachable"]:
+            assert cand["gesture_check"]["final_to_target_m"] <= 0.015, (condition["id"], cand)
+
+
+def test_a_gesture_not_made_is_one_that_eq_4_prefers(results: dict) -> None:
+    """Every candidate either makes its gesture or the best motion that does (the
+    closest-reach solve) costs at least as much: the solver did not miss it."""
+    for condition, name, _, cand in candidates(results):
+        check = cand["gesture_check"]
+        where = (condition["id"], name, cand["arm"], check)
+        made = check["final_to_target_m"] <= check["best_reach_m"] + MADE_TOLERANCE_M
+        assert check["made"] == made, where
+        assert check["best_reach_m"] == cand["target"]["best_reach_distance_m"], where
+        if not check["made"]:
+            assert check["closest_reach_J_tot"] is not None, where
+            assert check["closest_reach_J_tot"] >= cand["J_tot"] - 1e-12, where
+
+
+def test_exported_trajectories_end_at_rest_within_limits(default_run: Path, results: dict) -> None:
+    """Each candidate's CSV: 10 ms rows, URDF joint columns, at rest at the end
+    (<= 0.05 rad/s), |acceleration| <= 20 rad/s^2, within the URDF's joint limits."""
+    from drake_imit.experiment import robot_setup
+    from drake_imit.robot_model import URDF_JOINTS, anatomical_to_urdf, urdf_to_anatomical
+    from drake_imit.scenario import load_scenario
+    from drake_imit.trajectory import read_trajectory
+
+    setup = robot_setup(load_scenario())
+    files = set()
+    for condition, name, _, cand in candidates(results):
+        path = default_run / cand["trajectory_file"]
+        files.add(path)
+        header, data = read_trajectory(path)
+        arm = cand["arm"]
+        assert header == ["time_s", *(f"{arm}_{joint}_rad" for joint in URDF_JOINTS)]
+        t, q = data[:, 0], data[:, 1:]
+        np.testing.assert_allclose(np.diff(t), 0.01, atol=1e-9)
+        assert t[0] == 0.0
+        speed = np.abs(np.diff(q, axis=0)) / 0.01
+        accel = np.abs(np.diff(q, n=2, axis=0)) / 0.01**2
+        where = (condition["id"], name, arm)
+        assert speed[-1].max() <= 0.05, where
+        assert accel.max() <= 20.0, (where, accel.max())
+        limits = setup.limits[arm]
+        lo, hi = anatomical_to_urdf(arm, limits.lower), anatomical_to_urdf(arm, limits.upper)
+        lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
+        assert np.all(q >= lo - 1e-6) and np.all(q <= hi + 1e-6), where
+        # the file is the reproduction that was scored: it starts at rest and ends where
+        # results.json says the hand ends
+        hand = setup.kinematics.hand_position(arm, urdf_to_anatomical(arm, q[-1]))
+        np.testing.assert_allclose(hand, cand["final_hand_m"], atol=2e-3)
+    assert len(files) == 32
+
+
+def test_the_baseline_is_checked_the_same_way(results: dict) -> None:
+    """The baseline's motion check is reported, and a baseline that does not end at rest
+    is not a valid reproduction (it never wins)."""
+    for condition, name, _, cand in candidates(results):
+        motion = cand["baseline"]["motion"]
+        assert motion["final_speed_rad_s"] >= 0.0
+        if motion["final_speed_rad_s"] > 0.05:
+            assert not cand["baseline"]["feasible"], (condition["id"], name, motion)
+            assert not cand["program"]["used_warm_start"], (condition["id"], name)
+
+
+def test_the_program_is_feasible_on_every_candidate(results: dict) -> None:
+    for condition, name, _, cand in candidates(results):
+        assert cand["program"]["success"], (condition["id"], name, cand["program"]["status"])
+        assert cand["motion"]["final_speed_rad_s"] <= 0.05
