@@ -11,7 +11,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
 from cli_run import run_cli
 
 pytestmark = pytest.mark.slow
