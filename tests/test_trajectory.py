@@ -28,7 +28,7 @@ def test_dense_motion_passes_through_the_knots_and_holds_the_end():
     t, Q = dense_motion(knots_t, X)
     on_knots = np.isin(np.round(t, 9), np.round(knots_t, 9))
     np.testing.assert_allclose(Q[on_knots], X, atol=1e-12)
-    t_long, Q_long = dense_motion(knots_t, X, time_s=np.array([1.0, 1.5, 2.0]))
+    _, Q_long = dense_motion(knots_t, X, time_s=np.array([1.0, 1.5, 2.0]))
     np.testing.assert_allclose(Q_long, np.tile(X[-1], (3, 1)))
 
 
