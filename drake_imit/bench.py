@@ -432,7 +432,8 @@ and from its gamma = 0 roll-out (``baseline.other_starts``)."""
 
 RELAXED = "gauss_newton, two starts, baseline's constraints"
 """The ``compare-solvers`` row of the like-for-like run: the experiment's program without
-the table and collision constraints, i.e. with the constraints the baseline also meets."""
+the table, collision, acceleration and end-at-rest constraints, i.e. with the constraints
+the baseline also meets (joint limits, start at rest, velocity limits)."""
 
 
 def _row(
@@ -570,8 +571,11 @@ def compare_solvers(
                     )
                     rows.append(_row(label, candidate, solver, start_label, r, baseline))
             # the experiment's program, and the same with the baseline's constraints only
-            # (limits, start, velocity): like for like
-            relaxed = case.program(candidate, knots, with_collision=False, with_table=False)
+            # (limits, start, velocity; no table, torso, acceleration or held end): like for like
+            relaxed = case.program(
+                candidate, knots, with_collision=False, with_table=False,
+                acceleration_limit=None, end_at_rest=False,
+            )  # fmt: skip
             for name, built in ((TWO_STARTS, program), (RELAXED, relaxed)):
                 r = solve_program(
                     built,

@@ -46,7 +46,12 @@ from drake_imit.condition_model import (
 )
 from drake_imit.cost import ConditionReference
 from drake_imit.errors import InputError
-from drake_imit.gesture_check import other_dot, reach_motion, reproduce_with_gesture_check
+from drake_imit.gesture_check import (
+    CLOSEST_REACH_TIME_FACTOR,
+    other_dot,
+    reach_motion,
+    reproduce_with_gesture_check,
+)
 from drake_imit.scenario import ARMS, SOLVER_NAMES, Scenario
 
 
@@ -347,9 +352,13 @@ def _reproduce_candidate(
         def solve(end_reach=None, starts=None, initial=None, alpha=alpha, base=base):
             if starts is None:  # the baseline's gamma = 0 roll-out
                 starts = other_starts(rollouts, base)
+            settings_here = solver_settings
+            if end_reach is not None:
+                cap = CLOSEST_REACH_TIME_FACTOR * solver_settings.max_time_s
+                settings_here = replace(solver_settings, max_time_s=cap)
             result = reproduce(
                 setup.kinematics, candidate, reference, alpha, setup.rest_posture, limits, base,
-                solver_settings, solver=solver, end_reach=end_reach, initial=initial,
+                settings_here, solver=solver, end_reach=end_reach, initial=initial,
                 other_starts=starts,
             )  # fmt: skip
             solve_s[0] += result.solve_time_s

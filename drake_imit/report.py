@@ -123,9 +123,10 @@ def program_against_baseline(results: Mapping[str, Any]) -> dict[str, Any]:
     and over the others; ``None`` without any), ``at_most_baseline``
     (candidates whose program is no worse), ``baseline_feasible`` (candidates
     whose baseline satisfies the program's constraints) and ``at_most_feasible_baseline``
-    (those of them whose program is no worse).
+    (those of them whose program is no worse) and ``program_feasible`` (candidates
+    whose program answer met every constraint).
     """
-    ratios, mirror, better, feasible, better_feasible = [], [], 0, 0, 0
+    ratios, mirror, better, feasible, better_feasible, solved = [], [], 0, 0, 0, 0
     for condition in results["conditions"]:
         for pref in condition["preferences"].values():
             for cand in pref["candidates"]:
@@ -134,6 +135,7 @@ def program_against_baseline(results: Mapping[str, Any]) -> dict[str, Any]:
                 mirror.append(cand["arm"] == mirror_arm(condition["demonstrated_arm"]))
                 no_worse = cand["J_tot"] <= baseline["J_tot"]
                 better += no_worse
+                solved += bool(cand["program"]["success"])
                 if baseline.get("feasible", False):
                     feasible += 1
                     better_feasible += no_worse
@@ -150,6 +152,7 @@ def program_against_baseline(results: Mapping[str, Any]) -> dict[str, Any]:
         "at_most_baseline": int(better),
         "baseline_feasible": int(feasible),
         "at_most_feasible_baseline": int(better_feasible),
+        "program_feasible": int(solved),
     }
 
 
@@ -163,7 +166,9 @@ def program_against_baseline_text(results: Mapping[str, Any]) -> str:
     if not c["candidates"]:
         return "program / baseline J_tot: no candidates"
     return (
-        f"program / baseline J_tot: mean {_ratio_text(c['mean_ratio'])} (mirror arm"
+        f"feasible reproductions: program {c['program_feasible']}/{c['candidates']},"
+        f" baseline {c['baseline_feasible']}/{c['candidates']};"
+        f" program / baseline J_tot: mean {_ratio_text(c['mean_ratio'])} (mirror arm"
         f" {_ratio_text(c['mean_ratio_mirror'])}, other arm {_ratio_text(c['mean_ratio_other'])});"
         f" no worse on {c['at_most_baseline']}/{c['candidates']}"
         f" ({c['at_most_feasible_baseline']}/{c['baseline_feasible']} where the baseline"
@@ -219,8 +224,39 @@ def table2_markdown(results: Mapping[str, Any]) -> str:
         "",
         program_against_baseline_text(results) + ".",
         "",
+        *gesture_markdown(results),
     ]
     return "\n".join(lines)
+
+
+def gesture_markdown(results: Mapping[str, Any]) -> list[str]:
+    """What each chosen reproduction does at its end (``gesture_check``), as Markdown lines."""
+    lines = [
+        "## What the robot does",
+        "",
+        "Where each chosen reproduction ends: its distance to its target (the dot, or the",
+        "place pointed at without dots), the closest the arm can come to it (Drake IK), and",
+        f"whether it makes its gesture (ends within {MADE_CM:g} cm of that best reach).",
+        "",
+        "| demonstration | setting | chosen | to target [cm] | best reach [cm]"
+        " | to other dot [cm] | gesture made |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for condition in results["conditions"]:
+        for name, pref in condition["preferences"].items():
+            chosen = next(
+                c for c in pref["candidates"]
+                if (c["arm"], c["gesture"]) == (pref["chosen"]["arm"], pref["chosen"]["gesture"])
+            )  # fmt: skip
+            g = chosen["gesture_check"]
+            other = g["final_to_other_dot_m"]
+            lines.append(
+                f"| {condition['id']} | {name} | {_candidate_label(chosen)} |"
+                f" {100 * g['final_to_target_m']:.1f} | {100 * g['best_reach_m']:.1f} |"
+                f" {'-' if other is None else f'{100 * other:.1f}'} |"
+                f" {'yes' if g['made'] else 'no'} |"
+            )
+    return [*lines, ""]
 
 
 def summary_text(results: Mapping[str, Any]) -> str:

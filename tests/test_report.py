@@ -11,12 +11,19 @@ from drake_imit.report import (
 )
 
 
-def _candidate(arm: str, j: float, baseline_j: float, feasible: bool) -> dict:
+def _candidate(arm: str, j: float, baseline_j: float, feasible: bool, solved=True) -> dict:
     return {
         "arm": arm,
         "gesture": "ipsilateral",
         "J_tot": j,
         "baseline": {"J_tot": baseline_j, "feasible": feasible},
+        "program": {"success": solved},
+        "gesture_check": {
+            "final_to_target_m": 0.012 if arm == "right" else 0.09,
+            "final_to_other_dot_m": 0.14,
+            "best_reach_m": 0.0 if arm == "right" else 0.047,
+            "made": arm == "right",
+        },
     }
 
 
@@ -29,7 +36,7 @@ def _results() -> dict:
         ],
         "goal_directed": [
             _candidate("left", 0.3, 0.2, False),  # mirror, ratio 1.5, worse
-            _candidate("right", 0.2, 0.4, False),  # other, ratio 0.5
+            _candidate("right", 0.2, 0.4, False, solved=False),  # other, ratio 0.5
         ],
     }
     return {
@@ -56,6 +63,7 @@ def test_program_against_baseline_splits_mirror_and_other_arm() -> None:
     assert summary["at_most_baseline"] == 3
     assert summary["baseline_feasible"] == 1
     assert summary["at_most_feasible_baseline"] == 1
+    assert summary["program_feasible"] == 3
 
 
 def test_table_two_reports_the_program_against_the_baseline() -> None:
@@ -63,6 +71,19 @@ def test_table_two_reports_the_program_against_the_baseline() -> None:
     assert "## The program against the baseline" in text
     assert program_against_baseline_text(_results()) in text
     assert "mean 0.875 (mirror arm 1.000, other arm 0.750); no worse on 3/4 (1/1 where" in text
+    assert "feasible reproductions: program 3/4, baseline 1/4" in text
+
+
+def test_table_two_says_what_the_robot_does() -> None:
+    text = table2_markdown(_results())
+    assert "## What the robot does" in text
+    # no_preference chose the left arm (J 0.1): 9.0 cm from its target, best reach 4.7 cm
+    assert (
+        "| right-contralateral-dots | no_preference | left arm, ipsilateral | 9.0 | 4.7 |" in text
+    )
+    assert (
+        "| right-contralateral-dots | goal_directed | right arm, ipsilateral | 1.2 | 0.0 |" in text
+    )
 
 
 def test_summary_without_candidates_says_so() -> None:
