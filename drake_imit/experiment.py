@@ -24,7 +24,7 @@ import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
-from functools import partial
+from functools import cache, partial
 from pathlib import Path
 from typing import Any
 
@@ -344,6 +344,13 @@ def _reproduce_candidate(
     limits = setup.limits[candidate.arm]
     rollouts = Rollouts(setup.kinematics, candidate, reference, setup.rest_posture, limits)
     results, baseline_s, program_s, solve_s = {}, 0.0, 0.0, [0.0]
+
+    @cache
+    def reach_start() -> np.ndarray:
+        """A motion to the arm's best-reach posture (the closest-reach solve's start)."""
+        posture, _ = setup.kinematics.closest_reach(candidate.arm, candidate.target_m)
+        return reach_motion(reference.time_s, setup.rest_posture, posture)
+
     for name, alpha in settings:
         begin = time.perf_counter()
         base = reproduce_baseline(rollouts, alpha)
@@ -363,10 +370,6 @@ def _reproduce_candidate(
             )  # fmt: skip
             solve_s[0] += result.solve_time_s
             return result
-
-        def reach_start() -> np.ndarray:
-            posture, _ = setup.kinematics.closest_reach(candidate.arm, candidate.target_m)
-            return reach_motion(reference.time_s, setup.rest_posture, posture)
 
         program, check = reproduce_with_gesture_check(
             solve, solve(), candidate.target_m, other_dot_m, best_reach_m, reach_start
