@@ -182,6 +182,11 @@ def robot_setup(scenario: Scenario) -> RobotSetup:
     )
 
 
+REACH_START_HEIGHT_M = 0.01
+"""The closest-reach solve starts from the posture that reaches this far (m) above the
+target (within the solve's 2 cm): a fingertip on the table top often lays the forearm
+on it too, a start the restoration could not always free."""
+
 REACHABLE_TOLERANCE_M = 0.005
 """A target is reachable by an arm if some posture within the limits puts the hand this close."""
 
@@ -348,7 +353,8 @@ def _reproduce_candidate(
     @cache
     def reach_start() -> np.ndarray:
         """A motion to the arm's best-reach posture (the closest-reach solve's start)."""
-        posture, _ = setup.kinematics.closest_reach(candidate.arm, candidate.target_m)
+        above = np.asarray(candidate.target_m) + np.array([0.0, 0.0, REACH_START_HEIGHT_M])
+        posture, _ = setup.kinematics.closest_reach(candidate.arm, above)
         return reach_motion(reference.time_s, setup.rest_posture, posture)
 
     for name, alpha in settings:

@@ -146,8 +146,12 @@ def reproduce_with_gesture_check(
     if check.made:
         return result, check
     radius = best_reach_m + MADE_TOLERANCE_M
-    closest = reproduce(end_reach=(np.asarray(target_m, dtype=float), radius),
-                        initial=reach_start(), starts=(result.joint_angles,))  # fmt: skip
+    end_reach = (np.asarray(target_m, dtype=float), radius)
+    closest = reproduce(end_reach=end_reach, initial=reach_start(), starts=(result.joint_angles,))
+    if not closest.success:  # the other order: restore the candidate's own answer first
+        closest = reproduce(
+            end_reach=end_reach, initial=result.joint_angles, starts=(reach_start(),)
+        )
     if not closest.success or closest.used_warm_start:
         return result, replace(check, closest_reach_status=closest.status)
     closest_J = float(closest.J_tot)
