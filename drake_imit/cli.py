@@ -59,6 +59,19 @@ def _cmd_demonstrate(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_import(args: argparse.Namespace) -> int:
+    from drake_imit.mocap_import import import_command
+
+    return import_command(
+        args.kind,
+        args.files,
+        args.labels,
+        args.out,
+        scenario_path=args.scenario,
+        reference=args.reference,
+    )
+
+
 def _cmd_compare_solvers(args: argparse.Namespace) -> int:
     from drake_imit.bench import compare_solvers_command
 
@@ -202,6 +215,15 @@ def build_parser() -> argparse.ArgumentParser:
     _add_common_scenario(p)
     p.add_argument("--out", type=Path, required=True, help="output folder")
     p.set_defaults(handler=_cmd_demonstrate)
+
+    p = sub.add_parser("import", help="motion-capture files (C3D, BVH) -> a demonstration set")
+    p.add_argument("kind", choices=("c3d", "bvh"), help="file format")
+    p.add_argument("files", nargs="+", type=Path, help="capture files (trials named by stem)")
+    p.add_argument("--labels", type=Path, required=True, help="labels TOML file (see README)")
+    p.add_argument("--out", type=Path, required=True, help="output demonstration folder")
+    p.add_argument("--scenario", help="scenario (rates, dots, demonstrator model)")
+    p.add_argument("--reference", type=Path, help="a labelled set to recognise gestures with")
+    p.set_defaults(handler=_cmd_import)
 
     p = sub.add_parser("compare-solvers", help="every solver on every candidate, cold and warm")
     p.add_argument("scenarios", nargs="*", help="scenario files (default: bekkering)")

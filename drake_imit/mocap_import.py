@@ -48,6 +48,10 @@ from drake_imit.scenario import ARMS, Scenario
 
 __all__ = ["import_command", "import_recordings", "recording_demonstrations"]
 
+RECOGNITION_NOISE_FLOOR = np.radians(1.0)
+"""The keypoints of recognition take the joints' noise as at least this, radians (the IK
+fits markers to about this; a noise-free scenario would otherwise give 0)."""
+
 
 def _median_distance(a: NDArray, b: NDArray) -> float:
     d = np.linalg.norm(a - b, axis=1)
@@ -291,7 +295,7 @@ def import_recordings(
         demos,
         labels.trials,
         reference=reference,
-        joint_noise=scenario.sensors.joint_noise,
+        joint_noise=max(scenario.sensors.joint_noise, RECOGNITION_NOISE_FLOOR),
         source=labels.source,
     )
 

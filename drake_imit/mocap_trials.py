@@ -25,8 +25,7 @@ The labels file (TOML) says what each trial is, and how to read the files::
     [cut]                       # optional: the cutting rule's thresholds
     rest_speed_m_s = 0.05
     move_speed_m_s = 0.15
-    hold_s = 0.3
-    return_radius_m = 0.05
+    hold_s = 0.4
     [bvh]                       # optional: BVH joint names (drake_imit.mocap_bvh)
     preset = "cmu"              # "cmu" or "mixamo"; default: the one whose joints the file has
     [bvh.joints]
@@ -34,11 +33,12 @@ The labels file (TOML) says what each trial is, and how to read the files::
 
 **The cutting rule** (:func:`cut_trials`), on the faster of the two fingertips
 (speed from positions smoothed over 0.1 s): a trial is *rest, then motion,
-then hold*. A motion starts where the speed rises above ``rest_speed_m_s`` on
-its way to above ``move_speed_m_s``, and ends where it falls below
-``rest_speed_m_s`` again; it is a reach when the hand then holds (stays below
-``rest_speed_m_s``) for ``hold_s`` or until the file ends after at least
-0.1 s. The trial runs from the motion's start to the end of the hold. A motion that
+then hold*. A motion is a run of speeds above ``rest_speed_m_s`` that rises
+above ``move_speed_m_s``; it starts where the speed was last below a fifth of
+``rest_speed_m_s`` before it (where the hand rested), and ends where the speed
+first falls below that fifth after it (the hand has arrived); it is a reach when
+the hand then holds (no next motion) for ``hold_s``, or until the file ends at
+least 0.1 s later. The trial runs from the motion's start to the end of the hold. A motion that
 brings the hand back within ``return_radius_m`` of where the last reach
 started is the return, not a trial.
 
@@ -79,6 +79,8 @@ __all__ = [
 
 SPEED_SMOOTHING_S = 0.1
 """Fingertip positions are averaged over this window before the speed is taken, seconds."""
+ONSET_FRACTION = 0.2
+"""A motion starts where the speed was last below this fraction of ``rest_speed_m_s``."""
 MIN_HOLD_AT_END_S = 0.1
 """A file may end during the hold, at least this long after the motion, seconds."""
 
@@ -105,12 +107,11 @@ class TrialLabel:
 
 @dataclass(frozen=True)
 class CutRule:
-    """Thresholds of the rest / motion / hold rule (m/s, s, m)."""
+    """Thresholds of the rest / motion / hold rule (m/s, s)."""
 
     rest_speed_m_s: float = 0.05
     move_speed_m_s: float = 0.15
-    hold_s: float = 0.3
-    return_radius_m: float = 0.05
+    hold_s: float = 0.4
 
 
 @dataclass(frozen=True)
@@ -151,7 +152,7 @@ _TOP = {"trial", "markers", "lab", "subject", "dots", "cut", "bvh"}
 _TRIAL = {"trial", "arm", "gesture", "dots"}
 _LAB = {"up", "yaw_deg", "origin_m", "bvh_unit_m"}
 _SUBJECT = {"acromion_drop_m", "elbow_width_m", "wrist_width_m"}
-_CUT = {"rest_speed_m_s", "move_speed_m_s", "hold_s", "return_radius_m"}
+_CUT = {"rest_speed_m_s", "move_speed_m_s", "hold_s"}
 
 
 def _table(data: Mapping[str, Any], key: str, known: set[str] | None, source: Path) -> dict:
@@ -324,25 +325,29 @@ def cut_trials(time_s: NDArray, fingertips: NDArray, rule: CutRule) -> list[tupl
     ]
     hand = np.nanmean(np.asarray(fingertips, dtype=float), axis=1)  # (n, 3), the mean hand
     trials: list[tuple[int, int]] = []
-    last_start: NDArray | None = None
+    last: tuple[int, int] | None = None
     for number, (start, stop) in enumerate(motions):
         end = stop
-        if (
-            last_start is not None
-            and np.linalg.norm(hand[stop] - last_start) < rule.return_radius_m
-        ):
-            last_start = None
-            continue  # the return to rest
+        if last is not None:
+            reach_start, reach_end = hand[last[0]], hand[last[1]]
+            last = None
+            if np.linalg.norm(hand[stop] - reach_start) < np.linalg.norm(hand[stop] - reach_end):
+                continue  # the return to rest
         next_start = motions[number + 1][0] if number + 1 < len(motions) else len(t)
-        hold_end = stop + round(rule.hold_s / (t[1] - t[0]))
+        still = np.flatnonzero(speed[stop:next_start] < ONSET_FRACTION * rule.rest_speed_m_s)
+        arrived = stop + int(still[0]) if still.size else stop  # where the hand came to rest
+        hold_end = arrived + round(rule.hold_s / (t[1] - t[0]))
         if hold_end < next_start and hold_end < len(t):
             end = hold_end
-        elif next_start == len(t) and t[-1] - t[stop] >= MIN_HOLD_AT_END_S:
+        elif next_start == len(t) and t[-1] - t[arrived] >= MIN_HOLD_AT_END_S:
             end = len(t) - 1
         else:
             continue  # no hold: not a reach
+        floor = motions[number - 1][1] if number else 0
+        quiet = np.flatnonzero(speed[floor : start + 1] < ONSET_FRACTION * rule.rest_speed_m_s)
+        start = floor + int(quiet[-1]) if quiet.size else start  # back to where the hand rested
         trials.append((start, end))
-        last_start = hand[start]
+        last = (start, stop)
     return trials
 
 
