@@ -35,9 +35,13 @@ _BLOCK = 512
 def require(module: str) -> Any:
     """Import an optional mocap dependency, or fail with one line saying how to install it."""
     import importlib
+    import warnings
 
     try:
-        return importlib.import_module(module)
+        with warnings.catch_warnings():
+            # bvhio (1.5.4) and SpatialTransform do `import glm`, which PyGLM 2.8 warns about
+            warnings.filterwarnings("ignore", "Importing PyGLM", PendingDeprecationWarning)
+            return importlib.import_module(module)
     except ImportError:
         raise InputError(
             f"{module} is not installed: motion-capture import needs "
