@@ -18,6 +18,7 @@ import numpy as np
 from scipy.interpolate import CubicSpline
 
 from drake_imit.demonstrations import Demonstration, body_kinematics, synthesise_demonstrations
+from drake_imit.mocap_c3d import require
 from drake_imit.mocap_markers import LabFrame, sample_times
 from drake_imit.robot_model import ArmKinematics
 from drake_imit.scenario import ARMS, Scenario, load_scenario, scenario_from_dict
@@ -166,3 +167,74 @@ def rms_distance_m(a: np.ndarray, b: np.ndarray) -> float:
     n = min(len(a), len(b))
     d = np.linalg.norm(a[:n] - b[:n], axis=-1)
     return float(np.sqrt(np.nanmean(d**2)))
+
+
+BVH_LAB = LabFrame(up="y", yaw=0.0, origin_m=(0.0, 0.0, 0.0), unit_m=0.01)
+"""The BVH files' frame: y up, centimetres (the BVH defaults of the labels file)."""
+
+
+def write_bvh(path: Path, scenario: Scenario, demo: Demonstration, rate_hz: float,
+              *, prefix: str = "", names: dict[str, str] | None = None) -> Path:  # fmt: skip
+    """A CMU-like BVH skeleton (bvhio) whose arms make the demonstration's motion.
+
+    T-pose rest (arms straight out), Hips at the shoulders' mid-point; each arm
+    joint's global rotation is the model link's, composed with the constant
+    rotation that takes the rest bone direction to the link's x axis.
+    """
+    from pyglm import glm
+    from scipy.spatial.transform import Rotation
+
+    bvhio = require("bvhio")
+    BvhContainer, BvhJoint, writeBvh = bvhio.BvhContainer, bvhio.BvhJoint, bvhio.writeBvh
+    Pose = bvhio.Pose
+
+    names = names or {}
+    kin, spec = body_kinematics(scenario, "demonstrator")
+    t = sample_times(demo.duration_s, rate_hz)
+    q = joints_at(demo, t)
+    R_LW = BVH_LAB.rotation().T
+    torso = np.asarray(spec.base_position_m)
+    unit = BVH_LAB.unit_m
+
+    def joint(name, offset, channels, rotations):
+        j = BvhJoint(prefix + names.get(name, name), glm.vec3(*offset))
+        j.Channels = channels
+        for k in range(len(t)):
+            x, y, z, w = rotations[k]
+            j.Keyframes.append(Pose(glm.vec3(*offset), glm.quat(w, x, y, z)))
+        return j
+
+    rot = ["Zrotation", "Xrotation", "Yrotation"]
+    identity = np.tile([0.0, 0.0, 0.0, 1.0], (len(t), 1))
+    hips = joint("Hips", BVH_LAB.to_lab(torso), ["Xposition", "Yposition", "Zposition", *rot],
+                 identity)  # fmt: skip
+    spine = joint("Spine1", (0.0, 0.0, 0.0), rot, identity)
+    hips.Children.append(spine)
+    for arm, side in (("left", "Left"), ("right", "Right")):
+        out = R_LW @ (kin.shoulder_position(arm) - torso) / unit  # lab units
+        d_rest = out / np.linalg.norm(out)
+        C = Rotation.align_vectors([[1.0, 0.0, 0.0]], [d_rest])[0]
+        G = {"upper": [], "fore": []}
+        for k in range(len(t)):
+            kin.hand_position(arm, q[k, ARMS.index(arm)])
+            for key, link in (("upper", f"{arm}_upper_arm"), ("fore", f"{arm}_forearm")):
+                R_WB = kin.plant.GetFrameByName(link).CalcPoseInWorld(kin._context).rotation()
+                G[key].append(Rotation.from_matrix(R_LW @ R_WB.matrix()) * C)
+        G_upper = Rotation.concatenate(G["upper"])
+        G_fore = Rotation.concatenate(G["fore"])
+        clavicle = joint(f"{side}Shoulder", 0.3 * out, rot, identity)
+        upper = joint(f"{side}Arm", 0.7 * out, rot, G_upper.as_quat())
+        fore = joint(f"{side}ForeArm", UPPER_ARM_M / unit * d_rest, rot,
+                     (G_upper.inv() * G_fore).as_quat())  # fmt: skip
+        hand = joint(f"{side}Hand", FOREARM_M / unit * d_rest, rot, identity)
+        base = joint(f"{side}FingerBase", 0.4 * HAND_M / unit * d_rest, rot, identity)
+        index = joint(f"{side}HandIndex1", 0.3 * HAND_M / unit * d_rest, rot, identity)
+        index.EndSite = glm.vec3(*(0.3 * HAND_M / unit * d_rest))
+        spine.Children.append(clavicle)
+        clavicle.Children.append(upper)
+        upper.Children.append(fore)
+        fore.Children.append(hand)
+        hand.Children.append(base)
+        base.Children.append(index)
+    writeBvh(str(path), BvhContainer(hips, len(t), 1.0 / rate_hz))
+    return path
