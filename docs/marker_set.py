@@ -37,9 +37,9 @@ def main() -> Path:
         elbow = kin.elbow_position(arm, q)
         wrist = 0.5 * (p[2] + p[3])
         chain = np.array([shoulder, elbow, wrist, p[4]])
-        # front view: the viewer faces the person (-x), sees y to the right mirrored
+        # front view: the viewer faces the person (from +x), whose left (+y) is on the right
         ax.plot(chain[:, 1], chain[:, 2], "-", color="0.4", lw=6, solid_capstyle="round")
-        acromion = shoulder + [0.0, 0.0, ACROMION_DROP_M]
+        acromion = shoulder + np.array([0.0, 0.0, ACROMION_DROP_M])
         marks = {"ACROMION": acromion, **dict(zip(names, p, strict=True))}
         for name, point in marks.items():
             canonical = arm_marker(arm, name)
