@@ -9,14 +9,18 @@ anatomical angles of one arm, frame by frame:
 - Every marker is a point fixed on the model's forearm (the elbow's flexion
   axis is the forearm frame's y axis; the styloids lie across the forearm at
   the wrist, the fingertip at the hand frame), so 4 angles are fitted to up to
-  5 points: ``min sum |p_i(q) - m_i|^2 + lambda |q - q_prev|^2`` within the
+  5 points: ``min sum |p_i(q) - m_i|^2 + lambda |q - q_guess|^2`` within the
   joint limits.
 - The first frame is solved by Drake's ``InverseKinematics`` (a
-  ``PositionCost`` per marker, the model's joint limits) from several starts;
-  each later frame by a few damped Gauss-Newton steps on the same cost, warm
-  started at the previous frame's angles, with the plant's points and
-  Jacobians (``ArmKinematics.points_and_jacobian``). A frame whose markers are
-  all missing gets NaN angles (bridged later by the resampling spline).
+  ``PositionCost`` per marker, the model's joint limits; starts tried until
+  the markers fit within :data:`FIRST_FRAME_RMS_M`). Frames every
+  1 / :data:`WARM_START_HZ` are then solved in turn by damped Gauss-Newton
+  steps on the same cost, each warm started at the last; every frame starts
+  from those (interpolated) and all are refined together, batched
+  (``clearance.PointKinematics``: the plant's own chain in numpy, tested
+  against Drake's FK and Jacobians). A frame whose markers are all missing
+  gets NaN angles (bridged later by the resampling spline). The 40 trials of
+  the default set, 100 Hz C3D files, import in about 8 s.
 
 Lengths in metres, angles in radians (anatomical convention of
 ``docs/internals.md``).
