@@ -258,3 +258,24 @@ def test_labels_file_errors_name_the_field(one_file, capsys) -> None:
     (folder / "labels.toml").write_text(labels_toml(entries).replace('arm = "left"', 'arm = "up"'))
     status, err = run_cli(cli_import(folder, [file]), capsys)
     assert status == 2 and "trial[0].arm = 'up'" in err
+
+
+def test_reference_set_models_recognise_an_unlabelled_trial(tmp_path, truth, capsys) -> None:
+    from drake_imit.demonstrations import synthesise_demonstrations
+    from drake_imit.recordings import write_demonstrations
+    from drake_imit.scenario import load_scenario
+
+    scenario, demos = truth
+    reference = write_demonstrations(
+        synthesise_demonstrations(load_scenario()), tmp_path / "reference"
+    )
+    picked = (12, 17)  # right arm with dots: ipsilateral, contralateral
+    files, entries = write_set(tmp_path, scenario, demos, picked, spoilt=True)
+    for entry in entries:
+        del entry["gesture"]
+    (tmp_path / "labels.toml").write_text(labels_toml(entries))
+    args = [*cli_import(tmp_path, files), "--reference", str(reference)]
+    assert main(args) == 0
+    assert "2 gesture(s) recognised" in capsys.readouterr().out
+    loaded = load_demonstrations(tmp_path / "out")
+    assert [d.gesture for d in loaded] == [demos[i].gesture for i in picked]
