@@ -174,12 +174,15 @@ BVH_LAB = LabFrame(up="y", yaw=0.0, origin_m=(0.0, 0.0, 0.0), unit_m=0.01)
 
 
 def write_bvh(path: Path, scenario: Scenario, demo: Demonstration, rate_hz: float,
-              *, prefix: str = "", names: dict[str, str] | None = None) -> Path:  # fmt: skip
+              *, prefix: str = "", names: dict[str, str] | None = None,
+              rotation_noise_deg: float = 0.0, seed: int = 0) -> Path:  # fmt: skip
     """A CMU-like BVH skeleton (bvhio) whose arms make the demonstration's motion.
 
     T-pose rest (arms straight out), Hips at the shoulders' mid-point; each arm
     joint's global rotation is the model link's, composed with the constant
-    rotation that takes the rest bone direction to the link's x axis.
+    rotation that takes the rest bone direction to the link's x axis;
+    ``rotation_noise_deg`` jitters each arm joint's global rotation per frame
+    (a random rotation vector of that standard deviation per axis).
     """
     from pyglm import glm
     from scipy.spatial.transform import Rotation
@@ -222,6 +225,11 @@ def write_bvh(path: Path, scenario: Scenario, demo: Demonstration, rate_hz: floa
                 G[key].append(Rotation.from_matrix(R_LW @ R_WB.matrix()) * C)
         G_upper = Rotation.concatenate(G["upper"])
         G_fore = Rotation.concatenate(G["fore"])
+        if rotation_noise_deg:
+            rng = np.random.default_rng([seed, ARMS.index(arm)])
+            sigma = np.radians(rotation_noise_deg)
+            G_upper = Rotation.from_rotvec(rng.normal(0, sigma, (len(t), 3))) * G_upper
+            G_fore = Rotation.from_rotvec(rng.normal(0, sigma, (len(t), 3))) * G_fore
         clavicle = joint(f"{side}Shoulder", 0.3 * out, rot, identity)
         upper = joint(f"{side}Arm", 0.7 * out, rot, G_upper.as_quat())
         fore = joint(f"{side}ForeArm", UPPER_ARM_M / unit * d_rest, rot,

@@ -77,6 +77,19 @@ def test_bvh_round_trip_recovers_angles_and_hand_paths(tmp_path, truth, skeleton
         assert np.allclose(demo.dot_positions[:, 0], scenario.dots[0].position_m)
 
 
+def test_bvh_round_trip_with_jittered_rotations(tmp_path, truth) -> None:
+    """0.2 deg of rotation jitter per arm joint and frame (about 3 mm at the fingertip)."""
+    scenario, demos = truth
+    _, out = import_bvh(tmp_path, scenario, demos, PICKED, rotation_noise_deg=0.2)
+    for demo, i in zip(out, PICKED, strict=True):
+        true = demos[i]
+        a = true.arm_index
+        angle = rms_angle_deg(demo.joint_angles[:, a], true.joint_angles[:, a])
+        hand = rms_distance_m(demo.hand_positions[:, a], true.hand_positions[:, a])
+        print(f"jittered demo {i}: angles {angle:.3f} deg, hand {hand * 1e3:.2f} mm")
+        assert angle < 2.0 and hand < 0.005
+
+
 def test_a_bvh_with_unknown_joints_exits_2(tmp_path, truth, capsys) -> None:
     scenario, demos = truth
     names = {"LeftForeArm": "L_Elbow"}
