@@ -281,13 +281,25 @@ def write_outputs(experiment: Any, out: Path) -> list[Path]:
     written = figures.write_figures(experiment, out / "figures")
     timings["figures"] = time.perf_counter() - begin
     begin = time.perf_counter()
-    motions = []  # (label, arm, time_s (T,) s, joint_angles (T, 4) rad) per chosen reproduction
+    clips = []  # the chosen reproduction of every condition and setting, with the demonstration
     for outcome in experiment.conditions:
+        encoded = outcome.encoded
         for name, pref in outcome.preferences.items():
             best = pref.candidates[pref.chosen]
-            label = f"{outcome.encoded.condition.id}, {name}: {best.candidate.arm} arm"
-            motions.append((label, best.candidate.arm, outcome.reference.time_s, best.joint_angles))
-    written.append(replay.write_replay(experiment.scenario, motions, out / "replay.html"))
+            clips.append(
+                replay.ReplayClip(
+                    condition=encoded.condition.id,
+                    setting=name,
+                    robot_arm=best.candidate.arm,
+                    robot_gesture=best.candidate.gesture,
+                    time_s=outcome.reference.time_s,
+                    robot_angles=best.joint_angles,
+                    demonstrator_arm=encoded.condition.arm,
+                    demonstrator_time_s=encoded.time_s,
+                    demonstrator_angles=encoded.joint_angles,
+                )
+            )
+    written.append(replay.write_replay(experiment.scenario, clips, out / "replay.html"))
     timings["replay"] = time.perf_counter() - begin
     timings["total"] += timings["figures"] + timings["replay"]
     return written + write_tables(results, out)

@@ -104,10 +104,13 @@ def test_write_outputs_writes_figures_and_replay_then_results_last(experiment, t
     replay = tmp_path / "replay.html"
     assert replay in written
     page = replay.read_text()
-    for outcome in experiment.conditions:
+    for outcome in experiment.conditions:  # a clip per condition and setting, with the demonstrator
         for name, pref in outcome.preferences.items():
-            arm = pref.candidates[pref.chosen].candidate.arm
-            assert f"{outcome.encoded.condition.id}, {name}: {arm} arm" in page
+            chosen = pref.candidates[pref.chosen].candidate
+            condition = outcome.encoded.condition
+            assert json.dumps(f"{condition.id} \u00b7 {name}") in page
+            arms = f"robot: {chosen.arm} arm, {chosen.gesture}; demonstrator: {condition.arm} arm"
+            assert json.dumps(arms) in page
     last = results_path.stat().st_mtime_ns
     assert all(p.stat().st_mtime_ns <= last for p in written)
     results = json.loads(results_path.read_text())

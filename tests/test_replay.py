@@ -2,15 +2,25 @@
 
 from __future__ import annotations
 
+import html
+import json
 import re
 import subprocess
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from drake_imit.errors import InputError
-from drake_imit.replay import write_replay
+from drake_imit.replay import (
+    DEMONSTRATOR_TRACE_RGBA,
+    ROBOT_TRACE_RGBA,
+    TRACES_PATH,
+    ReplayClip,
+    scene_paths,
+    write_replay,
+)
 from drake_imit.robot_model import ArmKinematics
 from drake_imit.scenario import Scenario, load_scenario
 
@@ -24,14 +34,36 @@ def scenario() -> Scenario:
 
 @pytest.fixture(scope="module")
 def replay_path(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Two clips with the demonstrator reaching across the table, then two robot-only motions."""
     kin = ArmKinematics(scenario.robot.model, base_position_m=scenario.robot.base_position_m)
+    human = ArmKinematics(
+        scenario.demonstrator.model,
+        base_position_m=scenario.demonstrator.base_position_m,
+        base_yaw_rad=scenario.demonstrator.base_yaw,
+    )
     rest = np.asarray(scenario.robot.rest_posture)
+    human_rest = np.asarray(scenario.demonstrator.rest_posture)
     t = np.linspace(0.0, 1.5, 40)
     s = 0.5 - 0.5 * np.cos(np.pi * t / t[-1])
-    motions = []
-    for arm, dot in zip(("left", "right"), scenario.dots, strict=True):
+    motions: list = []
+    for arm, dot, other in zip(("left", "right"), scenario.dots, scenario.dots[::-1], strict=True):
         q_touch, _ = kin.closest_reach(arm, dot.position_m)
-        motions.append((f"{arm}-to-{dot.name}", arm, t, rest + s[:, None] * (q_touch - rest)))
+        h_touch, _ = human.closest_reach(arm, other.position_m)  # the dot on its own side
+        motions.append(
+            ReplayClip(
+                condition=f"{arm}-to-{dot.name}",
+                setting="goal_directed",
+                robot_arm=arm,
+                robot_gesture="ipsilateral",
+                time_s=t,
+                robot_angles=rest + s[:, None] * (q_touch - rest),
+                demonstrator_arm=arm,
+                demonstrator_time_s=t,
+                demonstrator_angles=human_rest + s[:, None] * (h_touch - human_rest),
+            )
+        )
+    q_touch, _ = kin.closest_reach("left", scenario.dots[0].position_m)
+    motions.append(("robot-only", "left", t, rest + s[:, None] * (q_touch - rest)))
     both = np.broadcast_to(rest, (len(t), 2, 4)).copy()  # (T, 2, 4): both arms given
     motions.append(("both-at-rest", "left", t, both))
     return write_replay(scenario, motions, tmp_path_factory.mktemp("replay") / "replay.html")
@@ -43,31 +75,33 @@ def test_replay_is_one_self_contained_page(replay_path: Path):
     assert not re.search(r"<script[^>]*\bsrc\s*=", page, re.IGNORECASE)  # scripts inline
     assert not re.search(r"<link[^>]*href\s*=\s*[\"']https?:", page, re.IGNORECASE)
     assert "left-to-red" in page and "right-to-green" in page and "both-at-rest" in page
+    assert "robot: left arm, ipsilateral; demonstrator: left arm" in page
+    assert 'robot: left arm"' in page  # a robot-only motion names no demonstrator
     assert "animation" in page.lower()  # the recording is embedded
     assert not list(replay_path.parent.glob(".*.tmp"))  # atomic write left no temp file
 
 
 def test_malformed_motion_names_its_index(scenario: Scenario, tmp_path: Path):
     t = np.linspace(0.0, 1.0, 5)
-    with pytest.raises(InputError, match=r"motions\[1\]\.joint_angles"):
+    with pytest.raises(InputError, match=r"motions\[1\]\.robot_angles"):
         write_replay(
             scenario,
             [("ok", "left", t, np.zeros((5, 4))), ("bad", "left", t, np.zeros((5, 3)))],
             tmp_path / "r.html",
         )
+    clip = ReplayClip("c", "s", "left", t, np.zeros((5, 4)), demonstrator_arm="right",
+                      demonstrator_time_s=t, demonstrator_angles=np.zeros((4, 4)))  # fmt: skip
+    with pytest.raises(InputError, match=r"motions\[0\]\.demonstrator_angles = \(4, 4\)"):
+        write_replay(scenario, [clip], tmp_path / "r.html")
+    with pytest.raises(InputError, match=r"motions\[0\]\.demonstrator_arm = 'middle'"):
+        write_replay(scenario, [replace(clip, demonstrator_arm="middle")], tmp_path / "r.html")
     with pytest.raises(InputError, match="motions"):
         write_replay(scenario, [], tmp_path / "r.html")
     assert not (tmp_path / "r.html").exists()
 
 
-@pytest.mark.browser
-@pytest.mark.slow
-def test_replay_renders_in_headless_chromium(replay_path: Path, tmp_path: Path):
-    if not CHROMIUM.exists():
-        pytest.skip(f"{CHROMIUM} missing: apt-get install -y chromium")
-    from PIL import Image  # matplotlib's dependency
-
-    screenshot = tmp_path / "replay.png"
+def _chromium(page: str, tmp_path: Path, *extra: str) -> str:
+    """Run headless chromium on ``page`` (a file URI with its fragment); its stdout."""
     command = [
         str(CHROMIUM),
         "--headless",
@@ -83,17 +117,112 @@ def test_replay_renders_in_headless_chromium(replay_path: Path, tmp_path: Path):
         "--v=0",
         "--window-size=800,600",
         "--virtual-time-budget=3000",
-        f"--screenshot={screenshot}",
-        replay_path.resolve().as_uri(),
+        *extra,
+        page,
     ]
     run = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
     log = run.stdout + run.stderr
     assert run.returncode == 0, log[-2000:]
     console = [line for line in log.splitlines() if "CONSOLE" in line]
     assert not [line for line in console if "Uncaught" in line], console
+    return run.stdout
+
+
+def _pixels(page: str, tmp_path: Path, name: str) -> np.ndarray:
+    from PIL import Image  # matplotlib's dependency
+
+    screenshot = tmp_path / f"{name}.png"
+    _chromium(page, tmp_path, f"--screenshot={screenshot}")
     pixels = np.asarray(Image.open(screenshot).convert("RGB"), dtype=float)
     assert pixels.shape[:2] == (600, 800)
-    assert pixels.std() > 10.0  # not blank: table, robot and dots drawn
-    # The dots are drawn: some strongly red pixels (the red dot; nothing else is red).
-    red = (pixels[..., 0] > 150) & (pixels[..., 1] < 80) & (pixels[..., 2] < 80)
+    return pixels
+
+
+def _count(pixels: np.ndarray, rgb: tuple[float, ...], tolerance: float = 40.0) -> int:
+    """Pixels within ``tolerance`` (0-255 per channel) of a colour given in 0-1."""
+    target = 255.0 * np.asarray(rgb[:3])
+    return int(np.all(np.abs(pixels - target) < tolerance, axis=-1).sum())
+
+
+@pytest.mark.browser
+@pytest.mark.slow
+def test_replay_renders_demonstrator_robot_and_growing_traces(
+    scenario: Scenario, replay_path: Path, tmp_path: Path
+):
+    """Screenshots 0.3 s, 0.9 s and 1.5 s into the first clip (paused there by the fragment)."""
+    if not CHROMIUM.exists():
+        pytest.skip(f"{CHROMIUM} missing: apt-get install -y chromium")
+    uri = replay_path.resolve().as_uri()
+    shots = [_pixels(f"{uri}#clip=0&t={t}", tmp_path, f"t{t}") for t in (0.3, 0.9, 1.5)]
+    # The red dot (nothing else is red) before the robot's hand covers it.
+    red = (shots[0][..., 0] > 150) & (shots[0][..., 1] < 80) & (shots[0][..., 2] < 80)
     assert red.sum() > 5
+    for pixels in shots:
+        assert pixels.std() > 10.0  # not blank
+        # The demonstrator: its shirt and its skin.
+        assert _count(pixels, (0.30, 0.55, 0.35)) > 2000  # the shirt: a large part of the view
+        assert _count(pixels, (0.90, 0.72, 0.60), 30.0) > 500  # arms and hands
+    # Both traces are drawn and grow as the hands move.
+    robot = [_count(p, ROBOT_TRACE_RGBA, 60.0) for p in shots]
+    human = [_count(p, DEMONSTRATOR_TRACE_RGBA, 50.0) for p in shots]
+    # (the legend's swatch of each colour, a 9-pixel disc, is in every shot)
+    assert robot[0] < robot[1] < robot[2] and robot[2] > robot[0] + 40, robot
+    assert human[0] < human[1] < human[2] and human[2] > human[0] + 200, human
+
+
+SCENE_PROBE = """<script>
+window.setTimeout(function () {
+  function node(path) {
+    let here = viewer.scene_tree;
+    for (const name of path.split("/").filter(Boolean)) {
+      here = here.children[name];
+      if (here === undefined) return null;
+    }
+    return here;
+  }
+  function leaves(n) {
+    const names = Object.keys(n.children);
+    return names.length === 0 ? 1 : names.reduce((s, k) => s + leaves(n.children[k]), 0);
+  }
+  const legend = document.getElementById("drake-imit-legend").getBoundingClientRect();
+  const probe = {
+    paths: PATHS.map(p => node(p) === null ? 0 : leaves(node(p))),
+    legend_fraction: legend.width * legend.height / (window.innerWidth * window.innerHeight),
+    clock: document.getElementById("drake-imit-clock").textContent,
+    legend: document.getElementById("drake-imit-legend").innerText,
+  };
+  const out = document.createElement("pre");
+  out.id = "probe";
+  out.textContent = JSON.stringify(probe);
+  document.body.appendChild(out);
+}, 1500);
+</script>"""
+
+
+@pytest.mark.browser
+@pytest.mark.slow
+def test_replay_scene_tree_holds_both_bodies_and_traces_and_legend_is_compact(
+    scenario: Scenario, replay_path: Path, tmp_path: Path
+):
+    if not CHROMIUM.exists():
+        pytest.skip(f"{CHROMIUM} missing: apt-get install -y chromium")
+    bodies = scene_paths(scenario)
+    paths = [bodies["robot"], bodies["demonstrator"], f"{TRACES_PATH}/clip0/robot",
+             f"{TRACES_PATH}/clip0/demonstrator", f"{TRACES_PATH}/clip2/demonstrator"]  # fmt: skip
+    probed = tmp_path / "probed.html"
+    probe = SCENE_PROBE.replace("PATHS", json.dumps(paths))
+    probed.write_text(replay_path.read_text().replace("</body>", probe + "</body>", 1))
+    dom = _chromium(probed.as_uri() + "#clip=1&t=0.8", tmp_path, "--dump-dom")
+    found = re.search(r'<pre id="probe">(.*?)</pre>', dom, re.DOTALL)
+    assert found, dom[-2000:]
+    probe = json.loads(html.unescape(found.group(1)))
+    robot, demonstrator, robot_trace, human_trace, robot_only = probe["paths"]
+    assert robot >= 8 and demonstrator >= 8  # the bodies' links
+    assert robot_trace >= 4 and human_trace >= 10  # a sphere every centimetre of path
+    assert robot_only == 0  # a robot-only motion has no demonstrator trace
+    assert probe["clock"] == "t = 0.80 s / 1.50 s"
+    assert probe["legend_fraction"] <= 0.2, probe
+    legend = probe["legend"]
+    assert "right-to-green" in legend and "goal_directed" in legend
+    assert "robot: right arm, ipsilateral; demonstrator: right arm" in legend
+    assert legend.count("right-to-green") == 1  # shown once: in the selector, not again
