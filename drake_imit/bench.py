@@ -22,7 +22,7 @@ from __future__ import annotations
 import csv
 import io
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -39,6 +39,7 @@ from drake_imit.baseline import (
 from drake_imit.candidates import Candidate, make_candidates, mirror
 from drake_imit.cost import ConditionReference, GoalWeights, RampLimits
 from drake_imit.program import ReproductionProgram, build_program, start_knots
+from drake_imit.progress import bar
 from drake_imit.robot_model import ARMS, ArmKinematics
 from drake_imit.scenario import Scenario
 from drake_imit.solvers import SOLVER_FUNCTIONS, solve_program
@@ -165,6 +166,53 @@ def fitted_growth(
     return slopes, fitted
 
 
+def _bench_rows(
+    case: Case,
+    candidate: Candidate,
+    baseline: BaselineResult,
+    K: int,
+    runs: dict[str, int],
+    tolerance: float,
+    max_time_s: float,
+    advance: Callable[[], None],
+) -> list[dict]:
+    """The bench rows of one K: each solver cold and warm, ``runs[solver]`` times each."""
+    program = case.program(candidate, K)
+    warm = warm_knots(program, baseline)
+    cold = np.tile(case.rest_posture, (K, 1))
+    times = {(solver, label): [] for solver in runs for label in ("cold", "warm")}
+    last = {}
+    # round robin over the solvers, so that a change in the machine's load between
+    # repetitions falls on every solver alike (their ratios are what is reported)
+    for label, guess in (("cold", cold), ("warm", warm)):
+        for repeat in range(max(runs.values(), default=0)):
+            for solver, n in runs.items():
+                if repeat < n:
+                    last[solver, label] = solve_program(
+                        program, solver, guess, tolerance=tolerance, max_time_s=max_time_s
+                    )
+                    times[solver, label].append(last[solver, label].time_s)
+                    advance()
+    rows = []
+    for solver, label in times:
+        result = last[solver, label]
+        rows.append(
+            {
+                "solver": solver,
+                "knots": K,
+                "start": label,
+                "median_s": float(np.median(times[solver, label])),
+                "runs": runs[solver],
+                "J_tot": result.solution_J_tot,
+                "surrogate": result.solution_surrogate,
+                "success": result.success,
+                "status": result.status,
+                "iterations": result.iterations,
+            }
+        )
+    return rows
+
+
 def run_bench(
     case: Case,
     *,
@@ -201,49 +249,28 @@ def run_bench(
         before ``max_time_s`` (a capped run times the cap), where there are two or more.
     """
     candidate = case.candidates[candidate_index]
-    baseline_times = []
-    for _ in range(repeats):
-        start = time.perf_counter()
-        baseline = baseline_of(case, candidate)
-        baseline_times.append(time.perf_counter() - start)
-    rows = []
-    for K in knots:
-        program = case.program(candidate, K)
-        warm = warm_knots(program, baseline)
-        cold = np.tile(case.rest_posture, (K, 1))
+
+    def runs_at(K: int) -> dict[str, int]:
+        """Runs per solver at K knots (SNOPT / IPOPT / NLopt fewer, and not past the cap)."""
         runs = {}
         for solver in solvers:
             slow = solver in ("snopt", "ipopt", "nlopt")
             if not (slow and slow_solver_max_knots < K):
                 runs[solver] = 1 if slow and K > 25 else repeats
-        times = {(solver, label): [] for solver in runs for label in ("cold", "warm")}
-        last = {}
-        # round robin over the solvers, so that a change in the machine's load between
-        # repetitions falls on every solver alike (their ratios are what is reported)
-        for label, guess in (("cold", cold), ("warm", warm)):
-            for repeat in range(max(runs.values(), default=0)):
-                for solver, n in runs.items():
-                    if repeat < n:
-                        last[solver, label] = solve_program(
-                            program, solver, guess, tolerance=tolerance, max_time_s=max_time_s
-                        )
-                        times[solver, label].append(last[solver, label].time_s)
-        for solver, label in times:
-            result = last[solver, label]
-            rows.append(
-                {
-                    "solver": solver,
-                    "knots": K,
-                    "start": label,
-                    "median_s": float(np.median(times[solver, label])),
-                    "runs": runs[solver],
-                    "J_tot": result.solution_J_tot,
-                    "surrogate": result.solution_surrogate,
-                    "success": result.success,
-                    "status": result.status,
-                    "iterations": result.iterations,
-                }
-            )
+        return runs
+
+    n_solves = sum(2 * sum(runs_at(K).values()) for K in knots)
+    with bar(repeats + n_solves, "bench", unit="solves") as advance:
+        baseline_times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            baseline = baseline_of(case, candidate)
+            baseline_times.append(time.perf_counter() - start)
+            advance()
+        rows = []
+        for K in knots:
+            rows += _bench_rows(case, candidate, baseline, K, runs_at(K), tolerance, max_time_s,
+                                advance)  # fmt: skip
     scaling, scaling_knots = fitted_growth(rows, solvers, max_time_s)
     bench = {
         "condition": case.reference.condition_id,
@@ -382,12 +409,16 @@ def prepare_cases(scenario: Scenario) -> list[tuple[Case, str]]:
     human_ramps = calibrate_ramps(scenario, "demonstrator")
     robot_ramps = calibrate_ramps(scenario, "robot")
     cases = []
-    for condition in scenario.conditions:
-        encoded = encode_condition(condition, demonstrations, scenario, human_ramps)
-        reference, candidates = robot_reference(encoded, rest_hand, rest, robot_ramps)
-        for name, alpha in scenario.preferences:
-            case = Case(kinematics, reference, tuple(candidates), rest, np.asarray(alpha, float))
-            cases.append((case, f"{condition.id}/{name}"))
+    with bar(len(scenario.conditions), "encoding", unit="conditions") as advance:
+        for condition in scenario.conditions:
+            encoded = encode_condition(condition, demonstrations, scenario, human_ramps)
+            reference, candidates = robot_reference(encoded, rest_hand, rest, robot_ramps)
+            for name, alpha in scenario.preferences:
+                case = Case(
+                    kinematics, reference, tuple(candidates), rest, np.asarray(alpha, float)
+                )
+                cases.append((case, f"{condition.id}/{name}"))
+            advance()
     return cases
 
 
@@ -525,6 +556,52 @@ def compare_summary(rows: list[dict]) -> list[str]:
     return lines
 
 
+def _compare_candidate(
+    case: Case,
+    label: str,
+    candidate: Candidate,
+    solvers: tuple[str, ...],
+    knots: int,
+    tolerance: float,
+    max_time_s: float,
+) -> list[dict]:
+    """The ``compare-solvers`` rows of one candidate: every solver cold and warm, and the
+    experiment's program with every constraint and with the baseline's only."""
+    rows = []
+    rollouts = rollouts_of(case, candidate)
+    baseline = reproduce_baseline(rollouts, case.alpha)
+    others = other_starts(rollouts, baseline)
+    program = case.program(candidate, knots)
+    warm = warm_knots(program, baseline)
+    cold = np.tile(case.rest_posture, (knots, 1))
+    for solver in solvers:
+        for start_label, guess in (("cold", cold), ("warm", warm)):
+            r = solve_program(
+                program,
+                solver,
+                guess,
+                tolerance=tolerance,
+                max_time_s=max_time_s,
+                fallback=(baseline.joint_angles, baseline.hand_path),
+            )
+            rows.append(_row(label, candidate, solver, start_label, r, baseline))
+    # the experiment's program, and the same with the baseline's constraints only
+    # (limits, start, velocity): like for like
+    relaxed = case.program(candidate, knots, with_collision=False, with_table=False)
+    for name, built in ((TWO_STARTS, program), (RELAXED, relaxed)):
+        r = solve_program(
+            built,
+            "gauss_newton",
+            warm_knots(built, baseline),
+            tolerance=tolerance,
+            max_time_s=max_time_s,
+            fallback=(baseline.joint_angles, baseline.hand_path),
+            starts=[start_knots(built, Q) for Q in others],
+        )
+        rows.append(_row(label, candidate, name, "warm", r, baseline))
+    return rows
+
+
 def compare_solvers(
     prepared_conditions: list[tuple[Case, str]],
     out_dir: str | Path,
@@ -551,39 +628,13 @@ def compare_solvers(
     """
     out = ensure_writable_dir(out_dir)
     rows = []
-    for case, label in prepared_conditions:
-        for candidate in case.candidates:
-            rollouts = rollouts_of(case, candidate)
-            baseline = reproduce_baseline(rollouts, case.alpha)
-            others = other_starts(rollouts, baseline)
-            program = case.program(candidate, knots)
-            warm = warm_knots(program, baseline)
-            cold = np.tile(case.rest_posture, (knots, 1))
-            for solver in solvers:
-                for start_label, guess in (("cold", cold), ("warm", warm)):
-                    r = solve_program(
-                        program,
-                        solver,
-                        guess,
-                        tolerance=tolerance,
-                        max_time_s=max_time_s,
-                        fallback=(baseline.joint_angles, baseline.hand_path),
-                    )
-                    rows.append(_row(label, candidate, solver, start_label, r, baseline))
-            # the experiment's program, and the same with the baseline's constraints only
-            # (limits, start, velocity): like for like
-            relaxed = case.program(candidate, knots, with_collision=False, with_table=False)
-            for name, built in ((TWO_STARTS, program), (RELAXED, relaxed)):
-                r = solve_program(
-                    built,
-                    "gauss_newton",
-                    warm_knots(built, baseline),
-                    tolerance=tolerance,
-                    max_time_s=max_time_s,
-                    fallback=(baseline.joint_angles, baseline.hand_path),
-                    starts=[start_knots(built, Q) for Q in others],
-                )
-                rows.append(_row(label, candidate, name, "warm", r, baseline))
+    n_candidates = sum(len(case.candidates) for case, _ in prepared_conditions)
+    with bar(n_candidates, "compare-solvers", unit="candidates") as advance:
+        for case, label in prepared_conditions:
+            for candidate in case.candidates:
+                rows += _compare_candidate(case, label, candidate, solvers, knots, tolerance,
+                                           max_time_s)  # fmt: skip
+                advance()
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else ["case"])
     writer.writeheader()

@@ -46,6 +46,7 @@ from drake_imit.condition_model import (
 )
 from drake_imit.cost import ConditionReference
 from drake_imit.errors import InputError
+from drake_imit.progress import bar
 from drake_imit.scenario import ARMS, SOLVER_NAMES, Scenario
 
 
@@ -247,8 +248,8 @@ def run_experiment(
         for cand in candidates
     ]
     progress(f"reproducing {len(jobs)} candidates under {len(settings)} settings")
-    with timings.stage("reproduction"):
-        reproduced = iter(fork_map(jobs))
+    with timings.stage("reproduction"), bar(len(jobs), "reproduction", unit="candidates") as done:
+        reproduced = iter(fork_map(jobs, on_done=done))
 
     outcomes = []
     for encoded, reference, candidates, reach in prepared:
@@ -353,9 +354,9 @@ def _simulate_choices(scenario: Scenario, outcomes: Sequence[ConditionOutcome]) 
     from drake_imit.parallel import fork_map
 
     pairs = [(o, name) for o in outcomes for name in o.preferences]
-    checks = fork_map(
-        [partial(_simulation_check, scenario, o, o.preferences[name]) for o, name in pairs]
-    )
+    jobs = [partial(_simulation_check, scenario, o, o.preferences[name]) for o, name in pairs]
+    with bar(len(jobs), "simulation", unit="reproductions") as done:
+        checks = fork_map(jobs, on_done=done)
     for (outcome, name), check in zip(pairs, checks, strict=True):
         outcome.preferences[name] = replace(outcome.preferences[name], simulation=check)
 

@@ -42,21 +42,31 @@ def _worker_init() -> None:
     threadpool_limits(limits=1)
 
 
-def fork_map(jobs: Sequence[Callable[[], Any]]) -> list[Any]:
+def _done(result: Any, on_done: Callable[[], None] | None) -> Any:
+    if on_done is not None:
+        on_done()
+    return result
+
+
+def fork_map(
+    jobs: Sequence[Callable[[], Any]], *, on_done: Callable[[], None] | None = None
+) -> list[Any]:
     """The results of ``job()`` for every job, in order; in parallel where possible.
 
     The first jobs should be the slowest: they are handed out in order, one at a
     time, so the workers then finish together. An exception in a job is raised
-    here, as it would be in a plain loop.
+    here, as it would be in a plain loop. ``on_done()`` is called in this
+    process each time a result comes back in order (e.g. to advance a
+    progress bar).
     """
     workers = min(MAX_WORKERS, os.cpu_count() or 1, len(jobs))
     if workers < 2 or "fork" not in multiprocessing.get_all_start_methods():
-        return [job() for job in jobs]
+        return [_done(job(), on_done) for job in jobs]
     _JOBS[:] = jobs
     try:
         with multiprocessing.get_context("fork").Pool(workers, _worker_init) as pool:
             interrupts.check()  # one that arrived in an at-fork hook was swallowed there
-            results = pool.map(_run, range(len(jobs)), 1)
+            results = [_done(r, on_done) for r in pool.imap(_run, range(len(jobs)), 1)]
         interrupts.check()
         return results
     finally:

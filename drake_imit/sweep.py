@@ -59,6 +59,8 @@ from typing import Any
 
 from drake_imit import atomic_io
 from drake_imit.errors import InputError
+from drake_imit.progress import bar
+from drake_imit.progress import write as write_line
 from drake_imit.scenario import load_scenario, resolve_scenario_path, scenario_from_dict
 from drake_imit.toml_input import read_toml
 
@@ -790,12 +792,21 @@ def run_sweep(
 
     finished()
     if todo:
-        if serial:
-            _run_serial(todo, sweep, task, on_result, on_failure)
-        else:
-            _run_dask(
-                todo, sweep, task, on_result, on_failure, scheduler=scheduler, n_workers=n_workers
-            )
+        with bar(len(todo), "sweep points", unit="points") as advance:
+
+            def result_shown(point: SweepPoint, result: dict[str, Any]) -> bool:
+                advance()
+                return on_result(point, result)
+
+            def failure_shown(point: SweepPoint, exc: BaseException) -> bool:
+                advance()
+                return on_failure(point, exc)
+
+            if serial:
+                _run_serial(todo, sweep, task, result_shown, failure_shown)
+            else:
+                _run_dask(todo, sweep, task, result_shown, failure_shown,
+                          scheduler=scheduler, n_workers=n_workers)  # fmt: skip
     summary = sweep_summary(sweep, records, failures)
     atomic_io.write_json(out / SUMMARY_FILE, summary)
     atomic_io.write_text(out / TABLE_FILE, substitution_table(summary["substitution"]))
@@ -829,7 +840,7 @@ def sweep_command(
     print(f"sweep {sweep.name}: {todo} points on {where}", file=sys.stderr, flush=True)
 
     def progress(line: str) -> None:
-        print(f"  {line}", file=sys.stderr, flush=True)
+        write_line(f"  {line}")  # above the bar, if one is drawn
 
     report = run_sweep(sweep, out, scheduler=scheduler, n_workers=workers, progress=progress)
     print(substitution_table(report.summary["substitution"]), end="")
