@@ -19,6 +19,7 @@ import numpy as np
 from drake_imit.atomic_io import write_bytes
 from drake_imit.errors import InputError
 from drake_imit.parallel import fork_map
+from drake_imit.progress import bar
 from drake_imit.robot_model import ANATOMICAL_JOINTS
 
 if TYPE_CHECKING:
@@ -155,9 +156,15 @@ def _save(figure: Figure, out: str | Path) -> Path:
     return write_bytes(out, figure_png(figure))
 
 
+DOT_MARGIN_M = 0.03
+"""Room kept around a dot's centre in a top view (its marker is about 2 cm across), metres."""
+
+
 def _draw_dots(ax: Axes, scenario: Scenario, positions_m: np.ndarray, *, present: bool) -> None:
     """Mark the dots seen from above: filled where present, hollow grey where absent."""
     for dot, p in zip(scenario.dots, np.asarray(positions_m), strict=True):
+        # the disc, not only its centre, inside the limits: no dot is clipped at an edge
+        ax.update_datalim([p[:2] - DOT_MARGIN_M, p[:2] + DOT_MARGIN_M])
         if present:
             colour = DOT_COLOURS.get(dot.name, "black")
             ax.plot(p[0], p[1], "o", ms=12, color=colour, alpha=0.7, zorder=1)
@@ -196,11 +203,13 @@ def plot_condition(outcome: ConditionOutcome, scenario: Scenario) -> Figure:
     -------
     matplotlib.figure.Figure
     """
+    from matplotlib.lines import Line2D
+
     encoded = outcome.encoded
     condition = encoded.condition
     # a fixed layout: constrained layout costs three times the render on 15 axes
-    figure = _new_figure(12.0, 12.0, layout=None)
-    figure.subplots_adjust(left=0.07, right=0.98, bottom=0.05, top=0.94, hspace=0.42, wspace=0.22)
+    figure = _new_figure(12.0, 13.0, layout=None)
+    figure.subplots_adjust(left=0.07, right=0.98, bottom=0.13, top=0.94, hspace=0.5, wspace=0.28)
     axes = figure.subplots(5, 3)
     for row in range(4):  # the joint rows share time; demonstrations and model share angles
         for col in range(3):
@@ -209,6 +218,7 @@ def plot_condition(outcome: ConditionOutcome, scenario: Scenario) -> Figure:
             axes[row, col].tick_params(labelbottom=row == 3)
         axes[row, 1].sharey(axes[row, 0])
     figure.suptitle(f"{condition.id}: demonstrations | HMM generalisation | robot reproduction")
+    demo_handles = []
     for number, demo in enumerate(encoded.demonstrations, start=1):
         a = demo.arm_index
         hand = demo.hand_positions[:, a]
@@ -217,45 +227,78 @@ def plot_condition(outcome: ConditionOutcome, scenario: Scenario) -> Figure:
         axes[4, 1].plot(hand[:, 0], hand[:, 1], color="0.75", lw=0.8)
         for j in range(4):
             angle_deg = np.degrees(demo.joint_angles[:, a, j])
-            axes[j, 0].plot(demo.joint_time_s, angle_deg, lw=1.0, color=line.get_color(),
-                            label=f"demo {number}")  # fmt: skip
+            axes[j, 0].plot(demo.joint_time_s, angle_deg, lw=1.0, color=line.get_color())
             axes[j, 1].plot(demo.joint_time_s, angle_deg, color="0.75", lw=0.8)
+        demo_handles.append(Line2D([], [], color=line.get_color(), lw=1.0, label=f"demo {number}"))
     for j, variable in enumerate(encoded.joints):
         g = variable.generalised
-        axes[j, 1].plot(g.time_base_s, np.degrees(g.values[:, 0]), color="black", lw=1.8,
-                        label="generalised")  # fmt: skip
+        axes[j, 1].plot(g.time_base_s, np.degrees(g.values[:, 0]), color="black", lw=1.8)
         axes[j, 1].plot(g.keypoints.time_s, np.degrees(g.keypoints.values[:, 0]), "o",
-                        color="tab:red", ms=6, label="keypoints")  # fmt: skip
+                        color="tab:red", ms=6)  # fmt: skip
         axes[j, 0].set_ylabel(f"{ANATOMICAL_JOINTS[j].replace('_', ' ')} [deg]")
         axes[j, 2].plot(outcome.reference.time_s,
                         np.degrees(outcome.reference.joint_reference[:, j]),
-                        color="0.5", ls="--", lw=1.0, label="reference")  # fmt: skip
+                        color="0.5", ls="--", lw=1.0)  # fmt: skip
     hand_g = encoded.hand.generalised
     axes[4, 1].plot(hand_g.values[:, 0], hand_g.values[:, 1], color="black", lw=1.8)
     axes[4, 1].plot(hand_g.keypoints.values[:, 0], hand_g.keypoints.values[:, 1], "o",
                     color="tab:red", ms=6)  # fmt: skip
     styles = ("-", "--", "-.", ":")
+    robot_handles = [Line2D([], [], color="0.5", ls="--", lw=1.0, label="reference (robot space)")]
     for k, (name, pref) in enumerate(outcome.preferences.items()):
         best = _chosen(pref)
         arm = best.candidate.arm
         style = {"ls": styles[k % len(styles)], "color": ARM_COLOURS[arm], "lw": 1.8}
-        label = f"{name}: {arm} arm, {best.candidate.gesture}"
         for j in range(4):
-            axes[j, 2].plot(outcome.reference.time_s, np.degrees(best.joint_angles[:, j]),
-                            label=label, **style)  # fmt: skip
+            axes[j, 2].plot(outcome.reference.time_s, np.degrees(best.joint_angles[:, j]), **style)
         path = best.hand_path
-        axes[4, 2].plot(path[:, 0], path[:, 1], label=label, **style)
+        axes[4, 2].plot(path[:, 0], path[:, 1], **style)
         axes[4, 2].plot(path[-1, 0], path[-1, 1], "s", ms=6, color=ARM_COLOURS[arm])
+        label = f"{name}: {arm} arm, {best.candidate.gesture}"
+        robot_handles.append(Line2D([], [], label=label, **style))
+    # The time axis spans the curves (demonstrations, generalisation, reproduction), not
+    # the markers: a keypoint past the end of its curve does not stretch it.
+    ends = [demo.joint_time_s[-1] for demo in encoded.demonstrations]
+    ends += [v.generalised.time_base_s[-1] for v in encoded.joints]
+    ends.append(outcome.reference.time_s[-1])
+    t_end = float(max(ends))
+    axes[0, 0].set_xlim(-0.02 * t_end, 1.02 * t_end)
     for col, title in enumerate(("demonstrations", "HMM generalisation", "robot, chosen arm")):
         axes[0, col].set_title(title)
         axes[3, col].set_xlabel("time [s]")
-        axes[0, col].legend(fontsize="x-small", loc="upper right")
         _draw_dots(axes[4, col], scenario, encoded.dot_positions, present=condition.dots)
     _top_view(axes[4, 0], "demonstrated hand paths")
     _top_view(axes[4, 1], "generalised hand path (keypoints)")
     _top_view(axes[4, 2], "robot hand path (end: square)")
-    axes[4, 2].legend(fontsize="x-small", loc="center right", framealpha=0.6)
+    dots = _dot_handles(scenario, present=condition.dots)
+    model = [
+        Line2D([], [], color="0.75", lw=0.8, label="demonstrations"),
+        Line2D([], [], color="black", lw=1.8, label="generalised"),
+        Line2D([], [], ls="", marker="o", color="tab:red", ms=6, label="keypoints"),
+    ]
+    # One legend per column, under the figure: none covers a curve.
+    columns = ((demo_handles + dots, 3), (model, 1), (robot_handles, 1))
+    for col, (handles, ncol) in enumerate(columns):
+        box = axes[4, col].get_position()
+        figure.legend(handles=handles, loc="upper center", ncol=ncol, fontsize="small",
+                      bbox_to_anchor=((box.x0 + box.x1) / 2, 0.075), frameon=False)  # fmt: skip
     return figure
+
+
+def _dot_handles(scenario: Scenario, *, present: bool) -> list:
+    """Legend entries of the dots, drawn as :func:`_draw_dots` draws them."""
+    from matplotlib.lines import Line2D
+
+    handles = []
+    for dot in scenario.dots:
+        if present:
+            colour = DOT_COLOURS.get(dot.name, "black")
+            handles.append(Line2D([], [], ls="", marker="o", ms=9, color=colour, alpha=0.7,
+                                  label=f"{dot.name} dot"))  # fmt: skip
+        else:
+            handles.append(Line2D([], [], ls="", marker="o", ms=9, mfc="none", color="0.6",
+                                  label=f"{dot.name} dot (absent)"))  # fmt: skip
+    return handles
 
 
 def _layout(conditions: Sequence[ConditionOutcome]) -> tuple[list[str], list[bool]]:
@@ -291,16 +334,21 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
     prefixes, dots = _layout(conditions)
     names = list(conditions[0].preferences)
     n_cols = len(dots) * len(names)
+    from matplotlib.lines import Line2D
+
     # a fixed layout: constrained layout triples the render time of 16 panels
-    figure = _new_figure(3.2 * n_cols, 3.0 * len(prefixes) + 0.6, layout=None)
-    figure.subplots_adjust(left=0.05, right=0.98, bottom=0.05, top=0.92, hspace=0.45, wspace=0.3)
-    axes = figure.subplots(len(prefixes), n_cols, squeeze=False)
-    points = [experiment.conditions[0].encoded.dot_positions[:, :2]]
+    figure = _new_figure(3.0 * n_cols, 3.0 * len(prefixes) + 1.8, layout=None)
+    height = figure.get_figheight()  # inches: 0.85 above for the titles, 0.95 below for the legend
+    figure.subplots_adjust(left=0.06, right=0.98, bottom=0.95 / height, top=1 - 0.85 / height,
+                           hspace=0.35, wspace=0.12)  # fmt: skip
+    axes = figure.subplots(len(prefixes), n_cols, squeeze=False, sharex=True, sharey=True)
+    points = [experiment.conditions[0].encoded.dot_positions[:, :2] + s * DOT_MARGIN_M
+              for s in (-1, 1)]  # fmt: skip
     points += [r.hand_path[:, :2] for c in conditions for p in c.preferences.values()
                for r in p.candidates]  # fmt: skip
     low, high = np.min(np.vstack(points), axis=0), np.max(np.vstack(points), axis=0)
-    centre, half = (low + high) / 2, 0.55 * float(np.max(high - low)) + 0.01
-    figure.suptitle("Robot hand paths of every candidate (chosen: bold), top view")
+    centre, half = (low + high) / 2, 0.56 * float(np.max(high - low))
+    figure.suptitle("Robot hand paths of every candidate, top view (x towards the demonstrator)")
     for ax in axes.flat:
         ax.set_visible(False)
     for outcome in conditions:
@@ -316,15 +364,28 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
                 chosen = index == pref.chosen
                 path = result.hand_path
                 ax.plot(path[:, 0], path[:, 1], color=ARM_COLOURS[result.candidate.arm],
-                        lw=3.0 if chosen else 1.0, ls="-" if chosen else "--",
-                        label=f"{result.candidate.arm} ({result.candidate.gesture})"
-                        + (" chosen" if chosen else ""))  # fmt: skip
+                        lw=3.0 if chosen else 1.0, ls="-" if chosen else "--")  # fmt: skip
                 ax.plot(path[-1, 0], path[-1, 1], "s", ms=5 if chosen else 3,
                         color=ARM_COLOURS[result.candidate.arm])  # fmt: skip
-            _top_view(ax, f"{condition.id}\n{name}", adjustable="box")
+            best = _chosen(pref).candidate
+            title = f"{condition.id}\n{name}: {best.arm} arm, {best.gesture}"
+            ax.set(title=title, aspect="equal", facecolor=_TABLE_TOP)
+            ax.title.set_fontsize("small")
             ax.set(xlim=(centre[0] - half, centre[0] + half),
                    ylim=(centre[1] - half, centre[1] + half))  # fmt: skip
-            ax.legend(fontsize="x-small", loc="center right", framealpha=0.6)
+            ax.tick_params(labelsize="small")
+    for ax in axes[-1]:
+        ax.set_xlabel("x [m]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("y [m]")
+    handles = [Line2D([], [], color=ARM_COLOURS[arm], lw=3.0, label=f"{arm} arm, chosen")
+               for arm in ARM_COLOURS]  # fmt: skip
+    handles += [Line2D([], [], color=ARM_COLOURS[arm], lw=1.0, ls="--",
+                       label=f"{arm} arm, not chosen") for arm in ARM_COLOURS]  # fmt: skip
+    handles.append(Line2D([], [], ls="", marker="s", ms=5, color="0.3", label="end of the path"))
+    handles += _dot_handles(experiment.scenario, present=True)
+    figure.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize="small",
+                  bbox_to_anchor=(0.5, 0.01), frameon=False)  # fmt: skip
     return figure
 
 
@@ -364,12 +425,20 @@ def table2_matrix(
     return values, chosen, rows, columns, gestures
 
 
+CHOSEN_FRAME_COLOUR = "#e4002b"
+"""Frame of the chosen cells of the Table II heat map (red: not in the viridis map)."""
+
+CHOSEN_FRAME_INSET = 0.07
+"""How far inside its cell a chosen cell's frame is drawn, in cells."""
+
+
 def plot_table2_heatmap(experiment: Experiment) -> Figure:
     """Table II as a heat map: J_tot (eq. 4) of each candidate, the chosen one boxed.
 
     Rows are the conditions, columns (preference setting, robot arm); each cell
     gives J_tot and the candidate's gesture; the chosen (lowest J_tot) cell of
-    each setting is framed in black and its number bold.
+    each setting is framed (a thick frame in :data:`CHOSEN_FRAME_COLOUR`, a colour the
+    colour map does not use, inside a white cell border) and its number bold.
     """
     from matplotlib.patches import Rectangle
 
@@ -386,11 +455,22 @@ def plot_table2_heatmap(experiment: Experiment) -> Figure:
         colour = "white" if v > 0.6 * np.nanmax(values) else "black"
         ax.text(j, i, text, ha="center", va="center", fontsize=8, color=colour,
                 fontweight="bold" if chosen[i, j] else "normal")  # fmt: skip
-        if chosen[i, j]:
-            ax.add_patch(Rectangle((j - 0.5, i - 0.5), 1, 1, fill=False, lw=2.5, ec="black"))
+    # white borders between the cells, so a frame belongs to one cell only (and wider
+    # between two preference settings)
+    n_arms = len(columns) // max(len(experiment.conditions[0].preferences), 1)
+    for x in np.arange(-0.5, len(columns) + 0.5):
+        ax.axvline(x, color="white", lw=5.0 if (x + 0.5) % n_arms == 0 else 2.0)
+    for y in np.arange(-0.5, len(rows) + 0.5):
+        ax.axhline(y, color="white", lw=2.0)
+    for i, j in zip(*np.nonzero(chosen), strict=True):
+        inset = CHOSEN_FRAME_INSET
+        ax.add_patch(Rectangle((j - 0.5 + inset, i - 0.5 + inset), 1 - 2 * inset, 1 - 2 * inset,
+                               fill=False, lw=3.0, ec=CHOSEN_FRAME_COLOUR,
+                               label="chosen"))  # fmt: skip
     ax.set_xticks(range(len(columns)), columns, fontsize=8)
     ax.set_yticks(range(len(rows)), rows, fontsize=8)
-    ax.set_title("Table II: J_tot of each candidate (chosen: framed)")
+    ax.tick_params(length=0)
+    ax.set_title("Table II: J_tot of each candidate (chosen: red frame, bold)")
     return figure
 
 
@@ -421,7 +501,7 @@ def plot_table1_weights(results: dict) -> Figure:
     ax.set_xticks(x, [label.split(" ", 1)[0] for label in labels], fontsize=8)
     ax.set(ylabel="weight w (eq. 3)", ylim=(0.0, 1.08),
            title="Table I: weights of the cost function, ours against the paper's")  # fmt: skip
-    ax.legend(fontsize="small", loc="lower left")
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))  # beside the bars
     return figure
 
 
@@ -446,16 +526,25 @@ def plot_preference_maps(outcome: ConditionOutcome) -> Figure:
 
     settings = {name: pref.alpha for name, pref in outcome.preferences.items()}
     slices = sorted({round(float(a[3]), 12) for a in settings.values()})
-    figure = _new_figure(4.2 * len(slices), 4.0 * len(settings) + 0.4)
+    figure = _new_figure(4.2 * len(slices) + 0.4, 3.6 * len(settings) + 1.0)
     axes = figure.subplots(len(settings), len(slices), squeeze=False)
     for row, (name, pref) in enumerate(outcome.preferences.items()):
         goal_costs = np.array([r.goal_costs for r in pref.candidates])
         labels = [f"{r.candidate.arm} arm ({r.candidate.gesture})" for r in pref.candidates]
         plot_preference_map(goal_costs, labels, settings=settings, slices=slices,
                             axes=list(axes[row]))  # fmt: skip
-        axes[row, 0].text(-0.12, 0.5, f"G of the {name}\nreproductions", rotation=90,
-                          transform=axes[row, 0].transAxes, ha="center", va="center")  # fmt: skip
-    figure.suptitle(f"{outcome.encoded.condition.id}: goal-preference map")
+        alpha = ", ".join(f"{a:.2g}" for a in pref.alpha)
+        axes[row, 0].annotate(f"reproductions optimised for\n{name} (α = {alpha})",
+                              (0.0, 0.5), xycoords="axes fraction", xytext=(-4, 0),
+                              textcoords="offset points", rotation=90, ha="right",
+                              va="center", fontsize=9)  # fmt: skip
+    figure.suptitle(f"{outcome.encoded.condition.id}: which arm each goal preference α chooses")
+    figure.supxlabel(
+        "Regions: the α (each panel a slice at fixed α4) where that arm's reproduction has the\n"
+        "lowest J_tot = α·G, with G from the reproductions of that row.  ★: the settings, with\n"
+        "their distance to the nearest change of choice (margin) and their J_tot gap (ΔJ).",
+        fontsize=8,
+    )
     return figure
 
 
@@ -496,7 +585,10 @@ def _render(jobs: list[tuple[str, Callable[[], Figure]]], folder: Path) -> list[
 
     Each file is written atomically by the process that renders it.
     """
-    return fork_map([partial(_render_and_save, make, folder / name) for name, make in jobs])
+    with bar(len(jobs), "figures", unit="figures") as done:
+        return fork_map(
+            [partial(_render_and_save, make, folder / name) for name, make in jobs], on_done=done
+        )
 
 
 def _render_and_save(make: Callable[[], Figure], out: Path) -> Path:

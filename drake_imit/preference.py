@@ -762,6 +762,10 @@ def plot_preference_map(
                 fontsize=8,
             )
         ax.set_title(f"α{fixed_index + 1} ({GOAL_NAMES[fixed_index]}) = {value:g}", fontsize=10)
+        # room inside the axes for the corner labels (so neither the title above nor the
+        # figure's edge cuts them) and, top right, for the legend beside the apex
+        ax.set_xlim(-0.25, 1.25)
+        ax.set_ylim(-0.12, 1.0)
         ax.set_aspect("equal")
         ax.set_axis_off()
         ax.legend(loc="upper right", fontsize=7, framealpha=0.8)

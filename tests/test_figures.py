@@ -5,10 +5,12 @@ from __future__ import annotations
 import json
 import os
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+from layout import layout_problems
 
 from drake_imit import figures, report
 from drake_imit.experiment import Experiment, run_experiment
@@ -122,3 +124,101 @@ def test_write_outputs_writes_figures_and_replay_then_results_last(experiment, t
     stages = sum(v for k, v in timings.items() if k != "total" and k not in cpu)
     assert timings["total"] >= stages - 1e-9
     assert {p.name for p in (tmp_path / "figures").iterdir()} == _expected_names(experiment)
+
+
+# -- layout: what a reader sees (tests/layout.py) ----------------------------------------
+
+
+def test_layout_check_finds_overlaps_clipped_markers_and_covered_line_ends():
+    """The checker is not vacuous: each kind of defect it looks for is reported."""
+    from matplotlib.figure import Figure
+
+    figure = Figure(figsize=(4.0, 3.0))
+    ax = figure.add_subplot()
+    ax.plot([0.0, 0.95], [0.0, 0.95], label="a line ending top right")
+    ax.plot([1.0], [0.5], "o", ms=20, label="a dot on the edge")  # half outside the axes
+    ax.set(xlim=(0.0, 1.0), ylim=(0.0, 1.0))
+    ax.legend(loc="upper right")  # covers the line's end
+    ax.text(0.2, 0.2, "one text")
+    ax.text(0.21, 0.2, "one text too")  # on top of the first
+    ax.set_title("a title far wider than this small figure can hold on its canvas")
+    problems = "\n".join(layout_problems(figure))
+    assert "covers the end of the line 'a line ending top right'" in problems
+    assert "marker of 'a dot on the edge'" in problems
+    assert "texts 'one text' and 'one text too' overlap" in problems
+    assert "is outside the canvas" in problems
+
+
+@pytest.mark.parametrize("index", range(2))  # a condition with dots and one without
+def test_fig6_layout_is_clean(experiment, index):
+    outcome = experiment.conditions[index]
+    assert layout_problems(figures.plot_condition(outcome, experiment.scenario)) == []
+
+
+def test_fig6_time_axis_is_not_stretched_by_a_keypoint_past_the_curve(experiment):
+    outcome = experiment.conditions[0]
+    encoded = outcome.encoded
+    variable = encoded.joints[0]
+    g = variable.generalised
+    late = np.array(g.keypoints.time_s, dtype=float)
+    late[-1] = g.time_base_s[-1] + 1.5  # far past every curve's end
+    shifted = replace(variable, generalised=replace(g, keypoints=replace(g.keypoints, time_s=late)))
+    joints = (shifted, *encoded.joints[1:])
+    outcome = replace(outcome, encoded=replace(encoded, joints=joints))
+    figure = figures.plot_condition(outcome, experiment.scenario)
+    t_end = max(
+        [d.joint_time_s[-1] for d in encoded.demonstrations]
+        + [v.generalised.time_base_s[-1] for v in encoded.joints]
+        + [outcome.reference.time_s[-1]]
+    )
+    assert figure.axes[0].get_xlim()[1] == pytest.approx(1.02 * t_end)
+    assert layout_problems(figure) == []
+
+
+def test_fig6_dots_lie_inside_the_top_views(experiment):
+    """No dot's disc is cut by a panel's edge (the left-ipsilateral red dot was)."""
+    for outcome in experiment.conditions:
+        figure = figures.plot_condition(outcome, experiment.scenario)
+        clipped = [p for p in layout_problems(figure) if p.startswith("marker")]
+        assert clipped == []
+
+
+def test_fig45_layout_is_clean(experiment):
+    assert layout_problems(figures.plot_hand_paths(experiment)) == []
+
+
+def test_table2_heatmap_layout_is_clean_and_frames_stand_out(experiment):
+    from matplotlib.colors import to_rgb
+    from matplotlib.patches import Rectangle
+
+    figure = figures.plot_table2_heatmap(experiment)
+    assert layout_problems(figure) == []
+    _, chosen, _, _, _ = figures.table2_matrix(experiment)
+    ax = figure.axes[0]
+    frames = [p for p in ax.patches if isinstance(p, Rectangle) and p.get_label() == "chosen"]
+    assert len(frames) == chosen.sum()
+    cmap = ax.images[0].get_cmap()
+    palette = cmap(np.linspace(0.0, 1.0, 256))[:, :3]
+    for frame in frames:
+        assert frame.get_linewidth() >= 3.0
+        # the frame's colour is far from every colour of the map (it shows on any cell)
+        distance = np.min(np.linalg.norm(palette - np.array(to_rgb(frame.get_edgecolor())), axis=1))
+        assert distance > 0.5
+        x, y = frame.get_xy()
+        j, i = round(x + 0.5), round(y + 0.5)  # the cell it frames, inside it
+        assert chosen[i, j]
+        assert j - 0.5 < x and x + frame.get_width() < j + 0.5
+
+
+def test_table1_weights_layout_is_clean(experiment):
+    assert layout_problems(figures.plot_table1_weights(experiment.results)) == []
+
+
+def test_preference_map_layout_is_clean_and_rows_say_what_they_are(experiment):
+    outcome = figures.preference_map_conditions(experiment)[0]
+    figure = figures.plot_preference_maps(outcome)
+    assert layout_problems(figure) == []
+    texts = [t.get_text() for t in figure.findobj(lambda a: hasattr(a, "get_text"))]
+    for name in outcome.preferences:
+        assert any(t.startswith(f"reproductions optimised for\n{name} (α = ") for t in texts)
+    assert not any(t.startswith("G of the") for t in texts)
