@@ -13,7 +13,7 @@ import sys
 import traceback
 from collections.abc import Sequence
 from pathlib import Path
-from typing import NoReturn
+from typing import Any, NoReturn
 
 from drake_imit import interrupts
 from drake_imit.errors import DrakeImitError, InputError
@@ -87,19 +87,54 @@ def _bench_sweep(out: Path, max_points: int) -> int:
     return EXIT_OK
 
 
-def _experiment_results(scenario: str | None, results_file: Path | None) -> dict:
-    """Results of a run: read from ``results_file``, or computed (without simulation)."""
+DEFAULT_RESULTS = Path("results/results.json")
+"""Where ``drake-imit experiment`` writes its results by default (``preference-map`` reads it)."""
+
+
+def _read_results(results_file: Path) -> dict:
     import json
 
-    if results_file is not None:
-        try:
-            return json.loads(results_file.read_text())
-        except (OSError, ValueError) as exc:
-            raise InputError(f"{results_file}: cannot read results ({exc})") from None
-    from drake_imit.experiment import run_experiment
+    try:
+        return json.loads(results_file.read_text())
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{results_file}: cannot read results ({exc})") from None
+
+
+def _stale_reason(results: dict, results_file: Path, scenario: Any) -> str | None:
+    """Why ``results`` (read from ``results_file``) are not the scenario's; None if they are."""
+    if results.get("scenario") != scenario.name or results.get("seed") != scenario.seed:
+        return (f"it is for scenario {results.get('scenario')!r} seed {results.get('seed')},"
+                f" not {scenario.name!r} seed {scenario.seed}")  # fmt: skip
+    source = scenario.source
+    if source is not None and results.get("scenario_file") not in (None, str(source)):
+        return f"it was computed from {results.get('scenario_file')}, not {source}"
+    if source is not None and source.stat().st_mtime > results_file.stat().st_mtime:
+        return f"{source} changed after it was written"
+    return None
+
+
+def _experiment_results(scenario: str | None, results_file: Path | None) -> dict:
+    """Results of a run: read from ``results_file``; else from ``results/results.json`` when
+    it exists and belongs to the scenario; else computed (without simulation). Says which
+    on stderr."""
     from drake_imit.scenario import load_scenario
 
-    return run_experiment(load_scenario(scenario), simulate=False).results
+    if results_file is not None:
+        return _read_results(results_file)
+    loaded = load_scenario(scenario)
+    reason = "it does not exist"
+    if DEFAULT_RESULTS.is_file():
+        results = _read_results(DEFAULT_RESULTS)
+        reason = _stale_reason(results, DEFAULT_RESULTS, loaded)
+        if reason is None:
+            print(f"drake-imit: using {DEFAULT_RESULTS} (scenario {loaded.name}, seed"
+                  f" {loaded.seed}); --results FILE reads another", file=sys.stderr)  # fmt: skip
+            return results
+    print(f"drake-imit: not using {DEFAULT_RESULTS} ({reason}); running the experiment on"
+          f" {loaded.name} without simulation (about a minute)", file=sys.stderr)  # fmt: skip
+    from drake_imit.experiment import run_experiment
+
+    return run_experiment(loaded, simulate=False).results
 
 
 def _cmd_preference_map(args: argparse.Namespace) -> int:
@@ -170,21 +205,53 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_INPUT, f"drake-imit: error: {first} (see {self.prog} --help)\n")
 
 
+EXAMPLES = {
+    "experiment": ["drake-imit experiment", "drake-imit experiment dots_close --out results/close",
+                   "drake-imit experiment --demos my_recordings --preference goal_directed"],
+    "demonstrate": ["drake-imit demonstrate --out demos"],
+    "compare-solvers": ["drake-imit compare-solvers --out results/solvers",
+                        "drake-imit compare-solvers bekkering dots_close --out results/solvers"],
+    "bench": ["drake-imit bench", "drake-imit bench --sweep --out results/bench"],
+    "preference-map": ["drake-imit preference-map",
+                       "drake-imit preference-map --results results/results.json"],
+    "learn-preference": ["drake-imit learn-preference feedback.toml --out alpha.json"],
+    "sweep": ["drake-imit sweep problems/sweeps/dot_distance.toml --out results/sweep"],
+    "kinematics": ["drake-imit kinematics", "drake-imit kinematics dots_close"],
+}  # fmt: skip
+"""An example command line (or a few) per sub-command, shown by its ``--help``."""
+
+
+def _add_quiet(parser: argparse.ArgumentParser, what: str = "print no progress bars") -> None:
+    parser.add_argument("--quiet", action="store_true", help=what)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``drake-imit`` (sub-commands register their handler)."""
+    from drake_imit import __version__
     from drake_imit.scenario import SOLVER_NAMES
 
+    every = "\n".join(f"  {lines[0]}" for lines in EXAMPLES.values())
     parser = _Parser(
         prog="drake-imit",
         description="Goal-directed imitation (Calinon et al., ICRA 2005) on Drake.",
+        epilog=f"examples:\n{every}\n\n'drake-imit COMMAND --help' describes each command.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
+    parser.add_argument("--version", action="version", version=f"drake-imit {__version__}")
     parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    p = sub.add_parser("experiment", help="run the Bekkering experiment end to end")
+    def command(name: str, help_text: str) -> argparse.ArgumentParser:
+        examples = "\n".join(f"  {line}" for line in EXAMPLES[name])
+        return sub.add_parser(name, help=help_text, description=help_text[:1].upper()
+                              + help_text[1:] + ".", epilog=f"example:\n{examples}",
+                              formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+
+    p = command("experiment", "run the Bekkering experiment end to end")
     _add_common_scenario(p)
     p.add_argument("--demos", type=Path, help="a recorded demonstration folder to use")
-    p.add_argument("--out", type=Path, default=Path("results"), help="output folder")
+    p.add_argument("--out", type=Path, default=Path("results"),
+                   help="output folder (default: results)")  # fmt: skip
     p.add_argument(
         "--solver",
         choices=SOLVER_NAMES,
@@ -195,46 +262,57 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         help="only this goal-preference setting (repeatable; default: all in the scenario)",
     )
-    p.add_argument("--quiet", action="store_true", help="print only the summary")
+    _add_quiet(p, "print only the summary (no stage lines, no progress bars)")
     p.set_defaults(handler=_cmd_experiment)
 
-    p = sub.add_parser("demonstrate", help="write synthetic demonstrations to a folder")
+    p = command("demonstrate", "write synthetic demonstrations to a folder")
     _add_common_scenario(p)
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=Path, required=True, help="output folder (required)")
     p.set_defaults(handler=_cmd_demonstrate)
 
-    p = sub.add_parser("compare-solvers", help="every solver on every candidate, cold and warm")
+    p = command("compare-solvers", "every solver on every candidate, cold and warm")
     p.add_argument("scenarios", nargs="*", help="scenario files (default: bekkering)")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
+    p.add_argument("--out", type=Path, required=True, help="output folder (required)")
+    _add_quiet(p)
     p.set_defaults(handler=_cmd_compare_solvers)
 
-    p = sub.add_parser("bench", help="solver time and cost against the number of knots")
-    p.add_argument("--out", type=Path, default=Path("results/bench"), help="output folder")
+    p = command("bench", "solver time and cost against the number of knots")
+    p.add_argument("--out", type=Path, default=Path("results/bench"),
+                   help="output folder (default: results/bench)")  # fmt: skip
     p.add_argument(
         "--sweep", action="store_true", help="instead: sweep throughput, 1 and 2 workers"
     )
-    p.add_argument("--sweep-points", type=int, default=4, help="grid points of the sweep bench")
+    p.add_argument("--sweep-points", type=int, default=4,
+                   help="grid points of the sweep bench (default: 4)")  # fmt: skip
+    _add_quiet(p)
     p.set_defaults(handler=_cmd_bench)
 
-    p = sub.add_parser("preference-map", help="where in the alpha simplex each hand is chosen")
+    p = command("preference-map", "where in the alpha simplex each hand is chosen")
     _add_common_scenario(p)
-    p.add_argument("--results", type=Path, help="use this results.json instead of running")
-    p.add_argument("--out", type=Path, default=Path("results/preference"), help="output folder")
+    p.add_argument("--results", type=Path,
+                   help=f"read this results.json (default: {DEFAULT_RESULTS} when it belongs"
+                   " to the scenario, else the experiment is run without simulation)")  # fmt: skip
+    p.add_argument("--out", type=Path, default=Path("results/preference"),
+                   help="output folder (default: results/preference)")  # fmt: skip
+    _add_quiet(p)
     p.set_defaults(handler=_cmd_preference_map)
 
-    p = sub.add_parser("learn-preference", help="the alpha that reproduces labelled choices")
+    p = command("learn-preference", "the alpha that reproduces labelled choices")
     p.add_argument("feedback", type=Path, help="feedback TOML file (see docs)")
-    p.add_argument("--out", type=Path, help="also write the learned alpha to this JSON file")
+    p.add_argument(
+        "--out", type=Path, help="also write the learned alpha to this JSON file (default: no file)"
+    )
     p.set_defaults(handler=_cmd_learn_preference)
 
-    p = sub.add_parser("sweep", help="many scenarios through the pipeline, on Dask")
+    p = command("sweep", "many scenarios through the pipeline, on Dask")
     p.add_argument("sweep", type=Path, help="sweep TOML file")
-    p.add_argument("--out", type=Path, required=True, help="output folder (resumable)")
+    p.add_argument("--out", type=Path, required=True, help="output folder, resumable (required)")
     p.add_argument("--scheduler", help="address of an existing Dask scheduler")
-    p.add_argument("--workers", type=int, default=2, help="local workers (default 2)")
+    p.add_argument("--workers", type=int, default=2, help="local workers (default: 2)")
+    _add_quiet(p)
     p.set_defaults(handler=_cmd_sweep)
 
-    p = sub.add_parser("kinematics", help="print each arm's reach and rest hand position")
+    p = command("kinematics", "print each arm's reach and rest hand position")
     _add_common_scenario(p)
     p.set_defaults(handler=_cmd_kinematics)
 
@@ -252,6 +330,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 def _run(args: argparse.Namespace) -> int:
     """The command's exit status; its failures as one line on stderr."""
+    from drake_imit import progress
+
+    progress.configure(quiet=getattr(args, "quiet", False))
     try:
         status = int(args.handler(args) or EXIT_OK)
         interrupts.check()  # an interrupt whose exception Python swallowed

@@ -461,7 +461,7 @@ def run_experiment_command(
         preferences=preferences,
         progress=progress,
     )
-    report.write_outputs(experiment, out)
+    written = report.write_outputs(experiment, out)
     print(report.summary_text(experiment.results))
-    print(f"\nwrote {out}/results.json")
+    print("\n" + report.outputs_text(written, out))
     return 0

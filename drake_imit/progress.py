@@ -80,12 +80,12 @@ def bar(total: int, description: str, *, unit: str = "step") -> Iterator[Advance
     with tqdm(
         total=total,
         desc=description,
-        unit=f" {unit}",
+        unit=unit,
         file=sys.stderr,
         dynamic_ncols=True,
         leave=False,
         mininterval=0.2,
-        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n}/{total}{unit} "
+        bar_format="{desc}: {percentage:3.0f}%|{bar}| {n}/{total} {unit} "
         "[{elapsed}<{remaining}, {rate_fmt}]",
     ) as shown:
         yield shown.update

@@ -156,17 +156,38 @@ def _ratio_text(value: float | None) -> str:
     return "-" if value is None else f"{value:.3f}"
 
 
+def _cost_in_words(ratio: float | None) -> str:
+    """A J_tot ratio (program / baseline) as "18% less" / "5% more" / "the same"."""
+    if ratio is None:
+        return "-"
+    change = round(100.0 * (1.0 - ratio))
+    if change == 0:
+        return "about the same"
+    return f"{abs(change)}% {'less' if change > 0 else 'more'}"
+
+
+def _sentence(text: str) -> str:
+    """``text`` with a capital first letter and a full stop."""
+    return text[:1].upper() + text[1:] + "."
+
+
 def program_against_baseline_text(results: Mapping[str, Any]) -> str:
-    """One line: :func:`program_against_baseline`."""
+    """One sentence (no final stop): :func:`program_against_baseline` in words."""
     c = program_against_baseline(results)
     if not c["candidates"]:
-        return "program / baseline J_tot: no candidates"
+        return "program against baseline: no candidates"
     return (
-        f"program / baseline J_tot: mean {_ratio_text(c['mean_ratio'])} (mirror arm"
-        f" {_ratio_text(c['mean_ratio_mirror'])}, other arm {_ratio_text(c['mean_ratio_other'])});"
-        f" no worse on {c['at_most_baseline']}/{c['candidates']}"
-        f" ({c['at_most_feasible_baseline']}/{c['baseline_feasible']} where the baseline"
-        " meets the constraints)"
+        f"the program's reproductions cost {_cost_in_words(c['mean_ratio'])} than the"
+        f" baseline's on average (J_tot ratio {_ratio_text(c['mean_ratio'])}; mirror arm"
+        f" {_cost_in_words(c['mean_ratio_mirror'])}, other arm"
+        f" {_cost_in_words(c['mean_ratio_other'])}); they cost no more than the baseline's on"
+        f" {c['at_most_baseline']} of {c['candidates']} candidates, "
+        + (
+            f"and on {c['at_most_feasible_baseline']} of the {c['baseline_feasible']} whose"
+            " baseline meets the program's constraints"
+            if c["baseline_feasible"]
+            else "and no baseline meets the program's constraints"
+        )
     )
 
 
@@ -216,7 +237,7 @@ def table2_markdown(results: Mapping[str, Any]) -> str:
         "the table and the torso; the program may not, so where the baseline breaks those",
         "constraints a feasible motion can cost more.",
         "",
-        program_against_baseline_text(results) + ".",
+        _sentence(program_against_baseline_text(results)),
         "",
     ]
     return "\n".join(lines)
@@ -241,7 +262,7 @@ def summary_text(results: Mapping[str, Any]) -> str:
     stages = ", ".join(
         f"{k} {v:.2f}" + (" cpu" if k in cpu else "") for k, v in timings.items() if k != "total"
     )
-    lines += ["", program_against_baseline_text(results)]
+    lines += ["", f"Program against baseline: {program_against_baseline_text(results)}."]
     lines += ["", f"time {timings['total']:.2f} s ({stages})"]
     return "\n".join(lines)
 
@@ -303,3 +324,53 @@ def write_outputs(experiment: Any, out: Path) -> list[Path]:
     timings["replay"] = time.perf_counter() - begin
     timings["total"] += timings["figures"] + timings["replay"]
     return written + write_tables(results, out)
+
+
+OUTPUT_GUIDE = (
+    (
+        "table2.md",
+        "Table II: J_tot of every candidate, the hand chosen (look here first)",
+    ),
+    ("table1.md", "Table I: the weights w beside the paper's"),
+    ("table2.csv", "Table II as CSV"),
+    ("figures/", "Fig. 4-6 analogues, the tables as pictures, the preference maps (PNG)"),
+    (
+        "replay.html",
+        "3D replay: the chosen reproductions and the demonstrator (a browser)",
+    ),
+    ("results.json", "everything above as numbers, for scripts and notebooks"),
+)
+"""What each output of ``drake-imit experiment`` is, in the order to read them."""
+
+
+def outputs_text(written: Sequence[Path], out: Path) -> str:
+    """The list of what an experiment wrote into ``out`` and where to look first.
+
+    Parameters
+    ----------
+    written : sequence of Path
+        The files :func:`write_outputs` returned.
+    out : Path
+        The output folder.
+    """
+    out = Path(out)
+    names = {str(Path(p).relative_to(out)) if Path(p).is_relative_to(out) else str(p)
+             for p in written}  # fmt: skip
+    lines = [f"wrote {len(names)} files into {out}/:"]
+    width = max(len(name) for name, _ in OUTPUT_GUIDE)
+    listed = set()
+    for name, what in OUTPUT_GUIDE:
+        if name.endswith("/"):
+            inside = sorted(n for n in names if n.startswith(name))
+            if inside:
+                lines.append(f"  {name:<{width}}  {what}: {len(inside)} files")
+                listed.update(inside)
+        elif name in names:
+            lines.append(f"  {name:<{width}}  {what}")
+            listed.add(name)
+    lines += [f"  {name}" for name in sorted(names - listed)]
+    first = [f"{out}/{n}" for n in ("table2.md", "figures/fig45_hand_paths.png", "replay.html")
+             if n in names]  # fmt: skip
+    if first:
+        lines.append("look first at " + ", then ".join(first))
+    return "\n".join(lines)

@@ -61,11 +61,40 @@ def test_program_against_baseline_splits_mirror_and_other_arm() -> None:
 def test_table_two_reports_the_program_against_the_baseline() -> None:
     text = table2_markdown(_results())
     assert "## The program against the baseline" in text
-    assert program_against_baseline_text(_results()) in text
-    assert "mean 0.875 (mirror arm 1.000, other arm 0.750); no worse on 3/4 (1/1 where" in text
+    assert program_against_baseline_text(_results())[1:] in text
+    assert (
+        "The program's reproductions cost 12% less than the baseline's on average (J_tot ratio"
+        " 0.875; mirror arm about the same, other arm 25% less); they cost no more than the"
+        " baseline's on 3 of 4 candidates, and on 1 of the 1 whose baseline meets the program's"
+        " constraints."
+    ) in text
 
 
 def test_summary_without_candidates_says_so() -> None:
     empty = {"conditions": []}
     assert program_against_baseline(empty)["mean_ratio"] is None
     assert "no candidates" in program_against_baseline_text(empty)
+
+
+def test_outputs_text_lists_every_file_and_where_to_look_first(tmp_path) -> None:
+    from drake_imit.report import outputs_text
+
+    names = ["figures/fig6_a.png", "figures/fig45_hand_paths.png", "replay.html",
+             "table1.md", "table2.md", "table2.csv", "results.json", "extra.txt"]  # fmt: skip
+    text = outputs_text([tmp_path / n for n in names], tmp_path)
+    lines = text.splitlines()
+    assert lines[0] == f"wrote 8 files into {tmp_path}/:"
+    assert "figures/" in text and ": 2 files" in text
+    for name in (
+        "replay.html",
+        "table1.md",
+        "table2.md",
+        "table2.csv",
+        "results.json",
+        "extra.txt",
+    ):
+        assert any(line.split()[0].startswith(name) for line in lines[1:-1]), name
+    assert lines[-1] == (
+        f"look first at {tmp_path}/table2.md, then {tmp_path}/figures/fig45_hand_paths.png,"
+        f" then {tmp_path}/replay.html"
+    )
