@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import csv
 import io
+import textwrap
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -297,6 +298,17 @@ SURROGATE_SOLVERS = ("gauss_newton_surrogate", "snopt", "ipopt", "nlopt", "scipy
 """The solvers that minimise the least-squares surrogate (the program's bound costs)."""
 
 
+STATUS_WIDTH = 72
+"""Characters of a solver's status shown in a Markdown table (cut at a word, marked)."""
+
+
+def short_status(status: str, width: int = STATUS_WIDTH) -> str:
+    """A solver's status on one line, cut at a word boundary (``" ..."``) when too long; the
+    ``|`` of a Markdown table escaped."""
+    text = textwrap.shorten(" ".join(str(status).split()), width=width, placeholder=" ...")
+    return text.replace("|", "\\|")
+
+
 def bench_summary(bench: dict) -> dict:
     """The issue's performance questions answered from the bench rows.
 
@@ -350,7 +362,8 @@ def bench_markdown(bench: dict) -> str:
     for r in bench["rows"]:
         lines.append(
             f"| {r['solver']} | {r['knots']} | {r['start']} | {1e3 * r['median_s']:.1f} | "
-            f"{r['J_tot']:.5f} | {r['surrogate']:.7f} | {r['success']} | {r['status'][:50]} |"
+            f"{r['J_tot']:.5f} | {r['surrogate']:.7f} | {r['success']} |"
+            f" {short_status(r['status'])} |"
         )
     lines += ["", "Fitted growth (log-log slope of warm time vs K, runs under the cap):", ""]
     fitted = bench.get("scaling_knots", {})
@@ -651,7 +664,7 @@ def compare_solvers(
         lines.append(
             f"| {r['case']} | {r['arm']} | {r['solver']} | {r['start']} | {r['J_tot']:.5f} | "
             f"{r['ratio_to_baseline']:.3f} | {1e3 * r['time_s']:.1f} | {r['iterations']} | "
-            f"{r['status'][:50]} |"
+            f"{short_status(r['status'])} |"
         )
     write_text(out / "compare_solvers.md", "\n".join(lines) + "\n")
     return rows

@@ -41,6 +41,7 @@ __all__ = [
     "plot_demonstrations",
     "plot_hand_paths",
     "plot_preference_maps",
+    "plot_solver_comparison",
     "plot_table1_weights",
     "plot_table2_heatmap",
     "save_figure",
@@ -545,6 +546,76 @@ def plot_preference_maps(outcome: ConditionOutcome) -> Figure:
         "their distance to the nearest change of choice (margin) and their J_tot gap (ΔJ).",
         fontsize=8,
     )
+    return figure
+
+
+def _truthy(value: object) -> bool:
+    """A CSV cell or a bool: ``True``, ``"True"``, ``"true"``, ``"1"``."""
+    return value is True or str(value).strip().lower() in ("true", "1")
+
+
+START_COLOURS = {"cold": "tab:blue", "warm": "tab:orange"}
+"""Colour of each start of the solver comparison (``compare-solvers``)."""
+
+
+def plot_solver_comparison(rows: Sequence[dict]) -> Figure:
+    """The ``compare-solvers`` runs: each solver's cost over the baseline's, and its time.
+
+    One row per solver (names on the left, in full); every run is a point: cold
+    starts above, warm starts below the row's line, a filled disc where the solver
+    succeeded and a cross where it failed (its J_tot is then the fallback's). A
+    bar marks the median of each (solver, start) over its successful runs.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Rows of ``compare_solvers.csv`` (strings) or of :func:`bench.compare_solvers`:
+        ``solver``, ``start``, ``ratio_to_baseline``, ``time_s``, ``success``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.lines import Line2D
+
+    if not rows:
+        raise InputError.at(None, "rows", [], "at least one compare-solvers row")
+    solvers = list(dict.fromkeys(r["solver"] for r in rows))
+    figure = _new_figure(11.0, 1.4 + 0.45 * len(solvers), layout="constrained")
+    cost_ax, time_ax = figure.subplots(1, 2, sharey=True)
+    offsets = {"cold": 0.17, "warm": -0.17}
+    for k, solver in enumerate(solvers):
+        y0 = len(solvers) - 1 - k  # the first solver on top
+        for start, dy in offsets.items():
+            mine = [r for r in rows if r["solver"] == solver and r["start"] == start]
+            if not mine:
+                continue
+            ratio = np.array([float(r["ratio_to_baseline"]) for r in mine])
+            time_ms = np.array([1e3 * float(r["time_s"]) for r in mine])
+            ok = np.array([_truthy(r["success"]) for r in mine])
+            colour = START_COLOURS.get(start, "0.4")
+            for ax, values in ((cost_ax, ratio), (time_ax, time_ms)):
+                y = np.full(len(values), y0 + dy)
+                ax.plot(values[ok], y[ok], "o", ms=5, color=colour, alpha=0.7)
+                ax.plot(values[~ok], y[~ok], "x", ms=7, mew=1.8, color=colour)
+                if ok.any():
+                    ax.plot([np.median(values[ok])] * 2, [y0 + dy - 0.14, y0 + dy + 0.14],
+                            color="black", lw=2.0)  # fmt: skip
+    cost_ax.axvline(1.0, color="0.3", lw=1.0, ls="--")
+    cost_ax.set(xlabel="exact J_tot / baseline's J_tot (below 1: better than the baseline)",
+                title="cost")  # fmt: skip
+    time_ax.set(xlabel="time [ms]", xscale="log", title="time")
+    cost_ax.set_yticks(range(len(solvers)), solvers[::-1], fontsize="small")
+    cost_ax.set_ylim(-0.6, len(solvers) - 0.4)
+    for ax in (cost_ax, time_ax):
+        ax.grid(axis="x", color="0.9")
+    handles = [Line2D([], [], ls="", marker="o", color=c, label=f"{s} start, success")
+               for s, c in START_COLOURS.items()]  # fmt: skip
+    handles += [Line2D([], [], ls="", marker="x", mew=1.8, color=c, label=f"{s} start, failed")
+                for s, c in START_COLOURS.items()]  # fmt: skip
+    handles.append(Line2D([], [], color="black", lw=2.0, label="median of the successes"))
+    figure.legend(handles=handles, loc="outside lower center", ncol=5, fontsize="small",
+                  frameon=False)  # fmt: skip
     return figure
 
 

@@ -222,3 +222,49 @@ def test_preference_map_layout_is_clean_and_rows_say_what_they_are(experiment):
     for name in outcome.preferences:
         assert any(t.startswith(f"reproductions optimised for\n{name} (α = ") for t in texts)
     assert not any(t.startswith("G of the") for t in texts)
+
+
+def test_standalone_preference_map_layout_is_clean(experiment):
+    from drake_imit.preference import plot_preference_map
+
+    pref = figures.preference_map_conditions(experiment)[0].preferences["goal_directed"]
+    goal_costs = np.array([r.goal_costs for r in pref.candidates])
+    labels = [f"{r.candidate.arm} arm ({r.candidate.gesture})" for r in pref.candidates]
+    assert layout_problems(plot_preference_map(goal_costs, labels)) == []
+
+
+def test_plot_demonstrations_layout_is_clean(experiment):
+    import matplotlib.pyplot as plt
+
+    figure = figures.plot_demonstrations(experiment.conditions[0].encoded.demonstrations)
+    try:
+        assert layout_problems(figure) == []
+    finally:
+        plt.close(figure)
+
+
+def _compare_rows() -> list[dict]:
+    """compare_solvers.csv-like rows (strings): two solvers, one failing warm run."""
+    rows = []
+    for solver in ("gauss_newton", "gauss_newton, two starts, baseline's constraints"):
+        for case, ratio in (("a", 0.8), ("b", 0.9)):
+            for start in ("cold", "warm"):
+                failed = solver == "gauss_newton" and case == "b" and start == "warm"
+                rows.append({"case": case, "solver": solver, "start": start,
+                             "ratio_to_baseline": str(ratio), "time_s": "0.05",
+                             "success": str(not failed)})  # fmt: skip
+    return rows
+
+
+def test_solver_comparison_layout_is_clean_and_failures_are_crosses():
+    figure = figures.plot_solver_comparison(_compare_rows())
+    assert layout_problems(figure) == []
+    cost_ax = figure.axes[0]
+    assert [t.get_text() for t in cost_ax.get_yticklabels()] == [
+        "gauss_newton, two starts, baseline's constraints",  # in full, bottom row
+        "gauss_newton",
+    ]
+    crosses = [line for line in cost_ax.get_lines() if line.get_marker() == "x"]
+    discs = [line for line in cost_ax.get_lines() if line.get_marker() == "o"]
+    assert sum(len(line.get_xdata()) for line in crosses) == 1  # the one failed run
+    assert sum(len(line.get_xdata()) for line in discs) == 7

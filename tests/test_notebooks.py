@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 import sys
 import time
 from pathlib import Path
@@ -67,3 +68,11 @@ def test_notebook_runs_and_shows_a_figure_and_a_table(name, kernel_env):
     assert any("text/markdown" in data and "|---" in data["text/markdown"] for data in rich), (
         "no table was shown"
     )
+    printed = "".join(out.get("text", "") for out in outputs if out.output_type == "stream")
+    if name == "goal_preference":  # learned choices by arm name, not candidate index
+        choices = re.findall(r"labelled the (\w+) arm, the learned alpha chooses the (\w+) arm",
+                             printed)  # fmt: skip
+        assert choices and all(a in ("left", "right") and b in ("left", "right")
+                               for a, b in choices), printed[-2000:]  # fmt: skip
+    if name == "solver_comparison":
+        assert "runs failed:" in printed
