@@ -64,8 +64,9 @@ FRAME_RATE_HZ = 30.0
 PAUSE_S = 0.5
 """Pause between two clips (the last postures are held), in seconds."""
 
-TRACE_SPACING_M = 0.01
-"""A trace gets a sphere each time its hand has moved this far (path length), metres."""
+TRACE_SPACING_M = {"robot": 0.005, "demonstrator": 0.01}
+"""A trace gets a sphere each time its hand has moved this far (path length), metres
+(closer on the small robot, whose hand moves a few centimetres)."""
 
 TRACE_RADIUS_M = 0.005
 """Radius of a trace's spheres, metres."""
@@ -450,7 +451,7 @@ def write_replay(
             if not hands[body]:
                 continue
             path_m = np.array(hands[body])
-            for n, k in enumerate(_trace_points(path_m, TRACE_SPACING_M)):
+            for n, k in enumerate(_trace_points(path_m, TRACE_SPACING_M[body])):
                 where = f"{TRACES_PATH}/clip{number}/{body}/{n}"
                 meshcat.SetObject(where, sphere, Rgba(*rgba))
                 meshcat.SetTransform(where, RigidTransform(path_m[k]))

@@ -218,7 +218,7 @@ def test_replay_scene_tree_holds_both_bodies_and_traces_and_legend_is_compact(
     probe = json.loads(html.unescape(found.group(1)))
     robot, demonstrator, robot_trace, human_trace, robot_only = probe["paths"]
     assert robot >= 8 and demonstrator >= 8  # the bodies' links
-    assert robot_trace >= 4 and human_trace >= 10  # a sphere every centimetre of path
+    assert robot_trace >= 4 and human_trace >= 10  # a sphere every 5 mm (robot) or 1 cm of path
     assert robot_only == 0  # a robot-only motion has no demonstrator trace
     assert probe["clock"] == "t = 0.80 s / 1.50 s"
     assert probe["legend_fraction"] <= 0.2, probe
