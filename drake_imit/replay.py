@@ -306,7 +306,9 @@ def _legend(clips: Sequence[dict[str, Any]], scenario_name: str) -> str:
   const clips = {json.dumps(list(clips))};
   const hash = new URLSearchParams(window.location.hash.slice(1));
   let selected = hash.has("clip") ? Math.min(clips.length - 1, parseInt(hash.get("clip"))) : -1;
-  const frozen = hash.has("t") ? parseFloat(hash.get("t")) : null;
+  if (!(selected >= 0)) selected = -1;  // not a clip's number: every clip in turn
+  let frozen = hash.has("t") ? parseFloat(hash.get("t")) : null;
+  if (frozen !== null && !(frozen >= 0)) frozen = null;
   const select = document.getElementById("drake-imit-clip");
   const clock = document.getElementById("drake-imit-clock");
   const what = document.getElementById("drake-imit-what");

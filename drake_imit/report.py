@@ -289,7 +289,8 @@ def write_outputs(experiment: Any, out: Path) -> list[Path]:
     added to ``results["timings_s"]`` before ``results.json`` is written, so a
     complete ``results.json`` always describes a complete output folder.
     The replay (``replay.html``) plays the chosen reproduction of every
-    condition under every preference setting, in that order.
+    condition under every preference setting, in that order, each beside the
+    demonstrator performing the condition's generalised demonstration.
     """
     import time
 
