@@ -52,6 +52,7 @@ from drake_imit.gesture_check import (
     reach_motion,
     reproduce_with_gesture_check,
 )
+from drake_imit.progress import bar
 from drake_imit.scenario import ARMS, SOLVER_NAMES, Scenario
 
 
@@ -274,8 +275,8 @@ def run_experiment(
         for cand, reach_m in zip(candidates, reach, strict=True)
     ]  # fmt: skip
     progress(f"reproducing {len(jobs)} candidates under {len(settings)} settings")
-    with timings.stage("reproduction"):
-        reproduced = iter(fork_map(jobs))
+    with timings.stage("reproduction"), bar(len(jobs), "reproduction", unit="candidates") as done:
+        reproduced = iter(fork_map(jobs, on_done=done))
 
     outcomes = []
     for encoded, reference, candidates, reach in prepared:
@@ -409,9 +410,9 @@ def _simulate_choices(scenario: Scenario, outcomes: Sequence[ConditionOutcome]) 
     from drake_imit.parallel import fork_map
 
     pairs = [(o, name) for o in outcomes for name in o.preferences]
-    checks = fork_map(
-        [partial(_simulation_check, scenario, o, o.preferences[name]) for o, name in pairs]
-    )
+    jobs = [partial(_simulation_check, scenario, o, o.preferences[name]) for o, name in pairs]
+    with bar(len(jobs), "simulation", unit="reproductions") as done:
+        checks = fork_map(jobs, on_done=done)
     for (outcome, name), check in zip(pairs, checks, strict=True):
         outcome.preferences[name] = replace(outcome.preferences[name], simulation=check)
 
@@ -526,9 +527,9 @@ def run_experiment_command(
         preferences=preferences,
         progress=progress,
     )
-    report.write_outputs(experiment, out)
+    written = report.write_outputs(experiment, out)
     print(report.summary_text(experiment.results))
     for line in report.gesture_warnings(experiment.results):
         print(line, file=sys.stderr)
-    print(f"\nwrote {out}/results.json")
+    print("\n" + report.outputs_text(written, out))
     return 0
