@@ -423,6 +423,7 @@ OUTPUT_GUIDE = (
     ("table1.md", "Table I: the weights w beside the paper's"),
     ("table2.csv", "Table II as CSV"),
     ("figures/", "Fig. 4-6 analogues, the tables as pictures, the preference maps (PNG)"),
+    ("reproductions/", "every candidate's joint trajectory, 10 ms rows (CSV, see README)"),
     (
         "replay.html",
         "3D replay: the chosen reproductions and the demonstrator (a browser)",
