@@ -192,7 +192,9 @@ def plot_condition(outcome: ConditionOutcome, scenario: Scenario) -> Figure:
     (:mod:`drake_imit.encoding`) with its keypoints marked, over the
     demonstrations in grey. Right: the robot's chosen reproduction per goal
     preference (the chosen arm's angles; its hand path with the dots), with
-    the robot-space joint reference dashed grey.
+    the robot-space joint reference dashed grey; where the mirror candidate was not
+    chosen, its hand path too (dotted: the crossing attempt of a contralateral
+    demonstration under a goal-directed alpha).
 
     Parameters
     ----------
@@ -257,6 +259,14 @@ def plot_condition(outcome: ConditionOutcome, scenario: Scenario) -> Figure:
         axes[4, 2].plot(path[-1, 0], path[-1, 1], "s", ms=6, color=ARM_COLOURS[arm])
         label = f"{name}: {arm} arm, {best.candidate.gesture}"
         robot_handles.append(Line2D([], [], label=label, **style))
+        mirror = pref.candidates[0]  # the mirror candidate: its attempt, where not chosen
+        if mirror is not best:
+            attempt = {"ls": ":", "color": ARM_COLOURS[mirror.candidate.arm], "lw": 1.2}
+            axes[4, 2].plot(mirror.hand_path[:, 0], mirror.hand_path[:, 1], **attempt)
+            axes[4, 2].plot(*mirror.hand_path[-1, :2], "s", ms=4, mfc="none",
+                            color=ARM_COLOURS[mirror.candidate.arm])  # fmt: skip
+            label = f"{name}: {mirror.candidate.arm} arm, {mirror.candidate.gesture} (not chosen)"
+            robot_handles.append(Line2D([], [], label=label, **attempt))
     # The time axis spans the curves (demonstrations, generalisation, reproduction), not
     # the markers: a keypoint past the end of its curve does not stretch it.
     ends = [demo.joint_time_s[-1] for demo in encoded.demonstrations]
