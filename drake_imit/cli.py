@@ -289,7 +289,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("kind", choices=("c3d", "bvh"), help="file format")
     p.add_argument("files", nargs="+", type=Path, help="capture files (trials named by stem)")
     p.add_argument("--labels", type=Path, required=True, help="labels TOML file (see README)")
-    p.add_argument("--out", type=Path, required=True, help="output demonstration folder")
+    p.add_argument("--out", type=Path, required=True, help="output demonstration folder (required)")
     p.add_argument("--scenario", help="scenario (rates, dots, demonstrator model)")
     p.add_argument("--reference", type=Path, help="a labelled set to recognise gestures with")
     p.set_defaults(handler=_cmd_import)
