@@ -83,6 +83,7 @@ def _bench_sweep(out: Path, max_points: int) -> int:
     atomic_io.write_json(folder / "sweep_bench.json", report)
     for run in report["runs"]:
         print(f"{run['n_workers']} worker(s): {run['scenarios_per_minute']:.2f} scenarios/min")
+    print(f"speed-up: {report['speed_up']:.2f}x ({report['cpu_count']} cores)")
     print(f"wrote {folder / 'sweep_bench.json'}")
     return EXIT_OK
 

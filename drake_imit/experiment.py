@@ -248,7 +248,7 @@ def run_experiment(
     ]
     progress(f"reproducing {len(jobs)} candidates under {len(settings)} settings")
     with timings.stage("reproduction"):
-        reproduced = iter(fork_map(jobs))
+        reproduced = iter(fork_map(jobs, stage="reproduction"))
 
     outcomes = []
     for encoded, reference, candidates, reach in prepared:
@@ -354,7 +354,8 @@ def _simulate_choices(scenario: Scenario, outcomes: Sequence[ConditionOutcome]) 
 
     pairs = [(o, name) for o in outcomes for name in o.preferences]
     checks = fork_map(
-        [partial(_simulation_check, scenario, o, o.preferences[name]) for o, name in pairs]
+        [partial(_simulation_check, scenario, o, o.preferences[name]) for o, name in pairs],
+        stage="simulation",
     )
     for (outcome, name), check in zip(pairs, checks, strict=True):
         outcome.preferences[name] = replace(outcome.preferences[name], simulation=check)

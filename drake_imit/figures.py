@@ -496,7 +496,9 @@ def _render(jobs: list[tuple[str, Callable[[], Figure]]], folder: Path) -> list[
 
     Each file is written atomically by the process that renders it.
     """
-    return fork_map([partial(_render_and_save, make, folder / name) for name, make in jobs])
+    return fork_map(
+        [partial(_render_and_save, make, folder / name) for name, make in jobs], stage="figures"
+    )
 
 
 def _render_and_save(make: Callable[[], Figure], out: Path) -> Path:

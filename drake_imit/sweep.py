@@ -58,7 +58,7 @@ from pathlib import Path
 from typing import Any
 
 from drake_imit import atomic_io
-from drake_imit.errors import InputError
+from drake_imit.errors import DrakeImitError, InputError
 from drake_imit.scenario import load_scenario, resolve_scenario_path, scenario_from_dict
 from drake_imit.toml_input import read_toml
 
@@ -411,13 +411,18 @@ def run_point(point_id: str, scenario_data: dict[str, Any], options: dict[str, A
         ``timings_s`` (the experiment's stage times, seconds) and ``worker``
         (host and process id).
     """
+    from threadpoolctl import threadpool_limits
+
     from drake_imit.experiment import run_experiment
 
     source = Path(options["source"]) if options.get("source") else None
     scenario = scenario_from_dict(scenario_data, source=source)
-    experiment = run_experiment(
-        scenario, preferences=options.get("preferences"), simulate=bool(options["simulate"])
-    )
+    # One point per worker fills the cores: the point's own stages run serially
+    # (parallel.fork_map in a worker) and BLAS on one thread.
+    with threadpool_limits(limits=1):
+        experiment = run_experiment(
+            scenario, preferences=options.get("preferences"), simulate=bool(options["simulate"])
+        )
     return {
         "point_id": point_id,
         "conditions": compact_results(experiment.results),
@@ -845,6 +850,10 @@ def sweep_command(
     return report.exit_status
 
 
+class SweepBenchError(DrakeImitError):
+    """A sweep benchmark in which points failed: it has no throughput to report."""
+
+
 def bench_sweep(
     sweep: Sweep,
     n_workers_list: Sequence[int] = (1, 2),
@@ -855,7 +864,9 @@ def bench_sweep(
     """Throughput of a sweep on local clusters of 1, 2, ... workers.
 
     Each run starts from an empty folder (nothing skipped) and includes the
-    cluster's start-up. Reports numbers; it does not judge them.
+    cluster's start-up. Reports numbers; it does not judge them. A run in which
+    a point failed measures nothing (the throughput of failures), so it ends the
+    benchmark with a :class:`SweepBenchError` naming the first failure.
 
     Parameters
     ----------
@@ -870,8 +881,14 @@ def bench_sweep(
     -------
     dict
         ``{"sweep", "n_points", "cpu_count", "runs": [{"n_workers", "elapsed_s",
-        "scenarios_per_minute", "n_failed"}], "speed_up"}``; ``speed_up`` is the
-        last run's throughput over the first's.
+        "scenarios_per_minute", "n_failed"}], "speed_up", "substitution"}``;
+        ``speed_up`` is the last run's throughput over the first's,
+        ``substitution`` the last run's substitution rates (as in ``summary.json``).
+
+    Raises
+    ------
+    SweepBenchError
+        If a point of any run failed.
     """
     import tempfile
 
@@ -888,6 +905,12 @@ def bench_sweep(
     for n_workers in n_workers_list:
         with tempfile.TemporaryDirectory(prefix="drake-imit-bench-") as folder:
             report = run_sweep(bench, folder, n_workers=n_workers, task=task)
+        if report.failures or report.n_computed != len(points):
+            errors = [f["error"] for f in report.failures] or ["stopped early"]
+            raise SweepBenchError(
+                f"sweep bench on {n_workers} worker(s): {len(points) - report.n_computed} of "
+                f"{len(points)} points did not finish; first error: {errors[0]}"
+            )
         runs.append(
             {
                 "n_workers": n_workers,
@@ -903,6 +926,7 @@ def bench_sweep(
         "cpu_count": os.cpu_count(),
         "runs": runs,
         "speed_up": last / first if first > 0 else math.nan,
+        "substitution": report.summary["substitution"],
     }
 
 

@@ -46,6 +46,8 @@ def fake_task(
             os._exit(1)  # the worker process dies mid-task
     if mode == "interrupt_third" and len(list(Path(marker_dir).glob("*.*"))) == 3:
         raise KeyboardInterrupt
+    if mode == "fail_all":
+        raise ValueError("injected failure")
     if mode.startswith("fail:") and scenario_data["seed"] == int(mode[5:]):
         raise ValueError("injected failure")
     scenario = scenario_from_dict(scenario_data)
@@ -417,3 +419,39 @@ def test_run_point_on_the_real_pipeline_reports_consistent_choices(tmp_path: Pat
     # so the goal-directed robot substitutes the ipsilateral arm
     rates = {r["dot_y_m"]: r["rate"] for r in report.summary["substitution"]}
     assert rates[0.09] == 1.0
+
+
+@pytest.mark.slow
+def test_real_pipeline_points_finish_on_a_two_worker_local_cluster(tmp_path: Path) -> None:
+    """Issue 18: every point failed with "daemonic processes are not allowed to have
+    children" (fork_map inside a Dask worker); the points now run, in the workers,
+    with the serial run's choices."""
+    sweep = sw.load_sweep(write_sweep(tmp_path, TINY))
+    serial = sw.run_sweep(sweep, tmp_path / "serial", serial=True)
+    dask = sw.run_sweep(sweep, tmp_path / "dask", n_workers=2)
+    assert dask.exit_status == 0 and not dask.failures, dask.failures
+    assert dask.n_computed == 2
+    records = sw.read_lines(tmp_path / "dask" / "results.jsonl")
+    assert os.getpid() not in {r["worker"]["pid"] for r in records}
+    assert serial.summary["substitution"] == dask.summary["substitution"]
+    chosen = {
+        r["id"]: [c["preferences"]["goal_directed"]["chosen_arm"] for c in r["conditions"]]
+        for r in records
+    }
+    assert chosen == {
+        r["id"]: [c["preferences"]["goal_directed"]["chosen_arm"] for c in r["conditions"]]
+        for r in sw.read_lines(tmp_path / "serial" / "results.jsonl")
+    }
+
+
+def test_bench_sweep_fails_loudly_when_no_point_finishes(tmp_path: Path, markers: Path) -> None:
+    sweep = sw.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
+
+    def serial_run(*args: Any, **kwargs: Any) -> sw.SweepReport:
+        return real_run(*args, **{**kwargs, "serial": True})
+
+    real_run = sw.run_sweep
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(sw, "run_sweep", serial_run)
+        with pytest.raises(sw.SweepBenchError, match="4 of 4 points did not finish"):
+            sw.bench_sweep(sweep, (1,), task=make_task(markers, "fail_all"))

@@ -1,0 +1,83 @@
+"""Tests of drake_imit.parallel.fork_map: order, serial fallbacks, dead workers (issue 18)."""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import signal
+from functools import partial
+
+import pytest
+from reliability import LEDGER, bounded
+
+from drake_imit import cli, parallel
+
+
+def _pid_and(value: int) -> tuple[int, int]:
+    return os.getpid(), value
+
+
+def _kill_me_in_a_worker(parent: int, value: int) -> int:
+    if os.getpid() != parent:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return value
+
+
+@pytest.fixture
+def two_cores(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(parallel.os, "cpu_count", lambda: 2)  # take the forking path
+
+
+def test_results_come_back_in_order_from_worker_processes(two_cores: None) -> None:
+    results = parallel.fork_map([partial(_pid_and, i) for i in range(5)])
+    assert [value for _, value in results] == list(range(5))
+    assert os.getpid() not in {pid for pid, _ in results}
+
+
+def test_a_job_error_is_raised_as_in_a_plain_loop(two_cores: None) -> None:
+    with pytest.raises(ZeroDivisionError):
+        parallel.fork_map([partial(divmod, 1, 0), partial(divmod, 1, 1)])
+
+
+def _fork_map_in_a_daemon(queue: multiprocessing.Queue) -> None:
+    try:
+        queue.put([v for _, v in parallel.fork_map([partial(_pid_and, i) for i in range(3)])])
+    except BaseException as exc:  # reported to the test, not lost in the child
+        queue.put(repr(exc))
+
+
+def test_a_daemonic_worker_runs_the_jobs_itself(two_cores: None) -> None:
+    """Issue 18: a Dask worker is a daemonic process, which may not have children."""
+    context = multiprocessing.get_context("fork")
+    queue = context.Queue()
+    child = context.Process(target=_fork_map_in_a_daemon, args=(queue,), daemon=True)
+    child.start()
+    child.join(60)
+    assert queue.get(timeout=5) == [0, 1, 2]
+
+
+def test_a_worker_killed_mid_map_fails_naming_the_stage_instead_of_hanging(
+    two_cores: None,
+) -> None:
+    jobs = [partial(_kill_me_in_a_worker, os.getpid(), i) for i in range(4)]
+    behaved = False
+    try:
+        with bounded(30), pytest.raises(parallel.WorkerDiedError, match=r"^reproduction: "):
+            parallel.fork_map(jobs, stage="reproduction")
+        behaved = True
+    finally:
+        LEDGER.fault("parallel worker killed (kill -9) mid-map", behaved=behaved)
+    assert parallel.fork_map([partial(_pid_and, 1)])[0][1] == 1  # the next map works
+
+
+def test_the_command_line_exits_1_naming_the_stage_of_a_dead_worker(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def dies(*args: object, **kwargs: object) -> int:
+        raise parallel.WorkerDiedError("reproduction: a worker process died")
+
+    from drake_imit import experiment
+
+    monkeypatch.setattr(experiment, "run_experiment_command", dies)
+    assert cli.main(["experiment"]) == cli.EXIT_INTERNAL
+    assert "reproduction: a worker process died" in capsys.readouterr().err
