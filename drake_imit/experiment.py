@@ -47,6 +47,7 @@ from drake_imit.condition_model import (
 from drake_imit.cost import ConditionReference
 from drake_imit.errors import InputError
 from drake_imit.scenario import ARMS, SOLVER_NAMES, Scenario
+from drake_imit.setup_checks import check_demonstrations, check_robot_setup, result_warnings
 
 
 @dataclass
@@ -218,12 +219,14 @@ def run_experiment(
         setup = robot_setup(scenario)
         rest, rest_hand = setup.rest_posture, setup.rest_hand_m
         best_reach = _BestReach(setup.kinematics)
+        check_robot_setup(scenario, rest_hand, setup.limits, best_reach)
 
     with timings.stage("demonstrations"):
         if demonstrations is None:
             progress("synthesising demonstrations")
             demonstrations = synthesise_demonstrations(scenario)
         demonstrations = tuple(demonstrations)
+        check_demonstrations(scenario, demonstrations, "<demonstrations>")
 
     with timings.stage("calibration"):
         human_ramps = calibrate_ramps(scenario, "demonstrator")
@@ -286,6 +289,7 @@ def run_experiment(
             _simulate_choices(scenario, outcomes)
 
     results = results_dict(scenario, outcomes, timings.as_dict())
+    results["warnings"] = result_warnings(results)
     return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
 
 
@@ -448,6 +452,7 @@ def run_experiment_command(
         from drake_imit.recordings import load_demonstrations
 
         demonstrations = load_demonstrations(demos)
+        check_demonstrations(scenario, demonstrations, demos / "manifest.toml")
     out = atomic_io.ensure_writable_dir(out)
 
     def progress(line: str) -> None:
@@ -463,5 +468,7 @@ def run_experiment_command(
     )
     report.write_outputs(experiment, out)
     print(report.summary_text(experiment.results))
+    for warning in experiment.results["warnings"]:
+        print(f"drake-imit: warning: {warning}", file=sys.stderr)
     print(f"\nwrote {out}/results.json")
     return 0

@@ -75,6 +75,15 @@ from numpy.typing import NDArray
 from drake_imit.atomic_io import ensure_writable_dir, write_text
 from drake_imit.demonstrations import Demonstration
 from drake_imit.errors import InputError
+from drake_imit.input_limits import (
+    MAX_ANGLE_DEG,
+    MAX_CSV_BYTES,
+    MAX_POSITION_M,
+    MAX_RATE_HZ,
+    MAX_VISION_START_S,
+    MIN_RATE_HZ,
+    read_regular,
+)
 from drake_imit.robot_model import ANATOMICAL_JOINTS
 from drake_imit.scenario import ARMS, GESTURES, Scenario, display_key
 from drake_imit.toml_input import read_toml
@@ -96,7 +105,7 @@ MANIFEST = "manifest.toml"
 UNITS = {"time": "s", "joint_angles": "deg", "positions": "m"}
 RATE_TOLERANCE = 0.25
 """A time step may differ from ``1 / rate`` by this fraction of it."""
-MAX_FILE_BYTES = 100_000_000
+MAX_FILE_BYTES = MAX_CSV_BYTES
 
 _TOP_KEYS = {"format", "format_version", "scenario", "seed", "dot_names", "units", "rates", "noise"}
 _RATE_KEYS = {"joints_hz", "vision_hz"}
@@ -314,8 +323,14 @@ def _get(table: Mapping[str, Any], key: str, source: Path, field: str) -> Any:
 
 
 def _rate(value: Any, source: Path, field: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not 0 < value < math.inf:
-        raise InputError.at(source, field, value, "a positive rate in Hz")
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int | float)
+        or not MIN_RATE_HZ <= value <= MAX_RATE_HZ
+    ):
+        raise InputError.at(
+            source, field, value, f"a rate from {MIN_RATE_HZ:g} to {MAX_RATE_HZ:g} Hz"
+        )
     return float(value)
 
 
@@ -402,14 +417,11 @@ def _check_entry(entry: Any, index: int, source: Path, have_dots: bool) -> None:
 
 def _read_rows(path: Path, columns: tuple[str, ...]) -> list[list[str]]:
     """The data rows of a CSV file, each checked to have the header's columns."""
+    blob = read_regular(path, kind=f"CSV file (listed in {MANIFEST})", limit=MAX_FILE_BYTES)
     try:
-        if path.stat().st_size > MAX_FILE_BYTES:
-            raise InputError(f"{path}: file is larger than 100 MB")
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{path}: file not found (listed in {MANIFEST})") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read ({exc})") from None
+        text = blob.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not UTF-8 text (byte {exc.start})") from None
     lines = text.splitlines()
     if not lines:
         raise InputError.at(path, "header", "", ",".join(columns))
@@ -468,8 +480,13 @@ def _times(rows: list[list[str]], path: Path, rate_hz: float, *, from_zero: bool
         times[i] = _finite_float(value, None, cells[0], where, "a finite time in s")
     if from_zero and times[0] != 0.0:
         raise InputError.at(path, "row 2, time_s", rows[0][0], "0 (joint samples start at 0 s)")
-    if times[0] < 0.0:
-        raise InputError.at(path, "row 2, time_s", rows[0][0], "a time >= 0 s")
+    if not 0.0 <= times[0] <= MAX_VISION_START_S:
+        raise InputError.at(
+            path,
+            "row 2, time_s",
+            rows[0][0],
+            f"a first frame from 0 to {MAX_VISION_START_S:g} s (the joints' clock starts at 0)",
+        )
     steps = np.diff(times)
     bad = np.flatnonzero(steps <= 0.0)
     if bad.size:
@@ -496,6 +513,8 @@ def _read_joints(path: Path, rate_hz: float) -> tuple[NDArray, NDArray]:
             angles[i, j] = _finite_float(
                 value, _RAD_PER_DEG, cell, where, "a finite angle in degrees"
             )
+            if abs(angles[i, j]) > math.radians(MAX_ANGLE_DEG):
+                raise InputError.at(*where, cell, f"a finite angle within +-{MAX_ANGLE_DEG:g} deg")
     return times, angles.reshape(len(rows), 2, 4)
 
 
@@ -516,6 +535,8 @@ def _read_vision(
             if not value.is_finite():
                 raise InputError.at(*where, cell, "a finite m")
             values[i, j] = _finite_float(value, None, cell, where, "a finite m")
+            if abs(values[i, j]) > MAX_POSITION_M:
+                raise InputError.at(*where, cell, f"a finite m within +-{MAX_POSITION_M:g}")
     points = values.reshape(len(rows), -1, 3)
     partial = np.isnan(points).any(axis=2) & ~np.isnan(points).all(axis=2)
     if partial.any():

@@ -23,6 +23,13 @@ from pathlib import Path
 from typing import Any
 
 from drake_imit.errors import InputError
+from drake_imit.input_limits import (
+    MAX_CALIBRATION_SAMPLES,
+    MAX_DEMONSTRATION_SAMPLES,
+    MAX_KNOTS,
+    MAX_RATE_HZ,
+    MIN_RATE_HZ,
+)
 from drake_imit.toml_input import read_toml
 
 ARMS = ("left", "right")
@@ -435,7 +442,7 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -
     table = _table(top.section("table"))
     dots = _dots(top, table, robot)
     sensors = _sensors(top.section("sensors", {}))
-    demonstrations, conditions = _demonstrations(top.section("demonstrations", {}))
+    demonstrations, conditions = _demonstrations(top.section("demonstrations", {}), sensors)
     ramp = _ramp(top.section("ramp", {}), sensors)
     preferences = _preferences(top.section("preferences", {}))
     solver = _solver(top.section("solver", {}))
@@ -462,6 +469,8 @@ def scenario_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -
 def _body(section: _Section, default_model: str) -> BodySpec:
     model = section.string("model", default_model)
     base = section.vector("base_position_m", 3, _REQUIRED, low=-10.0, high=10.0)
+    if base[2] <= 0.0:  # the table top is z = 0: a base under it has no arm above the table
+        raise section.error("base_position_m", list(base), "a base above the table top (z > 0)")
     yaw = math.radians(section.number("base_yaw_deg", 0.0, low=-360.0, high=360.0))
     rest = section.vector("rest_posture_deg", 4, _REQUIRED, low=-180.0, high=180.0)
     section.done()
@@ -523,9 +532,9 @@ def _dots(top: _Section, table: Table, robot: BodySpec) -> tuple[Dot, ...]:
 
 def _sensors(section: _Section) -> Sensors:
     sensors = Sensors(
-        joint_rate_hz=section.number("joint_rate_hz", 100.0, low=1.0, high=10_000.0),
+        joint_rate_hz=section.number("joint_rate_hz", 100.0, low=MIN_RATE_HZ, high=MAX_RATE_HZ),
         joint_noise=math.radians(section.number("joint_noise_deg", 1.5, low=0.0, high=45.0)),
-        vision_rate_hz=section.number("vision_rate_hz", 15.0, low=1.0, high=10_000.0),
+        vision_rate_hz=section.number("vision_rate_hz", 15.0, low=MIN_RATE_HZ, high=MAX_RATE_HZ),
         vision_noise_m=section.number("vision_noise_m", 0.010, low=0.0, high=0.5),
         missed_detection_probability=section.number(
             "missed_detection_probability", 0.0, low=0.0, high=0.5
@@ -535,7 +544,9 @@ def _sensors(section: _Section) -> Sensors:
     return sensors
 
 
-def _demonstrations(section: _Section) -> tuple[DemonstrationSettings, tuple[Condition, ...]]:
+def _demonstrations(
+    section: _Section, sensors: Sensors
+) -> tuple[DemonstrationSettings, tuple[Condition, ...]]:
     settings = DemonstrationSettings(
         per_condition=section.integer("per_condition", 5, low=2, high=1000),
         duration_s=section.number("duration_s", 1.5, low=0.2, high=60.0),
@@ -560,6 +571,16 @@ def _demonstrations(section: _Section) -> tuple[DemonstrationSettings, tuple[Con
     gestures = section.choice_list("gestures", list(GESTURES), GESTURES)
     dots = section.choice_list("dots", [True, False], (True, False))
     section.done()
+    n_demos = settings.per_condition * len(arms) * len(gestures) * len(dots)
+    longest_s = settings.duration_s * (1.0 + 4.0 * settings.duration_spread) + settings.hold_s
+    samples = n_demos * longest_s * sensors.joint_rate_hz
+    if samples > MAX_DEMONSTRATION_SAMPLES:
+        raise section.error(
+            "per_condition",
+            settings.per_condition,
+            f"at most {MAX_DEMONSTRATION_SAMPLES:,} joint samples over all demonstrations "
+            f"(this set: about {samples:,.0f}; fewer demonstrations, shorter, or a lower rate)",
+        )
     conditions = tuple(
         Condition(arm=arm, gesture=gesture, dots=present)
         for present in dots
@@ -570,15 +591,32 @@ def _demonstrations(section: _Section) -> tuple[DemonstrationSettings, tuple[Con
 
 
 def _ramp(section: _Section, sensors: Sensors) -> Ramp:
+    # sigma_min divides the ramp: it must be > 0 (with noise-free sensors, give it here)
     joint_min = math.radians(
-        section.number("joint_sigma_min_deg", math.degrees(sensors.joint_noise), low=0.0, high=90.0)
+        section.number(
+            "joint_sigma_min_deg",
+            math.degrees(sensors.joint_noise),
+            low=0.0,
+            high=90.0,
+            low_open=True,
+        )
     )
     joint_max = section._get("joint_sigma_max_deg", "calibrate")
-    position_min = section.number("position_sigma_min_m", sensors.vision_noise_m, low=0.0, high=1.0)
+    position_min = section.number(
+        "position_sigma_min_m", sensors.vision_noise_m, low=0.0, high=1.0, low_open=True
+    )
     position_max = section._get("position_sigma_max_m", "calibrate")
     duration = section.number("calibration_duration_s", 60.0, low=1.0, high=3600.0)
     margin = section.number("calibration_margin", 0.25, low=0.0, high=2.0)
     section.done()
+    rate_hz = max(sensors.joint_rate_hz, sensors.vision_rate_hz)
+    if duration * rate_hz > MAX_CALIBRATION_SAMPLES:
+        raise section.error(
+            "calibration_duration_s",
+            duration,
+            f"at most {MAX_CALIBRATION_SAMPLES:,} samples of random motion, i.e. "
+            f"<= {MAX_CALIBRATION_SAMPLES / rate_hz:g} s at {rate_hz:g} Hz",
+        )
 
     def limit(key: str, value: Any, low: float, to_si: float) -> float | None:
         if value == "calibrate":
@@ -617,7 +655,7 @@ def _preferences(section: _Section) -> tuple[tuple[str, tuple[float, float, floa
 def _solver(section: _Section) -> SolverSettings:
     names = section.choice_list("solvers", list(SOLVER_NAMES), SOLVER_NAMES)
     settings = SolverSettings(
-        knots=section.integer("knots", 50, low=5, high=2000),
+        knots=section.integer("knots", 50, low=5, high=MAX_KNOTS),
         solvers=names,
         tolerance=section.number("tolerance", 1e-6, low=0.0, high=1.0, low_open=True),
         max_time_s=section.number("max_time_s", 10.0, low=0.0, high=3600.0, low_open=True),

@@ -427,6 +427,7 @@ def run_point(point_id: str, scenario_data: dict[str, Any], options: dict[str, A
         "point_id": point_id,
         "conditions": compact_results(experiment.results),
         "timings_s": experiment.results["timings_s"],
+        "warnings": experiment.results["warnings"],
         "worker": {"host": os.uname().nodename, "pid": os.getpid()},
     }
 

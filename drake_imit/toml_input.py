@@ -2,7 +2,8 @@
 
 Scenario files, scenario bases named by ``extends``, demonstration manifests,
 feedback files and sweep files are all read by :func:`read_toml`: at most
-``max_bytes`` are read (a device such as ``/dev/zero`` cannot hang a run), a
+``max_bytes`` are read, and only from a regular file (a FIFO or a device such as
+``/dev/zero`` cannot hang a run), a
 UTF-8 byte-order mark is accepted, and every failure (missing, unreadable, too
 big, not UTF-8, a syntax error, nesting too deep for the parser) is an
 :class:`~drake_imit.errors.InputError` whose one line names the file.
@@ -15,14 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from drake_imit.errors import InputError
-
-MAX_TOML_BYTES = 1_000_000
-
-
-def read_limited(path: Path, limit: int = MAX_TOML_BYTES) -> bytes:
-    """At most ``limit + 1`` bytes of ``path`` (so a larger file can be told apart)."""
-    with path.open("rb") as handle:
-        return handle.read(limit + 1)
+from drake_imit.input_limits import MAX_TOML_BYTES, read_regular
 
 
 def read_toml(path: str | Path, *, kind: str, max_bytes: int = MAX_TOML_BYTES) -> dict[str, Any]:
@@ -43,16 +37,7 @@ def read_toml(path: str | Path, *, kind: str, max_bytes: int = MAX_TOML_BYTES) -
         over N bytes``, ``not UTF-8 text``, ``TOML syntax error: ...``.
     """
     source = Path(path)
-    try:
-        blob = read_limited(source, max_bytes)
-    except FileNotFoundError:
-        raise InputError(f"{source}: {kind} not found") from None
-    except IsADirectoryError:
-        raise InputError(f"{source}: {kind} is a folder, expected a file") from None
-    except OSError as exc:
-        raise InputError(f"{source}: cannot read {kind} ({exc.strerror or exc})") from None
-    if len(blob) > max_bytes:
-        raise InputError(f"{source}: {kind} is over {max_bytes} bytes; expected < 1 MB")
+    blob = read_regular(source, kind=kind, limit=max_bytes)  # no FIFO, no device, capped
     try:
         text = blob.decode("utf-8-sig")  # a byte-order mark, as some editors write, is fine
     except UnicodeDecodeError as exc:
