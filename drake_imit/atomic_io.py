@@ -19,6 +19,7 @@ from typing import Any
 
 from drake_imit import interrupts
 from drake_imit.errors import InputError
+from drake_imit.input_limits import check_replaceable
 
 
 def ensure_writable_dir(path: str | Path) -> Path:
@@ -55,11 +56,14 @@ def write_bytes(path: str | Path, data: bytes) -> Path:
     Raises
     ------
     InputError
-        If the folder cannot be created or the file cannot be written (a full
-        disk, a folder that became unwritable or vanished); ``path`` is then
-        unchanged and no temporary file is left behind.
+        If ``path`` exists and is not a regular file (a device, a FIFO, a
+        folder, a symbolic link: never replaced), or the folder cannot be
+        created or the file cannot be written (a full disk, a folder that
+        became unwritable or vanished); ``path`` is then unchanged and no
+        temporary file is left behind.
     """
     target = Path(path)
+    check_replaceable(target)  # os.replace would replace a device node, a FIFO or a symlink
     try:
         target.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")

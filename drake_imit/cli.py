@@ -90,13 +90,10 @@ def _bench_sweep(out: Path, max_points: int) -> int:
 
 def _experiment_results(scenario: str | None, results_file: Path | None) -> dict:
     """Results of a run: read from ``results_file``, or computed (without simulation)."""
-    import json
-
     if results_file is not None:
-        try:
-            return json.loads(results_file.read_text())
-        except (OSError, ValueError) as exc:
-            raise InputError(f"{results_file}: cannot read results ({exc})") from None
+        from drake_imit.results_input import load_results
+
+        return load_results(results_file)
     from drake_imit.experiment import run_experiment
     from drake_imit.scenario import load_scenario
 

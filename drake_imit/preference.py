@@ -53,6 +53,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from drake_imit.errors import InputError, SolveError
+from drake_imit.input_limits import MAX_FEEDBACK_LABELS
 from drake_imit.toml_input import read_toml
 
 N_GOALS = 4
@@ -437,6 +438,33 @@ def _normalise_labels(labelled: Sequence[Any]) -> list[tuple[NDArray[np.float64]
     return out
 
 
+def _minimal_conflict(rows: Sequence[NDArray[np.float64]]) -> tuple[int, ...]:
+    """A minimal set of labels (indices into ``rows``) that no alpha makes all optimal.
+
+    Deletion filtering by blocks: drop a block of labels for good if the others
+    still conflict; the block size halves down to one label, whose pass makes
+    the set minimal (a subset of a satisfiable set is satisfiable). A small
+    conflict among n labels costs O(k log n) LPs instead of n.
+    """
+
+    def conflicts(indices: list[int]) -> bool:
+        return _solve_margin_lp(np.vstack([rows[j] for j in indices]))[1] <= MARGIN_TOL
+
+    keep = list(range(len(rows)))
+    size = max(1, len(keep) // 2)
+    while True:
+        start = 0
+        while start < len(keep):
+            trial = keep[:start] + keep[start + size :]
+            if trial and conflicts(trial):
+                keep = trial
+            else:
+                start += size
+        if size == 1:
+            return tuple(keep)
+        size = max(1, size // 2)
+
+
 def learn_preference(
     labelled: Sequence[tuple[ArrayLike, int] | FeedbackLabel],
 ) -> LearnedPreference:
@@ -446,8 +474,8 @@ def learn_preference(
     every label and every rival d, ``alpha >= 0``, ``sum(alpha) = 1``, as a Drake
     ``MathematicalProgram`` with Clarabel. If the optimal margin is
     ``<= MARGIN_TOL`` no alpha makes all labels strictly optimal; a minimal
-    conflicting subset is then found by deletion filtering (drop each label in
-    turn for good if the others still conflict), one LP per label.
+    conflicting subset is then found by deletion filtering over blocks of
+    labels (:func:`_minimal_conflict`).
 
     Parameters
     ----------
@@ -473,12 +501,7 @@ def learn_preference(
     feasible = margin > MARGIN_TOL
     conflicting: tuple[int, ...] = ()
     if not feasible:
-        keep = list(range(len(labels)))
-        for i in range(len(labels)):
-            trial = [j for j in keep if j != i]
-            if trial and _solve_margin_lp(np.vstack([rows[j] for j in trial]))[1] <= MARGIN_TOL:
-                keep = trial
-        conflicting = tuple(keep)
+        conflicting = _minimal_conflict(rows)
     return LearnedPreference(alpha, margin, feasible, conflicting, status, solver)
 
 
@@ -492,6 +515,13 @@ def _field(raw: Mapping[str, Any], key: str, path: Path, where: str, kind: type 
     if not isinstance(value, kind) or isinstance(value, bool):
         raise InputError.at(path, f"{where}.{key}", value, f"a {getattr(kind, '__name__', kind)}")
     return value
+
+
+def _no_unknown_keys(table: Mapping[str, Any], known: set[str], path: Path, prefix: str) -> None:
+    unknown = sorted(set(table) - known)
+    if unknown:
+        key = unknown[0]
+        raise InputError.at(path, f"{prefix}{key}", table[key], "no such key (typo?)")
 
 
 def load_feedback(path: str | Path) -> list[FeedbackLabel]:
@@ -513,12 +543,20 @@ def load_feedback(path: str | Path) -> list[FeedbackLabel]:
     """
     path = Path(path)
     data = read_toml(path, kind="feedback file")
+    _no_unknown_keys(data, {"label"}, path, "")
     raw_labels = data.get("label")
     if not isinstance(raw_labels, list) or not raw_labels:
         raise InputError.at(path, "label", raw_labels, "one or more [[label]] tables")
+    if len(raw_labels) > MAX_FEEDBACK_LABELS:
+        raise InputError.at(
+            path, "label", f"{len(raw_labels)} labels", f"at most {MAX_FEEDBACK_LABELS} labels"
+        )
     labels = []
     for i, raw in enumerate(raw_labels):
         where = f"label[{i}]"
+        if not isinstance(raw, dict):
+            raise InputError.at(path, where, raw, "a [[label]] table")
+        _no_unknown_keys(raw, {"candidates", "chosen", "condition"}, path, f"{where}.")
         cands = _field(raw, "candidates", path, where, list)
         if len(cands) < 2:
             raise InputError.at(path, f"{where}.candidates", len(cands), ">= 2 candidates")
@@ -527,6 +565,7 @@ def load_feedback(path: str | Path) -> list[FeedbackLabel]:
             cw = f"{where}.candidates[{j}]"
             if not isinstance(cand, dict):
                 raise InputError.at(path, cw, cand, "a table")
+            _no_unknown_keys(cand, {"goal_costs", "arm", "gesture"}, path, f"{cw}.")
             gc = _field(cand, "goal_costs", path, cw, list)
             ok = len(gc) == N_GOALS and all(
                 isinstance(v, int | float) and not isinstance(v, bool) and 0.0 <= v <= 1.0
@@ -539,6 +578,8 @@ def load_feedback(path: str | Path) -> list[FeedbackLabel]:
             if arm is not None and arm not in ("left", "right"):
                 raise InputError.at(path, f"{cw}.arm", arm, '"left" or "right"')
             arms.append(arm)
+            if not isinstance(cand.get("gesture", ""), str):
+                raise InputError.at(path, f"{cw}.gesture", cand["gesture"], "a string")
         chosen = _field(raw, "chosen", path, where, (int, str))
         if isinstance(chosen, str):
             hits = [j for j, arm in enumerate(arms) if arm == chosen]
@@ -713,8 +754,10 @@ def plot_preference_map(
         )
     setting_alphas = {k: _alpha(v, on_simplex=True) for k, v in settings.items()}
     if slices is None:
-        slices = sorted({round(float(a[fixed_index]), 12) for a in setting_alphas.values()})
-        slices = slices or [0.0, 0.25]
+        # alpha[fixed_index] = 1 is the simplex's vertex, not a slice: such a setting
+        # (e.g. laterality only, [0, 0, 0, 1]) has no triangle to be drawn in
+        values = {round(float(a[fixed_index]), 12) for a in setting_alphas.values()}
+        slices = sorted(v for v in values if v < 1.0 - 1e-9) or [0.0, 0.25]
     if axes is None:
         fig = Figure(figsize=(5.0 * len(slices), 4.8), layout="constrained")
         axes = [fig.add_subplot(1, len(slices), k + 1) for k in range(len(slices))]
@@ -850,19 +893,22 @@ def preference_markdown(summary: Mapping[str, Any]) -> str:
 def write_preference_report(results: Mapping[str, Any], out: str | Path) -> list[Path]:
     """Write ``preference_map.json``, ``preference_map.md`` and one PNG per condition."""
     from drake_imit import atomic_io
+    from drake_imit.results_input import inside, safe_slug
 
     out = Path(out)
     summary = preference_summary(results)
     written = []
     for condition in summary["conditions"]:
         settings = {n: np.asarray(s["alpha"]) for n, s in condition["settings"].items()}
+        # the id comes from a results.json that may be crafted: a slug, checked inside out/
+        path = inside(out, f"preference_map_{safe_slug(str(condition['id']))}.png")
         plot_preference_map(
             np.asarray(condition["goal_costs"]),
             condition["candidates"],
             settings=settings,
-            out=out / f"preference_map_{condition['id']}.png",
+            out=path,
         )
-        written.append(out / f"preference_map_{condition['id']}.png")
+        written.append(path)
     written.append(atomic_io.write_text(out / "preference_map.md", preference_markdown(summary)))
     written.append(atomic_io.write_json(out / "preference_map.json", summary))
     return written
