@@ -397,12 +397,16 @@ def _resolve_extends(
         raise InputError.at(source, "extends", parent, "the name of a scenario file")
     candidate = source.parent / parent
     path = candidate if candidate.exists() else resolve_scenario_path(parent)
-    if path.resolve() in seen or len(seen) > MAX_EXTENDS_DEPTH:
+    try:
+        real = path.resolve(strict=True)
+    except (OSError, RuntimeError):  # missing, or a symbolic link loop
+        raise InputError.at(
+            source, "extends", parent, "an existing scenario file (no symbolic link loop)"
+        ) from None
+    if real in seen or len(seen) > MAX_EXTENDS_DEPTH:
         raise InputError.at(source, "extends", parent, "no cycle of extends (and at most 5)")
-    if not path.exists():
-        raise InputError.at(source, "extends", parent, "an existing scenario file")
     base = read_toml(path, kind="extended scenario file", max_bytes=MAX_SCENARIO_BYTES)
-    base = _resolve_extends(base, path, seen=(*seen, path.resolve()))
+    base = _resolve_extends(base, path, seen=(*seen, real))
     return _merge(base, data)
 
 

@@ -59,12 +59,15 @@ from typing import Any
 
 from drake_imit import atomic_io
 from drake_imit.errors import DrakeImitError, InputError
+from drake_imit.input_limits import MAX_GRID_POINTS, MAX_JSONL_BYTES, read_regular
 from drake_imit.scenario import load_scenario, resolve_scenario_path, scenario_from_dict
 from drake_imit.toml_input import read_toml
 
 DOTS_Y_KEY = "dots.y_m"
 SWEEP_KEYS = ("name", "description", "base", "grid", "preferences", "simulate", "retries")
 MAX_RETRIES = 10
+RECORD_KEYS = ("values", "dot_y_m", "conditions")
+FAILURE_KEYS = ("values", "error")
 RESULTS_FILE = "results.jsonl"
 FAILURES_FILE = "failures.jsonl"
 SUMMARY_FILE = "summary.json"
@@ -223,13 +226,25 @@ def _grid(raw: Any, source: Path | None) -> list[tuple[str, list[Any]]]:
     if not isinstance(raw, dict) or not raw:
         raise InputError.at(source, "grid", raw, "a non-empty [grid] table of value lists")
     grid = []
+    n_points = 1
     for key, values in raw.items():
         if not isinstance(values, list) or not values:
             raise InputError.at(source, f"grid.{key}", values, "a non-empty list of values")
-        texts = [canonical_json(v) for v in values]
+        try:
+            texts = [canonical_json(v) for v in values]
+        except ValueError:  # nan or inf: no scenario field takes them
+            raise InputError.at(source, f"grid.{key}", values, "finite values") from None
         if len(set(texts)) != len(texts):
             raise InputError.at(source, f"grid.{key}", values, "a list without repeats")
         grid.append((key, values))
+        n_points *= len(values)
+    if n_points > MAX_GRID_POINTS:
+        raise InputError.at(
+            source,
+            "grid",
+            f"{n_points} points ({' x '.join(str(len(v)) for _, v in grid)})",
+            f"at most {MAX_GRID_POINTS} points (split the sweep into several files)",
+        )
     return grid
 
 
@@ -245,6 +260,19 @@ def _resolve_base(base: Any, source: Path | None) -> Path:
     if not path.is_file():
         raise InputError.at(source, "base", base, "a scenario in problems/ or an existing file")
     return path
+
+
+def _model_exists(model: str, source: Path, field: str) -> bool:
+    """Check that a model file named by a scenario exists (before any point is submitted)."""
+    from drake_imit.robot_model import model_path
+
+    try:
+        path = model_path(model)
+    except InputError as exc:
+        raise InputError.at(source, field, model, f"an existing model file ({exc})") from None
+    if not path.is_file():
+        raise InputError.at(source, field, model, "an existing model file")
+    return True
 
 
 def sweep_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -> Sweep:
@@ -279,6 +307,7 @@ def sweep_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -> S
     options = {"simulate": simulate, "preferences": preferences, "source": str(base_path)}
 
     points = []
+    models: dict[str, bool] = {}
     keys = [key for key, _ in grid]
     for combination in itertools.product(*(values for _, values in grid)):
         values = dict(zip(keys, combination, strict=True))
@@ -289,6 +318,12 @@ def sweep_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -> S
             scenario = scenario_from_dict(scenario_data, source=base_path)
             for preference in preferences or ():
                 scenario.preference(preference)
+            for field_name, body in (
+                ("robot", scenario.robot),
+                ("demonstrator", scenario.demonstrator),
+            ):
+                if body.model not in models:
+                    models[body.model] = _model_exists(body.model, base_path, f"{field_name}.model")
         except InputError as exc:
             raise InputError(f"{source}: grid point {canonical_json(values)}: {exc}") from None
         points.append(
@@ -444,20 +479,24 @@ def append_line(path: Path, record: Mapping[str, Any]) -> None:
         os.fsync(handle.fileno())
 
 
-def read_lines(path: Path) -> list[dict[str, Any]]:
+def read_lines(path: Path, required: Sequence[str] = ()) -> list[dict[str, Any]]:
     """The complete JSON lines of a ``.jsonl`` file; a truncated last line is cut off.
 
     A crash mid-append can leave a last line without its newline; it is removed
     from the file (so the next append starts a fresh line) and not returned.
 
+    ``required``: keys every record must have (besides ``id``).
+
     Raises
     ------
     InputError
-        If a complete line is not a JSON object (the file is not ours).
+        If a complete line is not a JSON object with an id and the required
+        keys (the file is not ours, or damaged), or the file is not a regular
+        file or over :data:`~drake_imit.input_limits.MAX_JSONL_BYTES`.
     """
-    if not path.exists():
+    if not path.exists() and not path.is_symlink():
         return []
-    blob = path.read_bytes()
+    blob = read_regular(path, kind="sweep record file", limit=MAX_JSONL_BYTES)
     end = blob.rfind(b"\n") + 1
     if end < len(blob):
         os.truncate(path, end)
@@ -467,8 +506,13 @@ def read_lines(path: Path) -> list[dict[str, Any]]:
             record = json.loads(line)
         except (json.JSONDecodeError, UnicodeDecodeError):
             record = None
-        if not isinstance(record, dict) or "id" not in record:
+        if not isinstance(record, dict) or not isinstance(record.get("id"), str):
             raise InputError.at(path, f"line {number}", line[:60], "a JSON record with an id")
+        missing = [key for key in required if key not in record]
+        if missing:
+            raise InputError.at(
+                path, f"line {number}", line[:60], f"a record with {', '.join(required)}"
+            )
         records.append(record)
     return records
 
@@ -689,7 +733,7 @@ def _run_dask(
         else:
             try:
                 client = stack.enter_context(Client(scheduler, timeout="10s"))
-            except (OSError, TimeoutError) as exc:
+            except (OSError, TimeoutError, ValueError) as exc:
                 raise InputError.at(
                     None, "--scheduler", scheduler, f"a reachable Dask scheduler ({exc})"
                 ) from None
@@ -764,8 +808,8 @@ def run_sweep(
         raise InputError.at(None, "--workers", n_workers, "at least 1 worker")
     out = atomic_io.ensure_writable_dir(out_dir)
     results_path, failures_path = out / RESULTS_FILE, out / FAILURES_FILE
-    records = read_lines(results_path)
-    failures = read_lines(failures_path)
+    records = read_lines(results_path, RECORD_KEYS)
+    failures = read_lines(failures_path, FAILURE_KEYS)
     done = {r["id"] for r in records}
     todo = [p for p in sweep.points if p.id not in done]
     n_skipped = len(sweep.points) - len(todo)
@@ -821,6 +865,20 @@ def run_sweep(
 # ---------------------------------------------------------------- command and benchmark
 
 
+def check_scheduler_address(address: str) -> None:
+    """Refuse a ``--scheduler`` address Dask cannot connect to (a scheme it does not know)."""
+    from distributed.comm import parse_address
+    from distributed.comm.registry import get_backend
+
+    try:
+        scheme, location = parse_address(address)
+        get_backend(scheme)
+    except ValueError as exc:
+        raise InputError.at(None, "--scheduler", address, f"a Dask address ({exc})") from None
+    if not location:
+        raise InputError.at(None, "--scheduler", address, "a Dask address, e.g. tcp://host:8786")
+
+
 def sweep_command(
     sweep_path: str | Path | None, out: str | Path, scheduler: str | None, workers: int
 ) -> int:
@@ -829,6 +887,8 @@ def sweep_command(
     Prints the substitution table; returns 0 when every point is done, 1 when
     some failed (they are listed on stderr and in ``summary.json``).
     """
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
     sweep = load_sweep(sweep_path)
     todo = len(sweep.points)
     where = scheduler or f"a local Dask cluster of {workers} workers"
