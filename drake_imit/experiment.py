@@ -439,7 +439,8 @@ def run_experiment_command(
     """``drake-imit experiment``: run, print the summary, write the outputs atomically."""
     import sys
 
-    from drake_imit import atomic_io, report
+    from drake_imit import report
+    from drake_imit.output_folder import staged_output
     from drake_imit.scenario import load_scenario
 
     scenario = load_scenario(scenario_path)
@@ -453,20 +454,21 @@ def run_experiment_command(
 
         demonstrations = load_demonstrations(demos)
         check_demonstrations(scenario, demonstrations, demos / "manifest.toml")
-    out = atomic_io.ensure_writable_dir(out)
 
     def progress(line: str) -> None:
         if not quiet:
             print(f"  {line}", file=sys.stderr, flush=True)
 
-    experiment = run_experiment(
-        scenario,
-        demonstrations=demonstrations,
-        solver=solver,
-        preferences=preferences,
-        progress=progress,
-    )
-    report.write_outputs(experiment, out)
+    # written into a staging folder, swapped in whole at the end; locked against a second run
+    with staged_output(out) as staging:
+        experiment = run_experiment(
+            scenario,
+            demonstrations=demonstrations,
+            solver=solver,
+            preferences=preferences,
+            progress=progress,
+        )
+        report.write_outputs(experiment, staging)
     print(report.summary_text(experiment.results))
     for warning in experiment.results["warnings"]:
         print(f"drake-imit: warning: {warning}", file=sys.stderr)

@@ -60,12 +60,14 @@ from typing import Any
 from drake_imit import atomic_io
 from drake_imit.errors import DrakeImitError, InputError
 from drake_imit.input_limits import MAX_GRID_POINTS, MAX_JSONL_BYTES, read_regular
+from drake_imit.output_folder import locked
 from drake_imit.scenario import load_scenario, resolve_scenario_path, scenario_from_dict
 from drake_imit.toml_input import read_toml
 
 DOTS_Y_KEY = "dots.y_m"
 SWEEP_KEYS = ("name", "description", "base", "grid", "preferences", "simulate", "retries")
 MAX_RETRIES = 10
+LOCK_FILE = ".sweep.lock"
 RECORD_KEYS = ("values", "dot_y_m", "conditions")
 FAILURE_KEYS = ("values", "error")
 RESULTS_FILE = "results.jsonl"
@@ -807,62 +809,68 @@ def run_sweep(
     if n_workers < 1:
         raise InputError.at(None, "--workers", n_workers, "at least 1 worker")
     out = atomic_io.ensure_writable_dir(out_dir)
-    results_path, failures_path = out / RESULTS_FILE, out / FAILURES_FILE
-    records = read_lines(results_path, RECORD_KEYS)
-    failures = read_lines(failures_path, FAILURE_KEYS)
-    done = {r["id"] for r in records}
-    todo = [p for p in sweep.points if p.id not in done]
-    n_skipped = len(sweep.points) - len(todo)
-    computed: list[str] = []
-    failed_now: list[dict[str, Any]] = []
-    if n_skipped:
-        progress(f"{n_skipped} of {len(sweep.points)} points already done in {results_path}")
+    with locked(out / LOCK_FILE, out):  # a second sweep into this folder fails at once
+        results_path, failures_path = out / RESULTS_FILE, out / FAILURES_FILE
+        records = read_lines(results_path, RECORD_KEYS)
+        failures = read_lines(failures_path, FAILURE_KEYS)
+        done = {r["id"] for r in records}
+        todo = [p for p in sweep.points if p.id not in done]
+        n_skipped = len(sweep.points) - len(todo)
+        computed: list[str] = []
+        failed_now: list[dict[str, Any]] = []
+        if n_skipped:
+            progress(f"{n_skipped} of {len(sweep.points)} points already done in {results_path}")
 
-    def finished() -> bool:
-        atomic_io.write_json(out / SUMMARY_FILE, sweep_summary(sweep, records, failures))
-        return limit is not None and len(computed) + len(failed_now) >= limit
+        def finished() -> bool:
+            atomic_io.write_json(out / SUMMARY_FILE, sweep_summary(sweep, records, failures))
+            return limit is not None and len(computed) + len(failed_now) >= limit
 
-    def on_result(point: SweepPoint, result: dict[str, Any]) -> bool:
-        record = {**result, "id": point.id, "values": point.values, "dot_y_m": point.dot_y_m}
-        append_line(results_path, record)
-        records.append(json.loads(canonical_json(atomic_io.finite_or_none(record))))
-        computed.append(point.id)
-        progress(f"[{len(records)}/{len(sweep.points)}] {canonical_json(point.values)} done")
-        return finished()
+        def on_result(point: SweepPoint, result: dict[str, Any]) -> bool:
+            record = {**result, "id": point.id, "values": point.values, "dot_y_m": point.dot_y_m}
+            append_line(results_path, record)
+            records.append(json.loads(canonical_json(atomic_io.finite_or_none(record))))
+            computed.append(point.id)
+            progress(f"[{len(records)}/{len(sweep.points)}] {canonical_json(point.values)} done")
+            return finished()
 
-    def on_failure(point: SweepPoint, exc: BaseException) -> bool:
-        failure = {"id": point.id, "values": point.values, "error": _error_text(exc)}
-        append_line(failures_path, failure)
-        failures.append(failure)
-        failed_now.append(failure)
-        progress(f"FAILED {canonical_json(point.values)}: {failure['error']}")
-        return finished()
+        def on_failure(point: SweepPoint, exc: BaseException) -> bool:
+            failure = {"id": point.id, "values": point.values, "error": _error_text(exc)}
+            append_line(failures_path, failure)
+            failures.append(failure)
+            failed_now.append(failure)
+            progress(f"FAILED {canonical_json(point.values)}: {failure['error']}")
+            return finished()
 
-    finished()
-    if todo:
-        if serial:
-            _run_serial(todo, sweep, task, on_result, on_failure)
-        else:
-            _run_dask(
-                todo, sweep, task, on_result, on_failure, scheduler=scheduler, n_workers=n_workers
-            )
-    summary = sweep_summary(sweep, records, failures)
-    atomic_io.write_json(out / SUMMARY_FILE, summary)
-    atomic_io.write_text(out / TABLE_FILE, substitution_table(summary["substitution"]))
-    atomic_io.write_bytes(out / PLOT_FILE, substitution_plot(summary["substitution"]))
-    return SweepReport(
-        out_dir=out,
-        n_points=len(sweep.points),
-        n_skipped=n_skipped,
-        n_computed=len(computed),
-        failures=tuple(failed_now),
-        summary=summary,
-        elapsed_s=time.perf_counter() - begin,
-        computed_ids=tuple(computed),
-    )
+        finished()
+        if todo:
+            if serial:
+                _run_serial(todo, sweep, task, on_result, on_failure)
+            else:
+                _run_dask(
+                    todo,
+                    sweep,
+                    task,
+                    on_result,
+                    on_failure,
+                    scheduler=scheduler,
+                    n_workers=n_workers,
+                )
+        summary = sweep_summary(sweep, records, failures)
+        atomic_io.write_json(out / SUMMARY_FILE, summary)
+        atomic_io.write_text(out / TABLE_FILE, substitution_table(summary["substitution"]))
+        atomic_io.write_bytes(out / PLOT_FILE, substitution_plot(summary["substitution"]))
+        return SweepReport(
+            out_dir=out,
+            n_points=len(sweep.points),
+            n_skipped=n_skipped,
+            n_computed=len(computed),
+            failures=tuple(failed_now),
+            summary=summary,
+            elapsed_s=time.perf_counter() - begin,
+            computed_ids=tuple(computed),
+        )
 
-
-# ---------------------------------------------------------------- command and benchmark
+    # ---------------------------------------------------------------- command and benchmark
 
 
 def check_scheduler_address(address: str) -> None:
