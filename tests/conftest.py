@@ -19,7 +19,7 @@ def reliability() -> Ledger:
 
 def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
     """Print the reliability report when any reliability test ran."""
-    if not LEDGER.inputs and not LEDGER.faults:
+    if not LEDGER.inputs and not LEDGER.faults and not LEDGER.attacks:
         return
     terminalreporter.section("reliability report")
     for line in LEDGER.report():

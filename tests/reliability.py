@@ -23,6 +23,10 @@ from hypothesis import HealthCheck, settings
 from drake_imit.errors import InputError
 
 OUTCOMES = ("valid", "rejected", "crash", "hang")
+ATTACK_OUTCOMES = ("rejected", "handled", "crash", "hang", "blow-up", "data lost")
+"""Outcomes of a hostile input or fault (issue 18): a clean rejection (exit 2, one line),
+handled as documented (e.g. the sweep runs, a dead worker is exit 1 naming the stage),
+or one of the four failures the report must show at 0."""
 
 settings.register_profile(
     "reliability",
@@ -63,6 +67,7 @@ class Ledger:
     inputs: Counter = field(default_factory=Counter)
     faults: Counter = field(default_factory=Counter)
     faults_misbehaved: Counter = field(default_factory=Counter)
+    attacks: Counter = field(default_factory=Counter)
 
     def tried(self, target: str, outcome: str) -> None:
         """Record one generated input to ``target`` that ended in ``outcome``."""
@@ -75,6 +80,16 @@ class Ledger:
         self.faults[name] += 1
         if not behaved:
             self.faults_misbehaved[name] += 1
+
+    def attack(self, kind: str, outcome: str) -> None:
+        """Record one hostile input or fault of class ``kind`` that ended in ``outcome``."""
+        if outcome not in ATTACK_OUTCOMES:
+            raise ValueError(f"unknown outcome {outcome!r}")
+        self.attacks[(kind, outcome)] += 1
+
+    def attack_count(self, outcome: str | None = None) -> int:
+        """Attacks tried, optionally only those that ended in ``outcome``."""
+        return sum(n for (_, o), n in self.attacks.items() if outcome is None or o == outcome)
 
     def count(self, outcome: str | None = None, target: str | None = None) -> int:
         """Inputs tried, optionally only those of one outcome and/or target."""
@@ -98,11 +113,59 @@ class Ledger:
             bad = self.faults_misbehaved[name]
             verdict = "documented behaviour" if not bad else f"{bad} NOT as documented"
             lines.append(f"  {name}: {self.faults[name]} ({verdict})")
+        if self.attacks:
+            lines.append(f"attacks tried: {self.attack_count()}")
+            for outcome in ATTACK_OUTCOMES:
+                lines.append(f"  {outcome}: {self.attack_count(outcome)}")
+            for kind in sorted({k for k, _ in self.attacks}):
+                parts = ", ".join(
+                    f"{o} {self.attacks[(kind, o)]}"
+                    for o in ATTACK_OUTCOMES
+                    if self.attacks[(kind, o)]
+                )
+                lines.append(f"    {kind}: {parts}")
         return lines
 
 
 LEDGER = Ledger()
 """The session's ledger (one per pytest process)."""
+
+
+def classify_exit(status: int, stderr: str, *, expect: int = 2) -> str:
+    """The attack outcome of a command-line run: ``expect`` 2 is a clean rejection."""
+    lines = stderr.strip().splitlines()
+    if "internal error" in stderr or "Traceback" in stderr:
+        return "crash"
+    # progress lines may come first; the error is the last line, and one line
+    if status == expect == 2 and lines and lines[-1].startswith("drake-imit: error:"):
+        return "rejected"
+    if status == expect:
+        return "handled"
+    return "crash"
+
+
+def hostile(kind: str, call: Callable[[], Any], *, seconds: float, hang: str = "hang") -> str:
+    """Run ``call()`` within ``seconds`` and record its attack outcome under ``kind``.
+
+    An :class:`InputError` is a clean rejection; a return is ``handled``; running
+    over the bound is ``hang`` (or ``hang="blow-up"`` for work that should be
+    refused at once); a MemoryError is a blow-up; any other exception a crash.
+    """
+    try:
+        with bounded(seconds):
+            call()
+    except InputError:
+        outcome = "rejected"
+    except Hang:
+        outcome = hang
+    except MemoryError:
+        outcome = "blow-up"
+    except Exception:  # what the ledger counts as a crash
+        outcome = "crash"
+    else:
+        outcome = "handled"
+    LEDGER.attack(kind, outcome)
+    return outcome
 
 
 def attempt(

@@ -161,6 +161,7 @@ def test_every_output_is_written(default_run: Path, results: dict) -> None:
         assert (default_run / name).stat().st_size > 0
     assert not list(default_run.glob("**/.*.tmp"))
     assert set(results["timings_s"]) >= {"total", "encoding", "baseline", "program"}
+    assert results["warnings"] == []  # the shipped set-up works: nothing to warn about
 
 
 @pytest.mark.parametrize(

@@ -272,15 +272,29 @@ def test_a_camera_dropout_still_gives_a_complete_run(faulty_solvers: None) -> No
     assert all(0.0 <= v <= 1.0 for v in flat)
 
 
-@pytest.mark.slow
-def test_an_unreachable_dot_is_reported_with_the_best_reach(faulty_solvers: None) -> None:
+def test_a_dot_neither_arm_reaches_is_refused_before_any_work() -> None:
+    """Issue 18: a set-up that cannot work is refused at the start (no normal table)."""
     far = [0.55, -0.45, 0.0]  # on the table, at the demonstrator's end: out of HOAP-2's reach
     scenario = small_scenario(dots=[[0.0, 0.09, 0.0], far], solvers=["scipy"])
+    with pytest.raises(InputError, match=r"bekkering.toml: dots\[1\].position_m = .*reaches"):
+        run(scenario)
+
+
+@pytest.mark.slow
+def test_a_dot_the_crossing_arm_cannot_reach_is_reported_with_the_best_reach(
+    faulty_solvers: None,
+) -> None:
+    far = [0.0, -0.12, 0.0]  # the ipsilateral arm reaches it; the crossing arm does not
+    scenario = small_scenario(dots=[[0.0, 0.12, 0.0], far], solvers=["scipy"])
     results = run(scenario)
     candidates = [
         c for p in results["conditions"][0]["preferences"].values() for c in p["candidates"]
     ]
-    to_far = [c for c in candidates if np.allclose(c["target_m"], far, atol=0.05)]
+    to_far = [
+        c
+        for c in candidates
+        if np.allclose(c["target_m"], far, atol=0.05) and c["arm"] == "left"  # crossing
+    ]
     behaved = bool(to_far) and all(
         c["target"]["reachable"] is False and 0.05 < c["target"]["best_reach_distance_m"] < 10.0
         for c in to_far

@@ -67,6 +67,7 @@ def test_a_worker_killed_mid_map_fails_naming_the_stage_instead_of_hanging(
         behaved = True
     finally:
         LEDGER.fault("parallel worker killed (kill -9) mid-map", behaved=behaved)
+        LEDGER.attack("parallel worker killed (kill -9)", "handled" if behaved else "hang")
     assert parallel.fork_map([partial(_pid_and, 1)])[0][1] == 1  # the next map works
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from reliability import LEDGER
 
 from drake_imit import sweep as sw
 from drake_imit.errors import InputError
@@ -429,6 +430,8 @@ def test_real_pipeline_points_finish_on_a_two_worker_local_cluster(tmp_path: Pat
     sweep = sw.load_sweep(write_sweep(tmp_path, TINY))
     serial = sw.run_sweep(sweep, tmp_path / "serial", serial=True)
     dask = sw.run_sweep(sweep, tmp_path / "dask", n_workers=2)
+    LEDGER.attack("real sweep points on a 2-worker Dask cluster",
+                  "handled" if dask.exit_status == 0 else "crash")  # fmt: skip
     assert dask.exit_status == 0 and not dask.failures, dask.failures
     assert dask.n_computed == 2
     records = sw.read_lines(tmp_path / "dask" / "results.jsonl")

@@ -1,0 +1,636 @@
+"""Hostile or unusual inputs and faults of issue 18, each recorded in the reliability ledger.
+
+Every test here failed on main at ``3ad4155``: a silent misreading, a write
+outside ``--out``, a hang, a blow-up, an inconsistent folder or a crash. Each
+now ends in a clean rejection (exit 2, one line naming file, field and value)
+or in the documented behaviour; the ledger counts them (``attacks tried``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import dataclasses
+import io
+import json
+import os
+import re
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from reliability import LEDGER, bounded, classify_exit, hostile
+
+from drake_imit import cli, experiment, output_folder, report
+from drake_imit import sweep as sw
+from drake_imit.demonstrations import synthesise_demonstrations
+from drake_imit.errors import InputError
+from drake_imit.preference import learn_preference, load_feedback, plot_preference_map
+from drake_imit.recordings import load_demonstrations, write_demonstrations
+from drake_imit.scenario import default_scenario_path, load_scenario, scenario_from_dict
+from drake_imit.setup_checks import check_demonstrations, result_warnings
+
+DEFAULT = tomllib.loads(default_scenario_path().read_text())
+SMALL_SCENARIO = """extends = "bekkering.toml"
+[demonstrations]
+arms = ["right"]
+gestures = ["contralateral"]
+dots = [true]
+per_condition = 2
+duration_s = 0.6
+hold_s = 0.1
+[ramp]
+calibration_duration_s = 5.0
+[solver]
+knots = 10
+solvers = ["gauss_newton"]
+"""
+
+
+def run_cli(argv: list[str]) -> tuple[int, str, str]:
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            status = cli.main(argv)
+        except SystemExit as exit_:
+            status = int(exit_.code or 0)
+    return status, out.getvalue(), err.getvalue()
+
+
+def cli_attack(kind: str, argv: list[str], *, seconds: float = 60, expect: int = 2) -> tuple:
+    """Run the command line in-process within ``seconds``; record and return the outcome."""
+    try:
+        with bounded(seconds):
+            status, _out, err = run_cli(argv)
+    except Exception as exc:  # a Hang, or an escape from the CLI's last line of defence
+        LEDGER.attack(kind, "hang" if type(exc).__name__ == "Hang" else "crash")
+        raise
+    outcome = classify_exit(status, err, expect=expect)
+    LEDGER.attack(kind, outcome)
+    return outcome, status, err
+
+
+def edited(**tables: dict[str, Any]) -> dict[str, Any]:
+    data = copy.deepcopy(DEFAULT)
+    for name, values in tables.items():
+        if isinstance(values, dict) and isinstance(data.get(name), dict):
+            data[name].update(values)
+        else:
+            data[name] = values
+    return data
+
+
+def rejected(kind: str, data: dict[str, Any], match: str) -> None:
+    """Loading ``data`` is a one-line InputError matching ``match``."""
+    error: list[InputError] = []
+
+    def load() -> None:
+        try:
+            scenario_from_dict(data, source=default_scenario_path())
+        except InputError as exc:
+            error.append(exc)
+            raise
+
+    assert hostile(kind, load, seconds=10) == "rejected"
+    assert "\n" not in str(error[0])
+    assert match in str(error[0]), str(error[0])
+
+
+@pytest.fixture(scope="module")
+def demo_folder(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    folder = tmp_path_factory.mktemp("hostile") / "small.toml"
+    folder.write_text(SMALL_SCENARIO)
+    scenario = load_scenario(folder)
+    demos = synthesise_demonstrations(scenario)
+    return write_demonstrations(demos, folder.parent / "demos", scenario=scenario)
+
+
+@pytest.fixture
+def small(tmp_path: Path) -> Path:
+    path = tmp_path / "small.toml"
+    path.write_text(SMALL_SCENARIO)
+    return path
+
+
+# ---------------------------------------------------------------- 2. silent wrong answers
+
+
+@pytest.mark.parametrize("n_dots", [1, 3])
+def test_demonstrations_with_other_dots_than_the_scenario_exit_2(
+    demo_folder: Path, small: Path, tmp_path: Path, n_dots: int
+) -> None:
+    demos = load_demonstrations(demo_folder)
+    names = ("red", "green", "blue")[:n_dots]
+    changed = []
+    for demo in demos:
+        m = demo.dot_positions.shape[0]
+        extra = np.zeros((m, 3, 3))
+        extra[:, : demo.dot_positions.shape[1]] = demo.dot_positions
+        changed.append(dataclasses.replace(demo, dot_positions=extra[:, :n_dots], dot_names=names))
+    folder = write_demonstrations(changed, tmp_path / f"dots{n_dots}")
+    outcome, _status, err = cli_attack(
+        "demonstrations: dots unlike the scenario's",
+        ["experiment", str(small), "--demos", str(folder), "--out", str(tmp_path / "out")],
+    )
+    assert outcome == "rejected", err
+    assert "manifest.toml: dot_names" in err and "red" in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_demonstrations_without_a_gesture_are_refused_naming_the_field(
+    demo_folder: Path,
+) -> None:
+    scenario = load_scenario(demo_folder.parent / "small.toml")
+    demos = [dataclasses.replace(d, gesture=None) for d in load_demonstrations(demo_folder)]
+    with pytest.raises(InputError, match=r"manifest.toml: demonstrations\[0\].gesture = None"):
+        check_demonstrations(scenario, demos, demo_folder / "manifest.toml")
+    LEDGER.attack("demonstrations: gesture omitted", "rejected")
+
+
+def test_the_demonstrators_arms_as_the_robot_are_refused_before_any_work(
+    small: Path, tmp_path: Path
+) -> None:
+    human = small.with_name("human_robot.toml")
+    human.write_text(SMALL_SCENARIO + '[robot]\nmodel = "human_arms.urdf"\n')
+    outcome, _status, err = cli_attack(
+        "robot set-up that cannot work",
+        ["experiment", str(human), "--out", str(tmp_path / "out")],
+        seconds=30,
+    )
+    assert outcome == "rejected", err
+    assert "human_robot.toml: robot.model = 'human_arms.urdf'" in err
+    assert "under" in err and not (tmp_path / "out").exists()
+
+
+def test_a_rest_posture_outside_the_joint_limits_is_refused() -> None:
+    data = edited(robot={"rest_posture_deg": [-20.0, 10.0, 0.0, 179.0]})
+    scenario = scenario_from_dict(data, source=default_scenario_path())
+    kind = "robot rest posture outside the limits"
+    assert hostile(kind, lambda: experiment.run_experiment(scenario), seconds=30) == "rejected"
+    with pytest.raises(InputError, match=r"robot.rest_posture_deg = .*inside the (left|right)"):
+        experiment.run_experiment(scenario, simulate=False)
+
+
+def _results(**overrides: Any) -> dict[str, Any]:
+    """A results dict with one dots condition whose two candidates end at their dot."""
+    program = {"success": True, **overrides.get("program", {})}
+    candidate = {"final_hand_m": [0.0, 0.07, 0.0], "target_m": [0.0, 0.07, 0.0], "program": program}
+    sim = {"collision_free": True, "torso_contact": False, "arm_arm_contact": False,
+           "max_table_force_n": 10.0, **overrides.get("simulation", {})}  # fmt: skip
+    return {
+        "conditions": [
+            {
+                "id": "right-contralateral-dots",
+                "dots": True,
+                "preferences": {"p": {"candidates": [candidate, candidate], "simulation": sim}},
+            }
+        ]
+    }
+
+
+def test_result_level_problems_become_warnings_and_a_sound_run_has_none() -> None:
+    assert result_warnings(_results()) == []
+    failing = result_warnings(_results(program={"success": False}))
+    assert failing == ["every solver failed on all 2 reproductions"]
+    pressed = result_warnings(_results(simulation={"max_table_force_n": 40_000.0}))
+    assert len(pressed) == 1 and "40000 N" in pressed[0]
+    collided = result_warnings(_results(simulation={"collision_free": False}))
+    assert len(collided) == 1 and "collision" in collided[0]
+    missed = _results()
+    missed["conditions"][0]["preferences"]["p"]["candidates"][0] = {
+        "final_hand_m": [0.0, 0.4, 0.0], "target_m": [0.0, 0.07, 0.0], "program": {"success": True}
+    }  # fmt: skip
+    missed["conditions"][0]["preferences"]["p"]["candidates"][1] = missed["conditions"][0][
+        "preferences"
+    ]["p"]["candidates"][0]
+    assert "no reproduction ends within 10 cm" in result_warnings(missed)[0]
+    LEDGER.attack("result-level problems kept as warnings", "handled")
+
+
+@pytest.mark.parametrize(
+    ("kind", "tables", "match"),
+    [
+        ("robot base under the table", {"robot": {"base_position_m": [-0.106, 0.0, -0.3]}},
+         "robot.base_position_m = [-0.106, 0.0, -0.3]: expected a base above the table"),
+        ("knots = 2000", {"solver": {"knots": 2000}}, "solver.knots = 2000"),
+        ("calibration 3600 s at 10 kHz",
+         {"sensors": {"joint_rate_hz": 10_000.0}, "ramp": {"calibration_duration_s": 3600.0}},
+         "ramp.calibration_duration_s = 3600.0"),
+        ("zero sensor noise without a ramp sigma_min",
+         {"sensors": {"joint_noise_deg": 0.0}, "ramp": {"joint_sigma_min_deg": 0.0}},
+         "ramp.joint_sigma_min_deg = 0.0"),
+        ("a million demonstrations' samples",
+         {"demonstrations": {"per_condition": 1000, "duration_s": 60.0},
+          "sensors": {"joint_rate_hz": 1000.0}},
+         "demonstrations.per_condition = 1000"),
+    ],
+)  # fmt: skip
+def test_values_nothing_downstream_handles_are_refused_at_load(
+    kind: str, tables: dict[str, Any], match: str
+) -> None:
+    rejected(kind, edited(**tables), match)
+
+
+def test_zero_sensor_noise_loads_when_the_ramp_has_its_own_accuracy() -> None:
+    data = edited(sensors={"joint_noise_deg": 0.0, "vision_noise_m": 0.0})
+    scenario = scenario_from_dict(data, source=default_scenario_path())  # bekkering sets sigma_min
+    assert scenario.sensors.joint_noise == 0.0 and scenario.ramp.joint_sigma_min > 0.0
+
+
+def test_a_laterality_only_preference_draws_its_preference_map(tmp_path: Path) -> None:
+    costs = np.array([[0.1, 0.2, 0.3, 0.0], [0.2, 0.1, 0.1, 1.0]])
+
+    def draw() -> None:
+        plot_preference_map(
+            costs, ["left", "right"], settings={"laterality": [0, 0, 0, 1]},
+            out=tmp_path / "map.png",
+        )  # fmt: skip
+
+    assert hostile("preference [0, 0, 0, 1]", draw, seconds=30) == "handled"
+    assert (tmp_path / "map.png").stat().st_size > 0
+
+
+def _edit_csv(folder: Path, name: str, row: int, column: int, cell: str) -> None:
+    lines = (folder / name).read_text().splitlines()
+    cells = lines[row].split(",")
+    cells[column] = cell
+    lines[row] = ",".join(cells)
+    (folder / name).write_text("\n".join(lines) + "\n")
+
+
+@pytest.mark.parametrize("rate", ["1e-7", "0.001", "5e-324"])
+def test_absurd_demonstration_rates_are_refused(
+    demo_folder: Path, tmp_path: Path, rate: str
+) -> None:
+    folder = tmp_path / "set"
+    import shutil
+
+    shutil.copytree(demo_folder, folder)
+    manifest = (folder / "manifest.toml").read_text()
+    (folder / "manifest.toml").write_text(
+        manifest.replace("joints_hz = 100.0", f"joints_hz = {rate}", 1)
+    )
+    assert hostile("recording rate", lambda: load_demonstrations(folder), seconds=10) == "rejected"
+    with pytest.raises(InputError, match=r"manifest.toml: rates.joints_hz = .*from 1 to 10000"):
+        load_demonstrations(folder)
+
+
+@pytest.mark.parametrize(
+    ("name", "row", "column", "cell", "match"),
+    [
+        ("000_joints.csv", 3, 2, "1e300", "within +-360 deg"),
+        ("000_joints.csv", 3, 2, "1e6", "within +-360 deg"),
+        ("000_vision.csv", 1, 0, "1000000.0", "a first frame from 0 to 1 s"),
+    ],
+)
+def test_absurd_angles_and_a_far_off_vision_clock_are_refused(
+    demo_folder: Path, tmp_path: Path, name: str, row: int, column: int, cell: str, match: str
+) -> None:
+    import shutil
+
+    folder = tmp_path / "set"
+    shutil.copytree(demo_folder, folder)
+    if name.endswith("vision.csv"):  # shift the whole camera clock by 1e6 s
+        lines = (folder / name).read_text().splitlines()
+        shifted = [lines[0]]
+        for line in lines[1:]:
+            cells = line.split(",")
+            cells[0] = repr(float(cells[0]) + 1e6)
+            shifted.append(",".join(cells))
+        (folder / name).write_text("\n".join(shifted) + "\n")
+    else:
+        _edit_csv(folder, name, row, column, cell)
+    assert hostile("recording values", lambda: load_demonstrations(folder), seconds=10) == (
+        "rejected"
+    )
+    with pytest.raises(InputError, match=re.escape(match)):
+        load_demonstrations(folder)
+
+
+# ---------------------------------------------------------------- 3. writes outside --out
+
+
+def crafted_results(condition_id: str) -> dict[str, Any]:
+    candidate = {"arm": "left", "gesture": "contralateral", "goal_costs": [0.1, 0.2, 0.3, 0.0]}
+    other = {"arm": "right", "gesture": "ipsilateral", "goal_costs": [0.2, 0.1, 0.1, 1.0]}
+    pref = {"alpha": [0.25] * 4, "candidates": [candidate, other], "chosen": {"arm": "left"}}
+    return {"conditions": [{"id": condition_id, "preferences": {"no_preference": pref}}]}
+
+
+def test_a_condition_id_with_dot_dot_cannot_write_outside_the_output_folder(
+    tmp_path: Path,
+) -> None:
+    results = tmp_path / "results.json"
+    results.write_text(json.dumps(crafted_results("../../escaped")))
+    out = tmp_path / "a" / "b" / "out"
+    _outcome, status, err = cli_attack(
+        "path traversal via a condition id",
+        ["preference-map", "--results", str(results), "--out", str(out)],
+        expect=0,
+    )
+    assert status == 0, err
+    written = {p.relative_to(tmp_path) for p in tmp_path.rglob("*.png")}
+    assert written == {Path("a/b/out/preference_map_escaped.png")}
+
+
+def test_an_output_file_that_is_a_fifo_or_a_symlink_is_never_replaced(tmp_path: Path) -> None:
+    feedback = tmp_path / "feedback.toml"
+    feedback.write_text(
+        '[[label]]\nchosen = 0\n[[label.candidates]]\ngoal_costs = [0.1, 0.1, 0.1, 0]\n'
+        '[[label.candidates]]\ngoal_costs = [0.2, 0.2, 0.2, 1]\n'
+    )  # fmt: skip
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    kept = tmp_path / "precious.txt"
+    kept.write_text("keep me\n")
+    link = tmp_path / "link.json"
+    link.symlink_to(kept)
+    for target in (fifo, link):
+        outcome, _status, err = cli_attack(
+            "replacing a non-regular file",
+            ["learn-preference", str(feedback), "--out", str(target)],
+        )
+        assert outcome == "rejected", err
+        assert "refusing to replace" in err
+    assert fifo.is_fifo() and link.is_symlink() and kept.read_text() == "keep me\n"
+
+
+# ---------------------------------------------------------------- 4. unbounded or hanging
+
+
+@pytest.fixture
+def fifo(tmp_path: Path) -> Path:
+    path = tmp_path / "pipe"
+    os.mkfifo(path)
+    return path
+
+
+def test_fifos_in_place_of_any_input_are_refused_without_blocking(
+    fifo: Path, tmp_path: Path, demo_folder: Path
+) -> None:
+    import shutil
+
+    loaders = {
+        "scenario": lambda: load_scenario(fifo),
+        "extends target": lambda: load_scenario(_extends(tmp_path, fifo)),
+        "feedback": lambda: load_feedback(fifo),
+        "results.json": lambda: _results_input(fifo),
+        "results.jsonl": lambda: sw.read_lines(fifo),
+    }
+    for name in ("manifest.toml", "000_joints.csv"):
+        folder = tmp_path / f"set-{name}"
+        shutil.copytree(demo_folder, folder)
+        (folder / name).unlink()
+        os.mkfifo(folder / name)
+        loaders[name] = lambda folder=folder: load_demonstrations(folder)
+    for name, load in loaders.items():
+        assert hostile(f"FIFO as input ({name})", load, seconds=10) == "rejected", name
+        with pytest.raises(InputError, match="not a regular file"):
+            load()
+
+
+def _extends(folder: Path, target: Path) -> Path:
+    path = folder / "child.toml"
+    path.write_text(f'extends = "{target.name}"\n')
+    return path
+
+
+def _results_input(path: Path) -> Any:
+    from drake_imit.results_input import load_results
+
+    return load_results(path)
+
+
+def test_an_endless_device_as_an_input_is_refused_at_once(tmp_path: Path) -> None:
+    zero = tmp_path / "zero.csv"
+    zero.symlink_to("/dev/zero")
+    for name, load in {
+        "results.json": lambda: _results_input(zero),
+        "results.jsonl": lambda: sw.read_lines(zero),
+        "scenario": lambda: load_scenario(zero),
+    }.items():
+        assert hostile(f"/dev/zero as input ({name})", load, seconds=10, hang="blow-up") == (
+            "rejected"
+        )
+
+
+def test_an_oversized_results_file_is_refused_by_its_size(tmp_path: Path) -> None:
+    from drake_imit.input_limits import MAX_RESULTS_BYTES
+
+    big = tmp_path / "results.json"
+    with big.open("wb") as handle:  # sparse: no disk used
+        handle.truncate(MAX_RESULTS_BYTES + 1)
+    assert hostile("oversized results.json", lambda: _results_input(big), seconds=10) == (
+        "rejected"
+    )
+
+
+def test_a_grid_of_a_million_points_is_refused_before_expanding(tmp_path: Path) -> None:
+    values = ", ".join(str(1 + i) for i in range(100))
+    path = tmp_path / "huge.toml"
+    path.write_text(
+        f'base = "bekkering"\n[grid]\nseed = [{values}]\n'
+        f'"demonstrations.per_condition" = [{values}]\n"solver.knots" = [{values}]\n'
+    )
+    load = lambda: sw.load_sweep(path)  # noqa: E731
+    outcome = hostile("1M-point sweep grid", load, seconds=10, hang="blow-up")
+    assert outcome == "rejected"
+    with pytest.raises(InputError, match=r"grid = '1000000 points .*at most 10000"):
+        sw.load_sweep(path)
+
+
+def test_thousands_of_conflicting_labels_are_capped_and_a_thousand_solve_fast(
+    tmp_path: Path,
+) -> None:
+    rng = np.random.default_rng(0)
+    lines = []
+    for _ in range(6700):
+        lines.append(f"[[label]]\nchosen = {int(rng.integers(2))}")
+        for _ in range(2):
+            costs = ", ".join(f"{v:.3f}" for v in rng.uniform(0, 1, 4))
+            lines.append(f"[[label.candidates]]\ngoal_costs = [{costs}]")
+    path = tmp_path / "feedback.toml"
+    path.write_text("\n".join(lines) + "\n")
+    assert hostile("6700 feedback labels", lambda: load_feedback(path), seconds=30) == "rejected"
+    labels = [(rng.uniform(0, 1, (2, 4)), int(rng.integers(2))) for _ in range(1000)]
+    outcome = hostile(
+        "1000 conflicting labels", lambda: learn_preference(labels), seconds=30, hang="blow-up"
+    )
+    assert outcome == "handled"
+    learned = learn_preference(labels)
+    assert not learned.feasible and 1 <= len(learned.conflicting) <= 6
+    rest = [labels[i] for i in learned.conflicting]
+    assert not learn_preference(rest).feasible  # the set conflicts; minimality: test_preference
+
+
+# ---------------------------------------------------------------- 5. folders that stay consistent
+
+
+class _FakeExperiment:
+    def __init__(self) -> None:
+        self.results = {"conditions": [], "warnings": []}
+
+
+def _fake_outputs(monkeypatch: pytest.MonkeyPatch, figure: str, *, interrupt: bool) -> None:
+    monkeypatch.setattr(experiment, "run_experiment", lambda *a, **k: _FakeExperiment())
+    monkeypatch.setattr(report, "summary_text", lambda results: "summary")
+
+    def write(exp: Any, out: Path) -> list[Path]:
+        (out / "figures").mkdir()
+        (out / "figures" / figure).write_text(figure)
+        if interrupt:
+            raise KeyboardInterrupt
+        (out / "results.json").write_text(json.dumps({"run": figure}))
+        return []
+
+    monkeypatch.setattr(report, "write_outputs", write)
+
+
+def test_an_interrupted_rerun_leaves_the_previous_folder_whole_and_user_files_kept(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "out"
+    _fake_outputs(monkeypatch, "first.png", interrupt=False)
+    assert run_cli(["experiment", "--out", str(out), "--quiet"])[0] == 0
+    (out / "notes.txt").write_text("mine\n")  # a user's own file
+    before = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+
+    _fake_outputs(monkeypatch, "second.png", interrupt=True)
+    status, _, err = run_cli(["experiment", "--out", str(out), "--quiet"])
+    after = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    behaved = status == 130 and after == before
+    LEDGER.attack("interrupted rerun into an existing --out", "handled" if behaved else "data lost")
+    assert status == 130 and "no partial result was written" in err
+    assert after == before
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".out.")) == [
+        ".out.lock"
+    ]  # no staging folder left
+
+    _fake_outputs(monkeypatch, "third.png", interrupt=False)
+    assert run_cli(["experiment", "--out", str(out), "--quiet"])[0] == 0
+    assert sorted(p.name for p in (out / "figures").iterdir()) == ["third.png"]  # no mix
+    assert (out / "notes.txt").read_text() == "mine\n"
+
+
+def test_a_second_run_into_a_locked_output_folder_exits_2_at_once(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "out"
+    _fake_outputs(monkeypatch, "x.png", interrupt=False)
+    with output_folder.locked(tmp_path / ".out.lock", out):
+        outcome, _status, err = cli_attack(
+            "two runs into one --out", ["experiment", "--out", str(out), "--quiet"], seconds=10
+        )
+    assert outcome == "rejected" and "another drake-imit run" in err
+    assert not out.exists()
+
+
+def test_a_second_sweep_into_a_locked_folder_is_refused(tmp_path: Path) -> None:
+    path = tmp_path / "s.toml"
+    path.write_text('base = "bekkering"\n[grid]\nseed = [1]\n')
+    sweep = sw.load_sweep(path)
+    out = tmp_path / "out"
+    out.mkdir()
+    with output_folder.locked(out / sw.LOCK_FILE, out):
+        outcome = hostile(
+            "two sweeps into one folder", lambda: sw.run_sweep(sweep, out, serial=True), seconds=10
+        )
+    assert outcome == "rejected"
+    assert not (out / sw.RESULTS_FILE).exists()
+
+
+# ---------------------------------------------------------------- 6. crashes that must be exit 2
+
+
+@pytest.mark.parametrize(
+    "text", ["{}", "[]", "[" * 100_000 + "]" * 100_000, '{"conditions": [{"id": 1}]}']
+)
+def test_results_files_that_are_not_results_exit_2(tmp_path: Path, text: str) -> None:
+    path = tmp_path / "results.json"
+    path.write_text(text)
+    outcome, _, err = cli_attack(
+        "malformed --results",
+        ["preference-map", "--results", str(path), "--out", str(tmp_path / "o")],
+    )
+    assert outcome == "rejected", err
+    assert str(path) in err
+
+
+@pytest.mark.parametrize(
+    ("text", "field"),
+    [
+        ("label = [1, 2]\n", "label[0]"),
+        ("lable = 1\n[[label]]\nchosen = 0\n", "lable"),
+        ("[[label]]\nchosen = 0\ncolour = 1\n", "label[0].colour"),
+    ],
+)
+def test_feedback_files_with_bad_labels_or_unknown_keys_exit_2(
+    tmp_path: Path, text: str, field: str
+) -> None:
+    path = tmp_path / "feedback.toml"
+    path.write_text(text)
+    outcome, _, err = cli_attack("malformed feedback file", ["learn-preference", str(path)])
+    assert outcome == "rejected", err
+    assert f"{path}: {field}" in err
+
+
+@pytest.mark.parametrize("value", ["nan", "inf", "-inf"])
+def test_sweep_grid_values_nan_or_inf_exit_2(tmp_path: Path, value: str) -> None:
+    path = tmp_path / "s.toml"
+    path.write_text(f'base = "bekkering"\n[grid]\n"sensors.joint_noise_deg" = [{value}]\n')
+    outcome, _, err = cli_attack(
+        "sweep grid nan/inf", ["sweep", str(path), "--out", str(tmp_path / "o")]
+    )
+    assert outcome == "rejected", err
+    assert "grid.sensors.joint_noise_deg" in err
+
+
+def test_an_unknown_scheduler_scheme_exits_2(tmp_path: Path) -> None:
+    path = tmp_path / "s.toml"
+    path.write_text('base = "bekkering"\n[grid]\nseed = [1]\n')
+    outcome, _, err = cli_attack(
+        "--scheduler foo://x",
+        ["sweep", str(path), "--out", str(tmp_path / "o"), "--scheduler", "foo://x"],
+    )
+    assert outcome == "rejected", err
+    assert "--scheduler = 'foo://x'" in err
+
+
+def test_a_results_jsonl_line_with_only_an_id_exits_2(tmp_path: Path) -> None:
+    path = tmp_path / "s.toml"
+    path.write_text('base = "bekkering"\n[grid]\nseed = [1]\n')
+    out = tmp_path / "o"
+    out.mkdir()
+    (out / "results.jsonl").write_text('{"id": "abc"}\n')
+    outcome, _, err = cli_attack(
+        "results.jsonl line with only an id", ["sweep", str(path), "--out", str(out)]
+    )
+    assert outcome == "rejected", err
+    assert "results.jsonl: line 1" in err
+
+
+def test_an_extends_symlink_loop_exits_2(tmp_path: Path) -> None:
+    loop = tmp_path / "loop.toml"
+    loop.symlink_to(loop)
+    child = tmp_path / "child.toml"
+    child.write_text('extends = "loop.toml"\n')
+    outcome, _, err = cli_attack("extends symlink loop", ["kinematics", str(child)])
+    assert outcome == "rejected", err
+    assert "child.toml: extends = 'loop.toml'" in err
+
+
+def test_a_sweep_point_with_a_missing_robot_model_is_refused_before_submission(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "s.toml"
+    path.write_text(
+        'base = "bekkering"\n[grid]\n"robot.model" = ["hoap2_arms.urdf", "no_such_robot.urdf"]\n'
+    )
+    outcome, _, err = cli_attack(
+        "sweep with a missing robot model", ["sweep", str(path), "--out", str(tmp_path / "o")]
+    )
+    assert outcome == "rejected", err
+    assert "robot.model = 'no_such_robot.urdf'" in err
+    assert not (tmp_path / "o").exists()  # nothing started
