@@ -47,7 +47,12 @@ from drake_imit.condition_model import (
 from drake_imit.cost import ConditionReference
 from drake_imit.errors import InputError
 from drake_imit.scenario import ARMS, SOLVER_NAMES, Scenario
-from drake_imit.setup_checks import check_demonstrations, check_robot_setup, result_warnings
+from drake_imit.setup_checks import (
+    check_demonstrations,
+    check_robot_setup,
+    naming_the_scenario,
+    result_warnings,
+)
 
 
 @dataclass
@@ -460,7 +465,7 @@ def run_experiment_command(
             print(f"  {line}", file=sys.stderr, flush=True)
 
     # written into a staging folder, swapped in whole at the end; locked against a second run
-    with staged_output(out) as staging:
+    with staged_output(out) as staging, naming_the_scenario(scenario):
         experiment = run_experiment(
             scenario,
             demonstrations=demonstrations,

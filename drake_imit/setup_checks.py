@@ -20,8 +20,9 @@ presses on the table implausibly hard), kept in ``results.json`` as
 
 from __future__ import annotations
 
+import contextlib
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -180,3 +181,20 @@ def result_warnings(results: Mapping[str, Any]) -> list[str]:
     elif failed:
         warnings.insert(0, f"every solver failed on {failed} of {total} reproductions")
     return warnings
+
+
+@contextlib.contextmanager
+def naming_the_scenario(scenario: Scenario) -> Iterator[None]:
+    """Late input errors (raised by a stage, about ``<input>``) name the scenario file.
+
+    A stage checks its own arguments; when a scenario value gets past the
+    loader and fails there, the one line then says which scenario it was.
+    """
+    try:
+        yield
+    except InputError as exc:
+        text = str(exc)
+        if scenario.source is None or not text.startswith("<input>"):
+            raise
+        detail = text.removeprefix("<input>").removeprefix(":").strip()
+        raise InputError(f"{scenario.source}: {detail} (while running this scenario)") from None

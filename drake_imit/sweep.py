@@ -451,12 +451,13 @@ def run_point(point_id: str, scenario_data: dict[str, Any], options: dict[str, A
     from threadpoolctl import threadpool_limits
 
     from drake_imit.experiment import run_experiment
+    from drake_imit.setup_checks import naming_the_scenario
 
     source = Path(options["source"]) if options.get("source") else None
     scenario = scenario_from_dict(scenario_data, source=source)
     # One point per worker fills the cores: the point's own stages run serially
     # (parallel.fork_map in a worker) and BLAS on one thread.
-    with threadpool_limits(limits=1):
+    with threadpool_limits(limits=1), naming_the_scenario(scenario):
         experiment = run_experiment(
             scenario, preferences=options.get("preferences"), simulate=bool(options["simulate"])
         )

@@ -634,3 +634,13 @@ def test_a_sweep_point_with_a_missing_robot_model_is_refused_before_submission(
     assert outcome == "rejected", err
     assert "robot.model = 'no_such_robot.urdf'" in err
     assert not (tmp_path / "o").exists()  # nothing started
+
+
+def test_a_late_input_error_names_the_scenario_file() -> None:
+    from drake_imit.setup_checks import naming_the_scenario
+
+    scenario = load_scenario()
+    pattern = r"^\S*bekkering.toml: fixed_value = 1.0: expected"
+    with pytest.raises(InputError, match=pattern), naming_the_scenario(scenario):
+        raise InputError.at(None, "fixed_value", 1.0, "a weight in [0, 1)")
+    LEDGER.attack("late error naming <input>", "rejected")
