@@ -19,7 +19,6 @@ import copy
 import io
 import json
 import math
-import os
 import time
 import tomllib
 from pathlib import Path
@@ -365,9 +364,11 @@ def test_a_write_failure_is_one_line_naming_the_file(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_an_output_folder_that_becomes_unwritable_mid_run(
+def test_an_output_folder_replaced_by_a_file_mid_run(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, faulty_solvers: None
 ) -> None:
+    """The run writes into a staging folder beside --out (issue 18); when a file takes
+    --out's place meanwhile, the swap refuses to replace it: exit 2, one line, nothing left."""
     out = tmp_path / "out"
     real = experiment.run_experiment
     scenario_file = tmp_path / "s.toml"
@@ -375,8 +376,7 @@ def test_an_output_folder_that_becomes_unwritable_mid_run(
 
     def run_then_block(scenario: Scenario, **kwargs: Any) -> experiment.Experiment:
         done = real(small_scenario(solvers=["scipy"]), **{**kwargs, "simulate": False})
-        os.rmdir(out)  # the folder vanishes and a file takes its place mid-run
-        out.write_text("in the way\n")
+        out.write_text("in the way\n")  # a file takes the output folder's place mid-run
         return done
 
     monkeypatch.setattr(experiment, "run_experiment", run_then_block)
@@ -384,14 +384,14 @@ def test_an_output_folder_that_becomes_unwritable_mid_run(
     with contextlib.redirect_stderr(stderr), contextlib.redirect_stdout(io.StringIO()):
         status = main(["experiment", str(scenario_file), "--out", str(out), "--quiet"])
     lines = stderr.getvalue().splitlines()
-    behaved = status == 2 and len(lines) == 1 and "cannot write" in lines[0]
-    LEDGER.fault("output folder unwritable mid-run", behaved=behaved)
+    behaved = status == 2 and len(lines) == 1 and "refusing to replace" in lines[0]
+    LEDGER.fault("output folder replaced by a file mid-run", behaved=behaved)
     assert status == 2, stderr.getvalue()
-    assert (
-        len(lines) == 1 and lines[0].startswith("drake-imit: error:") and "cannot write" in lines[0]
-    )
+    assert len(lines) == 1 and lines[0].startswith(f"drake-imit: error: {out}")
+    assert "refusing to replace" in lines[0]
     assert out.read_text() == "in the way\n"
     assert not list(tmp_path.rglob("results.json"))
+    assert not list(tmp_path.glob(".out.staging-*"))
 
 
 # -- numerical invariants ------------------------------------------------------------------
