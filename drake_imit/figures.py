@@ -442,10 +442,10 @@ def plot_preference_maps(outcome: ConditionOutcome) -> Figure:
     drawn from the goal costs of that setting's reproductions; every row marks
     all the settings.
     """
-    from drake_imit.preference import plot_preference_map
+    from drake_imit.preference import plot_preference_map, slice_values
 
     settings = {name: pref.alpha for name, pref in outcome.preferences.items()}
-    slices = sorted({round(float(a[3]), 12) for a in settings.values()})
+    slices = slice_values(settings.values())
     figure = _new_figure(4.2 * len(slices), 4.0 * len(settings) + 0.4)
     axes = figure.subplots(len(settings), len(slices), squeeze=False)
     for row, (name, pref) in enumerate(outcome.preferences.items()):

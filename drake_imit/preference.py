@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -702,6 +702,17 @@ def slice_polygons(
     return polys
 
 
+def slice_values(alphas: Iterable[ArrayLike], fixed_index: int = 3) -> list[float]:
+    """The slices ``alpha[fixed_index] = v`` that show these settings, sorted.
+
+    ``alpha[fixed_index] = 1`` is the simplex's vertex, not a slice: a setting
+    there (e.g. laterality only, ``[0, 0, 0, 1]``) has no triangle to be drawn
+    in and adds none. Without any slice: ``[0, 0.25]``.
+    """
+    values = {round(float(np.asarray(a)[fixed_index]), 12) for a in alphas}
+    return sorted(v for v in values if v < 1.0 - 1e-9) or [0.0, 0.25]
+
+
 def plot_preference_map(
     goal_costs: ArrayLike,
     candidate_labels: Sequence[str],
@@ -754,10 +765,7 @@ def plot_preference_map(
         )
     setting_alphas = {k: _alpha(v, on_simplex=True) for k, v in settings.items()}
     if slices is None:
-        # alpha[fixed_index] = 1 is the simplex's vertex, not a slice: such a setting
-        # (e.g. laterality only, [0, 0, 0, 1]) has no triangle to be drawn in
-        values = {round(float(a[fixed_index]), 12) for a in setting_alphas.values()}
-        slices = sorted(v for v in values if v < 1.0 - 1e-9) or [0.0, 0.25]
+        slices = slice_values(setting_alphas.values(), fixed_index)
     if axes is None:
         fig = Figure(figsize=(5.0 * len(slices), 4.8), layout="constrained")
         axes = [fig.add_subplot(1, len(slices), k + 1) for k in range(len(slices))]

@@ -644,3 +644,23 @@ def test_a_late_input_error_names_the_scenario_file() -> None:
     with pytest.raises(InputError, match=pattern), naming_the_scenario(scenario):
         raise InputError.at(None, "fixed_value", 1.0, "a weight in [0, 1)")
     LEDGER.attack("late error naming <input>", "rejected")
+
+
+@pytest.mark.slow
+def test_a_laterality_only_preference_runs_end_to_end_and_writes_results(
+    small: Path, tmp_path: Path
+) -> None:
+    """Issue 18: the figure failed after all the work and results.json was lost."""
+    scenario = small.with_name("laterality.toml")
+    scenario.write_text(SMALL_SCENARIO + "[preferences]\nlaterality = [0.0, 0.0, 0.0, 1.0]\n")
+    out = tmp_path / "out"
+    _outcome, status, err = cli_attack(
+        "preference [0, 0, 0, 1] end to end",
+        ["experiment", str(scenario), "--out", str(out), "--quiet"],
+        seconds=300,
+        expect=0,
+    )
+    assert status == 0, err
+    results = json.loads((out / "results.json").read_text())
+    assert "laterality" in results["conditions"][0]["preferences"]  # extends merges tables
+    assert (out / "figures" / "preference_map_right-contralateral-dots.png").stat().st_size > 0
