@@ -729,7 +729,7 @@ def _run_dask(
                     threads_per_worker=1,
                     processes=True,
                     dashboard_address=None,
-                    silence_logs=logging.ERROR,
+                    silence_logs=logging.CRITICAL,  # each failure: one line, ours
                 )
             )
             client = stack.enter_context(Client(cluster))

@@ -458,3 +458,15 @@ def test_bench_sweep_fails_loudly_when_no_point_finishes(tmp_path: Path, markers
         patch.setattr(sw, "run_sweep", serial_run)
         with pytest.raises(sw.SweepBenchError, match="4 of 4 points did not finish"):
             sw.bench_sweep(sweep, (1,), task=make_task(markers, "fail_all"))
+
+
+@pytest.mark.slow
+def test_a_failing_point_is_reported_once_without_dask_tracebacks(
+    tmp_path: Path, markers: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
+    text = 'base = "bekkering"\nretries = 2\n[grid]\nseed = [1, 2]\n'
+    sweep = sw.load_sweep(write_sweep(tmp_path, text))
+    report = sw.run_sweep(sweep, tmp_path / "out", n_workers=2, task=make_task(markers, "fail:2"))
+    assert len(report.failures) == 1
+    err = capfd.readouterr().err
+    assert "Compute Failed" not in err and "Traceback" not in err, err
