@@ -357,6 +357,27 @@ def test_an_output_file_that_is_a_fifo_or_a_symlink_is_never_replaced(tmp_path: 
     assert fifo.is_fifo() and link.is_symlink() and kept.read_text() == "keep me\n"
 
 
+def test_an_output_file_that_is_a_device_node_is_never_replaced(tmp_path: Path) -> None:
+    """``--out /dev/null`` as root replaced /dev/null; here a private copy of that node."""
+    import stat
+
+    node = tmp_path / "null"
+    try:
+        os.mknod(node, stat.S_IFCHR | 0o666, os.makedev(1, 3))
+    except PermissionError:
+        pytest.skip("creating a device node needs CAP_MKNOD")
+    feedback = tmp_path / "feedback.toml"
+    feedback.write_text(
+        "[[label]]\nchosen = 0\n[[label.candidates]]\ngoal_costs = [0.1, 0.1, 0.1, 0]\n"
+        "[[label.candidates]]\ngoal_costs = [0.2, 0.2, 0.2, 1]\n"
+    )
+    outcome, _, err = cli_attack(
+        "replacing a device node", ["learn-preference", str(feedback), "--out", str(node)]
+    )
+    assert outcome == "rejected", err
+    assert stat.S_ISCHR(node.lstat().st_mode)
+
+
 # ---------------------------------------------------------------- 4. unbounded or hanging
 
 
@@ -403,13 +424,22 @@ def _results_input(path: Path) -> Any:
     return load_results(path)
 
 
-def test_an_endless_device_as_an_input_is_refused_at_once(tmp_path: Path) -> None:
+def test_an_endless_device_as_an_input_is_refused_at_once(
+    tmp_path: Path, demo_folder: Path
+) -> None:
+    import shutil
+
     zero = tmp_path / "zero.csv"
     zero.symlink_to("/dev/zero")
+    csv_set = tmp_path / "set"
+    shutil.copytree(demo_folder, csv_set)
+    (csv_set / "000_vision.csv").unlink()
+    (csv_set / "000_vision.csv").symlink_to("/dev/zero")
     for name, load in {
         "results.json": lambda: _results_input(zero),
         "results.jsonl": lambda: sw.read_lines(zero),
         "scenario": lambda: load_scenario(zero),
+        "demonstration CSV": lambda: load_demonstrations(csv_set),
     }.items():
         assert hostile(f"/dev/zero as input ({name})", load, seconds=10, hang="blow-up") == (
             "rejected"
