@@ -6,6 +6,7 @@ import multiprocessing
 import os
 import signal
 from functools import partial
+from pathlib import Path
 
 import pytest
 from reliability import LEDGER, bounded
@@ -82,3 +83,38 @@ def test_the_command_line_exits_1_naming_the_stage_of_a_dead_worker(
     monkeypatch.setattr(experiment, "run_experiment_command", dies)
     assert cli.main(["experiment"]) == cli.EXIT_INTERNAL
     assert "reproduction: a worker process died" in capsys.readouterr().err
+
+
+def test_a_reproduction_worker_killed_in_a_real_run_is_exit_1_naming_the_stage(
+    two_cores: None,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from drake_imit import experiment
+
+    parent = os.getpid()
+    real = experiment._reproduce_candidate
+
+    def killed_in_the_worker(*args: object, **kwargs: object) -> object:
+        if os.getpid() != parent:
+            os.kill(os.getpid(), signal.SIGKILL)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(experiment, "_reproduce_candidate", killed_in_the_worker)
+    scenario = tmp_path / "small.toml"
+    scenario.write_text(
+        'extends = "bekkering.toml"\n[demonstrations]\narms = ["right"]\n'
+        'gestures = ["contralateral"]\ndots = [true]\nper_condition = 2\n'
+        "[ramp]\ncalibration_duration_s = 5.0\n"
+        '[solver]\nknots = 10\nsolvers = ["gauss_newton"]\n'
+    )  # fmt: skip
+    out = tmp_path / "out"
+    with bounded(60):
+        status = cli.main(["experiment", str(scenario), "--out", str(out), "--quiet"])
+    err = capsys.readouterr().err
+    behaved = status == 1 and "reproduction: a worker process died" in err
+    LEDGER.attack("reproduction worker killed (kill -9)", "handled" if behaved else "hang")
+    assert status == cli.EXIT_INTERNAL, err
+    assert "reproduction: a worker process died" in err
+    assert not out.exists()  # nothing of the failed run was swapped in

@@ -470,3 +470,19 @@ def test_a_failing_point_is_reported_once_without_dask_tracebacks(
     assert len(report.failures) == 1
     err = capfd.readouterr().err
     assert "Compute Failed" not in err and "Traceback" not in err, err
+
+
+@pytest.mark.slow
+def test_real_pipeline_points_finish_on_an_external_scheduler(tmp_path: Path) -> None:
+    """``--scheduler ADDRESS``: a cluster the sweep did not start (nanny workers, daemonic)."""
+    from distributed import LocalCluster
+
+    sweep = sw.load_sweep(write_sweep(tmp_path, TINY))
+    with (
+        sw._dask_quietly(),
+        LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster,
+    ):
+        report = sw.run_sweep(sweep, tmp_path / "out", scheduler=cluster.scheduler_address)
+    LEDGER.attack("real sweep points on an external Dask scheduler",
+                  "handled" if report.exit_status == 0 else "crash")  # fmt: skip
+    assert report.exit_status == 0 and report.n_computed == 2, report.failures
