@@ -50,6 +50,7 @@ from drake_imit.scenario import ARMS, SOLVER_NAMES, Scenario
 from drake_imit.setup_checks import (
     check_demonstrations,
     check_robot_setup,
+    check_sensors,
     naming_the_scenario,
     result_warnings,
 )
@@ -221,6 +222,7 @@ def run_experiment(
                 (preferences or [n for n, _ in scenario.preferences])]  # fmt: skip
 
     with timings.stage("models"):
+        check_sensors(scenario)
         setup = robot_setup(scenario)
         rest, rest_hand = setup.rest_posture, setup.rest_hand_m
         best_reach = _BestReach(setup.kinematics)

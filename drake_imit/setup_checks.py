@@ -6,6 +6,7 @@ arms (``human_arms.urdf``) as the robot at the HOAP-2's base: the rest hands lie
 under the table top and no posture reaches a dot. The run would still end in a
 normal-looking table. Hence, before any work:
 
+- :func:`check_sensors`: a sensor accuracy > 0 (the encoding's noise floor);
 - :func:`check_robot_setup`: each rest hand above the table top, the rest
   posture inside every joint's limits, each dot reachable by at least one arm
   (Drake IK, :meth:`~drake_imit.robot_model.ArmKinematics.closest_reach`);
@@ -39,6 +40,28 @@ MAX_PLAUSIBLE_TABLE_FORCE_N = 200.0
 shipped experiment stays under 60 N."""
 MISSED_DOT_M = 0.10
 """A dots condition in which no candidate's hand ends this close to its target is reported."""
+
+
+def check_sensors(scenario: Scenario) -> None:
+    """Refuse sensor noise of 0 for a run: the encoding needs the sensors' accuracy.
+
+    The keypoint prominence and the HMMs' smallest standard deviation are the
+    sensor accuracy (``sensors.joint_noise_deg``, ``sensors.vision_noise_m``); 0
+    is fine for synthesising noise-free demonstrations, not for encoding them.
+
+    Raises
+    ------
+    InputError
+        Naming the scenario file and the field.
+    """
+    for field, value in (
+        ("sensors.joint_noise_deg", math.degrees(scenario.sensors.joint_noise)),
+        ("sensors.vision_noise_m", scenario.sensors.vision_noise_m),
+    ):
+        if not value > 0.0:
+            raise InputError.at(
+                scenario.source, field, value, "> 0 to run the experiment (the encoding's accuracy)"
+            )
 
 
 def check_robot_setup(

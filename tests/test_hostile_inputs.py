@@ -233,10 +233,14 @@ def test_values_nothing_downstream_handles_are_refused_at_load(
     rejected(kind, edited(**tables), match)
 
 
-def test_zero_sensor_noise_loads_when_the_ramp_has_its_own_accuracy() -> None:
+def test_zero_sensor_noise_loads_for_synthesis_but_is_refused_for_a_run() -> None:
     data = edited(sensors={"joint_noise_deg": 0.0, "vision_noise_m": 0.0})
     scenario = scenario_from_dict(data, source=default_scenario_path())  # bekkering sets sigma_min
     assert scenario.sensors.joint_noise == 0.0 and scenario.ramp.joint_sigma_min > 0.0
+    run = lambda: experiment.run_experiment(scenario, simulate=False)  # noqa: E731
+    assert hostile("zero sensor noise in a run", run, seconds=30) == "rejected"
+    with pytest.raises(InputError, match=r"bekkering.toml: sensors.joint_noise_deg = 0.0"):
+        run()
 
 
 def test_a_laterality_only_preference_draws_its_preference_map(tmp_path: Path) -> None:
