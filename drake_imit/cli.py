@@ -248,6 +248,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _run(args)
 
 
+def _interrupted_text(args: argparse.Namespace) -> str:
+    """What an interrupt left: a sweep keeps its finished points; the rest wrote nothing."""
+    if getattr(args, "command", None) == "sweep":
+        return "drake-imit: interrupted; the finished points are kept (a rerun resumes)"
+    return "drake-imit: interrupted; no partial result was written"
+
+
 def _run(args: argparse.Namespace) -> int:
     """The command's exit status; its failures as one line on stderr."""
     try:
@@ -261,11 +268,11 @@ def _run(args: argparse.Namespace) -> int:
         print(f"drake-imit: failed: {exc}", file=sys.stderr)
         return EXIT_INTERNAL
     except KeyboardInterrupt:
-        print("drake-imit: interrupted; no partial result was written", file=sys.stderr)
+        print(_interrupted_text(args), file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:  # the last line of defence of a CLI
         if interrupts.received():  # one inside a C extension's import surfaces as ImportError
-            print("drake-imit: interrupted; no partial result was written", file=sys.stderr)
+            print(_interrupted_text(args), file=sys.stderr)
             return EXIT_INTERRUPTED
         if args.debug:
             traceback.print_exc()

@@ -698,3 +698,18 @@ def test_a_laterality_only_preference_runs_end_to_end_and_writes_results(
     results = json.loads((out / "results.json").read_text())
     assert "laterality" in results["conditions"][0]["preferences"]  # extends merges tables
     assert (out / "figures" / "preference_map_right-contralateral-dots.png").stat().st_size > 0
+
+
+def test_an_interrupted_sweep_says_its_finished_points_are_kept(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = tmp_path / "s.toml"
+    path.write_text('base = "bekkering"\n[grid]\nseed = [1]\n')
+
+    def interrupted(*args: Any, **kwargs: Any) -> int:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sw, "sweep_command", interrupted)
+    status, _, err = run_cli(["sweep", str(path), "--out", str(tmp_path / "o")])
+    assert status == cli.EXIT_INTERRUPTED
+    assert "finished points are kept" in err and "no partial result" not in err
