@@ -96,6 +96,7 @@ def _bench_sweep(out: Path, max_points: int) -> int:
     atomic_io.write_json(folder / "sweep_bench.json", report)
     for run in report["runs"]:
         print(f"{run['n_workers']} worker(s): {run['scenarios_per_minute']:.2f} scenarios/min")
+    print(f"speed-up: {report['speed_up']:.2f}x ({report['cpu_count']} cores)")
     print(f"wrote {folder / 'sweep_bench.json'}")
     return EXIT_OK
 
@@ -105,12 +106,10 @@ DEFAULT_RESULTS = Path("results/results.json")
 
 
 def _read_results(results_file: Path) -> dict:
-    import json
+    """A checked ``results.json`` (``results_input.load_results``)."""
+    from drake_imit.results_input import load_results
 
-    try:
-        return json.loads(results_file.read_text())
-    except (OSError, ValueError) as exc:
-        raise InputError(f"{results_file}: cannot read results ({exc})") from None
+    return load_results(results_file)
 
 
 def _stale_reason(results: dict, results_file: Path, scenario: Any) -> str | None:
@@ -352,6 +351,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _run(args)
 
 
+def _interrupted_text(args: argparse.Namespace) -> str:
+    """What an interrupt left: a sweep keeps its finished points; the rest wrote nothing."""
+    if getattr(args, "command", None) == "sweep":
+        return "drake-imit: interrupted; the finished points are kept (a rerun resumes)"
+    return "drake-imit: interrupted; no partial result was written"
+
+
 def _run(args: argparse.Namespace) -> int:
     """The command's exit status; its failures as one line on stderr."""
     from drake_imit import progress
@@ -368,11 +374,11 @@ def _run(args: argparse.Namespace) -> int:
         print(f"drake-imit: failed: {exc}", file=sys.stderr)
         return EXIT_INTERNAL
     except KeyboardInterrupt:
-        print("drake-imit: interrupted; no partial result was written", file=sys.stderr)
+        print(_interrupted_text(args), file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:  # the last line of defence of a CLI
         if interrupts.received():  # one inside a C extension's import surfaces as ImportError
-            print("drake-imit: interrupted; no partial result was written", file=sys.stderr)
+            print(_interrupted_text(args), file=sys.stderr)
             return EXIT_INTERRUPTED
         if args.debug:
             traceback.print_exc()

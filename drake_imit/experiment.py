@@ -48,12 +48,20 @@ from drake_imit.cost import ConditionReference
 from drake_imit.errors import InputError
 from drake_imit.gesture_check import (
     CLOSEST_REACH_TIME_FACTOR,
+    gesture_warnings,
     other_dot,
     reach_motion,
     reproduce_with_gesture_check,
 )
 from drake_imit.progress import bar
 from drake_imit.scenario import ARMS, SOLVER_NAMES, Scenario
+from drake_imit.setup_checks import (
+    check_demonstrations,
+    check_robot_setup,
+    check_sensors,
+    naming_the_scenario,
+    result_warnings,
+)
 
 
 @dataclass
@@ -243,15 +251,18 @@ def run_experiment(
                 (preferences or [n for n, _ in scenario.preferences])]  # fmt: skip
 
     with timings.stage("models"):
+        check_sensors(scenario)
         setup = robot_setup(scenario)
         rest, rest_hand = setup.rest_posture, setup.rest_hand_m
         best_reach = _BestReach(setup.kinematics)
+        check_robot_setup(scenario, rest_hand, setup.limits, best_reach)
 
     with timings.stage("demonstrations"):
         if demonstrations is None:
             progress("synthesising demonstrations")
             demonstrations = synthesise_demonstrations(scenario)
         demonstrations = tuple(demonstrations)
+        check_demonstrations(scenario, demonstrations, "<demonstrations>")
 
     with timings.stage("calibration"):
         ramps = calibrate_ramps(scenario, "demonstrator")  # the paper's one f (condition_model)
@@ -276,7 +287,7 @@ def run_experiment(
     ]  # fmt: skip
     progress(f"reproducing {len(jobs)} candidates under {len(settings)} settings")
     with timings.stage("reproduction"), bar(len(jobs), "reproduction", unit="candidates") as done:
-        reproduced = iter(fork_map(jobs, on_done=done))
+        reproduced = iter(fork_map(jobs, stage="reproduction", on_done=done))
 
     outcomes = []
     for encoded, reference, candidates, reach in prepared:
@@ -316,6 +327,7 @@ def run_experiment(
             _simulate_choices(scenario, outcomes)
 
     results = results_dict(scenario, outcomes, timings.as_dict())
+    results["warnings"] = result_warnings(results) + gesture_warnings(results)
     return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
 
 
@@ -412,7 +424,7 @@ def _simulate_choices(scenario: Scenario, outcomes: Sequence[ConditionOutcome]) 
     pairs = [(o, name) for o in outcomes for name in o.preferences]
     jobs = [partial(_simulation_check, scenario, o, o.preferences[name]) for o, name in pairs]
     with bar(len(jobs), "simulation", unit="reproductions") as done:
-        checks = fork_map(jobs, on_done=done)
+        checks = fork_map(jobs, stage="simulation", on_done=done)
     for (outcome, name), check in zip(pairs, checks, strict=True):
         outcome.preferences[name] = replace(outcome.preferences[name], simulation=check)
 
@@ -501,7 +513,8 @@ def run_experiment_command(
     """``drake-imit experiment``: run, print the summary, write the outputs atomically."""
     import sys
 
-    from drake_imit import atomic_io, report
+    from drake_imit import report
+    from drake_imit.output_folder import staged_output
     from drake_imit.scenario import load_scenario
 
     scenario = load_scenario(scenario_path)
@@ -514,22 +527,25 @@ def run_experiment_command(
         from drake_imit.recordings import load_demonstrations
 
         demonstrations = load_demonstrations(demos)
-    out = atomic_io.ensure_writable_dir(out)
+        check_demonstrations(scenario, demonstrations, demos / "manifest.toml")
 
     def progress(line: str) -> None:
         if not quiet:
             print(f"  {line}", file=sys.stderr, flush=True)
 
-    experiment = run_experiment(
-        scenario,
-        demonstrations=demonstrations,
-        solver=solver,
-        preferences=preferences,
-        progress=progress,
-    )
-    written = report.write_outputs(experiment, out)
+    # written into a staging folder, swapped in whole at the end; locked against a second run
+    with staged_output(out) as staging, naming_the_scenario(scenario):
+        experiment = run_experiment(
+            scenario,
+            demonstrations=demonstrations,
+            solver=solver,
+            preferences=preferences,
+            progress=progress,
+        )
+        written = report.write_outputs(experiment, staging)
+    written = [out / Path(p).relative_to(staging) for p in written]
     print(report.summary_text(experiment.results))
-    for line in report.gesture_warnings(experiment.results):
-        print(line, file=sys.stderr)
+    for warning in experiment.results["warnings"]:
+        print(f"drake-imit: warning: {warning}", file=sys.stderr)
     print("\n" + report.outputs_text(written, out))
     return 0

@@ -533,10 +533,10 @@ def plot_preference_maps(outcome: ConditionOutcome) -> Figure:
     drawn from the goal costs of that setting's reproductions; every row marks
     all the settings.
     """
-    from drake_imit.preference import plot_preference_map
+    from drake_imit.preference import plot_preference_map, slice_values
 
     settings = {name: pref.alpha for name, pref in outcome.preferences.items()}
-    slices = sorted({round(float(a[3]), 12) for a in settings.values()})
+    slices = slice_values(settings.values())
     figure = _new_figure(4.2 * len(slices) + 0.4, 3.6 * len(settings) + 1.0)
     axes = figure.subplots(len(settings), len(slices), squeeze=False)
     for row, (name, pref) in enumerate(outcome.preferences.items()):
@@ -668,7 +668,9 @@ def _render(jobs: list[tuple[str, Callable[[], Figure]]], folder: Path) -> list[
     """
     with bar(len(jobs), "figures", unit="figures") as done:
         return fork_map(
-            [partial(_render_and_save, make, folder / name) for name, make in jobs], on_done=done
+            [partial(_render_and_save, make, folder / name) for name, make in jobs],
+            stage="figures",
+            on_done=done,
         )
 
 

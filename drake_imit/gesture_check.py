@@ -22,6 +22,7 @@ least as high means eq. 4, under that alpha, honestly prefers the compromise.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -171,3 +172,32 @@ def reproduce_with_gesture_check(
         closest_reach_status=closest.status,
         restarted=restarted,
     )
+
+
+def gesture_warnings(results: Mapping[str, Any]) -> list[str]:
+    """One line per chosen reproduction that does not make its gesture (``results.json``'s
+    ``gesture_check``), for ``results.json``'s ``warnings``."""
+    lines = []
+    for condition in results["conditions"]:
+        for name, pref in condition["preferences"].items():
+            chosen = next(
+                c for c in pref["candidates"]
+                if (c["arm"], c["gesture"]) == (pref["chosen"]["arm"], pref["chosen"]["gesture"])
+            )  # fmt: skip
+            check = chosen["gesture_check"]
+            if check["made"]:
+                continue
+            why = (
+                f"eq. 4 prefers it: ending within {100 * MADE_TOLERANCE_M:g} cm of the best reach"
+                " costs "
+                f"J_tot {check['closest_reach_J_tot']:.3f} against {chosen['J_tot']:.3f}"
+                if check["closest_reach_J_tot"] is not None
+                else f"no motion ending there was found ({check['closest_reach_status']})"
+            )
+            lines.append(
+                f"{condition['id']} ({name}): the chosen {chosen['arm']} arm "
+                f"({chosen['gesture']}) does not make its gesture: it ends "
+                f"{100 * check['final_to_target_m']:.1f} cm from its target, which the arm "
+                f"can reach to {100 * check['best_reach_m']:.1f} cm; {why}"
+            )
+    return lines

@@ -320,7 +320,7 @@ def write_tables(results: Mapping[str, Any], out: Path) -> list[Path]:
 
 
 MADE_CM = 100 * MADE_TOLERANCE_M
-"""The gesture check's tolerance, cm (for the printed warnings)."""
+"""The gesture check's tolerance, cm (for table2.md)."""
 
 
 def write_reproductions(experiment: Any, out: Path) -> list[Path]:
@@ -340,33 +340,6 @@ def write_reproductions(experiment: Any, out: Path) -> list[Path]:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 written.append(write_trajectory(path, result.candidate.arm, *result.trajectory))
     return written
-
-
-def gesture_warnings(results: dict) -> list[str]:
-    """One line per chosen reproduction that does not make its gesture (``gesture_check``)."""
-    lines = []
-    for condition in results["conditions"]:
-        for name, pref in condition["preferences"].items():
-            chosen = next(
-                c for c in pref["candidates"]
-                if (c["arm"], c["gesture"]) == (pref["chosen"]["arm"], pref["chosen"]["gesture"])
-            )  # fmt: skip
-            check = chosen["gesture_check"]
-            if check["made"]:
-                continue
-            why = (
-                f"eq. 4 prefers it: ending within {MADE_CM:g} cm of the best reach costs "
-                f"J_tot {check['closest_reach_J_tot']:.3f} against {chosen['J_tot']:.3f}"
-                if check["closest_reach_J_tot"] is not None
-                else f"no motion ending there was found ({check['closest_reach_status']})"
-            )
-            lines.append(
-                f"warning: {condition['id']}, {name}: the chosen {chosen['arm']} arm "
-                f"({chosen['gesture']}) does not make its gesture: it ends "
-                f"{100 * check['final_to_target_m']:.1f} cm from its target, which the arm "
-                f"can reach to {100 * check['best_reach_m']:.1f} cm; {why}"
-            )
-    return lines
 
 
 def write_outputs(experiment: Any, out: Path) -> list[Path]:

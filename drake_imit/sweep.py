@@ -58,7 +58,9 @@ from pathlib import Path
 from typing import Any
 
 from drake_imit import atomic_io
-from drake_imit.errors import InputError
+from drake_imit.errors import DrakeImitError, InputError
+from drake_imit.input_limits import MAX_GRID_POINTS, MAX_JSONL_BYTES, read_regular
+from drake_imit.output_folder import locked
 from drake_imit.progress import bar
 from drake_imit.progress import write as write_line
 from drake_imit.scenario import load_scenario, resolve_scenario_path, scenario_from_dict
@@ -67,6 +69,9 @@ from drake_imit.toml_input import read_toml
 DOTS_Y_KEY = "dots.y_m"
 SWEEP_KEYS = ("name", "description", "base", "grid", "preferences", "simulate", "retries")
 MAX_RETRIES = 10
+LOCK_FILE = ".sweep.lock"
+RECORD_KEYS = ("values", "dot_y_m", "conditions")
+FAILURE_KEYS = ("values", "error")
 RESULTS_FILE = "results.jsonl"
 FAILURES_FILE = "failures.jsonl"
 SUMMARY_FILE = "summary.json"
@@ -225,13 +230,25 @@ def _grid(raw: Any, source: Path | None) -> list[tuple[str, list[Any]]]:
     if not isinstance(raw, dict) or not raw:
         raise InputError.at(source, "grid", raw, "a non-empty [grid] table of value lists")
     grid = []
+    n_points = 1
     for key, values in raw.items():
         if not isinstance(values, list) or not values:
             raise InputError.at(source, f"grid.{key}", values, "a non-empty list of values")
-        texts = [canonical_json(v) for v in values]
+        try:
+            texts = [canonical_json(v) for v in values]
+        except ValueError:  # nan or inf: no scenario field takes them
+            raise InputError.at(source, f"grid.{key}", values, "finite values") from None
         if len(set(texts)) != len(texts):
             raise InputError.at(source, f"grid.{key}", values, "a list without repeats")
         grid.append((key, values))
+        n_points *= len(values)
+    if n_points > MAX_GRID_POINTS:
+        raise InputError.at(
+            source,
+            "grid",
+            f"{n_points} points ({' x '.join(str(len(v)) for _, v in grid)})",
+            f"at most {MAX_GRID_POINTS} points (split the sweep into several files)",
+        )
     return grid
 
 
@@ -247,6 +264,19 @@ def _resolve_base(base: Any, source: Path | None) -> Path:
     if not path.is_file():
         raise InputError.at(source, "base", base, "a scenario in problems/ or an existing file")
     return path
+
+
+def _model_exists(model: str, source: Path, field: str) -> bool:
+    """Check that a model file named by a scenario exists (before any point is submitted)."""
+    from drake_imit.robot_model import model_path
+
+    try:
+        path = model_path(model)
+    except InputError as exc:
+        raise InputError.at(source, field, model, f"an existing model file ({exc})") from None
+    if not path.is_file():
+        raise InputError.at(source, field, model, "an existing model file")
+    return True
 
 
 def sweep_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -> Sweep:
@@ -281,6 +311,7 @@ def sweep_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -> S
     options = {"simulate": simulate, "preferences": preferences, "source": str(base_path)}
 
     points = []
+    models: dict[str, bool] = {}
     keys = [key for key, _ in grid]
     for combination in itertools.product(*(values for _, values in grid)):
         values = dict(zip(keys, combination, strict=True))
@@ -291,6 +322,12 @@ def sweep_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -> S
             scenario = scenario_from_dict(scenario_data, source=base_path)
             for preference in preferences or ():
                 scenario.preference(preference)
+            for field_name, body in (
+                ("robot", scenario.robot),
+                ("demonstrator", scenario.demonstrator),
+            ):
+                if body.model not in models:
+                    models[body.model] = _model_exists(body.model, base_path, f"{field_name}.model")
         except InputError as exc:
             raise InputError(f"{source}: grid point {canonical_json(values)}: {exc}") from None
         points.append(
@@ -413,17 +450,24 @@ def run_point(point_id: str, scenario_data: dict[str, Any], options: dict[str, A
         ``timings_s`` (the experiment's stage times, seconds) and ``worker``
         (host and process id).
     """
+    from threadpoolctl import threadpool_limits
+
     from drake_imit.experiment import run_experiment
+    from drake_imit.setup_checks import naming_the_scenario
 
     source = Path(options["source"]) if options.get("source") else None
     scenario = scenario_from_dict(scenario_data, source=source)
-    experiment = run_experiment(
-        scenario, preferences=options.get("preferences"), simulate=bool(options["simulate"])
-    )
+    # One point per worker fills the cores: the point's own stages run serially
+    # (parallel.fork_map in a worker) and BLAS on one thread.
+    with threadpool_limits(limits=1), naming_the_scenario(scenario):
+        experiment = run_experiment(
+            scenario, preferences=options.get("preferences"), simulate=bool(options["simulate"])
+        )
     return {
         "point_id": point_id,
         "conditions": compact_results(experiment.results),
         "timings_s": experiment.results["timings_s"],
+        "warnings": experiment.results["warnings"],
         "worker": {"host": os.uname().nodename, "pid": os.getpid()},
     }
 
@@ -440,20 +484,24 @@ def append_line(path: Path, record: Mapping[str, Any]) -> None:
         os.fsync(handle.fileno())
 
 
-def read_lines(path: Path) -> list[dict[str, Any]]:
+def read_lines(path: Path, required: Sequence[str] = ()) -> list[dict[str, Any]]:
     """The complete JSON lines of a ``.jsonl`` file; a truncated last line is cut off.
 
     A crash mid-append can leave a last line without its newline; it is removed
     from the file (so the next append starts a fresh line) and not returned.
 
+    ``required``: keys every record must have (besides ``id``).
+
     Raises
     ------
     InputError
-        If a complete line is not a JSON object (the file is not ours).
+        If a complete line is not a JSON object with an id and the required
+        keys (the file is not ours, or damaged), or the file is not a regular
+        file or over :data:`~drake_imit.input_limits.MAX_JSONL_BYTES`.
     """
-    if not path.exists():
+    if not path.exists() and not path.is_symlink():
         return []
-    blob = path.read_bytes()
+    blob = read_regular(path, kind="sweep record file", limit=MAX_JSONL_BYTES)
     end = blob.rfind(b"\n") + 1
     if end < len(blob):
         os.truncate(path, end)
@@ -463,8 +511,13 @@ def read_lines(path: Path) -> list[dict[str, Any]]:
             record = json.loads(line)
         except (json.JSONDecodeError, UnicodeDecodeError):
             record = None
-        if not isinstance(record, dict) or "id" not in record:
+        if not isinstance(record, dict) or not isinstance(record.get("id"), str):
             raise InputError.at(path, f"line {number}", line[:60], "a JSON record with an id")
+        missing = [key for key in required if key not in record]
+        if missing:
+            raise InputError.at(
+                path, f"line {number}", line[:60], f"a record with {', '.join(required)}"
+            )
         records.append(record)
     return records
 
@@ -678,14 +731,14 @@ def _run_dask(
                     threads_per_worker=1,
                     processes=True,
                     dashboard_address=None,
-                    silence_logs=logging.ERROR,
+                    silence_logs=logging.CRITICAL,  # each failure: one line, ours
                 )
             )
             client = stack.enter_context(Client(cluster))
         else:
             try:
                 client = stack.enter_context(Client(scheduler, timeout="10s"))
-            except (OSError, TimeoutError) as exc:
+            except (OSError, TimeoutError, ValueError) as exc:
                 raise InputError.at(
                     None, "--scheduler", scheduler, f"a reachable Dask scheduler ({exc})"
                 ) from None
@@ -759,71 +812,85 @@ def run_sweep(
     if n_workers < 1:
         raise InputError.at(None, "--workers", n_workers, "at least 1 worker")
     out = atomic_io.ensure_writable_dir(out_dir)
-    results_path, failures_path = out / RESULTS_FILE, out / FAILURES_FILE
-    records = read_lines(results_path)
-    failures = read_lines(failures_path)
-    done = {r["id"] for r in records}
-    todo = [p for p in sweep.points if p.id not in done]
-    n_skipped = len(sweep.points) - len(todo)
-    computed: list[str] = []
-    failed_now: list[dict[str, Any]] = []
-    if n_skipped:
-        progress(f"{n_skipped} of {len(sweep.points)} points already done in {results_path}")
+    with locked(out / LOCK_FILE, out):  # a second sweep into this folder fails at once
+        results_path, failures_path = out / RESULTS_FILE, out / FAILURES_FILE
+        records = read_lines(results_path, RECORD_KEYS)
+        failures = read_lines(failures_path, FAILURE_KEYS)
+        done = {r["id"] for r in records}
+        todo = [p for p in sweep.points if p.id not in done]
+        n_skipped = len(sweep.points) - len(todo)
+        computed: list[str] = []
+        failed_now: list[dict[str, Any]] = []
+        if n_skipped:
+            progress(f"{n_skipped} of {len(sweep.points)} points already done in {results_path}")
 
-    def finished() -> bool:
-        atomic_io.write_json(out / SUMMARY_FILE, sweep_summary(sweep, records, failures))
-        return limit is not None and len(computed) + len(failed_now) >= limit
+        def finished() -> bool:
+            atomic_io.write_json(out / SUMMARY_FILE, sweep_summary(sweep, records, failures))
+            return limit is not None and len(computed) + len(failed_now) >= limit
 
-    def on_result(point: SweepPoint, result: dict[str, Any]) -> bool:
-        record = {**result, "id": point.id, "values": point.values, "dot_y_m": point.dot_y_m}
-        append_line(results_path, record)
-        records.append(json.loads(canonical_json(atomic_io.finite_or_none(record))))
-        computed.append(point.id)
-        progress(f"[{len(records)}/{len(sweep.points)}] {canonical_json(point.values)} done")
-        return finished()
+        def on_result(point: SweepPoint, result: dict[str, Any]) -> bool:
+            record = {**result, "id": point.id, "values": point.values, "dot_y_m": point.dot_y_m}
+            append_line(results_path, record)
+            records.append(json.loads(canonical_json(atomic_io.finite_or_none(record))))
+            computed.append(point.id)
+            progress(f"[{len(records)}/{len(sweep.points)}] {canonical_json(point.values)} done")
+            return finished()
 
-    def on_failure(point: SweepPoint, exc: BaseException) -> bool:
-        failure = {"id": point.id, "values": point.values, "error": _error_text(exc)}
-        append_line(failures_path, failure)
-        failures.append(failure)
-        failed_now.append(failure)
-        progress(f"FAILED {canonical_json(point.values)}: {failure['error']}")
-        return finished()
+        def on_failure(point: SweepPoint, exc: BaseException) -> bool:
+            failure = {"id": point.id, "values": point.values, "error": _error_text(exc)}
+            append_line(failures_path, failure)
+            failures.append(failure)
+            failed_now.append(failure)
+            progress(f"FAILED {canonical_json(point.values)}: {failure['error']}")
+            return finished()
 
-    finished()
-    if todo:
-        with bar(len(todo), "sweep points", unit="points") as advance:
+        finished()
+        if todo:
+            with bar(len(todo), "sweep points", unit="points") as advance:
 
-            def result_shown(point: SweepPoint, result: dict[str, Any]) -> bool:
-                advance()
-                return on_result(point, result)
+                def result_shown(point: SweepPoint, result: dict[str, Any]) -> bool:
+                    advance()
+                    return on_result(point, result)
 
-            def failure_shown(point: SweepPoint, exc: BaseException) -> bool:
-                advance()
-                return on_failure(point, exc)
+                def failure_shown(point: SweepPoint, exc: BaseException) -> bool:
+                    advance()
+                    return on_failure(point, exc)
 
-            if serial:
-                _run_serial(todo, sweep, task, result_shown, failure_shown)
-            else:
-                _run_dask(todo, sweep, task, result_shown, failure_shown,
-                          scheduler=scheduler, n_workers=n_workers)  # fmt: skip
-    summary = sweep_summary(sweep, records, failures)
-    atomic_io.write_json(out / SUMMARY_FILE, summary)
-    atomic_io.write_text(out / TABLE_FILE, substitution_table(summary["substitution"]))
-    atomic_io.write_bytes(out / PLOT_FILE, substitution_plot(summary["substitution"]))
-    return SweepReport(
-        out_dir=out,
-        n_points=len(sweep.points),
-        n_skipped=n_skipped,
-        n_computed=len(computed),
-        failures=tuple(failed_now),
-        summary=summary,
-        elapsed_s=time.perf_counter() - begin,
-        computed_ids=tuple(computed),
-    )
+                if serial:
+                    _run_serial(todo, sweep, task, result_shown, failure_shown)
+                else:
+                    _run_dask(todo, sweep, task, result_shown, failure_shown,
+                              scheduler=scheduler, n_workers=n_workers)  # fmt: skip
+        summary = sweep_summary(sweep, records, failures)
+        atomic_io.write_json(out / SUMMARY_FILE, summary)
+        atomic_io.write_text(out / TABLE_FILE, substitution_table(summary["substitution"]))
+        atomic_io.write_bytes(out / PLOT_FILE, substitution_plot(summary["substitution"]))
+        return SweepReport(
+            out_dir=out,
+            n_points=len(sweep.points),
+            n_skipped=n_skipped,
+            n_computed=len(computed),
+            failures=tuple(failed_now),
+            summary=summary,
+            elapsed_s=time.perf_counter() - begin,
+            computed_ids=tuple(computed),
+        )
+
+    # ---------------------------------------------------------------- command and benchmark
 
 
-# ---------------------------------------------------------------- command and benchmark
+def check_scheduler_address(address: str) -> None:
+    """Refuse a ``--scheduler`` address Dask cannot connect to (a scheme it does not know)."""
+    from distributed.comm import parse_address
+    from distributed.comm.registry import get_backend
+
+    try:
+        scheme, location = parse_address(address)
+        get_backend(scheme)
+    except ValueError as exc:
+        raise InputError.at(None, "--scheduler", address, f"a Dask address ({exc})") from None
+    if not location:
+        raise InputError.at(None, "--scheduler", address, "a Dask address, e.g. tcp://host:8786")
 
 
 def sweep_command(
@@ -834,6 +901,8 @@ def sweep_command(
     Prints the substitution table; returns 0 when every point is done, 1 when
     some failed (they are listed on stderr and in ``summary.json``).
     """
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
     sweep = load_sweep(sweep_path)
     todo = len(sweep.points)
     where = scheduler or f"a local Dask cluster of {workers} workers"
@@ -856,6 +925,10 @@ def sweep_command(
     return report.exit_status
 
 
+class SweepBenchError(DrakeImitError):
+    """A sweep benchmark in which points failed: it has no throughput to report."""
+
+
 def bench_sweep(
     sweep: Sweep,
     n_workers_list: Sequence[int] = (1, 2),
@@ -866,7 +939,9 @@ def bench_sweep(
     """Throughput of a sweep on local clusters of 1, 2, ... workers.
 
     Each run starts from an empty folder (nothing skipped) and includes the
-    cluster's start-up. Reports numbers; it does not judge them.
+    cluster's start-up. Reports numbers; it does not judge them. A run in which
+    a point failed measures nothing (the throughput of failures), so it ends the
+    benchmark with a :class:`SweepBenchError` naming the first failure.
 
     Parameters
     ----------
@@ -881,8 +956,14 @@ def bench_sweep(
     -------
     dict
         ``{"sweep", "n_points", "cpu_count", "runs": [{"n_workers", "elapsed_s",
-        "scenarios_per_minute", "n_failed"}], "speed_up"}``; ``speed_up`` is the
-        last run's throughput over the first's.
+        "scenarios_per_minute", "n_failed"}], "speed_up", "substitution"}``;
+        ``speed_up`` is the last run's throughput over the first's,
+        ``substitution`` the last run's substitution rates (as in ``summary.json``).
+
+    Raises
+    ------
+    SweepBenchError
+        If a point of any run failed.
     """
     import tempfile
 
@@ -899,6 +980,12 @@ def bench_sweep(
     for n_workers in n_workers_list:
         with tempfile.TemporaryDirectory(prefix="drake-imit-bench-") as folder:
             report = run_sweep(bench, folder, n_workers=n_workers, task=task)
+        if report.failures or report.n_computed != len(points):
+            errors = [f["error"] for f in report.failures] or ["stopped early"]
+            raise SweepBenchError(
+                f"sweep bench on {n_workers} worker(s): {len(points) - report.n_computed} of "
+                f"{len(points)} points did not finish; first error: {errors[0]}"
+            )
         runs.append(
             {
                 "n_workers": n_workers,
@@ -914,6 +1001,7 @@ def bench_sweep(
         "cpu_count": os.cpu_count(),
         "runs": runs,
         "speed_up": last / first if first > 0 else math.nan,
+        "substitution": report.summary["substitution"],
     }
 
 
@@ -938,6 +1026,9 @@ def _main(argv: Sequence[str] | None = None) -> int:
     except InputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except DrakeImitError as exc:  # e.g. a benchmark whose points failed
+        print(f"failed: {exc}", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

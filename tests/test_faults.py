@@ -19,7 +19,6 @@ import copy
 import io
 import json
 import math
-import os
 import time
 import tomllib
 from pathlib import Path
@@ -272,15 +271,29 @@ def test_a_camera_dropout_still_gives_a_complete_run(faulty_solvers: None) -> No
     assert all(0.0 <= v <= 1.0 for v in flat)
 
 
-@pytest.mark.slow
-def test_an_unreachable_dot_is_reported_with_the_best_reach(faulty_solvers: None) -> None:
+def test_a_dot_neither_arm_reaches_is_refused_before_any_work() -> None:
+    """Issue 18: a set-up that cannot work is refused at the start (no normal table)."""
     far = [0.55, -0.45, 0.0]  # on the table, at the demonstrator's end: out of HOAP-2's reach
     scenario = small_scenario(dots=[[0.0, 0.09, 0.0], far], solvers=["scipy"])
+    with pytest.raises(InputError, match=r"bekkering.toml: dots\[1\].position_m = .*reaches"):
+        run(scenario)
+
+
+@pytest.mark.slow
+def test_a_dot_the_crossing_arm_cannot_reach_is_reported_with_the_best_reach(
+    faulty_solvers: None,
+) -> None:
+    far = [0.0, -0.12, 0.0]  # the ipsilateral arm reaches it; the crossing arm does not
+    scenario = small_scenario(dots=[[0.0, 0.12, 0.0], far], solvers=["scipy"])
     results = run(scenario)
     candidates = [
         c for p in results["conditions"][0]["preferences"].values() for c in p["candidates"]
     ]
-    to_far = [c for c in candidates if np.allclose(c["target_m"], far, atol=0.05)]
+    to_far = [
+        c
+        for c in candidates
+        if np.allclose(c["target_m"], far, atol=0.05) and c["arm"] == "left"  # crossing
+    ]
     behaved = bool(to_far) and all(
         c["target"]["reachable"] is False and 0.05 < c["target"]["best_reach_distance_m"] < 10.0
         for c in to_far
@@ -351,9 +364,11 @@ def test_a_write_failure_is_one_line_naming_the_file(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
-def test_an_output_folder_that_becomes_unwritable_mid_run(
+def test_an_output_folder_replaced_by_a_file_mid_run(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, faulty_solvers: None
 ) -> None:
+    """The run writes into a staging folder beside --out (issue 18); when a file takes
+    --out's place meanwhile, the swap refuses to replace it: exit 2, one line, nothing left."""
     out = tmp_path / "out"
     real = experiment.run_experiment
     scenario_file = tmp_path / "s.toml"
@@ -361,8 +376,7 @@ def test_an_output_folder_that_becomes_unwritable_mid_run(
 
     def run_then_block(scenario: Scenario, **kwargs: Any) -> experiment.Experiment:
         done = real(small_scenario(solvers=["scipy"]), **{**kwargs, "simulate": False})
-        os.rmdir(out)  # the folder vanishes and a file takes its place mid-run
-        out.write_text("in the way\n")
+        out.write_text("in the way\n")  # a file takes the output folder's place mid-run
         return done
 
     monkeypatch.setattr(experiment, "run_experiment", run_then_block)
@@ -370,14 +384,14 @@ def test_an_output_folder_that_becomes_unwritable_mid_run(
     with contextlib.redirect_stderr(stderr), contextlib.redirect_stdout(io.StringIO()):
         status = main(["experiment", str(scenario_file), "--out", str(out), "--quiet"])
     lines = stderr.getvalue().splitlines()
-    behaved = status == 2 and len(lines) == 1 and "cannot write" in lines[0]
-    LEDGER.fault("output folder unwritable mid-run", behaved=behaved)
+    behaved = status == 2 and len(lines) == 1 and "refusing to replace" in lines[0]
+    LEDGER.fault("output folder replaced by a file mid-run", behaved=behaved)
     assert status == 2, stderr.getvalue()
-    assert (
-        len(lines) == 1 and lines[0].startswith("drake-imit: error:") and "cannot write" in lines[0]
-    )
+    assert len(lines) == 1 and lines[0].startswith(f"drake-imit: error: {out}")
+    assert "refusing to replace" in lines[0]
     assert out.read_text() == "in the way\n"
     assert not list(tmp_path.rglob("results.json"))
+    assert not list(tmp_path.glob(".out.staging-*"))
 
 
 # -- numerical invariants ------------------------------------------------------------------
