@@ -69,7 +69,11 @@ def _hand_made_results(condition_id: str, *, seed: int = 7) -> dict:
             {
                 "id": condition_id,
                 "preferences": {
-                    name: {"alpha": list(alpha), "candidates": candidates}
+                    name: {
+                        "alpha": list(alpha),
+                        "candidates": candidates,
+                        "chosen": {"arm": "left", "gesture": "contralateral"},
+                    }
                     for name, alpha in scenario.preferences
                 },
             }
