@@ -174,16 +174,22 @@ def reproduce_with_gesture_check(
     )
 
 
+def chosen_candidate(preference: Mapping[str, Any]) -> Mapping[str, Any]:
+    """The chosen candidate's entry of one setting of a ``results.json`` condition."""
+    choice = preference["chosen"]
+    return next(
+        c for c in preference["candidates"]
+        if (c["arm"], c["gesture"]) == (choice["arm"], choice["gesture"])
+    )  # fmt: skip
+
+
 def gesture_warnings(results: Mapping[str, Any]) -> list[str]:
     """One line per chosen reproduction that does not make its gesture (``results.json``'s
     ``gesture_check``), for ``results.json``'s ``warnings``."""
     lines = []
     for condition in results["conditions"]:
         for name, pref in condition["preferences"].items():
-            chosen = next(
-                c for c in pref["candidates"]
-                if (c["arm"], c["gesture"]) == (pref["chosen"]["arm"], pref["chosen"]["gesture"])
-            )  # fmt: skip
+            chosen = chosen_candidate(pref)
             check = chosen["gesture_check"]
             if check["made"]:
                 continue

@@ -17,7 +17,7 @@ import numpy as np
 
 from drake_imit import atomic_io
 from drake_imit.candidates import mirror_arm
-from drake_imit.gesture_check import MADE_TOLERANCE_M
+from drake_imit.gesture_check import MADE_TOLERANCE_M, chosen_candidate
 
 PAPER_TABLE_I = {
     "joint": (0.96, 0.98, 0.88, 0.73),
@@ -265,10 +265,7 @@ def gesture_markdown(results: Mapping[str, Any]) -> list[str]:
     ]
     for condition in results["conditions"]:
         for name, pref in condition["preferences"].items():
-            chosen = next(
-                c for c in pref["candidates"]
-                if (c["arm"], c["gesture"]) == (pref["chosen"]["arm"], pref["chosen"]["gesture"])
-            )  # fmt: skip
+            chosen = chosen_candidate(pref)
             g = chosen["gesture_check"]
             other = g["final_to_other_dot_m"]
             lines.append(
