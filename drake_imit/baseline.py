@@ -9,7 +9,7 @@
    where ``xdot`` is the candidate hand path's velocity plus a feedback term on
    the hand's position error (so the roll-out does not drift), and
    ``theta_r`` the middle of the joint range. The damping (lambda ~ 1e-2 m) keeps
-   the step bounded near the almost straight arm (``prototype_findings.md``).
+   the step bounded near the almost straight arm (``docs/prototype_findings.md``).
 2. Blend with the demonstrated joint velocities (eq. 6):
    ``thetadot = gamma thetadot_c + (1 - gamma) thetadot_d``, joint angles kept
    inside their limits.

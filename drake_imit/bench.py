@@ -239,7 +239,7 @@ def run_bench(
         Runs per (solver, K, start); the median is reported.
     slow_solver_max_knots : int
         SNOPT / IPOPT / NLopt are run only up to this K (one run each past 50:
-        they take seconds to minutes there, see ``prototype_findings.md``).
+        they take seconds to minutes there, see ``docs/prototype_findings.md``).
 
     Returns
     -------

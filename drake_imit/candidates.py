@@ -13,7 +13,7 @@ The reference every candidate is scored against (``ConditionReference``) is the
 *mirror* candidate's map: the hand path generalised from the demonstrations,
 mirrored and rescaled into the robot's space. Scoring the other arm against its
 own rescaled path would let every candidate match "its own" path trivially
-(``method.md``, "What J2 compares against").
+(``docs/method.md``, "What J2 compares against").
 """
 
 from __future__ import annotations

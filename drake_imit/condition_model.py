@@ -6,7 +6,7 @@ angles and of the hand path over the condition's demonstrations, turns their
 spreads into the weights w of eq. 3, and builds the reference every robot
 candidate is scored against (``cost.ConditionReference``) in the robot's space.
 
-Choices (``method.md``, "Ambiguities"):
+Choices (``docs/method.md``, "Ambiguities"):
 - One ramp f, as in the paper: its limits are calibrated once, on the
   demonstrator (whom the paper's sensors measure), and serve both the weights
   (eq. 3, in the demonstrator's space) and the costs of the robot's

@@ -432,7 +432,7 @@ def _simulate_choices(scenario: Scenario, outcomes: Sequence[ConditionOutcome]) 
 def results_dict(
     scenario: Scenario, outcomes: Sequence[ConditionOutcome], timings: dict[str, float]
 ) -> dict[str, Any]:
-    """The ``results.json`` contract of ``DESIGN.md``."""
+    """The ``results.json`` contract of ``docs/design.md``."""
     import pydrake
 
     from drake_imit.trajectory import dense_motion, file_name, motion_check

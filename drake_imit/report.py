@@ -1,6 +1,6 @@
 """The report stage: ``results.json``, Table I and Table II, written atomically.
 
-``results.json`` follows the contract of ``DESIGN.md``; the tables put the
+``results.json`` follows the contract of ``docs/design.md``; the tables put the
 computed numbers beside the paper's (Table I) or its stated outcome (Table II,
 whose numbers did not survive the paper's text extraction).
 """

@@ -120,7 +120,7 @@ class ProgramResult:
     knot_times: np.ndarray | None = None
 
     def as_dict(self) -> dict:
-        """The ``program`` entry of ``results.json`` (DESIGN.md keys first)."""
+        """The ``program`` entry of ``results.json`` (``docs/design.md`` keys first)."""
         return {
             "solver": self.solver,
             "success": bool(self.success),

@@ -2,7 +2,7 @@
 <!--
   Fujitsu HOAP-2: chest (torso) link and two 4-DOF arms, for drake-imit.
 
-  Source: the fact sheet shared/reference/hoap2_arm_facts.md (Webots Hoap2.proto,
+  Source: the fact sheet docs/hoap2_arm_facts.md (Webots Hoap2.proto,
   sections 2-5). SI units (m, kg, kg m^2, rad).
 
   Root link: `chest`, origin on the waist-pitch axis (the Webots robot root). The

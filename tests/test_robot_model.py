@@ -28,7 +28,7 @@ from drake_imit.robot_model import (
 MODELS = ("hoap2_arms.urdf", "human_arms.urdf")
 REST_DEG = np.array([20.0, 10.0, 0.0, 80.0])
 
-# Fact sheet (shared/reference/hoap2_arm_facts.md), sections 2-4 and 7.
+# Fact sheet (docs/hoap2_arm_facts.md), sections 2-4 and 7.
 HOAP2_SHOULDER = {"left": (-0.034, 0.0995, 0.090), "right": (-0.034, -0.0995, 0.090)}
 HOAP2_UPPER_ARM_M = 0.101
 HOAP2_STRAIGHT_REACH_M = 0.248
