@@ -184,7 +184,7 @@ class SimulationCheck:
     wall_time_s: float
 
     def as_dict(self) -> dict[str, Any]:
-        """The ``simulation`` entry of results.json (plain JSON types; ``docs/design.md`` keys first)."""
+        """The ``simulation`` entry of results.json (JSON types; ``docs/design.md`` keys first)."""
         return {
             "final_hand_dot_distance_m": self.final_hand_dot_distance_m,
             "max_tracking_error_rad": self.max_tracking_error_rad,
