@@ -126,9 +126,9 @@ def pseudo_inverse_velocity(
         Current joint angles and the middle of the ranges, radians.
     """
     J = np.asarray(jacobian, dtype=float)
-    pinv = J.T @ np.linalg.inv(J @ J.T + damping_m**2 * np.eye(3))
-    null = np.eye(J.shape[1]) - pinv @ J
-    return pinv @ hand_velocity + null_space_gain * null @ (q_middle - q)
+    pinv = np.linalg.solve(J @ J.T + damping_m**2 * np.eye(3), J).T  # damped T+ (n, 3)
+    to_middle = np.asarray(q_middle, dtype=float) - q  # g(theta) = theta_r - theta
+    return pinv @ hand_velocity + null_space_gain * (to_middle - pinv @ (J @ to_middle))
 
 
 def roll_out(
@@ -155,7 +155,6 @@ def roll_out(
     H = np.empty((len(time_s), 3))
     dt = np.diff(time_s)
     path_velocity = np.diff(path, axis=0) / dt[:, None]
-    damping = settings.damping_m**2 * np.eye(3)
     for k in range(len(time_s)):
         Q[k] = q
         if gamma == 0.0:  # pure joint-space imitation: no IK needed
@@ -166,10 +165,10 @@ def roll_out(
         if k + 1 == len(time_s):
             break
         xdot = path_velocity[k] + settings.position_gain * (path[k] - H[k])
-        pinv = np.linalg.solve(J @ J.T + damping, J).T
-        qdot_c = pinv @ xdot + settings.null_space_gain * (
-            (limits.middle - q) - pinv @ (J @ (limits.middle - q))
-        )
+        qdot_c = pseudo_inverse_velocity(
+            J, xdot, q, limits.middle,
+            null_space_gain=settings.null_space_gain, damping_m=settings.damping_m,
+        )  # fmt: skip
         q = limits.clip(q + dt[k] * (gamma * qdot_c + (1.0 - gamma) * demo_velocity[k]))
     if gamma == 0.0:
         H = kinematics.hand_positions(candidate.arm, Q)
