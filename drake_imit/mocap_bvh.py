@@ -51,25 +51,24 @@ ROLES = ("upper_arm", "forearm", "hand", "fingertip")
 AXIS_CALIBRATION_DEG = 20.0
 """Frames whose elbow bends more than this calibrate the elbow axis, degrees."""
 
+
+def _skeleton(fingertip: str) -> dict[str, str]:
+    """The arm joints of a skeleton named ``LeftArm``, ``LeftForeArm``, ``LeftHand`` (CMU and
+    Mixamo both), with its own name of the index fingertip (``Left`` + ``fingertip``)."""
+    return {
+        f"{arm}_{role}": name
+        for arm, side in (("left", "Left"), ("right", "Right"))
+        for role, name in zip(
+            ROLES,
+            (f"{side}Arm", f"{side}ForeArm", f"{side}Hand", f"{side}{fingertip}"),
+            strict=True,
+        )
+    }
+
+
 SKELETONS: dict[str, dict[str, str]] = {
-    "cmu": {
-        f"{arm}_{role}": name
-        for arm, side in (("left", "Left"), ("right", "Right"))
-        for role, name in zip(
-            ROLES,
-            (f"{side}Arm", f"{side}ForeArm", f"{side}Hand", f"{side}HandIndex1/end"),
-            strict=True,
-        )
-    },
-    "mixamo": {
-        f"{arm}_{role}": name
-        for arm, side in (("left", "Left"), ("right", "Right"))
-        for role, name in zip(
-            ROLES,
-            (f"{side}Arm", f"{side}ForeArm", f"{side}Hand", f"{side}HandIndex4"),
-            strict=True,
-        )
-    },
+    "cmu": _skeleton("HandIndex1/end"),
+    "mixamo": _skeleton("HandIndex4"),
 }
 """Role (``left_forearm``) -> joint name (``JOINT/end`` = that joint's End Site)."""
 
