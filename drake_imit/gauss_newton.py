@@ -1,4 +1,4 @@
-"""The Gauss-Newton SQP over OSQP: the default solver of a reproduction program.
+"""The Gauss-Newton SQP over Drake's Clarabel: the default solver of a reproduction program.
 
 ``gauss_newton`` (the solver ``"gauss_newton"``) minimises the *exact* eq. 4 cost,
 the one the result is scored by (the dense trajectory, Viterbi-aligned; the
@@ -39,13 +39,11 @@ baseline and 0.09 from gamma = 0).
 
 Each iteration solves ``min |r + J dx|^2 + mu |dx|^2`` subject to the
 linearised constraints (limits, velocity limits, table clearance of the whole
-arm (``clearance.TableClearance``), minimum distance, start fixed). The model is
-block-tridiagonal in the knots, so the step QP is solved exactly by an
-active-set method on the banded normal equations
-(:meth:`GaussNewtonQP.active_set_step`: one banded Cholesky factorisation, the
-working set carried over from the previous step); Drake's OSQP (polished), on
-one ``MathematicalProgram`` built on first need and updated in place, solves a step
-the active set does not settle. Levenberg damping mu is relative to the model's
+arm (``clearance.TableClearance``), minimum distance, start fixed); the model comes
+from the program's least-squares terms (``evaluators.LeastSquaresTerms.gauss_newton``)
+with the weights and targets of the objective. The step QP is one Drake
+``MathematicalProgram`` built once per program and updated in place
+(:class:`StepProgram`), solved by Clarabel. Levenberg damping mu is relative to the model's
 mean diagonal. The minimum-distance constraint is only linearised at knots
 that can be near contact: a knot whose last evaluation found every pair farther
 than ``NEAR_CONTACT_M`` is skipped until a corner of the arm's collision boxes
@@ -64,9 +62,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
-import scipy.linalg
-from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
-from scipy.linalg.lapack import dgesv as gesv
+from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
 
 from drake_imit.clearance import arm_corners, corner_positions, hand_positions, pair_penalty
 from drake_imit.cost import goal_costs
@@ -82,9 +78,8 @@ from drake_imit.program import (
     knot_errors,
     knot_goal_cost,
     motion_rows,
-    surrogate_value,
 )
-from drake_imit.robot_model import anatomical_to_urdf
+from drake_imit.robot_model import arm_sign
 
 TABLE_WINDOW_M = 0.05
 """The Gauss-Newton step linearises a table-clearance point only where it is within this
@@ -149,24 +144,9 @@ COLLISION_MARGIN = 0.01
 """The linearised minimum-distance row aims this far (in penalty units) inside the bound,
 so that the curvature of the penalty does not leave accepted steps just outside it."""
 
-ACTIVE_SET_ITERATIONS = 150
-"""Working-set changes allowed in one step QP before Drake's OSQP solves it instead (on the
-default scenario some steps need 60-70; only linearly dependent rows then reach OSQP)."""
-
-ACTIVE_SET_ADDS = 8
-"""Violated rows that enter the working set per round, the most violated first. Letting
-every violated row in made most of them leave again, one per round (default scenario:
-6514 entered and 5356 left over 375 step QPs; with 8 entering at a time, and the
-previous step's rows that pull the wrong way dropped all at once rather than one by
-one, the active set's rounds fell from 5706 to 1793 and its time by a third). Dropping
-several rows at once after that cycles."""
-
-ACTIVE_SET_MAX_ROWS = 120
-"""Largest working set of the active-set step; past it (a cold start far from the
-optimum can bind hundreds of limits) Drake's OSQP solves the step instead."""
-
-ACTIVE_SET_TOLERANCE = 1e-10
-"""Constraint violation (rad or m) and negative multiplier tolerated at an active-set solution."""
+MOTION_TOLERANCE = 1e-10
+"""Excess (rad) over the motion rows left after :meth:`GaussNewtonQP._exactly_within_limits`
+that fails a step."""
 
 MU_MIN, MU_MAX = 1e-6, 1e4
 """Levenberg damping relative to the mean diagonal of the Gauss-Newton model: its floor,
@@ -202,6 +182,16 @@ and dots_close: 0.911 -> 0.866). From a feasible start (the like-for-like runs w
 baseline's constraints only) 0.1 ends lower than 0.5 (four scenarios: 0.726 against
 0.744; 1e-2 / 0.3 gave 0.733)."""
 
+STEP_QP_SOLVER = "clarabel"
+"""Drake's solver of the step QPs: ``"clarabel"`` (interior point: meets the rows to about
+1e-8, so a step needs no repair beyond :meth:`GaussNewtonQP._exactly_within_limits`) or
+``"osqp"`` (ADMM, 1e-5). On the default experiment Clarabel took 0.9x the time of the
+hand-written active-set method it replaced, OSQP 1.2x; README, "The default path"."""
+
+CLARABEL_OPTIONS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
+"""Clarabel settings of the step QP (its defaults, 1e-8, left a feasible knot 5e-6 rad
+from itself when projected)."""
+
 OSQP_OPTIONS = {
     "eps_abs": 1e-5,
     "eps_rel": 1e-5,
@@ -219,12 +209,7 @@ def _evaluate(
     return program.table.evaluate(program.kinematics, program.arm, X)
 
 
-def _arm_sign(arm: str) -> np.ndarray:
-    """d q_urdf / d q_anat (4,) = the sign table's signs."""
-    return anatomical_to_urdf(arm, np.ones(4)) - anatomical_to_urdf(arm, np.zeros(4))
-
-
-# -- Gauss-Newton SQP over OSQP --------------------------------------------------
+# -- Gauss-Newton SQP over a Drake QP --------------------------------------------------
 @dataclass(frozen=True)
 class Weights:
     """Per-sample coefficients of the squared errors in one Gauss-Newton model, and the
@@ -304,12 +289,12 @@ class Objective:
         P, J = evaluation[0], evaluation[1]
         P_lin = P + np.einsum("kji,ki->kj", J, Y - X)
         terms = self.program.terms
-        return surrogate_value(terms, X, P) - surrogate_value(terms, Y, P_lin)
+        return terms.value(X, P) - terms.value(Y, P_lin)
 
     def value(self, X: np.ndarray, P: np.ndarray) -> float:
         terms = self.program.terms
         if self.kind == "surrogate":
-            return surrogate_value(terms, X, P)
+            return terms.value(X, P)
         smooth = terms.smooth_weight * float(np.sum(np.diff(X, axis=0) ** 2))
         if self.kind == "exact":
             return self._alignment(X)[0] + smooth
@@ -334,10 +319,26 @@ class Objective:
         return Weights(*weights, joint_target=joint_target, hand_target=hand_target)
 
 
-class _OsqpProgram:
-    """The step QP of :class:`GaussNewtonQP` as one Drake ``MathematicalProgram`` for OSQP.
+def step_qp_solver(name: str) -> tuple[object, SolverOptions]:
+    """Drake's QP solver ``name`` (``"clarabel"`` or ``"osqp"``) with the step QP's options."""
+    options = SolverOptions()
+    if name == "clarabel":
+        solver = ClarabelSolver()
+        for key, value in CLARABEL_OPTIONS.items():
+            options.SetOption(solver.solver_id(), key, value)
+        return solver, options
+    if name != "osqp":
+        raise SolveError(f"unknown step QP solver {name!r}", solver="gauss_newton", status=name)
+    solver = OsqpSolver()
+    for key, value in OSQP_OPTIONS.items():
+        options.SetOption(solver.solver_id(), key, value)
+    return solver, options
 
-    Few bindings keep Drake's per-solve conversion to OSQP cheap: one quadratic cost
+
+class StepProgram:
+    """The step QP of :class:`GaussNewtonQP` as one Drake ``MathematicalProgram``.
+
+    Few bindings keep Drake's per-solve conversion to the QP solver cheap: one quadratic cost
     per knot (over ``(y_k-1, y_k)``: its Gauss-Newton model plus the smoothness of
     the interval that ends there), the joint limits as one bounding box, the velocity and
     acceleration limits as one sparse linear constraint, and one linear constraint per knot holding
@@ -370,10 +371,7 @@ class _OsqpProgram:
             )
             for y in self.y[1:]
         ]
-        self.solver = OsqpSolver()
-        self.options = SolverOptions()
-        for name, value in OSQP_OPTIONS.items():
-            self.options.SetOption(self.solver.solver_id(), name, value)
+        self.solver, self.options = step_qp_solver(STEP_QP_SOLVER)
 
     def clear_rows(self) -> None:
         """Every knot's linearised rows back to none (0 within (-inf, inf))."""
@@ -388,10 +386,8 @@ class GaussNewtonQP:
     Its variables are the new knots y (K, 4) (not the step), so the joint limits,
     the start and the velocity limits are constant bounds. Each knot has its
     linearised table-clearance rows (the ``TABLE_ROWS`` lowest points within
-    ``TABLE_WINDOW_M`` of their bounds) and its linearised collision row. The
-    active-set method (:meth:`active_set_step`) solves a step; the same QP as a
-    Drake program for OSQP (:class:`_OsqpProgram`) is built only when a step needs
-    it (2 ms per program at K = 50, never needed on the default scenario).
+    ``TABLE_WINDOW_M`` of their bounds) and its linearised collision row. The QP is
+    one Drake program (:class:`StepProgram`), solved by ``STEP_QP_SOLVER``.
     """
 
     def __init__(self, program: ReproductionProgram) -> None:
@@ -401,8 +397,6 @@ class GaussNewtonQP:
         eye = np.eye(4)
         self.smooth = 2.0 * ws * np.block([[eye, -eye], [-eye, eye]])  # (8, 8) per interval
         self.velocity_step = program.velocity_steps
-        self.fixed_rows = self._fixed_rows()
-        self.working: list[int] = []
         n_table = min(TABLE_ROWS, program.table.size)
         n_rows = n_table + (program.collision is not None) + (program.end_reach is not None)
         self.table_rows = n_table
@@ -412,17 +406,9 @@ class GaussNewtonQP:
         self.H8 = np.zeros((K, 8, 8))  # the per-knot costs over (y_k-1, y_k)
         self.b8 = np.zeros((K, 8))
         self.reach = program.kinematics.reach(program.arm)
-        self.sign = _arm_sign(program.arm)
-        self._osqp: _OsqpProgram | None = None
+        self.sign = arm_sign(program.arm)
+        self.qp = StepProgram(program, self.smooth, n_rows)
         self.reset()
-
-    @property
-    def osqp(self) -> _OsqpProgram:
-        """The step QP as a Drake program for OSQP, built on first use: the active set
-        settles nearly every step (on the default scenario, all of them)."""
-        if self._osqp is None:
-            self._osqp = _OsqpProgram(self.program, self.smooth, self.A.shape[1])
-        return self._osqp
 
     def tighten_dense_dips(self, X: np.ndarray) -> bool:
         """Raise the knot bounds of the table-clearance points that dip below their bound
@@ -454,12 +440,10 @@ class GaussNewtonQP:
         self.row_at: list[tuple | None] = [None] * K  # linearisation made there, if near
         self.clearance = np.zeros(K)
         self.on = np.zeros(K, dtype=bool)  # knots whose constraint has an active row
-        self.working = []
         self.A[:] = 0.0
         self.lb[:] = -np.inf
         self.ub[:] = np.inf
-        if self._osqp is not None:
-            self._osqp.clear_rows()
+        self.qp.clear_rows()
 
     def collision_rows(self, X: np.ndarray) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
         """(knot, penalty, gradient (4,) per rad, x_k (4,)) at knots that may be near contact.
@@ -514,176 +498,23 @@ class GaussNewtonQP:
                 rows.append(self.row_at[k])
         return rows
 
-    def _fixed_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The step's constant constraints as rows ``G z <= h`` over z = y_1..y_K-1 (knot-major):
-        the joint limits (two rows per variable) and the motion rows of
-        ``program.motion_rows`` (velocity and acceleration limits, the held end; two
-        rows each, ``+-(D x) <= bound``, the fixed first knot moved to h).
-
-        Rows are stored sparsely, four (column, value) pairs each (zero-padded):
-        ``G z = sum(values * z[columns], axis=1)``.
-        """
-        program, K = self.program, self.program.knots
-        n = 4 * (K - 1)
-        i = np.arange(n)
-        one = np.column_stack([np.ones(n), np.zeros((n, 3))])
-        col_one = np.column_stack([i, np.zeros((n, 3), dtype=int)])
-        D, bound = motion_rows(program)
-        D.sort_indices()
-        m = D.shape[0]
-        counts = np.diff(D.indptr)
-        row = np.repeat(np.arange(m), counts)
-        place = np.arange(D.nnz) - np.repeat(D.indptr[:-1], counts)
-        fixed = D.indices < 4  # columns of the first knot, y_0 = the rest posture
-        shift = np.zeros(m)
-        np.add.at(shift, row[fixed], D.data[fixed] * program.lower[0][D.indices[fixed]])
-        cols, vals = np.zeros((m, 4), dtype=int), np.zeros((m, 4))
-        free = ~fixed
-        cols[row[free], place[free]] = D.indices[free] - 4
-        vals[row[free], place[free]] = D.data[free]
-        columns = np.concatenate([col_one, col_one, cols, cols])
-        values = np.concatenate([one, -one, vals, -vals])
-        h = np.concatenate(
-            [program.upper[1:].ravel(), -program.lower[1:].ravel(), bound - shift, bound + shift]
-        )
-        return columns, values, h
-
-    def _step_rows(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The fixed rows and this step's linearised table / collision rows, ``G z <= h``
-        (lb <= A y_k becomes ``-A y_k <= -lb``), in the layout of :meth:`_fixed_rows`.
-
-        Every (knot, row, side) has a fixed place, so a working set carries over from
-        one step to the next; a row without a bound has ``h = inf``.
-        """
-        A, lb, ub = self.A[1:], self.lb[1:], self.ub[1:]
-        Km1, R = A.shape[0], A.shape[1]
-        cols = np.broadcast_to((4 * np.arange(Km1)[:, None, None] + np.arange(4)), (Km1, R, 4))
-        cols = cols.reshape(-1, 4)
-        c0, v0, h0 = self.fixed_rows
-        columns = np.concatenate([c0, cols, cols])
-        values = np.concatenate([v0, -A.reshape(-1, 4), A.reshape(-1, 4)])
-        h = np.concatenate([h0, -lb.ravel(), ub.ravel()])
-        return columns, values, h
-
-    def active_set_step(
-        self, H: np.ndarray, b: np.ndarray, *, smooth: bool = True
-    ) -> np.ndarray | None:
-        """The exact minimiser (K, 4) of the step QP by a primal active-set method on the
-        banded normal equations; None when the model is not positive definite or the
-        working set does not settle within ``ACTIVE_SET_ITERATIONS`` changes (the Drake
-        QP then solves the step).
-
-        The model is ``1/2 z' M z + c' z`` over z = y_1..y_K-1 with ``M``
-        block-tridiagonal (each knot's Gauss-Newton block plus the smoothness
-        coupling: bandwidth 4), and the rows ``G z <= h`` of the limits, velocity
-        limits and linearised table and collision rows. With the working set W held
-        as equalities, ``z = z_u - M^-1 G_W' lambda`` with
-        ``(G_W M^-1 G_W') lambda = G_W z_u - h_W``. The constraint with the most
-        negative multiplier leaves W; otherwise the ``ACTIVE_SET_ADDS`` most violated
-        ones enter; when neither happens z satisfies the KKT conditions of the
-        (convex) QP, whatever W started from. The previous step's working set is the
-        first guess, and its rows with negative multipliers at the first solve all
-        leave at once.
-        """
-        K = len(H)
-        n = 4 * (K - 1)
-        ws = self.program.terms.smooth_weight if smooth else 0.0
-        y0 = self.program.lower[0]
-        Hb = H[1:].copy()
-        idx = np.arange(4)
-        Hb[:, idx, idx] += 2.0 * ws
-        Hb[-1, idx, idx] -= ws  # the last knot has one neighbour
-        ab = np.zeros((5, n))  # upper banded form: ab[4 + i - j, j] = M[i, j]
-        base = 4 * np.arange(K - 1)[:, None]
-        for d in range(4):
-            i = np.arange(4 - d)
-            ab[4 - d, (base + i + d).ravel()] = Hb[:, i, i + d].ravel()
-        ab[0, 4:] = -ws
-        c = b[1:].ravel().copy()
-        c[:4] -= ws * y0
-        try:
-            factor = (scipy.linalg.cholesky_banded(ab, check_finite=False), False)
-        except np.linalg.LinAlgError:
-            return None
-        z_u = scipy.linalg.cho_solve_banded(factor, -c, check_finite=False)
-        columns, values, h = self._step_rows()
-        finite = np.isfinite(h)
-        working = [i for i in self.working if finite[i]]
-        # the working set's rows G_W (m, n) and M^-1 G_W' (n, m), kept in step with it
-        cap = ACTIVE_SET_MAX_ROWS
-        Gw, MG, m = np.zeros((cap, n)), np.zeros((n, cap)), 0
-
-        def add(rows: list[int]) -> None:
-            nonlocal m
-            block = np.zeros((len(rows), n))
-            np.add.at(block, (np.arange(len(rows))[:, None], columns[rows]), values[rows])
-            Gw[m : m + len(rows)] = block
-            MG[:, m : m + len(rows)] = scipy.linalg.cho_solve_banded(
-                factor, block.T, check_finite=False
-            )
-            m += len(rows)
-
-        if len(working) > cap:
-            return None
-        if working:
-            add(working)
-        z = z_u
-        carried = bool(working)  # the previous step's working set: a guess, pruned at once
-        for _ in range(ACTIVE_SET_ITERATIONS):
-            if m:
-                # LAPACK gesv directly (numpy's solve costs 3x more in checks at this size)
-                _, _, lam, info = gesv(Gw[:m] @ MG[:, :m], Gw[:m] @ z_u - h[working])
-                if info != 0:  # singular: dependent rows in the working set
-                    return None
-                z = z_u - MG[:, :m] @ lam
-                r = int(np.argmin(lam))
-                if lam[r] < -ACTIVE_SET_TOLERANCE:
-                    if carried:  # the previous step's guess: every row that pulls leaves
-                        keep = np.flatnonzero(lam >= -ACTIVE_SET_TOLERANCE)
-                        Gw[: len(keep)], MG[:, : len(keep)] = Gw[keep], MG[:, keep]
-                        working, m = [working[i] for i in keep], len(keep)
-                    else:  # the most negative leaves: the last row takes its place
-                        m -= 1
-                        working[r] = working[m]
-                        Gw[r], MG[:, r] = Gw[m], MG[:, m]
-                        working.pop()
-                    carried = False
-                    continue
-            else:
-                z = z_u
-            carried = False
-            with np.errstate(invalid="ignore"):
-                slack = np.sum(values * z[columns], axis=1) - h
-            violated = np.flatnonzero(slack > ACTIVE_SET_TOLERANCE)
-            if len(violated) == 0:
-                self.working = working
-                return np.vstack([y0, z.reshape(K - 1, 4)])
-            known = set(working)
-            worst = violated[np.argsort(-slack[violated], kind="stable")]
-            new = [int(i) for i in worst if int(i) not in known][:ACTIVE_SET_ADDS]
-            if m + len(new) > cap:
-                return None
-            working += new
-            add(new)
-        return None
-
     def push(
         self, H: np.ndarray, b: np.ndarray, active: np.ndarray, *, smooth: bool = True
     ) -> None:
-        """Write the step model (H, b) and the active rows into the Drake QP's bindings."""
+        """Write the step model (H, b) and the active rows into the step program's bindings."""
         K = len(H)
         H8, b8 = self.H8, self.b8
         H8[1:] = self.smooth if smooth else 0.0
         H8[1:, 4:, 4:] += 2.0 * H[1:]
         b8[1:, 4:] = 2.0 * b[1:]
-        osqp = self.osqp
-        osqp.costs[0].evaluator().UpdateCoefficients(2.0 * H[0], 2.0 * b[0])
+        qp = self.qp
+        qp.costs[0].evaluator().UpdateCoefficients(2.0 * H[0], 2.0 * b[0])
         for k in range(1, K):
-            osqp.costs[k].evaluator().UpdateCoefficients(H8[k], b8[k])
+            qp.costs[k].evaluator().UpdateCoefficients(H8[k], b8[k])
         A, lb, ub = self.A, self.lb, self.ub
         for k in np.flatnonzero(active | self.on):
             if k > 0:
-                osqp.rows[k].evaluator().UpdateCoefficients(A[k], lb[k], ub[k])
+                qp.rows[k].evaluator().UpdateCoefficients(A[k], lb[k], ub[k])
         self.on = active.copy()
 
     def step(
@@ -694,26 +525,23 @@ class GaussNewtonQP:
         mu: float,
         rows: list,
     ) -> tuple[np.ndarray | None, str]:
-        """The new knots (K, 4) rad of one damped Gauss-Newton step, or None and OSQP's status.
+        """The new knots (K, 4) rad of one damped Gauss-Newton step, or None and the QP solver's status.
 
         Minimises ``sum W e(y)^2 + mu |y - x|^2`` with e linearised at x (the
         smoothness exactly) over y; ``evaluation`` is ``_evaluate(program, X)``.
         """
         P, J = evaluation[:2]
         terms = self.program.terms
-        wj = np.broadcast_to(W.joint, X.shape)
-        wh = np.broadcast_to(W.hand, P.shape)
-        joint_target = terms.joint_target if W.joint_target is None else W.joint_target
-        hand_target = terms.hand_target if W.hand_target is None else W.hand_target
-        g = wj * (X - joint_target)
-        g += np.einsum("kji,kj->ki", J, wh * (P - hand_target))
-        H = np.einsum("kji,kj,kjl->kil", J, wh, J)
+        model = replace(
+            terms,
+            joint_weight=W.joint,
+            hand_weight=W.hand,
+            dot_weight=W.dot,
+            joint_target=terms.joint_target if W.joint_target is None else W.joint_target,
+            hand_target=terms.hand_target if W.hand_target is None else W.hand_target,
+        )
+        H, g = model.gauss_newton(X, P, J, smooth=False)
         idx = np.arange(4)
-        H[:, idx, idx] += wj
-        if len(W.dot):
-            wd = W.dot.sum(axis=0)
-            H[-1] += J[-1].T @ (wd[:, None] * J[-1])
-            g[-1] += J[-1].T @ np.sum(W.dot * (P[-1] - terms.dot_target), axis=0)
         H[:, idx, idx] += mu * float(np.mean(H[:, idx, idx]))  # damping relative to the model
         b = g - np.einsum("kij,kj->ki", H, X)  # gradient at y = 0 of the model
         return self._solve(X, H, b, self._linearise(X, evaluation, rows), smooth=True)
@@ -778,24 +606,17 @@ class GaussNewtonQP:
         self, X: np.ndarray, H: np.ndarray, b: np.ndarray, active: np.ndarray, *, smooth: bool
     ) -> tuple[np.ndarray | None, str]:
         """Minimise ``sum_k y_k' H_k y_k + 2 b_k' y_k`` (plus the smoothness, if ``smooth``)
-        over the rows set by :meth:`_linearise`: the active-set method, else Drake's OSQP."""
-        Y = self.active_set_step(H, b, smooth=smooth)
-        if Y is not None:
-            return Y, "active set"
-        self.working = []
+        over the rows set by :meth:`_linearise`, with Drake's ``STEP_QP_SOLVER``."""
         self.push(H, b, active, smooth=smooth)
-        osqp = self.osqp
-        result = osqp.solver.Solve(osqp.prog, X.ravel(), osqp.options)
+        qp = self.qp
+        result = qp.solver.Solve(qp.prog, X.ravel(), qp.options)
         status = result.get_solution_result().name
         if not result.is_success():
             return None, status
-        Y = np.asarray(result.get_x_val()).reshape(len(X), 4)
-        # OSQP meets the rows to its tolerance only: the nearest knots that meet them exactly
-        exact = self.active_set_step(np.broadcast_to(np.eye(4), H.shape).copy(), -Y, smooth=False)
-        if exact is not None:
-            return exact, status
-        Y = self._exactly_within_limits(Y)
-        if self._motion_violation(Y) > ACTIVE_SET_TOLERANCE:  # a failed step, not a bad one
+        # the QP solver meets the rows to its tolerance: the nearest knots that meet the
+        # linear ones exactly
+        Y = self._exactly_within_limits(np.asarray(result.get_x_val()).reshape(len(X), 4))
+        if self._motion_violation(Y) > MOTION_TOLERANCE:  # a failed step, not a bad one
             return None, f"{status}, off the motion limits"
         return Y, status
 
@@ -805,8 +626,8 @@ class GaussNewtonQP:
         return float(np.max(np.abs(D @ Y.ravel()) - bound, initial=0.0))
 
     def _exactly_within_limits(self, Y: np.ndarray) -> np.ndarray:
-        """Knots Y (K, 4) moved onto the joint, velocity and acceleration limits, which OSQP
-        meets only to its tolerance (1e-5: at K = 200 that broke the velocity limit by
+        """Knots Y (K, 4) moved onto the joint, velocity and acceleration limits, which the QP
+        solver meets only to its tolerance (1e-5: at K = 200 that broke the velocity limit by
         1e-3 rad/s). Knot by knot from the fixed start (at rest before it), each is clamped
         to the limits intersected with the velocity step from the one before and the
         acceleration window the two before allow (where the last would empty the window,

@@ -1,52 +1,54 @@
-"""The reproduction of one candidate as a Drake ``MathematicalProgram`` (build step).
+"""The reproduction of one candidate as a program (build step), and as a Drake
+``MathematicalProgram``.
 
-Decision variables: the URDF plant positions of both arms, ``q`` (K, nq = 8),
-at K knots on a uniform time base over ``reference.time_s[0] .. [-1]``. The
-idle arm is held at the rest posture (bounding box lower = upper), so is the
-moving arm's first knot.
+The unknowns are the moving arm's anatomical knots X (K, 4) rad on a uniform time base
+over ``reference.time_s[0] .. [-1]``; the first knot is the rest posture (fixed), the
+idle arm stays at rest. ``build_program`` gathers what every solver needs
+(:class:`ReproductionProgram`); :func:`drake_program` writes it as one
+``MathematicalProgram`` for SNOPT, IPOPT and NLopt. The terms themselves are written
+once, in :mod:`drake_imit.evaluators`.
 
-Surrogate objective (the program's bound costs: what SNOPT, IPOPT, NLopt and scipy
-minimise; the Gauss-Newton solver minimises the exact cost itself, see
-``gauss_newton``), a least-squares stand-in for the alpha-weighted eq. 4 goal costs;
-with ``s_joint`` / ``s_pos`` the spans ``sigma_max - sigma_min`` of the
-reference's ramps (the slope of f)::
+Objective (what SNOPT, IPOPT, NLopt and scipy minimise; the Gauss-Newton solver
+minimises the exact cost through the same terms re-weighted, see ``gauss_newton``), a
+least-squares stand-in for the alpha-weighted eq. 4 goal costs; with ``s_joint`` /
+``s_pos`` the spans ``sigma_max - sigma_min`` of the reference's ramps (the slope of
+f)::
 
-    sum_k sum_i (a1 w1_i / N) (q_ki - ref_ki)^2 / s_joint^2 / K        joint term
+    sum_k sum_i (a1 w1_i / N) (x_ki - ref_ki)^2 / s_joint^2 / K        joint term
   + sum_k sum_j (a2 w2_j / P) (p_kj - ref_kj)^2 / s_pos^2 / K          hand path
   + sum_o sum_j (a3 w3_oj / (O P)) (p_Kj - dot_oj - mu_oj)^2 / s_pos^2  hand-dot
-  + SMOOTHNESS_WEIGHT (K - 1) sum_k |q_k+1 - q_k|^2                   smoothness
+  + SMOOTHNESS_WEIGHT (K - 1) sum_k |x_k+1 - x_k|^2                   smoothness
 
 The squared error over the ramp span replaces the ramp of a mean absolute error
 (smooth, least-squares form); the laterality term is constant per candidate and
-left out. The smoothness term, ``SMOOTHNESS_WEIGHT (K-1) sum |dq|^2 ~
-SMOOTHNESS_WEIGHT * int |dq/dtau|^2 dtau`` over normalised time tau in [0, 1],
+left out. The smoothness term, ``SMOOTHNESS_WEIGHT (K-1) sum |dx|^2 ~
+SMOOTHNESS_WEIGHT * int |dx/dtau|^2 dtau`` over normalised time tau in [0, 1],
 does not change with K; its weight 1e-3 (per rad^2) is small next to the goal
 terms (~0.1) and only removes knot-to-knot jitter the goal terms do not see.
-Since ``q_urdf = +-q_anat + offset``, every squared joint error is the same in
-either convention.
 
-Each term is bound to its own knot's variables (sparse): the joint term by
-``AddQuadraticErrorCost``, the hand terms by ``PositionCost`` (C++ evaluators),
-the smoothness by one ``AddQuadraticCost`` per knot interval. Constraints at
-every knot: joint limits, start at rest, joint velocity limits (a linear
-constraint per interval, the first interval starting from rest and the last one
-held: the motion ends at rest), joint accelerations (second differences of the
-knots, a linear constraint per knot), hand above the table (``PositionConstraint``, z >= 0
-in W) and no collision of the moving arm with the torso or the other arm
-(``MinimumDistanceLowerBoundConstraint`` on a plant with a scene graph; the
-collisions within one arm are filtered out, its links are chained); the whole
-arm, not only the hand, is kept above the table. The geometry of both, and the
-batched arm kinematics they are evaluated with, is in :mod:`drake_imit.clearance`.
+Constraints: joint limits, start at rest, joint velocity limits (the first interval
+starting from rest and the last one held: the motion ends at rest) and accelerations
+(second differences of the knots), all linear (:func:`motion_rows`); the whole moving
+arm above the table (every clearance point of ``clearance.TableClearance``) and no
+collision with the torso or the other arm (Drake's
+``MinimumDistanceLowerBoundConstraint``; the collisions within one arm are filtered
+out), at every knot after the first.
+
+The Drake program has one binding per term over all knots, its variables the free knots
+preconditioned by the Cholesky factors of the Gauss-Newton Hessian's knot blocks and its
+objective scaled to about 1 at the initial guess (``drake_program``; README, "What
+made SNOPT fast").
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse
-from pydrake.multibody.inverse_kinematics import PositionConstraint, PositionCost
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.solvers import MathematicalProgram
 
 from drake_imit.baseline import ArmLimits
@@ -70,11 +72,13 @@ from drake_imit.cost import (
     total_cost,
 )
 from drake_imit.errors import InputError, SolveError
+from drake_imit.evaluators import CollisionRows, LeastSquaresTerms, TableRows
 from drake_imit.pchip import densify
 from drake_imit.robot_model import (
     URDF_JOINTS,
     ArmKinematics,
     anatomical_to_urdf,
+    arm_sign,
     urdf_to_anatomical,
 )
 
@@ -96,44 +100,6 @@ SMOOTHNESS_WEIGHT = 1e-3
 
 START_TOLERANCE = 1e-9
 """Slack (rad) allowed when checking the rest posture against the joint limits."""
-
-
-@dataclass(frozen=True)
-class LeastSquaresTerms:
-    """The surrogate objective as weighted residuals over the moving arm's knots.
-
-    All joint quantities in the anatomical convention (radians); positions in W (m).
-
-    Attributes
-    ----------
-    knot_times : array, shape (K,), seconds
-    joint_target : array, shape (K, 4), radians
-        The joint reference at the knots.
-    joint_weight : array, shape (4,)
-        Coefficient of each squared joint error, 1/rad^2.
-    hand_target : array, shape (K, 3), metres
-    hand_weight : array, shape (3,)
-        Coefficient of each squared hand-path error, 1/m^2.
-    dot_target : array, shape (O, 3), metres
-        Where eq. 4's hand-dot term wants the final hand: ``dot + mu``.
-    dot_weight : array, shape (O, 3)
-        Coefficient of each squared final hand-dot error, 1/m^2.
-    smooth_weight : float
-        Coefficient of each squared knot difference, 1/rad^2.
-    """
-
-    knot_times: np.ndarray
-    joint_target: np.ndarray
-    joint_weight: np.ndarray
-    hand_target: np.ndarray
-    hand_weight: np.ndarray
-    dot_target: np.ndarray
-    dot_weight: np.ndarray
-    smooth_weight: float
-
-    @property
-    def knots(self) -> int:
-        return len(self.knot_times)
 
 
 def least_squares_terms(
@@ -159,15 +125,6 @@ def least_squares_terms(
         dot_weight=dot_weight.reshape(-1, 3),
         smooth_weight=SMOOTHNESS_WEIGHT * (knots - 1),
     )
-
-
-def surrogate_value(terms: LeastSquaresTerms, X: np.ndarray, P: np.ndarray) -> float:
-    """The surrogate objective at knots X (K, 4) rad with hand positions P (K, 3) m."""
-    joint = np.sum(terms.joint_weight * (X - terms.joint_target) ** 2)
-    hand = np.sum(terms.hand_weight * (P - terms.hand_target) ** 2)
-    dot = np.sum(terms.dot_weight * (P[-1] - terms.dot_target) ** 2)
-    smooth = terms.smooth_weight * np.sum(np.diff(X, axis=0) ** 2)
-    return float(joint + hand + dot + smooth)
 
 
 @dataclass(frozen=True)
@@ -323,26 +280,6 @@ def dense_table_violation(
 
 # -- the program ----------------------------------------------------------------
 @dataclass(frozen=True)
-class DrakeProgram:
-    """The ``MathematicalProgram`` of a reproduction (see the module docstring).
-
-    Attributes
-    ----------
-    prog : MathematicalProgram
-    q : array of Variable, shape (K, nq)
-        URDF plant positions at the knots; decision-vector order is knot-major,
-        i.e. ``prog.decision_variables()`` equals ``q.ravel()``.
-    bindings : dict str -> list of Binding
-        The program's bindings by term: ``joint``, ``hand``, ``dot``, ``smooth``,
-        ``limits``, ``velocity``, ``acceleration``, ``table``, ``collision``.
-    """
-
-    prog: MathematicalProgram
-    q: np.ndarray
-    bindings: dict
-
-
-@dataclass(frozen=True)
 class ReproductionProgram:
     """A reproduction program and what its solvers need.
 
@@ -405,30 +342,11 @@ class ReproductionProgram:
     collision: CollisionModel | None = field(default=None, repr=False)
     end_reach: tuple[np.ndarray, float] | None = None
     cache: dict = field(default_factory=dict, repr=False, compare=False)
-    """Objects built once per program on demand (the Drake program, the Gauss-Newton QP)."""
+    """Objects built once per program on demand (the Gauss-Newton step QP)."""
 
     @property
     def knots(self) -> int:
         return len(self.knot_times)
-
-    @property
-    def drake(self) -> DrakeProgram:
-        """The Drake ``MathematicalProgram`` (built on first use)."""
-        if "drake" not in self.cache:
-            self.cache["drake"] = _drake_program(self)
-        return self.cache["drake"]
-
-    @property
-    def prog(self) -> MathematicalProgram:
-        return self.drake.prog
-
-    @property
-    def q(self) -> np.ndarray:
-        return self.drake.q
-
-    @property
-    def bindings(self) -> dict:
-        return self.drake.bindings
 
     def plant_positions(self, X: np.ndarray) -> np.ndarray:
         """Plant positions (K, nq) from the moving arm's anatomical knots X (K, 4) rad."""
@@ -464,13 +382,6 @@ def check_start(rest_posture: np.ndarray, limits: ArmLimits) -> np.ndarray:
             " (the start posture is infeasible)",
         )
     return rest
-
-
-def _plant_and_context(program: ReproductionProgram) -> tuple[object, object]:
-    if program.collision is not None:
-        return program.collision.plant, program.collision.context
-    plant = program.kinematics.plant
-    return plant, plant.CreateDefaultContext()
 
 
 def build_program(
@@ -624,114 +535,216 @@ def motion_rows(program: ReproductionProgram) -> tuple[scipy.sparse.csr_matrix, 
     return D, bound
 
 
-def _drake_program(program: ReproductionProgram) -> DrakeProgram:
-    """The MathematicalProgram of ``program``: costs and constraints bound knot by knot."""
-    if program.end_reach is not None:
-        raise SolveError(
-            "the end reach is a constraint of the Gauss-Newton solvers only",
-            solver="drake",
-            status="unsupported constraint",
-        )
-    terms, arm, knots, nq = program.terms, program.arm, program.knots, program.nq
-    moving, idle = program.moving_index, program.idle_index
-    plant, context = _plant_and_context(program)
-    hand_frame = plant.GetFrameByName(f"{arm}_hand")
-    world = plant.world_frame()
+def preconditioner(program: ReproductionProgram, X: np.ndarray, kind: str) -> np.ndarray:
+    """Per-knot maps S_k (K - 1, 4, 4) of the free knots, x_k = S_k z_k, that make the
+    scaled objective's Gauss-Newton Hessian at knots X (K, 4) about the identity in z.
+
+    ``kind``: ``"cholesky"`` (S_k the inverse of the Cholesky factor of knot k's 4x4
+    block: each knot's block becomes the identity), ``"diagonal"`` (one over the square
+    root of the block's diagonal: the bounds stay a box) or ``"none"`` (S_k = I).
+    """
+    K = program.knots
+    if kind == "none":
+        return np.broadcast_to(np.eye(4), (K - 1, 4, 4)).copy()
+    P, J, _, _ = program.table.evaluate(program.kinematics, program.arm, X)
+    H, _ = program.terms.gauss_newton(X, P, J)
+    neighbours = np.full(K, 2.0)
+    neighbours[-1] = 1.0
+    idx = np.arange(4)
+    B = H[1:].copy()
+    B[:, idx, idx] += program.terms.smooth_weight * neighbours[1:, None]
+    B[:, idx, idx] += 1e-9 * np.trace(B, axis1=1, axis2=2)[:, None] + 1e-12
+    B *= 2.0 / max(program.terms.value(X, P), 1e-12)  # the scaled objective's Hessian
+    if kind == "diagonal":
+        return np.stack([np.diag(1.0 / np.sqrt(np.diag(b))) for b in B])
+    if kind != "cholesky":
+        raise SolveError(f"unknown preconditioner {kind!r}", solver="drake", status=kind)
+    L = np.linalg.cholesky(B)  # B = L L', z = L' x
+    return np.linalg.inv(np.swapaxes(L, 1, 2))
+
+
+@dataclass(frozen=True)
+class DrakeProgram:
+    """The ``MathematicalProgram`` of a reproduction for Drake's NLP solvers.
+
+    Its decision variables z (4 (K - 1),) are the free knots (the first knot is the
+    fixed start) in preconditioned coordinates, ``x_k = S_k z_k``; its objective is the
+    least-squares terms (:class:`evaluators.LeastSquaresTerms`) times ``scale``. Each
+    term is one binding over all knots (see :func:`drake_program`).
+
+    Attributes
+    ----------
+    prog : MathematicalProgram
+    z : array of Variable, shape (4 (K - 1),)
+    S : array, shape (K - 1, 4, 4)
+        The preconditioner.
+    scale : float
+        The objective's scale (1 / its value at the initial guess).
+    bindings : dict str -> Binding
+        ``cost``, ``limits``, ``motion``, ``table``, ``collision``, ``end_reach`` (those
+        the program has).
+    """
+
+    prog: MathematicalProgram
+    z: np.ndarray
+    S: np.ndarray
+    scale: float
+    bindings: dict
+
+    def knots(self, rest_posture: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """The anatomical knots (K, 4) rad of a value of z, from the fixed first knot."""
+        free = np.einsum("kij,kj->ki", self.S, np.asarray(z, dtype=float).reshape(-1, 4))
+        return np.vstack([rest_posture, free])
+
+    def guess(self, X: np.ndarray) -> np.ndarray:
+        """The value of z (4 (K - 1),) of knots X (K, 4) rad."""
+        return np.linalg.solve(self.S, np.asarray(X, dtype=float)[1:, :, None])[..., 0].ravel()
+
+
+def _with_gradient(function: Callable[..., tuple[np.ndarray, np.ndarray | None]]) -> Callable:
+    """A Drake evaluator from ``function(z, gradient) -> (values (m,), jacobian (m, n) or
+    None)``: floats in, values out; AutoDiffXd in, AutoDiffXd out, the chain rule applied
+    (skipped when z's derivatives are the identity, as the NLP solvers pass them)."""
+
+    def evaluate(z: np.ndarray) -> np.ndarray:
+        if z.dtype != object:
+            return function(z, False)[0]
+        values, jacobian = function(ExtractValue(z).ravel(), True)
+        dz = ExtractGradient(z)
+        if not _is_identity(dz):
+            jacobian = jacobian @ dz
+        return InitializeAutoDiff(values, jacobian).ravel()
+
+    return evaluate
+
+
+def _is_identity(matrix: np.ndarray) -> bool:
+    n = matrix.shape[0]
+    return (
+        matrix.shape == (n, n)
+        and bool(np.all(matrix.diagonal() == 1.0))
+        and np.count_nonzero(matrix) == n
+    )
+
+
+def _scalar(function: Callable) -> Callable:
+    """A scalar Drake cost from a one-row :func:`_with_gradient` evaluator."""
+
+    def evaluate(z: np.ndarray):
+        return function(z)[0]
+
+    return evaluate
+
+
+def _knot_block_jacobian(blocks: np.ndarray) -> np.ndarray:
+    """The dense Jacobian (n * m, 4 n) of rows that depend on their own knot only, from
+    their blocks (n, m, 4), knot-major."""
+    n, m = blocks.shape[:2]
+    jac = np.zeros((n, m, n, 4))
+    jac[np.arange(n), :, np.arange(n), :] = blocks
+    return jac.reshape(n * m, 4 * n)
+
+
+def _knot_pattern(knots: int, per_knot: int) -> list[tuple[int, int]]:
+    """The gradient sparsity of :func:`_knot_block_jacobian`: row r depends on the four
+    variables of knot ``r // per_knot``."""
+    return [(r, 4 * (r // per_knot) + j) for r in range(knots * per_knot) for j in range(4)]
+
+
+def drake_program(
+    program: ReproductionProgram, X0: np.ndarray, *, precondition: str = "cholesky"
+) -> DrakeProgram:
+    """The reproduction as a ``MathematicalProgram``, preconditioned at knots X0 (K, 4) rad.
+
+    One cost (the least-squares terms, their analytic gradient), the joint limits (a
+    bounding box in z, or linear rows when the preconditioner mixes the joints), the
+    motion rows (one sparse linear constraint), the table rows and the collision rows
+    (one constraint each over all knots, with its gradient sparsity pattern), and the end
+    reach. Every term comes from :mod:`drake_imit.evaluators`.
+    """
+    K, n = program.knots, 4 * (program.knots - 1)
+    X0 = np.clip(np.asarray(X0, dtype=float), program.lower, program.upper)
+    S = preconditioner(program, X0, precondition)
+    terms, table, rest = program.terms, program.table, program.rest_posture
+    scale = 1.0 / max(terms.value(X0, hand_at_knots(program, X0)), 1e-12)
+    S_sparse = scipy.sparse.block_diag(list(S), format="csr")
     prog = MathematicalProgram()
-    q = np.array([prog.NewContinuousVariables(nq, f"q{k}") for k in range(knots)])
-    idle_urdf = anatomical_to_urdf(other_arm(arm), program.rest_posture)
-    joint_target_urdf = anatomical_to_urdf(arm, terms.joint_target)
-    bindings: dict[str, list] = {
-        name: []
-        for name in (
-            *("joint", "hand", "dot", "smooth"),
-            *("limits", "velocity", "acceleration", "table", "collision"),
-        )
-    }
-    table_points = [
-        (plant.GetFrameByName(name), point, lower)
-        for (name, point), lower in zip(
-            _expand(program.table.frame_points), program.table.lower, strict=True
-        )
-    ]
-    block = 2.0 * terms.smooth_weight * np.block([[np.eye(4), -np.eye(4)], [-np.eye(4), np.eye(4)]])
-    for k in range(knots):
-        lb, ub = np.empty(nq), np.empty(nq)
-        lb[moving], ub[moving] = _urdf_box(arm, program.lower[k], program.upper[k])
-        lb[idle] = ub[idle] = idle_urdf
-        bindings["limits"].append(prog.AddBoundingBoxConstraint(lb, ub, q[k]))
-        bindings["joint"].append(
-            prog.AddQuadraticErrorCost(
-                np.diag(terms.joint_weight), joint_target_urdf[k], q[k, moving]
-            )
-        )
-        bindings["hand"].append(
-            prog.AddCost(
-                PositionCost(
-                    plant,
-                    world,
-                    terms.hand_target[k],
-                    hand_frame,
-                    np.zeros(3),
-                    np.diag(terms.hand_weight),
-                    context,
-                ),
-                q[k],
-            )
-        )
-        if k == 0:
-            continue
-        pair = np.concatenate([q[k - 1, moving], q[k, moving]])
-        bindings["smooth"].append(prog.AddQuadraticCost(block, np.zeros(8), pair, is_convex=True))
-        step = program.velocity_steps[k - 1]
-        bindings["velocity"].append(
-            prog.AddLinearConstraint(
-                np.hstack([-np.eye(4), np.eye(4)]), -step * np.ones(4), step * np.ones(4), pair
-            )
-        )
-        for frame, point, lower in table_points:
-            bindings["table"].append(
-                prog.AddConstraint(
-                    PositionConstraint(
-                        plant,
-                        world,
-                        np.array([-TABLE_BOX_M, -TABLE_BOX_M, lower]),
-                        np.full(3, TABLE_BOX_M),
-                        frame,
-                        point,
-                        context,
-                    ),
-                    q[k],
-                )
-            )
-        if program.collision is not None:
-            bindings["collision"].append(prog.AddConstraint(program.collision.constraint, q[k]))
-        if k >= 2 and math.isfinite(program.acceleration_step):
-            triple = np.concatenate([q[k - 2, moving], q[k - 1, moving], q[k, moving]])
-            bindings["acceleration"].append(
-                prog.AddLinearConstraint(
-                    np.hstack([np.eye(4), -2.0 * np.eye(4), np.eye(4)]),
-                    -program.acceleration_step * np.ones(4),
-                    program.acceleration_step * np.ones(4),
-                    triple,
-                )
-            )
-    for target, weight in zip(terms.dot_target, terms.dot_weight, strict=True):
-        if np.any(weight > 0):
-            bindings["dot"].append(
-                prog.AddCost(
-                    PositionCost(
-                        plant, world, target, hand_frame, np.zeros(3), np.diag(weight), context
-                    ),
-                    q[-1],
-                )
-            )
-    return DrakeProgram(prog=prog, q=q, bindings=bindings)
+    z = prog.NewContinuousVariables(n, "z")
+    bindings: dict = {}
 
+    def knots_of(zv: np.ndarray) -> np.ndarray:
+        return np.vstack([rest, (S_sparse @ zv).reshape(K - 1, 4)])
 
-def _expand(frame_points: tuple) -> list[tuple[str, np.ndarray]]:
-    """(frame name, point (3,)) per clearance point, in the order of ``TableClearance.lower``."""
-    return [(name, point) for name, points in frame_points for point in np.asarray(points)]
+    def cost(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        X = knots_of(zv)
+        if not gradient:
+            return np.array([scale * terms.value(X, hand_at_knots(program, X))]), None
+        P, J, _, _ = table.evaluate(program.kinematics, program.arm, X)
+        g = S_sparse.T @ terms.gradient(X, P, J)[1:].ravel()
+        return np.array([scale * terms.value(X, P)]), scale * g[None, :]
+
+    bindings["cost"] = prog.AddCost(_scalar(_with_gradient(cost)), z)
+    if precondition == "cholesky":
+        bindings["limits"] = prog.AddLinearConstraint(
+            S_sparse.tocsc(), program.lower[1:].ravel(), program.upper[1:].ravel(), z
+        )
+    else:
+        s = np.einsum("kii->ki", S).ravel()
+        bindings["limits"] = prog.AddBoundingBoxConstraint(
+            program.lower[1:].ravel() / s, program.upper[1:].ravel() / s, z
+        )
+    D, bound = motion_rows(program)
+    D = D.tocsc()
+    fixed = D[:, :4] @ rest
+    bindings["motion"] = prog.AddLinearConstraint(
+        (D[:, 4:] @ S_sparse).tocsc(), -bound - fixed, bound - fixed, z
+    )
+    if table.lower.min() > -TABLE_BOX_M:  # a table to stay above
+        rows = TableRows(program.kinematics, program.arm, table)
+        m = rows.per_knot
+
+        def table_rows(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray | None]:
+            if not gradient:
+                return rows.values(knots_of(zv)).ravel(), None
+            values, jacobians = rows.values_and_jacobians(knots_of(zv))
+            return values.ravel(), _knot_block_jacobian(np.einsum("ksi,kij->ksj", jacobians, S))
+
+        binding = prog.AddConstraint(
+            _with_gradient(table_rows), np.zeros(m * (K - 1)), np.full(m * (K - 1), np.inf), z
+        )
+        binding.evaluator().SetGradientSparsityPattern(_knot_pattern(K - 1, m))
+        bindings["table"] = binding
+    if program.collision is not None:
+        collision = CollisionRows(
+            program.collision, program.plant_positions, program.moving_index,
+            arm_sign(program.arm),
+        )  # fmt: skip
+
+        def collision_rows(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray | None]:
+            if not gradient:
+                return collision.values(knots_of(zv)), None
+            values, gradients = collision.values_and_jacobians(knots_of(zv))
+            return values, _knot_block_jacobian(np.einsum("ki,kij->kj", gradients, S)[:, None])
+
+        binding = prog.AddConstraint(
+            _with_gradient(collision_rows), np.full(K - 1, -np.inf), np.ones(K - 1), z
+        )
+        binding.evaluator().SetGradientSparsityPattern(_knot_pattern(K - 1, 1))
+        bindings["collision"] = binding
+    if program.end_reach is not None:
+        target, radius = program.end_reach
+
+        def end_reach(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray]:
+            X = knots_of(zv)
+            p, J = program.kinematics.hand_position_and_jacobian(program.arm, X[-1])
+            jac = np.zeros((1, n))
+            jac[0, -4:] = 2.0 * (p - target) @ J @ S[-1]
+            return np.array([(p - target) @ (p - target)]), jac
+
+        binding = prog.AddConstraint(_with_gradient(end_reach), [-np.inf], [radius**2], z)
+        binding.evaluator().SetGradientSparsityPattern([(0, n - 4 + j) for j in range(4)])
+        bindings["end_reach"] = binding
+    return DrakeProgram(prog=prog, z=z, S=S, scale=scale, bindings=bindings)
 
 
 # -- evaluation of a knot trajectory ----------------------------------------------

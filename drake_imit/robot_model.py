@@ -121,6 +121,11 @@ def anatomical_to_urdf(arm: str, q_anat: ArrayLike) -> NDArray[np.float64]:
     return _SIGN[_check_arm(arm)] * np.asarray(q_anat, dtype=float) + _OFFSET[arm]
 
 
+def arm_sign(arm: str) -> NDArray[np.float64]:
+    """d q_urdf / d q_anat (4,) of an arm: the sign table's signs."""
+    return _SIGN[_check_arm(arm)].astype(float)
+
+
 def urdf_to_anatomical(arm: str, q_urdf: ArrayLike) -> NDArray[np.float64]:
     """Inverse of :func:`anatomical_to_urdf`; shapes (..., 4) -> (..., 4), radians."""
     return (np.asarray(q_urdf, dtype=float) - _OFFSET[_check_arm(arm)]) * _SIGN[arm]

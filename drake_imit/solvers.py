@@ -42,9 +42,9 @@ from drake_imit.program import (
     exact_cost,
     hand_at_knots,
     is_feasible,
+    drake_program,
     knots_from_dense,
     start_knots,
-    surrogate_value,
 )
 from drake_imit.scenario import SOLVER_NAMES, SolverSettings
 
@@ -136,91 +136,29 @@ class ProgramResult:
 
 
 # -- scipy least_squares (outside reference) ----------------------------------------
-def _hand_and_jacobians(
-    program: ReproductionProgram, X: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Hand positions (K, 3) m and Jacobians (K, 3, 4) m/rad at knots X (K, 4) rad."""
-    K = len(X)
-    P, J = np.empty((K, 3)), np.empty((K, 3, 4))
-    for k in range(K):
-        P[k], J[k] = program.kinematics.hand_position_and_jacobian(program.arm, X[k])
-    return P, J
-
-
 def _residuals_and_jacobian(
     program: ReproductionProgram,
 ) -> tuple[Callable[[np.ndarray], np.ndarray], Callable[[np.ndarray], scipy.sparse.csr_matrix]]:
-    """Residual r(z) and its sparse Jacobian over the free knots z = X[1:].ravel()."""
-    terms = program.terms
-    K = program.knots
-    x0 = program.rest_posture
-    sj, sh = np.sqrt(terms.joint_weight), np.sqrt(terms.hand_weight)
-    sd, ss = np.sqrt(terms.dot_weight), np.sqrt(terms.smooth_weight)
-    n_free = 4 * (K - 1)
-    n_dots = len(terms.dot_weight)
+    """Residual r(z) and its sparse Jacobian over the free knots z = X[1:].ravel(), both from
+    the program's one least-squares evaluator (``evaluators.LeastSquaresTerms``)."""
+    terms, rest = program.terms, program.rest_posture
     cache: dict[str, object] = {}
-
-    def knots(z: np.ndarray) -> np.ndarray:
-        return np.vstack([x0, z.reshape(K - 1, 4)])
 
     def evaluate(z: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         key = z.tobytes()
         if cache.get("key") != key:
-            X = knots(z)
-            P, J = _hand_and_jacobians(program, X)
+            X = np.vstack([rest, z.reshape(-1, 4)])
+            P, J, _, _ = program.table.evaluate(program.kinematics, program.arm, X)
             cache.update(key=key, value=(X, P, J))
         return cache["value"]  # type: ignore[return-value]
 
     def residual(z: np.ndarray) -> np.ndarray:
         X, P, _ = evaluate(z)
-        return np.concatenate(
-            [
-                (sj * (X - terms.joint_target)).ravel(),
-                (sh * (P - terms.hand_target)).ravel(),
-                (sd * (P[-1] - terms.dot_target)).ravel(),
-                (ss * np.diff(X, axis=0)).ravel(),
-            ]
-        )
-
-    rows, cols = [], []
-    n_joint = 4 * K
-    # joint rows 4..4K-1 (knot 0 is fixed): diagonal
-    rows.append(np.arange(4, n_joint))
-    cols.append(np.arange(n_free))
-    # hand rows: 3 per knot k >= 1, 4 columns each
-    k = np.arange(1, K)
-    r_hand = n_joint + 3 * k[:, None, None] + np.arange(3)[None, :, None]
-    c_hand = 4 * (k[:, None, None] - 1) + np.arange(4)[None, None, :]
-    rh, ch = np.broadcast_arrays(r_hand, c_hand)
-    rows.append(rh.ravel())
-    cols.append(ch.ravel())
-    r0 = n_joint + 3 * K
-    rd, cd = np.broadcast_arrays(
-        r0 + np.arange(3 * n_dots).reshape(n_dots, 3)[:, :, None],
-        4 * (K - 2) + np.arange(4)[None, None, :],
-    )
-    rows.append(rd.ravel())
-    cols.append(cd.ravel())
-    r1 = r0 + 3 * n_dots
-    # smoothness rows: (x_{k+1} - x_k), k = 0..K-2; x_0 fixed
-    i = np.arange(4 * (K - 1))
-    rows.append(r1 + i)
-    cols.append(i)
-    rows.append(r1 + i[4:])
-    cols.append(i[:-4])
-    row, col = np.concatenate(rows), np.concatenate(cols)
-    shape = (r1 + 4 * (K - 1), n_free)
+        return terms.residuals(X, P)
 
     def jacobian(z: np.ndarray) -> scipy.sparse.csr_matrix:
-        _, _, J = evaluate(z)
-        data = [
-            np.tile(sj, K - 1),
-            (sh[None, :, None] * J[1:]).ravel(),
-            (sd[:, :, None] * J[-1][None]).ravel(),
-            np.full(4 * (K - 1), ss),
-            np.full(4 * (K - 2), -ss),
-        ]
-        return scipy.sparse.csr_matrix((np.concatenate(data), (row, col)), shape=shape)
+        X, _, J = evaluate(z)
+        return terms.residual_jacobian(X, J)
 
     return residual, jacobian
 
@@ -294,18 +232,19 @@ def _drake_solve(name: str) -> Callable[..., RawSolution]:
         solver, options = _drake_solver(name, tolerance, max_time_s)
         if not solver.available() or not solver.enabled():
             return RawSolution(X0, False, "unavailable", None)
-        guess = program.plant_positions(X0).ravel()  # knot-major = decision-variable order
-        result = solver.Solve(program.prog, guess, options)
-        Q = np.asarray(result.GetSolution(program.q), dtype=float)
+        drake = drake_program(program, X0)
+        result = solver.Solve(drake.prog, drake.guess(X0), options)
+        X = drake.knots(program.rest_posture, result.GetSolution(drake.z))
         details = result.get_solver_details()
         status = result.get_solution_result().name
+        iterations = None
         if name == "ipopt":
             status += f" ({details.ConvertStatusToString()})"
         elif name == "snopt":
             status += f" (info {details.info}{SNOPT_INFO.get(details.info, '')})"
         else:
             status += f" (status {details.status})"
-        return RawSolution(program.moving_angles(Q), bool(result.is_success()), status, None)
+        return RawSolution(X, bool(result.is_success()), status, iterations)
 
     return solve
 
@@ -387,7 +326,7 @@ def solve_program(
     if not finite:
         X = X0
     Q, H, G, J_tot = exact_cost(program, X)
-    surrogate = surrogate_value(program.terms, X, hand_at_knots(program, X))
+    surrogate = program.terms.value(X, hand_at_knots(program, X))
     violations = constraint_violations(program, X)
     success = raw.success and finite and is_feasible(violations)
     status = raw.status if finite else f"{raw.status} (NaN in solution)"
@@ -411,7 +350,7 @@ def solve_program(
     use_warm = (not success) or (wJ < J_tot and warm_feasible)
     if use_warm:
         Qr, Hr, Gr, Jr, Xr = fallback[0], fallback[1], wG, wJ, Xw
-        Sr = surrogate_value(program.terms, Xr, hand_at_knots(program, Xr))
+        Sr = program.terms.value(Xr, hand_at_knots(program, Xr))
     else:
         Qr, Hr, Gr, Jr, Xr, Sr = Q, H, G, J_tot, X, surrogate
     return ProgramResult(

@@ -84,11 +84,12 @@ def test_a_knot_that_moves_away_from_the_torso_leaves_the_collision_rows(left):
     assert 5 not in [row[0] for row in qp.collision_rows(X)]
 
 
-def test_active_set_step_equals_drake_osqp_on_the_same_step_qp(left):
-    """The banded active-set solve of a Gauss-Newton step is the step QP's optimum: it
-    satisfies every row exactly, and OSQP (through Drake, on the same QP) finds no lower
-    objective; the two agree to OSQP's accuracy."""
-    from drake_imit.gauss_newton import GaussNewtonQP, Objective, _evaluate
+def test_step_is_the_step_qps_optimum_by_two_drake_solvers(left):
+    """A Gauss-Newton step solved by Clarabel (the default) meets every linear row exactly
+    and the linearised rows to 1e-7, some of them active, and OSQP on the same Drake program
+    finds the same step and no lower objective."""
+    from drake_imit.gauss_newton import GaussNewtonQP, Objective, _evaluate, step_qp_solver
+    from drake_imit.program import motion_rows
 
     program, warm, _ = left
     qp = GaussNewtonQP(program)
@@ -97,33 +98,51 @@ def test_active_set_step_equals_drake_osqp_on_the_same_step_qp(left):
     X = np.clip(X, program.lower, program.upper)
     E = _evaluate(program, X)
     W = Objective(program, "exact").weights(X, E[0])
-    rows = qp.collision_rows(X)
-    captured = {}
-    original = qp.active_set_step
-
-    def capture(H, b, **options):
-        captured["H"], captured["b"] = H.copy(), b.copy()
-        return original(H, b, **options)
-
-    qp.active_set_step = capture
-    Y, status = qp.step(X, E, W, 1e-2, rows)
-    assert status == "active set"
-    columns, values, h = qp._step_rows()
-    z = Y[1:].ravel()
-    finite = np.isfinite(h)
-    slack = np.sum(values[finite] * z[columns[finite]], axis=1) - h[finite]
-    assert np.max(slack) <= 1e-9
-    assert np.any(slack > -1e-9), "no constraint is active: the test would not test the QP"
-    qp.push(captured["H"], captured["b"], np.ones(program.knots, dtype=bool))
-    osqp = qp.osqp.solver.Solve(qp.osqp.prog, X.ravel(), qp.osqp.options)
-    assert osqp.is_success()
+    Y, status = qp.step(X, E, W, 1e-2, qp.collision_rows(X))
+    assert Y is not None, status
+    assert np.all(Y >= program.lower - 1e-12) and np.all(Y <= program.upper + 1e-12)
+    D, bound = motion_rows(program)
+    assert np.max(np.abs(D @ Y.ravel()) - bound) <= 1e-10
+    rows = np.einsum("kri,ki->kr", qp.A, Y)
+    assert np.all(rows >= qp.lb - 1e-7) and np.all(rows <= qp.ub + 1e-7)
+    slack = np.minimum(rows - qp.lb, qp.ub - rows)[np.isfinite(qp.lb) | np.isfinite(qp.ub)]
+    assert np.any(slack < 1e-6), "no linearised row is active: the test would not test the QP"
 
     def objective(y):
-        return sum(qp.osqp.prog.EvalBinding(c, y)[0] for c in qp.osqp.prog.GetAllCosts())
+        return sum(qp.qp.prog.EvalBinding(c, y)[0] for c in qp.qp.prog.GetAllCosts())
 
+    solver, options = step_qp_solver("osqp")
+    osqp = solver.Solve(qp.qp.prog, X.ravel(), options)
+    assert osqp.is_success()
     y_osqp = np.asarray(osqp.get_x_val())
-    assert objective(Y.ravel()) <= objective(y_osqp) + 1e-6 * abs(objective(y_osqp))
+    assert objective(Y.ravel()) <= objective(y_osqp) + 1e-5 * abs(objective(y_osqp))
     np.testing.assert_allclose(Y.ravel(), y_osqp, atol=2e-3)
+
+
+def test_default_path_solves_its_steps_with_a_drake_solver(left):
+    """Every step of the default solver goes through the Drake program's QP solver."""
+    from drake_imit.gauss_newton import GaussNewtonQP
+    from drake_imit.solvers import solve_program
+
+    program, warm, _ = left
+
+    class Counting:
+        def __init__(self, solver):
+            self.solver, self.calls = solver, 0
+
+        def Solve(self, *args):  # noqa: N802 (Drake's name)
+            self.calls += 1
+            return self.solver.Solve(*args)
+
+    qp = program.cache["gauss_newton"] = GaussNewtonQP(program)
+    qp.qp.solver = counting = Counting(qp.qp.solver)
+    try:
+        result = solve_program(program, "gauss_newton", warm, max_time_s=30.0)
+    finally:
+        del program.cache["gauss_newton"]
+    assert type(counting.solver).__name__ == "ClarabelSolver"
+    assert result.success
+    assert counting.calls >= result.iterations > 0
 
 
 def test_exact_objective_is_the_scored_cost_and_its_targets_are_the_aligned_reference(
@@ -185,7 +204,7 @@ def test_the_correction_projects_onto_the_linearised_constraints(left):
     E = _evaluate(program, warm)
     assert np.min(E[2][1:]) >= 0.0, "the warm start should clear the table"
     Y, status = qp.project(warm, E, qp.collision_rows(warm))
-    assert status == "active set"
+    assert status == "kSolutionFound"
     np.testing.assert_allclose(Y, warm, atol=1e-9)
     low = warm.copy()
     k = int(np.argmin(E[2][1:, 0])) + 1  # the knot whose fingertip is lowest
@@ -193,10 +212,8 @@ def test_the_correction_projects_onto_the_linearised_constraints(left):
     E_low = _evaluate(program, low)
     assert np.min(E_low[2][k]) < -1e-3
     Y, _ = qp.project(low, E_low, qp.collision_rows(low))
-    columns, values, h = qp._step_rows()
-    finite = np.isfinite(h)
-    z = Y[1:].ravel()
-    assert np.max(np.sum(values[finite] * z[columns[finite]], axis=1) - h[finite]) <= 1e-9
+    rows = np.einsum("kri,ki->kr", qp.A, Y)
+    assert np.all(rows >= qp.lb - 1e-9) and np.all(rows <= qp.ub + 1e-9)
     assert np.max(np.abs(Y - low)) > 1e-4  # it moved
     moved = np.abs(Y - low).sum(axis=1)  # most at the lowered knot (its neighbours follow
     assert int(np.argmax(moved)) == k  # only as far as the acceleration rows make them)

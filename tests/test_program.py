@@ -1,4 +1,4 @@
-"""The reproduction program's structure, its surrogate and its cost gradients."""
+"""The reproduction program's structure: its Drake program and the evaluators it binds."""
 
 from __future__ import annotations
 
@@ -8,13 +8,13 @@ from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
 from drake_imit.baseline import ArmLimits
 from drake_imit.errors import InputError
+from drake_imit.evaluators import TableRows
 from drake_imit.program import (
     build_program,
     constraint_violations,
+    drake_program,
     hand_at_knots,
-    surrogate_value,
 )
-from drake_imit.robot_model import anatomical_to_urdf
 
 KNOTS = 12
 
@@ -29,82 +29,89 @@ def _reach_knots(program, case) -> np.ndarray:
     return np.clip(program.terms.joint_target, program.lower, program.upper)
 
 
-def test_variables_are_both_arms_at_every_knot_in_knot_major_order(program):
-    assert program.q.shape == (KNOTS, 8)
-    order = [v.get_id() for v in program.prog.decision_variables()]
-    assert order == [v.get_id() for v in program.q.ravel()]
+@pytest.fixture(scope="module")
+def drake(program, case):
+    return drake_program(program, _reach_knots(program, case))
 
 
-def test_term_and_constraint_counts(program):
-    counts = {name: len(b) for name, b in program.bindings.items()}
-    assert counts == {
-        "joint": KNOTS,
-        "hand": KNOTS,
-        "dot": 2,
-        "smooth": KNOTS - 1,
-        "limits": KNOTS,
-        "velocity": KNOTS - 1,
-        "acceleration": KNOTS - 2,
-        "table": (KNOTS - 1) * program.table.size,
-        "collision": KNOTS - 1,
-    }
-    n_costs = sum(counts[k] for k in ("joint", "hand", "dot", "smooth"))
-    assert len(program.prog.GetAllCosts()) == n_costs
-
-
-def test_each_cost_is_bound_to_its_own_knot_only(program):
-    n_table = program.table.size
-    for name in ("joint", "hand", "table", "collision", "limits"):
-        offset = 1 if name in ("table", "collision") else 0
-        for i, binding in enumerate(program.bindings[name]):
-            k = offset + (i // n_table if name == "table" else i)
-            ids = {v.get_id() for v in binding.variables()}
-            assert ids <= {v.get_id() for v in program.q[k]}, (name, k)
-    for k, binding in enumerate(program.bindings["smooth"], start=1):
-        ids = {v.get_id() for v in binding.variables()}
-        assert ids <= {v.get_id() for v in program.q[k - 1 : k + 1].ravel()}
-    for binding in program.bindings["dot"]:
-        assert {v.get_id() for v in binding.variables()} <= {v.get_id() for v in program.q[-1]}
-
-
-def test_idle_arm_and_start_are_fixed_at_rest(program):
-    rest_idle = anatomical_to_urdf("right", program.rest_posture)
-    for k, binding in enumerate(program.bindings["limits"]):
-        lb, ub = binding.evaluator().lower_bound(), binding.evaluator().upper_bound()
-        np.testing.assert_array_equal(lb[program.idle_index], ub[program.idle_index])
-        np.testing.assert_allclose(lb[program.idle_index], rest_idle)
-        if k == 0:
-            np.testing.assert_array_equal(lb, ub)
-        else:
-            assert np.all(ub[program.moving_index] > lb[program.moving_index])
-
-
-def test_program_costs_sum_to_the_least_squares_surrogate(program, case):
+def test_variables_are_the_free_knots_of_the_moving_arm(program, drake, case):
+    assert drake.z.shape == (4 * (KNOTS - 1),)
+    assert [v.get_id() for v in drake.prog.decision_variables()] == [
+        v.get_id() for v in drake.z
+    ]
     X = _reach_knots(program, case)
-    x = program.plant_positions(X).ravel()
-    total = sum(float(program.prog.EvalBinding(b, x)[0]) for b in program.prog.GetAllCosts())
-    expected = surrogate_value(program.terms, X, hand_at_knots(program, X))
-    assert total == pytest.approx(expected, rel=1e-10)
+    np.testing.assert_allclose(drake.knots(program.rest_posture, drake.guess(X)), X, atol=1e-12)
 
 
-@pytest.mark.parametrize("term", ["joint", "hand", "dot", "smooth", "table", "collision"])
-def test_gradient_matches_finite_differences(program, case, term):
+def test_one_binding_per_term_over_all_knots(program, drake):
+    assert set(drake.bindings) == {"cost", "limits", "motion", "table", "collision"}
+    assert len(drake.prog.GetAllCosts()) == 1
+    assert len(drake.prog.GetAllConstraints()) == 4
+    n_table = TableRows(program.kinematics, program.arm, program.table).per_knot
+    assert drake.bindings["table"].evaluator().num_constraints() == n_table * (KNOTS - 1)
+    assert drake.bindings["collision"].evaluator().num_constraints() == KNOTS - 1
+
+
+def test_program_cost_is_the_scaled_least_squares_objective(program, drake, case):
+    X = np.clip(_reach_knots(program, case) + 0.03, program.lower, program.upper)
+    value = drake.prog.EvalBinding(drake.bindings["cost"], drake.guess(X))[0]
+    assert value == pytest.approx(drake.scale * program.terms.value(X, hand_at_knots(program, X)))
+
+
+def test_preconditioned_hessian_blocks_are_the_identity_at_the_guess(program, drake, case):
+    """The Gauss-Newton Hessian's knot blocks, mapped by S, are I (the objective scaled)."""
     X = _reach_knots(program, case)
-    x_all = program.plant_positions(X).ravel()
-    index = {v.get_id(): i for i, v in enumerate(program.prog.decision_variables())}
-    for binding in program.bindings[term][-2:]:
-        cols = [index[v.get_id()] for v in binding.variables()]
-        x = x_all[cols]
-        analytic = ExtractGradient(binding.evaluator().Eval(InitializeAutoDiff(x)))
-        h = 1e-6
-        numeric = np.column_stack(
-            [
-                (binding.evaluator().Eval(x + h * e) - binding.evaluator().Eval(x - h * e))
-                / (2 * h)
-                for e in np.eye(len(x))
-            ]
-        )
-        np.testing.assert_allclose(analytic, numeric, atol=1e-5 * max(1.0, np.abs(numeric).max()))
+    P, J, _, _ = program.table.evaluate(program.kinematics, program.arm, X)
+    H, _ = program.terms.gauss_newton(X, P, J)
+    idx = np.arange(4)
+    neighbours = np.r_[np.full(KNOTS - 2, 2.0), 1.0]
+    B = H[1:].copy()
+    B[:, idx, idx] += program.terms.smooth_weight * neighbours[:, None]
+    B *= 2.0 * drake.scale
+    mapped = np.einsum("kji,kjl,klm->kim", drake.S, B, drake.S)
+    np.testing.assert_allclose(mapped, np.broadcast_to(np.eye(4), mapped.shape), atol=1e-6)
+
+
+def test_table_rows_are_each_shapes_lowest_point(program, case):
+    rows = TableRows(program.kinematics, program.arm, program.table)
+    X = _reach_knots(program, case)
+    M = program.table.margins(program.kinematics, program.arm, X[1:])
+    labels = np.array(program.table.labels)
+    expected = np.column_stack([M[:, labels == name].min(axis=1) for name in dict.fromkeys(labels)])
+    np.testing.assert_array_equal(rows.values(X), expected)
+    np.testing.assert_array_equal(rows.values_and_jacobians(X)[0], expected)
+
+
+@pytest.mark.parametrize("term", ["cost", "table", "collision"])
+def test_binding_gradient_matches_finite_differences(program, drake, case, term):
+    """AutoDiff through each binding, with a non-identity input derivative (the chain
+    rule), against central differences of its double evaluation."""
+    X = _reach_knots(program, case)
+    z = drake.guess(X)
+    evaluator = drake.bindings[term].evaluator()
+    seed = np.random.default_rng(0).normal(size=(len(z), 3))
+    analytic = ExtractGradient(evaluator.Eval(InitializeAutoDiff(z, seed)))
+    h = 1e-6
+    numeric = np.column_stack(
+        [(evaluator.Eval(z + h * d) - evaluator.Eval(z - h * d)) / (2 * h) for d in seed.T]
+    )
+    np.testing.assert_allclose(analytic, numeric, atol=1e-5 * max(1.0, np.abs(numeric).max()))
+
+
+def test_end_reach_binding_is_the_squared_distance_to_the_target(case):
+    candidate = case.candidates[0]
+    limits = ArmLimits(*case.kinematics.joint_limits(candidate.arm))
+    target = case.reference.dot_positions[0]
+    program = build_program(
+        case.kinematics, candidate, case.reference, case.alpha, case.rest_posture, limits,
+        knots=KNOTS, with_collision=False, end_reach=(target, 0.02),
+    )  # fmt: skip
+    X = _reach_knots(program, case)
+    drake = drake_program(program, X)
+    value = drake.prog.EvalBinding(drake.bindings["end_reach"], drake.guess(X))[0]
+    end = hand_at_knots(program, X)[-1]
+    assert value == pytest.approx(float(np.sum((end - target) ** 2)))
+    assert drake.bindings["end_reach"].evaluator().upper_bound()[0] == pytest.approx(0.02**2)
 
 
 def test_start_outside_the_limits_is_reported_as_infeasible(case):
