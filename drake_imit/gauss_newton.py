@@ -140,9 +140,12 @@ CORRECTION_VIOLATION = 1.0
 """A trial step whose linearised violation (``_linearised_violation``: cm below the table,
 or penalty above 1) is at most this is projected back before it is judged."""
 
-COLLISION_MARGIN = 0.01
-"""The linearised minimum-distance row aims this far (in penalty units) inside the bound,
-so that the curvature of the penalty does not leave accepted steps just outside it."""
+COLLISION_MARGIN = 0.0
+"""How far (penalty units) inside the bound the linearised minimum-distance row aims. 0.01
+stalled the surrogate's run 0.2 % above SNOPT's and IPOPT's optimum on a candidate whose
+optimum touches the bound (the steps aimed short of it and were rejected one by one);
+at 0 the three agree, and the accepted steps are still checked against the exact
+constraint."""
 
 MOTION_TOLERANCE = 1e-10
 """Excess (rad) over the motion rows left after :meth:`GaussNewtonQP._exactly_within_limits`
@@ -397,6 +400,7 @@ class GaussNewtonQP:
         eye = np.eye(4)
         self.smooth = 2.0 * ws * np.block([[eye, -eye], [-eye, eye]])  # (8, 8) per interval
         self.velocity_step = program.velocity_steps
+        self.motion = motion_rows(program)  # (D, bound): |D y| <= bound
         n_table = min(TABLE_ROWS, program.table.size)
         n_rows = n_table + (program.collision is not None) + (program.end_reach is not None)
         self.table_rows = n_table
@@ -622,18 +626,23 @@ class GaussNewtonQP:
 
     def _motion_violation(self, Y: np.ndarray) -> float:
         """Largest excess (rad) of knots Y (K, 4) over the motion rows' bounds."""
-        D, bound = motion_rows(self.program)
+        D, bound = self.motion
         return float(np.max(np.abs(D @ Y.ravel()) - bound, initial=0.0))
 
     def _exactly_within_limits(self, Y: np.ndarray) -> np.ndarray:
         """Knots Y (K, 4) moved onto the joint, velocity and acceleration limits, which the QP
-        solver meets only to its tolerance (1e-5: at K = 200 that broke the velocity limit by
-        1e-3 rad/s). Knot by knot from the fixed start (at rest before it), each is clamped
+        solver meets only to its tolerance (OSQP's 1e-5 broke the velocity limit by 1e-3 rad/s
+        at K = 200). Knots that are already within the motion rows to a tenth of
+        ``MOTION_TOLERANCE`` are only clipped to the joint limits. Otherwise, knot by knot
+        from the fixed start (at rest before it), each is clamped
         to the limits intersected with the velocity step from the one before and the
         acceleration window the two before allow (where the last would empty the window,
         the first two decide: never empty, the knot before is within them)."""
         program, Y = self.program, Y.copy()
         Y[0] = program.lower[0]
+        clipped = np.clip(Y, program.lower, program.upper)
+        if self._motion_violation(clipped) <= 0.1 * MOTION_TOLERANCE:
+            return clipped
         accel = program.acceleration_step
         for k in range(1, len(Y)):
             step = self.velocity_step[k - 1]
