@@ -21,10 +21,12 @@ from __future__ import annotations
 
 import csv
 import io
+import math
 import textwrap
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -39,7 +41,13 @@ from drake_imit.baseline import (
 )
 from drake_imit.candidates import Candidate, make_candidates, mirror
 from drake_imit.cost import ConditionReference, GoalWeights, RampLimits
-from drake_imit.program import ReproductionProgram, build_program, start_knots
+from drake_imit.parallel import fork_map
+from drake_imit.program import (
+    ReproductionProgram,
+    build_program,
+    hessian_conditioning,
+    start_knots,
+)
 from drake_imit.progress import bar
 from drake_imit.robot_model import ARMS, ArmKinematics
 from drake_imit.scenario import Scenario
@@ -209,6 +217,7 @@ def _bench_rows(
                 "success": result.success,
                 "status": result.status,
                 "iterations": result.iterations,
+                "evaluations": result.evaluations,
             }
         )
     return rows
@@ -268,10 +277,12 @@ def run_bench(
             baseline = baseline_of(case, candidate)
             baseline_times.append(time.perf_counter() - start)
             advance()
-        rows = []
+        rows, conditioning = [], {}
         for K in knots:
             rows += _bench_rows(case, candidate, baseline, K, runs_at(K), tolerance, max_time_s,
                                 advance)  # fmt: skip
+            program = case.program(candidate, K)
+            conditioning[str(K)] = hessian_conditioning(program, warm_knots(program, baseline))
     scaling, scaling_knots = fitted_growth(rows, solvers, max_time_s)
     bench = {
         "condition": case.reference.condition_id,
@@ -286,6 +297,7 @@ def run_bench(
         "rows": rows,
         "scaling": scaling,
         "scaling_knots": scaling_knots,
+        "conditioning": conditioning,
     }
     bench["summary"] = bench_summary(bench)
     return bench
@@ -326,6 +338,13 @@ def bench_summary(bench: dict) -> dict:
     drake = [r for r in warm50 if r["solver"] in DRAKE_SOLVERS and r["success"]]
     scipy_rows = [r for r in warm50 if r["solver"] == "scipy"]
     summary: dict = {}
+    default = [r for r in warm50 if r["solver"] == "gauss_newton"]
+    if default and scipy_rows:
+        summary["default_at_50"] = {
+            "median_s": default[0]["median_s"],
+            "ratio_to_scipy": default[0]["median_s"] / scipy_rows[0]["median_s"],
+            "growth": bench.get("scaling", {}).get("gauss_newton"),
+        }
     if drake and scipy_rows:
         best = min(drake, key=lambda r: r["median_s"])
         summary["fastest_drake_at_50"] = {"solver": best["solver"], "median_s": best["median_s"]}
@@ -347,6 +366,10 @@ def bench_summary(bench: dict) -> dict:
     return summary
 
 
+def _count(value: int | None) -> str:
+    return "-" if value is None else str(value)
+
+
 def bench_markdown(bench: dict) -> str:
     """The bench result as a Markdown report (times in ms)."""
     lines = [
@@ -356,15 +379,34 @@ def bench_markdown(bench: dict) -> str:
         f"{bench['max_time_s']:g} s, none past K = {bench['slow_solver_max_knots']}).",
         f"Baseline: {1e3 * bench['baseline_s']:.1f} ms, J_tot {bench['baseline_J_tot']:.4f}.",
         "",
-        "| solver | K | start | time (ms) | exact J_tot | surrogate | success | status |",
-        "|---|---|---|---|---|---|---|---|",
+        "`iterations`: Gauss-Newton steps (scipy: Jacobian evaluations); `evaluations`: the"
+        " objective with its gradient (SNOPT, IPOPT, NLopt: counted in the Drake program's"
+        " cost; scipy: residual evaluations).",
+        "",
+        "| solver | K | start | time (ms) | exact J_tot | surrogate | success | iterations |"
+        " evaluations | status |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in bench["rows"]:
         lines.append(
             f"| {r['solver']} | {r['knots']} | {r['start']} | {1e3 * r['median_s']:.1f} | "
             f"{r['J_tot']:.5f} | {r['surrogate']:.7f} | {r['success']} |"
+            f" {_count(r.get('iterations'))} | {_count(r.get('evaluations'))} |"
             f" {short_status(r['status'])} |"
         )
+    if bench.get("conditioning"):
+        lines += [
+            "",
+            "Condition number of the Gauss-Newton Hessian at the warm start, in the knots and"
+            " in the Drake program's preconditioned variables:",
+            "",
+            "| K | knots | preconditioned |",
+            "|---|---|---|",
+        ]
+        lines += [
+            f"| {K} | {c['raw']:.2g} | {c['preconditioned']:.2g} |"
+            for K, c in bench["conditioning"].items()
+        ]
     lines += ["", "Fitted growth (log-log slope of warm time vs K, runs under the cap):", ""]
     fitted = bench.get("scaling_knots", {})
     for name, slope in bench["scaling"].items():
@@ -382,6 +424,14 @@ def bench_markdown(bench: dict) -> str:
             f"{1e3 * best['median_s']:.1f} ms; scipy least_squares "
             f"{1e3 * summary['scipy_at_50']['median_s']:.1f} ms (ratio "
             f"{summary['ratio_to_scipy']:.2f}; scipy bounds the joints only).",
+        ]
+    if "default_at_50" in summary:
+        d = summary["default_at_50"]
+        growth = f", growth K^{d['growth']:.2f}" if d.get("growth") is not None else ""
+        lines += [
+            "",
+            f"Default path (gauss_newton, warm) at K = 50: {1e3 * d['median_s']:.1f} ms,"
+            f" {d['ratio_to_scipy']:.2f}x scipy least_squares{growth}.",
         ]
     if summary.get("agreement"):
         lines += ["", "Agreement of the successful surrogate solvers (warm), exact J_tot:", ""]
@@ -471,13 +521,49 @@ def compare_solvers_command(scenario_paths: list, out_dir: str | Path) -> int:
 
 
 TWO_STARTS = "gauss_newton, two starts"
-"""The ``compare-solvers`` row of the experiment's program: Gauss-Newton from the baseline
-and from its gamma = 0 roll-out (``baseline.other_starts``)."""
+"""The ``compare-solvers`` row of the experiment's program as the experiment solves it (the
+default path): Gauss-Newton from the baseline and from its gamma = 0 roll-out
+(``baseline.other_starts``)."""
 
 RELAXED = "gauss_newton, two starts, baseline's constraints"
 """The ``compare-solvers`` row of the like-for-like run: the experiment's program without
 the table, collision, acceleration and end-at-rest constraints, i.e. with the constraints
 the baseline also meets (joint limits, start at rest, velocity limits)."""
+
+MULTI_START = "multi-start"
+"""The ``compare-solvers`` row of the best of ``MULTI_STARTS`` default-path runs."""
+
+MULTI_STARTS = 10
+"""Starts of the multi-start: the baseline, its gamma = 0 roll-out, the rest posture held,
+and random ones (:func:`random_starts`)."""
+
+GAP_TOLERANCE = 0.01
+"""An optimality gap (exact J_tot over the multi-start best, minus 1) up to this is "at the
+best found"."""
+
+
+def random_starts(
+    program: ReproductionProgram, n: int, rng: np.random.Generator
+) -> list[np.ndarray]:
+    """``n`` minimum-jerk motions (K, 4) rad from rest to random postures, uniform within the
+    joint limits, whose end posture clears the table and the torso (drawn until ``n`` do,
+    at most ``50 n`` draws; fewer if they run out)."""
+    from drake_imit.gesture_check import reach_motion
+
+    lower, upper = program.lower[-1], program.upper[-1]
+    starts = []
+    for _ in range(50 * n):
+        if len(starts) == n:
+            break
+        posture = rng.uniform(lower, upper)
+        margins = program.table.margins(program.kinematics, program.arm, posture[None])
+        collides = program.collision is not None and (
+            program.collision.value(program.plant_positions(posture[None])[0]) > 1.0
+        )
+        if np.min(margins) < 0.0 or collides:
+            continue
+        starts.append(reach_motion(program.knot_times, program.rest_posture, posture))
+    return starts
 
 
 def _row(
@@ -491,42 +577,77 @@ def _row(
         "start": start,
         "J_tot": r.J_tot,
         "solution_J_tot": r.solution_J_tot,
+        "solution_surrogate": r.solution_surrogate,
         "baseline_J_tot": baseline.J_tot,
         "ratio_to_baseline": r.J_tot / baseline.J_tot if baseline.J_tot > 0 else float("nan"),
         "solution_ratio": r.solution_J_tot / baseline.J_tot if baseline.J_tot > 0 else float("nan"),
         "baseline_feasible": r.warm_start_feasible,
         "time_s": r.time_s,
         "iterations": r.iterations,
+        "evaluations": r.evaluations,
         "success": r.success,
         "status": r.status,
+        "gap": float("nan"),
     }
 
 
+def _with_gaps(rows: list[dict]) -> list[dict]:
+    """Each row's optimality gap: its own exact J_tot over the lowest any successful run
+    found on its candidate (the multi-start's included, on the experiment's program), minus
+    1; NaN for failed runs and for the like-for-like rows (another program)."""
+    best: dict[tuple, float] = {}
+    for r in rows:
+        if r["success"] and r["solver"] != RELAXED:
+            key = (r["case"], r["arm"])
+            best[key] = min(best.get(key, math.inf), r["solution_J_tot"])
+    for r in rows:
+        key = (r["case"], r["arm"])
+        if r["success"] and r["solver"] != RELAXED and best.get(key, 0.0) > 0.0:
+            r["gap"] = r["solution_J_tot"] / best[key] - 1.0
+        r["best_J_tot"] = best.get(key, float("nan"))
+    return rows
+
+
 def compare_summary(rows: list[dict]) -> list[str]:
-    """Markdown lines: per solver (warm starts), how its own solutions compare with the
-    baseline, how often it succeeds and how long it takes; and how far the successful
-    surrogate solvers are apart."""
+    """Markdown lines: per solver and start, how often it succeeds, how far its own
+    solutions are from the best found (the optimality gap) and from the baseline, how long
+    it takes; how far the successful surrogate solvers are apart; the like-for-like ratio."""
     lines = [
-        "Warm starts. `own / baseline`: the solver's own solution (before the"
-        " never-worse-than-the-warm-start guard), mean over its successful runs.",
+        "`gap`: a run's exact J_tot over the lowest found on its candidate by any successful"
+        f" run (the {MULTI_STARTS}-start `{MULTI_START}` included), minus 1, over its"
+        " successful runs. `own / baseline`: the solver's own solution (before the"
+        " never-worse-than-the-warm-start guard). Surrogate solvers minimise the"
+        " least-squares stand-in of eq. 4, the Gauss-Newton rows eq. 4 itself.",
         "",
-        "| solver | success | own / baseline (mean) | own <= baseline | median time |",
-        "|---|---|---|---|---|",
+        "| solver | start | success | gap median | gap max | within 1 % |"
+        " own / baseline (mean) | median time |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    warm = [r for r in rows if r["start"] == "warm"]
-    for solver in dict.fromkeys(r["solver"] for r in warm):
-        mine = [r for r in warm if r["solver"] == solver]
+    for solver, start in dict.fromkeys((r["solver"], r["start"]) for r in rows):
+        mine = [r for r in rows if r["solver"] == solver and r["start"] == start]
         ok = [r for r in mine if r["success"]]
+        gaps = [r["gap"] for r in ok if math.isfinite(r["gap"])]
         ratio = f"{np.mean([r['solution_ratio'] for r in ok]):.3f}" if ok else "-"
-        better = f"{sum(r['solution_J_tot'] <= r['baseline_J_tot'] for r in ok)}/{len(ok)}"
         time_ms = 1e3 * float(np.median([r["time_s"] for r in mine]))
+        gap_cells = (
+            f"{100 * np.median(gaps):.2f} % | {100 * max(gaps):.2f} % |"
+            f" {sum(g <= GAP_TOLERANCE for g in gaps)}/{len(mine)}"
+            if gaps
+            else "- | - | -"
+        )
         lines.append(
-            f"| {solver} | {len(ok)}/{len(mine)} | {ratio} | {better if ok else '-'} |"
+            f"| {solver} | {start} | {len(ok)}/{len(mine)} | {gap_cells} | {ratio} |"
             f" {time_ms:.1f} ms |"
         )
+    warm = [r for r in rows if r["start"] == "warm"]
     full = [r for r in warm if r["solver"] != RELAXED]
     candidates = {(r["case"], r["arm"]) for r in full}
     feasible = {(r["case"], r["arm"]) for r in full if r["baseline_feasible"]}
+    lines += [
+        "",
+        f"The baseline satisfies the program's constraints on {len(feasible)} of"
+        f" {len(candidates)} candidates.",
+    ]
     spreads = []
     for key in candidates:
         values = [
@@ -536,14 +657,9 @@ def compare_summary(rows: list[dict]) -> list[str]:
         ]
         if len(values) >= 2:
             spreads.append(max(values) - min(values))
-    lines += [
-        "",
-        f"The baseline satisfies the program's constraints on {len(feasible)} of"
-        f" {len(candidates)} candidates.",
-    ]
     if spreads:
         lines.append(
-            f"Successful surrogate solvers agree on exact J_tot within {max(spreads):.1e}"
+            f"Successful surrogate solvers (warm) agree on exact J_tot within {max(spreads):.1e}"
             f" (largest spread over {len(spreads)} candidates; median"
             f" {float(np.median(spreads)):.1e})."
         )
@@ -577,9 +693,11 @@ def _compare_candidate(
     knots: int,
     tolerance: float,
     max_time_s: float,
+    seed: int,
 ) -> list[dict]:
-    """The ``compare-solvers`` rows of one candidate: every solver cold and warm, and the
-    experiment's program with every constraint and with the baseline's only."""
+    """The ``compare-solvers`` rows of one candidate: every solver cold and warm, the
+    experiment's program as the experiment solves it, the same with the baseline's
+    constraints only, and the best of the multi-start."""
     rows = []
     rollouts = rollouts_of(case, candidate)
     baseline = reproduce_baseline(rollouts, case.alpha)
@@ -587,16 +705,11 @@ def _compare_candidate(
     program = case.program(candidate, knots)
     warm = warm_knots(program, baseline)
     cold = np.tile(case.rest_posture, (knots, 1))
+    fallback = (baseline.joint_angles, baseline.hand_path)
     for solver in solvers:
         for start_label, guess in (("cold", cold), ("warm", warm)):
-            r = solve_program(
-                program,
-                solver,
-                guess,
-                tolerance=tolerance,
-                max_time_s=max_time_s,
-                fallback=(baseline.joint_angles, baseline.hand_path),
-            )
+            r = solve_program(program, solver, guess, tolerance=tolerance, max_time_s=max_time_s,
+                              fallback=fallback)  # fmt: skip
             rows.append(_row(label, candidate, solver, start_label, r, baseline))
     # the experiment's program, and the same with the baseline's constraints only
     # (limits, start, velocity; no table, torso, acceleration or held end): like for like
@@ -605,16 +718,22 @@ def _compare_candidate(
         acceleration_limit=None, end_at_rest=False,
     )  # fmt: skip
     for name, built in ((TWO_STARTS, program), (RELAXED, relaxed)):
-        r = solve_program(
-            built,
-            "gauss_newton",
-            warm_knots(built, baseline),
-            tolerance=tolerance,
-            max_time_s=max_time_s,
-            fallback=(baseline.joint_angles, baseline.hand_path),
-            starts=[start_knots(built, Q) for Q in others],
-        )
+        r = solve_program(built, "gauss_newton", warm_knots(built, baseline), tolerance=tolerance,
+                          max_time_s=max_time_s, fallback=fallback,
+                          starts=[start_knots(built, Q) for Q in others])  # fmt: skip
         rows.append(_row(label, candidate, name, "warm", r, baseline))
+    starts = [("baseline", warm), *(("gamma = 0", start_knots(program, Q)) for Q in others),
+              ("rest", cold)]  # fmt: skip
+    rng = np.random.default_rng([seed, len(rows)])
+    starts += [("random", X) for X in random_starts(program, MULTI_STARTS - len(starts), rng)]
+    options = {"tolerance": tolerance, "max_time_s": max_time_s, "fallback": fallback}
+    runs = [solve_program(program, "gauss_newton", X0, **options) for _, X0 in starts]
+    ok = [i for i, r in enumerate(runs) if r.success] or list(range(len(runs)))
+    i = min(ok, key=lambda i: runs[i].solution_J_tot)
+    row = _row(label, candidate, MULTI_START, f"{len(runs)} starts", runs[i], baseline)
+    row["time_s"] = sum(r.time_s for r in runs)
+    row["status"] = f"best from the {starts[i][0]} start ({i + 1}/{len(runs)}): {runs[i].status}"
+    rows.append(row)
     return rows
 
 
@@ -640,17 +759,23 @@ def compare_solvers(
     -------
     list of dict
         One row per (case, candidate, solver, start): exact J_tot, its ratio to
-        the baseline's, time, iterations, status, success.
+        the baseline's, its optimality gap against the best found on the candidate
+        (``_with_gaps``), time, iterations, status, success. The candidates run on the
+        machine's cores (``parallel.fork_map``); each multi-start's random starts are
+        seeded by its case's index.
     """
     out = ensure_writable_dir(out_dir)
-    rows = []
-    n_candidates = sum(len(case.candidates) for case, _ in prepared_conditions)
-    with bar(n_candidates, "compare-solvers", unit="candidates") as advance:
-        for case, label in prepared_conditions:
-            for candidate in case.candidates:
-                rows += _compare_candidate(case, label, candidate, solvers, knots, tolerance,
-                                           max_time_s)  # fmt: skip
-                advance()
+    jobs = [
+        partial(_compare_candidate, case, label, candidate, solvers, knots, tolerance,
+                max_time_s, seed)
+        for seed, (case, label) in enumerate(prepared_conditions)
+        for candidate in case.candidates
+    ]  # fmt: skip
+    with bar(len(jobs), "compare-solvers", unit="candidates") as advance:
+        rows = _with_gaps(
+            [row for rows in fork_map(jobs, stage="compare-solvers", on_done=advance)
+             for row in rows]
+        )  # fmt: skip
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else ["case"])
     writer.writeheader()
@@ -660,13 +785,14 @@ def compare_solvers(
     lines += compare_summary(rows)
     lines += [
         "",
-        "| case | arm | solver | start | J_tot | / baseline | time | iterations | status |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| case | arm | solver | start | J_tot | / baseline | gap | time | iterations | status |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
+        gap = f"{100 * r['gap']:.2f} %" if math.isfinite(r["gap"]) else "-"
         lines.append(
             f"| {r['case']} | {r['arm']} | {r['solver']} | {r['start']} | {r['J_tot']:.5f} | "
-            f"{r['ratio_to_baseline']:.3f} | {1e3 * r['time_s']:.1f} | {r['iterations']} | "
+            f"{r['ratio_to_baseline']:.3f} | {gap} | {1e3 * r['time_s']:.1f} | {r['iterations']} | "
             f"{short_status(r['status'])} |"
         )
     write_text(out / "compare_solvers.md", "\n".join(lines) + "\n")

@@ -216,6 +216,11 @@ class TableRows:
         """Heights (K - 1, S) m of each shape's lowest point above its bound, and their
         derivatives (K - 1, S, 4) m/rad, at knots X (K, 4) rad."""
         _, _, M, JM = self.table.evaluate(self.kinematics, self.arm, X[1:])
+        return self.lowest(M, JM)
+
+    def lowest(self, M: np.ndarray, JM: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Each shape's lowest point (n, S) and its derivatives (n, S, 4) from the margins
+        (n, N) m and derivatives (n, N, 4) m/rad of every clearance point at n knots."""
         S = self.per_knot
         # the lowest point of each shape: sort the points by (shape, margin), take the first
         order = np.lexsort((M, np.broadcast_to(self.groups, M.shape)), axis=-1)

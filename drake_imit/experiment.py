@@ -296,6 +296,7 @@ def run_experiment(
             timings.add("baseline", done.baseline_s)
             timings.add("program", done.program_s)
             timings.add("optimisation", done.solve_s)
+            timings.add("gesture_check", done.check_s)
         per_preference = {}
         for name, alpha in settings:
             results = tuple(
@@ -338,7 +339,8 @@ class _Reproduced:
     results: dict[str, tuple[BaselineResult, Any, Any]]  # baseline, program, gesture check
     baseline_s: float
     program_s: float
-    solve_s: float  # inside the solvers, the gesture check's solves included
+    solve_s: float  # inside the solvers: the candidate's own solve
+    check_s: float  # inside the solvers: the gesture check's closest-reach solves
 
 
 def _reproduce_candidate(
@@ -361,7 +363,8 @@ def _reproduce_candidate(
 
     limits = setup.limits[candidate.arm]
     rollouts = Rollouts(setup.kinematics, candidate, reference, setup.rest_posture, limits)
-    results, baseline_s, program_s, solve_s = {}, 0.0, 0.0, [0.0]
+    results, baseline_s, program_s = {}, 0.0, 0.0
+    solve_s = [0.0, 0.0]  # the candidate's own solves, the gesture check's
 
     @cache
     def reach_start() -> np.ndarray:
@@ -387,7 +390,7 @@ def _reproduce_candidate(
                 settings_here, solver=solver, end_reach=end_reach, initial=initial,
                 other_starts=starts,
             )  # fmt: skip
-            solve_s[0] += result.solve_time_s
+            solve_s[end_reach is not None or initial is not None] += result.solve_time_s
             return result
 
         program, check = reproduce_with_gesture_check(
@@ -396,7 +399,7 @@ def _reproduce_candidate(
         baseline_s += middle - begin
         program_s += time.perf_counter() - middle
         results[name] = (base, program, check)
-    return _Reproduced(results, baseline_s, program_s, solve_s[0])
+    return _Reproduced(results, baseline_s, program_s, *solve_s)
 
 
 def _simulation_check(

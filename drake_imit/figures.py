@@ -593,10 +593,12 @@ def plot_solver_comparison(rows: Sequence[dict]) -> Figure:
     solvers = list(dict.fromkeys(r["solver"] for r in rows))
     figure = _new_figure(11.0, 1.4 + 0.45 * len(solvers), layout="constrained")
     cost_ax, time_ax = figure.subplots(1, 2, sharey=True)
-    offsets = {"cold": 0.17, "warm": -0.17}
+    offsets = {"cold": 0.17, "warm": -0.17}  # other starts (the multi-start's) on the line
     for k, solver in enumerate(solvers):
         y0 = len(solvers) - 1 - k  # the first solver on top
-        for start, dy in offsets.items():
+        starts = dict.fromkeys(r["start"] for r in rows if r["solver"] == solver)
+        for start in starts:
+            dy = offsets.get(start, 0.0)
             mine = [r for r in rows if r["solver"] == solver and r["start"] == start]
             if not mine:
                 continue

@@ -529,7 +529,8 @@ class GaussNewtonQP:
         mu: float,
         rows: list,
     ) -> tuple[np.ndarray | None, str]:
-        """The new knots (K, 4) rad of one damped Gauss-Newton step, or None and the QP solver's status.
+        """The new knots (K, 4) rad of one damped Gauss-Newton step (or None) and the QP
+        solver's status.
 
         Minimises ``sum W e(y)^2 + mu |y - x|^2`` with e linearised at x (the
         smoothness exactly) over y; ``evaluation`` is ``_evaluate(program, X)``.

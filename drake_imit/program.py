@@ -563,6 +563,34 @@ def preconditioner(program: ReproductionProgram, X: np.ndarray, kind: str) -> np
     return np.linalg.inv(np.swapaxes(L, 1, 2))
 
 
+def gauss_newton_hessian(program: ReproductionProgram, X: np.ndarray) -> np.ndarray:
+    """The objective's Gauss-Newton Hessian (4 (K - 1), 4 (K - 1)) over the free knots at
+    knots X (K, 4) rad: twice the knots' goal blocks plus the smoothness coupling."""
+    K = program.knots
+    P, J, _, _ = program.table.evaluate(program.kinematics, program.arm, X)
+    H, _ = program.terms.gauss_newton(X, P, J)
+    n = 4 * (K - 1)
+    laplacian = 2.0 * np.eye(K) - np.eye(K, k=1) - np.eye(K, k=-1)
+    laplacian[-1, -1] = 1.0
+    B = np.kron(laplacian[1:, 1:], np.eye(4)) * program.terms.smooth_weight
+    for k in range(1, K):
+        B[4 * (k - 1) : 4 * k, 4 * (k - 1) : 4 * k] += H[k]
+    return 2.0 * B.reshape(n, n)
+
+
+def hessian_conditioning(program: ReproductionProgram, X: np.ndarray) -> dict[str, float]:
+    """Condition numbers of the Gauss-Newton Hessian at knots X, in the knots (``raw``) and
+    in the Drake program's preconditioned variables (``preconditioned``)."""
+    B = gauss_newton_hessian(program, X)
+    S = scipy.sparse.block_diag(list(preconditioner(program, X, "cholesky"))).toarray()
+
+    def condition(matrix: np.ndarray) -> float:
+        eig = np.linalg.eigvalsh(0.5 * (matrix + matrix.T))
+        return float(eig[-1] / eig[0]) if eig[0] > 0 else math.inf
+
+    return {"raw": condition(B), "preconditioned": condition(S.T @ B @ S)}
+
+
 @dataclass(frozen=True)
 class DrakeProgram:
     """The ``MathematicalProgram`` of a reproduction for Drake's NLP solvers.
@@ -590,6 +618,8 @@ class DrakeProgram:
     S: np.ndarray
     scale: float
     bindings: dict
+    evaluations: list = field(default_factory=lambda: [0])
+    """Evaluations of the cost with its gradient so far (one counter, in a list)."""
 
     def knots(self, rest_posture: np.ndarray, z: np.ndarray) -> np.ndarray:
         """The anatomical knots (K, 4) rad of a value of z, from the fixed first knot."""
@@ -671,15 +701,28 @@ def drake_program(
     prog = MathematicalProgram()
     z = prog.NewContinuousVariables(n, "z")
     bindings: dict = {}
+    evaluations = [0]
 
     def knots_of(zv: np.ndarray) -> np.ndarray:
         return np.vstack([rest, (S_sparse @ zv).reshape(K - 1, 4)])
 
+    last: dict = {}
+
+    def kinematics_at(zv: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Knots X and every clearance point's kinematics (``TableClearance.evaluate``),
+        kept for the last z: the cost and the table rows are evaluated at the same z."""
+        key = zv.tobytes()
+        if last.get("key") != key:
+            X = knots_of(zv)
+            last.update(key=key, value=(X, *table.evaluate(program.kinematics, program.arm, X)))
+        return last["value"]
+
     def cost(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray | None]:
-        X = knots_of(zv)
         if not gradient:
+            X = knots_of(zv)
             return np.array([scale * terms.value(X, hand_at_knots(program, X))]), None
-        P, J, _, _ = table.evaluate(program.kinematics, program.arm, X)
+        evaluations[0] += 1
+        X, P, J, _, _ = kinematics_at(zv)
         g = S_sparse.T @ terms.gradient(X, P, J)[1:].ravel()
         return np.array([scale * terms.value(X, P)]), scale * g[None, :]
 
@@ -706,7 +749,8 @@ def drake_program(
         def table_rows(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray | None]:
             if not gradient:
                 return rows.values(knots_of(zv)).ravel(), None
-            values, jacobians = rows.values_and_jacobians(knots_of(zv))
+            _, _, _, M, JM = kinematics_at(zv)
+            values, jacobians = rows.lowest(M[1:], JM[1:])
             return values.ravel(), _knot_block_jacobian(np.einsum("ksi,kij->ksj", jacobians, S))
 
         binding = prog.AddConstraint(
@@ -744,7 +788,7 @@ def drake_program(
         binding = prog.AddConstraint(_with_gradient(end_reach), [-np.inf], [radius**2], z)
         binding.evaluator().SetGradientSparsityPattern([(0, n - 4 + j) for j in range(4)])
         bindings["end_reach"] = binding
-    return DrakeProgram(prog=prog, z=z, S=S, scale=scale, bindings=bindings)
+    return DrakeProgram(prog, z, S, scale, bindings, evaluations)
 
 
 # -- evaluation of a knot trajectory ----------------------------------------------
@@ -846,9 +890,12 @@ def is_feasible(violations: dict[str, float]) -> bool:
 # -- what a solver returns ------------------------------------------------------
 @dataclass(frozen=True)
 class RawSolution:
-    """What a solver function returns: knots (K, 4) rad, success, status, iterations."""
+    """What a solver function returns: knots (K, 4) rad, success, status, iterations (the
+    Gauss-Newton steps, or scipy's Jacobian evaluations) and evaluations of the objective
+    with its gradient (the NLP solvers', counted in the Drake program's cost)."""
 
     knots: np.ndarray
     success: bool
     status: str
     iterations: int | None
+    evaluations: int | None = None

@@ -292,7 +292,8 @@ def summary_text(results: Mapping[str, Any]) -> str:
             cells.append(f"{chosen['arm']:>5} {chosen['gesture']:<13} J={j:.3f}")
         lines.append(f"{condition['id']:<{width}}  " + "  ".join(f"{c:<28}" for c in cells))
     timings = results["timings_s"]
-    cpu = {"baseline", "program", "optimisation"} if "reproduction" in timings else set()
+    cpu = {"baseline", "program", "optimisation", "gesture_check"}
+    cpu = cpu if "reproduction" in timings else set()
     stages = ", ".join(
         f"{k} {v:.2f}" + (" cpu" if k in cpu else "") for k, v in timings.items() if k != "total"
     )

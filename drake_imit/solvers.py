@@ -39,10 +39,10 @@ from drake_imit.program import (
     ReproductionProgram,
     build_program,
     constraint_violations,
+    drake_program,
     exact_cost,
     hand_at_knots,
     is_feasible,
-    drake_program,
     knots_from_dense,
     start_knots,
 )
@@ -65,7 +65,9 @@ class ProgramResult:
     status : str
         The solver's own status.
     iterations : int or None
-        Major iterations, when the solver reports them.
+        Gauss-Newton steps, or scipy's Jacobian evaluations.
+    evaluations : int or None
+        Evaluations of the objective with its gradient (the Drake NLP solvers, scipy).
     time_s : float
         Wall time in the solver, seconds.
     joint_angles : array, shape (T, 4)
@@ -118,6 +120,7 @@ class ProgramResult:
     warm_start_feasible: bool = True
     solve_time_s: float = 0.0
     knot_times: np.ndarray | None = None
+    evaluations: int | None = None
 
     def as_dict(self) -> dict:
         """The ``program`` entry of ``results.json`` (``docs/design.md`` keys first)."""
@@ -128,6 +131,7 @@ class ProgramResult:
             "time_s": float(self.time_s),
             "solve_time_s": float(self.solve_time_s),
             "iterations": self.iterations,
+            "evaluations": self.evaluations,
             "used_warm_start": bool(self.used_warm_start),
             "warm_start_feasible": bool(self.warm_start_feasible),
             "solution_J_tot": float(self.solution_J_tot),
@@ -184,7 +188,7 @@ def scipy_least_squares(
         max_nfev=1000,
     )
     X = np.vstack([program.rest_posture, result.x.reshape(-1, 4)])
-    return RawSolution(X, bool(result.success), result.message, int(result.nfev))
+    return RawSolution(X, bool(result.success), result.message, int(result.njev), int(result.nfev))
 
 
 # -- Drake NLP solvers -----------------------------------------------------------------
@@ -234,17 +238,17 @@ def _drake_solve(name: str) -> Callable[..., RawSolution]:
             return RawSolution(X0, False, "unavailable", None)
         drake = drake_program(program, X0)
         result = solver.Solve(drake.prog, drake.guess(X0), options)
+        evaluations = drake.evaluations[0]
         X = drake.knots(program.rest_posture, result.GetSolution(drake.z))
         details = result.get_solver_details()
         status = result.get_solution_result().name
-        iterations = None
         if name == "ipopt":
             status += f" ({details.ConvertStatusToString()})"
         elif name == "snopt":
             status += f" (info {details.info}{SNOPT_INFO.get(details.info, '')})"
         else:
             status += f" (status {details.status})"
-        return RawSolution(X, bool(result.is_success()), status, iterations)
+        return RawSolution(X, bool(result.is_success()), status, None, evaluations)
 
     return solve
 
@@ -358,6 +362,7 @@ def solve_program(
         success=success,
         status=status,
         iterations=raw.iterations,
+        evaluations=raw.evaluations,
         time_s=elapsed,
         solve_time_s=elapsed,
         joint_angles=Qr,

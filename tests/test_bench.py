@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from drake_imit.bench import RELAXED, bench_summary, compare_summary, fitted_growth
@@ -54,35 +55,45 @@ def test_growth_is_fitted_over_the_runs_that_stopped_before_their_cap():
     assert knots["gauss_newton"] == [25, 50, 100, 200]
 
 
-def test_compare_summary_counts_own_solutions_and_feasible_baselines():
-    def row(case, solver, own, base, feasible, success=True):
+def test_compare_summary_counts_successes_gaps_and_feasible_baselines():
+    from drake_imit.bench import MULTI_START, _with_gaps
+
+    def row(case, solver, own, base, feasible, success=True, start="warm"):
         return {
             "case": case,
             "arm": "left",
             "mirror": case == "a",
             "solver": solver,
-            "start": "warm",
+            "start": start,
             "solution_J_tot": own,
             "baseline_J_tot": base,
             "solution_ratio": own / base,
             "baseline_feasible": feasible,
             "time_s": 0.01,
             "success": success,
+            "gap": float("nan"),
         }
 
-    rows = [
+    rows = _with_gaps([
         row("a", "gauss_newton", 0.5, 1.0, False),
         row("b", "gauss_newton", 2.0, 1.0, True),
         row("a", "snopt", 0.6, 1.0, False),
         row("b", "snopt", 9.0, 1.0, True, success=False),
-        row("a", RELAXED, 0.4, 1.0, True),  # the like-for-like run is always feasible
+        row("a", RELAXED, 0.4, 1.0, True),  # another program: not the best of "a"
         row("b", RELAXED, 0.8, 1.0, True),
         row("a", "nlopt", 0.7, 1.0, False, success=False),
-    ]
+        row("a", MULTI_START, 0.5, 1.0, False, start="10 starts"),
+        row("b", MULTI_START, 1.6, 1.0, True, start="10 starts"),
+    ])  # fmt: skip
+    gaps = {(r["case"], r["solver"]): r["gap"] for r in rows}
+    assert gaps["a", "gauss_newton"] == 0.0  # ties with the multi-start
+    assert gaps["a", "snopt"] == pytest.approx(0.2)
+    assert gaps["b", "gauss_newton"] == pytest.approx(0.25)
+    assert np.isnan(gaps["b", "snopt"]) and np.isnan(gaps["a", RELAXED])
     text = "\n".join(compare_summary(rows))
-    assert "| nlopt | 0/1 | - | - |" in text  # no success: nothing to average
+    assert "| nlopt | warm | 0/1 | - | - | - | - |" in text  # no success: nothing to average
     assert f"`{RELAXED}`: mirror arm 0.400 (1), other arm 0.800 (1)." in text
-    assert "| gauss_newton | 2/2 | 1.250 | 1/2 |" in text
-    assert "| snopt | 1/2 | 0.600 | 1/1 |" in text
-    assert f"| {RELAXED} | 2/2 | 0.600 | 2/2 |" in text
+    assert "| gauss_newton | warm | 2/2 | 12.50 % | 25.00 % | 1/2 | 1.250 |" in text
+    assert "| snopt | warm | 1/2 | 20.00 % | 20.00 % | 0/2 | 0.600 |" in text
+    assert f"| {RELAXED} | warm | 2/2 | - | - | - | 0.600 |" in text
     assert "on 1 of 2 candidates" in text

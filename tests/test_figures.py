@@ -120,7 +120,7 @@ def test_write_outputs_writes_figures_and_replay_then_results_last(experiment, t
     assert timings["figures"] > 0 and timings["replay"] > 0
     # baseline, program and optimisation are CPU seconds summed over the workers ("reproduction" is
     # their wall time), so only the wall-time stages add up to at most the total.
-    cpu = {"baseline", "program", "optimisation"}
+    cpu = {"baseline", "program", "optimisation", "gesture_check"}
     stages = sum(v for k, v in timings.items() if k != "total" and k not in cpu)
     assert timings["total"] >= stages - 1e-9
     assert {p.name for p in (tmp_path / "figures").iterdir()} == _expected_names(experiment)

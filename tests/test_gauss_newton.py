@@ -100,7 +100,7 @@ def test_step_is_the_step_qps_optimum_by_two_drake_solvers(left):
     W = Objective(program, "exact").weights(X, E[0])
     Y, status = qp.step(X, E, W, 1e-2, qp.collision_rows(X))
     assert Y is not None, status
-    assert np.all(Y >= program.lower - 1e-12) and np.all(Y <= program.upper + 1e-12)
+    assert np.all(program.lower - 1e-12 <= Y) and np.all(program.upper + 1e-12 >= Y)
     D, bound = motion_rows(program)
     assert np.max(np.abs(D @ Y.ravel()) - bound) <= 1e-10
     rows = np.einsum("kri,ki->kr", qp.A, Y)
@@ -130,7 +130,7 @@ def test_default_path_solves_its_steps_with_a_drake_solver(left):
         def __init__(self, solver):
             self.solver, self.calls = solver, 0
 
-        def Solve(self, *args):  # noqa: N802 (Drake's name)
+        def Solve(self, *args):
             self.calls += 1
             return self.solver.Solve(*args)
 

@@ -36,9 +36,7 @@ def drake(program, case):
 
 def test_variables_are_the_free_knots_of_the_moving_arm(program, drake, case):
     assert drake.z.shape == (4 * (KNOTS - 1),)
-    assert [v.get_id() for v in drake.prog.decision_variables()] == [
-        v.get_id() for v in drake.z
-    ]
+    assert [v.get_id() for v in drake.prog.decision_variables()] == [v.get_id() for v in drake.z]
     X = _reach_knots(program, case)
     np.testing.assert_allclose(drake.knots(program.rest_posture, drake.guess(X)), X, atol=1e-12)
 

@@ -111,3 +111,21 @@ def test_a_solver_that_overruns_its_time_cap_says_so(left, monkeypatch):
     assert "against a 0.05 s cap" in result.status
     quick = solve_program(program, "scipy", warm, max_time_s=5.0)
     assert "cap" not in quick.status
+
+
+@pytest.mark.parametrize("solver", ["snopt", "ipopt"])
+def test_drake_nlp_solvers_solve_the_default_program_at_its_knots(scenario_reach, solver):
+    """SNOPT and IPOPT on the default scenario's program (25 knots, table and torso): they
+    succeed, meet every constraint, and agree with the default path's Gauss-Newton on the
+    same objective (the least-squares terms) to 1e-3 of exact J_tot."""
+    program, warm = scenario_reach
+    assert program.knots == 25 and program.collision is not None
+    reference = solve_program(program, "gauss_newton_surrogate", warm, max_time_s=10.0)
+    result = solve_program(program, solver, warm, max_time_s=10.0)
+    assert reference.success, reference.status
+    assert result.success, result.status
+    for key, value in result.violations.items():
+        assert value <= FEASIBILITY_TOLERANCE[key], key
+    assert result.solution_J_tot == pytest.approx(reference.solution_J_tot, abs=1e-3)
+    assert result.solution_surrogate == pytest.approx(reference.solution_surrogate, rel=1e-3)
+    assert result.evaluations > 0
