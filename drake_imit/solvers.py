@@ -219,7 +219,12 @@ def _drake_solver(name: str, tolerance: float, max_time_s: float) -> tuple[objec
             options.SetOption(solver.solver_id(), key, value)
     elif name == "ipopt":
         solver = IpoptSolver()
-        for key, value in (("tol", tolerance), ("max_cpu_time", max_time_s), ("print_level", 0)):
+        for key, value in (
+            ("tol", tolerance),
+            ("max_cpu_time", max_time_s),
+            ("print_level", 0),
+            ("mu_strategy", "adaptive"),  # 0.9 -> 0.6 s at K = 25, 3.4 -> 2.2 s at K = 50
+        ):
             options.SetOption(solver.solver_id(), key, value)
     else:
         solver = NloptSolver()
