@@ -85,7 +85,8 @@ from drake_imit.input_limits import (
     read_regular,
 )
 from drake_imit.robot_model import ANATOMICAL_JOINTS
-from drake_imit.scenario import ARMS, GESTURES, Scenario, display_key
+from drake_imit.scenario import ARMS, GESTURES, Scenario
+from drake_imit.schema import display_key
 from drake_imit.toml_input import read_toml
 
 __all__ = [

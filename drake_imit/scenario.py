@@ -1,26 +1,28 @@
 """Scenario files: one TOML file is one complete experiment.
 
-``load_scenario`` reads a file from ``problems/`` (or any path), checks every
-field once, and returns a frozen :class:`Scenario`. Nothing downstream
+``load_scenario`` reads a file from ``problems/`` (or any path) and loads it
+into a frozen :class:`Scenario` with the typed loader of :mod:`drake_imit.schema`:
+each field below states its type, its unit, its range and its default, unknown
+keys are refused, and the few rules that span fields (the dots lie on the table,
+one each side of the robot) are small named checks. Nothing downstream
 re-validates. Every error is an :class:`~drake_imit.errors.InputError` whose
 one-line message names the file, the field and the value, e.g.::
 
     bekkering.toml: dots[1].position_m = [0.0, 2.0, 0.0]: expected a point on the table ...
 
 Units: fields named ``*_deg`` are degrees and ``*_m`` metres in the file; the
-dataclasses hold radians and metres (the ``_deg`` suffix is dropped).
+dataclasses hold radians and metres (the ``_deg`` suffix is dropped). The
+ranges below are in the file's units.
 """
 
 from __future__ import annotations
 
-import json
 import math
-import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
 from drake_imit.errors import InputError
 from drake_imit.input_limits import (
@@ -30,23 +32,127 @@ from drake_imit.input_limits import (
     MAX_RATE_HZ,
     MIN_RATE_HZ,
 )
+from drake_imit.schema import (
+    Choices,
+    Computed,
+    Derived,
+    Invalid,
+    NamedVectors,
+    Real,
+    Scope,
+    Section,
+    Sections,
+    Text,
+    Vector,
+    Whole,
+    display_key,
+    load_table,
+)
 from drake_imit.toml_input import read_toml
 
 ARMS = ("left", "right")
 GESTURES = ("ipsilateral", "contralateral")
+SOLVER_NAMES = ("gauss_newton", "snopt", "ipopt", "nlopt", "scipy")
 N_GOALS = 4
 MAX_SCENARIO_BYTES = 1_000_000
 ALPHA_SUM_TOLERANCE = 1e-6
-_PLAIN_FIELD = re.compile(r"[A-Za-z0-9_.\[\]-]+")
+WORLD_M = 10.0
+"""Every position in a scenario lies within +-10 m of W's origin."""
 
 
-def display_key(key: str) -> str:
-    """A key (or field path such as ``dots[1].name``) as an error message shows it.
+# -- defaults and rules that span fields (the loader runs them; see the annotations) ---
 
-    Plain names stay as they are; any other key is quoted, which escapes
-    newlines and control characters, so a message stays one line.
-    """
-    return key if _PLAIN_FIELD.fullmatch(key) else json.dumps(key)
+
+def _above_table(base_m: tuple[float, ...], scope: Scope) -> None:
+    # the table top is z = 0: a base under it has no arm above the table
+    if base_m[2] <= 0.0:
+        raise Invalid(list(base_m), "a base above the table top (z > 0)")
+
+
+def _positive_sizes(size_m: tuple[float, ...], scope: Scope) -> None:
+    if min(size_m) <= 0.0:
+        raise Invalid(list(size_m), "two positive sizes")
+
+
+def _on_table(dot: Dot, scope: Scope) -> None:
+    x, y, z = dot.position_m
+    if not scope.root["table"].contains(x, y) or abs(z) > 1e-9:
+        raise Invalid(
+            list(dot.position_m), "a point on the table top (inside it, z = 0)", "position_m"
+        )
+
+
+def _one_each_side(dots: tuple[Dot, ...], scope: Scope) -> None:
+    if dots[0].name == dots[1].name:
+        raise Invalid(dots[1].name, "a name different from dots[0]", "[1].name")
+    robot = scope.root["robot"]
+    if side_of_robot(robot, dots[0].position_m) * side_of_robot(robot, dots[1].position_m) >= 0:
+        far = list(dots[1].position_m)
+        raise Invalid(far, "one dot on each side of the robot's mid-line", "[1].position_m")
+
+
+def _few_enough_samples(settings: DemonstrationSettings, scope: Scope) -> None:
+    n_demos = settings.per_condition * len(settings.arms) * len(settings.gestures)
+    n_demos *= len(settings.dots)
+    longest_s = settings.duration_s * (1.0 + 4.0 * settings.duration_spread) + settings.hold_s
+    samples = n_demos * longest_s * scope.root["sensors"].joint_rate_hz
+    if samples > MAX_DEMONSTRATION_SAMPLES:
+        raise Invalid(
+            settings.per_condition,
+            f"at most {MAX_DEMONSTRATION_SAMPLES:,} joint samples over all demonstrations "
+            f"(this set: about {samples:,.0f}; fewer demonstrations, shorter, or a lower rate)",
+            "per_condition",
+        )
+
+
+def _short_calibration(ramp: Ramp, scope: Scope) -> None:
+    sensors = scope.root["sensors"]
+    rate_hz = max(sensors.joint_rate_hz, sensors.vision_rate_hz)
+    if ramp.calibration_duration_s * rate_hz > MAX_CALIBRATION_SAMPLES:
+        raise Invalid(
+            ramp.calibration_duration_s,
+            f"at most {MAX_CALIBRATION_SAMPLES:,} samples of random motion, i.e. "
+            f"<= {MAX_CALIBRATION_SAMPLES / rate_hz:g} s at {rate_hz:g} Hz",
+            "calibration_duration_s",
+        )
+
+
+def _sums_to_one(named: tuple[str, tuple[float, ...]], scope: Scope) -> None:
+    if abs(sum(named[1]) - 1.0) > ALPHA_SUM_TOLERANCE:
+        raise Invalid(list(named[1]), "non-negative alpha that sums to 1")
+
+
+def _file_stem(scope: Scope) -> str:
+    return scope.source.stem if scope.source else "scenario"
+
+
+def _sensors_joint_noise_deg(scope: Scope) -> float:
+    return math.degrees(scope.root["sensors"].joint_noise)
+
+
+def _sensors_vision_noise_m(scope: Scope) -> float:
+    return scope.root["sensors"].vision_noise_m
+
+
+def _joint_sigma_min_deg(scope: Scope) -> float:
+    return math.degrees(scope.here["joint_sigma_min"])
+
+
+def _position_sigma_min_m(scope: Scope) -> float:
+    return scope.here["position_sigma_min_m"]
+
+
+def _conditions(scope: Scope) -> tuple[Condition, ...]:
+    settings = scope.here["demonstrations"]
+    return tuple(
+        Condition(arm=arm, gesture=gesture, dots=present)
+        for present in settings.dots
+        for arm in settings.arms
+        for gesture in settings.gestures
+    )
+
+
+# -- the schema --------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -58,33 +164,41 @@ class BodySpec:
     model : str
         URDF file name in ``models/`` or a path.
     base_position_m : tuple of 3 float
-        Where the URDF root is welded in W, metres.
+        Where the URDF root is welded in W, metres; z > 0 (above the table top).
     base_yaw : float
-        Rotation of the root about W's z axis, radians (0: facing +x).
+        Rotation of the root about W's z axis, radians (0: facing +x); the file
+        gives ``base_yaw_deg``.
     rest_posture : tuple of 4 float
-        Start posture of both arms, anatomical joint angles, radians.
+        Start posture of both arms, anatomical joint angles, radians; the file
+        gives ``rest_posture_deg``.
     """
 
-    model: str
-    base_position_m: tuple[float, float, float]
-    base_yaw: float
-    rest_posture: tuple[float, float, float, float]
+    model: Annotated[str, Text()]
+    base_position_m: Annotated[
+        tuple[float, float, float], Vector(n=3, low=-WORLD_M, high=WORLD_M, check=_above_table)
+    ]
+    base_yaw: Annotated[float, Real(low=-360.0, high=360.0, unit="deg", default=0.0)]
+    rest_posture: Annotated[
+        tuple[float, float, float, float], Vector(n=4, low=-180.0, high=180.0, unit="deg")
+    ]
 
 
 @dataclass(frozen=True)
 class Dot:
     """A coloured dot on the table top; ``position_m`` in W, metres, z = 0."""
 
-    name: str
-    position_m: tuple[float, float, float]
+    name: Annotated[str, Text()]
+    position_m: Annotated[tuple[float, float, float], Vector(n=3, low=-WORLD_M, high=WORLD_M)]
 
 
 @dataclass(frozen=True)
 class Table:
     """The table top (z = 0): centre (x, y) and size (x, y), metres."""
 
-    centre_m: tuple[float, float]
-    size_m: tuple[float, float]
+    centre_m: Annotated[
+        tuple[float, float], Vector(n=2, low=-WORLD_M, high=WORLD_M, default=[0.0, 0.0])
+    ]
+    size_m: Annotated[tuple[float, float], Vector(n=2, low=0.0, high=20.0, check=_positive_sizes)]
 
     def contains(self, x: float, y: float) -> bool:
         """Whether the point (x, y) lies on the table top."""
@@ -98,15 +212,16 @@ class Table:
 class Sensors:
     """Sensor rates and accuracy (the paper: 100 Hz at 1.5 deg, 15 Hz at 10 mm).
 
-    ``joint_noise`` is in radians; ``missed_detection_probability`` is the chance
-    that the camera misses a hand or a dot in one frame.
+    ``joint_noise`` is in radians (the file: ``joint_noise_deg``);
+    ``missed_detection_probability`` is the chance that the camera misses a hand
+    or a dot in one frame.
     """
 
-    joint_rate_hz: float
-    joint_noise: float
-    vision_rate_hz: float
-    vision_noise_m: float
-    missed_detection_probability: float
+    joint_rate_hz: Annotated[float, Real(low=MIN_RATE_HZ, high=MAX_RATE_HZ, default=100.0)]
+    joint_noise: Annotated[float, Real(low=0.0, high=45.0, unit="deg", default=1.5)]
+    vision_rate_hz: Annotated[float, Real(low=MIN_RATE_HZ, high=MAX_RATE_HZ, default=15.0)]
+    vision_noise_m: Annotated[float, Real(low=0.0, high=0.5, default=0.010)]
+    missed_detection_probability: Annotated[float, Real(low=0.0, high=0.5, default=0.0)]
 
 
 @dataclass(frozen=True)
@@ -133,16 +248,34 @@ class DemonstrationSettings:
     start_posture_spread : tuple of 4 float
         Standard deviation of each anatomical joint angle of the start posture
         around the rest posture, radians.
+    arms, gestures : tuple of str
+        The demonstrator's arms and the gestures demonstrated.
+    dots : tuple of bool
+        With the dots present, absent, or both.
     """
 
-    per_condition: int
-    duration_s: float
-    duration_spread: float
-    peak_time_spread: float
-    end_point_spread_m: float
-    posture_spread: tuple[float, float, float, float]
-    hold_s: float
-    start_posture_spread: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    per_condition: Annotated[int, Whole(low=2, high=1000, default=5)]
+    duration_s: Annotated[float, Real(low=0.2, high=60.0, default=1.5)]
+    duration_spread: Annotated[float, Real(low=0.0, high=0.5, default=0.08)]
+    peak_time_spread: Annotated[float, Real(low=0.0, high=0.2, default=0.04)]
+    end_point_spread_m: Annotated[float, Real(low=0.0, high=0.2, default=0.004)]
+    posture_spread: Annotated[
+        tuple[float, float, float, float],
+        Vector(n=4, low=0.0, high=90.0, unit="deg", default=[2.0, 1.5, 6.0, 10.0]),
+    ]
+    hold_s: Annotated[float, Real(low=0.0, high=10.0, default=0.4)]
+    start_posture_spread: Annotated[
+        tuple[float, float, float, float],
+        Vector(n=4, low=0.0, high=90.0, unit="deg", default=[0.0, 0.0, 0.0, 0.0]),
+    ] = (0.0, 0.0, 0.0, 0.0)
+    arms: Annotated[tuple[str, ...], Choices(options=ARMS, default=list(ARMS))] = ARMS
+    gestures: Annotated[tuple[str, ...], Choices(options=GESTURES, default=list(GESTURES))] = (
+        GESTURES
+    )
+    dots: Annotated[tuple[bool, ...], Choices(options=(True, False), default=[True, False])] = (
+        True,
+        False,
+    )
 
 
 @dataclass(frozen=True)
@@ -163,51 +296,114 @@ class Condition:
 class Ramp:
     """Limits of the ramp f (Section III) for joint angles (rad) and positions (m).
 
-    ``sigma_min`` is the sensor accuracy. A ``None`` ``sigma_max`` means: calibrate
+    ``sigma_min`` is the sensor accuracy (by default the sensors' noise); it
+    divides the ramp, so it must be > 0 (with noise-free sensors, give it
+    here). A ``None`` ``sigma_max`` (the file: ``"calibrate"``) means: calibrate
     it from ``calibration_duration_s`` of random arm motion, as the paper does,
     with the hand kept "around the set-up": within the box of the rest hands and
-    the dots grown by ``calibration_margin`` times the arm's reach.
+    the dots grown by ``calibration_margin`` times the arm's reach. A given
+    ``sigma_max`` is above ``sigma_min``.
     """
 
-    joint_sigma_min: float
-    joint_sigma_max: float | None
-    position_sigma_min_m: float
-    position_sigma_max_m: float | None
-    calibration_duration_s: float
-    calibration_margin: float = 0.25
+    joint_sigma_min: Annotated[
+        float,
+        Real(
+            low=0.0,
+            high=90.0,
+            low_open=True,
+            unit="deg",
+            default=Derived(_sensors_joint_noise_deg),
+        ),
+    ]
+    joint_sigma_max: Annotated[
+        float | None,
+        Real(
+            low=Derived(_joint_sigma_min_deg),
+            low_open=True,
+            unit="deg",
+            word="calibrate",
+            default="calibrate",
+        ),
+    ]
+    position_sigma_min_m: Annotated[
+        float,
+        Real(
+            low=0.0,
+            high=1.0,
+            low_open=True,
+            default=Derived(_sensors_vision_noise_m),
+        ),
+    ]
+    position_sigma_max_m: Annotated[
+        float | None,
+        Real(
+            low=Derived(_position_sigma_min_m),
+            low_open=True,
+            word="calibrate",
+            default="calibrate",
+        ),
+    ]
+    calibration_duration_s: Annotated[float, Real(low=1.0, high=3600.0, default=60.0)]
+    calibration_margin: Annotated[float, Real(low=0.0, high=2.0, default=0.25)] = 0.25
 
 
 @dataclass(frozen=True)
 class SolverSettings:
-    """Settings of the reproduction program: knots, solver order, tolerance, time cap."""
+    """Settings of the reproduction program: solver order, knots, tolerance, time cap (s)."""
 
-    knots: int
-    solvers: tuple[str, ...]
-    tolerance: float
-    max_time_s: float
-
-
-SOLVER_NAMES = ("gauss_newton", "snopt", "ipopt", "nlopt", "scipy")
+    solvers: Annotated[tuple[str, ...], Choices(options=SOLVER_NAMES, default=list(SOLVER_NAMES))]
+    knots: Annotated[int, Whole(low=5, high=MAX_KNOTS, default=50)]
+    tolerance: Annotated[float, Real(low=0.0, high=1.0, low_open=True, default=1e-6)]
+    max_time_s: Annotated[float, Real(low=0.0, high=3600.0, low_open=True, default=10.0)]
 
 
-@dataclass(frozen=True)
+DEFAULT_PREFERENCES = {
+    "no_preference": [0.25, 0.25, 0.25, 0.25],
+    "goal_directed": [1 / 7, 2 / 7, 4 / 7, 0.0],
+}
+"""The paper's two settings, used when a scenario names none: alpha (4,) each."""
+
+
+@dataclass(frozen=True, kw_only=True)
 class Scenario:
-    """One complete experiment, validated. See ``problems/bekkering.toml``."""
+    """One complete experiment, validated. See ``problems/bekkering.toml``.
 
-    name: str
+    ``source`` is the file it was loaded from and ``raw`` its parsed table
+    (after ``extends``); neither is a key of the file. ``conditions`` are all
+    combinations of the demonstrations' ``dots``, ``arms`` and ``gestures``.
+    ``preferences`` are the named goal preferences alpha (4,), each summing to 1.
+    """
+
+    name: Annotated[str, Text(default=Derived(_file_stem))]
+    description: Annotated[str, Text(may_be_empty=True, default="")] = ""
     source: Path | None
-    seed: int
-    robot: BodySpec
-    demonstrator: BodySpec
-    table: Table
-    dots: tuple[Dot, ...]
-    sensors: Sensors
-    demonstrations: DemonstrationSettings
-    conditions: tuple[Condition, ...]
-    ramp: Ramp
-    preferences: tuple[tuple[str, tuple[float, float, float, float]], ...]
-    solver: SolverSettings
-    description: str = ""
+    seed: Annotated[int, Whole(low=0, high=2**32 - 1)]
+    robot: Annotated[BodySpec, Section(defaults={"model": "hoap2_arms.urdf"})]
+    demonstrator: Annotated[BodySpec, Section(defaults={"model": "human_arms.urdf"})]
+    table: Annotated[Table, Section()]
+    dots: Annotated[
+        tuple[Dot, ...],
+        Sections(
+            count=2,
+            expected="exactly two [[dots]] tables (the paper's set-up)",
+            each=_on_table,
+            check=_one_each_side,
+        ),
+    ]
+    sensors: Annotated[Sensors, Section(default={})]
+    demonstrations: Annotated[DemonstrationSettings, Section(default={}, check=_few_enough_samples)]
+    conditions: Annotated[tuple[Condition, ...], Computed(compute=_conditions)]
+    ramp: Annotated[Ramp, Section(default={}, check=_short_calibration)]
+    preferences: Annotated[
+        tuple[tuple[str, tuple[float, float, float, float]], ...],
+        NamedVectors(
+            vector=Vector(n=N_GOALS, low=0.0, high=1.0),
+            defaults=DEFAULT_PREFERENCES,
+            each=_sums_to_one,
+            default={},
+        ),
+    ]
+    solver: Annotated[SolverSettings, Section(default={})]
     raw: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
     def preference(self, name: str) -> tuple[float, float, float, float]:
@@ -233,6 +429,21 @@ class Scenario:
         raise InputError.at(self.source, "conditions", condition_id, f"one of: {ids}")
 
 
+def side_of_robot(robot: BodySpec, point_m: Iterable[float]) -> float:
+    """Signed distance (m) of a point from the robot's mid-plane, > 0 on the robot's left.
+
+    The mid-plane is vertical, through the robot's base, along its facing
+    direction; "each side of the mid-line" means each side of this plane, so a
+    scene moved as a whole keeps its meaning.
+    """
+    x, y = (float(v) for v in list(point_m)[:2])
+    left = (-math.sin(robot.base_yaw), math.cos(robot.base_yaw))
+    return (x - robot.base_position_m[0]) * left[0] + (y - robot.base_position_m[1]) * left[1]
+
+
+# -- files -------------------------------------------------------------------------------
+
+
 def default_scenario_path() -> Path:
     """The shipped default scenario, ``problems/bekkering.toml`` (also when installed)."""
     return Path(str(resources.files("drake_imit.problems").joinpath("bekkering.toml")))
@@ -249,123 +460,6 @@ def resolve_scenario_path(name: str | Path | None) -> Path:
             if candidate.exists():
                 return candidate
     return path
-
-
-_REQUIRED = object()
-
-
-class _Section:
-    """Typed, checked access to one table of the TOML file.
-
-    Each getter checks type and range and records the key as known; ``done()``
-    rejects keys nobody asked for (a typo must not be ignored silently).
-    """
-
-    def __init__(self, data: Any, source: Path | None, prefix: str) -> None:
-        if not isinstance(data, dict):
-            raise InputError.at(source, prefix or "<top>", data, "a table")
-        self.data = data
-        self.source = source
-        self.prefix = prefix
-        self.known: set[str] = set()
-
-    def _name(self, key: str) -> str:
-        key = display_key(key)
-        return f"{self.prefix}.{key}" if self.prefix else key
-
-    def error(self, key: str, value: Any, expected: str) -> InputError:
-        return InputError.at(self.source, self._name(key), value, expected)
-
-    def _get(self, key: str, default: Any) -> Any:
-        self.known.add(key)
-        if key in self.data:
-            return self.data[key]
-        if default is _REQUIRED:
-            raise InputError(f"{self.source}: {self._name(key)} is missing")
-        return default
-
-    def number(
-        self,
-        key: str,
-        default: Any = None,
-        *,
-        low: float = -math.inf,
-        high: float = math.inf,
-        low_open: bool = False,
-    ) -> float:
-        value = self._get(key, default)
-        return self._check_number(key, value, low, high, low_open)
-
-    def _check_number(self, key: str, value: Any, low: float, high: float, low_open: bool) -> float:
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise self.error(key, value, "a number")
-        value = float(value)
-        bracket = "(" if low_open else "["
-        if not math.isfinite(value):
-            raise self.error(key, value, "a finite number")
-        if value < low or (low_open and value == low) or value > high:
-            raise self.error(key, value, f"a number in {bracket}{low:g}, {high:g}]")
-        return value
-
-    def integer(self, key: str, default: Any = None, *, low: int, high: int) -> int:
-        value = self._get(key, default)
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise self.error(key, value, "a whole number")
-        if not low <= value <= high:
-            raise self.error(key, value, f"a whole number from {low} to {high}")
-        return int(value)
-
-    def string(self, key: str, default: Any = None, *, choices: Iterable[str] = ()) -> str:
-        value = self._get(key, default)
-        choices = tuple(choices)
-        if not isinstance(value, str) or not value.strip():
-            raise self.error(key, value, "a non-empty string")
-        if choices and value not in choices:
-            raise self.error(key, value, "one of " + ", ".join(choices))
-        return value
-
-    def vector(
-        self,
-        key: str,
-        n: int,
-        default: Any = None,
-        *,
-        low: float = -math.inf,
-        high: float = math.inf,
-    ) -> tuple[float, ...]:
-        value = self._get(key, default)
-        if not isinstance(value, list | tuple) or len(value) != n:
-            raise self.error(key, value, f"a list of {n} numbers")
-        for item in value:
-            if isinstance(item, bool) or not isinstance(item, int | float):
-                raise self.error(key, value, f"a list of {n} numbers")
-            if not math.isfinite(float(item)):
-                raise self.error(key, value, f"a list of {n} finite numbers")
-            if not low <= float(item) <= high:
-                raise self.error(key, value, f"a list of {n} numbers in [{low:g}, {high:g}]")
-        return tuple(float(item) for item in value)
-
-    def choice_list(self, key: str, default: Any, choices: tuple[Any, ...]) -> tuple[Any, ...]:
-        value = self._get(key, default)
-        if not isinstance(value, list | tuple) or not value:
-            raise self.error(key, value, "a non-empty list")
-        for item in value:
-            if type(item) is not type(choices[0]) or item not in choices:
-                raise self.error(key, value, "a list of " + ", ".join(map(repr, choices)))
-        if len(set(value)) != len(value):
-            raise self.error(key, value, "a list without repeats")
-        return tuple(value)
-
-    def section(self, key: str, default: Any = None) -> _Section:
-        """A sub-table; required unless a default (e.g. ``{}``) is given."""
-        value = self._get(key, _REQUIRED if default is None else default)
-        return _Section(value, self.source, self._name(key))
-
-    def done(self) -> None:
-        unknown = sorted(set(self.data) - self.known)
-        if unknown:
-            key = unknown[0]
-            raise self.error(key, self.data[key], "no such key (typo?) in this table")
 
 
 MAX_EXTENDS_DEPTH = 5
@@ -434,235 +528,5 @@ def load_scenario(path: str | Path | None = None) -> Scenario:
 
 def scenario_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -> Scenario:
     """Validate an already parsed scenario table (see :func:`load_scenario`)."""
-    top = _Section(dict(data), source, "")
-    name = top.string("name", source.stem if source else "scenario")
-    description = top._get("description", "")
-    if not isinstance(description, str):
-        raise top.error("description", description, "a string")
-    seed = top.integer("seed", _REQUIRED, low=0, high=2**32 - 1)
-
-    robot = _body(top.section("robot"), "hoap2_arms.urdf")
-    demonstrator = _body(top.section("demonstrator"), "human_arms.urdf")
-    table = _table(top.section("table"))
-    dots = _dots(top, table, robot)
-    sensors = _sensors(top.section("sensors", {}))
-    demonstrations, conditions = _demonstrations(top.section("demonstrations", {}), sensors)
-    ramp = _ramp(top.section("ramp", {}), sensors)
-    preferences = _preferences(top.section("preferences", {}))
-    solver = _solver(top.section("solver", {}))
-    top.done()
-    return Scenario(
-        name=name,
-        source=source,
-        seed=seed,
-        robot=robot,
-        demonstrator=demonstrator,
-        table=table,
-        dots=dots,
-        sensors=sensors,
-        demonstrations=demonstrations,
-        conditions=conditions,
-        ramp=ramp,
-        preferences=preferences,
-        solver=solver,
-        description=description,
-        raw=dict(data),
-    )
-
-
-def _body(section: _Section, default_model: str) -> BodySpec:
-    model = section.string("model", default_model)
-    base = section.vector("base_position_m", 3, _REQUIRED, low=-10.0, high=10.0)
-    if base[2] <= 0.0:  # the table top is z = 0: a base under it has no arm above the table
-        raise section.error("base_position_m", list(base), "a base above the table top (z > 0)")
-    yaw = math.radians(section.number("base_yaw_deg", 0.0, low=-360.0, high=360.0))
-    rest = section.vector("rest_posture_deg", 4, _REQUIRED, low=-180.0, high=180.0)
-    section.done()
-    return BodySpec(
-        model=model,
-        base_position_m=base,  # type: ignore[arg-type]
-        base_yaw=yaw,
-        rest_posture=tuple(math.radians(v) for v in rest),  # type: ignore[arg-type]
-    )
-
-
-def _table(section: _Section) -> Table:
-    centre = section.vector("centre_m", 2, [0.0, 0.0], low=-10.0, high=10.0)
-    size = section.vector("size_m", 2, _REQUIRED, low=0.0, high=20.0)
-    if min(size) <= 0.0:
-        raise section.error("size_m", list(size), "two positive sizes")
-    section.done()
-    return Table(centre_m=centre, size_m=size)  # type: ignore[arg-type]
-
-
-def side_of_robot(robot: BodySpec, point_m: Iterable[float]) -> float:
-    """Signed distance (m) of a point from the robot's mid-plane, > 0 on the robot's left.
-
-    The mid-plane is vertical, through the robot's base, along its facing
-    direction; "each side of the mid-line" means each side of this plane, so a
-    scene moved as a whole keeps its meaning.
-    """
-    x, y = (float(v) for v in list(point_m)[:2])
-    left = (-math.sin(robot.base_yaw), math.cos(robot.base_yaw))
-    return (x - robot.base_position_m[0]) * left[0] + (y - robot.base_position_m[1]) * left[1]
-
-
-def _dots(top: _Section, table: Table, robot: BodySpec) -> tuple[Dot, ...]:
-    raw = top._get("dots", _REQUIRED)
-    if not isinstance(raw, list) or len(raw) != 2:
-        count = len(raw) if isinstance(raw, list) else raw
-        raise top.error("dots", count, "exactly two [[dots]] tables (the paper's set-up)")
-    dots = []
-    for index, item in enumerate(raw):
-        section = _Section(item, top.source, f"dots[{index}]")
-        name = section.string("name", _REQUIRED)
-        position = section.vector("position_m", 3, _REQUIRED, low=-10.0, high=10.0)
-        section.done()
-        if not table.contains(position[0], position[1]) or abs(position[2]) > 1e-9:
-            raise section.error(
-                "position_m", list(position), "a point on the table top (inside it, z = 0)"
-            )
-        dots.append(Dot(name=name, position_m=position))  # type: ignore[arg-type]
-    if dots[0].name == dots[1].name:
-        raise top.error("dots[1].name", dots[1].name, "a name different from dots[0]")
-    if side_of_robot(robot, dots[0].position_m) * side_of_robot(robot, dots[1].position_m) >= 0:
-        raise top.error(
-            "dots[1].position_m",
-            list(dots[1].position_m),
-            "one dot on each side of the robot's mid-line",
-        )
-    return tuple(dots)
-
-
-def _sensors(section: _Section) -> Sensors:
-    sensors = Sensors(
-        joint_rate_hz=section.number("joint_rate_hz", 100.0, low=MIN_RATE_HZ, high=MAX_RATE_HZ),
-        joint_noise=math.radians(section.number("joint_noise_deg", 1.5, low=0.0, high=45.0)),
-        vision_rate_hz=section.number("vision_rate_hz", 15.0, low=MIN_RATE_HZ, high=MAX_RATE_HZ),
-        vision_noise_m=section.number("vision_noise_m", 0.010, low=0.0, high=0.5),
-        missed_detection_probability=section.number(
-            "missed_detection_probability", 0.0, low=0.0, high=0.5
-        ),
-    )
-    section.done()
-    return sensors
-
-
-def _demonstrations(
-    section: _Section, sensors: Sensors
-) -> tuple[DemonstrationSettings, tuple[Condition, ...]]:
-    settings = DemonstrationSettings(
-        per_condition=section.integer("per_condition", 5, low=2, high=1000),
-        duration_s=section.number("duration_s", 1.5, low=0.2, high=60.0),
-        duration_spread=section.number("duration_spread", 0.08, low=0.0, high=0.5),
-        peak_time_spread=section.number("peak_time_spread", 0.04, low=0.0, high=0.2),
-        end_point_spread_m=section.number("end_point_spread_m", 0.004, low=0.0, high=0.2),
-        posture_spread=tuple(  # type: ignore[arg-type]
-            math.radians(v)
-            for v in section.vector(
-                "posture_spread_deg", 4, [2.0, 1.5, 6.0, 10.0], low=0.0, high=90.0
-            )
-        ),
-        hold_s=section.number("hold_s", 0.4, low=0.0, high=10.0),
-        start_posture_spread=tuple(  # type: ignore[arg-type]
-            math.radians(v)
-            for v in section.vector(
-                "start_posture_spread_deg", 4, [0.0, 0.0, 0.0, 0.0], low=0.0, high=90.0
-            )
-        ),
-    )
-    arms = section.choice_list("arms", ["left", "right"], ARMS)
-    gestures = section.choice_list("gestures", list(GESTURES), GESTURES)
-    dots = section.choice_list("dots", [True, False], (True, False))
-    section.done()
-    n_demos = settings.per_condition * len(arms) * len(gestures) * len(dots)
-    longest_s = settings.duration_s * (1.0 + 4.0 * settings.duration_spread) + settings.hold_s
-    samples = n_demos * longest_s * sensors.joint_rate_hz
-    if samples > MAX_DEMONSTRATION_SAMPLES:
-        raise section.error(
-            "per_condition",
-            settings.per_condition,
-            f"at most {MAX_DEMONSTRATION_SAMPLES:,} joint samples over all demonstrations "
-            f"(this set: about {samples:,.0f}; fewer demonstrations, shorter, or a lower rate)",
-        )
-    conditions = tuple(
-        Condition(arm=arm, gesture=gesture, dots=present)
-        for present in dots
-        for arm in arms
-        for gesture in gestures
-    )
-    return settings, conditions
-
-
-def _ramp(section: _Section, sensors: Sensors) -> Ramp:
-    # sigma_min divides the ramp: it must be > 0 (with noise-free sensors, give it here)
-    joint_min = math.radians(
-        section.number(
-            "joint_sigma_min_deg",
-            math.degrees(sensors.joint_noise),
-            low=0.0,
-            high=90.0,
-            low_open=True,
-        )
-    )
-    joint_max = section._get("joint_sigma_max_deg", "calibrate")
-    position_min = section.number(
-        "position_sigma_min_m", sensors.vision_noise_m, low=0.0, high=1.0, low_open=True
-    )
-    position_max = section._get("position_sigma_max_m", "calibrate")
-    duration = section.number("calibration_duration_s", 60.0, low=1.0, high=3600.0)
-    margin = section.number("calibration_margin", 0.25, low=0.0, high=2.0)
-    section.done()
-    rate_hz = max(sensors.joint_rate_hz, sensors.vision_rate_hz)
-    if duration * rate_hz > MAX_CALIBRATION_SAMPLES:
-        raise section.error(
-            "calibration_duration_s",
-            duration,
-            f"at most {MAX_CALIBRATION_SAMPLES:,} samples of random motion, i.e. "
-            f"<= {MAX_CALIBRATION_SAMPLES / rate_hz:g} s at {rate_hz:g} Hz",
-        )
-
-    def limit(key: str, value: Any, low: float, to_si: float) -> float | None:
-        if value == "calibrate":
-            return None
-        number = section._check_number(key, value, low, math.inf, True)
-        return number * to_si
-
-    joint_max_rad = limit("joint_sigma_max_deg", joint_max, math.degrees(joint_min), math.pi / 180)
-    position_max_m = limit("position_sigma_max_m", position_max, position_min, 1.0)
-    return Ramp(
-        joint_sigma_min=joint_min,
-        joint_sigma_max=joint_max_rad,
-        position_sigma_min_m=position_min,
-        position_sigma_max_m=position_max_m,
-        calibration_duration_s=duration,
-        calibration_margin=margin,
-    )
-
-
-def _preferences(section: _Section) -> tuple[tuple[str, tuple[float, float, float, float]], ...]:
-    defaults = {
-        "no_preference": [0.25, 0.25, 0.25, 0.25],
-        "goal_directed": [1 / 7, 2 / 7, 4 / 7, 0.0],
-    }
-    keys = list(section.data) if section.data else list(defaults)
-    settings = []
-    for key in keys:
-        alpha = section.vector(key, N_GOALS, defaults.get(key, _REQUIRED), low=0.0, high=1.0)
-        if abs(sum(alpha) - 1.0) > ALPHA_SUM_TOLERANCE:
-            raise section.error(key, list(alpha), "non-negative alpha that sums to 1")
-        settings.append((key, alpha))
-    section.done()
-    return tuple(settings)  # type: ignore[return-value]
-
-
-def _solver(section: _Section) -> SolverSettings:
-    names = section.choice_list("solvers", list(SOLVER_NAMES), SOLVER_NAMES)
-    settings = SolverSettings(
-        knots=section.integer("knots", 50, low=5, high=MAX_KNOTS),
-        solvers=names,
-        tolerance=section.number("tolerance", 1e-6, low=0.0, high=1.0, low_open=True),
-        max_time_s=section.number("max_time_s", 10.0, low=0.0, high=3600.0, low_open=True),
-    )
-    section.done()
-    return settings
+    table = dict(data)
+    return load_table(Scenario, table, source=source, extra={"source": source, "raw": dict(data)})
