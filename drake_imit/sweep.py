@@ -58,6 +58,7 @@ from pathlib import Path
 from typing import Any
 
 from drake_imit import atomic_io
+from drake_imit.candidates import mirror_arm
 from drake_imit.errors import DrakeImitError, InputError
 from drake_imit.input_limits import MAX_GRID_POINTS, MAX_JSONL_BYTES, read_regular
 from drake_imit.output_folder import locked
@@ -378,11 +379,6 @@ def load_sweep(path: str | Path | None = None) -> Sweep:
 
 
 # ---------------------------------------------------------------- the task
-
-
-def mirror_arm(demonstrated_arm: str) -> str:
-    """The robot arm of mirror imitation: the demonstrator's right -> the robot's left."""
-    return "left" if demonstrated_arm == "right" else "right"
 
 
 def compact_results(results: Mapping[str, Any]) -> list[dict[str, Any]]:
@@ -1003,36 +999,3 @@ def bench_sweep(
         "speed_up": last / first if first > 0 else math.nan,
         "substitution": report.summary["substitution"],
     }
-
-
-def _main(argv: Sequence[str] | None = None) -> int:
-    import argparse
-
-    parser = argparse.ArgumentParser(prog="python -m drake_imit.sweep")
-    parser.add_argument("sweep", nargs="?", default=None, help="sweep TOML (default: shipped)")
-    parser.add_argument("--bench", action="store_true", help="measure throughput, 1 and 2 workers")
-    parser.add_argument("--workers", type=int, nargs="+", default=[1, 2])
-    parser.add_argument("--max-points", type=int, default=None)
-    parser.add_argument("--out", type=Path, default=Path("results/sweep"))
-    args = parser.parse_args(argv)
-    try:
-        if args.bench:
-            result = bench_sweep(
-                load_sweep(args.sweep), tuple(args.workers), max_points=args.max_points
-            )
-            print(json.dumps(result, indent=2))
-            return 0
-        return sweep_command(args.sweep, args.out, None, args.workers[-1])
-    except InputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
-    except DrakeImitError as exc:  # e.g. a benchmark whose points failed
-        print(f"failed: {exc}", file=sys.stderr)
-        return 1
-
-
-if __name__ == "__main__":
-    # Run through the imported module so that tasks pickle as drake_imit.sweep.*.
-    from drake_imit import sweep as _sweep
-
-    sys.exit(_sweep._main())

@@ -21,6 +21,7 @@ import pytest
 from reliability import LEDGER
 
 from drake_imit import sweep as sw
+from drake_imit.candidates import mirror_arm
 from drake_imit.errors import InputError
 from drake_imit.scenario import default_scenario_path, scenario_from_dict
 
@@ -56,7 +57,7 @@ def fake_task(
     names = options["preferences"] or [name for name, _ in scenario.preferences]
     conditions = []
     for condition in scenario.conditions:
-        mirror = sw.mirror_arm(condition.arm)
+        mirror = mirror_arm(condition.arm)
         preferences = {}
         for name in names:
             switch = condition.gesture == "contralateral" and y > SWITCH_AT_M[name]
