@@ -67,10 +67,12 @@ def plot_demonstrations(
 ) -> Figure:
     """Figure 6, left column: one joint angle of each demonstration, and the hand paths.
 
-    Top: the joint angle ``joint_index`` of the demonstrating arm (degrees)
-    against time (seconds), one line per demonstration. Bottom: the
-    demonstrating hand's path seen by the camera, top view (x, y in metres, W),
-    with the mean detected position of each dot marked.
+    Drawn as :func:`plot_condition` draws its left column
+    (:func:`_draw_demonstrations`). Top: the joint angle ``joint_index`` of the
+    demonstrating arm (degrees) against time (seconds), one line per
+    demonstration. Bottom: the demonstrating hand's path seen by the camera, top
+    view (x, y in metres, W), ending in a square, with the dots at their mean
+    detected positions (when the dots were present).
 
     Parameters
     ----------
@@ -100,26 +102,17 @@ def plot_demonstrations(
     else:
         top, bottom = ax
         figure = top.figure
+    handles = _draw_demonstrations([top], bottom, demos, joint_indices=[joint_index])
+    shown = [demo for demo in demos if demo.dots_present]
+    if shown:  # where the camera saw the dots: their mean detected positions
+        centres_m = np.nanmean(shown[0].dot_positions, axis=0)
+        _draw_dots(bottom, shown[0].dot_names, centres_m, present=True)
+        handles += _dot_handles(shown[0].dot_names, present=True)
     ids = sorted({demo.condition_id for demo in demos})
-    for number, demo in enumerate(demos, start=1):
-        arm = demo.arm_index
-        angle_deg = np.degrees(demo.joint_angles[:, arm, joint_index])
-        (line,) = top.plot(demo.joint_time_s, angle_deg, lw=1.2, label=f"demo {number}")
-        hand = demo.hand_positions[:, arm]
-        bottom.plot(hand[:, 0], hand[:, 1], "-o", ms=2.5, lw=1.0, color=line.get_color())
-        for k, name in enumerate(demo.dot_names):
-            bottom.plot(*demo.dot_positions[:, k, :2].T, ".", ms=2, color="0.6")
-            centre = np.nanmean(demo.dot_positions[:, k, :2], axis=0)
-            if number == 1:
-                colour = DOT_COLOURS.get(name, "black")
-                bottom.plot(*centre, "o", ms=12, mfc="none", mew=2, color=colour, label=name)
     joint = ANATOMICAL_JOINTS[joint_index].replace("_", " ")
     top.set(xlabel="time [s]", ylabel=f"{joint} [deg]", title=", ".join(ids))
-    top.legend(fontsize="small")
-    bottom.set(xlabel="x [m] (towards the demonstrator)", ylabel="y [m]", title="hand paths")
-    bottom.set_aspect("equal", adjustable="datalim")
-    if any(demo.dots_present for demo in demos):
-        bottom.legend(fontsize="small")
+    _top_view(bottom, "hand paths (end: square)")
+    bottom.legend(handles=handles, fontsize="small")
     figure.tight_layout()
     if out is not None:
         save_figure(figure, out)
@@ -161,13 +154,61 @@ DOT_MARGIN_M = 0.03
 """Room kept around a dot's centre in a top view (its marker is about 2 cm across), metres."""
 
 
-def _draw_dots(ax: Axes, scenario: Scenario, positions_m: np.ndarray, *, present: bool) -> None:
-    """Mark the dots seen from above: filled where present, hollow grey where absent."""
-    for dot, p in zip(scenario.dots, np.asarray(positions_m), strict=True):
+def _draw_demonstrations(
+    joint_axes: Sequence[Axes],
+    hand_ax: Axes,
+    demos: Sequence[Demonstration],
+    *,
+    joint_indices: Sequence[int] = range(len(ANATOMICAL_JOINTS)),
+) -> list:
+    """Draw the demonstrating arm of each demonstration (Fig. 6, left column).
+
+    Parameters
+    ----------
+    joint_axes : sequence of Axes
+        One per entry of ``joint_indices``: that anatomical joint angle
+        (degrees) against time (seconds), one line per demonstration.
+    hand_ax : Axes
+        The hand path seen by the camera from above (x, y in metres, W), its
+        end a square.
+    demos : sequence of Demonstration
+    joint_indices : sequence of int
+        Joints in :data:`drake_imit.robot_model.ANATOMICAL_JOINTS` order.
+
+    Returns
+    -------
+    list of Line2D
+        One legend entry per demonstration (``demo 1``, ...), in its colour.
+    """
+    from matplotlib.lines import Line2D
+
+    handles = []
+    for number, demo in enumerate(demos, start=1):
+        a = demo.arm_index
+        hand = demo.hand_positions[:, a]
+        (line,) = hand_ax.plot(hand[:, 0], hand[:, 1], "-o", ms=2, lw=0.9)
+        colour = line.get_color()
+        hand_ax.plot(*hand[-1, :2], "s", ms=5, color=colour)
+        for ax, j in zip(joint_axes, joint_indices, strict=True):
+            ax.plot(demo.joint_time_s, np.degrees(demo.joint_angles[:, a, j]), lw=1.0, color=colour)
+        handles.append(Line2D([], [], color=colour, lw=1.0, label=f"demo {number}"))
+    return handles
+
+
+def _dot_names(scenario: Scenario) -> list[str]:
+    return [dot.name for dot in scenario.dots]
+
+
+def _draw_dots(ax: Axes, names: Sequence[str], positions_m: np.ndarray, *, present: bool) -> None:
+    """Mark the dots (positions_m, shape (n_dots, 3), W, metres) seen from above.
+
+    Filled in the dot's colour where present, hollow grey where absent.
+    """
+    for name, p in zip(names, np.asarray(positions_m), strict=True):
         # the disc, not only its centre, inside the limits: no dot is clipped at an edge
         ax.update_datalim([p[:2] - DOT_MARGIN_M, p[:2] + DOT_MARGIN_M])
         if present:
-            colour = DOT_COLOURS.get(dot.name, "black")
+            colour = DOT_COLOURS.get(name, "black")
             ax.plot(p[0], p[1], "o", ms=12, color=colour, alpha=0.7, zorder=1)
         else:
             ax.plot(p[0], p[1], "o", ms=12, mfc="none", color="0.6", zorder=1)
@@ -221,18 +262,14 @@ def plot_condition(outcome: ConditionOutcome, scenario: Scenario) -> Figure:
             axes[row, col].tick_params(labelbottom=row == 3)
         axes[row, 1].sharey(axes[row, 0])
     figure.suptitle(f"{condition.id}: demonstrations | HMM generalisation | robot reproduction")
-    demo_handles = []
-    for number, demo in enumerate(encoded.demonstrations, start=1):
+    demo_handles = _draw_demonstrations(axes[:4, 0], axes[4, 0], encoded.demonstrations)
+    for demo in encoded.demonstrations:  # under the generalisation, in grey
         a = demo.arm_index
         hand = demo.hand_positions[:, a]
-        (line,) = axes[4, 0].plot(hand[:, 0], hand[:, 1], "-o", ms=2, lw=0.9)
-        axes[4, 0].plot(*hand[-1, :2], "s", ms=5, color=line.get_color())
         axes[4, 1].plot(hand[:, 0], hand[:, 1], color="0.75", lw=0.8)
         for j in range(4):
             angle_deg = np.degrees(demo.joint_angles[:, a, j])
-            axes[j, 0].plot(demo.joint_time_s, angle_deg, lw=1.0, color=line.get_color())
             axes[j, 1].plot(demo.joint_time_s, angle_deg, color="0.75", lw=0.8)
-        demo_handles.append(Line2D([], [], color=line.get_color(), lw=1.0, label=f"demo {number}"))
     for j, variable in enumerate(encoded.joints):
         g = variable.generalised
         axes[j, 1].plot(g.time_base_s, np.degrees(g.values[:, 0]), color="black", lw=1.8)
@@ -277,11 +314,12 @@ def plot_condition(outcome: ConditionOutcome, scenario: Scenario) -> Figure:
     for col, title in enumerate(("demonstrations", "HMM generalisation", "robot, chosen arm")):
         axes[0, col].set_title(title)
         axes[3, col].set_xlabel("time [s]")
-        _draw_dots(axes[4, col], scenario, encoded.dot_positions, present=condition.dots)
+        _draw_dots(axes[4, col], _dot_names(scenario), encoded.dot_positions,
+                   present=condition.dots)  # fmt: skip
     _top_view(axes[4, 0], "demonstrated hand paths")
     _top_view(axes[4, 1], "generalised hand path (keypoints)")
     _top_view(axes[4, 2], "robot hand path (end: square)")
-    dots = _dot_handles(scenario, present=condition.dots)
+    dots = _dot_handles(_dot_names(scenario), present=condition.dots)
     model = [
         Line2D([], [], color="0.75", lw=0.8, label="demonstrations"),
         Line2D([], [], color="black", lw=1.8, label="generalised"),
@@ -296,19 +334,19 @@ def plot_condition(outcome: ConditionOutcome, scenario: Scenario) -> Figure:
     return figure
 
 
-def _dot_handles(scenario: Scenario, *, present: bool) -> list:
+def _dot_handles(names: Sequence[str], *, present: bool) -> list:
     """Legend entries of the dots, drawn as :func:`_draw_dots` draws them."""
     from matplotlib.lines import Line2D
 
     handles = []
-    for dot in scenario.dots:
+    for name in names:
         if present:
-            colour = DOT_COLOURS.get(dot.name, "black")
+            colour = DOT_COLOURS.get(name, "black")
             handles.append(Line2D([], [], ls="", marker="o", ms=9, color=colour, alpha=0.7,
-                                  label=f"{dot.name} dot"))  # fmt: skip
+                                  label=f"{name} dot"))  # fmt: skip
         else:
             handles.append(Line2D([], [], ls="", marker="o", ms=9, mfc="none", color="0.6",
-                                  label=f"{dot.name} dot (absent)"))  # fmt: skip
+                                  label=f"{name} dot (absent)"))  # fmt: skip
     return handles
 
 
@@ -369,7 +407,7 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
             ax = axes[row, dots.index(condition.dots) * len(names) + k]
             ax.set_visible(True)
             pref = outcome.preferences[name]
-            _draw_dots(ax, experiment.scenario, outcome.encoded.dot_positions,
+            _draw_dots(ax, _dot_names(experiment.scenario), outcome.encoded.dot_positions,
                        present=condition.dots)  # fmt: skip
             for index, result in enumerate(pref.candidates):
                 chosen = index == pref.chosen
@@ -394,7 +432,7 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
     handles += [Line2D([], [], color=ARM_COLOURS[arm], lw=1.0, ls="--",
                        label=f"{arm} arm, not chosen") for arm in ARM_COLOURS]  # fmt: skip
     handles.append(Line2D([], [], ls="", marker="s", ms=5, color="0.3", label="end of the path"))
-    handles += _dot_handles(experiment.scenario, present=True)
+    handles += _dot_handles(_dot_names(experiment.scenario), present=True)
     figure.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize="small",
                   bbox_to_anchor=(0.5, 0.01), frameon=False)  # fmt: skip
     return figure
