@@ -270,11 +270,5 @@ def read_bvh(path: str | Path, labels: Any, lab: LabFrame) -> MarkerRecording:
         markers[arm_marker(arm, "WRIST")] = points["hand"]
         markers[arm_marker(arm, "FINGERTIP")] = points["fingertip"]
     rate = 1.0 / float(bvh.FrameTime)
-    n = len(next(iter(positions.values())))
-    return MarkerRecording(
-        source=source,
-        rate_hz=rate,
-        time_s=np.arange(n) / rate,
-        markers=markers,
-        file_names=tuple(joints),
-    )
+    n_frames = len(next(iter(positions.values())))
+    return MarkerRecording.sampled(source, rate, n_frames, markers, tuple(joints))

@@ -73,6 +73,20 @@ class MarkerRecording:
     markers: Mapping[str, NDArray[np.float64]]
     file_names: tuple[str, ...] = ()
 
+    @classmethod
+    def sampled(
+        cls,
+        source: Path,
+        rate_hz: float,
+        n_frames: int,
+        markers: Mapping[str, NDArray[np.float64]],
+        file_names: tuple[str, ...],
+    ) -> MarkerRecording:
+        """A recording of ``n_frames`` frames at ``rate_hz``, the first at time 0."""
+        time_s = np.arange(n_frames) / rate_hz
+        return cls(source=source, rate_hz=rate_hz, time_s=time_s, markers=markers,
+                   file_names=file_names)  # fmt: skip
+
 
 def check_c3d_header(path: Path) -> tuple[int, float]:
     """The frame count and header frame rate of a C3D file, checked against its size.
@@ -195,11 +209,4 @@ def read_c3d(
         xyz = points[:, i, :].T.copy()
         xyz[residuals[i] < 0] = np.nan
         markers[canonical] = frame.to_world(xyz)
-    n = points.shape[2]
-    return MarkerRecording(
-        source=source,
-        rate_hz=rate,
-        time_s=np.arange(n) / rate,
-        markers=markers,
-        file_names=tuple(labels),
-    )
+    return MarkerRecording.sampled(source, rate, points.shape[2], markers, tuple(labels))
