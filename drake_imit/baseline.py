@@ -27,9 +27,7 @@ import numpy as np
 
 from drake_imit.candidates import Candidate
 from drake_imit.cost import ConditionReference, goal_costs, total_cost
-
-LIMIT_MARGIN = 1e-3
-"""Joint angles are kept this far (rad) inside their limits, away from the stops."""
+from drake_imit.robot_model import ArmLimits
 
 
 @dataclass(frozen=True)
@@ -58,22 +56,6 @@ class BaselineSettings:
     gamma_step: float = 0.1
     gamma_tolerance: float = 0.01
     max_evaluations: int = 12
-
-
-@dataclass(frozen=True)
-class ArmLimits:
-    """Anatomical joint limits (4,) of one arm, radians."""
-
-    lower: np.ndarray
-    upper: np.ndarray
-
-    @property
-    def middle(self) -> np.ndarray:
-        """theta_r: the middle of each joint's range."""
-        return 0.5 * (self.lower + self.upper)
-
-    def clip(self, q: np.ndarray) -> np.ndarray:
-        return np.clip(q, self.lower + LIMIT_MARGIN, self.upper - LIMIT_MARGIN)
 
 
 @dataclass(frozen=True)

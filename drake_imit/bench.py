@@ -31,7 +31,6 @@ import numpy as np
 
 from drake_imit.atomic_io import ensure_writable_dir, write_json, write_text
 from drake_imit.baseline import (
-    ArmLimits,
     BaselineResult,
     Rollouts,
     other_starts,
@@ -41,7 +40,7 @@ from drake_imit.candidates import Candidate, make_candidates, mirror
 from drake_imit.cost import ConditionReference, GoalWeights, RampLimits
 from drake_imit.program import ReproductionProgram, build_program, start_knots
 from drake_imit.progress import bar
-from drake_imit.robot_model import ARMS, ArmKinematics
+from drake_imit.robot_model import ARMS, ArmKinematics, ArmLimits
 from drake_imit.scenario import Scenario
 from drake_imit.solvers import SOLVER_FUNCTIONS, solve_program
 

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_imit.scenario import ARMS
+from drake_imit.scenario import other_arm
 
 MIRROR = np.array([-1.0, 1.0, 1.0])
 """The vertical symmetry x = 0 between demonstrator and robot, as a diagonal map."""
@@ -31,11 +31,6 @@ MIRROR = np.array([-1.0, 1.0, 1.0])
 def mirror(points: np.ndarray) -> np.ndarray:
     """Reflect points (..., 3) through the plane x = 0 of W."""
     return np.asarray(points, dtype=float) * MIRROR
-
-
-def other_arm(arm: str) -> str:
-    """``"left"`` <-> ``"right"``."""
-    return ARMS[1 - ARMS.index(arm)]
 
 
 def mirror_arm(demonstrated_arm: str) -> str:

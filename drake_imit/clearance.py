@@ -38,17 +38,17 @@ from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstr
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_imit.candidates import other_arm
 from drake_imit.errors import InputError
 from drake_imit.robot_model import (
     ARMS,
+    FINGERTIP_RADIUS_M,
     URDF_JOINTS,
     ArmKinematics,
     anatomical_to_urdf,
     build_arms,
     collision_shapes,
 )
-from drake_imit.simulation import FINGERTIP_RADIUS_M
+from drake_imit.scenario import other_arm
 
 MIN_DISTANCE_M = 0.006
 """Smallest allowed distance between the moving arm and the torso / other arm, metres."""

@@ -34,9 +34,61 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _cmd_experiment(args: argparse.Namespace) -> int:
-    from drake_imit.experiment import run_experiment_command
+def run_experiment_command(
+    scenario_path: str | Path | None,
+    *,
+    demos: Path | None,
+    out: Path,
+    solver: str | None,
+    preferences: Sequence[str] | None,
+    quiet: bool,
+) -> int:
+    """``drake-imit experiment``: run, print the summary, write the outputs atomically.
 
+    The experiment (:func:`drake_imit.experiment.run_experiment`) writes
+    nothing; its outputs (:func:`drake_imit.report.write_outputs`) go into a
+    staging folder beside ``out``, swapped in whole at the end and locked
+    against a second run.
+    """
+    from drake_imit import experiment, report
+    from drake_imit.output_folder import staged_output
+    from drake_imit.scenario import SOLVER_NAMES, load_scenario
+    from drake_imit.setup_checks import check_demonstrations, naming_the_scenario
+
+    scenario = load_scenario(scenario_path)
+    for name in preferences or ():
+        scenario.preference(name)  # bad names fail before any work
+    if solver is not None and solver not in SOLVER_NAMES:
+        raise InputError.at(None, "--solver", solver, "one of " + ", ".join(SOLVER_NAMES))
+    demonstrations = None
+    if demos is not None:
+        from drake_imit.recordings import load_demonstrations
+
+        demonstrations = load_demonstrations(demos)
+        check_demonstrations(scenario, demonstrations, demos / "manifest.toml")
+
+    def progress(line: str) -> None:
+        if not quiet:
+            print(f"  {line}", file=sys.stderr, flush=True)
+
+    with staged_output(out) as staging, naming_the_scenario(scenario):
+        outcome = experiment.run_experiment(
+            scenario,
+            demonstrations=demonstrations,
+            solver=solver,
+            preferences=preferences,
+            progress=progress,
+        )
+        written = report.write_outputs(outcome, staging)
+    written = [out / Path(p).relative_to(staging) for p in written]
+    print(report.summary_text(outcome.results))
+    for warning in outcome.results["warnings"]:
+        print(f"drake-imit: warning: {warning}", file=sys.stderr)
+    print("\n" + report.outputs_text(written, out))
+    return EXIT_OK
+
+
+def _cmd_experiment(args: argparse.Namespace) -> int:
     return run_experiment_command(
         args.scenario,
         demos=args.demos,

@@ -15,7 +15,9 @@ file (or synthesis) to the robot's chosen, simulated motion:
 8. choice          lowest exact J_tot per preference setting (``cost``)
 9. simulation      the chosen motion on a simulated HOAP-2 (``simulation``)
 
-``report`` turns the outcome into ``results.json`` and the tables.
+It writes nothing: ``report.write_outputs`` turns the outcome into
+``results.json``, the tables and the figures, and ``cli.run_experiment_command``
+(``drake-imit experiment``) runs both into a staged output folder.
 """
 
 from __future__ import annotations
@@ -25,13 +27,11 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from functools import cache, partial
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from drake_imit.baseline import (
-    ArmLimits,
     BaselineResult,
     Rollouts,
     other_starts,
@@ -45,7 +45,6 @@ from drake_imit.condition_model import (
     robot_reference,
 )
 from drake_imit.cost import ConditionReference
-from drake_imit.errors import InputError
 from drake_imit.gesture_check import (
     CLOSEST_REACH_TIME_FACTOR,
     gesture_warnings,
@@ -54,12 +53,12 @@ from drake_imit.gesture_check import (
     reproduce_with_gesture_check,
 )
 from drake_imit.progress import bar
-from drake_imit.scenario import ARMS, SOLVER_NAMES, Scenario
+from drake_imit.robot_model import ArmLimits
+from drake_imit.scenario import ARMS, Scenario
 from drake_imit.setup_checks import (
     check_demonstrations,
     check_robot_setup,
     check_sensors,
-    naming_the_scenario,
     result_warnings,
 )
 
@@ -499,53 +498,3 @@ def results_dict(
         "timings_s": timings,
         "conditions": conditions,
     }
-
-
-def run_experiment_command(
-    scenario_path: str | Path | None,
-    *,
-    demos: Path | None,
-    out: Path,
-    solver: str | None,
-    preferences: Sequence[str] | None,
-    quiet: bool,
-) -> int:
-    """``drake-imit experiment``: run, print the summary, write the outputs atomically."""
-    import sys
-
-    from drake_imit import report
-    from drake_imit.output_folder import staged_output
-    from drake_imit.scenario import load_scenario
-
-    scenario = load_scenario(scenario_path)
-    for name in preferences or ():
-        scenario.preference(name)  # bad names fail before any work
-    if solver is not None and solver not in SOLVER_NAMES:
-        raise InputError.at(None, "--solver", solver, "one of " + ", ".join(SOLVER_NAMES))
-    demonstrations = None
-    if demos is not None:
-        from drake_imit.recordings import load_demonstrations
-
-        demonstrations = load_demonstrations(demos)
-        check_demonstrations(scenario, demonstrations, demos / "manifest.toml")
-
-    def progress(line: str) -> None:
-        if not quiet:
-            print(f"  {line}", file=sys.stderr, flush=True)
-
-    # written into a staging folder, swapped in whole at the end; locked against a second run
-    with staged_output(out) as staging, naming_the_scenario(scenario):
-        experiment = run_experiment(
-            scenario,
-            demonstrations=demonstrations,
-            solver=solver,
-            preferences=preferences,
-            progress=progress,
-        )
-        written = report.write_outputs(experiment, staging)
-    written = [out / Path(p).relative_to(staging) for p in written]
-    print(report.summary_text(experiment.results))
-    for warning in experiment.results["warnings"]:
-        print(f"drake-imit: warning: {warning}", file=sys.stderr)
-    print("\n" + report.outputs_text(written, out))
-    return 0

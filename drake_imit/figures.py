@@ -531,7 +531,7 @@ def plot_table1_weights(results: dict) -> Figure:
     results : dict
         The ``results.json`` dict (``Experiment.results``).
     """
-    from drake_imit.report import PAPER_TABLE_I, TABLE_I_ROWS, mean_weights
+    from drake_imit.weights import PAPER_TABLE_I, TABLE_I_ROWS, mean_weights
 
     labels = [name for _, names in TABLE_I_ROWS for name in names]
     paper = [v for kind, _ in TABLE_I_ROWS for v in PAPER_TABLE_I[kind]]

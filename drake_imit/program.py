@@ -49,8 +49,7 @@ import scipy.sparse
 from pydrake.multibody.inverse_kinematics import PositionConstraint, PositionCost
 from pydrake.solvers import MathematicalProgram
 
-from drake_imit.baseline import ArmLimits
-from drake_imit.candidates import Candidate, other_arm
+from drake_imit.candidates import Candidate
 from drake_imit.clearance import (
     TABLE_BOX_M,
     CollisionModel,
@@ -74,9 +73,11 @@ from drake_imit.pchip import densify
 from drake_imit.robot_model import (
     URDF_JOINTS,
     ArmKinematics,
+    ArmLimits,
     anatomical_to_urdf,
     urdf_to_anatomical,
 )
+from drake_imit.scenario import other_arm
 
 ACCELERATION_LIMIT = 4.0
 """Joint acceleration limit at the knots, rad/s^2: ``|q_k+1 - 2 q_k + q_k-1| <= A h^2``

@@ -18,42 +18,10 @@ import numpy as np
 from drake_imit import atomic_io
 from drake_imit.candidates import mirror_arm
 from drake_imit.gesture_check import MADE_TOLERANCE_M, chosen_candidate
-
-PAPER_TABLE_I = {
-    "joint": (0.96, 0.98, 0.88, 0.73),
-    "hand": (0.89, 0.93, 0.82),
-    "dot": (1.00,) * 6,
-    "laterality": (1.00,),
-}
-"""Table I of the paper: mean weights with the dots present."""
-
-TABLE_I_ROWS = (
-    ("joint", ("w1_1 shoulder flexion", "w1_2 shoulder abduction", "w1_3 humeral rotation",
-               "w1_4 elbow flexion")),
-    ("hand", ("w2_1 hand x", "w2_2 hand y", "w2_3 hand z")),
-    ("dot", ("w3_11 dot 1 x", "w3_12 dot 1 y", "w3_13 dot 1 z",
-             "w3_21 dot 2 x", "w3_22 dot 2 y", "w3_23 dot 2 z")),
-    ("laterality", ("w4 laterality",)),
-)  # fmt: skip
+from drake_imit.weights import PAPER_TABLE_I, TABLE_I_ROWS, mean_weights
 
 PAPER_TABLE_II_CONDITION = "right-contralateral"
 """Table II of the paper: a right-arm contralateral demonstration."""
-
-
-def _flat_weights(weights: Mapping[str, Any], kind: str) -> list[float]:
-    value = weights[kind]
-    return [float(v) for v in np.ravel(value)]
-
-
-def mean_weights(conditions: Sequence[Mapping[str, Any]], dots: bool) -> dict[str, list[float]]:
-    """Mean of each weight over the conditions with (or without) dots."""
-    chosen = [c for c in conditions if c["dots"] == dots]
-    if not chosen:
-        return {}
-    return {
-        kind: list(np.mean([_flat_weights(c["weights"], kind) for c in chosen], axis=0))
-        for kind, _ in TABLE_I_ROWS
-    }
 
 
 def table1_markdown(results: Mapping[str, Any]) -> str:

@@ -38,6 +38,30 @@ from drake_imit.errors import InputError, ModelError
 ARMS: tuple[str, str] = ("left", "right")
 """Arm names, from the body's own point of view."""
 
+FINGERTIP_RADIUS_M = 0.005
+"""Radius of the fingertip contact sphere, in metres; its far surface is the hand frame."""
+
+LIMIT_MARGIN = 1e-3
+"""Joint angles are kept this far (rad) inside their limits, away from the stops."""
+
+
+@dataclass(frozen=True)
+class ArmLimits:
+    """Anatomical joint limits (4,) of one arm, radians."""
+
+    lower: np.ndarray
+    upper: np.ndarray
+
+    @property
+    def middle(self) -> np.ndarray:
+        """theta_r: the middle of each joint's range."""
+        return 0.5 * (self.lower + self.upper)
+
+    def clip(self, q: np.ndarray) -> np.ndarray:
+        """``q`` clipped to :data:`LIMIT_MARGIN` inside the limits."""
+        return np.clip(q, self.lower + LIMIT_MARGIN, self.upper - LIMIT_MARGIN)
+
+
 ANATOMICAL_JOINTS: tuple[str, str, str, str] = (
     "shoulder_flexion",
     "shoulder_abduction",

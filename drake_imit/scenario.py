@@ -60,6 +60,11 @@ WORLD_M = 10.0
 """Every position in a scenario lies within +-10 m of W's origin."""
 
 
+def other_arm(arm: str) -> str:
+    """``"left"`` <-> ``"right"``."""
+    return ARMS[1 - ARMS.index(arm)]
+
+
 # -- defaults and rules that span fields (the loader runs them; see the annotations) ---
 
 

@@ -68,6 +68,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from drake_imit.errors import InputError, ModelError
 from drake_imit.robot_model import (
     ARMS,
+    FINGERTIP_RADIUS_M,
     SIGN_TABLE,
     anatomical_to_urdf,
     build_arms,
@@ -91,9 +92,6 @@ CONTACT_APPROXIMATION = "lagged"
 
 TABLE_THICKNESS_M = 0.05
 """Thickness of the table box below its top face z = 0, in metres."""
-
-FINGERTIP_RADIUS_M = 0.005
-"""Radius of the fingertip contact sphere, in metres; its far surface is the hand frame."""
 
 TABLE_PENETRATION_TOLERANCE_M = 0.005
 """Deepest accepted table penetration (simulated or commanded), in metres."""

@@ -28,7 +28,7 @@ import scipy.optimize
 import scipy.sparse
 from pydrake.solvers import IpoptSolver, NloptSolver, SnoptSolver, SolverOptions
 
-from drake_imit.baseline import ArmLimits, BaselineResult
+from drake_imit.baseline import BaselineResult
 from drake_imit.candidates import Candidate
 from drake_imit.cost import ConditionReference, goal_costs, total_cost
 from drake_imit.errors import SolveError
@@ -46,6 +46,7 @@ from drake_imit.program import (
     start_knots,
     surrogate_value,
 )
+from drake_imit.robot_model import ArmLimits
 from drake_imit.scenario import SOLVER_NAMES, SolverSettings
 
 TIME_CAP_SLACK_S = 0.25

@@ -29,7 +29,8 @@ lie on the diagonal and w is the identity, so :func:`exact_cost` equals
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -404,3 +405,44 @@ def fixed_time_cost(
     """J of eq. 1 with the identity warp (:func:`fixed_time_error`), shape (d,)."""
     e = _mean_error(encoded, time_s, values, scale, offset, reference, viterbi=False)
     return ramp(e, sigma_min, sigma_max)
+
+
+# ---------------------------------------------------------------- Table I over conditions
+
+PAPER_TABLE_I = {
+    "joint": (0.96, 0.98, 0.88, 0.73),
+    "hand": (0.89, 0.93, 0.82),
+    "dot": (1.00,) * 6,
+    "laterality": (1.00,),
+}
+"""Table I of the paper: mean weights with the dots present."""
+
+TABLE_I_ROWS = (
+    ("joint", ("w1_1 shoulder flexion", "w1_2 shoulder abduction", "w1_3 humeral rotation",
+               "w1_4 elbow flexion")),
+    ("hand", ("w2_1 hand x", "w2_2 hand y", "w2_3 hand z")),
+    ("dot", ("w3_11 dot 1 x", "w3_12 dot 1 y", "w3_13 dot 1 z",
+             "w3_21 dot 2 x", "w3_22 dot 2 y", "w3_23 dot 2 z")),
+    ("laterality", ("w4 laterality",)),
+)  # fmt: skip
+
+
+def _flat_weights(weights: Mapping[str, Any], kind: str) -> list[float]:
+    value = weights[kind]
+    return [float(v) for v in np.ravel(value)]
+
+
+def mean_weights(conditions: Sequence[Mapping[str, Any]], dots: bool) -> dict[str, list[float]]:
+    """Mean of each weight over the conditions with (or without) dots (Table I).
+
+    ``conditions`` are the ``results.json`` conditions (``dots``, ``weights``);
+    returns kind -> the mean weights, in :data:`TABLE_I_ROWS` order (empty
+    when no condition matches).
+    """
+    chosen = [c for c in conditions if c["dots"] == dots]
+    if not chosen:
+        return {}
+    return {
+        kind: list(np.mean([_flat_weights(c["weights"], kind) for c in chosen], axis=0))
+        for kind, _ in TABLE_I_ROWS
+    }

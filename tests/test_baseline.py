@@ -63,8 +63,9 @@ def test_gamma_descent_finds_an_interior_optimum() -> None:
 
 @pytest.mark.parametrize("gamma", [0.0, 0.3, 1.0])
 def test_baseline_roll_outs_respect_the_joint_limits(gamma: float) -> None:
-    from drake_imit.baseline import ArmLimits, roll_out
+    from drake_imit.baseline import roll_out
     from drake_imit.bench import synthetic_case
+    from drake_imit.robot_model import ArmLimits
 
     case = synthetic_case()
     for candidate in case.candidates:

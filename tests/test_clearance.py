@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.baseline import ArmLimits
 from drake_imit.bench import synthetic_case
 from drake_imit.program import build_program, constraint_violations
+from drake_imit.robot_model import ArmLimits
 
 
 def test_collision_value_is_at_least_its_nearest_pairs_penalty(left):

@@ -109,7 +109,7 @@ def test_baseline_gamma_stays_in_range_and_program_never_loses_to_a_valid_baseli
 
 
 def test_table_one_weights_match_the_paper_within_tolerance(results: dict) -> None:
-    from drake_imit.report import PAPER_TABLE_I, mean_weights
+    from drake_imit.weights import PAPER_TABLE_I, mean_weights
 
     ours = mean_weights(results["conditions"], dots=True)
     for kind in ("joint", "hand"):

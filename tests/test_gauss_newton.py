@@ -354,8 +354,8 @@ def test_a_reproduction_ends_at_rest_within_the_acceleration_limit(left):
 def test_the_end_reach_constraint_moves_the_final_hand(case, left):
     """With an end reach 3 cm from where the free answer ends, the answer ends within its
     radius (and the free answer did not)."""
-    from drake_imit.baseline import ArmLimits
     from drake_imit.program import build_program
+    from drake_imit.robot_model import ArmLimits
     from drake_imit.solvers import solve_program
 
     program, warm, _ = left

@@ -22,7 +22,7 @@ import pytest
 from reliability import LEDGER
 from test_fuzz_inputs import toml_text
 
-from drake_imit import atomic_io, cli, experiment, interrupts, parallel
+from drake_imit import atomic_io, cli, interrupts, parallel
 from drake_imit.scenario import default_scenario_path
 
 ENTRY = Path(sys.executable).with_name("drake-imit")
@@ -180,7 +180,7 @@ def test_the_command_line_exits_130_after_a_swallowed_interrupt(
         atomic_io.write_json(out / "results.json", {"written": "after the interrupt"})
         return cli.EXIT_OK
 
-    monkeypatch.setattr(experiment, "run_experiment_command", swallows_then_writes)
+    monkeypatch.setattr(cli, "run_experiment_command", swallows_then_writes)
     status = cli.main(["experiment", "--out", str(out)])
     err = capsys.readouterr().err
     assert status == cli.EXIT_INTERRUPTED, err

@@ -78,9 +78,7 @@ def test_the_command_line_exits_1_naming_the_stage_of_a_dead_worker(
     def dies(*args: object, **kwargs: object) -> int:
         raise parallel.WorkerDiedError("reproduction: a worker process died")
 
-    from drake_imit import experiment
-
-    monkeypatch.setattr(experiment, "run_experiment_command", dies)
+    monkeypatch.setattr(cli, "run_experiment_command", dies)
     assert cli.main(["experiment"]) == cli.EXIT_INTERNAL
     assert "reproduction: a worker process died" in capsys.readouterr().err
 

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
-from drake_imit.baseline import ArmLimits
 from drake_imit.errors import InputError
 from drake_imit.program import (
     build_program,
@@ -14,7 +13,7 @@ from drake_imit.program import (
     hand_at_knots,
     surrogate_value,
 )
-from drake_imit.robot_model import anatomical_to_urdf
+from drake_imit.robot_model import ArmLimits, anatomical_to_urdf
 
 KNOTS = 12
 

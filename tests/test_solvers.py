@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.baseline import ArmLimits
 from drake_imit.bench import baseline_of, warm_knots
 from drake_imit.errors import SolveError
 from drake_imit.program import (
     FEASIBILITY_TOLERANCE,
     RawSolution,
 )
+from drake_imit.robot_model import ArmLimits
 from drake_imit.scenario import SolverSettings
 from drake_imit.solvers import SOLVER_FUNCTIONS, reproduce, solve_program
 
