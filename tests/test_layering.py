@@ -1,0 +1,242 @@
+"""Imports only go down the pipeline: no module imports from a layer above it, no cycle.
+
+The imports are read from the source with ``ast`` -- every ``import`` and
+``from ... import`` statement, also those under ``if TYPE_CHECKING:`` and inside
+functions -- so a lazy import cannot hide an upward dependency.
+
+:data:`LAYERS` lists the stages bottom to top, each with its modules (names
+relative to ``drake_imit``). A module may import from its own layer and the
+layers below it. When the modules move into subpackages named after the layers,
+write the new dotted names here (``"io.scenario"``); a new module must be
+placed in a layer before this test passes.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+import drake_imit
+
+LAYERS: dict[str, tuple[str, ...]] = {
+    # files, errors, limits, atomic output, workers, progress; the typed loader
+    "util": (
+        "errors",
+        "interrupts",
+        "progress",
+        "parallel",
+        "pchip",
+        "input_limits",
+        "atomic_io",
+        "toml_input",
+        "output_folder",
+        "results_input",
+        "schema",
+    ),
+    "io": ("scenario",),
+    "robot": ("robot_model", "clearance"),
+    "encoding": ("demonstrations", "recordings", "keypoints", "encoding", "weights"),
+    # motion-capture input: IK on the demonstrator model, HMM recognition of trials
+    "capture": (
+        "mocap_markers",
+        "mocap_c3d",
+        "mocap_bvh",
+        "mocap_ik",
+        "mocap_trials",
+        "mocap_import",
+    ),
+    "reproduction": (
+        "condition_model",
+        "candidates",
+        "cost",
+        "baseline",
+        "program",
+        "gauss_newton",
+        "solvers",
+        "gesture_check",
+        "trajectory",
+    ),
+    "checks": ("simulation", "setup_checks"),
+    "experiment": ("experiment",),
+    # downstream of a run: its outputs, and what runs many (sweep, bench)
+    "analysis": ("report", "figures", "replay", "preference", "sweep", "bench"),
+    "cli": ("cli",),
+}
+"""The stages, bottom to top, and their modules."""
+
+PACKAGE = Path(drake_imit.__file__).parent
+
+
+def module_files(package: Path) -> dict[str, Path]:
+    """Every module of the package by dotted name relative to it (``__init__`` as its package)."""
+    files = {}
+    for path in sorted(package.rglob("*.py")):
+        parts = path.relative_to(package).with_suffix("").parts
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        files[".".join(parts)] = path
+    return files
+
+
+def imported_modules(path: Path, name: str, known: set[str], root: str) -> set[str]:
+    """The package's modules that the file imports anywhere (top level, functions, TYPE_CHECKING).
+
+    ``from root.a import b`` counts as ``a.b`` when that is a module, else ``a``;
+    relative imports are resolved against the module's own package.
+    """
+    package = name.split(".") if path.name == "__init__.py" else name.split(".")[:-1]
+    found = set()
+    for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+        targets: list[str] = []
+        if isinstance(node, ast.Import):
+            targets = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package[: len(package) - node.level + 1]
+                stem = ".".join([root, *base, *([node.module] if node.module else [])])
+            else:
+                stem = node.module or ""
+            targets = [f"{stem}.{alias.name}" for alias in node.names] + [stem]
+        for target in targets:
+            if target != root and not target.startswith(root + "."):
+                continue
+            relative = target[len(root) + 1 :]
+            while relative and relative not in known:
+                relative = relative.rpartition(".")[0]
+            if relative and relative != name:
+                found.add(relative)
+    # a "from a import b" names both a.b and a: keep the deepest only
+    return {m for m in found if not any(o.startswith(m + ".") for o in found)}
+
+
+def import_graph(package: Path, root: str) -> dict[str, set[str]]:
+    """Module -> the package's modules it imports."""
+    files = module_files(package)
+    known = set(files) - {""}
+    return {name: imported_modules(path, name, known, root) for name, path in files.items() if name}
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str]:
+    """One import cycle as a path ``[a, b, ..., a]``, or ``[]`` if there is none."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+    path: list[str] = []
+
+    def visit(node: str) -> list[str]:
+        state[node] = 1
+        path.append(node)
+        for child in sorted(graph.get(node, ())):
+            if state.get(child) == 1:
+                return [*path[path.index(child) :], child]
+            if child not in state and (cycle := visit(child)):
+                return cycle
+        path.pop()
+        state[node] = 2
+        return []
+
+    for node in sorted(graph):
+        if node not in state and (cycle := visit(node)):
+            return cycle
+    return []
+
+
+def upward_imports(graph: dict[str, set[str]], layers: dict[str, tuple[str, ...]]) -> list[str]:
+    """Each import of a module from a layer above its own, as a sentence."""
+    rank = {m: (i, layer) for i, (layer, mods) in enumerate(layers.items()) for m in mods}
+    problems = []
+    for module, imports in sorted(graph.items()):
+        for target in sorted(imports):
+            if rank[target][0] > rank[module][0]:
+                problems.append(
+                    f"{module} ({rank[module][1]}) imports {target} ({rank[target][1]}),"
+                    " a layer above it"
+                )
+    return problems
+
+
+# -- the package --------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def graph() -> dict[str, set[str]]:
+    return import_graph(PACKAGE, "drake_imit")
+
+
+def test_every_module_has_exactly_one_layer(graph: dict[str, set[str]]) -> None:
+    placed = [m for mods in LAYERS.values() for m in mods]
+    assert len(placed) == len(set(placed)), "a module is in two layers"
+    package_inits = {m for m in graph if (PACKAGE / m.replace(".", "/") / "__init__.py").exists()}
+    modules = set(graph) - package_inits
+    assert sorted(modules - set(placed)) == [], "modules in no layer"
+    assert sorted(set(placed) - modules) == [], "layers name modules that do not exist"
+
+
+def test_no_import_cycle(graph: dict[str, set[str]]) -> None:
+    cycle = find_cycle(graph)
+    assert not cycle, "import cycle: " + " -> ".join(cycle)
+
+
+def test_no_module_imports_from_a_layer_above_it(graph: dict[str, set[str]]) -> None:
+    problems = upward_imports(graph, LAYERS)
+    assert not problems, "\n".join(problems)
+
+
+def test_the_experiment_calls_every_stage_below_it(graph: dict[str, set[str]]) -> None:
+    """The experiment is the one place that knows the order: it reaches each stage."""
+    reached = {layer for layer, mods in LAYERS.items() if set(mods) & graph["experiment"]} | {
+        "experiment"
+    }
+    below = list(LAYERS)[: list(LAYERS).index("experiment") + 1]
+    assert reached >= set(below) - {"capture"}
+
+
+# -- the checker itself, on a small package written for the test ------------------------
+
+
+def write_package(root: Path, files: dict[str, str]) -> Path:
+    package = root / "pkg"
+    for name, text in files.items():
+        path = package / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    (package / "__init__.py").touch()
+    return package
+
+
+def test_an_upward_import_in_a_function_or_under_type_checking_is_found(tmp_path: Path) -> None:
+    package = write_package(
+        tmp_path,
+        {
+            "low.py": "def f():\n    from pkg.high import g\n",
+            "mid.py": "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+            "    from pkg import high\n",
+            "high.py": "from pkg.low import f\nfrom . import mid\n",
+        },
+    )
+    graph = import_graph(package, "pkg")
+    assert graph["low"] == {"high"} and graph["mid"] == {"high"}
+    assert graph["high"] == {"low", "mid"}
+    layers = {"bottom": ("low", "mid"), "top": ("high",)}
+    assert upward_imports(graph, layers) == [
+        "low (bottom) imports high (top), a layer above it",
+        "mid (bottom) imports high (top), a layer above it",
+    ]
+    assert find_cycle(graph) in (["high", "low", "high"], ["high", "mid", "high"])
+
+
+def test_imports_in_subpackages_resolve_to_their_modules(tmp_path: Path) -> None:
+    package = write_package(
+        tmp_path,
+        {
+            "io/__init__.py": "from pkg.io.scenario import Scenario\n",
+            "io/scenario.py": "from .schema import load\n",
+            "io/schema.py": "",
+            "robot/model.py": "from ..io import scenario\nimport pkg.io.schema\n",
+        },
+    )
+    graph = import_graph(package, "pkg")
+    assert graph["io.scenario"] == {"io.schema"}
+    assert graph["robot.model"] == {"io.scenario", "io.schema"}
+    assert graph["io"] == {"io.scenario"}
+    assert find_cycle(graph) == []
