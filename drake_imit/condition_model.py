@@ -31,6 +31,7 @@ Choices (``docs/method.md``, "Ambiguities"):
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -151,6 +152,75 @@ def calibrate_ramps(scenario: Scenario, body: str) -> Ramps:
     )
 
 
+def _hand_paths(demos: Sequence[Demonstration], a: int) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per demonstration, the frames where arm ``a``'s hand was detected: time (n,) s, (n, 3) m.
+
+    Raises
+    ------
+    InputError
+        If a demonstration has fewer than 4 such frames.
+    """
+    hand_demos = []
+    for d in demos:
+        ok = np.all(np.isfinite(d.hand_positions[:, a]), axis=1)
+        if ok.sum() < 4:
+            raise InputError.at(None, f"{d.condition_id}.hand_positions", int(ok.sum()),
+                                "at least 4 frames with the hand detected")  # fmt: skip
+        hand_demos.append((d.vision_time_s[ok], d.hand_positions[ok, a]))
+    return hand_demos
+
+
+def _dots_at_the_end(
+    demos: Sequence[Demonstration], a: int, scenario: Scenario
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Where the dots are, and where the hand ends relative to each (the dot goals).
+
+    Returns
+    -------
+    dot_positions : array, shape (n_dots, 3)
+        Mean detected position of each dot in W, metres (the scenario's where
+        a dot was never seen).
+    dot_mean, dot_std : arrays, shape (n_dots, 3)
+        Mean and spread of the end-of-motion hand minus the dot, metres.
+    """
+    n_dots = len(scenario.dots)
+    ends, dots = zip(*(_end_of_motion(d, a) for d in demos), strict=True)
+    dot_seen = np.array([dd if dd.shape[0] == n_dots else np.full((n_dots, 3), np.nan)
+                         for dd in dots])  # fmt: skip
+    with np.errstate(invalid="ignore"):
+        differences = np.array(ends)[:, None, :] - dot_seen  # (n_demos, O, 3)
+    models = [end_point_model(differences[:, k], min_std=0.0) for k in range(n_dots)]
+    dot_mean = np.array([m for m, _ in models])
+    dot_std = np.array([s for _, s in models])
+    scenario_dots = np.array([dot.position_m for dot in scenario.dots])
+    seen = np.isfinite(dot_seen).all(axis=2)  # (n_demos, O)
+    count = seen.sum(axis=0)[:, None]
+    total = np.where(seen[..., None], dot_seen, 0.0).sum(axis=0)
+    dot_positions = np.where(count > 0, total / np.maximum(count, 1), scenario_dots)
+    return dot_positions, dot_mean, dot_std
+
+
+def _weights(
+    joints: Sequence[EncodedVariable],
+    hand: EncodedVariable,
+    dot_std: np.ndarray,
+    p_left: float,
+    human_ramps: Ramps,
+) -> GoalWeights:
+    """The weights w of eq. 3 from the spreads of each goal (Table I)."""
+    joint, position = human_ramps.joint, human_ramps.position
+    return GoalWeights(
+        joint=np.array(
+            [weight_from_spread(j.sigma, joint.sigma_min, joint.sigma_max)[0] for j in joints]
+        ),
+        hand=weight_from_spread(hand.sigma, position.sigma_min, position.sigma_max),
+        dot=np.array(
+            [end_point_weight(s, position.sigma_min, position.sigma_max) for s in dot_std]
+        ),
+        laterality=laterality_weight(p_left),
+    )
+
+
 def encode_condition(
     condition: Condition,
     demonstrations: tuple[Demonstration, ...],
@@ -182,57 +252,16 @@ def encode_condition(
         )
         for i in range(4)
     )
-    hand_demos = []
-    for d in demos:
-        ok = np.all(np.isfinite(d.hand_positions[:, a]), axis=1)
-        if ok.sum() < 4:
-            raise InputError.at(None, f"{d.condition_id}.hand_positions", int(ok.sum()),
-                                "at least 4 frames with the hand detected")  # fmt: skip
-        hand_demos.append((d.vision_time_s[ok], d.hand_positions[ok, a]))
     hand = encode_variable(
-        hand_demos,
+        _hand_paths(demos, a),
         kind="position",
         noise_std=sensors.vision_noise_m,
         time_base_s=time_s,
         random_state=seed,
     )
-
-    n_dots = len(scenario.dots)
-    ends, dots = zip(*(_end_of_motion(d, a) for d in demos), strict=True)
-    dot_seen = np.array([dd if dd.shape[0] == n_dots else np.full((n_dots, 3), np.nan)
-                         for dd in dots])  # fmt: skip
-    with np.errstate(invalid="ignore"):
-        differences = np.array(ends)[:, None, :] - dot_seen  # (n_demos, O, 3)
-    models = [end_point_model(differences[:, k], min_std=0.0) for k in range(n_dots)]
-    dot_mean = np.array([m for m, _ in models])
-    dot_std = np.array([s for _, s in models])
-    scenario_dots = np.array([dot.position_m for dot in scenario.dots])
-    seen = np.isfinite(dot_seen).all(axis=2)  # (n_demos, O)
-    count = seen.sum(axis=0)[:, None]
-    total = np.where(seen[..., None], dot_seen, 0.0).sum(axis=0)
-    dot_positions = np.where(count > 0, total / np.maximum(count, 1), scenario_dots)
-
+    dot_positions, dot_mean, dot_std = _dots_at_the_end(demos, a, scenario)
     p_left = arm_probability([d.arm for d in demos])
-    weights = GoalWeights(
-        joint=np.array(
-            [
-                weight_from_spread(
-                    j.sigma, human_ramps.joint.sigma_min, human_ramps.joint.sigma_max
-                )[0]
-                for j in joints
-            ]
-        ),
-        hand=weight_from_spread(
-            hand.sigma, human_ramps.position.sigma_min, human_ramps.position.sigma_max
-        ),
-        dot=np.array(
-            [
-                end_point_weight(s, human_ramps.position.sigma_min, human_ramps.position.sigma_max)
-                for s in dot_std
-            ]
-        ),
-        laterality=laterality_weight(p_left),
-    )
+    weights = _weights(joints, hand, dot_std, p_left, human_ramps)
     return EncodedCondition(
         condition=condition,
         demonstrations=demos,

@@ -471,6 +471,40 @@ def track_path(
     return out
 
 
+def _start_posture(
+    kin: ArmKinematics, arm: str, start_q: np.ndarray, rest: np.ndarray
+) -> np.ndarray:
+    """``start_q`` (4,) rad within the joint limits, shrunk towards ``rest`` while the hand
+    would start in the table."""
+    lower, upper = kin.joint_limits(arm)
+    start_q = np.clip(start_q, lower, upper)
+    for _ in range(8):
+        if kin.hand_position(arm, start_q)[2] >= MIN_START_HEIGHT_M:
+            break
+        start_q = 0.5 * (start_q + rest)
+    return start_q
+
+
+def _hands_seen(
+    kin: ArmKinematics,
+    arm: str,
+    joint_t: np.ndarray,
+    q_arm: np.ndarray,
+    vision_t: np.ndarray,
+    rest: np.ndarray,
+) -> np.ndarray:
+    """Both hands at the camera's times (n, 2, 3), metres, W: the moving arm follows
+    ``q_arm`` (at ``joint_t``), the other stays at ``rest``."""
+    hands = np.empty((len(vision_t), 2, 3))
+    for index, name in enumerate(ARMS):
+        if name == arm:
+            q_seen = _interpolate_joints(joint_t, q_arm, vision_t)
+            hands[:, index] = kin.hand_positions(name, q_seen)
+        else:
+            hands[:, index] = kin.hand_position(name, rest)
+    return hands
+
+
 def synthesise_reach(
     scenario: Scenario,
     kin: ArmKinematics,
@@ -490,13 +524,8 @@ def synthesise_reach(
     """
     sensors, settings = scenario.sensors, scenario.demonstrations
     variation = draw_variation(scenario, rng)
-    lower, upper = kin.joint_limits(condition.arm)
     rest = np.asarray(scenario.demonstrator.rest_posture, dtype=float)
-    start_q = np.clip(rest + variation.start_offset, lower, upper)
-    for _ in range(8):  # a start posture with the hand in the table is shrunk towards rest
-        if kin.hand_position(condition.arm, start_q)[2] >= MIN_START_HEIGHT_M:
-            break
-        start_q = 0.5 * (start_q + rest)
+    start_q = _start_posture(kin, condition.arm, rest + variation.start_offset, rest)
     arm = ARMS.index(condition.arm)
     dot = target_dot(scenario, kin, condition.arm, condition.gesture)
 
@@ -513,13 +542,7 @@ def synthesise_reach(
     noisy_joints = joints + rng.normal(0.0, sensors.joint_noise, size=joints.shape)
 
     vision_t = sample_times(total_s, sensors.vision_rate_hz)
-    hands = np.empty((len(vision_t), 2, 3))
-    for index, name in enumerate(ARMS):
-        if index == arm:
-            q_seen = _interpolate_joints(joint_t, q_arm, vision_t)
-            hands[:, index] = kin.hand_positions(name, q_seen)
-        else:
-            hands[:, index] = kin.hand_position(name, rest)
+    hands = _hands_seen(kin, condition.arm, joint_t, q_arm, vision_t, rest)
     seen_hands = _observe_points(hands, sensors, rng)
     if condition.dots:
         dots = np.array([d.position_m for d in scenario.dots], dtype=float)

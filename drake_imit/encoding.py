@@ -237,34 +237,20 @@ class LeftRightHMM:
                 raise InputError.at(None, "min_std", self.min_std, "positive floors")
         return n, floor
 
-    def fit(self, sequences: Sequence[np.ndarray]) -> LeftRightHMM:
-        """Baum-Welch on keypoint sequences.
+    def _initial_model(
+        self, z: Sequence[np.ndarray], x: np.ndarray, n: int, n_features: int
+    ) -> GaussianHMM:
+        """The left-right ``GaussianHMM`` before EM, on the scaled keypoints ``z``.
 
-        Parameters
-        ----------
-        sequences : list of arrays, shape (k_i, 1 + d)
-            ``[lag_s, values...]`` per keypoint, one array per demonstration.
-
-        Returns
-        -------
-        self
+        Means from even segments (state s takes keypoint round(s (k-1)/(n-1))
+        of each sequence), variances from all keypoints ``x``, floored at 1.
         """
-        start = time.perf_counter()
-        seqs = _validate_sequences(sequences, None)
-        n_features = seqs[0].shape[1]
-        n, scale = self._check_settings(seqs, n_features)
-        z = [s / scale for s in seqs]
-        x = np.concatenate(z)
-        lengths = [s.shape[0] for s in z]
-
-        # Means from even segments: state s takes keypoint round(s (k-1)/(n-1)).
         means0 = np.empty((n, n_features))
         for state in range(n):
             picks = [zs[round(state * (zs.shape[0] - 1) / (n - 1))] if n > 1 else zs[0] for zs in z]
             means0[state] = np.mean(picks, axis=0)
         covars0 = np.maximum(np.broadcast_to(x.var(axis=0), (n, n_features)), 1.0)
         mask = left_right_mask(n, self.max_skip)
-
         model = GaussianHMM(
             n_components=n,
             covariance_type="diag",
@@ -287,8 +273,17 @@ class LeftRightHMM:
         model.transmat_ = _initial_transmat(mask)
         model.means_ = means0
         model.covars_ = covars0
+        return model
 
-        messages: list[str] = []
+    def _baum_welch(
+        self, model: GaussianHMM, x: np.ndarray, lengths: list[int], messages: list[str]
+    ) -> list[float]:
+        """EM one iteration at a time, with the variance floor of 1 after each M-step.
+
+        Stops after ``n_iter`` iterations or when the log-likelihood rises by
+        less than ``tol``; returns the log-likelihood after each iteration and
+        the final score (scaled units). hmmlearn's messages go to ``messages``.
+        """
         history: list[float] = []
         with _quiet_hmmlearn(messages):
             for _ in range(self.n_iter):
@@ -299,6 +294,32 @@ class LeftRightHMM:
                 if len(history) > 1 and history[-1] - history[-2] < self.tol:
                     break
             history.append(float(model.score(x, lengths)))
+        return history
+
+    def fit(self, sequences: Sequence[np.ndarray]) -> LeftRightHMM:
+        """Baum-Welch on keypoint sequences.
+
+        Parameters
+        ----------
+        sequences : list of arrays, shape (k_i, 1 + d)
+            ``[lag_s, values...]`` per keypoint, one array per demonstration.
+
+        Returns
+        -------
+        self
+        """
+        start = time.perf_counter()
+        seqs = _validate_sequences(sequences, None)
+        n_features = seqs[0].shape[1]
+        n, scale = self._check_settings(seqs, n_features)
+        z = [s / scale for s in seqs]
+        x = np.concatenate(z)
+        lengths = [s.shape[0] for s in z]
+
+        model = self._initial_model(z, x, n, n_features)
+        messages: list[str] = []
+        history = self._baum_welch(model, x, lengths, messages)
+        with _quiet_hmmlearn(messages):
             ends = sum(model.predict_proba(zs)[-1] for zs in z)
         end_prob = ends + self.end_prior
 

@@ -242,9 +242,6 @@ def run_experiment(
     progress : callable
         Receives one line per step of long work.
     """
-    from drake_imit.demonstrations import synthesise_demonstrations
-    from drake_imit.parallel import fork_map
-
     timings = Timings()
     settings = [(name, np.asarray(scenario.preference(name))) for name in
                 (preferences or [n for n, _ in scenario.preferences])]  # fmt: skip
@@ -252,73 +249,24 @@ def run_experiment(
     with timings.stage("models"):
         check_sensors(scenario)
         setup = robot_setup(scenario)
-        rest, rest_hand = setup.rest_posture, setup.rest_hand_m
         best_reach = _BestReach(setup.kinematics)
-        check_robot_setup(scenario, rest_hand, setup.limits, best_reach)
+        check_robot_setup(scenario, setup.rest_hand_m, setup.limits, best_reach)
 
     with timings.stage("demonstrations"):
-        if demonstrations is None:
-            progress("synthesising demonstrations")
-            demonstrations = synthesise_demonstrations(scenario)
-        demonstrations = tuple(demonstrations)
-        check_demonstrations(scenario, demonstrations, "<demonstrations>")
+        demonstrations = _demonstrations(scenario, demonstrations, progress)
 
     with timings.stage("calibration"):
         ramps = calibrate_ramps(scenario, "demonstrator")  # the paper's one f (condition_model)
 
-    prepared = []
-    for condition in scenario.conditions:
-        progress(f"{condition.id}: encoding")
-        with timings.stage("encoding"):
-            encoded = encode_condition(condition, demonstrations, scenario, ramps)
-        with timings.stage("candidates"):
-            reference, candidates = robot_reference(encoded, rest_hand, rest, ramps)
-            reach = [best_reach(c.arm, c.target_m) for c in candidates]
-        prepared.append((encoded, reference, candidates, reach))
-
-    # Baseline and program of every candidate, under every setting: independent
-    # jobs on the machine's cores (only their plain results come back).
-    jobs = [
-        partial(_reproduce_candidate, setup, scenario.solver, reference, cand, settings, solver,
-                reach_m, other_dot(cand.target_m, reference.dot_positions))
-        for _, reference, candidates, reach in prepared
-        for cand, reach_m in zip(candidates, reach, strict=True)
+    prepared = [
+        _encode_and_map(condition, demonstrations, scenario, ramps, setup, best_reach,
+                        timings, progress)
+        for condition in scenario.conditions
     ]  # fmt: skip
-    progress(f"reproducing {len(jobs)} candidates under {len(settings)} settings")
-    with timings.stage("reproduction"), bar(len(jobs), "reproduction", unit="candidates") as done:
-        reproduced = iter(fork_map(jobs, stage="reproduction", on_done=done))
 
-    outcomes = []
-    for encoded, reference, candidates, reach in prepared:
-        per_candidate = [next(reproduced) for _ in candidates]
-        for done in per_candidate:
-            timings.add("baseline", done.baseline_s)
-            timings.add("program", done.program_s)
-            timings.add("optimisation", done.solve_s)
-        per_preference = {}
-        for name, alpha in settings:
-            results = tuple(
-                CandidateOutcome(
-                    candidate=candidate,
-                    baseline=done.results[name][0],
-                    program=done.results[name][1],
-                    goal_costs=np.asarray(done.results[name][1].goal_costs),
-                    J_tot=float(done.results[name][1].J_tot),
-                    joint_angles=done.results[name][1].joint_angles,
-                    hand_path=done.results[name][1].hand_path,
-                    best_reach_m=reach_m,
-                    gesture_check=done.results[name][2],
-                    trajectory=reproduction_trajectory(reference, done.results[name][1]),
-                )
-                for candidate, done, reach_m in zip(candidates, per_candidate, reach, strict=True)
-            )
-            chosen = int(np.argmin([r.J_tot for r in results]))
-            per_preference[name] = PreferenceOutcome(
-                name=name, alpha=alpha, candidates=results, chosen=chosen
-            )
-        outcomes.append(
-            ConditionOutcome(encoded=encoded, reference=reference, preferences=per_preference)
-        )
+    reproduced = _reproduce_candidates(prepared, setup, scenario, settings, solver, timings,
+                                       progress)  # fmt: skip
+    outcomes = _choose_all(prepared, reproduced, settings, timings)
 
     if simulate:
         progress(f"simulating the {2 * len(outcomes)} chosen reproductions")
@@ -328,6 +276,137 @@ def run_experiment(
     results = results_dict(scenario, outcomes, timings.as_dict())
     results["warnings"] = result_warnings(results) + gesture_warnings(results)
     return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
+
+
+def _demonstrations(
+    scenario: Scenario, demonstrations: Sequence[Any] | None, progress: Progress
+) -> tuple[Any, ...]:
+    """The recorded demonstrations, or synthetic ones; checked against the scenario."""
+    from drake_imit.demonstrations import synthesise_demonstrations
+
+    if demonstrations is None:
+        progress("synthesising demonstrations")
+        demonstrations = synthesise_demonstrations(scenario)
+    demonstrations = tuple(demonstrations)
+    check_demonstrations(scenario, demonstrations, "<demonstrations>")
+    return demonstrations
+
+
+@dataclass(frozen=True, eq=False)
+class _Prepared:
+    """One condition encoded, and its candidates mapped into the robot's space.
+
+    ``best_reach_m`` holds, per candidate, the closest its arm comes to its
+    target (metres, Drake IK).
+    """
+
+    encoded: EncodedCondition
+    reference: ConditionReference
+    candidates: tuple[Candidate, ...]
+    best_reach_m: tuple[float, ...]
+
+
+def _encode_and_map(
+    condition: Any,
+    demonstrations: Sequence[Any],
+    scenario: Scenario,
+    ramps: Any,
+    setup: RobotSetup,
+    best_reach: _BestReach,
+    timings: Timings,
+    progress: Progress,
+) -> _Prepared:
+    """Sections II-III for one condition: HMMs and weights, then the robot's candidates."""
+    progress(f"{condition.id}: encoding")
+    with timings.stage("encoding"):
+        encoded = encode_condition(condition, demonstrations, scenario, ramps)
+    with timings.stage("candidates"):
+        reference, candidates = robot_reference(
+            encoded, setup.rest_hand_m, setup.rest_posture, ramps
+        )
+        reach = tuple(best_reach(c.arm, c.target_m) for c in candidates)
+    return _Prepared(encoded, reference, tuple(candidates), reach)
+
+
+def _reproduce_candidates(
+    prepared: Sequence[_Prepared],
+    setup: RobotSetup,
+    scenario: Scenario,
+    settings: Sequence[tuple[str, np.ndarray]],
+    solver: str | None,
+    timings: Timings,
+    progress: Progress,
+) -> list[_Reproduced]:
+    """Section IV: baseline and program of every candidate under every setting.
+
+    Independent jobs on the machine's cores (only their plain results come
+    back), in the order of ``prepared`` and its candidates.
+    """
+    from drake_imit.parallel import fork_map
+
+    jobs = [
+        partial(_reproduce_candidate, setup, scenario.solver, c.reference, cand, settings, solver,
+                reach_m, other_dot(cand.target_m, c.reference.dot_positions))
+        for c in prepared
+        for cand, reach_m in zip(c.candidates, c.best_reach_m, strict=True)
+    ]  # fmt: skip
+    progress(f"reproducing {len(jobs)} candidates under {len(settings)} settings")
+    with timings.stage("reproduction"), bar(len(jobs), "reproduction", unit="candidates") as done:
+        return fork_map(jobs, stage="reproduction", on_done=done)
+
+
+def _choose_all(
+    prepared: Sequence[_Prepared],
+    reproduced: Sequence[_Reproduced],
+    settings: Sequence[tuple[str, np.ndarray]],
+    timings: Timings,
+) -> list[ConditionOutcome]:
+    """:func:`_choose` per condition; the candidates' CPU seconds counted to their stages."""
+    remaining = iter(reproduced)
+    outcomes = []
+    for condition in prepared:
+        per_candidate = [next(remaining) for _ in condition.candidates]
+        for done in per_candidate:
+            timings.add("baseline", done.baseline_s)
+            timings.add("program", done.program_s)
+            timings.add("optimisation", done.solve_s)
+        outcomes.append(_choose(condition, per_candidate, settings))
+    return outcomes
+
+
+def _choose(
+    prepared: _Prepared,
+    per_candidate: Sequence[_Reproduced],
+    settings: Sequence[tuple[str, np.ndarray]],
+) -> ConditionOutcome:
+    """Table II for one condition: per setting, the candidate of lowest exact J_tot."""
+    reference = prepared.reference
+    per_preference = {}
+    for name, alpha in settings:
+        results = tuple(
+            CandidateOutcome(
+                candidate=candidate,
+                baseline=done.results[name][0],
+                program=done.results[name][1],
+                goal_costs=np.asarray(done.results[name][1].goal_costs),
+                J_tot=float(done.results[name][1].J_tot),
+                joint_angles=done.results[name][1].joint_angles,
+                hand_path=done.results[name][1].hand_path,
+                best_reach_m=reach_m,
+                gesture_check=done.results[name][2],
+                trajectory=reproduction_trajectory(reference, done.results[name][1]),
+            )
+            for candidate, done, reach_m in zip(
+                prepared.candidates, per_candidate, prepared.best_reach_m, strict=True
+            )
+        )
+        chosen = int(np.argmin([r.J_tot for r in results]))
+        per_preference[name] = PreferenceOutcome(
+            name=name, alpha=alpha, candidates=results, chosen=chosen
+        )
+    return ConditionOutcome(
+        encoded=prepared.encoded, reference=reference, preferences=per_preference
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -434,62 +513,7 @@ def results_dict(
     """The ``results.json`` contract of ``docs/design.md``."""
     import pydrake
 
-    from drake_imit.trajectory import dense_motion, file_name, motion_check
-
-    conditions = []
-    for outcome in outcomes:
-        condition = outcome.encoded.condition
-        preferences = {}
-        for name, pref in outcome.preferences.items():
-            candidates = []
-            for r in pref.candidates:
-                program = r.program
-                candidates.append(
-                    {
-                        "arm": r.candidate.arm,
-                        "gesture": r.candidate.gesture,
-                        "goal_costs": [float(g) for g in r.goal_costs],
-                        "J_tot": r.J_tot,
-                        "baseline": {
-                            "J_tot": r.baseline.J_tot,
-                            "gamma": r.baseline.gamma,
-                            "time_s": r.baseline.time_s,
-                            "feasible": bool(program.warm_start_feasible),
-                            "motion": motion_check(
-                                *dense_motion(outcome.reference.time_s, r.baseline.joint_angles)
-                            ).as_dict(),
-                        },
-                        "program": program.as_dict(),
-                        "final_hand_m": [float(v) for v in r.hand_path[-1]],
-                        "target_m": [float(v) for v in r.candidate.target_m],
-                        "target": {
-                            "reachable": bool(r.best_reach_m <= REACHABLE_TOLERANCE_M),
-                            "best_reach_distance_m": r.best_reach_m,
-                        },
-                        "gesture_check": r.gesture_check.as_dict(),
-                        "motion": motion_check(*r.trajectory).as_dict(),
-                        "trajectory_file": file_name(
-                            condition.id, name, r.candidate.arm, r.candidate.gesture
-                        ),
-                    }
-                )
-            chosen = pref.candidates[pref.chosen].candidate
-            preferences[name] = {
-                "alpha": [float(a) for a in pref.alpha],
-                "candidates": candidates,
-                "chosen": {"arm": chosen.arm, "gesture": chosen.gesture},
-                "simulation": pref.simulation.as_dict() if pref.simulation is not None else None,
-            }
-        conditions.append(
-            {
-                "id": condition.id,
-                "demonstrated_arm": condition.arm,
-                "gesture": condition.gesture,
-                "dots": condition.dots,
-                "weights": outcome.encoded.weights.as_dict(),
-                "preferences": preferences,
-            }
-        )
+    conditions = [_condition_dict(outcome) for outcome in outcomes]
     return {
         "scenario": scenario.name,
         "scenario_file": str(scenario.source) if scenario.source else None,
@@ -497,4 +521,59 @@ def results_dict(
         "drake_version": getattr(pydrake, "__version__", "unknown"),
         "timings_s": timings,
         "conditions": conditions,
+    }
+
+
+def _condition_dict(outcome: ConditionOutcome) -> dict[str, Any]:
+    """One condition of ``results.json``: its weights and, per setting, the candidates."""
+    condition = outcome.encoded.condition
+    preferences = {}
+    for name, pref in outcome.preferences.items():
+        chosen = pref.candidates[pref.chosen].candidate
+        preferences[name] = {
+            "alpha": [float(a) for a in pref.alpha],
+            "candidates": [_candidate_dict(r, outcome, name) for r in pref.candidates],
+            "chosen": {"arm": chosen.arm, "gesture": chosen.gesture},
+            "simulation": pref.simulation.as_dict() if pref.simulation is not None else None,
+        }
+    return {
+        "id": condition.id,
+        "demonstrated_arm": condition.arm,
+        "gesture": condition.gesture,
+        "dots": condition.dots,
+        "weights": outcome.encoded.weights.as_dict(),
+        "preferences": preferences,
+    }
+
+
+def _candidate_dict(r: CandidateOutcome, outcome: ConditionOutcome, setting: str) -> dict:
+    """One candidate of ``results.json`` under the setting ``setting``."""
+    from drake_imit.trajectory import dense_motion, file_name, motion_check
+
+    program = r.program
+    baseline_motion = dense_motion(outcome.reference.time_s, r.baseline.joint_angles)
+    return {
+        "arm": r.candidate.arm,
+        "gesture": r.candidate.gesture,
+        "goal_costs": [float(g) for g in r.goal_costs],
+        "J_tot": r.J_tot,
+        "baseline": {
+            "J_tot": r.baseline.J_tot,
+            "gamma": r.baseline.gamma,
+            "time_s": r.baseline.time_s,
+            "feasible": bool(program.warm_start_feasible),
+            "motion": motion_check(*baseline_motion).as_dict(),
+        },
+        "program": program.as_dict(),
+        "final_hand_m": [float(v) for v in r.hand_path[-1]],
+        "target_m": [float(v) for v in r.candidate.target_m],
+        "target": {
+            "reachable": bool(r.best_reach_m <= REACHABLE_TOLERANCE_M),
+            "best_reach_distance_m": r.best_reach_m,
+        },
+        "gesture_check": r.gesture_check.as_dict(),
+        "motion": motion_check(*r.trajectory).as_dict(),
+        "trajectory_file": file_name(
+            outcome.encoded.condition.id, setting, r.candidate.arm, r.candidate.gesture
+        ),
     }

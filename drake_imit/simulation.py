@@ -583,6 +583,131 @@ def _hand_positions(robot: RobotScene, q: NDArray[np.float64]) -> NDArray[np.flo
     return out
 
 
+def _add_tracking_controller(
+    builder: DiagramBuilder, plant: MultibodyPlant, position: Any, acceleration: Any
+) -> Any:
+    """Inverse-dynamics tracking of ``position`` (with its derivative) and ``acceleration``.
+
+    The controller outputs generalised forces; the plant takes ``u = B^-1 tau``
+    (B = I for the HOAP-2 URDF). Returns the logger of the plant's state, one
+    sample per plant step.
+    """
+    nq = plant.num_positions()
+    kp, kd = np.full(nq, KP_PER_S2), np.full(nq, KD_PER_S)
+    controller = builder.AddSystem(
+        InverseDynamicsController(plant, kp, np.zeros(nq), kd, has_reference_acceleration=True)
+    )
+    desired_state = builder.AddSystem(TrajectorySource(position, output_derivative_order=1))
+    desired_acceleration = builder.AddSystem(TrajectorySource(acceleration))
+    builder.Connect(plant.get_state_output_port(), controller.get_input_port_estimated_state())
+    builder.Connect(desired_state.get_output_port(), controller.get_input_port_desired_state())
+    builder.Connect(
+        desired_acceleration.get_output_port(),
+        controller.get_input_port_desired_acceleration(),
+    )
+    B_inv = _actuation_inverse(plant)
+    if B_inv is None:
+        builder.Connect(controller.get_output_port_control(), plant.get_actuation_input_port())
+    else:
+        gain = builder.AddSystem(MatrixGain(B_inv))
+        builder.Connect(controller.get_output_port_control(), gain.get_input_port())
+        builder.Connect(gain.get_output_port(), plant.get_actuation_input_port())
+    return LogVectorOutput(plant.get_state_output_port(), builder, TIME_STEP_S)
+
+
+def _simulate(
+    diagram: Any, robot: RobotScene, q_start: NDArray[np.float64], end_s: float
+) -> tuple[Any, _ContactMonitor]:
+    """Run the diagram from rest at ``q_start`` to ``end_s`` seconds, watching every contact.
+
+    Returns the root context at the end and the contact monitor.
+    """
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    robot.plant.SetPositions(robot.plant.GetMyMutableContextFromRoot(root), q_start)
+    monitor = _ContactMonitor(robot)
+    simulator.set_monitor(monitor)
+    simulator.Initialize()
+    simulator.AdvanceTo(end_s)
+    return root, monitor
+
+
+def _distances_to_dot(
+    robot: RobotScene,
+    arm: str,
+    hands: NDArray[np.float64],
+    contacts: ContactLog,
+    dot: NDArray[np.float64],
+) -> tuple[float, float | None]:
+    """The final hand-dot distance and the closest hand-table contact to the dot, metres.
+
+    ``hands`` (n, 2, 3) are the recorded fingertip positions; the second value
+    is None when the moving hand never touched the table.
+    """
+    final_distance = float(np.linalg.norm(hands[-1, ARMS.index(arm)] - dot))
+    plant = robot.plant
+    hand_bodies = {b.name() for b in plant.GetBodiesWeldedTo(robot.hand_frames[arm].body())}
+    table = contacts.of_kind(TABLE)
+    at_hand = table & np.array([b in hand_bodies for b in contacts.body_a], dtype=bool)
+    if not at_hand.any():
+        return final_distance, None
+    return final_distance, float(np.linalg.norm(contacts.point_W[at_hand] - dot, axis=1).min())
+
+
+def _collisions(
+    robot: RobotScene, diagram: Diagram, position: Any, end_s: float, contacts: ContactLog
+) -> dict[str, Any]:
+    """The collision fields of :class:`SimulationCheck`, simulated and commanded.
+
+    The commanded motion (``position``, up to ``end_s`` seconds) is checked at
+    :data:`COMMAND_CHECK_RATE_HZ`; ``contacts`` are the simulation's.
+    """
+    t_check = np.arange(0.0, end_s + 1e-12, 1.0 / COMMAND_CHECK_RATE_HZ)
+    cmd_depth, cmd_torso, cmd_arms = _commanded_contacts(
+        robot, diagram, position.vector_values(np.append(t_check, end_s)).T
+    )
+    table = contacts.of_kind(TABLE)
+    sim_depth = float(contacts.depth_m[table].max(initial=0.0))
+    torso = cmd_torso or bool(contacts.of_kind(TORSO).any())
+    arms = cmd_arms or bool(contacts.of_kind(OTHER_ARM).any())
+    collision_free = (
+        not torso and not arms and max(sim_depth, cmd_depth) <= TABLE_PENETRATION_TOLERANCE_M
+    )
+    return {
+        "collision_free": bool(collision_free),
+        "max_table_force_n": float(contacts.force_n[table].max(initial=0.0)),
+        "max_table_penetration_m": sim_depth,
+        "commanded_table_penetration_m": cmd_depth,
+        "torso_contact": torso,
+        "arm_arm_contact": arms,
+    }
+
+
+def _record(
+    robot: RobotScene,
+    arm: str,
+    rate_hz: float,
+    log_t: NDArray[np.float64],
+    log_q: NDArray[np.float64],
+    q_cmd: NDArray[np.float64],
+    error: NDArray[np.float64],
+    contacts: ContactLog,
+) -> SimulationRecord:
+    """The run every plant step (``log_t`` (n,) s; plant positions (n, nq) simulated and
+    commanded; tracking error (n,) rad) thinned to about ``rate_hz``, its last step kept."""
+    stride = max(1, round(1.0 / (rate_hz * TIME_STEP_S)))
+    frames = np.unique(np.append(np.arange(0, len(log_t), stride), len(log_t) - 1))
+    return SimulationRecord(
+        arm=arm,
+        time_s=log_t[frames],
+        joint_angles=robot.anatomical(log_q[frames]),
+        commanded_angles=robot.anatomical(q_cmd[frames]),
+        hand_positions=_hand_positions(robot, log_q[frames]),
+        tracking_error_rad=error[frames],
+        contacts=contacts,
+    )
+
+
 def simulate_reproduction(
     scenario: Scenario,
     arm: str,
@@ -646,100 +771,40 @@ def simulate_reproduction(
     plant = robot.plant
     q_samples = robot.plant_positions(Q_both)
     position, acceleration = commanded_trajectory(t, q_samples, settle_s)
+    state_log = _add_tracking_controller(builder, plant, position, acceleration)
+    diagram = builder.Build()
+    root, monitor = _simulate(diagram, robot, q_samples[0], float(t[-1] + settle_s))
 
     nq = plant.num_positions()
-    kp, kd = np.full(nq, KP_PER_S2), np.full(nq, KD_PER_S)
-    controller = builder.AddSystem(
-        InverseDynamicsController(plant, kp, np.zeros(nq), kd, has_reference_acceleration=True)
-    )
-    desired_state = builder.AddSystem(TrajectorySource(position, output_derivative_order=1))
-    desired_acceleration = builder.AddSystem(TrajectorySource(acceleration))
-    builder.Connect(plant.get_state_output_port(), controller.get_input_port_estimated_state())
-    builder.Connect(desired_state.get_output_port(), controller.get_input_port_desired_state())
-    builder.Connect(
-        desired_acceleration.get_output_port(),
-        controller.get_input_port_desired_acceleration(),
-    )
-    # The controller outputs generalised forces; u = B^-1 tau (B = I for the HOAP-2 URDF).
-    B_inv = _actuation_inverse(plant)
-    if B_inv is None:
-        builder.Connect(controller.get_output_port_control(), plant.get_actuation_input_port())
-    else:
-        gain = builder.AddSystem(MatrixGain(B_inv))
-        builder.Connect(controller.get_output_port_control(), gain.get_input_port())
-        builder.Connect(gain.get_output_port(), plant.get_actuation_input_port())
-    state_log = LogVectorOutput(plant.get_state_output_port(), builder, TIME_STEP_S)
-    diagram = builder.Build()
-
-    simulator = Simulator(diagram)
-    root = simulator.get_mutable_context()
-    plant.SetPositions(plant.GetMyMutableContextFromRoot(root), q_samples[0])
-    monitor = _ContactMonitor(robot)
-    simulator.set_monitor(monitor)
-    simulator.Initialize()
-    simulator.AdvanceTo(float(t[-1] + settle_s))
-
     log = state_log.FindLog(root)
     log_t = log.sample_times()
     log_q = log.data()[:nq].T  # (n_steps, nq)
     q_cmd = position.vector_values(log_t).T  # (n_steps, nq)
     error = np.abs(log_q - q_cmd).max(axis=1)
-
     limits_ok = bool(
         np.all(q_samples >= robot.lower - COMMANDED_LIMIT_TOLERANCE_RAD)
         and np.all(q_samples <= robot.upper + COMMANDED_LIMIT_TOLERANCE_RAD)
         and np.all(log_q >= robot.lower - JOINT_LIMIT_TOLERANCE_RAD)
         and np.all(log_q <= robot.upper + JOINT_LIMIT_TOLERANCE_RAD)
     )
-
-    t_check = np.arange(0.0, t[-1] + 1e-12, 1.0 / COMMAND_CHECK_RATE_HZ)
-    cmd_depth, cmd_torso, cmd_arms = _commanded_contacts(
-        robot, diagram, position.vector_values(np.append(t_check, t[-1])).T
-    )
     contacts = monitor.log()
-    table = contacts.of_kind(TABLE)
-    sim_depth = float(contacts.depth_m[table].max(initial=0.0))
-    torso = cmd_torso or bool(contacts.of_kind(TORSO).any())
-    arms = cmd_arms or bool(contacts.of_kind(OTHER_ARM).any())
-    collision_free = (
-        not torso and not arms and max(sim_depth, cmd_depth) <= TABLE_PENETRATION_TOLERANCE_M
-    )
+    collisions = _collisions(robot, diagram, position, float(t[-1]), contacts)
 
     rate = REPLAY_RATE_HZ if record_for_replay else CHECK_RATE_HZ
-    stride = max(1, round(1.0 / (rate * TIME_STEP_S)))
-    frames = np.unique(np.append(np.arange(0, len(log_t), stride), len(log_t) - 1))
-    hands = _hand_positions(robot, log_q[frames])
-
+    record = _record(robot, arm, rate, log_t, log_q, q_cmd, error, contacts)
     final_distance = touched = contact_distance = None
     if dot is not None:
-        final_distance = float(np.linalg.norm(hands[-1, ARMS.index(arm)] - dot))
-        hand_bodies = {b.name() for b in plant.GetBodiesWeldedTo(robot.hand_frames[arm].body())}
-        at_hand = table & np.array([b in hand_bodies for b in contacts.body_a], dtype=bool)
-        if at_hand.any():
-            contact_distance = float(np.linalg.norm(contacts.point_W[at_hand] - dot, axis=1).min())
+        final_distance, contact_distance = _distances_to_dot(
+            robot, arm, record.hand_positions, contacts, dot
+        )
         touched = contact_distance is not None and contact_distance <= contact_radius_m
-
-    record = SimulationRecord(
-        arm=arm,
-        time_s=log_t[frames],
-        joint_angles=robot.anatomical(log_q[frames]),
-        commanded_angles=robot.anatomical(q_cmd[frames]),
-        hand_positions=hands,
-        tracking_error_rad=error[frames],
-        contacts=contacts,
-    )
     check = SimulationCheck(
         final_hand_dot_distance_m=final_distance,
         max_tracking_error_rad=float(error.max()),
         joint_limits_respected=limits_ok,
-        collision_free=bool(collision_free),
         touched_table_near_dot=touched,
         table_contact_distance_m=contact_distance,
-        max_table_force_n=float(contacts.force_n[table].max(initial=0.0)),
-        max_table_penetration_m=sim_depth,
-        commanded_table_penetration_m=cmd_depth,
-        torso_contact=torso,
-        arm_arm_contact=arms,
+        **collisions,
         wall_time_s=time.perf_counter() - start,
     )
     return check, record
