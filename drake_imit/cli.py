@@ -291,29 +291,9 @@ def _add_quiet(parser: argparse.ArgumentParser, what: str = "print no progress b
     parser.add_argument("--quiet", action="store_true", help=what)
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``drake-imit`` (sub-commands register their handler)."""
-    from drake_imit import __version__
+def _experiment_arguments(p: argparse.ArgumentParser) -> None:
     from drake_imit.scenario import SOLVER_NAMES
 
-    every = "\n".join(f"  {lines[0]}" for lines in EXAMPLES.values())
-    parser = _Parser(
-        prog="drake-imit",
-        description="Goal-directed imitation (Calinon et al., ICRA 2005) on Drake.",
-        epilog=f"examples:\n{every}\n\n'drake-imit COMMAND --help' describes each command.",
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
-    parser.add_argument("--version", action="version", version=f"drake-imit {__version__}")
-    parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
-    def command(name: str, help_text: str) -> argparse.ArgumentParser:
-        examples = "\n".join(f"  {line}" for line in EXAMPLES[name])
-        return sub.add_parser(name, help=help_text, description=help_text[:1].upper()
-                              + help_text[1:] + ".", epilog=f"example:\n{examples}",
-                              formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
-
-    p = command("experiment", "run the Bekkering experiment end to end")
     _add_common_scenario(p)
     p.add_argument("--demos", type=Path, help="a recorded demonstration folder to use")
     p.add_argument("--out", type=Path, default=Path("results"),
@@ -329,29 +309,29 @@ def build_parser() -> argparse.ArgumentParser:
         help="only this goal-preference setting (repeatable; default: all in the scenario)",
     )
     _add_quiet(p, "print only the summary (no stage lines, no progress bars)")
-    p.set_defaults(handler=_cmd_experiment)
 
-    p = command("demonstrate", "write synthetic demonstrations to a folder")
+
+def _demonstrate_arguments(p: argparse.ArgumentParser) -> None:
     _add_common_scenario(p)
     p.add_argument("--out", type=Path, required=True, help="output folder (required)")
-    p.set_defaults(handler=_cmd_demonstrate)
 
-    p = command("import", "motion-capture files (C3D, BVH) -> a demonstration set")
+
+def _import_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("kind", choices=("c3d", "bvh"), help="file format")
     p.add_argument("files", nargs="+", type=Path, help="capture files (trials named by stem)")
     p.add_argument("--labels", type=Path, required=True, help="labels TOML file (see README)")
     p.add_argument("--out", type=Path, required=True, help="output demonstration folder (required)")
     p.add_argument("--scenario", help="scenario (rates, dots, demonstrator model)")
     p.add_argument("--reference", type=Path, help="a labelled set to recognise gestures with")
-    p.set_defaults(handler=_cmd_import)
 
-    p = command("compare-solvers", "every solver on every candidate, cold and warm")
+
+def _compare_solvers_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenarios", nargs="*", help="scenario files (default: bekkering)")
     p.add_argument("--out", type=Path, required=True, help="output folder (required)")
     _add_quiet(p)
-    p.set_defaults(handler=_cmd_compare_solvers)
 
-    p = command("bench", "solver time and cost against the number of knots")
+
+def _bench_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("results/bench"),
                    help="output folder (default: results/bench)")  # fmt: skip
     p.add_argument(
@@ -360,9 +340,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sweep-points", type=int, default=4,
                    help="grid points of the sweep bench (default: 4)")  # fmt: skip
     _add_quiet(p)
-    p.set_defaults(handler=_cmd_bench)
 
-    p = command("preference-map", "where in the alpha simplex each hand is chosen")
+
+def _preference_map_arguments(p: argparse.ArgumentParser) -> None:
     _add_common_scenario(p)
     p.add_argument("--results", type=Path,
                    help=f"read this results.json (default: {DEFAULT_RESULTS} when it belongs"
@@ -370,27 +350,66 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("results/preference"),
                    help="output folder (default: results/preference)")  # fmt: skip
     _add_quiet(p)
-    p.set_defaults(handler=_cmd_preference_map)
 
-    p = command("learn-preference", "the alpha that reproduces labelled choices")
+
+def _learn_preference_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("feedback", type=Path, help="feedback TOML file (see docs)")
     p.add_argument(
         "--out", type=Path, help="also write the learned alpha to this JSON file (default: no file)"
     )
-    p.set_defaults(handler=_cmd_learn_preference)
 
-    p = command("sweep", "many scenarios through the pipeline, on Dask")
+
+def _sweep_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("sweep", type=Path, help="sweep TOML file")
     p.add_argument("--out", type=Path, required=True, help="output folder, resumable (required)")
     p.add_argument("--scheduler", help="address of an existing Dask scheduler")
     p.add_argument("--workers", type=int, default=2, help="local workers (default: 2)")
     _add_quiet(p)
-    p.set_defaults(handler=_cmd_sweep)
 
-    p = command("kinematics", "print each arm's reach and rest hand position")
-    _add_common_scenario(p)
-    p.set_defaults(handler=_cmd_kinematics)
 
+COMMANDS = (
+    ("experiment", "run the Bekkering experiment end to end", _experiment_arguments,
+     _cmd_experiment),
+    ("demonstrate", "write synthetic demonstrations to a folder", _demonstrate_arguments,
+     _cmd_demonstrate),
+    ("import", "motion-capture files (C3D, BVH) -> a demonstration set", _import_arguments,
+     _cmd_import),
+    ("compare-solvers", "every solver on every candidate, cold and warm",
+     _compare_solvers_arguments, _cmd_compare_solvers),
+    ("bench", "solver time and cost against the number of knots", _bench_arguments,
+     _cmd_bench),
+    ("preference-map", "where in the alpha simplex each hand is chosen",
+     _preference_map_arguments, _cmd_preference_map),
+    ("learn-preference", "the alpha that reproduces labelled choices",
+     _learn_preference_arguments, _cmd_learn_preference),
+    ("sweep", "many scenarios through the pipeline, on Dask", _sweep_arguments, _cmd_sweep),
+    ("kinematics", "print each arm's reach and rest hand position", _add_common_scenario,
+     _cmd_kinematics),
+)  # fmt: skip
+"""Each sub-command: name, one-line help, the function adding its arguments, its handler."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``drake-imit`` (sub-commands register their handler)."""
+    from drake_imit import __version__
+
+    every = "\n".join(f"  {lines[0]}" for lines in EXAMPLES.values())
+    parser = _Parser(
+        prog="drake-imit",
+        description="Goal-directed imitation (Calinon et al., ICRA 2005) on Drake.",
+        epilog=f"examples:\n{every}\n\n'drake-imit COMMAND --help' describes each command.",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--version", action="version", version=f"drake-imit {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show tracebacks of internal errors")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for name, help_text, add_arguments, handler in COMMANDS:
+        examples = "\n".join(f"  {line}" for line in EXAMPLES[name])
+        p = sub.add_parser(name, help=help_text, description=help_text[:1].upper()
+                           + help_text[1:] + ".", epilog=f"example:\n{examples}",
+                           formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+        add_arguments(p)
+        p.set_defaults(handler=handler)
     return parser
 
 

@@ -360,6 +360,92 @@ def _legend(clips: Sequence[dict[str, Any]], scenario_name: str) -> str:
 """
 
 
+def _quiet_meshcat() -> Meshcat:
+    """A Meshcat server without its "Meshcat listening ..." line: nobody connects to it."""
+    drake_log = logging.getLogger("drake")
+    level = drake_log.level
+    drake_log.setLevel(logging.WARNING)
+    try:
+        return Meshcat(MeshcatParams(host="localhost", show_stats_plot=False))
+    finally:
+        drake_log.setLevel(level)
+
+
+def _play(
+    diagram: Any, context: Any, scene: _Scene, frames: _Frames, times: np.ndarray, offset: float
+) -> dict[str, list[np.ndarray]]:
+    """Publish one clip's frames at ``offset + times`` seconds (the last frame is held).
+
+    Returns the hand positions (3,) in W, metres, of each moving arm at each of
+    the clip's own frames, per body (``"robot"``, ``"demonstrator"``).
+    """
+    plant_context = scene.plant.GetMyMutableContextFromRoot(context)
+    clip = frames.clip
+    hands: dict[str, list[np.ndarray]] = {"robot": [], "demonstrator": []}
+    for k, t in enumerate(times):
+        i = min(k, len(frames.time_s) - 1)
+        context.SetTime(offset + float(t))
+        scene.plant.SetPositions(
+            plant_context, scene.positions(frames.robot[i], frames.demonstrator[i])
+        )
+        diagram.ForcedPublish(context)
+        if k < len(frames.time_s):
+            for body, arm in (("robot", clip.robot_arm), ("demonstrator", clip.demonstrator_arm)):
+                if arm is not None:
+                    X_WH = scene.hand_frames[body][arm].CalcPoseInWorld(plant_context)
+                    hands[body].append(X_WH.translation().copy())
+    return hands
+
+
+def _add_traces(
+    meshcat: Meshcat,
+    recording: Any,
+    path: str,
+    hands: dict[str, list[np.ndarray]],
+    frames: _Frames,
+    offset: float,
+    clear_s: float,
+) -> None:
+    """Spheres along each hand's path, each shown from the moment the hand passes it.
+
+    They appear in the recording from the clip's start (``offset``, s) and go
+    at ``clear_s`` seconds.
+    """
+    sphere = Sphere(TRACE_RADIUS_M)
+    start_frame = recording.frame(offset)
+    clear_frame = recording.frame(clear_s)
+    for body, rgba in (("robot", ROBOT_TRACE_RGBA), ("demonstrator", DEMONSTRATOR_TRACE_RGBA)):
+        if not hands[body]:
+            continue
+        path_m = np.array(hands[body])
+        for n, k in enumerate(_trace_points(path_m, TRACE_SPACING_M[body])):
+            where = f"{path}/{body}/{n}"
+            meshcat.SetObject(where, sphere, Rgba(*rgba))
+            meshcat.SetTransform(where, RigidTransform(path_m[k]))
+            meshcat.SetProperty(where, "visible", False)
+            shown = recording.frame(offset + float(frames.time_s[k]))
+            recording.SetProperty(0, where, "visible", False)
+            recording.SetProperty(max(shown, start_frame), where, "visible", True)
+            recording.SetProperty(clear_frame, where, "visible", False)
+
+
+def _clip_entry(clip: ReplayClip, offset: float, end_s: float, hold_end_s: float) -> dict:
+    """The legend's entry of one clip: title, arms, and its start, end and hold end (s)."""
+    arms = f"robot: {clip.robot_arm} arm" + (
+        f", {clip.robot_gesture}" if clip.robot_gesture else ""
+    )
+    if clip.demonstrator_arm is not None:
+        arms += f"; demonstrator: {clip.demonstrator_arm} arm"
+    title = clip.condition + (f" \u00b7 {clip.setting}" if clip.setting else "")
+    return {
+        "title": title,
+        "arms": arms,
+        "start": offset,
+        "end": offset + end_s,
+        "hold_end": offset + hold_end_s,
+    }
+
+
 def write_replay(
     scenario: Scenario,
     motions: Sequence[ReplayClip | Motion],
@@ -410,73 +496,25 @@ def write_replay(
 
     builder = DiagramBuilder()
     scene = _Scene(scenario, builder)
-    drake_log = logging.getLogger("drake")
-    level = drake_log.level
-    drake_log.setLevel(logging.WARNING)  # not "Meshcat listening ...": nobody connects to it
-    try:
-        meshcat = Meshcat(MeshcatParams(host="localhost", show_stats_plot=False))
-    finally:
-        drake_log.setLevel(level)
+    meshcat = _quiet_meshcat()
     params = MeshcatVisualizerParams(publish_period=1.0 / frame_rate_hz, prefix=VISUALIZER_PREFIX)
     visualizer = MeshcatVisualizer.AddToBuilder(builder, scene.scene_graph, meshcat, params)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
-    plant_context = scene.plant.GetMyMutableContextFromRoot(context)
     camera, target = camera_pose(scenario)
     meshcat.SetCameraPose(camera, target)
     meshcat.SetProperty("/Axes", "visible", False)
 
     recording = visualizer.StartRecording(set_transforms_while_recording=False)
     offset, clips = 0.0, []
-    sphere = Sphere(TRACE_RADIUS_M)
     for number, frames in enumerate(checked):
-        clip = frames.clip
         hold = np.arange(0.0, pause_s, 1.0 / frame_rate_hz)[1:] if pause_s > 0 else []
         times = np.concatenate([frames.time_s, frames.time_s[-1] + hold])
-        hands = {"robot": [], "demonstrator": []}
-        for k, t in enumerate(times):
-            i = min(k, len(frames.time_s) - 1)
-            context.SetTime(offset + float(t))
-            scene.plant.SetPositions(
-                plant_context, scene.positions(frames.robot[i], frames.demonstrator[i])
-            )
-            diagram.ForcedPublish(context)
-            if k < len(frames.time_s):
-                for body, arm in (("robot", clip.robot_arm),
-                                  ("demonstrator", clip.demonstrator_arm)):  # fmt: skip
-                    if arm is not None:
-                        X_WH = scene.hand_frames[body][arm].CalcPoseInWorld(plant_context)
-                        hands[body].append(X_WH.translation().copy())
-        start_frame = recording.frame(offset)
-        clear_frame = recording.frame(offset + float(times[-1]) + 1.0 / frame_rate_hz)
-        for body, rgba in (("robot", ROBOT_TRACE_RGBA), ("demonstrator", DEMONSTRATOR_TRACE_RGBA)):
-            if not hands[body]:
-                continue
-            path_m = np.array(hands[body])
-            for n, k in enumerate(_trace_points(path_m, TRACE_SPACING_M[body])):
-                where = f"{TRACES_PATH}/clip{number}/{body}/{n}"
-                meshcat.SetObject(where, sphere, Rgba(*rgba))
-                meshcat.SetTransform(where, RigidTransform(path_m[k]))
-                meshcat.SetProperty(where, "visible", False)
-                shown = recording.frame(offset + float(frames.time_s[k]))
-                recording.SetProperty(0, where, "visible", False)
-                recording.SetProperty(max(shown, start_frame), where, "visible", True)
-                recording.SetProperty(clear_frame, where, "visible", False)
-        arms = f"robot: {clip.robot_arm} arm" + (
-            f", {clip.robot_gesture}" if clip.robot_gesture else ""
-        )
-        if clip.demonstrator_arm is not None:
-            arms += f"; demonstrator: {clip.demonstrator_arm} arm"
-        title = clip.condition + (f" \u00b7 {clip.setting}" if clip.setting else "")
-        clips.append(
-            {
-                "title": title,
-                "arms": arms,
-                "start": offset,
-                "end": offset + float(frames.time_s[-1]),
-                "hold_end": offset + float(times[-1]),
-            }
-        )
+        hands = _play(diagram, context, scene, frames, times, offset)
+        clear_s = offset + float(times[-1]) + 1.0 / frame_rate_hz
+        _add_traces(meshcat, recording, f"{TRACES_PATH}/clip{number}", hands, frames, offset,
+                    clear_s)  # fmt: skip
+        clips.append(_clip_entry(frames.clip, offset, float(frames.time_s[-1]), float(times[-1])))
         offset += float(times[-1]) + 1.0 / frame_rate_hz
     recording.set_loop_mode(recording.LoopMode.kLoopRepeat)
     recording.set_repetitions(1_000_000)  # loop until the page is closed

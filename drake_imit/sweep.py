@@ -64,7 +64,12 @@ from drake_imit.input_limits import MAX_GRID_POINTS, MAX_JSONL_BYTES, read_regul
 from drake_imit.output_folder import locked
 from drake_imit.progress import bar
 from drake_imit.progress import write as write_line
-from drake_imit.scenario import load_scenario, resolve_scenario_path, scenario_from_dict
+from drake_imit.scenario import (
+    Scenario,
+    load_scenario,
+    resolve_scenario_path,
+    scenario_from_dict,
+)
 from drake_imit.toml_input import read_toml
 
 DOTS_Y_KEY = "dots.y_m"
@@ -280,6 +285,48 @@ def _model_exists(model: str, source: Path, field: str) -> bool:
     return True
 
 
+def _grid_point(
+    base: Scenario,
+    values: dict[str, Any],
+    base_path: Path,
+    source: Path | None,
+    preferences: list[str] | None,
+    options: dict[str, Any],
+    models: dict[str, bool],
+) -> SweepPoint:
+    """One grid point: the base scenario with ``values`` applied, checked as a scenario.
+
+    Its preferences must exist and its model files too (``models`` remembers
+    the files already checked).
+
+    Raises
+    ------
+    InputError
+        Naming the sweep file, the point's values and the scenario's own error.
+    """
+    scenario_data = copy.deepcopy(dict(base.raw))
+    for key, value in values.items():
+        apply_edit(scenario_data, key, value, source)
+    try:
+        scenario = scenario_from_dict(scenario_data, source=base_path)
+        for preference in preferences or ():
+            scenario.preference(preference)
+        for field_name, body in (
+            ("robot", scenario.robot),
+            ("demonstrator", scenario.demonstrator),
+        ):
+            if body.model not in models:
+                models[body.model] = _model_exists(body.model, base_path, f"{field_name}.model")
+    except InputError as exc:
+        raise InputError(f"{source}: grid point {canonical_json(values)}: {exc}") from None
+    return SweepPoint(
+        id=point_id(scenario_data, options),
+        values=values,
+        scenario_data=scenario_data,
+        dot_y_m=_dot_y_m(scenario_data),
+    )
+
+
 def sweep_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -> Sweep:
     """Validate a parsed sweep table and expand its grid (see :func:`load_sweep`)."""
     unknown = sorted(set(data) - set(SWEEP_KEYS))
@@ -311,34 +358,13 @@ def sweep_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -> S
     grid = _grid(data.get("grid"), source)
     options = {"simulate": simulate, "preferences": preferences, "source": str(base_path)}
 
-    points = []
-    models: dict[str, bool] = {}
+    models: dict[str, bool] = {}  # model file -> it exists (each checked once)
     keys = [key for key, _ in grid]
-    for combination in itertools.product(*(values for _, values in grid)):
-        values = dict(zip(keys, combination, strict=True))
-        scenario_data = copy.deepcopy(dict(base.raw))
-        for key, value in values.items():
-            apply_edit(scenario_data, key, value, source)
-        try:
-            scenario = scenario_from_dict(scenario_data, source=base_path)
-            for preference in preferences or ():
-                scenario.preference(preference)
-            for field_name, body in (
-                ("robot", scenario.robot),
-                ("demonstrator", scenario.demonstrator),
-            ):
-                if body.model not in models:
-                    models[body.model] = _model_exists(body.model, base_path, f"{field_name}.model")
-        except InputError as exc:
-            raise InputError(f"{source}: grid point {canonical_json(values)}: {exc}") from None
-        points.append(
-            SweepPoint(
-                id=point_id(scenario_data, options),
-                values=values,
-                scenario_data=scenario_data,
-                dot_y_m=_dot_y_m(scenario_data),
-            )
-        )
+    points = [
+        _grid_point(base, dict(zip(keys, combination, strict=True)), base_path, source,
+                    preferences, options, models)
+        for combination in itertools.product(*(values for _, values in grid))
+    ]  # fmt: skip
     ids = [p.id for p in points]
     if len(set(ids)) != len(ids):
         raise InputError.at(source, "grid", dict(grid), "grid points that differ from each other")
@@ -809,55 +835,24 @@ def run_sweep(
         raise InputError.at(None, "--workers", n_workers, "at least 1 worker")
     out = atomic_io.ensure_writable_dir(out_dir)
     with locked(out / LOCK_FILE, out):  # a second sweep into this folder fails at once
-        results_path, failures_path = out / RESULTS_FILE, out / FAILURES_FILE
-        records = read_lines(results_path, RECORD_KEYS)
-        failures = read_lines(failures_path, FAILURE_KEYS)
-        done = {r["id"] for r in records}
+        state = _SweepState(sweep, out, limit, progress)
+        done = {r["id"] for r in state.records}
         todo = [p for p in sweep.points if p.id not in done]
         n_skipped = len(sweep.points) - len(todo)
-        computed: list[str] = []
-        failed_now: list[dict[str, Any]] = []
         if n_skipped:
-            progress(f"{n_skipped} of {len(sweep.points)} points already done in {results_path}")
-
-        def finished() -> bool:
-            atomic_io.write_json(out / SUMMARY_FILE, sweep_summary(sweep, records, failures))
-            return limit is not None and len(computed) + len(failed_now) >= limit
-
-        def on_result(point: SweepPoint, result: dict[str, Any]) -> bool:
-            record = {**result, "id": point.id, "values": point.values, "dot_y_m": point.dot_y_m}
-            append_line(results_path, record)
-            records.append(json.loads(canonical_json(atomic_io.finite_or_none(record))))
-            computed.append(point.id)
-            progress(f"[{len(records)}/{len(sweep.points)}] {canonical_json(point.values)} done")
-            return finished()
-
-        def on_failure(point: SweepPoint, exc: BaseException) -> bool:
-            failure = {"id": point.id, "values": point.values, "error": _error_text(exc)}
-            append_line(failures_path, failure)
-            failures.append(failure)
-            failed_now.append(failure)
-            progress(f"FAILED {canonical_json(point.values)}: {failure['error']}")
-            return finished()
-
-        finished()
+            progress(
+                f"{n_skipped} of {len(sweep.points)} points already done in {state.results_path}"
+            )
+        state.finished()
         if todo:
             with bar(len(todo), "sweep points", unit="points") as advance:
-
-                def result_shown(point: SweepPoint, result: dict[str, Any]) -> bool:
-                    advance()
-                    return on_result(point, result)
-
-                def failure_shown(point: SweepPoint, exc: BaseException) -> bool:
-                    advance()
-                    return on_failure(point, exc)
-
+                on_result, on_failure = state.callbacks(advance)
                 if serial:
-                    _run_serial(todo, sweep, task, result_shown, failure_shown)
+                    _run_serial(todo, sweep, task, on_result, on_failure)
                 else:
-                    _run_dask(todo, sweep, task, result_shown, failure_shown,
+                    _run_dask(todo, sweep, task, on_result, on_failure,
                               scheduler=scheduler, n_workers=n_workers)  # fmt: skip
-        summary = sweep_summary(sweep, records, failures)
+        summary = sweep_summary(sweep, state.records, state.failures)
         atomic_io.write_json(out / SUMMARY_FILE, summary)
         atomic_io.write_text(out / TABLE_FILE, substitution_table(summary["substitution"]))
         atomic_io.write_bytes(out / PLOT_FILE, substitution_plot(summary["substitution"]))
@@ -865,12 +860,68 @@ def run_sweep(
             out_dir=out,
             n_points=len(sweep.points),
             n_skipped=n_skipped,
-            n_computed=len(computed),
-            failures=tuple(failed_now),
+            n_computed=len(state.computed),
+            failures=tuple(state.failed_now),
             summary=summary,
             elapsed_s=time.perf_counter() - begin,
-            computed_ids=tuple(computed),
+            computed_ids=tuple(state.computed),
         )
+
+
+class _SweepState:
+    """What a running sweep has on disk and has done in this call.
+
+    Each finished point is appended to ``results.jsonl`` (or ``failures.jsonl``)
+    at once and the summary rewritten, so a crash loses nothing already computed.
+    """
+
+    def __init__(self, sweep: Sweep, out: Path, limit: int | None, progress: Progress) -> None:
+        self.sweep, self.out, self.limit, self.progress = sweep, out, limit, progress
+        self.results_path, self.failures_path = out / RESULTS_FILE, out / FAILURES_FILE
+        self.records = read_lines(self.results_path, RECORD_KEYS)
+        self.failures = read_lines(self.failures_path, FAILURE_KEYS)
+        self.computed: list[str] = []
+        self.failed_now: list[dict[str, Any]] = []
+
+    def finished(self) -> bool:
+        """Rewrite the summary; whether this call has reached its ``limit`` of points."""
+        summary = sweep_summary(self.sweep, self.records, self.failures)
+        atomic_io.write_json(self.out / SUMMARY_FILE, summary)
+        return self.limit is not None and len(self.computed) + len(self.failed_now) >= self.limit
+
+    def on_result(self, point: SweepPoint, result: dict[str, Any]) -> bool:
+        record = {**result, "id": point.id, "values": point.values, "dot_y_m": point.dot_y_m}
+        append_line(self.results_path, record)
+        self.records.append(json.loads(canonical_json(atomic_io.finite_or_none(record))))
+        self.computed.append(point.id)
+        n = len(self.sweep.points)
+        self.progress(f"[{len(self.records)}/{n}] {canonical_json(point.values)} done")
+        return self.finished()
+
+    def on_failure(self, point: SweepPoint, exc: BaseException) -> bool:
+        failure = {"id": point.id, "values": point.values, "error": _error_text(exc)}
+        append_line(self.failures_path, failure)
+        self.failures.append(failure)
+        self.failed_now.append(failure)
+        self.progress(f"FAILED {canonical_json(point.values)}: {failure['error']}")
+        return self.finished()
+
+    def callbacks(
+        self, advance: Callable[[], None]
+    ) -> tuple[
+        Callable[[SweepPoint, dict[str, Any]], bool], Callable[[SweepPoint, BaseException], bool]
+    ]:
+        """``on_result`` and ``on_failure`` that also advance a progress bar."""
+
+        def result_shown(point: SweepPoint, result: dict[str, Any]) -> bool:
+            advance()
+            return self.on_result(point, result)
+
+        def failure_shown(point: SweepPoint, exc: BaseException) -> bool:
+            advance()
+            return self.on_failure(point, exc)
+
+        return result_shown, failure_shown
 
     # ---------------------------------------------------------------- command and benchmark
 
