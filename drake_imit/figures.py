@@ -26,6 +26,7 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
+    from drake_imit.condition_model import EncodedCondition
     from drake_imit.demonstrations import Demonstration
     from drake_imit.experiment import (
         CandidateOutcome,
@@ -247,63 +248,15 @@ def plot_condition(outcome: ConditionOutcome, scenario: Scenario) -> Figure:
     -------
     matplotlib.figure.Figure
     """
-    from matplotlib.lines import Line2D
-
     encoded = outcome.encoded
     condition = encoded.condition
-    # a fixed layout: constrained layout costs three times the render on 15 axes
-    figure = _new_figure(12.0, 13.0, layout=None)
-    figure.subplots_adjust(left=0.07, right=0.98, bottom=0.13, top=0.94, hspace=0.5, wspace=0.28)
-    axes = figure.subplots(5, 3)
-    for row in range(4):  # the joint rows share time; demonstrations and model share angles
-        for col in range(3):
-            if (row, col) != (0, 0):
-                axes[row, col].sharex(axes[0, 0])
-            axes[row, col].tick_params(labelbottom=row == 3)
-        axes[row, 1].sharey(axes[row, 0])
+    figure, axes = _condition_axes()
     figure.suptitle(f"{condition.id}: demonstrations | HMM generalisation | robot reproduction")
     demo_handles = _draw_demonstrations(axes[:4, 0], axes[4, 0], encoded.demonstrations)
-    for demo in encoded.demonstrations:  # under the generalisation, in grey
-        a = demo.arm_index
-        hand = demo.hand_positions[:, a]
-        axes[4, 1].plot(hand[:, 0], hand[:, 1], color="0.75", lw=0.8)
-        for j in range(4):
-            angle_deg = np.degrees(demo.joint_angles[:, a, j])
-            axes[j, 1].plot(demo.joint_time_s, angle_deg, color="0.75", lw=0.8)
-    for j, variable in enumerate(encoded.joints):
-        g = variable.generalised
-        axes[j, 1].plot(g.time_base_s, np.degrees(g.values[:, 0]), color="black", lw=1.8)
-        axes[j, 1].plot(g.keypoints.time_s, np.degrees(g.keypoints.values[:, 0]), "o",
-                        color="tab:red", ms=6)  # fmt: skip
+    _draw_generalisation(axes[:, 1], encoded)
+    robot_handles = _draw_reproductions(axes[:, 2], outcome)
+    for j in range(4):
         axes[j, 0].set_ylabel(f"{ANATOMICAL_JOINTS[j].replace('_', ' ')} [deg]")
-        axes[j, 2].plot(outcome.reference.time_s,
-                        np.degrees(outcome.reference.joint_reference[:, j]),
-                        color="0.5", ls="--", lw=1.0)  # fmt: skip
-    hand_g = encoded.hand.generalised
-    axes[4, 1].plot(hand_g.values[:, 0], hand_g.values[:, 1], color="black", lw=1.8)
-    axes[4, 1].plot(hand_g.keypoints.values[:, 0], hand_g.keypoints.values[:, 1], "o",
-                    color="tab:red", ms=6)  # fmt: skip
-    styles = ("-", "--", "-.", ":")
-    robot_handles = [Line2D([], [], color="0.5", ls="--", lw=1.0, label="reference (robot space)")]
-    for k, (name, pref) in enumerate(outcome.preferences.items()):
-        best = _chosen(pref)
-        arm = best.candidate.arm
-        style = {"ls": styles[k % len(styles)], "color": ARM_COLOURS[arm], "lw": 1.8}
-        for j in range(4):
-            axes[j, 2].plot(outcome.reference.time_s, np.degrees(best.joint_angles[:, j]), **style)
-        path = best.hand_path
-        axes[4, 2].plot(path[:, 0], path[:, 1], **style)
-        axes[4, 2].plot(path[-1, 0], path[-1, 1], "s", ms=6, color=ARM_COLOURS[arm])
-        label = f"{name}: {arm} arm, {best.candidate.gesture}"
-        robot_handles.append(Line2D([], [], label=label, **style))
-        mirror = pref.candidates[0]  # the mirror candidate: its attempt, where not chosen
-        if mirror is not best:
-            attempt = {"ls": ":", "color": ARM_COLOURS[mirror.candidate.arm], "lw": 1.2}
-            axes[4, 2].plot(mirror.hand_path[:, 0], mirror.hand_path[:, 1], **attempt)
-            axes[4, 2].plot(*mirror.hand_path[-1, :2], "s", ms=4, mfc="none",
-                            color=ARM_COLOURS[mirror.candidate.arm])  # fmt: skip
-            label = f"{name}: {mirror.candidate.arm} arm, {mirror.candidate.gesture} (not chosen)"
-            robot_handles.append(Line2D([], [], label=label, **attempt))
     # The time axis spans the curves (demonstrations, generalisation, reproduction), not
     # the markers: a keypoint past the end of its curve does not stretch it.
     ends = [demo.joint_time_s[-1] for demo in encoded.demonstrations]
@@ -320,18 +273,94 @@ def plot_condition(outcome: ConditionOutcome, scenario: Scenario) -> Figure:
     _top_view(axes[4, 1], "generalised hand path (keypoints)")
     _top_view(axes[4, 2], "robot hand path (end: square)")
     dots = _dot_handles(_dot_names(scenario), present=condition.dots)
-    model = [
-        Line2D([], [], color="0.75", lw=0.8, label="demonstrations"),
-        Line2D([], [], color="black", lw=1.8, label="generalised"),
-        Line2D([], [], ls="", marker="o", color="tab:red", ms=6, label="keypoints"),
-    ]
     # One legend per column, under the figure: none covers a curve.
-    columns = ((demo_handles + dots, 3), (model, 1), (robot_handles, 1))
+    columns = ((demo_handles + dots, 3), (_model_handles(), 1), (robot_handles, 1))
     for col, (handles, ncol) in enumerate(columns):
         box = axes[4, col].get_position()
         figure.legend(handles=handles, loc="upper center", ncol=ncol, fontsize="small",
                       bbox_to_anchor=((box.x0 + box.x1) / 2, 0.075), frameon=False)  # fmt: skip
     return figure
+
+
+def _condition_axes() -> tuple[Figure, np.ndarray]:
+    """Fig. 6's figure and its (5, 3) axes: four joint rows sharing time, then the top views."""
+    # a fixed layout: constrained layout costs three times the render on 15 axes
+    figure = _new_figure(12.0, 13.0, layout=None)
+    figure.subplots_adjust(left=0.07, right=0.98, bottom=0.13, top=0.94, hspace=0.5, wspace=0.28)
+    axes = figure.subplots(5, 3)
+    for row in range(4):  # the joint rows share time; demonstrations and model share angles
+        for col in range(3):
+            if (row, col) != (0, 0):
+                axes[row, col].sharex(axes[0, 0])
+            axes[row, col].tick_params(labelbottom=row == 3)
+        axes[row, 1].sharey(axes[row, 0])
+    return figure, axes
+
+
+def _model_handles() -> list:
+    """Legend entries of Fig. 6's middle column."""
+    from matplotlib.lines import Line2D
+
+    return [
+        Line2D([], [], color="0.75", lw=0.8, label="demonstrations"),
+        Line2D([], [], color="black", lw=1.8, label="generalised"),
+        Line2D([], [], ls="", marker="o", color="tab:red", ms=6, label="keypoints"),
+    ]
+
+
+def _draw_generalisation(column: Sequence[Axes], encoded: EncodedCondition) -> None:
+    """Fig. 6's middle column: the HMM generalisation and its keypoints over the
+    demonstrations in grey (rows 0-3: joint angles in degrees; row 4: hand path, top view)."""
+    for demo in encoded.demonstrations:
+        a = demo.arm_index
+        hand = demo.hand_positions[:, a]
+        column[4].plot(hand[:, 0], hand[:, 1], color="0.75", lw=0.8)
+        for j in range(4):
+            angle_deg = np.degrees(demo.joint_angles[:, a, j])
+            column[j].plot(demo.joint_time_s, angle_deg, color="0.75", lw=0.8)
+    for j, variable in enumerate(encoded.joints):
+        g = variable.generalised
+        column[j].plot(g.time_base_s, np.degrees(g.values[:, 0]), color="black", lw=1.8)
+        column[j].plot(g.keypoints.time_s, np.degrees(g.keypoints.values[:, 0]), "o",
+                       color="tab:red", ms=6)  # fmt: skip
+    hand_g = encoded.hand.generalised
+    column[4].plot(hand_g.values[:, 0], hand_g.values[:, 1], color="black", lw=1.8)
+    column[4].plot(hand_g.keypoints.values[:, 0], hand_g.keypoints.values[:, 1], "o",
+                   color="tab:red", ms=6)  # fmt: skip
+
+
+def _draw_reproductions(column: Sequence[Axes], outcome: ConditionOutcome) -> list:
+    """Fig. 6's right column: the robot-space reference (dashed grey) and the chosen
+    reproduction per setting; where the mirror candidate was not chosen, its hand path
+    dotted. Returns the column's legend entries."""
+    from matplotlib.lines import Line2D
+
+    reference = outcome.reference
+    for j in range(4):
+        column[j].plot(reference.time_s, np.degrees(reference.joint_reference[:, j]),
+                       color="0.5", ls="--", lw=1.0)  # fmt: skip
+    styles = ("-", "--", "-.", ":")
+    handles = [Line2D([], [], color="0.5", ls="--", lw=1.0, label="reference (robot space)")]
+    for k, (name, pref) in enumerate(outcome.preferences.items()):
+        best = _chosen(pref)
+        arm = best.candidate.arm
+        style = {"ls": styles[k % len(styles)], "color": ARM_COLOURS[arm], "lw": 1.8}
+        for j in range(4):
+            column[j].plot(reference.time_s, np.degrees(best.joint_angles[:, j]), **style)
+        path = best.hand_path
+        column[4].plot(path[:, 0], path[:, 1], **style)
+        column[4].plot(path[-1, 0], path[-1, 1], "s", ms=6, color=ARM_COLOURS[arm])
+        handles.append(Line2D([], [], label=f"{name}: {arm} arm, {best.candidate.gesture}",
+                              **style))  # fmt: skip
+        mirror = pref.candidates[0]  # the mirror candidate: its attempt, where not chosen
+        if mirror is not best:
+            attempt = {"ls": ":", "color": ARM_COLOURS[mirror.candidate.arm], "lw": 1.2}
+            column[4].plot(mirror.hand_path[:, 0], mirror.hand_path[:, 1], **attempt)
+            column[4].plot(*mirror.hand_path[-1, :2], "s", ms=4, mfc="none",
+                           color=ARM_COLOURS[mirror.candidate.arm])  # fmt: skip
+            label = f"{name}: {mirror.candidate.arm} arm, {mirror.candidate.gesture} (not chosen)"
+            handles.append(Line2D([], [], label=label, **attempt))
+    return handles
 
 
 def _dot_handles(names: Sequence[str], *, present: bool) -> list:

@@ -713,6 +713,59 @@ def slice_values(alphas: Iterable[ArrayLike], fixed_index: int = 3) -> list[floa
     return sorted(v for v in values if v < 1.0 - 1e-9) or [0.0, 0.25]
 
 
+def _draw_regions(
+    ax: Any,
+    g: np.ndarray,
+    fixed_index: int,
+    value: float,
+    colours: Sequence[str],
+    labels: Sequence[str],
+) -> None:
+    """Fill each candidate's region of the slice ``alpha[fixed_index] = value``, black borders."""
+    for c, poly in enumerate(slice_polygons(g, fixed_index, value)):
+        if poly.shape[0]:
+            ax.fill(
+                *_ternary_xy(poly).T,
+                facecolor=colours[c],
+                edgecolor="black",
+                linewidth=1.2,
+                alpha=0.55,
+                label=labels[c],
+            )
+
+
+def _draw_corners(ax: Any, free: Sequence[int]) -> None:
+    """The slice's triangle and its corners, each named by the free goal it stands for."""
+    corners = np.eye(3)
+    tri = _ternary_xy(np.vstack([corners, corners[:1]]))
+    ax.plot(*tri.T, color="0.3", linewidth=0.8)
+    for k, (x, y) in enumerate(_ternary_xy(corners)):
+        ax.annotate(
+            f"α{free[k] + 1} ({GOAL_NAMES[free[k]]})",
+            (x, y),
+            ha="center",
+            va="top" if y == 0 else "bottom",
+            xytext=(0, -6 if y == 0 else 6),
+            textcoords="offset points",
+            fontsize=8,
+        )
+
+
+def _mark_setting(
+    ax: Any, name: str, alpha: np.ndarray, free: Sequence[int], value: float, margin: FlipMargin
+) -> None:
+    """A star at the setting ``alpha`` (4,) in its slice, with its flip margin and J_tot gap."""
+    xy = _ternary_xy((alpha[list(free)] / (1.0 - value))[None])[0]
+    ax.plot(*xy, marker="*", markersize=12, color="black")
+    ax.annotate(
+        f"{name}\nmargin {margin.distance:.3f}, ΔJ {margin.jtot_gap:.3f}",
+        xy,
+        xytext=(6, 6),
+        textcoords="offset points",
+        fontsize=8,
+    )
+
+
 def plot_preference_map(
     goal_costs: ArrayLike,
     candidate_labels: Sequence[str],
@@ -774,44 +827,13 @@ def plot_preference_map(
     fig = axes[0].figure
     colours = [f"C{c % 10}" for c in range(g.shape[0])]
     margins = {k: flip_margin(g, a) for k, a in setting_alphas.items()}
-    corners = np.eye(3)
     for ax, value in zip(axes, slices, strict=True):
         free = _check_slice(fixed_index, value)
-        for c, poly in enumerate(slice_polygons(g, fixed_index, value)):
-            if poly.shape[0]:
-                ax.fill(
-                    *_ternary_xy(poly).T,
-                    facecolor=colours[c],
-                    edgecolor="black",
-                    linewidth=1.2,
-                    alpha=0.55,
-                    label=candidate_labels[c],
-                )
-        tri = _ternary_xy(np.vstack([corners, corners[:1]]))
-        ax.plot(*tri.T, color="0.3", linewidth=0.8)
-        for k, (x, y) in enumerate(_ternary_xy(corners)):
-            ax.annotate(
-                f"α{free[k] + 1} ({GOAL_NAMES[free[k]]})",
-                (x, y),
-                ha="center",
-                va="top" if y == 0 else "bottom",
-                xytext=(0, -6 if y == 0 else 6),
-                textcoords="offset points",
-                fontsize=8,
-            )
+        _draw_regions(ax, g, fixed_index, value, colours, candidate_labels)
+        _draw_corners(ax, free)
         for name, a in setting_alphas.items():
-            if abs(a[fixed_index] - value) > 1e-9:
-                continue
-            xy = _ternary_xy((a[list(free)] / (1.0 - value))[None])[0]
-            m = margins[name]
-            ax.plot(*xy, marker="*", markersize=12, color="black")
-            ax.annotate(
-                f"{name}\nmargin {m.distance:.3f}, ΔJ {m.jtot_gap:.3f}",
-                xy,
-                xytext=(6, 6),
-                textcoords="offset points",
-                fontsize=8,
-            )
+            if abs(a[fixed_index] - value) <= 1e-9:
+                _mark_setting(ax, name, a, free, value, margins[name])
         ax.set_title(f"α{fixed_index + 1} ({GOAL_NAMES[fixed_index]}) = {value:g}", fontsize=10)
         # room inside the axes for the corner labels (so neither the title above nor the
         # figure's edge cuts them) and, top right, for the legend beside the apex
