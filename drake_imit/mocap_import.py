@@ -180,22 +180,7 @@ def recording_demonstrations(
     """The labelled trials of one file as demonstrations (steps 1-5 of the module docstring)."""
     t = recording.time_s
     markers = {name: fill_gaps(t, p) for name, p in recording.markers.items()}
-    names = resolve_names(labels.marker_preset, labels.marker_names, labels.source)
-    _required(recording, names)
-    shoulders = _shoulder_centres(markers, labels.subject.acromion_drop_m)
-    lengths = segment_lengths(markers, shoulders, labels, recording.source)
-    kin = scaled_kinematics(scenario.demonstrator.model, lengths, shoulders)
-    rest = np.asarray(scenario.demonstrator.rest_posture, dtype=float)
-    angles = np.empty((len(t), 2, 4))
-    for a, arm in enumerate(ARMS):
-        own = {
-            name.split("_", 1)[1]: p
-            for name, p in markers.items()
-            if name.startswith(f"{arm[0].upper()}_")
-        }
-        angles[:, a], _ = solve_arm_angles(
-            kin, arm, own, lengths[arm], start=rest, rate_hz=recording.rate_hz
-        )
+    angles = _recording_angles(recording, markers, labels, scenario)
 
     def cut(time_s: NDArray, tips: NDArray) -> list[tuple[int, int]]:
         return cut_trials(time_s, tips, labels.cut)
@@ -214,23 +199,8 @@ def recording_demonstrations(
         )
         hands = resample_points(local, tips, vision_t)
         if label.dots:
-            dots = []
-            for name in dot_names:
-                if dot_marker(name) in markers:
-                    dots.append(
-                        resample_points(
-                            local, markers[dot_marker(name)][first : last + 1, None], vision_t
-                        )[:, 0]
-                    )
-                elif name in labels.dots:
-                    dots.append(np.broadcast_to(labels.dots[name], (len(vision_t), 3)))
-                else:
-                    raise InputError(
-                        f"{recording.source}: {label.where} ({label.trial}) has dots = true, but "
-                        f"the file has no {dot_marker(name)} marker and {labels.source} "
-                        f"gives no [dots] {name} position"
-                    )
-            dot_positions = np.stack(dots, axis=1)
+            dot_positions = _trial_dots(recording, markers, labels, label, first, last, local,
+                                        vision_t, dot_names)  # fmt: skip
         else:
             dot_positions = np.empty((len(vision_t), 0, 3))
         demo = Demonstration(
@@ -246,6 +216,75 @@ def recording_demonstrations(
         )
         out.append((label, demo))
     return out
+
+
+def _recording_angles(
+    recording: MarkerRecording,
+    markers: dict[str, NDArray],
+    labels: Labels,
+    scenario: Scenario,
+) -> NDArray:
+    """Anatomical angles of both arms at every frame, (n, 2, 4) rad (steps 2-3).
+
+    The demonstrator model is scaled to the segment lengths measured from the
+    (gap-filled) ``markers``, and each arm is solved by IK from rest.
+    """
+    t = recording.time_s
+    names = resolve_names(labels.marker_preset, labels.marker_names, labels.source)
+    _required(recording, names)
+    shoulders = _shoulder_centres(markers, labels.subject.acromion_drop_m)
+    lengths = segment_lengths(markers, shoulders, labels, recording.source)
+    kin = scaled_kinematics(scenario.demonstrator.model, lengths, shoulders)
+    rest = np.asarray(scenario.demonstrator.rest_posture, dtype=float)
+    angles = np.empty((len(t), 2, 4))
+    for a, arm in enumerate(ARMS):
+        own = {
+            name.split("_", 1)[1]: p
+            for name, p in markers.items()
+            if name.startswith(f"{arm[0].upper()}_")
+        }
+        angles[:, a], _ = solve_arm_angles(
+            kin, arm, own, lengths[arm], start=rest, rate_hz=recording.rate_hz
+        )
+    return angles
+
+
+def _trial_dots(
+    recording: MarkerRecording,
+    markers: dict[str, NDArray],
+    labels: Labels,
+    label: TrialLabel,
+    first: int,
+    last: int,
+    local: NDArray,
+    vision_t: NDArray,
+    dot_names: tuple[str, ...],
+) -> NDArray:
+    """The dots at the camera's times of one trial (n, n_dots, 3), m: from their markers,
+    else from the labels file's ``[dots]``.
+
+    Raises
+    ------
+    InputError
+        A dot with neither a marker nor a position in the labels file.
+    """
+    dots = []
+    for name in dot_names:
+        if dot_marker(name) in markers:
+            dots.append(
+                resample_points(local, markers[dot_marker(name)][first : last + 1, None], vision_t)[
+                    :, 0
+                ]
+            )
+        elif name in labels.dots:
+            dots.append(np.broadcast_to(labels.dots[name], (len(vision_t), 3)))
+        else:
+            raise InputError(
+                f"{recording.source}: {label.where} ({label.trial}) has dots = true, but "
+                f"the file has no {dot_marker(name)} marker and {labels.source} "
+                f"gives no [dots] {name} position"
+            )
+    return np.stack(dots, axis=1)
 
 
 def _check_rates(recordings: Sequence[MarkerRecording]) -> None:
