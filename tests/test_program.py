@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
-from drake_imit.baseline import ArmLimits
 from drake_imit.errors import InputError
 from drake_imit.evaluators import TableRows
 from drake_imit.program import (
@@ -15,6 +14,7 @@ from drake_imit.program import (
     drake_program,
     hand_at_knots,
 )
+from drake_imit.robot_model import ArmLimits
 
 KNOTS = 12
 
