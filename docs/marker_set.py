@@ -2,7 +2,7 @@
 
 Run: .venv/bin/python docs/marker_set.py (writes docs/marker_set.png beside this file).
 The arm is the demonstrator's model (models/human_arms.urdf) at a reaching posture,
-seen from the front; the markers are where drake_imit.mocap_ik puts them on the model.
+seen from the front; the markers are where drake_imit.capture.mocap_ik puts them on the model.
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from drake_imit.mocap_ik import ArmPoints, SegmentLengths
-from drake_imit.mocap_markers import ACROMION_DROP_M, PRESETS, arm_marker
-from drake_imit.robot_model import ArmKinematics
+from drake_imit.capture.mocap_ik import ArmPoints, SegmentLengths
+from drake_imit.capture.mocap_markers import ACROMION_DROP_M, PRESETS, arm_marker
+from drake_imit.robot.robot_model import ArmKinematics
 
 
 def main() -> Path:

@@ -15,15 +15,15 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
 
-from drake_imit import interrupts
-from drake_imit.errors import DrakeImitError, InputError
+from drake_imit.util import interrupts
+from drake_imit.util.errors import DrakeImitError, InputError
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def _cmd_kinematics(args: argparse.Namespace) -> int:
-    from drake_imit.robot_model import ArmKinematics, kinematics_summary
-    from drake_imit.scenario import load_scenario
+    from drake_imit.io.scenario import load_scenario
+    from drake_imit.robot.robot_model import ArmKinematics, kinematics_summary
 
     scenario = load_scenario(args.scenario)
     for body in (scenario.robot, scenario.demonstrator):
@@ -46,14 +46,15 @@ def run_experiment_command(
     """``drake-imit experiment``: run, print the summary, write the outputs atomically.
 
     The experiment (:func:`drake_imit.experiment.run_experiment`) writes
-    nothing; its outputs (:func:`drake_imit.report.write_outputs`) go into a
+    nothing; its outputs (:func:`drake_imit.analysis.report.write_outputs`) go into a
     staging folder beside ``out``, swapped in whole at the end and locked
     against a second run.
     """
-    from drake_imit import experiment, report
-    from drake_imit.output_folder import staged_output
-    from drake_imit.scenario import SOLVER_NAMES, load_scenario
-    from drake_imit.setup_checks import check_demonstrations, naming_the_scenario
+    from drake_imit import experiment
+    from drake_imit.analysis import report
+    from drake_imit.checks.setup_checks import check_demonstrations, naming_the_scenario
+    from drake_imit.io.scenario import SOLVER_NAMES, load_scenario
+    from drake_imit.util.output_folder import staged_output
 
     scenario = load_scenario(scenario_path)
     for name in preferences or ():
@@ -62,7 +63,7 @@ def run_experiment_command(
         raise InputError.at(None, "--solver", solver, "one of " + ", ".join(SOLVER_NAMES))
     demonstrations = None
     if demos is not None:
-        from drake_imit.recordings import load_demonstrations
+        from drake_imit.encoding.recordings import load_demonstrations
 
         demonstrations = load_demonstrations(demos)
         check_demonstrations(scenario, demonstrations, demos / "manifest.toml")
@@ -100,9 +101,9 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 
 
 def _cmd_demonstrate(args: argparse.Namespace) -> int:
-    from drake_imit.demonstrations import synthesise_demonstrations
-    from drake_imit.recordings import write_demonstrations
-    from drake_imit.scenario import load_scenario
+    from drake_imit.encoding.demonstrations import synthesise_demonstrations
+    from drake_imit.encoding.recordings import write_demonstrations
+    from drake_imit.io.scenario import load_scenario
 
     scenario = load_scenario(args.scenario)
     demos = synthesise_demonstrations(scenario)
@@ -112,7 +113,7 @@ def _cmd_demonstrate(args: argparse.Namespace) -> int:
 
 
 def _cmd_import(args: argparse.Namespace) -> int:
-    from drake_imit.mocap_import import import_command
+    from drake_imit.capture.mocap_import import import_command
 
     return import_command(
         args.kind,
@@ -125,7 +126,7 @@ def _cmd_import(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare_solvers(args: argparse.Namespace) -> int:
-    from drake_imit.bench import compare_solvers_command
+    from drake_imit.analysis.bench import compare_solvers_command
 
     return compare_solvers_command(args.scenarios or [None], args.out)
 
@@ -133,15 +134,15 @@ def _cmd_compare_solvers(args: argparse.Namespace) -> int:
 def _cmd_bench(args: argparse.Namespace) -> int:
     if args.sweep:
         return _bench_sweep(args.out, args.sweep_points)
-    from drake_imit.bench import bench_command
+    from drake_imit.analysis.bench import bench_command
 
     return bench_command(args.out)
 
 
 def _bench_sweep(out: Path, max_points: int) -> int:
     """``drake-imit bench --sweep``: the shipped sweep's throughput on 1 and 2 workers."""
-    from drake_imit import atomic_io
-    from drake_imit.sweep import bench_sweep, load_sweep
+    from drake_imit.analysis.sweep import bench_sweep, load_sweep
+    from drake_imit.util import atomic_io
 
     folder = atomic_io.ensure_writable_dir(out)
     report = bench_sweep(load_sweep(), (1, 2), max_points=max_points)
@@ -159,7 +160,7 @@ DEFAULT_RESULTS = Path("results/results.json")
 
 def _read_results(results_file: Path) -> dict:
     """A checked ``results.json`` (``results_input.load_results``)."""
-    from drake_imit.results_input import load_results
+    from drake_imit.util.results_input import load_results
 
     return load_results(results_file)
 
@@ -181,7 +182,7 @@ def _experiment_results(scenario: str | None, results_file: Path | None) -> dict
     """Results of a run: read from ``results_file``; else from ``results/results.json`` when
     it exists and belongs to the scenario; else computed (without simulation). Says which
     on stderr."""
-    from drake_imit.scenario import load_scenario
+    from drake_imit.io.scenario import load_scenario
 
     if results_file is not None:
         return _read_results(results_file)
@@ -202,12 +203,12 @@ def _experiment_results(scenario: str | None, results_file: Path | None) -> dict
 
 
 def _cmd_preference_map(args: argparse.Namespace) -> int:
-    from drake_imit import atomic_io
-    from drake_imit.preference import (
+    from drake_imit.analysis.preference import (
         preference_markdown,
         preference_summary,
         write_preference_report,
     )
+    from drake_imit.util import atomic_io
 
     out = atomic_io.ensure_writable_dir(args.out)
     results = _experiment_results(args.scenario, args.results)
@@ -218,8 +219,8 @@ def _cmd_preference_map(args: argparse.Namespace) -> int:
 
 
 def _cmd_learn_preference(args: argparse.Namespace) -> int:
-    from drake_imit import atomic_io
-    from drake_imit.preference import GOAL_NAMES, learn_preference, load_feedback
+    from drake_imit.analysis.preference import GOAL_NAMES, learn_preference, load_feedback
+    from drake_imit.util import atomic_io
 
     labels = load_feedback(args.feedback)
     learned = learn_preference(labels)
@@ -247,7 +248,7 @@ def _cmd_learn_preference(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from drake_imit.sweep import sweep_command
+    from drake_imit.analysis.sweep import sweep_command
 
     return sweep_command(args.sweep, args.out, args.scheduler, args.workers)
 
@@ -292,7 +293,7 @@ def _add_quiet(parser: argparse.ArgumentParser, what: str = "print no progress b
 
 
 def _experiment_arguments(p: argparse.ArgumentParser) -> None:
-    from drake_imit.scenario import SOLVER_NAMES
+    from drake_imit.io.scenario import SOLVER_NAMES
 
     _add_common_scenario(p)
     p.add_argument("--demos", type=Path, help="a recorded demonstration folder to use")
@@ -431,7 +432,7 @@ def _interrupted_text(args: argparse.Namespace) -> str:
 
 def _run(args: argparse.Namespace) -> int:
     """The command's exit status; its failures as one line on stderr."""
-    from drake_imit import progress
+    from drake_imit.util import progress
 
     progress.configure(quiet=getattr(args, "quiet", False))
     try:

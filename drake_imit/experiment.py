@@ -31,36 +31,36 @@ from typing import Any
 
 import numpy as np
 
-from drake_imit.baseline import (
+from drake_imit.checks.setup_checks import (
+    check_demonstrations,
+    check_robot_setup,
+    check_sensors,
+    result_warnings,
+)
+from drake_imit.io.scenario import ARMS, Scenario
+from drake_imit.reproduction.baseline import (
     BaselineResult,
     Rollouts,
     other_starts,
     reproduce_baseline,
 )
-from drake_imit.candidates import Candidate
-from drake_imit.condition_model import (
+from drake_imit.reproduction.candidates import Candidate
+from drake_imit.reproduction.condition_model import (
     EncodedCondition,
     calibrate_ramps,
     encode_condition,
     robot_reference,
 )
-from drake_imit.cost import ConditionReference
-from drake_imit.gesture_check import (
+from drake_imit.reproduction.cost import ConditionReference
+from drake_imit.reproduction.gesture_check import (
     CLOSEST_REACH_TIME_FACTOR,
     gesture_warnings,
     other_dot,
     reach_motion,
     reproduce_with_gesture_check,
 )
-from drake_imit.progress import bar
-from drake_imit.robot_model import ArmLimits
-from drake_imit.scenario import ARMS, Scenario
-from drake_imit.setup_checks import (
-    check_demonstrations,
-    check_robot_setup,
-    check_sensors,
-    result_warnings,
-)
+from drake_imit.robot.robot_model import ArmLimits
+from drake_imit.util.progress import bar
 
 
 @dataclass
@@ -113,7 +113,7 @@ def reproduction_trajectory(
 ) -> tuple[np.ndarray, np.ndarray]:
     """The 10 ms trajectory of a program result (``solvers.ProgramResult``): the PCHIP curve
     through its knots, or through the baseline's dense roll-out where that was kept."""
-    from drake_imit.trajectory import dense_motion
+    from drake_imit.reproduction.trajectory import dense_motion
 
     if program.used_warm_start:
         return dense_motion(reference.time_s, program.joint_angles)
@@ -175,7 +175,7 @@ class RobotSetup:
 
 def robot_setup(scenario: Scenario) -> RobotSetup:
     """The robot's kinematics, rest posture, joint limits and rest hand positions."""
-    from drake_imit.robot_model import ArmKinematics
+    from drake_imit.robot.robot_model import ArmKinematics
 
     robot = scenario.robot
     kinematics = ArmKinematics(
@@ -282,7 +282,7 @@ def _demonstrations(
     scenario: Scenario, demonstrations: Sequence[Any] | None, progress: Progress
 ) -> tuple[Any, ...]:
     """The recorded demonstrations, or synthetic ones; checked against the scenario."""
-    from drake_imit.demonstrations import synthesise_demonstrations
+    from drake_imit.encoding.demonstrations import synthesise_demonstrations
 
     if demonstrations is None:
         progress("synthesising demonstrations")
@@ -342,7 +342,7 @@ def _reproduce_candidates(
     Independent jobs on the machine's cores (only their plain results come
     back), in the order of ``prepared`` and its candidates.
     """
-    from drake_imit.parallel import fork_map
+    from drake_imit.util.parallel import fork_map
 
     jobs = [
         partial(_reproduce_candidate, setup, scenario.solver, c.reference, cand, settings, solver,
@@ -437,7 +437,7 @@ def _reproduce_candidate(
 
     The baseline's roll-outs do not depend on alpha and are shared by the settings.
     """
-    from drake_imit.solvers import reproduce
+    from drake_imit.reproduction.solvers import reproduce
 
     limits = setup.limits[candidate.arm]
     rollouts = Rollouts(setup.kinematics, candidate, reference, setup.rest_posture, limits)
@@ -484,7 +484,7 @@ def _simulation_check(
     scenario: Scenario, outcome: ConditionOutcome, preference: PreferenceOutcome
 ) -> Any:
     """The simulation check (``simulation.SimulationCheck``) of one chosen reproduction."""
-    from drake_imit.simulation import simulate_reproduction
+    from drake_imit.checks.simulation import simulate_reproduction
 
     best = preference.candidates[preference.chosen]
     dot = best.candidate.target_m if outcome.encoded.condition.dots else None
@@ -498,9 +498,9 @@ def _simulate_choices(scenario: Scenario, outcomes: Sequence[ConditionOutcome]) 
     """Check every chosen reproduction in simulation, on the machine's cores.
 
     Each simulation builds its own Drake diagram in the process that runs it;
-    only the plain check comes back (:func:`drake_imit.parallel.fork_map`).
+    only the plain check comes back (:func:`drake_imit.util.parallel.fork_map`).
     """
-    from drake_imit.parallel import fork_map
+    from drake_imit.util.parallel import fork_map
 
     pairs = [(o, name) for o in outcomes for name in o.preferences]
     jobs = [partial(_simulation_check, scenario, o, o.preferences[name]) for o, name in pairs]
@@ -551,7 +551,7 @@ def _condition_dict(outcome: ConditionOutcome) -> dict[str, Any]:
 
 def _candidate_dict(r: CandidateOutcome, outcome: ConditionOutcome, setting: str) -> dict:
     """One candidate of ``results.json`` under the setting ``setting``."""
-    from drake_imit.trajectory import dense_motion, file_name, motion_check
+    from drake_imit.reproduction.trajectory import dense_motion, file_name, motion_check
 
     program = r.program
     baseline_motion = dense_motion(outcome.reference.time_s, r.baseline.joint_angles)

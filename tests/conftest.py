@@ -34,7 +34,9 @@ def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
 @pytest.fixture(scope="module")
 def case():
     """The synthetic benchmark case (``bench.synthetic_case``)."""
-    from drake_imit.bench import synthetic_case  # (Drake loads only for the tests that use it)
+    from drake_imit.analysis.bench import (
+        synthetic_case,
+    )  # (Drake loads only for the tests that use it)
 
     return synthetic_case()
 
@@ -42,7 +44,7 @@ def case():
 @pytest.fixture(scope="module")
 def left(case):
     """(program, warm-start knots, baseline) of the reachable mirror candidate."""
-    from drake_imit.bench import baseline_of, warm_knots
+    from drake_imit.analysis.bench import baseline_of, warm_knots
 
     candidate = case.candidates[0]
     program = case.program(candidate, LEFT_KNOTS)
@@ -55,8 +57,8 @@ def left(case):
 def scenario_reach():
     """(program, warm-start knots) of the default scenario's goal-directed mirror reach of a
     left ipsilateral demonstration: a reference with a real (Viterbi) alignment."""
-    from drake_imit.bench import baseline_of, prepare_cases, warm_knots
-    from drake_imit.scenario import load_scenario
+    from drake_imit.analysis.bench import baseline_of, prepare_cases, warm_knots
+    from drake_imit.io.scenario import load_scenario
 
     cases = dict((label, case) for case, label in prepare_cases(load_scenario()))
     case = cases["left-ipsilateral-dots/goal_directed"]

@@ -17,11 +17,15 @@ from pathlib import Path
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-from drake_imit.demonstrations import Demonstration, body_kinematics, synthesise_demonstrations
-from drake_imit.mocap_c3d import require
-from drake_imit.mocap_markers import LabFrame, sample_times
-from drake_imit.robot_model import ArmKinematics
-from drake_imit.scenario import ARMS, Scenario, load_scenario, scenario_from_dict
+from drake_imit.capture.mocap_c3d import require
+from drake_imit.capture.mocap_markers import LabFrame, sample_times
+from drake_imit.encoding.demonstrations import (
+    Demonstration,
+    body_kinematics,
+    synthesise_demonstrations,
+)
+from drake_imit.io.scenario import ARMS, Scenario, load_scenario, scenario_from_dict
+from drake_imit.robot.robot_model import ArmKinematics
 
 UPPER_ARM_M, FOREARM_M, HAND_M = 0.326, 0.256, 0.189  # models/human_arms.urdf
 ELBOW_WIDTH_M, WRIST_WIDTH_M, ACROMION_DROP_M = 0.07, 0.055, 0.04

@@ -2,7 +2,7 @@
 
 Every fuzzed input goes through :func:`attempt`, which runs it with a hard time
 bound and sorts the outcome into ``valid`` (accepted), ``rejected`` (a one-line
-:class:`~drake_imit.errors.InputError`), ``crash`` (any other exception) or
+:class:`~drake_imit.util.errors.InputError`), ``crash`` (any other exception) or
 ``hang`` (over the bound). Every injected fault is recorded with
 :meth:`Ledger.fault`. ``conftest.py`` prints :meth:`Ledger.report` in the
 terminal summary.
@@ -20,7 +20,7 @@ from typing import Any
 
 from hypothesis import HealthCheck, settings
 
-from drake_imit.errors import InputError
+from drake_imit.util.errors import InputError
 
 OUTCOMES = ("valid", "rejected", "crash", "hang")
 ATTACK_OUTCOMES = ("rejected", "handled", "crash", "hang", "blow-up", "data lost")

@@ -7,9 +7,13 @@ import dataclasses
 import numpy as np
 import pytest
 
-from drake_imit.baseline import BaselineSettings, descend_gamma, pseudo_inverse_velocity
-from drake_imit.robot_model import ArmKinematics
-from drake_imit.scenario import load_scenario
+from drake_imit.io.scenario import load_scenario
+from drake_imit.reproduction.baseline import (
+    BaselineSettings,
+    descend_gamma,
+    pseudo_inverse_velocity,
+)
+from drake_imit.robot.robot_model import ArmKinematics
 
 
 @pytest.fixture(scope="module")
@@ -63,9 +67,9 @@ def test_gamma_descent_finds_an_interior_optimum() -> None:
 
 @pytest.mark.parametrize("gamma", [0.0, 0.3, 1.0])
 def test_baseline_roll_outs_respect_the_joint_limits(gamma: float) -> None:
-    from drake_imit.baseline import roll_out
-    from drake_imit.bench import synthetic_case
-    from drake_imit.robot_model import ArmLimits
+    from drake_imit.analysis.bench import synthetic_case
+    from drake_imit.reproduction.baseline import roll_out
+    from drake_imit.robot.robot_model import ArmLimits
 
     case = synthetic_case()
     for candidate in case.candidates:

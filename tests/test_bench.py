@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.bench import RELAXED, bench_summary, compare_summary, fitted_growth
+from drake_imit.analysis.bench import RELAXED, bench_summary, compare_summary, fitted_growth
 
 
 def _row(solver, knots, seconds, J, success=True, start="warm"):
@@ -56,7 +56,7 @@ def test_growth_is_fitted_over_the_runs_that_stopped_before_their_cap():
 
 
 def test_compare_summary_counts_successes_gaps_and_feasible_baselines():
-    from drake_imit.bench import MULTI_START, _with_gaps
+    from drake_imit.analysis.bench import MULTI_START, _with_gaps
 
     def row(case, solver, own, base, feasible, success=True, start="warm"):
         return {

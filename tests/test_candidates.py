@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.candidates import (
+from drake_imit.reproduction.candidates import (
     make_candidates,
     mirror,
     mirror_arm,

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.bench import synthetic_case
-from drake_imit.program import build_program, constraint_violations
-from drake_imit.robot_model import ArmLimits
+from drake_imit.analysis.bench import synthetic_case
+from drake_imit.reproduction.program import build_program, constraint_violations
+from drake_imit.robot.robot_model import ArmLimits
 
 
 def test_collision_value_is_at_least_its_nearest_pairs_penalty(left):
@@ -15,7 +15,7 @@ def test_collision_value_is_at_least_its_nearest_pairs_penalty(left):
     minimum-distance value from below: at random postures clear of the bound the value is
     at least the penalty of the nearest pair, nearly equal to it near the bound, at its floor
     (not 0) where every pair is beyond the influence distance."""
-    from drake_imit.clearance import INFLUENCE_OFFSET_M, MIN_DISTANCE_M, pair_penalty
+    from drake_imit.robot.clearance import INFLUENCE_OFFSET_M, MIN_DISTANCE_M, pair_penalty
 
     program = left[0]
     rng = np.random.default_rng(3)
@@ -40,7 +40,7 @@ def test_collision_value_is_at_least_its_nearest_pairs_penalty(left):
 def _box_heights(kinematics, arm: str, Q: np.ndarray) -> dict[str, np.ndarray]:
     """Lowest corner height (T,) m of every upper-arm / forearm collision box, computed
     independently from the model's shapes (rigid transforms, not the program's points)."""
-    from drake_imit.robot_model import collision_shapes
+    from drake_imit.robot.robot_model import collision_shapes
 
     plant = kinematics.plant
     context = plant.CreateDefaultContext()
@@ -67,8 +67,8 @@ def touching():
     of the Gauss-Newton solver with the whole arm / only the fingertip kept above it)."""
     import dataclasses
 
-    from drake_imit.clearance import TableClearance
-    from drake_imit.solvers import solve_program
+    from drake_imit.reproduction.solvers import solve_program
+    from drake_imit.robot.clearance import TableClearance
 
     case = synthetic_case(posture_offset=(0.0, -0.2, 1.0, 0.0))
     candidate = case.candidates[0]
@@ -115,7 +115,7 @@ def test_without_the_arm_clearance_the_forearm_enters_the_table(case, touching):
 def test_dense_check_equals_the_unscreened_dense_minimum(case, touching):
     """The screened dense check returns the deepest dip of a brute-force evaluation of
     every dense sample (on a trajectory that does go into the table)."""
-    from drake_imit.program import dense_table_violation, densify
+    from drake_imit.reproduction.program import dense_table_violation, densify
 
     program, results = touching
     X = results["fingertip"].knot_angles
@@ -130,8 +130,8 @@ def test_dense_check_equals_the_unscreened_dense_minimum(case, touching):
 def test_batched_point_kinematics_equal_drake_fk_and_jacobian(case, arm):
     """The numpy chain of the table-clearance points equals Drake's FK and Jacobian, at
     random postures and with a yawed, shifted base."""
-    from drake_imit.clearance import point_kinematics, table_clearance
-    from drake_imit.robot_model import ArmKinematics
+    from drake_imit.robot.clearance import point_kinematics, table_clearance
+    from drake_imit.robot.robot_model import ArmKinematics
 
     rng = np.random.default_rng(5)
     for kinematics in (

@@ -16,9 +16,10 @@ from pathlib import Path
 
 import pytest
 
-from drake_imit import __version__, progress
+from drake_imit import __version__
 from drake_imit.cli import DEFAULT_RESULTS, EXAMPLES, build_parser, main
-from drake_imit.scenario import load_scenario
+from drake_imit.io.scenario import load_scenario
+from drake_imit.util import progress
 
 
 def _exit_status(args: list[str]) -> int:
@@ -117,7 +118,7 @@ def test_preference_map_says_it_reruns_when_the_default_results_are_another_scen
 
 BAR_SCRIPT = """
 import sys, time
-from drake_imit import progress
+from drake_imit.util import progress
 progress.configure(quiet="--quiet" in sys.argv)
 with progress.bar(4, "work", unit="steps") as advance:
     for _ in range(4):

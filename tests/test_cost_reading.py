@@ -10,16 +10,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.cost import goal_costs
+from drake_imit.reproduction.cost import goal_costs
 
 
 @pytest.fixture(scope="module")
 def contralateral():
     """(reference, mirror candidate, ramps, encoded) of right-contralateral-dots."""
-    from drake_imit.condition_model import calibrate_ramps, encode_condition, robot_reference
-    from drake_imit.demonstrations import synthesise_demonstrations
+    from drake_imit.encoding.demonstrations import synthesise_demonstrations
     from drake_imit.experiment import robot_setup
-    from drake_imit.scenario import load_scenario
+    from drake_imit.io.scenario import load_scenario
+    from drake_imit.reproduction.condition_model import (
+        calibrate_ramps,
+        encode_condition,
+        robot_reference,
+    )
 
     scenario = load_scenario()
     setup = robot_setup(scenario)

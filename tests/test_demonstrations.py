@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drake_imit.demonstrations import (
+from drake_imit.encoding.demonstrations import (
     Demonstration,
     body_kinematics,
     minimum_jerk,
@@ -17,9 +17,9 @@ from drake_imit.demonstrations import (
     target_dot,
     time_warp,
 )
-from drake_imit.errors import InputError
-from drake_imit.robot_model import ArmKinematics
-from drake_imit.scenario import Scenario, load_scenario
+from drake_imit.io.scenario import Scenario, load_scenario
+from drake_imit.robot.robot_model import ArmKinematics
+from drake_imit.util.errors import InputError
 
 
 def with_sensors(scenario: Scenario, **changes: float) -> Scenario:
@@ -325,7 +325,7 @@ def test_plot_demonstrations_draws_figure_6_left_column(
 def plot_and_close(group: list[Demonstration], out: Path):
     import matplotlib.pyplot as plt
 
-    from drake_imit.figures import plot_demonstrations
+    from drake_imit.analysis.figures import plot_demonstrations
 
     figure = plot_demonstrations(group, joint_index=0, out=out)
     plt.close(figure)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.encoding import (
+from drake_imit.encoding.hmm import (
     LeftRightHMM,
     cosine_interpolation,
     encode_variable,
@@ -13,8 +13,8 @@ from drake_imit.encoding import (
     recognise,
     spline_interpolation,
 )
-from drake_imit.errors import InputError
-from drake_imit.keypoints import find_keypoints
+from drake_imit.encoding.keypoints import find_keypoints
+from drake_imit.util.errors import InputError
 
 NOISE_RAD = np.deg2rad(1.5)
 FS_HZ = 100.0
@@ -273,9 +273,9 @@ def test_generalised_keypoints_lie_within_the_generalised_motion():
     duration of the demonstrations): on the default scenario's
     right-contralateral demonstrations the running sum of the states' mean lags put the
     humeral rotation's last keypoint at 2.1 s on a 1.9 s motion."""
-    from drake_imit.condition_model import calibrate_ramps, encode_condition
-    from drake_imit.demonstrations import synthesise_demonstrations
-    from drake_imit.scenario import load_scenario
+    from drake_imit.encoding.demonstrations import synthesise_demonstrations
+    from drake_imit.io.scenario import load_scenario
+    from drake_imit.reproduction.condition_model import calibrate_ramps, encode_condition
 
     scenario = load_scenario()
     ramps = calibrate_ramps(scenario, "demonstrator")

@@ -109,7 +109,7 @@ def test_baseline_gamma_stays_in_range_and_program_never_loses_to_a_valid_baseli
 
 
 def test_table_one_weights_match_the_paper_within_tolerance(results: dict) -> None:
-    from drake_imit.weights import PAPER_TABLE_I, mean_weights
+    from drake_imit.encoding.weights import PAPER_TABLE_I, mean_weights
 
     ours = mean_weights(results["conditions"], dots=True)
     for kind in ("joint", "hand"):
@@ -189,7 +189,7 @@ def _without_timings(obj):
 def test_recorded_demonstrations_give_the_same_results_as_synthesised_ones(
     tmp_path: Path,
 ) -> None:
-    from drake_imit.scenario import default_scenario_path
+    from drake_imit.io.scenario import default_scenario_path
 
     small = tmp_path / "small.toml"
     small.write_text(
@@ -209,7 +209,7 @@ def test_recorded_demonstrations_give_the_same_results_as_synthesised_ones(
 def test_alpha_learned_from_the_goal_directed_choices_reproduces_them(
     results: dict, tmp_path: Path
 ) -> None:
-    from drake_imit.preference import choose, labels_from_results
+    from drake_imit.analysis.preference import choose, labels_from_results
 
     labels = labels_from_results(results, "goal_directed")
     lines = []
@@ -243,7 +243,7 @@ def test_preference_map_command_writes_the_margins(default_run: Path, tmp_path: 
 
 def test_hand_choice_is_invariant_to_a_rigid_shift_of_the_whole_scene() -> None:
     from drake_imit.experiment import run_experiment
-    from drake_imit.scenario import load_scenario, scenario_from_dict
+    from drake_imit.io.scenario import load_scenario, scenario_from_dict
 
     base = load_scenario()
     data = dict(base.raw)

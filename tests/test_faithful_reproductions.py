@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drake_imit.gesture_check import MADE_TOLERANCE_M
+from drake_imit.reproduction.gesture_check import MADE_TOLERANCE_M
 
 pytestmark = pytest.mark.slow
 
@@ -68,9 +68,9 @@ def test_exported_trajectories_end_at_rest_within_limits(default_run: Path, resu
     """Each candidate's CSV: 10 ms rows, URDF joint columns, at rest at the end
     (<= 0.05 rad/s), |acceleration| <= 20 rad/s^2, within the URDF's joint limits."""
     from drake_imit.experiment import robot_setup
-    from drake_imit.robot_model import URDF_JOINTS, anatomical_to_urdf, urdf_to_anatomical
-    from drake_imit.scenario import load_scenario
-    from drake_imit.trajectory import read_trajectory
+    from drake_imit.io.scenario import load_scenario
+    from drake_imit.reproduction.trajectory import read_trajectory
+    from drake_imit.robot.robot_model import URDF_JOINTS, anatomical_to_urdf, urdf_to_anatomical
 
     setup = robot_setup(load_scenario())
     files = set()

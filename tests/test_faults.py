@@ -30,16 +30,22 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from reliability import LEDGER
 
-from drake_imit import atomic_io, experiment, solvers
-from drake_imit.baseline import Rollouts, reproduce_baseline
+from drake_imit import experiment
 from drake_imit.cli import main
-from drake_imit.condition_model import calibrate_ramps, encode_condition, robot_reference
-from drake_imit.cost import goal_costs, total_cost
-from drake_imit.demonstrations import Demonstration, synthesise_demonstrations
-from drake_imit.errors import InputError
+from drake_imit.encoding.demonstrations import Demonstration, synthesise_demonstrations
 from drake_imit.experiment import robot_setup
-from drake_imit.program import RawSolution
-from drake_imit.scenario import ARMS, Scenario, default_scenario_path, scenario_from_dict
+from drake_imit.io.scenario import ARMS, Scenario, default_scenario_path, scenario_from_dict
+from drake_imit.reproduction import solvers
+from drake_imit.reproduction.baseline import Rollouts, reproduce_baseline
+from drake_imit.reproduction.condition_model import (
+    calibrate_ramps,
+    encode_condition,
+    robot_reference,
+)
+from drake_imit.reproduction.cost import goal_costs, total_cost
+from drake_imit.reproduction.program import RawSolution
+from drake_imit.util import atomic_io
+from drake_imit.util.errors import InputError
 
 DEFAULT = tomllib.loads(default_scenario_path().read_text())
 

@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from layout import layout_problems
 
-from drake_imit import figures, report
+from drake_imit.analysis import figures, report
 from drake_imit.experiment import Experiment, run_experiment
-from drake_imit.scenario import default_scenario_path, scenario_from_dict
+from drake_imit.io.scenario import default_scenario_path, scenario_from_dict
 
 pytestmark = pytest.mark.slow  # one reduced experiment per module (~5 s)
 
@@ -225,7 +225,7 @@ def test_preference_map_layout_is_clean_and_rows_say_what_they_are(experiment):
 
 
 def test_standalone_preference_map_layout_is_clean(experiment):
-    from drake_imit.preference import plot_preference_map
+    from drake_imit.analysis.preference import plot_preference_map
 
     pref = figures.preference_map_conditions(experiment)[0].preferences["goal_directed"]
     goal_costs = np.array([r.goal_costs for r in pref.candidates])

@@ -28,10 +28,15 @@ from hypothesis import strategies as st
 from reliability import attempt
 
 from drake_imit.cli import main
-from drake_imit.demonstrations import Demonstration, synthesise_demonstrations
-from drake_imit.errors import InputError
-from drake_imit.recordings import load_demonstrations, write_demonstrations
-from drake_imit.scenario import Scenario, default_scenario_path, load_scenario, scenario_from_dict
+from drake_imit.encoding.demonstrations import Demonstration, synthesise_demonstrations
+from drake_imit.encoding.recordings import load_demonstrations, write_demonstrations
+from drake_imit.io.scenario import (
+    Scenario,
+    default_scenario_path,
+    load_scenario,
+    scenario_from_dict,
+)
+from drake_imit.util.errors import InputError
 
 BOUND_S = 20.0
 """Hard time bound of one fuzzed call (a hang is a failure); generous for a shared CI box."""

@@ -5,9 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.bench import baseline_of, warm_knots
-from drake_imit.program import FEASIBILITY_TOLERANCE, constraint_violations, hand_at_knots
-from drake_imit.solvers import solve_program
+from drake_imit.analysis.bench import baseline_of, warm_knots
+from drake_imit.reproduction.program import (
+    FEASIBILITY_TOLERANCE,
+    constraint_violations,
+    hand_at_knots,
+)
+from drake_imit.reproduction.solvers import solve_program
 
 
 def test_gauss_newton_lowers_the_exact_cost_well_below_the_baseline(left):
@@ -67,7 +71,7 @@ def test_a_knot_that_moves_away_from_the_torso_leaves_the_collision_rows(left):
     """A knot linearised near contact is dropped once its arm is far: the constraint's
     value never falls to 0 (Drake's smooth maximum has a floor), so "value > 0" would
     keep it, and re-linearise it at every iteration, for good."""
-    from drake_imit.gauss_newton import NEAR_CONTACT_M, GaussNewtonQP
+    from drake_imit.reproduction.gauss_newton import NEAR_CONTACT_M, GaussNewtonQP
 
     program, warm, _ = left
     rng = np.random.default_rng(5)
@@ -88,8 +92,13 @@ def test_step_is_the_step_qps_optimum_by_two_drake_solvers(left):
     """A Gauss-Newton step solved by Clarabel (the default) meets every linear row exactly
     and the linearised rows to 1e-7, some of them active, and OSQP on the same Drake program
     finds the same step and no lower objective."""
-    from drake_imit.gauss_newton import GaussNewtonQP, Objective, _evaluate, step_qp_solver
-    from drake_imit.program import motion_rows
+    from drake_imit.reproduction.gauss_newton import (
+        GaussNewtonQP,
+        Objective,
+        _evaluate,
+        step_qp_solver,
+    )
+    from drake_imit.reproduction.program import motion_rows
 
     program, warm, _ = left
     qp = GaussNewtonQP(program)
@@ -121,8 +130,8 @@ def test_step_is_the_step_qps_optimum_by_two_drake_solvers(left):
 
 def test_default_path_solves_its_steps_with_a_drake_solver(left):
     """Every step of the default solver goes through the Drake program's QP solver."""
-    from drake_imit.gauss_newton import GaussNewtonQP
-    from drake_imit.solvers import solve_program
+    from drake_imit.reproduction.gauss_newton import GaussNewtonQP
+    from drake_imit.reproduction.solvers import solve_program
 
     program, warm, _ = left
 
@@ -151,9 +160,9 @@ def test_exact_objective_is_the_scored_cost_and_its_targets_are_the_aligned_refe
     """The "exact" merit equals eq. 4 as ``solve_program`` scores it (without the
     constant laterality term) plus the smoothness; its targets are the reference at
     the model times of the Viterbi alignment of the same knots."""
-    from drake_imit.clearance import hand_positions
-    from drake_imit.gauss_newton import Objective
-    from drake_imit.program import densify, exact_cost
+    from drake_imit.reproduction.gauss_newton import Objective
+    from drake_imit.reproduction.program import densify, exact_cost
+    from drake_imit.robot.clearance import hand_positions
 
     program, warm = scenario_reach
     X = warm.copy()
@@ -181,8 +190,8 @@ def test_exact_objective_beats_the_fixed_time_one_on_the_exact_cost(scenario_rea
     """Minimising the aligned cost ends lower on the exact cost (by at least 20 % here)
     than minimising the fixed-time one from the same start: the fixed-time optimum
     arrives early and the Viterbi alignment of eq. 1 charges for it."""
-    from drake_imit.gauss_newton import gauss_newton
-    from drake_imit.program import exact_cost
+    from drake_imit.reproduction.gauss_newton import gauss_newton
+    from drake_imit.reproduction.program import exact_cost
 
     program, warm = scenario_reach
     costs = {}
@@ -196,7 +205,7 @@ def test_exact_objective_beats_the_fixed_time_one_on_the_exact_cost(scenario_rea
 def test_the_correction_projects_onto_the_linearised_constraints(left):
     """``GaussNewtonQP.project``: knots below the table come back onto the constraints
     linearised at them; knots that already satisfy them stay where they are."""
-    from drake_imit.gauss_newton import GaussNewtonQP, _evaluate
+    from drake_imit.reproduction.gauss_newton import GaussNewtonQP, _evaluate
 
     program, warm, _ = left
     qp = GaussNewtonQP(program)
@@ -224,7 +233,7 @@ def test_the_correction_projects_onto_the_linearised_constraints(left):
 def test_restoration_alone_stops_at_the_first_feasible_knots(scenario_reach):
     """The baseline goes through the table here; restore_only returns feasible knots
     (for the knot constraints) as soon as it has them, in few iterations."""
-    from drake_imit.gauss_newton import gauss_newton
+    from drake_imit.reproduction.gauss_newton import gauss_newton
 
     program, warm = scenario_reach
     before = constraint_violations(program, warm)
@@ -241,7 +250,7 @@ def test_restoration_alone_stops_at_the_first_feasible_knots(scenario_reach):
 def test_several_starts_go_on_from_the_one_with_the_lowest_merit(scenario_reach):
     """Given the baseline and a better feasible start (a finished run), the run goes on
     from the better one, whatever their order, and ends no higher than it."""
-    from drake_imit.gauss_newton import Objective, gauss_newton
+    from drake_imit.reproduction.gauss_newton import Objective, gauss_newton
 
     program, warm = scenario_reach
     good = gauss_newton(program, warm, tolerance=1e-6, max_time_s=10.0).knots
@@ -263,9 +272,9 @@ def test_a_feasible_start_no_step_improves_on_is_its_own_answer():
     """Solving again from a solution is a success, no worse on the merit (here the
     crossing candidate of a goal-directed reach, where no second step is kept: it
     used to count as a failure and cost a SNOPT fallback)."""
-    from drake_imit.bench import prepare_cases
-    from drake_imit.gauss_newton import Objective, gauss_newton
-    from drake_imit.scenario import load_scenario
+    from drake_imit.analysis.bench import prepare_cases
+    from drake_imit.io.scenario import load_scenario
+    from drake_imit.reproduction.gauss_newton import Objective, gauss_newton
 
     cases = dict((label, case) for case, label in prepare_cases(load_scenario()))
     case = cases["left-ipsilateral-dots/goal_directed"]
@@ -301,7 +310,7 @@ def test_steps_from_osqp_meet_the_motion_limits_exactly(case):
 def test_a_failed_step_qp_is_retried_with_more_damping(left, monkeypatch):
     """The step QP fails once (as OSQP did on a cold start at K = 400); the run retries the
     step with more damping instead of stopping where it is."""
-    from drake_imit.gauss_newton import GaussNewtonQP
+    from drake_imit.reproduction.gauss_newton import GaussNewtonQP
 
     program, warm, baseline = left
     original, calls = GaussNewtonQP._solve, []
@@ -326,7 +335,7 @@ def test_starts_that_never_become_feasible_share_one_time_cap(scenario_reach, mo
     import dataclasses
     import itertools
 
-    from drake_imit import gauss_newton as gn
+    from drake_imit.reproduction import gauss_newton as gn
 
     program, warm = scenario_reach
     table = dataclasses.replace(program.table, lower=program.table.lower + 1.0)
@@ -355,8 +364,8 @@ def test_a_reproduction_ends_at_rest_within_the_acceleration_limit(left):
     """The held last interval and the second-difference rows hold on the default path's
     answer: the last two knots are equal (zero velocity at the end) and the arm starts
     and moves within the acceleration limit."""
-    from drake_imit.program import ACCELERATION_LIMIT
-    from drake_imit.solvers import solve_program
+    from drake_imit.reproduction.program import ACCELERATION_LIMIT
+    from drake_imit.reproduction.solvers import solve_program
 
     program, warm, _ = left
     result = solve_program(program, "gauss_newton", warm)
@@ -371,9 +380,9 @@ def test_a_reproduction_ends_at_rest_within_the_acceleration_limit(left):
 def test_the_end_reach_constraint_moves_the_final_hand(case, left):
     """With an end reach 3 cm from where the free answer ends, the answer ends within its
     radius (and the free answer did not)."""
-    from drake_imit.program import build_program
-    from drake_imit.robot_model import ArmLimits
-    from drake_imit.solvers import solve_program
+    from drake_imit.reproduction.program import build_program
+    from drake_imit.reproduction.solvers import solve_program
+    from drake_imit.robot.robot_model import ArmLimits
 
     program, warm, _ = left
     free = solve_program(program, "gauss_newton", warm)

@@ -11,9 +11,9 @@ import dataclasses
 import numpy as np
 import pytest
 
-from drake_imit.demonstrations import body_kinematics, target_dot
-from drake_imit.robot_model import ArmKinematics
-from drake_imit.scenario import ARMS, Scenario, load_scenario
+from drake_imit.encoding.demonstrations import body_kinematics, target_dot
+from drake_imit.io.scenario import ARMS, Scenario, load_scenario
+from drake_imit.robot.robot_model import ArmKinematics
 
 TOUCH_M = 1e-3
 """A reach closer than this touches the dot."""

@@ -23,14 +23,16 @@ import numpy as np
 import pytest
 from reliability import LEDGER, bounded, classify_exit, hostile
 
-from drake_imit import cli, experiment, output_folder, report
-from drake_imit import sweep as sw
-from drake_imit.demonstrations import synthesise_demonstrations
-from drake_imit.errors import InputError
-from drake_imit.preference import learn_preference, load_feedback, plot_preference_map
-from drake_imit.recordings import load_demonstrations, write_demonstrations
-from drake_imit.scenario import default_scenario_path, load_scenario, scenario_from_dict
-from drake_imit.setup_checks import check_demonstrations, result_warnings
+from drake_imit import cli, experiment
+from drake_imit.analysis import report
+from drake_imit.analysis import sweep as sw
+from drake_imit.analysis.preference import learn_preference, load_feedback, plot_preference_map
+from drake_imit.checks.setup_checks import check_demonstrations, result_warnings
+from drake_imit.encoding.demonstrations import synthesise_demonstrations
+from drake_imit.encoding.recordings import load_demonstrations, write_demonstrations
+from drake_imit.io.scenario import default_scenario_path, load_scenario, scenario_from_dict
+from drake_imit.util import output_folder
+from drake_imit.util.errors import InputError
 
 DEFAULT = tomllib.loads(default_scenario_path().read_text())
 SMALL_SCENARIO = """extends = "bekkering.toml"
@@ -423,7 +425,7 @@ def _extends(folder: Path, target: Path) -> Path:
 
 
 def _results_input(path: Path) -> Any:
-    from drake_imit.results_input import load_results
+    from drake_imit.util.results_input import load_results
 
     return load_results(path)
 
@@ -451,7 +453,7 @@ def test_an_endless_device_as_an_input_is_refused_at_once(
 
 
 def test_an_oversized_results_file_is_refused_by_its_size(tmp_path: Path) -> None:
-    from drake_imit.input_limits import MAX_RESULTS_BYTES
+    from drake_imit.util.input_limits import MAX_RESULTS_BYTES
 
     big = tmp_path / "results.json"
     with big.open("wb") as handle:  # sparse: no disk used
@@ -671,7 +673,7 @@ def test_a_sweep_point_with_a_missing_robot_model_is_refused_before_submission(
 
 
 def test_a_late_input_error_names_the_scenario_file() -> None:
-    from drake_imit.setup_checks import naming_the_scenario
+    from drake_imit.checks.setup_checks import naming_the_scenario
 
     scenario = load_scenario()
     pattern = r"^\S*bekkering.toml: fixed_value = 1.0: expected"

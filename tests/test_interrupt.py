@@ -22,8 +22,9 @@ import pytest
 from reliability import LEDGER
 from test_fuzz_inputs import toml_text
 
-from drake_imit import atomic_io, cli, interrupts, parallel
-from drake_imit.scenario import default_scenario_path
+from drake_imit import cli
+from drake_imit.io.scenario import default_scenario_path
+from drake_imit.util import atomic_io, interrupts, parallel
 
 ENTRY = Path(sys.executable).with_name("drake-imit")
 TIMING_KEYS = {"timings_s", "time_s", "solve_time_s", "wall_time_s"}

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.errors import InputError
-from drake_imit.keypoints import find_keypoints
+from drake_imit.encoding.keypoints import find_keypoints
+from drake_imit.util.errors import InputError
 
 NOISE_RAD = np.deg2rad(1.5)
 

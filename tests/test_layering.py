@@ -5,10 +5,9 @@ The imports are read from the source with ``ast`` -- every ``import`` and
 functions -- so a lazy import cannot hide an upward dependency.
 
 :data:`LAYERS` lists the stages bottom to top, each with its modules (names
-relative to ``drake_imit``). A module may import from its own layer and the
-layers below it. When the modules move into subpackages named after the layers,
-write the new dotted names here (``"io.scenario"``); a new module must be
-placed in a layer before this test passes.
+relative to ``drake_imit``); every stage below the experiment is the subpackage of
+its name. A module may import from its own layer and the layers below it; a new
+module must be placed in a layer before this test passes.
 """
 
 from __future__ import annotations
@@ -23,46 +22,59 @@ import drake_imit
 LAYERS: dict[str, tuple[str, ...]] = {
     # files, errors, limits, atomic output, workers, progress; the typed loader
     "util": (
-        "errors",
-        "interrupts",
-        "progress",
-        "parallel",
-        "pchip",
-        "input_limits",
-        "atomic_io",
-        "toml_input",
-        "output_folder",
-        "results_input",
-        "schema",
+        "util.errors",
+        "util.interrupts",
+        "util.progress",
+        "util.parallel",
+        "util.pchip",
+        "util.input_limits",
+        "util.atomic_io",
+        "util.toml_input",
+        "util.output_folder",
+        "util.results_input",
+        "util.schema",
     ),
-    "io": ("scenario",),
-    "robot": ("robot_model", "clearance"),
-    "encoding": ("demonstrations", "recordings", "keypoints", "encoding", "weights"),
+    "io": ("io.scenario",),
+    "robot": ("robot.robot_model", "robot.clearance"),
+    "encoding": (
+        "encoding.demonstrations",
+        "encoding.recordings",
+        "encoding.keypoints",
+        "encoding.hmm",
+        "encoding.weights",
+    ),
     # motion-capture input: IK on the demonstrator model, HMM recognition of trials
     "capture": (
-        "mocap_markers",
-        "mocap_c3d",
-        "mocap_bvh",
-        "mocap_ik",
-        "mocap_trials",
-        "mocap_import",
+        "capture.mocap_markers",
+        "capture.mocap_c3d",
+        "capture.mocap_bvh",
+        "capture.mocap_ik",
+        "capture.mocap_trials",
+        "capture.mocap_import",
     ),
     "reproduction": (
-        "condition_model",
-        "candidates",
-        "cost",
-        "baseline",
-        "evaluators",
-        "program",
-        "gauss_newton",
-        "solvers",
-        "gesture_check",
-        "trajectory",
+        "reproduction.condition_model",
+        "reproduction.candidates",
+        "reproduction.cost",
+        "reproduction.baseline",
+        "reproduction.evaluators",
+        "reproduction.program",
+        "reproduction.gauss_newton",
+        "reproduction.solvers",
+        "reproduction.gesture_check",
+        "reproduction.trajectory",
     ),
-    "checks": ("simulation", "setup_checks"),
+    "checks": ("checks.simulation", "checks.setup_checks"),
     "experiment": ("experiment",),
     # downstream of a run: its outputs, and what runs many (sweep, bench)
-    "analysis": ("report", "figures", "replay", "preference", "sweep", "bench"),
+    "analysis": (
+        "analysis.report",
+        "analysis.figures",
+        "analysis.replay",
+        "analysis.preference",
+        "analysis.sweep",
+        "analysis.bench",
+    ),
     "cli": ("cli",),
 }
 """The stages, bottom to top, and their modules."""
@@ -147,6 +159,8 @@ def upward_imports(graph: dict[str, set[str]], layers: dict[str, tuple[str, ...]
     rank = {m: (i, layer) for i, (layer, mods) in enumerate(layers.items()) for m in mods}
     problems = []
     for module, imports in sorted(graph.items()):
+        if module not in rank:  # a subpackage's __init__ (a docstring)
+            continue
         for target in sorted(imports):
             if rank[target][0] > rank[module][0]:
                 problems.append(
@@ -171,6 +185,15 @@ def test_every_module_has_exactly_one_layer(graph: dict[str, set[str]]) -> None:
     modules = set(graph) - package_inits
     assert sorted(modules - set(placed)) == [], "modules in no layer"
     assert sorted(set(placed) - modules) == [], "layers name modules that do not exist"
+
+
+def test_every_module_lives_in_the_subpackage_of_its_layer() -> None:
+    for layer, modules in LAYERS.items():
+        for module in modules:
+            expected = (
+                module if layer in ("experiment", "cli") else f"{layer}.{module.split('.')[-1]}"
+            )
+            assert module == expected, (layer, module)
 
 
 def test_no_import_cycle(graph: dict[str, set[str]]) -> None:

@@ -13,10 +13,10 @@ from mocap_files import (
     write_bvh,
 )
 
+from drake_imit.capture.mocap_import import import_recordings, read_recordings
+from drake_imit.capture.mocap_trials import load_labels
 from drake_imit.cli import main
-from drake_imit.errors import InputError
-from drake_imit.mocap_import import import_recordings, read_recordings
-from drake_imit.mocap_trials import load_labels
+from drake_imit.util.errors import InputError
 
 RATE_HZ = 120.0
 PICKED = (0, 7, 12, 19)
@@ -25,7 +25,7 @@ DOTS_TOML = "[dots]\nred = [0.0, 0.07, 0.0]\ngreen = [0.0, -0.07, 0.0]\n"
 
 @pytest.fixture(scope="module")
 def truth():
-    from drake_imit.demonstrations import synthesise_demonstrations
+    from drake_imit.encoding.demonstrations import synthesise_demonstrations
 
     scenario = noise_free_scenario()
     return scenario, synthesise_demonstrations(scenario)

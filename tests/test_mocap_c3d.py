@@ -16,11 +16,11 @@ from mocap_files import (
     write_c3d,
 )
 
+from drake_imit.capture.mocap_import import import_recordings, read_recordings
+from drake_imit.capture.mocap_markers import PRESETS
+from drake_imit.capture.mocap_trials import load_labels
 from drake_imit.cli import main
-from drake_imit.mocap_import import import_recordings, read_recordings
-from drake_imit.mocap_markers import PRESETS
-from drake_imit.mocap_trials import load_labels
-from drake_imit.recordings import load_demonstrations
+from drake_imit.encoding.recordings import load_demonstrations
 
 RATE_HZ = 200.0
 PICKED = (0, 7, 12, 19)  # one demonstration of each arm x gesture, with dots
@@ -30,7 +30,7 @@ DOTS = ["red", "green"]
 @pytest.fixture(scope="module")
 def truth():
     scenario = noise_free_scenario()
-    from drake_imit.demonstrations import synthesise_demonstrations
+    from drake_imit.encoding.demonstrations import synthesise_demonstrations
 
     return scenario, synthesise_demonstrations(scenario)
 
@@ -138,7 +138,7 @@ def test_a_file_is_cut_into_rest_motion_hold_trials(tmp_path, truth) -> None:
     entries.append(label_of("session:4", demos[3]))
     (tmp_path / "labels.toml").write_text(labels_toml(entries))
     labels = load_labels(tmp_path / "labels.toml")
-    from drake_imit.errors import InputError
+    from drake_imit.util.errors import InputError
 
     with pytest.raises(InputError, match=r"session:4.*no such trial.*3 trial"):
         import_recordings(read_recordings("c3d", files, labels, DOTS), labels, scenario)
@@ -261,9 +261,9 @@ def test_labels_file_errors_name_the_field(one_file, capsys) -> None:
 
 
 def test_reference_set_models_recognise_an_unlabelled_trial(tmp_path, truth, capsys) -> None:
-    from drake_imit.demonstrations import synthesise_demonstrations
-    from drake_imit.recordings import write_demonstrations
-    from drake_imit.scenario import load_scenario
+    from drake_imit.encoding.demonstrations import synthesise_demonstrations
+    from drake_imit.encoding.recordings import write_demonstrations
+    from drake_imit.io.scenario import load_scenario
 
     scenario, demos = truth
     reference = write_demonstrations(

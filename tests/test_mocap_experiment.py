@@ -9,9 +9,9 @@ import pytest
 from mocap_files import label_of, labels_toml, marker_motion, noise_free_scenario, spoil, write_c3d
 
 from drake_imit.cli import main
+from drake_imit.encoding.recordings import load_demonstrations
 from drake_imit.experiment import run_experiment
-from drake_imit.recordings import load_demonstrations
-from drake_imit.scenario import load_scenario
+from drake_imit.io.scenario import load_scenario
 
 RATE_HZ = 100.0
 
@@ -27,7 +27,7 @@ def choices(results: dict) -> dict[tuple[str, str], str]:
 @pytest.mark.slow
 def test_experiment_on_imported_c3d_set_makes_the_same_16_hand_choices(tmp_path) -> None:
     truth_scenario = noise_free_scenario()
-    from drake_imit.demonstrations import synthesise_demonstrations
+    from drake_imit.encoding.demonstrations import synthesise_demonstrations
 
     demos = synthesise_demonstrations(truth_scenario)  # the default set's reaches, noise-free
     rng = np.random.default_rng(22)

@@ -8,9 +8,8 @@ import math
 import numpy as np
 import pytest
 
-from drake_imit.errors import InputError
-from drake_imit.mocap_c3d import require
-from drake_imit.mocap_markers import (
+from drake_imit.capture.mocap_c3d import require
+from drake_imit.capture.mocap_markers import (
     PRESETS,
     LabFrame,
     fill_gaps,
@@ -18,6 +17,7 @@ from drake_imit.mocap_markers import (
     resolve_names,
     sample_times,
 )
+from drake_imit.util.errors import InputError
 
 RATE = 200.0
 

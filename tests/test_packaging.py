@@ -14,14 +14,14 @@ pytestmark = pytest.mark.slow
 
 CHECK = """
 import drake_imit, pathlib, sys
-from drake_imit.robot_model import ArmKinematics, model_path
-from drake_imit.scenario import load_scenario
+from drake_imit.robot.robot_model import ArmKinematics, model_path
+from drake_imit.io.scenario import load_scenario
 assert drake_imit.__file__.startswith(sys.argv[1]), drake_imit.__file__
 for name in ("hoap2_arms.urdf", "human_arms.urdf", "package.xml"):
     assert model_path(name).is_file()
 scenario = load_scenario()
 assert load_scenario("dots_close").dots != scenario.dots
-from drake_imit.sweep import load_sweep
+from drake_imit.analysis.sweep import load_sweep
 assert len(load_sweep().points) > 1
 kin = ArmKinematics(scenario.robot.model, base_position_m=scenario.robot.base_position_m)
 print(round(kin.reach("left"), 3))

@@ -1,4 +1,4 @@
-"""Tests of drake_imit.parallel.fork_map: order, serial fallbacks, dead workers (issue 18)."""
+"""Tests of drake_imit.util.parallel.fork_map: order, serial fallbacks, dead workers (issue 18)."""
 
 from __future__ import annotations
 
@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 from reliability import LEDGER, bounded
 
-from drake_imit import cli, parallel
+from drake_imit import cli
+from drake_imit.util import parallel
 
 
 def _pid_and(value: int) -> tuple[int, int]:

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy.interpolate import PchipInterpolator
 
-from drake_imit.pchip import densify
+from drake_imit.util.pchip import densify
 
 
 def _scipy(t, X, s):

@@ -1,4 +1,4 @@
-"""Tests of the goal-preference map and of learning alpha (drake_imit.preference)."""
+"""Tests of the goal-preference map and of learning alpha (drake_imit.analysis.preference)."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import pytest
 from scipy.optimize import linprog, minimize
 from scipy.spatial import Delaunay
 
-from drake_imit import preference as pref
-from drake_imit.errors import InputError
+from drake_imit.analysis import preference as pref
+from drake_imit.util.errors import InputError
 
 SEEDS = [0, 1, 2, 3]
 N_CANDIDATES = [2, 3]

@@ -6,15 +6,15 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
-from drake_imit.errors import InputError
-from drake_imit.evaluators import TableRows
-from drake_imit.program import (
+from drake_imit.reproduction.evaluators import TableRows
+from drake_imit.reproduction.program import (
     build_program,
     constraint_violations,
     drake_program,
     hand_at_knots,
 )
-from drake_imit.robot_model import ArmLimits
+from drake_imit.robot.robot_model import ArmLimits
+from drake_imit.util.errors import InputError
 
 KNOTS = 12
 
@@ -133,8 +133,8 @@ def test_constraint_check_flags_a_speed_and_table_violation(program, case):
 
 def test_knot_goal_cost_is_the_fixed_time_cost_when_knots_are_the_samples(case):
     """With K = T the knot cost is cost.goal_costs(exact=False) without laterality."""
-    from drake_imit.cost import goal_costs
-    from drake_imit.program import knot_errors, knot_goal_cost
+    from drake_imit.reproduction.cost import goal_costs
+    from drake_imit.reproduction.program import knot_errors, knot_goal_cost
 
     candidate = case.candidates[0]
     limits = ArmLimits(*case.kinematics.joint_limits(candidate.arm))
@@ -154,7 +154,7 @@ def test_knot_goal_cost_is_the_fixed_time_cost_when_knots_are_the_samples(case):
 def test_irls_weights_give_the_ramp_cost_gradient(program):
     """d/de sum W e^2 at the current errors equals the finite-difference gradient of the
     ramp cost in the linear region (errors kept away from the IRLS floor)."""
-    from drake_imit.program import KnotErrors, irls_weights, knot_goal_cost
+    from drake_imit.reproduction.program import KnotErrors, irls_weights, knot_goal_cost
 
     rng = np.random.default_rng(3)
     ramps = program.ramps

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.demonstrations import Demonstration, synthesise_demonstrations
-from drake_imit.encoding import LeftRightHMM, encode_variable, recognise
-from drake_imit.keypoints import find_keypoints
-from drake_imit.scenario import ARMS, load_scenario, scenario_from_dict
+from drake_imit.encoding.demonstrations import Demonstration, synthesise_demonstrations
+from drake_imit.encoding.hmm import LeftRightHMM, encode_variable, recognise
+from drake_imit.encoding.keypoints import find_keypoints
+from drake_imit.io.scenario import ARMS, load_scenario, scenario_from_dict
 
 JOINT_VARIABLES = [(a, i) for a in range(2) for i in range(4)]
 

@@ -8,9 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drake_imit.demonstrations import Demonstration, synthesise_demonstrations
-from drake_imit.errors import InputError
-from drake_imit.recordings import (
+from drake_imit.encoding.demonstrations import Demonstration, synthesise_demonstrations
+from drake_imit.encoding.recordings import (
     MANIFEST,
     degree_text,
     joint_columns,
@@ -19,7 +18,8 @@ from drake_imit.recordings import (
     vision_columns,
     write_demonstrations,
 )
-from drake_imit.scenario import Scenario, load_scenario
+from drake_imit.io.scenario import Scenario, load_scenario
+from drake_imit.util.errors import InputError
 
 
 @pytest.fixture(scope="module")

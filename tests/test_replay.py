@@ -1,4 +1,4 @@
-"""Tests of drake_imit.replay: a self-contained Meshcat page that renders in headless chromium."""
+"""Tests of analysis.replay: a self-contained Meshcat page that renders in headless chromium."""
 
 from __future__ import annotations
 
@@ -12,8 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drake_imit.errors import InputError
-from drake_imit.replay import (
+from drake_imit.analysis.replay import (
     DEMONSTRATOR_TRACE_RGBA,
     ROBOT_TRACE_RGBA,
     TRACES_PATH,
@@ -21,8 +20,9 @@ from drake_imit.replay import (
     scene_paths,
     write_replay,
 )
-from drake_imit.robot_model import ArmKinematics
-from drake_imit.scenario import Scenario, load_scenario
+from drake_imit.io.scenario import Scenario, load_scenario
+from drake_imit.robot.robot_model import ArmKinematics
+from drake_imit.util.errors import InputError
 
 CHROMIUM = Path("/usr/bin/chromium")
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from drake_imit.report import (
+from drake_imit.analysis.report import (
     program_against_baseline,
     program_against_baseline_text,
     table2_markdown,
@@ -98,7 +98,7 @@ def test_summary_without_candidates_says_so() -> None:
 
 
 def test_outputs_text_lists_every_file_and_where_to_look_first(tmp_path) -> None:
-    from drake_imit.report import outputs_text
+    from drake_imit.analysis.report import outputs_text
 
     names = ["figures/fig6_a.png", "figures/fig45_hand_paths.png", "replay.html",
              "table1.md", "table2.md", "table2.csv", "results.json", "extra.txt"]  # fmt: skip

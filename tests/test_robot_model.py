@@ -1,4 +1,4 @@
-"""Tests of drake_imit.robot_model: FK against the fact sheet, Jacobians, signs, limits, plants."""
+"""Tests of robot.robot_model: FK against the fact sheet, Jacobians, signs, limits, plants."""
 
 from __future__ import annotations
 
@@ -12,8 +12,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_imit.errors import ModelError
-from drake_imit.robot_model import (
+from drake_imit.robot.robot_model import (
     ARMS,
     SIGN_TABLE,
     ArmKinematics,
@@ -24,6 +23,7 @@ from drake_imit.robot_model import (
     model_path,
     urdf_to_anatomical,
 )
+from drake_imit.util.errors import ModelError
 
 MODELS = ("hoap2_arms.urdf", "human_arms.urdf")
 REST_DEG = np.array([20.0, 10.0, 0.0, 80.0])
@@ -373,7 +373,7 @@ def test_kinematics_summary_reports_reach_and_rest_hands(robot: ArmKinematics) -
 
 
 def test_collision_shapes_are_the_urdf_boxes():
-    from drake_imit.robot_model import collision_shapes
+    from drake_imit.robot.robot_model import collision_shapes
 
     shapes = {s.name.split("::")[-1]: s for s in collision_shapes("hoap2_arms.urdf")}
     forearm = shapes["right_forearm_collision"]

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from drake_imit.errors import InputError
-from drake_imit.scenario import default_scenario_path, load_scenario
+from drake_imit.io.scenario import default_scenario_path, load_scenario
+from drake_imit.util.errors import InputError
 
 DEFAULT_TEXT = default_scenario_path().read_text()
 

@@ -1,4 +1,4 @@
-"""The typed loader (drake_imit.schema): types, ranges, lengths, units, unknown keys."""
+"""The typed loader (drake_imit.util.schema): types, ranges, lengths, units, unknown keys."""
 
 from __future__ import annotations
 
@@ -11,9 +11,9 @@ from typing import Annotated
 
 import pytest
 
-from drake_imit import scenario
-from drake_imit.errors import InputError
-from drake_imit.schema import (
+from drake_imit.io import scenario
+from drake_imit.util.errors import InputError
+from drake_imit.util.schema import (
     Choices,
     Computed,
     Derived,

@@ -1,19 +1,19 @@
-"""Tests of drake_imit.simulation: a good reach passes every check, bad ones are flagged."""
+"""Tests of drake_imit.checks.simulation: a good reach passes every check, bad ones are flagged."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from drake_imit.errors import InputError
-from drake_imit.robot_model import ARMS, ArmKinematics
-from drake_imit.scenario import Scenario, load_scenario
-from drake_imit.simulation import (
+from drake_imit.checks.simulation import (
     TABLE_PENETRATION_TOLERANCE_M,
     SimulationCheck,
     SimulationRecord,
     simulate_reproduction,
 )
+from drake_imit.io.scenario import Scenario, load_scenario
+from drake_imit.robot.robot_model import ARMS, ArmKinematics
+from drake_imit.util.errors import InputError
 
 TRACKING_BOUND_RAD = 0.03
 TOUCH_HEIGHT_M = 0.003

@@ -5,15 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.bench import baseline_of, warm_knots
-from drake_imit.errors import SolveError
-from drake_imit.program import (
+from drake_imit.analysis.bench import baseline_of, warm_knots
+from drake_imit.io.scenario import SolverSettings
+from drake_imit.reproduction.program import (
     FEASIBILITY_TOLERANCE,
     RawSolution,
 )
-from drake_imit.robot_model import ArmLimits
-from drake_imit.scenario import SolverSettings
-from drake_imit.solvers import SOLVER_FUNCTIONS, reproduce, solve_program
+from drake_imit.reproduction.solvers import SOLVER_FUNCTIONS, reproduce, solve_program
+from drake_imit.robot.robot_model import ArmLimits
+from drake_imit.util.errors import SolveError
 
 KNOTS = 15
 

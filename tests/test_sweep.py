@@ -1,4 +1,4 @@
-"""Tests of sweeps (drake_imit.sweep): grid expansion, streaming, resuming, Dask retries.
+"""Tests of sweeps (drake_imit.analysis.sweep): grid expansion, streaming, resuming, Dask retries.
 
 Most tests use a fast fake task with the same contract as ``run_point``: it
 validates the shipped scenario data in the worker and decides each
@@ -20,10 +20,10 @@ from typing import Any
 import pytest
 from reliability import LEDGER
 
-from drake_imit import sweep as sw
-from drake_imit.candidates import mirror_arm
-from drake_imit.errors import InputError
-from drake_imit.scenario import default_scenario_path, scenario_from_dict
+from drake_imit.analysis import sweep as sw
+from drake_imit.io.scenario import default_scenario_path, scenario_from_dict
+from drake_imit.reproduction.candidates import mirror_arm
+from drake_imit.util.errors import InputError
 
 # The fake robot switches hands (substitution) when the dots are farther than this.
 SWITCH_AT_M = {"no_preference": 0.08, "goal_directed": 0.05}

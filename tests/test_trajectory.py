@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.gesture_check import check_gesture, other_dot, reach_motion
-from drake_imit.trajectory import (
+from drake_imit.reproduction.gesture_check import check_gesture, other_dot, reach_motion
+from drake_imit.reproduction.trajectory import (
     dense_motion,
     file_name,
     motion_check,
@@ -41,7 +41,7 @@ def test_motion_check_matches_finite_differences_of_a_known_motion():
 
 
 def test_csv_round_trip_in_urdf_joints(tmp_path):
-    from drake_imit.robot_model import anatomical_to_urdf
+    from drake_imit.robot.robot_model import anatomical_to_urdf
 
     t = 0.01 * np.arange(5)
     Q = np.linspace([0.1, 0.2, -0.3, 1.0], [0.2, 0.1, -0.2, 1.2], 5)

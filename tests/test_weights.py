@@ -5,9 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.encoding import encode_variable
-from drake_imit.errors import InputError
-from drake_imit.weights import (
+from drake_imit.encoding.hmm import encode_variable
+from drake_imit.encoding.weights import (
     end_point_cost,
     end_point_model,
     end_point_weight,
@@ -21,6 +20,7 @@ from drake_imit.weights import (
     sigma_max_from_random_motion,
     weight_from_spread,
 )
+from drake_imit.util.errors import InputError
 
 NOISE_RAD = np.deg2rad(1.5)
 SIGMA_MAX_RAD = 0.3

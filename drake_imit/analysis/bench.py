@@ -1,0 +1,802 @@
+"""Benchmarks of the reproduction solvers: timings, scaling in K, solver comparison.
+
+Benchmarks report ratios and scaling; they do not pass or fail on wall-clock
+times. ``run_bench`` times every solver cold (rest posture at every knot) and
+warm (from the baseline), the baseline itself, side by side in one process,
+medians of ``repeats`` runs taken in turn (a change in the machine's load falls on
+every solver alike), and fits the log-log slope of time against K.
+``compare_solvers`` writes one table of exact J_tot, time, iterations and
+status per solver per candidate.
+
+``bench`` runs on :func:`synthetic_case`, a reach that needs no HMM encoding (so
+the bench times the solvers alone): the robot's left arm from rest to the
+ipsilateral dot, whose demonstrated joint angles and hand path disagree a
+little (a lifted hand path, a different elbow/humeral posture), so no term can
+be met exactly. Its reference has no Viterbi alignment, so on it the exact and
+the fixed-time cost coincide; ``compare-solvers`` runs on the scenario's own
+conditions.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import textwrap
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from functools import partial
+from pathlib import Path
+
+import numpy as np
+
+from drake_imit.io.scenario import Scenario
+from drake_imit.reproduction.baseline import (
+    BaselineResult,
+    Rollouts,
+    other_starts,
+    reproduce_baseline,
+)
+from drake_imit.reproduction.candidates import Candidate, make_candidates, mirror
+from drake_imit.reproduction.cost import ConditionReference, GoalWeights, RampLimits
+from drake_imit.reproduction.program import (
+    ReproductionProgram,
+    build_program,
+    hessian_conditioning,
+    start_knots,
+)
+from drake_imit.reproduction.solvers import SOLVER_FUNCTIONS, solve_program
+from drake_imit.robot.robot_model import ARMS, ArmKinematics, ArmLimits
+from drake_imit.util.atomic_io import ensure_writable_dir, write_json, write_text
+from drake_imit.util.parallel import fork_map
+from drake_imit.util.progress import bar
+
+GOAL_DIRECTED = np.array([1 / 7, 2 / 7, 4 / 7, 0.0])
+"""alpha of the paper's goal-directed setting."""
+
+
+@dataclass(frozen=True)
+class Case:
+    """One benchmark case: the model, a condition reference and its candidates."""
+
+    kinematics: ArmKinematics
+    reference: ConditionReference
+    candidates: tuple[Candidate, ...]
+    rest_posture: np.ndarray
+    alpha: np.ndarray
+
+    def program(self, candidate: Candidate, knots: int, **options) -> ReproductionProgram:
+        """The reproduction program of one of this case's candidates with ``knots`` knots."""
+        return build_program(
+            self.kinematics,
+            candidate,
+            self.reference,
+            self.alpha,
+            self.rest_posture,
+            _limits(self.kinematics, candidate.arm),
+            knots=knots,
+            **options,
+        )
+
+
+def warm_knots(program: ReproductionProgram, baseline: BaselineResult) -> np.ndarray:
+    """The baseline's joint angles at the program's knots (K, 4), inside the bounds."""
+    return start_knots(program, baseline.joint_angles)
+
+
+def synthetic_case(
+    *,
+    duration_s: float = 1.5,
+    samples: int = 151,
+    lift_m: float = 0.03,
+    posture_offset: tuple[float, float, float, float] = (0.0, -0.08, 0.15, -0.1),
+) -> Case:
+    """A default-scenario-like condition built from a smooth reach (see module docstring).
+
+    Parameters
+    ----------
+    duration_s : float
+        Length of the reach, seconds.
+    samples : int
+        T, samples of the reference time base.
+    lift_m : float
+        Height of the bump added to the hand path half-way, metres.
+    posture_offset : tuple of 4 float
+        Added to the demonstrated joint angles at the end of the reach, radians.
+    """
+    kin = ArmKinematics("hoap2_arms.urdf", base_position_m=(-0.106, 0.0, 0.03))
+    rest = np.radians([20.0, 10.0, 0.0, 80.0])
+    dots = np.array([[0.0, 0.09, 0.0], [0.0, -0.09, 0.0]])
+    q_end, _ = kin.closest_reach("left", dots[0])
+    t = np.linspace(0.0, duration_s, samples)
+    s = 0.5 * (1.0 - np.cos(np.pi * t / duration_s))  # cosine interpolation
+    Q = rest + s[:, None] * (q_end - rest)
+    H = kin.hand_positions("left", Q)
+    H[:, 2] += lift_m * np.sin(np.pi * s)
+    joint_reference = Q + s[:, None] * np.asarray(posture_offset)
+    reference = ConditionReference(
+        condition_id="right-ipsilateral-dots",
+        time_s=t,
+        joint_reference=joint_reference,
+        hand_reference=H,
+        dot_positions=dots,
+        dot_reference=H[-1] - dots,
+        weights=GoalWeights(np.ones(4), np.ones(3), np.ones((2, 3)), 1.0),
+        p_left=1.0,
+        joint_ramp=RampLimits(np.radians(1.5), np.radians(40.0)),
+        position_ramp=RampLimits(0.01, 0.06),
+    )
+    rest_hand = {arm: kin.hand_position(arm, rest) for arm in ARMS}
+    candidates = make_candidates(mirror(H), "right", rest_hand, dots[0])
+    return Case(kin, reference, candidates, rest, GOAL_DIRECTED)
+
+
+def _limits(kinematics: ArmKinematics, arm: str) -> ArmLimits:
+    return ArmLimits(*kinematics.joint_limits(arm))
+
+
+def rollouts_of(case: Case, candidate: Candidate) -> Rollouts:
+    """Fresh baseline roll-outs of ``candidate`` (nothing memoised yet, so they can be timed)."""
+    limits = _limits(case.kinematics, candidate.arm)
+    return Rollouts(case.kinematics, candidate, case.reference, case.rest_posture, limits)
+
+
+def baseline_of(case: Case, candidate: Candidate) -> BaselineResult:
+    """The baseline reproduction of ``candidate`` (fresh roll-outs, so it can be timed)."""
+    return reproduce_baseline(rollouts_of(case, candidate), case.alpha)
+
+
+def _slope(knots: list[int], times: list[float]) -> float:
+    """Log-log slope of time against K (least squares)."""
+    return float(np.polyfit(np.log(knots), np.log(times), 1)[0])
+
+
+def fitted_growth(
+    rows: list[dict], solvers: Sequence[str], max_time_s: float
+) -> tuple[dict[str, float], dict[str, list[int]]]:
+    """Each solver's log-log slope of warm time against K, and the K it was fitted over.
+
+    A run stopped by its time cap timed the cap, not the solver: only the K whose
+    warm run took less than ``max_time_s`` count, and a solver with fewer than two
+    of them gets no slope.
+    """
+    slopes, fitted = {}, {}
+    for solver in solvers:
+        points = [
+            (r["knots"], r["median_s"])
+            for r in rows
+            if r["solver"] == solver and r["start"] == "warm" and r["median_s"] < max_time_s
+        ]
+        if len(points) >= 2:
+            slopes[solver] = _slope([k for k, _ in points], [t for _, t in points])
+            fitted[solver] = [k for k, _ in points]
+    return slopes, fitted
+
+
+def _bench_rows(
+    case: Case,
+    candidate: Candidate,
+    baseline: BaselineResult,
+    K: int,
+    runs: dict[str, int],
+    tolerance: float,
+    max_time_s: float,
+    advance: Callable[[], None],
+) -> list[dict]:
+    """The bench rows of one K: each solver cold and warm, ``runs[solver]`` times each."""
+    program = case.program(candidate, K)
+    warm = warm_knots(program, baseline)
+    cold = np.tile(case.rest_posture, (K, 1))
+    times = {(solver, label): [] for solver in runs for label in ("cold", "warm")}
+    last = {}
+    # round robin over the solvers, so that a change in the machine's load between
+    # repetitions falls on every solver alike (their ratios are what is reported)
+    for label, guess in (("cold", cold), ("warm", warm)):
+        for repeat in range(max(runs.values(), default=0)):
+            for solver, n in runs.items():
+                if repeat < n:
+                    last[solver, label] = solve_program(
+                        program, solver, guess, tolerance=tolerance, max_time_s=max_time_s
+                    )
+                    times[solver, label].append(last[solver, label].time_s)
+                    advance()
+    rows = []
+    for solver, label in times:
+        result = last[solver, label]
+        rows.append(
+            {
+                "solver": solver,
+                "knots": K,
+                "start": label,
+                "median_s": float(np.median(times[solver, label])),
+                "runs": runs[solver],
+                "J_tot": result.solution_J_tot,
+                "surrogate": result.solution_surrogate,
+                "success": result.success,
+                "status": result.status,
+                "iterations": result.iterations,
+                "evaluations": result.evaluations,
+            }
+        )
+    return rows
+
+
+def run_bench(
+    case: Case,
+    *,
+    candidate_index: int = 0,
+    solvers: tuple[str, ...] = tuple(SOLVER_FUNCTIONS),
+    knots: tuple[int, ...] = (25, 50, 100, 200, 400),
+    repeats: int = 5,
+    tolerance: float = 1e-6,
+    max_time_s: float = 5.0,
+    slow_solver_max_knots: int = 100,
+) -> dict:
+    """Time each solver cold and warm at each K, with the baseline, in one process (the
+    solvers' repetitions taken in turn, round robin).
+
+    Parameters
+    ----------
+    case : Case
+    candidate_index : int
+        Which candidate of ``case`` to solve.
+    solvers : tuple of str
+    knots : tuple of int
+    repeats : int
+        Runs per (solver, K, start); the median is reported.
+    slow_solver_max_knots : int
+        SNOPT / IPOPT / NLopt are run only up to this K (one run each past 50:
+        they take seconds to minutes there, see ``docs/prototype_findings.md``).
+
+    Returns
+    -------
+    dict
+        ``{"rows": [...], "scaling": {solver: slope}, "scaling_knots": {solver: [K, ...]},
+        "baseline_s": float, ...}``; each row has solver, knots, start, median_s, J_tot,
+        surrogate, success, status. A slope is fitted over the K whose warm run stopped
+        before ``max_time_s`` (a capped run times the cap), where there are two or more.
+    """
+    candidate = case.candidates[candidate_index]
+
+    def runs_at(K: int) -> dict[str, int]:
+        """Runs per solver at K knots (SNOPT / IPOPT / NLopt fewer, and not past the cap)."""
+        runs = {}
+        for solver in solvers:
+            slow = solver in ("snopt", "ipopt", "nlopt")
+            if not (slow and slow_solver_max_knots < K):
+                runs[solver] = 1 if slow and K > 25 else repeats
+        return runs
+
+    n_solves = sum(2 * sum(runs_at(K).values()) for K in knots)
+    with bar(repeats + n_solves, "bench", unit="solves") as advance:
+        baseline_times = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            baseline = baseline_of(case, candidate)
+            baseline_times.append(time.perf_counter() - start)
+            advance()
+        rows, conditioning = [], {}
+        for K in knots:
+            rows += _bench_rows(case, candidate, baseline, K, runs_at(K), tolerance, max_time_s,
+                                advance)  # fmt: skip
+            program = case.program(candidate, K)
+            conditioning[str(K)] = hessian_conditioning(program, warm_knots(program, baseline))
+    scaling, scaling_knots = fitted_growth(rows, solvers, max_time_s)
+    bench = {
+        "condition": case.reference.condition_id,
+        "arm": candidate.arm,
+        "alpha": [float(a) for a in case.alpha],
+        "solvers": list(solvers),
+        "repeats": repeats,
+        "max_time_s": max_time_s,
+        "slow_solver_max_knots": slow_solver_max_knots,
+        "baseline_s": float(np.median(baseline_times)),
+        "baseline_J_tot": baseline.J_tot,
+        "rows": rows,
+        "scaling": scaling,
+        "scaling_knots": scaling_knots,
+        "conditioning": conditioning,
+    }
+    bench["summary"] = bench_summary(bench)
+    return bench
+
+
+DRAKE_SOLVERS = ("gauss_newton", "gauss_newton_surrogate", "snopt", "ipopt", "nlopt")
+"""The solvers that solve the Drake program (scipy is the outside reference)."""
+
+SURROGATE_SOLVERS = ("gauss_newton_surrogate", "snopt", "ipopt", "nlopt", "scipy")
+"""The solvers that minimise the least-squares surrogate (the program's bound costs)."""
+
+
+STATUS_WIDTH = 72
+"""Characters of a solver's status shown in a Markdown table (cut at a word, marked)."""
+
+
+def short_status(status: str, width: int = STATUS_WIDTH) -> str:
+    """A solver's status on one line, cut at a word boundary (``" ..."``) when too long; the
+    ``|`` of a Markdown table escaped."""
+    text = textwrap.shorten(" ".join(str(status).split()), width=width, placeholder=" ...")
+    return text.replace("|", "\\|")
+
+
+def bench_summary(bench: dict) -> dict:
+    """The issue's performance questions answered from the bench rows.
+
+    Returns
+    -------
+    dict
+        ``fastest_drake_at_50``: the fastest successful Drake solver (warm, K = 50)
+        and its time; ``scipy_at_50``: scipy's time; ``ratio_to_scipy``;
+        ``agreement``: per K, the largest difference of exact J_tot between
+        successful warm runs of the surrogate solvers (scipy only if it satisfied
+        every constraint).
+    """
+    rows = bench["rows"]
+    warm50 = [r for r in rows if r["knots"] == 50 and r["start"] == "warm"]
+    drake = [r for r in warm50 if r["solver"] in DRAKE_SOLVERS and r["success"]]
+    scipy_rows = [r for r in warm50 if r["solver"] == "scipy"]
+    summary: dict = {}
+    default = [r for r in warm50 if r["solver"] == "gauss_newton"]
+    if default and scipy_rows:
+        summary["default_at_50"] = {
+            "median_s": default[0]["median_s"],
+            "ratio_to_scipy": default[0]["median_s"] / scipy_rows[0]["median_s"],
+            "growth": bench.get("scaling", {}).get("gauss_newton"),
+        }
+    if drake and scipy_rows:
+        best = min(drake, key=lambda r: r["median_s"])
+        summary["fastest_drake_at_50"] = {"solver": best["solver"], "median_s": best["median_s"]}
+        summary["scipy_at_50"] = {"median_s": scipy_rows[0]["median_s"]}
+        summary["ratio_to_scipy"] = best["median_s"] / scipy_rows[0]["median_s"]
+    agreement = {}
+    for K in sorted({r["knots"] for r in rows}):
+        values = [
+            r["J_tot"]
+            for r in rows
+            if r["knots"] == K
+            and r["start"] == "warm"
+            and r["success"]
+            and r["solver"] in SURROGATE_SOLVERS
+        ]
+        if len(values) >= 2:
+            agreement[str(K)] = {"solvers": len(values), "spread": max(values) - min(values)}
+    summary["agreement"] = agreement
+    return summary
+
+
+def _count(value: int | None) -> str:
+    return "-" if value is None else str(value)
+
+
+def bench_markdown(bench: dict) -> str:
+    """The bench result as a Markdown report (times in ms)."""
+    lines = [
+        f"# Solver bench: synthetic reach ({bench['condition']}), {bench['arm']} arm",
+        "",
+        f"Medians of {bench['repeats']} runs (SNOPT/IPOPT/NLopt: 1 run past K = 25, capped at "
+        f"{bench['max_time_s']:g} s, none past K = {bench['slow_solver_max_knots']}).",
+        f"Baseline: {1e3 * bench['baseline_s']:.1f} ms, J_tot {bench['baseline_J_tot']:.4f}.",
+        "",
+        "`iterations`: Gauss-Newton steps (scipy: Jacobian evaluations); `evaluations`: the"
+        " objective with its gradient (SNOPT, IPOPT, NLopt: counted in the Drake program's"
+        " cost; scipy: residual evaluations).",
+        "",
+        "| solver | K | start | time (ms) | exact J_tot | surrogate | success | iterations |"
+        " evaluations | status |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in bench["rows"]:
+        lines.append(
+            f"| {r['solver']} | {r['knots']} | {r['start']} | {1e3 * r['median_s']:.1f} | "
+            f"{r['J_tot']:.5f} | {r['surrogate']:.7f} | {r['success']} |"
+            f" {_count(r.get('iterations'))} | {_count(r.get('evaluations'))} |"
+            f" {short_status(r['status'])} |"
+        )
+    if bench.get("conditioning"):
+        lines += [
+            "",
+            "Condition number of the Gauss-Newton Hessian at the warm start, in the knots and"
+            " in the Drake program's preconditioned variables:",
+            "",
+            "| K | knots | preconditioned |",
+            "|---|---|---|",
+        ]
+        lines += [
+            f"| {K} | {c['raw']:.2g} | {c['preconditioned']:.2g} |"
+            for K, c in bench["conditioning"].items()
+        ]
+    lines += ["", "Fitted growth (log-log slope of warm time vs K, runs under the cap):", ""]
+    fitted = bench.get("scaling_knots", {})
+    for name, slope in bench["scaling"].items():
+        over = f" (K = {', '.join(map(str, fitted[name]))})" if name in fitted else ""
+        lines.append(f"- {name}: K^{slope:.2f}{over}")
+    unfitted = [name for name in bench.get("solvers", ()) if name not in bench["scaling"]]
+    if unfitted:
+        lines.append(f"- not fitted (under the cap at fewer than two K): {', '.join(unfitted)}")
+    summary = bench.get("summary", {})
+    if "ratio_to_scipy" in summary:
+        best = summary["fastest_drake_at_50"]
+        lines += [
+            "",
+            f"Fastest Drake-solved path at K = 50 (warm): {best['solver']}, "
+            f"{1e3 * best['median_s']:.1f} ms; scipy least_squares "
+            f"{1e3 * summary['scipy_at_50']['median_s']:.1f} ms (ratio "
+            f"{summary['ratio_to_scipy']:.2f}; scipy bounds the joints only).",
+        ]
+    if "default_at_50" in summary:
+        d = summary["default_at_50"]
+        growth = f", growth K^{d['growth']:.2f}" if d.get("growth") is not None else ""
+        lines += [
+            "",
+            f"Default path (gauss_newton, warm) at K = 50: {1e3 * d['median_s']:.1f} ms,"
+            f" {d['ratio_to_scipy']:.2f}x scipy least_squares{growth}.",
+        ]
+    if summary.get("agreement"):
+        lines += ["", "Agreement of the successful surrogate solvers (warm), exact J_tot:", ""]
+        lines += [
+            f"- K = {K}: {a['solvers']} solvers within {a['spread']:.1e}"
+            for K, a in summary["agreement"].items()
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def bench_command(out_dir: str | Path, *, repeats: int = 5) -> int:
+    """``drake-imit bench``: the bench on :func:`synthetic_case` into ``bench.json`` / ``.md``.
+
+    Returns the exit code (0); the report is in the files.
+    """
+    out = ensure_writable_dir(out_dir)
+    bench = run_bench(synthetic_case(), repeats=repeats)
+    write_json(out / "bench.json", bench)
+    write_text(out / "bench.md", bench_markdown(bench))
+    return 0
+
+
+def prepare_cases(scenario: Scenario) -> list[tuple[Case, str]]:
+    """The experiment's stages up to the candidates, as one :class:`Case` per condition and
+    preference setting (label ``"<condition id>/<preference name>"``).
+
+    Uses the experiment's own stage functions (models as in ``run_experiment``,
+    synthetic demonstrations, calibration, encoding, robot reference); the
+    baseline is left to :func:`baseline_of`, so it can be timed.
+    """
+    from drake_imit.encoding.demonstrations import synthesise_demonstrations
+    from drake_imit.experiment import robot_setup
+    from drake_imit.reproduction.condition_model import (
+        calibrate_ramps,
+        encode_condition,
+        robot_reference,
+    )
+
+    setup = robot_setup(scenario)
+    kinematics, rest, rest_hand = setup.kinematics, setup.rest_posture, setup.rest_hand_m
+    demonstrations = tuple(synthesise_demonstrations(scenario))
+    ramps = calibrate_ramps(scenario, "demonstrator")
+    cases = []
+    with bar(len(scenario.conditions), "encoding", unit="conditions") as advance:
+        for condition in scenario.conditions:
+            encoded = encode_condition(condition, demonstrations, scenario, ramps)
+            reference, candidates = robot_reference(encoded, rest_hand, rest, ramps)
+            for name, alpha in scenario.preferences:
+                case = Case(
+                    kinematics, reference, tuple(candidates), rest, np.asarray(alpha, float)
+                )
+                cases.append((case, f"{condition.id}/{name}"))
+            advance()
+    return cases
+
+
+def compare_solvers_command(scenario_paths: list, out_dir: str | Path) -> int:
+    """``drake-imit compare-solvers``: :func:`compare_solvers` on each scenario's cases.
+
+    Parameters
+    ----------
+    scenario_paths : list of path or None
+        Scenario files; ``None`` is the default scenario (``bekkering``).
+    out_dir : path
+        Gets ``compare_solvers.md`` and ``compare_solvers.csv``.
+
+    Returns the exit code (0).
+    """
+    from drake_imit.io.scenario import load_scenario
+
+    solvers: tuple[str, ...] = tuple(SOLVER_FUNCTIONS)
+    scenarios = [load_scenario(path) for path in scenario_paths]  # bad input fails first
+    ensure_writable_dir(out_dir)
+    prepared = []
+    for scenario in scenarios:
+        prefix = "" if len(scenarios) == 1 else f"{scenario.name}:"
+        prepared += [(case, prefix + label) for case, label in prepare_cases(scenario)]
+    settings = scenarios[-1].solver
+    rows = compare_solvers(
+        prepared,
+        out_dir,
+        solvers=solvers,
+        knots=settings.knots,
+        tolerance=settings.tolerance,
+        max_time_s=settings.max_time_s,
+    )
+    candidates = len({(r["case"], r["arm"]) for r in rows})
+    print(f"compared {len(solvers)} solvers on {candidates} candidates;"
+          f" wrote {Path(out_dir) / 'compare_solvers.md'}")  # fmt: skip
+    return 0
+
+
+TWO_STARTS = "gauss_newton, two starts"
+"""The ``compare-solvers`` row of the experiment's program as the experiment solves it (the
+default path): Gauss-Newton from the baseline and from its gamma = 0 roll-out
+(``baseline.other_starts``)."""
+
+RELAXED = "gauss_newton, two starts, baseline's constraints"
+"""The ``compare-solvers`` row of the like-for-like run: the experiment's program without
+the table, collision, acceleration and end-at-rest constraints, i.e. with the constraints
+the baseline also meets (joint limits, start at rest, velocity limits)."""
+
+MULTI_START = "multi-start"
+"""The ``compare-solvers`` row of the best of ``MULTI_STARTS`` default-path runs."""
+
+MULTI_STARTS = 10
+"""Starts of the multi-start: the baseline, its gamma = 0 roll-out, the rest posture held,
+and random ones (:func:`random_starts`)."""
+
+GAP_TOLERANCE = 0.01
+"""An optimality gap (exact J_tot over the multi-start best, minus 1) up to this is "at the
+best found"."""
+
+
+def random_starts(
+    program: ReproductionProgram, n: int, rng: np.random.Generator
+) -> list[np.ndarray]:
+    """``n`` minimum-jerk motions (K, 4) rad from rest to random postures, uniform within the
+    joint limits, whose end posture clears the table and the torso (drawn until ``n`` do,
+    at most ``50 n`` draws; fewer if they run out)."""
+    from drake_imit.reproduction.gesture_check import reach_motion
+
+    lower, upper = program.lower[-1], program.upper[-1]
+    starts = []
+    for _ in range(50 * n):
+        if len(starts) == n:
+            break
+        posture = rng.uniform(lower, upper)
+        margins = program.table.margins(program.kinematics, program.arm, posture[None])
+        collides = program.collision is not None and (
+            program.collision.value(program.plant_positions(posture[None])[0]) > 1.0
+        )
+        if np.min(margins) < 0.0 or collides:
+            continue
+        starts.append(reach_motion(program.knot_times, program.rest_posture, posture))
+    return starts
+
+
+def _row(
+    label: str, candidate: Candidate, solver: str, start: str, r, baseline: BaselineResult
+) -> dict:
+    return {
+        "case": label,
+        "arm": candidate.arm,
+        "mirror": candidate.is_mirror,
+        "solver": solver,
+        "start": start,
+        "J_tot": r.J_tot,
+        "solution_J_tot": r.solution_J_tot,
+        "solution_surrogate": r.solution_surrogate,
+        "baseline_J_tot": baseline.J_tot,
+        "ratio_to_baseline": r.J_tot / baseline.J_tot if baseline.J_tot > 0 else float("nan"),
+        "solution_ratio": r.solution_J_tot / baseline.J_tot if baseline.J_tot > 0 else float("nan"),
+        "baseline_feasible": r.warm_start_feasible,
+        "time_s": r.time_s,
+        "iterations": r.iterations,
+        "evaluations": r.evaluations,
+        "success": r.success,
+        "status": r.status,
+        "gap": float("nan"),
+    }
+
+
+def _with_gaps(rows: list[dict]) -> list[dict]:
+    """Each row's optimality gap: its own exact J_tot over the lowest any successful run
+    found on its candidate (the multi-start's included, on the experiment's program), minus
+    1; NaN for failed runs and for the like-for-like rows (another program)."""
+    best: dict[tuple, float] = {}
+    for r in rows:
+        if r["success"] and r["solver"] != RELAXED:
+            key = (r["case"], r["arm"])
+            best[key] = min(best.get(key, math.inf), r["solution_J_tot"])
+    for r in rows:
+        key = (r["case"], r["arm"])
+        if r["success"] and r["solver"] != RELAXED and best.get(key, 0.0) > 0.0:
+            r["gap"] = r["solution_J_tot"] / best[key] - 1.0
+        r["best_J_tot"] = best.get(key, float("nan"))
+    return rows
+
+
+def compare_summary(rows: list[dict]) -> list[str]:
+    """Markdown lines: per solver and start, how often it succeeds, how far its own
+    solutions are from the best found (the optimality gap) and from the baseline, how long
+    it takes; how far the successful surrogate solvers are apart; the like-for-like ratio."""
+    lines = [
+        "`gap`: a run's exact J_tot over the lowest found on its candidate by any successful"
+        f" run (the {MULTI_STARTS}-start `{MULTI_START}` included), minus 1, over its"
+        " successful runs. `own / baseline`: the solver's own solution (before the"
+        " never-worse-than-the-warm-start guard). Surrogate solvers minimise the"
+        " least-squares stand-in of eq. 4, the Gauss-Newton rows eq. 4 itself.",
+        "",
+        "| solver | start | success | gap median | gap max | within 1 % |"
+        " own / baseline (mean) | median time |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for solver, start in dict.fromkeys((r["solver"], r["start"]) for r in rows):
+        mine = [r for r in rows if r["solver"] == solver and r["start"] == start]
+        ok = [r for r in mine if r["success"]]
+        gaps = [r["gap"] for r in ok if math.isfinite(r["gap"])]
+        ratio = f"{np.mean([r['solution_ratio'] for r in ok]):.3f}" if ok else "-"
+        time_ms = 1e3 * float(np.median([r["time_s"] for r in mine]))
+        gap_cells = (
+            f"{100 * np.median(gaps):.2f} % | {100 * max(gaps):.2f} % |"
+            f" {sum(g <= GAP_TOLERANCE for g in gaps)}/{len(mine)}"
+            if gaps
+            else "- | - | -"
+        )
+        lines.append(
+            f"| {solver} | {start} | {len(ok)}/{len(mine)} | {gap_cells} | {ratio} |"
+            f" {time_ms:.1f} ms |"
+        )
+    warm = [r for r in rows if r["start"] == "warm"]
+    full = [r for r in warm if r["solver"] != RELAXED]
+    candidates = {(r["case"], r["arm"]) for r in full}
+    feasible = {(r["case"], r["arm"]) for r in full if r["baseline_feasible"]}
+    lines += [
+        "",
+        f"The baseline satisfies the program's constraints on {len(feasible)} of"
+        f" {len(candidates)} candidates.",
+    ]
+    spreads = []
+    for key in candidates:
+        values = [
+            r["solution_J_tot"]
+            for r in warm
+            if (r["case"], r["arm"]) == key and r["success"] and r["solver"] in SURROGATE_SOLVERS
+        ]
+        if len(values) >= 2:
+            spreads.append(max(values) - min(values))
+    if spreads:
+        lines.append(
+            f"Successful surrogate solvers (warm) agree on exact J_tot within {max(spreads):.1e}"
+            f" (largest spread over {len(spreads)} candidates; median"
+            f" {float(np.median(spreads)):.1e})."
+        )
+    parts = []
+    for solver in (TWO_STARTS, RELAXED):
+        ok = [r for r in warm if r["solver"] == solver and r["success"] and "mirror" in r]
+        groups = [
+            f"{name} {np.mean(ratios):.3f} ({len(ratios)})"
+            for name, ratios in (
+                ("mirror arm", [r["solution_ratio"] for r in ok if r["mirror"]]),
+                ("other arm", [r["solution_ratio"] for r in ok if not r["mirror"]]),
+            )
+            if ratios
+        ]
+        if groups:
+            parts.append(f"`{solver}`: " + ", ".join(groups))
+    if parts:
+        lines.append(
+            "Own / baseline by candidate (the mirror arm imitates in mirror fashion): "
+            + "; ".join(parts)
+            + "."
+        )
+    return lines
+
+
+def _compare_candidate(
+    case: Case,
+    label: str,
+    candidate: Candidate,
+    solvers: tuple[str, ...],
+    knots: int,
+    tolerance: float,
+    max_time_s: float,
+    seed: int,
+) -> list[dict]:
+    """The ``compare-solvers`` rows of one candidate: every solver cold and warm, the
+    experiment's program as the experiment solves it, the same with the baseline's
+    constraints only, and the best of the multi-start."""
+    rows = []
+    rollouts = rollouts_of(case, candidate)
+    baseline = reproduce_baseline(rollouts, case.alpha)
+    others = other_starts(rollouts, baseline)
+    program = case.program(candidate, knots)
+    warm = warm_knots(program, baseline)
+    cold = np.tile(case.rest_posture, (knots, 1))
+    fallback = (baseline.joint_angles, baseline.hand_path)
+    for solver in solvers:
+        for start_label, guess in (("cold", cold), ("warm", warm)):
+            r = solve_program(program, solver, guess, tolerance=tolerance, max_time_s=max_time_s,
+                              fallback=fallback)  # fmt: skip
+            rows.append(_row(label, candidate, solver, start_label, r, baseline))
+    # the experiment's program, and the same with the baseline's constraints only
+    # (limits, start, velocity; no table, torso, acceleration or held end): like for like
+    relaxed = case.program(
+        candidate, knots, with_collision=False, with_table=False,
+        acceleration_limit=None, end_at_rest=False,
+    )  # fmt: skip
+    for name, built in ((TWO_STARTS, program), (RELAXED, relaxed)):
+        r = solve_program(built, "gauss_newton", warm_knots(built, baseline), tolerance=tolerance,
+                          max_time_s=max_time_s, fallback=fallback,
+                          starts=[start_knots(built, Q) for Q in others])  # fmt: skip
+        rows.append(_row(label, candidate, name, "warm", r, baseline))
+    starts = [("baseline", warm), *(("gamma = 0", start_knots(program, Q)) for Q in others),
+              ("rest", cold)]  # fmt: skip
+    rng = np.random.default_rng([seed, len(rows)])
+    starts += [("random", X) for X in random_starts(program, MULTI_STARTS - len(starts), rng)]
+    options = {"tolerance": tolerance, "max_time_s": max_time_s, "fallback": fallback}
+    runs = [solve_program(program, "gauss_newton", X0, **options) for _, X0 in starts]
+    ok = [i for i, r in enumerate(runs) if r.success] or list(range(len(runs)))
+    i = min(ok, key=lambda i: runs[i].solution_J_tot)
+    row = _row(label, candidate, MULTI_START, f"{len(runs)} starts", runs[i], baseline)
+    row["time_s"] = sum(r.time_s for r in runs)
+    row["status"] = f"best from the {starts[i][0]} start ({i + 1}/{len(runs)}): {runs[i].status}"
+    rows.append(row)
+    return rows
+
+
+def compare_solvers(
+    prepared_conditions: list[tuple[Case, str]],
+    out_dir: str | Path,
+    *,
+    solvers: tuple[str, ...] = tuple(SOLVER_FUNCTIONS),
+    knots: int = 50,
+    tolerance: float = 1e-6,
+    max_time_s: float = 10.0,
+) -> list[dict]:
+    """Every solver on every candidate, cold and warm; a Markdown and a CSV table.
+
+    Parameters
+    ----------
+    prepared_conditions : list of (Case, label)
+        Each case's candidates are solved under its ``alpha``; ``label`` names it.
+    out_dir : path
+        Gets ``compare_solvers.md`` and ``compare_solvers.csv``.
+
+    Returns
+    -------
+    list of dict
+        One row per (case, candidate, solver, start): exact J_tot, its ratio to
+        the baseline's, its optimality gap against the best found on the candidate
+        (``_with_gaps``), time, iterations, status, success. The candidates run on the
+        machine's cores (``parallel.fork_map``); each multi-start's random starts are
+        seeded by its case's index.
+    """
+    out = ensure_writable_dir(out_dir)
+    jobs = [
+        partial(_compare_candidate, case, label, candidate, solvers, knots, tolerance,
+                max_time_s, seed)
+        for seed, (case, label) in enumerate(prepared_conditions)
+        for candidate in case.candidates
+    ]  # fmt: skip
+    with bar(len(jobs), "compare-solvers", unit="candidates") as advance:
+        rows = _with_gaps(
+            [row for rows in fork_map(jobs, stage="compare-solvers", on_done=advance)
+             for row in rows]
+        )  # fmt: skip
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else ["case"])
+    writer.writeheader()
+    writer.writerows(rows)
+    write_text(out / "compare_solvers.csv", buffer.getvalue())
+    lines = ["# Solvers compared (exact J_tot of eq. 4; time in ms)", ""]
+    lines += compare_summary(rows)
+    lines += [
+        "",
+        "| case | arm | solver | start | J_tot | / baseline | gap | time | iterations | status |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in rows:
+        gap = f"{100 * r['gap']:.2f} %" if math.isfinite(r["gap"]) else "-"
+        lines.append(
+            f"| {r['case']} | {r['arm']} | {r['solver']} | {r['start']} | {r['J_tot']:.5f} | "
+            f"{r['ratio_to_baseline']:.3f} | {gap} | {1e3 * r['time_s']:.1f} | {r['iterations']} | "
+            f"{short_status(r['status'])} |"
+        )
+    write_text(out / "compare_solvers.md", "\n".join(lines) + "\n")
+    return rows

@@ -1,0 +1,747 @@
+"""Matplotlib figures of the experiment (analogues of the paper's Figures 4-6).
+
+Every function returns the ``Figure`` and, given ``out``, saves it as a PNG
+atomically. ``matplotlib.pyplot`` is imported inside the functions, so importing
+this module is cheap and the backend can be chosen first (``MPLBACKEND=Agg`` in
+tests and on servers).
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Callable, Sequence
+from functools import partial
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from drake_imit.robot.robot_model import ANATOMICAL_JOINTS
+from drake_imit.util.atomic_io import write_bytes
+from drake_imit.util.errors import InputError
+from drake_imit.util.parallel import fork_map
+from drake_imit.util.progress import bar
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
+    from drake_imit.encoding.demonstrations import Demonstration
+    from drake_imit.experiment import (
+        CandidateOutcome,
+        ConditionOutcome,
+        Experiment,
+        PreferenceOutcome,
+    )
+    from drake_imit.io.scenario import Scenario
+    from drake_imit.reproduction.condition_model import EncodedCondition
+
+__all__ = [
+    "figure_png",
+    "plot_condition",
+    "plot_demonstrations",
+    "plot_hand_paths",
+    "plot_preference_maps",
+    "plot_solver_comparison",
+    "plot_table1_weights",
+    "plot_table2_heatmap",
+    "save_figure",
+    "write_figures",
+]
+
+DOT_COLOURS = {"red": "tab:red", "green": "tab:green", "blue": "tab:blue", "yellow": "gold"}
+
+
+def save_figure(figure: Figure, out: str | Path, *, dpi: int = 120) -> Path:
+    """Save ``figure`` as a PNG at ``out`` atomically (rendered to memory first)."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=dpi, bbox_inches="tight")
+    return write_bytes(out, buffer.getvalue())
+
+
+def plot_demonstrations(
+    demos: Sequence[Demonstration],
+    *,
+    joint_index: int = 0,
+    out: str | Path | None = None,
+    ax: Sequence[Axes] | None = None,
+) -> Figure:
+    """Figure 6, left column: one joint angle of each demonstration, and the hand paths.
+
+    Drawn as :func:`plot_condition` draws its left column
+    (:func:`_draw_demonstrations`). Top: the joint angle ``joint_index`` of the
+    demonstrating arm (degrees) against time (seconds), one line per
+    demonstration. Bottom: the demonstrating hand's path seen by the camera, top
+    view (x, y in metres, W), ending in a square, with the dots at their mean
+    detected positions (when the dots were present).
+
+    Parameters
+    ----------
+    demos : sequence of Demonstration
+        Usually the ``per_condition`` demonstrations of one condition.
+    joint_index : int
+        0..3 in :data:`drake_imit.robot.robot_model.ANATOMICAL_JOINTS` order
+        (0 = shoulder flexion).
+    out : str or Path, optional
+        Where to save the PNG.
+    ax : pair of matplotlib Axes, optional
+        (top, bottom) axes to draw into; a new two-row figure when None.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib.pyplot as plt
+
+    demos = tuple(demos)
+    if not demos:
+        raise InputError.at(None, "demos", [], "at least one demonstration")
+    if not 0 <= joint_index < len(ANATOMICAL_JOINTS):
+        raise InputError.at(None, "joint_index", joint_index, "0, 1, 2 or 3")
+    if ax is None:
+        figure, (top, bottom) = plt.subplots(2, 1, figsize=(5.0, 7.0))
+    else:
+        top, bottom = ax
+        figure = top.figure
+    handles = _draw_demonstrations([top], bottom, demos, joint_indices=[joint_index])
+    shown = [demo for demo in demos if demo.dots_present]
+    if shown:  # where the camera saw the dots: their mean detected positions
+        centres_m = np.nanmean(shown[0].dot_positions, axis=0)
+        _draw_dots(bottom, shown[0].dot_names, centres_m, present=True)
+        handles += _dot_handles(shown[0].dot_names, present=True)
+    ids = sorted({demo.condition_id for demo in demos})
+    joint = ANATOMICAL_JOINTS[joint_index].replace("_", " ")
+    top.set(xlabel="time [s]", ylabel=f"{joint} [deg]", title=", ".join(ids))
+    _top_view(bottom, "hand paths (end: square)")
+    bottom.legend(handles=handles, fontsize="small")
+    figure.tight_layout()
+    if out is not None:
+        save_figure(figure, out)
+    return figure
+
+
+# ---------------------------------------------------------------- the experiment's figures
+
+ARM_COLOURS = {"left": "tab:blue", "right": "tab:orange"}
+"""One colour per robot arm in every figure of an experiment."""
+
+FIGURE_DPI = 80
+"""Resolution of the experiment's PNGs (the whole set renders in a few seconds)."""
+
+_TABLE_TOP = "#f3ead8"
+_SHORT_GESTURE = {"ipsilateral": "ipsi.", "contralateral": "contra."}
+
+
+def _new_figure(width_in: float, height_in: float, *, layout: str | None = "constrained") -> Figure:
+    """A pyplot-free figure: nothing leaks into pyplot's global state."""
+    from matplotlib.figure import Figure
+
+    return Figure(figsize=(width_in, height_in), layout=layout)
+
+
+def figure_png(figure: Figure, *, dpi: int = FIGURE_DPI) -> bytes:
+    """The PNG bytes of a figure (one render, no tight bbox); e.g. to show it in a notebook."""
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=dpi)
+    return buffer.getvalue()
+
+
+def _save(figure: Figure, out: str | Path) -> Path:
+    """Save a figure as a PNG atomically."""
+    return write_bytes(out, figure_png(figure))
+
+
+DOT_MARGIN_M = 0.03
+"""Room kept around a dot's centre in a top view (its marker is about 2 cm across), metres."""
+
+
+def _draw_demonstrations(
+    joint_axes: Sequence[Axes],
+    hand_ax: Axes,
+    demos: Sequence[Demonstration],
+    *,
+    joint_indices: Sequence[int] = range(len(ANATOMICAL_JOINTS)),
+) -> list:
+    """Draw the demonstrating arm of each demonstration (Fig. 6, left column).
+
+    Parameters
+    ----------
+    joint_axes : sequence of Axes
+        One per entry of ``joint_indices``: that anatomical joint angle
+        (degrees) against time (seconds), one line per demonstration.
+    hand_ax : Axes
+        The hand path seen by the camera from above (x, y in metres, W), its
+        end a square.
+    demos : sequence of Demonstration
+    joint_indices : sequence of int
+        Joints in :data:`drake_imit.robot.robot_model.ANATOMICAL_JOINTS` order.
+
+    Returns
+    -------
+    list of Line2D
+        One legend entry per demonstration (``demo 1``, ...), in its colour.
+    """
+    from matplotlib.lines import Line2D
+
+    handles = []
+    for number, demo in enumerate(demos, start=1):
+        a = demo.arm_index
+        hand = demo.hand_positions[:, a]
+        (line,) = hand_ax.plot(hand[:, 0], hand[:, 1], "-o", ms=2, lw=0.9)
+        colour = line.get_color()
+        hand_ax.plot(*hand[-1, :2], "s", ms=5, color=colour)
+        for ax, j in zip(joint_axes, joint_indices, strict=True):
+            ax.plot(demo.joint_time_s, np.degrees(demo.joint_angles[:, a, j]), lw=1.0, color=colour)
+        handles.append(Line2D([], [], color=colour, lw=1.0, label=f"demo {number}"))
+    return handles
+
+
+def _dot_names(scenario: Scenario) -> list[str]:
+    return [dot.name for dot in scenario.dots]
+
+
+def _draw_dots(ax: Axes, names: Sequence[str], positions_m: np.ndarray, *, present: bool) -> None:
+    """Mark the dots (positions_m, shape (n_dots, 3), W, metres) seen from above.
+
+    Filled in the dot's colour where present, hollow grey where absent.
+    """
+    for name, p in zip(names, np.asarray(positions_m), strict=True):
+        # the disc, not only its centre, inside the limits: no dot is clipped at an edge
+        ax.update_datalim([p[:2] - DOT_MARGIN_M, p[:2] + DOT_MARGIN_M])
+        if present:
+            colour = DOT_COLOURS.get(name, "black")
+            ax.plot(p[0], p[1], "o", ms=12, color=colour, alpha=0.7, zorder=1)
+        else:
+            ax.plot(p[0], p[1], "o", ms=12, mfc="none", color="0.6", zorder=1)
+
+
+def _top_view(ax: Axes, title: str, *, adjustable: str = "datalim") -> None:
+    ax.set(xlabel="x [m] (towards the demonstrator)", ylabel="y [m]", title=title)
+    ax.set_aspect("equal", adjustable=adjustable)
+    ax.set_facecolor(_TABLE_TOP)
+
+
+def _chosen(pref: PreferenceOutcome) -> CandidateOutcome:
+    return pref.candidates[pref.chosen]
+
+
+def plot_condition(outcome: ConditionOutcome, scenario: Scenario) -> Figure:
+    """Figure 6 analogue for one condition: demonstrations | generalisation | reproduction.
+
+    Rows 1-4 are the anatomical joint angles (degrees against seconds), row 5
+    the hand path seen from above (x, y in metres, W). Left column: the
+    demonstrating arm in each demonstration. Middle: the HMM generalisation
+    (:mod:`drake_imit.encoding.hmm`) with its keypoints marked, over the
+    demonstrations in grey. Right: the robot's chosen reproduction per goal
+    preference (the chosen arm's angles; its hand path with the dots), with
+    the robot-space joint reference dashed grey; where the mirror candidate was not
+    chosen, its hand path too (dotted: the crossing attempt of a contralateral
+    demonstration under a goal-directed alpha).
+
+    Parameters
+    ----------
+    outcome : ConditionOutcome
+    scenario : Scenario
+        For the dots' names and colours.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    encoded = outcome.encoded
+    condition = encoded.condition
+    figure, axes = _condition_axes()
+    figure.suptitle(f"{condition.id}: demonstrations | HMM generalisation | robot reproduction")
+    demo_handles = _draw_demonstrations(axes[:4, 0], axes[4, 0], encoded.demonstrations)
+    _draw_generalisation(axes[:, 1], encoded)
+    robot_handles = _draw_reproductions(axes[:, 2], outcome)
+    for j in range(4):
+        axes[j, 0].set_ylabel(f"{ANATOMICAL_JOINTS[j].replace('_', ' ')} [deg]")
+    # The time axis spans the curves (demonstrations, generalisation, reproduction), not
+    # the markers: a keypoint past the end of its curve does not stretch it.
+    ends = [demo.joint_time_s[-1] for demo in encoded.demonstrations]
+    ends += [v.generalised.time_base_s[-1] for v in encoded.joints]
+    ends.append(outcome.reference.time_s[-1])
+    t_end = float(max(ends))
+    axes[0, 0].set_xlim(-0.02 * t_end, 1.02 * t_end)
+    for col, title in enumerate(("demonstrations", "HMM generalisation", "robot, chosen arm")):
+        axes[0, col].set_title(title)
+        axes[3, col].set_xlabel("time [s]")
+        _draw_dots(axes[4, col], _dot_names(scenario), encoded.dot_positions,
+                   present=condition.dots)  # fmt: skip
+    _top_view(axes[4, 0], "demonstrated hand paths")
+    _top_view(axes[4, 1], "generalised hand path (keypoints)")
+    _top_view(axes[4, 2], "robot hand path (end: square)")
+    dots = _dot_handles(_dot_names(scenario), present=condition.dots)
+    # One legend per column, under the figure: none covers a curve.
+    columns = ((demo_handles + dots, 3), (_model_handles(), 1), (robot_handles, 1))
+    for col, (handles, ncol) in enumerate(columns):
+        box = axes[4, col].get_position()
+        figure.legend(handles=handles, loc="upper center", ncol=ncol, fontsize="small",
+                      bbox_to_anchor=((box.x0 + box.x1) / 2, 0.075), frameon=False)  # fmt: skip
+    return figure
+
+
+def _condition_axes() -> tuple[Figure, np.ndarray]:
+    """Fig. 6's figure and its (5, 3) axes: four joint rows sharing time, then the top views."""
+    # a fixed layout: constrained layout costs three times the render on 15 axes
+    figure = _new_figure(12.0, 13.0, layout=None)
+    figure.subplots_adjust(left=0.07, right=0.98, bottom=0.13, top=0.94, hspace=0.5, wspace=0.28)
+    axes = figure.subplots(5, 3)
+    for row in range(4):  # the joint rows share time; demonstrations and model share angles
+        for col in range(3):
+            if (row, col) != (0, 0):
+                axes[row, col].sharex(axes[0, 0])
+            axes[row, col].tick_params(labelbottom=row == 3)
+        axes[row, 1].sharey(axes[row, 0])
+    return figure, axes
+
+
+def _model_handles() -> list:
+    """Legend entries of Fig. 6's middle column."""
+    from matplotlib.lines import Line2D
+
+    return [
+        Line2D([], [], color="0.75", lw=0.8, label="demonstrations"),
+        Line2D([], [], color="black", lw=1.8, label="generalised"),
+        Line2D([], [], ls="", marker="o", color="tab:red", ms=6, label="keypoints"),
+    ]
+
+
+def _draw_generalisation(column: Sequence[Axes], encoded: EncodedCondition) -> None:
+    """Fig. 6's middle column: the HMM generalisation and its keypoints over the
+    demonstrations in grey (rows 0-3: joint angles in degrees; row 4: hand path, top view)."""
+    for demo in encoded.demonstrations:
+        a = demo.arm_index
+        hand = demo.hand_positions[:, a]
+        column[4].plot(hand[:, 0], hand[:, 1], color="0.75", lw=0.8)
+        for j in range(4):
+            angle_deg = np.degrees(demo.joint_angles[:, a, j])
+            column[j].plot(demo.joint_time_s, angle_deg, color="0.75", lw=0.8)
+    for j, variable in enumerate(encoded.joints):
+        g = variable.generalised
+        column[j].plot(g.time_base_s, np.degrees(g.values[:, 0]), color="black", lw=1.8)
+        column[j].plot(g.keypoints.time_s, np.degrees(g.keypoints.values[:, 0]), "o",
+                       color="tab:red", ms=6)  # fmt: skip
+    hand_g = encoded.hand.generalised
+    column[4].plot(hand_g.values[:, 0], hand_g.values[:, 1], color="black", lw=1.8)
+    column[4].plot(hand_g.keypoints.values[:, 0], hand_g.keypoints.values[:, 1], "o",
+                   color="tab:red", ms=6)  # fmt: skip
+
+
+def _draw_reproductions(column: Sequence[Axes], outcome: ConditionOutcome) -> list:
+    """Fig. 6's right column: the robot-space reference (dashed grey) and the chosen
+    reproduction per setting; where the mirror candidate was not chosen, its hand path
+    dotted. Returns the column's legend entries."""
+    from matplotlib.lines import Line2D
+
+    reference = outcome.reference
+    for j in range(4):
+        column[j].plot(reference.time_s, np.degrees(reference.joint_reference[:, j]),
+                       color="0.5", ls="--", lw=1.0)  # fmt: skip
+    styles = ("-", "--", "-.", ":")
+    handles = [Line2D([], [], color="0.5", ls="--", lw=1.0, label="reference (robot space)")]
+    for k, (name, pref) in enumerate(outcome.preferences.items()):
+        best = _chosen(pref)
+        arm = best.candidate.arm
+        style = {"ls": styles[k % len(styles)], "color": ARM_COLOURS[arm], "lw": 1.8}
+        for j in range(4):
+            column[j].plot(reference.time_s, np.degrees(best.joint_angles[:, j]), **style)
+        path = best.hand_path
+        column[4].plot(path[:, 0], path[:, 1], **style)
+        column[4].plot(path[-1, 0], path[-1, 1], "s", ms=6, color=ARM_COLOURS[arm])
+        handles.append(Line2D([], [], label=f"{name}: {arm} arm, {best.candidate.gesture}",
+                              **style))  # fmt: skip
+        mirror = pref.candidates[0]  # the mirror candidate: its attempt, where not chosen
+        if mirror is not best:
+            attempt = {"ls": ":", "color": ARM_COLOURS[mirror.candidate.arm], "lw": 1.2}
+            column[4].plot(mirror.hand_path[:, 0], mirror.hand_path[:, 1], **attempt)
+            column[4].plot(*mirror.hand_path[-1, :2], "s", ms=4, mfc="none",
+                           color=ARM_COLOURS[mirror.candidate.arm])  # fmt: skip
+            label = f"{name}: {mirror.candidate.arm} arm, {mirror.candidate.gesture} (not chosen)"
+            handles.append(Line2D([], [], label=label, **attempt))
+    return handles
+
+
+def _dot_handles(names: Sequence[str], *, present: bool) -> list:
+    """Legend entries of the dots, drawn as :func:`_draw_dots` draws them."""
+    from matplotlib.lines import Line2D
+
+    handles = []
+    for name in names:
+        if present:
+            colour = DOT_COLOURS.get(name, "black")
+            handles.append(Line2D([], [], ls="", marker="o", ms=9, color=colour, alpha=0.7,
+                                  label=f"{name} dot"))  # fmt: skip
+        else:
+            handles.append(Line2D([], [], ls="", marker="o", ms=9, mfc="none", color="0.6",
+                                  label=f"{name} dot (absent)"))  # fmt: skip
+    return handles
+
+
+def _layout(conditions: Sequence[ConditionOutcome]) -> tuple[list[str], list[bool]]:
+    """Rows (demonstration arm-gesture, in order) and dot columns (present first)."""
+    prefixes, dots = [], []
+    for c in conditions:
+        prefix = f"{c.encoded.condition.arm}-{c.encoded.condition.gesture}"
+        if prefix not in prefixes:
+            prefixes.append(prefix)
+        if c.encoded.condition.dots not in dots:
+            dots.append(c.encoded.condition.dots)
+    return prefixes, sorted(dots, reverse=True)
+
+
+def plot_hand_paths(experiment: Experiment) -> Figure:
+    """Figures 4-5 analogue: every candidate's hand path, per condition and preference.
+
+    One panel per (demonstration, dots, preference setting), seen from above
+    (x, y in metres, W): the reproduction of each candidate in its arm's colour,
+    the chosen one bold, the others thin dashed; dots filled when present.
+
+    Parameters
+    ----------
+    experiment : Experiment
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    conditions = experiment.conditions
+    if not conditions:
+        raise InputError.at(None, "experiment.conditions", (), "at least one condition")
+    prefixes, dots = _layout(conditions)
+    names = list(conditions[0].preferences)
+    n_cols = len(dots) * len(names)
+    from matplotlib.lines import Line2D
+
+    # a fixed layout: constrained layout triples the render time of 16 panels
+    figure = _new_figure(3.0 * n_cols, 3.0 * len(prefixes) + 1.8, layout=None)
+    height = figure.get_figheight()  # inches: 0.85 above for the titles, 0.95 below for the legend
+    figure.subplots_adjust(left=0.06, right=0.98, bottom=0.95 / height, top=1 - 0.85 / height,
+                           hspace=0.35, wspace=0.12)  # fmt: skip
+    axes = figure.subplots(len(prefixes), n_cols, squeeze=False, sharex=True, sharey=True)
+    points = [experiment.conditions[0].encoded.dot_positions[:, :2] + s * DOT_MARGIN_M
+              for s in (-1, 1)]  # fmt: skip
+    points += [r.hand_path[:, :2] for c in conditions for p in c.preferences.values()
+               for r in p.candidates]  # fmt: skip
+    low, high = np.min(np.vstack(points), axis=0), np.max(np.vstack(points), axis=0)
+    centre, half = (low + high) / 2, 0.56 * float(np.max(high - low))
+    figure.suptitle("Robot hand paths of every candidate, top view (x towards the demonstrator)")
+    for ax in axes.flat:
+        ax.set_visible(False)
+    for outcome in conditions:
+        condition = outcome.encoded.condition
+        row = prefixes.index(f"{condition.arm}-{condition.gesture}")
+        for k, name in enumerate(names):
+            ax = axes[row, dots.index(condition.dots) * len(names) + k]
+            ax.set_visible(True)
+            pref = outcome.preferences[name]
+            _draw_dots(ax, _dot_names(experiment.scenario), outcome.encoded.dot_positions,
+                       present=condition.dots)  # fmt: skip
+            for index, result in enumerate(pref.candidates):
+                chosen = index == pref.chosen
+                path = result.hand_path
+                ax.plot(path[:, 0], path[:, 1], color=ARM_COLOURS[result.candidate.arm],
+                        lw=3.0 if chosen else 1.0, ls="-" if chosen else "--")  # fmt: skip
+                ax.plot(path[-1, 0], path[-1, 1], "s", ms=5 if chosen else 3,
+                        color=ARM_COLOURS[result.candidate.arm])  # fmt: skip
+            best = _chosen(pref).candidate
+            title = f"{condition.id}\n{name}: {best.arm} arm, {best.gesture}"
+            ax.set(title=title, aspect="equal", facecolor=_TABLE_TOP)
+            ax.title.set_fontsize("small")
+            ax.set(xlim=(centre[0] - half, centre[0] + half),
+                   ylim=(centre[1] - half, centre[1] + half))  # fmt: skip
+            ax.tick_params(labelsize="small")
+    for ax in axes[-1]:
+        ax.set_xlabel("x [m]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("y [m]")
+    handles = [Line2D([], [], color=ARM_COLOURS[arm], lw=3.0, label=f"{arm} arm, chosen")
+               for arm in ARM_COLOURS]  # fmt: skip
+    handles += [Line2D([], [], color=ARM_COLOURS[arm], lw=1.0, ls="--",
+                       label=f"{arm} arm, not chosen") for arm in ARM_COLOURS]  # fmt: skip
+    handles.append(Line2D([], [], ls="", marker="s", ms=5, color="0.3", label="end of the path"))
+    handles += _dot_handles(_dot_names(experiment.scenario), present=True)
+    figure.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize="small",
+                  bbox_to_anchor=(0.5, 0.01), frameon=False)  # fmt: skip
+    return figure
+
+
+def table2_matrix(
+    experiment: Experiment,
+) -> tuple[np.ndarray, np.ndarray, list[str], list[str], list[list[str]]]:
+    """Table II as a matrix: J_tot per condition (rows) and (preference, robot arm) (columns).
+
+    Returns
+    -------
+    J_tot : array, shape (n_conditions, n_preferences * 2)
+        NaN where a condition lacks a candidate for that arm.
+    chosen : array of bool, same shape
+    rows : list of str
+        Condition ids.
+    columns : list of str
+        ``"<preference>\\n<arm> arm"``.
+    gestures : list of list of str
+        The candidate's gesture in each cell ("" where missing).
+    """
+    from drake_imit.io.scenario import ARMS
+
+    names = list(experiment.conditions[0].preferences) if experiment.conditions else []
+    columns = [f"{name}\n{arm} arm" for name in names for arm in ARMS]
+    shape = (len(experiment.conditions), len(columns))
+    values, chosen = np.full(shape, np.nan), np.zeros(shape, dtype=bool)
+    gestures = [["" for _ in columns] for _ in experiment.conditions]
+    for i, outcome in enumerate(experiment.conditions):
+        for k, name in enumerate(names):
+            pref = outcome.preferences[name]
+            for index, result in enumerate(pref.candidates):
+                col = k * len(ARMS) + ARMS.index(result.candidate.arm)
+                values[i, col] = result.J_tot
+                chosen[i, col] = index == pref.chosen
+                gestures[i][col] = result.candidate.gesture
+    rows = [outcome.encoded.condition.id for outcome in experiment.conditions]
+    return values, chosen, rows, columns, gestures
+
+
+CHOSEN_FRAME_COLOUR = "#e4002b"
+"""Frame of the chosen cells of the Table II heat map (red: not in the viridis map)."""
+
+CHOSEN_FRAME_INSET = 0.07
+"""How far inside its cell a chosen cell's frame is drawn, in cells."""
+
+
+def plot_table2_heatmap(experiment: Experiment) -> Figure:
+    """Table II as a heat map: J_tot (eq. 4) of each candidate, the chosen one boxed.
+
+    Rows are the conditions, columns (preference setting, robot arm); each cell
+    gives J_tot and the candidate's gesture; the chosen (lowest J_tot) cell of
+    each setting is framed (a thick frame in :data:`CHOSEN_FRAME_COLOUR`, a colour the
+    colour map does not use, inside a white cell border) and its number bold.
+    """
+    from matplotlib.patches import Rectangle
+
+    values, chosen, rows, columns, gestures = table2_matrix(experiment)
+    figure = _new_figure(1.6 * len(columns) + 3.0, 0.55 * len(rows) + 2.0)
+    ax = figure.add_subplot()
+    image = ax.imshow(values, cmap="viridis_r", aspect="auto", vmin=0.0,
+                      vmax=max(float(np.nanmax(values)), 1e-9))  # fmt: skip
+    figure.colorbar(image, ax=ax, label="J_tot")
+    for (i, j), v in np.ndenumerate(values):
+        if not np.isfinite(v):
+            continue
+        text = f"{v:.3f}\n{_SHORT_GESTURE.get(gestures[i][j], gestures[i][j])}"
+        colour = "white" if v > 0.6 * np.nanmax(values) else "black"
+        ax.text(j, i, text, ha="center", va="center", fontsize=8, color=colour,
+                fontweight="bold" if chosen[i, j] else "normal")  # fmt: skip
+    # white borders between the cells, so a frame belongs to one cell only (and wider
+    # between two preference settings)
+    n_arms = len(columns) // max(len(experiment.conditions[0].preferences), 1)
+    for x in np.arange(-0.5, len(columns) + 0.5):
+        ax.axvline(x, color="white", lw=5.0 if (x + 0.5) % n_arms == 0 else 2.0)
+    for y in np.arange(-0.5, len(rows) + 0.5):
+        ax.axhline(y, color="white", lw=2.0)
+    for i, j in zip(*np.nonzero(chosen), strict=True):
+        inset = CHOSEN_FRAME_INSET
+        ax.add_patch(Rectangle((j - 0.5 + inset, i - 0.5 + inset), 1 - 2 * inset, 1 - 2 * inset,
+                               fill=False, lw=3.0, ec=CHOSEN_FRAME_COLOUR,
+                               label="chosen"))  # fmt: skip
+    ax.set_xticks(range(len(columns)), columns, fontsize=8)
+    ax.set_yticks(range(len(rows)), rows, fontsize=8)
+    ax.tick_params(length=0)
+    ax.set_title("Table II: J_tot of each candidate (chosen: red frame, bold)")
+    return figure
+
+
+def plot_table1_weights(results: dict) -> Figure:
+    """Table I as bars: our mean weights with and without dots beside the paper's.
+
+    Parameters
+    ----------
+    results : dict
+        The ``results.json`` dict (``Experiment.results``).
+    """
+    from drake_imit.encoding.weights import PAPER_TABLE_I, TABLE_I_ROWS, mean_weights
+
+    labels = [name for _, names in TABLE_I_ROWS for name in names]
+    paper = [v for kind, _ in TABLE_I_ROWS for v in PAPER_TABLE_I[kind]]
+    series = [("paper (dots)", paper, "0.55")]
+    for dots, colour in ((True, "tab:green"), (False, "tab:purple")):
+        ours = mean_weights(results["conditions"], dots)
+        if ours:
+            flat = [v for kind, _ in TABLE_I_ROWS for v in ours[kind]]
+            series.append((f"ours, {'dots' if dots else 'no dots'}", flat, colour))
+    figure = _new_figure(11.0, 4.2)
+    ax = figure.add_subplot()
+    x = np.arange(len(labels))
+    width = 0.8 / len(series)
+    for k, (name, heights, colour) in enumerate(series):
+        ax.bar(x + (k - (len(series) - 1) / 2) * width, heights, width, label=name, color=colour)
+    ax.set_xticks(x, [label.split(" ", 1)[0] for label in labels], fontsize=8)
+    ax.set(ylabel="weight w (eq. 3)", ylim=(0.0, 1.08),
+           title="Table I: weights of the cost function, ours against the paper's")  # fmt: skip
+    ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))  # beside the bars
+    return figure
+
+
+def preference_map_conditions(experiment: Experiment) -> list[ConditionOutcome]:
+    """The conditions whose preference map is drawn: contralateral with dots (Table II's)."""
+    return [
+        c
+        for c in experiment.conditions
+        if c.encoded.condition.gesture == "contralateral" and c.encoded.condition.dots
+    ]
+
+
+def plot_preference_maps(outcome: ConditionOutcome) -> Figure:
+    """The goal-preference map of one condition (:func:`preference.plot_preference_map`).
+
+    The candidates' goal costs differ per setting (each reproduction is
+    optimised for its alpha), so there is one row of ternary slices per setting,
+    drawn from the goal costs of that setting's reproductions; every row marks
+    all the settings.
+    """
+    from drake_imit.analysis.preference import plot_preference_map, slice_values
+
+    settings = {name: pref.alpha for name, pref in outcome.preferences.items()}
+    slices = slice_values(settings.values())
+    figure = _new_figure(4.2 * len(slices) + 0.4, 3.6 * len(settings) + 1.0)
+    axes = figure.subplots(len(settings), len(slices), squeeze=False)
+    for row, (name, pref) in enumerate(outcome.preferences.items()):
+        goal_costs = np.array([r.goal_costs for r in pref.candidates])
+        labels = [f"{r.candidate.arm} arm ({r.candidate.gesture})" for r in pref.candidates]
+        plot_preference_map(goal_costs, labels, settings=settings, slices=slices,
+                            axes=list(axes[row]))  # fmt: skip
+        alpha = ", ".join(f"{a:.2g}" for a in pref.alpha)
+        axes[row, 0].annotate(f"reproductions optimised for\n{name} (α = {alpha})",
+                              (0.0, 0.5), xycoords="axes fraction", xytext=(-4, 0),
+                              textcoords="offset points", rotation=90, ha="right",
+                              va="center", fontsize=9)  # fmt: skip
+    figure.suptitle(f"{outcome.encoded.condition.id}: which arm each goal preference α chooses")
+    figure.supxlabel(
+        "Regions: the α (each panel a slice at fixed α4) where that arm's reproduction has the\n"
+        "lowest J_tot = α·G, with G from the reproductions of that row.  ★: the settings, with\n"
+        "their distance to the nearest change of choice (margin) and their J_tot gap (ΔJ).",
+        fontsize=8,
+    )
+    return figure
+
+
+def _truthy(value: object) -> bool:
+    """A CSV cell or a bool: ``True``, ``"True"``, ``"true"``, ``"1"``."""
+    return value is True or str(value).strip().lower() in ("true", "1")
+
+
+START_COLOURS = {"cold": "tab:blue", "warm": "tab:orange"}
+"""Colour of each start of the solver comparison (``compare-solvers``)."""
+
+
+def plot_solver_comparison(rows: Sequence[dict]) -> Figure:
+    """The ``compare-solvers`` runs: each solver's cost over the baseline's, and its time.
+
+    One row per solver (names on the left, in full); every run is a point: cold
+    starts above, warm starts below the row's line, a filled disc where the solver
+    succeeded and a cross where it failed (its J_tot is then the fallback's). A
+    bar marks the median of each (solver, start) over its successful runs.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Rows of ``compare_solvers.csv`` (strings) or of :func:`bench.compare_solvers`:
+        ``solver``, ``start``, ``ratio_to_baseline``, ``time_s``, ``success``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.lines import Line2D
+
+    if not rows:
+        raise InputError.at(None, "rows", [], "at least one compare-solvers row")
+    solvers = list(dict.fromkeys(r["solver"] for r in rows))
+    figure = _new_figure(11.0, 1.4 + 0.45 * len(solvers), layout="constrained")
+    cost_ax, time_ax = figure.subplots(1, 2, sharey=True)
+    offsets = {"cold": 0.17, "warm": -0.17}  # other starts (the multi-start's) on the line
+    for k, solver in enumerate(solvers):
+        y0 = len(solvers) - 1 - k  # the first solver on top
+        starts = dict.fromkeys(r["start"] for r in rows if r["solver"] == solver)
+        for start in starts:
+            dy = offsets.get(start, 0.0)
+            mine = [r for r in rows if r["solver"] == solver and r["start"] == start]
+            if not mine:
+                continue
+            ratio = np.array([float(r["ratio_to_baseline"]) for r in mine])
+            time_ms = np.array([1e3 * float(r["time_s"]) for r in mine])
+            ok = np.array([_truthy(r["success"]) for r in mine])
+            colour = START_COLOURS.get(start, "0.4")
+            for ax, values in ((cost_ax, ratio), (time_ax, time_ms)):
+                y = np.full(len(values), y0 + dy)
+                ax.plot(values[ok], y[ok], "o", ms=5, color=colour, alpha=0.7)
+                ax.plot(values[~ok], y[~ok], "x", ms=7, mew=1.8, color=colour)
+                if ok.any():
+                    ax.plot([np.median(values[ok])] * 2, [y0 + dy - 0.14, y0 + dy + 0.14],
+                            color="black", lw=2.0)  # fmt: skip
+    cost_ax.axvline(1.0, color="0.3", lw=1.0, ls="--")
+    cost_ax.set(xlabel="exact J_tot / baseline's J_tot (below 1: better than the baseline)",
+                title="cost")  # fmt: skip
+    time_ax.set(xlabel="time [ms]", xscale="log", title="time")
+    cost_ax.set_yticks(range(len(solvers)), solvers[::-1], fontsize="small")
+    cost_ax.set_ylim(-0.6, len(solvers) - 0.4)
+    for ax in (cost_ax, time_ax):
+        ax.grid(axis="x", color="0.9")
+    handles = [Line2D([], [], ls="", marker="o", color=c, label=f"{s} start, success")
+               for s, c in START_COLOURS.items()]  # fmt: skip
+    handles += [Line2D([], [], ls="", marker="x", mew=1.8, color=c, label=f"{s} start, failed")
+                for s, c in START_COLOURS.items()]  # fmt: skip
+    handles.append(Line2D([], [], color="black", lw=2.0, label="median of the successes"))
+    figure.legend(handles=handles, loc="outside lower center", ncol=5, fontsize="small",
+                  frameon=False)  # fmt: skip
+    return figure
+
+
+def write_figures(experiment: Experiment, folder: str | Path) -> list[Path]:
+    """Write every figure of an experiment as PNGs into ``folder`` (atomically, each).
+
+    Files: ``fig6_<condition>.png`` (:func:`plot_condition`),
+    ``fig45_hand_paths.png`` (:func:`plot_hand_paths`), ``table2_heatmap.png``
+    (:func:`plot_table2_heatmap`), ``table1_weights.png``
+    (:func:`plot_table1_weights`) and ``preference_map_<condition>.png``
+    (:func:`plot_preference_maps`) for the contralateral conditions with dots.
+
+    Returns
+    -------
+    list of Path
+        The files written, in that order.
+    """
+    folder = Path(folder)
+    # The slowest figure first, so that the two workers finish together.
+    jobs: list[tuple[str, Callable[[], Figure]]] = [
+        ("fig45_hand_paths.png", partial(plot_hand_paths, experiment))
+    ]
+    for outcome in experiment.conditions:
+        jobs.append((f"fig6_{outcome.encoded.condition.id}.png",
+                     partial(plot_condition, outcome, experiment.scenario)))  # fmt: skip
+    jobs += [
+        ("table2_heatmap.png", partial(plot_table2_heatmap, experiment)),
+        ("table1_weights.png", partial(plot_table1_weights, experiment.results)),
+    ]
+    for outcome in preference_map_conditions(experiment):
+        jobs.append((f"preference_map_{outcome.encoded.condition.id}.png",
+                     partial(plot_preference_maps, outcome)))  # fmt: skip
+    return _render(jobs, folder)
+
+
+def _render(jobs: list[tuple[str, Callable[[], Figure]]], folder: Path) -> list[Path]:
+    """Render and save the jobs on the machine's cores (:func:`parallel.fork_map`).
+
+    Each file is written atomically by the process that renders it.
+    """
+    with bar(len(jobs), "figures", unit="figures") as done:
+        return fork_map(
+            [partial(_render_and_save, make, folder / name) for name, make in jobs],
+            stage="figures",
+            on_done=done,
+        )
+
+
+def _render_and_save(make: Callable[[], Figure], out: Path) -> Path:
+    return _save(make(), out)

@@ -1,0 +1,212 @@
+"""C3D marker files (Vicon, Qualisys, OptiTrack) read with ``ezc3d``.
+
+:func:`read_c3d` checks the file's header against its size first (``ezc3d``
+can hang on a truncated file), then reads the 3-D points, maps their labels
+to the marker set of :mod:`drake_imit.capture.mocap_markers` through the name map,
+converts ``POINT:UNITS`` to metres and the lab frame to W, and marks invalid
+samples (a negative residual or NaN) as missing. The result is a
+:class:`MarkerRecording`; :mod:`drake_imit.capture.mocap_import` turns it into
+demonstrations (the anatomical angles by IK on the scaled demonstrator model).
+
+``ezc3d`` is an optional dependency (``pip install drake-imit[mocap]``).
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from drake_imit.capture.mocap_markers import LabFrame
+from drake_imit.util.errors import InputError
+
+__all__ = ["MarkerRecording", "check_c3d_header", "read_c3d", "require"]
+
+_UNITS_M = {"mm": 1e-3, "cm": 1e-2, "dm": 1e-1, "m": 1.0}
+_BLOCK = 512
+
+
+def require(module: str) -> Any:
+    """Import an optional mocap dependency, or fail with one line saying how to install it."""
+    import importlib
+    import warnings
+
+    try:
+        with warnings.catch_warnings():
+            # bvhio (1.5.4) and SpatialTransform do `import glm`, which PyGLM 2.8 warns about
+            warnings.filterwarnings("ignore", "Importing PyGLM", PendingDeprecationWarning)
+            return importlib.import_module(module)
+    except ImportError:
+        raise InputError(
+            f"{module} is not installed: motion-capture import needs "
+            "`pip install drake-imit[mocap]` (ezc3d, bvhio)"
+        ) from None
+
+
+@dataclass(frozen=True, eq=False)
+class MarkerRecording:
+    """The markers of one capture file, in W.
+
+    Attributes
+    ----------
+    source : Path
+        The file.
+    rate_hz : float
+        Frame rate.
+    time_s : array, shape (n,)
+        ``i / rate_hz``, seconds.
+    markers : mapping canonical name -> array, shape (n, 3)
+        Positions in W, metres; NaN rows where the marker was not seen.
+    file_names : tuple of str
+        Every marker (or joint) name the file holds, for error messages.
+    """
+
+    source: Path
+    rate_hz: float
+    time_s: NDArray[np.float64]
+    markers: Mapping[str, NDArray[np.float64]]
+    file_names: tuple[str, ...] = ()
+
+    @classmethod
+    def sampled(
+        cls,
+        source: Path,
+        rate_hz: float,
+        n_frames: int,
+        markers: Mapping[str, NDArray[np.float64]],
+        file_names: tuple[str, ...],
+    ) -> MarkerRecording:
+        """A recording of ``n_frames`` frames at ``rate_hz``, the first at time 0."""
+        time_s = np.arange(n_frames) / rate_hz
+        return cls(source=source, rate_hz=rate_hz, time_s=time_s, markers=markers,
+                   file_names=file_names)  # fmt: skip
+
+
+def check_c3d_header(path: Path) -> tuple[int, float]:
+    """The frame count and header frame rate of a C3D file, checked against its size.
+
+    Raises
+    ------
+    InputError
+        The file is too short for its header, its parameter section or the
+        data its header announces (``truncated``), or is not a C3D file.
+    """
+    try:
+        size = path.stat().st_size
+        with path.open("rb") as handle:
+            header = handle.read(_BLOCK)
+            parameter_block = header[0] if header else 0
+            handle.seek(max(parameter_block - 1, 0) * _BLOCK)
+            parameters = handle.read(4)
+    except FileNotFoundError:
+        raise InputError(f"{path}: C3D file not found") from None
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read C3D file ({exc.strerror or exc})") from None
+    if len(header) < _BLOCK:
+        raise InputError(f"{path}: truncated C3D file: {size} bytes, shorter than its header")
+    if header[1] != 0x50 or parameter_block < 2:
+        raise InputError(f"{path}: not a C3D file (byte 2 = {header[1]:#x}, expected 0x50)")
+    if len(parameters) < 4:
+        raise InputError(f"{path}: truncated C3D file: {size} bytes, no parameter section")
+    processor = parameters[3]
+    endian = ">" if processor == 86 else "<"  # 84 Intel, 85 DEC (little-endian ints), 86 MIPS
+    words = struct.unpack(f"{endian}12H", header[2:26])
+    n_points, n_analog, first, last = words[0], words[1], words[2], words[3]
+    scale_bytes = header[12:16]
+    if processor == 85:
+        floating = bool(scale_bytes[1] & 0x80)  # DEC: the sign bit sits in the second byte
+        rate = float("nan")
+    else:
+        floating = struct.unpack(f"{endian}f", scale_bytes)[0] < 0
+        rate = float(struct.unpack(f"{endian}f", header[20:24])[0])
+    data_block = words[7]
+    n_frames = last - first + 1 if last >= first else 0
+    parameter_end = (parameter_block - 1) * _BLOCK + parameters[2] * _BLOCK
+    if parameter_end > size:
+        raise InputError(
+            f"{path}: truncated C3D file: {size} bytes, its parameter section ends at "
+            f"{parameter_end}"
+        )
+    word = 4 if floating else 2
+    frame_bytes = word * (4 * n_points + n_analog)
+    data_end = (data_block - 1) * _BLOCK + n_frames * frame_bytes
+    if data_end > size:
+        frames_in = max(0, (size - (data_block - 1) * _BLOCK) // max(frame_bytes, 1))
+        raise InputError(
+            f"{path}: truncated C3D file: {size} bytes, {n_frames} frames announced, "
+            f"{frames_in} present"
+        )
+    return n_frames, rate
+
+
+def _parameter(c3d: Any, group: str, name: str, path: Path) -> Any:
+    try:
+        return c3d["parameters"][group][name]["value"]
+    except KeyError:
+        raise InputError(f"{path}: C3D parameter {group}:{name} is missing") from None
+
+
+def read_c3d(
+    path: str | Path,
+    names: Mapping[str, str | None],
+    lab: LabFrame,
+) -> MarkerRecording:
+    """Read the markers of one C3D file.
+
+    Parameters
+    ----------
+    path : str or Path
+    names : mapping canonical marker -> label in the file (None: not in this convention)
+        Canonical markers whose label is absent from the file are left out
+        (:mod:`drake_imit.capture.mocap_import` decides which ones are required).
+    lab : LabFrame
+        The lab frame; its ``unit_m`` is replaced by ``POINT:UNITS``.
+
+    Raises
+    ------
+    InputError
+        Truncated or unreadable file, a frame rate in the header that the
+        ``POINT:RATE`` parameter contradicts, unknown units, fewer than 2 frames.
+    """
+    source = Path(path)
+    _, header_rate = check_c3d_header(source)
+    ezc3d = require("ezc3d")
+    try:
+        c3d = ezc3d.c3d(str(source))
+    except Exception as exc:  # ezc3d raises plain RuntimeError/IOError with C++ text
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise InputError(f"{source}: malformed C3D file ({first})") from None
+    rate_values = np.atleast_1d(_parameter(c3d, "POINT", "RATE", source))
+    rate = float(rate_values[0]) if rate_values.size else math.nan
+    if not math.isfinite(rate) or rate <= 0:
+        raise InputError.at(source, "POINT:RATE", rate, "a positive frame rate in Hz")
+    if math.isfinite(header_rate) and abs(header_rate - rate) > 1e-3 * rate:
+        raise InputError(
+            f"{source}: inconsistent frame rates: header {header_rate:g} Hz, POINT:RATE {rate:g} Hz"
+        )
+    units = list(_parameter(c3d, "POINT", "UNITS", source)) or ["mm"]
+    unit = str(units[0]).strip().lower()
+    if unit not in _UNITS_M:
+        raise InputError.at(source, "POINT:UNITS", unit, "one of " + ", ".join(_UNITS_M))
+    labels = [str(label).strip() for label in _parameter(c3d, "POINT", "LABELS", source)]
+    points = np.asarray(c3d["data"]["points"], dtype=float)[:3]  # (3, n_labels, n)
+    if points.shape[2] < 2:
+        raise InputError.at(source, "frames", points.shape[2], "at least 2 frames")
+    residuals = np.asarray(c3d["data"]["meta_points"]["residuals"], dtype=float)[0]
+    frame = LabFrame(up=lab.up, yaw=lab.yaw, origin_m=lab.origin_m, unit_m=_UNITS_M[unit])
+    index = {label: i for i, label in enumerate(labels)}
+    markers = {}
+    for canonical, label in names.items():
+        if label is None or label not in index:
+            continue
+        i = index[label]
+        xyz = points[:, i, :].T.copy()
+        xyz[residuals[i] < 0] = np.nan
+        markers[canonical] = frame.to_world(xyz)
+    return MarkerRecording.sampled(source, rate, points.shape[2], markers, tuple(labels))

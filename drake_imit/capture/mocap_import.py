@@ -1,0 +1,397 @@
+"""Motion-capture files -> a demonstration set: ``drake-imit import c3d|bvh``.
+
+For every file (a :class:`~drake_imit.capture.mocap_c3d.MarkerRecording`, from C3D
+markers or from a BVH skeleton's virtual markers):
+
+1. short marker gaps are filled (``mocap_markers.fill_gaps``);
+2. the subject's segments are measured from the markers (medians over the
+   file) and the demonstrator's model is scaled to them, its torso welded at
+   the subject's shoulders (``mocap_ik``);
+3. both arms' anatomical angles are solved frame by frame (``mocap_ik``);
+4. the file is one trial, or is cut into trials (``mocap_trials.cut_trials``)
+   when its labels name trials ``stem:k``;
+5. each trial is resampled to the scenario's rates: angles by a cubic spline
+   at ``joint_rate_hz``, the fingertip markers (the hand path) and the dot
+   markers linearly at ``vision_rate_hz`` (a longer gap stays a missed
+   detection);
+6. trials without a gesture are recognised (``mocap_trials.recognise_gestures``).
+
+The set is written by :func:`drake_imit.encoding.recordings.write_demonstrations`.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from drake_imit.capture.mocap_c3d import MarkerRecording
+from drake_imit.capture.mocap_ik import SegmentLengths, scaled_kinematics, solve_arm_angles
+from drake_imit.capture.mocap_markers import (
+    MARKER_MEANING,
+    arm_marker,
+    dot_marker,
+    fill_gaps,
+    resample_angles,
+    resample_points,
+    resolve_names,
+    sample_times,
+)
+from drake_imit.capture.mocap_trials import (
+    Labels,
+    TrialLabel,
+    cut_trials,
+    load_labels,
+    recognise_gestures,
+)
+from drake_imit.encoding.demonstrations import Demonstration
+from drake_imit.io.scenario import ARMS, Scenario
+from drake_imit.util.errors import InputError
+
+__all__ = ["import_command", "import_recordings", "recording_demonstrations"]
+
+RECOGNITION_NOISE_FLOOR = np.radians(1.0)
+"""The keypoints of recognition take the joints' noise as at least this, radians (the IK
+fits markers to about this; a noise-free scenario would otherwise give 0)."""
+
+
+def _median_distance(a: NDArray, b: NDArray) -> float:
+    d = np.linalg.norm(a - b, axis=1)
+    d = d[np.isfinite(d)]
+    return float(np.median(d)) if d.size else float("nan")
+
+
+def _side_point(
+    markers: Mapping[str, NDArray], arm: str, pair: tuple[str, str], width: float
+) -> tuple[NDArray, float, float]:
+    """A joint's best point (n, 3), its offset across the forearm, metres, and the width used.
+
+    Both markers of the pair: their mid-point (offset 0) and their measured
+    distance; one of them: that marker, at +-width / 2.
+    """
+    first, second = (markers.get(arm_marker(arm, name)) for name in pair)
+    if first is not None and second is not None:
+        return 0.5 * (first + second), 0.0, _median_distance(first, second)
+    if first is not None:
+        return first, width / 2, width
+    return second, width / 2, width
+
+
+def _shoulder_centres(markers: Mapping[str, NDArray], drop_m: float) -> NDArray[np.float64]:
+    """Per arm the shoulder joint centre (2, 3) in W, metres, the median over the file."""
+    centres = []
+    for arm in ARMS:
+        if arm_marker(arm, "SHOULDER") in markers:  # a skeleton's joint centre
+            p = markers[arm_marker(arm, "SHOULDER")]
+        else:
+            p = markers[arm_marker(arm, "ACROMION")] - np.array([0.0, 0.0, drop_m])
+        centres.append(np.nanmedian(p, axis=0))
+    return np.array(centres)
+
+
+def _required(recording: MarkerRecording, names: Mapping[str, str | None]) -> None:
+    """Each arm needs a shoulder, an elbow and a wrist marker, and its fingertip."""
+    markers = recording.markers
+    for arm in ARMS:
+        groups = [
+            ("ACROMION", "SHOULDER"),
+            ("ELBOW_LAT", "ELBOW_MED", "ELBOW"),
+            ("WRIST_RAD", "WRIST_ULN", "WRIST"),
+            ("FINGERTIP",),
+        ]
+        for group in groups:
+            if any(arm_marker(arm, m) in markers for m in group):
+                continue
+            wanted = [names.get(arm_marker(arm, m)) or arm_marker(arm, m) for m in group[:2]]
+            meaning = " or ".join(MARKER_MEANING.get(m, m.lower()) for m in group[:2])
+            have = ", ".join(recording.file_names[:12])
+            more = ", ..." if len(recording.file_names) > 12 else ""
+            raise InputError(
+                f"{recording.source}: missing markers: {' / '.join(wanted)} ({arm} {meaning}) "
+                f"not in the file (it has {have}{more}); map names in the labels file's [markers]"
+            )
+
+
+def segment_lengths(
+    markers: Mapping[str, NDArray], shoulders: NDArray, labels: Labels, source: Path
+) -> dict[str, SegmentLengths]:
+    """Each arm's segment lengths, metres, medians over the file's frames."""
+    subject = labels.subject
+    lengths = {}
+    for a, arm in enumerate(ARMS):
+        elbow, e_off, e_width = (
+            (markers[arm_marker(arm, "ELBOW")], 0.0, subject.elbow_width_m)
+            if arm_marker(arm, "ELBOW") in markers
+            else _side_point(markers, arm, ("ELBOW_LAT", "ELBOW_MED"), subject.elbow_width_m)
+        )
+        wrist, w_off, w_width = (
+            (markers[arm_marker(arm, "WRIST")], 0.0, subject.wrist_width_m)
+            if arm_marker(arm, "WRIST") in markers
+            else _side_point(markers, arm, ("WRIST_RAD", "WRIST_ULN"), subject.wrist_width_m)
+        )
+        tip = markers[arm_marker(arm, "FINGERTIP")]
+        upper = _median_distance(elbow, np.broadcast_to(shoulders[a], elbow.shape))
+        fore = _median_distance(elbow, wrist)
+        hand = _median_distance(wrist, tip)
+        lengths[arm] = SegmentLengths(
+            upper_arm_m=float(np.sqrt(max(upper**2 - e_off**2, 1e-6))),
+            forearm_m=float(np.sqrt(max(fore**2 - (e_off - w_off) ** 2, 1e-6))),
+            hand_m=float(np.sqrt(max(hand**2 - w_off**2, 1e-6))),
+            elbow_width_m=e_width,
+            wrist_width_m=w_width,
+        )
+        for name, value in vars(lengths[arm]).items():
+            if not np.isfinite(value):
+                raise InputError(
+                    f"{source}: {arm} arm: {name} cannot be measured (its markers are never "
+                    "seen together)"
+                )
+    return lengths
+
+
+def _trial_slices(
+    recording: MarkerRecording, labels: Labels, cut: Callable
+) -> list[tuple[TrialLabel, int, int]]:
+    """(label, first frame, last frame) of each labelled trial of one file."""
+    stem = recording.source.stem
+    mine = [label for label in labels.trials if label.stem == stem]
+    whole = [label for label in mine if label.index is None]
+    parts = [label for label in mine if label.index is not None]
+    n = len(recording.time_s)
+    out = [(label, 0, n - 1) for label in whole]
+    if parts:
+        tips = np.stack([recording.markers[arm_marker(arm, "FINGERTIP")] for arm in ARMS], axis=1)
+        found = cut(recording.time_s, tips)
+        for label in parts:
+            if label.index > len(found):
+                raise InputError(
+                    f"{labels.source}: {label.where}.trial = {label.trial!r}: no such trial: "
+                    f"{recording.source.name} cuts into {len(found)} trial(s) "
+                    f"({stem}:1 ... {stem}:{len(found)})"
+                )
+            first, last = found[label.index - 1]
+            out.append((label, first, last))
+    return out
+
+
+def recording_demonstrations(
+    recording: MarkerRecording,
+    labels: Labels,
+    scenario: Scenario,
+) -> list[tuple[TrialLabel, Demonstration]]:
+    """The labelled trials of one file as demonstrations (steps 1-5 of the module docstring)."""
+    t = recording.time_s
+    markers = {name: fill_gaps(t, p) for name, p in recording.markers.items()}
+    angles = _recording_angles(recording, markers, labels, scenario)
+
+    def cut(time_s: NDArray, tips: NDArray) -> list[tuple[int, int]]:
+        return cut_trials(time_s, tips, labels.cut)
+
+    sensors = scenario.sensors
+    dot_names = tuple(dot.name for dot in scenario.dots)
+    out = []
+    for label, first, last in _trial_slices(recording, labels, cut):
+        local = t[first : last + 1] - t[first]
+        duration = float(local[-1])
+        joint_t = sample_times(duration, sensors.joint_rate_hz)
+        vision_t = sample_times(duration, sensors.vision_rate_hz)
+        q = resample_angles(local, angles[first : last + 1].reshape(-1, 8), joint_t)
+        tips = np.stack(
+            [markers[arm_marker(arm, "FINGERTIP")][first : last + 1] for arm in ARMS], axis=1
+        )
+        hands = resample_points(local, tips, vision_t)
+        if label.dots:
+            dot_positions = _trial_dots(recording, markers, labels, label, first, last, local,
+                                        vision_t, dot_names)  # fmt: skip
+        else:
+            dot_positions = np.empty((len(vision_t), 0, 3))
+        demo = Demonstration(
+            arm=label.arm,
+            gesture=label.gesture,
+            dots_present=label.dots,
+            joint_time_s=joint_t,
+            joint_angles=q.reshape(-1, 2, 4),
+            vision_time_s=vision_t,
+            hand_positions=hands,
+            dot_positions=dot_positions,
+            dot_names=dot_names if label.dots else (),
+        )
+        out.append((label, demo))
+    return out
+
+
+def _recording_angles(
+    recording: MarkerRecording,
+    markers: dict[str, NDArray],
+    labels: Labels,
+    scenario: Scenario,
+) -> NDArray:
+    """Anatomical angles of both arms at every frame, (n, 2, 4) rad (steps 2-3).
+
+    The demonstrator model is scaled to the segment lengths measured from the
+    (gap-filled) ``markers``, and each arm is solved by IK from rest.
+    """
+    t = recording.time_s
+    names = resolve_names(labels.marker_preset, labels.marker_names, labels.source)
+    _required(recording, names)
+    shoulders = _shoulder_centres(markers, labels.subject.acromion_drop_m)
+    lengths = segment_lengths(markers, shoulders, labels, recording.source)
+    kin = scaled_kinematics(scenario.demonstrator.model, lengths, shoulders)
+    rest = np.asarray(scenario.demonstrator.rest_posture, dtype=float)
+    angles = np.empty((len(t), 2, 4))
+    for a, arm in enumerate(ARMS):
+        own = {
+            name.split("_", 1)[1]: p
+            for name, p in markers.items()
+            if name.startswith(f"{arm[0].upper()}_")
+        }
+        angles[:, a], _ = solve_arm_angles(
+            kin, arm, own, lengths[arm], start=rest, rate_hz=recording.rate_hz
+        )
+    return angles
+
+
+def _trial_dots(
+    recording: MarkerRecording,
+    markers: dict[str, NDArray],
+    labels: Labels,
+    label: TrialLabel,
+    first: int,
+    last: int,
+    local: NDArray,
+    vision_t: NDArray,
+    dot_names: tuple[str, ...],
+) -> NDArray:
+    """The dots at the camera's times of one trial (n, n_dots, 3), m: from their markers,
+    else from the labels file's ``[dots]``.
+
+    Raises
+    ------
+    InputError
+        A dot with neither a marker nor a position in the labels file.
+    """
+    dots = []
+    for name in dot_names:
+        if dot_marker(name) in markers:
+            dots.append(
+                resample_points(local, markers[dot_marker(name)][first : last + 1, None], vision_t)[
+                    :, 0
+                ]
+            )
+        elif name in labels.dots:
+            dots.append(np.broadcast_to(labels.dots[name], (len(vision_t), 3)))
+        else:
+            raise InputError(
+                f"{recording.source}: {label.where} ({label.trial}) has dots = true, but "
+                f"the file has no {dot_marker(name)} marker and {labels.source} "
+                f"gives no [dots] {name} position"
+            )
+    return np.stack(dots, axis=1)
+
+
+def _check_rates(recordings: Sequence[MarkerRecording]) -> None:
+    first = recordings[0]
+    for recording in recordings[1:]:
+        if abs(recording.rate_hz - first.rate_hz) > 1e-6 * first.rate_hz:
+            raise InputError(
+                f"{recording.source}: inconsistent frame rates: {recording.rate_hz:g} Hz, "
+                f"but {first.source.name} has {first.rate_hz:g} Hz (one session, one rate: "
+                "import files of other rates separately)"
+            )
+
+
+def _check_labels(labels: Labels, files: Sequence[Path]) -> None:
+    stems = {Path(f).stem for f in files}
+    if len(stems) != len(files):
+        raise InputError(f"{labels.source}: two files given share a stem; trials are named by it")
+    for label in labels.trials:
+        if label.stem not in stems:
+            shown = ", ".join(sorted(stems)[:8])
+            raise InputError(
+                f"{labels.source}: {label.where}.trial = {label.trial!r}: no such trial "
+                f"(the files given are {shown}{', ...' if len(stems) > 8 else ''})"
+            )
+    labelled = {label.stem for label in labels.trials}
+    for f in files:
+        if Path(f).stem not in labelled:
+            raise InputError(f"{f}: no trial of this file in {labels.source} ([[trial]] trial = "
+                             f"{Path(f).stem!r})")  # fmt: skip
+
+
+def import_recordings(
+    recordings: Sequence[MarkerRecording],
+    labels: Labels,
+    scenario: Scenario,
+    *,
+    reference: Sequence[Demonstration] = (),
+) -> tuple[Demonstration, ...]:
+    """Every labelled trial of the recordings as a demonstration, in labels order."""
+    _check_rates(recordings)
+    done: dict[str, Demonstration] = {}
+    for recording in recordings:
+        for label, demo in recording_demonstrations(recording, labels, scenario):
+            done[label.trial] = demo
+    demos = tuple(done[label.trial] for label in labels.trials)
+    return recognise_gestures(
+        demos,
+        labels.trials,
+        reference=reference,
+        joint_noise=max(scenario.sensors.joint_noise, RECOGNITION_NOISE_FLOOR),
+        source=labels.source,
+    )
+
+
+def read_recordings(
+    kind: str, files: Sequence[Path], labels: Labels, dot_names: Sequence[str]
+) -> list[MarkerRecording]:
+    """Read C3D or BVH files into marker recordings in W (``dot_names``: the scenario's dots)."""
+    if kind == "c3d":
+        from drake_imit.capture.mocap_c3d import read_c3d
+
+        names = resolve_names(labels.marker_preset, labels.marker_names, labels.source)
+        names |= {dot_marker(n): labels.marker_names.get(dot_marker(n), dot_marker(n))
+                  for n in dot_names}  # fmt: skip
+        lab = labels.lab_frame(default_up="z")
+        return [read_c3d(f, names, lab) for f in files]
+    if kind == "bvh":
+        from drake_imit.capture.mocap_bvh import read_bvh
+
+        lab = labels.lab_frame(default_up="y", unit_m=labels.lab.get("bvh_unit_m", 0.01))
+        return [read_bvh(f, labels, lab) for f in files]
+    raise InputError.at(None, "kind", kind, "'c3d' or 'bvh'")
+
+
+def import_command(
+    kind: str,
+    files: Sequence[Path],
+    labels_path: Path,
+    out: Path,
+    *,
+    scenario_path: str | Path | None = None,
+    reference: Path | None = None,
+) -> int:
+    """``drake-imit import c3d|bvh FILE... --labels LABELS --out DIR``."""
+    from drake_imit.encoding.recordings import load_demonstrations, write_demonstrations
+    from drake_imit.io.scenario import load_scenario
+
+    started = time.perf_counter()
+    scenario = load_scenario(scenario_path)
+    labels = load_labels(labels_path)
+    files = [Path(f) for f in files]
+    _check_labels(labels, files)
+    recordings = read_recordings(kind, files, labels, [dot.name for dot in scenario.dots])
+    extra = load_demonstrations(reference) if reference is not None else ()
+    demos = import_recordings(recordings, labels, scenario, reference=extra)
+    folder = write_demonstrations(demos, out, scenario=scenario)
+    recognised = sum(label.gesture is None for label in labels.trials)
+    note = f" ({recognised} gesture(s) recognised)" if recognised else ""
+    print(
+        f"imported {len(demos)} trials from {len(files)} {kind.upper()} file(s) into {folder}"
+        f"{note} in {time.perf_counter() - started:.1f} s",
+        file=sys.stdout,
+    )
+    return 0

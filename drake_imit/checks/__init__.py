@@ -1,0 +1,1 @@
+"""Checks of a reproduction: the Drake simulation, the robot set-up."""

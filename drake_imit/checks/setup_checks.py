@@ -1,0 +1,223 @@
+"""Checks of a run that the scenario loader cannot make: the robot set-up and the results.
+
+The loader (:mod:`drake_imit.io.scenario`) checks each field on its own. Some
+set-ups pass every field check and still cannot work, e.g. the demonstrator's
+arms (``human_arms.urdf``) as the robot at the HOAP-2's base: the rest hands lie
+under the table top and no posture reaches a dot. The run would still end in a
+normal-looking table. Hence, before any work:
+
+- :func:`check_sensors`: a sensor accuracy > 0 (the encoding's noise floor);
+- :func:`check_robot_setup`: each rest hand above the table top, the rest
+  posture inside every joint's limits, each dot reachable by at least one arm
+  (Drake IK, :meth:`~drake_imit.robot.robot_model.ArmKinematics.closest_reach`);
+- :func:`check_demonstrations`: recorded demonstrations that name the
+  scenario's dots and give each demonstration's gesture;
+
+and after the run, :func:`result_warnings`: problems with the outcome (every
+solver failing, no candidate near its dot, a chosen motion that collides or
+presses on the table implausibly hard), kept in ``results.json`` as
+``warnings`` and printed.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from drake_imit.io.scenario import ARMS, GESTURES, Scenario
+from drake_imit.util.errors import InputError
+
+DOT_REACH_TOLERANCE_M = 0.01
+"""A dot is reachable by an arm if a posture within the limits puts the hand this close."""
+LIMIT_TOLERANCE_RAD = 1e-9
+MAX_PLAUSIBLE_TABLE_FORCE_N = 200.0
+"""Larger table forces are reported: about three times the HOAP-2's weight (7 kg); the
+shipped experiment stays under 60 N."""
+MISSED_DOT_M = 0.10
+"""A dots condition in which no candidate's hand ends this close to its target is reported."""
+
+
+def check_sensors(scenario: Scenario) -> None:
+    """Refuse sensor noise of 0 for a run: the encoding needs the sensors' accuracy.
+
+    The keypoint prominence and the HMMs' smallest standard deviation are the
+    sensor accuracy (``sensors.joint_noise_deg``, ``sensors.vision_noise_m``); 0
+    is fine for synthesising noise-free demonstrations, not for encoding them.
+
+    Raises
+    ------
+    InputError
+        Naming the scenario file and the field.
+    """
+    for field, value in (
+        ("sensors.joint_noise_deg", math.degrees(scenario.sensors.joint_noise)),
+        ("sensors.vision_noise_m", scenario.sensors.vision_noise_m),
+    ):
+        if not value > 0.0:
+            raise InputError.at(
+                scenario.source, field, value, "> 0 to run the experiment (the encoding's accuracy)"
+            )
+
+
+def check_robot_setup(
+    scenario: Scenario,
+    rest_hand_m: Mapping[str, np.ndarray],
+    limits: Mapping[str, Any],
+    best_reach: Callable[[str, np.ndarray], float],
+) -> None:
+    """Refuse a robot set-up that cannot perform the experiment.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    rest_hand_m : dict arm -> array (3,)
+        The hands at the rest posture, in W, metres.
+    limits : dict arm -> ArmLimits
+        Anatomical joint limits (``lower``, ``upper``, radians).
+    best_reach : callable
+        ``best_reach(arm, p_W_target) -> distance_m``: the closest any posture
+        within the limits brings the hand to the target.
+
+    Raises
+    ------
+    InputError
+        Naming the scenario file, the ``[robot]`` field and the value.
+    """
+    source, robot = scenario.source, scenario.robot
+    rest = np.asarray(robot.rest_posture)
+    for arm in ARMS:
+        lower, upper = np.asarray(limits[arm].lower), np.asarray(limits[arm].upper)
+        outside = (rest < lower - LIMIT_TOLERANCE_RAD) | (rest > upper + LIMIT_TOLERANCE_RAD)
+        if outside.any():
+            low, high = np.degrees(lower).round(1).tolist(), np.degrees(upper).round(1).tolist()
+            raise InputError.at(
+                source,
+                "robot.rest_posture_deg",
+                np.degrees(rest).round(3).tolist(),
+                f"a posture inside the {arm} arm's limits of {robot.model} ({low} to {high} deg)",
+            )
+    for arm in ARMS:
+        hand = np.asarray(rest_hand_m[arm])
+        if hand[2] <= 0.0 and scenario.table.contains(hand[0], hand[1]):
+            raise InputError.at(
+                source,
+                "robot.model",
+                robot.model,
+                f"a robot whose rest hands are above the table top at base_position_m "
+                f"{list(robot.base_position_m)} (the {arm} hand is "
+                f"{-100 * hand[2]:.1f} cm under it)",
+            )
+    for index, dot in enumerate(scenario.dots):
+        target = np.asarray(dot.position_m, dtype=float)
+        # the arm whose rest hand is nearer first: it usually reaches, and the other IK is skipped
+        arms = sorted(ARMS, key=lambda arm: float(np.linalg.norm(rest_hand_m[arm] - target)))
+        distances: dict[str, float] = {}
+        for arm in arms:
+            distances[arm] = best_reach(arm, target)
+            if distances[arm] <= DOT_REACH_TOLERANCE_M:
+                break
+        else:
+            raise InputError.at(
+                source,
+                f"dots[{index}].position_m",
+                list(dot.position_m),
+                f"a dot that one arm of {robot.model} reaches (the closest hand stays "
+                f"{100 * min(distances.values()):.1f} cm away)",
+            )
+
+
+def check_demonstrations(
+    scenario: Scenario, demonstrations: Sequence[Any], source: str | Path | None
+) -> None:
+    """Refuse recorded demonstrations the scenario's conditions cannot use.
+
+    The dots of the set must be the scenario's dots (by name): a dot the
+    scenario does not have, or a missing one, would silently weigh 0. Every
+    demonstration must state its gesture: the experiment groups demonstrations
+    into the scenario's conditions by arm, gesture and dots.
+
+    Raises
+    ------
+    InputError
+        Naming ``source`` (the manifest), the field and the value.
+    """
+    expected = sorted(dot.name for dot in scenario.dots)
+    where = scenario.source.name if scenario.source else "the scenario"
+    for index, demo in enumerate(demonstrations):
+        if demo.dots_present and sorted(demo.dot_names) != expected:
+            raise InputError.at(
+                source, "dot_names", list(demo.dot_names), f"the dots of {where}: {expected}"
+            )
+        if demo.gesture not in GESTURES:
+            raise InputError.at(
+                source,
+                f"demonstrations[{index}].gesture",
+                demo.gesture,
+                "'ipsilateral' or 'contralateral' (experiment --demos needs every gesture)",
+            )
+
+
+def result_warnings(results: Mapping[str, Any]) -> list[str]:
+    """One line per problem with a run's outcome (``results.json``'s ``warnings``)."""
+    warnings: list[str] = []
+    failed = total = 0
+    for condition in results["conditions"]:
+        for name, pref in condition["preferences"].items():
+            where = f"{condition['id']} ({name})"
+            candidates = pref["candidates"]
+            total += len(candidates)
+            failed += sum(not c["program"].get("success", True) for c in candidates)
+            if condition["dots"]:
+                closest = min(math.dist(c["final_hand_m"], c["target_m"]) for c in candidates)
+                if closest > MISSED_DOT_M:
+                    warnings.append(
+                        f"{where}: no reproduction ends within {100 * MISSED_DOT_M:.0f} cm of "
+                        f"its dot (closest {100 * closest:.1f} cm)"
+                    )
+            sim = pref.get("simulation")
+            if not sim:
+                continue
+            contacts = [
+                label
+                for label, bad in (
+                    ("a collision", sim.get("collision_free") is False),
+                    ("torso contact", sim.get("torso_contact") is True),
+                    ("arm-arm contact", sim.get("arm_arm_contact") is True),
+                )
+                if bad
+            ]
+            if contacts:
+                warnings.append(f"{where}: the chosen motion has {', '.join(contacts)}")
+            force = sim.get("max_table_force_n")
+            if force is not None and force > MAX_PLAUSIBLE_TABLE_FORCE_N:
+                warnings.append(
+                    f"{where}: the chosen motion presses on the table with {force:.0f} N "
+                    f"(over {MAX_PLAUSIBLE_TABLE_FORCE_N:.0f} N)"
+                )
+    if total and failed == total:
+        warnings.insert(0, f"every solver failed on all {total} reproductions")
+    elif failed:
+        warnings.insert(0, f"every solver failed on {failed} of {total} reproductions")
+    return warnings
+
+
+@contextlib.contextmanager
+def naming_the_scenario(scenario: Scenario) -> Iterator[None]:
+    """Late input errors (raised by a stage, about ``<input>``) name the scenario file.
+
+    A stage checks its own arguments; when a scenario value gets past the
+    loader and fails there, the one line then says which scenario it was.
+    """
+    try:
+        yield
+    except InputError as exc:
+        text = str(exc)
+        if scenario.source is None or not text.startswith("<input>"):
+            raise
+        detail = text.removeprefix("<input>").removeprefix(":").strip()
+        raise InputError(f"{scenario.source}: {detail} (while running this scenario)") from None

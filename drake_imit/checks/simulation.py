@@ -1,0 +1,810 @@
+"""Drake simulation check of a chosen reproduction: does the robot really do it?
+
+One call of :func:`simulate_reproduction` builds a discrete ``MultibodyPlant``
+of the robot's arms (the torso welded at the scenario pose), the table as a
+collision box whose top face is z = 0 in W, and the dots as visual markers. An
+``InverseDynamicsController`` (kp = 400 / s^2, kd = 40 / s, with the desired
+acceleration fed forward) tracks a clamped cubic spline through the chosen
+joint trajectory of the moving arm while the idle arm holds the rest posture.
+The run lasts the motion's duration plus a settle time.
+
+Contact model: point contact (the arm and table geometries are boxes without
+hydroelastic properties) with Drake's default convex ``lagged`` discrete
+approximation, which also enforces the joint limits as constraints. The URDF's
+palm box is a coarse bound of the HOAP-2 hand, which tapers to the fingers:
+with the hand tilted towards a dot its lower edge lies ~18 mm below a fingertip
+at z = 0. So each hand gets a fingertip sphere (radius
+:data:`FINGERTIP_RADIUS_M`, its far surface at the ``<arm>_hand`` frame) that
+touches the table, and the palm box is filtered against the table only (it still
+collides with the torso and the other arm).
+
+Checks (:class:`SimulationCheck`), each able to fail:
+
+- final fingertip-to-dot distance;
+- maximum joint tracking error (both arms, every plant step);
+- joint limits: the commanded samples within the model's limits, and the
+  simulated angles within them up to :data:`JOINT_LIMIT_TOLERANCE_RAD`;
+- collision free: no arm-torso or arm-arm contact, in the simulation or in the
+  commanded postures, and no penetration of the table deeper than
+  :data:`TABLE_PENETRATION_TOLERANCE_M` (simulated or commanded). A fingertip
+  touching the table top is the intended touch, not a collision;
+- with a target dot: whether the hand touched the table within
+  ``contact_radius_m`` of the dot centre.
+
+Drake objects live only inside one call; the results are plain data.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from pydrake.geometry import (
+    Box,
+    CollisionFilterDeclaration,
+    Cylinder,
+    GeometrySet,
+    QueryObject,
+    SceneGraph,
+    Sphere,
+)
+from pydrake.math import RigidTransform
+from pydrake.multibody.plant import (
+    AddMultibodyPlant,
+    CoulombFriction,
+    MultibodyPlant,
+    MultibodyPlantConfig,
+)
+from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.controllers import InverseDynamicsController
+from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
+from pydrake.systems.primitives import LogVectorOutput, MatrixGain, TrajectorySource
+from pydrake.trajectories import PiecewisePolynomial
+
+from drake_imit.io.scenario import Scenario
+from drake_imit.robot.robot_model import (
+    ARMS,
+    FINGERTIP_RADIUS_M,
+    SIGN_TABLE,
+    anatomical_to_urdf,
+    build_arms,
+    urdf_to_anatomical,
+)
+from drake_imit.util.errors import InputError, ModelError
+
+TIME_STEP_S = 4e-3
+"""Plant time step, in seconds. The contact solver is implicit and the tracking
+gains are moderate (kp = 400/s^2: omega * dt = 0.08), so 4 ms tracks as well as
+1 ms (final hand error 3.1 mm either way, measured) at a quarter of the cost."""
+
+KP_PER_S2 = 400.0
+"""Position gain of the inverse-dynamics controller, in 1/s^2."""
+
+KD_PER_S = 40.0
+"""Velocity gain (critical damping for KP_PER_S2), in 1/s."""
+
+CONTACT_APPROXIMATION = "lagged"
+"""Drake's discrete contact approximation (a convex SAP model; enforces joint limits)."""
+
+TABLE_THICKNESS_M = 0.05
+"""Thickness of the table box below its top face z = 0, in metres."""
+
+TABLE_PENETRATION_TOLERANCE_M = 0.005
+"""Deepest accepted table penetration (simulated or commanded), in metres."""
+
+JOINT_LIMIT_TOLERANCE_RAD = 0.01
+"""Accepted excursion of the *simulated* angles past a joint limit, in radians."""
+
+COMMANDED_LIMIT_TOLERANCE_RAD = 1e-6
+"""Accepted excursion of the *commanded* samples past a joint limit, in radians."""
+
+CHECK_RATE_HZ = 20.0
+"""Rate of the stored record when it is not meant for a replay, in Hz."""
+
+REPLAY_RATE_HZ = 60.0
+"""Rate of the stored record meant for a replay, in Hz."""
+
+COMMAND_CHECK_RATE_HZ = 100.0
+"""Rate at which the commanded postures are checked for penetration, in Hz."""
+
+DOT_RADIUS_M = 0.015
+"""Radius of the dot markers (visual only), in metres."""
+
+DOT_COLOURS: dict[str, tuple[float, float, float, float]] = {
+    "red": (0.85, 0.1, 0.1, 1.0),
+    "green": (0.1, 0.7, 0.2, 1.0),
+    "blue": (0.1, 0.3, 0.9, 1.0),
+    "yellow": (0.95, 0.85, 0.1, 1.0),
+}
+"""RGBA of dots named after a colour; other names are drawn dark grey."""
+
+TABLE_RGBA = (0.72, 0.58, 0.42, 1.0)
+
+# Contact kinds, by the bodies involved.
+TABLE = "table"
+TORSO = "torso"
+OTHER_ARM = "arm"
+
+
+@dataclass(frozen=True)
+class SimulationCheck:
+    """The checks of one simulated reproduction (the ``simulation`` entry of results.json).
+
+    Attributes
+    ----------
+    final_hand_dot_distance_m : float or None
+        Fingertip-to-dot distance at the end of the settle time, in metres;
+        None without a target dot.
+    max_tracking_error_rad : float
+        Largest |q - q_commanded| over both arms' joints and all steps, radians.
+    joint_limits_respected : bool
+        Commanded samples within the limits and simulated angles within them
+        up to :data:`JOINT_LIMIT_TOLERANCE_RAD`.
+    collision_free : bool
+        No arm-torso or arm-arm contact (simulated or commanded) and no table
+        penetration deeper than :data:`TABLE_PENETRATION_TOLERANCE_M`.
+    touched_table_near_dot : bool or None
+        Whether a hand-table contact point came within the contact radius of
+        the dot centre; None without a target dot.
+    table_contact_distance_m : float or None
+        Distance from the dot centre of the hand-table contact point closest
+        to it, in metres; None without a target dot or without such contact.
+    max_table_force_n : float
+        Largest contact force between the arms and the table, in newtons.
+    max_table_penetration_m : float
+        Deepest simulated arm-table penetration, in metres.
+    commanded_table_penetration_m : float
+        Deepest penetration of the table by the arm geometry in the commanded
+        postures, in metres.
+    torso_contact : bool
+        Any arm-torso contact, simulated or commanded.
+    arm_arm_contact : bool
+        Any contact between the two arms, simulated or commanded.
+    wall_time_s : float
+        Wall-clock time of the whole call (build, simulate, check), seconds.
+    """
+
+    final_hand_dot_distance_m: float | None
+    max_tracking_error_rad: float
+    joint_limits_respected: bool
+    collision_free: bool
+    touched_table_near_dot: bool | None
+    table_contact_distance_m: float | None
+    max_table_force_n: float
+    max_table_penetration_m: float
+    commanded_table_penetration_m: float
+    torso_contact: bool
+    arm_arm_contact: bool
+    wall_time_s: float
+
+    def as_dict(self) -> dict[str, Any]:
+        """The ``simulation`` entry of results.json (JSON types; ``docs/design.md`` keys first)."""
+        return {
+            "final_hand_dot_distance_m": self.final_hand_dot_distance_m,
+            "max_tracking_error_rad": self.max_tracking_error_rad,
+            "joint_limits_respected": self.joint_limits_respected,
+            "collision_free": self.collision_free,
+            "touched_table_near_dot": self.touched_table_near_dot,
+            "table_contact_distance_m": self.table_contact_distance_m,
+            "max_table_force_n": self.max_table_force_n,
+            "max_table_penetration_m": self.max_table_penetration_m,
+            "commanded_table_penetration_m": self.commanded_table_penetration_m,
+            "torso_contact": self.torso_contact,
+            "arm_arm_contact": self.arm_arm_contact,
+            "wall_time_s": self.wall_time_s,
+        }
+
+
+@dataclass(frozen=True)
+class ContactLog:
+    """Every simulated contact pair at every step it was active (k rows).
+
+    Attributes
+    ----------
+    time_s : array, shape (k,)
+        Simulation time, in seconds from the motion's start.
+    kind : tuple of str, length k
+        ``"table"``, ``"torso"`` or ``"arm"`` (between the two arms).
+    body_a, body_b : tuple of str, length k
+        Body names; ``body_a`` is an arm body.
+    point_W : array, shape (k, 3)
+        Contact point in W, in metres.
+    depth_m : array, shape (k,)
+        Penetration depth, in metres.
+    force_n : array, shape (k,)
+        Magnitude of the contact force, in newtons.
+    """
+
+    time_s: NDArray[np.float64]
+    kind: tuple[str, ...]
+    body_a: tuple[str, ...]
+    body_b: tuple[str, ...]
+    point_W: NDArray[np.float64]
+    depth_m: NDArray[np.float64]
+    force_n: NDArray[np.float64]
+
+    def of_kind(self, kind: str) -> NDArray[np.bool_]:
+        """Mask, shape (k,), of the rows of one contact kind."""
+        return np.array([k == kind for k in self.kind], dtype=bool)
+
+
+@dataclass(frozen=True)
+class SimulationRecord:
+    """What the simulated robot did, sampled at the record rate (n frames).
+
+    Attributes
+    ----------
+    arm : str
+        The moving arm.
+    time_s : array, shape (n,)
+        Seconds from the motion's start.
+    joint_angles : array, shape (n, 2, 4)
+        Simulated anatomical angles, radians; [:, 0] left, [:, 1] right arm.
+    commanded_angles : array, shape (n, 2, 4)
+        Commanded anatomical angles, radians, same layout.
+    hand_positions : array, shape (n, 2, 3)
+        Simulated fingertip positions p_WH, metres; [:, 0] left, [:, 1] right.
+    tracking_error_rad : array, shape (n,)
+        Largest |q - q_commanded| over the 8 joints at each frame, radians.
+    contacts : ContactLog
+        All contact pairs of the run, at every plant step (:data:`TIME_STEP_S`).
+    """
+
+    arm: str
+    time_s: NDArray[np.float64]
+    joint_angles: NDArray[np.float64]
+    commanded_angles: NDArray[np.float64]
+    hand_positions: NDArray[np.float64]
+    tracking_error_rad: NDArray[np.float64]
+    contacts: ContactLog
+
+
+# -- the plant ----------------------------------------------------------------
+def add_table_and_dots(plant: MultibodyPlant, scenario: Scenario) -> list:
+    """Register the table (collision + visual box, top face z = 0) and the dots (visual) on W.
+
+    Parameters
+    ----------
+    plant : MultibodyPlant
+        Not yet finalized, registered with a SceneGraph.
+    scenario : Scenario
+        Supplies ``table.centre_m`` / ``table.size_m`` and ``dots``, metres.
+
+    Returns
+    -------
+    list of GeometryId
+        The table's collision geometry.
+    """
+    world = plant.world_body()
+    cx, cy = scenario.table.centre_m
+    sx, sy = scenario.table.size_m
+    X_WT = RigidTransform([cx, cy, -TABLE_THICKNESS_M / 2])
+    box = Box(sx, sy, TABLE_THICKNESS_M)
+    table_id = plant.RegisterCollisionGeometry(
+        world, X_WT, box, "table_collision", CoulombFriction(0.5, 0.4)
+    )
+    plant.RegisterVisualGeometry(world, X_WT, box, "table_visual", np.array(TABLE_RGBA))
+    for dot in scenario.dots:
+        x, y, z = dot.position_m
+        rgba = DOT_COLOURS.get(dot.name.lower(), (0.2, 0.2, 0.2, 1.0))
+        plant.RegisterVisualGeometry(
+            world,
+            RigidTransform([x, y, z + 0.0005]),
+            Cylinder(DOT_RADIUS_M, 0.001),
+            f"dot_{dot.name}",
+            np.array(rgba),
+        )
+    return [table_id]
+
+
+@dataclass
+class RobotScene:
+    """The scenario's robot, table and dots in one finalized plant, with index maps.
+
+    Holds Drake objects: lives within one call, never crosses a process boundary.
+    """
+
+    plant: MultibodyPlant
+    scene_graph: SceneGraph
+    instance: ModelInstanceIndex
+    q_index: dict[str, NDArray[np.intp]]  # arm -> (4,) indices into q
+    lower: NDArray[np.float64]  # (nq,) URDF limits
+    upper: NDArray[np.float64]
+    body_kind: dict[int, str]  # body index -> "left" | "right" | "torso" | "table"
+    hand_frames: dict[str, Any]
+
+    def plant_positions(self, q_anat: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Plant q, shape (..., nq), from anatomical angles (..., 2, 4), radians."""
+        q = np.zeros((*q_anat.shape[:-2], self.plant.num_positions()))
+        for i, arm in enumerate(ARMS):
+            q[..., self.q_index[arm]] = anatomical_to_urdf(arm, q_anat[..., i, :])
+        return q
+
+    def anatomical(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Anatomical angles (..., 2, 4), radians, from plant q (..., nq)."""
+        return np.stack([urdf_to_anatomical(arm, q[..., self.q_index[arm]]) for arm in ARMS], -2)
+
+
+def add_robot_scene(builder: DiagramBuilder, scenario: Scenario) -> RobotScene:
+    """Add the discrete plant of the robot (torso welded), table, dots and fingertips.
+
+    Parameters
+    ----------
+    builder : DiagramBuilder
+    scenario : Scenario
+
+    Returns
+    -------
+    RobotScene
+        With the plant finalized and the palm boxes filtered against the table.
+    """
+    config = MultibodyPlantConfig(
+        time_step=TIME_STEP_S,
+        contact_model="point",
+        discrete_contact_approximation=CONTACT_APPROXIMATION,
+    )
+    plant, scene_graph = AddMultibodyPlant(config, builder)
+    instance = build_arms(
+        plant,
+        scenario.robot.model,
+        base_position_m=scenario.robot.base_position_m,
+        base_yaw_rad=scenario.robot.base_yaw,
+    )
+    table_ids = add_table_and_dots(plant, scenario)
+    hand_frames = {arm: plant.GetFrameByName(f"{arm}_hand", instance) for arm in ARMS}
+    for frame in hand_frames.values():
+        add_fingertip(plant, frame)
+    plant.Finalize()
+    _filter_palms_against_table(plant, scene_graph, hand_frames, table_ids)
+    q_index = {
+        arm: np.array(
+            [plant.GetJointByName(s.joint, instance).position_start() for s in SIGN_TABLE[arm]],
+            dtype=np.intp,
+        )
+        for arm in ARMS
+    }
+    body_kind = {int(plant.world_body().index()): TABLE}
+    for index in plant.GetBodyIndices(instance):
+        name = plant.get_body(index).name()
+        side = next((arm for arm in ARMS if name.startswith(f"{arm}_")), None)
+        body_kind[int(index)] = side if side is not None else TORSO
+    return RobotScene(
+        plant=plant,
+        scene_graph=scene_graph,
+        instance=instance,
+        q_index=q_index,
+        lower=plant.GetPositionLowerLimits(),
+        upper=plant.GetPositionUpperLimits(),
+        body_kind=body_kind,
+        hand_frames=hand_frames,
+    )
+
+
+def add_fingertip(plant: MultibodyPlant, hand_frame: Any) -> None:
+    """Register the fingertip contact sphere on the body of ``hand_frame`` (not finalized).
+
+    The sphere (radius :data:`FINGERTIP_RADIUS_M`, metres) is centred one radius
+    behind the fingertip along the hand's x axis (the palm's long axis), so its
+    far surface is the fingertip.
+    """
+    X_BH = hand_frame.GetFixedPoseInBodyFrame()
+    X_BS = X_BH @ RigidTransform([-FINGERTIP_RADIUS_M, 0.0, 0.0])
+    plant.RegisterCollisionGeometry(
+        hand_frame.body(),
+        X_BS,
+        Sphere(FINGERTIP_RADIUS_M),
+        f"{hand_frame.name()}_fingertip",
+        CoulombFriction(0.5, 0.4),
+    )
+
+
+def _filter_palms_against_table(
+    plant: MultibodyPlant, scene_graph: SceneGraph, hand_frames: dict[str, Any], table_ids: list
+) -> None:
+    """Exclude table contact of the palm boxes (the bodies the hand frames hang on; finalized)."""
+    palm_ids = []
+    for frame in hand_frames.values():
+        hand = frame.body()
+        palm = next(
+            plant.get_joint(j).parent_body()
+            for j in plant.GetJointIndices(hand.model_instance())
+            if plant.get_joint(j).child_body().index() == hand.index()
+        )
+        palm_ids += list(plant.GetCollisionGeometriesForBody(palm))
+    scene_graph.collision_filter_manager().Apply(
+        CollisionFilterDeclaration().ExcludeBetween(GeometrySet(palm_ids), GeometrySet(table_ids))
+    )
+
+
+def _actuation_inverse(plant: MultibodyPlant) -> NDArray[np.float64] | None:
+    """None if the actuation matrix B is the identity, else B^-1 (generalised force -> u)."""
+    B = plant.MakeActuationMatrix()
+    if B.shape == (plant.num_velocities(),) * 2 and np.allclose(B, np.eye(B.shape[0])):
+        return None
+    if B.shape[0] != B.shape[1] or abs(np.linalg.det(B)) < 1e-9:
+        raise ModelError(
+            f"robot model: actuation matrix of shape {B.shape} is not invertible; "
+            "inverse-dynamics tracking needs one actuator per joint"
+        )
+    return np.linalg.inv(B)
+
+
+# -- inputs -------------------------------------------------------------------
+def _check_inputs(
+    arm: str, time_s: ArrayLike, joint_angles: ArrayLike, target_dot_m: ArrayLike | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64] | None]:
+    if arm not in ARMS:
+        raise InputError.at(None, "arm", arm, f"one of {ARMS}")
+    t = np.asarray(time_s, dtype=float)
+    Q = np.asarray(joint_angles, dtype=float)
+    if t.ndim != 1 or len(t) < 2 or not np.all(np.isfinite(t)) or np.any(np.diff(t) <= 0):
+        raise InputError.at(None, "time_s", t.shape, "at least 2 strictly increasing finite times")
+    if Q.shape != (len(t), 4) or not np.all(np.isfinite(Q)):
+        raise InputError.at(None, "joint_angles", Q.shape, f"finite angles of shape ({len(t)}, 4)")
+    dot = None
+    if target_dot_m is not None:
+        dot = np.asarray(target_dot_m, dtype=float)
+        if dot.shape != (3,) or not np.all(np.isfinite(dot)):
+            raise InputError.at(None, "target_dot_m", target_dot_m, "3 finite numbers in m")
+    return t - t[0], Q, dot
+
+
+def commanded_trajectory(
+    time_s: NDArray[np.float64], q_plant: NDArray[np.float64], settle_s: float
+) -> tuple[PiecewisePolynomial, PiecewisePolynomial]:
+    """The reference of the controller: a clamped cubic, then a hold for the settle time.
+
+    Parameters
+    ----------
+    time_s : array, shape (T,)
+        Strictly increasing, starting at 0, seconds.
+    q_plant : array, shape (T, nq)
+        Plant positions, radians.
+    settle_s : float
+        Hold time after the motion, seconds (>= 0).
+
+    Returns
+    -------
+    position : PiecewisePolynomial
+        q(t), twice continuously differentiable within the motion (zero
+        velocity at both ends), constant during the hold.
+    acceleration : PiecewisePolynomial
+        q''(t) of the motion, zero during the hold (the feed-forward input).
+    """
+    samples = q_plant.T
+    zero = np.zeros(samples.shape[0])
+    position = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(time_s, samples, zero, zero)
+    acceleration = position.derivative(2)
+    if settle_s > 0:
+        end = time_s[-1]
+        hold_breaks = [end, end + settle_s]
+        held = np.column_stack([samples[:, -1], samples[:, -1]])
+        position.ConcatenateInTime(PiecewisePolynomial.FirstOrderHold(hold_breaks, held))
+        acceleration.ConcatenateInTime(
+            PiecewisePolynomial.ZeroOrderHold(hold_breaks, np.zeros_like(held))
+        )
+    return position, acceleration
+
+
+# -- commanded-posture check --------------------------------------------------
+def _penetrations(robot: RobotScene, query: QueryObject) -> list[tuple[str, str, float]]:
+    """(kind A, kind B, depth in m) of every penetrating geometry pair at the current q."""
+    inspector = query.inspector()
+    out = []
+    for pair in query.ComputePointPairPenetration():
+        kinds = []
+        for gid in (pair.id_A, pair.id_B):
+            body = robot.plant.GetBodyFromFrameId(inspector.GetFrameId(gid))
+            kinds.append(robot.body_kind[int(body.index())])
+        out.append((kinds[0], kinds[1], float(pair.depth)))
+    return out
+
+
+def _commanded_contacts(
+    robot: RobotScene, diagram: Diagram, q_cmd: NDArray[np.float64]
+) -> tuple[float, bool, bool]:
+    """Table depth (m), torso contact, arm-arm contact over commanded postures q_cmd (k, nq)."""
+    context = diagram.CreateDefaultContext()
+    plant_context = robot.plant.GetMyContextFromRoot(context)
+    sg_context = robot.scene_graph.GetMyContextFromRoot(context)
+    port = robot.scene_graph.get_query_output_port()
+    table_depth, torso, arms = 0.0, False, False
+    for q in q_cmd:
+        robot.plant.SetPositions(plant_context, q)
+        for a, b, depth in _penetrations(robot, port.Eval(sg_context)):
+            kinds = {a, b}
+            if TABLE in kinds:
+                table_depth = max(table_depth, depth)
+            elif TORSO in kinds:
+                torso = True
+            elif kinds == set(ARMS):
+                arms = True
+    return table_depth, torso, arms
+
+
+# -- the simulation -----------------------------------------------------------
+class _ContactMonitor:
+    """Simulator monitor: logs the plant's point contacts after every step."""
+
+    def __init__(self, robot: RobotScene) -> None:
+        self.robot = robot
+        self.port = robot.plant.get_contact_results_output_port()
+        self.rows: list[tuple[float, str, str, str, NDArray, float, float]] = []
+
+    def __call__(self, root_context: Any) -> EventStatus:
+        plant = self.robot.plant
+        context = plant.GetMyContextFromRoot(root_context)
+        results = self.port.Eval(context)
+        for i in range(results.num_point_pair_contacts()):
+            info = results.point_pair_contact_info(i)
+            a, b = info.bodyA_index(), info.bodyB_index()
+            ka, kb = self.robot.body_kind[int(a)], self.robot.body_kind[int(b)]
+            if ka not in ARMS:  # body_a is an arm body
+                a, b, ka, kb = b, a, kb, ka
+            kind = TABLE if kb == TABLE else TORSO if kb == TORSO else OTHER_ARM
+            self.rows.append(
+                (
+                    root_context.get_time(),
+                    kind,
+                    plant.get_body(a).name(),
+                    plant.get_body(b).name(),
+                    np.array(info.contact_point()),
+                    float(info.point_pair().depth),
+                    float(np.linalg.norm(info.contact_force())),
+                )
+            )
+        return EventStatus.Succeeded()
+
+    def log(self) -> ContactLog:
+        rows = self.rows
+        return ContactLog(
+            time_s=np.array([r[0] for r in rows], dtype=float),
+            kind=tuple(r[1] for r in rows),
+            body_a=tuple(r[2] for r in rows),
+            body_b=tuple(r[3] for r in rows),
+            point_W=np.array([r[4] for r in rows], dtype=float).reshape(len(rows), 3),
+            depth_m=np.array([r[5] for r in rows], dtype=float),
+            force_n=np.array([r[6] for r in rows], dtype=float),
+        )
+
+
+def _hand_positions(robot: RobotScene, q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Fingertip positions, shape (n, 2, 3), metres, for plant positions q (n, nq)."""
+    context = robot.plant.CreateDefaultContext()
+    out = np.empty((len(q), 2, 3))
+    for k, qk in enumerate(q):
+        robot.plant.SetPositions(context, qk)
+        for i, arm in enumerate(ARMS):
+            out[k, i] = robot.hand_frames[arm].CalcPoseInWorld(context).translation()
+    return out
+
+
+def _add_tracking_controller(
+    builder: DiagramBuilder, plant: MultibodyPlant, position: Any, acceleration: Any
+) -> Any:
+    """Inverse-dynamics tracking of ``position`` (with its derivative) and ``acceleration``.
+
+    The controller outputs generalised forces; the plant takes ``u = B^-1 tau``
+    (B = I for the HOAP-2 URDF). Returns the logger of the plant's state, one
+    sample per plant step.
+    """
+    nq = plant.num_positions()
+    kp, kd = np.full(nq, KP_PER_S2), np.full(nq, KD_PER_S)
+    controller = builder.AddSystem(
+        InverseDynamicsController(plant, kp, np.zeros(nq), kd, has_reference_acceleration=True)
+    )
+    desired_state = builder.AddSystem(TrajectorySource(position, output_derivative_order=1))
+    desired_acceleration = builder.AddSystem(TrajectorySource(acceleration))
+    builder.Connect(plant.get_state_output_port(), controller.get_input_port_estimated_state())
+    builder.Connect(desired_state.get_output_port(), controller.get_input_port_desired_state())
+    builder.Connect(
+        desired_acceleration.get_output_port(),
+        controller.get_input_port_desired_acceleration(),
+    )
+    B_inv = _actuation_inverse(plant)
+    if B_inv is None:
+        builder.Connect(controller.get_output_port_control(), plant.get_actuation_input_port())
+    else:
+        gain = builder.AddSystem(MatrixGain(B_inv))
+        builder.Connect(controller.get_output_port_control(), gain.get_input_port())
+        builder.Connect(gain.get_output_port(), plant.get_actuation_input_port())
+    return LogVectorOutput(plant.get_state_output_port(), builder, TIME_STEP_S)
+
+
+def _simulate(
+    diagram: Any, robot: RobotScene, q_start: NDArray[np.float64], end_s: float
+) -> tuple[Any, _ContactMonitor]:
+    """Run the diagram from rest at ``q_start`` to ``end_s`` seconds, watching every contact.
+
+    Returns the root context at the end and the contact monitor.
+    """
+    simulator = Simulator(diagram)
+    root = simulator.get_mutable_context()
+    robot.plant.SetPositions(robot.plant.GetMyMutableContextFromRoot(root), q_start)
+    monitor = _ContactMonitor(robot)
+    simulator.set_monitor(monitor)
+    simulator.Initialize()
+    simulator.AdvanceTo(end_s)
+    return root, monitor
+
+
+def _distances_to_dot(
+    robot: RobotScene,
+    arm: str,
+    hands: NDArray[np.float64],
+    contacts: ContactLog,
+    dot: NDArray[np.float64],
+) -> tuple[float, float | None]:
+    """The final hand-dot distance and the closest hand-table contact to the dot, metres.
+
+    ``hands`` (n, 2, 3) are the recorded fingertip positions; the second value
+    is None when the moving hand never touched the table.
+    """
+    final_distance = float(np.linalg.norm(hands[-1, ARMS.index(arm)] - dot))
+    plant = robot.plant
+    hand_bodies = {b.name() for b in plant.GetBodiesWeldedTo(robot.hand_frames[arm].body())}
+    table = contacts.of_kind(TABLE)
+    at_hand = table & np.array([b in hand_bodies for b in contacts.body_a], dtype=bool)
+    if not at_hand.any():
+        return final_distance, None
+    return final_distance, float(np.linalg.norm(contacts.point_W[at_hand] - dot, axis=1).min())
+
+
+def _collisions(
+    robot: RobotScene, diagram: Diagram, position: Any, end_s: float, contacts: ContactLog
+) -> dict[str, Any]:
+    """The collision fields of :class:`SimulationCheck`, simulated and commanded.
+
+    The commanded motion (``position``, up to ``end_s`` seconds) is checked at
+    :data:`COMMAND_CHECK_RATE_HZ`; ``contacts`` are the simulation's.
+    """
+    t_check = np.arange(0.0, end_s + 1e-12, 1.0 / COMMAND_CHECK_RATE_HZ)
+    cmd_depth, cmd_torso, cmd_arms = _commanded_contacts(
+        robot, diagram, position.vector_values(np.append(t_check, end_s)).T
+    )
+    table = contacts.of_kind(TABLE)
+    sim_depth = float(contacts.depth_m[table].max(initial=0.0))
+    torso = cmd_torso or bool(contacts.of_kind(TORSO).any())
+    arms = cmd_arms or bool(contacts.of_kind(OTHER_ARM).any())
+    collision_free = (
+        not torso and not arms and max(sim_depth, cmd_depth) <= TABLE_PENETRATION_TOLERANCE_M
+    )
+    return {
+        "collision_free": bool(collision_free),
+        "max_table_force_n": float(contacts.force_n[table].max(initial=0.0)),
+        "max_table_penetration_m": sim_depth,
+        "commanded_table_penetration_m": cmd_depth,
+        "torso_contact": torso,
+        "arm_arm_contact": arms,
+    }
+
+
+def _record(
+    robot: RobotScene,
+    arm: str,
+    rate_hz: float,
+    log_t: NDArray[np.float64],
+    log_q: NDArray[np.float64],
+    q_cmd: NDArray[np.float64],
+    error: NDArray[np.float64],
+    contacts: ContactLog,
+) -> SimulationRecord:
+    """The run every plant step (``log_t`` (n,) s; plant positions (n, nq) simulated and
+    commanded; tracking error (n,) rad) thinned to about ``rate_hz``, its last step kept."""
+    stride = max(1, round(1.0 / (rate_hz * TIME_STEP_S)))
+    frames = np.unique(np.append(np.arange(0, len(log_t), stride), len(log_t) - 1))
+    return SimulationRecord(
+        arm=arm,
+        time_s=log_t[frames],
+        joint_angles=robot.anatomical(log_q[frames]),
+        commanded_angles=robot.anatomical(q_cmd[frames]),
+        hand_positions=_hand_positions(robot, log_q[frames]),
+        tracking_error_rad=error[frames],
+        contacts=contacts,
+    )
+
+
+def simulate_reproduction(
+    scenario: Scenario,
+    arm: str,
+    time_s: ArrayLike,
+    joint_angles: ArrayLike,
+    *,
+    target_dot_m: ArrayLike | None = None,
+    settle_s: float = 0.5,
+    contact_radius_m: float = 0.02,
+    record_for_replay: bool = False,
+) -> tuple[SimulationCheck, SimulationRecord]:
+    """Simulate the robot tracking one reproduction and check the result.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Robot model and pose, rest posture, table and dots.
+    arm : {"left", "right"}
+        The moving robot arm; the other one holds ``scenario.robot.rest_posture``.
+    time_s : array, shape (T,)
+        Strictly increasing sample times, seconds (shifted to start at 0).
+    joint_angles : array, shape (T, 4)
+        Anatomical angles of the moving arm at ``time_s``, radians. The
+        simulation starts at rest at ``joint_angles[0]``.
+    target_dot_m : array, shape (3,), optional
+        The dot the reach aims at, in W, metres.
+    settle_s : float
+        Time the final posture is held after the motion, seconds (>= 0).
+    contact_radius_m : float
+        A hand-table contact point within this distance of the dot centre
+        counts as touching the dot, metres (> 0).
+    record_for_replay : bool
+        Store the record at :data:`REPLAY_RATE_HZ` instead of
+        :data:`CHECK_RATE_HZ`.
+
+    Returns
+    -------
+    check : SimulationCheck
+    record : SimulationRecord
+
+    Raises
+    ------
+    InputError
+        Malformed arrays, arm name, dot, settle time or radius.
+    ModelError
+        The robot model cannot be tracked (no invertible actuation matrix).
+    """
+    start = time.perf_counter()
+    t, Q_arm, dot = _check_inputs(arm, time_s, joint_angles, target_dot_m)
+    if not (np.isfinite(settle_s) and settle_s >= 0):
+        raise InputError.at(None, "settle_s", settle_s, "a settle time >= 0 in s")
+    if not (np.isfinite(contact_radius_m) and contact_radius_m > 0):
+        raise InputError.at(None, "contact_radius_m", contact_radius_m, "a radius > 0 in m")
+
+    # Commanded anatomical angles of both arms at the samples, (T, 2, 4).
+    Q_both = np.broadcast_to(np.asarray(scenario.robot.rest_posture), (len(t), 2, 4)).copy()
+    Q_both[:, ARMS.index(arm)] = Q_arm
+
+    builder = DiagramBuilder()
+    robot = add_robot_scene(builder, scenario)
+    plant = robot.plant
+    q_samples = robot.plant_positions(Q_both)
+    position, acceleration = commanded_trajectory(t, q_samples, settle_s)
+    state_log = _add_tracking_controller(builder, plant, position, acceleration)
+    diagram = builder.Build()
+    root, monitor = _simulate(diagram, robot, q_samples[0], float(t[-1] + settle_s))
+
+    nq = plant.num_positions()
+    log = state_log.FindLog(root)
+    log_t = log.sample_times()
+    log_q = log.data()[:nq].T  # (n_steps, nq)
+    q_cmd = position.vector_values(log_t).T  # (n_steps, nq)
+    error = np.abs(log_q - q_cmd).max(axis=1)
+    limits_ok = bool(
+        np.all(q_samples >= robot.lower - COMMANDED_LIMIT_TOLERANCE_RAD)
+        and np.all(q_samples <= robot.upper + COMMANDED_LIMIT_TOLERANCE_RAD)
+        and np.all(log_q >= robot.lower - JOINT_LIMIT_TOLERANCE_RAD)
+        and np.all(log_q <= robot.upper + JOINT_LIMIT_TOLERANCE_RAD)
+    )
+    contacts = monitor.log()
+    collisions = _collisions(robot, diagram, position, float(t[-1]), contacts)
+
+    rate = REPLAY_RATE_HZ if record_for_replay else CHECK_RATE_HZ
+    record = _record(robot, arm, rate, log_t, log_q, q_cmd, error, contacts)
+    final_distance = touched = contact_distance = None
+    if dot is not None:
+        final_distance, contact_distance = _distances_to_dot(
+            robot, arm, record.hand_positions, contacts, dot
+        )
+        touched = contact_distance is not None and contact_distance <= contact_radius_m
+    check = SimulationCheck(
+        final_hand_dot_distance_m=final_distance,
+        max_tracking_error_rad=float(error.max()),
+        joint_limits_respected=limits_ok,
+        touched_table_near_dot=touched,
+        table_contact_distance_m=contact_distance,
+        **collisions,
+        wall_time_s=time.perf_counter() - start,
+    )
+    return check, record

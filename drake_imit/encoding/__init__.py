@@ -1,0 +1,3 @@
+"""Demonstrations and their encoding (the paper's Section II): the synthetic demonstrator,
+recordings, keypoints, HMMs, weights.
+"""

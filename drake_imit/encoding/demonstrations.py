@@ -1,0 +1,723 @@
+"""The synthetic human demonstrator and the random-motion recordings.
+
+A demonstration is one reach of the demonstrator's arm from the common rest
+posture to a dot on the table (Bekkering's task, Section IV of the paper), seen
+by two sensors: joint-angle sensors on both arms (100 Hz, 1.5 deg) and a camera
+that tracks both hands and the dots (15 Hz, 10 mm). :func:`synthesise_demonstrations`
+makes ``per_condition`` of them for every condition of a scenario:
+
+1. The hand path is a minimum-jerk profile from the rest-posture hand position
+   to a jittered end point around the target dot, plus a vertical arc
+   ``h sin(pi s)`` so that the hand travels above the table rather than along
+   it. The duration, the time of peak velocity (through a time warp), the end
+   point and the arc height vary from one demonstration to the next.
+2. Damped least-squares IK on the human model turns the path into joint angles;
+   a null-space term pulls towards a per-demonstration posture (rest plus a
+   deviation drawn from ``posture_spread``, growing along the reach), which is
+   what varies the elbow and humeral rotation between demonstrations. The
+   joints are clipped to the anatomical limits.
+3. The hand path seen by the camera is recomputed by FK from those joint
+   angles (so joints and hand agree); the idle arm stays at rest; the hand holds
+   its end point for ``hold_s``.
+4. Sensor models: Gaussian noise on every joint sample and every camera point,
+   and with ``missed_detection_probability`` a missed hand or dot in a camera
+   frame (a NaN point). In the no-dots conditions the gesture is the same and no
+   dot is in view (``dot_positions`` has shape ``(m, 0, 3)``).
+
+:func:`random_motion` records a minute (``ramp.calibration_duration_s``) of
+smooth random motion of both arms, sampled by the same sensor models, from which
+sigma_max is calibrated, as the paper does.
+
+Randomness: every condition (and every random-motion body) draws from its own
+``numpy.random.Generator`` seeded by ``SeedSequence([seed, crc32(name)])``, so a
+seed gives the same demonstrations whatever other conditions the scenario lists.
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from drake_imit.io.scenario import (
+    ARMS,
+    GESTURES,
+    BodySpec,
+    Condition,
+    Dot,
+    Scenario,
+    Sensors,
+    side_of_robot,
+)
+from drake_imit.robot.robot_model import ArmKinematics
+from drake_imit.util.errors import InputError
+
+__all__ = [
+    "ARC_HEIGHT_M",
+    "Demonstration",
+    "RandomMotion",
+    "body_kinematics",
+    "minimum_jerk",
+    "random_motion",
+    "synthesise_demonstrations",
+    "target_dot",
+    "time_warp",
+    "warp_coefficient",
+]
+
+ARC_HEIGHT_M = 0.05
+"""Mean height of the reach's arc above the straight rest-to-dot line, metres."""
+ARC_HEIGHT_SPREAD = 0.25
+"""Standard deviation of the arc height, as a fraction of :data:`ARC_HEIGHT_M`."""
+IK_DAMPING_M = 0.02
+"""Damping of the least-squares IK, metres (regularises near-singular postures)."""
+NULL_SPACE_GAIN = 0.1
+"""Fraction of the posture error removed per joint sample in the IK's null space."""
+MAX_TIME_WARP = 0.6
+"""Largest |k| of the time warp ``u + k u (1 - u)`` (|k| < 1 keeps it monotone)."""
+RANDOM_SEGMENT_RANGE = (0.6, 1.4)
+"""Random-motion segment durations, as fractions of the mean reach duration."""
+MIN_START_HEIGHT_M = 0.01
+"""A varied start posture keeps the hand at least this far above the table, metres."""
+RANDOM_IK_ITERATIONS = 30
+"""IK steps from rest towards each random hand target of the calibration motion."""
+
+_FLOAT = np.float64
+
+
+def _frozen(array: NDArray | Sequence, shape_tail: tuple[int, ...], field: str) -> NDArray:
+    """A read-only float64 copy of ``array``, checked to end in ``shape_tail``."""
+    out = np.array(array, dtype=_FLOAT)
+    tail = out.shape[out.ndim - len(shape_tail) :] if out.ndim >= len(shape_tail) else ()
+    if out.ndim != len(shape_tail) + 1 or tuple(tail) != shape_tail:
+        expected = ", ".join(["n", *map(str, shape_tail)])
+        raise InputError.at("<demonstration>", field, out.shape, f"shape ({expected})")
+    out.flags.writeable = False
+    return out
+
+
+def _check_times(time_s: NDArray, field: str) -> None:
+    if time_s.size and (not np.all(np.isfinite(time_s)) or np.any(np.diff(time_s) <= 0)):
+        raise InputError.at("<demonstration>", field, "not strictly increasing", "increasing s")
+
+
+@dataclass(frozen=True, eq=False)
+class Demonstration:
+    """One demonstration: both arms' joint angles and the camera's view.
+
+    Attributes
+    ----------
+    arm : {"left", "right"}
+        The demonstrator's arm that moves (its own point of view).
+    gesture : {"ipsilateral", "contralateral"} or None
+        Towards the dot on the arm's own side or the other one; None if unknown.
+    dots_present : bool
+        Whether the dots were in view.
+    joint_time_s : array, shape (n,)
+        Joint sample times, seconds, strictly increasing, from 0.
+    joint_angles : array, shape (n, 2, 4)
+        Anatomical joint angles, radians; ``[:, 0]`` left arm, ``[:, 1]`` right arm.
+    vision_time_s : array, shape (m,)
+        Camera frame times, seconds, strictly increasing.
+    hand_positions : array, shape (m, 2, 3)
+        p_WH of the left / right hand, metres; a NaN point is a missed detection.
+    dot_positions : array, shape (m, n_dots, 3)
+        Dot positions in W, metres, NaN = missed; ``(m, 0, 3)`` when no dots.
+    dot_names : tuple of str
+        The names of the ``n_dots`` dots (empty when no dots are in view).
+
+    Arrays are stored as read-only float64 copies; two records are compared with
+    :meth:`same_as` (``==`` is identity, as arrays have no single truth value).
+    """
+
+    arm: str
+    gesture: str | None
+    dots_present: bool
+    joint_time_s: NDArray[np.float64]
+    joint_angles: NDArray[np.float64]
+    vision_time_s: NDArray[np.float64]
+    hand_positions: NDArray[np.float64]
+    dot_positions: NDArray[np.float64]
+    dot_names: tuple[str, ...]
+
+    def __post_init__(self) -> None:
+        where = "<demonstration>"
+        if self.arm not in ARMS:
+            raise InputError.at(where, "arm", self.arm, "'left' or 'right'")
+        if self.gesture is not None and self.gesture not in GESTURES:
+            raise InputError.at(where, "gesture", self.gesture, "one of " + ", ".join(GESTURES))
+        object.__setattr__(self, "dots_present", bool(self.dots_present))
+        object.__setattr__(self, "dot_names", tuple(str(n) for n in self.dot_names))
+        fields = {
+            "joint_time_s": (),
+            "joint_angles": (2, 4),
+            "vision_time_s": (),
+            "hand_positions": (2, 3),
+            "dot_positions": (len(self.dot_names), 3),
+        }
+        for name, tail in fields.items():
+            object.__setattr__(self, name, _frozen(getattr(self, name), tail, name))
+        n, m = len(self.joint_time_s), len(self.vision_time_s)
+        if len(self.joint_angles) != n or n < 2:
+            raise InputError.at(
+                where, "joint_angles", self.joint_angles.shape, f"({n}, 2, 4), n>=2"
+            )
+        for name in ("hand_positions", "dot_positions"):
+            if len(getattr(self, name)) != m:
+                raise InputError.at(where, name, getattr(self, name).shape, f"{m} camera frames")
+        _check_times(self.joint_time_s, "joint_time_s")
+        _check_times(self.vision_time_s, "vision_time_s")
+        if self.joint_time_s[0] != 0.0:
+            raise InputError.at(where, "joint_time_s[0]", float(self.joint_time_s[0]), "0 s")
+        if not np.all(np.isfinite(self.joint_angles)):
+            raise InputError.at(where, "joint_angles", "NaN or inf", "finite angles in rad")
+        if self.dots_present != bool(self.dot_names):
+            raise InputError.at(
+                where, "dot_names", self.dot_names, "names exactly when dots_present is true"
+            )
+
+    @property
+    def condition_id(self) -> str:
+        """``f"{arm}-{gesture}-{dots|nodots}"``; the gesture reads ``unknown`` when None."""
+        dots = "dots" if self.dots_present else "nodots"
+        return f"{self.arm}-{self.gesture or 'unknown'}-{dots}"
+
+    @property
+    def arm_index(self) -> int:
+        """0 for the left arm, 1 for the right one (the index into axis 1 of the arrays)."""
+        return ARMS.index(self.arm)
+
+    @property
+    def duration_s(self) -> float:
+        """Time of the last joint sample, seconds."""
+        return float(self.joint_time_s[-1])
+
+    def same_as(self, other: Demonstration) -> bool:
+        """Whether ``other`` holds identical metadata and bit-identical arrays (NaN = NaN)."""
+        meta = ("arm", "gesture", "dots_present", "dot_names")
+        if any(getattr(self, key) != getattr(other, key) for key in meta):
+            return False
+        arrays = (
+            "joint_time_s",
+            "joint_angles",
+            "vision_time_s",
+            "hand_positions",
+            "dot_positions",
+        )
+        return all(
+            getattr(self, key).shape == getattr(other, key).shape
+            and np.array_equal(getattr(self, key), getattr(other, key), equal_nan=True)
+            for key in arrays
+        )
+
+
+@dataclass(frozen=True, eq=False)
+class RandomMotion:
+    """Random arm motion of one body, sampled like the sensors (sigma_max calibration).
+
+    Attributes
+    ----------
+    joint_time_s : array, shape (n,)
+        Joint sample times, seconds, from 0.
+    joint_angles : array, shape (n, 2, 4)
+        Anatomical joint angles with sensor noise, radians; [:, 0] left, [:, 1] right.
+    vision_time_s : array, shape (m,)
+        Camera frame times, seconds.
+    hand_positions : array, shape (m, 2, 3)
+        Left / right hand positions in W with camera noise, metres; NaN = missed.
+    """
+
+    joint_time_s: NDArray[np.float64]
+    joint_angles: NDArray[np.float64]
+    vision_time_s: NDArray[np.float64]
+    hand_positions: NDArray[np.float64]
+
+
+# -- small pure pieces --------------------------------------------------------
+
+
+def minimum_jerk(s: NDArray | float) -> NDArray[np.float64]:
+    """The minimum-jerk profile ``10 s^3 - 15 s^4 + 6 s^5`` of a phase s, clipped to [0, 1].
+
+    Parameters
+    ----------
+    s : array, any shape
+        Phase (dimensionless); values outside [0, 1] are clipped.
+
+    Returns
+    -------
+    array, same shape
+        Progress from 0 to 1 with zero velocity and acceleration at both ends.
+    """
+    s = np.clip(np.asarray(s, dtype=float), 0.0, 1.0)
+    return s**3 * (10.0 + s * (-15.0 + 6.0 * s))
+
+
+def _peak_phase_of_warp(k: float, grid: NDArray) -> float:
+    """Phase of the peak of d/du minimum_jerk(u + k u (1 - u)) on ``grid``."""
+    w = grid + k * grid * (1.0 - grid)
+    speed = 30.0 * w**2 * (1.0 - w) ** 2 * (1.0 + k * (1.0 - 2.0 * grid))
+    return float(grid[np.argmax(speed)])
+
+
+def warp_coefficient(peak_phase: float) -> float:
+    """The k of the warp ``u + k u (1 - u)`` that puts the minimum-jerk peak speed at
+    ``peak_phase`` (bisection; |k| capped at :data:`MAX_TIME_WARP`)."""
+    grid = np.linspace(0.0, 1.0, 2001)
+    low, high = -MAX_TIME_WARP, MAX_TIME_WARP  # the peak phase falls as k rises
+    for _ in range(40):
+        k = 0.5 * (low + high)
+        if _peak_phase_of_warp(k, grid) > peak_phase:
+            low = k
+        else:
+            high = k
+    return 0.5 * (low + high)
+
+
+def time_warp(u: NDArray, peak_phase: float) -> NDArray[np.float64]:
+    """Warp ``u + k u (1 - u)`` of a phase u in [0, 1] that moves the peak velocity.
+
+    ``k`` (from :func:`warp_coefficient`) puts the peak speed of
+    ``minimum_jerk(time_warp(u))`` at ``u = peak_phase``; |k| < 1 keeps the warp
+    strictly increasing, with the same end points 0 and 1.
+
+    Parameters
+    ----------
+    u : array, shape (n,)
+        Phase, dimensionless.
+    peak_phase : float
+        Wanted phase of the peak velocity, in (0, 1).
+    """
+    k = warp_coefficient(peak_phase)
+    u = np.clip(np.asarray(u, dtype=float), 0.0, 1.0)
+    return u + k * u * (1.0 - u)
+
+
+def sample_times(duration_s: float, rate_hz: float) -> NDArray[np.float64]:
+    """Sample times ``i / rate`` from 0 up to ``duration_s`` (inclusive), seconds, shape (n,)."""
+    count = math.floor(duration_s * rate_hz + 1e-9) + 1
+    return np.arange(count) / rate_hz
+
+
+def body_kinematics(scenario: Scenario, body: str) -> tuple[ArmKinematics, BodySpec]:
+    """The kinematics and the spec of ``"demonstrator"`` or ``"robot"`` in a scenario."""
+    specs = {"demonstrator": scenario.demonstrator, "robot": scenario.robot}
+    if body not in specs:
+        raise InputError.at(scenario.source, "body", body, "'demonstrator' or 'robot'")
+    spec = specs[body]
+    kin = ArmKinematics(
+        spec.model, base_position_m=spec.base_position_m, base_yaw_rad=spec.base_yaw
+    )
+    return kin, spec
+
+
+def target_dot(scenario: Scenario, kin: ArmKinematics, arm: str, gesture: str) -> Dot:
+    """The dot an arm reaches in a gesture: ipsilateral = the dot on the arm's own side.
+
+    Sides are those of the robot's mid-plane (:func:`scenario.side_of_robot`),
+    which the demonstrator faces; the arm's side is its shoulder's, so it holds
+    for any body yaw (the demonstrator's right arm is at the robot's left).
+    """
+    robot = scenario.robot
+    side = math.copysign(1.0, side_of_robot(robot, kin.shoulder_position(arm)))
+    same_side = [
+        dot
+        for dot in scenario.dots
+        if math.copysign(1.0, side_of_robot(robot, dot.position_m)) == side
+    ]
+    other_side = [dot for dot in scenario.dots if dot not in same_side]
+    return (same_side if gesture == "ipsilateral" else other_side)[0]
+
+
+def _stream(seed: int, name: str) -> np.random.Generator:
+    """An independent, reproducible random stream for ``name`` under ``seed``."""
+    return np.random.default_rng(np.random.SeedSequence([seed, zlib.crc32(name.encode())]))
+
+
+def _interpolate_joints(time_s: NDArray, joints: NDArray, at_s: NDArray) -> NDArray[np.float64]:
+    """Piecewise-linear joint angles (len(at_s), 4) at times ``at_s`` from (n,), (n, 4)."""
+    return np.column_stack([np.interp(at_s, time_s, joints[:, j]) for j in range(4)])
+
+
+def _observe_points(
+    points: NDArray, sensors: Sensors, rng: np.random.Generator
+) -> NDArray[np.float64]:
+    """Camera model: Gaussian noise on (m, k, 3) points; missed points become NaN."""
+    seen = points + rng.normal(0.0, sensors.vision_noise_m, size=points.shape)
+    missed = rng.random(points.shape[:2]) < sensors.missed_detection_probability
+    seen[missed] = np.nan
+    return seen
+
+
+# -- the reach ---------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ReachVariation:
+    """What varies between two demonstrations of one condition.
+
+    Attributes
+    ----------
+    duration_s : float
+        Reach duration (without the hold), seconds.
+    peak_phase : float
+        Phase of the peak hand velocity, fraction of the duration.
+    end_offset_m : array, shape (3,)
+        End point minus the dot position, metres (z = 0: the hand touches the table).
+    arc_height_m : float
+        Height of the arc above the straight line, metres.
+    posture_offset : array, shape (4,)
+        Deviation of the null-space posture target from rest at the end, radians.
+    start_offset : array, shape (4,)
+        Deviation of this demonstration's start posture from the rest posture,
+        radians (a person never returns to exactly the same posture).
+    """
+
+    duration_s: float
+    peak_phase: float
+    end_offset_m: NDArray[np.float64]
+    arc_height_m: float
+    posture_offset: NDArray[np.float64]
+    start_offset: NDArray[np.float64]
+
+
+def draw_variation(scenario: Scenario, rng: np.random.Generator) -> ReachVariation:
+    """Draw one demonstration's :class:`ReachVariation` from the scenario's spreads."""
+    settings = scenario.demonstrations
+    scale = 1.0 + settings.duration_spread * rng.standard_normal()
+    duration = settings.duration_s * float(np.clip(scale, 0.5, 1.5))
+    peak = float(np.clip(0.5 + settings.peak_time_spread * rng.standard_normal(), 0.3, 0.7))
+    end = np.zeros(3)
+    end[:2] = settings.end_point_spread_m * rng.standard_normal(2)
+    arc = ARC_HEIGHT_M * max(0.0, 1.0 + ARC_HEIGHT_SPREAD * rng.standard_normal())
+    posture = np.asarray(settings.posture_spread) * rng.standard_normal(4)
+    start = np.asarray(settings.start_posture_spread) * rng.standard_normal(4)
+    return ReachVariation(duration, peak, end, arc, posture, start)
+
+
+def hand_path(
+    time_s: NDArray, start_m: NDArray, end_m: NDArray, variation: ReachVariation
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The wanted hand path of a reach and its phase.
+
+    Parameters
+    ----------
+    time_s : array, shape (n,)
+        Sample times, seconds; after ``variation.duration_s`` the hand holds.
+    start_m, end_m : array, shape (3,)
+        Start and end hand positions in W, metres.
+    variation : ReachVariation
+
+    Returns
+    -------
+    path_m : array, shape (n, 3)
+        p_WH wanted at each sample, metres.
+    phase : array, shape (n,)
+        Minimum-jerk progress s in [0, 1].
+    """
+    u = np.asarray(time_s, dtype=float) / variation.duration_s
+    s = minimum_jerk(time_warp(u, variation.peak_phase))
+    line = start_m + np.outer(s, end_m - start_m)
+    line[:, 2] += variation.arc_height_m * np.sin(np.pi * s)
+    return line, s
+
+
+def track_path(
+    kin: ArmKinematics,
+    arm: str,
+    q_start: NDArray,
+    path_m: NDArray,
+    posture_targets: NDArray,
+) -> NDArray[np.float64]:
+    """Damped least-squares IK along a hand path, one step per sample.
+
+    ``dq = J+ e + (I - J+ J) g (q_posture - q)``, with ``J+`` the damped
+    pseudo-inverse (damping :data:`IK_DAMPING_M`), ``e`` the error to the next
+    path point and ``g`` = :data:`NULL_SPACE_GAIN`; clipped to the joint limits.
+
+    Parameters
+    ----------
+    kin : ArmKinematics
+    arm : {"left", "right"}
+    q_start : array, shape (4,)
+        Anatomical angles at the first sample, radians.
+    path_m : array, shape (n, 3)
+        Wanted p_WH, metres; ``path_m[0]`` should be the hand at ``q_start``.
+    posture_targets : array, shape (n, 4)
+        Null-space posture target per sample, radians.
+
+    Returns
+    -------
+    array, shape (n, 4)
+        Anatomical joint angles, radians.
+    """
+    lower, upper = kin.joint_limits(arm)
+    damping = IK_DAMPING_M**2 * np.eye(3)
+    identity = np.eye(4)
+    q = np.asarray(q_start, dtype=float).copy()
+    out = np.empty((len(path_m), 4))
+    out[0] = q
+    for k in range(1, len(path_m)):
+        p, J = kin.hand_position_and_jacobian(arm, q)
+        J_pinv = np.linalg.solve(J @ J.T + damping, J).T  # J^T (J J^T + d^2 I)^-1
+        null = identity - J_pinv @ J
+        dq = J_pinv @ (path_m[k] - p) + null @ (NULL_SPACE_GAIN * (posture_targets[k] - q))
+        q = np.clip(q + dq, lower, upper)
+        out[k] = q
+    return out
+
+
+def _start_posture(
+    kin: ArmKinematics, arm: str, start_q: np.ndarray, rest: np.ndarray
+) -> np.ndarray:
+    """``start_q`` (4,) rad within the joint limits, shrunk towards ``rest`` while the hand
+    would start in the table."""
+    lower, upper = kin.joint_limits(arm)
+    start_q = np.clip(start_q, lower, upper)
+    for _ in range(8):
+        if kin.hand_position(arm, start_q)[2] >= MIN_START_HEIGHT_M:
+            break
+        start_q = 0.5 * (start_q + rest)
+    return start_q
+
+
+def _hands_seen(
+    kin: ArmKinematics,
+    arm: str,
+    joint_t: np.ndarray,
+    q_arm: np.ndarray,
+    vision_t: np.ndarray,
+    rest: np.ndarray,
+) -> np.ndarray:
+    """Both hands at the camera's times (n, 2, 3), metres, W: the moving arm follows
+    ``q_arm`` (at ``joint_t``), the other stays at ``rest``."""
+    hands = np.empty((len(vision_t), 2, 3))
+    for index, name in enumerate(ARMS):
+        if name == arm:
+            q_seen = _interpolate_joints(joint_t, q_arm, vision_t)
+            hands[:, index] = kin.hand_positions(name, q_seen)
+        else:
+            hands[:, index] = kin.hand_position(name, rest)
+    return hands
+
+
+def synthesise_reach(
+    scenario: Scenario,
+    kin: ArmKinematics,
+    condition: Condition,
+    rng: np.random.Generator,
+) -> Demonstration:
+    """One demonstration of one condition (see the module docstring for the model).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    kin : ArmKinematics
+        The demonstrator's kinematics (human model at its scenario pose).
+    condition : Condition
+    rng : numpy Generator
+        Source of the variation and of the sensor noise.
+    """
+    sensors, settings = scenario.sensors, scenario.demonstrations
+    variation = draw_variation(scenario, rng)
+    rest = np.asarray(scenario.demonstrator.rest_posture, dtype=float)
+    start_q = _start_posture(kin, condition.arm, rest + variation.start_offset, rest)
+    arm = ARMS.index(condition.arm)
+    dot = target_dot(scenario, kin, condition.arm, condition.gesture)
+
+    total_s = variation.duration_s + settings.hold_s
+    joint_t = sample_times(total_s, sensors.joint_rate_hz)
+    start = kin.hand_position(condition.arm, start_q).copy()
+    end = np.asarray(dot.position_m) + variation.end_offset_m
+    path, phase = hand_path(joint_t, start, end, variation)
+    posture = start_q + np.outer(phase, rest + variation.posture_offset - start_q)
+    q_arm = track_path(kin, condition.arm, start_q, path, posture)
+
+    joints = np.broadcast_to(rest, (len(joint_t), 2, 4)).copy()
+    joints[:, arm] = q_arm
+    noisy_joints = joints + rng.normal(0.0, sensors.joint_noise, size=joints.shape)
+
+    vision_t = sample_times(total_s, sensors.vision_rate_hz)
+    hands = _hands_seen(kin, condition.arm, joint_t, q_arm, vision_t, rest)
+    seen_hands = _observe_points(hands, sensors, rng)
+    if condition.dots:
+        dots = np.array([d.position_m for d in scenario.dots], dtype=float)
+        seen_dots = _observe_points(
+            np.broadcast_to(dots, (len(vision_t), *dots.shape)), sensors, rng
+        )
+        names = tuple(d.name for d in scenario.dots)
+    else:
+        seen_dots, names = np.empty((len(vision_t), 0, 3)), ()
+    return Demonstration(
+        arm=condition.arm,
+        gesture=condition.gesture,
+        dots_present=condition.dots,
+        joint_time_s=joint_t,
+        joint_angles=noisy_joints,
+        vision_time_s=vision_t,
+        hand_positions=seen_hands,
+        dot_positions=seen_dots,
+        dot_names=names,
+    )
+
+
+def synthesise_demonstrations(
+    scenario: Scenario, *, seed: int | None = None
+) -> tuple[Demonstration, ...]:
+    """All demonstrations of a scenario: ``per_condition`` per condition, in order.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    seed : int, optional
+        Overrides ``scenario.seed``. Each condition draws from its own stream
+        (see the module docstring), so results are deterministic per seed.
+
+    Returns
+    -------
+    tuple of Demonstration
+        ``len(scenario.conditions) * per_condition`` records, grouped by
+        condition in ``scenario.conditions`` order.
+    """
+    seed = scenario.seed if seed is None else int(seed)
+    kin, _ = body_kinematics(scenario, "demonstrator")
+    demos: list[Demonstration] = []
+    for condition in scenario.conditions:
+        rng = _stream(seed, condition.id)
+        demos.extend(
+            synthesise_reach(scenario, kin, condition, rng)
+            for _ in range(scenario.demonstrations.per_condition)
+        )
+    return tuple(demos)
+
+
+# -- random motion -------------------------------------------------------------
+
+
+def set_up_workspace(
+    scenario: Scenario, kin: ArmKinematics, rest: NDArray, margin: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The box (lower (3,), upper (3,)) in W, metres, that the set-up's motions span.
+
+    The box around both rest hands and both dots, grown by ``margin`` times the
+    arm's reach on every side, from the table top (z = 0) up to shoulder height
+    plus the margin. The paper's sigma_max comes from arms moving randomly
+    "around the set-up": this is that region, for each body at its own scale.
+    """
+    points = [kin.hand_position(arm, rest) for arm in ARMS]
+    points += [np.asarray(dot.position_m, dtype=float) for dot in scenario.dots]
+    points = np.array(points)
+    grow = margin * kin.reach(ARMS[0])
+    lower = points.min(axis=0) - grow
+    upper = points.max(axis=0) + grow
+    lower[2] = 0.0
+    upper[2] = max(kin.shoulder_position(arm)[2] for arm in ARMS) + grow
+    return lower, upper
+
+
+def _random_targets(
+    kin: ArmKinematics,
+    arm: str,
+    count: int,
+    workspace: tuple[NDArray, NDArray],
+    rest: NDArray,
+    rng: np.random.Generator,
+) -> NDArray[np.float64]:
+    """``count`` joint targets (count, 4), radians: the arm's natural postures for
+    hand targets drawn uniformly in the set-up's workspace box.
+
+    Each hand target is reached by damped least-squares IK from the rest posture
+    with a null-space pull back to rest (:data:`RANDOM_IK_ITERATIONS` steps), the
+    way a person moves the hand about without contorting the arm; targets out of
+    reach end at the closest posture the IK finds within the joint limits.
+    """
+    lower, upper = kin.joint_limits(arm)
+    box_low, box_high = workspace
+    damping = IK_DAMPING_M**2 * np.eye(3)
+    targets = np.empty((count, 4))
+    for i, hand_target in enumerate(rng.uniform(box_low, box_high, size=(count, 3))):
+        q = np.asarray(rest, dtype=float).copy()
+        for _ in range(RANDOM_IK_ITERATIONS):
+            p, J = kin.hand_position_and_jacobian(arm, q)
+            J_pinv = np.linalg.solve(J @ J.T + damping, J).T
+            pull = NULL_SPACE_GAIN * (rest - q)
+            q = np.clip(q + J_pinv @ (hand_target - p) + pull - J_pinv @ (J @ pull), lower, upper)
+        targets[i] = q
+    return targets
+
+
+def _piecewise_minimum_jerk(
+    knot_time_s: NDArray, knots: NDArray, at_s: NDArray
+) -> NDArray[np.float64]:
+    """Minimum-jerk motion through ``knots`` (k, 4) at ``knot_time_s`` (k,), at times (n,)."""
+    segment = np.clip(np.searchsorted(knot_time_s, at_s, side="right") - 1, 0, len(knots) - 2)
+    t0, t1 = knot_time_s[segment], knot_time_s[segment + 1]
+    s = minimum_jerk((at_s - t0) / (t1 - t0))[:, None]
+    return knots[segment] + s * (knots[segment + 1] - knots[segment])
+
+
+def random_motion(
+    scenario: Scenario,
+    body: str,
+    *,
+    duration_s: float | None = None,
+    seed: int | None = None,
+) -> RandomMotion:
+    """Smooth random motion of both arms of a body, sampled like the sensors.
+
+    Each arm moves by minimum-jerk segments (durations 0.6-1.4 times the mean
+    reach duration) between the postures that reach random hand targets in the
+    set-up's workspace (:func:`set_up_workspace`: around the rest hands and the
+    dots, above the table), found by IK from rest (:func:`_random_targets`). The motion
+    starts at the rest posture. Joint noise, camera noise and missed detections
+    are those of ``scenario.sensors``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    body : {"demonstrator", "robot"}
+    duration_s : float, optional
+        Length of the recording, seconds; default ``scenario.ramp.calibration_duration_s``.
+    seed : int, optional
+        Overrides ``scenario.seed``.
+
+    Returns
+    -------
+    RandomMotion
+    """
+    kin, spec = body_kinematics(scenario, body)
+    duration = scenario.ramp.calibration_duration_s if duration_s is None else float(duration_s)
+    if not math.isfinite(duration) or duration <= 0.0:
+        raise InputError.at(scenario.source, "duration_s", duration_s, "a positive duration in s")
+    seed = scenario.seed if seed is None else int(seed)
+    rng = _stream(seed, f"random-motion-{body}")
+    sensors = scenario.sensors
+    rest = np.asarray(spec.rest_posture, dtype=float)
+    workspace = set_up_workspace(scenario, kin, rest, scenario.ramp.calibration_margin)
+    mean_segment = scenario.demonstrations.duration_s
+
+    joint_t = sample_times(duration, sensors.joint_rate_hz)
+    vision_t = sample_times(duration, sensors.vision_rate_hz)
+    joints = np.empty((len(joint_t), 2, 4))
+    hands = np.empty((len(vision_t), 2, 3))
+    low, high = RANDOM_SEGMENT_RANGE
+    for index, arm in enumerate(ARMS):
+        count = math.ceil(duration / (low * mean_segment)) + 1
+        steps = rng.uniform(low, high, size=count) * mean_segment
+        knot_t = np.concatenate([[0.0], np.cumsum(steps)])
+        used = int(np.searchsorted(knot_t, duration)) + 1
+        knot_t = knot_t[: used + 1]
+        knots = np.vstack([rest, _random_targets(kin, arm, used, workspace, rest, rng)])
+        joints[:, index] = _piecewise_minimum_jerk(knot_t, knots, joint_t)
+        hands[:, index] = kin.hand_positions(arm, _piecewise_minimum_jerk(knot_t, knots, vision_t))
+    noisy = joints + rng.normal(0.0, sensors.joint_noise, size=joints.shape)
+    return RandomMotion(
+        joint_time_s=joint_t,
+        joint_angles=noisy,
+        vision_time_s=vision_t,
+        hand_positions=_observe_points(hands, sensors, rng),
+    )

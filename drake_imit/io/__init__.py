@@ -1,0 +1,1 @@
+"""The scenario: the one typed configuration of a run."""

@@ -1,0 +1,1 @@
+"""The robot and demonstrator models: kinematics, plant builders, table and torso clearance."""

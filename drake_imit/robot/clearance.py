@@ -1,0 +1,455 @@
+"""Clearance of the moving arm from the table and the torso (the program's geometry).
+
+Minimum distance (:func:`collision_model`): no collision of the moving arm with
+the torso or the other arm, as Drake's ``MinimumDistanceLowerBoundConstraint``
+(``MIN_DISTANCE_M``) on a plant with a scene graph; the collisions within one
+arm are filtered out (its links are chained), and so are those of the idle arm
+with the torso (neither moves).
+
+Table clearance (:class:`TableClearance`): the whole moving arm stays above the
+table plane z = 0, not only the fingertip. The signed distance of a convex
+shape to the half-space z <= 0 is the height of its lowest point, so the
+constraint is ``z_WQ >= lower`` for a few points Q per shape: the 8 corners of
+every collision box of the upper arm and forearm (lower ``TABLE_MARGIN_M``), the
+fingertip (the hand frame, lower 0) and the centre of the simulation's
+fingertip sphere (lower ``radius - FINGERTIP_TOUCH_M``: the fingertip may press
+2 mm into the table, the arm may not touch it). The palm box is left out, as in
+the simulation, which filters it against the table (it is a coarse bound of a
+hand that tapers to the fingers). The plane is unbounded in x, y: the table
+(1.2 m x 1.0 m in the scenarios) lies under every reach. Since the knots are
+interpolated (PCHIP), ``program.constraint_violations`` also checks the dense
+trajectory (``table_dense``); the knot margin keeps its dips small.
+
+The table points, the corners of the collision boxes (:func:`arm_corners`) and
+the fingertip (:func:`hand_positions`) are evaluated at many knots at once by
+:class:`PointKinematics`, the arm's chain in numpy (tested against Drake's own
+kinematics).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.autodiffutils import InitializeAutoDiff
+from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
+from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from pydrake.systems.framework import DiagramBuilder
+
+from drake_imit.io.scenario import other_arm
+from drake_imit.robot.robot_model import (
+    ARMS,
+    FINGERTIP_RADIUS_M,
+    URDF_JOINTS,
+    ArmKinematics,
+    anatomical_to_urdf,
+    build_arms,
+    collision_shapes,
+)
+from drake_imit.util.errors import InputError
+
+MIN_DISTANCE_M = 0.006
+"""Smallest allowed distance between the moving arm and the torso / other arm, metres."""
+
+INFLUENCE_OFFSET_M = 0.010
+"""Drake's ``influence_distance_offset``: pairs farther apart than ``MIN_DISTANCE_M`` plus
+this (16 mm) do not enter the minimum-distance constraint, metres. Its value is then not 0
+but a floor (about 0.03 here: Drake takes a smooth maximum over the candidate pairs)."""
+
+TABLE_BOX_M = 10.0
+"""Finite x, y (and upper z) bounds of the hand-above-table constraint, metres; far
+beyond any reach, finite because Drake's NLopt wrapper fails on rows with two
+infinite bounds."""
+
+TABLE_MARGIN_M = 0.002
+"""Smallest height (m) of the upper-arm and forearm collision boxes above the table at
+the knots; covers the dips of the interpolated trajectory between knots."""
+
+FINGERTIP_TOUCH_M = 0.002
+"""How far (m) the fingertip sphere may press into the table at the knots (the touch)."""
+
+
+# -- collision geometry -------------------------------------------------------
+@dataclass
+class CollisionModel:
+    """A plant with a scene graph for the minimum-distance constraint (built once per model).
+
+    The constraint sees the pairs moving arm - torso and moving arm - idle arm.
+    """
+
+    diagram: object
+    plant: object
+    context: object
+    constraint: MinimumDistanceLowerBoundConstraint
+
+    def value_and_gradient(self, q_plant: np.ndarray) -> tuple[float, np.ndarray]:
+        """The constraint's penalty value (<= 1 is feasible) and its gradient (nq,)."""
+        y = self.constraint.Eval(InitializeAutoDiff(q_plant))[0]
+        return float(y.value()), np.asarray(y.derivatives(), dtype=float)
+
+    def value(self, q_plant: np.ndarray) -> float:
+        """The constraint's penalty value (<= 1 is feasible)."""
+        return float(self.constraint.Eval(q_plant)[0])
+
+    def clearance(self, q_plant: np.ndarray, horizon_m: float = 0.05) -> float:
+        """Smallest distance (m) between unfiltered geometry pairs, capped at ``horizon_m``."""
+        self.plant.SetPositions(self.context, q_plant)
+        query = self.plant.get_geometry_query_input_port().Eval(self.context)
+        pairs = query.ComputeSignedDistancePairwiseClosestPoints(horizon_m)
+        return min((pair.distance for pair in pairs), default=horizon_m)
+
+
+def pair_penalty(distance_m: float) -> float:
+    """The minimum-distance constraint's penalty for one pair at ``distance_m`` (<= 1 is
+    feasible): Drake's default, the exponentially smoothed hinge
+    ``phi(x) = -x exp(1/x)`` (0 from x = 0) of ``x = (d - d_influence) / (d_influence -
+    MIN_DISTANCE_M)``, over ``phi(-1)``. The constraint's value is a smooth maximum over
+    the pairs: where no pair is inside the bound it is at least the penalty of the nearest
+    pair (tested against Drake)."""
+    influence = MIN_DISTANCE_M + INFLUENCE_OFFSET_M
+    x = (distance_m - influence) / INFLUENCE_OFFSET_M
+    return 0.0 if x >= 0.0 else float(-x * math.exp(1.0 / x) / math.exp(-1.0))
+
+
+_COLLISION_CACHE: dict[tuple, CollisionModel] = {}
+
+
+def _base_pose(kinematics: ArmKinematics) -> tuple[np.ndarray, float]:
+    """The weld of the model's root link in W: position (3,) m and yaw (rad)."""
+    plant = kinematics.plant
+    chest = plant.GetJointByName("left_shoulder_pitch").parent_body()
+    X_WB = plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), chest)
+    R = X_WB.rotation().matrix()
+    return X_WB.translation().copy(), float(np.arctan2(R[1, 0], R[0, 0]))
+
+
+def collision_model(kinematics: ArmKinematics, arm_moving: str) -> CollisionModel:
+    """The (cached) collision model of the arms, welded where ``kinematics`` has them.
+
+    Only pairs that can change when ``arm_moving`` moves are kept: collisions
+    within each arm, and between the idle arm and the torso, are filtered out.
+    """
+    p_WB, yaw = _base_pose(kinematics)
+    key = (str(kinematics.model_file), tuple(np.round(p_WB, 12)), round(yaw, 12), arm_moving)
+    if key not in _COLLISION_CACHE:
+        builder = DiagramBuilder()
+        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
+        instance = build_arms(plant, kinematics.model_file, base_position_m=p_WB, base_yaw_rad=yaw)
+        plant.Finalize()
+        diagram = builder.Build()
+        root_context = diagram.CreateDefaultContext()
+        manager = scene_graph.collision_filter_manager(
+            scene_graph.GetMyMutableContextFromRoot(root_context)
+        )
+        geometries_of = {}
+        for arm in ARMS:
+            geometries_of[arm] = [
+                g
+                for b in plant.GetBodyIndices(instance)
+                if plant.get_body(b).name().startswith(f"{arm}_")
+                for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))
+            ]
+            manager.Apply(
+                CollisionFilterDeclaration().ExcludeWithin(GeometrySet(geometries_of[arm]))
+            )
+        chest = plant.GetJointByName("left_shoulder_pitch").parent_body()
+        fixed = geometries_of[other_arm(arm_moving)] + list(
+            plant.GetCollisionGeometriesForBody(chest)
+        )
+        manager.Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(fixed)))
+        context = plant.GetMyMutableContextFromRoot(root_context)
+        constraint = MinimumDistanceLowerBoundConstraint(
+            plant, MIN_DISTANCE_M, context, None, INFLUENCE_OFFSET_M
+        )
+        _COLLISION_CACHE[key] = CollisionModel(diagram, plant, context, constraint)
+    return _COLLISION_CACHE[key]
+
+
+# -- table clearance ------------------------------------------------------------
+@dataclass(frozen=True)
+class TableClearance:
+    """Points of one arm that must stay above the table plane z = 0 (module docstring).
+
+    Attributes
+    ----------
+    frame_points : tuple of (str, array of shape (n_i, 3))
+        Points p_FQ (metres) in the named frames, as ``ArmKinematics.points_and_jacobian``
+        takes them.
+    lower : array, shape (N,)
+        Smallest allowed height z_WQ of each point, metres.
+    labels : tuple of str, length N
+        What each point bounds (``"fingertip"``, ``"fingertip_sphere"`` or a geometry name).
+    lever_m : float
+        No point moves farther than ``lever_m * |dq|_1`` (m, dq in rad) for a joint
+        change dq (the sum of the link lengths to the farthest point).
+    """
+
+    frame_points: tuple
+    lower: np.ndarray
+    labels: tuple
+    lever_m: float
+
+    @property
+    def size(self) -> int:
+        return len(self.lower)
+
+    def evaluate(
+        self, kinematics: ArmKinematics, arm: str, X: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Fingertip and clearance margins, with Jacobians, at knots X (K, 4) rad.
+
+        Returns
+        -------
+        P : array, shape (K, 3), metres
+            The fingertip (hand frame origin, the first point) in W.
+        J : array, shape (K, 3, 4), m/rad
+            d P / d q_anat.
+        M : array, shape (K, N), metres
+            Height of each point above its bound (>= 0 is clear).
+        JM : array, shape (K, N, 4), m/rad
+            d M / d q_anat.
+        """
+        X = np.asarray(X, dtype=float).reshape(-1, 4)
+        p, Jp = point_kinematics(kinematics, arm, self.frame_points).evaluate(X)
+        return p[:, 0], Jp[:, 0], p[:, :, 2] - self.lower, Jp[:, :, 2, :]
+
+    def margins(self, kinematics: ArmKinematics, arm: str, X: np.ndarray) -> np.ndarray:
+        """Heights (K, N) m of the points above their bounds at knots X (K, 4) rad."""
+        X = np.asarray(X, dtype=float).reshape(-1, 4)
+        p, _ = point_kinematics(kinematics, arm, self.frame_points).evaluate(X, jacobian=False)
+        return p[:, :, 2] - self.lower
+
+
+class PointKinematics:
+    """Points fixed on an arm's links and their Jacobians at many postures, batched in numpy.
+
+    The arm is a serial chain of four revolute joints from a welded chest, so
+    ``X_WB_j = X_WB_j-1 X_PF_j Rot(a_j, q_j) X_BM_j^-1`` (F_j, M_j the joint's frames
+    on its parent and child bodies, ``a_j`` its axis) and the Jacobian of a point Q
+    is ``d p_WQ / d q_j = a_Wj x (p_WQ - o_Wj)`` for the joints between the chest
+    and Q. Every fixed transform, axis and sign is read from the Drake plant once;
+    a batch of K postures is then a few array products (about 30x faster than K
+    Drake Jacobian queries from Python). ``ArmKinematics.points_and_jacobian``
+    (Drake's own FK and Jacobian) is the reference it is tested against.
+    """
+
+    def __init__(self, kinematics: ArmKinematics, arm: str, frame_points: tuple) -> None:
+        plant = kinematics.plant
+        self.kinematics = kinematics  # kept alive: the cache is keyed by its id
+        instance = kinematics.model_instance
+        context = plant.CreateDefaultContext()
+        joints = [plant.GetJointByName(f"{arm}_{s}", instance) for s in URDF_JOINTS]
+        for joint, parent in zip(joints[1:], joints[:-1], strict=True):
+            if joint.type_name() != "revolute" or joint.parent_body().index() != (
+                parent.child_body().index()
+            ):
+                raise InputError.at(
+                    kinematics.model_file, "joints", joint.name(), "a serial revolute arm"
+                )
+        X_WC = joints[0].parent_body().body_frame().CalcPoseInWorld(context).GetAsMatrix4()
+        X_PF = np.array([j.frame_on_parent().GetFixedPoseInBodyFrame().GetAsMatrix4()
+                         for j in joints])  # fmt: skip
+        X_MB = np.array([j.frame_on_child().GetFixedPoseInBodyFrame().inverse().GetAsMatrix4()
+                         for j in joints])  # fmt: skip
+        self.R_WC, self.p_WC = X_WC[:3, :3], X_WC[:3, 3]
+        self.R_PF, self.p_PF = X_PF[:, :3, :3], X_PF[:, :3, 3]
+        self.R_MB, self.p_MB = X_MB[:, :3, :3], X_MB[:, :3, 3]
+        # fixed transforms that are the identity, or rotate nothing, are skipped
+        self.child_at_joint = [np.array_equal(X, np.eye(4)) for X in X_MB]
+        self.parallel_frame = [np.array_equal(R, np.eye(3)) for R in self.R_PF]
+        self.axes = np.array([j.revolute_axis() for j in joints])  # in F_j (= in M_j)
+        self.cross = np.array([[[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]]
+                               for a in self.axes])  # fmt: skip
+        self.cross2 = self.cross @ self.cross
+        affected = [
+            {int(b) for b in plant.GetBodiesKinematicallyAffectedBy([j.index()])} for j in joints
+        ]
+        # each point: the last joint that moves it (its link), and p_Bj Q in that link's frame
+        links, points = [], []
+        for name, p_FQ in frame_points:
+            frame = plant.GetFrameByName(name, instance)
+            moved = [int(frame.body().index()) in bodies for bodies in affected]
+            if not moved[0]:
+                raise InputError.at(kinematics.model_file, "frame", name, "a frame on the arm")
+            link = max(j for j in range(4) if moved[j])
+            X_BF = frame.CalcPose(context, joints[link].child_body().body_frame())
+            for p in np.asarray(p_FQ, float).reshape(-1, 3):
+                links.append(link)
+                points.append(X_BF.multiply(p))
+        self.links, self.points = np.array(links), np.array(points)
+        self.moves = (np.arange(4)[None, :] <= self.links[:, None]).astype(float)  # (N, 4)
+        zero = np.zeros(4)
+        self.zero = anatomical_to_urdf(arm, zero)
+        self.sign = anatomical_to_urdf(arm, np.ones(4)) - self.zero
+
+    def evaluate(
+        self, X: np.ndarray, *, jacobian: bool = True
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """Points (K, N, 3) m in W and d p / d q_anat (K, N, 3, 4) m/rad (None without
+        ``jacobian``) at knots X (K, 4) rad."""
+        q = self.sign * np.asarray(X, dtype=float).reshape(-1, 4) + self.zero  # URDF angles
+        K = len(q)
+        c, s = np.cos(q), np.sin(q)
+        # Rodrigues, all joints at once: Rot = I + sin [a]x + (1 - cos) [a]x^2
+        rot = (
+            np.eye(3)
+            + s[:, :, None, None] * self.cross[None]
+            + (1.0 - c)[:, :, None, None] * self.cross2[None]
+        )  # (K, 4, 3, 3)
+        R, o = self.R_WC, self.p_WC  # the pose of the current link in W
+        link_poses = []
+        origins, axes = np.empty((K, 4, 3)), np.empty((K, 4, 3))  # of the joints, in W
+        for j in range(4):
+            o_F = o + R @ self.p_PF[j]  # the joint's frame F_j on its parent, in W
+            R_F = R if self.parallel_frame[j] else R @ self.R_PF[j]
+            R = R_F @ rot[:, j]
+            o = o_F
+            if not self.child_at_joint[j]:
+                o = o_F + R @ self.p_MB[j]
+                R = R @ self.R_MB[j]
+            link_poses.append((R, o))
+            if jacobian:
+                origins[:, j] = o_F
+                axes[:, j] = R_F @ self.axes[j]
+        p = np.empty((K, len(self.links), 3))
+        for j in range(4):  # the points on each link, one matrix product per link
+            on = self.links == j
+            if on.any():
+                R, o = link_poses[j]
+                p[:, on] = np.swapaxes(R @ self.points[on].T, -1, -2) + o[..., None, :]
+        if not jacobian:
+            return p, None
+        # a x lever, coordinate by coordinate on contiguous (K, N, 4) arrays; the lever is
+        # masked to the joints that move each point, the axes carry the URDF signs
+        lx, ly, lz = (
+            (p[:, :, c, None] - origins[:, None, :, c]) * self.moves[None] for c in range(3)
+        )
+        ax, ay, az = (axes[:, None, :, c] * self.sign for c in range(3))
+        J = np.stack([ay * lz - az * ly, az * lx - ax * lz, ax * ly - ay * lx], axis=2)
+        return p, J
+
+
+_POINT_KINEMATICS: dict[tuple, PointKinematics] = {}
+
+
+def point_kinematics(kinematics: ArmKinematics, arm: str, frame_points: tuple) -> PointKinematics:
+    key = (id(kinematics), arm, id(frame_points))
+    if key not in _POINT_KINEMATICS:
+        _POINT_KINEMATICS[key] = PointKinematics(kinematics, arm, frame_points)
+    return _POINT_KINEMATICS[key]
+
+
+_CORNERS_CACHE: dict[tuple, tuple | None] = {}
+
+
+def arm_corners(kinematics: ArmKinematics, arm: str) -> tuple | None:
+    """The corners of every collision box of ``arm`` as frame points (cached), or None
+    when the arm has a shape that is not a box.
+
+    A rigid motion moves the points of a box by an affine function of their body
+    coordinates, so no point of the box moves farther than its farthest-moving
+    corner: the largest corner displacement bounds how much any distance between
+    the arm and fixed geometry can have changed.
+    """
+    key = (str(kinematics.model_file), arm)
+    if key not in _CORNERS_CACHE:
+        shapes = [
+            s for s in collision_shapes(kinematics.model_file) if s.body.startswith(f"{arm}_")
+        ]
+        if any(s.kind != "box" for s in shapes):
+            _CORNERS_CACHE[key] = None
+        else:
+            _CORNERS_CACHE[key] = tuple(
+                _merge_frames([(s.body, s.support_points()) for s in shapes])
+            )
+    return _CORNERS_CACHE[key]
+
+
+def corner_positions(kinematics: ArmKinematics, arm: str, X: np.ndarray) -> np.ndarray:
+    """Positions (K, N, 3) m in W of :func:`arm_corners` at knots X (K, 4) rad."""
+    points = arm_corners(kinematics, arm)
+    return point_kinematics(kinematics, arm, points).evaluate(X, jacobian=False)[0]
+
+
+_CLEARANCE_CACHE: dict[tuple, TableClearance] = {}
+
+
+def table_clearance(kinematics: ArmKinematics, arm: str) -> TableClearance:
+    """The (cached) table-clearance points of ``arm`` (see the module docstring).
+
+    Every collision shape on the arm's links except the palm (the link the hand
+    frame hangs on, and the hand link itself) contributes its lowest-point candidates.
+    """
+    key = (str(kinematics.model_file), arm)
+    if key not in _CLEARANCE_CACHE:
+        plant = kinematics.plant
+        hand = plant.GetFrameByName(f"{arm}_hand")
+        palm = {hand.body().name()} | {
+            plant.get_joint(j).parent_body().name()
+            for j in plant.GetJointIndices(hand.body().model_instance())
+            if plant.get_joint(j).child_body().index() == hand.body().index()
+        }
+        frame_points = [  # the fingertip first (TableClearance.evaluate returns it as P)
+            (hand.name(), np.zeros((1, 3))),
+            (hand.name(), np.array([[-FINGERTIP_RADIUS_M, 0.0, 0.0]])),
+        ]
+        lower = [0.0, FINGERTIP_RADIUS_M - FINGERTIP_TOUCH_M]
+        labels = ["fingertip", "fingertip_sphere"]
+        for shape in collision_shapes(kinematics.model_file):
+            if not shape.body.startswith(f"{arm}_") or shape.body in palm:
+                continue
+            points = shape.support_points()
+            radius = float(shape.size_m[0]) if shape.kind == "sphere" else 0.0
+            frame_points.append((shape.body, points))
+            lower += [TABLE_MARGIN_M + radius] * len(points)
+            labels += [shape.name] * len(points)
+        frame_points = _merge_frames(frame_points)
+        rest = np.zeros(4)
+        p, _ = kinematics.points_and_jacobian(arm, rest, frame_points)
+        shoulder = kinematics.shoulder_position(arm)
+        elbow = kinematics.elbow_position(arm, rest)
+        lever = np.linalg.norm(elbow - shoulder) + np.max(np.linalg.norm(p - elbow, axis=1))
+        _CLEARANCE_CACHE[key] = TableClearance(
+            tuple(frame_points), np.array(lower), tuple(labels), float(lever)
+        )
+    return _CLEARANCE_CACHE[key]
+
+
+def no_table(kinematics: ArmKinematics, arm: str) -> TableClearance:
+    """A :class:`TableClearance` that bounds nothing: the fingertip alone (which
+    ``TableClearance.evaluate`` returns as the hand), ``TABLE_BOX_M`` below any table."""
+    key = (str(kinematics.model_file), arm, "none")
+    if key not in _CLEARANCE_CACHE:
+        _CLEARANCE_CACHE[key] = TableClearance(
+            ((f"{arm}_hand", np.zeros((1, 3))),),
+            np.array([-TABLE_BOX_M]),
+            ("fingertip",),
+            table_clearance(kinematics, arm).lever_m,
+        )
+    return _CLEARANCE_CACHE[key]
+
+
+def _merge_frames(frame_points: list) -> list[tuple[str, np.ndarray]]:
+    """Consecutive groups of points on the same frame joined into one (one FK call each)."""
+    merged: list[tuple[str, np.ndarray]] = []
+    for name, points in frame_points:
+        if merged and merged[-1][0] == name:
+            merged[-1] = (name, np.vstack([merged[-1][1], points]))
+        else:
+            merged.append((name, np.asarray(points, dtype=float)))
+    return merged
+
+
+def hand_positions(kinematics: ArmKinematics, arm: str, Q: np.ndarray) -> np.ndarray:
+    """Fingertip positions (T, 3) m at anatomical angles Q (T, 4) rad, all at once
+    (the batched chain of the table-clearance points; equal to
+    ``ArmKinematics.hand_positions``)."""
+    points = point_kinematics(kinematics, arm, _HAND_POINT[arm])
+    return points.evaluate(np.asarray(Q, float), jacobian=False)[0][:, 0]
+
+
+_HAND_POINT = {arm: ((f"{arm}_hand", np.zeros((1, 3))),) for arm in ARMS}
+"""The fingertip as the frame points of :func:`hand_positions` (one object per arm: the
+point-kinematics cache is keyed by it)."""

@@ -1,0 +1,151 @@
+"""A ``results.json`` read back as input (``preference-map --results``), and safe file names.
+
+The file is read like every input (:func:`drake_imit.util.input_limits.read_regular`:
+a regular file, capped in size), its nesting is bounded before parsing (a
+100 000-deep array would exhaust the parser's recursion), and the parts the
+preference map reads are checked, so a foreign or damaged file ends in one
+line naming the file, the field and the value.
+
+Names taken from such a file (a condition id) become output file names only
+through :func:`safe_slug`, and :func:`inside` checks that the path stays in the
+output folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+from drake_imit.util.errors import InputError
+from drake_imit.util.input_limits import MAX_JSON_DEPTH, MAX_RESULTS_BYTES, read_regular
+
+N_GOALS = 4
+_UNSAFE = re.compile(r"[^A-Za-z0-9_-]+")
+
+
+def _depth(text: str) -> int:
+    """Deepest nesting of arrays and objects in JSON text (brackets inside strings skipped)."""
+    depth = deepest = 0
+    in_string = escaped = False
+    for char in text:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif char == "\\":
+                escaped = True
+            elif char == '"':
+                in_string = False
+        elif char == '"':
+            in_string = True
+        elif char in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif char in "]}":
+            depth -= 1
+    return deepest
+
+
+def _number_list(value: Any, n: int) -> bool:
+    return (
+        isinstance(value, list)
+        and len(value) == n
+        and all(
+            isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+            for v in value
+        )
+    )
+
+
+def check_results(results: Any, source: Path) -> dict[str, Any]:
+    """``results`` if it has what the preference map reads; else an InputError."""
+    if not isinstance(results, dict):
+        raise InputError.at(source, "<top>", type(results).__name__, "a results.json object")
+    conditions = results.get("conditions")
+    if not isinstance(conditions, list) or not conditions:
+        raise InputError.at(source, "conditions", conditions, "a non-empty list of conditions")
+    for i, condition in enumerate(conditions):
+        where = f"conditions[{i}]"
+        if not isinstance(condition, dict):
+            raise InputError.at(source, where, condition, "a condition object")
+        if not isinstance(condition.get("id"), str) or not condition["id"]:
+            raise InputError.at(source, f"{where}.id", condition.get("id"), "a condition id")
+        preferences = condition.get("preferences")
+        if not isinstance(preferences, dict) or not preferences:
+            raise InputError.at(source, f"{where}.preferences", preferences, "settings by name")
+        for name, pref in preferences.items():
+            at = f"{where}.preferences.{name}"
+            if not isinstance(pref, dict):
+                raise InputError.at(source, at, pref, "a setting object")
+            if not _number_list(pref.get("alpha"), N_GOALS):
+                raise InputError.at(source, f"{at}.alpha", pref.get("alpha"), "4 numbers")
+            candidates = pref.get("candidates")
+            if not isinstance(candidates, list) or len(candidates) < 2:
+                raise InputError.at(source, f"{at}.candidates", candidates, ">= 2 candidates")
+            arms = []
+            for j, candidate in enumerate(candidates):
+                cw = f"{at}.candidates[{j}]"
+                if not isinstance(candidate, dict):
+                    raise InputError.at(source, cw, candidate, "a candidate object")
+                if not _number_list(candidate.get("goal_costs"), N_GOALS):
+                    raise InputError.at(
+                        source, f"{cw}.goal_costs", candidate.get("goal_costs"), "4 numbers"
+                    )
+                for key in ("arm", "gesture"):
+                    if not isinstance(candidate.get(key), str):
+                        raise InputError.at(source, f"{cw}.{key}", candidate.get(key), "a name")
+                arms.append(candidate["arm"])
+            chosen = pref.get("chosen")
+            if not isinstance(chosen, dict) or chosen.get("arm") not in arms:
+                raise InputError.at(source, f"{at}.chosen", chosen, f"one of the arms {arms}")
+    return results
+
+
+def load_results(path: str | Path) -> dict[str, Any]:
+    """A checked ``results.json`` from ``path``.
+
+    Raises
+    ------
+    InputError
+        Not a regular file, over the size cap, not UTF-8 JSON, nested deeper than
+        :data:`~drake_imit.util.input_limits.MAX_JSON_DEPTH`, or missing what is read.
+    """
+    source = Path(path)
+    blob = read_regular(source, kind="results file", limit=MAX_RESULTS_BYTES)
+    try:
+        text = blob.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{source}: not UTF-8 text (byte {exc.start})") from None
+    depth = _depth(text)
+    if depth > MAX_JSON_DEPTH:
+        raise InputError.at(source, "nesting", depth, f"at most {MAX_JSON_DEPTH} levels")
+    try:
+        results = json.loads(text)
+    except ValueError as exc:
+        raise InputError(f"{source}: not JSON ({exc})") from None
+    return check_results(results, source)
+
+
+def safe_slug(name: str) -> str:
+    """``name`` as a file-name part: letters, digits, ``-`` and ``_`` only, never empty.
+
+    ``"right-contralateral-dots"`` stays as it is; ``"../../x"`` becomes ``"x"``.
+    """
+    slug = _UNSAFE.sub("_", name).strip("_")[:80]
+    return slug or "unnamed"
+
+
+def inside(folder: Path, name: str) -> Path:
+    """``folder / name``, checked to resolve inside ``folder``.
+
+    Raises
+    ------
+    InputError
+        If the path would leave the folder.
+    """
+    path = folder / name
+    if not path.resolve().is_relative_to(folder.resolve()):
+        raise InputError.at(folder, "output file", name, "a name inside the output folder")
+    return path
