@@ -682,6 +682,30 @@ def _knot_pattern(knots: int, per_knot: int) -> list[tuple[int, int]]:
     return [(r, 4 * (r // per_knot) + j) for r in range(knots * per_knot) for j in range(4)]
 
 
+class _FreeKnots:
+    """The Drake program's variables z as knots (``x_k = S_k z_k`` after the fixed start),
+    with the kinematics of the last z kept (the cost and the table rows are evaluated at
+    the same z, one after the other)."""
+
+    def __init__(self, program: ReproductionProgram, S: np.ndarray) -> None:
+        self.program, self.S = program, S
+        self.S_sparse = scipy.sparse.block_diag(list(S), format="csr")
+        self.last: dict = {}
+
+    def knots(self, zv: np.ndarray) -> np.ndarray:
+        free = (self.S_sparse @ zv).reshape(-1, 4)
+        return np.vstack([self.program.rest_posture, free])
+
+    def kinematics(self, zv: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Knots X (K, 4) and ``TableClearance.evaluate`` at them: P, J, M, JM."""
+        key = zv.tobytes()
+        if self.last.get("key") != key:
+            X, program = self.knots(zv), self.program
+            value = (X, *program.table.evaluate(program.kinematics, program.arm, X))
+            self.last.update(key=key, value=value)
+        return self.last["value"]
+
+
 def drake_program(
     program: ReproductionProgram, X0: np.ndarray, *, precondition: str = "cholesky"
 ) -> DrakeProgram:
@@ -693,103 +717,116 @@ def drake_program(
     (one constraint each over all knots, with its gradient sparsity pattern), and the end
     reach. Every term comes from :mod:`drake_imit.reproduction.evaluators`.
     """
-    K, n = program.knots, 4 * (program.knots - 1)
     X0 = np.clip(np.asarray(X0, dtype=float), program.lower, program.upper)
     S = preconditioner(program, X0, precondition)
-    terms, table, rest = program.terms, program.table, program.rest_posture
-    scale = 1.0 / max(terms.value(X0, hand_at_knots(program, X0)), 1e-12)
-    S_sparse = scipy.sparse.block_diag(list(S), format="csr")
+    scale = 1.0 / max(program.terms.value(X0, hand_at_knots(program, X0)), 1e-12)
     prog = MathematicalProgram()
-    z = prog.NewContinuousVariables(n, "z")
-    bindings: dict = {}
+    z = prog.NewContinuousVariables(4 * (program.knots - 1), "z")
+    free = _FreeKnots(program, S)
     evaluations = [0]
+    bindings = {"cost": _add_cost(prog, z, free, scale, evaluations)}
+    bindings.update(_add_linear_rows(prog, z, free, precondition == "cholesky"))
+    if program.table.lower.min() > -TABLE_BOX_M:  # a table to stay above
+        bindings["table"] = _add_table_rows(prog, z, free)
+    if program.collision is not None:
+        bindings["collision"] = _add_collision_rows(prog, z, free)
+    if program.end_reach is not None:
+        bindings["end_reach"] = _add_end_reach(prog, z, free)
+    return DrakeProgram(prog, z, S, scale, bindings, evaluations)
 
-    def knots_of(zv: np.ndarray) -> np.ndarray:
-        return np.vstack([rest, (S_sparse @ zv).reshape(K - 1, 4)])
 
-    last: dict = {}
-
-    def kinematics_at(zv: np.ndarray) -> tuple[np.ndarray, ...]:
-        """Knots X and every clearance point's kinematics (``TableClearance.evaluate``),
-        kept for the last z: the cost and the table rows are evaluated at the same z."""
-        key = zv.tobytes()
-        if last.get("key") != key:
-            X = knots_of(zv)
-            last.update(key=key, value=(X, *table.evaluate(program.kinematics, program.arm, X)))
-        return last["value"]
+def _add_cost(prog, z, free: _FreeKnots, scale: float, evaluations: list) -> object:
+    """The least-squares terms times ``scale``, with their gradient (counted)."""
+    program, terms = free.program, free.program.terms
 
     def cost(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray | None]:
         if not gradient:
-            X = knots_of(zv)
+            X = free.knots(zv)
             return np.array([scale * terms.value(X, hand_at_knots(program, X))]), None
         evaluations[0] += 1
-        X, P, J, _, _ = kinematics_at(zv)
-        g = S_sparse.T @ terms.gradient(X, P, J)[1:].ravel()
+        X, P, J, _, _ = free.kinematics(zv)
+        g = free.S_sparse.T @ terms.gradient(X, P, J)[1:].ravel()
         return np.array([scale * terms.value(X, P)]), scale * g[None, :]
 
-    bindings["cost"] = prog.AddCost(_scalar(_with_gradient(cost)), z)
-    if precondition == "cholesky":
-        bindings["limits"] = prog.AddLinearConstraint(
-            S_sparse.tocsc(), program.lower[1:].ravel(), program.upper[1:].ravel(), z
-        )
+    return prog.AddCost(_scalar(_with_gradient(cost)), z)
+
+
+def _add_linear_rows(prog, z, free: _FreeKnots, mixed: bool) -> dict:
+    """The joint limits (linear rows when S mixes the joints, else a box) and the motion
+    rows of :func:`motion_rows`, in z."""
+    program, S = free.program, free.S
+    lower, upper = program.lower[1:].ravel(), program.upper[1:].ravel()
+    if mixed:
+        limits = prog.AddLinearConstraint(free.S_sparse.tocsc(), lower, upper, z)
     else:
         s = np.einsum("kii->ki", S).ravel()
-        bindings["limits"] = prog.AddBoundingBoxConstraint(
-            program.lower[1:].ravel() / s, program.upper[1:].ravel() / s, z
-        )
+        limits = prog.AddBoundingBoxConstraint(lower / s, upper / s, z)
     D, bound = motion_rows(program)
     D = D.tocsc()
-    fixed = D[:, :4] @ rest
-    bindings["motion"] = prog.AddLinearConstraint(
-        (D[:, 4:] @ S_sparse).tocsc(), -bound - fixed, bound - fixed, z
+    fixed = D[:, :4] @ program.rest_posture
+    A = (D[:, 4:] @ free.S_sparse).tocsc()
+    return {
+        "limits": limits,
+        "motion": prog.AddLinearConstraint(A, -bound - fixed, bound - fixed, z),
+    }
+
+
+def _add_table_rows(prog, z, free: _FreeKnots) -> object:
+    """Each clearance shape's lowest point above its bound, at every knot after the first."""
+    program, S, K = free.program, free.S, free.program.knots
+    rows = TableRows(program.kinematics, program.arm, program.table)
+    m = rows.per_knot
+
+    def table_rows(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        if not gradient:
+            return rows.values(free.knots(zv)).ravel(), None
+        _, _, _, M, JM = free.kinematics(zv)
+        values, jacobians = rows.lowest(M[1:], JM[1:])
+        return values.ravel(), _knot_block_jacobian(np.einsum("ksi,kij->ksj", jacobians, S))
+
+    n_rows = m * (K - 1)
+    binding = prog.AddConstraint(
+        _with_gradient(table_rows), np.zeros(n_rows), np.full(n_rows, np.inf), z
     )
-    if table.lower.min() > -TABLE_BOX_M:  # a table to stay above
-        rows = TableRows(program.kinematics, program.arm, table)
-        m = rows.per_knot
+    binding.evaluator().SetGradientSparsityPattern(_knot_pattern(K - 1, m))
+    return binding
 
-        def table_rows(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray | None]:
-            if not gradient:
-                return rows.values(knots_of(zv)).ravel(), None
-            _, _, _, M, JM = kinematics_at(zv)
-            values, jacobians = rows.lowest(M[1:], JM[1:])
-            return values.ravel(), _knot_block_jacobian(np.einsum("ksi,kij->ksj", jacobians, S))
 
-        binding = prog.AddConstraint(
-            _with_gradient(table_rows), np.zeros(m * (K - 1)), np.full(m * (K - 1), np.inf), z
-        )
-        binding.evaluator().SetGradientSparsityPattern(_knot_pattern(K - 1, m))
-        bindings["table"] = binding
-    if program.collision is not None:
-        collision = CollisionRows(
-            program.collision, program.plant_positions, program.moving_index,
-            arm_sign(program.arm),
-        )  # fmt: skip
+def _add_collision_rows(prog, z, free: _FreeKnots) -> object:
+    """The minimum-distance penalty <= 1 at every knot after the first."""
+    program, S, K = free.program, free.S, free.program.knots
+    collision = CollisionRows(
+        program.collision, program.plant_positions, program.moving_index, arm_sign(program.arm)
+    )
 
-        def collision_rows(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray | None]:
-            if not gradient:
-                return collision.values(knots_of(zv)), None
-            values, gradients = collision.values_and_jacobians(knots_of(zv))
-            return values, _knot_block_jacobian(np.einsum("ki,kij->kj", gradients, S)[:, None])
+    def collision_rows(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        if not gradient:
+            return collision.values(free.knots(zv)), None
+        values, gradients = collision.values_and_jacobians(free.knots(zv))
+        return values, _knot_block_jacobian(np.einsum("ki,kij->kj", gradients, S)[:, None])
 
-        binding = prog.AddConstraint(
-            _with_gradient(collision_rows), np.full(K - 1, -np.inf), np.ones(K - 1), z
-        )
-        binding.evaluator().SetGradientSparsityPattern(_knot_pattern(K - 1, 1))
-        bindings["collision"] = binding
-    if program.end_reach is not None:
-        target, radius = program.end_reach
+    binding = prog.AddConstraint(
+        _with_gradient(collision_rows), np.full(K - 1, -np.inf), np.ones(K - 1), z
+    )
+    binding.evaluator().SetGradientSparsityPattern(_knot_pattern(K - 1, 1))
+    return binding
 
-        def end_reach(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray]:
-            X = knots_of(zv)
-            p, J = program.kinematics.hand_position_and_jacobian(program.arm, X[-1])
-            jac = np.zeros((1, n))
-            jac[0, -4:] = 2.0 * (p - target) @ J @ S[-1]
-            return np.array([(p - target) @ (p - target)]), jac
 
-        binding = prog.AddConstraint(_with_gradient(end_reach), [-np.inf], [radius**2], z)
-        binding.evaluator().SetGradientSparsityPattern([(0, n - 4 + j) for j in range(4)])
-        bindings["end_reach"] = binding
-    return DrakeProgram(prog, z, S, scale, bindings, evaluations)
+def _add_end_reach(prog, z, free: _FreeKnots) -> object:
+    """The final hand within the end reach's radius: ``|p_K - target|^2 <= radius^2``."""
+    program, S, n = free.program, free.S, len(z)
+    target, radius = program.end_reach
+
+    def end_reach(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray]:
+        X = free.knots(zv)
+        p, J = program.kinematics.hand_position_and_jacobian(program.arm, X[-1])
+        jac = np.zeros((1, n))
+        jac[0, -4:] = 2.0 * (p - target) @ J @ S[-1]
+        return np.array([(p - target) @ (p - target)]), jac
+
+    binding = prog.AddConstraint(_with_gradient(end_reach), [-np.inf], [radius**2], z)
+    binding.evaluator().SetGradientSparsityPattern([(0, n - 4 + j) for j in range(4)])
+    return binding
 
 
 # -- evaluation of a knot trajectory ----------------------------------------------
