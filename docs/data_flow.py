@@ -1,7 +1,7 @@
 """Draw the pipeline's data flow (docs/data_flow.png): ``python docs/data_flow.py``.
 
-One box per stage module of ``drake_imit``, in the order ``experiment.run_experiment``
-calls them, with what passes between them on the arrows.
+One box per stage of ``drake_imit`` (subpackage.module), in the order
+``experiment.run_experiment`` calls them, with what passes between them on the arrows.
 """
 
 from __future__ import annotations
@@ -15,19 +15,40 @@ import matplotlib.pyplot as plt
 from matplotlib.patches import FancyBboxPatch
 
 STAGES = (
-    ("scenario", "problems/*.toml -> Scenario (checked once: input_limits, setup_checks)"),
-    ("demonstrations / recordings / mocap_*", "synthetic demonstrator, a recorded set, or C3D/BVH"),
-    ("keypoints, encoding", "inflexion points; left-right HMMs (hmmlearn): fit, forward, Viterbi"),
-    ("weights, condition_model", "ramp f, weights w (Table I), the robot-space reference"),
-    ("candidates", "per robot arm: the mirrored, mapped hand path and its target"),
-    ("cost", "goal costs G1..G4, J_tot = alpha . G (eq. 4), Viterbi-aligned"),
-    ("baseline", "pseudo-inverse IK + null space, gamma descent: the warm start"),
-    ("program, clearance", "Drake MathematicalProgram: costs, limits, table, torso, end at rest"),
-    ("gauss_newton, solvers", "Gauss-Newton SQP (default), SNOPT, IPOPT, NLopt, scipy"),
-    ("gesture_check, trajectory", "does it make its gesture; the 10 ms trajectory"),
+    (
+        "io.scenario",
+        "problems/*.toml -> Scenario (one typed loader: util.schema; checks.setup_checks)",
+    ),
+    (
+        "encoding.demonstrations / .recordings, capture.mocap_*",
+        "synthetic demonstrator, a recorded set, or C3D/BVH",
+    ),
+    (
+        "encoding.keypoints, encoding.hmm",
+        "inflexion points; left-right HMMs (hmmlearn): fit, forward, Viterbi",
+    ),
+    (
+        "encoding.weights, reproduction.condition_model",
+        "ramp f, weights w (Table I), the robot-space reference",
+    ),
+    ("reproduction.candidates", "per robot arm: the mirrored, mapped hand path and its target"),
+    ("reproduction.cost", "goal costs G1..G4, J_tot = alpha . G (eq. 4), Viterbi-aligned"),
+    ("reproduction.baseline", "pseudo-inverse IK + null space, gamma descent: the warm start"),
+    (
+        "reproduction.evaluators, .program; robot.clearance",
+        "the terms once; Drake MathematicalProgram: costs, limits, table, torso, end at rest",
+    ),
+    (
+        "reproduction.gauss_newton, .solvers",
+        "Gauss-Newton SQP (default, steps by Clarabel), SNOPT, IPOPT, NLopt, scipy",
+    ),
+    ("reproduction.gesture_check, .trajectory", "does it make its gesture; the 10 ms trajectory"),
     ("experiment: choice", "lowest exact J_tot per preference setting (Table II)"),
-    ("simulation", "Drake MultibodyPlant tracks the chosen trajectory"),
-    ("report, figures, replay", "results.json, tables, figures, replay.html, reproductions/"),
+    ("checks.simulation", "Drake MultibodyPlant tracks the chosen trajectory"),
+    (
+        "analysis.report, .figures, .replay",
+        "results.json, tables, figures, replay.html, reproductions/",
+    ),
 )
 """(modules, what the stage does), top to bottom."""
 
@@ -66,7 +87,7 @@ def draw(path: Path) -> Path:
             ax.annotate("", xy=(5.0, y - 0.7), xytext=(5.0, y - 0.3),
                         arrowprops={"arrowstyle": "->", "color": "#3b6ea8"})  # fmt: skip
             ax.text(5.15, y - 0.5, ARROWS[i], fontsize=7.5, va="center", style="italic")
-    ax.set_title("drake-imit: the data flow, one stage module per box (experiment.py calls them)",
+    ax.set_title("drake-imit: the data flow, one stage per box (experiment.py calls them)",
                  fontsize=10)  # fmt: skip
     figure.tight_layout()
     figure.savefig(path, dpi=110)

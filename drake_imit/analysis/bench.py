@@ -696,7 +696,7 @@ def _compare_candidate(
     knots: int,
     tolerance: float,
     max_time_s: float,
-    seed: int,
+    seed: tuple[int, int],
 ) -> list[dict]:
     """The ``compare-solvers`` rows of one candidate: every solver cold and warm, the
     experiment's program as the experiment solves it, the same with the baseline's
@@ -709,11 +709,14 @@ def _compare_candidate(
     warm = warm_knots(program, baseline)
     cold = np.tile(case.rest_posture, (knots, 1))
     fallback = (baseline.joint_angles, baseline.hand_path)
+    gauss_newton_runs = {}
     for solver in solvers:
         for start_label, guess in (("cold", cold), ("warm", warm)):
             r = solve_program(program, solver, guess, tolerance=tolerance, max_time_s=max_time_s,
                               fallback=fallback)  # fmt: skip
             rows.append(_row(label, candidate, solver, start_label, r, baseline))
+            if solver == "gauss_newton":  # also two of the multi-start's runs
+                gauss_newton_runs[start_label] = r
     # the experiment's program, and the same with the baseline's constraints only
     # (limits, start, velocity; no table, torso, acceleration or held end): like for like
     relaxed = case.program(
@@ -727,10 +730,16 @@ def _compare_candidate(
         rows.append(_row(label, candidate, name, "warm", r, baseline))
     starts = [("baseline", warm), *(("gamma = 0", start_knots(program, Q)) for Q in others),
               ("rest", cold)]  # fmt: skip
-    rng = np.random.default_rng([seed, len(rows)])
+    rng = np.random.default_rng(seed)
     starts += [("random", X) for X in random_starts(program, MULTI_STARTS - len(starts), rng)]
     options = {"tolerance": tolerance, "max_time_s": max_time_s, "fallback": fallback}
-    runs = [solve_program(program, "gauss_newton", X0, **options) for _, X0 in starts]
+    same = {"baseline": "warm", "rest": "cold"}  # the gauss_newton rows' own solves
+    runs = [
+        gauss_newton_runs[same[label]]
+        if same.get(label) in gauss_newton_runs
+        else solve_program(program, "gauss_newton", X0, **options)
+        for label, X0 in starts
+    ]
     ok = [i for i, r in enumerate(runs) if r.success] or list(range(len(runs)))
     i = min(ok, key=lambda i: runs[i].solution_J_tot)
     row = _row(label, candidate, MULTI_START, f"{len(runs)} starts", runs[i], baseline)
@@ -765,14 +774,14 @@ def compare_solvers(
         the baseline's, its optimality gap against the best found on the candidate
         (``_with_gaps``), time, iterations, status, success. The candidates run on the
         machine's cores (``parallel.fork_map``); each multi-start's random starts are
-        seeded by its case's index.
+        seeded by its case's and candidate's indices.
     """
     out = ensure_writable_dir(out_dir)
     jobs = [
         partial(_compare_candidate, case, label, candidate, solvers, knots, tolerance,
-                max_time_s, seed)
-        for seed, (case, label) in enumerate(prepared_conditions)
-        for candidate in case.candidates
+                max_time_s, (i, j))
+        for i, (case, label) in enumerate(prepared_conditions)
+        for j, candidate in enumerate(case.candidates)
     ]  # fmt: skip
     with bar(len(jobs), "compare-solvers", unit="candidates") as advance:
         rows = _with_gaps(
