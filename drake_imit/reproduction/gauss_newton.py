@@ -758,111 +758,158 @@ def _gauss_newton(
     resume: _RunState | None = None,
 ) -> tuple[RawSolution, _RunState]:
     """One Gauss-Newton run (:func:`gauss_newton` without ``starts``), with its end state;
-    ``resume`` carries the damping and the model of a restoration it goes on from."""
-    start = time.perf_counter()
-    qp = program.cache.get("gauss_newton")
-    if qp is None:
-        qp = program.cache["gauss_newton"] = GaussNewtonQP(program)
-    if resume is None or not resume.last:
-        qp.reset()  # (the restoration that ran last left its screening and rows to go on with)
-    model = Objective(program, objective) if resume is None else resume.model
-    limit = MAX_ITERATIONS if objective == "surrogate" else MAX_ITERATIONS_EXACT
-    if restore_only:  # only the restoration's own budget
-        limit = 0
-    tol = tolerance if objective == "surrogate" else max(tolerance, EXACT_TOLERANCE)
-    X = np.clip(X0, program.lower, program.upper)
-    if resume is None:
-        X = qp.onto_motion_limits(X)
+    ``resume`` carries the damping and the model of a restoration it goes on from: steps
+    (restoring feasibility first, then optimising), then up to ``DENSE_REPAIRS`` rounds of
+    repairing dips of the dense trajectory into the table, each followed by more steps."""
+    run = _Run(program, X0, tolerance, max_time_s, objective, restore_only, resume)
+    for repair in range(DENSE_REPAIRS + 1):
+        run.steps(repair)
+        if not run.repair_dense_dips(repair):
+            break
+    return run.result()
 
-    def evaluate(X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        P, J, M, JM = _evaluate(program, X)
-        return P, J, M - qp.extra, JM  # the margins against the (tightened) bounds
 
-    def trial(Y: np.ndarray) -> tuple:
+class _Run:
+    """One Gauss-Newton run's state: the knots X with their evaluation E, collision rows and
+    linearised violation v, the merit f (inf while infeasible), the damping mu, the status
+    and the iteration budget (``limit`` plus ``restoring`` while a start is restored)."""
+
+    def __init__(
+        self,
+        program: ReproductionProgram,
+        X0: np.ndarray,
+        tolerance: float,
+        max_time_s: float,
+        objective: str,
+        restore_only: bool,
+        resume: _RunState | None,
+    ) -> None:
+        self.start = time.perf_counter()
+        qp = program.cache.get("gauss_newton")
+        if qp is None:
+            qp = program.cache["gauss_newton"] = GaussNewtonQP(program)
+        if resume is None or not resume.last:
+            qp.reset()  # (the restoration that ran last left its screening and rows to go on with)
+        self.program, self.qp = program, qp
+        self.model = Objective(program, objective) if resume is None else resume.model
+        self.limit = MAX_ITERATIONS if objective == "surrogate" else MAX_ITERATIONS_EXACT
+        if restore_only:  # only the restoration's own budget
+            self.limit = 0
+        self.tol = tolerance if objective == "surrogate" else max(tolerance, EXACT_TOLERANCE)
+        self.max_time_s, self.restore_only = max_time_s, restore_only
+        X = np.clip(X0, program.lower, program.upper)
+        if resume is None:
+            X = qp.onto_motion_limits(X)
+        self.X, self.E = X, self.evaluate(X)
+        self.damping = DAMPING[objective]
+        self.rows = qp.collision_rows(X)
+        self.v = _linearised_violation(program, self.E, self.rows)
+        if resume is not None:
+            self.mu = resume.damping
+        else:
+            self.mu = self.damping.start if self.v > 0.0 else self.damping.feasible_start
+        self.f = self.model.value(X, self.E[0]) if self.v == 0.0 else math.inf
+        self.status, self.iterations = "iteration limit", 0
+        self.restoring = RESTORATION_ITERATIONS if restore_only else 0
+
+    def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        P, J, M, JM = _evaluate(self.program, X)
+        return P, J, M - self.qp.extra, JM  # the margins against the (tightened) bounds
+
+    def trial(self, Y: np.ndarray) -> tuple:
         """Knots Y clipped to the bounds, with their evaluation, collision rows,
         linearised violation and merit (only needed, and only computed, when feasible:
         the exact one costs an alignment)."""
+        program = self.program
         X_t = np.clip(Y, program.lower, program.upper)
-        E_t = evaluate(X_t)
-        rows_t = qp.collision_rows(X_t)
+        E_t = self.evaluate(X_t)
+        rows_t = self.qp.collision_rows(X_t)
         v_t = _linearised_violation(program, E_t, rows_t)
-        return X_t, E_t, rows_t, v_t, model.value(X_t, E_t[0]) if v_t == 0.0 else math.inf
+        return X_t, E_t, rows_t, v_t, self.model.value(X_t, E_t[0]) if v_t == 0.0 else math.inf
 
-    E = evaluate(X)
-    damping = DAMPING[objective]
-    rows = qp.collision_rows(X)
-    v = _linearised_violation(program, E, rows)
-    if resume is not None:
-        mu = resume.damping
-    else:
-        mu = damping.start if v > 0.0 else damping.feasible_start
-    f = model.value(X, E[0]) if v == 0.0 else math.inf
-    status, iterations = "iteration limit", 0
-    restoring = RESTORATION_ITERATIONS if restore_only else 0
-    for repair in range(DENSE_REPAIRS + 1):
-        while iterations < limit + restoring:
-            if restore_only and v == 0.0:
-                status = "restored"
-                break
-            if time.perf_counter() - start > max_time_s:
-                status = "time limit"
-                break
-            iterations += 1
-            Y, qp_status = qp.step(X, E, model.weights(X, E[0], align=v == 0.0), mu, rows)
-            if Y is None:  # a more damped step QP is better conditioned: retry as a rejection
-                status = f"step QP failed: {qp_status}"
-                mu *= damping.up
-                if mu > MU_MAX:
-                    break
-                continue
-            status = "iteration limit"  # (until something else ends the run)
-            X_new, E_new, rows_new, v_new, f_new = trial(Y)
-            if 0.0 < v_new <= CORRECTION_VIOLATION:  # just outside: correct the step
-                Y, _ = qp.project(X_new, E_new, rows_new)
-                corrected = trial(Y) if Y is not None else None
-                if corrected is not None and corrected[3] == 0.0:
-                    X_new, E_new, rows_new, v_new, f_new = corrected
-            if v > 0.0:  # restoring feasibility (an infeasible warm start): any less violation
-                better = v_new < v
-                restoring = min(restoring + 1, RESTORATION_ITERATIONS * (repair + 1))
-            else:
-                better = v_new == 0.0 and f_new <= f
-            if better:
-                decrease = f - f_new
-                was_feasible = v == 0.0
-                X, E, f, rows, v = X_new, E_new, f_new, rows_new, v_new
-                mu = max(mu * damping.down, MU_MIN)
-                if was_feasible and decrease <= tol * max(f, 1e-12):
-                    status = "converged"
-                    break
-            elif (
-                v == 0.0
-                and v_new == 0.0
-                and mu <= damping.start  # a damped model predicts little whatever is left
-                and model.predicted_decrease(X, E, X_new) <= tol * f
-            ):
-                status = "converged"  # the model sees no more to gain
-                break
-            else:
-                if v_new > 0.0:  # keep the old rows, add the new contacts, linearised where met
-                    known = {row[0] for row in rows}
-                    rows = rows + [row for row in rows_new if row[0] not in known]
-                mu *= damping.up
-                if mu > MU_MAX:
-                    status = "stalled (no decrease at any damping)"
-                    break
-        if restore_only or v > 0.0 or repair == DENSE_REPAIRS or not qp.tighten_dense_dips(X):
-            break
-        # a dip between knots: the tightened knots are infeasible, restore and go on
-        limit = iterations - restoring + DENSE_REPAIR_ITERATIONS
-        E = evaluate(X)
-        v = _linearised_violation(program, E, rows)
-        f = model.value(X, E[0]) if v == 0.0 else math.inf
-        status = "iteration limit"
-    if v > 0.0:
-        status += " (infeasible)"
-    usable = v == 0.0  # feasible: kept steps, or a feasible start no step improves on
-    return RawSolution(X, usable, status, iterations), _RunState(f, mu, model)
+    def steps(self, repair: int) -> None:
+        """Steps until the budget, the clock, convergence or a stall ends this round."""
+        while self.iterations < self.limit + self.restoring:
+            if self.restore_only and self.v == 0.0:
+                self.status = "restored"
+                return
+            if time.perf_counter() - self.start > self.max_time_s:
+                self.status = "time limit"
+                return
+            self.iterations += 1
+            if not self.step(repair):
+                return
+
+    def step(self, repair: int) -> bool:
+        """One damped step, kept or rejected; False when the run is to stop."""
+        qp, model, damping = self.qp, self.model, self.damping
+        X, E, v = self.X, self.E, self.v
+        Y, qp_status = qp.step(X, E, model.weights(X, E[0], align=v == 0.0), self.mu, self.rows)
+        if Y is None:  # a more damped step QP is better conditioned: retry as a rejection
+            self.status = f"step QP failed: {qp_status}"
+            self.mu *= damping.up
+            return self.mu <= MU_MAX
+        self.status = "iteration limit"  # (until something else ends the run)
+        X_new, E_new, rows_new, v_new, f_new = self.trial(Y)
+        if 0.0 < v_new <= CORRECTION_VIOLATION:  # just outside: correct the step
+            Y, _ = qp.project(X_new, E_new, rows_new)
+            corrected = self.trial(Y) if Y is not None else None
+            if corrected is not None and corrected[3] == 0.0:
+                X_new, E_new, rows_new, v_new, f_new = corrected
+        if v > 0.0:  # restoring feasibility (an infeasible warm start): any less violation
+            better = v_new < v
+            self.restoring = min(self.restoring + 1, RESTORATION_ITERATIONS * (repair + 1))
+        else:
+            better = v_new == 0.0 and f_new <= self.f
+        if better:
+            decrease = self.f - f_new
+            self.X, self.E, self.f, self.rows, self.v = X_new, E_new, f_new, rows_new, v_new
+            self.mu = max(self.mu * damping.down, MU_MIN)
+            if v == 0.0 and decrease <= self.tol * max(f_new, 1e-12):
+                self.status = "converged"
+                return False
+            return True
+        if (
+            v == 0.0
+            and v_new == 0.0
+            and self.mu <= damping.start  # a damped model predicts little whatever is left
+            and model.predicted_decrease(X, E, X_new) <= self.tol * self.f
+        ):
+            self.status = "converged"  # the model sees no more to gain
+            return False
+        if v_new > 0.0:  # keep the old rows, add the new contacts, linearised where met
+            known = {row[0] for row in self.rows}
+            self.rows = self.rows + [row for row in rows_new if row[0] not in known]
+        self.mu *= damping.up
+        if self.mu > MU_MAX:
+            self.status = "stalled (no decrease at any damping)"
+            return False
+        return True
+
+    def repair_dense_dips(self, repair: int) -> bool:
+        """Where the dense trajectory of feasible knots dips into the table, tighten those
+        knots' bounds (they are now infeasible: the next round restores and goes on); False
+        when there is nothing to repair, or no round left."""
+        if (
+            self.restore_only
+            or self.v > 0.0
+            or repair == DENSE_REPAIRS
+            or not self.qp.tighten_dense_dips(self.X)
+        ):
+            return False
+        self.limit = self.iterations - self.restoring + DENSE_REPAIR_ITERATIONS
+        self.E = self.evaluate(self.X)
+        self.v = _linearised_violation(self.program, self.E, self.rows)
+        self.f = self.model.value(self.X, self.E[0]) if self.v == 0.0 else math.inf
+        self.status = "iteration limit"
+        return True
+
+    def result(self) -> tuple[RawSolution, _RunState]:
+        status = self.status + (" (infeasible)" if self.v > 0.0 else "")
+        usable = self.v == 0.0  # feasible: kept steps, or a feasible start no step improves on
+        return RawSolution(self.X, usable, status, self.iterations), _RunState(
+            self.f, self.mu, self.model
+        )
 
 
 def gauss_newton_surrogate(
