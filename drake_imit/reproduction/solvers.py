@@ -322,21 +322,115 @@ def solve_program(
             solver=solver,
             status="bad initial guess",
         )
+    raw, elapsed = _run_solver(program, solver, X0, tolerance, max_time_s, starts)
+    own = _judged(program, raw, X0, elapsed, max_time_s)
+    warm = _Scored.of_warm_start(program, X0, fallback, fallback_goal_costs)
+    # The warm start wins only if it is better AND a valid reproduction: a baseline
+    # that goes through the table or the torso does not beat a feasible answer.
+    use_warm = (not own.success) or (warm.J_tot < own.J_tot and warm.feasible)
+    kept = warm if use_warm else own
+    return ProgramResult(
+        solver=solver,
+        success=own.success,
+        status=own.status,
+        iterations=raw.iterations,
+        evaluations=raw.evaluations,
+        time_s=elapsed,
+        solve_time_s=elapsed,
+        joint_angles=kept.joint_angles,
+        hand_path=kept.hand_path,
+        goal_costs=kept.goal_costs,
+        J_tot=kept.J_tot,
+        surrogate=kept.surrogate,
+        used_warm_start=use_warm,
+        warm_start_feasible=warm.feasible,
+        knot_angles=kept.knots,
+        solution_J_tot=own.J_tot,
+        solution_surrogate=own.surrogate,
+        violations=own.violations,
+        attempts=((solver, own.status),),
+        knot_times=program.knot_times,
+    )
+
+
+def _run_solver(
+    program: ReproductionProgram,
+    solver: str,
+    X0: np.ndarray,
+    tolerance: float,
+    max_time_s: float,
+    starts: Sequence[np.ndarray],
+) -> tuple[RawSolution, float]:
+    """The solver's raw answer and its wall time (s); a solver that throws is a failed
+    attempt, not a crash."""
     start = time.perf_counter()
     try:
         options = {"starts": tuple(starts)} if starts and solver in MULTI_START_SOLVERS else {}
         raw = SOLVER_FUNCTIONS[solver](
             program, X0, tolerance=tolerance, max_time_s=max_time_s, **options
         )
-    except Exception as error:  # a solver that throws is a failed attempt, not a crash
+    except Exception as error:  # any solver error is a failed attempt
         raw = RawSolution(X0, False, f"error: {str(error).splitlines()[0]}", None)
-    elapsed = time.perf_counter() - start
+    return raw, time.perf_counter() - start
+
+
+@dataclass(frozen=True)
+class _Scored:
+    """A knot trajectory scored on the program: its dense motion, exact eq. 4, surrogate,
+    and (for a solver's answer) its constraint check, success and status."""
+
+    knots: np.ndarray
+    joint_angles: np.ndarray
+    hand_path: np.ndarray
+    goal_costs: np.ndarray
+    J_tot: float
+    surrogate: float
+    feasible: bool
+    success: bool = False
+    status: str = ""
+    violations: dict = field(default_factory=dict)
+
+    @staticmethod
+    def of_warm_start(
+        program: ReproductionProgram,
+        X0: np.ndarray,
+        fallback: tuple[np.ndarray, np.ndarray] | None,
+        fallback_goal_costs: np.ndarray | None,
+    ) -> _Scored:
+        """The dense warm start (by default the densified initial guess), scored."""
+        if fallback is None:
+            fallback = exact_cost(program, X0)[:2]
+        if fallback_goal_costs is None:
+            G = goal_costs(program.reference, program.arm, program.reference.time_s, *fallback)
+        else:
+            G = np.asarray(fallback_goal_costs, dtype=float)
+        X = knots_from_dense(program.reference.time_s, fallback[0], program.knot_times)
+        return _Scored(
+            knots=X,
+            joint_angles=fallback[0],
+            hand_path=fallback[1],
+            goal_costs=G,
+            J_tot=total_cost(program.alpha, G),
+            surrogate=program.terms.value(X, hand_at_knots(program, X)),
+            feasible=is_feasible(constraint_violations(program, X)),
+        )
+
+
+def _judged(
+    program: ReproductionProgram,
+    raw: RawSolution,
+    X0: np.ndarray,
+    elapsed: float,
+    max_time_s: float,
+) -> _Scored:
+    """The solver's answer scored and checked: success needs the solver's own success,
+    finite knots (else the initial guess stands in) and every constraint met; the status
+    says what went wrong."""
     X = raw.knots
     finite = bool(np.all(np.isfinite(X)))
     if not finite:
         X = X0
     Q, H, G, J_tot = exact_cost(program, X)
-    surrogate = program.terms.value(X, hand_at_knots(program, X))
     violations = constraint_violations(program, X)
     success = raw.success and finite and is_feasible(violations)
     status = raw.status if finite else f"{raw.status} (NaN in solution)"
@@ -345,45 +439,17 @@ def solve_program(
     if raw.success and finite and not success:
         bad = [k for k in violations if violations[k] > FEASIBILITY_TOLERANCE[k]]
         status += f" (violates {', '.join(bad)})"
-
-    if fallback is None:
-        fallback = exact_cost(program, X0)[:2]
-    if fallback_goal_costs is None:
-        wG = goal_costs(program.reference, program.arm, program.reference.time_s, *fallback)
-    else:
-        wG = np.asarray(fallback_goal_costs, dtype=float)
-    wJ = total_cost(program.alpha, wG)
-    Xw = knots_from_dense(program.reference.time_s, fallback[0], program.knot_times)
-    # The warm start wins only if it is better AND a valid reproduction: a baseline
-    # that goes through the table or the torso does not beat a feasible answer.
-    warm_feasible = is_feasible(constraint_violations(program, Xw))
-    use_warm = (not success) or (wJ < J_tot and warm_feasible)
-    if use_warm:
-        Qr, Hr, Gr, Jr, Xr = fallback[0], fallback[1], wG, wJ, Xw
-        Sr = program.terms.value(Xr, hand_at_knots(program, Xr))
-    else:
-        Qr, Hr, Gr, Jr, Xr, Sr = Q, H, G, J_tot, X, surrogate
-    return ProgramResult(
-        solver=solver,
+    return _Scored(
+        knots=X,
+        joint_angles=Q,
+        hand_path=H,
+        goal_costs=G,
+        J_tot=J_tot,
+        surrogate=program.terms.value(X, hand_at_knots(program, X)),
+        feasible=is_feasible(violations),
         success=success,
         status=status,
-        iterations=raw.iterations,
-        evaluations=raw.evaluations,
-        time_s=elapsed,
-        solve_time_s=elapsed,
-        joint_angles=Qr,
-        hand_path=Hr,
-        goal_costs=Gr,
-        J_tot=Jr,
-        surrogate=Sr,
-        used_warm_start=use_warm,
-        warm_start_feasible=warm_feasible,
-        knot_angles=Xr,
-        solution_J_tot=J_tot,
-        solution_surrogate=surrogate,
         violations=violations,
-        attempts=((solver, status),),
-        knot_times=program.knot_times,
     )
 
 
