@@ -468,7 +468,8 @@ def _reproduce_candidate(
                 settings_here, solver=solver, end_reach=end_reach, initial=initial,
                 other_starts=starts,
             )  # fmt: skip
-            solve_s[end_reach is not None or initial is not None] += result.solve_time_s
+            gesture_check = end_reach is not None or initial is not None
+            solve_s[1 if gesture_check else 0] += result.solve_time_s
             return result
 
         program, check = reproduce_with_gesture_check(

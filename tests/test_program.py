@@ -77,7 +77,13 @@ def test_table_rows_are_each_shapes_lowest_point(program, case):
     labels = np.array(program.table.labels)
     expected = np.column_stack([M[:, labels == name].min(axis=1) for name in dict.fromkeys(labels)])
     np.testing.assert_array_equal(rows.values(X), expected)
-    np.testing.assert_array_equal(rows.values_and_jacobians(X)[0], expected)
+    _, _, M_all, JM_all = program.table.evaluate(program.kinematics, program.arm, X[1:])
+    values, jacobians = rows.lowest(M_all, JM_all)
+    np.testing.assert_array_equal(values, expected)
+    lowest = [np.flatnonzero(labels == name) for name in dict.fromkeys(labels)]
+    k, s = 2, len(lowest) - 1  # a knot and a shape: the Jacobian is that of its lowest point
+    point = lowest[s][np.argmin(M[k, lowest[s]])]
+    np.testing.assert_array_equal(jacobians[k, s], JM_all[k, point])
 
 
 @pytest.mark.parametrize("term", ["cost", "table", "collision"])

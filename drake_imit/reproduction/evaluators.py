@@ -212,12 +212,6 @@ class TableRows:
         np.minimum.at(out, (slice(None), self.groups), M)
         return out
 
-    def values_and_jacobians(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Heights (K - 1, S) m of each shape's lowest point above its bound, and their
-        derivatives (K - 1, S, 4) m/rad, at knots X (K, 4) rad."""
-        _, _, M, JM = self.table.evaluate(self.kinematics, self.arm, X[1:])
-        return self.lowest(M, JM)
-
     def lowest(self, M: np.ndarray, JM: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Each shape's lowest point (n, S) and its derivatives (n, S, 4) from the margins
         (n, N) m and derivatives (n, N, 4) m/rad of every clearance point at n knots."""
@@ -250,9 +244,10 @@ class CollisionRows:
     moving_index: np.ndarray
     sign: np.ndarray
 
-    def at(self, X: np.ndarray, k: int) -> tuple[float, np.ndarray]:
-        """The penalty at knot k and its gradient (4,) per rad of the anatomical angles."""
-        value, gradient = self.collision.value_and_gradient(self.plant_positions(X[k : k + 1])[0])
+    def at(self, q_plant: np.ndarray) -> tuple[float, np.ndarray]:
+        """The penalty at plant positions q (nq,) and its gradient (4,) per rad of the moving
+        arm's anatomical angles."""
+        value, gradient = self.collision.value_and_gradient(q_plant)
         return value, gradient[self.moving_index] * self.sign
 
     def values(self, X: np.ndarray) -> np.ndarray:
@@ -268,7 +263,6 @@ class CollisionRows:
         for k in range(1, len(X)):
             value = self.collision.value(Q[k])
             if value > 0.0:  # some pair within the influence distance
-                value, gradient = self.collision.value_and_gradient(Q[k])
-                gradients[k - 1] = gradient[self.moving_index] * self.sign
+                value, gradients[k - 1] = self.at(Q[k])
             values[k - 1] = value
         return values, gradients

@@ -70,6 +70,7 @@ from drake_imit.reproduction.program import (
     KnotErrors,
     RawSolution,
     ReproductionProgram,
+    collision_rows,
     dense_table_violation,
     densify,
     irls_weights,
@@ -78,7 +79,6 @@ from drake_imit.reproduction.program import (
     motion_rows,
 )
 from drake_imit.robot.clearance import arm_corners, corner_positions, hand_positions, pair_penalty
-from drake_imit.robot.robot_model import arm_sign
 from drake_imit.util.errors import SolveError
 
 TABLE_WINDOW_M = 0.05
@@ -411,7 +411,7 @@ class GaussNewtonQP:
         self.H8 = np.zeros((K, 8, 8))  # the per-knot costs over (y_k-1, y_k)
         self.b8 = np.zeros((K, 8))
         self.reach = program.kinematics.reach(program.arm)
-        self.sign = arm_sign(program.arm)
+        self.collision = None if program.collision is None else collision_rows(program)
         self.qp = StepProgram(program, self.smooth, n_rows)
         self.reset()
 
@@ -461,7 +461,7 @@ class GaussNewtonQP:
         rows = []
         if program.collision is None:
             return rows
-        Q, moving = None, program.moving_index
+        Q, penalty = None, self.collision
         corners = moved_by = None
         if arm_corners(program.kinematics, program.arm) is not None:
             corners = corner_positions(program.kinematics, program.arm, X)
@@ -489,17 +489,17 @@ class GaussNewtonQP:
                 self.corners_at[k] = corners[k]
             near = None
             if self.row_at[k] is not None:  # near contact last time: linearise straight away
-                near = program.collision.value_and_gradient(Q[k])
+                near = penalty.at(Q[k])
                 if near[0] >= NEAR_PENALTY:  # still near
-                    self.row_at[k] = (k, near[0], near[1][moving] * self.sign, X[k].copy())
+                    self.row_at[k] = (k, *near, X[k].copy())
                     rows.append(self.row_at[k])
                     continue
             distance = program.collision.clearance(Q[k])
             self.clearance[k] = distance - NEAR_CONTACT_M
             self.row_at[k] = None
             if self.clearance[k] <= 0.0:
-                value, gradient = near or program.collision.value_and_gradient(Q[k])
-                self.row_at[k] = (k, value, gradient[moving] * self.sign, X[k].copy())
+                value, gradient = near or penalty.at(Q[k])
+                self.row_at[k] = (k, value, gradient, X[k].copy())
                 rows.append(self.row_at[k])
         return rows
 

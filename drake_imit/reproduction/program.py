@@ -547,15 +547,10 @@ def preconditioner(program: ReproductionProgram, X: np.ndarray, kind: str) -> np
     K = program.knots
     if kind == "none":
         return np.broadcast_to(np.eye(4), (K - 1, 4, 4)).copy()
-    P, J, _, _ = program.table.evaluate(program.kinematics, program.arm, X)
-    H, _ = program.terms.gauss_newton(X, P, J)
-    neighbours = np.full(K, 2.0)
-    neighbours[-1] = 1.0
+    B = hessian_blocks(program, X)
     idx = np.arange(4)
-    B = H[1:].copy()
-    B[:, idx, idx] += program.terms.smooth_weight * neighbours[1:, None]
     B[:, idx, idx] += 1e-9 * np.trace(B, axis1=1, axis2=2)[:, None] + 1e-12
-    B *= 2.0 / max(program.terms.value(X, P), 1e-12)  # the scaled objective's Hessian
+    B /= max(program.terms.value(X, hand_at_knots(program, X)), 1e-12)  # the scaled objective
     if kind == "diagonal":
         return np.stack([np.diag(1.0 / np.sqrt(np.diag(b))) for b in B])
     if kind != "cholesky":
@@ -564,19 +559,27 @@ def preconditioner(program: ReproductionProgram, X: np.ndarray, kind: str) -> np
     return np.linalg.inv(np.swapaxes(L, 1, 2))
 
 
-def gauss_newton_hessian(program: ReproductionProgram, X: np.ndarray) -> np.ndarray:
-    """The objective's Gauss-Newton Hessian (4 (K - 1), 4 (K - 1)) over the free knots at
-    knots X (K, 4) rad: twice the knots' goal blocks plus the smoothness coupling."""
-    K = program.knots
+def hessian_blocks(program: ReproductionProgram, X: np.ndarray) -> np.ndarray:
+    """The knot blocks (K - 1, 4, 4) on the diagonal of the objective's Gauss-Newton Hessian
+    over the free knots at knots X (K, 4) rad: twice the goal terms' block plus the
+    smoothness of the knot's one or two intervals."""
     P, J, _, _ = program.table.evaluate(program.kinematics, program.arm, X)
     H, _ = program.terms.gauss_newton(X, P, J)
-    n = 4 * (K - 1)
-    laplacian = 2.0 * np.eye(K) - np.eye(K, k=1) - np.eye(K, k=-1)
-    laplacian[-1, -1] = 1.0
-    B = np.kron(laplacian[1:, 1:], np.eye(4)) * program.terms.smooth_weight
-    for k in range(1, K):
-        B[4 * (k - 1) : 4 * k, 4 * (k - 1) : 4 * k] += H[k]
-    return 2.0 * B.reshape(n, n)
+    neighbours = np.full(program.knots - 1, 2.0)
+    neighbours[-1] = 1.0
+    idx = np.arange(4)
+    B = H[1:].copy()
+    B[:, idx, idx] += program.terms.smooth_weight * neighbours[:, None]
+    return 2.0 * B
+
+
+def gauss_newton_hessian(program: ReproductionProgram, X: np.ndarray) -> np.ndarray:
+    """The objective's Gauss-Newton Hessian (4 (K - 1), 4 (K - 1)) over the free knots at
+    knots X (K, 4) rad: :func:`hessian_blocks` and the smoothness coupling between knots."""
+    n = 4 * (program.knots - 1)
+    B = scipy.sparse.block_diag(list(hessian_blocks(program, X))).toarray()
+    coupling = np.eye(n, k=4) + np.eye(n, k=-4)
+    return B - 2.0 * program.terms.smooth_weight * coupling.reshape(n, n)
 
 
 def hessian_conditioning(program: ReproductionProgram, X: np.ndarray) -> dict[str, float]:
@@ -792,21 +795,27 @@ def _add_table_rows(prog, z, free: _FreeKnots) -> object:
     return binding
 
 
-def _add_collision_rows(prog, z, free: _FreeKnots) -> object:
-    """The minimum-distance penalty <= 1 at every knot after the first."""
-    program, S, K = free.program, free.S, free.program.knots
-    collision = CollisionRows(
+def collision_rows(program: ReproductionProgram) -> CollisionRows:
+    """The program's minimum-distance rows in the moving arm's angles (it has a collision
+    model)."""
+    return CollisionRows(
         program.collision, program.plant_positions, program.moving_index, arm_sign(program.arm)
     )
 
-    def collision_rows(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray | None]:
+
+def _add_collision_rows(prog, z, free: _FreeKnots) -> object:
+    """The minimum-distance penalty <= 1 at every knot after the first."""
+    program, S, K = free.program, free.S, free.program.knots
+    collision = collision_rows(program)
+
+    def penalties(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray | None]:
         if not gradient:
             return collision.values(free.knots(zv)), None
         values, gradients = collision.values_and_jacobians(free.knots(zv))
         return values, _knot_block_jacobian(np.einsum("ki,kij->kj", gradients, S)[:, None])
 
     binding = prog.AddConstraint(
-        _with_gradient(collision_rows), np.full(K - 1, -np.inf), np.ones(K - 1), z
+        _with_gradient(penalties), np.full(K - 1, -np.inf), np.ones(K - 1), z
     )
     binding.evaluator().SetGradientSparsityPattern(_knot_pattern(K - 1, 1))
     return binding
