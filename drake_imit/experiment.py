@@ -175,11 +175,12 @@ class RobotSetup:
 
 def robot_setup(scenario: Scenario) -> RobotSetup:
     """The robot's kinematics, rest posture, joint limits and rest hand positions."""
+    from drake_imit.robot.description import describe_body
     from drake_imit.robot.robot_model import ArmKinematics
 
     robot = scenario.robot
     kinematics = ArmKinematics(
-        robot.model, base_position_m=robot.base_position_m, base_yaw_rad=robot.base_yaw
+        describe_body(robot), base_position_m=robot.base_position_m, base_yaw_rad=robot.base_yaw
     )
     rest = np.asarray(robot.rest_posture, dtype=float)
     return RobotSetup(

@@ -70,7 +70,6 @@ def test_exported_trajectories_end_at_rest_within_limits(default_run: Path, resu
     from drake_imit.experiment import robot_setup
     from drake_imit.io.scenario import load_scenario
     from drake_imit.reproduction.trajectory import read_trajectory
-    from drake_imit.robot.robot_model import URDF_JOINTS, anatomical_to_urdf, urdf_to_anatomical
 
     setup = robot_setup(load_scenario())
     files = set()
@@ -79,7 +78,8 @@ def test_exported_trajectories_end_at_rest_within_limits(default_run: Path, resu
         files.add(path)
         header, data = read_trajectory(path)
         arm = cand["arm"]
-        assert header == ["time_s", *(f"{arm}_{joint}_rad" for joint in URDF_JOINTS)]
+        layout = setup.kinematics.layout(arm)
+        assert header == ["time_s", *(f"{joint}_rad" for joint in layout.joints)]
         t, q = data[:, 0], data[:, 1:]
         np.testing.assert_allclose(np.diff(t), 0.01, atol=1e-9)
         assert t[0] == 0.0
@@ -89,12 +89,12 @@ def test_exported_trajectories_end_at_rest_within_limits(default_run: Path, resu
         assert speed[-1].max() <= 0.05, where
         assert accel.max() <= 20.0, (where, accel.max())
         limits = setup.limits[arm]
-        lo, hi = anatomical_to_urdf(arm, limits.lower), anatomical_to_urdf(arm, limits.upper)
+        lo, hi = layout.to_urdf(limits.lower), layout.to_urdf(limits.upper)
         lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
         assert np.all(q >= lo - 1e-6) and np.all(q <= hi + 1e-6), where
         # the file is the reproduction that was scored: it starts at rest and ends where
         # results.json says the hand ends
-        hand = setup.kinematics.hand_position(arm, urdf_to_anatomical(arm, q[-1]))
+        hand = setup.kinematics.hand_position(arm, layout.to_anatomical(q[-1]))
         np.testing.assert_allclose(hand, cand["final_hand_m"], atol=2e-3)
     assert len(files) == 32
 

@@ -12,17 +12,17 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.primitives import ConstantVectorSource
 
+from drake_imit.robot.description import PACKAGED_LAYOUT
 from drake_imit.robot.robot_model import (
     ARMS,
-    SIGN_TABLE,
     ArmKinematics,
-    anatomical_to_urdf,
     build_arms,
     kinematics_summary,
     make_discrete_plant,
     model_path,
-    urdf_to_anatomical,
 )
+
+LAYOUT = dict(zip(ARMS, PACKAGED_LAYOUT, strict=True))
 from drake_imit.util.errors import ModelError
 
 MODELS = ("hoap2_arms.urdf", "human_arms.urdf")
@@ -98,8 +98,8 @@ def test_real_robot_standing_posture_matches_fact_sheet_fk() -> None:
     plant = kin.plant
     context = plant.CreateDefaultContext()
     for arm, s in (("left", 1.0), ("right", -1.0)):
-        for name, deg in zip(SIGN_TABLE[arm], (90.0, 10.0 * s, -10.0 * s, -25.0), strict=True):
-            plant.GetJointByName(name.joint).set_angle(context, np.radians(deg))
+        for name, deg in zip(LAYOUT[arm].joints, (90.0, 10.0 * s, -10.0 * s, -25.0), strict=True):
+            plant.GetJointByName(name).set_angle(context, np.radians(deg))
     for arm, s in (("left", 1.0), ("right", -1.0)):
         p = plant.GetFrameByName(f"{arm}_hand").CalcPoseInWorld(context).translation()
         np.testing.assert_allclose(p, [0.027, 0.151 * s, -0.139], atol=1e-3)
@@ -153,7 +153,8 @@ def test_sign_table_semantics(kin: ArmKinematics, arm: str) -> None:
 @pytest.mark.parametrize("arm", ARMS)
 def test_anatomical_urdf_maps_are_inverse(arm: str) -> None:
     q = np.random.default_rng(3).normal(size=(5, 4))
-    np.testing.assert_allclose(urdf_to_anatomical(arm, anatomical_to_urdf(arm, q)), q, atol=1e-15)
+    layout = LAYOUT[arm]
+    np.testing.assert_allclose(layout.to_anatomical(layout.to_urdf(q)), q, atol=1e-15)
 
 
 def test_plant_positions_round_trip(robot: ArmKinematics) -> None:
@@ -211,8 +212,8 @@ def test_hand_positions_stack_single_calls(robot: ArmKinematics) -> None:
 @pytest.mark.parametrize("arm", ARMS)
 def test_robot_plant_limits_equal_fact_sheet(robot: ArmKinematics, arm: str) -> None:
     plant = robot.plant
-    for sign, (lo, hi) in zip(SIGN_TABLE[arm], HOAP2_URDF_LIMITS[arm], strict=True):
-        joint = plant.GetJointByName(sign.joint)
+    for name, (lo, hi) in zip(LAYOUT[arm].joints, HOAP2_URDF_LIMITS[arm], strict=True):
+        joint = plant.GetJointByName(name)
         assert joint.position_lower_limits()[0] == pytest.approx(lo, abs=1e-9)
         assert joint.position_upper_limits()[0] == pytest.approx(hi, abs=1e-9)
         assert joint.velocity_upper_limits()[0] == pytest.approx(5.0)
@@ -223,9 +224,9 @@ def test_anatomical_limits_are_consistent(kin: ArmKinematics, arm: str) -> None:
     lower, upper = kin.joint_limits(arm)
     assert np.all(lower < upper)
     # The mapped limits are the URDF limits, in some order, for each joint.
-    urdf = np.sort(anatomical_to_urdf(arm, np.stack([lower, upper])), axis=0)
-    for i, sign in enumerate(SIGN_TABLE[arm]):
-        joint = kin.plant.GetJointByName(sign.joint)
+    urdf = np.sort(LAYOUT[arm].to_urdf(np.stack([lower, upper])), axis=0)
+    for i, name in enumerate(LAYOUT[arm].joints):
+        joint = kin.plant.GetJointByName(name)
         np.testing.assert_allclose(
             urdf[:, i],
             [joint.position_lower_limits()[0], joint.position_upper_limits()[0]],

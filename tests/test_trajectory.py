@@ -41,15 +41,16 @@ def test_motion_check_matches_finite_differences_of_a_known_motion():
 
 
 def test_csv_round_trip_in_urdf_joints(tmp_path):
-    from drake_imit.robot.robot_model import anatomical_to_urdf
+    from drake_imit.robot.description import PACKAGED_LAYOUT
 
+    layout = PACKAGED_LAYOUT[1]
     t = 0.01 * np.arange(5)
     Q = np.linspace([0.1, 0.2, -0.3, 1.0], [0.2, 0.1, -0.2, 1.2], 5)
-    path = write_trajectory(tmp_path / "r.csv", "right", t, Q)
+    path = write_trajectory(tmp_path / "r.csv", layout, t, Q)
     header, data = read_trajectory(path)
     assert header[0] == "time_s" and header[1] == "right_shoulder_pitch_rad"
     np.testing.assert_allclose(data[:, 0], t)
-    np.testing.assert_allclose(data[:, 1:], anatomical_to_urdf("right", Q), atol=1e-6)
+    np.testing.assert_allclose(data[:, 1:], layout.to_urdf(Q), atol=1e-6)
 
 
 def test_file_names_stay_inside_the_reproductions_folder():

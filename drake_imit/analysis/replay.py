@@ -54,7 +54,8 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_imit.checks.simulation import add_table_and_dots
 from drake_imit.io.scenario import Scenario
-from drake_imit.robot.robot_model import ARMS, SIGN_TABLE, anatomical_to_urdf, build_arms
+from drake_imit.robot.description import describe_body
+from drake_imit.robot.robot_model import ARMS, build_arms
 from drake_imit.util.atomic_io import write_text
 from drake_imit.util.errors import InputError
 
@@ -217,18 +218,24 @@ class _Scene:
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         self.plant, self.scene_graph = plant, scene_graph
         self.instances = {}
+        self.layouts = {}
         for body in ("robot", "demonstrator"):
             spec = getattr(scenario, body)
+            description = describe_body(spec, body)
             self.instances[body] = build_arms(
-                plant, spec.model, base_position_m=spec.base_position_m, base_yaw_rad=spec.base_yaw
+                plant, description, base_position_m=spec.base_position_m, base_yaw_rad=spec.base_yaw
             )
+            self.layouts.update({(body, arm): description.arm(arm) for arm in ARMS})
         add_table_and_dots(plant, scenario)
         plant.Finalize()
         self.q_index = {
             (body, arm): np.array(
-                [plant.GetJointByName(s.joint, instance).position_start() for s in SIGN_TABLE[arm]]
+                [
+                    plant.GetJointByName(j, self.instances[body]).position_start()
+                    for j in self.layouts[body, arm].joints
+                ]  # fmt: skip
             )
-            for body, instance in self.instances.items()
+            for body in self.instances
             for arm in ARMS
         }
         self.hand_frames = {
@@ -243,7 +250,7 @@ class _Scene:
         q = np.zeros(self.plant.num_positions())
         for body, angles in (("robot", robot), ("demonstrator", demonstrator)):
             for i, arm in enumerate(ARMS):
-                q[self.q_index[body, arm]] = anatomical_to_urdf(arm, angles[i])
+                q[self.q_index[body, arm]] = self.layouts[body, arm].to_urdf(angles[i])
         return q
 
     def model_name(self, body: str) -> str:

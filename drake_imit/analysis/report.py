@@ -293,7 +293,9 @@ def write_reproductions(experiment: Any, out: Path) -> list[Path]:
     """Every candidate's trajectory under every setting, as the CSV of ``trajectory``, at
     the ``trajectory_file`` that ``results.json`` names."""
     from drake_imit.reproduction.trajectory import write_trajectory
+    from drake_imit.robot.description import describe_body
 
+    robot = describe_body(experiment.scenario.robot)
     written = []
     by_id = {c["id"]: c for c in experiment.results["conditions"]}
     for outcome in experiment.conditions:
@@ -304,7 +306,9 @@ def write_reproductions(experiment: Any, out: Path) -> list[Path]:
             ):
                 path = Path(out) / row["trajectory_file"]
                 path.parent.mkdir(parents=True, exist_ok=True)
-                written.append(write_trajectory(path, result.candidate.arm, *result.trajectory))
+                written.append(
+                    write_trajectory(path, robot.arm(result.candidate.arm), *result.trajectory)
+                )
     return written
 
 

@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 from pydrake.multibody.inverse_kinematics import InverseKinematics
 from pydrake.solvers import Solve
 
-from drake_imit.robot.robot_model import SIGN_TABLE, ArmKinematics, model_path
+from drake_imit.robot.robot_model import ArmKinematics, model_path
 from drake_imit.util.errors import InputError
 
 if TYPE_CHECKING:
@@ -217,7 +217,7 @@ def _first_frame(
         guess = kin.to_plant_positions(
             *(start, np.zeros(4)) if arm == "left" else (np.zeros(4), start)
         )
-        idle = [plant.GetJointByName(j.joint).position_start() for j in SIGN_TABLE[other]]
+        idle = [plant.GetJointByName(j).position_start() for j in kin.layout(other).joints]
         prog = ik.get_mutable_prog()
         prog.AddBoundingBoxConstraint(guess[idle], guess[idle], q[idle])
         result = Solve(prog, guess)

@@ -66,14 +66,8 @@ from pydrake.systems.primitives import LogVectorOutput, MatrixGain, TrajectorySo
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_imit.io.scenario import Scenario
-from drake_imit.robot.robot_model import (
-    ARMS,
-    FINGERTIP_RADIUS_M,
-    SIGN_TABLE,
-    anatomical_to_urdf,
-    build_arms,
-    urdf_to_anatomical,
-)
+from drake_imit.robot.description import ArmLayout, describe_body
+from drake_imit.robot.robot_model import ARMS, FINGERTIP_RADIUS_M, build_arms
 from drake_imit.util.errors import InputError, ModelError
 
 TIME_STEP_S = 4e-3
@@ -311,7 +305,8 @@ class RobotScene:
     plant: MultibodyPlant
     scene_graph: SceneGraph
     instance: ModelInstanceIndex
-    q_index: dict[str, NDArray[np.intp]]  # arm -> (4,) indices into q
+    q_index: dict[str, NDArray[np.intp]]  # arm -> (n,) indices of its joints into q
+    layouts: dict[str, ArmLayout]
     lower: NDArray[np.float64]  # (nq,) URDF limits
     upper: NDArray[np.float64]
     body_kind: dict[int, str]  # body index -> "left" | "right" | "torso" | "table"
@@ -321,12 +316,14 @@ class RobotScene:
         """Plant q, shape (..., nq), from anatomical angles (..., 2, 4), radians."""
         q = np.zeros((*q_anat.shape[:-2], self.plant.num_positions()))
         for i, arm in enumerate(ARMS):
-            q[..., self.q_index[arm]] = anatomical_to_urdf(arm, q_anat[..., i, :])
+            q[..., self.q_index[arm]] = self.layouts[arm].to_urdf(q_anat[..., i, :])
         return q
 
     def anatomical(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """Anatomical angles (..., 2, 4), radians, from plant q (..., nq)."""
-        return np.stack([urdf_to_anatomical(arm, q[..., self.q_index[arm]]) for arm in ARMS], -2)
+        return np.stack(
+            [self.layouts[arm].to_anatomical(q[..., self.q_index[arm]]) for arm in ARMS], -2
+        )
 
 
 def add_robot_scene(builder: DiagramBuilder, scenario: Scenario) -> RobotScene:
@@ -348,9 +345,10 @@ def add_robot_scene(builder: DiagramBuilder, scenario: Scenario) -> RobotScene:
         discrete_contact_approximation=CONTACT_APPROXIMATION,
     )
     plant, scene_graph = AddMultibodyPlant(config, builder)
+    description = describe_body(scenario.robot)
     instance = build_arms(
         plant,
-        scenario.robot.model,
+        description,
         base_position_m=scenario.robot.base_position_m,
         base_yaw_rad=scenario.robot.base_yaw,
     )
@@ -360,23 +358,22 @@ def add_robot_scene(builder: DiagramBuilder, scenario: Scenario) -> RobotScene:
         add_fingertip(plant, frame)
     plant.Finalize()
     _filter_palms_against_table(plant, scene_graph, hand_frames, table_ids)
+    layouts = {arm: description.arm(arm) for arm in ARMS}
+    joints = {arm: [plant.GetJointByName(j, instance) for j in layouts[arm].joints] for arm in ARMS}
     q_index = {
-        arm: np.array(
-            [plant.GetJointByName(s.joint, instance).position_start() for s in SIGN_TABLE[arm]],
-            dtype=np.intp,
-        )
-        for arm in ARMS
+        arm: np.array([j.position_start() for j in joints[arm]], dtype=np.intp) for arm in ARMS
     }
-    body_kind = {int(plant.world_body().index()): TABLE}
-    for index in plant.GetBodyIndices(instance):
-        name = plant.get_body(index).name()
-        side = next((arm for arm in ARMS if name.startswith(f"{arm}_")), None)
-        body_kind[int(index)] = side if side is not None else TORSO
+    body_kind = {int(index): TORSO for index in plant.GetBodyIndices(instance)}
+    body_kind[int(plant.world_body().index())] = TABLE
+    for arm in ARMS:
+        for index in plant.GetBodiesKinematicallyAffectedBy([joints[arm][0].index()]):
+            body_kind[int(index)] = arm
     return RobotScene(
         plant=plant,
         scene_graph=scene_graph,
         instance=instance,
         q_index=q_index,
+        layouts=layouts,
         lower=plant.GetPositionLowerLimits(),
         upper=plant.GetPositionUpperLimits(),
         body_kind=body_kind,

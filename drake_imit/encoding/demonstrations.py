@@ -53,6 +53,7 @@ from drake_imit.io.scenario import (
     Sensors,
     side_of_robot,
 )
+from drake_imit.robot.description import describe_body
 from drake_imit.robot.robot_model import ArmKinematics
 from drake_imit.util.errors import InputError
 
@@ -310,7 +311,7 @@ def body_kinematics(scenario: Scenario, body: str) -> tuple[ArmKinematics, BodyS
         raise InputError.at(scenario.source, "body", body, "'demonstrator' or 'robot'")
     spec = specs[body]
     kin = ArmKinematics(
-        spec.model, base_position_m=spec.base_position_m, base_yaw_rad=spec.base_yaw
+        describe_body(spec, body), base_position_m=spec.base_position_m, base_yaw_rad=spec.base_yaw
     )
     return kin, spec
 

@@ -43,6 +43,7 @@ from drake_imit.util.schema import (
     Section,
     Sections,
     Text,
+    Texts,
     Vector,
     Whole,
     display_key,
@@ -58,6 +59,17 @@ MAX_SCENARIO_BYTES = 1_000_000
 ALPHA_SUM_TOLERANCE = 1e-6
 WORLD_M = 10.0
 """Every position in a scenario lies within +-10 m of W's origin."""
+
+ANATOMICAL_ANGLES: tuple[str, str, str, str] = (
+    "shoulder_flexion",
+    "shoulder_abduction",
+    "humeral_rotation",
+    "elbow_flexion",
+)
+"""The demonstrator's four anatomical joint angles, in the order of every ``(..., 4)`` array."""
+
+HELD = "held"
+"""The ``drive`` of an arm joint that no anatomical angle drives (held at its ``angle``)."""
 
 
 def other_arm(arm: str) -> str:
@@ -157,7 +169,98 @@ def _conditions(scope: Scope) -> tuple[Condition, ...]:
     )
 
 
+def _plus_or_minus_one(sign: float, scope: Scope) -> None:
+    if sign not in (-1.0, 1.0):
+        raise Invalid(sign, "+1 or -1")
+
+
+def _one_joint_per_angle(joints: tuple[JointSpec, ...], scope: Scope) -> None:
+    names = [j.joint for j in joints]
+    if len(set(names)) != len(names):
+        raise Invalid(names, "a list of distinct joints")
+    for angle in ANATOMICAL_ANGLES:
+        driven = [j.joint for j in joints if j.drive == angle]
+        if len(driven) != 1:
+            raise Invalid(driven, f"exactly one joint driven by {angle}")
+
+
 # -- the schema --------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class JointSpec:
+    """One URDF joint of an arm and what drives it: ``q_urdf = sign * q_anat + angle``.
+
+    Attributes
+    ----------
+    joint : str
+        The URDF joint name.
+    drive : str
+        The anatomical angle that drives it (:data:`ANATOMICAL_ANGLES`), or
+        ``"held"``: no angle drives it, it holds ``angle``.
+    sign : float
+        +1 or -1 (ignored for a held joint).
+    angle : float
+        The joint's URDF angle at anatomical zero, or its held angle; radians
+        (the file gives ``angle_deg``).
+    """
+
+    joint: Annotated[str, Text()]
+    drive: Annotated[str, Text(choices=(*ANATOMICAL_ANGLES, HELD))]
+    sign: Annotated[float, Real(default=1.0, check=_plus_or_minus_one)]
+    angle: Annotated[float, Real(low=-360.0, high=360.0, unit="deg", default=0.0)]
+
+
+@dataclass(frozen=True)
+class HandSpec:
+    """The hand point: ``point_m`` (metres) fixed on the link ``body``."""
+
+    body: Annotated[str, Text()]
+    point_m: Annotated[tuple[float, float, float], Vector(n=3, low=-1.0, high=1.0)]
+
+
+@dataclass(frozen=True)
+class ArmsSpec:
+    """Which URDF joints make each arm, and how the anatomical angles drive them.
+
+    Attributes
+    ----------
+    left, right : tuple of JointSpec
+        The arm's joints in order from the shoulder to the hand.
+    left_hand, right_hand : HandSpec
+        The hand point of each arm.
+    clearance_bodies : tuple of str
+        The links outside the arms that keep their collision geometry: the
+        moving arm clears them (and the other arm). The geometry of every other
+        link outside the arms (legs, head) is dropped.
+    hold : tuple of (str, (float,))
+        Angles (rad; the file gives degrees) at which joints outside the arms
+        are welded; every other one is welded at 0.
+    """
+
+    left: Annotated[
+        tuple[JointSpec, ...],
+        Sections(count=0, expected="a non-empty list of joint tables", check=_one_joint_per_angle),
+    ]
+    right: Annotated[
+        tuple[JointSpec, ...],
+        Sections(count=0, expected="a non-empty list of joint tables", check=_one_joint_per_angle),
+    ]
+    left_hand: Annotated[HandSpec, Section()]
+    right_hand: Annotated[HandSpec, Section()]
+    clearance_bodies: Annotated[tuple[str, ...], Texts(default=[])]
+    hold: Annotated[
+        tuple[tuple[str, tuple[float]], ...],
+        NamedVectors(vector=Vector(n=1, low=-360.0, high=360.0, unit="deg"), default={}),
+    ]
+
+    def joints(self, arm: str) -> tuple[JointSpec, ...]:
+        """The joints of ``arm``, shoulder to hand."""
+        return self.left if arm == "left" else self.right
+
+    def hand(self, arm: str) -> HandSpec:
+        """The hand point of ``arm``."""
+        return self.left_hand if arm == "left" else self.right_hand
 
 
 @dataclass(frozen=True)
@@ -176,6 +279,9 @@ class BodySpec:
     rest_posture : tuple of 4 float
         Start posture of both arms, anatomical joint angles, radians; the file
         gives ``rest_posture_deg``.
+    arms : ArmsSpec or None
+        The arms' joints, drives and hands (``[robot.arms]``); None for the
+        packaged models' own layout (``<arm>_shoulder_pitch``, ...).
     """
 
     model: Annotated[str, Text()]
@@ -186,6 +292,7 @@ class BodySpec:
     rest_posture: Annotated[
         tuple[float, float, float, float], Vector(n=4, low=-180.0, high=180.0, unit="deg")
     ]
+    arms: Annotated[ArmsSpec | None, Section(default=None)] = None
 
 
 @dataclass(frozen=True)

@@ -72,14 +72,7 @@ from drake_imit.robot.clearance import (
     no_table,
     table_clearance,
 )
-from drake_imit.robot.robot_model import (
-    URDF_JOINTS,
-    ArmKinematics,
-    ArmLimits,
-    anatomical_to_urdf,
-    arm_sign,
-    urdf_to_anatomical,
-)
+from drake_imit.robot.robot_model import ArmKinematics, ArmLimits
 from drake_imit.util.errors import InputError, SolveError
 from drake_imit.util.pchip import densify
 
@@ -296,7 +289,7 @@ class ReproductionProgram:
         The moving arm.
     nq : int
         Plant positions (both arms).
-    moving_index, idle_index : array of int, shape (4,)
+    moving_index, idle_index : array of int, shape (n,)
         Indices of each arm's joints in the plant position vector.
     terms : LeastSquaresTerms
         The surrogate in residual form (same weights as the bound costs).
@@ -353,18 +346,13 @@ class ReproductionProgram:
         """Plant positions (K, nq) from the moving arm's anatomical knots X (K, 4) rad."""
         rest = np.asarray(self.rest_posture, dtype=float)
         Q = np.empty((len(X), self.nq))
-        Q[:, self.moving_index] = anatomical_to_urdf(self.arm, X)
-        Q[:, self.idle_index] = anatomical_to_urdf(other_arm(self.arm), rest)
+        Q[:, self.moving_index] = self.kinematics.layout(self.arm).to_urdf(X)
+        Q[:, self.idle_index] = self.kinematics.layout(other_arm(self.arm)).to_urdf(rest)
         return Q
 
     def moving_angles(self, Q: np.ndarray) -> np.ndarray:
         """The moving arm's anatomical knots (K, 4) from plant positions (K, nq)."""
-        return urdf_to_anatomical(self.arm, np.asarray(Q)[:, self.moving_index])
-
-
-def _urdf_box(arm: str, lower: np.ndarray, upper: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    a, b = anatomical_to_urdf(arm, lower), anatomical_to_urdf(arm, upper)
-    return np.minimum(a, b), np.maximum(a, b)
+        return self.kinematics.layout(self.arm).to_anatomical(np.asarray(Q)[:, self.moving_index])
 
 
 def check_start(rest_posture: np.ndarray, limits: ArmLimits) -> np.ndarray:
@@ -455,9 +443,9 @@ def build_program(
     terms = least_squares_terms(reference, alpha, knots)
     collision = collision_model(kinematics, candidate.arm) if with_collision else None
     plant = collision.plant if collision else kinematics.plant
-    moving = np.array([plant.GetJointByName(f"{arm}_{s}").position_start() for s in URDF_JOINTS])
-    idle = np.array(
-        [plant.GetJointByName(f"{other_arm(arm)}_{s}").position_start() for s in URDF_JOINTS]
+    moving, idle = (
+        np.array([plant.GetJointByName(j).position_start() for j in kinematics.layout(a).joints])
+        for a in (arm, other_arm(arm))
     )
     lower = np.tile(np.asarray(limits.lower, float), (knots, 1))
     upper = np.tile(np.asarray(limits.upper, float), (knots, 1))
@@ -798,8 +786,12 @@ def _add_table_rows(prog, z, free: _FreeKnots) -> object:
 def collision_rows(program: ReproductionProgram) -> CollisionRows:
     """The program's minimum-distance rows in the moving arm's angles (it has a collision
     model)."""
+    layout = program.kinematics.layout(program.arm)
     return CollisionRows(
-        program.collision, program.plant_positions, program.moving_index, arm_sign(program.arm)
+        program.collision,
+        program.plant_positions,
+        program.moving_index[list(layout.driven)],
+        np.asarray(layout.signs, dtype=float),
     )
 
 

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_imit.robot.robot_model import URDF_JOINTS, anatomical_to_urdf
+from drake_imit.robot.description import ArmLayout
 from drake_imit.util import atomic_io
 from drake_imit.util.pchip import densify
 
@@ -87,9 +87,9 @@ def motion_check(time_s: np.ndarray, joint_angles: np.ndarray) -> MotionCheck:
     return MotionCheck(float(np.max(speed)), float(np.max(accel, initial=0.0)))
 
 
-def joint_columns(arm: str) -> list[str]:
-    """The CSV's joint columns of the moving arm."""
-    return [f"{arm}_{suffix}_rad" for suffix in URDF_JOINTS]
+def joint_columns(layout: ArmLayout) -> list[str]:
+    """The CSV's joint columns of the moving arm: ``<URDF joint>_rad``, shoulder to hand."""
+    return [f"{joint}_rad" for joint in layout.joints]
 
 
 def file_name(condition_id: str, setting: str, arm: str, gesture: str) -> str:
@@ -99,10 +99,13 @@ def file_name(condition_id: str, setting: str, arm: str, gesture: str) -> str:
     return f"reproductions/{parts[0]}__{parts[1]}__{arm}-{gesture}.csv"
 
 
-def write_trajectory(path: Path, arm: str, time_s: np.ndarray, joint_angles: np.ndarray) -> Path:
-    """Write the CSV (module docstring) of anatomical samples (n, 4) rad, atomically."""
-    Q = anatomical_to_urdf(arm, np.asarray(joint_angles, dtype=float))
-    lines = [",".join(["time_s", *joint_columns(arm)])]
+def write_trajectory(
+    path: Path, layout: ArmLayout, time_s: np.ndarray, joint_angles: np.ndarray
+) -> Path:
+    """Write the CSV (module docstring) of anatomical samples (n, 4) rad of the arm of
+    ``layout``, atomically (every joint of the arm; held ones at their angle)."""
+    Q = layout.to_urdf(np.asarray(joint_angles, dtype=float))
+    lines = [",".join(["time_s", *joint_columns(layout)])]
     lines += [
         ",".join([f"{t:.2f}", *(f"{v:.6f}" for v in row)]) for t, row in zip(time_s, Q, strict=True)
     ]
@@ -111,7 +114,7 @@ def write_trajectory(path: Path, arm: str, time_s: np.ndarray, joint_angles: np.
 
 
 def read_trajectory(path: Path) -> tuple[list[str], np.ndarray]:
-    """The columns and the (n, 5) values of an exported CSV (for scripts and tests)."""
+    """The columns and the (n, 1 + joints) values of an exported CSV (for scripts and tests)."""
     with open(path, encoding="utf-8") as stream:
         header = stream.readline().strip().split(",")
         data = np.loadtxt(stream, delimiter=",", ndmin=2)

@@ -42,9 +42,7 @@ from drake_imit.io.scenario import other_arm
 from drake_imit.robot.robot_model import (
     ARMS,
     FINGERTIP_RADIUS_M,
-    URDF_JOINTS,
     ArmKinematics,
-    anatomical_to_urdf,
     build_arms,
     collision_shapes,
 )
@@ -116,27 +114,18 @@ def pair_penalty(distance_m: float) -> float:
 _COLLISION_CACHE: dict[tuple, CollisionModel] = {}
 
 
-def _base_pose(kinematics: ArmKinematics) -> tuple[np.ndarray, float]:
-    """The weld of the model's root link in W: position (3,) m and yaw (rad)."""
-    plant = kinematics.plant
-    chest = plant.GetJointByName("left_shoulder_pitch").parent_body()
-    X_WB = plant.EvalBodyPoseInWorld(plant.CreateDefaultContext(), chest)
-    R = X_WB.rotation().matrix()
-    return X_WB.translation().copy(), float(np.arctan2(R[1, 0], R[0, 0]))
-
-
 def collision_model(kinematics: ArmKinematics, arm_moving: str) -> CollisionModel:
     """The (cached) collision model of the arms, welded where ``kinematics`` has them.
 
     Only pairs that can change when ``arm_moving`` moves are kept: collisions
     within each arm, and between the idle arm and the torso, are filtered out.
     """
-    p_WB, yaw = _base_pose(kinematics)
-    key = (str(kinematics.model_file), tuple(np.round(p_WB, 12)), round(yaw, 12), arm_moving)
+    p_WB, yaw = kinematics.base_position_m, kinematics.base_yaw_rad
+    key = (kinematics.description, tuple(np.round(p_WB, 12)), round(yaw, 12), arm_moving)
     if key not in _COLLISION_CACHE:
         builder = DiagramBuilder()
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
-        instance = build_arms(plant, kinematics.model_file, base_position_m=p_WB, base_yaw_rad=yaw)
+        instance = build_arms(plant, kinematics.description, base_position_m=p_WB, base_yaw_rad=yaw)
         plant.Finalize()
         diagram = builder.Build()
         root_context = diagram.CreateDefaultContext()
@@ -145,19 +134,23 @@ def collision_model(kinematics: ArmKinematics, arm_moving: str) -> CollisionMode
         )
         geometries_of = {}
         for arm in ARMS:
+            bodies = kinematics.arm_bodies(arm)
             geometries_of[arm] = [
                 g
                 for b in plant.GetBodyIndices(instance)
-                if plant.get_body(b).name().startswith(f"{arm}_")
+                if plant.get_body(b).name() in bodies
                 for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))
             ]
             manager.Apply(
                 CollisionFilterDeclaration().ExcludeWithin(GeometrySet(geometries_of[arm]))
             )
-        chest = plant.GetJointByName("left_shoulder_pitch").parent_body()
-        fixed = geometries_of[other_arm(arm_moving)] + list(
-            plant.GetCollisionGeometriesForBody(chest)
-        )
+        moving = set(geometries_of[arm_moving])
+        fixed = [  # the idle arm, the torso and whatever else keeps collision geometry
+            g
+            for b in plant.GetBodyIndices(instance)
+            for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))
+            if g not in moving
+        ]
         manager.Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(fixed)))
         context = plant.GetMyMutableContextFromRoot(root_context)
         constraint = MinimumDistanceLowerBoundConstraint(
@@ -240,17 +233,15 @@ class PointKinematics:
         self.kinematics = kinematics  # kept alive: the cache is keyed by its id
         instance = kinematics.model_instance
         context = plant.CreateDefaultContext()
-        joints = [plant.GetJointByName(f"{arm}_{s}", instance) for s in URDF_JOINTS]
+        self.layout = layout = kinematics.layout(arm)
+        joints = [plant.GetJointByName(name, instance) for name in layout.joints]
         for joint, parent in zip(joints[1:], joints[:-1], strict=True):
-            if joint.type_name() != "revolute" or joint.parent_body().index() != (
-                parent.child_body().index()
-            ):
+            if int(joint.index()) not in _joints_below(plant, parent):
                 raise InputError.at(
                     kinematics.model_file, "joints", joint.name(), "a serial revolute arm"
                 )
         X_WC = joints[0].parent_body().body_frame().CalcPoseInWorld(context).GetAsMatrix4()
-        X_PF = np.array([j.frame_on_parent().GetFixedPoseInBodyFrame().GetAsMatrix4()
-                         for j in joints])  # fmt: skip
+        X_PF = np.array([_joint_on_previous_link(context, joints, j) for j in range(len(joints))])
         X_MB = np.array([j.frame_on_child().GetFixedPoseInBodyFrame().inverse().GetAsMatrix4()
                          for j in joints])  # fmt: skip
         self.R_WC, self.p_WC = X_WC[:3, :3], X_WC[:3, 3]
@@ -268,40 +259,42 @@ class PointKinematics:
         ]
         # each point: the last joint that moves it (its link), and p_Bj Q in that link's frame
         links, points = [], []
+        n = len(joints)
         for name, p_FQ in frame_points:
             frame = plant.GetFrameByName(name, instance)
             moved = [int(frame.body().index()) in bodies for bodies in affected]
             if not moved[0]:
                 raise InputError.at(kinematics.model_file, "frame", name, "a frame on the arm")
-            link = max(j for j in range(4) if moved[j])
+            link = max(j for j in range(n) if moved[j])
             X_BF = frame.CalcPose(context, joints[link].child_body().body_frame())
             for p in np.asarray(p_FQ, float).reshape(-1, 3):
                 links.append(link)
                 points.append(X_BF.multiply(p))
         self.links, self.points = np.array(links), np.array(points)
-        self.moves = (np.arange(4)[None, :] <= self.links[:, None]).astype(float)  # (N, 4)
-        zero = np.zeros(4)
-        self.zero = anatomical_to_urdf(arm, zero)
-        self.sign = anatomical_to_urdf(arm, np.ones(4)) - self.zero
+        self.driven = np.array(layout.driven)
+        # (N, 4): whether the joint each anatomical angle drives moves the point
+        self.moves = (self.driven[None, :] <= self.links[:, None]).astype(float)
+        self.zero = layout.to_urdf(np.zeros(4))
+        self.sign = np.asarray(layout.signs, dtype=float)
 
     def evaluate(
         self, X: np.ndarray, *, jacobian: bool = True
     ) -> tuple[np.ndarray, np.ndarray | None]:
         """Points (K, N, 3) m in W and d p / d q_anat (K, N, 3, 4) m/rad (None without
         ``jacobian``) at knots X (K, 4) rad."""
-        q = self.sign * np.asarray(X, dtype=float).reshape(-1, 4) + self.zero  # URDF angles
-        K = len(q)
+        q = self.layout.to_urdf(np.asarray(X, dtype=float).reshape(-1, 4))  # URDF angles
+        K, n = q.shape
         c, s = np.cos(q), np.sin(q)
         # Rodrigues, all joints at once: Rot = I + sin [a]x + (1 - cos) [a]x^2
         rot = (
             np.eye(3)
             + s[:, :, None, None] * self.cross[None]
             + (1.0 - c)[:, :, None, None] * self.cross2[None]
-        )  # (K, 4, 3, 3)
+        )  # (K, n, 3, 3)
         R, o = self.R_WC, self.p_WC  # the pose of the current link in W
         link_poses = []
-        origins, axes = np.empty((K, 4, 3)), np.empty((K, 4, 3))  # of the joints, in W
-        for j in range(4):
+        origins, axes = np.empty((K, n, 3)), np.empty((K, n, 3))  # of the joints, in W
+        for j in range(n):
             o_F = o + R @ self.p_PF[j]  # the joint's frame F_j on its parent, in W
             R_F = R if self.parallel_frame[j] else R @ self.R_PF[j]
             R = R_F @ rot[:, j]
@@ -314,21 +307,42 @@ class PointKinematics:
                 origins[:, j] = o_F
                 axes[:, j] = R_F @ self.axes[j]
         p = np.empty((K, len(self.links), 3))
-        for j in range(4):  # the points on each link, one matrix product per link
+        for j in range(n):  # the points on each link, one matrix product per link
             on = self.links == j
             if on.any():
                 R, o = link_poses[j]
                 p[:, on] = np.swapaxes(R @ self.points[on].T, -1, -2) + o[..., None, :]
         if not jacobian:
             return p, None
-        # a x lever, coordinate by coordinate on contiguous (K, N, 4) arrays; the lever is
-        # masked to the joints that move each point, the axes carry the URDF signs
+        # a x lever for the driven joints, coordinate by coordinate on contiguous (K, N, 4)
+        # arrays; the lever is masked to the joints that move each point, the axes carry
+        # the URDF signs
+        origins, axes = origins[:, self.driven], axes[:, self.driven]
         lx, ly, lz = (
             (p[:, :, c, None] - origins[:, None, :, c]) * self.moves[None] for c in range(3)
         )
         ax, ay, az = (axes[:, None, :, c] * self.sign for c in range(3))
         J = np.stack([ay * lz - az * ly, az * lx - ax * lz, ax * ly - ay * lx], axis=2)
         return p, J
+
+
+def _joints_below(plant, joint) -> set:
+    """Indices of the joints whose motion the child link of ``joint`` carries."""
+    below = {int(b) for b in plant.GetBodiesKinematicallyAffectedBy([joint.index()])}
+    return {
+        int(j)
+        for j in plant.GetJointIndices()
+        if int(plant.get_joint(j).parent_body().index()) in below
+    }
+
+
+def _joint_on_previous_link(context, joints: list, j: int) -> np.ndarray:
+    """The pose (4, 4) of joint j's frame on its parent, in the previous joint's child link
+    (the parent link itself, or one welded to it); joint 0's in its own parent link."""
+    frame = joints[j].frame_on_parent()
+    if j == 0 or joints[j].parent_body().index() == joints[j - 1].child_body().index():
+        return frame.GetFixedPoseInBodyFrame().GetAsMatrix4()
+    return frame.CalcPose(context, joints[j - 1].child_body().body_frame()).GetAsMatrix4()
 
 
 _POINT_KINEMATICS: dict[tuple, PointKinematics] = {}
@@ -353,11 +367,10 @@ def arm_corners(kinematics: ArmKinematics, arm: str) -> tuple | None:
     corner: the largest corner displacement bounds how much any distance between
     the arm and fixed geometry can have changed.
     """
-    key = (str(kinematics.model_file), arm)
+    key = (kinematics.description, arm)
     if key not in _CORNERS_CACHE:
-        shapes = [
-            s for s in collision_shapes(kinematics.model_file) if s.body.startswith(f"{arm}_")
-        ]
+        bodies = kinematics.arm_bodies(arm)
+        shapes = [s for s in collision_shapes(kinematics.description) if s.body in bodies]
         if any(s.kind != "box" for s in shapes):
             _CORNERS_CACHE[key] = None
         else:
@@ -382,7 +395,7 @@ def table_clearance(kinematics: ArmKinematics, arm: str) -> TableClearance:
     Every collision shape on the arm's links except the palm (the link the hand
     frame hangs on, and the hand link itself) contributes its lowest-point candidates.
     """
-    key = (str(kinematics.model_file), arm)
+    key = (kinematics.description, arm)
     if key not in _CLEARANCE_CACHE:
         plant = kinematics.plant
         hand = plant.GetFrameByName(f"{arm}_hand")
@@ -397,8 +410,9 @@ def table_clearance(kinematics: ArmKinematics, arm: str) -> TableClearance:
         ]
         lower = [0.0, FINGERTIP_RADIUS_M - FINGERTIP_TOUCH_M]
         labels = ["fingertip", "fingertip_sphere"]
-        for shape in collision_shapes(kinematics.model_file):
-            if not shape.body.startswith(f"{arm}_") or shape.body in palm:
+        bodies = kinematics.arm_bodies(arm)
+        for shape in collision_shapes(kinematics.description):
+            if shape.body not in bodies or shape.body in palm:
                 continue
             points = shape.support_points()
             radius = float(shape.size_m[0]) if shape.kind == "sphere" else 0.0
@@ -420,7 +434,7 @@ def table_clearance(kinematics: ArmKinematics, arm: str) -> TableClearance:
 def no_table(kinematics: ArmKinematics, arm: str) -> TableClearance:
     """A :class:`TableClearance` that bounds nothing: the fingertip alone (which
     ``TableClearance.evaluate`` returns as the hand), ``TABLE_BOX_M`` below any table."""
-    key = (str(kinematics.model_file), arm, "none")
+    key = (kinematics.description, arm, "none")
     if key not in _CLEARANCE_CACHE:
         _CLEARANCE_CACHE[key] = TableClearance(
             ((f"{arm}_hand", np.zeros((1, 3))),),

@@ -1,15 +1,17 @@
-"""Robot and demonstrator arm models: model files, kinematics and plant builders.
+"""Robot and demonstrator arm models: kinematics and plant builders.
 
-The two URDFs in ``models/`` (``hoap2_arms.urdf``, ``human_arms.urdf``) share
-one joint layout: per arm ``<arm>_shoulder_pitch``, ``<arm>_shoulder_roll``,
-``<arm>_humeral_rotation``, ``<arm>_elbow`` and a fingertip frame
-``<arm>_hand``; joint zero there is the Webots / real HOAP-2 convention (arm
-pointing forward, horizontal). The code works in the *anatomical* convention of
+A model is a URDF with two arms, each a serial chain of revolute joints from
+the torso to a hand point, described by :mod:`drake_imit.robot.description`:
+the packaged ``models/`` (``hoap2_arms.urdf``, ``human_arms.urdf``) share one
+4-joint layout (``<arm>_shoulder_pitch``, ``<arm>_shoulder_roll``,
+``<arm>_humeral_rotation``, ``<arm>_elbow``, hand frame ``<arm>_hand``); a
+scenario's ``[robot.arms]`` names any other humanoid's joints (7-DOF arms with
+held wrists, ...). The code works in the *anatomical* convention of
 ``docs/internals.md`` (zero = arm hanging; positive = flexion, abduction,
-external rotation, elbow flexion; the same meaning for both arms), and
-:data:`SIGN_TABLE` is the one place that maps between the two::
+external rotation, elbow flexion; the same meaning for both arms), and each
+arm's ``ArmLayout`` is the one place that maps between the two::
 
-    q_urdf = sign * q_anat + offset
+    q_urdf[driven] = sign * q_anat + angle
 
 All angles are in radians, all lengths in metres, positions in the world
 frame W (``p_WH`` = hand position in W).
@@ -17,7 +19,7 @@ frame W (``p_WH`` = hand position in W).
 
 from __future__ import annotations
 
-import importlib.resources
+import logging
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,14 +27,23 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
-from pydrake.geometry import Box, SceneGraph, Sphere
+from pydrake.geometry import Box, Convex, Cylinder, SceneGraph, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
-from pydrake.multibody.tree import JacobianWrtVariable, ModelInstanceIndex
+from pydrake.multibody.tree import (
+    FixedOffsetFrame,
+    JacobianWrtVariable,
+    JointActuatorIndex,
+    ModelInstanceIndex,
+    RevoluteJoint,
+)
 from pydrake.solvers import MathematicalProgram, Solve
 from pydrake.systems.framework import DiagramBuilder
 
+from drake_imit.io.scenario import ANATOMICAL_ANGLES
+from drake_imit.robot.description import ArmLayout, RobotDescription, describe
+from drake_imit.robot.model_source import package_map, prepared_urdf
 from drake_imit.util.errors import InputError, ModelError
 
 ARMS: tuple[str, str] = ("left", "right")
@@ -62,101 +73,12 @@ class ArmLimits:
         return np.clip(q, self.lower + LIMIT_MARGIN, self.upper - LIMIT_MARGIN)
 
 
-ANATOMICAL_JOINTS: tuple[str, str, str, str] = (
-    "shoulder_flexion",
-    "shoulder_abduction",
-    "humeral_rotation",
-    "elbow_flexion",
-)
+ANATOMICAL_JOINTS = ANATOMICAL_ANGLES
 """The four anatomical joint angles, in the order of every ``(..., 4)`` array."""
-
-URDF_JOINTS: tuple[str, str, str, str] = (
-    "shoulder_pitch",
-    "shoulder_roll",
-    "humeral_rotation",
-    "elbow",
-)
-"""URDF joint-name suffixes (``f"{arm}_{suffix}"``), in anatomical order."""
-
-PACKAGE_NAME = "drake_imit_models"
-"""The ROS package name of ``models/package.xml`` (``package://drake_imit_models/...``)."""
-
-
-@dataclass(frozen=True)
-class JointSign:
-    """How one anatomical angle maps to one URDF joint: ``q_urdf = sign * q_anat + offset``.
-
-    Attributes
-    ----------
-    joint : str
-        URDF joint name, e.g. ``"left_shoulder_pitch"``.
-    sign : float
-        +1 or -1.
-    offset_rad : float
-        URDF angle at anatomical zero, in radians.
-    """
-
-    joint: str
-    sign: float
-    offset_rad: float
-
-
-def _arm_signs(arm: str, lateral: float) -> tuple[JointSign, ...]:
-    # Why each sign (checked by FK in tests/test_robot_model.py):
-    # - pitch about +y: +pi/2 turns the forward arm down (hanging); a smaller angle
-    #   raises it forward, so flexion = pi/2 - q.
-    # - roll about the pitched z axis (forward when hanging): + swings the arm to +y,
-    #   outward for the left arm, inward for the right one.
-    # - humeral rotation about the upper-arm axis (down when hanging): with the
-    #   forearm forward, + turns the hand to -y, inward for the left arm.
-    # - elbow about +y: negative bends the forearm forward/up (flexion).
-    return (
-        JointSign(f"{arm}_shoulder_pitch", -1.0, np.pi / 2),
-        JointSign(f"{arm}_shoulder_roll", lateral, 0.0),
-        JointSign(f"{arm}_humeral_rotation", -lateral, 0.0),
-        JointSign(f"{arm}_elbow", -1.0, 0.0),
-    )
-
-
-SIGN_TABLE: dict[str, tuple[JointSign, ...]] = {
-    "left": _arm_signs("left", +1.0),
-    "right": _arm_signs("right", -1.0),
-}
-"""Anatomical angle -> URDF joint, per arm, in :data:`ANATOMICAL_JOINTS` order."""
-
-_SIGN = {arm: np.array([j.sign for j in SIGN_TABLE[arm]]) for arm in ARMS}
-_OFFSET = {arm: np.array([j.offset_rad for j in SIGN_TABLE[arm]]) for arm in ARMS}
-
-
-def anatomical_to_urdf(arm: str, q_anat: ArrayLike) -> NDArray[np.float64]:
-    """Map anatomical angles to the arm's URDF joint angles.
-
-    Parameters
-    ----------
-    arm : {"left", "right"}
-    q_anat : array, shape (..., 4)
-        Anatomical angles, in radians.
-
-    Returns
-    -------
-    array, shape (..., 4)
-        URDF joint angles, in radians, in :data:`URDF_JOINTS` order.
-    """
-    return _SIGN[_check_arm(arm)] * np.asarray(q_anat, dtype=float) + _OFFSET[arm]
-
-
-def arm_sign(arm: str) -> NDArray[np.float64]:
-    """d q_urdf / d q_anat (4,) of an arm: the sign table's signs."""
-    return _SIGN[_check_arm(arm)].astype(float)
-
-
-def urdf_to_anatomical(arm: str, q_urdf: ArrayLike) -> NDArray[np.float64]:
-    """Inverse of :func:`anatomical_to_urdf`; shapes (..., 4) -> (..., 4), radians."""
-    return (np.asarray(q_urdf, dtype=float) - _OFFSET[_check_arm(arm)]) * _SIGN[arm]
 
 
 def _check_arm(arm: str) -> str:
-    if arm not in _SIGN:
+    if arm not in ARMS:
         raise InputError.at(None, "arm", arm, f"one of {ARMS}")
     return arm
 
@@ -168,48 +90,33 @@ def _check_q(q: ArrayLike, field: str = "q") -> NDArray[np.float64]:
     return q
 
 
-def models_dir() -> Path:
-    """The folder of the packaged model files (``drake_imit.models``)."""
-    return Path(str(importlib.resources.files("drake_imit.models")))
-
-
-def model_path(model: str | Path) -> Path:
-    """Resolve a model name to a file.
-
-    Parameters
-    ----------
-    model : str or Path
-        A bare file name (``"hoap2_arms.urdf"``) is looked up in the packaged
-        models folder first; anything else (or a bare name not found there) is
-        a path, relative to the working directory.
-
-    Returns
-    -------
-    Path
-        The model file.
-
-    Raises
-    ------
-    ModelError
-        The file does not exist (one-line message naming it).
-    """
-    given = Path(model)
-    bare = given.name == str(model)
-    if bare and (models_dir() / given.name).is_file():
-        return models_dir() / given.name
-    if not given.is_file():
-        also = f" (nor in {models_dir()})" if bare else ""
-        raise ModelError(f"{model}: model file not found{also}")
-    return given
+def model_path(model: str | Path | RobotDescription) -> Path:
+    """The model file of a name, path, ``package://`` URI or description (see
+    :func:`~drake_imit.robot.model_source.resolve_model`)."""
+    return describe(model).path
 
 
 def make_parser(plant: MultibodyPlant) -> Parser:
-    """A strict Drake ``Parser`` for ``plant`` that knows ``package://drake_imit_models``."""
+    """A strict Drake ``Parser`` for ``plant`` that knows the packaged models and the
+    installed description packages."""
     parser = Parser(plant)
     parser.SetStrictParsing()
-    if not parser.package_map().Contains(PACKAGE_NAME):
-        parser.package_map().AddPackageXml(str(models_dir() / "package.xml"))
+    parser.package_map().AddMap(package_map())
     return parser
+
+
+def _parse_lenient(plant: MultibodyPlant, urdf: str) -> list[ModelInstanceIndex]:
+    """Parse a prepared third-party URDF: Drake's warnings (e.g. Romeo's inertias that fail
+    the triangle inequality, which Drake then uses as given) are not errors, and not shown."""
+    parser = Parser(plant)
+    parser.package_map().AddMap(package_map())
+    logger = logging.getLogger("drake")
+    previous = logger.level
+    logger.setLevel(logging.ERROR)
+    try:
+        return parser.AddModelsFromString(urdf, "urdf")
+    finally:
+        logger.setLevel(previous)
 
 
 def _first_line(error: Exception) -> str:
@@ -225,19 +132,20 @@ def _root_body_name(plant: MultibodyPlant, instance: ModelInstanceIndex) -> str 
 
 def build_arms(
     plant: MultibodyPlant,
-    model: str | Path,
+    model: str | Path | RobotDescription,
     *,
     base_position_m: ArrayLike,
     base_yaw_rad: float = 0.0,
 ) -> ModelInstanceIndex:
-    """Parse an arm model into ``plant`` and weld its root link to the world.
+    """Parse a robot into ``plant``: its arms, hand frames, and root link welded to the world.
 
     Parameters
     ----------
     plant : MultibodyPlant
         Not yet finalized.
-    model : str or Path
-        See :func:`model_path`.
+    model : str, Path or RobotDescription
+        A model with the packaged layout (see :func:`model_path`), or a
+        description (its joints outside the arms are welded, ``model_source``).
     base_position_m : array, shape (3,)
         Position of the model's root-link origin in W, in metres.
     base_yaw_rad : float
@@ -246,37 +154,75 @@ def build_arms(
     Returns
     -------
     ModelInstanceIndex
-        The parsed model instance.
+        The parsed model instance. Every arm joint has an actuator (one is
+        added where the model declares none) and each arm a frame ``<arm>_hand``.
 
     Raises
     ------
     ModelError
-        Missing or malformed file, or a model without the expected joints and
-        hand frames (one line, naming the file).
+        Missing or malformed file, or a model without the described joints and
+        hand points (one line, naming the field or the file).
     """
-    path = model_path(model)
+    description = describe(model)
+    path = description.path
     p_WB = np.asarray(base_position_m, dtype=float)
     if p_WB.shape != (3,) or not np.all(np.isfinite(p_WB)):
         raise InputError.at(path, "base_position_m", base_position_m, "3 finite numbers in m")
     try:
-        instances = make_parser(plant).AddModels(file_name=str(path))
+        if description.is_packaged_layout:
+            instances = make_parser(plant).AddModels(file_name=str(path))
+        else:
+            instances = _parse_lenient(plant, prepared_urdf(description))
     except RuntimeError as error:
         raise ModelError(f"{path}: malformed model file: {_first_line(error)}") from None
     if len(instances) != 1:
         raise ModelError(f"{path}: expected one model, found {len(instances)}")
     instance = instances[0]
     for arm in ARMS:
-        for sign in SIGN_TABLE[arm]:
-            if not plant.HasJointNamed(sign.joint, instance):
-                raise ModelError(f"{path}: missing joint {sign.joint!r}")
-        if not plant.HasFrameNamed(f"{arm}_hand", instance):
-            raise ModelError(f"{path}: missing hand frame '{arm}_hand'")
+        _add_arm(plant, instance, description, arm)
     root = _root_body_name(plant, instance)
     if root is None:
         raise ModelError(f"{path}: expected one root link (a tree of links)")
     X_WB = RigidTransform(RotationMatrix.MakeZRotation(float(base_yaw_rad)), p_WB)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(root, instance), X_WB)
     return instance
+
+
+def _add_arm(
+    plant: MultibodyPlant, instance: ModelInstanceIndex, description: RobotDescription, arm: str
+) -> None:
+    """Check one arm's joints, add its hand frame and the actuators it lacks."""
+    layout, path, field = description.arm(arm), description.path, description.field
+    for index, name in enumerate(layout.joints):
+        where = f"{field}.arms.{arm}[{index}].joint" if layout.hand else f"{path}: joint"
+        if not plant.HasJointNamed(name, instance):
+            raise ModelError(f"{where} = {name!r}: missing joint in {path.name}")
+        joint = plant.GetJointByName(name, instance)
+        if not isinstance(joint, RevoluteJoint):
+            raise ModelError(f"{where} = {name!r}: a {joint.type_name()} joint, not revolute")
+        actuated = {int(plant.get_joint_actuator(JointActuatorIndex(a)).joint().index())
+                    for a in range(plant.num_actuators())}  # fmt: skip
+        if int(joint.index()) not in actuated:
+            plant.AddJointActuator(f"{name}_actuator", joint)
+    if layout.hand is None:
+        if not plant.HasFrameNamed(f"{arm}_hand", instance):
+            raise ModelError(f"{path}: missing hand frame '{arm}_hand'")
+        return
+    body, point = layout.hand
+    if not plant.HasBodyNamed(body, instance):
+        raise ModelError(f"{field}.arms.{arm}_hand.body = {body!r}: no such link in {path.name}")
+    if plant.HasFrameNamed(f"{arm}_hand", instance):
+        raise ModelError(f"{path}: the model has a frame '{arm}_hand' already")
+    p_BH = np.asarray(point, dtype=float)
+    # the hand frame's x axis points from the link's origin (its joint) to the hand point
+    R_BH = RotationMatrix() if not p_BH.any() else RotationMatrix.MakeFromOneVector(p_BH, 0)
+    plant.AddFrame(
+        FixedOffsetFrame(
+            f"{arm}_hand",
+            plant.GetBodyByName(body, instance).body_frame(),
+            RigidTransform(R_BH, p_BH),
+        )
+    )
 
 
 def _finalize(plant: MultibodyPlant, path: Path) -> None:
@@ -288,7 +234,7 @@ def _finalize(plant: MultibodyPlant, path: Path) -> None:
 
 
 def make_discrete_plant(
-    model: str | Path,
+    model: str | Path | RobotDescription,
     *,
     base_position_m: ArrayLike,
     base_yaw_rad: float = 0.0,
@@ -311,7 +257,7 @@ def make_discrete_plant(
     -------
     builder : DiagramBuilder
     plant : MultibodyPlant
-        Finalized; one actuator per arm joint (8), gravity on.
+        Finalized; one actuator per arm joint, gravity on.
     scene_graph : SceneGraph
     """
     if not time_step > 0:
@@ -327,23 +273,28 @@ def make_discrete_plant(
 class _ArmIndex:
     """Where one arm lives in the plant (built once)."""
 
-    q_start: NDArray[np.intp]  # shape (4,), indices into the plant's q
-    q_slice: slice | NDArray[np.intp]  # the same, as a slice when contiguous (faster)
+    layout: ArmLayout
+    q_start: NDArray[np.intp]  # shape (n,), indices of the arm's joints in the plant's q
+    q_driven: slice | NDArray[np.intp]  # (4,) those the anatomical angles drive (a slice
+    # when contiguous: faster)
+    sign: NDArray[np.float64]  # (4,) d q_urdf / d q_anat of the driven joints
+    offset: NDArray[np.float64]  # (4,) their URDF angles at anatomical zero
     hand_frame: object
-    shoulder_frame: object  # shoulder pitch joint's frame on the torso
-    elbow_frame: object  # elbow joint's frame on the forearm
+    shoulder_frame: object  # first joint's frame on the torso
+    elbow_frame: object  # the elbow-flexion joint's frame on the forearm
 
 
 class ArmKinematics:
     """Forward kinematics, Jacobians and limits of both arms, in anatomical angles.
 
     Builds one continuous (time step 0) plant and one context, once; every
-    query reuses them, so FK calls in inner loops stay cheap.
+    query reuses them, so FK calls in inner loops stay cheap. The arms' held
+    joints (``description.ArmLayout``) stay at their held angles.
 
     Parameters
     ----------
-    model : str or Path
-        See :func:`model_path`.
+    model : str, Path or RobotDescription
+        See :func:`build_arms`.
     base_position_m : array, shape (3,)
         Root-link position in W, in metres.
     base_yaw_rad : float
@@ -354,62 +305,104 @@ class ArmKinematics:
     plant : MultibodyPlant
         The finalized continuous plant.
     model_instance : ModelInstanceIndex
+    description : RobotDescription
     model_file : Path
         The resolved model file.
+    base_position_m, base_yaw_rad
+        The weld of the root link, as given.
     """
 
     def __init__(
         self,
-        model: str | Path,
+        model: str | Path | RobotDescription,
         *,
         base_position_m: ArrayLike = (0.0, 0.0, 0.0),
         base_yaw_rad: float = 0.0,
     ) -> None:
-        self.model_file = model_path(model)
+        self.description = describe(model)
+        self.model_file = self.description.path
+        self.base_position_m = np.asarray(base_position_m, dtype=float).copy()
+        self.base_yaw_rad = float(base_yaw_rad)
         self.plant = MultibodyPlant(time_step=0.0)
         self.model_instance = build_arms(
-            self.plant, self.model_file, base_position_m=base_position_m, base_yaw_rad=base_yaw_rad
+            self.plant, self.description, base_position_m=base_position_m, base_yaw_rad=base_yaw_rad
         )
         _finalize(self.plant, self.model_file)
         self._context = self.plant.CreateDefaultContext()
         self._world = self.plant.world_frame()
         self._origin = np.zeros(3)
         self._q = self.plant.GetPositions(self._context, self.model_instance).copy()
-        self._arms: dict[str, _ArmIndex] = {}
+        self._arms = {arm: self._arm_index(arm) for arm in ARMS}
         for arm in ARMS:
-            joints = [
-                self.plant.GetJointByName(s.joint, self.model_instance) for s in SIGN_TABLE[arm]
-            ]
-            q_start = np.array([j.position_start() for j in joints], dtype=np.intp)
-            contiguous = bool(np.all(np.diff(q_start) == 1))
-            self._arms[arm] = _ArmIndex(
-                q_start=q_start,
-                q_slice=slice(int(q_start[0]), int(q_start[0]) + 4) if contiguous else q_start,
-                hand_frame=self.plant.GetFrameByName(f"{arm}_hand", self.model_instance),
-                shoulder_frame=joints[0].frame_on_parent(),
-                elbow_frame=joints[3].frame_on_child(),
-            )
+            self._q[self._arms[arm].q_start] = self._arms[arm].layout.to_urdf(np.zeros(4))
         lower = self.plant.GetPositionLowerLimits()
         upper = self.plant.GetPositionUpperLimits()
         self._limits = {}
         for arm in ARMS:
-            idx = self._arms[arm].q_start
-            a = urdf_to_anatomical(arm, lower[idx])
-            b = urdf_to_anatomical(arm, upper[idx])
+            index = self._arms[arm]
+            a = index.layout.to_anatomical(lower[index.q_start])
+            b = index.layout.to_anatomical(upper[index.q_start])
             self._limits[arm] = (np.minimum(a, b), np.maximum(a, b))
+            self._check_held(arm, lower[index.q_start], upper[index.q_start])
+
+    def _arm_index(self, arm: str) -> _ArmIndex:
+        layout = self.description.arm(arm)
+        joints = [self.plant.GetJointByName(name, self.model_instance) for name in layout.joints]
+        q_start = np.array([j.position_start() for j in joints], dtype=np.intp)
+        driven = q_start[list(layout.driven)]
+        contiguous = bool(np.all(np.diff(driven) == 1))
+        return _ArmIndex(
+            layout=layout,
+            q_start=q_start,
+            q_driven=slice(int(driven[0]), int(driven[0]) + 4) if contiguous else driven,
+            sign=np.asarray(layout.signs, dtype=float),
+            offset=np.asarray(layout.angles, dtype=float)[list(layout.driven)],
+            hand_frame=self.plant.GetFrameByName(f"{arm}_hand", self.model_instance),
+            shoulder_frame=joints[0].frame_on_parent(),
+            elbow_frame=joints[layout.driven[3]].frame_on_child(),
+        )
+
+    def _check_held(self, arm: str, lower: NDArray, upper: NDArray) -> None:
+        layout = self.description.arm(arm)
+        for i in layout.held:
+            if not lower[i] <= layout.angles[i] <= upper[i]:
+                raise InputError.at(
+                    None,
+                    f"{self.description.field}.arms.{arm}[{i}].angle_deg",
+                    round(float(np.degrees(layout.angles[i])), 3),
+                    f"a held angle within the limits of {layout.joints[i]} "
+                    f"({np.degrees(lower[i]):.1f} to {np.degrees(upper[i]):.1f} deg)",
+                )
+
+    def layout(self, arm: str) -> ArmLayout:
+        """The joints of ``arm`` and the map from the anatomical angles onto them."""
+        return self._arms[_check_arm(arm)].layout
+
+    def arm_bodies(self, arm: str) -> frozenset[str]:
+        """Names of the links the arm's first joint moves (the arm's links)."""
+        first = self.plant.GetJointByName(self.layout(arm).joints[0], self.model_instance)
+        moved = self.plant.GetBodiesKinematicallyAffectedBy([first.index()])
+        return frozenset(self.plant.get_body(b).name() for b in moved)
+
+    def torso_body(self) -> object:
+        """The link both arms hang from (the parent of the left arm's first joint)."""
+        first = self.plant.GetJointByName(self.layout("left").joints[0], self.model_instance)
+        return first.parent_body()
 
     # -- state ---------------------------------------------------------------
     def _set(self, arm: str, q: ArrayLike) -> _ArmIndex:
         index = self._arms[_check_arm(arm)]
-        self._q[index.q_slice] = _SIGN[arm] * _check_q(q) + _OFFSET[arm]
+        self._q[index.q_driven] = index.sign * _check_q(q) + index.offset
         self.plant.SetPositions(self._context, self.model_instance, self._q)
         return index
 
     def to_plant_positions(self, q_left: ArrayLike, q_right: ArrayLike) -> NDArray[np.float64]:
-        """Plant position vector, shape (nq,) = (8,), radians, from anatomical (4,) per arm."""
+        """Plant position vector (nq,) = both arms' joints, radians, from anatomical (4,) per
+        arm (held joints at their angles)."""
         q = np.zeros(self.plant.num_positions())
         for arm, qa in zip(ARMS, (q_left, q_right), strict=True):
-            q[self._arms[arm].q_start] = anatomical_to_urdf(arm, _check_q(qa, f"q_{arm}"))
+            index = self._arms[arm]
+            q[index.q_start] = index.layout.to_urdf(_check_q(qa, f"q_{arm}"))
         return q
 
     def from_plant_positions(
@@ -419,7 +412,7 @@ class ArmKinematics:
         q = np.asarray(q_plant, dtype=float)
         if q.shape != (self.plant.num_positions(),):
             raise InputError.at(None, "q_plant", q.shape, f"shape ({self.plant.num_positions()},)")
-        left, right = (urdf_to_anatomical(arm, q[self._arms[arm].q_start]) for arm in ARMS)
+        left, right = (self.layout(arm).to_anatomical(q[self._arms[arm].q_start]) for arm in ARMS)
         return left, right
 
     # -- kinematics ----------------------------------------------------------
@@ -449,8 +442,8 @@ class ArmKinematics:
             self._world,
             self._world,
         )
-        J_anat = J[:, index.q_slice]
-        J_anat *= _SIGN[arm]  # d q_urdf / d q_anat = sign
+        J_anat = J[:, index.q_driven]
+        J_anat *= index.sign  # d q_urdf / d q_anat = sign
         return p_WH, J_anat
 
     def hand_jacobian(self, arm: str, q: ArrayLike) -> NDArray[np.float64]:
@@ -489,7 +482,7 @@ class ArmKinematics:
             J = self.plant.CalcJacobianTranslationalVelocity(
                 self._context, JacobianWrtVariable.kQDot, frame, p_FQ, self._world, self._world
             )
-            jacobians.append(J[:, index.q_slice].reshape(-1, 3, 4) * _SIGN[arm])
+            jacobians.append(J[:, index.q_driven].reshape(-1, 3, 4) * index.sign)
         return np.hstack(positions).T, np.concatenate(jacobians)
 
     def shoulder_position(self, arm: str) -> NDArray[np.float64]:
@@ -592,9 +585,10 @@ class CollisionShape:
     X_BG : array, shape (4, 4)
         Its pose in the body frame (homogeneous transform, metres).
     kind : str
-        ``"box"`` or ``"sphere"``.
-    size_m : array, shape (3,) or (1,)
-        Box edge lengths, or the sphere radius, metres.
+        ``"box"``, ``"sphere"`` or ``"convex"`` (a convex hull of a mesh).
+    size_m : array, shape (3,), (1,) or (n, 3)
+        Box edge lengths, the sphere radius, or the hull's vertices in the
+        geometry frame, metres.
     """
 
     name: str
@@ -605,33 +599,52 @@ class CollisionShape:
 
     def support_points(self) -> NDArray[np.float64]:
         """Points (n, 3) in the body frame, metres, whose lowest height is the shape's
-        lowest height (a box's 8 corners; a sphere's centre, lower by the radius)."""
+        lowest height (a box's 8 corners; a hull's vertices; a sphere's centre, lower by
+        the radius)."""
         if self.kind == "box":
             signs = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
             p_GQ = 0.5 * signs * self.size_m
+        elif self.kind == "convex":
+            p_GQ = self.size_m
         else:
             p_GQ = np.zeros((1, 3))
         return p_GQ @ self.X_BG[:3, :3].T + self.X_BG[:3, 3]
 
 
-_SHAPES_CACHE: dict[Path, tuple[CollisionShape, ...]] = {}
+CYLINDER_RIM_POINTS = 16
+"""A collision cylinder's lowest point is taken among this many points on each rim circle
+(an inner bound, 0.6 mm short for a radius of 3 cm)."""
 
 
-def collision_shapes(model: str | Path) -> tuple[CollisionShape, ...]:
-    """The collision geometries (boxes and spheres) of every link of a model (cached).
+def _cylinder_rims(radius: float, length: float) -> NDArray[np.float64]:
+    """Points (2 * CYLINDER_RIM_POINTS, 3) on the rims of a cylinder about z, metres."""
+    phi = 2.0 * np.pi * np.arange(CYLINDER_RIM_POINTS) / CYLINDER_RIM_POINTS
+    rim = np.column_stack([radius * np.cos(phi), radius * np.sin(phi)])
+    return np.vstack(
+        [np.column_stack([rim, np.full(len(rim), z)]) for z in (-length / 2, length / 2)]
+    )
+
+
+_SHAPES_CACHE: dict[RobotDescription, tuple[CollisionShape, ...]] = {}
+
+
+def collision_shapes(model: str | Path | RobotDescription) -> tuple[CollisionShape, ...]:
+    """The collision geometries (boxes, spheres, convex hulls) of every link of a model
+    (cached).
 
     Raises
     ------
     ModelError
         A collision geometry of another shape (the table clearance of
-        ``drake_imit.reproduction.program`` handles boxes and spheres only).
+        ``drake_imit.reproduction.program`` needs each shape's lowest point).
     """
-    path = model_path(model)
-    if path not in _SHAPES_CACHE:
+    description = describe(model)
+    path = description.path
+    if description not in _SHAPES_CACHE:
         plant = MultibodyPlant(time_step=0.0)
         scene_graph = SceneGraph()
         plant.RegisterAsSourceForSceneGraph(scene_graph)
-        instance = build_arms(plant, path, base_position_m=np.zeros(3))
+        instance = build_arms(plant, description, base_position_m=np.zeros(3))
         _finalize(plant, path)
         inspector = scene_graph.model_inspector()
         shapes = []
@@ -644,14 +657,20 @@ def collision_shapes(model: str | Path) -> tuple[CollisionShape, ...]:
                     kind, size = "box", np.array([shape.width(), shape.depth(), shape.height()])
                 elif isinstance(shape, Sphere):
                     kind, size = "sphere", np.array([shape.radius()])
+                elif isinstance(shape, Cylinder):
+                    kind, size = "convex", _cylinder_rims(shape.radius(), shape.length())
+                elif isinstance(shape, Convex):
+                    hull = shape.GetConvexHull()
+                    kind = "convex"
+                    size = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
                 else:
                     raise ModelError(
                         f"{path}: collision geometry {inspector.GetName(gid)!r} is a "
-                        f"{type(shape).__name__}; only boxes and spheres are supported"
+                        f"{type(shape).__name__}; boxes, spheres and convex meshes are supported"
                     )
                 shapes.append(CollisionShape(inspector.GetName(gid), body.name(), X_BG, kind, size))
-        _SHAPES_CACHE[path] = tuple(shapes)
-    return _SHAPES_CACHE[path]
+        _SHAPES_CACHE[description] = tuple(shapes)
+    return _SHAPES_CACHE[description]
 
 
 def kinematics_summary(kin: ArmKinematics, rest_posture: Sequence[float] | NDArray) -> str:

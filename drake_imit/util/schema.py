@@ -43,6 +43,7 @@ import json
 import math
 import re
 import sys
+import types
 import typing
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -271,6 +272,20 @@ class Vector(Spec):
 
 
 @dataclass(frozen=True)
+class Texts(Spec):
+    """A list of distinct non-empty strings (possibly empty); loads as a tuple of str."""
+
+    def load(self, value: Any, place: _Place, scope: Scope, hint: Any) -> tuple[str, ...]:
+        if not isinstance(value, list | tuple) or not all(
+            isinstance(item, str) and item.strip() for item in value
+        ):
+            raise place.error(value, "a list of non-empty strings")
+        if len(set(value)) != len(value):
+            raise place.error(value, "a list without repeats")
+        return tuple(value)
+
+
+@dataclass(frozen=True)
 class Choices(Spec):
     """A non-empty list of distinct values out of ``options`` (of the options' type)."""
 
@@ -299,12 +314,18 @@ class Section(Spec):
     defaults: Mapping[str, Any] = field(default_factory=dict)
 
     def load(self, value: Any, place: _Place, scope: Scope, hint: Any) -> Any:
-        return _load(typing.get_args(hint)[0], value, place, scope.root, self.defaults)
+        if value is None:  # only a default can be None (TOML has no null): the table is optional
+            return None
+        schema = typing.get_args(hint)[0]
+        if typing.get_origin(schema) in (typing.Union, types.UnionType):
+            schema = next(t for t in typing.get_args(schema) if t is not type(None))
+        return _load(schema, value, place, scope.root, self.defaults)
 
 
 @dataclass(frozen=True)
 class Sections(Spec):
-    """An array of exactly ``count`` tables, each loaded into the element dataclass.
+    """An array of exactly ``count`` tables (any number but none if ``count`` is 0), each
+    loaded into the element dataclass.
 
     ``expected`` is the message for another count; ``each(item, scope)`` is
     run on every item once it is loaded, before the next.
@@ -315,7 +336,7 @@ class Sections(Spec):
     each: Callable[[Any, Scope], None] | None = None
 
     def load(self, value: Any, place: _Place, scope: Scope, hint: Any) -> tuple[Any, ...]:
-        if not isinstance(value, list) or len(value) != self.count:
+        if not isinstance(value, list) or not value or len(value) != (self.count or len(value)):
             raise place.error(len(value) if isinstance(value, list) else value, self.expected)
         element = typing.get_args(typing.get_args(hint)[0])[0]
         items = []

@@ -1,0 +1,301 @@
+"""Model files: where they are, and the URDF text Drake parses for a robot description.
+
+A model is named by a file in the packaged ``models/`` folder, a path, or a
+``package://<package>/<path>`` URI of an installed description package (e.g.
+``example-robot-data``, the ``robots`` extra; also any package on
+``ROS_PACKAGE_PATH``). :func:`prepared_urdf` turns a whole humanoid into what
+the experiment needs, without editing the file:
+
+- every joint outside the two arms becomes a fixed joint at its held angle
+  (0 unless the description says otherwise), with its transmissions removed,
+  so the plant's positions are exactly the arms' joints;
+- links outside the arms and outside ``clearance_bodies`` lose their collision
+  geometry (legs and head never meet the table or the moving arm);
+- collision meshes Drake cannot read (STL, COLLADA) become their convex hull,
+  written once as an OBJ file in the user's cache folder and declared convex
+  (Drake's distance queries need convex shapes);
+- relative mesh paths become absolute (the text is parsed from a string).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib.resources
+import os
+import sysconfig
+import xml.etree.ElementTree as ET
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from pydrake.common.eigen_geometry import AngleAxis
+from pydrake.math import RollPitchYaw, RotationMatrix
+from pydrake.multibody.parsing import PackageMap
+
+from drake_imit.util.atomic_io import write_text
+from drake_imit.util.errors import ModelError
+
+PACKAGE_NAME = "drake_imit_models"
+"""The ROS package name of ``models/package.xml`` (``package://drake_imit_models/...``)."""
+
+DRAKE_NAMESPACE = "http://drake.mit.edu"
+CONVEX_MESH_SUFFIXES = (".obj", ".vtk", ".gltf")
+"""Mesh files Drake computes convex hulls of itself."""
+
+HULL_DIRECTIONS = 200
+"""A mesh's hull is cut down to its extreme vertices in this many directions spread over
+the sphere (at most as many vertices): the table rows take the lowest of them at every
+knot. On the G1's links this drops 500-1700 hull vertices to under 200 and moves the
+surface inwards by under 1 mm (measured on the arm links; printed by the tests)."""
+
+
+def models_dir() -> Path:
+    """The folder of the packaged model files (``drake_imit.models``)."""
+    return Path(str(importlib.resources.files("drake_imit.models")))
+
+
+def _installed_package_xmls() -> list[Path]:
+    """``package.xml`` files of description packages installed in this environment
+    (pip wheels built with cmeel, such as example-robot-data, put them under
+    ``cmeel.prefix/share``)."""
+    share = Path(sysconfig.get_paths()["purelib"]) / "cmeel.prefix" / "share"
+    return sorted(share.glob("*/package.xml")) if share.is_dir() else []
+
+
+def package_map() -> PackageMap:
+    """Drake's package map: the packaged models, installed description packages and
+    ``ROS_PACKAGE_PATH``."""
+    packages = PackageMap.MakeEmpty()
+    packages.AddPackageXml(str(models_dir() / "package.xml"))
+    for xml in _installed_package_xmls():
+        packages.AddPackageXml(str(xml))
+        if not packages.Contains(xml.parent.name):  # example-robot-data's URIs use its folder
+            packages.Add(xml.parent.name, str(xml.parent))
+    if os.environ.get("ROS_PACKAGE_PATH"):
+        packages.PopulateFromRosPackagePath()
+    return packages
+
+
+def resolve_model(model: str | Path, field: str = "model") -> Path:
+    """Resolve a model name to a file.
+
+    Parameters
+    ----------
+    model : str or Path
+        A bare file name (``"hoap2_arms.urdf"``) is looked up in the packaged
+        models folder first; ``package://<package>/<path>`` in the installed
+        packages; anything else is a path, relative to the working directory.
+    field : str
+        The scenario field, for messages.
+
+    Raises
+    ------
+    ModelError
+        The file or the package does not exist (one line naming the field).
+    """
+    text = str(model)
+    if text.startswith("package://"):
+        name, _, rest = text[len("package://") :].partition("/")
+        packages = package_map()
+        if not packages.Contains(name):
+            raise ModelError(
+                f"{field} = {text!r}: package {name!r} is not installed "
+                "(example-robot-data: pip install '.[robots]')"
+            )
+        path = Path(packages.GetPath(name)) / rest
+        if not path.is_file():
+            raise ModelError(f"{field} = {text!r}: no such file in package {name!r}")
+        return path
+    given = Path(model)
+    bare = given.name == text
+    if bare and (models_dir() / given.name).is_file():
+        return models_dir() / given.name
+    if not given.is_file():
+        also = f" (nor in {models_dir()})" if bare else ""
+        raise ModelError(f"{model}: model file not found{also}")
+    return given
+
+
+# -- the prepared URDF -------------------------------------------------------------------
+
+
+def _hull_cache_dir() -> Path:
+    base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(base) / "drake-imit" / "hulls"
+
+
+def convex_hull_obj(mesh_file: Path) -> Path:
+    """The convex hull of a mesh file (STL, COLLADA, ...) as an OBJ file, made once (cached by
+    the file's content) with trimesh."""
+    data = mesh_file.read_bytes()
+    target = _hull_cache_dir() / f"{hashlib.sha256(data).hexdigest()[:24]}.obj"
+    if not target.is_file():
+        try:
+            import trimesh
+        except ImportError:
+            raise ModelError(
+                f"{mesh_file}: a {mesh_file.suffix} collision mesh needs trimesh "
+                "(pip install '.[robots]')"
+            ) from None
+        try:
+            hull = trimesh.load(str(mesh_file), force="mesh").convex_hull
+        except Exception as error:  # trimesh raises many types on a bad file
+            raise ModelError(f"{mesh_file}: unreadable collision mesh: {error}") from None
+        extreme = np.unique(np.argmax(hull.vertices @ sphere_directions(HULL_DIRECTIONS).T, 0))
+        hull = trimesh.convex.convex_hull(hull.vertices[extreme])
+        lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in hull.vertices]
+        lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in hull.faces]
+        write_text(target, "\n".join(lines) + "\n")
+    return target
+
+
+def sphere_directions(n: int) -> np.ndarray:
+    """``n`` unit vectors (n, 3) spread evenly over the sphere (a Fibonacci lattice)."""
+    k = np.arange(n) + 0.5
+    z = 1.0 - 2.0 * k / n
+    phi = np.pi * (3.0 - np.sqrt(5.0)) * k
+    r = np.sqrt(1.0 - z * z)
+    return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
+
+
+def _mesh_path(filename: str, base: Path, packages: PackageMap) -> Path:
+    if filename.startswith("package://"):
+        name, _, rest = filename[len("package://") :].partition("/")
+        if not packages.Contains(name):
+            raise ModelError(f"{base}: mesh {filename!r}: package {name!r} not found")
+        return Path(packages.GetPath(name)) / rest
+    if filename.startswith("file://"):
+        return Path(filename[len("file://") :])
+    return base / filename
+
+
+def _tree(root: ET.Element) -> tuple[dict[str, str], dict[str, list[str]]]:
+    """Parent link of each link, and child links of each link (from the joints)."""
+    parent, children = {}, {}
+    for joint in root.iter("joint"):
+        p, c = joint.find("parent"), joint.find("child")
+        if p is not None and c is not None:
+            parent[c.get("link")] = p.get("link")
+            children.setdefault(p.get("link"), []).append(c.get("link"))
+    return parent, children
+
+
+def _below(link: str, children: dict[str, list[str]]) -> set[str]:
+    out, todo = set(), [link]
+    while todo:
+        here = todo.pop()
+        out.add(here)
+        todo.extend(children.get(here, []))
+    return out
+
+
+def _weld(joint: ET.Element, angle: float) -> None:
+    """Turn a joint into a fixed one at ``angle`` (rad) about its axis."""
+    kind = joint.get("type")
+    joint.set("type", "fixed")
+    origin = joint.find("origin")
+    if angle and kind in ("revolute", "continuous"):
+        if origin is None:
+            origin = ET.SubElement(joint, "origin")
+        axis_el = joint.find("axis")
+        axis = np.array([float(v) for v in (axis_el.get("xyz") if axis_el is not None
+                                            else "1 0 0").split()])  # fmt: skip
+        rpy = [float(v) for v in origin.get("rpy", "0 0 0").split()]
+        R = RotationMatrix(RollPitchYaw(rpy)).multiply(
+            RotationMatrix(AngleAxis(angle, axis / np.linalg.norm(axis)))
+        )
+        origin.set("rpy", " ".join(f"{v:.12g}" for v in RollPitchYaw(R).vector()))
+    elif angle and kind == "prismatic":
+        raise ModelError(f"joint {joint.get('name')!r}: a prismatic joint can only be held at 0")
+    for tag in ("axis", "limit", "dynamics", "mimic", "safety_controller", "calibration"):
+        for child in joint.findall(tag):
+            joint.remove(child)
+
+
+def prepared_urdf(description: Any) -> str:
+    """The URDF text of a ``description.RobotDescription``'s model, prepared as the module
+    docstring says.
+
+    Raises
+    ------
+    ModelError
+        Not a URDF, a joint of the description missing, or an unreadable mesh
+        (one line naming the file).
+    """
+    path = description.path
+    try:
+        root = ET.parse(path).getroot()
+    except (ET.ParseError, OSError) as error:
+        raise ModelError(f"{path}: malformed model file: {error}") from None
+    if root.tag != "robot":
+        raise ModelError(f"{path}: a [robot.arms] description needs a URDF model")
+    joints = {j.get("name"): j for j in root.findall("joint")}
+    arm_joints = [name for layout in description.arms for name in layout.joints]
+    for arm, layout in zip(("left", "right"), description.arms, strict=True):
+        for index, name in enumerate(layout.joints):
+            if name not in joints:
+                raise ModelError(
+                    f"{description.field}.arms.{arm}[{index}].joint = {name!r}: "
+                    f"no such joint in {path.name}"
+                )
+    _, children = _tree(root)
+    arm_links = set().union(*(_below(joints[a.joints[0]].find("child").get("link"), children)
+                              for a in description.arms))  # fmt: skip
+    _weld_the_rest(root, joints, set(arm_joints), dict(description.hold))
+    keep = arm_links | set(description.clearance_bodies or ())
+    links = {link.get("name") for link in root.findall("link")}
+    for body in description.clearance_bodies or ():
+        if body not in links:
+            raise ModelError(
+                f"{description.field}.arms.clearance_bodies: no link {body!r} in {path.name}"
+            )
+    packages = package_map()
+    for link in root.findall("link"):
+        for collision in link.findall("collision"):
+            if link.get("name") not in keep:
+                link.remove(collision)
+                continue
+            _convex_collision(collision, path.parent, packages)
+        for visual in link.findall("visual"):
+            mesh = visual.find("geometry/mesh")
+            if mesh is not None:
+                file = _mesh_path(mesh.get("filename"), path.parent, packages)
+                mesh.set("filename", file.resolve().as_uri())
+    ET.register_namespace("drake", DRAKE_NAMESPACE)
+    return ET.tostring(root, encoding="unicode")
+
+
+def _weld_the_rest(
+    root: ET.Element, joints: dict[str, ET.Element], arm_joints: set[str], hold: dict[str, float]
+) -> None:
+    for name in hold:
+        if name not in joints or name in arm_joints:
+            raise ModelError(f"arms.hold: {name!r} is not a joint outside the arms")
+    welded = set()
+    for name, joint in joints.items():
+        if name in arm_joints or joint.get("type") == "fixed":
+            continue
+        if joint.find("parent").get("link") == "world":
+            root.remove(joint)
+            continue
+        _weld(joint, hold.get(name, 0.0))
+        welded.add(name)
+    for transmission in root.findall("transmission"):
+        used = {j.get("name") for j in transmission.iter("joint")}
+        if used & welded:
+            root.remove(transmission)
+    for link in root.findall("link"):
+        if link.get("name") == "world":
+            root.remove(link)
+
+
+def _convex_collision(collision: ET.Element, base: Path, packages: PackageMap) -> None:
+    mesh = collision.find("geometry/mesh")
+    if mesh is None:
+        return
+    file = _mesh_path(mesh.get("filename"), base, packages)
+    if file.suffix.lower() not in CONVEX_MESH_SUFFIXES:
+        file = convex_hull_obj(file)
+    mesh.set("filename", file.resolve().as_uri())
+    if mesh.find(f"{{{DRAKE_NAMESPACE}}}declare_convex") is None:
+        ET.SubElement(mesh, f"{{{DRAKE_NAMESPACE}}}declare_convex")
