@@ -21,10 +21,9 @@ from drake_imit.robot.robot_model import (
     make_discrete_plant,
     model_path,
 )
-
-LAYOUT = dict(zip(ARMS, PACKAGED_LAYOUT, strict=True))
 from drake_imit.util.errors import ModelError
 
+LAYOUT = dict(zip(ARMS, PACKAGED_LAYOUT, strict=True))
 MODELS = ("hoap2_arms.urdf", "human_arms.urdf")
 REST_DEG = np.array([20.0, 10.0, 0.0, 80.0])
 

@@ -233,7 +233,7 @@ class _Scene:
                 [
                     plant.GetJointByName(j, self.instances[body]).position_start()
                     for j in self.layouts[body, arm].joints
-                ]  # fmt: skip
+                ]
             )
             for body in self.instances
             for arm in ARMS

@@ -38,7 +38,6 @@ from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstr
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_imit.io.scenario import other_arm
 from drake_imit.robot.robot_model import (
     ARMS,
     FINGERTIP_RADIUS_M,
