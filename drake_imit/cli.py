@@ -7,6 +7,8 @@ are imported inside the commands so that ``--help`` and input errors are fast.
 
 from __future__ import annotations
 
+import numpy as np
+
 import argparse
 import os
 import sys
@@ -23,14 +25,22 @@ EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 def _cmd_kinematics(args: argparse.Namespace) -> int:
     from drake_imit.io.scenario import load_scenario
+    from drake_imit.robot.clearance import torso_clearance
+    from drake_imit.robot.description import describe_body
     from drake_imit.robot.robot_model import ArmKinematics, kinematics_summary
 
     scenario = load_scenario(args.scenario)
-    for body in (scenario.robot, scenario.demonstrator):
+    dots = [(f"the {dot.name} dot", dot.position_m) for dot in scenario.dots]
+    for field in ("robot", "demonstrator"):
+        body = getattr(scenario, field)
         kin = ArmKinematics(
-            body.model, base_position_m=body.base_position_m, base_yaw_rad=body.base_yaw
+            describe_body(body, field),
+            base_position_m=body.base_position_m,
+            base_yaw_rad=body.base_yaw,
         )
-        print(kinematics_summary(kin, body.rest_posture))
+        rest = np.asarray(body.rest_posture)
+        clear = (lambda arm, kin=kin, rest=rest: torso_clearance(kin, arm, rest)) if field == "robot" else None
+        print(f"{field}: " + kinematics_summary(kin, body.rest_posture, dots, clear))
     return EXIT_OK
 
 

@@ -203,15 +203,24 @@ REACHABLE_TOLERANCE_M = 0.005
 class _BestReach:
     """The closest any posture of an arm comes to a target (Drake IK), memoised."""
 
-    def __init__(self, kinematics: Any) -> None:
+    def __init__(self, kinematics: Any, rest_posture: np.ndarray) -> None:
         self.kinematics = kinematics
-        self.cache: dict[tuple, float] = {}
+        self.rest_posture = rest_posture
+        self.cache: dict[tuple, tuple[np.ndarray, float]] = {}
 
-    def __call__(self, arm: str, target_m: np.ndarray) -> float:
+    def posture(self, arm: str, target_m: np.ndarray) -> tuple[np.ndarray, float]:
+        """The posture (4,) rad within the limits, clear of the torso and the other arm at
+        rest, whose hand comes closest to ``target_m``, and that distance (m)."""
+        from drake_imit.robot.clearance import torso_clearance
+
         key = (arm, *np.round(np.asarray(target_m, dtype=float), 6))
         if key not in self.cache:
-            self.cache[key] = float(self.kinematics.closest_reach(arm, target_m)[1])
+            keep_clear = torso_clearance(self.kinematics, arm, self.rest_posture)
+            self.cache[key] = self.kinematics.closest_reach(arm, target_m, keep_clear=keep_clear)
         return self.cache[key]
+
+    def __call__(self, arm: str, target_m: np.ndarray) -> float:
+        return float(self.posture(arm, target_m)[1])
 
 
 def _quiet(_: str) -> None:
@@ -250,7 +259,7 @@ def run_experiment(
     with timings.stage("models"):
         check_sensors(scenario)
         setup = robot_setup(scenario)
-        best_reach = _BestReach(setup.kinematics)
+        best_reach = _BestReach(setup.kinematics, setup.rest_posture)
         check_robot_setup(scenario, setup.rest_hand_m, setup.limits, best_reach)
 
     with timings.stage("demonstrations"):
@@ -449,7 +458,9 @@ def _reproduce_candidate(
     def reach_start() -> np.ndarray:
         """A motion to the arm's best-reach posture (the closest-reach solve's start)."""
         above = np.asarray(candidate.target_m) + np.array([0.0, 0.0, REACH_START_HEIGHT_M])
-        posture, _ = setup.kinematics.closest_reach(candidate.arm, above)
+        posture, _ = _BestReach(setup.kinematics, setup.rest_posture).posture(
+            candidate.arm, above
+        )
         return reach_motion(reference.time_s, setup.rest_posture, posture)
 
     for name, alpha in settings:

@@ -81,8 +81,10 @@ def other_arm(arm: str) -> str:
 
 
 def _above_table(base_m: tuple[float, ...], scope: Scope) -> None:
-    # the table top is z = 0: a base under it has no arm above the table
-    if base_m[2] <= 0.0:
+    # the table top is z = 0: a torso (the packaged models' root) under it has no arm
+    # above the table; a described humanoid's root may be its pelvis, below the table top
+    # (its rest hands are checked against the table once the model is built)
+    if base_m[2] <= 0.0 and scope.here.get("arms") is None:
         raise Invalid(list(base_m), "a base above the table top (z > 0)")
 
 
@@ -263,7 +265,7 @@ class ArmsSpec:
         return self.left_hand if arm == "left" else self.right_hand
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class BodySpec:
     """A body with two 4-DOF arms welded to the world.
 
@@ -285,6 +287,7 @@ class BodySpec:
     """
 
     model: Annotated[str, Text()]
+    arms: Annotated[ArmsSpec | None, Section(default=None)] = None
     base_position_m: Annotated[
         tuple[float, float, float], Vector(n=3, low=-WORLD_M, high=WORLD_M, check=_above_table)
     ]
@@ -292,7 +295,6 @@ class BodySpec:
     rest_posture: Annotated[
         tuple[float, float, float, float], Vector(n=4, low=-180.0, high=180.0, unit="deg")
     ]
-    arms: Annotated[ArmsSpec | None, Section(default=None)] = None
 
 
 @dataclass(frozen=True)

@@ -98,6 +98,31 @@ class CollisionModel:
         return min((pair.distance for pair in pairs), default=horizon_m)
 
 
+def torso_clearance(kinematics: ArmKinematics, arm: str, idle_posture: np.ndarray):
+    """``keep_clear(q) -> (penalty, gradient (4,))`` of the minimum-distance constraint for
+    ``arm`` at anatomical q (4,) rad, the other arm at ``idle_posture`` (for
+    ``ArmKinematics.closest_reach``: the best reach of an arm that cannot pass through
+    its torso)."""
+    model = collision_model(kinematics, arm)
+    plant = model.plant
+    layout = kinematics.layout(arm)
+    moving = np.array([plant.GetJointByName(j).position_start() for j in layout.joints])
+    driven, signs = moving[list(layout.driven)], np.asarray(layout.signs, dtype=float)
+    idle = np.asarray(idle_posture, dtype=float)
+
+    def keep_clear(q: np.ndarray) -> tuple[float, np.ndarray]:
+        both = (q, idle) if arm == "left" else (idle, q)
+        q_plant = np.zeros(plant.num_positions())
+        for side, angles in zip(ARMS, both, strict=True):
+            joints = kinematics.layout(side).joints
+            index = [plant.GetJointByName(j).position_start() for j in joints]
+            q_plant[index] = kinematics.layout(side).to_urdf(angles)
+        value, gradient = model.value_and_gradient(q_plant)
+        return value, gradient[driven] * signs
+
+    return keep_clear
+
+
 def pair_penalty(distance_m: float) -> float:
     """The minimum-distance constraint's penalty for one pair at ``distance_m`` (<= 1 is
     feasible): Drake's default, the exponentially smoothed hinge

@@ -20,7 +20,7 @@ frame W (``p_WH`` = hand position in W).
 from __future__ import annotations
 
 import logging
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -513,6 +513,7 @@ class ArmKinematics:
         *,
         seeds: int = 8,
         rng: np.random.Generator | None = None,
+        keep_clear: Callable[[NDArray], tuple[float, NDArray]] | None = None,
     ) -> tuple[NDArray[np.float64], float]:
         """The posture within the joint limits whose fingertip comes closest to a target.
 
@@ -531,6 +532,11 @@ class ArmKinematics:
         rng : numpy Generator, optional
             Source of the random starts; ``np.random.default_rng(0)`` when None
             (deterministic).
+        keep_clear : callable, optional
+            ``keep_clear(q) -> (value, gradient (4,))``, feasible where value <= 1
+            (e.g. ``clearance.torso_clearance``). When the best posture within the
+            limits breaks it, the solves are repeated with it as a constraint and
+            the best posture that meets it is kept.
 
         Returns
         -------
@@ -562,10 +568,30 @@ class ArmKinematics:
         prog.AddBoundingBoxConstraint(lower, upper, q_var)
         prog.AddCost(cost, q_var)
         starts = [0.5 * (lower + upper)] + [rng.uniform(lower, upper) for _ in range(seeds - 1)]
+        best_q, best_d = self._best_of(arm, prog, q_var, starts, target, lower, upper, None)
+        if keep_clear is not None and keep_clear(best_q)[0] > 1.0:
+
+            def clear(x: NDArray) -> NDArray:
+                if x.dtype == object:
+                    value, gradient = keep_clear(ExtractValue(x).ravel())
+                    return np.array([AutoDiffXd(value, gradient @ ExtractGradient(x))])
+                return np.array([keep_clear(x)[0]])
+
+            prog.AddConstraint(clear, [-np.inf], [1.0], q_var)
+            best_q, best_d = self._best_of(
+                arm, prog, q_var, starts, target, lower, upper, keep_clear
+            )
+        return best_q, best_d
+
+    def _best_of(self, arm, prog, q_var, starts, target, lower, upper, keep_clear) -> tuple:
+        """The solve of ``prog`` from ``starts`` whose hand comes closest (and meets
+        ``keep_clear`` if given)."""
         best_q, best_d = starts[0], np.inf
         for start in starts:
             result = Solve(prog, start)
             q = np.clip(result.GetSolution(q_var), lower, upper)
+            if keep_clear is not None and keep_clear(q)[0] > 1.0 + 1e-6:
+                continue
             d = float(np.linalg.norm(self.hand_position(arm, q) - target))
             if d < best_d:
                 best_q, best_d = q, d
@@ -673,14 +699,24 @@ def collision_shapes(model: str | Path | RobotDescription) -> tuple[CollisionSha
     return _SHAPES_CACHE[description]
 
 
-def kinematics_summary(kin: ArmKinematics, rest_posture: Sequence[float] | NDArray) -> str:
-    """A few lines on the model: each arm's reach, shoulder and rest-posture hand position.
+def kinematics_summary(
+    kin: ArmKinematics,
+    rest_posture: Sequence[float] | NDArray,
+    targets: Sequence[tuple[str, ArrayLike]] = (),
+    keep_clear: Callable[[str], Callable] | None = None,
+) -> str:
+    """Lines on the model: per arm its joints (drive, limits), reach, shoulder, rest hand,
+    and how close it comes to each target (Drake IK, :meth:`ArmKinematics.closest_reach`).
 
     Parameters
     ----------
     kin : ArmKinematics
     rest_posture : array, shape (4,)
         Anatomical rest posture, in radians (the same for both arms).
+    targets : sequence of (name, array (3,))
+        Points in W (metres), e.g. the dots.
+    keep_clear : callable, optional
+        ``keep_clear(arm)``: the ``closest_reach`` constraint of that arm.
 
     Returns
     -------
@@ -694,6 +730,7 @@ def kinematics_summary(kin: ArmKinematics, rest_posture: Sequence[float] | NDArr
             f"{name} {v:.1f}" for name, v in zip(ANATOMICAL_JOINTS, np.degrees(q), strict=True)
         )
     ]
+    lower, upper = kin.plant.GetPositionLowerLimits(), kin.plant.GetPositionUpperLimits()
     for arm in ARMS:
         shoulder = ", ".join(f"{v:+.3f}" for v in kin.shoulder_position(arm))
         hand = ", ".join(f"{v:+.3f}" for v in kin.hand_position(arm, q))
@@ -701,4 +738,21 @@ def kinematics_summary(kin: ArmKinematics, rest_posture: Sequence[float] | NDArr
             f"{arm:5s} arm: reach {kin.reach(arm):.3f} m, shoulder ({shoulder}) m, "
             f"hand at rest ({hand}) m"
         )
+        layout = kin.layout(arm)
+        drives = {i: (k, s) for k, (i, s) in enumerate(zip(layout.driven, layout.signs))}
+        for i, name in enumerate(layout.joints):
+            joint = kin.plant.GetJointByName(name, kin.model_instance)
+            start = joint.position_start()
+            limits = f"[{np.degrees(lower[start]):+7.1f}, {np.degrees(upper[start]):+7.1f}] deg"
+            if i in drives:
+                k, sign = drives[i]
+                how = f"{'+' if sign > 0 else '-'}{ANATOMICAL_JOINTS[k]}"
+                how += f" {np.degrees(layout.angles[i]):+.1f} deg"
+            else:
+                how = f"held at {np.degrees(layout.angles[i]):+.1f} deg"
+            lines.append(f"    {name:28s} {limits}  = {how}")
+        for target_name, target in targets:
+            clear = keep_clear(arm) if keep_clear else None
+            _, distance = kin.closest_reach(arm, target, keep_clear=clear)
+            lines.append(f"    closest to {target_name}: {100 * distance:.1f} cm")
     return "\n".join(lines)
