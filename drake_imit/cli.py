@@ -39,7 +39,11 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
             base_yaw_rad=body.base_yaw,
         )
         rest = np.asarray(body.rest_posture)
-        clear = (lambda arm, kin=kin, rest=rest: torso_clearance(kin, arm, rest)) if field == "robot" else None
+        clear = (
+            (lambda arm, kin=kin, rest=rest: torso_clearance(kin, arm, rest))
+            if field == "robot"
+            else None
+        )
         print(f"{field}: " + kinematics_summary(kin, body.rest_posture, dots, clear))
     return EXIT_OK
 

@@ -458,9 +458,7 @@ def _reproduce_candidate(
     def reach_start() -> np.ndarray:
         """A motion to the arm's best-reach posture (the closest-reach solve's start)."""
         above = np.asarray(candidate.target_m) + np.array([0.0, 0.0, REACH_START_HEIGHT_M])
-        posture, _ = _BestReach(setup.kinematics, setup.rest_posture).posture(
-            candidate.arm, above
-        )
+        posture, _ = _BestReach(setup.kinematics, setup.rest_posture).posture(candidate.arm, above)
         return reach_motion(reference.time_s, setup.rest_posture, posture)
 
     for name, alpha in settings:

@@ -578,9 +578,11 @@ class ArmKinematics:
                 return np.array([keep_clear(x)[0]])
 
             prog.AddConstraint(clear, [-np.inf], [1.0], q_var)
-            best_q, best_d = self._best_of(
+            clear_q, clear_d = self._best_of(
                 arm, prog, q_var, starts, target, lower, upper, keep_clear
             )
+            if np.isfinite(clear_d):  # else no start found a clear posture: keep the best
+                best_q, best_d = clear_q, clear_d
         return best_q, best_d
 
     def _best_of(self, arm, prog, q_var, starts, target, lower, upper, keep_clear) -> tuple:

@@ -1,0 +1,180 @@
+"""Other humanoids' arms (the ``robots`` extra): the Unitree G1 and Aldebaran Romeo.
+
+Each scenario's arm description against Drake's own ``MultibodyPlant`` of the
+unmodified URDF, the map from the anatomical angles against postures made by
+hand, the set-up facts of the scenario (each arm reaches its own dot, the
+crossing arm falls short, with Drake IK), every robot's program solved by the
+default path and by SNOPT, and bad descriptions refused with one line.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("trimesh", reason="the robots extra: pip install '.[robots]'")
+
+from pydrake.math import RigidTransform, RotationMatrix  # noqa: E402
+from pydrake.multibody.parsing import Parser  # noqa: E402
+from pydrake.multibody.plant import MultibodyPlant  # noqa: E402
+
+from drake_imit.experiment import _BestReach, robot_setup  # noqa: E402
+from drake_imit.io.scenario import ARMS, load_scenario  # noqa: E402
+from drake_imit.robot.clearance import hand_positions  # noqa: E402
+from drake_imit.robot.model_source import package_map  # noqa: E402
+
+PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
+ROBOTS = ("g1", "romeo")
+DOTS_REACHED_M = 0.005
+"""An arm reaches its own dot: Drake IK puts its hand this close."""
+SHORT_OF_FAR_DOT_M = 0.05
+"""The crossing arm stays at least this far from the far dot (as the HOAP-2's, 5.4 cm)."""
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def robot(request):
+    scenario = load_scenario(PROBLEMS / f"{request.param}.toml")
+    return scenario, robot_setup(scenario)
+
+
+def _drake_plant_of(scenario) -> tuple[MultibodyPlant, object]:
+    """The unmodified URDF in a plain Drake plant, its root welded at the base pose."""
+    plant = MultibodyPlant(0.0)
+    parser = Parser(plant)
+    parser.package_map().AddMap(package_map())
+    from drake_imit.robot.model_source import resolve_model
+
+    (instance,) = parser.AddModels(str(resolve_model(scenario.robot.model)))
+    children = {plant.get_joint(j).child_body().index() for j in plant.GetJointIndices(instance)}
+    (root,) = [b for b in plant.GetBodyIndices(instance) if b not in children]
+    X_WB = RigidTransform(
+        RotationMatrix.MakeZRotation(scenario.robot.base_yaw), scenario.robot.base_position_m
+    )
+    plant.WeldFrames(plant.world_frame(), plant.get_body(root).body_frame(), X_WB)
+    plant.Finalize()
+    return plant, plant.CreateDefaultContext()
+
+
+def test_forward_kinematics_match_drake_on_the_unmodified_model(robot) -> None:
+    scenario, setup = robot
+    kin = setup.kinematics
+    plant, context = _drake_plant_of(scenario)
+    rng = np.random.default_rng(5)
+    for arm in ARMS:
+        layout = kin.layout(arm)
+        body, point = layout.hand
+        lower, upper = setup.limits[arm].lower, setup.limits[arm].upper
+        Q = rng.uniform(lower, upper, size=(6, 4))
+        for q in Q:
+            q_plant = np.zeros(plant.num_positions())  # every other joint at 0 (welded there)
+            for name, angle in zip(layout.joints, layout.to_urdf(q), strict=True):
+                q_plant[plant.GetJointByName(name).position_start()] = angle
+            plant.SetPositions(context, q_plant)
+            expected = plant.GetBodyByName(body).body_frame().CalcPoseInWorld(context)
+            np.testing.assert_allclose(
+                kin.hand_position(arm, q), expected.multiply(np.asarray(point)), atol=1e-12
+            )
+        # the batched numpy chain of the clearance rows agrees with Drake too
+        np.testing.assert_allclose(
+            hand_positions(kin, arm, Q), kin.hand_positions(arm, Q), atol=1e-12
+        )
+
+
+def test_anatomical_angles_mean_the_same_posture_on_every_robot(robot) -> None:
+    """Hand-made postures: arm hanging, raised forward, raised sideways, elbow bent."""
+    _, setup = robot
+    kin = setup.kinematics
+    for arm in ARMS:
+        out = 1.0 if arm == "left" else -1.0  # +y is the left arm's outside
+        s = kin.shoulder_position(arm)
+        reach = kin.reach(arm)
+
+        def hand(*deg: float, arm=arm, s=s) -> np.ndarray:
+            return kin.hand_position(arm, np.radians(deg)) - s
+
+        hanging = hand(0, 0, 0, 0)
+        assert hanging[2] < -0.9 * reach  # straight down, within 25 deg
+        forward = hand(90, 0, 0, 0)
+        assert forward[0] > 0.85 * reach and abs(forward[2]) < 0.25 * reach
+        sideways = hand(0, 60, 0, 0)
+        assert out * sideways[1] > 0.6 * reach and sideways[2] < 0
+        bent = hand(0, 0, 0, 85)  # upper arm hanging, forearm forward
+        assert bent[0] > 0.3 * reach and bent[2] > hanging[2] + 0.2 * reach
+        external = hand(0, 0, 25, 85)  # external rotation turns that forearm outwards
+        assert out * (external[1] - bent[1]) > 0.02
+
+
+def test_each_arm_reaches_its_own_dot_and_the_crossing_arm_falls_short(robot) -> None:
+    scenario, setup = robot
+    best = _BestReach(setup.kinematics, setup.rest_posture)
+    for arm in ARMS:
+        own = next(
+            d for d in scenario.dots if np.sign(d.position_m[1]) == (1 if arm == "left" else -1)
+        )
+        far = next(d for d in scenario.dots if d is not own)
+        assert best(arm, np.asarray(own.position_m)) < DOTS_REACHED_M
+        assert best(arm, np.asarray(far.position_m)) > SHORT_OF_FAR_DOT_M
+    for arm in ARMS:  # the rest hands are above the table, in front of the torso
+        assert setup.rest_hand_m[arm][2] > 0.02
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_every_robots_program_is_solved_by_the_default_path_and_snopt(name: str) -> None:
+    from drake_imit.analysis.bench import baseline_of, prepare_cases, warm_knots
+    from drake_imit.reproduction.program import FEASIBILITY_TOLERANCE
+    from drake_imit.reproduction.solvers import solve_program
+
+    cases = dict(
+        (label, case) for case, label in prepare_cases(load_scenario(PROBLEMS / f"{name}.toml"))
+    )
+    case = cases["right-contralateral-dots/goal_directed"]
+    for candidate in case.candidates:  # the mirror (crossing) arm and the closest hand
+        program = case.program(candidate, 25)
+        warm = warm_knots(program, baseline_of(case, candidate))
+        for solver in ("gauss_newton", "snopt"):
+            result = solve_program(program, solver, warm, max_time_s=10.0)
+            assert result.success, (name, candidate.arm, solver, result.status)
+            for key, value in result.violations.items():
+                assert value <= FEASIBILITY_TOLERANCE[key], (name, candidate.arm, solver, key)
+
+
+def _run(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "drake_imit.cli", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+@pytest.mark.parametrize(
+    ("change", "field"),
+    [
+        (('"left_elbow_joint"', '"left_elbow"'), "robot.arms.left[3].joint"),
+        (('body = "left_rubber_hand"', 'body = "left_palm"'), "robot.arms.left_hand.body"),
+        (("rest_posture_deg = [-25.0, 10.0, 0.0, 115.0]", "rest_posture_deg = [-25.0, 10.0, 0.0, 170.0]"),
+         "robot.rest_posture_deg"),
+        (("rest_posture_deg = [-25.0, 10.0, 0.0, 115.0]", "rest_posture_deg = [-25.0, 10.0, 0.0, 40.0]"),
+         "robot.rest_posture_deg"),
+        (("base_position_m = [-0.30, 0.0, -0.032]", "base_position_m = [-1.5, 0.0, -0.032]"),
+         "dots"),
+        (('{ joint = "left_wrist_roll_joint", drive = "held" }',
+          '{ joint = "left_wrist_roll_joint", drive = "held", angle_deg = 150.0 }'),
+         "robot.arms.left[4].angle_deg"),
+    ],
+)  # fmt: skip
+def test_a_bad_description_exits_2_with_one_line_naming_the_field(tmp_path, change, field) -> None:
+    text = (PROBLEMS / "g1.toml").read_text()
+    assert change[0] in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(
+        text.replace(change[0], change[1]).replace(
+            'extends = "bekkering.toml"', f'extends = "{PROBLEMS / "bekkering.toml"}"'
+        )
+    )
+    run = _run("experiment", str(bad), "--out", str(tmp_path / "out"))
+    assert run.returncode == 2, run.stderr
+    lines = run.stderr.strip().splitlines()
+    assert len(lines) == 1 and field in lines[0], run.stderr
+    assert "Traceback" not in run.stderr
