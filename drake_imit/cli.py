@@ -7,8 +7,6 @@ are imported inside the commands so that ``--help`` and input errors are fast.
 
 from __future__ import annotations
 
-import numpy as np
-
 import argparse
 import os
 import sys
@@ -16,6 +14,8 @@ import traceback
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, NoReturn
+
+import numpy as np
 
 from drake_imit.util import interrupts
 from drake_imit.util.errors import DrakeImitError, InputError

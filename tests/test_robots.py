@@ -15,17 +15,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.multibody.parsing import Parser
+from pydrake.multibody.plant import MultibodyPlant
 
-pytest.importorskip("trimesh", reason="the robots extra: pip install '.[robots]'")
-
-from pydrake.math import RigidTransform, RotationMatrix  # noqa: E402
-from pydrake.multibody.parsing import Parser  # noqa: E402
-from pydrake.multibody.plant import MultibodyPlant  # noqa: E402
-
-from drake_imit.experiment import _BestReach, robot_setup  # noqa: E402
-from drake_imit.io.scenario import ARMS, load_scenario  # noqa: E402
-from drake_imit.robot.clearance import hand_positions  # noqa: E402
-from drake_imit.robot.model_source import package_map  # noqa: E402
+from drake_imit.experiment import _BestReach, robot_setup
+from drake_imit.io.scenario import ARMS, load_scenario
+from drake_imit.robot.clearance import hand_positions
+from drake_imit.robot.model_source import package_map
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 ROBOTS = ("g1", "romeo")
@@ -142,6 +139,9 @@ def test_every_robots_program_is_solved_by_the_default_path_and_snopt(name: str)
                 assert value <= FEASIBILITY_TOLERANCE[key], (name, candidate.arm, solver, key)
 
 
+REST = "rest_posture_deg = [-25.0, 10.0, 0.0, 115.0]"
+
+
 def _run(*args: str) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "drake_imit.cli", *args], capture_output=True, text=True, timeout=300
@@ -153,12 +153,10 @@ def _run(*args: str) -> subprocess.CompletedProcess:
     [
         (('"left_elbow_joint"', '"left_elbow"'), "robot.arms.left[3].joint"),
         (('body = "left_rubber_hand"', 'body = "left_palm"'), "robot.arms.left_hand.body"),
-        (("rest_posture_deg = [-25.0, 10.0, 0.0, 115.0]", "rest_posture_deg = [-25.0, 10.0, 0.0, 170.0]"),
-         "robot.rest_posture_deg"),
-        (("rest_posture_deg = [-25.0, 10.0, 0.0, 115.0]", "rest_posture_deg = [-25.0, 10.0, 0.0, 40.0]"),
-         "robot.rest_posture_deg"),
-        (("base_position_m = [-0.30, 0.0, -0.032]", "base_position_m = [-1.5, 0.0, -0.032]"),
-         "dots"),
+        ((REST, REST.replace("115.0]", "170.0]")), "robot.rest_posture_deg"),  # past the limit
+        ((REST, REST.replace("115.0]", "40.0]")), "robot.rest_posture_deg"),  # hand under table
+        (("base_position_m = [-0.30, 0.0, -0.032]",
+          "base_position_m = [-1.5, 0.0, -0.032]"), "dots"),
         (('{ joint = "left_wrist_roll_joint", drive = "held" }',
           '{ joint = "left_wrist_roll_joint", drive = "held", angle_deg = 150.0 }'),
          "robot.arms.left[4].angle_deg"),

@@ -58,7 +58,7 @@ from pydrake.multibody.plant import (
     MultibodyPlant,
     MultibodyPlantConfig,
 )
-from pydrake.multibody.tree import ModelInstanceIndex
+from pydrake.multibody.tree import BodyIndex, ModelInstanceIndex
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import InverseDynamicsController
 from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
@@ -368,6 +368,7 @@ def add_robot_scene(builder: DiagramBuilder, scenario: Scenario) -> RobotScene:
     for arm in ARMS:
         for index in plant.GetBodiesKinematicallyAffectedBy([joints[arm][0].index()]):
             body_kind[int(index)] = arm
+    _filter_within_arms(plant, scene_graph, body_kind)
     return RobotScene(
         plant=plant,
         scene_graph=scene_graph,
@@ -397,6 +398,23 @@ def add_fingertip(plant: MultibodyPlant, hand_frame: Any) -> None:
         f"{hand_frame.name()}_fingertip",
         CoulombFriction(0.5, 0.4),
     )
+
+
+def _filter_within_arms(
+    plant: MultibodyPlant, scene_graph: SceneGraph, body_kind: dict[int, str]
+) -> None:
+    """Exclude contact between the links of one arm (finalized): they are chained, as the
+    program's minimum-distance constraint has them (``clearance.collision_model``); a
+    whole humanoid's coarse link hulls overlap around the joints (Romeo's by 2-3 cm)."""
+    manager = scene_graph.collision_filter_manager()
+    for arm in ARMS:
+        ids = [
+            g
+            for index, kind in body_kind.items()
+            if kind == arm
+            for g in plant.GetCollisionGeometriesForBody(plant.get_body(BodyIndex(index)))
+        ]
+        manager.Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids)))
 
 
 def _filter_palms_against_table(

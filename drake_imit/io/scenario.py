@@ -43,6 +43,7 @@ from drake_imit.util.schema import (
     Section,
     Sections,
     Text,
+    TextPairs,
     Texts,
     Vector,
     Whole,
@@ -238,6 +239,10 @@ class ArmsSpec:
     hold : tuple of (str, (float,))
         Angles (rad; the file gives degrees) at which joints outside the arms
         are welded; every other one is welded at 0.
+    ignore_collisions : tuple of (str, str)
+        Pairs of links whose collision geometries overlap by construction (a
+        coarse hull around a joint, e.g. an SRDF's "Adjacent" pairs): never
+        checked against each other.
     """
 
     left: Annotated[
@@ -255,6 +260,7 @@ class ArmsSpec:
         tuple[tuple[str, tuple[float]], ...],
         NamedVectors(vector=Vector(n=1, low=-360.0, high=360.0, unit="deg"), default={}),
     ]
+    ignore_collisions: Annotated[tuple[tuple[str, str], ...], TextPairs(default=[])]
 
     def joints(self, arm: str) -> tuple[JointSpec, ...]:
         """The joints of ``arm``, shoulder to hand."""

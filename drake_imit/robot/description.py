@@ -94,6 +94,8 @@ class RobotDescription:
         Links outside the arms that keep their collision geometry; None: all.
     hold : tuple of (str, float)
         Angles (rad) at which joints outside the arms are welded (others at 0).
+    ignore_collisions : tuple of (str, str)
+        Link pairs never checked against each other (overlapping by construction).
     field : str
         The scenario field the model came from, for messages (``"robot"``).
     """
@@ -103,6 +105,7 @@ class RobotDescription:
     arms: tuple[ArmLayout, ArmLayout]
     clearance_bodies: tuple[str, ...] | None = None
     hold: tuple[tuple[str, float], ...] = ()
+    ignore_collisions: tuple[tuple[str, str], ...] = ()
     field: str = "robot"
 
     def arm(self, arm: str) -> ArmLayout:
@@ -180,5 +183,6 @@ def describe_body(body: BodySpec, field: str = "robot") -> RobotDescription:
         arms=(layouts[0], layouts[1]),
         clearance_bodies=tuple(arms.clearance_bodies),
         hold=tuple((name, float(v[0])) for name, v in arms.hold),
+        ignore_collisions=arms.ignore_collisions,
         field=field,
     )

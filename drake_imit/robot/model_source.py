@@ -14,6 +14,8 @@ the experiment needs, without editing the file:
 - collision meshes Drake cannot read (STL, COLLADA) become their convex hull,
   written once as an OBJ file in the user's cache folder and declared convex
   (Drake's distance queries need convex shapes);
+- pairs of links the description names as overlapping by construction get a
+  Drake collision filter group, so no plant checks them;
 - relative mesh paths become absolute (the text is parsed from a string).
 """
 
@@ -261,8 +263,25 @@ def prepared_urdf(description: Any) -> str:
             if mesh is not None:
                 file = _mesh_path(mesh.get("filename"), path.parent, packages)
                 mesh.set("filename", file.resolve().as_uri())
+    _ignore_collisions(root, description, links)
     ET.register_namespace("drake", DRAKE_NAMESPACE)
     return ET.tostring(root, encoding="unicode")
+
+
+def _ignore_collisions(root: ET.Element, description: Any, links: set[str]) -> None:
+    """One Drake collision filter group per ignored pair, ignoring itself."""
+    for index, pair in enumerate(description.ignore_collisions):
+        for link in pair:
+            if link not in links:
+                raise ModelError(
+                    f"{description.field}.arms.ignore_collisions: no link {link!r} in "
+                    f"{description.path.name}"
+                )
+        name = f"drake_imit_ignored_pair_{index}"
+        group = ET.SubElement(root, f"{{{DRAKE_NAMESPACE}}}collision_filter_group", name=name)
+        for link in pair:
+            ET.SubElement(group, f"{{{DRAKE_NAMESPACE}}}member", link=link)
+        ET.SubElement(group, f"{{{DRAKE_NAMESPACE}}}ignored_collision_filter_group", name=name)
 
 
 def _weld_the_rest(

@@ -741,7 +741,9 @@ def kinematics_summary(
             f"hand at rest ({hand}) m"
         )
         layout = kin.layout(arm)
-        drives = {i: (k, s) for k, (i, s) in enumerate(zip(layout.driven, layout.signs))}
+        drives = {
+            i: (k, s) for k, (i, s) in enumerate(zip(layout.driven, layout.signs, strict=True))
+        }
         for i, name in enumerate(layout.joints):
             joint = kin.plant.GetJointByName(name, kin.model_instance)
             start = joint.position_start()

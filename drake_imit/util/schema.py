@@ -286,6 +286,25 @@ class Texts(Spec):
 
 
 @dataclass(frozen=True)
+class TextPairs(Spec):
+    """A list of pairs of non-empty strings (``[["a", "b"], ...]``); loads as a tuple of
+    2-tuples."""
+
+    def load(
+        self, value: Any, place: _Place, scope: Scope, hint: Any
+    ) -> tuple[tuple[str, str], ...]:
+        pairs = value if isinstance(value, list | tuple) else None
+        if pairs is None or not all(
+            isinstance(p, list | tuple)
+            and len(p) == 2
+            and all(isinstance(t, str) and t.strip() for t in p)
+            for p in pairs
+        ):
+            raise place.error(value, "a list of pairs of non-empty strings")
+        return tuple((str(a), str(b)) for a, b in pairs)
+
+
+@dataclass(frozen=True)
 class Choices(Spec):
     """A non-empty list of distinct values out of ``options`` (of the options' type)."""
 
