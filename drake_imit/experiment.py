@@ -27,7 +27,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from functools import cache, partial
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -37,7 +37,7 @@ from drake_imit.checks.setup_checks import (
     check_sensors,
     result_warnings,
 )
-from drake_imit.io.scenario import ARMS, Scenario
+from drake_imit.io.scenario import ARMS, Scenario, SolverSettings
 from drake_imit.reproduction.baseline import (
     BaselineResult,
     Rollouts,
@@ -61,6 +61,9 @@ from drake_imit.reproduction.gesture_check import (
 )
 from drake_imit.robot.robot_model import ArmLimits
 from drake_imit.util.progress import bar
+
+if TYPE_CHECKING:
+    from drake_imit.reproduction.solvers import ReproductionRequest
 
 
 @dataclass
@@ -264,8 +267,8 @@ def run_experiment(
         for condition in scenario.conditions
     ]  # fmt: skip
 
-    reproduced = _reproduce_candidates(prepared, setup, scenario, settings, solver, timings,
-                                       progress)  # fmt: skip
+    reproduced = _reproduce_candidates(prepared, setup, scenario.solver, settings, solver,
+                                       timings, progress)  # fmt: skip
     outcomes = _choose_all(prepared, reproduced, settings, timings)
 
     if simulate:
@@ -331,7 +334,7 @@ def _encode_and_map(
 def _reproduce_candidates(
     prepared: Sequence[_Prepared],
     setup: RobotSetup,
-    scenario: Scenario,
+    solver_settings: SolverSettings,
     settings: Sequence[tuple[str, np.ndarray]],
     solver: str | None,
     timings: Timings,
@@ -342,11 +345,18 @@ def _reproduce_candidates(
     Independent jobs on the machine's cores (only their plain results come
     back), in the order of ``prepared`` and its candidates.
     """
+    from drake_imit.reproduction.solvers import ReproductionRequest
     from drake_imit.util.parallel import fork_map
 
+    def request(reference: ConditionReference, candidate: Candidate) -> ReproductionRequest:
+        return ReproductionRequest(
+            setup.kinematics, candidate, reference, setup.rest_posture,
+            setup.limits[candidate.arm], solver_settings, solver=solver,
+        )  # fmt: skip
+
     jobs = [
-        partial(_reproduce_candidate, setup, scenario.solver, c.reference, cand, settings, solver,
-                reach_m, other_dot(cand.target_m, c.reference.dot_positions))
+        partial(_reproduce_candidate, request(c.reference, cand), settings, reach_m,
+                other_dot(cand.target_m, c.reference.dot_positions))
         for c in prepared
         for cand, reach_m in zip(c.candidates, c.best_reach_m, strict=True)
     ]  # fmt: skip
@@ -422,12 +432,8 @@ class _Reproduced:
 
 
 def _reproduce_candidate(
-    setup: RobotSetup,
-    solver_settings: Any,
-    reference: ConditionReference,
-    candidate: Candidate,
+    request: ReproductionRequest,
     settings: Sequence[tuple[str, np.ndarray]],
-    solver: str | None,
     best_reach_m: float,
     other_dot_m: np.ndarray | None,
 ) -> _Reproduced:
@@ -439,8 +445,11 @@ def _reproduce_candidate(
     """
     from drake_imit.reproduction.solvers import reproduce
 
-    limits = setup.limits[candidate.arm]
-    rollouts = Rollouts(setup.kinematics, candidate, reference, setup.rest_posture, limits)
+    kinematics, candidate, reference = request.kinematics, request.candidate, request.reference
+    rollouts = Rollouts(kinematics, candidate, reference, request.rest_posture, request.limits)
+    # the gesture check's closest-reach solves get a shorter time cap
+    cap = CLOSEST_REACH_TIME_FACTOR * request.settings.max_time_s
+    capped = replace(request, settings=replace(request.settings, max_time_s=cap))
     results, baseline_s, program_s = {}, 0.0, 0.0
     solve_s = [0.0, 0.0]  # the candidate's own solves, the gesture check's
 
@@ -448,8 +457,8 @@ def _reproduce_candidate(
     def reach_start() -> np.ndarray:
         """A motion to the arm's best-reach posture (the closest-reach solve's start)."""
         above = np.asarray(candidate.target_m) + np.array([0.0, 0.0, REACH_START_HEIGHT_M])
-        posture, _ = setup.kinematics.closest_reach(candidate.arm, above)
-        return reach_motion(reference.time_s, setup.rest_posture, posture)
+        posture, _ = kinematics.closest_reach(candidate.arm, above)
+        return reach_motion(reference.time_s, request.rest_posture, posture)
 
     for name, alpha in settings:
         begin = time.perf_counter()
@@ -459,14 +468,9 @@ def _reproduce_candidate(
         def solve(end_reach=None, starts=None, initial=None, alpha=alpha, base=base):
             if starts is None:  # the baseline's gamma = 0 roll-out
                 starts = other_starts(rollouts, base)
-            settings_here = solver_settings
-            if end_reach is not None:
-                cap = CLOSEST_REACH_TIME_FACTOR * solver_settings.max_time_s
-                settings_here = replace(solver_settings, max_time_s=cap)
             result = reproduce(
-                setup.kinematics, candidate, reference, alpha, setup.rest_posture, limits, base,
-                settings_here, solver=solver, end_reach=end_reach, initial=initial,
-                other_starts=starts,
+                request if end_reach is None else capped, alpha, base,
+                end_reach=end_reach, initial=initial, other_starts=starts,
             )  # fmt: skip
             gesture_check = end_reach is not None or initial is not None
             solve_s[1 if gesture_check else 0] += result.solve_time_s

@@ -135,8 +135,10 @@ def reproduce_with(stages: dict[str, Any], order: list[str]) -> solvers.ProgramR
         knots=settings.knots, solvers=tuple(order), tolerance=1e-6, max_time_s=1.0
     )
     s = stages
-    return solvers.reproduce(s["kin"], s["candidate"], s["reference"], s["alpha"], s["rest"],
-                             s["limits"], s["baseline"], settings)  # fmt: skip
+    request = solvers.ReproductionRequest(
+        s["kin"], s["candidate"], s["reference"], s["rest"], s["limits"], settings
+    )
+    return solvers.reproduce(request, s["alpha"], s["baseline"])
 
 
 @pytest.mark.parametrize("fault", ORDER)

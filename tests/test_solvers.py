@@ -11,7 +11,12 @@ from drake_imit.reproduction.program import (
     FEASIBILITY_TOLERANCE,
     RawSolution,
 )
-from drake_imit.reproduction.solvers import SOLVER_FUNCTIONS, reproduce, solve_program
+from drake_imit.reproduction.solvers import (
+    SOLVER_FUNCTIONS,
+    ReproductionRequest,
+    reproduce,
+    solve_program,
+)
 from drake_imit.robot.robot_model import ArmLimits
 from drake_imit.util.errors import SolveError
 
@@ -21,10 +26,10 @@ KNOTS = 15
 def reproduce_candidate(case, candidate, baseline, settings):
     """`solvers.reproduce` on one of the synthetic case's candidates."""
     limits = ArmLimits(*case.kinematics.joint_limits(candidate.arm))
-    return reproduce(
-        case.kinematics, candidate, case.reference, case.alpha, case.rest_posture, limits,
-        baseline, settings,
-    )  # fmt: skip
+    request = ReproductionRequest(
+        case.kinematics, candidate, case.reference, case.rest_posture, limits, settings
+    )
+    return reproduce(request, case.alpha, baseline)
 
 
 def test_gauss_newton_and_scipy_agree_on_the_surrogate(left):

@@ -46,7 +46,7 @@ from drake_imit.reproduction.program import (
     knots_from_dense,
     start_knots,
 )
-from drake_imit.robot.robot_model import ArmLimits
+from drake_imit.robot.robot_model import ArmKinematics, ArmLimits
 from drake_imit.util.errors import SolveError
 
 TIME_CAP_SLACK_S = 0.25
@@ -453,18 +453,44 @@ def _judged(
     )
 
 
+@dataclass(frozen=True, eq=False)
+class ReproductionRequest:
+    """What the program of one candidate is built from, the same under every goal preference.
+
+    Attributes
+    ----------
+    kinematics : ArmKinematics
+        The robot at its scenario pose.
+    candidate : Candidate
+        Gives the moving arm.
+    reference : ConditionReference
+    rest_posture : array, shape (4,)
+        Anatomical start posture of both arms, radians.
+    limits : ArmLimits
+        The moving arm's anatomical joint limits, radians.
+    settings : SolverSettings
+        Knots, solver order, tolerance and time cap (the scenario's ``[solver]``).
+    solver : str, optional
+        Try only this solver (still falling back to the warm start).
+    with_collision : bool
+        Add the minimum-distance constraint (``build_program``).
+    """
+
+    kinematics: ArmKinematics
+    candidate: Candidate
+    reference: ConditionReference
+    rest_posture: np.ndarray
+    limits: ArmLimits
+    settings: SolverSettings
+    solver: str | None = None
+    with_collision: bool = True
+
+
 def reproduce(
-    kinematics,
-    candidate: Candidate,
-    reference: ConditionReference,
+    request: ReproductionRequest,
     alpha: np.ndarray,
-    rest_posture: np.ndarray,
-    limits: ArmLimits,
     warm_start: BaselineResult,
-    settings: SolverSettings,
     *,
-    solver: str | None = None,
-    with_collision: bool = True,
     other_starts: Sequence[np.ndarray] = (),
     end_reach: tuple[np.ndarray, float] | None = None,
     initial: np.ndarray | None = None,
@@ -473,12 +499,12 @@ def reproduce(
 
     Parameters
     ----------
+    request : ReproductionRequest
+        The candidate, its reference, the robot and the solver settings.
+    alpha : array, shape (4,)
+        Goal preference of eq. 4.
     warm_start : BaselineResult
         The baseline's reproduction: the initial guess and the floor on J_tot.
-    settings : SolverSettings
-        Knots, solver order, tolerance and time cap.
-    solver : str, optional
-        Try only this solver (still falling back to the warm start).
     other_starts : sequence of arrays (T, 4)
         Further dense joint trajectories (rad, on ``reference.time_s``) to start from,
         e.g. the baseline's gamma = 0 roll-out (see ``solve_program``'s ``starts``).
@@ -500,20 +526,21 @@ def reproduce(
     InputError
         The rest posture lies outside the joint limits (an infeasible start).
     """
+    settings = request.settings
     program = build_program(
-        kinematics,
-        candidate,
-        reference,
+        request.kinematics,
+        request.candidate,
+        request.reference,
         alpha,
-        rest_posture,
-        limits,
+        request.rest_posture,
+        request.limits,
         knots=settings.knots,
-        with_collision=with_collision,
+        with_collision=request.with_collision,
         end_reach=end_reach,
     )
     first = warm_start.joint_angles if initial is None else initial
     X0, *starts = (start_knots(program, Q) for Q in (first, *other_starts))
-    order = (solver,) if solver is not None else tuple(settings.solvers)
+    order = (request.solver,) if request.solver is not None else tuple(settings.solvers)
     if end_reach is not None:
         order = tuple(name for name in order if name in MULTI_START_SOLVERS) or ("gauss_newton",)
     unknown = [name for name in order if name not in SOLVER_NAMES]
