@@ -47,8 +47,10 @@ from drake_imit.reproduction.baseline import (
 from drake_imit.reproduction.candidates import Candidate
 from drake_imit.reproduction.condition_model import (
     EncodedCondition,
+    Ramps,
     calibrate_ramps,
     encode_condition,
+    needs_calibration,
     robot_reference,
 )
 from drake_imit.reproduction.cost import ConditionReference
@@ -259,11 +261,12 @@ def run_experiment(
         demonstrations = _demonstrations(scenario, demonstrations, progress)
 
     with timings.stage("calibration"):
-        ramps = calibrate_ramps(scenario, "demonstrator")  # the paper's one f (condition_model)
+        ramps = calibrated_ramps(scenario)
 
+    encode = partial(encode_condition, **encoding_inputs(scenario))
     prepared = [
-        _encode_and_map(condition, demonstrations, scenario, ramps, setup, best_reach,
-                        timings, progress)
+        _encode_and_map(condition, demonstrations, encode, ramps, setup, best_reach, timings,
+                        progress)
         for condition in scenario.conditions
     ]  # fmt: skip
 
@@ -295,6 +298,22 @@ def _demonstrations(
     return demonstrations
 
 
+def calibrated_ramps(scenario: Scenario) -> Ramps:
+    """The paper's one ramp f: the scenario's ``[ramp]``, a sigma_max given as
+    ``"calibrate"`` measured on the demonstrator's random motion (``random_motion``, the
+    ramp's ``calibration_duration_s``)."""
+    from drake_imit.encoding.demonstrations import random_motion
+
+    motion = random_motion(scenario, "demonstrator") if needs_calibration(scenario.ramp) else None
+    return calibrate_ramps(scenario.ramp, motion)
+
+
+def encoding_inputs(scenario: Scenario) -> dict[str, Any]:
+    """What ``encode_condition`` takes of a scenario besides the demonstrations and the
+    ramps: the sensors' accuracy, the dots, the seed (keyword arguments)."""
+    return {"sensors": scenario.sensors, "dots": scenario.dots, "seed": scenario.seed}
+
+
 @dataclass(frozen=True, eq=False)
 class _Prepared:
     """One condition encoded, and its candidates mapped into the robot's space.
@@ -312,17 +331,18 @@ class _Prepared:
 def _encode_and_map(
     condition: Any,
     demonstrations: Sequence[Any],
-    scenario: Scenario,
-    ramps: Any,
+    encode: Callable[..., EncodedCondition],
+    ramps: Ramps,
     setup: RobotSetup,
     best_reach: _BestReach,
     timings: Timings,
     progress: Progress,
 ) -> _Prepared:
-    """Sections II-III for one condition: HMMs and weights, then the robot's candidates."""
+    """Sections II-III for one condition: HMMs and weights (``encode``: ``encode_condition``
+    with the scenario's sensors, dots and seed), then the robot's candidates."""
     progress(f"{condition.id}: encoding")
     with timings.stage("encoding"):
-        encoded = encode_condition(condition, demonstrations, scenario, ramps)
+        encoded = encode(condition, demonstrations, ramps)
     with timings.stage("candidates"):
         reference, candidates = robot_reference(
             encoded, setup.rest_hand_m, setup.rest_posture, ramps

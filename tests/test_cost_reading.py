@@ -17,20 +17,16 @@ from drake_imit.reproduction.cost import goal_costs
 def contralateral():
     """(reference, mirror candidate, ramps, encoded) of right-contralateral-dots."""
     from drake_imit.encoding.demonstrations import synthesise_demonstrations
-    from drake_imit.experiment import robot_setup
+    from drake_imit.experiment import calibrated_ramps, encoding_inputs, robot_setup
     from drake_imit.io.scenario import load_scenario
-    from drake_imit.reproduction.condition_model import (
-        calibrate_ramps,
-        encode_condition,
-        robot_reference,
-    )
+    from drake_imit.reproduction.condition_model import encode_condition, robot_reference
 
     scenario = load_scenario()
     setup = robot_setup(scenario)
-    ramps = calibrate_ramps(scenario, "demonstrator")
+    ramps = calibrated_ramps(scenario)
     condition = next(c for c in scenario.conditions if c.id == "right-contralateral-dots")
     demos = tuple(d for d in synthesise_demonstrations(scenario) if d.condition_id == condition.id)
-    encoded = encode_condition(condition, demos, scenario, ramps)
+    encoded = encode_condition(condition, demos, ramps, **encoding_inputs(scenario))
     reference, candidates = robot_reference(encoded, setup.rest_hand_m, setup.rest_posture, ramps)
     return reference, candidates[0], ramps, encoded
 

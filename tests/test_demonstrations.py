@@ -108,7 +108,9 @@ def test_reach_starts_at_rest_and_ends_on_the_target_dot(
         np.testing.assert_array_equal(demo.joint_angles[0, idle], rest)
         start = demo.joint_angles[0, demo.arm_index]
         assert np.all(np.abs(start - rest) <= 4 * start_spread + 1e-12), demo.condition_id
-        dot = np.asarray(target_dot(scenario, human, demo.arm, demo.gesture).position_m)
+        dot = np.asarray(
+            target_dot(scenario.dots, scenario.robot, human, demo.arm, demo.gesture).position_m
+        )
         end = demo.hand_positions[-1, demo.arm_index]
         assert np.linalg.norm(end - dot) < tolerance, demo.condition_id
         # the held end point: the last 0.2 s of joint samples barely move

@@ -274,14 +274,15 @@ def test_generalised_keypoints_lie_within_the_generalised_motion():
     right-contralateral demonstrations the running sum of the states' mean lags put the
     humeral rotation's last keypoint at 2.1 s on a 1.9 s motion."""
     from drake_imit.encoding.demonstrations import synthesise_demonstrations
+    from drake_imit.experiment import calibrated_ramps, encoding_inputs
     from drake_imit.io.scenario import load_scenario
-    from drake_imit.reproduction.condition_model import calibrate_ramps, encode_condition
+    from drake_imit.reproduction.condition_model import encode_condition
 
     scenario = load_scenario()
-    ramps = calibrate_ramps(scenario, "demonstrator")
+    ramps = calibrated_ramps(scenario)
     demos = tuple(synthesise_demonstrations(scenario))
     for condition in scenario.conditions[:4]:
-        encoded = encode_condition(condition, demos, scenario, ramps)
+        encoded = encode_condition(condition, demos, ramps, **encoding_inputs(scenario))
         end = encoded.time_s[-1]
         for variable in (*encoded.joints, encoded.hand):
             key_t = variable.generalised.keypoints.time_s

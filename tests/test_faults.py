@@ -33,15 +33,11 @@ from reliability import LEDGER
 from drake_imit import experiment
 from drake_imit.cli import main
 from drake_imit.encoding.demonstrations import Demonstration, synthesise_demonstrations
-from drake_imit.experiment import robot_setup
+from drake_imit.experiment import calibrated_ramps, encoding_inputs, robot_setup
 from drake_imit.io.scenario import ARMS, Scenario, default_scenario_path, scenario_from_dict
 from drake_imit.reproduction import solvers
 from drake_imit.reproduction.baseline import Rollouts, reproduce_baseline
-from drake_imit.reproduction.condition_model import (
-    calibrate_ramps,
-    encode_condition,
-    robot_reference,
-)
+from drake_imit.reproduction.condition_model import encode_condition, robot_reference
 from drake_imit.reproduction.cost import goal_costs, total_cost
 from drake_imit.reproduction.program import RawSolution
 from drake_imit.util import atomic_io
@@ -115,12 +111,9 @@ def stages() -> dict[str, Any]:
         setup.rest_hand_m,
     )
     demos = synthesise_demonstrations(scenario)
-    encoded = encode_condition(
-        scenario.conditions[0], demos, scenario, calibrate_ramps(scenario, "demonstrator")
-    )
-    reference, candidates = robot_reference(
-        encoded, rest_hand, rest, calibrate_ramps(scenario, "demonstrator")
-    )
+    ramps = calibrated_ramps(scenario)
+    encoded = encode_condition(scenario.conditions[0], demos, ramps, **encoding_inputs(scenario))
+    reference, candidates = robot_reference(encoded, rest_hand, rest, ramps)
     candidate = candidates[0]
     alpha = np.asarray(scenario.preference("goal_directed"))
     rollouts = Rollouts(kin, candidate, reference, rest, limits[candidate.arm])
@@ -451,9 +444,9 @@ def test_a_fixed_seed_gives_identical_demonstrations_and_encodings() -> None:
     assert all(a.same_as(b) for a, b in zip(first, second, strict=True))
     other = synthesise_demonstrations(scenario, seed=scenario.seed + 1)
     assert not all(a.same_as(b) for a, b in zip(first, other, strict=True))
-    ramps = calibrate_ramps(scenario, "demonstrator")
-    e1 = encode_condition(scenario.conditions[0], first, scenario, ramps)
-    e2 = encode_condition(scenario.conditions[0], second, scenario, ramps)
+    ramps = calibrated_ramps(scenario)
+    e1 = encode_condition(scenario.conditions[0], first, ramps, **encoding_inputs(scenario))
+    e2 = encode_condition(scenario.conditions[0], second, ramps, **encoding_inputs(scenario))
     assert json.dumps(e1.weights.as_dict()) == json.dumps(e2.weights.as_dict())
 
 

@@ -37,7 +37,7 @@ def reaches(scenario: Scenario, body: str) -> dict[tuple[str, str], float]:
     out = {}
     for arm in ARMS:
         for gesture in ("ipsilateral", "contralateral"):
-            dot = target_dot(scenario, kin, arm, gesture)
+            dot = target_dot(scenario.dots, scenario.robot, kin, arm, gesture)
             _, distance = kin.closest_reach(arm, dot.position_m, seeds=8)
             out[arm, gesture] = distance
     return out
@@ -48,8 +48,8 @@ def test_ipsilateral_dot_is_on_the_arms_own_side(scenario: Scenario) -> None:
         kin, _ = body_kinematics(scenario, body)
         for arm in ARMS:
             shoulder_y = kin.shoulder_position(arm)[1]
-            ipsi = target_dot(scenario, kin, arm, "ipsilateral")
-            contra = target_dot(scenario, kin, arm, "contralateral")
+            ipsi = target_dot(scenario.dots, scenario.robot, kin, arm, "ipsilateral")
+            contra = target_dot(scenario.dots, scenario.robot, kin, arm, "contralateral")
             assert np.sign(ipsi.position_m[1]) == np.sign(shoulder_y) != 0
             assert np.sign(contra.position_m[1]) == -np.sign(shoulder_y)
     # The demonstrator faces the robot: its right arm is at +y, the robot's left arm too.
@@ -81,7 +81,9 @@ def test_crossing_reach_is_limited_by_the_joint_limits_not_by_the_search(
     # An independent check of the shortfall: no posture sampled densely within
     # the limits gets closer to the far dot than closest_reach reported.
     kin, _ = body_kinematics(scenario, "robot")
-    far = np.asarray(target_dot(scenario, kin, "left", "contralateral").position_m)
+    far = np.asarray(
+        target_dot(scenario.dots, scenario.robot, kin, "left", "contralateral").position_m
+    )
     _, best = kin.closest_reach("left", far)
     lower, upper = kin.joint_limits("left")
     samples = np.random.default_rng(3).uniform(lower, upper, size=(4000, 4))

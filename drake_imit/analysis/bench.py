@@ -462,21 +462,19 @@ def prepare_cases(scenario: Scenario) -> list[tuple[Case, str]]:
     baseline is left to :func:`baseline_of`, so it can be timed.
     """
     from drake_imit.encoding.demonstrations import synthesise_demonstrations
-    from drake_imit.experiment import robot_setup
-    from drake_imit.reproduction.condition_model import (
-        calibrate_ramps,
-        encode_condition,
-        robot_reference,
-    )
+    from drake_imit.experiment import calibrated_ramps, encoding_inputs, robot_setup
+    from drake_imit.reproduction.condition_model import encode_condition, robot_reference
 
     setup = robot_setup(scenario)
     kinematics, rest, rest_hand = setup.kinematics, setup.rest_posture, setup.rest_hand_m
     demonstrations = tuple(synthesise_demonstrations(scenario))
-    ramps = calibrate_ramps(scenario, "demonstrator")
+    ramps = calibrated_ramps(scenario)
     cases = []
     with bar(len(scenario.conditions), "encoding", unit="conditions") as advance:
         for condition in scenario.conditions:
-            encoded = encode_condition(condition, demonstrations, scenario, ramps)
+            encoded = encode_condition(
+                condition, demonstrations, ramps, **encoding_inputs(scenario)
+            )
             reference, candidates = robot_reference(encoded, rest_hand, rest, ramps)
             for name, alpha in scenario.preferences:
                 case = Case(

@@ -48,6 +48,7 @@ from drake_imit.io.scenario import (
     GESTURES,
     BodySpec,
     Condition,
+    DemonstrationSettings,
     Dot,
     Scenario,
     Sensors,
@@ -59,6 +60,7 @@ from drake_imit.util.errors import InputError
 __all__ = [
     "ARC_HEIGHT_M",
     "Demonstration",
+    "Demonstrator",
     "RandomMotion",
     "body_kinematics",
     "minimum_jerk",
@@ -315,21 +317,20 @@ def body_kinematics(scenario: Scenario, body: str) -> tuple[ArmKinematics, BodyS
     return kin, spec
 
 
-def target_dot(scenario: Scenario, kin: ArmKinematics, arm: str, gesture: str) -> Dot:
+def target_dot(
+    dots: Sequence[Dot], robot: BodySpec, kin: ArmKinematics, arm: str, gesture: str
+) -> Dot:
     """The dot an arm reaches in a gesture: ipsilateral = the dot on the arm's own side.
 
-    Sides are those of the robot's mid-plane (:func:`scenario.side_of_robot`),
-    which the demonstrator faces; the arm's side is its shoulder's, so it holds
-    for any body yaw (the demonstrator's right arm is at the robot's left).
+    Sides are those of the robot's mid-plane (:func:`scenario.side_of_robot`, of the
+    ``robot`` spec), which the demonstrator faces; the arm's side is its shoulder's, so
+    it holds for any body yaw (the demonstrator's right arm is at the robot's left).
     """
-    robot = scenario.robot
     side = math.copysign(1.0, side_of_robot(robot, kin.shoulder_position(arm)))
     same_side = [
-        dot
-        for dot in scenario.dots
-        if math.copysign(1.0, side_of_robot(robot, dot.position_m)) == side
+        dot for dot in dots if math.copysign(1.0, side_of_robot(robot, dot.position_m)) == side
     ]
-    other_side = [dot for dot in scenario.dots if dot not in same_side]
+    other_side = [dot for dot in dots if dot not in same_side]
     return (same_side if gesture == "ipsilateral" else other_side)[0]
 
 
@@ -385,9 +386,8 @@ class ReachVariation:
     start_offset: NDArray[np.float64]
 
 
-def draw_variation(scenario: Scenario, rng: np.random.Generator) -> ReachVariation:
-    """Draw one demonstration's :class:`ReachVariation` from the scenario's spreads."""
-    settings = scenario.demonstrations
+def draw_variation(settings: DemonstrationSettings, rng: np.random.Generator) -> ReachVariation:
+    """Draw one demonstration's :class:`ReachVariation` from the spreads of ``settings``."""
     scale = 1.0 + settings.duration_spread * rng.standard_normal()
     duration = settings.duration_s * float(np.clip(scale, 0.5, 1.5))
     peak = float(np.clip(0.5 + settings.peak_time_spread * rng.standard_normal(), 0.3, 0.7))
@@ -505,29 +505,50 @@ def _hands_seen(
     return hands
 
 
+@dataclass(frozen=True, eq=False)
+class Demonstrator:
+    """The synthetic demonstrator of a scenario: its body, how its reaches vary, what it
+    reaches for and how it is seen.
+
+    Attributes
+    ----------
+    kinematics : ArmKinematics
+        The human model at its scenario pose.
+    rest_posture : array, shape (4,)
+        Anatomical rest posture of both arms, radians.
+    settings : DemonstrationSettings
+    sensors : Sensors
+    dots : tuple of Dot
+    robot : BodySpec
+        The robot the demonstrator faces: its mid-plane tells the dots' sides.
+    """
+
+    kinematics: ArmKinematics
+    rest_posture: NDArray[np.float64]
+    settings: DemonstrationSettings
+    sensors: Sensors
+    dots: tuple[Dot, ...]
+    robot: BodySpec
+
+
 def synthesise_reach(
-    scenario: Scenario,
-    kin: ArmKinematics,
-    condition: Condition,
-    rng: np.random.Generator,
+    demonstrator: Demonstrator, condition: Condition, rng: np.random.Generator
 ) -> Demonstration:
     """One demonstration of one condition (see the module docstring for the model).
 
     Parameters
     ----------
-    scenario : Scenario
-    kin : ArmKinematics
-        The demonstrator's kinematics (human model at its scenario pose).
+    demonstrator : Demonstrator
     condition : Condition
     rng : numpy Generator
         Source of the variation and of the sensor noise.
     """
-    sensors, settings = scenario.sensors, scenario.demonstrations
-    variation = draw_variation(scenario, rng)
-    rest = np.asarray(scenario.demonstrator.rest_posture, dtype=float)
+    kin, sensors, settings = demonstrator.kinematics, demonstrator.sensors, demonstrator.settings
+    variation = draw_variation(settings, rng)
+    rest = demonstrator.rest_posture
     start_q = _start_posture(kin, condition.arm, rest + variation.start_offset, rest)
     arm = ARMS.index(condition.arm)
-    dot = target_dot(scenario, kin, condition.arm, condition.gesture)
+    dot = target_dot(demonstrator.dots, demonstrator.robot, kin, condition.arm, condition.gesture)
 
     total_s = variation.duration_s + settings.hold_s
     joint_t = sample_times(total_s, sensors.joint_rate_hz)
@@ -545,11 +566,11 @@ def synthesise_reach(
     hands = _hands_seen(kin, condition.arm, joint_t, q_arm, vision_t, rest)
     seen_hands = _observe_points(hands, sensors, rng)
     if condition.dots:
-        dots = np.array([d.position_m for d in scenario.dots], dtype=float)
+        dots = np.array([d.position_m for d in demonstrator.dots], dtype=float)
         seen_dots = _observe_points(
             np.broadcast_to(dots, (len(vision_t), *dots.shape)), sensors, rng
         )
-        names = tuple(d.name for d in scenario.dots)
+        names = tuple(d.name for d in demonstrator.dots)
     else:
         seen_dots, names = np.empty((len(vision_t), 0, 3)), ()
     return Demonstration(
@@ -584,13 +605,21 @@ def synthesise_demonstrations(
         condition in ``scenario.conditions`` order.
     """
     seed = scenario.seed if seed is None else int(seed)
-    kin, _ = body_kinematics(scenario, "demonstrator")
+    kin, spec = body_kinematics(scenario, "demonstrator")
+    demonstrator = Demonstrator(
+        kinematics=kin,
+        rest_posture=np.asarray(spec.rest_posture, dtype=float),
+        settings=scenario.demonstrations,
+        sensors=scenario.sensors,
+        dots=scenario.dots,
+        robot=scenario.robot,
+    )
     demos: list[Demonstration] = []
     for condition in scenario.conditions:
         rng = _stream(seed, condition.id)
         demos.extend(
-            synthesise_reach(scenario, kin, condition, rng)
-            for _ in range(scenario.demonstrations.per_condition)
+            synthesise_reach(demonstrator, condition, rng)
+            for _ in range(demonstrator.settings.per_condition)
         )
     return tuple(demos)
 
@@ -599,7 +628,7 @@ def synthesise_demonstrations(
 
 
 def set_up_workspace(
-    scenario: Scenario, kin: ArmKinematics, rest: NDArray, margin: float
+    dots: Sequence[Dot], kin: ArmKinematics, rest: NDArray, margin: float
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The box (lower (3,), upper (3,)) in W, metres, that the set-up's motions span.
 
@@ -609,7 +638,7 @@ def set_up_workspace(
     "around the set-up": this is that region, for each body at its own scale.
     """
     points = [kin.hand_position(arm, rest) for arm in ARMS]
-    points += [np.asarray(dot.position_m, dtype=float) for dot in scenario.dots]
+    points += [np.asarray(dot.position_m, dtype=float) for dot in dots]
     points = np.array(points)
     grow = margin * kin.reach(ARMS[0])
     lower = points.min(axis=0) - grow
@@ -697,7 +726,7 @@ def random_motion(
     rng = _stream(seed, f"random-motion-{body}")
     sensors = scenario.sensors
     rest = np.asarray(spec.rest_posture, dtype=float)
-    workspace = set_up_workspace(scenario, kin, rest, scenario.ramp.calibration_margin)
+    workspace = set_up_workspace(scenario.dots, kin, rest, scenario.ramp.calibration_margin)
     mean_segment = scenario.demonstrations.duration_s
 
     joint_t = sample_times(duration, sensors.joint_rate_hz)

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_imit.encoding.demonstrations import Demonstration, random_motion
+from drake_imit.encoding.demonstrations import Demonstration, RandomMotion
 from drake_imit.encoding.hmm import EncodedVariable, encode_variable
 from drake_imit.encoding.weights import (
     arm_probability,
@@ -47,7 +47,7 @@ from drake_imit.encoding.weights import (
     viterbi_time_warps,
     weight_from_spread,
 )
-from drake_imit.io.scenario import ARMS, Condition, Scenario
+from drake_imit.io.scenario import ARMS, Condition, Dot, Ramp, Sensors
 from drake_imit.reproduction.candidates import Candidate, make_candidates, mirror, target_location
 from drake_imit.reproduction.cost import ConditionReference, GoalWeights, RampLimits
 from drake_imit.util.errors import InputError
@@ -127,18 +127,24 @@ def _end_of_motion(demo: Demonstration, arm_index: int) -> tuple[np.ndarray, np.
     return end, dots
 
 
-def calibrate_ramps(scenario: Scenario, body: str) -> Ramps:
-    """Ramp limits of one body: sigma_min the sensor accuracy, sigma_max calibrated.
+def needs_calibration(ramp: Ramp) -> bool:
+    """Whether a sigma_max of the ramp is to be calibrated (the file: ``"calibrate"``)."""
+    return ramp.joint_sigma_max is None or ramp.position_sigma_max_m is None
+
+
+def calibrate_ramps(ramp: Ramp, motion: RandomMotion | None) -> Ramps:
+    """Ramp limits: sigma_min the sensor accuracy, sigma_max calibrated.
 
     sigma_max is, as in the paper, the largest standard deviation measured while
-    the arms move randomly around the set-up for ``calibration_duration_s``
-    (a synthetic recording of ``body``: ``"demonstrator"`` or ``"robot"``). A
-    number given in the scenario is used instead.
+    the arms move randomly around the set-up: ``motion``, ``calibration_duration_s``
+    of it (``demonstrations.random_motion``). A number given in the scenario's
+    ``[ramp]`` is used instead; ``motion`` may be None when both are given
+    (:func:`needs_calibration`).
     """
-    ramp = scenario.ramp
     joint_max, position_max = ramp.joint_sigma_max, ramp.position_sigma_max_m
-    if joint_max is None or position_max is None:
-        motion = random_motion(scenario, body, duration_s=ramp.calibration_duration_s)
+    if needs_calibration(ramp):
+        if motion is None:
+            raise ValueError("calibrate_ramps: a sigma_max to calibrate needs the random motion")
         if joint_max is None:
             joint_max = sigma_max_from_random_motion(motion.joint_angles.reshape(-1, 8))
         if position_max is None:
@@ -171,28 +177,28 @@ def _hand_paths(demos: Sequence[Demonstration], a: int) -> list[tuple[np.ndarray
 
 
 def _dots_at_the_end(
-    demos: Sequence[Demonstration], a: int, scenario: Scenario
+    demos: Sequence[Demonstration], a: int, dots: Sequence[Dot]
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Where the dots are, and where the hand ends relative to each (the dot goals).
 
     Returns
     -------
     dot_positions : array, shape (n_dots, 3)
-        Mean detected position of each dot in W, metres (the scenario's where
-        a dot was never seen).
+        Mean detected position of each dot in W, metres (the scenario's ``dots``
+        where a dot was never seen).
     dot_mean, dot_std : arrays, shape (n_dots, 3)
         Mean and spread of the end-of-motion hand minus the dot, metres.
     """
-    n_dots = len(scenario.dots)
-    ends, dots = zip(*(_end_of_motion(d, a) for d in demos), strict=True)
+    n_dots = len(dots)
+    ends, seen_dots = zip(*(_end_of_motion(d, a) for d in demos), strict=True)
     dot_seen = np.array([dd if dd.shape[0] == n_dots else np.full((n_dots, 3), np.nan)
-                         for dd in dots])  # fmt: skip
+                         for dd in seen_dots])  # fmt: skip
     with np.errstate(invalid="ignore"):
         differences = np.array(ends)[:, None, :] - dot_seen  # (n_demos, O, 3)
     models = [end_point_model(differences[:, k], min_std=0.0) for k in range(n_dots)]
     dot_mean = np.array([m for m, _ in models])
     dot_std = np.array([s for _, s in models])
-    scenario_dots = np.array([dot.position_m for dot in scenario.dots])
+    scenario_dots = np.array([dot.position_m for dot in dots])
     seen = np.isfinite(dot_seen).all(axis=2)  # (n_demos, O)
     count = seen.sum(axis=0)[:, None]
     total = np.where(seen[..., None], dot_seen, 0.0).sum(axis=0)
@@ -224,10 +230,16 @@ def _weights(
 def encode_condition(
     condition: Condition,
     demonstrations: tuple[Demonstration, ...],
-    scenario: Scenario,
     human_ramps: Ramps,
+    *,
+    sensors: Sensors,
+    dots: Sequence[Dot],
+    seed: int,
 ) -> EncodedCondition:
     """Encode one condition's demonstrations and compute its weights (eq. 3, Table I).
+
+    ``sensors`` give the accuracy the HMMs assume, ``dots`` the scenario's dots (where
+    one is never seen), ``seed`` the HMMs' ``random_state``.
 
     Raises
     ------
@@ -238,10 +250,8 @@ def encode_condition(
     if len(demos) < 2:
         raise InputError.at(None, f"demonstrations[{condition.id}]", len(demos), "at least 2")
     a = ARMS.index(condition.arm)
-    sensors = scenario.sensors
     duration = float(np.mean([d.joint_time_s[-1] - d.joint_time_s[0] for d in demos]))
     time_s = np.linspace(0.0, duration, max(2, round(duration * TIME_BASE_HZ) + 1))
-    seed = scenario.seed
     joints = tuple(
         encode_variable(
             [(d.joint_time_s, d.joint_angles[:, a, i : i + 1]) for d in demos],
@@ -259,7 +269,7 @@ def encode_condition(
         time_base_s=time_s,
         random_state=seed,
     )
-    dot_positions, dot_mean, dot_std = _dots_at_the_end(demos, a, scenario)
+    dot_positions, dot_mean, dot_std = _dots_at_the_end(demos, a, dots)
     p_left = arm_probability([d.arm for d in demos])
     weights = _weights(joints, hand, dot_std, p_left, human_ramps)
     return EncodedCondition(
