@@ -378,6 +378,17 @@ def bench_markdown(bench: dict) -> str:
         f"{bench['max_time_s']:g} s, none past K = {bench['slow_solver_max_knots']}).",
         f"Baseline: {1e3 * bench['baseline_s']:.1f} ms, J_tot {bench['baseline_J_tot']:.4f}.",
         "",
+        *_bench_table(bench["rows"]),
+        *_conditioning_table(bench.get("conditioning")),
+        *_scaling_lines(bench),
+        *_bench_summary_lines(bench.get("summary", {})),
+    ]
+    return "\n".join(lines) + "\n"
+
+
+def _bench_table(rows: list[dict]) -> list[str]:
+    """One row per solver, knot count and start."""
+    lines = [
         "`iterations`: Gauss-Newton steps (scipy: Jacobian evaluations); `evaluations`: the"
         " objective with its gradient (SNOPT, IPOPT, NLopt: counted in the Drake program's"
         " cost; scipy: residual evaluations).",
@@ -386,27 +397,34 @@ def bench_markdown(bench: dict) -> str:
         " evaluations | status |",
         "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for r in bench["rows"]:
+    for r in rows:
         lines.append(
             f"| {r['solver']} | {r['knots']} | {r['start']} | {1e3 * r['median_s']:.1f} | "
             f"{r['J_tot']:.5f} | {r['surrogate']:.7f} | {r['success']} |"
             f" {_count(r.get('iterations'))} | {_count(r.get('evaluations'))} |"
             f" {short_status(r['status'])} |"
         )
-    if bench.get("conditioning"):
-        lines += [
-            "",
-            "Condition number of the Gauss-Newton Hessian at the warm start, in the knots and"
-            " in the Drake program's preconditioned variables:",
-            "",
-            "| K | knots | preconditioned |",
-            "|---|---|---|",
-        ]
-        lines += [
-            f"| {K} | {c['raw']:.2g} | {c['preconditioned']:.2g} |"
-            for K, c in bench["conditioning"].items()
-        ]
-    lines += ["", "Fitted growth (log-log slope of warm time vs K, runs under the cap):", ""]
+    return lines
+
+
+def _conditioning_table(conditioning: dict | None) -> list[str]:
+    """The Gauss-Newton Hessian's condition numbers per K (nothing when not measured)."""
+    if not conditioning:
+        return []
+    return [
+        "",
+        "Condition number of the Gauss-Newton Hessian at the warm start, in the knots and"
+        " in the Drake program's preconditioned variables:",
+        "",
+        "| K | knots | preconditioned |",
+        "|---|---|---|",
+        *(f"| {K} | {c['raw']:.2g} | {c['preconditioned']:.2g} |" for K, c in conditioning.items()),
+    ]
+
+
+def _scaling_lines(bench: dict) -> list[str]:
+    """The fitted growth of each solver's warm time with K."""
+    lines = ["", "Fitted growth (log-log slope of warm time vs K, runs under the cap):", ""]
     fitted = bench.get("scaling_knots", {})
     for name, slope in bench["scaling"].items():
         over = f" (K = {', '.join(map(str, fitted[name]))})" if name in fitted else ""
@@ -414,7 +432,12 @@ def bench_markdown(bench: dict) -> str:
     unfitted = [name for name in bench.get("solvers", ()) if name not in bench["scaling"]]
     if unfitted:
         lines.append(f"- not fitted (under the cap at fewer than two K): {', '.join(unfitted)}")
-    summary = bench.get("summary", {})
+    return lines
+
+
+def _bench_summary_lines(summary: dict) -> list[str]:
+    """The fastest Drake path and the default one against scipy, and the agreement."""
+    lines = []
     if "ratio_to_scipy" in summary:
         best = summary["fastest_drake_at_50"]
         lines += [
@@ -438,7 +461,7 @@ def bench_markdown(bench: dict) -> str:
             f"- K = {K}: {a['solvers']} solvers within {a['spread']:.1e}"
             for K, a in summary["agreement"].items()
         ]
-    return "\n".join(lines) + "\n"
+    return lines
 
 
 def bench_command(out_dir: str | Path, *, repeats: int = 5) -> int:
@@ -613,6 +636,17 @@ def compare_summary(rows: list[dict]) -> list[str]:
     """Markdown lines: per solver and start, how often it succeeds, how far its own
     solutions are from the best found (the optimality gap) and from the baseline, how long
     it takes; how far the successful surrogate solvers are apart; the like-for-like ratio."""
+    warm = [r for r in rows if r["start"] == "warm"]
+    return [
+        *_solver_table(rows),
+        "",
+        *_baseline_and_agreement(warm),
+        *_ratios_by_arm(warm),
+    ]
+
+
+def _solver_table(rows: list[dict]) -> list[str]:
+    """The summary's table: one row per solver and start."""
     lines = [
         "`gap`: a run's exact J_tot over the lowest found on its candidate by any successful"
         f" run (the {MULTI_STARTS}-start `{MULTI_START}` included), minus 1, over its"
@@ -640,12 +674,16 @@ def compare_summary(rows: list[dict]) -> list[str]:
             f"| {solver} | {start} | {len(ok)}/{len(mine)} | {gap_cells} | {ratio} |"
             f" {time_ms:.1f} ms |"
         )
-    warm = [r for r in rows if r["start"] == "warm"]
+    return lines
+
+
+def _baseline_and_agreement(warm: list[dict]) -> list[str]:
+    """How often the baseline is feasible, and how far apart the successful surrogate
+    solvers' answers are (warm starts)."""
     full = [r for r in warm if r["solver"] != RELAXED]
     candidates = {(r["case"], r["arm"]) for r in full}
     feasible = {(r["case"], r["arm"]) for r in full if r["baseline_feasible"]}
-    lines += [
-        "",
+    lines = [
         f"The baseline satisfies the program's constraints on {len(feasible)} of"
         f" {len(candidates)} candidates.",
     ]
@@ -664,6 +702,11 @@ def compare_summary(rows: list[dict]) -> list[str]:
             f" (largest spread over {len(spreads)} candidates; median"
             f" {float(np.median(spreads)):.1e})."
         )
+    return lines
+
+
+def _ratios_by_arm(warm: list[dict]) -> list[str]:
+    """Own / baseline of the like-for-like solvers, mirror arm and other arm apart."""
     parts = []
     for solver in (TWO_STARTS, RELAXED):
         ok = [r for r in warm if r["solver"] == solver and r["success"] and "mirror" in r]
@@ -677,13 +720,13 @@ def compare_summary(rows: list[dict]) -> list[str]:
         ]
         if groups:
             parts.append(f"`{solver}`: " + ", ".join(groups))
-    if parts:
-        lines.append(
-            "Own / baseline by candidate (the mirror arm imitates in mirror fashion): "
-            + "; ".join(parts)
-            + "."
-        )
-    return lines
+    if not parts:
+        return []
+    return [
+        "Own / baseline by candidate (the mirror arm imitates in mirror fashion): "
+        + "; ".join(parts)
+        + "."
+    ]
 
 
 def _compare_candidate(
