@@ -412,20 +412,14 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
     prefixes, dots = _layout(conditions)
     names = list(conditions[0].preferences)
     n_cols = len(dots) * len(names)
-    from matplotlib.lines import Line2D
-
     # a fixed layout: constrained layout triples the render time of 16 panels
     figure = _new_figure(3.0 * n_cols, 3.0 * len(prefixes) + 1.8, layout=None)
     height = figure.get_figheight()  # inches: 0.85 above for the titles, 0.95 below for the legend
     figure.subplots_adjust(left=0.06, right=0.98, bottom=0.95 / height, top=1 - 0.85 / height,
                            hspace=0.35, wspace=0.12)  # fmt: skip
     axes = figure.subplots(len(prefixes), n_cols, squeeze=False, sharex=True, sharey=True)
-    points = [experiment.conditions[0].encoded.dot_positions[:, :2] + s * DOT_MARGIN_M
-              for s in (-1, 1)]  # fmt: skip
-    points += [r.hand_path[:, :2] for c in conditions for p in c.preferences.values()
-               for r in p.candidates]  # fmt: skip
-    low, high = np.min(np.vstack(points), axis=0), np.max(np.vstack(points), axis=0)
-    centre, half = (low + high) / 2, 0.56 * float(np.max(high - low))
+    view = _hand_path_view(conditions)
+    dot_names = _dot_names(experiment.scenario)
     figure.suptitle("Robot hand paths of every candidate, top view (x towards the demonstrator)")
     for ax in axes.flat:
         ax.set_visible(False)
@@ -434,37 +428,66 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
         row = prefixes.index(f"{condition.arm}-{condition.gesture}")
         for k, name in enumerate(names):
             ax = axes[row, dots.index(condition.dots) * len(names) + k]
-            ax.set_visible(True)
-            pref = outcome.preferences[name]
-            _draw_dots(ax, _dot_names(experiment.scenario), outcome.encoded.dot_positions,
-                       present=condition.dots)  # fmt: skip
-            for index, result in enumerate(pref.candidates):
-                chosen = index == pref.chosen
-                path = result.hand_path
-                ax.plot(path[:, 0], path[:, 1], color=ARM_COLOURS[result.candidate.arm],
-                        lw=3.0 if chosen else 1.0, ls="-" if chosen else "--")  # fmt: skip
-                ax.plot(path[-1, 0], path[-1, 1], "s", ms=5 if chosen else 3,
-                        color=ARM_COLOURS[result.candidate.arm])  # fmt: skip
-            best = _chosen(pref).candidate
-            title = f"{condition.id}\n{name}: {best.arm} arm, {best.gesture}"
-            ax.set(title=title, aspect="equal", facecolor=_TABLE_TOP)
-            ax.title.set_fontsize("small")
-            ax.set(xlim=(centre[0] - half, centre[0] + half),
-                   ylim=(centre[1] - half, centre[1] + half))  # fmt: skip
-            ax.tick_params(labelsize="small")
+            _hand_path_panel(ax, outcome, name, dot_names, view)
     for ax in axes[-1]:
         ax.set_xlabel("x [m]")
     for ax in axes[:, 0]:
         ax.set_ylabel("y [m]")
+    _hand_path_legend(figure, dot_names)
+    return figure
+
+
+def _hand_path_view(conditions: Sequence[ConditionOutcome]) -> tuple[np.ndarray, float]:
+    """The square every hand-path panel shows: centre (2,) and half width, metres, around
+    the dots (with a margin) and every candidate's path."""
+    points = [conditions[0].encoded.dot_positions[:, :2] + s * DOT_MARGIN_M for s in (-1, 1)]
+    points += [r.hand_path[:, :2] for c in conditions for p in c.preferences.values()
+               for r in p.candidates]  # fmt: skip
+    low, high = np.min(np.vstack(points), axis=0), np.max(np.vstack(points), axis=0)
+    return (low + high) / 2, 0.56 * float(np.max(high - low))
+
+
+def _hand_path_panel(
+    ax: Axes,
+    outcome: ConditionOutcome,
+    name: str,
+    dot_names: Sequence[str],
+    view: tuple[np.ndarray, float],
+) -> None:
+    """One panel of :func:`plot_hand_paths`: one condition under the setting ``name``."""
+    condition = outcome.encoded.condition
+    centre, half = view
+    ax.set_visible(True)
+    pref = outcome.preferences[name]
+    _draw_dots(ax, dot_names, outcome.encoded.dot_positions, present=condition.dots)
+    for index, result in enumerate(pref.candidates):
+        chosen = index == pref.chosen
+        path = result.hand_path
+        ax.plot(path[:, 0], path[:, 1], color=ARM_COLOURS[result.candidate.arm],
+                lw=3.0 if chosen else 1.0, ls="-" if chosen else "--")  # fmt: skip
+        ax.plot(path[-1, 0], path[-1, 1], "s", ms=5 if chosen else 3,
+                color=ARM_COLOURS[result.candidate.arm])  # fmt: skip
+    best = _chosen(pref).candidate
+    title = f"{condition.id}\n{name}: {best.arm} arm, {best.gesture}"
+    ax.set(title=title, aspect="equal", facecolor=_TABLE_TOP)
+    ax.title.set_fontsize("small")
+    ax.set(xlim=(centre[0] - half, centre[0] + half),
+           ylim=(centre[1] - half, centre[1] + half))  # fmt: skip
+    ax.tick_params(labelsize="small")
+
+
+def _hand_path_legend(figure: Figure, dot_names: Sequence[str]) -> None:
+    """The legend under :func:`plot_hand_paths`: arms chosen and not, path ends, dots."""
+    from matplotlib.lines import Line2D
+
     handles = [Line2D([], [], color=ARM_COLOURS[arm], lw=3.0, label=f"{arm} arm, chosen")
                for arm in ARM_COLOURS]  # fmt: skip
     handles += [Line2D([], [], color=ARM_COLOURS[arm], lw=1.0, ls="--",
                        label=f"{arm} arm, not chosen") for arm in ARM_COLOURS]  # fmt: skip
     handles.append(Line2D([], [], ls="", marker="s", ms=5, color="0.3", label="end of the path"))
-    handles += _dot_handles(_dot_names(experiment.scenario), present=True)
+    handles += _dot_handles(dot_names, present=True)
     figure.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize="small",
                   bbox_to_anchor=(0.5, 0.01), frameon=False)  # fmt: skip
-    return figure
 
 
 def table2_matrix(

@@ -551,53 +551,57 @@ def load_feedback(path: str | Path) -> list[FeedbackLabel]:
         raise InputError.at(
             path, "label", f"{len(raw_labels)} labels", f"at most {MAX_FEEDBACK_LABELS} labels"
         )
-    labels = []
-    for i, raw in enumerate(raw_labels):
-        where = f"label[{i}]"
-        if not isinstance(raw, dict):
-            raise InputError.at(path, where, raw, "a [[label]] table")
-        _no_unknown_keys(raw, {"candidates", "chosen", "condition"}, path, f"{where}.")
-        cands = _field(raw, "candidates", path, where, list)
-        if len(cands) < 2:
-            raise InputError.at(path, f"{where}.candidates", len(cands), ">= 2 candidates")
-        costs, arms = [], []
-        for j, cand in enumerate(cands):
-            cw = f"{where}.candidates[{j}]"
-            if not isinstance(cand, dict):
-                raise InputError.at(path, cw, cand, "a table")
-            _no_unknown_keys(cand, {"goal_costs", "arm", "gesture"}, path, f"{cw}.")
-            gc = _field(cand, "goal_costs", path, cw, list)
-            ok = len(gc) == N_GOALS and all(
-                isinstance(v, int | float) and not isinstance(v, bool) and 0.0 <= v <= 1.0
-                for v in gc
+    return [_feedback_label(raw, i, path) for i, raw in enumerate(raw_labels)]
+
+
+def _feedback_label(raw: Any, i: int, path: Path) -> FeedbackLabel:
+    """The ``i``-th ``[[label]]`` table of a feedback file, checked."""
+    where = f"label[{i}]"
+    if not isinstance(raw, dict):
+        raise InputError.at(path, where, raw, "a [[label]] table")
+    _no_unknown_keys(raw, {"candidates", "chosen", "condition"}, path, f"{where}.")
+    cands = _field(raw, "candidates", path, where, list)
+    if len(cands) < 2:
+        raise InputError.at(path, f"{where}.candidates", len(cands), ">= 2 candidates")
+    checked = [_feedback_candidate(cand, f"{where}.candidates[{j}]", path)
+               for j, cand in enumerate(cands)]  # fmt: skip
+    costs, arms = [c for c, _ in checked], [a for _, a in checked]
+    chosen = _field(raw, "chosen", path, where, (int, str))
+    if isinstance(chosen, str):
+        hits = [j for j, arm in enumerate(arms) if arm == chosen]
+        if len(hits) != 1:
+            raise InputError.at(
+                path,
+                f"{where}.chosen",
+                chosen,
+                f"the arm of exactly one candidate (arms: {arms})",
             )
-            if not ok:
-                raise InputError.at(path, f"{cw}.goal_costs", gc, f"{N_GOALS} numbers in [0, 1]")
-            costs.append([float(v) for v in gc])
-            arm = cand.get("arm")
-            if arm is not None and arm not in ("left", "right"):
-                raise InputError.at(path, f"{cw}.arm", arm, '"left" or "right"')
-            arms.append(arm)
-            if not isinstance(cand.get("gesture", ""), str):
-                raise InputError.at(path, f"{cw}.gesture", cand["gesture"], "a string")
-        chosen = _field(raw, "chosen", path, where, (int, str))
-        if isinstance(chosen, str):
-            hits = [j for j, arm in enumerate(arms) if arm == chosen]
-            if len(hits) != 1:
-                raise InputError.at(
-                    path,
-                    f"{where}.chosen",
-                    chosen,
-                    f"the arm of exactly one candidate (arms: {arms})",
-                )
-            chosen = hits[0]
-        elif not 0 <= chosen < len(cands):
-            raise InputError.at(path, f"{where}.chosen", chosen, f"an index in 0..{len(cands) - 1}")
-        condition = raw.get("condition", "")
-        if not isinstance(condition, str):
-            raise InputError.at(path, f"{where}.condition", condition, "a string")
-        labels.append(FeedbackLabel(np.array(costs), chosen, condition, tuple(arms)))
-    return labels
+        chosen = hits[0]
+    elif not 0 <= chosen < len(cands):
+        raise InputError.at(path, f"{where}.chosen", chosen, f"an index in 0..{len(cands) - 1}")
+    condition = raw.get("condition", "")
+    if not isinstance(condition, str):
+        raise InputError.at(path, f"{where}.condition", condition, "a string")
+    return FeedbackLabel(np.array(costs), chosen, condition, tuple(arms))
+
+
+def _feedback_candidate(cand: Any, cw: str, path: Path) -> tuple[list[float], str | None]:
+    """One candidate of a label (at ``cw``), checked: its goal costs (4,) and its arm."""
+    if not isinstance(cand, dict):
+        raise InputError.at(path, cw, cand, "a table")
+    _no_unknown_keys(cand, {"goal_costs", "arm", "gesture"}, path, f"{cw}.")
+    gc = _field(cand, "goal_costs", path, cw, list)
+    ok = len(gc) == N_GOALS and all(
+        isinstance(v, int | float) and not isinstance(v, bool) and 0.0 <= v <= 1.0 for v in gc
+    )
+    if not ok:
+        raise InputError.at(path, f"{cw}.goal_costs", gc, f"{N_GOALS} numbers in [0, 1]")
+    arm = cand.get("arm")
+    if arm is not None and arm not in ("left", "right"):
+        raise InputError.at(path, f"{cw}.arm", arm, '"left" or "right"')
+    if not isinstance(cand.get("gesture", ""), str):
+        raise InputError.at(path, f"{cw}.gesture", cand["gesture"], "a string")
+    return [float(v) for v in gc], arm
 
 
 # ---------------------------------------------------------------- slices and figure

@@ -206,6 +206,39 @@ def _trial(entry: Any, index: int, source: Path) -> TrialLabel:
     return TrialLabel(trial=trial, arm=arm, gesture=gesture, dots=dots, where=where)
 
 
+def _unique_trials(trials: tuple[TrialLabel, ...], source: Path) -> tuple[TrialLabel, ...]:
+    """``trials``, refused when two label the same trial."""
+    seen: dict[str, str] = {}
+    for label in trials:
+        if label.trial in seen:
+            raise InputError.at(
+                source,
+                f"{label.where}.trial",
+                label.trial,
+                f"a trial not already in {seen[label.trial]}",
+            )
+        seen[label.trial] = label.where
+    return trials
+
+
+def _lab(data: dict, source: Path) -> dict:
+    """The ``[lab]`` table, checked: ``up`` axis, ``yaw_deg``, ``origin_m``, ``bvh_unit_m``."""
+    lab = _table(data, "lab", _LAB, source)
+    if lab.get("up", "z") not in ("x", "y", "z"):
+        raise InputError.at(source, "lab.up", lab["up"], "'x', 'y' or 'z'")
+    if "yaw_deg" in lab and (
+        isinstance(lab["yaw_deg"], bool)
+        or not isinstance(lab["yaw_deg"], int | float)
+        or not math.isfinite(lab["yaw_deg"])
+    ):
+        raise InputError.at(source, "lab.yaw_deg", lab["yaw_deg"], "a finite angle in degrees")
+    if "origin_m" in lab:
+        lab["origin_m"] = _point(lab["origin_m"], source, "lab.origin_m")
+    if "bvh_unit_m" in lab:
+        lab["bvh_unit_m"] = _positive(lab["bvh_unit_m"], source, "lab.bvh_unit_m")
+    return lab
+
+
 def load_labels(path: str | Path) -> Labels:
     """Read and check a labels file (format: the module docstring).
 
@@ -221,35 +254,14 @@ def load_labels(path: str | Path) -> Labels:
     entries = data.get("trial")
     if not isinstance(entries, list) or not entries:
         raise InputError.at(source, "trial", entries, "one or more [[trial]] tables")
-    trials = tuple(_trial(entry, i, source) for i, entry in enumerate(entries))
-    seen: dict[str, str] = {}
-    for label in trials:
-        if label.trial in seen:
-            raise InputError.at(
-                source,
-                f"{label.where}.trial",
-                label.trial,
-                f"a trial not already in {seen[label.trial]}",
-            )
-        seen[label.trial] = label.where
+    trials = _unique_trials(tuple(_trial(entry, i, source) for i, entry in enumerate(entries)),
+                            source)  # fmt: skip
     markers = _table(data, "markers", None, source)
     preset = markers.pop("preset", "drake-imit")
     for key, value in markers.items():
         if not isinstance(value, str) or not value:
             raise InputError.at(source, f"markers.{key}", value, "a marker name in the file")
-    lab = _table(data, "lab", _LAB, source)
-    if lab.get("up", "z") not in ("x", "y", "z"):
-        raise InputError.at(source, "lab.up", lab["up"], "'x', 'y' or 'z'")
-    if "yaw_deg" in lab and (
-        isinstance(lab["yaw_deg"], bool)
-        or not isinstance(lab["yaw_deg"], int | float)
-        or not math.isfinite(lab["yaw_deg"])
-    ):
-        raise InputError.at(source, "lab.yaw_deg", lab["yaw_deg"], "a finite angle in degrees")
-    if "origin_m" in lab:
-        lab["origin_m"] = _point(lab["origin_m"], source, "lab.origin_m")
-    if "bvh_unit_m" in lab:
-        lab["bvh_unit_m"] = _positive(lab["bvh_unit_m"], source, "lab.bvh_unit_m")
+    lab = _lab(data, source)
     subject = _table(data, "subject", _SUBJECT, source)
     cut = _table(data, "cut", _CUT, source)
     dots = {

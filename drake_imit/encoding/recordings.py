@@ -73,7 +73,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from drake_imit.encoding.demonstrations import Demonstration
-from drake_imit.io.scenario import ARMS, GESTURES, Scenario
+from drake_imit.io.scenario import ARMS, GESTURES, Scenario, Sensors
 from drake_imit.robot.robot_model import ANATOMICAL_JOINTS
 from drake_imit.util.atomic_io import ensure_writable_dir, write_text
 from drake_imit.util.errors import InputError
@@ -201,6 +201,49 @@ def _vision_text(demo: Demonstration) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _checked_rates(demos: Sequence[Demonstration], sensors: Sensors | None) -> dict[str, float]:
+    """The set's nominal rates (Hz): the sensors', or without them the median sample steps
+    of ``demos``; every demonstration's time stamps checked against them."""
+    if sensors is not None:
+        rates = {"joints_hz": sensors.joint_rate_hz, "vision_hz": sensors.vision_rate_hz}
+    else:
+        rates = {
+            "joints_hz": _rate_of([d.joint_time_s for d in demos], "joint_time_s"),
+            "vision_hz": _rate_of([d.vision_time_s for d in demos], "vision_time_s"),
+        }
+    for index, demo in enumerate(demos):
+        where = f"demonstrations[{index}]"
+        _check_rate(demo.joint_time_s, rates["joints_hz"], where, "joint_time_s")
+        _check_rate(demo.vision_time_s, rates["vision_hz"], where, "vision_time_s")
+    return rates
+
+
+def _manifest_header(
+    dot_names: tuple[str, ...], rates: dict[str, float], scenario: Scenario | None
+) -> list[str]:
+    """The manifest's lines before its ``[[demonstrations]]``: format, origin, dots, units,
+    rates and (from a scenario) the sensors' noise."""
+    lines = [
+        "# drake-imit demonstration set (format: README.md, Demonstration files)",
+        f"format = {_toml_value(FORMAT)}",
+        f"format_version = {FORMAT_VERSION}",
+    ]
+    if scenario is not None:
+        lines += [f"scenario = {_toml_value(scenario.name)}", f"seed = {scenario.seed}"]
+    lines += [f"dot_names = {_toml_value(list(dot_names))}", "", "[units]"]
+    lines += [f"{key} = {_toml_value(value)}" for key, value in UNITS.items()]
+    lines += ["", "[rates]"] + [f"{key} = {_toml_value(float(v))}" for key, v in rates.items()]
+    if scenario is not None:
+        sensors = scenario.sensors
+        noise = {
+            "joint_deg": float(degree_text(sensors.joint_noise)),
+            "vision_m": sensors.vision_noise_m,
+            "missed_detection_probability": sensors.missed_detection_probability,
+        }
+        lines += ["", "[noise]"] + [f"{key} = {_toml_value(v)}" for key, v in noise.items()]
+    return lines
+
+
 def write_demonstrations(
     demos: Sequence[Demonstration], folder: str | Path, *, scenario: Scenario | None = None
 ) -> Path:
@@ -234,41 +277,11 @@ def write_demonstrations(
     if len(names) > 1:
         raise InputError.at("<demonstrations>", "dot_names", sorted(names), "the same dots")
     dot_names = next(iter(names)) if names else ()
-    if scenario is not None:
-        rates = {
-            "joints_hz": scenario.sensors.joint_rate_hz,
-            "vision_hz": scenario.sensors.vision_rate_hz,
-        }
-    else:
-        rates = {
-            "joints_hz": _rate_of([d.joint_time_s for d in demos], "joint_time_s"),
-            "vision_hz": _rate_of([d.vision_time_s for d in demos], "vision_time_s"),
-        }
-    for index, demo in enumerate(demos):
-        where = f"demonstrations[{index}]"
-        _check_rate(demo.joint_time_s, rates["joints_hz"], where, "joint_time_s")
-        _check_rate(demo.vision_time_s, rates["vision_hz"], where, "vision_time_s")
-
+    sensors = scenario.sensors if scenario is not None else None
+    rates = _checked_rates(demos, sensors)
     out = ensure_writable_dir(folder)
     width = max(3, len(str(len(demos) - 1)))
-    lines = [
-        "# drake-imit demonstration set (format: README.md, Demonstration files)",
-        f"format = {_toml_value(FORMAT)}",
-        f"format_version = {FORMAT_VERSION}",
-    ]
-    if scenario is not None:
-        lines += [f"scenario = {_toml_value(scenario.name)}", f"seed = {scenario.seed}"]
-    lines += [f"dot_names = {_toml_value(list(dot_names))}", "", "[units]"]
-    lines += [f"{key} = {_toml_value(value)}" for key, value in UNITS.items()]
-    lines += ["", "[rates]"] + [f"{key} = {_toml_value(float(v))}" for key, v in rates.items()]
-    if scenario is not None:
-        sensors = scenario.sensors
-        noise = {
-            "joint_deg": float(degree_text(sensors.joint_noise)),
-            "vision_m": sensors.vision_noise_m,
-            "missed_detection_probability": sensors.missed_detection_probability,
-        }
-        lines += ["", "[noise]"] + [f"{key} = {_toml_value(v)}" for key, v in noise.items()]
+    lines = _manifest_header(dot_names, rates, scenario)
     for index, demo in enumerate(demos):
         stem = f"{index:0{width}d}"
         joints_file, vision_file = f"{stem}_joints.csv", f"{stem}_vision.csv"

@@ -385,6 +385,20 @@ def check_start(rest_posture: np.ndarray, limits: ArmLimits) -> np.ndarray:
     return rest
 
 
+def _checked_knots(knots: int, velocity_limit: float, acceleration_limit: float | None) -> int:
+    """The knot count K as an int, refused below 3; the speed and acceleration limits
+    refused unless positive."""
+    if int(knots) < 3:
+        raise InputError.at(None, "knots", knots, "at least 3 knots")
+    if not velocity_limit > 0:
+        raise InputError.at(None, "velocity_limit", velocity_limit, "a positive speed in rad/s")
+    if acceleration_limit is not None and not acceleration_limit > 0:
+        raise InputError.at(
+            None, "acceleration_limit", acceleration_limit, "a positive rate in rad/s^2"
+        )
+    return int(knots)
+
+
 def build_program(
     kinematics: ArmKinematics,
     candidate: Candidate,
@@ -441,15 +455,7 @@ def build_program(
     InputError
         Too few knots, or a rest posture outside the limits (infeasible start).
     """
-    if int(knots) < 3:
-        raise InputError.at(None, "knots", knots, "at least 3 knots")
-    if not velocity_limit > 0:
-        raise InputError.at(None, "velocity_limit", velocity_limit, "a positive speed in rad/s")
-    if acceleration_limit is not None and not acceleration_limit > 0:
-        raise InputError.at(
-            None, "acceleration_limit", acceleration_limit, "a positive rate in rad/s^2"
-        )
-    knots = int(knots)
+    knots = _checked_knots(knots, velocity_limit, acceleration_limit)
     rest = check_start(rest_posture, limits)
     arm = candidate.arm
     terms = least_squares_terms(reference, alpha, knots)
