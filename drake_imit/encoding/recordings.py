@@ -219,22 +219,24 @@ def _checked_rates(demos: Sequence[Demonstration], sensors: Sensors | None) -> d
 
 
 def _manifest_header(
-    dot_names: tuple[str, ...], rates: dict[str, float], scenario: Scenario | None
+    dot_names: tuple[str, ...],
+    rates: dict[str, float],
+    sensors: Sensors | None,
+    origin: tuple[str, int] | None,
 ) -> list[str]:
-    """The manifest's lines before its ``[[demonstrations]]``: format, origin, dots, units,
-    rates and (from a scenario) the sensors' noise."""
+    """The manifest's lines before its ``[[demonstrations]]``: format, origin (scenario
+    name and seed), dots, units, rates and the sensors' noise (the last two when given)."""
     lines = [
         "# drake-imit demonstration set (format: README.md, Demonstration files)",
         f"format = {_toml_value(FORMAT)}",
         f"format_version = {FORMAT_VERSION}",
     ]
-    if scenario is not None:
-        lines += [f"scenario = {_toml_value(scenario.name)}", f"seed = {scenario.seed}"]
+    if origin is not None:
+        lines += [f"scenario = {_toml_value(origin[0])}", f"seed = {origin[1]}"]
     lines += [f"dot_names = {_toml_value(list(dot_names))}", "", "[units]"]
     lines += [f"{key} = {_toml_value(value)}" for key, value in UNITS.items()]
     lines += ["", "[rates]"] + [f"{key} = {_toml_value(float(v))}" for key, v in rates.items()]
-    if scenario is not None:
-        sensors = scenario.sensors
+    if sensors is not None:
         noise = {
             "joint_deg": float(degree_text(sensors.joint_noise)),
             "vision_m": sensors.vision_noise_m,
@@ -281,7 +283,8 @@ def write_demonstrations(
     rates = _checked_rates(demos, sensors)
     out = ensure_writable_dir(folder)
     width = max(3, len(str(len(demos) - 1)))
-    lines = _manifest_header(dot_names, rates, scenario)
+    origin = (scenario.name, scenario.seed) if scenario is not None else None
+    lines = _manifest_header(dot_names, rates, sensors, origin)
     for index, demo in enumerate(demos):
         stem = f"{index:0{width}d}"
         joints_file, vision_file = f"{stem}_joints.csv", f"{stem}_vision.csv"
