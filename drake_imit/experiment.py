@@ -218,7 +218,7 @@ class _BestReach:
         rest, whose hand comes closest to ``target_m``, and that distance (m)."""
         from drake_imit.robot.clearance import torso_clearance
 
-        key = (arm, *np.round(np.asarray(target_m, dtype=float), 6))
+        key = self._key(arm, target_m)
         if key not in self.cache:
             keep_clear = torso_clearance(self.kinematics, arm, self.rest_posture)
             self.cache[key] = self.kinematics.closest_reach(arm, target_m, keep_clear=keep_clear)
@@ -226,6 +226,27 @@ class _BestReach:
 
     def __call__(self, arm: str, target_m: np.ndarray) -> float:
         return float(self.posture(arm, target_m)[1])
+
+    def prefetch(self, targets: Sequence[tuple[str, np.ndarray]]) -> None:
+        """Solve the best reach of every (arm, target) not yet known, in parallel."""
+        from drake_imit.util.parallel import fork_map
+
+        todo = {self._key(arm, t): (arm, np.asarray(t, dtype=float)) for arm, t in targets}
+        todo = {key: job for key, job in todo.items() if key not in self.cache}
+        jobs = [partial(self.posture, arm, target) for arm, target in todo.values()]
+        for key, result in zip(todo, fork_map(jobs, stage="best reach"), strict=True):
+            self.cache[key] = result
+
+    @staticmethod
+    def _key(arm: str, target_m: np.ndarray) -> tuple:
+        return (arm, *np.round(np.asarray(target_m, dtype=float), 6))
+
+    def rest_clearance(self, arm: str) -> float:
+        """The minimum-distance penalty of ``arm`` at rest (<= 1: clear)."""
+        from drake_imit.robot.clearance import torso_clearance
+
+        keep_clear = torso_clearance(self.kinematics, arm, self.rest_posture)
+        return float(keep_clear(np.asarray(self.rest_posture, dtype=float))[0])
 
 
 def _quiet(_: str) -> None:
@@ -265,7 +286,9 @@ def run_experiment(
         check_sensors(scenario)
         setup = robot_setup(scenario)
         best_reach = _BestReach(setup.kinematics, setup.rest_posture)
-        check_robot_setup(scenario, setup.rest_hand_m, setup.limits, best_reach)
+        check_robot_setup(
+            scenario, setup.rest_hand_m, setup.limits, best_reach, best_reach.rest_clearance
+        )
 
     with timings.stage("demonstrations"):
         demonstrations = _demonstrations(scenario, demonstrations, progress)
@@ -279,6 +302,12 @@ def run_experiment(
                         progress)
         for condition in scenario.conditions
     ]  # fmt: skip
+    with timings.stage("candidates"):  # each candidate's best reach, on every core
+        best_reach.prefetch([(c.arm, c.target_m) for p in prepared for c in p.candidates])
+        prepared = [
+            replace(p, best_reach_m=tuple(best_reach(c.arm, c.target_m) for c in p.candidates))
+            for p in prepared
+        ]
 
     reproduced = _reproduce_candidates(prepared, setup, scenario.solver, settings, solver,
                                        timings, progress)  # fmt: skip
@@ -357,8 +386,7 @@ def _encode_and_map(
         reference, candidates = robot_reference(
             encoded, setup.rest_hand_m, setup.rest_posture, ramps
         )
-        reach = tuple(best_reach(c.arm, c.target_m) for c in candidates)
-    return _Prepared(encoded, reference, tuple(candidates), reach)
+    return _Prepared(encoded, reference, tuple(candidates), ())
 
 
 def _reproduce_candidates(

@@ -364,12 +364,18 @@ def test_model_without_hand_frame_is_model_error(tmp_path: Path) -> None:
 
 def test_kinematics_summary_reports_reach_and_rest_hands(robot: ArmKinematics) -> None:
     rest = np.radians(REST_DEG)
-    text = kinematics_summary(robot, rest)
+    dot = np.array([0.0, 0.07, 0.0])
+    text = kinematics_summary(robot, rest, [("the dot", dot)])
     lines = text.splitlines()
-    assert len(lines) == 3
-    assert f"reach {robot.reach('left'):.3f} m" in lines[1]
+    assert len(lines) == 1 + 2 * (1 + 4 + 1)  # per arm: itself, its 4 joints, the dot
+    left, right = lines[1], lines[7]
+    assert f"reach {robot.reach('left'):.3f} m" in left
     hand = robot.hand_position("right", rest)
-    assert f"({', '.join(f'{v:+.3f}' for v in hand)})" in lines[2]
+    assert f"({', '.join(f'{v:+.3f}' for v in hand)})" in right
+    assert "left_elbow" in lines[5] and "-elbow_flexion" in lines[5]
+    # the reach to the dot is the IK's (the left arm's own side: touched; the right falls short)
+    assert lines[6].endswith(f"{100 * robot.closest_reach('left', dot)[1]:.1f} cm")
+    assert float(lines[12].split()[-2]) > 2.0
 
 
 def test_collision_shapes_are_the_urdf_boxes():

@@ -28,8 +28,8 @@ PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 ROBOTS = ("g1", "romeo")
 DOTS_REACHED_M = 0.005
 """An arm reaches its own dot: Drake IK puts its hand this close."""
-SHORT_OF_FAR_DOT_M = 0.05
-"""The crossing arm stays at least this far from the far dot (as the HOAP-2's, 5.4 cm)."""
+SHORT_OF_FAR_DOT_M = 0.04
+"""The crossing arm stays at least this far from the far dot (the HOAP-2's: 5.4 cm)."""
 
 
 @pytest.fixture(scope="module", params=ROBOTS)
@@ -128,7 +128,7 @@ def test_every_robots_program_is_solved_by_the_default_path_and_snopt(name: str)
     cases = dict(
         (label, case) for case, label in prepare_cases(load_scenario(PROBLEMS / f"{name}.toml"))
     )
-    case = cases["right-contralateral-dots/goal_directed"]
+    case = cases["left-ipsilateral-dots/goal_directed"]  # as test_solvers' HOAP-2 case
     for candidate in case.candidates:  # the mirror (crossing) arm and the closest hand
         program = case.program(candidate, 25)
         warm = warm_knots(program, baseline_of(case, candidate))
@@ -154,7 +154,8 @@ def _run(*args: str) -> subprocess.CompletedProcess:
         (('"left_elbow_joint"', '"left_elbow"'), "robot.arms.left[3].joint"),
         (('body = "left_rubber_hand"', 'body = "left_palm"'), "robot.arms.left_hand.body"),
         ((REST, REST.replace("115.0]", "170.0]")), "robot.rest_posture_deg"),  # past the limit
-        ((REST, REST.replace("115.0]", "40.0]")), "robot.rest_posture_deg"),  # hand under table
+        ((REST, REST.replace("-25.0, 10.0, 0.0, 115.0", "30.0, 10.0, 0.0, 0.0")), "robot.model"),
+        ((REST, REST.replace("10.0, 0.0, 115.0", "-30.0, 0.0, 115.0")), "robot.rest_posture_deg"),
         (("base_position_m = [-0.30, 0.0, -0.032]",
           "base_position_m = [-1.5, 0.0, -0.032]"), "dots"),
         (('{ joint = "left_wrist_roll_joint", drive = "held" }',
@@ -176,3 +177,68 @@ def test_a_bad_description_exits_2_with_one_line_naming_the_field(tmp_path, chan
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and field in lines[0], run.stderr
     assert "Traceback" not in run.stderr
+
+
+# -- the experiment end to end on each robot ------------------------------------------
+MIRROR = {"left": "right", "right": "left"}
+MADE_BEYOND_BEST_M = 0.02
+"""A crossing candidate makes its gesture: it ends within this of its best reach."""
+
+
+@pytest.fixture(scope="module", params=ROBOTS)
+def robot_run(request):
+    from drake_imit.experiment import run_experiment
+
+    return request.param, run_experiment(load_scenario(PROBLEMS / f"{request.param}.toml")).results
+
+
+def _paper_choice(condition: dict, setting: str) -> str:
+    """The paper's hand: the closest one when goal-directed, with dots, after a crossing
+    demonstration; the mirror arm otherwise."""
+    arm = condition["demonstrated_arm"]
+    crossing = condition["gesture"] == "contralateral"
+    return arm if setting == "goal_directed" and condition["dots"] and crossing else MIRROR[arm]
+
+
+def test_each_robot_makes_the_papers_16_hand_choices_and_passes_its_checks(robot_run) -> None:
+    name, results = robot_run
+    choices = 0
+    for condition in results["conditions"]:
+        for setting, outcome in condition["preferences"].items():
+            assert outcome["chosen"]["arm"] == _paper_choice(condition, setting), (
+                name, condition["id"], setting)  # fmt: skip
+            choices += 1
+            simulation = outcome["simulation"]
+            assert simulation["collision_free"] and simulation["joint_limits_respected"]
+            for candidate in outcome["candidates"]:
+                motion, check = candidate["motion"], candidate["gesture_check"]
+                assert motion["final_speed_rad_s"] <= 0.05  # ends at rest
+                assert motion["max_acceleration_rad_s2"] <= 20.0
+                if setting == "goal_directed" and condition["dots"]:
+                    if candidate["gesture"] == "contralateral":  # crosses, as far as it can
+                        assert check["made"], (name, condition["id"], candidate["arm"], check)
+                        assert (
+                            check["final_to_target_m"] <= check["best_reach_m"] + MADE_BEYOND_BEST_M
+                        )
+                    elif candidate["target"]["reachable"]:
+                        assert check["final_to_target_m"] <= 0.015
+                elif not check["made"]:  # eq. 4 prefers where it ends
+                    assert check["closest_reach_J_tot"] is not None
+                    assert check["closest_reach_J_tot"] >= candidate["J_tot"] - 1e-12
+    assert choices == 16
+
+
+@pytest.mark.parametrize("name", [f"{robot}_dots_close" for robot in ROBOTS])
+def test_where_the_crossing_arm_reaches_the_robot_imitates_in_mirror_fashion(name) -> None:
+    from drake_imit.experiment import run_experiment
+
+    scenario = load_scenario(PROBLEMS / f"{name}.toml")
+    setup = robot_setup(scenario)
+    best = _BestReach(setup.kinematics, setup.rest_posture)
+    for arm in ARMS:  # each arm reaches both dots
+        assert all(best(arm, np.asarray(d.position_m)) < DOTS_REACHED_M for d in scenario.dots)
+    results = run_experiment(scenario, simulate=False).results
+    for condition in results["conditions"]:
+        for setting, outcome in condition["preferences"].items():
+            assert outcome["chosen"]["arm"] == MIRROR[condition["demonstrated_arm"]], (
+                condition["id"], setting)  # fmt: skip

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from drake_imit.io.scenario import ARMS, GESTURES, Scenario
+from drake_imit.robot.clearance import MIN_DISTANCE_M as MIN_CLEARANCE_M
 from drake_imit.util.errors import InputError
 
 DOT_REACH_TOLERANCE_M = 0.01
@@ -69,6 +70,7 @@ def check_robot_setup(
     rest_hand_m: Mapping[str, np.ndarray],
     limits: Mapping[str, Any],
     best_reach: Callable[[str, np.ndarray], float],
+    rest_clearance: Callable[[str], float] | None = None,
 ) -> None:
     """Refuse a robot set-up that cannot perform the experiment.
 
@@ -82,6 +84,9 @@ def check_robot_setup(
     best_reach : callable
         ``best_reach(arm, p_W_target) -> distance_m``: the closest any posture
         within the limits brings the hand to the target.
+    rest_clearance : callable, optional
+        ``rest_clearance(arm)``: the minimum-distance penalty of that arm at rest
+        (<= 1: clear of the torso and the other arm; every reproduction starts there).
 
     Raises
     ------
@@ -100,6 +105,16 @@ def check_robot_setup(
                 "robot.rest_posture_deg",
                 np.degrees(rest).round(3).tolist(),
                 f"a posture inside the {arm} arm's limits of {robot.model} ({low} to {high} deg)",
+            )
+    for arm in ARMS:
+        if rest_clearance is not None and rest_clearance(arm) > 1.0:
+            raise InputError.at(
+                source,
+                "robot.rest_posture_deg",
+                np.degrees(rest).round(3).tolist(),
+                f"a rest posture whose {arm} arm clears the torso and the other arm (it is "
+                f"within {100 * MIN_CLEARANCE_M:.1f} cm of them; overlapping links by "
+                "construction go into [robot.arms] ignore_collisions)",
             )
     for arm in ARMS:
         hand = np.asarray(rest_hand_m[arm])

@@ -130,7 +130,8 @@ def convex_hull_obj(mesh_file: Path) -> Path:
     """The convex hull of a mesh file (STL, COLLADA, ...) as an OBJ file, made once (cached by
     the file's content) with trimesh."""
     data = mesh_file.read_bytes()
-    target = _hull_cache_dir() / f"{hashlib.sha256(data).hexdigest()[:24]}.obj"
+    key = hashlib.sha256(data + f"directions={HULL_DIRECTIONS}".encode()).hexdigest()[:24]
+    target = _hull_cache_dir() / f"{key}.obj"
     if not target.is_file():
         try:
             import trimesh
