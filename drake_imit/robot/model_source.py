@@ -16,6 +16,7 @@ the experiment needs, without editing the file:
   (Drake's distance queries need convex shapes);
 - pairs of links the description names as overlapping by construction get a
   Drake collision filter group, so no plant checks them;
+- visual meshes Meshcat cannot show (STL) become OBJ copies, cached beside the hulls;
 - relative mesh paths become absolute (the text is parsed from a string).
 """
 
@@ -133,13 +134,7 @@ def convex_hull_obj(mesh_file: Path) -> Path:
     key = hashlib.sha256(data + f"directions={HULL_DIRECTIONS}".encode()).hexdigest()[:24]
     target = _hull_cache_dir() / f"{key}.obj"
     if not target.is_file():
-        try:
-            import trimesh
-        except ImportError:
-            raise ModelError(
-                f"{mesh_file}: a {mesh_file.suffix} collision mesh needs trimesh "
-                "(pip install '.[robots]')"
-            ) from None
+        trimesh = _trimesh(mesh_file)
         try:
             hull = trimesh.load(str(mesh_file), force="mesh").convex_hull
         except Exception as error:  # trimesh raises many types on a bad file
@@ -150,6 +145,35 @@ def convex_hull_obj(mesh_file: Path) -> Path:
         lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in hull.faces]
         write_text(target, "\n".join(lines) + "\n")
     return target
+
+
+VISUAL_MESH_SUFFIXES = (".obj", ".gltf", ".dae")
+"""Mesh files Drake's Meshcat shows (the replay); others become OBJ copies."""
+
+
+def visual_obj(mesh_file: Path) -> Path:
+    """A mesh file Meshcat cannot show (STL) as an OBJ file, made once (cached by the
+    file's content) with trimesh."""
+    data = mesh_file.read_bytes()
+    target = _hull_cache_dir().parent / "meshes" / f"{hashlib.sha256(data).hexdigest()[:24]}.obj"
+    if not target.is_file():
+        trimesh = _trimesh(mesh_file)
+        try:
+            text = trimesh.load(str(mesh_file), force="mesh").export(file_type="obj")
+        except Exception as error:  # trimesh raises many types on a bad file
+            raise ModelError(f"{mesh_file}: unreadable visual mesh: {error}") from None
+        write_text(target, text)
+    return target
+
+
+def _trimesh(mesh_file: Path):
+    try:
+        import trimesh
+    except ImportError:
+        raise ModelError(
+            f"{mesh_file}: a {mesh_file.suffix} mesh needs trimesh (pip install '.[robots]')"
+        ) from None
+    return trimesh
 
 
 def sphere_directions(n: int) -> np.ndarray:
@@ -263,6 +287,8 @@ def prepared_urdf(description: Any) -> str:
             mesh = visual.find("geometry/mesh")
             if mesh is not None:
                 file = _mesh_path(mesh.get("filename"), path.parent, packages)
+                if file.suffix.lower() not in VISUAL_MESH_SUFFIXES:
+                    file = visual_obj(file)
                 mesh.set("filename", file.resolve().as_uri())
     _ignore_collisions(root, description, links)
     ET.register_namespace("drake", DRAKE_NAMESPACE)
