@@ -302,12 +302,8 @@ def run_experiment(
                         progress)
         for condition in scenario.conditions
     ]  # fmt: skip
-    with timings.stage("candidates"):  # each candidate's best reach, on every core
-        best_reach.prefetch([(c.arm, c.target_m) for p in prepared for c in p.candidates])
-        prepared = [
-            replace(p, best_reach_m=tuple(best_reach(c.arm, c.target_m) for c in p.candidates))
-            for p in prepared
-        ]
+    with timings.stage("candidates"):
+        prepared = _with_best_reaches(prepared, best_reach)
 
     reproduced = _reproduce_candidates(prepared, setup, scenario.solver, settings, solver,
                                        timings, progress)  # fmt: skip
@@ -321,6 +317,15 @@ def run_experiment(
     results = results_dict(scenario, outcomes, timings.as_dict())
     results["warnings"] = result_warnings(results) + gesture_warnings(results)
     return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
+
+
+def _with_best_reaches(prepared: list[_Prepared], best_reach: _BestReach) -> list[_Prepared]:
+    """Each candidate's best reach (solved on every core), into its condition."""
+    best_reach.prefetch([(c.arm, c.target_m) for p in prepared for c in p.candidates])
+    return [
+        replace(p, best_reach_m=tuple(best_reach(c.arm, c.target_m) for c in p.candidates))
+        for p in prepared
+    ]
 
 
 def _demonstrations(

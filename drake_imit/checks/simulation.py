@@ -723,6 +723,23 @@ def _record(
     )
 
 
+def _check_settings(settle_s: float, contact_radius_m: float) -> None:
+    if not (np.isfinite(settle_s) and settle_s >= 0):
+        raise InputError.at(None, "settle_s", settle_s, "a settle time >= 0 in s")
+    if not (np.isfinite(contact_radius_m) and contact_radius_m > 0):
+        raise InputError.at(None, "contact_radius_m", contact_radius_m, "a radius > 0 in m")
+
+
+def _within_limits(robot: RobotScene, q_commanded: NDArray, q_simulated: NDArray) -> bool:
+    """The commanded samples within the model's limits, the simulated angles nearly so."""
+    return bool(
+        np.all(q_commanded >= robot.lower - COMMANDED_LIMIT_TOLERANCE_RAD)
+        and np.all(q_commanded <= robot.upper + COMMANDED_LIMIT_TOLERANCE_RAD)
+        and np.all(q_simulated >= robot.lower - JOINT_LIMIT_TOLERANCE_RAD)
+        and np.all(q_simulated <= robot.upper + JOINT_LIMIT_TOLERANCE_RAD)
+    )
+
+
 def simulate_reproduction(
     scenario: Scenario,
     arm: str,
@@ -772,10 +789,7 @@ def simulate_reproduction(
     """
     start = time.perf_counter()
     t, Q_arm, dot = _check_inputs(arm, time_s, joint_angles, target_dot_m)
-    if not (np.isfinite(settle_s) and settle_s >= 0):
-        raise InputError.at(None, "settle_s", settle_s, "a settle time >= 0 in s")
-    if not (np.isfinite(contact_radius_m) and contact_radius_m > 0):
-        raise InputError.at(None, "contact_radius_m", contact_radius_m, "a radius > 0 in m")
+    _check_settings(settle_s, contact_radius_m)
 
     # Commanded anatomical angles of both arms at the samples, (T, 2, 4).
     Q_both = np.broadcast_to(np.asarray(scenario.robot.rest_posture), (len(t), 2, 4)).copy()
@@ -790,18 +804,12 @@ def simulate_reproduction(
     diagram = builder.Build()
     root, monitor = _simulate(diagram, robot, q_samples[0], float(t[-1] + settle_s))
 
-    nq = plant.num_positions()
     log = state_log.FindLog(root)
     log_t = log.sample_times()
-    log_q = log.data()[:nq].T  # (n_steps, nq)
+    log_q = log.data()[: plant.num_positions()].T  # (n_steps, nq)
     q_cmd = position.vector_values(log_t).T  # (n_steps, nq)
     error = np.abs(log_q - q_cmd).max(axis=1)
-    limits_ok = bool(
-        np.all(q_samples >= robot.lower - COMMANDED_LIMIT_TOLERANCE_RAD)
-        and np.all(q_samples <= robot.upper + COMMANDED_LIMIT_TOLERANCE_RAD)
-        and np.all(log_q >= robot.lower - JOINT_LIMIT_TOLERANCE_RAD)
-        and np.all(log_q <= robot.upper + JOINT_LIMIT_TOLERANCE_RAD)
-    )
+    limits_ok = _within_limits(robot, q_samples, log_q)
     contacts = monitor.log()
     collisions = _collisions(robot, diagram, position, float(t[-1]), contacts)
 

@@ -209,20 +209,18 @@ def _add_arm(
             raise ModelError(f"{path}: missing hand frame '{arm}_hand'")
         return
     body, point = layout.hand
-    if not plant.HasBodyNamed(body, instance):
+    if plant.HasBodyNamed(body, instance):
+        parent = plant.GetBodyByName(body, instance).body_frame()
+    elif plant.HasFrameNamed(body, instance):  # a frame the model declares (a URDF link's)
+        parent = plant.GetFrameByName(body, instance)
+    else:
         raise ModelError(f"{field}.arms.{arm}_hand.body = {body!r}: no such link in {path.name}")
     if plant.HasFrameNamed(f"{arm}_hand", instance):
         raise ModelError(f"{path}: the model has a frame '{arm}_hand' already")
     p_BH = np.asarray(point, dtype=float)
     # the hand frame's x axis points from the link's origin (its joint) to the hand point
     R_BH = RotationMatrix() if not p_BH.any() else RotationMatrix.MakeFromOneVector(p_BH, 0)
-    plant.AddFrame(
-        FixedOffsetFrame(
-            f"{arm}_hand",
-            plant.GetBodyByName(body, instance).body_frame(),
-            RigidTransform(R_BH, p_BH),
-        )
-    )
+    plant.AddFrame(FixedOffsetFrame(f"{arm}_hand", parent, RigidTransform(R_BH, p_BH)))
 
 
 def _finalize(plant: MultibodyPlant, path: Path) -> None:
