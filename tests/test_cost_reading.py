@@ -45,7 +45,7 @@ def test_the_costs_use_the_ramp_the_weights_use(contralateral):
 
 
 def test_stopping_short_of_the_far_dot_costs_clearly_less_than_the_other_dot(contralateral):
-    """4.7 cm short of the far dot (the HOAP-2's best reach) against ending on the other
+    """5.4 cm short of the far dot (the HOAP-2's best reach) against ending on the other
     dot, 14 cm away: the hand-dot term G3 must tell them apart (it did not when the
     ramp saturated at the robot's own 5.5 cm: 0.27 against 0.33)."""
     reference, mirror, _, _ = contralateral
@@ -53,7 +53,7 @@ def test_stopping_short_of_the_far_dot_costs_clearly_less_than_the_other_dot(con
     dots = reference.dot_positions
     other = dots[np.argmax(np.linalg.norm(dots - target, axis=1))]
     toward = (other - target) / np.linalg.norm(other - target)
-    short = _hand_dot_cost(reference, mirror.arm, target + 0.047 * toward)
+    short = _hand_dot_cost(reference, mirror.arm, target + 0.054 * toward)
     wrong = _hand_dot_cost(reference, mirror.arm, other)
     on = _hand_dot_cost(reference, mirror.arm, target)
     assert on < short < 0.5 * wrong

@@ -45,11 +45,12 @@ DRAKE_NAMESPACE = "http://drake.mit.edu"
 CONVEX_MESH_SUFFIXES = (".obj", ".vtk", ".gltf")
 """Mesh files Drake computes convex hulls of itself."""
 
-HULL_DIRECTIONS = 200
+HULL_DIRECTIONS = 800
 """A mesh's hull is cut down to its extreme vertices in this many directions spread over
-the sphere (at most as many vertices): the table rows take the lowest of them at every
-knot. On the G1's links this drops 500-1700 hull vertices to under 200 and moves the
-surface inwards by under 1 mm (measured on the arm links; printed by the tests)."""
+the sphere: the table rows take the lowest of them at every knot. Measured on the G1's
+and Romeo's meshes (5000 test directions): the surface moves inwards by at most 0.6 mm
+on the G1's arm links and 1.4 mm on the torsos (200 directions: 2.8 and 6.1 mm), and
+the arm links keep 230-600 of their 420-1940 hull vertices."""
 
 
 def models_dir() -> Path:
