@@ -80,13 +80,15 @@ def run_experiment_command(
         from drake_imit.encoding.recordings import load_demonstrations
 
         demonstrations = load_demonstrations(demos)
-        check_demonstrations(scenario, demonstrations, demos / "manifest.toml")
+        check_demonstrations(
+            scenario.dots, demonstrations, demos / "manifest.toml", scenario_source=scenario.source
+        )
 
     def progress(line: str) -> None:
         if not quiet:
             print(f"  {line}", file=sys.stderr, flush=True)
 
-    with staged_output(out) as staging, naming_the_scenario(scenario):
+    with staged_output(out) as staging, naming_the_scenario(scenario.source):
         outcome = experiment.run_experiment(
             scenario,
             demonstrations=demonstrations,

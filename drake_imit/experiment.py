@@ -37,7 +37,7 @@ from drake_imit.checks.setup_checks import (
     check_sensors,
     result_warnings,
 )
-from drake_imit.io.scenario import ARMS, Scenario, SolverSettings
+from drake_imit.io.scenario import ARMS, BodySpec, Scenario, SolverSettings, TableScene
 from drake_imit.reproduction.baseline import (
     BaselineResult,
     Rollouts,
@@ -178,15 +178,12 @@ class RobotSetup:
     rest_hand_m: dict[str, np.ndarray]
 
 
-def robot_setup(scenario: Scenario) -> RobotSetup:
-    """The robot's kinematics, rest posture, joint limits and rest hand positions."""
-    from drake_imit.robot.description import describe_body
-    from drake_imit.robot.robot_model import ArmKinematics
+def robot_setup(robot: BodySpec) -> RobotSetup:
+    """The robot's kinematics, rest posture, joint limits and rest hand positions
+    (``robot``: the scenario's ``[robot]``)."""
+    from drake_imit.robot.robot_model import body_kinematics
 
-    robot = scenario.robot
-    kinematics = ArmKinematics(
-        describe_body(robot), base_position_m=robot.base_position_m, base_yaw_rad=robot.base_yaw
-    )
+    kinematics = body_kinematics(robot, "robot")
     rest = np.asarray(robot.rest_posture, dtype=float)
     return RobotSetup(
         kinematics=kinematics,
@@ -283,12 +280,13 @@ def run_experiment(
                 (preferences or [n for n, _ in scenario.preferences])]  # fmt: skip
 
     with timings.stage("models"):
-        check_sensors(scenario)
-        setup = robot_setup(scenario)
+        check_sensors(scenario.sensors, scenario.source)
+        setup = robot_setup(scenario.robot)
         best_reach = _BestReach(setup.kinematics, setup.rest_posture)
         check_robot_setup(
-            scenario, setup.rest_hand_m, setup.limits, best_reach, best_reach.rest_clearance
-        )
+            scenario.robot, scenario.scene, setup.rest_hand_m, setup.limits, best_reach,
+            best_reach.rest_clearance, source=scenario.source,
+        )  # fmt: skip
 
     with timings.stage("demonstrations"):
         demonstrations = _demonstrations(scenario, demonstrations, progress)
@@ -312,7 +310,7 @@ def run_experiment(
     if simulate:
         progress(f"simulating the {2 * len(outcomes)} chosen reproductions")
         with timings.stage("simulation"):
-            _simulate_choices(scenario, outcomes)
+            _simulate_choices(scenario.robot, scenario.scene, outcomes)
 
     results = results_dict(scenario, outcomes, timings.as_dict())
     results["warnings"] = result_warnings(results) + gesture_warnings(results)
@@ -338,7 +336,9 @@ def _demonstrations(
         progress("synthesising demonstrations")
         demonstrations = synthesise_demonstrations(scenario)
     demonstrations = tuple(demonstrations)
-    check_demonstrations(scenario, demonstrations, "<demonstrations>")
+    check_demonstrations(
+        scenario.dots, demonstrations, "<demonstrations>", scenario_source=scenario.source
+    )
     return demonstrations
 
 
@@ -549,7 +549,7 @@ def _reproduce_candidate(
 
 
 def _simulation_check(
-    scenario: Scenario, outcome: ConditionOutcome, preference: PreferenceOutcome
+    robot: BodySpec, scene: TableScene, outcome: ConditionOutcome, preference: PreferenceOutcome
 ) -> Any:
     """The simulation check (``simulation.SimulationCheck``) of one chosen reproduction."""
     from drake_imit.checks.simulation import simulate_reproduction
@@ -557,12 +557,14 @@ def _simulation_check(
     best = preference.candidates[preference.chosen]
     dot = best.candidate.target_m if outcome.encoded.condition.dots else None
     check, _ = simulate_reproduction(
-        scenario, best.candidate.arm, *best.trajectory, target_dot_m=dot
+        robot, scene, best.candidate.arm, *best.trajectory, target_dot_m=dot
     )  # the exported trajectory itself
     return check
 
 
-def _simulate_choices(scenario: Scenario, outcomes: Sequence[ConditionOutcome]) -> None:
+def _simulate_choices(
+    robot: BodySpec, scene: TableScene, outcomes: Sequence[ConditionOutcome]
+) -> None:
     """Check every chosen reproduction in simulation, on the machine's cores.
 
     Each simulation builds its own Drake diagram in the process that runs it;
@@ -571,7 +573,7 @@ def _simulate_choices(scenario: Scenario, outcomes: Sequence[ConditionOutcome]) 
     from drake_imit.util.parallel import fork_map
 
     pairs = [(o, name) for o in outcomes for name in o.preferences]
-    jobs = [partial(_simulation_check, scenario, o, o.preferences[name]) for o, name in pairs]
+    jobs = [partial(_simulation_check, robot, scene, o, o.preferences[name]) for o, name in pairs]
     with bar(len(jobs), "simulation", unit="reproductions") as done:
         checks = fork_map(jobs, stage="simulation", on_done=done)
     for (outcome, name), check in zip(pairs, checks, strict=True):

@@ -82,7 +82,7 @@ def marker_motion(
     scenario: Scenario, demo: Demonstration, rate_hz: float
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Frame times (n,) and markers name -> (n, 3) in W of one demonstration at ``rate_hz``."""
-    kin, _ = body_kinematics(scenario, "demonstrator")
+    kin = body_kinematics(scenario.demonstrator, "demonstrator")
     t = sample_times(demo.duration_s, rate_hz)
     q = joints_at(demo, t)
     markers: dict[str, list] = {}
@@ -196,7 +196,8 @@ def write_bvh(path: Path, scenario: Scenario, demo: Demonstration, rate_hz: floa
     Pose = bvhio.Pose
 
     names = names or {}
-    kin, spec = body_kinematics(scenario, "demonstrator")
+    spec = scenario.demonstrator
+    kin = body_kinematics(spec, "demonstrator")
     t = sample_times(demo.duration_s, rate_hz)
     q = joints_at(demo, t)
     R_LW = BVH_LAB.rotation().T

@@ -22,7 +22,7 @@ def contralateral():
     from drake_imit.reproduction.condition_model import encode_condition, robot_reference
 
     scenario = load_scenario()
-    setup = robot_setup(scenario)
+    setup = robot_setup(scenario.robot)
     ramps = calibrated_ramps(scenario)
     condition = next(c for c in scenario.conditions if c.id == "right-contralateral-dots")
     demos = tuple(d for d in synthesise_demonstrations(scenario) if d.condition_id == condition.id)

@@ -33,7 +33,7 @@ def scenario() -> Scenario:
 
 @pytest.fixture(scope="module")
 def human(scenario: Scenario) -> ArmKinematics:
-    return body_kinematics(scenario, "demonstrator")[0]
+    return body_kinematics(scenario.demonstrator, "demonstrator")
 
 
 @pytest.fixture(scope="module")

@@ -71,7 +71,7 @@ def test_exported_trajectories_end_at_rest_within_limits(default_run: Path, resu
     from drake_imit.io.scenario import load_scenario
     from drake_imit.reproduction.trajectory import read_trajectory
 
-    setup = robot_setup(load_scenario())
+    setup = robot_setup(load_scenario().robot)
     files = set()
     for condition, name, _, cand in candidates(results):
         path = default_run / cand["trajectory_file"]

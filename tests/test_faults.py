@@ -103,7 +103,7 @@ def faulty_solvers(monkeypatch: pytest.MonkeyPatch) -> None:
 def stages() -> dict[str, Any]:
     """The experiment's stages up to the baseline, for one candidate (built once)."""
     scenario = small_scenario()
-    setup = robot_setup(scenario)
+    setup = robot_setup(scenario.robot)
     kin, rest, limits, rest_hand = (
         setup.kinematics,
         setup.rest_posture,

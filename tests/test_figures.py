@@ -152,7 +152,7 @@ def test_layout_check_finds_overlaps_clipped_markers_and_covered_line_ends():
 @pytest.mark.parametrize("index", range(2))  # a condition with dots and one without
 def test_fig6_layout_is_clean(experiment, index):
     outcome = experiment.conditions[index]
-    assert layout_problems(figures.plot_condition(outcome, experiment.scenario)) == []
+    assert layout_problems(figures.plot_condition(outcome, experiment.scenario.dots)) == []
 
 
 def test_fig6_time_axis_is_not_stretched_by_a_keypoint_past_the_curve(experiment):
@@ -165,7 +165,7 @@ def test_fig6_time_axis_is_not_stretched_by_a_keypoint_past_the_curve(experiment
     shifted = replace(variable, generalised=replace(g, keypoints=replace(g.keypoints, time_s=late)))
     joints = (shifted, *encoded.joints[1:])
     outcome = replace(outcome, encoded=replace(encoded, joints=joints))
-    figure = figures.plot_condition(outcome, experiment.scenario)
+    figure = figures.plot_condition(outcome, experiment.scenario.dots)
     t_end = max(
         [d.joint_time_s[-1] for d in encoded.demonstrations]
         + [v.generalised.time_base_s[-1] for v in encoded.joints]
@@ -178,7 +178,7 @@ def test_fig6_time_axis_is_not_stretched_by_a_keypoint_past_the_curve(experiment
 def test_fig6_dots_lie_inside_the_top_views(experiment):
     """No dot's disc is cut by a panel's edge (the left-ipsilateral red dot was)."""
     for outcome in experiment.conditions:
-        figure = figures.plot_condition(outcome, experiment.scenario)
+        figure = figures.plot_condition(outcome, experiment.scenario.dots)
         clipped = [p for p in layout_problems(figure) if p.startswith("marker")]
         assert clipped == []
 

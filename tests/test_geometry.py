@@ -33,7 +33,7 @@ def close_scenario() -> Scenario:
 
 def reaches(scenario: Scenario, body: str) -> dict[tuple[str, str], float]:
     """Closest fingertip-to-dot distance (m) per (arm, gesture) of one body."""
-    kin, _ = body_kinematics(scenario, body)
+    kin = body_kinematics(getattr(scenario, body), body)
     out = {}
     for arm in ARMS:
         for gesture in ("ipsilateral", "contralateral"):
@@ -45,7 +45,7 @@ def reaches(scenario: Scenario, body: str) -> dict[tuple[str, str], float]:
 
 def test_ipsilateral_dot_is_on_the_arms_own_side(scenario: Scenario) -> None:
     for body in ("demonstrator", "robot"):
-        kin, _ = body_kinematics(scenario, body)
+        kin = body_kinematics(getattr(scenario, body), body)
         for arm in ARMS:
             shoulder_y = kin.shoulder_position(arm)[1]
             ipsi = target_dot(scenario.dots, scenario.robot, kin, arm, "ipsilateral")
@@ -53,8 +53,8 @@ def test_ipsilateral_dot_is_on_the_arms_own_side(scenario: Scenario) -> None:
             assert np.sign(ipsi.position_m[1]) == np.sign(shoulder_y) != 0
             assert np.sign(contra.position_m[1]) == -np.sign(shoulder_y)
     # The demonstrator faces the robot: its right arm is at +y, the robot's left arm too.
-    human, _ = body_kinematics(scenario, "demonstrator")
-    robot, _ = body_kinematics(scenario, "robot")
+    human = body_kinematics(scenario.demonstrator, "demonstrator")
+    robot = body_kinematics(scenario.robot)
     assert human.shoulder_position("right")[1] > 0 and robot.shoulder_position("left")[1] > 0
 
 
@@ -80,7 +80,7 @@ def test_crossing_reach_is_limited_by_the_joint_limits_not_by_the_search(
 ) -> None:
     # An independent check of the shortfall: no posture sampled densely within
     # the limits gets closer to the far dot than closest_reach reported.
-    kin, _ = body_kinematics(scenario, "robot")
+    kin = body_kinematics(scenario.robot)
     far = np.asarray(
         target_dot(scenario.dots, scenario.robot, kin, "left", "contralateral").position_m
     )
@@ -112,7 +112,8 @@ def test_close_dots_variant_differs_from_the_default_only_in_the_dots(
 
 def test_rest_postures_start_above_the_table_in_front_of_each_body(scenario: Scenario) -> None:
     for body in ("demonstrator", "robot"):
-        kin, spec = body_kinematics(scenario, body)
+        spec = getattr(scenario, body)
+        kin = body_kinematics(spec, body)
         forward = np.array([np.cos(spec.base_yaw), np.sin(spec.base_yaw), 0.0])
         for arm in ARMS:
             hand = kin.hand_position(arm, spec.rest_posture)
@@ -125,7 +126,7 @@ def test_rest_postures_start_above_the_table_in_front_of_each_body(scenario: Sce
 def test_closest_reach_agrees_with_the_straight_arm_bound(scenario: Scenario) -> None:
     # No posture reaches farther than the straight arm: distance >= |p - shoulder| - reach.
     kin: ArmKinematics
-    kin, _ = body_kinematics(scenario, "robot")
+    kin = body_kinematics(scenario.robot)
     for arm in ARMS:
         for dot in scenario.dots:
             bound = np.linalg.norm(np.asarray(dot.position_m) - kin.shoulder_position(arm))

@@ -147,7 +147,9 @@ def test_demonstrations_without_a_gesture_are_refused_naming_the_field(
     scenario = load_scenario(demo_folder.parent / "small.toml")
     demos = [dataclasses.replace(d, gesture=None) for d in load_demonstrations(demo_folder)]
     with pytest.raises(InputError, match=r"manifest.toml: demonstrations\[0\].gesture = None"):
-        check_demonstrations(scenario, demos, demo_folder / "manifest.toml")
+        check_demonstrations(
+            scenario.dots, demos, demo_folder / "manifest.toml", scenario_source=scenario.source
+        )
     LEDGER.attack("demonstrations: gesture omitted", "rejected")
 
 
@@ -677,7 +679,7 @@ def test_a_late_input_error_names_the_scenario_file() -> None:
 
     scenario = load_scenario()
     pattern = r"^\S*bekkering.toml: fixed_value = 1.0: expected"
-    with pytest.raises(InputError, match=pattern), naming_the_scenario(scenario):
+    with pytest.raises(InputError, match=pattern), naming_the_scenario(scenario.source):
         raise InputError.at(None, "fixed_value", 1.0, "a weight in [0, 1)")
     LEDGER.attack("late error naming <input>", "rejected")
 

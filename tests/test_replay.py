@@ -32,6 +32,11 @@ def scenario() -> Scenario:
     return load_scenario()
 
 
+def set_up(scenario: Scenario) -> tuple:
+    """What the replay takes of a scenario: the robot, the demonstrator, the table and dots."""
+    return scenario.robot, scenario.demonstrator, scenario.scene
+
+
 @pytest.fixture(scope="module")
 def replay_path(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory) -> Path:
     """Two clips with the demonstrator reaching across the table, then two robot-only motions."""
@@ -66,7 +71,8 @@ def replay_path(scenario: Scenario, tmp_path_factory: pytest.TempPathFactory) ->
     motions.append(("robot-only", "left", t, rest + s[:, None] * (q_touch - rest)))
     both = np.broadcast_to(rest, (len(t), 2, 4)).copy()  # (T, 2, 4): both arms given
     motions.append(("both-at-rest", "left", t, both))
-    return write_replay(scenario, motions, tmp_path_factory.mktemp("replay") / "replay.html")
+    out = tmp_path_factory.mktemp("replay") / "replay.html"
+    return write_replay(*set_up(scenario), motions, out, name=scenario.name)
 
 
 def test_replay_is_one_self_contained_page(replay_path: Path):
@@ -85,18 +91,20 @@ def test_malformed_motion_names_its_index(scenario: Scenario, tmp_path: Path):
     t = np.linspace(0.0, 1.0, 5)
     with pytest.raises(InputError, match=r"motions\[1\]\.robot_angles"):
         write_replay(
-            scenario,
+            *set_up(scenario),
             [("ok", "left", t, np.zeros((5, 4))), ("bad", "left", t, np.zeros((5, 3)))],
             tmp_path / "r.html",
         )
     clip = ReplayClip("c", "s", "left", t, np.zeros((5, 4)), demonstrator_arm="right",
                       demonstrator_time_s=t, demonstrator_angles=np.zeros((4, 4)))  # fmt: skip
     with pytest.raises(InputError, match=r"motions\[0\]\.demonstrator_angles = \(4, 4\)"):
-        write_replay(scenario, [clip], tmp_path / "r.html")
+        write_replay(*set_up(scenario), [clip], tmp_path / "r.html")
     with pytest.raises(InputError, match=r"motions\[0\]\.demonstrator_arm = 'middle'"):
-        write_replay(scenario, [replace(clip, demonstrator_arm="middle")], tmp_path / "r.html")
+        write_replay(
+            *set_up(scenario), [replace(clip, demonstrator_arm="middle")], tmp_path / "r.html"
+        )
     with pytest.raises(InputError, match="motions"):
-        write_replay(scenario, [], tmp_path / "r.html")
+        write_replay(*set_up(scenario), [], tmp_path / "r.html")
     assert not (tmp_path / "r.html").exists()
 
 
@@ -206,7 +214,7 @@ def test_replay_scene_tree_holds_both_bodies_and_traces_and_legend_is_compact(
 ):
     if not CHROMIUM.exists():
         pytest.skip(f"{CHROMIUM} missing: apt-get install -y chromium")
-    bodies = scene_paths(scenario)
+    bodies = scene_paths(*set_up(scenario))
     paths = [bodies["robot"], bodies["demonstrator"], f"{TRACES_PATH}/clip0/robot",
              f"{TRACES_PATH}/clip0/demonstrator", f"{TRACES_PATH}/clip2/demonstrator"]  # fmt: skip
     probed = tmp_path / "probed.html"

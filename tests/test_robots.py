@@ -35,7 +35,7 @@ SHORT_OF_FAR_DOT_M = 0.04
 @pytest.fixture(scope="module", params=ROBOTS)
 def robot(request):
     scenario = load_scenario(PROBLEMS / f"{request.param}.toml")
-    return scenario, robot_setup(scenario)
+    return scenario, robot_setup(scenario.robot)
 
 
 def _drake_plant_of(scenario) -> tuple[MultibodyPlant, object]:
@@ -233,7 +233,7 @@ def test_where_the_crossing_arm_reaches_the_robot_imitates_in_mirror_fashion(nam
     from drake_imit.experiment import run_experiment
 
     scenario = load_scenario(PROBLEMS / f"{name}.toml")
-    setup = robot_setup(scenario)
+    setup = robot_setup(scenario.robot)
     best = _BestReach(setup.kinematics, setup.rest_posture)
     for arm in ARMS:  # each arm reaches both dots
         assert all(best(arm, np.asarray(d.position_m)) < DOTS_REACHED_M for d in scenario.dots)

@@ -66,7 +66,9 @@ def good_reach(
     q_touch, distance = kin.closest_reach(arm, dot + np.array([0.0, 0.0, TOUCH_HEIGHT_M]))
     assert distance < 1e-4  # the dot is reachable: the test's premise
     t, Q = cosine_reach(scenario, q_touch)
-    check, record = simulate_reproduction(scenario, arm, t, Q, target_dot_m=dot)
+    check, record = simulate_reproduction(
+        scenario.robot, scenario.scene, arm, t, Q, target_dot_m=dot
+    )
     print(f"{arm}: {check}")
     return arm, dot, check, record
 
@@ -124,7 +126,7 @@ def test_as_dict_has_the_results_json_keys(good_reach):
 def test_free_reach_without_dot_tracks_tightly(scenario):
     q_end = np.radians([60.0, 20.0, 0.0, 60.0])  # forward, in the air
     t, Q = cosine_reach(scenario, q_end)
-    check, record = simulate_reproduction(scenario, "left", t, Q)
+    check, record = simulate_reproduction(scenario.robot, scenario.scene, "left", t, Q)
     assert check.final_hand_dot_distance_m is None
     assert check.touched_table_near_dot is None
     assert check.max_tracking_error_rad < FREE_TRACKING_BOUND_RAD
@@ -136,7 +138,7 @@ def test_arm_swept_into_the_chest_is_flagged(scenario):
     # Internal humeral rotation with the elbow bent sweeps the forearm across the chest.
     q_end = np.radians([30.0, 0.0, -90.0, 110.0])
     t, Q = cosine_reach(scenario, q_end)
-    check, record = simulate_reproduction(scenario, "left", t, Q)
+    check, record = simulate_reproduction(scenario.robot, scenario.scene, "left", t, Q)
     assert check.torso_contact
     assert not check.collision_free
     assert "torso" in record.contacts.kind  # the simulation itself met the chest
@@ -146,7 +148,9 @@ def test_hand_driven_far_into_the_table_is_flagged(scenario, kin):
     dot = ipsilateral_dot(scenario, "right")
     q_deep, _ = kin.closest_reach("right", dot - np.array([0.0, 0.0, 0.04]))
     t, Q = cosine_reach(scenario, q_deep)
-    check, _ = simulate_reproduction(scenario, "right", t, Q, target_dot_m=dot)
+    check, _ = simulate_reproduction(
+        scenario.robot, scenario.scene, "right", t, Q, target_dot_m=dot
+    )
     assert check.commanded_table_penetration_m > TABLE_PENETRATION_TOLERANCE_M
     assert not check.collision_free
 
@@ -156,17 +160,19 @@ def test_trajectory_outside_joint_limits_is_flagged(scenario, kin):
     q_end = np.radians([40.0, 20.0, 0.0, 0.0])
     q_end[3] = upper[3] + np.radians(15.0)  # elbow flexed past its limit
     t, Q = cosine_reach(scenario, q_end)
-    check, _ = simulate_reproduction(scenario, "left", t, Q)
+    check, _ = simulate_reproduction(scenario.robot, scenario.scene, "left", t, Q)
     assert not check.joint_limits_respected
 
 
 def test_bad_inputs_raise_input_error(scenario):
     t = np.linspace(0.0, 1.0, 5)
     with pytest.raises(InputError, match="joint_angles"):
-        simulate_reproduction(scenario, "left", t, np.zeros((5, 3)))
+        simulate_reproduction(scenario.robot, scenario.scene, "left", t, np.zeros((5, 3)))
     with pytest.raises(InputError, match="time_s"):
-        simulate_reproduction(scenario, "left", t[::-1], np.zeros((5, 4)))
+        simulate_reproduction(scenario.robot, scenario.scene, "left", t[::-1], np.zeros((5, 4)))
     with pytest.raises(InputError, match="arm"):
-        simulate_reproduction(scenario, "middle", t, np.zeros((5, 4)))
+        simulate_reproduction(scenario.robot, scenario.scene, "middle", t, np.zeros((5, 4)))
     with pytest.raises(InputError, match="target_dot_m"):
-        simulate_reproduction(scenario, "left", t, np.zeros((5, 4)), target_dot_m=[0.0, 1.0])
+        simulate_reproduction(
+            scenario.robot, scenario.scene, "left", t, np.zeros((5, 4)), target_dot_m=[0.0, 1.0]
+        )

@@ -488,7 +488,7 @@ def prepare_cases(scenario: Scenario) -> list[tuple[Case, str]]:
     from drake_imit.experiment import calibrated_ramps, encoding_inputs, robot_setup
     from drake_imit.reproduction.condition_model import encode_condition, robot_reference
 
-    setup = robot_setup(scenario)
+    setup = robot_setup(scenario.robot)
     kinematics, rest, rest_hand = setup.kinematics, setup.rest_posture, setup.rest_hand_m
     demonstrations = tuple(synthesise_demonstrations(scenario))
     ramps = calibrated_ramps(scenario)

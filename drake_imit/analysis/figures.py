@@ -33,7 +33,7 @@ if TYPE_CHECKING:
         Experiment,
         PreferenceOutcome,
     )
-    from drake_imit.io.scenario import Scenario
+    from drake_imit.io.scenario import Dot
     from drake_imit.reproduction.condition_model import EncodedCondition
 
 __all__ = [
@@ -196,8 +196,8 @@ def _draw_demonstrations(
     return handles
 
 
-def _dot_names(scenario: Scenario) -> list[str]:
-    return [dot.name for dot in scenario.dots]
+def _dot_names(dots: Sequence[Dot]) -> list[str]:
+    return [dot.name for dot in dots]
 
 
 def _draw_dots(ax: Axes, names: Sequence[str], positions_m: np.ndarray, *, present: bool) -> None:
@@ -225,7 +225,7 @@ def _chosen(pref: PreferenceOutcome) -> CandidateOutcome:
     return pref.candidates[pref.chosen]
 
 
-def plot_condition(outcome: ConditionOutcome, scenario: Scenario) -> Figure:
+def plot_condition(outcome: ConditionOutcome, dots: Sequence[Dot]) -> Figure:
     """Figure 6 analogue for one condition: demonstrations | generalisation | reproduction.
 
     Rows 1-4 are the anatomical joint angles (degrees against seconds), row 5
@@ -241,8 +241,8 @@ def plot_condition(outcome: ConditionOutcome, scenario: Scenario) -> Figure:
     Parameters
     ----------
     outcome : ConditionOutcome
-    scenario : Scenario
-        For the dots' names and colours.
+    dots : sequence of Dot
+        The scenario's dots (``Scenario.dots``), for their names and colours.
 
     Returns
     -------
@@ -267,14 +267,14 @@ def plot_condition(outcome: ConditionOutcome, scenario: Scenario) -> Figure:
     for col, title in enumerate(("demonstrations", "HMM generalisation", "robot, chosen arm")):
         axes[0, col].set_title(title)
         axes[3, col].set_xlabel("time [s]")
-        _draw_dots(axes[4, col], _dot_names(scenario), encoded.dot_positions,
+        _draw_dots(axes[4, col], _dot_names(dots), encoded.dot_positions,
                    present=condition.dots)  # fmt: skip
     _top_view(axes[4, 0], "demonstrated hand paths")
     _top_view(axes[4, 1], "generalised hand path (keypoints)")
     _top_view(axes[4, 2], "robot hand path (end: square)")
-    dots = _dot_handles(_dot_names(scenario), present=condition.dots)
+    dot_handles = _dot_handles(_dot_names(dots), present=condition.dots)
     # One legend per column, under the figure: none covers a curve.
-    columns = ((demo_handles + dots, 3), (_model_handles(), 1), (robot_handles, 1))
+    columns = ((demo_handles + dot_handles, 3), (_model_handles(), 1), (robot_handles, 1))
     for col, (handles, ncol) in enumerate(columns):
         box = axes[4, col].get_position()
         figure.legend(handles=handles, loc="upper center", ncol=ncol, fontsize="small",
@@ -419,7 +419,7 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
                            hspace=0.35, wspace=0.12)  # fmt: skip
     axes = figure.subplots(len(prefixes), n_cols, squeeze=False, sharex=True, sharey=True)
     view = _hand_path_view(conditions)
-    dot_names = _dot_names(experiment.scenario)
+    dot_names = _dot_names(experiment.scenario.dots)
     figure.suptitle("Robot hand paths of every candidate, top view (x towards the demonstrator)")
     for ax in axes.flat:
         ax.set_visible(False)
@@ -742,7 +742,7 @@ def write_figures(experiment: Experiment, folder: str | Path) -> list[Path]:
     ]
     for outcome in experiment.conditions:
         jobs.append((f"fig6_{outcome.encoded.condition.id}.png",
-                     partial(plot_condition, outcome, experiment.scenario)))  # fmt: skip
+                     partial(plot_condition, outcome, experiment.scenario.dots)))  # fmt: skip
     jobs += [
         ("table2_heatmap.png", partial(plot_table2_heatmap, experiment)),
         ("table1_weights.png", partial(plot_table1_weights, experiment.results)),

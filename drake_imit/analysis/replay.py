@@ -53,7 +53,7 @@ from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_imit.checks.simulation import add_table_and_dots
-from drake_imit.io.scenario import Scenario
+from drake_imit.io.scenario import BodySpec, TableScene
 from drake_imit.robot.description import describe_body
 from drake_imit.robot.robot_model import ARMS, build_arms
 from drake_imit.util.atomic_io import write_text
@@ -214,19 +214,20 @@ def _clip_frames(
 class _Scene:
     """The robot, the demonstrator, the table and the dots in one plant (Drake objects)."""
 
-    def __init__(self, scenario: Scenario, builder: DiagramBuilder) -> None:
+    def __init__(
+        self, bodies: dict[str, BodySpec], scene: TableScene, builder: DiagramBuilder
+    ) -> None:
         plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
         self.plant, self.scene_graph = plant, scene_graph
         self.instances = {}
         self.layouts = {}
-        for body in ("robot", "demonstrator"):
-            spec = getattr(scenario, body)
+        for body, spec in bodies.items():
             description = describe_body(spec, body)
             self.instances[body] = build_arms(
                 plant, description, base_position_m=spec.base_position_m, base_yaw_rad=spec.base_yaw
             )
             self.layouts.update({(body, arm): description.arm(arm) for arm in ARMS})
-        add_table_and_dots(plant, scenario)
+        add_table_and_dots(plant, scene)
         plant.Finalize()
         self.q_index = {
             (body, arm): np.array(
@@ -257,19 +258,21 @@ class _Scene:
         return self.plant.GetModelInstanceName(self.instances[body])
 
 
-def camera_pose(scenario: Scenario) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def camera_pose(
+    robot: BodySpec, demonstrator: BodySpec, scene: TableScene
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Where the camera stands and what it looks at, in W, metres.
 
     It looks at the table between the two bodies from the robot's right side,
     above the table, far enough back for both bodies and the dots.
     """
-    p_robot = np.asarray(scenario.robot.base_position_m, dtype=float)
-    p_human = np.asarray(scenario.demonstrator.base_position_m, dtype=float)
-    dots = np.array([d.position_m for d in scenario.dots], dtype=float).reshape(-1, 3)
+    p_robot = np.asarray(robot.base_position_m, dtype=float)
+    p_human = np.asarray(demonstrator.base_position_m, dtype=float)
+    dots = np.array([d.position_m for d in scene.dots], dtype=float).reshape(-1, 3)
     points = np.vstack([p_robot, p_human, dots])
     target = np.array([points[:, 0].mean(), points[:, 1].mean(), 0.0])
     span = float(np.ptp(points[:, 0]))
-    yaw = scenario.robot.base_yaw
+    yaw = robot.base_yaw
     right = np.array([np.sin(yaw), -np.cos(yaw), 0.0])  # the robot's right in W
     forward = np.array([np.cos(yaw), np.sin(yaw), 0.0])  # where the robot faces
     camera = target + span * (0.6 * right - 0.55 * forward + np.array([0.0, 0.0, 1.0]))
@@ -454,10 +457,13 @@ def _clip_entry(clip: ReplayClip, offset: float, end_s: float, hold_end_s: float
 
 
 def write_replay(
-    scenario: Scenario,
+    robot: BodySpec,
+    demonstrator: BodySpec,
+    scene: TableScene,
     motions: Sequence[ReplayClip | Motion],
     out_path: str | Path,
     *,
+    name: str = "replay",
     frame_rate_hz: float = FRAME_RATE_HZ,
     pause_s: float = PAUSE_S,
 ) -> Path:
@@ -465,14 +471,19 @@ def write_replay(
 
     Parameters
     ----------
-    scenario : Scenario
-        Robot, demonstrator, their rest postures, table and dots.
+    robot, demonstrator : BodySpec
+        The two bodies: models, base poses, rest postures (``Scenario.robot``,
+        ``Scenario.demonstrator``).
+    scene : TableScene
+        The table and the dots (``Scenario.scene``).
     motions : sequence of ReplayClip or (label, arm, time_s, joint_angles)
         Clips, or robot-only motions: ``time_s`` shape (T,), seconds, strictly
         increasing; ``joint_angles`` shape (T, 4) anatomical angles of ``arm``
         in radians (the other arm rests), or (T, 2, 4) for both arms.
     out_path : str or Path
         The HTML file, written atomically.
+    name : str
+        The title of the legend (the scenario's name).
     frame_rate_hz : float
         Recording frame rate, Hz (> 0).
     pause_s : float
@@ -494,21 +505,21 @@ def write_replay(
         raise InputError.at(None, "frame_rate_hz", frame_rate_hz, "a positive rate in Hz")
     if not (np.isfinite(pause_s) and pause_s >= 0):
         raise InputError.at(None, "pause_s", pause_s, "a pause >= 0 in s")
-    robot_rest = np.asarray(scenario.robot.rest_posture, dtype=float)
-    human_rest = np.asarray(scenario.demonstrator.rest_posture, dtype=float)
+    robot_rest = np.asarray(robot.rest_posture, dtype=float)
+    human_rest = np.asarray(demonstrator.rest_posture, dtype=float)
     checked = [
         _clip_frames(i, _as_clip(i, m), robot_rest, human_rest, frame_rate_hz)
         for i, m in enumerate(motions)
     ]
 
     builder = DiagramBuilder()
-    scene = _Scene(scenario, builder)
+    bodies = _Scene({"robot": robot, "demonstrator": demonstrator}, scene, builder)
     meshcat = _quiet_meshcat()
     params = MeshcatVisualizerParams(publish_period=1.0 / frame_rate_hz, prefix=VISUALIZER_PREFIX)
-    visualizer = MeshcatVisualizer.AddToBuilder(builder, scene.scene_graph, meshcat, params)
+    visualizer = MeshcatVisualizer.AddToBuilder(builder, bodies.scene_graph, meshcat, params)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
-    camera, target = camera_pose(scenario)
+    camera, target = camera_pose(robot, demonstrator, scene)
     meshcat.SetCameraPose(camera, target)
     meshcat.SetProperty("/Axes", "visible", False)
 
@@ -517,7 +528,7 @@ def write_replay(
     for number, frames in enumerate(checked):
         hold = np.arange(0.0, pause_s, 1.0 / frame_rate_hz)[1:] if pause_s > 0 else []
         times = np.concatenate([frames.time_s, frames.time_s[-1] + hold])
-        hands = _play(diagram, context, scene, frames, times, offset)
+        hands = _play(diagram, context, bodies, frames, times, offset)
         clear_s = offset + float(times[-1]) + 1.0 / frame_rate_hz
         _add_traces(meshcat, recording, f"{TRACES_PATH}/clip{number}", hands, frames, offset,
                     clear_s)  # fmt: skip
@@ -529,16 +540,15 @@ def write_replay(
     visualizer.PublishRecording()
 
     page = meshcat.StaticHtml()
-    legend = _legend(clips, scenario.name)
+    legend = _legend(clips, name)
     page = page.replace("</body>", legend + "</body>", 1) if "</body>" in page else page + legend
     return write_text(out_path, page)
 
 
-def scene_paths(scenario: Scenario) -> dict[str, str]:
+def scene_paths(robot: BodySpec, demonstrator: BodySpec, scene: TableScene) -> dict[str, str]:
     """The Meshcat paths of the robot's and the demonstrator's geometry in a replay page."""
-    builder = DiagramBuilder()
-    scene = _Scene(scenario, builder)
+    bodies = _Scene({"robot": robot, "demonstrator": demonstrator}, scene, DiagramBuilder())
     return {
-        body: f"/drake/{VISUALIZER_PREFIX}/{scene.model_name(body)}"
+        body: f"/drake/{VISUALIZER_PREFIX}/{bodies.model_name(body)}"
         for body in ("robot", "demonstrator")
     }

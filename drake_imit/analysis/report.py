@@ -351,7 +351,10 @@ def write_outputs(experiment: Any, out: Path) -> list[Path]:
                     demonstrator_angles=encoded.joint_angles,
                 )
             )
-    written.append(replay.write_replay(experiment.scenario, clips, out / "replay.html"))
+    scenario = experiment.scenario
+    set_up = (scenario.robot, scenario.demonstrator, scenario.scene)
+    path = replay.write_replay(*set_up, clips, out / "replay.html", name=scenario.name)
+    written.append(path)
     timings["replay"] = time.perf_counter() - begin
     written += write_reproductions(experiment, out)
     timings["total"] += timings["figures"] + timings["replay"]

@@ -481,7 +481,7 @@ def run_point(point_id: str, scenario_data: dict[str, Any], options: dict[str, A
     scenario = scenario_from_dict(scenario_data, source=source)
     # One point per worker fills the cores: the point's own stages run serially
     # (parallel.fork_map in a worker) and BLAS on one thread.
-    with threadpool_limits(limits=1), naming_the_scenario(scenario):
+    with threadpool_limits(limits=1), naming_the_scenario(scenario.source):
         experiment = run_experiment(
             scenario, preferences=options.get("preferences"), simulate=bool(options["simulate"])
         )

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from drake_imit.io.scenario import ARMS, GESTURES, Scenario
+from drake_imit.io.scenario import ARMS, GESTURES, BodySpec, Dot, Sensors, TableScene
 from drake_imit.robot.clearance import MIN_DISTANCE_M as MIN_CLEARANCE_M
 from drake_imit.util.errors import InputError
 
@@ -43,7 +43,7 @@ MISSED_DOT_M = 0.10
 """A dots condition in which no candidate's hand ends this close to its target is reported."""
 
 
-def check_sensors(scenario: Scenario) -> None:
+def check_sensors(sensors: Sensors, source: Path | None = None) -> None:
     """Refuse sensor noise of 0 for a run: the encoding needs the sensors' accuracy.
 
     The keypoint prominence and the HMMs' smallest standard deviation are the
@@ -53,30 +53,36 @@ def check_sensors(scenario: Scenario) -> None:
     Raises
     ------
     InputError
-        Naming the scenario file and the field.
+        Naming ``source`` (the scenario file) and the field.
     """
     for field, value in (
-        ("sensors.joint_noise_deg", math.degrees(scenario.sensors.joint_noise)),
-        ("sensors.vision_noise_m", scenario.sensors.vision_noise_m),
+        ("sensors.joint_noise_deg", math.degrees(sensors.joint_noise)),
+        ("sensors.vision_noise_m", sensors.vision_noise_m),
     ):
         if not value > 0.0:
             raise InputError.at(
-                scenario.source, field, value, "> 0 to run the experiment (the encoding's accuracy)"
+                source, field, value, "> 0 to run the experiment (the encoding's accuracy)"
             )
 
 
 def check_robot_setup(
-    scenario: Scenario,
+    robot: BodySpec,
+    scene: TableScene,
     rest_hand_m: Mapping[str, np.ndarray],
     limits: Mapping[str, Any],
     best_reach: Callable[[str, np.ndarray], float],
     rest_clearance: Callable[[str], float] | None = None,
+    *,
+    source: Path | None = None,
 ) -> None:
     """Refuse a robot set-up that cannot perform the experiment.
 
     Parameters
     ----------
-    scenario : Scenario
+    robot : BodySpec
+        The scenario's ``[robot]``: model, base pose, rest posture.
+    scene : TableScene
+        The table and the dots.
     rest_hand_m : dict arm -> array (3,)
         The hands at the rest posture, in W, metres.
     limits : dict arm -> ArmLimits
@@ -87,13 +93,14 @@ def check_robot_setup(
     rest_clearance : callable, optional
         ``rest_clearance(arm)``: the minimum-distance penalty of that arm at rest
         (<= 1: clear of the torso and the other arm; every reproduction starts there).
+    source : Path, optional
+        The scenario file, for the messages.
 
     Raises
     ------
     InputError
-        Naming the scenario file, the ``[robot]`` field and the value.
+        Naming ``source``, the ``[robot]`` field and the value.
     """
-    source, robot = scenario.source, scenario.robot
     rest = np.asarray(robot.rest_posture)
     for arm in ARMS:
         lower, upper = np.asarray(limits[arm].lower), np.asarray(limits[arm].upper)
@@ -118,7 +125,7 @@ def check_robot_setup(
             )
     for arm in ARMS:
         hand = np.asarray(rest_hand_m[arm])
-        if hand[2] <= 0.0 and scenario.table.contains(hand[0], hand[1]):
+        if hand[2] <= 0.0 and scene.table.contains(hand[0], hand[1]):
             raise InputError.at(
                 source,
                 "robot.model",
@@ -127,7 +134,7 @@ def check_robot_setup(
                 f"{list(robot.base_position_m)} (the {arm} hand is "
                 f"{-100 * hand[2]:.1f} cm under it)",
             )
-    for index, dot in enumerate(scenario.dots):
+    for index, dot in enumerate(scene.dots):
         target = np.asarray(dot.position_m, dtype=float)
         # the arm whose rest hand is nearer first: it usually reaches, and the other IK is skipped
         arms = sorted(ARMS, key=lambda arm: float(np.linalg.norm(rest_hand_m[arm] - target)))
@@ -147,7 +154,11 @@ def check_robot_setup(
 
 
 def check_demonstrations(
-    scenario: Scenario, demonstrations: Sequence[Any], source: str | Path | None
+    dots: Sequence[Dot],
+    demonstrations: Sequence[Any],
+    source: str | Path | None,
+    *,
+    scenario_source: Path | None = None,
 ) -> None:
     """Refuse recorded demonstrations the scenario's conditions cannot use.
 
@@ -156,13 +167,15 @@ def check_demonstrations(
     demonstration must state its gesture: the experiment groups demonstrations
     into the scenario's conditions by arm, gesture and dots.
 
+    ``dots`` are the scenario's, ``scenario_source`` its file (named in the message).
+
     Raises
     ------
     InputError
         Naming ``source`` (the manifest), the field and the value.
     """
-    expected = sorted(dot.name for dot in scenario.dots)
-    where = scenario.source.name if scenario.source else "the scenario"
+    expected = sorted(dot.name for dot in dots)
+    where = scenario_source.name if scenario_source else "the scenario"
     for index, demo in enumerate(demonstrations):
         if demo.dots_present and sorted(demo.dot_names) != expected:
             raise InputError.at(
@@ -222,7 +235,7 @@ def result_warnings(results: Mapping[str, Any]) -> list[str]:
 
 
 @contextlib.contextmanager
-def naming_the_scenario(scenario: Scenario) -> Iterator[None]:
+def naming_the_scenario(source: Path | None) -> Iterator[None]:
     """Late input errors (raised by a stage, about ``<input>``) name the scenario file.
 
     A stage checks its own arguments; when a scenario value gets past the
@@ -232,7 +245,7 @@ def naming_the_scenario(scenario: Scenario) -> Iterator[None]:
         yield
     except InputError as exc:
         text = str(exc)
-        if scenario.source is None or not text.startswith("<input>"):
+        if source is None or not text.startswith("<input>"):
             raise
         detail = text.removeprefix("<input>").removeprefix(":").strip()
-        raise InputError(f"{scenario.source}: {detail} (while running this scenario)") from None
+        raise InputError(f"{source}: {detail} (while running this scenario)") from None

@@ -1,7 +1,7 @@
 """Drake simulation check of a chosen reproduction: does the robot really do it?
 
 One call of :func:`simulate_reproduction` builds a discrete ``MultibodyPlant``
-of the robot's arms (the torso welded at the scenario pose), the table as a
+of the robot's arms (the torso welded at its base pose), the table as a
 collision box whose top face is z = 0 in W, and the dots as visual markers. An
 ``InverseDynamicsController`` (kp = 400 / s^2, kd = 40 / s, with the desired
 acceleration fed forward) tracks a clamped cubic spline through the chosen
@@ -65,7 +65,7 @@ from pydrake.systems.framework import Diagram, DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput, MatrixGain, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
-from drake_imit.io.scenario import Scenario
+from drake_imit.io.scenario import BodySpec, TableScene
 from drake_imit.robot.description import ArmLayout, describe_body
 from drake_imit.robot.robot_model import ARMS, FINGERTIP_RADIUS_M, build_arms
 from drake_imit.util.errors import InputError, ModelError
@@ -258,14 +258,14 @@ class SimulationRecord:
 
 
 # -- the plant ----------------------------------------------------------------
-def add_table_and_dots(plant: MultibodyPlant, scenario: Scenario) -> list:
+def add_table_and_dots(plant: MultibodyPlant, scene: TableScene) -> list:
     """Register the table (collision + visual box, top face z = 0) and the dots (visual) on W.
 
     Parameters
     ----------
     plant : MultibodyPlant
         Not yet finalized, registered with a SceneGraph.
-    scenario : Scenario
+    scene : TableScene
         Supplies ``table.centre_m`` / ``table.size_m`` and ``dots``, metres.
 
     Returns
@@ -274,15 +274,15 @@ def add_table_and_dots(plant: MultibodyPlant, scenario: Scenario) -> list:
         The table's collision geometry.
     """
     world = plant.world_body()
-    cx, cy = scenario.table.centre_m
-    sx, sy = scenario.table.size_m
+    cx, cy = scene.table.centre_m
+    sx, sy = scene.table.size_m
     X_WT = RigidTransform([cx, cy, -TABLE_THICKNESS_M / 2])
     box = Box(sx, sy, TABLE_THICKNESS_M)
     table_id = plant.RegisterCollisionGeometry(
         world, X_WT, box, "table_collision", CoulombFriction(0.5, 0.4)
     )
     plant.RegisterVisualGeometry(world, X_WT, box, "table_visual", np.array(TABLE_RGBA))
-    for dot in scenario.dots:
+    for dot in scene.dots:
         x, y, z = dot.position_m
         rgba = DOT_COLOURS.get(dot.name.lower(), (0.2, 0.2, 0.2, 1.0))
         plant.RegisterVisualGeometry(
@@ -297,7 +297,7 @@ def add_table_and_dots(plant: MultibodyPlant, scenario: Scenario) -> list:
 
 @dataclass
 class RobotScene:
-    """The scenario's robot, table and dots in one finalized plant, with index maps.
+    """The robot, the table and the dots in one finalized plant, with index maps.
 
     Holds Drake objects: lives within one call, never crosses a process boundary.
     """
@@ -326,13 +326,15 @@ class RobotScene:
         )
 
 
-def add_robot_scene(builder: DiagramBuilder, scenario: Scenario) -> RobotScene:
+def add_robot_scene(builder: DiagramBuilder, robot: BodySpec, scene: TableScene) -> RobotScene:
     """Add the discrete plant of the robot (torso welded), table, dots and fingertips.
 
     Parameters
     ----------
     builder : DiagramBuilder
-    scenario : Scenario
+    robot : BodySpec
+        The robot's model, base pose and arms.
+    scene : TableScene
 
     Returns
     -------
@@ -345,14 +347,14 @@ def add_robot_scene(builder: DiagramBuilder, scenario: Scenario) -> RobotScene:
         discrete_contact_approximation=CONTACT_APPROXIMATION,
     )
     plant, scene_graph = AddMultibodyPlant(config, builder)
-    description = describe_body(scenario.robot)
+    description = describe_body(robot)
     instance = build_arms(
         plant,
         description,
-        base_position_m=scenario.robot.base_position_m,
-        base_yaw_rad=scenario.robot.base_yaw,
+        base_position_m=robot.base_position_m,
+        base_yaw_rad=robot.base_yaw,
     )
-    table_ids = add_table_and_dots(plant, scenario)
+    table_ids = add_table_and_dots(plant, scene)
     hand_frames = {arm: plant.GetFrameByName(f"{arm}_hand", instance) for arm in ARMS}
     for frame in hand_frames.values():
         add_fingertip(plant, frame)
@@ -741,7 +743,8 @@ def _within_limits(robot: RobotScene, q_commanded: NDArray, q_simulated: NDArray
 
 
 def simulate_reproduction(
-    scenario: Scenario,
+    robot: BodySpec,
+    scene: TableScene,
     arm: str,
     time_s: ArrayLike,
     joint_angles: ArrayLike,
@@ -755,10 +758,12 @@ def simulate_reproduction(
 
     Parameters
     ----------
-    scenario : Scenario
-        Robot model and pose, rest posture, table and dots.
+    robot : BodySpec
+        The robot's model, base pose, arms and rest posture (``Scenario.robot``).
+    scene : TableScene
+        The table and the dots (``Scenario.scene``).
     arm : {"left", "right"}
-        The moving robot arm; the other one holds ``scenario.robot.rest_posture``.
+        The moving robot arm; the other one holds ``robot.rest_posture``.
     time_s : array, shape (T,)
         Strictly increasing sample times, seconds (shifted to start at 0).
     joint_angles : array, shape (T, 4)
@@ -792,33 +797,33 @@ def simulate_reproduction(
     _check_settings(settle_s, contact_radius_m)
 
     # Commanded anatomical angles of both arms at the samples, (T, 2, 4).
-    Q_both = np.broadcast_to(np.asarray(scenario.robot.rest_posture), (len(t), 2, 4)).copy()
+    Q_both = np.broadcast_to(np.asarray(robot.rest_posture), (len(t), 2, 4)).copy()
     Q_both[:, ARMS.index(arm)] = Q_arm
 
     builder = DiagramBuilder()
-    robot = add_robot_scene(builder, scenario)
-    plant = robot.plant
-    q_samples = robot.plant_positions(Q_both)
+    plant_scene = add_robot_scene(builder, robot, scene)
+    plant = plant_scene.plant
+    q_samples = plant_scene.plant_positions(Q_both)
     position, acceleration = commanded_trajectory(t, q_samples, settle_s)
     state_log = _add_tracking_controller(builder, plant, position, acceleration)
     diagram = builder.Build()
-    root, monitor = _simulate(diagram, robot, q_samples[0], float(t[-1] + settle_s))
+    root, monitor = _simulate(diagram, plant_scene, q_samples[0], float(t[-1] + settle_s))
 
     log = state_log.FindLog(root)
     log_t = log.sample_times()
     log_q = log.data()[: plant.num_positions()].T  # (n_steps, nq)
     q_cmd = position.vector_values(log_t).T  # (n_steps, nq)
     error = np.abs(log_q - q_cmd).max(axis=1)
-    limits_ok = _within_limits(robot, q_samples, log_q)
+    limits_ok = _within_limits(plant_scene, q_samples, log_q)
     contacts = monitor.log()
-    collisions = _collisions(robot, diagram, position, float(t[-1]), contacts)
+    collisions = _collisions(plant_scene, diagram, position, float(t[-1]), contacts)
 
     rate = REPLAY_RATE_HZ if record_for_replay else CHECK_RATE_HZ
-    record = _record(robot, arm, rate, log_t, log_q, q_cmd, error, contacts)
+    record = _record(plant_scene, arm, rate, log_t, log_q, q_cmd, error, contacts)
     final_distance = touched = contact_distance = None
     if dot is not None:
         final_distance, contact_distance = _distances_to_dot(
-            robot, arm, record.hand_positions, contacts, dot
+            plant_scene, arm, record.hand_positions, contacts, dot
         )
         touched = contact_distance is not None and contact_distance <= contact_radius_m
     check = SimulationCheck(

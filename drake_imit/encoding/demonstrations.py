@@ -54,8 +54,7 @@ from drake_imit.io.scenario import (
     Sensors,
     side_of_robot,
 )
-from drake_imit.robot.description import describe_body
-from drake_imit.robot.robot_model import ArmKinematics
+from drake_imit.robot.robot_model import ArmKinematics, body_kinematics
 from drake_imit.util.errors import InputError
 
 __all__ = [
@@ -304,18 +303,6 @@ def sample_times(duration_s: float, rate_hz: float) -> NDArray[np.float64]:
     """Sample times ``i / rate`` from 0 up to ``duration_s`` (inclusive), seconds, shape (n,)."""
     count = math.floor(duration_s * rate_hz + 1e-9) + 1
     return np.arange(count) / rate_hz
-
-
-def body_kinematics(scenario: Scenario, body: str) -> tuple[ArmKinematics, BodySpec]:
-    """The kinematics and the spec of ``"demonstrator"`` or ``"robot"`` in a scenario."""
-    specs = {"demonstrator": scenario.demonstrator, "robot": scenario.robot}
-    if body not in specs:
-        raise InputError.at(scenario.source, "body", body, "'demonstrator' or 'robot'")
-    spec = specs[body]
-    kin = ArmKinematics(
-        describe_body(spec, body), base_position_m=spec.base_position_m, base_yaw_rad=spec.base_yaw
-    )
-    return kin, spec
 
 
 def target_dot(
@@ -606,9 +593,9 @@ def synthesise_demonstrations(
         condition in ``scenario.conditions`` order.
     """
     seed = scenario.seed if seed is None else int(seed)
-    kin, spec = body_kinematics(scenario, "demonstrator")
+    spec = scenario.demonstrator
     demonstrator = Demonstrator(
-        kinematics=kin,
+        kinematics=body_kinematics(spec, "demonstrator"),
         rest_posture=np.asarray(spec.rest_posture, dtype=float),
         settings=scenario.demonstrations,
         sensors=scenario.sensors,
@@ -719,7 +706,11 @@ def random_motion(
     -------
     RandomMotion
     """
-    kin, spec = body_kinematics(scenario, body)
+    specs = {"demonstrator": scenario.demonstrator, "robot": scenario.robot}
+    if body not in specs:
+        raise InputError.at(scenario.source, "body", body, "'demonstrator' or 'robot'")
+    spec = specs[body]
+    kin = body_kinematics(spec, body)
     duration = scenario.ramp.calibration_duration_s if duration_s is None else float(duration_s)
     if not math.isfinite(duration) or duration <= 0.0:
         raise InputError.at(scenario.source, "duration_s", duration_s, "a positive duration in s")

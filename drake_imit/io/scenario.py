@@ -329,6 +329,19 @@ class Table:
 
 
 @dataclass(frozen=True)
+class TableScene:
+    """The table top and the dots on it (``dots`` in W, metres): the set-up both bodies share.
+
+    Not a section of the file: :attr:`Scenario.scene` gathers its ``table`` and ``dots``
+    for the stages that build or draw the set-up (the simulation, the replay, the
+    robot's set-up check).
+    """
+
+    table: Table
+    dots: tuple[Dot, ...]
+
+
+@dataclass(frozen=True)
 class Sensors:
     """Sensor rates and accuracy (the paper: 100 Hz at 1.5 deg, 15 Hz at 10 mm).
 
@@ -525,6 +538,11 @@ class Scenario:
     ]
     solver: Annotated[SolverSettings, Section(default={})]
     raw: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False)
+
+    @property
+    def scene(self) -> TableScene:
+        """The table and the dots, as one record (:class:`TableScene`)."""
+        return TableScene(table=self.table, dots=self.dots)
 
     def preference(self, name: str) -> tuple[float, float, float, float]:
         """The goal preference alpha (4,) named ``name``.

@@ -41,8 +41,8 @@ from pydrake.multibody.tree import (
 from pydrake.solvers import MathematicalProgram, Solve
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_imit.io.scenario import ANATOMICAL_ANGLES
-from drake_imit.robot.description import ArmLayout, RobotDescription, describe
+from drake_imit.io.scenario import ANATOMICAL_ANGLES, BodySpec
+from drake_imit.robot.description import ArmLayout, RobotDescription, describe, describe_body
 from drake_imit.robot.model_source import package_map, prepared_urdf
 from drake_imit.util.errors import InputError, ModelError
 
@@ -596,6 +596,14 @@ class ArmKinematics:
             if d < best_d:
                 best_q, best_d = q, d
         return best_q, best_d
+
+
+def body_kinematics(body: BodySpec, field: str = "robot") -> ArmKinematics:
+    """The kinematics of a scenario's ``[robot]`` or ``[demonstrator]`` (``field``, named in
+    the messages), at its base pose."""
+    return ArmKinematics(
+        describe_body(body, field), base_position_m=body.base_position_m, base_yaw_rad=body.base_yaw
+    )
 
 
 @dataclass(frozen=True)
