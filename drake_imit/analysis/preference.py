@@ -54,7 +54,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from drake_imit.util.errors import InputError, SolveError
 from drake_imit.util.input_limits import MAX_FEEDBACK_LABELS
-from drake_imit.util.toml_input import read_toml
+from drake_imit.util.toml_input import read_entries, refuse_unknown_keys
 
 N_GOALS = 4
 GOAL_NAMES = ("joint", "hand_path", "hand_dot", "laterality")
@@ -517,13 +517,6 @@ def _field(raw: Mapping[str, Any], key: str, path: Path, where: str, kind: type 
     return value
 
 
-def _no_unknown_keys(table: Mapping[str, Any], known: set[str], path: Path, prefix: str) -> None:
-    unknown = sorted(set(table) - known)
-    if unknown:
-        key = unknown[0]
-        raise InputError.at(path, f"{prefix}{key}", table[key], "no such key (typo?)")
-
-
 def load_feedback(path: str | Path) -> list[FeedbackLabel]:
     """Load labelled choices from a TOML feedback file (format in the module docstring).
 
@@ -542,11 +535,7 @@ def load_feedback(path: str | Path) -> list[FeedbackLabel]:
         One line naming the file, the field and the value.
     """
     path = Path(path)
-    data = read_toml(path, kind="feedback file")
-    _no_unknown_keys(data, {"label"}, path, "")
-    raw_labels = data.get("label")
-    if not isinstance(raw_labels, list) or not raw_labels:
-        raise InputError.at(path, "label", raw_labels, "one or more [[label]] tables")
+    _, raw_labels = read_entries(path, kind="feedback file", entries="label", known={"label"})
     if len(raw_labels) > MAX_FEEDBACK_LABELS:
         raise InputError.at(
             path, "label", f"{len(raw_labels)} labels", f"at most {MAX_FEEDBACK_LABELS} labels"
@@ -559,7 +548,7 @@ def _feedback_label(raw: Any, i: int, path: Path) -> FeedbackLabel:
     where = f"label[{i}]"
     if not isinstance(raw, dict):
         raise InputError.at(path, where, raw, "a [[label]] table")
-    _no_unknown_keys(raw, {"candidates", "chosen", "condition"}, path, f"{where}.")
+    refuse_unknown_keys(raw, {"candidates", "chosen", "condition"}, path, f"{where}.")
     cands = _field(raw, "candidates", path, where, list)
     if len(cands) < 2:
         raise InputError.at(path, f"{where}.candidates", len(cands), ">= 2 candidates")
@@ -589,7 +578,7 @@ def _feedback_candidate(cand: Any, cw: str, path: Path) -> tuple[list[float], st
     """One candidate of a label (at ``cw``), checked: its goal costs (4,) and its arm."""
     if not isinstance(cand, dict):
         raise InputError.at(path, cw, cand, "a table")
-    _no_unknown_keys(cand, {"goal_costs", "arm", "gesture"}, path, f"{cw}.")
+    refuse_unknown_keys(cand, {"goal_costs", "arm", "gesture"}, path, f"{cw}.")
     gc = _field(cand, "goal_costs", path, cw, list)
     ok = len(gc) == N_GOALS and all(
         isinstance(v, int | float) and not isinstance(v, bool) and 0.0 <= v <= 1.0 for v in gc

@@ -65,7 +65,7 @@ from drake_imit.capture.mocap_markers import ACROMION_DROP_M, DEFAULT_WIDTHS_M, 
 from drake_imit.encoding.demonstrations import Demonstration
 from drake_imit.io.scenario import ARMS, GESTURES
 from drake_imit.util.errors import InputError
-from drake_imit.util.toml_input import read_toml
+from drake_imit.util.toml_input import read_entries, refuse_unknown_keys
 
 __all__ = [
     "CutRule",
@@ -160,8 +160,7 @@ def _table(data: Mapping[str, Any], key: str, known: set[str] | None, source: Pa
     if not isinstance(value, dict):
         raise InputError.at(source, key, value, "a table")
     if known is not None:
-        for name in sorted(set(value) - known):
-            raise InputError.at(source, f"{key}.{name}", value[name], "no such key (typo?)")
+        refuse_unknown_keys(value, known, source, f"{key}.")
     return value
 
 
@@ -186,8 +185,7 @@ def _trial(entry: Any, index: int, source: Path) -> TrialLabel:
     where = f"trial[{index}]"
     if not isinstance(entry, dict):
         raise InputError.at(source, where, entry, "a table")
-    for name in sorted(set(entry) - _TRIAL):
-        raise InputError.at(source, f"{where}.{name}", entry[name], "no such key (typo?)")
+    refuse_unknown_keys(entry, _TRIAL, source, f"{where}.")
     trial = entry.get("trial")
     if not isinstance(trial, str) or not trial.strip():
         raise InputError.at(source, f"{where}.trial", trial, "a file stem or 'stem:k'")
@@ -248,12 +246,7 @@ def load_labels(path: str | Path) -> Labels:
         One line naming the file, the field and the value.
     """
     source = Path(path)
-    data = read_toml(source, kind="labels file")
-    for key in sorted(set(data) - _TOP):
-        raise InputError.at(source, key, data[key], "no such key (typo?)")
-    entries = data.get("trial")
-    if not isinstance(entries, list) or not entries:
-        raise InputError.at(source, "trial", entries, "one or more [[trial]] tables")
+    data, entries = read_entries(source, kind="labels file", entries="trial", known=_TOP)
     trials = _unique_trials(tuple(_trial(entry, i, source) for i, entry in enumerate(entries)),
                             source)  # fmt: skip
     markers = _table(data, "markers", None, source)

@@ -86,8 +86,7 @@ from drake_imit.util.input_limits import (
     MIN_RATE_HZ,
     read_regular,
 )
-from drake_imit.util.schema import display_key
-from drake_imit.util.toml_input import read_toml
+from drake_imit.util.toml_input import read_toml, refuse_unknown_keys
 
 __all__ = [
     "FORMAT",
@@ -327,12 +326,6 @@ def _check_rate(
         )
 
 
-def _unknown_keys(table: Mapping[str, Any], known: set[str], source: Path, prefix: str) -> None:
-    for key in sorted(set(table) - known):
-        field = f"{prefix}{display_key(key)}"
-        raise InputError.at(source, field, table[key], "no such key (typo?)")
-
-
 def _get(table: Mapping[str, Any], key: str, source: Path, field: str) -> Any:
     if key not in table:
         raise InputError(f"{source}: {field} is missing")
@@ -363,7 +356,7 @@ def _read_manifest(folder: Path) -> dict[str, Any]:
         raise InputError(f"{folder}: demonstration folder not found")
     data = read_toml(source, kind="manifest file")
 
-    _unknown_keys(data, _TOP_KEYS | {"demonstrations"}, source, "")
+    refuse_unknown_keys(data, _TOP_KEYS | {"demonstrations"}, source, "")
     if data.get("format") != FORMAT:
         raise InputError.at(source, "format", data.get("format"), repr(FORMAT))
     if data.get("format_version") != FORMAT_VERSION:
@@ -371,7 +364,7 @@ def _read_manifest(folder: Path) -> dict[str, Any]:
     units = _get(data, "units", source, "units")
     if not isinstance(units, dict):
         raise InputError.at(source, "units", units, "a table")
-    _unknown_keys(units, set(UNITS), source, "units.")
+    refuse_unknown_keys(units, set(UNITS), source, "units.")
     for key, unit in UNITS.items():
         value = _get(units, key, source, f"units.{key}")
         if value != unit:
@@ -379,13 +372,13 @@ def _read_manifest(folder: Path) -> dict[str, Any]:
     rates = _get(data, "rates", source, "rates")
     if not isinstance(rates, dict):
         raise InputError.at(source, "rates", rates, "a table")
-    _unknown_keys(rates, _RATE_KEYS, source, "rates.")
+    refuse_unknown_keys(rates, _RATE_KEYS, source, "rates.")
     for key in sorted(_RATE_KEYS):
         rates[key] = _rate(_get(rates, key, source, f"rates.{key}"), source, f"rates.{key}")
     noise = data.get("noise", {})
     if not isinstance(noise, dict):
         raise InputError.at(source, "noise", noise, "a table")
-    _unknown_keys(noise, _NOISE_KEYS, source, "noise.")
+    refuse_unknown_keys(noise, _NOISE_KEYS, source, "noise.")
     for key, value in noise.items():
         if (
             isinstance(value, bool)
@@ -412,7 +405,7 @@ def _check_entry(entry: Any, index: int, source: Path, have_dots: bool) -> None:
     prefix = f"demonstrations[{index}]"
     if not isinstance(entry, dict):
         raise InputError.at(source, prefix, entry, "a table")
-    _unknown_keys(entry, _DEMO_KEYS, source, f"{prefix}.")
+    refuse_unknown_keys(entry, _DEMO_KEYS, source, f"{prefix}.")
     if _get(entry, "id", source, f"{prefix}.id") != index or isinstance(entry["id"], bool):
         raise InputError.at(source, f"{prefix}.id", entry["id"], f"{index} (ids count from 0)")
     arm = _get(entry, "arm", source, f"{prefix}.arm")

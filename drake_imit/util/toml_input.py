@@ -12,11 +12,13 @@ big, not UTF-8, a syntax error, nesting too deep for the parser) is an
 from __future__ import annotations
 
 import tomllib
+from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
 
 from drake_imit.util.errors import InputError
 from drake_imit.util.input_limits import MAX_TOML_BYTES, read_regular
+from drake_imit.util.schema import display_key
 
 
 def read_toml(path: str | Path, *, kind: str, max_bytes: int = MAX_TOML_BYTES) -> dict[str, Any]:
@@ -48,3 +50,40 @@ def read_toml(path: str | Path, *, kind: str, max_bytes: int = MAX_TOML_BYTES) -
         raise InputError(f"{source}: TOML syntax error: {exc}".splitlines()[0]) from None
     except RecursionError:  # tomllib recurses into nested arrays and inline tables
         raise InputError(f"{source}: TOML syntax error: arrays or tables nested too deep") from None
+
+
+def refuse_unknown_keys(
+    table: Mapping[str, Any], known: Collection[str], source: Path | None, prefix: str = ""
+) -> None:
+    """Refuse a key of ``table`` (the first, sorted) that is not in ``known``.
+
+    Raises
+    ------
+    InputError
+        ``<file>: <prefix><key> = <value>: expected no such key (typo?)``; a key that
+        is not a plain name is quoted (:func:`~drake_imit.util.schema.display_key`).
+    """
+    for key in sorted(set(table) - set(known)):
+        raise InputError.at(
+            source, f"{prefix}{display_key(key)}", table[key], "no such key (typo?)"
+        )
+
+
+def read_entries(
+    path: Path, *, kind: str, entries: str, known: Collection[str]
+) -> tuple[dict[str, Any], list[Any]]:
+    """A TOML file whose top level holds only ``known`` keys, among them a non-empty array
+    of tables ``entries`` (``[[label]]``, ``[[trial]]``): the parsed table and that array.
+
+    Raises
+    ------
+    InputError
+        As :func:`read_toml`, for an unknown top-level key (:func:`refuse_unknown_keys`),
+        or ``<file>: <entries> = <value>: expected one or more [[<entries>]] tables``.
+    """
+    data = read_toml(path, kind=kind)
+    refuse_unknown_keys(data, known, path)
+    array = data.get(entries)
+    if not isinstance(array, list) or not array:
+        raise InputError.at(path, entries, array, f"one or more [[{entries}]] tables")
+    return data, array
