@@ -254,24 +254,34 @@ class _Scene:
                 q[self.q_index[body, arm]] = self.layouts[body, arm].to_urdf(angles[i])
         return q
 
+    def robot_height_m(self) -> float:
+        """The robot's highest link origin above the table top (z = 0) at rest, metres."""
+        context = self.plant.CreateDefaultContext()
+        return max(
+            self.plant.get_body(b).body_frame().CalcPoseInWorld(context).translation()[2]
+            for b in self.plant.GetBodyIndices(self.instances["robot"])
+        )
+
     def model_name(self, body: str) -> str:
         return self.plant.GetModelInstanceName(self.instances[body])
 
 
 def camera_pose(
-    robot: BodySpec, demonstrator: BodySpec, scene: TableScene
+    robot: BodySpec, demonstrator: BodySpec, scene: TableScene, robot_height_m: float = 0.0
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Where the camera stands and what it looks at, in W, metres.
 
     It looks at the table between the two bodies from the robot's right side,
-    above the table, far enough back for both bodies and the dots.
+    above the table, far enough back for both bodies and the dots, and at least
+    twice the robot's height above the table (``robot_height_m``: its highest
+    link origin; a humanoid's head) from it, so a tall robot does not fill the view.
     """
     p_robot = np.asarray(robot.base_position_m, dtype=float)
     p_human = np.asarray(demonstrator.base_position_m, dtype=float)
     dots = np.array([d.position_m for d in scene.dots], dtype=float).reshape(-1, 3)
     points = np.vstack([p_robot, p_human, dots])
     target = np.array([points[:, 0].mean(), points[:, 1].mean(), 0.0])
-    span = float(np.ptp(points[:, 0]))
+    span = max(float(np.ptp(points[:, 0])), 2.0 * float(robot_height_m))
     yaw = robot.base_yaw
     right = np.array([np.sin(yaw), -np.cos(yaw), 0.0])  # the robot's right in W
     forward = np.array([np.cos(yaw), np.sin(yaw), 0.0])  # where the robot faces
@@ -519,7 +529,7 @@ def write_replay(
     visualizer = MeshcatVisualizer.AddToBuilder(builder, bodies.scene_graph, meshcat, params)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
-    camera, target = camera_pose(robot, demonstrator, scene)
+    camera, target = camera_pose(robot, demonstrator, scene, bodies.robot_height_m())
     meshcat.SetCameraPose(camera, target)
     meshcat.SetProperty("/Axes", "visible", False)
 
