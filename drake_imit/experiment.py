@@ -209,16 +209,16 @@ class _BestReach:
         self.kinematics = kinematics
         self.rest_posture = rest_posture
         self.cache: dict[tuple, tuple[np.ndarray, float]] = {}
+        self.clear: dict[str, Callable] = {}
 
     def posture(self, arm: str, target_m: np.ndarray) -> tuple[np.ndarray, float]:
         """The posture (4,) rad within the limits, clear of the torso and the other arm at
         rest, whose hand comes closest to ``target_m``, and that distance (m)."""
-        from drake_imit.robot.clearance import torso_clearance
-
         key = self._key(arm, target_m)
         if key not in self.cache:
-            keep_clear = torso_clearance(self.kinematics, arm, self.rest_posture)
-            self.cache[key] = self.kinematics.closest_reach(arm, target_m, keep_clear=keep_clear)
+            self.cache[key] = self.kinematics.closest_reach(
+                arm, target_m, keep_clear=self._keep_clear(arm)
+            )
         return self.cache[key]
 
     def __call__(self, arm: str, target_m: np.ndarray) -> float:
@@ -240,10 +240,15 @@ class _BestReach:
 
     def rest_clearance(self, arm: str) -> float:
         """The minimum-distance penalty of ``arm`` at rest (<= 1: clear)."""
+        return float(self._keep_clear(arm)(np.asarray(self.rest_posture, dtype=float))[0])
+
+    def _keep_clear(self, arm: str) -> Callable:
+        """The minimum-distance constraint of ``arm``, the other at rest (built once)."""
         from drake_imit.robot.clearance import torso_clearance
 
-        keep_clear = torso_clearance(self.kinematics, arm, self.rest_posture)
-        return float(keep_clear(np.asarray(self.rest_posture, dtype=float))[0])
+        if arm not in self.clear:
+            self.clear[arm] = torso_clearance(self.kinematics, arm, self.rest_posture)
+        return self.clear[arm]
 
 
 def _quiet(_: str) -> None:

@@ -30,7 +30,7 @@ DOTS_REACHED_M = 0.005
 """An arm reaches its own dot: Drake IK puts its hand this close."""
 SHORT_OF_FAR_DOT_M = 0.03
 """The crossing arm stays at least this far from the far dot (the HOAP-2's: 5.4 cm; the
-G1's 8.6 cm, Romeo's 4.1 cm)."""
+G1's 8.7 cm, Romeo's 3.3 cm)."""
 
 
 @pytest.fixture(scope="module", params=ROBOTS)

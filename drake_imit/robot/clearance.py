@@ -105,18 +105,19 @@ def torso_clearance(kinematics: ArmKinematics, arm: str, idle_posture: np.ndarra
     its torso)."""
     model = collision_model(kinematics, arm)
     plant = model.plant
-    layout = kinematics.layout(arm)
-    moving = np.array([plant.GetJointByName(j).position_start() for j in layout.joints])
-    driven, signs = moving[list(layout.driven)], np.asarray(layout.signs, dtype=float)
-    idle = np.asarray(idle_posture, dtype=float)
+    index = {
+        side: np.array(
+            [plant.GetJointByName(j).position_start() for j in kinematics.layout(side).joints]
+        )
+        for side in ARMS
+    }
+    layout, other = kinematics.layout(arm), ARMS[1 - ARMS.index(arm)]
+    driven, signs = index[arm][list(layout.driven)], np.asarray(layout.signs, dtype=float)
+    q_plant = np.zeros(plant.num_positions())
+    q_plant[index[other]] = kinematics.layout(other).to_urdf(np.asarray(idle_posture, float))
 
     def keep_clear(q: np.ndarray) -> tuple[float, np.ndarray]:
-        both = (q, idle) if arm == "left" else (idle, q)
-        q_plant = np.zeros(plant.num_positions())
-        for side, angles in zip(ARMS, both, strict=True):
-            joints = kinematics.layout(side).joints
-            index = [plant.GetJointByName(j).position_start() for j in joints]
-            q_plant[index] = kinematics.layout(side).to_urdf(angles)
+        q_plant[index[arm]] = layout.to_urdf(q)
         value, gradient = model.value_and_gradient(q_plant)
         return value, gradient[driven] * signs
 

@@ -118,6 +118,7 @@ class RobotDescription:
         return (
             self.clearance_bodies is None
             and not self.hold
+            and not self.ignore_collisions
             and all(a.hand is None for a in self.arms)
         )
 

@@ -22,11 +22,13 @@ the experiment needs, without editing the file:
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.resources
 import os
 import sysconfig
 import xml.etree.ElementTree as ET
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -42,15 +44,17 @@ PACKAGE_NAME = "drake_imit_models"
 """The ROS package name of ``models/package.xml`` (``package://drake_imit_models/...``)."""
 
 DRAKE_NAMESPACE = "http://drake.mit.edu"
+ET.register_namespace("drake", DRAKE_NAMESPACE)
 CONVEX_MESH_SUFFIXES = (".obj", ".vtk", ".gltf")
 """Mesh files Drake computes convex hulls of itself."""
 
-HULL_DIRECTIONS = 800
+HULL_DIRECTIONS = 400
 """A mesh's hull is cut down to its extreme vertices in this many directions spread over
-the sphere: the table rows take the lowest of them at every knot. Measured on the G1's
-and Romeo's meshes (5000 test directions): the surface moves inwards by at most 0.6 mm
-on the G1's arm links and 1.4 mm on the torsos (200 directions: 2.8 and 6.1 mm), and
-the arm links keep 230-600 of their 420-1940 hull vertices."""
+the sphere: the table rows take the lowest of them at every knot, and the minimum-distance
+constraint queries them. Measured on the G1's and Romeo's meshes (5000 test directions),
+the surface moves inwards by at most 1.3 mm on the arm links and 2.6 mm (G1) / 3.7 mm
+(Romeo) on the torsos, against 2.8 / 6.1 mm at 200 directions and 0.6 / 1.4 mm at 800;
+800 took the G1's experiment from 54 s to 95 s (more vertices in every distance query)."""
 
 
 def models_dir() -> Path:
@@ -99,16 +103,9 @@ def resolve_model(model: str | Path, field: str = "model") -> Path:
     """
     text = str(model)
     if text.startswith("package://"):
-        name, _, rest = text[len("package://") :].partition("/")
-        packages = package_map()
-        if not packages.Contains(name):
-            raise ModelError(
-                f"{field} = {text!r}: package {name!r} is not installed "
-                "(example-robot-data: pip install '.[robots]')"
-            )
-        path = Path(packages.GetPath(name)) / rest
+        path = _package_file(text, package_map(), f"{field} = {text!r}")
         if not path.is_file():
-            raise ModelError(f"{field} = {text!r}: no such file in package {name!r}")
+            raise ModelError(f"{field} = {text!r}: no such file in its package")
         return path
     given = Path(model)
     bare = given.name == text
@@ -123,29 +120,24 @@ def resolve_model(model: str | Path, field: str = "model") -> Path:
 # -- the prepared URDF -------------------------------------------------------------------
 
 
-def _hull_cache_dir() -> Path:
+def _cache_dir() -> Path:
     base = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(base) / "drake-imit" / "hulls"
+    return Path(base) / "drake-imit"
 
 
 def convex_hull_obj(mesh_file: Path) -> Path:
-    """The convex hull of a mesh file (STL, COLLADA, ...) as an OBJ file, made once (cached by
-    the file's content) with trimesh."""
-    data = mesh_file.read_bytes()
-    key = hashlib.sha256(data + f"directions={HULL_DIRECTIONS}".encode()).hexdigest()[:24]
-    target = _hull_cache_dir() / f"{key}.obj"
-    if not target.is_file():
-        trimesh = _trimesh(mesh_file)
-        try:
-            hull = trimesh.load(str(mesh_file), force="mesh").convex_hull
-        except Exception as error:  # trimesh raises many types on a bad file
-            raise ModelError(f"{mesh_file}: unreadable collision mesh: {error}") from None
+    """The convex hull of a mesh file (STL, COLLADA, ...), cut to its extreme vertices in
+    :data:`HULL_DIRECTIONS` directions, as an OBJ file (made once, with trimesh)."""
+
+    def hull_obj(trimesh, mesh) -> str:
+        hull = mesh.convex_hull
         extreme = np.unique(np.argmax(hull.vertices @ sphere_directions(HULL_DIRECTIONS).T, 0))
         hull = trimesh.convex.convex_hull(hull.vertices[extreme])
         lines = [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in hull.vertices]
         lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in hull.faces]
-        write_text(target, "\n".join(lines) + "\n")
-    return target
+        return "\n".join(lines) + "\n"
+
+    return _cached_obj(mesh_file, f"hulls/directions={HULL_DIRECTIONS}", hull_obj)
 
 
 VISUAL_MESH_SUFFIXES = (".obj", ".gltf", ".dae")
@@ -153,16 +145,22 @@ VISUAL_MESH_SUFFIXES = (".obj", ".gltf", ".dae")
 
 
 def visual_obj(mesh_file: Path) -> Path:
-    """A mesh file Meshcat cannot show (STL) as an OBJ file, made once (cached by the
-    file's content) with trimesh."""
+    """A mesh file Meshcat cannot show (STL) as an OBJ file (made once, with trimesh)."""
+    return _cached_obj(mesh_file, "meshes", lambda _, mesh: mesh.export(file_type="obj"))
+
+
+def _cached_obj(mesh_file: Path, kind: str, make: Callable[[Any, Any], str]) -> Path:
+    """``make(trimesh, mesh) -> OBJ text`` of a mesh file, written once into the user's cache
+    folder (``<kind>`` without its ``=...`` tag), keyed by the file's content and ``kind``."""
     data = mesh_file.read_bytes()
-    target = _hull_cache_dir().parent / "meshes" / f"{hashlib.sha256(data).hexdigest()[:24]}.obj"
+    key = hashlib.sha256(data + kind.encode()).hexdigest()[:24]
+    target = _cache_dir() / kind.split("/")[0] / f"{key}.obj"
     if not target.is_file():
         trimesh = _trimesh(mesh_file)
         try:
-            text = trimesh.load(str(mesh_file), force="mesh").export(file_type="obj")
+            text = make(trimesh, trimesh.load(str(mesh_file), force="mesh"))
         except Exception as error:  # trimesh raises many types on a bad file
-            raise ModelError(f"{mesh_file}: unreadable visual mesh: {error}") from None
+            raise ModelError(f"{mesh_file}: unreadable mesh: {error}") from None
         write_text(target, text)
     return target
 
@@ -186,26 +184,33 @@ def sphere_directions(n: int) -> np.ndarray:
     return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
 
 
+def _package_file(uri: str, packages: PackageMap, where: str) -> Path:
+    """The file a ``package://<package>/<path>`` URI names (it may not exist)."""
+    name, _, rest = uri[len("package://") :].partition("/")
+    if not packages.Contains(name):
+        raise ModelError(
+            f"{where}: package {name!r} is not installed (example-robot-data: pip install "
+            "'.[robots]')"
+        )
+    return Path(packages.GetPath(name)) / rest
+
+
 def _mesh_path(filename: str, base: Path, packages: PackageMap) -> Path:
     if filename.startswith("package://"):
-        name, _, rest = filename[len("package://") :].partition("/")
-        if not packages.Contains(name):
-            raise ModelError(f"{base}: mesh {filename!r}: package {name!r} not found")
-        return Path(packages.GetPath(name)) / rest
+        return _package_file(filename, packages, f"{base}: mesh {filename!r}")
     if filename.startswith("file://"):
         return Path(filename[len("file://") :])
     return base / filename
 
 
-def _tree(root: ET.Element) -> tuple[dict[str, str], dict[str, list[str]]]:
-    """Parent link of each link, and child links of each link (from the joints)."""
-    parent, children = {}, {}
+def _children(root: ET.Element) -> dict[str, list[str]]:
+    """The child links of each link (from the joints)."""
+    children: dict[str, list[str]] = {}
     for joint in root.iter("joint"):
         p, c = joint.find("parent"), joint.find("child")
         if p is not None and c is not None:
-            parent[c.get("link")] = p.get("link")
             children.setdefault(p.get("link"), []).append(c.get("link"))
-    return parent, children
+    return children
 
 
 def _below(link: str, children: dict[str, list[str]]) -> set[str]:
@@ -240,9 +245,10 @@ def _weld(joint: ET.Element, angle: float) -> None:
             joint.remove(child)
 
 
+@functools.cache
 def prepared_urdf(description: Any) -> str:
     """The URDF text of a ``description.RobotDescription``'s model, prepared as the module
-    docstring says.
+    docstring says (once per description and process: every plant of it parses this text).
 
     Raises
     ------
@@ -266,7 +272,7 @@ def prepared_urdf(description: Any) -> str:
                     f"{description.field}.arms.{arm}[{index}].joint = {name!r}: "
                     f"no such joint in {path.name}"
                 )
-    _, children = _tree(root)
+    children = _children(root)
     arm_links = set().union(*(_below(joints[a.joints[0]].find("child").get("link"), children)
                               for a in description.arms))  # fmt: skip
     _weld_the_rest(root, joints, set(arm_joints), dict(description.hold))
@@ -292,7 +298,6 @@ def prepared_urdf(description: Any) -> str:
                     file = visual_obj(file)
                 mesh.set("filename", file.resolve().as_uri())
     _ignore_collisions(root, description, links)
-    ET.register_namespace("drake", DRAKE_NAMESPACE)
     return ET.tostring(root, encoding="unicode")
 
 

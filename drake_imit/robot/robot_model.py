@@ -382,11 +382,6 @@ class ArmKinematics:
         moved = self.plant.GetBodiesKinematicallyAffectedBy([first.index()])
         return frozenset(self.plant.get_body(b).name() for b in moved)
 
-    def torso_body(self) -> object:
-        """The link both arms hang from (the parent of the left arm's first joint)."""
-        first = self.plant.GetJointByName(self.layout("left").joints[0], self.model_instance)
-        return first.parent_body()
-
     # -- state ---------------------------------------------------------------
     def _set(self, arm: str, q: ArrayLike) -> _ArmIndex:
         index = self._arms[_check_arm(arm)]
