@@ -130,8 +130,27 @@ def test_free_reach_without_dot_tracks_tightly(scenario):
     assert check.final_hand_dot_distance_m is None
     assert check.touched_table_near_dot is None
     assert check.max_tracking_error_rad < FREE_TRACKING_BOUND_RAD
+    assert check.max_free_tracking_error_rad == check.max_tracking_error_rad  # no contact
     assert check.collision_free and check.joint_limits_respected
     assert len(record.contacts.time_s) == 0
+
+
+def test_free_tracking_error_leaves_out_the_steps_near_table_contact(good_reach):
+    """The reach that touches the table: its error while in contact (the fingertip is
+    commanded into the table top) is left out of the free error, which is the controller's
+    own (as on a reach that touches nothing), recomputed here from the record."""
+    from drake_imit.checks.simulation import CONTACT_RECOVERY_S
+
+    _, _, check, record = good_reach
+    touching = record.contacts.time_s[record.contacts.of_kind("table")]
+    assert touching.size > 0
+    assert check.max_free_tracking_error_rad < FREE_TRACKING_BOUND_RAD
+    assert check.max_free_tracking_error_rad <= check.max_tracking_error_rad
+    near = np.array([np.any((touching <= t) & (t - touching <= CONTACT_RECOVERY_S))
+                     for t in record.time_s])  # fmt: skip
+    assert near.any() and not near.all()
+    # the record is thinned, so its free samples are a subset of the steps checked
+    assert record.tracking_error_rad[~near].max() <= check.max_free_tracking_error_rad + 1e-12
 
 
 def test_arm_swept_into_the_chest_is_flagged(scenario):

@@ -81,6 +81,12 @@ KP_PER_S2 = 400.0
 KD_PER_S = 40.0
 """Velocity gain (critical damping for KP_PER_S2), in 1/s."""
 
+CONTACT_RECOVERY_S = 0.25
+"""Time after an arm-table contact that still counts as in contact for
+``max_free_tracking_error_rad``: five time constants of the critically damped tracking
+(1 / sqrt(KP_PER_S2) = 50 ms), over which an error the contact left decays to
+(1 + 5) exp(-5) = 4 %."""
+
 CONTACT_APPROXIMATION = "lagged"
 """Drake's discrete contact approximation (a convex SAP model; enforces joint limits)."""
 
@@ -135,6 +141,11 @@ class SimulationCheck:
         None without a target dot.
     max_tracking_error_rad : float
         Largest |q - q_commanded| over both arms' joints and all steps, radians.
+    max_free_tracking_error_rad : float
+        The same over the steps at least :data:`CONTACT_RECOVERY_S` after any arm-table
+        contact (the controller's own error: where the fingertip touches or slides on the
+        table, the contact and its friction hold the arm back from postures commanded up
+        to 2 mm into the table top).
     joint_limits_respected : bool
         Commanded samples within the limits and simulated angles within them
         up to :data:`JOINT_LIMIT_TOLERANCE_RAD`.
@@ -164,6 +175,7 @@ class SimulationCheck:
 
     final_hand_dot_distance_m: float | None
     max_tracking_error_rad: float
+    max_free_tracking_error_rad: float
     joint_limits_respected: bool
     collision_free: bool
     touched_table_near_dot: bool | None
@@ -180,6 +192,7 @@ class SimulationCheck:
         return {
             "final_hand_dot_distance_m": self.final_hand_dot_distance_m,
             "max_tracking_error_rad": self.max_tracking_error_rad,
+            "max_free_tracking_error_rad": self.max_free_tracking_error_rad,
             "joint_limits_respected": self.joint_limits_respected,
             "collision_free": self.collision_free,
             "touched_table_near_dot": self.touched_table_near_dot,
@@ -725,6 +738,20 @@ def _record(
     )
 
 
+def _free_tracking_error(
+    log_t: NDArray[np.float64], error: NDArray[np.float64], contacts: ContactLog
+) -> float:
+    """Largest tracking error (rad) at the plant steps (``log_t`` (n,) s, ``error`` (n,) rad)
+    more than :data:`CONTACT_RECOVERY_S` after the last arm-table contact (the contact
+    of a sliding fingertip comes and goes from step to step)."""
+    touching = np.sort(contacts.time_s[contacts.of_kind("table")])
+    if touching.size == 0:
+        return float(error.max(initial=0.0))
+    last = np.searchsorted(touching, log_t, side="right") - 1  # the last contact at or before
+    since = np.where(last >= 0, log_t - touching[np.maximum(last, 0)], np.inf)
+    return float(error[since > CONTACT_RECOVERY_S].max(initial=0.0))
+
+
 def _check_settings(settle_s: float, contact_radius_m: float) -> None:
     if not (np.isfinite(settle_s) and settle_s >= 0):
         raise InputError.at(None, "settle_s", settle_s, "a settle time >= 0 in s")
@@ -829,6 +856,7 @@ def simulate_reproduction(
     check = SimulationCheck(
         final_hand_dot_distance_m=final_distance,
         max_tracking_error_rad=float(error.max()),
+        max_free_tracking_error_rad=_free_tracking_error(log_t, error, contacts),
         joint_limits_respected=limits_ok,
         touched_table_near_dot=touched,
         table_contact_distance_m=contact_distance,
