@@ -277,10 +277,17 @@ def test_hand_choice_is_invariant_to_a_rigid_shift_of_the_whole_scene() -> None:
                 np.testing.assert_allclose(ca["goal_costs"], cb["goal_costs"], atol=0.02)
 
 
-TRACKING_BOUND_RAD = 0.15
+TRACKING_BOUND_RAD = 0.2
 """Largest tracking error of a simulated reproduction. A reach that ends on the table
-has its fingertip commanded up to 2 mm into the table top; while the hand rests there
-the contact holds the arm back, so the error is the contact's deflection, not drift."""
+has its fingertip commanded up to 2 mm into the table top; while the hand rests or slides
+there (the goal-directed reproduction of left-contralateral-dots slides 8 cm along the
+table top at about 6 N) the contact and its friction hold the arm back, so the error is
+the contact's deflection, not drift: away from the table it is under
+``FREE_TRACKING_BOUND_RAD``."""
+
+FREE_TRACKING_BOUND_RAD = 0.01
+"""Largest tracking error of a simulated reproduction away from table contact
+(``max_free_tracking_error_rad``): the controller's own error, 0.6 deg."""
 
 
 def test_every_chosen_reproduction_passes_the_simulation_checks(results: dict) -> None:
@@ -291,5 +298,6 @@ def test_every_chosen_reproduction_passes_the_simulation_checks(results: dict) -
             assert sim["collision_free"], where
             assert sim["joint_limits_respected"], where
             assert sim["max_tracking_error_rad"] < TRACKING_BOUND_RAD, (where, sim)
+            assert sim["max_free_tracking_error_rad"] < FREE_TRACKING_BOUND_RAD, (where, sim)
             if condition["dots"] and pref["chosen"]["gesture"] == "ipsilateral":
                 assert sim["touched_table_near_dot"], (where, sim)

@@ -330,8 +330,8 @@ def test_a_failed_step_qp_is_retried_with_more_damping(left, monkeypatch):
 
 def test_starts_that_never_become_feasible_share_one_time_cap(scenario_reach, monkeypatch):
     """With a table no posture clears (every point 1 m higher) no start is restored: the
-    run reports the infeasibility, and its restorations and the final run share one time
-    cap, each getting what the ones before it left (they used to get a cap each)."""
+    run reports the infeasibility, and the runs from the starts share one time cap, each
+    getting what the ones before it left (they used to get a cap each)."""
     import dataclasses
     import itertools
 
@@ -350,7 +350,7 @@ def test_starts_that_never_become_feasible_share_one_time_cap(scenario_reach, mo
     cap = 10.0
     raw = gn.gauss_newton(impossible, warm, tolerance=1e-6, max_time_s=cap, starts=(warm, warm))
     assert not raw.success and raw.status.endswith("(infeasible)"), raw.status
-    assert len(budgets) == 4  # three restorations, then the first start's own run
+    assert len(budgets) == 3  # one run per start, nothing run again
     assert budgets[0] <= cap and all(b < a for a, b in itertools.pairwise(budgets))
     budgets.clear()
     restored = gn.gauss_newton(

@@ -31,11 +31,12 @@ fallbacks are for real failures.
 
 Starts. Given further starts (``solvers.reproduce``'s ``other_starts``: the
 experiment passes the baseline's gamma = 0 roll-out, ``baseline.other_starts``),
-each start is first restored to feasibility alone and the run goes on from the
-one with the lowest merit there, with that restoration's damping: the ramps of
+a full run goes from each start and the lowest feasible merit wins: the ramps of
 eq. 4 saturate, so a start whose posture the IK carried into the table can end in
-a worse basin (on the default scenario one candidate ended at 0.17 from the
-baseline and 0.09 from gamma = 0).
+a worse basin, and where a run starts out cheaper is no guide to where it ends (on
+the default scenario, going on only from the start that was cheaper once restored
+ended more than 1 % above a 10-start multi-start on 9 of 32 candidates, full runs
+from both on 3).
 
 Each iteration solves ``min |r + J dx|^2 + mu |dx|^2`` subject to the
 linearised constraints (limits, velocity limits, table clearance of the whole
@@ -89,10 +90,10 @@ MAX_ITERATIONS = 100
 """Cap on Gauss-Newton iterations on the surrogate."""
 
 MAX_ITERATIONS_EXACT = 6
-"""Cap on Gauss-Newton iterations on the exact cost (a run that reaches it is usable). On the
-default scenario, with two starts, 5, 6, 7 and 8 end at mean J/baseline 0.824, 0.817,
-0.812 and 0.812, each iteration costing about a tenth of the solver time; from the
-baseline alone, 8 end at 0.910."""
+"""Cap on Gauss-Newton iterations on the exact cost, per run (a run that reaches it is
+usable). On the default scenario, with full runs from both starts, 4, 5, 6 and 12 end
+within 1 % of a 10-start multi-start (6 iterations per start) on 18, 23, 29 and 30 of
+the 32 candidates; 12 cost 1.4 times the CPU of 6."""
 
 EXACT_TOLERANCE = 1e-4
 """Smallest relative decrease of the exact-cost merit that continues a run."""
@@ -694,10 +695,9 @@ def gauss_newton(
         re-weighted) or ``"surrogate"`` (the least-squares surrogate); see
         :class:`Objective`.
     starts : sequence of arrays (K, 4)
-        Further initial knots: X0 and each of them are first made feasible, and
-        the run goes on from the one with the lowest merit there (ties: the first);
-        when none becomes feasible, X0's own run follows (it restores for longer).
-        All of it shares the one ``max_time_s``.
+        Further initial knots: a full run goes from X0 and from each of them, and the
+        feasible end with the lowest merit wins (ties: the first; X0's run when none
+        ends feasible). All of them share the one ``max_time_s``.
     restore_only : bool
         Stop as soon as the knots are feasible (the restoration phase alone).
 
@@ -717,35 +717,13 @@ def gauss_newton(
     def left() -> float:
         return max_time_s - (time.perf_counter() - start)
 
-    best, spent, every = None, 0, (X0, *starts)
-    for i, X in enumerate(every):  # restore each; go on from the lowest merit (ties: the first)
-        raw, state = _gauss_newton(program, X, tolerance, left(), objective, True)
-        if i == 0:
-            first = raw
+    best, spent = None, 0
+    for X in (X0, *starts):  # a full run from each; the lowest merit wins (ties: the first)
+        raw, merit = _gauss_newton(program, X, tolerance, left(), objective, restore_only)
         spent += raw.iterations
-        if raw.success and (best is None or state.merit < best[1].merit):
-            best = (raw, replace(state, last=i == len(every) - 1))
-    if best is None and restore_only:  # none became feasible: the first start's restoration
-        return replace(first, iterations=spent)
-    if best is None:  # the first start, as without starts (its run restores for longer)
-        raw, _ = _gauss_newton(program, X0, tolerance, left(), objective, False)
-    elif restore_only:
-        return replace(best[0], iterations=spent)
-    else:
-        raw, _ = _gauss_newton(program, best[0].knots, tolerance, left(), objective, False, best[1])
-    return replace(raw, iterations=spent + raw.iterations)
-
-
-@dataclass(frozen=True)
-class _RunState:
-    """Where a restoration ended, for the run that goes on from it: its merit, damping,
-    its model (holding the alignment of its knots) and whether it was the last run on
-    the program's step QP."""
-
-    merit: float
-    damping: float
-    model: Objective
-    last: bool = False
+        if best is None or (raw.success and (not best[0].success or merit < best[1])):
+            best = (raw, merit)
+    return replace(best[0], iterations=spent)
 
 
 def _gauss_newton(
@@ -755,13 +733,12 @@ def _gauss_newton(
     max_time_s: float,
     objective: str,
     restore_only: bool,
-    resume: _RunState | None = None,
-) -> tuple[RawSolution, _RunState]:
-    """One Gauss-Newton run (:func:`gauss_newton` without ``starts``), with its end state;
-    ``resume`` carries the damping and the model of a restoration it goes on from: steps
-    (restoring feasibility first, then optimising), then up to ``DENSE_REPAIRS`` rounds of
-    repairing dips of the dense trajectory into the table, each followed by more steps."""
-    run = _Run(program, X0, tolerance, max_time_s, objective, restore_only, resume)
+) -> tuple[RawSolution, float]:
+    """One Gauss-Newton run (:func:`gauss_newton` without ``starts``) and its end merit:
+    steps (restoring feasibility first, then optimising), then up to ``DENSE_REPAIRS``
+    rounds of repairing dips of the dense trajectory into the table, each followed by
+    more steps."""
+    run = _Run(program, X0, tolerance, max_time_s, objective, restore_only)
     for repair in range(DENSE_REPAIRS + 1):
         run.steps(repair)
         if not run.repair_dense_dips(repair):
@@ -782,32 +759,25 @@ class _Run:
         max_time_s: float,
         objective: str,
         restore_only: bool,
-        resume: _RunState | None,
     ) -> None:
         self.start = time.perf_counter()
         qp = program.cache.get("gauss_newton")
         if qp is None:
             qp = program.cache["gauss_newton"] = GaussNewtonQP(program)
-        if resume is None or not resume.last:
-            qp.reset()  # (the restoration that ran last left its screening and rows to go on with)
+        qp.reset()
         self.program, self.qp = program, qp
-        self.model = Objective(program, objective) if resume is None else resume.model
+        self.model = Objective(program, objective)
         self.limit = MAX_ITERATIONS if objective == "surrogate" else MAX_ITERATIONS_EXACT
         if restore_only:  # only the restoration's own budget
             self.limit = 0
         self.tol = tolerance if objective == "surrogate" else max(tolerance, EXACT_TOLERANCE)
         self.max_time_s, self.restore_only = max_time_s, restore_only
-        X = np.clip(X0, program.lower, program.upper)
-        if resume is None:
-            X = qp.onto_motion_limits(X)
+        X = qp.onto_motion_limits(np.clip(X0, program.lower, program.upper))
         self.X, self.E = X, self.evaluate(X)
         self.damping = DAMPING[objective]
         self.rows = qp.collision_rows(X)
         self.v = _linearised_violation(program, self.E, self.rows)
-        if resume is not None:
-            self.mu = resume.damping
-        else:
-            self.mu = self.damping.start if self.v > 0.0 else self.damping.feasible_start
+        self.mu = self.damping.start if self.v > 0.0 else self.damping.feasible_start
         self.f = self.model.value(X, self.E[0]) if self.v == 0.0 else math.inf
         self.status, self.iterations = "iteration limit", 0
         self.restoring = RESTORATION_ITERATIONS if restore_only else 0
@@ -904,12 +874,10 @@ class _Run:
         self.status = "iteration limit"
         return True
 
-    def result(self) -> tuple[RawSolution, _RunState]:
+    def result(self) -> tuple[RawSolution, float]:
         status = self.status + (" (infeasible)" if self.v > 0.0 else "")
         usable = self.v == 0.0  # feasible: kept steps, or a feasible start no step improves on
-        return RawSolution(self.X, usable, status, self.iterations), _RunState(
-            self.f, self.mu, self.model
-        )
+        return RawSolution(self.X, usable, status, self.iterations), self.f
 
 
 def gauss_newton_surrogate(

@@ -157,10 +157,8 @@ def reproduce_with_gesture_check(
         return result, replace(check, closest_reach_status=closest.status)
     closest_J = float(closest.J_tot)
     restarted = False
-    if closest_J < result.J_tot:  # the solver missed this motion: go on from it
-        again = reproduce(
-            end_reach=None, initial=closest.joint_angles, starts=(result.joint_angles,)
-        )
+    if closest_J < result.J_tot:  # the solver missed this motion: go on from it alone
+        again = reproduce(end_reach=None, initial=closest.joint_angles, starts=())
         if again.success and again.J_tot <= closest_J:
             result, restarted = again, True
         else:
