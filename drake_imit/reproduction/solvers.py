@@ -207,12 +207,22 @@ SNOPT_INFO = {
 maps 34 to ``kSolverSpecificError``."""
 
 
+SNOPT_OPTIMALITY_FLOOR = 1e-5
+"""Smallest major optimality tolerance handed to SNOPT. Its test is relative to the size
+of the multipliers, and SNOPT's guide advises raising it when a run ends in "info 41:
+current point cannot be improved": at 1e-6 it did so on Romeo's right-ipsilateral-dots
+goal-directed right-arm program (convex-hull distance rows, whose gradient jumps across
+hull faces) at the point IPOPT reports optimal (surrogate equal to 9 digits). On the
+synthetic bench 1e-5 ends at the objective of 1e-6 to 7 digits in 0.6x the evaluations
+(README, "Solvers")."""
+
+
 def _drake_solver(name: str, tolerance: float, max_time_s: float) -> tuple[object, SolverOptions]:
     options = SolverOptions()
     if name == "snopt":
         solver = SnoptSolver()
         for key, value in (
-            ("Major optimality tolerance", tolerance),
+            ("Major optimality tolerance", max(tolerance, SNOPT_OPTIMALITY_FLOOR)),
             ("Major feasibility tolerance", 1e-7),
             ("Time limit", max_time_s),  # CPU seconds, checked once per major iteration
             ("Timing level", 3),  # Drake sets it to 0, which turns SNOPT's clock (and limit) off
