@@ -222,6 +222,11 @@ def _bench_rows(
     return rows
 
 
+SLOW_RUNS_AT_50 = 3
+"""Runs of SNOPT, IPOPT and NLopt at K = 50 (their median is reported): one run took
+between 1.6 and 2.7 s for the same IPOPT solve on this 2-core virtual machine."""
+
+
 def run_bench(
     case: Case,
     *,
@@ -246,8 +251,9 @@ def run_bench(
     repeats : int
         Runs per (solver, K, start); the median is reported.
     slow_solver_max_knots : int
-        SNOPT / IPOPT / NLopt are run only up to this K (one run each past 50:
-        they take seconds to minutes there, see ``docs/prototype_findings.md``).
+        SNOPT / IPOPT / NLopt are run only up to this K (three runs each at K = 50, the
+        K of the issue's targets, one past it: they take seconds there, see
+        ``docs/prototype_findings.md``).
 
     Returns
     -------
@@ -263,9 +269,12 @@ def run_bench(
         """Runs per solver at K knots (SNOPT / IPOPT / NLopt fewer, and not past the cap)."""
         runs = {}
         for solver in solvers:
-            slow = solver in ("snopt", "ipopt", "nlopt")
-            if not (slow and slow_solver_max_knots < K):
-                runs[solver] = 1 if slow and K > 25 else repeats
+            if solver not in ("snopt", "ipopt", "nlopt") or K <= 25:
+                runs[solver] = repeats
+            elif K <= 50:
+                runs[solver] = min(SLOW_RUNS_AT_50, repeats)
+            elif slow_solver_max_knots >= K:
+                runs[solver] = 1
         return runs
 
     n_solves = sum(2 * sum(runs_at(K).values()) for K in knots)
@@ -374,7 +383,8 @@ def bench_markdown(bench: dict) -> str:
     lines = [
         f"# Solver bench: synthetic reach ({bench['condition']}), {bench['arm']} arm",
         "",
-        f"Medians of {bench['repeats']} runs (SNOPT/IPOPT/NLopt: 1 run past K = 25, capped at "
+        f"Medians of {bench['repeats']} runs (SNOPT/IPOPT/NLopt: {SLOW_RUNS_AT_50} at K = 50, 1 "
+        f"past it, capped at "
         f"{bench['max_time_s']:g} s, none past K = {bench['slow_solver_max_knots']}).",
         f"Baseline: {1e3 * bench['baseline_s']:.1f} ms, J_tot {bench['baseline_J_tot']:.4f}.",
         "",
