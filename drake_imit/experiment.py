@@ -42,6 +42,7 @@ from drake_imit.reproduction.baseline import (
     BaselineResult,
     Rollouts,
     other_starts,
+    reach_motion,
     reproduce_baseline,
 )
 from drake_imit.reproduction.candidates import Candidate
@@ -58,7 +59,6 @@ from drake_imit.reproduction.gesture_check import (
     CLOSEST_REACH_TIME_FACTOR,
     gesture_warnings,
     other_dot,
-    reach_motion,
     reproduce_with_gesture_check,
 )
 from drake_imit.robot.robot_model import ArmLimits

@@ -246,7 +246,7 @@ def test_plot_demonstrations_layout_is_clean(experiment):
 def _compare_rows() -> list[dict]:
     """compare_solvers.csv-like rows (strings): two solvers, one failing warm run."""
     rows = []
-    for solver in ("gauss_newton", "gauss_newton, two starts, baseline's constraints"):
+    for solver in ("gauss_newton", "gauss_newton, default starts, baseline's constraints"):
         for case, ratio in (("a", 0.8), ("b", 0.9)):
             for start in ("cold", "warm"):
                 failed = solver == "gauss_newton" and case == "b" and start == "warm"
@@ -261,7 +261,7 @@ def test_solver_comparison_layout_is_clean_and_failures_are_crosses():
     assert layout_problems(figure) == []
     cost_ax = figure.axes[0]
     assert [t.get_text() for t in cost_ax.get_yticklabels()] == [
-        "gauss_newton, two starts, baseline's constraints",  # in full, bottom row
+        "gauss_newton, default starts, baseline's constraints",  # in full, bottom row
         "gauss_newton",
     ]
     crosses = [line for line in cost_ax.get_lines() if line.get_marker() == "x"]

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.reproduction.gesture_check import check_gesture, other_dot, reach_motion
+from drake_imit.reproduction.baseline import reach_motion
+from drake_imit.reproduction.gesture_check import check_gesture, other_dot
 from drake_imit.reproduction.trajectory import (
     dense_motion,
     file_name,

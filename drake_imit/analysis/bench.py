@@ -554,12 +554,12 @@ def compare_solvers_command(scenario_paths: list, out_dir: str | Path) -> int:
     return 0
 
 
-TWO_STARTS = "gauss_newton, two starts"
+DEFAULT_STARTS = "gauss_newton, default starts"
 """The ``compare-solvers`` row of the experiment's program as the experiment solves it (the
-default path): Gauss-Newton from the baseline and from its gamma = 0 roll-out
-(``baseline.other_starts``)."""
+default path): Gauss-Newton from the baseline, its gamma = 0 roll-out and a minimum-jerk
+reach to its final posture (``baseline.other_starts``)."""
 
-RELAXED = "gauss_newton, two starts, baseline's constraints"
+RELAXED = "gauss_newton, default starts, baseline's constraints"
 """The ``compare-solvers`` row of the like-for-like run: the experiment's program without
 the table, collision, acceleration and end-at-rest constraints, i.e. with the constraints
 the baseline also meets (joint limits, start at rest, velocity limits)."""
@@ -582,7 +582,7 @@ def random_starts(
     """``n`` minimum-jerk motions (K, 4) rad from rest to random postures, uniform within the
     joint limits, whose end posture clears the table and the torso (drawn until ``n`` do,
     at most ``50 n`` draws; fewer if they run out)."""
-    from drake_imit.reproduction.gesture_check import reach_motion
+    from drake_imit.reproduction.baseline import reach_motion
 
     lower, upper = program.lower[-1], program.upper[-1]
     starts = []
@@ -718,7 +718,7 @@ def _baseline_and_agreement(warm: list[dict]) -> list[str]:
 def _ratios_by_arm(warm: list[dict]) -> list[str]:
     """Own / baseline of the like-for-like solvers, mirror arm and other arm apart."""
     parts = []
-    for solver in (TWO_STARTS, RELAXED):
+    for solver in (DEFAULT_STARTS, RELAXED):
         ok = [r for r in warm if r["solver"] == solver and r["success"] and "mirror" in r]
         groups = [
             f"{name} {np.mean(ratios):.3f} ({len(ratios)})"
@@ -774,7 +774,7 @@ def _compare_candidate(
         candidate, knots, with_collision=False, with_table=False,
         acceleration_limit=None, end_at_rest=False,
     )  # fmt: skip
-    for name, built in ((TWO_STARTS, program), (RELAXED, relaxed)):
+    for name, built in ((DEFAULT_STARTS, program), (RELAXED, relaxed)):
         r = solve_program(built, "gauss_newton", warm_knots(built, baseline), tolerance=tolerance,
                           max_time_s=max_time_s, fallback=fallback,
                           starts=[start_knots(built, Q) for Q in others])  # fmt: skip

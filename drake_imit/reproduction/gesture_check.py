@@ -104,15 +104,6 @@ def check_gesture(
     )
 
 
-def reach_motion(time_s: np.ndarray, rest: np.ndarray, posture: np.ndarray) -> np.ndarray:
-    """A minimum-jerk joint motion (T, 4) rad from ``rest`` to ``posture`` over ``time_s``."""
-    from drake_imit.encoding.demonstrations import minimum_jerk
-
-    t = np.asarray(time_s, dtype=float)
-    s = minimum_jerk((t - t[0]) / (t[-1] - t[0]))[:, None]
-    return np.asarray(rest, dtype=float) + s * (np.asarray(posture) - np.asarray(rest))
-
-
 def reproduce_with_gesture_check(
     reproduce: Any,
     result: Any,
@@ -134,7 +125,7 @@ def reproduce_with_gesture_check(
         The candidate's reproduction.
     reach_start : callable
         ``reach_start()`` -> a dense motion (T, 4) rad that ends at the arm's best-reach
-        posture (:func:`reach_motion`): a start that already meets the end constraint,
+        posture (``baseline.reach_motion``): a start that already meets the end constraint,
         beside the candidate's own answer.
 
     Returns
