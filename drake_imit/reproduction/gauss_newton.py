@@ -161,8 +161,8 @@ and the value past which a run has stalled."""
 class Damping:
     """A Levenberg damping schedule: the damping a run starts with (from an infeasible start,
     which it first restores, and from a feasible one), and the factors it is multiplied by
-    after an accepted and after a rejected step. A run that goes on from a restoration keeps
-    the restoration's damping."""
+    after an accepted and after a rejected step (a run keeps its damping from its
+    restoration into its optimisation)."""
 
     start: float
     feasible_start: float
