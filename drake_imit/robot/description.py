@@ -20,6 +20,7 @@ body is welded at. :func:`describe` gives the packaged models' own layout
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -64,17 +65,28 @@ class ArmLayout:
         """Indices of the joints no anatomical angle drives."""
         return tuple(i for i in range(self.n) if i not in self.driven)
 
+    @cached_property
+    def _arrays(self) -> tuple[NDArray[np.float64], NDArray[np.intp], NDArray[np.float64]]:
+        """``angles``, ``driven`` and ``signs`` as arrays (the maps run on every solver step)."""
+        return (
+            np.asarray(self.angles, dtype=float),
+            np.asarray(self.driven, dtype=np.intp),
+            np.asarray(self.signs, dtype=float),
+        )
+
     def to_urdf(self, q_anat: ArrayLike) -> NDArray[np.float64]:
         """URDF angles (..., n) rad of anatomical angles (..., 4) rad."""
+        angles, driven, signs = self._arrays
         q_anat = np.asarray(q_anat, dtype=float)
-        out = np.broadcast_to(np.asarray(self.angles), (*q_anat.shape[:-1], self.n)).copy()
-        out[..., list(self.driven)] = np.asarray(self.signs) * q_anat + out[..., list(self.driven)]
+        out = np.broadcast_to(angles, (*q_anat.shape[:-1], self.n)).copy()
+        out[..., driven] = signs * q_anat + out[..., driven]
         return out
 
     def to_anatomical(self, q_urdf: ArrayLike) -> NDArray[np.float64]:
         """Anatomical angles (..., 4) rad of URDF angles (..., n) rad (held joints ignored)."""
-        q = np.asarray(q_urdf, dtype=float)[..., list(self.driven)]
-        return (q - np.asarray(self.angles)[list(self.driven)]) * np.asarray(self.signs)
+        angles, driven, signs = self._arrays
+        q = np.asarray(q_urdf, dtype=float)[..., driven]
+        return (q - angles[driven]) * signs
 
 
 @dataclass(frozen=True)
