@@ -35,7 +35,7 @@ from drake_imit.io.scenario import Scenario
 from drake_imit.reproduction.baseline import (
     BaselineResult,
     Rollouts,
-    other_starts,
+    named_other_starts,
     reproduce_baseline,
 )
 from drake_imit.reproduction.candidates import Candidate, make_candidates, mirror
@@ -271,9 +271,11 @@ def run_bench(
         for solver in solvers:
             if solver not in ("snopt", "ipopt", "nlopt") or K <= 25:
                 runs[solver] = repeats
+            elif slow_solver_max_knots < K:
+                continue  # not past the cap
             elif K <= 50:
                 runs[solver] = min(SLOW_RUNS_AT_50, repeats)
-            elif slow_solver_max_knots >= K:
+            else:
                 runs[solver] = 1
         return runs
 
@@ -568,8 +570,9 @@ MULTI_START = "multi-start"
 """The ``compare-solvers`` row of the best of ``MULTI_STARTS`` default-path runs."""
 
 MULTI_STARTS = 10
-"""Starts of the multi-start: the baseline, its gamma = 0 roll-out, the rest posture held,
-and random ones (:func:`random_starts`)."""
+"""Starts of the multi-start: the baseline, the default path's other starts
+(``baseline.named_other_starts``), the rest posture held, and random ones
+(:func:`random_starts`)."""
 
 GAP_TOLERANCE = 0.01
 """An optimality gap (exact J_tot over the multi-start best, minus 1) up to this is "at the
@@ -755,7 +758,8 @@ def _compare_candidate(
     rows = []
     rollouts = rollouts_of(case, candidate)
     baseline = reproduce_baseline(rollouts, case.alpha)
-    others = other_starts(rollouts, baseline)
+    named = named_other_starts(rollouts, baseline)  # the default path's other starts
+    others = [Q for _, Q in named]
     program = case.program(candidate, knots)
     warm = warm_knots(program, baseline)
     cold = np.tile(case.rest_posture, (knots, 1))
@@ -779,7 +783,7 @@ def _compare_candidate(
                           max_time_s=max_time_s, fallback=fallback,
                           starts=[start_knots(built, Q) for Q in others])  # fmt: skip
         rows.append(_row(label, candidate, name, "warm", r, baseline))
-    starts = [("baseline", warm), *(("gamma = 0", start_knots(program, Q)) for Q in others),
+    starts = [("baseline", warm), *((name, start_knots(program, Q)) for name, Q in named),
               ("rest", cold)]  # fmt: skip
     rng = np.random.default_rng(seed)
     starts += [("random", X) for X in random_starts(program, MULTI_STARTS - len(starts), rng)]

@@ -296,5 +296,13 @@ def other_starts(rollouts: Rollouts, result: BaselineResult) -> tuple[np.ndarray
     can end in a worse basin of the saturating ramps; on the default scenario the three
     starts end within 1 % of a 10-start multi-start on 31 of 32 candidates, the first two
     on 29, the first alone on 19."""
+    return tuple(Q for _, Q in named_other_starts(rollouts, result))
+
+
+def named_other_starts(
+    rollouts: Rollouts, result: BaselineResult
+) -> tuple[tuple[str, np.ndarray], ...]:
+    """:func:`other_starts` with their names (``"gamma = 0"``, ``"minimum-jerk reach"``)."""
     reach = reach_motion(rollouts.reference.time_s, rollouts.rest_posture, result.joint_angles[-1])
-    return ((rollouts.motion(0.0)[0],) if result.gamma != 0.0 else ()) + (reach,)
+    gamma_zero = (("gamma = 0", rollouts.motion(0.0)[0]),) if result.gamma != 0.0 else ()
+    return (*gamma_zero, ("minimum-jerk reach", reach))

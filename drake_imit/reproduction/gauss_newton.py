@@ -30,7 +30,8 @@ or when it stalls (a feasible start that no step improves on is its own answer):
 fallbacks are for real failures.
 
 Starts. Given further starts (``solvers.reproduce``'s ``other_starts``: the
-experiment passes the baseline's gamma = 0 roll-out, ``baseline.other_starts``),
+experiment passes the baseline's gamma = 0 roll-out and a minimum-jerk reach to the
+baseline's final posture, ``baseline.other_starts``),
 a full run goes from each start and the lowest feasible merit wins: the ramps of
 eq. 4 saturate, so a start whose posture the IK carried into the table can end in
 a worse basin, and where a run starts out cheaper is no guide to where it ends (on
@@ -91,7 +92,8 @@ MAX_ITERATIONS = 100
 
 MAX_ITERATIONS_EXACT = 6
 """Cap on Gauss-Newton iterations on the exact cost, per run (a run that reaches it is
-usable). On the default scenario, with full runs from both starts, 4, 5, 6 and 12 end
+usable). On the default scenario, with full runs from the baseline and its gamma = 0
+roll-out (the third start not yet added), 4, 5, 6 and 12 end
 within 1 % of a 10-start multi-start (6 iterations per start) on 18, 23, 29 and 30 of
 the 32 candidates; 12 cost 1.4 times the CPU of 6."""
 
