@@ -195,9 +195,20 @@ STEP_QP_SOLVER = "clarabel"
 hand-written active-set method it replaced, OSQP 1.2x (README, "Solvers: the default path,
 SNOPT and IPOPT")."""
 
-CLARABEL_OPTIONS = {"tol_gap_abs": 1e-10, "tol_gap_rel": 1e-10, "tol_feas": 1e-10}
-"""Clarabel settings of the step QP (its defaults, 1e-8, left a feasible knot 5e-6 rad
-from itself when projected)."""
+CLARABEL_OPTIONS = {
+    "tol_gap_abs": 1e-10,
+    "tol_gap_rel": 1e-10,
+    "tol_feas": 1e-10,
+    "equilibrate_enable": False,
+    "iterative_refinement_enable": False,
+}
+"""Clarabel settings of the step QP. Its default tolerances, 1e-8, left a feasible knot 5e-6
+rad from itself when projected. Equilibration and iterative refinement are off: the step
+QPs are small and well scaled (radians, the model's Hessian damped), and on 80 recorded
+step QPs of the default experiment a solve took 2.0 instead of 3.5 ms (median, 13 instead
+of 15 interior-point iterations) with solutions within 1e-5 rad of the refined ones (the
+spread between solves at 1e-9 and 1e-10 is 4e-5); the 32 candidates' J_tot moved by at most
+1.5e-5 (relative)."""
 
 OSQP_OPTIONS = {
     "eps_abs": 1e-5,
