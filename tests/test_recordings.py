@@ -271,3 +271,54 @@ def test_writer_replaces_an_older_set_manifest_last(tmp_path: Path) -> None:
     write_demonstrations([small_demo(seed=2)], out)
     back = load_demonstrations(out)
     assert len(back) == 1 and back[0].same_as(small_demo(seed=2))
+
+
+def test_radians_in_the_degree_columns_are_refused_naming_the_file(
+    synthetic: tuple[Demonstration, ...], tmp_path: Path
+) -> None:
+    """A joints file whose ``_deg`` columns hold radians (a reach's angles 57 times too small
+    for the hand's travel the camera saw) is refused; the same file in degrees loads."""
+    folder = write_demonstrations(synthetic[:2], tmp_path / "set")
+    load_demonstrations(folder)
+    path = folder / "001_joints.csv"
+    header, *rows = path.read_text().splitlines()
+    as_radians = [
+        ",".join([cells[0], *(repr(float(np.radians(float(c)))) for c in cells[1:])])
+        for cells in (row.split(",") for row in rows)
+    ]
+    path.write_text("\n".join([header, *as_radians]) + "\n")
+    message = load_error(folder)
+    assert "001_joints.csv" in message and "_deg columns" in message
+    assert "angles in radians?" in message and "001_vision.csv" in message
+
+
+def test_a_gesture_label_the_hand_does_not_make_is_refused(
+    synthetic: tuple[Demonstration, ...], scenario: Scenario
+) -> None:
+    """A demonstration labelled with the other gesture (its hand ends at the other dot) is
+    refused naming the field and both distances; the true labels of the synthetic sets
+    (seeds 1-3 too) pass, and so does any label where the dots are too close to tell."""
+    import dataclasses
+
+    from drake_imit.checks.setup_checks import check_demonstrations
+
+    flip = {"ipsilateral": "contralateral", "contralateral": "ipsilateral"}
+    for seed in (1, 2, 3):
+        demos = synthesise_demonstrations(dataclasses.replace(scenario, seed=seed))
+        check_demonstrations(scenario.dots, demos, "set/manifest.toml")
+    check_demonstrations(scenario.dots, synthetic, "set/manifest.toml")
+    for index in (0, len(synthetic) - 1):  # a dots-present and a dots-absent demonstration
+        demo = synthetic[index]
+        wrong = list(synthetic)
+        wrong[index] = dataclasses.replace(demo, gesture=flip[demo.gesture])
+        with pytest.raises(InputError) as info:
+            check_demonstrations(scenario.dots, wrong, "set/manifest.toml")
+        message = str(info.value)
+        assert message.startswith(
+            f"set/manifest.toml: demonstrations[{index}].gesture = {flip[demo.gesture]!r}: "
+            f"expected {demo.gesture!r} (the {demo.arm} hand ends "
+        )
+    close = load_scenario("dots_close")
+    demos = synthesise_demonstrations(close)
+    mislabelled = [dataclasses.replace(d, gesture=flip[d.gesture]) for d in demos]
+    check_demonstrations(close.dots, mislabelled, "set/manifest.toml")

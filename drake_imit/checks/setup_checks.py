@@ -11,7 +11,8 @@ normal-looking table. Hence, before any work:
   posture inside every joint's limits, each dot reachable by at least one arm
   (Drake IK, :meth:`~drake_imit.robot.robot_model.ArmKinematics.closest_reach`);
 - :func:`check_demonstrations`: recorded demonstrations that name the
-  scenario's dots and give each demonstration's gesture;
+  scenario's dots and give each demonstration's gesture, a gesture the hand makes
+  (it ends nearer its gesture's dot than the other);
 
 and after the run, :func:`result_warnings`: problems with the outcome (every
 solver failing, no candidate near its dot, a chosen motion that collides or
@@ -165,7 +166,9 @@ def check_demonstrations(
     The dots of the set must be the scenario's dots (by name): a dot the
     scenario does not have, or a missing one, would silently weigh 0. Every
     demonstration must state its gesture: the experiment groups demonstrations
-    into the scenario's conditions by arm, gesture and dots.
+    into the scenario's conditions by arm, gesture and dots; and its hand must
+    make it (:func:`_gesture_mismatch`): a mislabelled demonstration would be
+    encoded into the other condition's model without a sign.
 
     ``dots`` are the scenario's, ``scenario_source`` its file (named in the message).
 
@@ -188,6 +191,62 @@ def check_demonstrations(
                 demo.gesture,
                 "'ipsilateral' or 'contralateral' (experiment --demos needs every gesture)",
             )
+        why = _gesture_mismatch(demo, dots)
+        if why is not None:
+            other = next(g for g in GESTURES if g != demo.gesture)
+            raise InputError.at(
+                source, f"demonstrations[{index}].gesture", demo.gesture, f"{other!r} ({why})"
+            )
+
+
+GESTURE_CHECK_SEPARATION_M = 0.05
+"""A recorded demonstration's gesture label is checked against where its hand ends only
+where the scenario's two dots lie at least this far apart across the demonstrator (the
+default set-up: 13.4 cm; ``dots_close``: 1.9 cm, too close to tell the gestures apart)."""
+
+
+def _first_and_last(points: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The first and last detected points of a camera track (m, 3), or None."""
+    seen = points[~np.isnan(points).any(axis=1)]
+    return (seen[0], seen[-1]) if len(seen) >= 2 else None
+
+
+def _gesture_mismatch(demo: Any, dots: Sequence[Dot]) -> str | None:
+    """Why a demonstration's hand does not end at the dot its gesture names, or None.
+
+    The demonstrator's sides come from the camera's first view of the two hands (at
+    rest, each on its own side: the moving hand's side is its arm's); the gesture's dot
+    is the scenario's dot on that side (ipsilateral) or on the other (contralateral),
+    with or without the dots in view (the reach goes to where they are). A hand that
+    ends nearer the other dot is a wrong label, or the wrong arm. Not checked with
+    other than two dots, dots closer across than ``GESTURE_CHECK_SEPARATION_M``, or
+    hands the camera saw fewer than twice.
+    """
+    if len(dots) != 2 or demo.gesture not in GESTURES:
+        return None
+    moving = _first_and_last(demo.hand_positions[:, demo.arm_index])
+    idle = _first_and_last(demo.hand_positions[:, 1 - demo.arm_index])
+    if moving is None or idle is None:
+        return None
+    across = (moving[0] - idle[0])[:2]  # towards the moving arm's side, on the table
+    if not np.linalg.norm(across) > 0.0:
+        return None
+    across = across / np.linalg.norm(across)
+    centre = 0.5 * (moving[0] + idle[0])[:2]
+    positions = np.array([dot.position_m for dot in dots], dtype=float)
+    lateral = (positions[:, :2] - centre) @ across
+    if abs(lateral[0] - lateral[1]) < GESTURE_CHECK_SEPARATION_M:
+        return None
+    own_side = int(np.argmax(lateral))
+    target = own_side if demo.gesture == "ipsilateral" else 1 - own_side
+    to = np.linalg.norm(positions - moving[1], axis=1)
+    if to[target] <= to[1 - target]:
+        return None
+    return (
+        f"the {demo.arm} hand ends {100 * to[1 - target]:.1f} cm from the "
+        f"{dots[1 - target].name} dot and {100 * to[target]:.1f} cm from the "
+        f"{dots[target].name} dot, the {demo.gesture} one"
+    )
 
 
 def result_warnings(results: Mapping[str, Any]) -> list[str]:

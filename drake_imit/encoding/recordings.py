@@ -107,6 +107,13 @@ RATE_TOLERANCE = 0.25
 """A time step may differ from ``1 / rate`` by this fraction of it."""
 MAX_FILE_BYTES = MAX_CSV_BYTES
 
+ARM_REACH_BOUND_M = 1.0
+"""No point of a human hand is farther than this (m) from any joint axis of its arm: a joint
+turning by r rad moves the hand at most ``ARM_REACH_BOUND_M * r``."""
+
+HAND_SLACK_M = 0.10
+"""Hand travel (m) the arm's joints need not explain: the trunk's lean, camera noise."""
+
 _TOP_KEYS = {"format", "format_version", "scenario", "seed", "dot_names", "units", "rates", "noise"}
 _RATE_KEYS = {"joints_hz", "vision_hz"}
 _NOISE_KEYS = {"joint_deg", "vision_m", "missed_detection_probability"}
@@ -558,6 +565,35 @@ def _read_vision(
     return times, points[:, :2], points[:, 2:]
 
 
+def _check_joint_travel(
+    angles: NDArray, hands: NDArray, entry: Mapping[str, Any], root: Path
+) -> None:
+    """Refuse joint angles too small for the hand's travel (radians in the ``_deg`` columns).
+
+    The hand cannot move farther from its first seen point than ``ARM_REACH_BOUND_M``
+    times the summed ranges of its arm's four joints, plus ``HAND_SLACK_M``. On the
+    synthetic sets the joints travel at least 2.3 rad for at most 0.52 m of hand
+    travel; angles in radians read as degrees travel 57 times less.
+    """
+    arm = ARMS.index(entry["arm"])
+    q = angles[:, arm]
+    travel_rad = float(np.sum(q.max(axis=0) - q.min(axis=0)))
+    seen = hands[:, arm][~np.isnan(hands[:, arm]).any(axis=1)]
+    if len(seen) < 2:
+        return
+    hand_m = float(np.max(np.linalg.norm(seen - seen[0], axis=1)))
+    if hand_m <= ARM_REACH_BOUND_M * travel_rad + HAND_SLACK_M:
+        return
+    need_deg = math.degrees((hand_m - HAND_SLACK_M) / ARM_REACH_BOUND_M)
+    raise InputError.at(
+        root / entry["joints_file"],
+        f"{entry['arm']}_*_deg columns",
+        f"{math.degrees(travel_rad):.2f} deg of travel",
+        f"at least {need_deg:.0f} deg for the hand's {100 * hand_m:.0f} cm in "
+        f"{entry['vision_file']} (angles in radians?)",
+    )
+
+
 def load_demonstrations(folder: str | Path) -> tuple[Demonstration, ...]:
     """Read a demonstration set written by :func:`write_demonstrations` (or by hand).
 
@@ -578,7 +614,9 @@ def load_demonstrations(folder: str | Path) -> tuple[Demonstration, ...]:
         a missing folder, manifest or listed file; unknown manifest keys; wrong
         units; an arm that is not left/right; a wrong header or column count;
         a non-numeric cell; NaN joint angles; time stamps that repeat, go back
-        or disagree with the manifest's rate; a partly missing point.
+        or disagree with the manifest's rate; a partly missing point; joint
+        angles that travel too little for the hand's path (radians written as
+        degrees, :func:`_check_joint_travel`).
     """
     root = Path(folder)
     manifest = _read_manifest(root)
@@ -591,6 +629,7 @@ def load_demonstrations(folder: str | Path) -> tuple[Demonstration, ...]:
         vision_t, hands, dot_points = _read_vision(
             root / entry["vision_file"], rates["vision_hz"], dots
         )
+        _check_joint_travel(angles, hands, entry, root)
         demos.append(
             Demonstration(
                 arm=entry["arm"],
