@@ -585,18 +585,27 @@ def _simulate_choices(
         outcome.preferences[name] = replace(outcome.preferences[name], simulation=check)
 
 
+def drake_version() -> str:
+    """The installed Drake's version (its package's metadata: pydrake has no
+    ``__version__``), or ``"unknown"`` when Drake was not installed as a package."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("drake")
+    except PackageNotFoundError:
+        return "unknown"
+
+
 def results_dict(
     scenario: Scenario, outcomes: Sequence[ConditionOutcome], timings: dict[str, float]
 ) -> dict[str, Any]:
     """The ``results.json`` contract of ``docs/design.md``."""
-    import pydrake
-
     conditions = [_condition_dict(outcome) for outcome in outcomes]
     return {
         "scenario": scenario.name,
         "scenario_file": str(scenario.source) if scenario.source else None,
         "seed": scenario.seed,
-        "drake_version": getattr(pydrake, "__version__", "unknown"),
+        "drake_version": drake_version(),
         "timings_s": timings,
         "conditions": conditions,
     }

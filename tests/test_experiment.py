@@ -140,6 +140,9 @@ def test_every_output_is_written(default_run: Path, results: dict) -> None:
         assert (default_run / name).stat().st_size > 0
     assert not list(default_run.glob("**/.*.tmp"))
     assert set(results["timings_s"]) >= {"total", "encoding", "baseline", "program"}
+    from importlib.metadata import version
+
+    assert results["drake_version"] == version("drake")  # pydrake has no __version__
     # the shipped set-up works: the only warnings are the gestures eq. 4 prefers not to make
     assert all("does not make its gesture" in w for w in results["warnings"]), results["warnings"]
 
