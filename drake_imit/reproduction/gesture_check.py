@@ -185,7 +185,7 @@ def gesture_warnings(results: Mapping[str, Any]) -> list[str]:
             why = (
                 f"eq. 4 prefers it: ending within {100 * MADE_TOLERANCE_M:g} cm of the best reach"
                 " costs "
-                f"J_tot {check['closest_reach_J_tot']:.3f} against {chosen['J_tot']:.3f}"
+                f"J_tot {check['closest_reach_J_tot']:.3g} against {chosen['J_tot']:.3g}"
                 if check["closest_reach_J_tot"] is not None
                 else f"no motion ending there was found ({check['closest_reach_status']})"
             )
