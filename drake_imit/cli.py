@@ -1,7 +1,8 @@
 """The ``drake-imit`` command line.
 
 Exit status: 0 on success, 2 on bad input (one line on stderr naming the file,
-field and value), 1 on an internal failure, 130 when interrupted. Stage modules
+field and value), 1 on an internal failure or a result that failed (sweep points
+that failed, feedback labels no alpha reproduces), 130 when interrupted. Stage modules
 are imported inside the commands so that ``--help`` and input errors are fast.
 """
 
@@ -27,9 +28,11 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
     from drake_imit.io.scenario import load_scenario
     from drake_imit.robot.clearance import torso_clearance
     from drake_imit.robot.description import describe_body
+    from drake_imit.robot.model_source import check_scenario_models
     from drake_imit.robot.robot_model import ArmKinematics, kinematics_summary
 
     scenario = load_scenario(args.scenario)
+    check_scenario_models(scenario)
     dots = [(f"the {dot.name} dot", dot.position_m) for dot in scenario.dots]
     for field in ("robot", "demonstrator"):
         body = getattr(scenario, field)
@@ -68,11 +71,12 @@ def run_experiment_command(
     from drake_imit.analysis import report
     from drake_imit.checks.setup_checks import check_demonstrations, naming_the_scenario
     from drake_imit.io.scenario import SOLVER_NAMES, load_scenario
+    from drake_imit.robot.model_source import check_scenario_models
     from drake_imit.util.output_folder import staged_output
 
     scenario = load_scenario(scenario_path)
-    for name in preferences or ():
-        scenario.preference(name)  # bad names fail before any work
+    check_scenario_models(scenario)
+    _check_preference_options(scenario, preferences)  # bad names fail before any work
     if solver is not None and solver not in SOLVER_NAMES:
         raise InputError.at(None, "--solver", solver, "one of " + ", ".join(SOLVER_NAMES))
     demonstrations = None
@@ -83,6 +87,7 @@ def run_experiment_command(
         check_demonstrations(
             scenario.dots, demonstrations, demos / "manifest.toml", scenario_source=scenario.source
         )
+        _check_demonstration_counts(scenario, demonstrations, demos / "manifest.toml")
 
     def progress(line: str) -> None:
         if not quiet:
@@ -105,6 +110,54 @@ def run_experiment_command(
     return EXIT_OK
 
 
+def _check_preference_options(scenario: Any, preferences: Sequence[str] | None) -> None:
+    """Each ``--preference`` names one of the scenario's settings.
+
+    Raises
+    ------
+    InputError
+        Naming the option and its value (a typo on the command line, not in the file).
+    """
+    from drake_imit.util.schema import display_key
+
+    known = [name for name, _ in scenario.preferences]
+    for name in preferences or ():
+        if name not in known:
+            names = ", ".join(display_key(key) for key in known)
+            raise InputError(
+                f"--preference = {name!r}: expected one of the settings of {scenario.source}: "
+                f"{names}"
+            )
+
+
+MIN_DEMONSTRATIONS = 2
+"""Demonstrations a condition needs to be encoded (``condition_model.encode_condition``)."""
+
+
+def _check_demonstration_counts(
+    scenario: Any, demonstrations: Sequence[Any], manifest: Path
+) -> None:
+    """Each of the scenario's conditions has at least two demonstrations in the set.
+
+    Raises
+    ------
+    InputError
+        Naming the set's manifest, the condition and its count (before any work).
+    """
+    for condition in scenario.conditions:
+        n = sum(demo.condition_id == condition.id for demo in demonstrations)
+        if n < MIN_DEMONSTRATIONS:
+            dots = "with" if condition.dots else "without"
+            raise InputError.at(
+                manifest,
+                f"demonstrations[{condition.id}]",
+                n,
+                f"at least {MIN_DEMONSTRATIONS} demonstrations of this condition of "
+                f"{scenario.source.name if scenario.source else 'the scenario'} ({condition.arm} "
+                f"arm, {condition.gesture}, {dots} dots)",
+            )
+
+
 def _cmd_experiment(args: argparse.Namespace) -> int:
     return run_experiment_command(
         args.scenario,
@@ -120,8 +173,10 @@ def _cmd_demonstrate(args: argparse.Namespace) -> int:
     from drake_imit.encoding.demonstrations import synthesise_demonstrations
     from drake_imit.encoding.recordings import write_demonstrations
     from drake_imit.io.scenario import load_scenario
+    from drake_imit.util.output_folder import check_output_folder
 
     scenario = load_scenario(args.scenario)
+    check_output_folder(args.out)  # before the synthesis
     demos = synthesise_demonstrations(scenario)
     folder = write_demonstrations(demos, args.out, scenario=scenario)
     print(f"wrote {len(demos)} demonstrations to {folder}")
@@ -130,6 +185,9 @@ def _cmd_demonstrate(args: argparse.Namespace) -> int:
 
 def _cmd_import(args: argparse.Namespace) -> int:
     from drake_imit.capture.mocap_import import import_command
+    from drake_imit.util.output_folder import check_output_folder
+
+    check_output_folder(args.out)
 
     return import_command(
         args.kind,
@@ -143,11 +201,17 @@ def _cmd_import(args: argparse.Namespace) -> int:
 
 def _cmd_compare_solvers(args: argparse.Namespace) -> int:
     from drake_imit.analysis.bench import compare_solvers_command
+    from drake_imit.util.output_folder import check_output_folder
+
+    check_output_folder(args.out)
 
     return compare_solvers_command(args.scenarios or [None], args.out)
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
+    from drake_imit.util.output_folder import check_output_folder
+
+    check_output_folder(args.out)
     if args.sweep:
         return _bench_sweep(args.out, args.sweep_points)
     from drake_imit.analysis.bench import bench_command
@@ -194,6 +258,23 @@ def _stale_reason(results: dict, results_file: Path, scenario: Any) -> str | Non
     return None
 
 
+def _check_results_scenario(results: dict, results_file: Path, scenario: Any) -> None:
+    """``preference-map SCENARIO --results FILE``: the file holds that scenario's results.
+
+    Raises
+    ------
+    InputError
+        Naming the results file, its ``scenario`` field and both names.
+    """
+    if results.get("scenario") != scenario.name:
+        raise InputError.at(
+            results_file,
+            "scenario",
+            results.get("scenario"),
+            f"{scenario.name!r}, the SCENARIO given (give no SCENARIO to map the file's own)",
+        )
+
+
 def _experiment_results(scenario: str | None, results_file: Path | None) -> dict:
     """Results of a run: read from ``results_file``; else from ``results/results.json`` when
     it exists and belongs to the scenario; else computed (without simulation). Says which
@@ -201,7 +282,10 @@ def _experiment_results(scenario: str | None, results_file: Path | None) -> dict
     from drake_imit.io.scenario import load_scenario
 
     if results_file is not None:
-        return _read_results(results_file)
+        results = _read_results(results_file)
+        if scenario is not None:
+            _check_results_scenario(results, results_file, load_scenario(scenario))
+        return results
     loaded = load_scenario(scenario)
     reason = "it does not exist"
     if DEFAULT_RESULTS.is_file():
@@ -225,7 +309,9 @@ def _cmd_preference_map(args: argparse.Namespace) -> int:
         write_preference_report,
     )
     from drake_imit.util import atomic_io
+    from drake_imit.util.output_folder import check_output_folder
 
+    check_output_folder(args.out)
     out = atomic_io.ensure_writable_dir(args.out)
     results = _experiment_results(args.scenario, args.results)
     write_preference_report(results, out)
@@ -260,13 +346,20 @@ def _cmd_learn_preference(args: argparse.Namespace) -> int:
                 "status": learned.status,
             },
         )
-    return EXIT_OK
+    return EXIT_OK if learned.feasible else EXIT_INTERNAL  # a result that failed, not bad input
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
     from drake_imit.analysis.sweep import sweep_command
 
     return sweep_command(args.sweep, args.out, args.scheduler, args.workers)
+
+
+def _path(text: str) -> Path:
+    """A path option's value; an empty one (``Path("")`` is the current folder) is refused."""
+    if not text:
+        raise argparse.ArgumentTypeError("'': expected a path, not an empty one")
+    return Path(text)
 
 
 def _add_common_scenario(parser: argparse.ArgumentParser) -> None:
@@ -312,8 +405,8 @@ def _experiment_arguments(p: argparse.ArgumentParser) -> None:
     from drake_imit.io.scenario import SOLVER_NAMES
 
     _add_common_scenario(p)
-    p.add_argument("--demos", type=Path, help="a recorded demonstration folder to use")
-    p.add_argument("--out", type=Path, default=Path("results"),
+    p.add_argument("--demos", type=_path, help="a recorded demonstration folder to use")
+    p.add_argument("--out", type=_path, default=Path("results"),
                    help="output folder (default: results)")  # fmt: skip
     p.add_argument(
         "--solver",
@@ -330,26 +423,28 @@ def _experiment_arguments(p: argparse.ArgumentParser) -> None:
 
 def _demonstrate_arguments(p: argparse.ArgumentParser) -> None:
     _add_common_scenario(p)
-    p.add_argument("--out", type=Path, required=True, help="output folder (required)")
+    p.add_argument("--out", type=_path, required=True, help="output folder (required)")
 
 
 def _import_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("kind", choices=("c3d", "bvh"), help="file format")
-    p.add_argument("files", nargs="+", type=Path, help="capture files (trials named by stem)")
-    p.add_argument("--labels", type=Path, required=True, help="labels TOML file (see README)")
-    p.add_argument("--out", type=Path, required=True, help="output demonstration folder (required)")
+    p.add_argument("files", nargs="+", type=_path, help="capture files (trials named by stem)")
+    p.add_argument("--labels", type=_path, required=True, help="labels TOML file (see README)")
+    p.add_argument(
+        "--out", type=_path, required=True, help="output demonstration folder (required)"
+    )
     p.add_argument("--scenario", help="scenario (rates, dots, demonstrator model)")
-    p.add_argument("--reference", type=Path, help="a labelled set to recognise gestures with")
+    p.add_argument("--reference", type=_path, help="a labelled set to recognise gestures with")
 
 
 def _compare_solvers_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenarios", nargs="*", help="scenario files (default: bekkering)")
-    p.add_argument("--out", type=Path, required=True, help="output folder (required)")
+    p.add_argument("--out", type=_path, required=True, help="output folder (required)")
     _add_quiet(p)
 
 
 def _bench_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", type=Path, default=Path("results/bench"),
+    p.add_argument("--out", type=_path, default=Path("results/bench"),
                    help="output folder (default: results/bench)")  # fmt: skip
     p.add_argument(
         "--sweep", action="store_true", help="instead: sweep throughput, 1 and 2 workers"
@@ -361,24 +456,26 @@ def _bench_arguments(p: argparse.ArgumentParser) -> None:
 
 def _preference_map_arguments(p: argparse.ArgumentParser) -> None:
     _add_common_scenario(p)
-    p.add_argument("--results", type=Path,
+    p.add_argument("--results", type=_path,
                    help=f"read this results.json (default: {DEFAULT_RESULTS} when it belongs"
                    " to the scenario, else the experiment is run without simulation)")  # fmt: skip
-    p.add_argument("--out", type=Path, default=Path("results/preference"),
+    p.add_argument("--out", type=_path, default=Path("results/preference"),
                    help="output folder (default: results/preference)")  # fmt: skip
     _add_quiet(p)
 
 
 def _learn_preference_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("feedback", type=Path, help="feedback TOML file (see docs)")
+    p.add_argument("feedback", type=_path, help="feedback TOML file (see docs)")
     p.add_argument(
-        "--out", type=Path, help="also write the learned alpha to this JSON file (default: no file)"
+        "--out",
+        type=_path,
+        help="also write the learned alpha to this JSON file (default: no file)",
     )
 
 
 def _sweep_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("sweep", type=Path, help="sweep TOML file")
-    p.add_argument("--out", type=Path, required=True, help="output folder, resumable (required)")
+    p.add_argument("sweep", type=_path, help="sweep TOML file")
+    p.add_argument("--out", type=_path, required=True, help="output folder, resumable (required)")
     p.add_argument("--scheduler", help="address of an existing Dask scheduler")
     p.add_argument("--workers", type=int, default=2, help="local workers (default: 2)")
     _add_quiet(p)

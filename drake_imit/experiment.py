@@ -202,7 +202,7 @@ REACHABLE_TOLERANCE_M = 0.005
 """A target is reachable by an arm if some posture within the limits puts the hand this close."""
 
 
-class _BestReach:
+class BestReach:
     """The closest any posture of an arm comes to a target (Drake IK), memoised."""
 
     def __init__(self, kinematics: Any, rest_posture: np.ndarray) -> None:
@@ -287,7 +287,7 @@ def run_experiment(
     with timings.stage("models"):
         check_sensors(scenario.sensors, scenario.source)
         setup = robot_setup(scenario.robot)
-        best_reach = _BestReach(setup.kinematics, setup.rest_posture)
+        best_reach = BestReach(setup.kinematics, setup.rest_posture)
         check_robot_setup(
             scenario.robot, scenario.scene, setup.rest_hand_m, setup.limits, best_reach,
             best_reach.rest_clearance, source=scenario.source,
@@ -322,7 +322,7 @@ def run_experiment(
     return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
 
 
-def _with_best_reaches(prepared: list[_Prepared], best_reach: _BestReach) -> list[_Prepared]:
+def _with_best_reaches(prepared: list[_Prepared], best_reach: BestReach) -> list[_Prepared]:
     """Each candidate's best reach (solved on every core), into its condition."""
     best_reach.prefetch([(c.arm, c.target_m) for p in prepared for c in p.candidates])
     return [
@@ -383,7 +383,7 @@ def _encode_and_map(
     encode: Callable[..., EncodedCondition],
     ramps: Ramps,
     setup: RobotSetup,
-    best_reach: _BestReach,
+    best_reach: BestReach,
     timings: Timings,
     progress: Progress,
 ) -> _Prepared:
@@ -525,7 +525,7 @@ def _reproduce_candidate(
     def reach_start() -> np.ndarray:
         """A motion to the arm's best-reach posture (the closest-reach solve's start)."""
         above = np.asarray(candidate.target_m) + np.array([0.0, 0.0, REACH_START_HEIGHT_M])
-        posture, _ = _BestReach(kinematics, request.rest_posture).posture(candidate.arm, above)
+        posture, _ = BestReach(kinematics, request.rest_posture).posture(candidate.arm, above)
         return reach_motion(reference.time_s, request.rest_posture, posture)
 
     for name, alpha in settings:

@@ -207,3 +207,48 @@ def test_experiment_shows_its_bars_on_a_terminal_only_and_ends_with_its_outputs(
                            text=True, check=True)  # fmt: skip
     assert "reproduction:" not in piped.stderr and "\r" not in piped.stderr
     assert piped.stdout.strip().splitlines()[-1].startswith("look first at")
+
+
+def test_preference_map_refuses_results_of_another_scenario_than_the_one_given(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    results = tmp_path / "results.json"
+    results.write_text(json.dumps(_hand_made_results("c")))  # the default scenario's
+    args = ["--results", str(results), "--out", str(tmp_path / "map")]
+    assert _exit_status(["preference-map", "dots_close", *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"drake-imit: error: {results}: scenario = 'bekkering': expected 'dots_close', the "
+        "SCENARIO given (give no SCENARIO to map the file's own)"
+    )
+    assert not (tmp_path / "map" / "preference_map.json").exists()
+    assert _exit_status(["preference-map", "bekkering", *args]) == 0  # the same scenario
+    assert _exit_status(["preference-map", *args]) == 0  # no scenario: the file's own
+
+
+FEEDBACK = """
+[[label]]
+condition = "{name}"
+chosen = {chosen}
+[[label.candidates]]
+goal_costs = [0.1, 0.1, 0.1, 0.0]
+[[label.candidates]]
+goal_costs = [0.2, 0.2, 0.2, 1.0]
+"""
+
+
+def test_learn_preference_exits_1_when_the_labels_conflict_and_still_says_which(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    feedback = tmp_path / "feedback.toml"
+    feedback.write_text(FEEDBACK.format(name="a", chosen=0))
+    assert _exit_status(["learn-preference", str(feedback)]) == 0
+    capsys.readouterr()
+    feedback.write_text(FEEDBACK.format(name="a", chosen=0) + FEEDBACK.format(name="b", chosen=1))
+    out = tmp_path / "alpha.json"
+    assert _exit_status(["learn-preference", str(feedback), "--out", str(out)]) == 1
+    shown = capsys.readouterr()
+    assert "no alpha makes every label the robot's choice" in shown.out and "  b" in shown.out
+    assert shown.err == ""  # a result, not an error message
+    learned = json.loads(out.read_text())
+    assert learned["feasible"] is False and learned["conflicting"] == [1]

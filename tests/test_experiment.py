@@ -173,7 +173,8 @@ def test_unwritable_output_folder_exits_2(
     blocker.write_text("not a folder")
     code = run_cli("experiment", "--out", str(blocker / "out"))
     err = capsys.readouterr().err.strip()
-    assert code == 2 and "not writable" in err and len(err.splitlines()) == 1
+    assert code == 2 and len(err.splitlines()) == 1
+    assert "output folder's parent" in err and "is a file, not a folder" in err
 
 
 def _without_timings(obj):

@@ -717,3 +717,155 @@ def test_an_interrupted_sweep_says_its_finished_points_are_kept(
     status, _, err = run_cli(["sweep", str(path), "--out", str(tmp_path / "o")])
     assert status == cli.EXIT_INTERRUPTED
     assert "finished points are kept" in err and "no partial result" not in err
+
+
+# ---------------------------------------------------------------- 7. errors that blame the input
+
+
+LABELS_OF_S01 = '[[trial]]\ntrial = "s01"\narm = "right"\ngesture = "contralateral"\ndots = true\n'
+
+
+@pytest.mark.parametrize("kind", ["c3d", "bvh"])
+def test_import_names_a_missing_capture_file_not_the_labels(tmp_path: Path, kind: str) -> None:
+    labels = tmp_path / "labels.toml"
+    labels.write_text(LABELS_OF_S01)
+    missing = tmp_path / f"nope.{kind}"
+    outcome, _status, err = cli_attack(
+        "import: a capture file that does not exist",
+        ["import", kind, str(missing), "--labels", str(labels), "--out", str(tmp_path / "o")],
+        seconds=30,
+    )
+    assert outcome == "rejected", err
+    assert f"{missing}: {kind.upper()} file not found" in err and "labels.toml" not in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_sweep_point_no_arm_reaches_exits_2_naming_the_sweep_file_before_any_worker(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    path = tmp_path / "sweep.toml"
+    path.write_text('base = "bekkering"\nsimulate = false\n[grid]\n"dots.y_m" = [0.05, 0.5]\n')
+
+    def no_worker(*args: Any, **kwargs: Any) -> None:
+        raise AssertionError("a worker was started")
+
+    monkeypatch.setattr(sw, "_run_dask", no_worker)
+    monkeypatch.setattr(sw, "_run_serial", no_worker)
+    outcome, _status, err = cli_attack(
+        "sweep point that no arm reaches", ["sweep", str(path), "--out", str(tmp_path / "o")]
+    )
+    assert outcome == "rejected", err
+    line = err.strip().splitlines()[-1]
+    assert line.startswith(f"drake-imit: error: {path}: grid point ")
+    assert '{"dots.y_m":0.5}' in line and "dots[0].position_m" in line and "reaches" in line
+    assert not (tmp_path / "o").exists()
+
+
+def test_too_few_demonstrations_of_a_condition_name_the_manifest_not_the_scenario(
+    demo_folder: Path, small: Path, tmp_path: Path
+) -> None:
+    demos = load_demonstrations(demo_folder)
+    folder = write_demonstrations(demos[:1], tmp_path / "one")
+    outcome, _status, err = cli_attack(
+        "demonstrations: one of a condition",
+        ["experiment", str(small), "--demos", str(folder), "--out", str(tmp_path / "out")],
+    )
+    assert outcome == "rejected", err
+    assert f"{folder / 'manifest.toml'}: demonstrations[right-contralateral-dots] = 1" in err
+    assert "expected at least 2" in err and f"{small}:" not in err
+    assert not (tmp_path / "out").exists()
+
+
+def test_an_unknown_preference_option_names_the_option_not_the_scenario(tmp_path: Path) -> None:
+    outcome, _status, err = cli_attack(
+        "--preference typo",
+        ["experiment", "--preference", "goal_direct", "--out", str(tmp_path / "out")],
+        seconds=30,
+    )
+    assert outcome == "rejected", err
+    assert "error: --preference = 'goal_direct': expected one of" in err
+    assert "goal_directed" in err and "bekkering.toml: preferences" not in err
+
+
+def test_a_missing_robot_model_names_the_scenario_file_and_field(small: Path) -> None:
+    scenario = small.with_name("nope_robot.toml")
+    scenario.write_text(SMALL_SCENARIO + '[robot]\nmodel = "nope.urdf"\n')
+    outcome, _status, err = cli_attack(
+        "robot model that does not exist", ["kinematics", str(scenario)], seconds=30
+    )
+    assert outcome == "rejected", err
+    assert f"{scenario}: robot.model = 'nope.urdf': expected an existing model file" in err
+    with pytest.raises(InputError, match=r"robot.model = 'sub/nope.urdf'.*no such file"):
+        scenario_from_dict(edited(robot={"model": "sub/nope.urdf"}), source=scenario)
+    uri = "package://drake_imit_models/nope.urdf"  # resolved with Drake's package map
+    scenario.write_text(SMALL_SCENARIO + f'[robot]\nmodel = "{uri}"\n')
+    outcome, _status, err = cli_attack(
+        "robot model that does not exist", ["kinematics", str(scenario)], seconds=30
+    )
+    assert outcome == "rejected", err
+    assert f"{scenario}: robot.model = '{uri}': no such file in its package" in err
+
+
+@pytest.fixture
+def a_file(tmp_path: Path) -> Path:
+    path = tmp_path / "afile"
+    path.write_text("not a folder\n")
+    return path
+
+
+@pytest.mark.parametrize("command", ["experiment", "preference-map", "demonstrate"])
+def test_an_output_folder_under_a_file_says_so(
+    a_file: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, command: str
+) -> None:
+    _fake_outputs(monkeypatch, "x.png", interrupt=False)
+    results = tmp_path / "results.json"
+    results.write_text(json.dumps(crafted_results("c")))
+    extra = ["--results", str(results)] if command == "preference-map" else []
+    for out, said in (
+        (a_file / "sub", f"{a_file / 'sub'}: output folder's parent {a_file} is a file"),
+        (a_file / "sub" / "deeper", f"{a_file}, on the output folder's path, is a file"),
+    ):
+        outcome, _status, err = cli_attack(
+            "--out under a file", [command, *extra, "--out", str(out)], seconds=30
+        )
+        assert outcome == "rejected", err
+        assert said in err, err
+
+
+def test_an_output_folder_on_a_file_system_without_files_says_so() -> None:
+    if not Path("/proc/self").is_dir():
+        pytest.skip("no /proc")
+    with pytest.raises(
+        InputError, match=r"^/proc/nu_out: cannot create the output folder in /proc"
+    ):
+        output_folder.check_output_folder("/proc/nu_out")
+    LEDGER.attack("--out in /proc", "rejected")
+
+
+def test_an_empty_output_folder_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    _fake_outputs(monkeypatch, "x.png", interrupt=False)
+    monkeypatch.chdir(tmp_path)
+    for argv in (["experiment", "--out", ""], ["preference-map", "--out", ""]):
+        outcome, _status, err = cli_attack("--out ''", argv, seconds=10)
+        assert outcome == "rejected", err
+        assert "argument --out: '': expected a path" in err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_experiment_into_the_working_folder_or_around_it_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _fake_outputs(monkeypatch, "x.png", interrupt=False)
+    here = tmp_path / "work" / "here"
+    here.mkdir(parents=True)
+    (here / "mine.txt").write_text("mine\n")
+    monkeypatch.chdir(here)
+    for out, said in ((".", "is the current folder"), (str(tmp_path), "contains the current")):
+        outcome, _status, err = cli_attack(
+            "--out is or contains the working folder", ["experiment", "--out", out], seconds=10
+        )
+        assert outcome == "rejected", err
+        assert f"{out}: output folder {said}" in err and "replaced as a whole" in err
+    assert Path.cwd() == here and (here / "mine.txt").read_text() == "mine\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["work"]  # no lock, no staging
+    assert sorted(p.name for p in (tmp_path / "work").iterdir()) == ["here"]

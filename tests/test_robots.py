@@ -19,7 +19,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
-from drake_imit.experiment import _BestReach, robot_setup
+from drake_imit.experiment import BestReach, robot_setup
 from drake_imit.io.scenario import ARMS, load_scenario
 from drake_imit.robot.clearance import hand_positions
 from drake_imit.robot.model_source import package_map
@@ -108,7 +108,7 @@ def test_anatomical_angles_mean_the_same_posture_on_every_robot(robot) -> None:
 
 def test_each_arm_reaches_its_own_dot_and_the_crossing_arm_falls_short(robot) -> None:
     scenario, setup = robot
-    best = _BestReach(setup.kinematics, setup.rest_posture)
+    best = BestReach(setup.kinematics, setup.rest_posture)
     for arm in ARMS:
         own = next(
             d for d in scenario.dots if np.sign(d.position_m[1]) == (1 if arm == "left" else -1)
@@ -237,7 +237,7 @@ def test_where_the_crossing_arm_reaches_the_robot_imitates_in_mirror_fashion(nam
 
     scenario = load_scenario(PROBLEMS / f"{name}.toml")
     setup = robot_setup(scenario.robot)
-    best = _BestReach(setup.kinematics, setup.rest_posture)
+    best = BestReach(setup.kinematics, setup.rest_posture)
     for arm in ARMS:  # each arm reaches both dots
         assert all(best(arm, np.asarray(d.position_m)) < DOTS_REACHED_M for d in scenario.dots)
     results = run_experiment(scenario, simulate=False).results

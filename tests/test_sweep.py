@@ -487,3 +487,37 @@ def test_real_pipeline_points_finish_on_an_external_scheduler(tmp_path: Path) ->
     LEDGER.attack("real sweep points on an external Dask scheduler",
                   "handled" if report.exit_status == 0 else "crash")  # fmt: skip
     assert report.exit_status == 0 and report.n_computed == 2, report.failures
+
+
+@pytest.mark.parametrize(
+    ("grid", "needle"),
+    [
+        ('"dots.y_m" = [0.05, 0.5]', 'grid point {"dots.y_m":0.5}: '),
+        ('"sensors.joint_noise_deg" = [1.5, 0.0]', "sensors.joint_noise_deg = 0.0: expected > 0"),
+    ],
+)
+def test_points_the_experiment_would_refuse_are_refused_when_the_sweep_is_loaded(
+    tmp_path: Path, grid: str, needle: str
+) -> None:
+    """The set-up checks a worker's experiment makes first (a dot no arm reaches, no sensor
+    noise) run on every point at load: exit 2 naming the sweep file, not a failed task."""
+    path = write_sweep(tmp_path, f'base = "bekkering"\n[grid]\n{grid}\n')
+    with pytest.raises(InputError) as info:
+        sw.load_sweep(path)
+    message = str(info.value)
+    assert "\n" not in message and message.startswith(f"{path}: grid point ")
+    assert needle in message
+    if "dots" in grid:
+        assert "dots[0].position_m = [0.0, 0.5, 0.0]: expected a dot that one arm" in message
+
+
+def test_point_checks_build_each_robot_once(tmp_path: Path) -> None:
+    path = write_sweep(
+        tmp_path, 'base = "bekkering"\n[grid]\n"dots.y_m" = [0.05, 0.07]\nseed = [1, 2]\n'
+    )
+    checks = sw.PointChecks()
+    sweep = sw.load_sweep(path)
+    for point in sweep.points:
+        checks(scenario_from_dict(point.scenario_data, source=sweep.base))
+    assert len(sweep.points) == 4 and len(checks.robots) == 1
+    assert checks.models == {("hoap2_arms.urdf", "human_arms.urdf")}

@@ -16,7 +16,11 @@ is one complete scenario, run by :func:`run_point` in a worker process::
     "dots[0].name" = ["red"]            # list items by index
 
 The grid is the Cartesian product of the value lists, in the file's key order.
-Every point is validated as a scenario before any work starts.
+Every point is validated before any work starts: as a scenario, its model files,
+and the set-up checks the experiment makes before its own work (sensor noise,
+the robot's rest posture and rest hands, each dot within an arm's reach;
+:class:`PointChecks`), so a bad point is exit 2 naming the sweep file, not a
+failed task in a worker.
 
 Execution (:func:`run_sweep`) ships plain scenario data to the workers and gets
 plain dicts back (no Drake object crosses a process). Each finished point is
@@ -67,7 +71,7 @@ from drake_imit.reproduction.candidates import mirror_arm
 from drake_imit.util import atomic_io
 from drake_imit.util.errors import DrakeImitError, InputError
 from drake_imit.util.input_limits import MAX_GRID_POINTS, MAX_JSONL_BYTES, read_regular
-from drake_imit.util.output_folder import locked
+from drake_imit.util.output_folder import check_output_folder, locked
 from drake_imit.util.progress import bar
 from drake_imit.util.progress import write as write_line
 from drake_imit.util.toml_input import read_toml
@@ -272,17 +276,51 @@ def _resolve_base(base: Any, source: Path | None) -> Path:
     return path
 
 
-def _model_exists(model: str, source: Path, field: str) -> bool:
-    """Check that a model file named by a scenario exists (before any point is submitted)."""
-    from drake_imit.robot.robot_model import model_path
+class PointChecks:
+    """What is checked of every grid point besides its scenario table, each thing once.
 
-    try:
-        path = model_path(model)
-    except InputError as exc:
-        raise InputError.at(source, field, model, f"an existing model file ({exc})") from None
-    if not path.is_file():
-        raise InputError.at(source, field, model, "an existing model file")
-    return True
+    The model files a point names exist (``model_source.check_scenario_models``), and
+    it passes the checks :func:`drake_imit.experiment.run_experiment` makes before any
+    work (``check_sensors``, ``check_robot_setup``: the rest posture within the joint
+    limits and clear of the torso, the rest hands above the table, each dot within an
+    arm's reach, Drake IK), which would otherwise fail only in a worker. The robot's
+    kinematics and its best reaches are kept per ``[robot]``.
+    """
+
+    def __init__(self) -> None:
+        self.models: set[tuple[str, str]] = set()  # (robot, demonstrator) models found
+        self.robots: dict[Any, tuple[Any, Any]] = {}  # [robot] -> (its set-up, best reach)
+
+    def __call__(self, scenario: Scenario) -> None:
+        """Raise the experiment's own InputError for a point it would refuse."""
+        from drake_imit.checks.setup_checks import check_robot_setup, check_sensors
+        from drake_imit.robot.model_source import check_scenario_models
+
+        models = (scenario.robot.model, scenario.demonstrator.model)
+        if models not in self.models:
+            check_scenario_models(scenario)
+            self.models.add(models)
+        check_sensors(scenario.sensors, scenario.source)
+        setup, best_reach = self._robot(scenario.robot)
+        check_robot_setup(
+            scenario.robot,
+            scenario.scene,
+            setup.rest_hand_m,
+            setup.limits,
+            best_reach,
+            best_reach.rest_clearance,
+            source=scenario.source,
+        )
+
+    def _robot(self, robot: Any) -> tuple[Any, Any]:
+        """The experiment's robot set-up and best-reach solver for ``robot`` (built once)."""
+        from drake_imit import experiment
+
+        if robot not in self.robots:
+            setup = experiment.robot_setup(robot)
+            best_reach = experiment.BestReach(setup.kinematics, setup.rest_posture)
+            self.robots[robot] = (setup, best_reach)
+        return self.robots[robot]
 
 
 def _grid_point(
@@ -292,12 +330,12 @@ def _grid_point(
     source: Path | None,
     preferences: list[str] | None,
     options: dict[str, Any],
-    models: dict[str, bool],
+    checks: PointChecks,
 ) -> SweepPoint:
     """One grid point: the base scenario with ``values`` applied, checked as a scenario.
 
-    Its preferences must exist and its model files too (``models`` remembers
-    the files already checked).
+    Its preferences must exist, and it must pass ``checks`` (its model files, the
+    experiment's set-up checks).
 
     Raises
     ------
@@ -311,12 +349,7 @@ def _grid_point(
         scenario = scenario_from_dict(scenario_data, source=base_path)
         for preference in preferences or ():
             scenario.preference(preference)
-        for field_name, body in (
-            ("robot", scenario.robot),
-            ("demonstrator", scenario.demonstrator),
-        ):
-            if body.model not in models:
-                models[body.model] = _model_exists(body.model, base_path, f"{field_name}.model")
+        checks(scenario)
     except InputError as exc:
         raise InputError(f"{source}: grid point {canonical_json(values)}: {exc}") from None
     return SweepPoint(
@@ -358,11 +391,11 @@ def sweep_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -> S
     grid = _grid(data.get("grid"), source)
     options = {"simulate": simulate, "preferences": preferences, "source": str(base_path)}
 
-    models: dict[str, bool] = {}  # model file -> it exists (each checked once)
+    checks = PointChecks()  # model files, robot set-ups and reaches: each checked once
     keys = [key for key, _ in grid]
     points = [
         _grid_point(base, dict(zip(keys, combination, strict=True)), base_path, source,
-                    preferences, options, models)
+                    preferences, options, checks)
         for combination in itertools.product(*(values for _, values in grid))
     ]  # fmt: skip
     ids = [p.id for p in points]
@@ -833,7 +866,7 @@ def run_sweep(
     begin = time.perf_counter()
     if n_workers < 1:
         raise InputError.at(None, "--workers", n_workers, "at least 1 worker")
-    out = atomic_io.ensure_writable_dir(out_dir)
+    out = _sweep_folder(out_dir)
     with locked(out / LOCK_FILE, out):  # a second sweep into this folder fails at once
         state = _SweepState(sweep, out, limit, progress)
         done = {r["id"] for r in state.records}
@@ -866,6 +899,12 @@ def run_sweep(
             elapsed_s=time.perf_counter() - begin,
             computed_ids=tuple(state.computed),
         )
+
+
+def _sweep_folder(out_dir: str | Path) -> Path:
+    """The sweep folder, created; an InputError saying why when it cannot be."""
+    check_output_folder(out_dir)
+    return atomic_io.ensure_writable_dir(out_dir)
 
 
 class _SweepState:

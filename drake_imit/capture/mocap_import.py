@@ -51,6 +51,7 @@ from drake_imit.capture.mocap_trials import (
 from drake_imit.encoding.demonstrations import Demonstration
 from drake_imit.io.scenario import ARMS, Scenario
 from drake_imit.util.errors import InputError
+from drake_imit.util.input_limits import check_regular
 
 __all__ = ["import_command", "import_recordings", "recording_demonstrations"]
 
@@ -304,6 +305,18 @@ def _check_rates(recordings: Sequence[MarkerRecording]) -> None:
             )
 
 
+def _check_files(kind: str, files: Sequence[Path]) -> None:
+    """Each capture file given exists and is a regular file (before the labels name them).
+
+    Raises
+    ------
+    InputError
+        Naming the first file that is missing, a folder or not a regular file.
+    """
+    for f in files:
+        check_regular(f, kind=f"{kind.upper()} file")
+
+
 def _check_labels(labels: Labels, files: Sequence[Path]) -> None:
     stems = {Path(f).stem for f in files}
     if len(stems) != len(files):
@@ -379,9 +392,10 @@ def import_command(
     from drake_imit.io.scenario import load_scenario
 
     started = time.perf_counter()
+    files = [Path(f) for f in files]
+    _check_files(kind, files)
     scenario = load_scenario(scenario_path)
     labels = load_labels(labels_path)
-    files = [Path(f) for f in files]
     _check_labels(labels, files)
     recordings = read_recordings(kind, files, labels, [dot.name for dot in scenario.dots])
     extra = load_demonstrations(reference) if reference is not None else ()

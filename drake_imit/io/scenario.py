@@ -89,6 +89,17 @@ def _above_table(base_m: tuple[float, ...], scope: Scope) -> None:
         raise Invalid(list(base_m), "a base above the table top (z > 0)")
 
 
+def _existing_model(model: str, scope: Scope) -> None:
+    # a package:// URI needs Drake's package map: it is resolved when the model is built
+    if model.startswith("package://") or model_file(model) is not None:
+        return
+    if Path(model).name == model:
+        where = f"not in {packaged_models_folder()}, nor in the working folder"
+    else:
+        where = "no such file" + ("" if Path(model).is_absolute() else " from the working folder")
+    raise Invalid(model, f"an existing model file ({where})")
+
+
 def _positive_sizes(size_m: tuple[float, ...], scope: Scope) -> None:
     if min(size_m) <= 0.0:
         raise Invalid(list(size_m), "two positive sizes")
@@ -292,7 +303,7 @@ class BodySpec:
         packaged models' own layout (``<arm>_shoulder_pitch``, ...).
     """
 
-    model: Annotated[str, Text()]
+    model: Annotated[str, Text(check=_existing_model)]
     arms: Annotated[ArmsSpec | None, Section(default=None)] = None
     base_position_m: Annotated[
         tuple[float, float, float], Vector(n=3, low=-WORLD_M, high=WORLD_M, check=_above_table)
@@ -585,6 +596,24 @@ def side_of_robot(robot: BodySpec, point_m: Iterable[float]) -> float:
 def default_scenario_path() -> Path:
     """The shipped default scenario, ``problems/bekkering.toml`` (also when installed)."""
     return Path(str(resources.files("drake_imit.problems").joinpath("bekkering.toml")))
+
+
+def packaged_models_folder() -> Path:
+    """The folder of the packaged model files (``drake_imit.models``)."""
+    return Path(str(resources.files("drake_imit.models")))
+
+
+def model_file(model: str | Path) -> Path | None:
+    """The file a model name that is not a ``package://`` URI names; None if there is none.
+
+    A bare file name (``"hoap2_arms.urdf"``) is looked up in the packaged models
+    first; anything else is a path, relative to the working folder.
+    """
+    given = Path(model)
+    packaged = packaged_models_folder() / given.name
+    if given.name == str(model) and packaged.is_file():
+        return packaged
+    return given if given.is_file() else None
 
 
 def resolve_scenario_path(name: str | Path | None) -> Path:

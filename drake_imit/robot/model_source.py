@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import importlib.resources
 import os
 import sysconfig
 import xml.etree.ElementTree as ET
@@ -37,6 +36,7 @@ from pydrake.common.eigen_geometry import AngleAxis
 from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import PackageMap
 
+from drake_imit.io.scenario import model_file, packaged_models_folder
 from drake_imit.util.atomic_io import write_text
 from drake_imit.util.errors import ModelError
 
@@ -59,7 +59,7 @@ the surface moves inwards by at most 1.3 mm on the arm links and 2.6 mm (G1) / 3
 
 def models_dir() -> Path:
     """The folder of the packaged model files (``drake_imit.models``)."""
-    return Path(str(importlib.resources.files("drake_imit.models")))
+    return packaged_models_folder()
 
 
 def _installed_package_xmls() -> list[Path]:
@@ -107,14 +107,29 @@ def resolve_model(model: str | Path, field: str = "model") -> Path:
         if not path.is_file():
             raise ModelError(f"{field} = {text!r}: no such file in its package")
         return path
-    given = Path(model)
-    bare = given.name == text
-    if bare and (models_dir() / given.name).is_file():
-        return models_dir() / given.name
-    if not given.is_file():
-        also = f" (nor in {models_dir()})" if bare else ""
-        raise ModelError(f"{model}: model file not found{also}")
-    return given
+    path = model_file(model)
+    if path is None:
+        also = f" (nor in {models_dir()})" if Path(model).name == text else ""
+        raise ModelError(f"{field} = {text!r}: model file not found{also}")
+    return path
+
+
+def check_scenario_models(scenario: Any) -> None:
+    """The model files of a scenario's ``[robot]`` and ``[demonstrator]`` exist.
+
+    The loader checks a file name or a path; a ``package://`` URI needs the package
+    map, so it is resolved here, before any work.
+
+    Raises
+    ------
+    ModelError
+        Naming the scenario file, the field (``robot.model``) and the value.
+    """
+    for field in ("robot", "demonstrator"):
+        try:
+            resolve_model(getattr(scenario, field).model, f"{field}.model")
+        except ModelError as exc:
+            raise ModelError(f"{scenario.source}: {exc}") from None
 
 
 # -- the prepared URDF -------------------------------------------------------------------

@@ -51,15 +51,9 @@ MAX_FEEDBACK_LABELS = 1_000
 """Labels of one feedback file (each is a row of the preference LP)."""
 
 
-def read_regular(path: str | Path, *, kind: str, limit: int) -> bytes:
-    """The bytes of a regular file of at most ``limit`` bytes.
-
-    Raises
-    ------
-    InputError
-        One line naming the file: not found, a folder, not a regular file (a
-        FIFO, a device, a socket), unreadable, or over ``limit`` bytes.
-    """
+def check_regular(path: str | Path, *, kind: str) -> None:
+    """Refuse, naming the file, a ``kind`` file that is missing, a folder, not a regular
+    file (a FIFO, a device, a socket) or that cannot be looked at (before it is opened)."""
     source = Path(path)
     try:
         info = source.stat()
@@ -71,6 +65,19 @@ def read_regular(path: str | Path, *, kind: str, limit: int) -> bytes:
         raise InputError(f"{source}: {kind} is a folder, expected a file")
     if not stat.S_ISREG(info.st_mode):
         raise InputError(f"{source}: {kind} is not a regular file (a FIFO or a device?)")
+
+
+def read_regular(path: str | Path, *, kind: str, limit: int) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes.
+
+    Raises
+    ------
+    InputError
+        One line naming the file: not found, a folder, not a regular file (a
+        FIFO, a device, a socket), unreadable, or over ``limit`` bytes.
+    """
+    source = Path(path)
+    check_regular(source, kind=kind)
     try:
         # O_NONBLOCK: a FIFO swapped in after the check cannot block the open
         fd = os.open(source, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))

@@ -15,6 +15,11 @@ into the new folder, so a user's own files survive a rerun. Only a kill at the
 instant between steps 1 and 2 leaves ``DIR`` missing; the previous files are
 then in ``.DIR.previous-*`` beside it.
 
+The output folder may not be the current working folder or contain it (the swap
+would leave the shell in a deleted folder); :func:`check_output_folder` says why a
+folder cannot be written (a file on its path, a file system that takes no files)
+before any work starts.
+
 :func:`locked` serialises runs on one folder with an advisory ``flock`` on a
 lock file (``.DIR.lock`` beside the folder): a second run fails at once with a
 clear message instead of mixing its files in. The kernel drops the lock when a
@@ -24,6 +29,7 @@ process ends, however it ends, so a killed run leaves no stale lock.
 from __future__ import annotations
 
 import contextlib
+import errno
 import fcntl
 import json
 import os
@@ -68,6 +74,78 @@ def locked(lock_file: Path, target: Path) -> Iterator[None]:
         yield
     finally:
         os.close(fd)  # releases the lock
+
+
+_REASONS = {
+    errno.ENOENT: "its file system takes no new files: a virtual one, such as /proc?",
+    errno.EACCES: "permission denied",
+    errno.EPERM: "permission denied",
+    errno.EROFS: "a read-only file system",
+    errno.ENOSPC: "no space left on the device",
+}
+"""Why a folder that exists takes no new file, by the probe's errno."""
+
+
+def _nearest_existing(path: Path) -> Path:
+    """``path`` or the nearest of its parents that exists (a broken link counts)."""
+    for candidate in (path, *path.parents):
+        if candidate.exists() or candidate.is_symlink():
+            return candidate
+    return Path(path.anchor or ".")
+
+
+def check_output_folder(out: str | Path) -> None:
+    """Refuse, saying why, an output folder that cannot be created or written in.
+
+    Nothing is created: the folder, or the nearest folder on its path that exists
+    (where it would be created), is probed with a temporary file.
+
+    Raises
+    ------
+    InputError
+        The folder or a folder on its path is a file, or the existing folder takes no
+        new file (permissions, a read-only or virtual file system such as ``/proc``).
+    """
+    _check_creatable(out, Path(out), Path(out))
+
+
+def _check_creatable(out: str | Path, target: Path, folder: Path) -> None:
+    """``folder`` (``target`` or its parent) can be created and written in; else an
+    InputError about the output folder ``out`` (``target``) saying why not."""
+    existing = _nearest_existing(folder)
+    if not existing.is_dir():
+        kind = "a file, not a folder" if existing.is_file() else "not a folder"
+        if existing == target:
+            raise InputError(f"{out}: output folder is {kind}")
+        if existing == target.parent:
+            raise InputError(f"{out}: output folder's parent {existing} is {kind}")
+        raise InputError(f"{out}: {existing}, on the output folder's path, is {kind}")
+    try:
+        with tempfile.NamedTemporaryFile(dir=existing, prefix=".write-probe-"):
+            pass
+    except OSError as exc:
+        reason = _REASONS.get(exc.errno, exc.strerror or str(exc))
+        inside = "files in it" if existing == target else f"the output folder in {existing}"
+        raise InputError(f"{out}: cannot create {inside} ({reason})") from None
+
+
+def _refuse_the_working_folder(out: str | Path, target: Path) -> None:
+    """Refuse an output folder that is the current working folder or contains it.
+
+    The folder is replaced as a whole when the run ends: the shell (or the
+    process) working in it would be left in a deleted folder.
+    """
+    try:
+        cwd, real = Path.cwd().resolve(), target.resolve()
+    except (OSError, RuntimeError):  # the working folder is gone already, or a link loop
+        return
+    if real != cwd and real not in cwd.parents:
+        return
+    what = "is the current folder" if real == cwd else f"contains the current folder {cwd}"
+    raise InputError(
+        f"{out}: output folder {what}; it is replaced as a whole when the run ends (which "
+        "would leave the shell in a deleted folder): choose another --out, e.g. results"
+    )
 
 
 def _top_level_names(folder: Path) -> set[str]:
@@ -123,14 +201,16 @@ def staged_output(out: str | Path) -> Iterator[Path]:
     Raises
     ------
     InputError
-        ``out`` is not a folder, its parent is not writable, or another run holds
-        the lock.
+        ``out`` is not a folder, is or contains the current working folder, its
+        parent cannot be created or written, or another run holds the lock.
     """
     target = Path(out).absolute()
+    _refuse_the_working_folder(out, target)
     if target.is_symlink() and target.is_dir():
         target = target.resolve()  # the folder it names is swapped; the link stays
     if target.is_symlink() or (target.exists() and not target.is_dir()):
         raise InputError(f"{out}: output folder is not a folder (refusing to replace it)")
+    _check_creatable(out, target, target.parent)  # the staging folder is made beside it
     parent = atomic_io.ensure_writable_dir(target.parent)
     with locked(parent / f".{target.name}.lock", Path(out)):
         _remove_stale(parent, target.name)
