@@ -521,3 +521,22 @@ def test_point_checks_build_each_robot_once(tmp_path: Path) -> None:
         checks(scenario_from_dict(point.scenario_data, source=sweep.base))
     assert len(sweep.points) == 4 and len(checks.robots) == 1
     assert checks.models == {("hoap2_arms.urdf", "human_arms.urdf")}
+
+
+def test_a_sweep_preference_the_base_lacks_names_the_sweep_field(tmp_path: Path) -> None:
+    """The sweep's own ``preferences`` are checked against its base once, naming the sweep
+    file and field (not a grid point and the base scenario)."""
+    path = write_sweep(
+        tmp_path, 'base = "bekkering"\npreferences = ["goal_direct"]\n[grid]\nseed = [1, 2]\n'
+    )
+    with pytest.raises(InputError) as info:
+        sw.load_sweep(path)
+    message = str(info.value)
+    assert message.startswith(f"{path}: preferences = 'goal_direct': expected one of the settings")
+    assert "goal_directed" in message and "grid point" not in message
+    good = write_sweep(
+        tmp_path,
+        'base = "bekkering"\npreferences = ["goal_directed"]\n[grid]\nseed = [1]\n',
+        "g.toml",
+    )
+    assert len(sw.load_sweep(good).points) == 1
