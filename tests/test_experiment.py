@@ -239,9 +239,17 @@ def test_preference_map_command_writes_the_margins(default_run: Path, tmp_path: 
     assert run_cli(*args) == 0
     summary = json.loads((out / "preference_map.json").read_text())
     assert len(summary["conditions"]) == 8
-    for condition in summary["conditions"]:
-        for setting in condition["settings"].values():
+    from drake_imit.analysis.preference import flip_margin
+
+    results = json.loads((default_run / "results.json").read_text())
+    for condition, stored in zip(summary["conditions"], results["conditions"], strict=True):
+        for name, setting in condition["settings"].items():
             assert setting["flip_margin"] is None or setting["flip_margin"] >= 0.0
+            # the margin follows from the goal costs stored beside it, the setting's own
+            own = [c["goal_costs"] for c in stored["preferences"][name]["candidates"]]
+            assert setting["goal_costs"] == own
+            again = flip_margin(np.asarray(own), np.asarray(setting["alpha"])).distance
+            assert (None if np.isinf(again) else again) == setting["flip_margin"]  # inf: null
     assert (out / "preference_map_right-contralateral-dots.png").stat().st_size > 10_000
 
 

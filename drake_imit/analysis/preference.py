@@ -874,7 +874,9 @@ def labels_from_results(results: Mapping[str, Any], preference: str) -> list[Fee
 def preference_summary(results: Mapping[str, Any]) -> dict[str, Any]:
     """Per condition: each setting's choice, its J_tot gap and its flip margin.
 
-    Returns the plain dict written as ``preference_map.json``.
+    Returns the plain dict written as ``preference_map.json``: per condition, each
+    setting's margins with the goal costs they come from (the setting's own
+    reproductions), and the goal costs the map is drawn from (``map_setting``'s).
     """
     summary: dict[str, Any] = {"scenario": results.get("scenario"), "conditions": []}
     for condition in results["conditions"]:
@@ -890,7 +892,10 @@ def preference_summary(results: Mapping[str, Any]) -> dict[str, Any]:
                 "nearest_flip_alpha": (
                     None if margin.nearest is None else [float(a) for a in margin.nearest]
                 ),
+                "goal_costs": costs.tolist(),  # this setting's reproductions': its margins
             }
+            # the map is drawn from the last setting's reproductions (each setting's differ)
+            entry["map_setting"] = name
             entry["goal_costs"] = costs.tolist()
             entry["candidates"] = [f"{c['arm']} {c['gesture']}" for c in pref["candidates"]]
         summary["conditions"].append(entry)
@@ -903,7 +908,8 @@ def preference_markdown(summary: Mapping[str, Any]) -> str:
         "# Goal-preference map: margins to a change of hand",
         "",
         "Distance in the alpha simplex from each setting to the nearest alpha where the",
-        "choice flips (exact, from the stored goal costs), and the J_tot gap to the runner-up.",
+        "choice flips (exact, from that setting's reproductions' goal costs, stored with it in",
+        "preference_map.json), and the J_tot gap to the runner-up.",
         "",
         "| condition | setting | chosen | J_tot gap | flip margin |",
         "|---|---|---|---|---|",
