@@ -9,6 +9,7 @@ tests and on servers).
 from __future__ import annotations
 
 import io
+import math
 from collections.abc import Callable, Sequence
 from functools import partial
 from pathlib import Path
@@ -433,7 +434,7 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
         ax.set_xlabel("x [m]")
     for ax in axes[:, 0]:
         ax.set_ylabel("y [m]")
-    _hand_path_legend(figure, dot_names)
+    _hand_path_legend(figure, dot_names, absent=False in dots)
     return figure
 
 
@@ -476,8 +477,9 @@ def _hand_path_panel(
     ax.tick_params(labelsize="small")
 
 
-def _hand_path_legend(figure: Figure, dot_names: Sequence[str]) -> None:
-    """The legend under :func:`plot_hand_paths`: arms chosen and not, path ends, dots."""
+def _hand_path_legend(figure: Figure, dot_names: Sequence[str], *, absent: bool) -> None:
+    """The legend under :func:`plot_hand_paths`: arms chosen and not, path ends, dots (and,
+    if some panels are without dots, ``absent``, the hollow marks of where they would be)."""
     from matplotlib.lines import Line2D
 
     handles = [Line2D([], [], color=ARM_COLOURS[arm], lw=3.0, label=f"{arm} arm, chosen")
@@ -486,8 +488,18 @@ def _hand_path_legend(figure: Figure, dot_names: Sequence[str]) -> None:
                        label=f"{arm} arm, not chosen") for arm in ARM_COLOURS]  # fmt: skip
     handles.append(Line2D([], [], ls="", marker="s", ms=5, color="0.3", label="end of the path"))
     handles += _dot_handles(dot_names, present=True)
-    figure.legend(handles=handles, loc="lower center", ncol=len(handles), fontsize="small",
-                  bbox_to_anchor=(0.5, 0.01), frameon=False)  # fmt: skip
+    if absent:
+        handles.append(Line2D([], [], ls="", marker="o", ms=9, mfc="none", color="0.6",
+                              label="a dot's place (dots absent)"))  # fmt: skip
+    rows = 1 if len(handles) <= LEGEND_ROW else 2  # one row is as wide as 4 panels
+    if rows == 2:  # room for the second row under the x labels
+        figure.subplots_adjust(bottom=1.15 / figure.get_figheight())
+    figure.legend(handles=handles, loc="lower center", ncol=math.ceil(len(handles) / rows),
+                  fontsize="small", bbox_to_anchor=(0.5, 0.01), frameon=False)  # fmt: skip
+
+
+LEGEND_ROW = 7
+"""Entries the hand-path legend fits in one row under four panels."""
 
 
 def table2_matrix(
