@@ -317,7 +317,7 @@ def run_experiment(
         with timings.stage("simulation"):
             _simulate_choices(scenario.robot, scenario.scene, outcomes)
 
-    results = results_dict(scenario, outcomes, timings.as_dict())
+    results = results_dict(scenario, outcomes, timings.as_dict(), ramps)
     results["warnings"] = result_warnings(results) + gesture_warnings(results)
     return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
 
@@ -597,16 +597,34 @@ def drake_version() -> str:
 
 
 def results_dict(
-    scenario: Scenario, outcomes: Sequence[ConditionOutcome], timings: dict[str, float]
+    scenario: Scenario,
+    outcomes: Sequence[ConditionOutcome],
+    timings: dict[str, float],
+    ramps: Ramps,
 ) -> dict[str, Any]:
-    """The ``results.json`` contract of ``docs/design.md``."""
+    """The ``results.json`` contract of ``docs/design.md``: with the calibrated ramps and
+    the solver settings, so that the costs and weights can be read from the file alone."""
     conditions = [_condition_dict(outcome) for outcome in outcomes]
+    solver = scenario.solver
     return {
         "scenario": scenario.name,
         "scenario_file": str(scenario.source) if scenario.source else None,
         "seed": scenario.seed,
         "drake_version": drake_version(),
         "timings_s": timings,
+        "ramps": {
+            "joint_rad": {"sigma_min": ramps.joint.sigma_min, "sigma_max": ramps.joint.sigma_max},
+            "position_m": {
+                "sigma_min": ramps.position.sigma_min,
+                "sigma_max": ramps.position.sigma_max,
+            },
+        },
+        "solver": {
+            "knots": solver.knots,
+            "tolerance": solver.tolerance,
+            "max_time_s": solver.max_time_s,
+            "solvers": list(solver.solvers),
+        },
         "conditions": conditions,
     }
 

@@ -143,6 +143,14 @@ def test_every_output_is_written(default_run: Path, results: dict) -> None:
     from importlib.metadata import version
 
     assert results["drake_version"] == version("drake")  # pydrake has no __version__
+    from drake_imit.experiment import calibrated_ramps
+    from drake_imit.io.scenario import load_scenario
+
+    scenario = load_scenario()
+    ramps = calibrated_ramps(scenario)  # the file alone says what the costs were made with
+    assert results["ramps"]["position_m"]["sigma_max"] == ramps.position.sigma_max
+    assert results["ramps"]["joint_rad"]["sigma_min"] == ramps.joint.sigma_min
+    assert results["solver"]["knots"] == scenario.solver.knots
     # the shipped set-up works: the only warnings are the gestures eq. 4 prefers not to make
     assert all("does not make its gesture" in w for w in results["warnings"]), results["warnings"]
 
