@@ -85,9 +85,12 @@ def run_experiment_command(
 
         demonstrations = load_demonstrations(demos)
         check_demonstrations(
-            scenario.dots, demonstrations, demos / "manifest.toml", scenario_source=scenario.source
+            scenario.dots,
+            demonstrations,
+            demos / "manifest.toml",
+            scenario_source=scenario.source,
+            conditions=scenario.conditions,
         )
-        _check_demonstration_counts(scenario, demonstrations, demos / "manifest.toml")
 
     def progress(line: str) -> None:
         if not quiet:
@@ -127,34 +130,6 @@ def _check_preference_options(scenario: Any, preferences: Sequence[str] | None) 
             raise InputError(
                 f"--preference = {name!r}: expected one of the settings of {scenario.source}: "
                 f"{names}"
-            )
-
-
-MIN_DEMONSTRATIONS = 2
-"""Demonstrations a condition needs to be encoded (``condition_model.encode_condition``)."""
-
-
-def _check_demonstration_counts(
-    scenario: Any, demonstrations: Sequence[Any], manifest: Path
-) -> None:
-    """Each of the scenario's conditions has at least two demonstrations in the set.
-
-    Raises
-    ------
-    InputError
-        Naming the set's manifest, the condition and its count (before any work).
-    """
-    for condition in scenario.conditions:
-        n = sum(demo.condition_id == condition.id for demo in demonstrations)
-        if n < MIN_DEMONSTRATIONS:
-            dots = "with" if condition.dots else "without"
-            raise InputError.at(
-                manifest,
-                f"demonstrations[{condition.id}]",
-                n,
-                f"at least {MIN_DEMONSTRATIONS} demonstrations of this condition of "
-                f"{scenario.source.name if scenario.source else 'the scenario'} ({condition.arm} "
-                f"arm, {condition.gesture}, {dots} dots)",
             )
 
 

@@ -342,7 +342,11 @@ def _demonstrations(
         demonstrations = synthesise_demonstrations(scenario)
     demonstrations = tuple(demonstrations)
     check_demonstrations(
-        scenario.dots, demonstrations, "<demonstrations>", scenario_source=scenario.source
+        scenario.dots,
+        demonstrations,
+        "<demonstrations>",
+        scenario_source=scenario.source,
+        conditions=scenario.conditions,
     )
     return demonstrations
 

@@ -322,3 +322,26 @@ def test_a_gesture_label_the_hand_does_not_make_is_refused(
     demos = synthesise_demonstrations(close)
     mislabelled = [dataclasses.replace(d, gesture=flip[d.gesture]) for d in demos]
     check_demonstrations(close.dots, mislabelled, "set/manifest.toml")
+
+
+def test_a_condition_with_one_demonstration_is_refused_naming_the_set(
+    synthetic: tuple[Demonstration, ...], scenario: Scenario
+) -> None:
+    """``check_demonstrations`` with the scenario's conditions (the CLI and the library's
+    ``run_experiment`` both pass them) names the set, not the scenario, for a condition the
+    encoder could not use."""
+    from drake_imit.checks.setup_checks import check_demonstrations
+
+    check_demonstrations(
+        scenario.dots, synthetic, "set/manifest.toml", conditions=scenario.conditions
+    )
+    first = scenario.conditions[0]
+    kept = [d for d in synthetic if d.condition_id != first.id]
+    kept += [next(d for d in synthetic if d.condition_id == first.id)]
+    with pytest.raises(InputError) as info:
+        check_demonstrations(
+            scenario.dots, kept, "set/manifest.toml", conditions=scenario.conditions
+        )
+    assert str(info.value).startswith(
+        f"set/manifest.toml: demonstrations[{first.id}] = 1: expected at least 2 demonstrations"
+    )

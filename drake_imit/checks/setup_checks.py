@@ -160,6 +160,7 @@ def check_demonstrations(
     source: str | Path | None,
     *,
     scenario_source: Path | None = None,
+    conditions: Sequence[Any] = (),
 ) -> None:
     """Refuse recorded demonstrations the scenario's conditions cannot use.
 
@@ -168,7 +169,8 @@ def check_demonstrations(
     demonstration must state its gesture: the experiment groups demonstrations
     into the scenario's conditions by arm, gesture and dots; and its hand must
     make it (:func:`_gesture_mismatch`): a mislabelled demonstration would be
-    encoded into the other condition's model without a sign.
+    encoded into the other condition's model without a sign. Each of ``conditions`` (the
+    scenario's) needs ``MIN_DEMONSTRATIONS`` of them to be encoded.
 
     ``dots`` are the scenario's, ``scenario_source`` its file (named in the message).
 
@@ -196,6 +198,29 @@ def check_demonstrations(
             other = next(g for g in GESTURES if g != demo.gesture)
             raise InputError.at(
                 source, f"demonstrations[{index}].gesture", demo.gesture, f"{other!r} ({why})"
+            )
+    _check_counts(demonstrations, conditions, source, where)
+
+
+MIN_DEMONSTRATIONS = 2
+"""Demonstrations a condition needs to be encoded (``condition_model.encode_condition``)."""
+
+
+def _check_counts(
+    demonstrations: Sequence[Any], conditions: Sequence[Any], source: Any, where: str
+) -> None:
+    """Each condition has ``MIN_DEMONSTRATIONS`` in the set, else an InputError naming the
+    set (``source``), the condition and its count, and the scenario (``where``)."""
+    for condition in conditions:
+        n = sum(demo.condition_id == condition.id for demo in demonstrations)
+        if n < MIN_DEMONSTRATIONS:
+            dots = "with" if condition.dots else "without"
+            raise InputError.at(
+                source,
+                f"demonstrations[{condition.id}]",
+                n,
+                f"at least {MIN_DEMONSTRATIONS} demonstrations of this condition of {where} "
+                f"({condition.arm} arm, {condition.gesture}, {dots} dots)",
             )
 
 
