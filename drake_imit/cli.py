@@ -76,7 +76,7 @@ def run_experiment_command(
 
     scenario = load_scenario(scenario_path)
     check_scenario_models(scenario)
-    _check_preference_options(scenario, preferences)  # bad names fail before any work
+    scenario.refuse_unknown_preferences(preferences or (), None, "--preference")  # before work
     if solver is not None and solver not in SOLVER_NAMES:
         raise InputError.at(None, "--solver", solver, "one of " + ", ".join(SOLVER_NAMES))
     demonstrations = None
@@ -111,26 +111,6 @@ def run_experiment_command(
         print(f"drake-imit: warning: {warning}", file=sys.stderr)
     print("\n" + report.outputs_text(written, out))
     return EXIT_OK
-
-
-def _check_preference_options(scenario: Any, preferences: Sequence[str] | None) -> None:
-    """Each ``--preference`` names one of the scenario's settings.
-
-    Raises
-    ------
-    InputError
-        Naming the option and its value (a typo on the command line, not in the file).
-    """
-    from drake_imit.util.schema import display_key
-
-    known = [name for name, _ in scenario.preferences]
-    for name in preferences or ():
-        if name not in known:
-            names = ", ".join(display_key(key) for key in known)
-            raise InputError(
-                f"--preference = {name!r}: expected one of the settings of {scenario.source}: "
-                f"{names}"
-            )
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:

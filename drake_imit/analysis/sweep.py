@@ -74,7 +74,6 @@ from drake_imit.util.input_limits import MAX_GRID_POINTS, MAX_JSONL_BYTES, read_
 from drake_imit.util.output_folder import check_output_folder, locked
 from drake_imit.util.progress import bar
 from drake_imit.util.progress import write as write_line
-from drake_imit.util.schema import display_key
 from drake_imit.util.toml_input import read_toml
 
 DOTS_Y_KEY = "dots.y_m"
@@ -389,13 +388,9 @@ def sweep_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -> S
         or len(set(preferences)) != len(preferences)
     ):
         raise InputError.at(source, "preferences", preferences, "a list of distinct names")
-    known = [name for name, _ in base.preferences]
-    for name in preferences or ():  # the sweep's own field, named as such (a grid point may
-        if name not in known:  # still drop a setting: then the point is blamed)
-            names = ", ".join(display_key(key) for key in known)
-            raise InputError.at(
-                source, "preferences", name, f"one of the settings of {base_path.name}: {names}"
-            )
+    # the sweep's own field, named as such (a grid point may still drop a setting: then the
+    # point is blamed)
+    base.refuse_unknown_preferences(preferences or (), source, "preferences")
     grid = _grid(data.get("grid"), source)
     options = {"simulate": simulate, "preferences": preferences, "source": str(base_path)}
 

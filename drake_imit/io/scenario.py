@@ -18,7 +18,7 @@ ranges below are in the file's units.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -568,6 +568,28 @@ class Scenario:
                 return alpha
         names = ", ".join(display_key(key) for key, _ in self.preferences)
         raise InputError.at(self.source, "preferences", name, f"one of: {names}")
+
+    def refuse_unknown_preferences(
+        self, names: Sequence[str], where: str | Path | None, field: str
+    ) -> None:
+        """Refuse a name among ``names`` that is none of this scenario's settings, as the
+        value of ``field`` in ``where`` (a sweep file; None: a command-line option), not
+        of the scenario's own ``preferences``.
+
+        Raises
+        ------
+        InputError
+            ``"<where>: <field> = <name>: expected one of the settings of <scenario>: ..."``.
+        """
+        known = [key for key, _ in self.preferences]
+        for name in names:
+            if name not in known:
+                listed = ", ".join(display_key(key) for key in known)
+                of = self.source.name if self.source else "the scenario"
+                prefix = "" if where is None else f"{where}: "
+                raise InputError(
+                    f"{prefix}{field} = {name!r}: expected one of the settings of {of}: {listed}"
+                )
 
     def condition(self, condition_id: str) -> Condition:
         """The condition with this id (e.g. ``"right-contralateral-dots"``)."""
