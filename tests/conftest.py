@@ -53,15 +53,22 @@ def left(case):
     return program, warm, baseline
 
 
-@pytest.fixture(scope="module")
-def scenario_reach():
-    """(program, warm-start knots) of the default scenario's goal-directed mirror reach of a
-    left ipsilateral demonstration: a reference with a real (Viterbi) alignment."""
-    from drake_imit.analysis.bench import baseline_of, prepare_cases, warm_knots
+@pytest.fixture(scope="session")
+def default_cases() -> dict:
+    """The default scenario's bench cases by label (``bench.prepare_cases``)."""
+    from drake_imit.analysis.bench import prepare_cases
     from drake_imit.io.scenario import load_scenario
 
-    cases = dict((label, case) for case, label in prepare_cases(load_scenario()))
-    case = cases["left-ipsilateral-dots/goal_directed"]
+    return dict((label, case) for case, label in prepare_cases(load_scenario()))
+
+
+@pytest.fixture(scope="module")
+def scenario_reach(default_cases):
+    """(program, warm-start knots) of the default scenario's goal-directed mirror reach of a
+    left ipsilateral demonstration: a reference with a real (Viterbi) alignment."""
+    from drake_imit.analysis.bench import baseline_of, warm_knots
+
+    case = default_cases["left-ipsilateral-dots/goal_directed"]
     candidate = case.candidates[0]
     program = case.program(candidate, 25)
     return program, warm_knots(program, baseline_of(case, candidate))

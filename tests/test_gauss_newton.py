@@ -268,16 +268,13 @@ def test_several_starts_go_on_from_the_one_with_the_lowest_merit(scenario_reach)
     np.testing.assert_array_equal(ends[0].knots, ends[1].knots)
 
 
-def test_a_feasible_start_no_step_improves_on_is_its_own_answer():
+def test_a_feasible_start_no_step_improves_on_is_its_own_answer(default_cases):
     """Solving again from a solution is a success, no worse on the merit (here the
     crossing candidate of a goal-directed reach, where no second step is kept: it
     used to count as a failure and cost a SNOPT fallback)."""
-    from drake_imit.analysis.bench import prepare_cases
-    from drake_imit.io.scenario import load_scenario
     from drake_imit.reproduction.gauss_newton import Objective, gauss_newton
 
-    cases = dict((label, case) for case, label in prepare_cases(load_scenario()))
-    case = cases["left-ipsilateral-dots/goal_directed"]
+    case = default_cases["left-ipsilateral-dots/goal_directed"]
     candidate = case.candidates[1]
     program = case.program(candidate, 25)
     first = gauss_newton(
@@ -396,3 +393,27 @@ def test_the_end_reach_constraint_moves_the_final_hand(case, left):
     assert result.success, result.status
     assert np.linalg.norm(result.hand_path[-1] - target) <= 0.01 + 1e-4
     assert np.linalg.norm(free.hand_path[-1] - target) > 0.02
+
+
+@pytest.mark.parametrize(
+    "label, arm",
+    [
+        ("right-contralateral-dots/goal_directed", "left"),
+        ("right-ipsilateral-dots/goal_directed", "right"),
+    ],
+)
+def test_the_surrogate_run_does_not_stop_short_along_a_curved_constraint(default_cases, label, arm):
+    """Where the optimum slides along the curved torso constraint, steps that the second-order
+    correction pulls back are rejected; such a rejection, or a small gain under heavy damping,
+    is no convergence. The surrogate run ends no higher than SNOPT's and IPOPT's optima from the
+    same start (it stopped 0.6 % and 4e-5 above them, judging the corrected step's gain)."""
+    case = default_cases[label]
+    candidate = next(c for c in case.candidates if c.arm == arm)
+    program = case.program(candidate, 25)
+    warm = warm_knots(program, baseline_of(case, candidate))
+    gn = solve_program(program, "gauss_newton_surrogate", warm, tolerance=1e-6, max_time_s=10.0)
+    assert gn.success, gn.status
+    for solver in ("snopt", "ipopt"):
+        other = solve_program(program, solver, warm, tolerance=1e-6, max_time_s=10.0)
+        if other.success:
+            assert gn.solution_surrogate <= other.solution_surrogate * (1 + 1e-5), solver

@@ -12,8 +12,11 @@ the dead zone or saturation); a step is kept only if the exact merit falls.
 ``"fixed_time"`` (an :class:`Objective`, not a listed solver) is the same on the
 knots' fixed time base. ``gauss_newton_surrogate`` is the same SQP on the
 least-squares surrogate (for comparing solvers on one objective); it stops when
-the relative decrease, or the decrease its model predicts, falls below the
-tolerance.
+the relative decrease of a kept step, or the decrease its model predicts for the
+step QP's own answer (before a correction moves it), falls below the tolerance,
+while the damping is at most its start (a small gain under heavy damping, or a
+corrected step the model rates no better, is no sign of an optimum: the run
+stopped 0.6 % above SNOPT's optimum along the curved torso constraint).
 
 Feasibility. An infeasible warm start (the baseline ignores the table and
 collisions) is first made feasible: while infeasible a step is kept when it
@@ -834,6 +837,8 @@ class _Run:
             return self.mu <= MU_MAX
         self.status = "iteration limit"  # (until something else ends the run)
         X_new, E_new, rows_new, v_new, f_new = self.trial(Y)
+        # what the QP's own step gains in the model (before a correction moves it)
+        predicted = model.predicted_decrease(X, E, X_new)
         if 0.0 < v_new <= CORRECTION_VIOLATION:  # just outside: correct the step
             Y, _ = qp.project(X_new, E_new, rows_new)
             corrected = self.trial(Y) if Y is not None else None
@@ -846,9 +851,10 @@ class _Run:
             better = v_new == 0.0 and f_new <= self.f
         if better:
             decrease = self.f - f_new
+            trusted = self.mu <= damping.start  # a heavily damped step's small gain is no sign
             self.X, self.E, self.f, self.rows, self.v = X_new, E_new, f_new, rows_new, v_new
             self.mu = max(self.mu * damping.down, MU_MIN)
-            if v == 0.0 and decrease <= self.tol * max(f_new, 1e-12):
+            if v == 0.0 and trusted and decrease <= self.tol * max(f_new, 1e-12):
                 self.status = "converged"
                 return False
             return True
@@ -856,7 +862,7 @@ class _Run:
             v == 0.0
             and v_new == 0.0
             and self.mu <= damping.start  # a damped model predicts little whatever is left
-            and model.predicted_decrease(X, E, X_new) <= self.tol * self.f
+            and predicted <= self.tol * self.f
         ):
             self.status = "converged"  # the model sees no more to gain
             return False
