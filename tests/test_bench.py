@@ -38,6 +38,48 @@ def test_bench_summary_compares_the_fastest_successful_drake_solver_with_scipy()
     assert summary["agreement"]["100"]["spread"] == pytest.approx(0.0)
 
 
+def test_like_for_like_summary_times_the_gauss_newton_sqp_against_scipy_on_one_problem():
+    def row(solver, seconds, surrogate, knots=50):
+        return {**_row(solver, knots, seconds, 0.01), "surrogate": surrogate}
+
+    rows = [
+        row("gauss_newton_surrogate", 0.008, 0.0040004),
+        row("gauss_newton", 0.015, 0.0090),
+        row("scipy", 0.010, 0.0040),
+        row("scipy", 0.001, 0.0040, knots=25),  # another K: not compared
+    ]
+    like = {"rows": rows, "scaling": {"gauss_newton_surrogate": 0.6}, "scaling_knots": {}}
+    summary = bench_summary({"rows": [], "like_for_like": like})["like_for_like_at_50"]
+    assert summary["gauss_newton_surrogate"]["ratio_to_scipy"] == pytest.approx(0.8)
+    assert summary["gauss_newton_surrogate"]["growth"] == 0.6
+    assert summary["gauss_newton"]["ratio_to_scipy"] == pytest.approx(1.5)
+    assert summary["surrogate_difference"] == pytest.approx(1e-4)
+
+
+def test_the_like_for_like_program_is_the_problem_scipy_solves(case):
+    """On ``BOUNDS_ONLY`` scipy's answer meets every constraint (on the full program it breaks
+    the motion rows), and the Gauss-Newton SQP on the same objective finds the same optimum."""
+    from drake_imit.analysis.bench import BOUNDS_ONLY, baseline_of, warm_knots
+    from drake_imit.reproduction.solvers import solve_program
+
+    candidate = case.candidates[0]
+    baseline = baseline_of(case, candidate)
+    answers = {}
+    for name, options in (("full", {}), ("bounds", BOUNDS_ONLY)):
+        program = case.program(candidate, 25, **options)
+        warm = warm_knots(program, baseline)
+        answers[name] = [
+            solve_program(program, solver, warm) for solver in ("scipy", "gauss_newton_surrogate")
+        ]
+    scipy_full, _ = answers["full"]
+    scipy_bounds, gauss_newton = answers["bounds"]
+    assert not scipy_full.success  # its answer is not one of the full program
+    assert scipy_bounds.success and gauss_newton.success, gauss_newton.status
+    assert gauss_newton.solution_surrogate == pytest.approx(
+        scipy_bounds.solution_surrogate, rel=1e-5
+    )
+
+
 def test_growth_is_fitted_over_the_runs_that_stopped_before_their_cap():
     cap = 5.0
     rows = [_row("gauss_newton", K, 0.01 * (K / 25) ** 0.6, 0.01) for K in (25, 50, 100, 200)]

@@ -183,9 +183,11 @@ def _bench_rows(
     tolerance: float,
     max_time_s: float,
     advance: Callable[[], None],
+    **options,
 ) -> list[dict]:
-    """The bench rows of one K: each solver cold and warm, ``runs[solver]`` times each."""
-    program = case.program(candidate, K)
+    """The bench rows of one K: each solver cold and warm, ``runs[solver]`` times each, on
+    the candidate's program (built with ``options``, see ``Case.program``)."""
+    program = case.program(candidate, K, **options)
     warm = warm_knots(program, baseline)
     cold = np.tile(case.rest_posture, (K, 1))
     times = {(solver, label): [] for solver in runs for label in ("cold", "warm")}
@@ -221,6 +223,22 @@ def _bench_rows(
         )
     return rows
 
+
+BOUNDS_ONLY = {
+    "with_collision": False,
+    "with_table": False,
+    "acceleration_limit": None,
+    "end_at_rest": False,
+    "velocity_limit": math.inf,
+}
+"""``Case.program`` options of the program with only the constraints scipy's ``least_squares``
+can hold (the joint limits and the start): the problem on which the default path's
+Gauss-Newton SQP and scipy are timed like for like (on the full program scipy's answer
+breaks the velocity, acceleration and table rows, so its time is that of another problem)."""
+
+LIKE_FOR_LIKE_SOLVERS = ("gauss_newton_surrogate", "gauss_newton", "scipy")
+"""The solvers timed on the ``BOUNDS_ONLY`` program: the Gauss-Newton SQP on scipy's own
+objective (the least-squares surrogate) and on the exact cost, and scipy."""
 
 SLOW_RUNS_AT_50 = 3
 """Runs of SNOPT, IPOPT and NLopt at K = 50 (their median is reported): one run took
@@ -259,9 +277,11 @@ def run_bench(
     -------
     dict
         ``{"rows": [...], "scaling": {solver: slope}, "scaling_knots": {solver: [K, ...]},
-        "baseline_s": float, ...}``; each row has solver, knots, start, median_s, J_tot,
-        surrogate, success, status. A slope is fitted over the K whose warm run stopped
-        before ``max_time_s`` (a capped run times the cap), where there are two or more.
+        "baseline_s": float, "like_for_like": {"rows", "scaling", "scaling_knots"}, ...}``;
+        each row has solver, knots, start, median_s, J_tot, surrogate, success, status;
+        ``like_for_like`` holds the ``LIKE_FOR_LIKE_SOLVERS`` on the ``BOUNDS_ONLY``
+        program. A slope is fitted over the K whose warm run stopped before ``max_time_s``
+        (a capped run times the cap), where there are two or more.
     """
     candidate = case.candidates[candidate_index]
 
@@ -279,7 +299,8 @@ def run_bench(
                 runs[solver] = 1
         return runs
 
-    n_solves = sum(2 * sum(runs_at(K).values()) for K in knots)
+    like_for_like = {solver: repeats for solver in LIKE_FOR_LIKE_SOLVERS if solver in solvers}
+    n_solves = sum(2 * (sum(runs_at(K).values()) + sum(like_for_like.values())) for K in knots)
     with bar(repeats + n_solves, "bench", unit="solves") as advance:
         baseline_times = []
         for _ in range(repeats):
@@ -287,13 +308,16 @@ def run_bench(
             baseline = baseline_of(case, candidate)
             baseline_times.append(time.perf_counter() - start)
             advance()
-        rows, conditioning = [], {}
+        rows, bounds_rows, conditioning = [], [], {}
         for K in knots:
             rows += _bench_rows(case, candidate, baseline, K, runs_at(K), tolerance, max_time_s,
                                 advance)  # fmt: skip
+            bounds_rows += _bench_rows(case, candidate, baseline, K, like_for_like, tolerance,
+                                       max_time_s, advance, **BOUNDS_ONLY)  # fmt: skip
             program = case.program(candidate, K)
             conditioning[str(K)] = hessian_conditioning(program, warm_knots(program, baseline))
     scaling, scaling_knots = fitted_growth(rows, solvers, max_time_s)
+    bounds_scaling, bounds_knots = fitted_growth(bounds_rows, tuple(like_for_like), max_time_s)
     bench = {
         "condition": case.reference.condition_id,
         "arm": candidate.arm,
@@ -308,6 +332,11 @@ def run_bench(
         "scaling": scaling,
         "scaling_knots": scaling_knots,
         "conditioning": conditioning,
+        "like_for_like": {
+            "rows": bounds_rows,
+            "scaling": bounds_scaling,
+            "scaling_knots": bounds_knots,
+        },
     }
     bench["summary"] = bench_summary(bench)
     return bench
@@ -360,6 +389,7 @@ def bench_summary(bench: dict) -> dict:
         summary["fastest_drake_at_50"] = {"solver": best["solver"], "median_s": best["median_s"]}
         summary["scipy_at_50"] = {"median_s": scipy_rows[0]["median_s"]}
         summary["ratio_to_scipy"] = best["median_s"] / scipy_rows[0]["median_s"]
+    summary.update(_like_for_like_summary(bench.get("like_for_like")))
     agreement = {}
     for K in sorted({r["knots"] for r in rows}):
         values = [
@@ -374,6 +404,33 @@ def bench_summary(bench: dict) -> dict:
             agreement[str(K)] = {"solvers": len(values), "spread": max(values) - min(values)}
     summary["agreement"] = agreement
     return summary
+
+
+def _like_for_like_summary(like_for_like: dict | None) -> dict:
+    """``like_for_like_at_50``: on the ``BOUNDS_ONLY`` program (warm, K = 50), each
+    Gauss-Newton objective's time over scipy's, its growth, and how far the surrogate
+    run's answer is from scipy's on their shared objective (relative)."""
+    if not like_for_like:
+        return {}
+    warm50 = {r["solver"]: r for r in like_for_like["rows"] if r["knots"] == 50
+              and r["start"] == "warm"}  # fmt: skip
+    scipy_row = warm50.get("scipy")
+    if scipy_row is None:
+        return {}
+    out: dict = {"scipy_s": scipy_row["median_s"], "scipy_success": scipy_row["success"]}
+    for solver in ("gauss_newton_surrogate", "gauss_newton"):
+        if solver in warm50:
+            row = warm50[solver]
+            out[solver] = {
+                "median_s": row["median_s"],
+                "ratio_to_scipy": row["median_s"] / scipy_row["median_s"],
+                "growth": like_for_like["scaling"].get(solver),
+                "success": row["success"],
+            }
+    if "gauss_newton_surrogate" in warm50 and scipy_row["surrogate"] > 0:
+        own = warm50["gauss_newton_surrogate"]["surrogate"]
+        out["surrogate_difference"] = own / scipy_row["surrogate"] - 1.0
+    return {"like_for_like_at_50": out}
 
 
 def _count(value: int | None) -> str:
@@ -394,8 +451,43 @@ def bench_markdown(bench: dict) -> str:
         *_conditioning_table(bench.get("conditioning")),
         *_scaling_lines(bench),
         *_bench_summary_lines(bench.get("summary", {})),
+        *_like_for_like_lines(bench),
     ]
     return "\n".join(lines) + "\n"
+
+
+def _like_for_like_lines(bench: dict) -> list[str]:
+    """The ``BOUNDS_ONLY`` table and the default path's Gauss-Newton SQP against scipy on it."""
+    like = bench.get("like_for_like")
+    if not like or not like["rows"]:
+        return []
+    lines = [
+        "",
+        "## Like for like: the problem scipy solves",
+        "",
+        "scipy's `least_squares` holds the joint limits and the start only; on the full program"
+        " its answer breaks the velocity, acceleration and table rows. Here every solver gets"
+        " that problem (`bench.BOUNDS_ONLY`): the default path's Gauss-Newton SQP on scipy's"
+        " objective (`gauss_newton_surrogate`) and on the exact cost (`gauss_newton`, 6"
+        " re-weighted iterations), and scipy.",
+        "",
+        *_bench_table(like["rows"]),
+        "",
+        "Fitted growth (warm):",
+        "",
+        *(f"- {name}: K^{slope:.2f}" for name, slope in like["scaling"].items()),
+    ]
+    s = bench.get("summary", {}).get("like_for_like_at_50")
+    if s and "gauss_newton_surrogate" in s:
+        g = s["gauss_newton_surrogate"]
+        lines += [
+            "",
+            f"At K = 50 (warm), on the same problem and objective: the Gauss-Newton SQP"
+            f" {1e3 * g['median_s']:.1f} ms, scipy {1e3 * s['scipy_s']:.1f} ms: ratio"
+            f" {g['ratio_to_scipy']:.2f}; their answers' surrogate differs by"
+            f" {s.get('surrogate_difference', float('nan')):+.1e} (relative).",
+        ]
+    return lines
 
 
 def _bench_table(rows: list[dict]) -> list[str]:

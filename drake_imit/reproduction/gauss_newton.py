@@ -585,8 +585,11 @@ class GaussNewtonQP:
         """The knots nearest X (K, 4) within the joint limits and the motion rows (velocity,
         acceleration, the held end): a start that breaks them (a baseline does not end at
         rest) is moved onto them before a run, with no table or collision row yet
-        (call after :meth:`reset`)."""
+        (call after :meth:`reset`); a start within them is returned as it is, without a QP."""
         K = len(X)
+        inside = np.all((X >= self.program.lower) & (X <= self.program.upper))
+        if inside and self._motion_violation(X) <= 0.0:
+            return X
         H = np.broadcast_to(np.eye(4), (K, 4, 4)).copy()
         Y, _ = self._solve(X, H, -X, np.zeros(K, dtype=bool), smooth=False)
         return X if Y is None else Y
