@@ -139,3 +139,38 @@ def test_compare_summary_counts_successes_gaps_and_feasible_baselines():
     assert "| snopt | warm | 1/2 | 20.00 % | 20.00 % | 0/2 | 0.600 |" in text
     assert f"| {RELAXED} | warm | 2/2 | - | - | - | 0.600 |" in text
     assert "on 1 of 2 candidates" in text
+
+
+def test_disagreeing_solvers_are_restarted_from_the_lowest_surrogate_answer(left, monkeypatch):
+    """Where the surrogate solvers' answers differ on exact J_tot, each is restarted from the
+    one with the lowest surrogate, and a solver of the same program stays at that optimum;
+    where they agree, nothing is re-run."""
+    from dataclasses import replace
+
+    from drake_imit.analysis import bench
+    from drake_imit.analysis.bench import AGREEMENT_TOLERANCE, cross_starts
+    from drake_imit.reproduction.solvers import solve_program
+
+    program, warm, _ = left
+    starts = []
+
+    def recorded(program, solver, initial_guess, **options):
+        starts.append(initial_guess)
+        return solve_program(program, solver, initial_guess, **options)
+
+    monkeypatch.setattr(bench, "solve_program", recorded)
+    optimum = solve_program(program, "gauss_newton_surrogate", warm)
+    assert cross_starts(program, {"gauss_newton_surrogate": optimum, "snopt": optimum}) == []
+    # a second answer 1 % higher on both costs (where another solver's run would have ended)
+    worse = replace(
+        optimum,
+        solution_J_tot=optimum.solution_J_tot + 2 * AGREEMENT_TOLERANCE,
+        solution_surrogate=1.01 * optimum.solution_surrogate,
+        knot_angles=warm,
+    )
+    rerun = dict(cross_starts(program, {"gauss_newton_surrogate": worse, "snopt": optimum}))
+    assert set(rerun) == {"gauss_newton_surrogate", "snopt"}
+    assert len(starts) == 2 and all(X is optimum.knot_angles for X in starts)
+    for solver, r in rerun.items():
+        assert r.success, (solver, r.status)
+        assert r.solution_surrogate <= optimum.solution_surrogate * (1 + AGREEMENT_TOLERANCE)

@@ -666,6 +666,18 @@ MULTI_STARTS = 10
 (``baseline.named_other_starts``), the rest posture held, and random ones
 (:func:`random_starts`)."""
 
+AGREEMENT_TOLERANCE = 1e-3
+"""Successful surrogate solvers agree on a candidate when their answers' exact J_tot are
+within this of each other (absolute); where they are not, each is restarted from the
+answer with the lowest surrogate (``CROSS_START``)."""
+
+CROSS_START = "from the lowest surrogate answer"
+"""The ``compare-solvers`` start of the cross-start check: where the surrogate solvers'
+warm answers disagree, each surrogate solver restarted from the one with the lowest
+surrogate. A solver that stays there (within ``AGREEMENT_TOLERANCE``, relative, on the
+surrogate) finds it a local optimum of the program it solves: the answers differ by which
+optimum each solver went to, not by what each solves."""
+
 GAP_TOLERANCE = 0.01
 """An optimality gap (exact J_tot over the multi-start best, minus 1) up to this is "at the
 best found"."""
@@ -746,6 +758,7 @@ def compare_summary(rows: list[dict]) -> list[str]:
         *_solver_table(rows),
         "",
         *_baseline_and_agreement(warm),
+        *_cross_start_lines(rows),
         *_ratios_by_arm(warm),
     ]
 
@@ -792,22 +805,67 @@ def _baseline_and_agreement(warm: list[dict]) -> list[str]:
         f"The baseline satisfies the program's constraints on {len(feasible)} of"
         f" {len(candidates)} candidates.",
     ]
-    spreads = []
+    spreads, surrogate_spreads = [], []
     for key in candidates:
-        values = [
-            r["solution_J_tot"]
+        mine = [
+            r
             for r in warm
             if (r["case"], r["arm"]) == key and r["success"] and r["solver"] in SURROGATE_SOLVERS
         ]
-        if len(values) >= 2:
+        if len(mine) >= 2:
+            values = [r["solution_J_tot"] for r in mine]
             spreads.append(max(values) - min(values))
+            surrogate = [r["solution_surrogate"] for r in mine]
+            surrogate_spreads.append(max(surrogate) / min(surrogate) - 1.0)
     if spreads:
+        agree = sum(s <= AGREEMENT_TOLERANCE for s in spreads)
+        agree_surrogate = sum(s <= AGREEMENT_TOLERANCE for s in surrogate_spreads)
         lines.append(
-            f"Successful surrogate solvers (warm) agree on exact J_tot within {max(spreads):.1e}"
-            f" (largest spread over {len(spreads)} candidates; median"
-            f" {float(np.median(spreads)):.1e})."
+            f"Successful surrogate solvers (warm) agree on exact J_tot within"
+            f" {AGREEMENT_TOLERANCE:g} on {agree} of {len(spreads)} candidates (largest spread"
+            f" {max(spreads):.1e}, median {float(np.median(spreads)):.1e}), on their own"
+            f" objective (the surrogate) within {AGREEMENT_TOLERANCE:g} (relative) on"
+            f" {agree_surrogate}."
         )
     return lines
+
+
+def _cross_start_lines(rows: list[dict]) -> list[str]:
+    """How the ``CROSS_START`` runs ended: how many stayed at the lowest surrogate answer."""
+    warm = [r for r in rows if r["start"] == "warm"]
+    from_lowest = [r for r in rows if r["start"] == CROSS_START]
+    if not from_lowest:
+        return []
+    by_key: dict[tuple, list[dict]] = {}
+    for r in from_lowest:
+        by_key.setdefault((r["case"], r["arm"]), []).append(r)
+    stayed, runs, exact_spreads = 0, 0, []
+    for key, mine in by_key.items():
+        lowest = min(
+            r["solution_surrogate"]
+            for r in warm
+            if (r["case"], r["arm"]) == key and r["success"] and r["solver"] in SURROGATE_SOLVERS
+        )
+        ok = [r for r in mine if r["success"]]
+        runs += len(mine)
+        stayed += sum(r["solution_surrogate"] <= lowest * (1 + AGREEMENT_TOLERANCE) for r in ok)
+        if len(ok) >= 2:
+            values = [r["solution_J_tot"] for r in ok]
+            exact_spreads.append(max(values) - min(values))
+    exact = (
+        f" their exact J_tot then agree within {AGREEMENT_TOLERANCE:g} on"
+        f" {sum(s <= AGREEMENT_TOLERANCE for s in exact_spreads)} of {len(exact_spreads)}"
+        f" (largest spread {max(exact_spreads):.1e}: the exact cost still varies along"
+        " directions the surrogate barely sees)."
+        if exact_spreads
+        else ""
+    )
+    return [
+        f"Where they disagree ({len(by_key)} candidates), each surrogate solver restarted from"
+        f" the answer with the lowest surrogate stays within {AGREEMENT_TOLERANCE:g} of it"
+        f" (relative) in {stayed} of {runs} runs: it is a local optimum of the program each"
+        f" solves, and the warm answers differ by which optimum a solver went to;{exact}"
+    ]
 
 
 def _ratios_by_arm(warm: list[dict]) -> list[str]:
@@ -844,9 +902,10 @@ def _compare_candidate(
     max_time_s: float,
     seed: tuple[int, int],
 ) -> list[dict]:
-    """The ``compare-solvers`` rows of one candidate: every solver cold and warm, the
-    experiment's program as the experiment solves it, the same with the baseline's
-    constraints only, and the best of the multi-start."""
+    """The ``compare-solvers`` rows of one candidate: every solver cold and warm (and, where
+    the surrogate solvers disagree, restarted from the lowest surrogate answer:
+    :func:`cross_starts`), the experiment's program as the experiment solves it, the same
+    with the baseline's constraints only, and the best of the multi-start."""
     rows = []
     rollouts = rollouts_of(case, candidate)
     baseline = reproduce_baseline(rollouts, case.alpha)
@@ -856,7 +915,7 @@ def _compare_candidate(
     warm = warm_knots(program, baseline)
     cold = np.tile(case.rest_posture, (knots, 1))
     fallback = (baseline.joint_angles, baseline.hand_path)
-    gauss_newton_runs = {}
+    gauss_newton_runs, warm_runs = {}, {}
     for solver in solvers:
         for start_label, guess in (("cold", cold), ("warm", warm)):
             r = solve_program(program, solver, guess, tolerance=tolerance, max_time_s=max_time_s,
@@ -864,6 +923,10 @@ def _compare_candidate(
             rows.append(_row(label, candidate, solver, start_label, r, baseline))
             if solver == "gauss_newton":  # also two of the multi-start's runs
                 gauss_newton_runs[start_label] = r
+        warm_runs[solver] = r
+    options = {"tolerance": tolerance, "max_time_s": max_time_s, "fallback": fallback}
+    for solver, r in cross_starts(program, warm_runs, **options):
+        rows.append(_row(label, candidate, solver, CROSS_START, r, baseline))
     # the experiment's program, and the same with the baseline's constraints only
     # (limits, start, velocity; no table, torso, acceleration or held end): like for like
     relaxed = case.program(
@@ -879,7 +942,6 @@ def _compare_candidate(
               ("rest", cold)]  # fmt: skip
     rng = np.random.default_rng(seed)
     starts += [("random", X) for X in random_starts(program, MULTI_STARTS - len(starts), rng)]
-    options = {"tolerance": tolerance, "max_time_s": max_time_s, "fallback": fallback}
     same = {"baseline": "warm", "rest": "cold"}  # the gauss_newton rows' own solves
     runs = [
         gauss_newton_runs[same[label]]
@@ -894,6 +956,23 @@ def _compare_candidate(
     row["status"] = f"best from the {starts[i][0]} start ({i + 1}/{len(runs)}): {runs[i].status}"
     rows.append(row)
     return rows
+
+
+def cross_starts(program: ReproductionProgram, warm_runs: dict, **options) -> list[tuple]:
+    """(solver, ProgramResult) of each surrogate solver restarted from the lowest surrogate
+    answer among ``warm_runs`` (solver -> its warm ``ProgramResult``), where the successful
+    ones disagree on exact J_tot by more than ``AGREEMENT_TOLERANCE``; none otherwise.
+    ``options`` go to ``solve_program``."""
+    ok = {name: r for name, r in warm_runs.items() if name in SURROGATE_SOLVERS and r.success}
+    values = [r.solution_J_tot for r in ok.values()]
+    if len(values) < 2 or max(values) - min(values) <= AGREEMENT_TOLERANCE:
+        return []
+    lowest = min(ok.values(), key=lambda r: r.solution_surrogate)
+    return [
+        (name, solve_program(program, name, lowest.knot_angles, **options))
+        for name in warm_runs
+        if name in SURROGATE_SOLVERS and name != "scipy"  # scipy holds the bounds only
+    ]
 
 
 def compare_solvers(
