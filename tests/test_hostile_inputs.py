@@ -542,9 +542,8 @@ def test_an_interrupted_rerun_leaves_the_previous_folder_whole_and_user_files_ke
     LEDGER.attack("interrupted rerun into an existing --out", "handled" if behaved else "data lost")
     assert status == 130 and "no partial result was written" in err
     assert after == before
-    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".out.")) == [
-        ".out.lock"
-    ]  # no staging folder left
+    leftovers = [p.name for p in tmp_path.iterdir() if p.name.startswith(".out.")]
+    assert leftovers == []  # no staging folder left, nor the lock file
 
     _fake_outputs(monkeypatch, "third.png", interrupt=False)
     assert run_cli(["experiment", "--out", str(out), "--quiet"])[0] == 0
@@ -563,6 +562,38 @@ def test_a_second_run_into_a_locked_output_folder_exits_2_at_once(
         )
     assert outcome == "rejected" and "another drake-imit run" in err
     assert not out.exists()
+
+
+def test_a_run_leaves_no_lock_file_and_a_lock_taken_on_a_removed_file_is_retaken(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The lock file goes with the run that held it; a run whose open came just before the
+    holder removed it (its flock then lands on the removed file) locks the new file instead,
+    so two runs never both hold the folder."""
+    import fcntl
+
+    lock, out = tmp_path / ".out.lock", tmp_path / "out"
+    with output_folder.locked(lock, out):
+        assert lock.exists()
+    assert not lock.exists()
+    real_flock, removed = fcntl.flock, []
+
+    def flock_after_the_holder_let_go(fd: int, operation: int) -> None:
+        if not removed:  # the holder removes the file between our open and our flock
+            removed.append(True)
+            lock.unlink()
+        real_flock(fd, operation)
+
+    monkeypatch.setattr(output_folder.fcntl, "flock", flock_after_the_holder_let_go)
+    with output_folder.locked(lock, out):
+        monkeypatch.setattr(output_folder.fcntl, "flock", real_flock)
+        assert lock.exists()  # the lock is held on the file at the path
+        with (
+            pytest.raises(InputError, match="another drake-imit run"),
+            output_folder.locked(lock, out),
+        ):
+            pass
+    assert not lock.exists()
 
 
 def test_a_second_sweep_into_a_locked_folder_is_refused(tmp_path: Path) -> None:

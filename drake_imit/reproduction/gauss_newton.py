@@ -587,7 +587,7 @@ class GaussNewtonQP:
         rest) is moved onto them before a run, with no table or collision row yet
         (call after :meth:`reset`); a start within them is returned as it is, without a QP."""
         K = len(X)
-        inside = np.all((X >= self.program.lower) & (X <= self.program.upper))
+        inside = np.array_equal(np.clip(X, self.program.lower, self.program.upper), X)
         if inside and self._motion_violation(X) <= 0.0:
             return X
         H = np.broadcast_to(np.eye(4), (K, 4, 4)).copy()

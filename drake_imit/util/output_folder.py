@@ -22,8 +22,9 @@ before any work starts.
 
 :func:`locked` serialises runs on one folder with an advisory ``flock`` on a
 lock file (``.DIR.lock`` beside the folder): a second run fails at once with a
-clear message instead of mixing its files in. The kernel drops the lock when a
-process ends, however it ends, so a killed run leaves no stale lock.
+clear message instead of mixing its files in. A run removes its lock file when it
+ends; the kernel drops the lock when a process ends, however it ends, so a killed
+run leaves at most an empty, unlocked file, never a stale lock.
 """
 
 from __future__ import annotations
@@ -56,24 +57,42 @@ def locked(lock_file: Path, target: Path) -> Iterator[None]:
         If another process holds it (a run into the same folder is under way),
         or the lock file cannot be created.
     """
+    fd = _acquire(lock_file, target)
     try:
-        lock_file.parent.mkdir(parents=True, exist_ok=True)
-        fd = os.open(lock_file, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
-    except OSError as exc:
-        raise InputError(
-            f"{target}: cannot lock the output folder ({exc.strerror or exc})"
-        ) from None
-    try:
+        yield
+    finally:
+        with contextlib.suppress(OSError):
+            lock_file.unlink()  # while held: a run that opened it before finds it gone
+        os.close(fd)  # releases the lock
+
+
+def _acquire(lock_file: Path, target: Path) -> int:
+    """The descriptor of ``lock_file``, locked. The holder removes the file before it lets
+    go, so a lock taken on a file no longer at that path (removed between this open and
+    this flock) is let go and taken again on the new one."""
+    while True:
+        try:
+            lock_file.parent.mkdir(parents=True, exist_ok=True)
+            fd = os.open(lock_file, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW, 0o644)
+        except OSError as exc:
+            raise InputError(
+                f"{target}: cannot lock the output folder ({exc.strerror or exc})"
+            ) from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
+            os.close(fd)
             raise InputError(
                 f"{target}: another drake-imit run is writing this output folder "
                 f"(lock {lock_file}); wait for it to finish or choose another --out"
             ) from None
-        yield
-    finally:
-        os.close(fd)  # releases the lock
+        try:
+            current = os.stat(lock_file, follow_symlinks=False).st_ino
+        except OSError:
+            current = None
+        if current == os.fstat(fd).st_ino:
+            return fd
+        os.close(fd)
 
 
 _REASONS = {
