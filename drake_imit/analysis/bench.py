@@ -284,21 +284,8 @@ def run_bench(
         (a capped run times the cap), where there are two or more.
     """
     candidate = case.candidates[candidate_index]
-
-    def runs_at(K: int) -> dict[str, int]:
-        """Runs per solver at K knots (SNOPT / IPOPT / NLopt fewer, and not past the cap)."""
-        runs = {}
-        for solver in solvers:
-            if solver not in ("snopt", "ipopt", "nlopt") or K <= 25:
-                runs[solver] = repeats
-            elif slow_solver_max_knots < K:
-                continue  # not past the cap
-            elif K <= 50:
-                runs[solver] = min(SLOW_RUNS_AT_50, repeats)
-            else:
-                runs[solver] = 1
-        return runs
-
+    runs_at = partial(_runs_at, solvers=solvers, repeats=repeats,
+                      slow_solver_max_knots=slow_solver_max_knots)  # fmt: skip
     like_for_like = {solver: repeats for solver in LIKE_FOR_LIKE_SOLVERS if solver in solvers}
     n_solves = sum(2 * (sum(runs_at(K).values()) + sum(like_for_like.values())) for K in knots)
     with bar(repeats + n_solves, "bench", unit="solves") as advance:
@@ -340,6 +327,23 @@ def run_bench(
     }
     bench["summary"] = bench_summary(bench)
     return bench
+
+
+def _runs_at(
+    K: int, *, solvers: Sequence[str], repeats: int, slow_solver_max_knots: int
+) -> dict[str, int]:
+    """Runs per solver at K knots (SNOPT / IPOPT / NLopt fewer, and not past the cap)."""
+    runs = {}
+    for solver in solvers:
+        if solver not in ("snopt", "ipopt", "nlopt") or K <= 25:
+            runs[solver] = repeats
+        elif slow_solver_max_knots < K:
+            continue  # not past the cap
+        elif K <= 50:
+            runs[solver] = min(SLOW_RUNS_AT_50, repeats)
+        else:
+            runs[solver] = 1
+    return runs
 
 
 DRAKE_SOLVERS = ("gauss_newton", "gauss_newton_surrogate", "snopt", "ipopt", "nlopt")
@@ -942,20 +946,27 @@ def _compare_candidate(
               ("rest", cold)]  # fmt: skip
     rng = np.random.default_rng(seed)
     starts += [("random", X) for X in random_starts(program, MULTI_STARTS - len(starts), rng)]
-    same = {"baseline": "warm", "rest": "cold"}  # the gauss_newton rows' own solves
+    # the gauss_newton rows' own solves are two of the multi-start's runs
+    done = {"baseline": gauss_newton_runs.get("warm"), "rest": gauss_newton_runs.get("cold")}
     runs = [
-        gauss_newton_runs[same[label]]
-        if same.get(label) in gauss_newton_runs
-        else solve_program(program, "gauss_newton", X0, **options)
-        for label, X0 in starts
+        done.get(name) or solve_program(program, "gauss_newton", X0, **options)
+        for name, X0 in starts
     ]
+    rows.append(_multi_start_row(label, candidate, baseline, [name for name, _ in starts], runs))
+    return rows
+
+
+def _multi_start_row(
+    label: str, candidate: Candidate, baseline: BaselineResult, names: list[str], runs: list
+) -> dict:
+    """The ``MULTI_START`` row: the successful run (any run, if none succeeded) with the lowest
+    exact J_tot, the time of them all, and the start it came from (``names``, in order)."""
     ok = [i for i, r in enumerate(runs) if r.success] or list(range(len(runs)))
     i = min(ok, key=lambda i: runs[i].solution_J_tot)
     row = _row(label, candidate, MULTI_START, f"{len(runs)} starts", runs[i], baseline)
     row["time_s"] = sum(r.time_s for r in runs)
-    row["status"] = f"best from the {starts[i][0]} start ({i + 1}/{len(runs)}): {runs[i].status}"
-    rows.append(row)
-    return rows
+    row["status"] = f"best from the {names[i]} start ({i + 1}/{len(runs)}): {runs[i].status}"
+    return row
 
 
 def cross_starts(program: ReproductionProgram, warm_runs: dict, **options) -> list[tuple]:
