@@ -33,11 +33,15 @@ def synthetic(scenario: Scenario) -> tuple[Demonstration, ...]:
 
 
 def small_demo(*, dots: bool = True, missed: bool = False, seed: int = 0) -> Demonstration:
-    """A hand-made demonstration (no kinematics): 100 Hz joints, 15 Hz camera."""
+    """A hand-made demonstration (no kinematics): 100 Hz joints, 15 Hz camera; the right arm
+    swings (up to 1 rad), the left one is still, the hands drift by centimetres."""
     rng = np.random.default_rng(seed)
     joint_t = np.arange(31) / 100.0
     vision_t = np.arange(5) / 15.0
-    hands = rng.normal(0.0, 0.2, size=(5, 2, 3))
+    hands = rng.normal(0.0, 0.2, size=(1, 2, 3)) + rng.normal(0.0, 0.02, size=(5, 2, 3))
+    swing = np.sin(np.pi * joint_t / joint_t[-1])[:, None] * rng.uniform(0.5, 1.0, size=4)
+    angles = np.repeat(rng.uniform(-2.0, 2.0, size=(1, 2, 4)), len(joint_t), axis=0)
+    angles[:, 1] += swing
     dot_points = rng.normal(0.0, 0.1, size=(5, 2, 3)) if dots else np.empty((5, 0, 3))
     if missed:
         hands[1, 0] = np.nan
@@ -48,7 +52,7 @@ def small_demo(*, dots: bool = True, missed: bool = False, seed: int = 0) -> Dem
         gesture="contralateral" if seed % 2 else None,
         dots_present=dots,
         joint_time_s=joint_t,
-        joint_angles=rng.uniform(-np.pi, np.pi, size=(31, 2, 4)),
+        joint_angles=angles,
         vision_time_s=vision_t,
         hand_positions=hands,
         dot_positions=dot_points,
@@ -345,3 +349,104 @@ def test_a_condition_with_one_demonstration_is_refused_naming_the_set(
     assert str(info.value).startswith(
         f"set/manifest.toml: demonstrations[{first.id}] = 1: expected at least 2 demonstrations"
     )
+
+
+def test_a_set_recorded_with_the_dots_elsewhere_is_refused(
+    synthetic: tuple[Demonstration, ...], scenario: Scenario
+) -> None:
+    """The default set (dots 7 cm either side) under ``dots_close`` (1 cm either side) ran as
+    if recorded there, reaching for the recorded dots; now refused naming the dot and both
+    places. Each scenario's own synthetic set passes (also with its dots 1 cm apart)."""
+    from drake_imit.checks.setup_checks import check_demonstrations
+
+    close = load_scenario("dots_close")
+    check_demonstrations(close.dots, synthesise_demonstrations(close), "set/manifest.toml")
+    with pytest.raises(InputError) as info:
+        check_demonstrations(close.dots, synthetic, "set/manifest.toml")
+    message = str(info.value)
+    assert message.startswith("set/manifest.toml: demonstrations[0] dot ")
+    assert "dots_close" not in message or "the place of" in message
+    assert "recorded on another set-up?" in message
+
+
+def _edit_csv(path: Path, row: int, column: int, value: str) -> None:
+    lines = path.read_text().splitlines()
+    cells = lines[row].split(",")
+    cells[column] = value
+    lines[row] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_recordings_that_cannot_be_the_labelled_motion_are_refused(
+    synthetic: tuple[Demonstration, ...], tmp_path: Path
+) -> None:
+    """Each of these loaded and ran before: the arm label naming the arm that stays still, two
+    demonstrations naming one file, a joint spiking 300 deg in 10 ms, a hand point 9 m off
+    for one frame, a joints file of two samples beside 1.9 s of camera frames."""
+    import shutil
+
+    good = write_demonstrations(synthetic[:2], tmp_path / "good")
+    load_demonstrations(good)
+
+    def broken(name: str, edit) -> str:
+        folder = tmp_path / name
+        shutil.copytree(good, folder)
+        edit(folder)
+        return load_error(folder)
+
+    def swap_arm(folder: Path) -> None:
+        manifest = folder / MANIFEST
+        arm = synthetic[0].arm
+        other = "right" if arm == "left" else "left"
+        manifest.write_text(manifest.read_text().replace(f'arm = "{arm}"', f'arm = "{other}"', 1))
+
+    message = broken("swap", swap_arm)
+    assert (
+        "demonstrations[0].arm" in message and "the labelled arm is the one that moves" in message
+    )
+
+    def same_file(folder: Path) -> None:
+        manifest = folder / MANIFEST
+        text = manifest.read_text()
+        manifest.write_text(text.replace('"001_joints.csv"', '"000_joints.csv"'))
+
+    message = broken("dup", same_file)
+    assert "demonstrations[1].joints_file = '000_joints.csv'" in message
+    assert "(demonstrations[0].joints_file does)" in message
+
+    message = broken("spike", lambda f: _edit_csv(f / "000_joints.csv", 50, 1, "300.0"))
+    assert message.startswith(f"{tmp_path / 'spike' / '000_joints.csv'}: row 51, ")
+    assert "(a spike?)" in message
+
+    message = broken("outlier", lambda f: _edit_csv(f / "000_vision.csv", 10, 1, "9.0"))
+    assert "000_vision.csv: row 11, left_hand_x_m = '9 m after" in message
+
+    def two_samples(folder: Path) -> None:
+        path = folder / "000_joints.csv"
+        path.write_text("\n".join(path.read_text().splitlines()[:3]) + "\n")
+
+    message = broken("short", two_samples)
+    assert "000_joints.csv: time_s = '0.01 s of samples'" in message
+    assert "000_vision.csv covers" in message
+
+
+def test_a_file_is_not_a_demonstration_folder(tmp_path: Path) -> None:
+    path = tmp_path / "README.md"
+    path.write_text("# not a set\n")
+    assert (
+        load_error(path)
+        == f"{path}: not a folder (a demonstration set is a folder holding {MANIFEST})"
+    )
+
+
+def test_a_file_name_holding_a_nul_is_refused_not_a_crash(
+    synthetic: tuple[Demonstration, ...], tmp_path: Path
+) -> None:
+    """Found by the fuzzer: a manifest naming the file ``"\\u0000"`` crashed the loader
+    (ValueError from the file system call)."""
+    folder = write_demonstrations(synthetic[:1], tmp_path / "set")
+    manifest = folder / MANIFEST
+    manifest.write_text(manifest.read_text().replace('"000_joints.csv"', '"\\u0000"'))
+    message = load_error(folder)
+    field = "demonstrations[0].joints_file = '\\x00'"
+    assert message == f"{manifest}: {field}: expected a file name inside the folder"

@@ -164,8 +164,9 @@ def check_demonstrations(
 ) -> None:
     """Refuse recorded demonstrations the scenario's conditions cannot use.
 
-    The dots of the set must be the scenario's dots (by name): a dot the
-    scenario does not have, or a missing one, would silently weigh 0. Every
+    The dots of the set must be the scenario's dots, by name (a dot the scenario does
+    not have, or a missing one, would silently weigh 0) and by place
+    (:func:`_check_dot_places`). Every
     demonstration must state its gesture: the experiment groups demonstrations
     into the scenario's conditions by arm, gesture and dots; and its hand must
     make it (:func:`_gesture_mismatch`): a mislabelled demonstration would be
@@ -186,6 +187,8 @@ def check_demonstrations(
             raise InputError.at(
                 source, "dot_names", list(demo.dot_names), f"the dots of {where}: {expected}"
             )
+        if demo.dots_present:
+            _check_dot_places(index, demo, dots, source, where)
         if demo.gesture not in GESTURES:
             raise InputError.at(
                 source,
@@ -200,6 +203,34 @@ def check_demonstrations(
                 source, f"demonstrations[{index}].gesture", demo.gesture, f"{other!r} ({why})"
             )
     _check_counts(demonstrations, conditions, source, where)
+
+
+DOT_PLACE_TOLERANCE_M = 0.03
+"""A recorded dot (the mean of the camera's detections) must lie within this distance (m)
+of the scenario's dot of its name, and nearer it than any other of the scenario's dots."""
+
+
+def _check_dot_places(index: int, demo: Any, dots: Sequence[Dot], source: Any, where: str) -> None:
+    """Refuse a demonstration whose camera saw a dot somewhere else than the scenario puts it:
+    the experiment reaches for the recorded dots and labels its results with the scenario,
+    so a set recorded on another table would run, silently, as that scenario."""
+    positions = np.array([dot.position_m for dot in dots], dtype=float)
+    for k, name in enumerate(demo.dot_names):
+        seen = demo.dot_positions[:, k]
+        seen = seen[~np.isnan(seen).any(axis=1)]
+        if not len(seen):
+            continue
+        mean = seen.mean(axis=0)
+        distance = np.linalg.norm(positions - mean, axis=1)
+        own = next(i for i, dot in enumerate(dots) if dot.name == name)
+        if distance[own] > DOT_PLACE_TOLERANCE_M or np.argmin(distance) != own:
+            raise InputError.at(
+                source,
+                f"demonstrations[{index}] dot {name!r}",
+                f"at {np.round(mean, 3).tolist()} m (the camera's mean)",
+                f"the place of {where}'s dot {name!r}, {list(dots[own].position_m)} m "
+                f"(within {100 * DOT_PLACE_TOLERANCE_M:g} cm): recorded on another set-up?",
+            )
 
 
 MIN_DEMONSTRATIONS = 2

@@ -114,6 +114,16 @@ turning by r rad moves the hand at most ``ARM_REACH_BOUND_M * r``."""
 HAND_SLACK_M = 0.10
 """Hand travel (m) the arm's joints need not explain: the trunk's lean, camera noise."""
 
+JOINT_JUMP = (math.radians(45.0), 50.0)
+"""A joint's step between two samples is refused (a spike, not a motion) when it is larger
+than both this angle (rad) and this speed (rad/s) times the time step: the synthetic
+sets' steps stay under 18 rad/s (mostly sensor noise at 100 Hz), a human reach under
+about 15 rad/s; the angle keeps slow recordings' large steps."""
+
+HAND_JUMP = (0.30, 5.0)
+"""The same for the camera's hand points (m, m/s) between consecutive detections: a reaching
+hand peaks near 1-2 m/s."""
+
 _TOP_KEYS = {"format", "format_version", "scenario", "seed", "dot_names", "units", "rates", "noise"}
 _RATE_KEYS = {"joints_hz", "vision_hz"}
 _NOISE_KEYS = {"joint_deg", "vision_m", "missed_detection_probability"}
@@ -352,13 +362,23 @@ def _rate(value: Any, source: Path, field: str) -> float:
 
 
 def _file_name(value: Any, source: Path, field: str) -> str:
-    if not isinstance(value, str) or not value or Path(value).name != value or value in (".", ".."):
+    if (
+        not isinstance(value, str)
+        or not value
+        or Path(value).name != value
+        or value in (".", "..")
+        or not value.isprintable()  # a NUL cannot be in a file name, a newline should not
+    ):
         raise InputError.at(source, field, value, "a file name inside the folder")
     return value
 
 
 def _read_manifest(folder: Path) -> dict[str, Any]:
     source = folder / MANIFEST
+    if folder.exists() and not folder.is_dir():
+        raise InputError(
+            f"{folder}: not a folder (a demonstration set is a folder holding {MANIFEST})"
+        )
     if not folder.is_dir():
         raise InputError(f"{folder}: demonstration folder not found")
     data = read_toml(source, kind="manifest file")
@@ -565,6 +585,81 @@ def _read_vision(
     return times, points[:, :2], points[:, 2:]
 
 
+def _check_steps(
+    times: NDArray, values: NDArray, names: Sequence[str], path: Path, jump: tuple, unit: str
+) -> None:
+    """Refuse a step between consecutive finite samples of ``values`` (n, k) larger than
+    both ``jump[0]`` and ``jump[1]`` per second (``JOINT_JUMP``, ``HAND_JUMP``); rows are
+    counted as in the file (the header is row 1), ``names`` name the k columns."""
+    for j, name in enumerate(names):
+        seen = np.flatnonzero(np.isfinite(values[:, j]))
+        if len(seen) < 2:
+            continue
+        step = np.abs(np.diff(values[seen, j]))
+        bound = np.maximum(jump[0], jump[1] * np.diff(times[seen]))
+        bad = np.flatnonzero(step > bound)
+        if len(bad):
+            row, before = int(seen[bad[0] + 1]), int(seen[bad[0]])
+            scale = math.degrees(1.0) if unit == "deg" else 1.0
+            raise InputError.at(
+                path,
+                f"row {row + 2}, {name}",
+                f"{scale * values[row, j]:.4g} {unit} after {scale * values[before, j]:.4g} "
+                f"{unit} at row {before + 2}",
+                f"a step of at most {scale * jump[0]:g} {unit} or {jump[1]:g} "
+                f"{'rad' if unit == 'deg' else unit}/s between samples (a spike?)",
+            )
+
+
+def _check_recorded_motion(
+    index: int, entry: Mapping[str, Any], root: Path, joints: tuple, vision: tuple
+) -> None:
+    """Refuse one demonstration's files where they cannot be its motion: spikes in either
+    file, a joints record much shorter than the camera's, an ``arm`` label naming the arm
+    that does not move, joints that travel too little for the hand (radians)."""
+    (joint_t, angles), (vision_t, hands) = joints, vision
+    joints_path, vision_path = root / entry["joints_file"], root / entry["vision_file"]
+    _check_steps(joint_t, angles.reshape(len(angles), 8), joint_columns()[1:], joints_path,
+                 JOINT_JUMP, "deg")  # fmt: skip
+    _check_steps(vision_t, hands.reshape(len(hands), 6), vision_columns(())[1:], vision_path,
+                 HAND_JUMP, "m")  # fmt: skip
+    joint_span, vision_span = joint_t[-1] - joint_t[0], vision_t[-1] - vision_t[0]
+    if joint_span < vision_span - 2.0 * float(np.max(np.diff(vision_t), initial=0.0)):
+        raise InputError.at(
+            joints_path, "time_s", f"{joint_span:.3g} s of samples",
+            f"about the {vision_span:.3g} s that {entry['vision_file']} covers",
+        )  # fmt: skip
+    travel = np.sum(np.ptp(angles, axis=0), axis=1)  # per arm, rad
+    arm = ARMS.index(entry["arm"])
+    if travel[arm] < travel[1 - arm]:
+        raise InputError.at(
+            root / MANIFEST,
+            f"demonstrations[{index}].arm",
+            entry["arm"],
+            f"{ARMS[1 - arm]!r}: in {entry['joints_file']} the {entry['arm']} arm's joints "
+            f"travel {math.degrees(travel[arm]):.0f} deg, the {ARMS[1 - arm]} arm's "
+            f"{math.degrees(travel[1 - arm]):.0f} deg; the labelled arm is the one that moves",
+        )
+    _check_joint_travel(angles, hands, entry, root)
+
+
+def _check_files_named_once(entries: Sequence[Mapping[str, Any]], root: Path) -> None:
+    """Refuse a manifest in which two demonstrations (or both files of one) name one file."""
+    named: dict[str, str] = {}
+    for index, entry in enumerate(entries):
+        for key in ("joints_file", "vision_file"):
+            field = f"demonstrations[{index}].{key}"
+            name = str(Path(entry[key]))
+            if name in named:
+                raise InputError.at(
+                    root / MANIFEST,
+                    field,
+                    entry[key],
+                    f"a file no other entry names ({named[name]} does)",
+                )
+            named[name] = field
+
+
 def _check_joint_travel(
     angles: NDArray, hands: NDArray, entry: Mapping[str, Any], root: Path
 ) -> None:
@@ -614,22 +709,25 @@ def load_demonstrations(folder: str | Path) -> tuple[Demonstration, ...]:
         a missing folder, manifest or listed file; unknown manifest keys; wrong
         units; an arm that is not left/right; a wrong header or column count;
         a non-numeric cell; NaN joint angles; time stamps that repeat, go back
-        or disagree with the manifest's rate; a partly missing point; joint
-        angles that travel too little for the hand's path (radians written as
+        or disagree with the manifest's rate; a partly missing point; a file named
+        twice; a spike (``JOINT_JUMP``, ``HAND_JUMP``); a joints record much shorter
+        than the camera's; an ``arm`` whose joints move less than the other arm's;
+        joint angles that travel too little for the hand's path (radians written as
         degrees, :func:`_check_joint_travel`).
     """
     root = Path(folder)
     manifest = _read_manifest(root)
     rates = manifest["rates"]
     all_dots = tuple(manifest["dot_names"])
+    _check_files_named_once(manifest["demonstrations"], root)
     demos = []
-    for entry in manifest["demonstrations"]:
+    for index, entry in enumerate(manifest["demonstrations"]):
         dots = all_dots if entry["dots_present"] else ()
         joint_t, angles = _read_joints(root / entry["joints_file"], rates["joints_hz"])
         vision_t, hands, dot_points = _read_vision(
             root / entry["vision_file"], rates["vision_hz"], dots
         )
-        _check_joint_travel(angles, hands, entry, root)
+        _check_recorded_motion(index, entry, root, (joint_t, angles), (vision_t, hands))
         demos.append(
             Demonstration(
                 arm=entry["arm"],

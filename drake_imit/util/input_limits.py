@@ -61,6 +61,9 @@ def check_regular(path: str | Path, *, kind: str) -> None:
         raise InputError(f"{source}: {kind} not found") from None
     except OSError as exc:
         raise InputError(f"{source}: cannot read {kind} ({exc.strerror or exc})") from None
+    except ValueError:  # a NUL in the name
+        name = str(source).encode("unicode_escape").decode("ascii")
+        raise InputError(f"{name}: not a possible {kind} name (it holds a NUL)") from None
     if stat.S_ISDIR(info.st_mode):
         raise InputError(f"{source}: {kind} is a folder, expected a file")
     if not stat.S_ISREG(info.st_mode):
