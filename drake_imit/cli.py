@@ -128,13 +128,14 @@ def _cmd_demonstrate(args: argparse.Namespace) -> int:
     from drake_imit.encoding.demonstrations import synthesise_demonstrations
     from drake_imit.encoding.recordings import write_demonstrations
     from drake_imit.io.scenario import load_scenario
-    from drake_imit.util.output_folder import check_output_folder
+    from drake_imit.util.output_folder import check_output_folder, staged_output
 
     scenario = load_scenario(args.scenario)
     check_output_folder(args.out)  # before the synthesis
     demos = synthesise_demonstrations(scenario)
-    folder = write_demonstrations(demos, args.out, scenario=scenario)
-    print(f"wrote {len(demos)} demonstrations to {folder}")
+    with staged_output(args.out) as staging:  # the whole set or the folder as it was
+        write_demonstrations(demos, staging, scenario=scenario)
+    print(f"wrote {len(demos)} demonstrations to {args.out}")
     return EXIT_OK
 
 
@@ -267,11 +268,13 @@ def _cmd_preference_map(args: argparse.Namespace) -> int:
     from drake_imit.util.output_folder import check_output_folder
 
     check_output_folder(args.out)
+    results = _experiment_results(args.scenario, args.results)  # refused input: no folder
     out = atomic_io.ensure_writable_dir(args.out)
-    results = _experiment_results(args.scenario, args.results)
-    write_preference_report(results, out)
+    written = write_preference_report(results, out)
     print(preference_markdown(preference_summary(results)))
-    print(f"wrote {out}/preference_map.json")
+    pictures = sum(path.suffix == ".png" for path in written)
+    print(f"wrote {len(written)} files into {out}/: preference_map.json, preference_map.md"
+          f" and {pictures} maps (PNG)")  # fmt: skip
     return EXIT_OK
 
 
@@ -286,7 +289,10 @@ def _cmd_learn_preference(args: argparse.Namespace) -> int:
         print(f"alpha: {alpha}")
         print(f"margin: {learned.margin:.6f} (every label is chosen by at least this J_tot gap)")
     else:
-        names = [labels[i].condition or f"label {i}" for i in learned.conflicting]
+        names = [
+            f"label[{i}]" + (f" ({labels[i].condition})" if labels[i].condition else "")
+            for i in learned.conflicting
+        ]
         print("no alpha makes every label the robot's choice; these labels conflict:")
         for name in names:
             print(f"  {name}")

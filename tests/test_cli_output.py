@@ -248,7 +248,19 @@ def test_learn_preference_exits_1_when_the_labels_conflict_and_still_says_which(
     out = tmp_path / "alpha.json"
     assert _exit_status(["learn-preference", str(feedback), "--out", str(out)]) == 1
     shown = capsys.readouterr()
-    assert "no alpha makes every label the robot's choice" in shown.out and "  b" in shown.out
+    assert "no alpha makes every label the robot's choice" in shown.out
+    assert "  label[1] (b)\n" in shown.out  # the index: a condition name may repeat
     assert shown.err == ""  # a result, not an error message
     learned = json.loads(out.read_text())
     assert learned["feasible"] is False and learned["conflicting"] == [1]
+
+
+def test_preference_map_refused_at_its_input_leaves_no_output_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    not_results = tmp_path / "README.md"
+    not_results.write_text("# not a results file\n")
+    assert _exit_status(["preference-map", "--results", str(not_results), "--out",
+                         str(tmp_path / "map")]) == 2  # fmt: skip
+    assert not (tmp_path / "map").exists()
+    assert capsys.readouterr().err.startswith(f"drake-imit: error: {not_results}")

@@ -900,3 +900,40 @@ def test_an_experiment_into_the_working_folder_or_around_it_is_refused(
     assert Path.cwd() == here and (here / "mine.txt").read_text() == "mine\n"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["work"]  # no lock, no staging
     assert sorted(p.name for p in (tmp_path / "work").iterdir()) == ["here"]
+
+
+def test_demonstrate_writes_its_set_whole_and_never_over_one_it_did_not_write(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``demonstrate`` replaced a set file by file: interrupted, it left old and new files mixed
+    under the old manifest (and said nothing had been written), and it overwrote a
+    hand-recorded set without a word. Now the set is staged and swapped in whole, a rerun
+    replaces its own set, and a folder holding files no run wrote is refused."""
+    from drake_imit.encoding import recordings
+
+    out = tmp_path / "demos"
+    assert run_cli(["demonstrate", "--out", str(out)])[0] == 0
+    first = {p.name: p.read_bytes() for p in out.iterdir()}
+    real_write = recordings.write_demonstrations
+
+    def write_then_interrupt(demos, folder, **kwargs):
+        real_write(demos[: len(demos) // 2], folder, **kwargs)
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(recordings, "write_demonstrations", write_then_interrupt)
+    status, _, err = run_cli(["demonstrate", "dots_close", "--out", str(out)])
+    assert status == 130 and "no partial result was written" in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == first
+    monkeypatch.setattr(recordings, "write_demonstrations", real_write)
+
+    assert run_cli(["demonstrate", "dots_close", "--out", str(out)])[0] == 0  # its own set
+    assert 'scenario = "dots_close"' in (out / "manifest.toml").read_text()
+
+    recorded = tmp_path / "recorded"  # a set written by hand: no file list of a run
+    write_demonstrations(synthesise_demonstrations(load_scenario())[:4], recorded)
+    before = {p.name: p.read_bytes() for p in recorded.iterdir()}
+    outcome, status, err = cli_attack(
+        "demonstrate over a recorded set", ["demonstrate", "--out", str(recorded)]
+    )
+    assert outcome == "rejected" and "not written by a drake-imit run" in err
+    assert {p.name: p.read_bytes() for p in recorded.iterdir()} == before

@@ -581,6 +581,9 @@ def bench_command(out_dir: str | Path, *, repeats: int = 5) -> int:
     bench = run_bench(synthetic_case(), repeats=repeats)
     write_json(out / "bench.json", bench)
     write_text(out / "bench.md", bench_markdown(bench))
+    print(f"benched {len(bench['solvers'])} solvers at K = "
+          f"{', '.join(str(K) for K in sorted({r['knots'] for r in bench['rows']}))};"
+          f" wrote {out / 'bench.md'} and bench.json")  # fmt: skip
     return 0
 
 
@@ -1041,7 +1044,8 @@ def compare_solvers(
         gap = f"{100 * r['gap']:.2f} %" if math.isfinite(r["gap"]) else "-"
         lines.append(
             f"| {r['case']} | {r['arm']} | {r['solver']} | {r['start']} | {r['J_tot']:.5f} | "
-            f"{r['ratio_to_baseline']:.3f} | {gap} | {1e3 * r['time_s']:.1f} | {r['iterations']} | "
+            f"{r['ratio_to_baseline']:.3f} | {gap} | {1e3 * r['time_s']:.1f} |"
+            f" {_count(r['iterations'])} | "
             f"{short_status(r['status'])} |"
         )
     write_text(out / "compare_solvers.md", "\n".join(lines) + "\n")

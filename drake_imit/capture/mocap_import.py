@@ -390,6 +390,7 @@ def import_command(
     """``drake-imit import c3d|bvh FILE... --labels LABELS --out DIR``."""
     from drake_imit.encoding.recordings import load_demonstrations, write_demonstrations
     from drake_imit.io.scenario import load_scenario
+    from drake_imit.util.output_folder import staged_output
 
     started = time.perf_counter()
     files = [Path(f) for f in files]
@@ -400,7 +401,9 @@ def import_command(
     recordings = read_recordings(kind, files, labels, [dot.name for dot in scenario.dots])
     extra = load_demonstrations(reference) if reference is not None else ()
     demos = import_recordings(recordings, labels, scenario, reference=extra)
-    folder = write_demonstrations(demos, out, scenario=scenario)
+    with staged_output(out) as staging:  # the whole set or the folder as it was
+        write_demonstrations(demos, staging, scenario=scenario)
+    folder = out
     recognised = sum(label.gesture is None for label in labels.trials)
     note = f" ({recognised} gesture(s) recognised)" if recognised else ""
     print(

@@ -100,6 +100,10 @@ roll-out (the third start not yet added), 4, 5, 6 and 12 end
 within 1 % of a 10-start multi-start (6 iterations per start) on 18, 23, 29 and 30 of
 the 32 candidates; 12 cost 1.4 times the CPU of 6."""
 
+AT_CAP = "stopped at its iteration cap"
+"""The status of a run that used its iterations (``MAX_ITERATIONS_EXACT`` on the exact cost,
+by design: a success when it ends feasible)."""
+
 EXACT_TOLERANCE = 1e-4
 """Smallest relative decrease of the exact-cost merit that continues a run."""
 
@@ -798,7 +802,7 @@ class _Run:
         self.v = _linearised_violation(program, self.E, self.rows)
         self.mu = self.damping.start if self.v > 0.0 else self.damping.feasible_start
         self.f = self.model.value(X, self.E[0]) if self.v == 0.0 else math.inf
-        self.status, self.iterations = "iteration limit", 0
+        self.status, self.iterations = AT_CAP, 0
         self.restoring = RESTORATION_ITERATIONS if restore_only else 0
 
     def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -838,7 +842,7 @@ class _Run:
             self.status = f"step QP failed: {qp_status}"
             self.mu *= damping.up
             return self.mu <= MU_MAX
-        self.status = "iteration limit"  # (until something else ends the run)
+        self.status = AT_CAP  # (until something else ends the run)
         X_new, E_new, rows_new, v_new, f_new = self.trial(Y)
         # what the QP's own step gains in the model (before a correction moves it)
         predicted = model.predicted_decrease(X, E, X_new)
@@ -893,7 +897,7 @@ class _Run:
         self.E = self.evaluate(self.X)
         self.v = _linearised_violation(self.program, self.E, self.rows)
         self.f = self.model.value(self.X, self.E[0]) if self.v == 0.0 else math.inf
-        self.status = "iteration limit"
+        self.status = AT_CAP
         return True
 
     def result(self) -> tuple[RawSolution, float]:

@@ -199,6 +199,7 @@ def _commit(staging: Path, target: Path) -> None:
         os.rename(staging, target)
         return
     ours = _written_before(target)
+    _refuse_replacing_foreign_files(target, new_names, ours)
     for entry in target.iterdir():  # the user's own files move over to the new folder
         if entry.name == FILE_LIST or entry.name in new_names:
             continue
@@ -208,6 +209,18 @@ def _commit(staging: Path, target: Path) -> None:
     os.rename(target, previous)
     os.rename(staging, target)
     shutil.rmtree(previous, ignore_errors=True)
+
+
+def _refuse_replacing_foreign_files(target: Path, new_names: set, ours: set | None) -> None:
+    """Refuse a swap that would replace a file no drake-imit run wrote (one not in the
+    previous run's ``FILE_LIST``, or any, in a folder without one): a demonstration set
+    recorded by hand, or a user's own ``results.json``, is not ours to delete."""
+    for name in sorted(new_names):
+        if (target / name).exists() and (ours is None or name not in ours):
+            raise InputError(
+                f"{target / name}: not written by a drake-imit run, and this run would replace"
+                " it; move it away or choose another --out (nothing was changed)"
+            )
 
 
 @contextlib.contextmanager
