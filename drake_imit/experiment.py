@@ -427,7 +427,7 @@ def _reproduce_candidates(
         )  # fmt: skip
 
     jobs = [
-        partial(_reproduce_candidate, request(c.reference, cand), settings, reach_m,
+        partial(reproduce_candidate, request(c.reference, cand), settings, reach_m,
                 other_dot(cand.target_m, c.reference.dot_positions))
         for c in prepared
         for cand, reach_m in zip(c.candidates, c.best_reach_m, strict=True)
@@ -503,7 +503,7 @@ class _Reproduced:
     check_s: float  # inside the solvers: the gesture check's closest-reach solves
 
 
-def _reproduce_candidate(
+def reproduce_candidate(
     request: ReproductionRequest,
     settings: Sequence[tuple[str, np.ndarray]],
     best_reach_m: float,

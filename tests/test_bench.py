@@ -174,3 +174,45 @@ def test_disagreeing_solvers_are_restarted_from_the_lowest_surrogate_answer(left
     for solver, r in rerun.items():
         assert r.success, (solver, r.status)
         assert r.solution_surrogate <= optimum.solution_surrogate * (1 + AGREEMENT_TOLERANCE)
+
+
+def test_the_experiment_row_is_the_experiments_own_reproduction(default_cases, results):
+    """``compare-solvers``' ``EXPERIMENT`` row reproduces a candidate as ``drake-imit
+    experiment`` does, gesture check and restart included: the J_tot of ``results.json``
+    (here a candidate whose reproduction went on from its closest-reach motion, 34 % below
+    the default path's own answer)."""
+    from drake_imit.analysis.bench import EXPERIMENT, _experiment_row, baseline_of
+    from drake_imit.io.scenario import load_scenario
+
+    label = "left-ipsilateral-nodots/no_preference"
+    case = default_cases[label]
+    candidate = next(c for c in case.candidates if c.arm == "right")
+    row = _experiment_row(
+        case, label, candidate, load_scenario().solver, baseline_of(case, candidate)
+    )
+    condition = next(c for c in results["conditions"] if c["id"] == label.split("/")[0])
+    entry = next(
+        c for c in condition["preferences"]["no_preference"]["candidates"] if c["arm"] == "right"
+    )
+    assert row["solver"] == EXPERIMENT
+    assert row["solution_J_tot"] == pytest.approx(entry["J_tot"], rel=1e-12)
+    assert entry["gesture_check"]["restarted"] == row["status"].startswith("went on from")
+
+
+def test_the_default_path_and_the_experiment_are_measured_against_the_multi_start():
+    from drake_imit.analysis.bench import (
+        DEFAULT_STARTS,
+        EXPERIMENT,
+        MULTI_START,
+        _against_the_multi_start,
+    )
+
+    def row(case, solver, J):
+        return {"case": case, "arm": "left", "solver": solver, "solution_J_tot": J}
+
+    rows = [row("a", MULTI_START, 1.0), row("b", MULTI_START, 2.0)]
+    rows += [row("a", DEFAULT_STARTS, 1.005), row("b", DEFAULT_STARTS, 2.2)]
+    rows += [row("a", EXPERIMENT, 0.9), row("b", EXPERIMENT, 2.0)]
+    default, experiment = _against_the_multi_start(rows)
+    assert "on 1 of 2, below it on 0, at most +10.00 %" in default
+    assert "on 2 of 2, below it on 1, at most +0.00 %" in experiment

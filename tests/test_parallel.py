@@ -93,14 +93,14 @@ def test_a_reproduction_worker_killed_in_a_real_run_is_exit_1_naming_the_stage(
     from drake_imit import experiment
 
     parent = os.getpid()
-    real = experiment._reproduce_candidate
+    real = experiment.reproduce_candidate
 
     def killed_in_the_worker(*args: object, **kwargs: object) -> object:
         if os.getpid() != parent:
             os.kill(os.getpid(), signal.SIGKILL)
         return real(*args, **kwargs)
 
-    monkeypatch.setattr(experiment, "_reproduce_candidate", killed_in_the_worker)
+    monkeypatch.setattr(experiment, "reproduce_candidate", killed_in_the_worker)
     scenario = tmp_path / "small.toml"
     scenario.write_text(
         'extends = "bekkering.toml"\n[demonstrations]\narms = ["right"]\n'

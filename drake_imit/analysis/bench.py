@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_imit.io.scenario import Scenario
+from drake_imit.io.scenario import SOLVER_NAMES, Scenario, SolverSettings
 from drake_imit.reproduction.baseline import (
     BaselineResult,
     Rollouts,
@@ -648,6 +648,7 @@ def compare_solvers_command(scenario_paths: list, out_dir: str | Path) -> int:
         knots=settings.knots,
         tolerance=settings.tolerance,
         max_time_s=settings.max_time_s,
+        solver_order=settings.solvers,
     )
     candidates = len({(r["case"], r["arm"]) for r in rows})
     print(f"compared {len(solvers)} solvers on {candidates} candidates;"
@@ -664,6 +665,13 @@ RELAXED = "gauss_newton, default starts, baseline's constraints"
 """The ``compare-solvers`` row of the like-for-like run: the experiment's program without
 the table, collision, acceleration and end-at-rest constraints, i.e. with the constraints
 the baseline also meets (joint limits, start at rest, velocity limits)."""
+
+EXPERIMENT = "the experiment (default starts, gesture check)"
+"""The ``compare-solvers`` row of the candidate's reproduction exactly as ``drake-imit
+experiment`` makes it (``experiment.reproduce_candidate``): the default path and, where its
+motion stops short of the arm's best reach, the gesture check's closest-reach solve and the
+run that goes on from it when that is cheaper (so its J_tot is the one in
+``results.json``)."""
 
 MULTI_START = "multi-start"
 """The ``compare-solvers`` row of the best of ``MULTI_STARTS`` default-path runs."""
@@ -766,6 +774,7 @@ def compare_summary(rows: list[dict]) -> list[str]:
         "",
         *_baseline_and_agreement(warm),
         *_cross_start_lines(rows),
+        *_against_the_multi_start(rows),
         *_ratios_by_arm(warm),
     ]
 
@@ -837,6 +846,24 @@ def _baseline_and_agreement(warm: list[dict]) -> list[str]:
     return lines
 
 
+def _against_the_multi_start(rows: list[dict]) -> list[str]:
+    """The default path's and the experiment's exact J_tot against the multi-start's best, per
+    candidate: how many are within ``GAP_TOLERANCE`` (or below), and the largest excess."""
+    best = {(r["case"], r["arm"]): r["solution_J_tot"] for r in rows if r["solver"] == MULTI_START}
+    lines = []
+    for name in (DEFAULT_STARTS, EXPERIMENT):
+        mine = [r for r in rows if r["solver"] == name and (r["case"], r["arm"]) in best]
+        if not mine:
+            continue
+        ratios = [r["solution_J_tot"] / best[r["case"], r["arm"]] - 1.0 for r in mine]
+        lines.append(
+            f"`{name}` against the multi-start's best: within {100 * GAP_TOLERANCE:g} % (or"
+            f" below) on {sum(g <= GAP_TOLERANCE for g in ratios)} of {len(ratios)}, below it"
+            f" on {sum(g < -1e-9 for g in ratios)}, at most {100 * max(ratios):+.2f} %."
+        )
+    return lines
+
+
 def _cross_start_lines(rows: list[dict]) -> list[str]:
     """How the ``CROSS_START`` runs ended: how many stayed at the lowest surrogate answer."""
     warm = [r for r in rows if r["start"] == "warm"]
@@ -904,15 +931,15 @@ def _compare_candidate(
     label: str,
     candidate: Candidate,
     solvers: tuple[str, ...],
-    knots: int,
-    tolerance: float,
-    max_time_s: float,
+    settings: SolverSettings,
     seed: tuple[int, int],
 ) -> list[dict]:
     """The ``compare-solvers`` rows of one candidate: every solver cold and warm (and, where
     the surrogate solvers disagree, restarted from the lowest surrogate answer:
-    :func:`cross_starts`), the experiment's program as the experiment solves it, the same
-    with the baseline's constraints only, and the best of the multi-start."""
+    :func:`cross_starts`), the experiment's program as the experiment solves it (the
+    default path, and the experiment's whole reproduction with its gesture check), the
+    same with the baseline's constraints only, and the best of the multi-start."""
+    knots, tolerance, max_time_s = settings.knots, settings.tolerance, settings.max_time_s
     rows = []
     rollouts = rollouts_of(case, candidate)
     baseline = reproduce_baseline(rollouts, case.alpha)
@@ -945,6 +972,7 @@ def _compare_candidate(
                           max_time_s=max_time_s, fallback=fallback,
                           starts=[start_knots(built, Q) for Q in others])  # fmt: skip
         rows.append(_row(label, candidate, name, "warm", r, baseline))
+    rows.append(_experiment_row(case, label, candidate, settings, baseline))
     starts = [("baseline", warm), *((name, start_knots(program, Q)) for name, Q in named),
               ("rest", cold)]  # fmt: skip
     rng = np.random.default_rng(seed)
@@ -957,6 +985,32 @@ def _compare_candidate(
     ]
     rows.append(_multi_start_row(label, candidate, baseline, [name for name, _ in starts], runs))
     return rows
+
+
+def _experiment_row(
+    case: Case, label: str, candidate: Candidate, settings: SolverSettings,
+    baseline: BaselineResult,
+) -> dict:  # fmt: skip
+    """The ``EXPERIMENT`` row: the candidate reproduced by ``experiment.reproduce_candidate``
+    under the scenario's solver settings (``settings``), with its own best reach."""
+    from drake_imit.experiment import BestReach, reproduce_candidate
+    from drake_imit.reproduction.gesture_check import other_dot
+    from drake_imit.reproduction.solvers import ReproductionRequest
+
+    request = ReproductionRequest(
+        case.kinematics, candidate, case.reference, case.rest_posture,
+        _limits(case.kinematics, candidate.arm), settings,
+    )  # fmt: skip
+    best_reach_m = BestReach(case.kinematics, case.rest_posture)(candidate.arm, candidate.target_m)
+    other = other_dot(candidate.target_m, case.reference.dot_positions)
+    reproduced = reproduce_candidate(request, [("alpha", case.alpha)], best_reach_m, other)
+    _, result, check = reproduced.results["alpha"]
+    row = _row(label, candidate, EXPERIMENT, "warm", result, baseline)
+    row["solution_J_tot"] = result.J_tot  # what results.json reports
+    row["time_s"] = reproduced.solve_s + reproduced.check_s
+    if check.restarted:
+        row["status"] = f"went on from the closest-reach motion: {result.status}"
+    return row
 
 
 def _multi_start_row(
@@ -997,6 +1051,7 @@ def compare_solvers(
     knots: int = 50,
     tolerance: float = 1e-6,
     max_time_s: float = 10.0,
+    solver_order: tuple[str, ...] = SOLVER_NAMES,
 ) -> list[dict]:
     """Every solver on every candidate, cold and warm; a Markdown and a CSV table.
 
@@ -1006,6 +1061,9 @@ def compare_solvers(
         Each case's candidates are solved under its ``alpha``; ``label`` names it.
     out_dir : path
         Gets ``compare_solvers.md`` and ``compare_solvers.csv``.
+    knots, tolerance, max_time_s, solver_order
+        The scenario's solver settings (``[solver]``); ``solver_order`` is the fallback
+        order of the ``EXPERIMENT`` row.
 
     Returns
     -------
@@ -1017,9 +1075,11 @@ def compare_solvers(
         seeded by its case's and candidate's indices.
     """
     out = ensure_writable_dir(out_dir)
+    settings = SolverSettings(
+        solvers=tuple(solver_order), knots=knots, tolerance=tolerance, max_time_s=max_time_s
+    )
     jobs = [
-        partial(_compare_candidate, case, label, candidate, solvers, knots, tolerance,
-                max_time_s, (i, j))
+        partial(_compare_candidate, case, label, candidate, solvers, settings, (i, j))
         for i, (case, label) in enumerate(prepared_conditions)
         for j, candidate in enumerate(case.candidates)
     ]  # fmt: skip
