@@ -62,6 +62,7 @@ from drake_imit.reproduction.gesture_check import (
     reproduce_with_gesture_check,
 )
 from drake_imit.robot.robot_model import ArmLimits
+from drake_imit.util.errors import InputError
 from drake_imit.util.progress import bar
 
 if TYPE_CHECKING:
@@ -337,17 +338,30 @@ def _demonstrations(
     """The recorded demonstrations, or synthetic ones; checked against the scenario."""
     from drake_imit.encoding.demonstrations import synthesise_demonstrations
 
-    if demonstrations is None:
+    synthetic = demonstrations is None
+    if synthetic:
         progress("synthesising demonstrations")
         demonstrations = synthesise_demonstrations(scenario)
     demonstrations = tuple(demonstrations)
-    check_demonstrations(
-        scenario.dots,
-        demonstrations,
-        "<demonstrations>",
-        scenario_source=scenario.source,
-        conditions=scenario.conditions,
-    )
+    try:
+        check_demonstrations(
+            scenario.dots,
+            demonstrations,
+            "<demonstrations>",
+            scenario_source=scenario.source,
+            conditions=scenario.conditions,
+        )
+    except InputError as error:
+        if not synthetic:
+            raise
+        # the set is the scenario's own making: its settings are at fault, not a label
+        detail = str(error).removeprefix("<demonstrations>: ")
+        raise InputError(
+            f"{scenario.source or scenario.name}: the demonstrator this scenario sets up does"
+            f" not make its gestures ({detail}); check [demonstrator] base_position_m,"
+            " [sensors] vision_rate_hz and vision_noise_m, [demonstrations] duration_s and"
+            " hold_s"
+        ) from None
     return demonstrations
 
 

@@ -937,3 +937,23 @@ def test_demonstrate_writes_its_set_whole_and_never_over_one_it_did_not_write(
     )
     assert outcome == "rejected" and "not written by a drake-imit run" in err
     assert {p.name: p.read_bytes() for p in recorded.iterdir()} == before
+
+
+def test_a_scenario_whose_synthetic_demonstrator_misses_its_gestures_names_the_scenario(
+    tmp_path: Path,
+) -> None:
+    """A demonstrator placed 3 m from the table (a value the loader accepts) made gestures
+    that failed the label check, blamed on a ``<demonstrations>`` file the user never wrote;
+    now the scenario file and the settings that shape the demonstrator are named."""
+    text = default_scenario_path().read_text()
+    near = "base_position_m = [0.55, 0.0, 0.35]"
+    assert near in text
+    path = tmp_path / "far.toml"
+    path.write_text(text.replace(near, "base_position_m = [3.0, 0.0, 0.35]"))
+    outcome, _status, err = cli_attack(
+        "a demonstrator too far to make its gestures",
+        ["experiment", str(path), "--out", str(tmp_path / "out")],
+    )
+    assert outcome == "rejected"
+    assert f"drake-imit: error: {path}: the demonstrator this scenario sets up" in err
+    assert "[demonstrator] base_position_m" in err and "<demonstrations>" not in err
