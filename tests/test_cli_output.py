@@ -264,3 +264,19 @@ def test_preference_map_refused_at_its_input_leaves_no_output_folder(
                          str(tmp_path / "map")]) == 2  # fmt: skip
     assert not (tmp_path / "map").exists()
     assert capsys.readouterr().err.startswith(f"drake-imit: error: {not_results}")
+
+
+def test_preference_map_names_the_results_file_and_the_setting_of_an_alpha_off_the_simplex(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    results = _hand_made_results("c")
+    results["conditions"][0]["preferences"]["goal_directed"]["alpha"] = [0.9, 0.9, 0.0, 0.0]
+    path = tmp_path / "results.json"
+    path.write_text(json.dumps(results))
+    assert _exit_status(["preference-map", "--results", str(path), "--out",
+                         str(tmp_path / "map")]) == 2  # fmt: skip
+    err = capsys.readouterr().err
+    assert err.startswith(
+        f"drake-imit: error: {path}: conditions[0].preferences.goal_directed.alpha = "
+    )
+    assert "alpha >= 0 with sum(alpha) = 1" in err

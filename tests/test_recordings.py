@@ -425,6 +425,20 @@ def test_recordings_that_cannot_be_the_labelled_motion_are_refused(
         path = folder / "000_joints.csv"
         path.write_text("\n".join(path.read_text().splitlines()[:3]) + "\n")
 
+    def hand_never_seen(folder: Path) -> None:
+        path = folder / "000_vision.csv"
+        header, *rows = path.read_text().splitlines()
+        arm = 3 * ("left", "right").index(synthetic[0].arm)
+        emptied = []
+        for row in rows:
+            cells = row.split(",")
+            cells[1 + arm : 4 + arm] = ["", "", ""]
+            emptied.append(",".join(cells))
+        path.write_text("\n".join([header, *emptied]) + "\n")
+
+    message = broken("unseen", hand_never_seen)
+    assert f"000_vision.csv: {synthetic[0].arm}_hand_* columns = '0 frames with" in message
+
     message = broken("short", two_samples)
     assert "000_joints.csv: time_s = '0.01 s of samples'" in message
     assert "000_vision.csv covers" in message

@@ -992,6 +992,8 @@ def sweep_command(
     """
     if scheduler is not None:
         check_scheduler_address(scheduler)
+    if workers < 1:  # before anything is announced
+        raise InputError.at(None, "--workers", workers, "at least 1 worker")
     sweep = load_sweep(sweep_path)
     todo = len(sweep.points)
     where = scheduler or f"a local Dask cluster of {workers} workers"

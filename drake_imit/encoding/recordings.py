@@ -114,6 +114,9 @@ turning by r rad moves the hand at most ``ARM_REACH_BOUND_M * r``."""
 HAND_SLACK_M = 0.10
 """Hand travel (m) the arm's joints need not explain: the trunk's lean, camera noise."""
 
+MIN_HAND_FRAMES = 4
+"""Camera frames in which a demonstration's moving hand must be detected."""
+
 JOINT_JUMP = (math.radians(45.0), 50.0)
 """A joint's step between two samples is refused (a spike, not a motion) when it is larger
 than both this angle (rad) and this speed (rad/s) times the time step: the synthetic
@@ -452,8 +455,9 @@ def _check_entry(entry: Any, index: int, source: Path, have_dots: bool) -> None:
         _file_name(_get(entry, key, source, f"{prefix}.{key}"), source, f"{prefix}.{key}")
 
 
-def _read_rows(path: Path, columns: tuple[str, ...]) -> list[list[str]]:
-    """The data rows of a CSV file, each checked to have the header's columns."""
+def _read_rows(path: Path, columns: tuple[str, ...], why: str = "") -> list[list[str]]:
+    """The data rows of a CSV file, each checked to have the header's columns (``why`` says,
+    in a wrong header's message, what decides them)."""
     blob = read_regular(path, kind=f"CSV file (listed in {MANIFEST})", limit=MAX_FILE_BYTES)
     try:
         text = blob.decode("utf-8")
@@ -464,7 +468,9 @@ def _read_rows(path: Path, columns: tuple[str, ...]) -> list[list[str]]:
         raise InputError.at(path, "header", "", ",".join(columns))
     header = [cell.strip() for cell in lines[0].split(",")]
     if len(header) != len(columns):
-        raise InputError.at(path, "header", f"{len(header)} columns", f"{len(columns)} columns")
+        raise InputError.at(
+            path, "header", f"{len(header)} columns", f"{len(columns)} columns{why}"
+        )
     for index, (got, want) in enumerate(zip(header, columns, strict=True)):
         if got != want:
             raise InputError.at(path, f"header column {index + 1}", got, repr(want))
@@ -559,7 +565,8 @@ def _read_vision(
     path: Path, rate_hz: float, dot_names: tuple[str, ...]
 ) -> tuple[NDArray, NDArray, NDArray]:
     columns = vision_columns(dot_names)
-    rows = _read_rows(path, columns)
+    dots = f"the dots {list(dot_names)}" if dot_names else "no dots"
+    rows = _read_rows(path, columns, f" (both hands and {dots}: its entry's dots_present)")
     times = _times(rows, path, rate_hz, from_zero=False)
     values = np.empty((len(rows), len(columns) - 1))
     for i, cells in enumerate(rows):
@@ -629,8 +636,14 @@ def _check_recorded_motion(
             joints_path, "time_s", f"{joint_span:.3g} s of samples",
             f"about the {vision_span:.3g} s that {entry['vision_file']} covers",
         )  # fmt: skip
-    travel = np.sum(np.ptp(angles, axis=0), axis=1)  # per arm, rad
     arm = ARMS.index(entry["arm"])
+    seen = int(np.sum(np.all(np.isfinite(hands[:, arm]), axis=1)))
+    if seen < MIN_HAND_FRAMES:
+        raise InputError.at(
+            vision_path, f"{entry['arm']}_hand_* columns", f"{seen} frames with the hand seen",
+            f"at least {MIN_HAND_FRAMES} (the encoding follows the moving hand's path)",
+        )  # fmt: skip
+    travel = np.sum(np.ptp(angles, axis=0), axis=1)  # per arm, rad
     if travel[arm] < travel[1 - arm]:
         raise InputError.at(
             root / MANIFEST,

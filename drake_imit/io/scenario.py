@@ -682,9 +682,14 @@ def _resolve_extends(
     path = candidate if candidate.exists() else resolve_scenario_path(parent)
     try:
         real = path.resolve(strict=True)
-    except (OSError, RuntimeError):  # missing, or a symbolic link loop
+    except FileNotFoundError:
+        where = f"beside {source.name} or in problems/"
         raise InputError.at(
-            source, "extends", parent, "an existing scenario file (no symbolic link loop)"
+            source, "extends", parent, f"an existing scenario file ({where})"
+        ) from None
+    except (OSError, RuntimeError):  # a symbolic link loop
+        raise InputError.at(
+            source, "extends", parent, "a scenario file (not a loop of symbolic links)"
         ) from None
     if real in seen or len(seen) > MAX_EXTENDS_DEPTH:
         raise InputError.at(source, "extends", parent, "no cycle of extends (and at most 5)")

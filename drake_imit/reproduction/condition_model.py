@@ -167,11 +167,11 @@ def _hand_paths(demos: Sequence[Demonstration], a: int) -> list[tuple[np.ndarray
         If a demonstration has fewer than 4 such frames.
     """
     hand_demos = []
-    for d in demos:
+    for i, d in enumerate(demos):
         ok = np.all(np.isfinite(d.hand_positions[:, a]), axis=1)
         if ok.sum() < 4:
-            raise InputError.at(None, f"{d.condition_id}.hand_positions", int(ok.sum()),
-                                "at least 4 frames with the hand detected")  # fmt: skip
+            field = f"{d.condition_id} demonstration {i + 1} hand_positions"
+            raise InputError.at(None, field, int(ok.sum()), "at least 4 frames with the hand seen")
         hand_demos.append((d.vision_time_s[ok], d.hand_positions[ok, a]))
     return hand_demos
 

@@ -59,6 +59,10 @@ def _number_list(value: Any, n: int) -> bool:
     )
 
 
+ALPHA_TOLERANCE = 1e-9
+"""How far a stored alpha may stray from the simplex (the preference map's own test)."""
+
+
 def check_results(results: Any, source: Path) -> dict[str, Any]:
     """``results`` if it has what the preference map reads; else an InputError."""
     if not isinstance(results, dict):
@@ -79,8 +83,11 @@ def check_results(results: Any, source: Path) -> dict[str, Any]:
             at = f"{where}.preferences.{name}"
             if not isinstance(pref, dict):
                 raise InputError.at(source, at, pref, "a setting object")
-            if not _number_list(pref.get("alpha"), N_GOALS):
-                raise InputError.at(source, f"{at}.alpha", pref.get("alpha"), "4 numbers")
+            alpha = pref.get("alpha")
+            if not _number_list(alpha, N_GOALS):
+                raise InputError.at(source, f"{at}.alpha", alpha, "4 numbers")
+            if min(alpha) < -ALPHA_TOLERANCE or abs(sum(alpha) - 1.0) > ALPHA_TOLERANCE:
+                raise InputError.at(source, f"{at}.alpha", alpha, "alpha >= 0 with sum(alpha) = 1")
             candidates = pref.get("candidates")
             if not isinstance(candidates, list) or len(candidates) < 2:
                 raise InputError.at(source, f"{at}.candidates", candidates, ">= 2 candidates")
