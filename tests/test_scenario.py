@@ -133,3 +133,30 @@ def test_extends_cycle_and_missing_base_are_one_line_errors(tmp_path: Path) -> N
     c.write_text('extends = "nowhere.toml"\n')
     with pytest.raises(InputError, match="extends"):
         load_scenario(c)
+
+
+def test_tables_left_out_of_a_scenario_take_the_papers_experiment() -> None:
+    """A scenario holding only what has no default (seed, robot, demonstrator, table, dots)
+    is ``problems/bekkering.toml``: the sensors, demonstrations, ramp, preferences and solver
+    left out took other values (50 knots and a 10 s cap against 25 and 2 s, no
+    start-posture spread against the one that drives Table I)."""
+    import dataclasses
+    import tomllib
+
+    from drake_imit.io.scenario import default_scenario_path, load_scenario, scenario_from_dict
+
+    full = tomllib.loads(default_scenario_path().read_text())
+    minimal = {key: full[key] for key in ("seed", "robot", "demonstrator", "table", "dots")}
+    bare, paper = scenario_from_dict(minimal, source=None), load_scenario()
+    for f in dataclasses.fields(paper):
+        if f.name in ("source", "raw", "name", "description"):
+            continue
+        ours, theirs = getattr(bare, f.name), getattr(paper, f.name)
+        if not dataclasses.is_dataclass(ours):
+            assert ours == theirs, f.name
+            continue
+        for g in dataclasses.fields(ours):
+            a, b = getattr(ours, g.name), getattr(theirs, g.name)
+            assert a == pytest.approx(b, rel=1e-12) if isinstance(a, float) else a == b, (
+                f"{f.name}.{g.name}: {a!r} against {b!r}"
+            )

@@ -55,6 +55,9 @@ from drake_imit.util.toml_input import read_toml
 ARMS = ("left", "right")
 GESTURES = ("ipsilateral", "contralateral")
 SOLVER_NAMES = ("gauss_newton", "snopt", "ipopt", "nlopt", "scipy")
+DEFAULT_ORDER = ("gauss_newton", "scipy", "snopt", "ipopt", "nlopt")
+"""The solver order of ``problems/bekkering.toml`` (a scenario without ``[solver]`` gets it):
+scipy (milliseconds) before the NLP solvers (seconds) as fallbacks."""
 N_GOALS = 4
 MAX_SCENARIO_BYTES = 1_000_000
 ALPHA_SUM_TOLERANCE = 1e-6
@@ -410,7 +413,7 @@ class DemonstrationSettings:
     hold_s: Annotated[float, Real(low=0.0, high=10.0, default=0.4)]
     start_posture_spread: Annotated[
         tuple[float, float, float, float],
-        Vector(n=4, low=0.0, high=90.0, unit="deg", default=[0.0, 0.0, 0.0, 0.0]),
+        Vector(n=4, low=0.0, high=90.0, unit="deg", default=[5.0, 3.0, 10.0, 26.0]),
     ] = (0.0, 0.0, 0.0, 0.0)
     arms: Annotated[tuple[str, ...], Choices(options=ARMS, default=list(ARMS))] = ARMS
     gestures: Annotated[tuple[str, ...], Choices(options=GESTURES, default=list(GESTURES))] = (
@@ -488,17 +491,17 @@ class Ramp:
         ),
     ]
     calibration_duration_s: Annotated[float, Real(low=1.0, high=3600.0, default=60.0)]
-    calibration_margin: Annotated[float, Real(low=0.0, high=2.0, default=0.25)] = 0.25
+    calibration_margin: Annotated[float, Real(low=0.0, high=2.0, default=0.15)] = 0.15
 
 
 @dataclass(frozen=True)
 class SolverSettings:
     """Settings of the reproduction program: solver order, knots, tolerance, time cap (s)."""
 
-    solvers: Annotated[tuple[str, ...], Choices(options=SOLVER_NAMES, default=list(SOLVER_NAMES))]
-    knots: Annotated[int, Whole(low=5, high=MAX_KNOTS, default=50)]
+    solvers: Annotated[tuple[str, ...], Choices(options=SOLVER_NAMES, default=list(DEFAULT_ORDER))]
+    knots: Annotated[int, Whole(low=5, high=MAX_KNOTS, default=25)]
     tolerance: Annotated[float, Real(low=0.0, high=1.0, low_open=True, default=1e-6)]
-    max_time_s: Annotated[float, Real(low=0.0, high=3600.0, low_open=True, default=10.0)]
+    max_time_s: Annotated[float, Real(low=0.0, high=3600.0, low_open=True, default=2.0)]
 
 
 DEFAULT_PREFERENCES = {
