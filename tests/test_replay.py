@@ -179,7 +179,14 @@ def test_replay_renders_demonstrator_robot_and_growing_traces(
 
 
 SCENE_PROBE = """<script>
-window.setTimeout(function () {
+window.setTimeout(function probe() {
+  // on a loaded machine the fragment's clip and time may land later: look again, briefly
+  const shown = document.getElementById("drake-imit-clock").textContent;
+  window.probeTries = (window.probeTries || 0) + 1;
+  if (!shown.startsWith("t = 0.80") && window.probeTries < 12) {
+    window.setTimeout(probe, 100);
+    return;
+  }
   function node(path) {
     let here = viewer.scene_tree;
     for (const name of path.split("/").filter(Boolean)) {

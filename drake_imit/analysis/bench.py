@@ -1088,6 +1088,13 @@ def compare_solvers(
             [row for rows in fork_map(jobs, stage="compare-solvers", on_done=advance)
              for row in rows]
         )  # fmt: skip
+    _write_comparison(rows, out)
+    return rows
+
+
+def _write_comparison(rows: list[dict], out: Path) -> None:
+    """``compare_solvers.csv`` (every row) and ``compare_solvers.md`` (the summary, then every
+    row) into ``out``."""
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else ["case"])
     writer.writeheader()
@@ -1109,4 +1116,3 @@ def compare_solvers(
             f"{short_status(r['status'])} |"
         )
     write_text(out / "compare_solvers.md", "\n".join(lines) + "\n")
-    return rows
