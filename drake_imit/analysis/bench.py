@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from drake_imit.io.scenario import SOLVER_NAMES, Scenario, SolverSettings
+from drake_imit.io.scenario import DEFAULT_ORDER, Scenario, SolverSettings
 from drake_imit.reproduction.baseline import (
     BaselineResult,
     Rollouts,
@@ -823,11 +823,7 @@ def _baseline_and_agreement(warm: list[dict]) -> list[str]:
     ]
     spreads, surrogate_spreads = [], []
     for key in candidates:
-        mine = [
-            r
-            for r in warm
-            if (r["case"], r["arm"]) == key and r["success"] and r["solver"] in SURROGATE_SOLVERS
-        ]
+        mine = _surrogate_answers(warm, key)
         if len(mine) >= 2:
             values = [r["solution_J_tot"] for r in mine]
             spreads.append(max(values) - min(values))
@@ -844,6 +840,15 @@ def _baseline_and_agreement(warm: list[dict]) -> list[str]:
             f" {agree_surrogate}."
         )
     return lines
+
+
+def _surrogate_answers(warm: list[dict], key: tuple) -> list[dict]:
+    """The successful surrogate solvers' warm rows of candidate ``key`` (case, arm)."""
+    return [
+        r
+        for r in warm
+        if (r["case"], r["arm"]) == key and r["success"] and r["solver"] in SURROGATE_SOLVERS
+    ]
 
 
 def _against_the_multi_start(rows: list[dict]) -> list[str]:
@@ -875,11 +880,7 @@ def _cross_start_lines(rows: list[dict]) -> list[str]:
         by_key.setdefault((r["case"], r["arm"]), []).append(r)
     stayed, runs, exact_spreads = 0, 0, []
     for key, mine in by_key.items():
-        lowest = min(
-            r["solution_surrogate"]
-            for r in warm
-            if (r["case"], r["arm"]) == key and r["success"] and r["solver"] in SURROGATE_SOLVERS
-        )
+        lowest = min(r["solution_surrogate"] for r in _surrogate_answers(warm, key))
         ok = [r for r in mine if r["success"]]
         runs += len(mine)
         stayed += sum(r["solution_surrogate"] <= lowest * (1 + AGREEMENT_TOLERANCE) for r in ok)
@@ -1007,6 +1008,7 @@ def _experiment_row(
     _, result, check = reproduced.results["alpha"]
     row = _row(label, candidate, EXPERIMENT, "warm", result, baseline)
     row["solution_J_tot"] = result.J_tot  # what results.json reports
+    row["solution_ratio"] = row["ratio_to_baseline"]
     row["time_s"] = reproduced.solve_s + reproduced.check_s
     if check.restarted:
         row["status"] = f"went on from the closest-reach motion: {result.status}"
@@ -1051,7 +1053,7 @@ def compare_solvers(
     knots: int = 50,
     tolerance: float = 1e-6,
     max_time_s: float = 10.0,
-    solver_order: tuple[str, ...] = SOLVER_NAMES,
+    solver_order: tuple[str, ...] = DEFAULT_ORDER,
 ) -> list[dict]:
     """Every solver on every candidate, cold and warm; a Markdown and a CSV table.
 

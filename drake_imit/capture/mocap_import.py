@@ -403,11 +403,10 @@ def import_command(
     demos = import_recordings(recordings, labels, scenario, reference=extra)
     with staged_output(out) as staging:  # the whole set or the folder as it was
         write_demonstrations(demos, staging, scenario=scenario)
-    folder = out
     recognised = sum(label.gesture is None for label in labels.trials)
     note = f" ({recognised} gesture(s) recognised)" if recognised else ""
     print(
-        f"imported {len(demos)} trials from {len(files)} {kind.upper()} file(s) into {folder}"
+        f"imported {len(demos)} trials from {len(files)} {kind.upper()} file(s) into {out}"
         f"{note} in {time.perf_counter() - started:.1f} s",
         file=sys.stdout,
     )

@@ -662,7 +662,7 @@ def _check_files_named_once(entries: Sequence[Mapping[str, Any]], root: Path) ->
     for index, entry in enumerate(entries):
         for key in ("joints_file", "vision_file"):
             field = f"demonstrations[{index}].{key}"
-            name = str(Path(entry[key]))
+            name = entry[key]  # a plain file name (``_file_name``)
             if name in named:
                 raise InputError.at(
                     root / MANIFEST,
