@@ -59,13 +59,15 @@ def run_experiment_command(
     solver: str | None,
     preferences: Sequence[str] | None,
     quiet: bool,
+    workers: int = 2,
 ) -> int:
     """``drake-imit experiment``: run, print the summary, write the outputs atomically.
 
     The experiment (:func:`drake_imit.experiment.run_experiment`) writes
     nothing; its outputs (:func:`drake_imit.analysis.report.write_outputs`) go into a
     staging folder beside ``out``, swapped in whole at the end and locked
-    against a second run.
+    against a second run. ``workers`` bounds its worker processes
+    (:func:`drake_imit.util.parallel.worker_limit`); the results do not depend on it.
     """
     from drake_imit import experiment
     from drake_imit.analysis import report
@@ -73,7 +75,10 @@ def run_experiment_command(
     from drake_imit.io.scenario import SOLVER_NAMES, load_scenario
     from drake_imit.robot.model_source import check_scenario_models
     from drake_imit.util.output_folder import staged_output
+    from drake_imit.util.parallel import worker_limit
 
+    if workers < 1:
+        raise InputError.at(None, "--workers", workers, "a whole number of at least 1")
     scenario = load_scenario(scenario_path)
     check_scenario_models(scenario)
     scenario.refuse_unknown_preferences(preferences or (), None, "--preference")  # before work
@@ -96,7 +101,7 @@ def run_experiment_command(
         if not quiet:
             print(f"  {line}", file=sys.stderr, flush=True)
 
-    with staged_output(out) as staging, naming_the_scenario(scenario.source):
+    with staged_output(out) as staging, naming_the_scenario(scenario.source), worker_limit(workers):
         outcome = experiment.run_experiment(
             scenario,
             demonstrations=demonstrations,
@@ -121,6 +126,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
         solver=args.solver,
         preferences=args.preference,
         quiet=args.quiet,
+        workers=args.workers,
     )
 
 
@@ -379,6 +385,9 @@ def _experiment_arguments(p: argparse.ArgumentParser) -> None:
         action="append",
         help="only this goal-preference setting (repeatable; default: all in the scenario)",
     )
+    p.add_argument("--workers", type=int, default=2,
+                   help="worker processes, at most 2 (default: 2); the results do not depend"
+                        " on it")  # fmt: skip
     _add_quiet(p, "print only the summary (no stage lines, no progress bars)")
 
 

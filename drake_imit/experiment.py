@@ -56,7 +56,6 @@ from drake_imit.reproduction.condition_model import (
 )
 from drake_imit.reproduction.cost import ConditionReference
 from drake_imit.reproduction.gesture_check import (
-    CLOSEST_REACH_TIME_FACTOR,
     gesture_warnings,
     other_dot,
     reproduce_with_gesture_check,
@@ -280,7 +279,27 @@ def run_experiment(
         Check each chosen reproduction in a Drake simulation.
     progress : callable
         Receives one line per step of long work.
+
+    Every solve stops on its iteration caps and tolerances (the scenario's
+    ``max_time_s`` is a safety net, and a solve it stops is a warning), and BLAS runs on
+    one thread throughout, so the same scenario and seed give the same results on any
+    machine, under any load and with any number of workers.
     """
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1):
+        return _run_experiment(scenario, demonstrations, solver, preferences, simulate, progress)
+
+
+def _run_experiment(
+    scenario: Scenario,
+    demonstrations: Sequence[Any] | None,
+    solver: str | None,
+    preferences: Sequence[str] | None,
+    simulate: bool,
+    progress: Progress,
+) -> Experiment:
+    """:func:`run_experiment`'s stages, in order."""
     timings = Timings()
     settings = [(name, np.asarray(scenario.preference(name))) for name in
                 (preferences or [n for n, _ in scenario.preferences])]  # fmt: skip
@@ -533,9 +552,6 @@ def reproduce_candidate(
 
     kinematics, candidate, reference = request.kinematics, request.candidate, request.reference
     rollouts = Rollouts(kinematics, candidate, reference, request.rest_posture, request.limits)
-    # the gesture check's closest-reach solves get a shorter time cap
-    cap = CLOSEST_REACH_TIME_FACTOR * request.settings.max_time_s
-    capped = replace(request, settings=replace(request.settings, max_time_s=cap))
     results, baseline_s, program_s = {}, 0.0, 0.0
     solve_s = [0.0, 0.0]  # the candidate's own solves, the gesture check's
 
@@ -550,21 +566,25 @@ def reproduce_candidate(
         begin = time.perf_counter()
         base = reproduce_baseline(rollouts, alpha)
         middle = time.perf_counter()
+        capped = []  # per solve: stopped by the wall-clock safety net
 
-        def solve(end_reach=None, starts=None, initial=None, alpha=alpha, base=base):
+        def solve(end_reach=None, starts=None, initial=None, alpha=alpha, base=base,
+                  capped=capped):  # fmt: skip
             if starts is None:  # the baseline's gamma = 0 roll-out
                 starts = other_starts(rollouts, base)
             result = reproduce(
-                request if end_reach is None else capped, alpha, base,
+                request, alpha, base,
                 end_reach=end_reach, initial=initial, other_starts=starts,
             )  # fmt: skip
             gesture_check = end_reach is not None or initial is not None
             solve_s[1 if gesture_check else 0] += result.solve_time_s
+            capped.append(result.time_capped)
             return result
 
         program, check = reproduce_with_gesture_check(
             solve, solve(), candidate.target_m, other_dot_m, best_reach_m, reach_start
         )
+        program = replace(program, time_capped=any(capped))  # the gesture check's solves too
         baseline_s += middle - begin
         program_s += time.perf_counter() - middle
         results[name] = (base, program, check)

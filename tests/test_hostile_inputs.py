@@ -180,7 +180,8 @@ def test_a_rest_posture_outside_the_joint_limits_is_refused() -> None:
 def _results(**overrides: Any) -> dict[str, Any]:
     """A results dict with one dots condition whose two candidates end at their dot."""
     program = {"success": True, **overrides.get("program", {})}
-    candidate = {"final_hand_m": [0.0, 0.07, 0.0], "target_m": [0.0, 0.07, 0.0], "program": program}
+    candidate = {"arm": "right", "gesture": "ipsilateral", "final_hand_m": [0.0, 0.07, 0.0],
+                 "target_m": [0.0, 0.07, 0.0], "program": program}  # fmt: skip
     sim = {"collision_free": True, "torso_contact": False, "arm_arm_contact": False,
            "max_table_force_n": 10.0, **overrides.get("simulation", {})}  # fmt: skip
     return {
@@ -202,6 +203,8 @@ def test_result_level_problems_become_warnings_and_a_sound_run_has_none() -> Non
     assert len(pressed) == 1 and "40000 N" in pressed[0]
     collided = result_warnings(_results(simulation={"collision_free": False}))
     assert len(collided) == 1 and "collision" in collided[0]
+    capped = result_warnings(_results(program={"time_capped": True, "status": "time limit"}))
+    assert len(capped) == 2 and all("safety net" in line for line in capped)
     missed = _results()
     missed["conditions"][0]["preferences"]["p"]["candidates"][0] = {
         "final_hand_m": [0.0, 0.4, 0.0], "target_m": [0.0, 0.07, 0.0], "program": {"success": True}

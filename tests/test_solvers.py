@@ -102,6 +102,20 @@ def test_snopt_stops_at_its_time_limit(left):
     assert "time limit" not in free.status
 
 
+def test_the_clock_is_a_safety_net_that_reports_the_solves_it_stops(left):
+    """A Gauss-Newton run ends on its iteration caps; one the clock stops says so."""
+    from drake_imit.reproduction.gauss_newton import SAFETY_NET_STATUS
+
+    program, warm, _ = left
+    free = solve_program(program, "gauss_newton", warm, max_time_s=60.0)
+    assert free.success and not free.time_capped and "time limit" not in free.status
+    capped = solve_program(program, "gauss_newton", warm, max_time_s=1e-9, starts=(warm,))
+    assert capped.time_capped and capped.status.startswith(SAFETY_NET_STATUS)
+    assert capped.as_dict()["time_capped"] is True
+    snopt = solve_program(program, "snopt", warm, max_time_s=1e-4)
+    assert snopt.time_capped
+
+
 def test_a_solver_that_overruns_its_time_cap_says_so(left, monkeypatch):
     """The NLP solvers check their caps coarsely; any overrun is named in the status."""
     import time

@@ -315,6 +315,13 @@ def result_warnings(results: Mapping[str, Any]) -> list[str]:
             candidates = pref["candidates"]
             total += len(candidates)
             failed += sum(not c["program"].get("success", True) for c in candidates)
+            warnings += [
+                f"{where}: a solve of the {c.get('arm')} arm ({c.get('gesture')}) stopped at the"
+                f" wall-clock safety net of [solver] max_time_s, not on its iteration caps:"
+                f" its answer depends on this machine's speed (status {c['program']['status']!r})"
+                for c in candidates
+                if c["program"].get("time_capped")
+            ]
             if condition["dots"]:
                 closest = min(math.dist(c["final_hand_m"], c["target_m"]) for c in candidates)
                 if closest > MISSED_DOT_M:

@@ -496,12 +496,14 @@ class Ramp:
 
 @dataclass(frozen=True)
 class SolverSettings:
-    """Settings of the reproduction program: solver order, knots, tolerance, time cap (s)."""
+    """Settings of the reproduction program: solver order, knots, tolerance, and the
+    wall-clock safety net (s) of each solve: iteration caps and tolerances decide where a
+    solve stops; a solve the clock stops is reported as a warning."""
 
     solvers: Annotated[tuple[str, ...], Choices(options=SOLVER_NAMES, default=list(DEFAULT_ORDER))]
     knots: Annotated[int, Whole(low=5, high=MAX_KNOTS, default=25)]
     tolerance: Annotated[float, Real(low=0.0, high=1.0, low_open=True, default=1e-6)]
-    max_time_s: Annotated[float, Real(low=0.0, high=3600.0, low_open=True, default=2.0)]
+    max_time_s: Annotated[float, Real(low=0.0, high=3600.0, low_open=True, default=60.0)]
 
 
 DEFAULT_PREFERENCES = {

@@ -104,6 +104,12 @@ AT_CAP = "stopped at its iteration cap"
 """The status of a run that used its iterations (``MAX_ITERATIONS_EXACT`` on the exact cost,
 by design: a success when it ends feasible)."""
 
+SAFETY_NET_STATUS = "time limit (safety net)"
+"""The status of a run stopped by the wall clock (``max_time_s``). The iteration caps and
+tolerances decide where a run stops; the clock is only a safety net far above any normal
+run, and a run it stops is reported (``RawSolution.time_capped``), since its answer would
+depend on the machine's speed."""
+
 EXACT_TOLERANCE = 1e-4
 """Smallest relative decrease of the exact-cost merit that continues a run."""
 
@@ -740,13 +746,14 @@ def gauss_newton(
     def left() -> float:
         return max_time_s - (time.perf_counter() - start)
 
-    best, spent = None, 0
+    best, spent, capped = None, 0, False
     for X in (X0, *starts):  # a full run from each; the lowest merit wins (ties: the first)
         raw, merit = _gauss_newton(program, X, tolerance, left(), objective, restore_only)
         spent += raw.iterations
+        capped = capped or raw.time_capped
         if best is None or (raw.success and (not best[0].success or merit < best[1])):
             best = (raw, merit)
-    return replace(best[0], iterations=spent)
+    return replace(best[0], iterations=spent, time_capped=capped)
 
 
 def _gauss_newton(
@@ -802,7 +809,7 @@ class _Run:
         self.v = _linearised_violation(program, self.E, self.rows)
         self.mu = self.damping.start if self.v > 0.0 else self.damping.feasible_start
         self.f = self.model.value(X, self.E[0]) if self.v == 0.0 else math.inf
-        self.status, self.iterations = AT_CAP, 0
+        self.status, self.iterations, self.time_capped = AT_CAP, 0, False
         self.restoring = RESTORATION_ITERATIONS if restore_only else 0
 
     def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -826,8 +833,8 @@ class _Run:
             if self.restore_only and self.v == 0.0:
                 self.status = "restored"
                 return
-            if time.perf_counter() - self.start > self.max_time_s:
-                self.status = "time limit"
+            if time.perf_counter() - self.start > self.max_time_s:  # the safety net only
+                self.status, self.time_capped = SAFETY_NET_STATUS, True
                 return
             self.iterations += 1
             if not self.step(repair):
@@ -903,7 +910,8 @@ class _Run:
     def result(self) -> tuple[RawSolution, float]:
         status = self.status + (" (infeasible)" if self.v > 0.0 else "")
         usable = self.v == 0.0  # feasible: kept steps, or a feasible start no step improves on
-        return RawSolution(self.X, usable, status, self.iterations), self.f
+        raw = RawSolution(self.X, usable, status, self.iterations, time_capped=self.time_capped)
+        return raw, self.f
 
 
 def gauss_newton_surrogate(

@@ -31,11 +31,6 @@ import numpy as np
 MADE_TOLERANCE_M = 0.02
 """A gesture is made when the hand ends within this distance (m) of the arm's best reach."""
 
-CLOSEST_REACH_TIME_FACTOR = 3.0
-"""The closest-reach solve gets this many times the scenario's solver time cap: it starts
-from a motion the candidate's own solve never saw and must first restore feasibility,
-and a solve stopped early would overstate what ending there costs."""
-
 
 @dataclass(frozen=True)
 class GestureCheck:

@@ -936,11 +936,14 @@ def is_feasible(violations: dict[str, float]) -> bool:
 @dataclass(frozen=True)
 class RawSolution:
     """What a solver function returns: knots (K, 4) rad, success, status, iterations (the
-    Gauss-Newton steps, or scipy's Jacobian evaluations) and evaluations of the objective
-    with its gradient (the NLP solvers', counted in the Drake program's cost)."""
+    Gauss-Newton steps, or scipy's Jacobian evaluations), evaluations of the objective
+    with its gradient (the NLP solvers', counted in the Drake program's cost), and whether
+    the wall-clock safety net stopped it (``time_capped``: the answer then depends on the
+    machine's speed, and the run says so)."""
 
     knots: np.ndarray
     success: bool
     status: str
     iterations: int | None
     evaluations: int | None = None
+    time_capped: bool = False

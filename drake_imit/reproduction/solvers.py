@@ -53,6 +53,19 @@ TIME_CAP_SLACK_S = 0.25
 """A solver that returns this much (s) after its time cap has its overrun noted in its
 status (it is still used: the cap is the solver's own option)."""
 
+SNOPT_MAJOR_ITERATIONS = 500
+"""SNOPT's major-iteration cap (its own default is 1000). With the time cap a safety net
+only, the iteration caps decide where a Drake NLP solve stops, so the same program gives
+the same answer on any machine; the default program (25 knots) needs 20-60 major
+iterations."""
+
+IPOPT_MAX_ITERATIONS = 1000
+"""IPOPT's iteration cap (``max_iter``; its own default is 3000); the default program needs
+30-150."""
+
+NLOPT_MAX_EVALUATIONS = 2000
+"""NLopt's cap on objective evaluations (``maxeval``; NLopt has none of its own)."""
+
 
 @dataclass(frozen=True)
 class ProgramResult:
@@ -100,6 +113,9 @@ class ProgramResult:
         equal for a single solve), without building the program or scoring the answers.
     knot_times : array, shape (K,), seconds
         The program's knot times.
+    time_capped : bool
+        Some solver tried stopped at the wall-clock safety net (``max_time_s``) rather than
+        on its iteration caps and tolerances: the answer depends on the machine's speed.
     """
 
     solver: str
@@ -122,6 +138,7 @@ class ProgramResult:
     solve_time_s: float = 0.0
     knot_times: np.ndarray | None = None
     evaluations: int | None = None
+    time_capped: bool = False
 
     def as_dict(self) -> dict:
         """The ``program`` entry of ``results.json`` (``docs/design.md`` keys first)."""
@@ -136,6 +153,7 @@ class ProgramResult:
             "used_warm_start": bool(self.used_warm_start),
             "warm_start_feasible": bool(self.warm_start_feasible),
             "solution_J_tot": float(self.solution_J_tot),
+            "time_capped": bool(self.time_capped),
             "attempts": [{"solver": name, "status": status} for name, status in self.attempts],
         }
 
@@ -224,7 +242,8 @@ def _drake_solver(name: str, tolerance: float, max_time_s: float) -> tuple[objec
         for key, value in (
             ("Major optimality tolerance", max(tolerance, SNOPT_OPTIMALITY_FLOOR)),
             ("Major feasibility tolerance", 1e-7),
-            ("Time limit", max_time_s),  # CPU seconds, checked once per major iteration
+            ("Major iterations limit", SNOPT_MAJOR_ITERATIONS),
+            ("Time limit", max_time_s),  # the safety net: CPU s, checked per major iteration
             ("Timing level", 3),  # Drake sets it to 0, which turns SNOPT's clock (and limit) off
         ):
             options.SetOption(solver.solver_id(), key, value)
@@ -232,7 +251,8 @@ def _drake_solver(name: str, tolerance: float, max_time_s: float) -> tuple[objec
         solver = IpoptSolver()
         for key, value in (
             ("tol", tolerance),
-            ("max_cpu_time", max_time_s),
+            ("max_iter", IPOPT_MAX_ITERATIONS),
+            ("max_cpu_time", max_time_s),  # the safety net
             ("print_level", 0),
             ("mu_strategy", "adaptive"),  # 0.9 -> 0.6 s at K = 25, 3.4 -> 2.2 s at K = 50
         ):
@@ -240,9 +260,23 @@ def _drake_solver(name: str, tolerance: float, max_time_s: float) -> tuple[objec
     else:
         solver = NloptSolver()
         options.SetOption(solver.solver_id(), NloptSolver.AlgorithmName(), "LD_SLSQP")
-        options.SetOption(solver.solver_id(), NloptSolver.MaxTimeName(), max_time_s)
+        options.SetOption(solver.solver_id(), NloptSolver.MaxEvalName(), NLOPT_MAX_EVALUATIONS)
+        options.SetOption(solver.solver_id(), NloptSolver.MaxTimeName(), max_time_s)  # safety net
         options.SetOption(solver.solver_id(), NloptSolver.XRelativeToleranceName(), tolerance)
     return solver, options
+
+
+NLOPT_MAXTIME_REACHED = 6
+"""NLopt's result code for a stop at its time limit (``nlopt.h``: NLOPT_MAXTIME_REACHED)."""
+
+
+def _hit_time_cap(name: str, result: object, details: object) -> bool:
+    """Whether a Drake NLP solve stopped at its time cap (the safety net)."""
+    if name == "snopt":
+        return details.info == 34
+    if name == "ipopt":
+        return "time" in details.ConvertStatusToString().lower()
+    return details.status == NLOPT_MAXTIME_REACHED
 
 
 def _drake_solve(name: str) -> Callable[..., RawSolution]:
@@ -264,7 +298,8 @@ def _drake_solve(name: str) -> Callable[..., RawSolution]:
             status += f" (info {details.info}{SNOPT_INFO.get(details.info, '')})"
         else:
             status += f" (status {details.status})"
-        return RawSolution(X, bool(result.is_success()), status, None, evaluations)
+        capped = _hit_time_cap(name, result, details)
+        return RawSolution(X, bool(result.is_success()), status, None, evaluations, capped)
 
     return solve
 
@@ -360,6 +395,7 @@ def solve_program(
         violations=own.violations,
         attempts=((solver, own.status),),
         knot_times=program.knot_times,
+        time_capped=raw.time_capped or elapsed > max_time_s,
     )
 
 
@@ -558,7 +594,7 @@ def reproduce(
         raise SolveError(f"unknown solver {unknown[0]!r}", solver=unknown[0], status="unknown")
     attempts: list[tuple[str, str]] = []
     result = None
-    spent = 0.0
+    spent, capped = 0.0, False
     for name in order:
         result = solve_program(
             program,
@@ -572,7 +608,8 @@ def reproduce(
         )
         attempts.append((name, result.status))
         spent += result.time_s
+        capped = capped or result.time_capped
         if result.success:
             break
     assert result is not None  # order is non-empty (SolverSettings is validated)
-    return replace(result, attempts=tuple(attempts), solve_time_s=spent)
+    return replace(result, attempts=tuple(attempts), solve_time_s=spent, time_capped=capped)

@@ -26,11 +26,12 @@ for a job that no longer runs.
 from __future__ import annotations
 
 import contextlib
+import contextvars
 import multiprocessing
 import os
 import signal
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
@@ -41,6 +42,22 @@ from drake_imit.util import interrupts
 from drake_imit.util.errors import DrakeImitError
 
 MAX_WORKERS = 2
+
+_WORKERS: contextvars.ContextVar[int] = contextvars.ContextVar("workers", default=MAX_WORKERS)
+"""The most worker processes :func:`fork_map` may use here (:func:`worker_limit`)."""
+
+
+@contextlib.contextmanager
+def worker_limit(workers: int) -> Iterator[None]:
+    """Run :func:`fork_map` calls inside on at most ``workers`` processes (1: in this
+    process). The results do not depend on it: every job runs with BLAS on one thread,
+    alone in its process or here."""
+    token = _WORKERS.set(max(1, min(MAX_WORKERS, int(workers))))
+    try:
+        yield
+    finally:
+        _WORKERS.reset(token)
+
 
 _JOBS: list[Callable[[], Any]] = []
 """The jobs of the :func:`fork_map` call under way (read by its forked workers)."""
@@ -122,7 +139,7 @@ def fork_map(
     WorkerDiedError
         A worker process died (e.g. ``kill -9``) before returning its job.
     """
-    workers = min(MAX_WORKERS, os.cpu_count() or 1, len(jobs))
+    workers = min(_WORKERS.get(), os.cpu_count() or 1, len(jobs))
     if (
         workers < 2
         or "fork" not in multiprocessing.get_all_start_methods()
