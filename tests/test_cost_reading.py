@@ -71,3 +71,61 @@ def test_the_hand_dot_cost_falls_all_the_way_to_the_far_dot(contralateral):
         for s in np.linspace(0.0, 0.9, 10)
     ]
     assert np.all(np.diff(costs) < 0.0)
+
+
+# -- the exact cost scores whole reproductions (the final-state constraint) -------------
+HALF_WAY_CONDITIONS = ("left-contralateral-dots", "left-contralateral-nodots",
+                       "right-contralateral-nodots")  # fmt: skip
+"""The conditions whose hand travels far (contralateral reaches), so that a stop half-way
+costs clearly more than the sensors' accuracy; their hand models' end states are within
+reach of a two-keypoint reproduction (right-contralateral-dots' is not, see the next test)."""
+
+
+def _stopped(reference, fraction: float) -> tuple[np.ndarray, np.ndarray]:
+    """The reference's own motion up to ``fraction`` of its duration, then held there:
+    joint angles (T, 4) and hand path (T, 3) on the reference's time base."""
+    t = reference.time_s
+    held = np.minimum(t, fraction * t[-1])
+    Q = np.column_stack([np.interp(held, t, q) for q in reference.joint_reference.T])
+    H = np.column_stack([np.interp(held, t, h) for h in reference.hand_reference.T])
+    return Q, H
+
+
+@pytest.mark.parametrize("condition", HALF_WAY_CONDITIONS)
+@pytest.mark.parametrize("fraction", [0.3, 0.5])
+def test_a_reproduction_that_stops_half_way_is_scored_against_the_whole_reference(
+    default_cases, condition: str, fraction: float
+) -> None:
+    """Its hand-path errors and G2 are those of the stopped motion against the whole
+    reference, computed independently (sample by sample, on the reference's own time base:
+    the motion follows it exactly up to the stop), not against the part it got through."""
+    from drake_imit.reproduction.cost import goal_terms
+
+    case = default_cases[f"{condition}/no_preference"]
+    reference, arm = case.reference, case.candidates[0].arm
+    Q, H = _stopped(reference, fraction)
+    joint_times, hand_times = reference.model_times(reference.time_s, Q, H)
+    _, hand_ref = reference.reference_at(joint_times, hand_times)
+    exact_error = np.mean(np.abs(H - hand_ref), axis=0)
+    whole_error = np.mean(np.abs(H - reference.hand_reference), axis=0)  # independent
+    assert whole_error.max() > 0.02  # the stop costs clearly more than the sensors' 1 cm
+    np.testing.assert_allclose(exact_error, whole_error, rtol=0.1, atol=1e-3)
+    G = goal_terms(reference, arm, reference.time_s, Q, H).weighted(reference.weights)
+    ramp = reference.position_ramp
+    independent_G2 = float(np.mean(reference.weights.hand * ramp(whole_error)))
+    assert G[1] == pytest.approx(independent_G2, rel=0.1)
+    assert G[1] > 0.02
+
+
+def test_too_few_keypoints_to_reach_the_end_state_end_in_the_latest_reachable_state(
+    default_cases,
+) -> None:
+    """right-contralateral-dots' hand model has four states and its generalisation ends in
+    the last; a reproduction with two keypoints (a start and one stop) can only get two
+    states on (one skip at most): its end is aligned with the latest state it reaches."""
+    case = default_cases["right-contralateral-dots/no_preference"]
+    reference = case.reference
+    Q, H = _stopped(reference, 0.3)
+    _, hand_times = reference.model_times(reference.time_s, Q, H)
+    assert hand_times[-1] < reference.time_s[-1] - 0.3  # short of the end state's time
+    assert hand_times[-1] > 0.5 * reference.time_s[-1]  # but past the middle state's

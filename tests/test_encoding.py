@@ -119,6 +119,37 @@ def test_viterbi_with_the_end_term_matches_brute_force_and_hmmlearn() -> None:
         assert logprob == pytest.approx(path_score(best, end), rel=1e-9)
 
 
+def test_viterbi_with_the_final_state_constraint_matches_brute_force() -> None:
+    """``decode(end_state=s)`` is the best path among those ending in s (enumerated); a
+    sequence too short to get there ends in the latest state it reaches."""
+    import itertools
+
+    rng = np.random.default_rng(5)
+    model = LeftRightHMM(n_states=4, max_skip=0).fit(
+        sequences_of([variant(GESTURES["two_peaks"], rng) for _ in range(4)])
+    )
+    seq = model.training_sequences_[0][:5]
+    log_b = model.log_emission(seq)
+    with np.errstate(divide="ignore"):
+        log_a, log_start = np.log(model.transmat_), np.log(model.model_.startprob_)
+
+    def path_score(path):
+        total = log_start[path[0]] + log_b[0, path[0]]
+        for t in range(1, len(path)):
+            total += log_a[path[t - 1], path[t]] + log_b[t, path[t]]
+        return total
+
+    paths = list(itertools.product(range(4), repeat=len(seq)))
+    for end in range(4):
+        best = max((p for p in paths if p[-1] == end), key=path_score)
+        logprob, states = model.decode(seq, end_state=end)
+        np.testing.assert_array_equal(states, best)
+        assert logprob == pytest.approx(path_score(best), rel=1e-9)
+    # two keypoints, one step at most (max_skip = 0): state 3 is out of reach, 1 is the latest
+    _, short = model.decode(seq[:2], end_state=3)
+    np.testing.assert_array_equal(short, [0, 1])
+
+
 def test_score_is_the_gaussian_density_in_original_units() -> None:
     """One state: the forward log-likelihood is a plain sum of Gaussian log-densities."""
     rng = np.random.default_rng(2)

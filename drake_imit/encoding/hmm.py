@@ -397,27 +397,38 @@ class LeftRightHMM:
             alpha = logsumexp(alpha[:, None] + log_a, axis=0) + row
         return float(logsumexp(alpha + log_end))
 
-    def decode(self, seq: np.ndarray, *, use_end: bool = False) -> tuple[float, np.ndarray]:
+    def decode(
+        self, seq: np.ndarray, *, use_end: bool = False, end_state: int | None = None
+    ) -> tuple[float, np.ndarray]:
         """Viterbi: ``(log-probability in nats, states (k,) int)`` of one sequence.
 
         With ``use_end`` the path must also stop: its last state is weighted by
-        ``end_prob_``, as in :meth:`score` (a complete reproduction ends in the
-        gesture's last state, not in a broad middle state whose variance happens
-        to cover its final keypoint); without it this is hmmlearn's Viterbi in
-        the original units.
+        ``end_prob_``, as in :meth:`score`. With ``end_state`` the path must end in
+        that state: the final-state constraint of a left-right model (Rabiner 1989,
+        Sec. IV), by which a whole sequence is aligned with the whole model; where the
+        sequence has too few keypoints to get there, the path ends in the latest state
+        it can reach (the highest reachable state up to ``end_state``). Without either,
+        this is hmmlearn's Viterbi in the original units.
         """
-        if use_end:
-            return self._decode_with_end(seq)
+        if use_end and end_state is not None:
+            raise InputError.at(None, "end_state", end_state, "either use_end or end_state")
+        if end_state is not None and not 0 <= int(end_state) < self.n_states_:
+            raise InputError.at(None, "end_state", end_state, f"a state 0..{self.n_states_ - 1}")
+        if use_end or end_state is not None:
+            return self._viterbi(seq, use_end, end_state)
         z, log_jac = self._scaled(seq)
         messages: list[str] = []
         with _quiet_hmmlearn(messages):
             logprob, states = self.model_.decode(z, algorithm="viterbi")
         return float(logprob) - log_jac, np.asarray(states, dtype=int)
 
-    def _decode_with_end(self, seq: np.ndarray) -> tuple[float, np.ndarray]:
-        """Max-product Viterbi with the end-state term (see :meth:`decode`)."""
+    def _viterbi(
+        self, seq: np.ndarray, use_end: bool, end_state: int | None
+    ) -> tuple[float, np.ndarray]:
+        """Max-product Viterbi with the end-state term or the end-state constraint (see
+        :meth:`decode`)."""
         log_b = self.log_emission(seq)
-        log_start, log_a, log_end = self._log_parameters(use_end=True)
+        log_start, log_a, log_end = self._log_parameters(use_end)
         delta = log_start + log_b[0]
         back = np.empty((len(log_b), self.n_states_), dtype=int)
         for t, row in enumerate(log_b[1:], start=1):
@@ -426,10 +437,19 @@ class LeftRightHMM:
             delta = scores[back[t], np.arange(self.n_states_)] + row
         delta = delta + log_end
         states = np.empty(len(log_b), dtype=int)
-        states[-1] = int(np.argmax(delta))
+        states[-1] = int(np.argmax(delta)) if end_state is None else _last(delta, end_state)
         for t in range(len(log_b) - 1, 0, -1):
             states[t - 1] = back[t, states[t]]
         return float(delta[states[-1]]), states
+
+
+def _last(delta: np.ndarray, end_state: int) -> int:
+    """The path's last state under the final-state constraint: ``end_state`` where some
+    path reaches it (finite ``delta``), else the latest state reached before it (else the
+    latest reached at all)."""
+    reached = np.flatnonzero(np.isfinite(delta))
+    before = reached[reached <= end_state]
+    return int(before[-1]) if before.size else int(reached[-1])
 
 
 # -- recognition -------------------------------------------------------------------

@@ -13,7 +13,10 @@ Viterbi state sequence of the reproduction in the model". Concretely:
    the model's own segmentation (:func:`drake_imit.encoding.keypoints.find_keypoints`,
    the model's ``noise_std``);
 2. its keypoint sequence ``[lag, values...]`` is Viterbi-decoded in the HMM,
-   which gives a state for each reproduction keypoint;
+   which gives a state for each reproduction keypoint; the path must end in the
+   generalisation's end state (the final-state constraint of a left-right model,
+   Rabiner 1989), or, with too few keypoints to get there, in the latest state it
+   reaches: the whole reproduction is compared with the whole reference;
 3. each reproduction keypoint time t'_i is paired with the model time of its
    state (``Generalised.state_time_s``); keeping the pairs that increase
    strictly in both times gives the anchors of a monotone piecewise-linear warp
@@ -287,8 +290,12 @@ def viterbi_time_warps(
 
 
 def _warp(encoded: EncodedVariable, t: np.ndarray, kp: Keypoints) -> np.ndarray:
-    """The warp of samples at times t (n,) s whose keypoints are kp (Viterbi-decoded)."""
-    _, states = encoded.model.decode(kp.as_sequence(), use_end=True)
+    """The warp of samples at times t (n,) s whose keypoints are kp, Viterbi-decoded with
+    the final-state constraint: the whole reproduction is aligned with the whole model (its
+    last keypoint with the generalisation's end state), so one that stops half-way is
+    compared with the whole reference, not with the part it got through."""
+    end_state = int(encoded.generalised.states[-1])
+    _, states = encoded.model.decode(kp.as_sequence(), end_state=end_state)
     model_t = encoded.generalised.state_time_s[states]
     anchors_rep, anchors_model = [kp.time_s[0]], [model_t[0]]
     for tr, tm in zip(kp.time_s[1:], model_t[1:], strict=True):
