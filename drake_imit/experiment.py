@@ -691,14 +691,17 @@ def _condition_dict(outcome: ConditionOutcome) -> dict[str, Any]:
 
 def _candidate_dict(r: CandidateOutcome, outcome: ConditionOutcome, setting: str) -> dict:
     """One candidate of ``results.json`` under the setting ``setting``."""
+    from drake_imit.reproduction.cost import goal_terms
     from drake_imit.reproduction.trajectory import dense_motion, file_name, motion_check
 
-    program = r.program
-    baseline_motion = dense_motion(outcome.reference.time_s, r.baseline.joint_angles)
+    program, reference = r.program, outcome.reference
+    baseline_motion = dense_motion(reference.time_s, r.baseline.joint_angles)
+    terms = goal_terms(reference, r.candidate.arm, reference.time_s, r.joint_angles, r.hand_path)
     return {
         "arm": r.candidate.arm,
         "gesture": r.candidate.gesture,
         "goal_costs": [float(g) for g in r.goal_costs],
+        "J_terms": terms.as_dict(),
         "J_tot": r.J_tot,
         "baseline": {
             "J_tot": r.baseline.J_tot,

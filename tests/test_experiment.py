@@ -88,6 +88,27 @@ def test_j_tot_is_linear_in_alpha_and_goal_costs_lie_in_the_unit_interval(result
                 assert cand["J_tot"] == pytest.approx(float(alpha @ G), abs=1e-12)
 
 
+def test_each_candidates_per_variable_terms_weighted_by_w_give_its_goal_costs(
+    results: dict,
+) -> None:
+    """results.json alone explains every J_tot: G_g = mean(w_g * J_g) over its 4 + 3 + 6 + 1
+    per-variable terms (eq. 4), with the condition's weights."""
+    for condition in results["conditions"]:
+        w = condition["weights"]
+        for pref in condition["preferences"].values():
+            for cand in pref["candidates"]:
+                J = cand["J_terms"]
+                assert len(J["joint"]) == 4 and len(J["hand"]) == 3
+                assert np.shape(J["dot"]) == (2, 3)
+                G = [
+                    np.mean(np.multiply(w["joint"], J["joint"])),
+                    np.mean(np.multiply(w["hand"], J["hand"])),
+                    np.mean(np.multiply(w["dot"], J["dot"])),
+                    w["laterality"] * J["laterality"],
+                ]
+                np.testing.assert_allclose(G, cand["goal_costs"], rtol=1e-12, atol=1e-15)
+
+
 def test_chosen_candidate_has_the_lowest_j_tot(results: dict) -> None:
     for condition in results["conditions"]:
         for pref in condition["preferences"].values():

@@ -149,6 +149,80 @@ class ConditionReference:
         return joint, hand
 
 
+@dataclass(frozen=True)
+class GoalTerms:
+    """The per-variable costs J of eq. 1-4 of one reproduction, each in [0, 1] (unweighted:
+    ``goal_costs`` weighs them by w and averages them into G).
+
+    Attributes
+    ----------
+    joint : array, shape (4,)
+        J1, one per anatomical joint angle.
+    hand : array, shape (3,)
+        J2, one per hand-path coordinate x, y, z.
+    dot : array, shape (O, 3)
+        J3, the end's hand-dot difference per dot and coordinate.
+    laterality : float
+        J4.
+    """
+
+    joint: np.ndarray
+    hand: np.ndarray
+    dot: np.ndarray
+    laterality: float
+
+    def weighted(self, w: GoalWeights) -> np.ndarray:
+        """G (4,): each goal's terms weighted by w and averaged (eq. 4)."""
+        return np.array(
+            [
+                float(np.mean(w.joint * self.joint)),
+                float(np.mean(w.hand * self.hand)),
+                float(np.mean(w.dot * self.dot)) if w.dot.size else 0.0,
+                float(w.laterality * self.laterality),
+            ]
+        )
+
+    def as_dict(self) -> dict:
+        """The ``J_terms`` entry of a candidate in ``results.json``."""
+        return {
+            "joint": [float(v) for v in self.joint],
+            "hand": [float(v) for v in self.hand],
+            "dot": [[float(v) for v in row] for row in self.dot],
+            "laterality": float(self.laterality),
+        }
+
+
+def goal_terms(
+    reference: ConditionReference,
+    arm: str,
+    time_s: np.ndarray,
+    joint_angles: np.ndarray,
+    hand_path: np.ndarray,
+    *,
+    exact: bool = True,
+    alignment: tuple[np.ndarray, np.ndarray] | None = None,
+) -> GoalTerms:
+    """The per-variable costs J of a robot reproduction (eq. 1-4); arguments as
+    :func:`goal_costs`."""
+    time_s = np.asarray(time_s, dtype=float)
+    joint_angles = np.asarray(joint_angles, dtype=float)
+    hand_path = np.asarray(hand_path, dtype=float)
+    if exact and alignment is not None:
+        joint_times, hand_times = alignment
+    elif exact:
+        joint_times, hand_times = reference.model_times(time_s, joint_angles, hand_path)
+    else:
+        joint_times, hand_times = fixed_times(time_s)
+    joint_ref, hand_ref = reference.reference_at(joint_times, hand_times)
+    end_differences = hand_path[-1] - reference.dot_positions
+    return GoalTerms(
+        joint=reference.joint_ramp(np.mean(np.abs(joint_angles - joint_ref), axis=0)),
+        hand=reference.position_ramp(np.mean(np.abs(hand_path - hand_ref), axis=0)),
+        dot=reference.position_ramp(np.abs(end_differences - reference.dot_reference)),
+        laterality=laterality_cost(reference.p_left, 1.0 if arm == "left" else 0.0),
+    )
+
+
 def goal_costs(
     reference: ConditionReference,
     arm: str,
@@ -183,31 +257,10 @@ def goal_costs(
     array, shape (4,)
         ``(G1, G2, G3, G4)``; ``J_tot = alpha @ G``.
     """
-    time_s = np.asarray(time_s, dtype=float)
-    joint_angles = np.asarray(joint_angles, dtype=float)
-    hand_path = np.asarray(hand_path, dtype=float)
-    if exact and alignment is not None:
-        joint_times, hand_times = alignment
-    elif exact:
-        joint_times, hand_times = reference.model_times(time_s, joint_angles, hand_path)
-    else:
-        joint_times, hand_times = fixed_times(time_s)
-    joint_ref, hand_ref = reference.reference_at(joint_times, hand_times)
-    w = reference.weights
-
-    j1 = reference.joint_ramp(np.mean(np.abs(joint_angles - joint_ref), axis=0))
-    j2 = reference.position_ramp(np.mean(np.abs(hand_path - hand_ref), axis=0))
-    end_differences = hand_path[-1] - reference.dot_positions
-    j3 = reference.position_ramp(np.abs(end_differences - reference.dot_reference))
-    j4 = laterality_cost(reference.p_left, 1.0 if arm == "left" else 0.0)
-    return np.array(
-        [
-            float(np.mean(w.joint * j1)),
-            float(np.mean(w.hand * j2)),
-            float(np.mean(w.dot * j3)) if w.dot.size else 0.0,
-            float(w.laterality * j4),
-        ]
+    terms = goal_terms(
+        reference, arm, time_s, joint_angles, hand_path, exact=exact, alignment=alignment
     )
+    return terms.weighted(reference.weights)
 
 
 def total_cost(alpha: np.ndarray, goal_cost: np.ndarray) -> float:
