@@ -36,7 +36,7 @@ def test_mirror_correspondence_swaps_arms() -> None:
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_reach_map_takes_both_end_points_and_keeps_the_table_level(seed: int) -> None:
+def test_reach_map_takes_both_end_points_and_scales_every_length_alike(seed: int) -> None:
     rng = np.random.default_rng(seed)
     a, b, c, d = rng.normal(size=(4, 3))
     rmap = reach_map_between(a, b, c, d)
@@ -44,22 +44,41 @@ def test_reach_map_takes_both_end_points_and_keeps_the_table_level(seed: int) ->
     np.testing.assert_allclose(rmap.apply(b), d, atol=1e-12)
     points = rng.normal(size=(10, 3))
     mapped = rmap.apply(points)
-    # Horizontal distances scale by `scale`, heights by `height_scale`: a plane of
-    # constant height (the table top) maps to a plane of constant height.
     ratio = np.linalg.norm(np.diff(mapped[:, :2], axis=0), axis=1) / np.linalg.norm(
         np.diff(points[:, :2], axis=0), axis=1
     )
     np.testing.assert_allclose(ratio, rmap.scale, rtol=1e-10)
-    np.testing.assert_allclose(
-        np.diff(mapped[:, 2]), rmap.height_scale * np.diff(points[:, 2]), atol=1e-12
-    )
     np.testing.assert_allclose(rmap.invert(mapped), points, atol=1e-12)
     np.testing.assert_allclose(rmap.rotation @ rmap.rotation.T, np.eye(2), atol=1e-12)
+    # the chord maps onto the chord, and a height above it scales like a horizontal length
+    lam = rng.uniform(size=5)[:, None]
+    above = rng.uniform(0.0, 0.1, size=(5, 1)) * np.array([[0.0, 0.0, 1.0]])
+    np.testing.assert_allclose(rmap.apply(a + lam * (b - a)), c + lam * (d - c), atol=1e-12)
+    np.testing.assert_allclose(
+        rmap.apply(a + lam * (b - a) + above) - (c + lam * (d - c)), rmap.scale * above, atol=1e-12
+    )
+
+
+def test_a_hand_that_starts_close_to_the_table_does_not_stretch_the_robots_arc() -> None:
+    """A demonstrator's hand 1 cm above the table, reaching 30 cm with a 5 cm arc; the
+    robot's rest hand 4.6 cm above it, 10 cm from the target. A map of heights by the ratio
+    of the start heights would scale the arc 4.6x (23 cm); every length scales by 1/3."""
+    demo = reach_path(np.array([0.3, 0.0, 0.01]), np.array([0.0, 0.0, 0.0]))
+    rmap = reach_map_between(demo[0], demo[-1], np.array([-0.1, 0.0, 0.046]), np.zeros(3))
+    robot = rmap.apply(demo)
+    assert rmap.scale == pytest.approx(1 / 3)
+    lam = rmap.progress(demo[:, :2])[:, None]
+    demo_arc = demo[:, 2] - (demo[0] + lam * (demo[-1] - demo[0]))[:, 2]
+    robot_arc = robot[:, 2] - (robot[0] + lam * (robot[-1] - robot[0]))[:, 2]
+    np.testing.assert_allclose(robot_arc, demo_arc / 3, atol=1e-12)
+    assert robot_arc.max() == pytest.approx(0.05 / 3, rel=0.02)
+    assert robot[:, 2].min() >= -1e-12  # and it stays above the table
 
 
 def test_reach_map_of_a_purely_vertical_motion_keeps_scale_one() -> None:
     rmap = reach_map_between(np.zeros(3), np.array([0, 0, 1.0]), np.ones(3), np.array([1, 1, 3.0]))
-    np.testing.assert_allclose(rmap.apply([0, 0, 1.0]), [1, 1, 3.0], atol=1e-12)
+    np.testing.assert_allclose(rmap.apply(np.zeros(3)), np.ones(3), atol=1e-12)
+    np.testing.assert_allclose(rmap.invert(rmap.apply([0, 0, 1.0])), [0, 0, 1.0], atol=1e-12)
     assert rmap.scale == 1.0
 
 

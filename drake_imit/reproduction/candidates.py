@@ -3,8 +3,9 @@
 Section IV of the paper. The generalised hand path of the demonstrator is
 mirrored by the vertical symmetry between the two bodies (``p -> (-x, y, z)``,
 so the default is mirror imitation: the demonstrator's right arm corresponds to
-the robot's left arm) and mapped by a :class:`ReachMap` (a similarity in the
-horizontal plane, an affine map of the height above the table) that takes the
+the robot's left arm) and mapped by a :class:`ReachMap` (one scale for every
+length, the ratio of the two bodies' reaches, with the start and end heights
+matched) that takes the
 mirrored start of the hand path to the arm's rest hand position and its end to
 the target: the dot the demonstrator reached when
 dots are present, else the place on the table where its hand ended.
@@ -54,55 +55,87 @@ def gesture_of(arm: str, target_m: np.ndarray, rest_hand_m: dict[str, np.ndarray
 
 @dataclass(frozen=True)
 class ReachMap:
-    """Demonstrator space -> robot space for a reach over the table (points in W).
+    """Demonstrator space -> robot space for a reach over the table (points in W, whose
+    table top is z = 0).
 
-    Horizontally a similarity (uniform scale ``scale``, rotation about z,
-    translation); vertically an affine map of the height with its own scale
-    ``height_scale``::
+    Every length of the reach is scaled by one factor ``scale``, the ratio of the
+    robot's reach (rest hand to target, horizontally) to the demonstrator's: a
+    similarity in the horizontal plane (scale, rotation about z, translation) that takes
+    the start to the robot's rest hand and the end to the target, and heights above
+    the table scaled alike, plus a vertical offset that goes linearly with the progress
+    ``lam`` along the reach (0 at its start, 1 at its end) so that the start and end
+    heights match too::
 
         p'_xy = target_xy + scale * R (p_xy - source_xy)
-        p'_z  = target_z  + height_scale * (p_z - source_z)
+        p'_z  = scale * p_z + (1 - lam) * start_offset_z + lam * end_offset_z
+        lam   = clip(((p_xy - source_xy) . u) / |u|^2, 0, 1),  u = source span
 
-    The table top stays horizontal and "up" stays up, so a path that arcs above
-    the table in the demonstration arcs above it for the robot (a full 3-D
-    similarity tilts the arc into the table when the robot's reach is steeper
-    than the human's).
+    So the straight line from start to end maps onto the robot's, and the arc above it
+    is the demonstrator's arc times ``scale``, like every other length: "up" stays up,
+    and a demonstrator whose hand starts close to the table does not stretch the
+    robot's arc (a map of heights by the ratio of the two start heights, 4.6 cm over
+    2.4 cm, scaled the arc 1.9x where the reach itself shrank 3x). A path at or above
+    its own start and end heights stays at or above the robot's.
 
     Attributes
     ----------
     scale : float
-        Horizontal scale, robot length per demonstrator length.
+        Robot length per demonstrator length.
     rotation : array, shape (2, 2)
         Rotation about z.
-    height_scale : float
     source_origin, target_origin : array, shape (3,), metres
+        The reach's start in each space.
+    span : array, shape (2,), metres
+        The demonstrator's horizontal span u (zero when it has none: ``lam`` is 0).
+    start_offset_z, end_offset_z : float, metres
+        The vertical offsets at the start and at the end.
     """
 
     scale: float
     rotation: np.ndarray
-    height_scale: float
     source_origin: np.ndarray
     target_origin: np.ndarray
+    span: np.ndarray
+    start_offset_z: float
+    end_offset_z: float
+
+    def progress(self, source_xy: np.ndarray) -> np.ndarray:
+        """``lam`` of points (..., 2) of the demonstrator's space: 0 at the start, 1 at the
+        end, by their projection on the horizontal span."""
+        squared = float(self.span @ self.span)
+        if squared == 0.0:
+            return np.zeros(np.shape(source_xy)[:-1])
+        along = (np.asarray(source_xy) - self.source_origin[:2]) @ self.span / squared
+        return np.clip(along, 0.0, 1.0)
+
+    def _offset(self, source_xy: np.ndarray) -> np.ndarray:
+        lam = self.progress(source_xy)
+        return (1.0 - lam) * self.start_offset_z + lam * self.end_offset_z
 
     def apply(self, points: np.ndarray) -> np.ndarray:
         """Map points (..., 3) from the (mirrored) demonstrator's space into the robot's."""
-        p = np.asarray(points, dtype=float) - self.source_origin
+        p = np.asarray(points, dtype=float)
         out = np.empty_like(p)
-        out[..., :2] = self.scale * p[..., :2] @ self.rotation.T
-        out[..., 2] = self.height_scale * p[..., 2]
-        return self.target_origin + out
+        out[..., :2] = self.target_origin[:2] + self.scale * (
+            (p[..., :2] - self.source_origin[:2]) @ self.rotation.T
+        )
+        out[..., 2] = self.scale * p[..., 2] + self._offset(p[..., :2])
+        return out
 
     def invert(self, points: np.ndarray) -> np.ndarray:
         """The inverse map (robot space -> mirrored demonstrator space)."""
-        p = np.asarray(points, dtype=float) - self.target_origin
+        p = np.asarray(points, dtype=float)
         out = np.empty_like(p)
-        out[..., :2] = (p[..., :2] / self.scale) @ self.rotation
-        out[..., 2] = p[..., 2] / self.height_scale
-        return self.source_origin + out
+        out[..., :2] = (
+            self.source_origin[:2]
+            + ((p[..., :2] - self.target_origin[:2]) / self.scale) @ self.rotation
+        )
+        out[..., 2] = (p[..., 2] - self._offset(out[..., :2])) / self.scale
+        return out
 
 
 MIN_SPAN_M = 1e-3
-"""Below this horizontal or vertical span a scale is undefined and taken as 1."""
+"""Below this horizontal span a scale is undefined and taken as 1."""
 
 
 def reach_map_between(
@@ -113,10 +146,9 @@ def reach_map_between(
 ) -> ReachMap:
     """The :class:`ReachMap` taking ``source_start -> target_start``, ``source_end -> target_end``.
 
-    The horizontal scale is the ratio of the horizontal spans and the rotation
-    the one about z that aligns them; the height scale is the ratio of the
-    height changes. A span shorter than :data:`MIN_SPAN_M` (nothing to rescale)
-    keeps the horizontal scale (or 1) there, and the end point then maps only
+    The scale is the ratio of the horizontal spans and the rotation the one about z
+    that aligns them. A span shorter than :data:`MIN_SPAN_M` (nothing to rescale)
+    keeps scale 1 and the start's offset throughout, and the end point then maps only
     approximately.
     """
     a, b = np.asarray(source_start, float), np.asarray(source_end, float)
@@ -124,17 +156,20 @@ def reach_map_between(
     u, v = (b - a)[:2], (d - c)[:2]
     nu, nv = np.linalg.norm(u), np.linalg.norm(v)
     if nu < MIN_SPAN_M or nv < MIN_SPAN_M:
-        scale, rotation = 1.0, np.eye(2)
+        scale, rotation, span = 1.0, np.eye(2), np.zeros(2)
     else:
         angle = np.arctan2(v[1], v[0]) - np.arctan2(u[1], u[0])
         cos, sin = np.cos(angle), np.sin(angle)
-        scale, rotation = nv / nu, np.array([[cos, -sin], [sin, cos]])
-    dz_source, dz_target = b[2] - a[2], d[2] - c[2]
-    if abs(dz_source) < MIN_SPAN_M or abs(dz_target) < MIN_SPAN_M:
-        height_scale = scale
-    else:
-        height_scale = dz_target / dz_source
-    return ReachMap(scale, rotation, height_scale, a, c)
+        scale, rotation, span = nv / nu, np.array([[cos, -sin], [sin, cos]]), u
+    return ReachMap(
+        scale=float(scale),
+        rotation=rotation,
+        source_origin=a,
+        target_origin=c,
+        span=span,
+        start_offset_z=float(c[2] - scale * a[2]),
+        end_offset_z=float(d[2] - scale * b[2]),
+    )
 
 
 @dataclass(frozen=True)
