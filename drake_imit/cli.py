@@ -500,9 +500,12 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit status."""
     os.environ.setdefault("MPLBACKEND", "Agg")
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    with interrupts.handled():
+    with interrupts.handled():  # first: an interrupt while the parser is built is one too
+        try:
+            args = build_parser().parse_args(argv)
+        except KeyboardInterrupt:
+            print("drake-imit: interrupted; nothing was written", file=sys.stderr)
+            return EXIT_INTERRUPTED
         return _run(args)
 
 

@@ -54,15 +54,39 @@ def without_timings(obj: Any) -> Any:
     return obj
 
 
-def run(scenario: Path, out: Path, *, interrupt_after_s: float | None = None,
+def _catches(pid: int, sig: int) -> bool:
+    """Whether process ``pid`` has a handler installed for ``sig`` (``/proc``'s SigCgt)."""
+    status = Path(f"/proc/{pid}/status").read_text()
+    caught = int(
+        next(line for line in status.splitlines() if line.startswith("SigCgt:")).split()[1], 16
+    )
+    return bool(caught >> (sig - 1) & 1)
+
+
+def run(scenario: Path, out: Path, *, interrupt_at: str | None = None,
         sig: int = signal.SIGTERM) -> subprocess.CompletedProcess:  # fmt: skip
-    argv = [str(ENTRY), "experiment", str(scenario), "--out", str(out), "--quiet"]
+    """``drake-imit experiment``, signalled at a point of its run rather than after a
+    time (the run's own pace does not move where the signal lands): ``"start-up"`` as soon
+    as it handles the signal (then it loads its libraries), or after the progress line
+    that contains ``interrupt_at`` (mid-pipeline)."""
+    argv = [str(ENTRY), "experiment", str(scenario), "--out", str(out)]
+    if interrupt_at is None:
+        argv.append("--quiet")
     process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    if interrupt_after_s is not None:
-        time.sleep(interrupt_after_s)
+    early = ""
+    if interrupt_at == "start-up":
+        deadline = time.monotonic() + 300.0  # a safety net: the run handles it within ~1 s
+        while not _catches(process.pid, sig) and time.monotonic() < deadline:
+            time.sleep(0.002)
         process.send_signal(sig)
+    elif interrupt_at is not None:
+        for line in process.stderr:
+            early += line
+            if interrupt_at in line:
+                process.send_signal(sig)
+                break
     stdout, stderr = process.communicate(timeout=600)
-    return subprocess.CompletedProcess(argv, process.returncode, stdout, stderr)
+    return subprocess.CompletedProcess(argv, process.returncode, stdout, early + stderr)
 
 
 def leftovers(out: Path) -> list[Path]:
@@ -74,7 +98,7 @@ def leftovers(out: Path) -> list[Path]:
 def test_an_interrupted_first_run_leaves_no_results(tmp_path: Path, sig: int) -> None:
     scenario = small_scenario_file(tmp_path)
     out = tmp_path / "out"
-    done = run(scenario, out, interrupt_after_s=1.5, sig=sig)
+    done = run(scenario, out, interrupt_at=": encoding", sig=sig)
     behaved = done.returncode == 130 and not (out / "results.json").exists() and not leftovers(out)
     LEDGER.fault(f"{signal.Signals(sig).name} during a first run", behaved=behaved)
     assert done.returncode == 130, done.stderr
@@ -94,7 +118,7 @@ def test_an_interrupted_rerun_keeps_the_previous_results_and_a_rerun_matches(
     assert first.returncode == 0, first.stderr
     complete = (out / "results.json").read_bytes()
 
-    interrupted = run(scenario, out, interrupt_after_s=1.5)
+    interrupted = run(scenario, out, interrupt_at=": encoding")
     kept = (out / "results.json").read_bytes() == complete
     behaved = interrupted.returncode == 130 and kept and not leftovers(out)
     LEDGER.fault("SIGTERM during a rerun over complete results", behaved=behaved)
@@ -108,17 +132,18 @@ def test_an_interrupted_rerun_keeps_the_previous_results_and_a_rerun_matches(
     assert without_timings(rerun) == without_timings(json.loads(complete))
 
 
-@pytest.mark.parametrize("after_s", [0.8, 1.2])
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_an_interrupt_while_the_libraries_load_is_still_an_interrupt(
-    tmp_path: Path, after_s: float
+    tmp_path: Path, sig: int
 ) -> None:
     # A signal that lands inside a C extension's import surfaces as ImportError; it is
-    # still an interrupt (exit 130), not an internal error.
+    # still an interrupt (exit 130), not an internal error. It is sent as soon as the
+    # run handles it, before the stage modules (pydrake, hmmlearn) are imported.
     scenario = small_scenario_file(tmp_path)
     out = tmp_path / "out"
-    done = run(scenario, out, interrupt_after_s=after_s)
+    done = run(scenario, out, interrupt_at="start-up", sig=sig)
     behaved = done.returncode == 130 and not (out / "results.json").exists()
-    LEDGER.fault(f"SIGTERM {after_s} s into start-up", behaved=behaved)
+    LEDGER.fault(f"{signal.Signals(sig).name} at start-up", behaved=behaved)
     assert done.returncode == 130, done.stderr
     assert "Traceback" not in done.stderr
     assert not (out / "results.json").exists()
