@@ -463,6 +463,24 @@ class GaussNewtonQP:
         self.extra[0] = 0.0  # the start is fixed
         return True
 
+    def forget_missed_collisions(self, X: np.ndarray) -> bool:
+        """Check the minimum-distance constraint exactly at every knot of X (K, 4); where it
+        is broken at a knot the screening skipped, forget that knot's screening so that its
+        next evaluation linearises it; False when nothing is broken.
+
+        The screening skips a knot while its arm has moved less than its last clearance,
+        which is sound for exact distances; Drake's box-box signed distance (GJK) can jump
+        by a centimetre under a 2 mm motion, so a run checks its end once exactly."""
+        program = self.program
+        if program.collision is None:
+            return False
+        Q = program.plant_positions(X)
+        bound = 1.0 + FEASIBILITY_TOLERANCE["collision"]
+        missed = [k for k in range(1, len(X)) if program.collision.value(Q[k]) > bound]
+        for k in missed:
+            self.collision_at[k], self.row_at[k], self.clearance[k] = None, None, 0.0
+        return bool(missed)
+
     def reset(self) -> None:
         """Forget the previous solve's linearisations and collision screening."""
         K = self.program.knots
@@ -891,17 +909,17 @@ class _Run:
 
     def repair_dense_dips(self, repair: int) -> bool:
         """Where the dense trajectory of feasible knots dips into the table, tighten those
-        knots' bounds (they are now infeasible: the next round restores and goes on); False
-        when there is nothing to repair, or no round left."""
-        if (
-            self.restore_only
-            or self.v > 0.0
-            or repair == DENSE_REPAIRS
-            or not self.qp.tighten_dense_dips(self.X)
-        ):
+        knots' bounds, and where a knot the collision screening skipped is in collision,
+        linearise it (the knots are then infeasible: the next round restores and goes on);
+        False when there is nothing to repair, or no round left."""
+        if self.restore_only or self.v > 0.0 or repair == DENSE_REPAIRS:
+            return False
+        dips = self.qp.tighten_dense_dips(self.X)
+        if not (self.qp.forget_missed_collisions(self.X) or dips):
             return False
         self.limit = self.iterations - self.restoring + DENSE_REPAIR_ITERATIONS
         self.E = self.evaluate(self.X)
+        self.rows = self.qp.collision_rows(self.X)
         self.v = _linearised_violation(self.program, self.E, self.rows)
         self.f = self.model.value(self.X, self.E[0]) if self.v == 0.0 else math.inf
         self.status = AT_CAP
