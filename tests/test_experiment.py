@@ -341,4 +341,9 @@ def test_every_chosen_reproduction_passes_the_simulation_checks(results: dict) -
             assert sim["max_tracking_error_rad"] < TRACKING_BOUND_RAD, (where, sim)
             assert sim["max_free_tracking_error_rad"] < FREE_TRACKING_BOUND_RAD, (where, sim)
             if condition["dots"] and pref["chosen"]["gesture"] == "ipsilateral":
-                assert sim["touched_table_near_dot"], (where, sim)
+                chosen = next(c for c in pref["candidates"] if c["arm"] == pref["chosen"]["arm"])
+                check = chosen["gesture_check"]
+                if check["made"]:  # the motion touches the dot: so must its simulation
+                    assert sim["touched_table_near_dot"], (where, sim)
+                else:  # eq. 4 prefers stopping short (no preference): it says so, with costs
+                    assert check["closest_reach_J_tot"] >= chosen["J_tot"], (where, check)
