@@ -322,6 +322,24 @@ def _cmd_sweep(args: argparse.Namespace) -> int:
     return sweep_command(args.sweep, args.out, args.scheduler, args.workers)
 
 
+def _cmd_robustness(args: argparse.Namespace) -> int:
+    from drake_imit.analysis.robustness import robustness_command
+
+    return robustness_command(
+        args.scenario, args.draws, args.out, workers=args.workers, seed=args.seed
+    )
+
+
+def _robustness_arguments(p: argparse.ArgumentParser) -> None:
+    _add_common_scenario(p)
+    p.add_argument("--draws", type=int, default=20, help="demonstrators to draw (default: 20)")
+    p.add_argument("--out", type=_path, default=Path("results/robustness"),
+                   help="output folder (default: results/robustness)")  # fmt: skip
+    p.add_argument("--workers", type=int, default=2, help="local Dask workers (default: 2)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the draws (default: 0)")
+    _add_quiet(p)
+
+
 def _path(text: str) -> Path:
     """A path option's value; an empty one (``Path("")`` is the current folder) is refused."""
     if not text:
@@ -358,6 +376,7 @@ EXAMPLES = {
     "learn-preference": ["drake-imit learn-preference feedback.toml --out alpha.json"],
     "sweep": ["drake-imit sweep problems/sweeps/dot_distance.toml --out results/sweep"],
     "kinematics": ["drake-imit kinematics", "drake-imit kinematics dots_close"],
+    "robustness": ["drake-imit robustness --draws 20 --out results/robustness"],
     "import": ["drake-imit import c3d trials/*.c3d --labels labels.toml --out demos",
                "drake-imit import bvh takes/*.bvh --labels labels.toml --out demos"],
 }  # fmt: skip
@@ -467,6 +486,8 @@ COMMANDS = (
     ("learn-preference", "the alpha that reproduces labelled choices",
      _learn_preference_arguments, _cmd_learn_preference),
     ("sweep", "many scenarios through the pipeline, on Dask", _sweep_arguments, _cmd_sweep),
+    ("robustness", "Table II's hand choices over drawn demonstrators, on Dask",
+     _robustness_arguments, _cmd_robustness),
     ("kinematics", "print each arm's reach and rest hand position", _add_common_scenario,
      _cmd_kinematics),
 )  # fmt: skip

@@ -73,6 +73,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "analysis.replay",
         "analysis.preference",
         "analysis.sweep",
+        "analysis.robustness",
         "analysis.bench",
     ),
     "cli": ("cli",),

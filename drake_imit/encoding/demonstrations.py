@@ -38,7 +38,9 @@ from __future__ import annotations
 import math
 import zlib
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from functools import partial
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -59,6 +61,7 @@ from drake_imit.util.errors import InputError
 
 __all__ = [
     "ARC_HEIGHT_M",
+    "BodyMotion",
     "Demonstration",
     "Demonstrator",
     "RandomMotion",
@@ -387,6 +390,77 @@ def draw_variation(settings: DemonstrationSettings, rng: np.random.Generator) ->
     return ReachVariation(duration, peak, end, arc, posture, start)
 
 
+@dataclass(frozen=True)
+class BodyMotion:
+    """A demonstrator unlike the default one: its body moves during a reach beyond the
+    arm joints that the sensors measure, and its motion law differs (the robustness draws,
+    ``analysis.robustness``). The defaults are the default demonstrator's.
+
+    Attributes
+    ----------
+    girdle_protraction_m : float
+        How far the moving arm's shoulder slides towards the target by the end of the
+        reach (with the reach's progress), metres; the joint sensors do not see it.
+    trunk_lean : float
+        How far the trunk leans forward by the end of the reach, radians, about a hip
+        ``hip_below_shoulders_m`` below the shoulders' mid-point; both arms lean with it
+        and the joint sensors do not see it.
+    hip_below_shoulders_m : float
+    peak_phase : float
+        Mean phase of the peak hand velocity (the default demonstrator's is 0.5).
+    arc_scale : float
+        The reach's arc height, as a multiple of :data:`ARC_HEIGHT_M`.
+    bow_m : float
+        Sideways bow of the hand path at mid-reach, metres (to the left of the direction
+        of the reach, seen from above).
+    """
+
+    girdle_protraction_m: float = 0.0
+    trunk_lean: float = 0.0
+    hip_below_shoulders_m: float = 0.45
+    peak_phase: float = 0.5
+    arc_scale: float = 1.0
+    bow_m: float = 0.0
+
+    def varied(self, variation: ReachVariation) -> ReachVariation:
+        """One demonstration's variation under this motion law."""
+        peak = float(np.clip(variation.peak_phase + self.peak_phase - 0.5, 0.3, 0.7))
+        return replace(
+            variation, peak_phase=peak, arc_height_m=variation.arc_height_m * self.arc_scale
+        )
+
+    def bowed(self, path_m: NDArray, phase: NDArray) -> NDArray[np.float64]:
+        """The hand path (n, 3) with its sideways bow ``bow_m sin(pi s)``."""
+        chord = (path_m[-1] - path_m[0])[:2]
+        length = float(np.linalg.norm(chord))
+        if length == 0.0 or self.bow_m == 0.0:
+            return path_m
+        left = np.array([-chord[1], chord[0], 0.0]) / length
+        return path_m + np.outer(self.bow_m * np.sin(np.pi * phase), left)
+
+    def body_poses(
+        self, kin: ArmKinematics, arm: str, target_m: NDArray, phase: NDArray
+    ) -> tuple[NDArray, NDArray, NDArray]:
+        """Per sample of progress ``phase`` (n,): the trunk's rotation R (n, 3, 3) about the
+        hip (3,) and the moving arm's girdle shift (n, 3), in W: a point p of that arm's
+        fixed-body model is at ``R (p - hip) + hip + shift``, of the other arm with no shift."""
+        mid = 0.5 * sum(kin.shoulder_position(a) for a in ARMS)
+        hip = mid - np.array([0.0, 0.0, self.hip_below_shoulders_m])
+        towards = (np.asarray(target_m, dtype=float) - kin.shoulder_position(arm))[:2]
+        forward = towards / max(float(np.linalg.norm(towards)), 1e-9)
+        axis = np.array([-forward[1], forward[0], 0.0])  # z x forward: leans z towards it
+        angles = self.trunk_lean * np.asarray(phase, dtype=float)
+        R = np.array([_rotation_about(axis, angle) for angle in angles])
+        shift = np.outer(self.girdle_protraction_m * np.asarray(phase), [*forward, 0.0])
+        return R, hip, shift
+
+
+def _rotation_about(axis: NDArray, angle: float) -> NDArray[np.float64]:
+    """Rotation matrix (3, 3) by ``angle`` rad about the unit ``axis`` (Rodrigues)."""
+    K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
+    return np.eye(3) + math.sin(angle) * K + (1.0 - math.cos(angle)) * (K @ K)
+
+
 def hand_path(
     time_s: NDArray, start_m: NDArray, end_m: NDArray, variation: ReachVariation
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -493,6 +567,36 @@ def _hands_seen(
     return hands
 
 
+def _moving_body_reach(
+    kin: ArmKinematics,
+    arm: str,
+    start_q: NDArray,
+    motion: BodyMotion,
+    phase: NDArray,
+    reach: tuple[NDArray, NDArray, NDArray, NDArray],
+) -> tuple[NDArray[np.float64], Any]:
+    """The joint angles (n, 4) of a reach whose trunk and girdle move (``motion``) and the
+    camera's view of both hands, ``seen(q_arm, vision_t, rest)`` (m, 2, 3); ``reach`` is
+    (joint times (n,), wanted hand path in W (n, 3), posture targets (n, 4), end (3,)).
+    The arm tracks the wanted path as seen from its moving shoulder, and the camera sees
+    the hands where the moved body puts them."""
+    joint_t, path, posture, end = reach
+    path = motion.bowed(path, phase)
+    R, hip, shift = motion.body_poses(kin, arm, end, phase)
+    in_body = np.einsum("nji,nj->ni", R, path - shift - hip) + hip  # R^T (p - shift - hip)
+    q_arm = track_path(kin, arm, start_q, in_body, posture)
+
+    def seen(q: NDArray, vision_t: NDArray, rest: NDArray) -> NDArray[np.float64]:
+        hands = _hands_seen(kin, arm, joint_t, q, vision_t, rest)
+        at = np.interp(vision_t, joint_t, phase)
+        R_v, _, shift_v = motion.body_poses(kin, arm, end, at)
+        moved = np.einsum("nij,nkj->nki", R_v, hands - hip) + hip
+        moved[:, ARMS.index(arm)] += shift_v
+        return moved
+
+    return q_arm, seen
+
+
 @dataclass(frozen=True, eq=False)
 class Demonstrator:
     """The synthetic demonstrator of a scenario: its body, how its reaches vary, what it
@@ -517,6 +621,7 @@ class Demonstrator:
     sensors: Sensors
     dots: tuple[Dot, ...]
     robot: BodySpec
+    motion: BodyMotion | None = None
 
 
 def synthesise_reach(
@@ -532,7 +637,10 @@ def synthesise_reach(
         Source of the variation and of the sensor noise.
     """
     kin, sensors, settings = demonstrator.kinematics, demonstrator.sensors, demonstrator.settings
+    motion = demonstrator.motion
     variation = draw_variation(settings, rng)
+    if motion is not None:
+        variation = motion.varied(variation)
     rest = demonstrator.rest_posture
     start_q = _start_posture(kin, condition.arm, rest + variation.start_offset, rest)
     arm = ARMS.index(condition.arm)
@@ -544,14 +652,19 @@ def synthesise_reach(
     end = np.asarray(dot.position_m) + variation.end_offset_m
     path, phase = hand_path(joint_t, start, end, variation)
     posture = start_q + np.outer(phase, rest + variation.posture_offset - start_q)
-    q_arm = track_path(kin, condition.arm, start_q, path, posture)
+    if motion is None:
+        q_arm = track_path(kin, condition.arm, start_q, path, posture)
+        seen = partial(_hands_seen, kin, condition.arm, joint_t)
+    else:
+        q_arm, seen = _moving_body_reach(kin, condition.arm, start_q, motion, phase,
+                                         (joint_t, path, posture, end))  # fmt: skip
 
     joints = np.broadcast_to(rest, (len(joint_t), 2, 4)).copy()
     joints[:, arm] = q_arm
     noisy_joints = joints + rng.normal(0.0, sensors.joint_noise, size=joints.shape)
 
     vision_t = sample_times(total_s, sensors.vision_rate_hz)
-    hands = _hands_seen(kin, condition.arm, joint_t, q_arm, vision_t, rest)
+    hands = seen(q_arm, vision_t, rest)
     seen_hands = _observe_points(hands, sensors, rng)
     if condition.dots:
         dots = np.array([d.position_m for d in demonstrator.dots], dtype=float)
@@ -575,7 +688,7 @@ def synthesise_reach(
 
 
 def synthesise_demonstrations(
-    scenario: Scenario, *, seed: int | None = None
+    scenario: Scenario, *, seed: int | None = None, motion: BodyMotion | None = None
 ) -> tuple[Demonstration, ...]:
     """All demonstrations of a scenario: ``per_condition`` per condition, in order.
 
@@ -585,6 +698,9 @@ def synthesise_demonstrations(
     seed : int, optional
         Overrides ``scenario.seed``. Each condition draws from its own stream
         (see the module docstring), so results are deterministic per seed.
+    motion : BodyMotion, optional
+        A demonstrator whose trunk and girdle move and whose motion law differs
+        (default: the scenario's demonstrator as it is).
 
     Returns
     -------
@@ -601,6 +717,7 @@ def synthesise_demonstrations(
         sensors=scenario.sensors,
         dots=scenario.dots,
         robot=scenario.robot,
+        motion=motion,
     )
     demos: list[Demonstration] = []
     for condition in scenario.conditions:
