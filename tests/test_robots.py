@@ -245,3 +245,25 @@ def test_where_the_crossing_arm_reaches_the_robot_imitates_in_mirror_fashion(nam
         for setting, outcome in condition["preferences"].items():
             assert outcome["chosen"]["arm"] == MIRROR[condition["demonstrated_arm"]], (
                 condition["id"], setting)  # fmt: skip
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("robot_run", ["g1"], indirect=True)
+def test_a_saturated_machine_on_one_worker_gives_the_g1s_idle_results(robot_run) -> None:
+    """The G1's goal-directed cells, run again on one worker while two busy processes fill
+    both cores, equal the idle two-worker run's, without their measured times."""
+    from load import cpu_hog, without_timings
+
+    from drake_imit.experiment import run_experiment
+    from drake_imit.util.parallel import worker_limit
+
+    name, idle = robot_run
+    with cpu_hog(), worker_limit(1):
+        loaded = run_experiment(
+            load_scenario(PROBLEMS / f"{name}.toml"), preferences=["goal_directed"]
+        ).results
+    for a, b in zip(idle["conditions"], loaded["conditions"], strict=True):
+        assert a["id"] == b["id"]
+        assert without_timings(a["preferences"]["goal_directed"]) == without_timings(
+            b["preferences"]["goal_directed"]
+        ), a["id"]
