@@ -51,6 +51,22 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _recorded_demonstrations(demos: Path, scenario: Any) -> tuple:
+    """The demonstration set in ``demos``, checked against the scenario."""
+    from drake_imit.checks.setup_checks import check_demonstrations
+    from drake_imit.encoding.recordings import load_demonstrations
+
+    demonstrations = load_demonstrations(demos)
+    check_demonstrations(
+        scenario.dots,
+        demonstrations,
+        demos / "manifest.toml",
+        scenario_source=scenario.source,
+        conditions=scenario.conditions,
+    )
+    return demonstrations
+
+
 def run_experiment_command(
     scenario_path: str | Path | None,
     *,
@@ -71,7 +87,7 @@ def run_experiment_command(
     """
     from drake_imit import experiment
     from drake_imit.analysis import report
-    from drake_imit.checks.setup_checks import check_demonstrations, naming_the_scenario
+    from drake_imit.checks.setup_checks import naming_the_scenario
     from drake_imit.io.scenario import SOLVER_NAMES, load_scenario
     from drake_imit.robot.model_source import check_scenario_models
     from drake_imit.util.output_folder import staged_output
@@ -84,18 +100,7 @@ def run_experiment_command(
     scenario.refuse_unknown_preferences(preferences or (), None, "--preference")  # before work
     if solver is not None and solver not in SOLVER_NAMES:
         raise InputError.at(None, "--solver", solver, "one of " + ", ".join(SOLVER_NAMES))
-    demonstrations = None
-    if demos is not None:
-        from drake_imit.encoding.recordings import load_demonstrations
-
-        demonstrations = load_demonstrations(demos)
-        check_demonstrations(
-            scenario.dots,
-            demonstrations,
-            demos / "manifest.toml",
-            scenario_source=scenario.source,
-            conditions=scenario.conditions,
-        )
+    demonstrations = None if demos is None else _recorded_demonstrations(demos, scenario)
 
     def progress(line: str) -> None:
         if not quiet:

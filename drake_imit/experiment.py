@@ -280,10 +280,8 @@ def run_experiment(
     progress : callable
         Receives one line per step of long work.
 
-    Every solve stops on its iteration caps and tolerances (the scenario's
-    ``max_time_s`` is a safety net, and a solve it stops is a warning), and BLAS runs on
-    one thread throughout, so the same scenario and seed give the same results on any
-    machine, under any load and with any number of workers.
+    Solves stop on iteration caps (the clock is a safety net) and BLAS runs on one
+    thread: the same inputs give the same results under any load and worker count.
     """
     from threadpoolctl import threadpool_limits
 

@@ -67,16 +67,16 @@ def run(scenario: Path, out: Path, *, interrupt_at: str | None = None,
         sig: int = signal.SIGTERM) -> subprocess.CompletedProcess:  # fmt: skip
     """``drake-imit experiment``, signalled at a point of its run rather than after a
     time (the run's own pace does not move where the signal lands): ``"start-up"`` as soon
-    as it handles the signal (then it loads its libraries), or after the progress line
-    that contains ``interrupt_at`` (mid-pipeline)."""
+    as its own handlers are installed (then it loads its libraries), or after the progress
+    line that contains ``interrupt_at`` (mid-pipeline)."""
     argv = [str(ENTRY), "experiment", str(scenario), "--out", str(out)]
     if interrupt_at is None:
         argv.append("--quiet")
     process = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     early = ""
-    if interrupt_at == "start-up":
+    if interrupt_at == "start-up":  # (Python catches SIGINT from its start; SIGTERM: ours)
         deadline = time.monotonic() + 300.0  # a safety net: the run handles it within ~1 s
-        while not _catches(process.pid, sig) and time.monotonic() < deadline:
+        while not _catches(process.pid, signal.SIGTERM) and time.monotonic() < deadline:
             time.sleep(0.002)
         process.send_signal(sig)
     elif interrupt_at is not None:

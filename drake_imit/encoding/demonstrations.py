@@ -624,6 +624,18 @@ class Demonstrator:
     motion: BodyMotion | None = None
 
 
+def _dots_seen(
+    demonstrator: Demonstrator, present: bool, frames: int, rng: np.random.Generator
+) -> tuple[NDArray[np.float64], tuple[str, ...]]:
+    """The camera's view of the dots in ``frames`` frames (frames, m, 3), and their names;
+    no dot in view (m = 0) when they are absent."""
+    if not present:
+        return np.empty((frames, 0, 3)), ()
+    dots = np.array([d.position_m for d in demonstrator.dots], dtype=float)
+    seen = _observe_points(np.broadcast_to(dots, (frames, *dots.shape)), demonstrator.sensors, rng)
+    return seen, tuple(d.name for d in demonstrator.dots)
+
+
 def synthesise_reach(
     demonstrator: Demonstrator, condition: Condition, rng: np.random.Generator
 ) -> Demonstration:
@@ -666,14 +678,7 @@ def synthesise_reach(
     vision_t = sample_times(total_s, sensors.vision_rate_hz)
     hands = seen(q_arm, vision_t, rest)
     seen_hands = _observe_points(hands, sensors, rng)
-    if condition.dots:
-        dots = np.array([d.position_m for d in demonstrator.dots], dtype=float)
-        seen_dots = _observe_points(
-            np.broadcast_to(dots, (len(vision_t), *dots.shape)), sensors, rng
-        )
-        names = tuple(d.name for d in demonstrator.dots)
-    else:
-        seen_dots, names = np.empty((len(vision_t), 0, 3)), ()
+    seen_dots, names = _dots_seen(demonstrator, condition.dots, len(vision_t), rng)
     return Demonstration(
         arm=condition.arm,
         gesture=condition.gesture,
