@@ -16,9 +16,9 @@ import sys
 import time
 import tomllib
 from pathlib import Path
-from typing import Any
 
 import pytest
+from load import without_timings
 from reliability import LEDGER
 from test_fuzz_inputs import toml_text
 
@@ -27,7 +27,6 @@ from drake_imit.io.scenario import default_scenario_path
 from drake_imit.util import atomic_io, interrupts, parallel
 
 ENTRY = Path(sys.executable).with_name("drake-imit")
-TIMING_KEYS = {"timings_s", "time_s", "solve_time_s", "wall_time_s"}
 
 
 def small_scenario_file(folder: Path) -> Path:
@@ -43,15 +42,6 @@ def small_scenario_file(folder: Path) -> Path:
     path = folder / "small.toml"
     path.write_text(toml_text(data))
     return path
-
-
-def without_timings(obj: Any) -> Any:
-    """The results with every wall-time entry removed."""
-    if isinstance(obj, dict):
-        return {k: without_timings(v) for k, v in obj.items() if k not in TIMING_KEYS}
-    if isinstance(obj, list):
-        return [without_timings(v) for v in obj]
-    return obj
 
 
 def _catches(pid: int, sig: int) -> bool:

@@ -202,8 +202,25 @@ def goal_terms(
     exact: bool = True,
     alignment: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> GoalTerms:
-    """The per-variable costs J of a robot reproduction (eq. 1-4); arguments as
-    :func:`goal_costs`."""
+    """The per-variable costs J of a robot reproduction, each in [0, 1] (eq. 1-4).
+
+    Parameters
+    ----------
+    reference : ConditionReference
+    arm : str
+        The robot arm that moves.
+    time_s : array, shape (T,)
+        Sample times of the reproduction, seconds.
+    joint_angles : array, shape (T, 4)
+        The moving arm's anatomical joint angles, radians.
+    hand_path : array, shape (T, 3)
+        The moving hand's positions in W (by forward kinematics), metres.
+    exact : bool
+        Use the reference's Viterbi alignment (the paper's eq. 1); ``False`` compares
+        sample by sample on the fixed time base (the least-squares surrogate's view).
+    alignment : (joint_times (T, 4), hand_times (T,)), optional
+        ``reference.model_times(time_s, joint_angles, hand_path)`` when already computed.
+    """
     time_s = np.asarray(time_s, dtype=float)
     joint_angles = np.asarray(joint_angles, dtype=float)
     hand_path = np.asarray(hand_path, dtype=float)
@@ -233,30 +250,8 @@ def goal_costs(
     exact: bool = True,
     alignment: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
-    """The goal costs G (4,) of a robot reproduction, each in [0, 1] (eq. 1-4).
-
-    Parameters
-    ----------
-    reference : ConditionReference
-    arm : str
-        The robot arm that moves.
-    time_s : array, shape (T,)
-        Sample times of the reproduction, seconds.
-    joint_angles : array, shape (T, 4)
-        The moving arm's anatomical joint angles, radians.
-    hand_path : array, shape (T, 3)
-        The moving hand's positions in W (by forward kinematics), metres.
-    exact : bool
-        Use the reference's Viterbi alignment (the paper's eq. 1); ``False`` compares
-        sample by sample on the fixed time base (the least-squares surrogate's view).
-    alignment : (joint_times (T, 4), hand_times (T,)), optional
-        ``reference.model_times(time_s, joint_angles, hand_path)`` when already computed.
-
-    Returns
-    -------
-    array, shape (4,)
-        ``(G1, G2, G3, G4)``; ``J_tot = alpha @ G``.
-    """
+    """The goal costs G (4,) of a robot reproduction, each in [0, 1] (eq. 1-4):
+    ``(G1, G2, G3, G4)``, ``J_tot = alpha @ G``; the arguments are :func:`goal_terms`'."""
     terms = goal_terms(
         reference, arm, time_s, joint_angles, hand_path, exact=exact, alignment=alignment
     )
