@@ -271,11 +271,6 @@ def robustness_plot(summary: Sequence[Mapping[str, Any]], records: Sequence[Mapp
         ax.text(1.01, i, f"{row['paper_share']:.0%}", transform=ax.get_yaxis_transform(),
                 va="center", fontsize=8)  # fmt: skip
     ax.axvline(0.0, color="black", lw=0.8)
-    ax.text(
-        0.01, -0.9, "other arm wins", fontsize=8, color="0.4", transform=ax.get_yaxis_transform()
-    )
-    ax.text(0.99, -0.9, "mirror arm wins", fontsize=8, color="0.4", ha="right",
-            transform=ax.get_yaxis_transform())  # fmt: skip
     labels = [f"{row['condition']} / {row['setting'].replace('_', ' ')}" for row in summary]
     ax.set_yticks(range(len(summary)), labels, fontsize=8)
     ax.invert_yaxis()
