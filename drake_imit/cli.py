@@ -108,7 +108,7 @@ def run_experiment_command(
     written = [out / Path(p).relative_to(staging) for p in written]
     print(report.summary_text(outcome.results))
     for warning in outcome.results["warnings"]:
-        print(f"drake-imit: warning: {warning}", file=sys.stderr)
+        print(f"drake-imit: warning: {warning['message']}", file=sys.stderr)
     print("\n" + report.outputs_text(written, out))
     return EXIT_OK
 

@@ -57,13 +57,14 @@ from drake_imit.reproduction.condition_model import (
 from drake_imit.reproduction.cost import ConditionReference
 from drake_imit.reproduction.gesture_check import (
     CLOSEST_REACH_TIME_FACTOR,
-    gesture_warnings,
+    gesture_notes,
     other_dot,
     reproduce_with_gesture_check,
 )
 from drake_imit.robot.robot_model import ArmLimits
 from drake_imit.util.errors import InputError
 from drake_imit.util.progress import bar
+from drake_imit.util.results_input import RESULTS_FORMAT
 
 if TYPE_CHECKING:
     from drake_imit.reproduction.solvers import ReproductionRequest
@@ -319,7 +320,8 @@ def run_experiment(
             _simulate_choices(scenario.robot, scenario.scene, outcomes)
 
     results = results_dict(scenario, outcomes, timings.as_dict(), ramps)
-    results["warnings"] = result_warnings(results) + gesture_warnings(results)
+    results["warnings"] = result_warnings(results)  # real problems, printed
+    results["gesture_notes"] = gesture_notes(results)  # outcomes of eq. 4, in table2.md
     return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
 
 
@@ -575,13 +577,13 @@ def _simulation_check(
     robot: BodySpec, scene: TableScene, outcome: ConditionOutcome, preference: PreferenceOutcome
 ) -> Any:
     """The simulation check (``simulation.SimulationCheck``) of one chosen reproduction."""
-    from drake_imit.checks.simulation import simulate_reproduction
+    from drake_imit.checks.simulation import simulate_exported
+    from drake_imit.reproduction.trajectory import exported_trajectory
 
     best = preference.candidates[preference.chosen]
     dot = best.candidate.target_m if outcome.encoded.condition.dots else None
-    check, _ = simulate_reproduction(
-        robot, scene, best.candidate.arm, *best.trajectory, target_dot_m=dot
-    )  # the exported trajectory itself
+    exported = exported_trajectory(robot, best.candidate.arm, *best.trajectory)  # as written
+    check, _ = simulate_exported(robot, scene, best.candidate.arm, exported, target_dot_m=dot)
     return check
 
 
@@ -625,6 +627,7 @@ def results_dict(
     conditions = [_condition_dict(outcome) for outcome in outcomes]
     solver = scenario.solver
     return {
+        "format": RESULTS_FORMAT,
         "scenario": scenario.name,
         "scenario_file": str(scenario.source) if scenario.source else None,
         "seed": scenario.seed,
@@ -671,10 +674,16 @@ def _condition_dict(outcome: ConditionOutcome) -> dict[str, Any]:
 
 def _candidate_dict(r: CandidateOutcome, outcome: ConditionOutcome, setting: str) -> dict:
     """One candidate of ``results.json`` under the setting ``setting``."""
-    from drake_imit.reproduction.trajectory import dense_motion, file_name, motion_check
+    from drake_imit.reproduction.trajectory import (
+        dense_motion,
+        file_name,
+        motion_check,
+        ros_file_name,
+    )
 
     program = r.program
     baseline_motion = dense_motion(outcome.reference.time_s, r.baseline.joint_angles)
+    csv = file_name(outcome.encoded.condition.id, setting, r.candidate.arm, r.candidate.gesture)
     return {
         "arm": r.candidate.arm,
         "gesture": r.candidate.gesture,
@@ -696,7 +705,6 @@ def _candidate_dict(r: CandidateOutcome, outcome: ConditionOutcome, setting: str
         },
         "gesture_check": r.gesture_check.as_dict(),
         "motion": motion_check(*r.trajectory).as_dict(),
-        "trajectory_file": file_name(
-            outcome.encoded.condition.id, setting, r.candidate.arm, r.candidate.gesture
-        ),
+        "trajectory_file": csv,
+        "joint_trajectory_file": ros_file_name(csv),
     }

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 from pathlib import Path
 
@@ -79,8 +81,21 @@ def scenario_reach(default_cases):
 def default_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The output folder of ``drake-imit experiment --out DIR`` on the default scenario."""
     out = tmp_path_factory.mktemp("bekkering")
-    assert run_cli("experiment", "--out", str(out), "--quiet") == 0
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        assert run_cli("experiment", "--out", str(out), "--quiet") == 0
+    DEFAULT_RUN_TERMINAL.update(stdout=stdout.getvalue(), stderr=stderr.getvalue())
     return out
+
+
+DEFAULT_RUN_TERMINAL: dict[str, str] = {}
+"""What the default run printed: ``stdout`` and ``stderr``."""
+
+
+@pytest.fixture(scope="session")
+def default_terminal(default_run: Path) -> dict[str, str]:
+    """What ``drake-imit experiment`` printed on the default scenario (``stdout``, ``stderr``)."""
+    return DEFAULT_RUN_TERMINAL
 
 
 @pytest.fixture(scope="session")

@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 from cli_run import run_cli
 
+from drake_imit.reproduction.gesture_check import chosen_candidate
+
 pytestmark = pytest.mark.slow
 
 
@@ -151,8 +153,51 @@ def test_every_output_is_written(default_run: Path, results: dict) -> None:
     assert results["ramps"]["position_m"]["sigma_max"] == ramps.position.sigma_max
     assert results["ramps"]["joint_rad"]["sigma_min"] == ramps.joint.sigma_min
     assert results["solver"]["knots"] == scenario.solver.knots
-    # the shipped set-up works: the only warnings are the gestures eq. 4 prefers not to make
-    assert all("does not make its gesture" in w for w in results["warnings"]), results["warnings"]
+    # the shipped set-up works: no real problem; the gestures eq. 4 prefers not to make are
+    # notes, each with its two costs
+    assert results["warnings"] == [], results["warnings"]
+    assert results["format"] == 2
+    for note in results["gesture_notes"]:
+        assert note["kind"] == "gesture_not_made", note
+        condition = next(c for c in results["conditions"] if c["id"] == note["condition"])
+        chosen = chosen_candidate(condition["preferences"][note["setting"]])
+        assert not chosen["gesture_check"]["made"]
+        assert note["numbers"]["J_tot"] == chosen["J_tot"]
+        stored = chosen["gesture_check"]["closest_reach_J_tot"]
+        assert note["numbers"]["closest_reach_J_tot"] in (None, stored)
+
+
+def test_the_default_run_prints_no_warning_and_one_line_about_gestures(
+    default_terminal: dict[str, str], results: dict
+) -> None:
+    printed = default_terminal["stdout"] + default_terminal["stderr"]
+    assert "warning" not in printed.lower(), printed
+    about_gestures = [  # (the timings line names the stage gesture_check)
+        line for line in printed.splitlines()
+        if "gesture" in line.lower() and not line.startswith("time ")
+    ]  # fmt: skip
+    assert len(about_gestures) <= 1, about_gestures
+    if results["gesture_notes"]:
+        assert f"{len(results['gesture_notes'])} of 16 chosen" in about_gestures[0]
+    assert "wrote " in default_terminal["stdout"]  # the list of files follows at once
+
+
+def test_a_real_problem_is_printed_as_a_warning_and_stored_as_a_record(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from drake_imit.checks import setup_checks
+
+    # every chosen motion now presses on the table "too hard": a problem the run must show
+    monkeypatch.setattr(setup_checks, "MAX_PLAUSIBLE_TABLE_FORCE_N", -1.0)
+    out = tmp_path / "out"
+    assert run_cli("experiment", "--out", str(out), "--quiet", "--preference", "goal_directed") == 0
+    err = capsys.readouterr().err
+    stored = json.loads((out / "results.json").read_text())["warnings"]
+    assert len(stored) == 8 and {w["kind"] for w in stored} == {"table_force"}
+    for warning in stored:
+        assert warning["setting"] == "goal_directed" and warning["condition"]
+        assert warning["numbers"]["limit_n"] == -1.0
+        assert f"drake-imit: warning: {warning['message']}" in err
 
 
 @pytest.mark.parametrize(

@@ -114,3 +114,63 @@ def test_the_program_is_feasible_on_every_candidate(results: dict) -> None:
     for condition, name, _, cand in candidates(results):
         assert cand["program"]["success"], (condition["id"], name, cand["program"]["status"])
         assert cand["motion"]["final_speed_rad_s"] <= 0.05
+
+
+def test_each_joint_trajectory_export_is_its_csv_with_both_arms(
+    default_run: Path, results: dict
+) -> None:
+    """The ROS-shaped JSON beside each CSV: the CSV's times and moving-arm joints, the idle
+    arm's joints at rest, velocities of the spline the simulation tracks through them."""
+    from drake_imit.io.scenario import load_scenario
+    from drake_imit.reproduction.trajectory import (
+        clamped_velocities,
+        read_joint_trajectory,
+        read_trajectory,
+    )
+    from drake_imit.robot.description import describe_body
+
+    robot = load_scenario().robot
+    description = describe_body(robot)
+    files = set()
+    for condition, name, _, cand in candidates(results):
+        header, data = read_trajectory(default_run / cand["trajectory_file"])
+        exported = read_joint_trajectory(default_run / cand["joint_trajectory_file"])
+        files.add(cand["joint_trajectory_file"])
+        where = (condition["id"], name, cand["arm"])
+        moving = description.arm(cand["arm"])
+        idle = description.arm("right" if cand["arm"] == "left" else "left")
+        assert set(exported.joint_names) == set(moving.joints) | set(idle.joints), where
+        np.testing.assert_allclose(exported.time_s, data[:, 0], atol=1e-9, err_msg=str(where))
+        moving_columns = [h.removesuffix("_rad") for h in header[1:]]
+        np.testing.assert_allclose(exported.columns(moving_columns), data[:, 1:], atol=6e-7,
+                                   err_msg=str(where))  # fmt: skip
+        at_rest = idle.to_urdf(np.asarray(robot.rest_posture))
+        np.testing.assert_allclose(exported.columns(idle.joints), np.tile(at_rest, (len(data), 1)),
+                                   atol=1e-12, err_msg=str(where))  # fmt: skip
+        velocities = clamped_velocities(exported.time_s, exported.positions)
+        np.testing.assert_allclose(exported.velocities, velocities, atol=1e-9, err_msg=str(where))
+    assert len(files) == 32
+
+
+def test_the_simulation_check_is_that_of_the_exported_file(
+    default_run: Path, results: dict
+) -> None:
+    """Simulating the chosen reproduction's JSON export as read back gives the check that
+    results.json stores: the simulation ran exactly those samples."""
+    from drake_imit.checks.simulation import simulate_exported
+    from drake_imit.io.scenario import load_scenario
+    from drake_imit.reproduction.gesture_check import chosen_candidate
+    from drake_imit.reproduction.trajectory import read_joint_trajectory
+
+    scenario = load_scenario()
+    condition = next(c for c in results["conditions"] if c["id"] == "right-contralateral-dots")
+    pref = condition["preferences"]["goal_directed"]
+    chosen = chosen_candidate(pref)
+    exported = read_joint_trajectory(default_run / chosen["joint_trajectory_file"])
+    check, _ = simulate_exported(scenario.robot, scenario.scene, chosen["arm"], exported,
+                                 target_dot_m=chosen["target_m"])  # fmt: skip
+    again = check.as_dict()
+    stored = pref["simulation"]
+    for key in ("max_tracking_error_rad", "final_hand_dot_distance_m", "max_table_force_n",
+                "collision_free", "joint_limits_respected"):  # fmt: skip
+        assert again[key] == pytest.approx(stored[key], rel=1e-9, abs=1e-12), key

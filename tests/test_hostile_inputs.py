@@ -180,7 +180,8 @@ def test_a_rest_posture_outside_the_joint_limits_is_refused() -> None:
 def _results(**overrides: Any) -> dict[str, Any]:
     """A results dict with one dots condition whose two candidates end at their dot."""
     program = {"success": True, **overrides.get("program", {})}
-    candidate = {"final_hand_m": [0.0, 0.07, 0.0], "target_m": [0.0, 0.07, 0.0], "program": program}
+    candidate = {"final_hand_m": [0.0, 0.07, 0.0], "target_m": [0.0, 0.07, 0.0], "program": program,
+                 "arm": "left", "gesture": "contralateral"}  # fmt: skip
     sim = {"collision_free": True, "torso_contact": False, "arm_arm_contact": False,
            "max_table_force_n": 10.0, **overrides.get("simulation", {})}  # fmt: skip
     return {
@@ -188,28 +189,46 @@ def _results(**overrides: Any) -> dict[str, Any]:
             {
                 "id": "right-contralateral-dots",
                 "dots": True,
-                "preferences": {"p": {"candidates": [candidate, candidate], "simulation": sim}},
+                "preferences": {
+                    "p": {
+                        "candidates": [candidate, candidate],
+                        "chosen": {"arm": "left", "gesture": "contralateral"},
+                        "simulation": sim,
+                    }
+                },
             }
         ]
     }
 
 
-def test_result_level_problems_become_warnings_and_a_sound_run_has_none() -> None:
+def test_result_level_problems_become_warning_records_and_a_sound_run_has_none() -> None:
     assert result_warnings(_results()) == []
     failing = result_warnings(_results(program={"success": False}))
-    assert failing == ["every solver failed on all 2 reproductions"]
+    assert [(w["kind"], w["condition"], w["numbers"]) for w in failing] == [
+        ("solver_failed", None, {"failed": 2, "total": 2})
+    ]
+    assert failing[0]["message"] == "every solver failed on all 2 reproductions"
     pressed = result_warnings(_results(simulation={"max_table_force_n": 40_000.0}))
-    assert len(pressed) == 1 and "40000 N" in pressed[0]
+    assert len(pressed) == 1 and "40000 N" in pressed[0]["message"]
+    assert pressed[0]["kind"] == "table_force" and pressed[0]["setting"] == "p"
+    assert pressed[0]["numbers"]["max_table_force_n"] == 40_000.0
     collided = result_warnings(_results(simulation={"collision_free": False}))
-    assert len(collided) == 1 and "collision" in collided[0]
+    assert len(collided) == 1 and "collision" in collided[0]["message"]
+    assert collided[0]["kind"] == "collision"
+    assert collided[0]["condition"] == "right-contralateral-dots"
+    capped = result_warnings(_results(program={"status": "time limit", "time_s": 9.0}))
+    assert [w["kind"] for w in capped] == ["time_cap"] and capped[0]["numbers"]["time_s"] == 9.0
     missed = _results()
     missed["conditions"][0]["preferences"]["p"]["candidates"][0] = {
-        "final_hand_m": [0.0, 0.4, 0.0], "target_m": [0.0, 0.07, 0.0], "program": {"success": True}
+        "final_hand_m": [0.0, 0.4, 0.0], "target_m": [0.0, 0.07, 0.0], "program": {"success": True},
+        "arm": "left", "gesture": "contralateral",
     }  # fmt: skip
     missed["conditions"][0]["preferences"]["p"]["candidates"][1] = missed["conditions"][0][
         "preferences"
     ]["p"]["candidates"][0]
-    assert "no reproduction ends within 10 cm" in result_warnings(missed)[0]
+    missed_dot = result_warnings(missed)[0]
+    assert "no reproduction ends within 10 cm" in missed_dot["message"]
+    assert missed_dot["kind"] == "dot_missed" and missed_dot["numbers"]["closest_m"] > 0.3
     LEDGER.attack("result-level problems kept as warnings", "handled")
 
 

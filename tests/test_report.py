@@ -23,6 +23,7 @@ def _candidate(arm: str, j: float, baseline_j: float, feasible: bool, solved=Tru
             "final_to_other_dot_m": 0.14,
             "best_reach_m": 0.0 if arm == "right" else 0.047,
             "made": arm == "right",
+            "closest_reach_J_tot": None if arm == "right" else j + 0.05,
         },
     }
 
@@ -89,6 +90,30 @@ def test_table_two_says_what_the_robot_does() -> None:
     assert (
         "| right-contralateral-dots | goal_directed | right arm, ipsilateral | 1.2 | 0.0 |" in text
     )
+    # a gesture not made shows its two costs: the choice's and the motion ending at the reach
+    assert "| 14.0 | no | 0.1 / 0.15 |" in text
+    assert "| 14.0 | yes | - |" in text
+
+
+def test_gesture_notes_give_one_summary_line_and_none_when_every_gesture_is_made() -> None:
+    from drake_imit.analysis.report import gesture_summary, summary_text
+    from drake_imit.reproduction.gesture_check import gesture_notes
+
+    results = _results()
+    notes = gesture_notes(results)
+    assert [(n["kind"], n["setting"]) for n in notes] == [("gesture_not_made", "no_preference")]
+    assert notes[0]["numbers"]["J_tot"] == 0.1
+    assert notes[0]["numbers"]["closest_reach_J_tot"] == pytest.approx(0.15)
+    results["gesture_notes"] = notes
+    line = gesture_summary(results)
+    assert line is not None and line.startswith("gestures: 1 of 2 chosen reproductions")
+    results["timings_s"] = {"total": 1.0}
+    results.update(scenario="s", seed=1)
+    printed = summary_text(results)
+    assert sum("gesture" in row.lower() for row in printed.splitlines()) == 1
+    results["gesture_notes"] = []
+    assert gesture_summary(results) is None
+    assert "gesture" not in summary_text(results).lower()
 
 
 def test_summary_without_candidates_says_so() -> None:

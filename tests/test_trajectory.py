@@ -82,3 +82,74 @@ def test_reach_motion_starts_at_rest_and_arrives_still():
     np.testing.assert_allclose(Q[0], rest)
     np.testing.assert_allclose(Q[-1], posture)
     assert np.max(np.abs(Q[-1] - Q[-2])) < 1e-5
+
+
+def _exported():
+    from drake_imit.io.scenario import load_scenario
+    from drake_imit.reproduction.trajectory import exported_trajectory
+
+    scenario = load_scenario()
+    rest = np.asarray(scenario.robot.rest_posture)
+    t = 0.01 * np.arange(60)
+    s = np.sin(np.pi * t / t[-1]) ** 2
+    Q = rest + np.outer(s, [0.4, 0.2, -0.1, -0.5])
+    return scenario, t, Q, exported_trajectory(scenario.robot, "left", t, Q)
+
+
+def test_joint_trajectory_export_holds_both_arms_and_round_trips_its_json(tmp_path):
+    from drake_imit.reproduction.trajectory import read_joint_trajectory, write_joint_trajectory
+    from drake_imit.robot.description import describe_body
+
+    scenario, t, Q, exported = _exported()
+    robot = describe_body(scenario.robot)
+    left, right = robot.arm("left"), robot.arm("right")
+    assert exported.joint_names == left.joints + right.joints
+    np.testing.assert_allclose(exported.columns(left.joints), left.to_urdf(Q), atol=1e-12)
+    rest = np.asarray(scenario.robot.rest_posture)
+    at_rest = np.tile(right.to_urdf(rest), (60, 1))
+    np.testing.assert_allclose(exported.columns(right.joints), at_rest)
+    path = write_joint_trajectory(tmp_path / "r.joint_trajectory.json", exported)
+    raw = __import__("json").loads(path.read_text())
+    assert set(raw) == {"joint_names", "points"}
+    assert raw["points"][1]["time_from_start"] == {"sec": 0, "nanosec": 10_000_000}
+    assert raw["points"][-1]["time_from_start"] == {"sec": 0, "nanosec": 590_000_000}
+    back = read_joint_trajectory(path)
+    assert back.joint_names == exported.joint_names
+    np.testing.assert_allclose(back.time_s, t, atol=1e-12)
+    np.testing.assert_array_equal(back.positions, exported.positions)
+    np.testing.assert_array_equal(back.velocities, exported.velocities)
+
+
+def test_exported_velocities_are_the_simulated_c2_spline_and_its_curve_is_that_spline():
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from drake_imit.checks.simulation import commanded_trajectory
+
+    _, t, _, exported = _exported()
+    P = exported.positions.T
+    zero = np.zeros(P.shape[0])
+    spline = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(t, P, zero, zero)
+    np.testing.assert_allclose(spline.derivative(1).vector_values(t).T, exported.velocities,
+                               atol=1e-9)  # fmt: skip
+    position, acceleration = commanded_trajectory(t, exported.positions, exported.velocities, 0.5)
+    between = np.linspace(0.0, t[-1], 437)
+    np.testing.assert_allclose(position.vector_values(between), spline.vector_values(between),
+                               atol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(position.vector_values(t).T, exported.positions, atol=1e-12)
+    np.testing.assert_allclose(position.value(t[-1] + 0.4).ravel(), exported.positions[-1])
+    np.testing.assert_allclose(acceleration.value(t[-1] + 0.4).ravel(), 0.0)
+
+
+def test_a_damaged_joint_trajectory_file_is_refused_naming_the_field(tmp_path):
+    from drake_imit.reproduction.trajectory import JointTrajectory
+    from drake_imit.util.errors import InputError
+
+    _, _, _, exported = _exported()
+    data = exported.as_ros()
+    data["points"][3]["positions"] = data["points"][3]["positions"][:-1]
+    with pytest.raises(InputError, match=r"points\[3\]"):
+        JointTrajectory.from_ros(data, tmp_path / "x.json")
+    data = exported.as_ros()
+    data["points"][5]["time_from_start"] = {"sec": 0, "nanosec": 0}
+    with pytest.raises(InputError, match=r"points\.time_from_start"):
+        JointTrajectory.from_ros(data, tmp_path / "x.json")

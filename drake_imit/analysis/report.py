@@ -225,11 +225,14 @@ def gesture_markdown(results: Mapping[str, Any]) -> list[str]:
         "",
         "Where each chosen reproduction ends: its distance to its target (the dot, or the",
         "place pointed at without dots), the closest the arm can come to it (Drake IK), and",
-        f"whether it makes its gesture (ends within {MADE_CM:g} cm of that best reach).",
+        f"whether it makes its gesture (ends within {MADE_CM:g} cm of that best reach). A",
+        "gesture not made is an outcome of eq. 4, not a failure: the last column gives the",
+        "chosen motion's J_tot and, after the slash, the J_tot of the closest motion that",
+        "ends at the best reach (the higher cost that eq. 4 avoids).",
         "",
         "| demonstration | setting | chosen | to target [cm] | best reach [cm]"
-        " | to other dot [cm] | gesture made |",
-        "|---|---|---|---|---|---|---|",
+        " | to other dot [cm] | gesture made | J_tot / ending there |",
+        "|---|---|---|---|---|---|---|---|",
     ]
     for condition in results["conditions"]:
         for name, pref in condition["preferences"].items():
@@ -240,9 +243,32 @@ def gesture_markdown(results: Mapping[str, Any]) -> list[str]:
                 f"| {condition['id']} | {name} | {_candidate_label(chosen)} |"
                 f" {100 * g['final_to_target_m']:.1f} | {100 * g['best_reach_m']:.1f} |"
                 f" {'-' if other is None else f'{100 * other:.1f}'} |"
-                f" {'yes' if g['made'] else 'no'} |"
+                f" {'yes' if g['made'] else 'no'} | {_two_costs(chosen)} |"
             )
     return [*lines, ""]
+
+
+def _two_costs(chosen: Mapping[str, Any]) -> str:
+    """A chosen candidate's J_tot and that of its closest motion ending at its best reach
+    (``gesture_check``), for a gesture not made; ``-`` for one made."""
+    g = chosen["gesture_check"]
+    if g["made"]:
+        return "-"
+    other = g["closest_reach_J_tot"]
+    return f"{chosen['J_tot']:.3g} / {'none found' if other is None else f'{other:.3g}'}"
+
+
+def gesture_summary(results: Mapping[str, Any]) -> str | None:
+    """One line about the gestures eq. 4 does not make (``results.json``'s
+    ``gesture_notes``), or None when every chosen reproduction makes its gesture."""
+    notes = results.get("gesture_notes", [])
+    if not notes:
+        return None
+    chosen = sum(len(c["preferences"]) for c in results["conditions"])
+    return (
+        f"gestures: {len(notes)} of {chosen} chosen reproductions stop short of their gesture,"
+        " where eq. 4 costs less (both costs in table2.md, 'What the robot does')"
+    )
 
 
 def summary_text(results: Mapping[str, Any]) -> str:
@@ -266,6 +292,8 @@ def summary_text(results: Mapping[str, Any]) -> str:
         f"{k} {v:.2f}" + (" cpu" if k in cpu else "") for k, v in timings.items() if k != "total"
     )
     lines += ["", f"Program against baseline: {program_against_baseline_text(results)}."]
+    if (gestures := gesture_summary(results)) is not None:
+        lines += ["", gestures[:1].upper() + gestures[1:] + "."]
     lines += ["", f"time {timings['total']:.2f} s ({stages})"]
     return "\n".join(lines)
 
@@ -290,12 +318,19 @@ MADE_CM = 100 * MADE_TOLERANCE_M
 
 
 def write_reproductions(experiment: Any, out: Path) -> list[Path]:
-    """Every candidate's trajectory under every setting, as the CSV of ``trajectory``, at
-    the ``trajectory_file`` that ``results.json`` names."""
-    from drake_imit.reproduction.trajectory import write_trajectory
+    """Every candidate's trajectory under every setting, as the CSV of ``trajectory`` at
+    the ``trajectory_file`` that ``results.json`` names, and beside it as the
+    ``JointTrajectory``-shaped JSON (both arms) at its ``joint_trajectory_file``: the
+    samples the simulation check runs (``trajectory.exported_trajectory``)."""
+    from drake_imit.reproduction.trajectory import (
+        exported_trajectory,
+        write_joint_trajectory,
+        write_trajectory,
+    )
     from drake_imit.robot.description import describe_body
 
-    robot = describe_body(experiment.scenario.robot)
+    spec = experiment.scenario.robot
+    robot = describe_body(spec)
     written = []
     by_id = {c["id"]: c for c in experiment.results["conditions"]}
     for outcome in experiment.conditions:
@@ -306,8 +341,11 @@ def write_reproductions(experiment: Any, out: Path) -> list[Path]:
             ):
                 path = Path(out) / row["trajectory_file"]
                 path.parent.mkdir(parents=True, exist_ok=True)
+                arm = result.candidate.arm
+                written.append(write_trajectory(path, robot.arm(arm), *result.trajectory))
+                exported = exported_trajectory(spec, arm, *result.trajectory)
                 written.append(
-                    write_trajectory(path, robot.arm(result.candidate.arm), *result.trajectory)
+                    write_joint_trajectory(Path(out) / row["joint_trajectory_file"], exported)
                 )
     return written
 
@@ -369,7 +407,10 @@ OUTPUT_GUIDE = (
     ("table1.md", "Table I: the weights w beside the paper's"),
     ("table2.csv", "Table II as CSV"),
     ("figures/", "Fig. 4-6 analogues, the tables as pictures, the preference maps (PNG)"),
-    ("reproductions/", "every candidate's joint trajectory, 10 ms rows (CSV, see README)"),
+    (
+        "reproductions/",
+        "every candidate's joint trajectory, 10 ms rows (CSV, and ROS JointTrajectory JSON)",
+    ),
     (
         "replay.html",
         "3D replay: the chosen reproductions and the demonstrator (a browser)",

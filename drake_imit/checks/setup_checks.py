@@ -14,10 +14,12 @@ normal-looking table. Hence, before any work:
   scenario's dots and give each demonstration's gesture, a gesture the hand makes
   (it ends nearer its gesture's dot than the other);
 
-and after the run, :func:`result_warnings`: problems with the outcome (every
-solver failing, no candidate near its dot, a chosen motion that collides or
-presses on the table implausibly hard), kept in ``results.json`` as
-``warnings`` and printed.
+and after the run, :func:`result_warnings`: real problems with the outcome (every
+solver failing, no candidate near its dot, a chosen solve stopped by its time cap, a
+chosen motion that collides or presses on the table implausibly hard), kept in
+``results.json`` as ``warnings`` records and printed. A gesture that eq. 4 prefers not
+to make is an expected outcome of the method, not a problem
+(``gesture_check.gesture_notes``).
 """
 
 from __future__ import annotations
@@ -25,14 +27,17 @@ from __future__ import annotations
 import contextlib
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from drake_imit.io.scenario import ARMS, GESTURES, BodySpec, Dot, Sensors, TableScene
+from drake_imit.reproduction.gesture_check import chosen_candidate
 from drake_imit.robot.clearance import MIN_DISTANCE_M as MIN_CLEARANCE_M
 from drake_imit.util.errors import InputError
+from drake_imit.util.results_input import outcome_record
 
 DOT_REACH_TOLERANCE_M = 0.01
 """A dot is reachable by an arm if a posture within the limits puts the hand this close."""
@@ -305,48 +310,80 @@ def _gesture_mismatch(demo: Any, dots: Sequence[Dot]) -> str | None:
     )
 
 
-def result_warnings(results: Mapping[str, Any]) -> list[str]:
-    """One line per problem with a run's outcome (``results.json``'s ``warnings``)."""
-    warnings: list[str] = []
+TIME_LIMIT_STATUS = "time limit"
+"""The status of a solve that its time cap ended (``gauss_newton``): its answer is where the
+clock stopped it, not where its stopping rule did."""
+
+
+def result_warnings(results: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """One record per real problem with a run's outcome (``results.json``'s ``warnings``,
+    each ``results_input.outcome_record``): every solver failing, no reproduction near
+    its dot, a chosen motion stopped by its time cap, colliding or pressing on the table."""
+    warnings: list[dict[str, Any]] = []
     failed = total = 0
     for condition in results["conditions"]:
         for name, pref in condition["preferences"].items():
-            where = f"{condition['id']} ({name})"
             candidates = pref["candidates"]
             total += len(candidates)
             failed += sum(not c["program"].get("success", True) for c in candidates)
-            if condition["dots"]:
-                closest = min(math.dist(c["final_hand_m"], c["target_m"]) for c in candidates)
-                if closest > MISSED_DOT_M:
-                    warnings.append(
-                        f"{where}: no reproduction ends within {100 * MISSED_DOT_M:.0f} cm of "
-                        f"its dot (closest {100 * closest:.1f} cm)"
-                    )
-            sim = pref.get("simulation")
-            if not sim:
-                continue
-            contacts = [
-                label
-                for label, bad in (
-                    ("a collision", sim.get("collision_free") is False),
-                    ("torso contact", sim.get("torso_contact") is True),
-                    ("arm-arm contact", sim.get("arm_arm_contact") is True),
-                )
-                if bad
-            ]
-            if contacts:
-                warnings.append(f"{where}: the chosen motion has {', '.join(contacts)}")
-            force = sim.get("max_table_force_n")
-            if force is not None and force > MAX_PLAUSIBLE_TABLE_FORCE_N:
-                warnings.append(
-                    f"{where}: the chosen motion presses on the table with {force:.0f} N "
-                    f"(over {MAX_PLAUSIBLE_TABLE_FORCE_N:.0f} N)"
-                )
-    if total and failed == total:
-        warnings.insert(0, f"every solver failed on all {total} reproductions")
-    elif failed:
-        warnings.insert(0, f"every solver failed on {failed} of {total} reproductions")
+            warnings += _setting_warnings(condition, name, pref)
+    if failed:
+        share = f"all {total}" if failed == total else f"{failed} of {total}"
+        warnings.insert(
+            0,
+            outcome_record(
+                "solver_failed", f"every solver failed on {share} reproductions",
+                failed=failed, total=total,
+            ),
+        )  # fmt: skip
     return warnings
+
+
+def _setting_warnings(
+    condition: Mapping[str, Any], name: str, pref: Mapping[str, Any]
+) -> list[dict[str, Any]]:
+    """The warnings of one condition under one setting (:func:`result_warnings`)."""
+    where = f"{condition['id']} ({name})"
+    record = partial(outcome_record, condition=condition["id"], setting=name)
+    found = []
+    if condition["dots"]:
+        closest = min(math.dist(c["final_hand_m"], c["target_m"]) for c in pref["candidates"])
+        if closest > MISSED_DOT_M:
+            found.append(record(
+                "dot_missed",
+                f"{where}: no reproduction ends within {100 * MISSED_DOT_M:.0f} cm of its dot"
+                f" (closest {100 * closest:.1f} cm)",
+                closest_m=closest, tolerance_m=MISSED_DOT_M,
+            ))  # fmt: skip
+    chosen = chosen_candidate(pref)
+    if chosen["program"].get("status", "").startswith(TIME_LIMIT_STATUS):
+        found.append(record(
+            "time_cap",
+            f"{where}: the chosen {chosen['arm']} arm's solve was stopped by its time cap"
+            f" ({chosen['program'].get('time_s', math.nan):.2f} s)",
+            time_s=chosen["program"].get("time_s"),
+        ))  # fmt: skip
+    sim = pref.get("simulation") or {}
+    contacts = {
+        "collision": sim.get("collision_free") is False,
+        "torso contact": sim.get("torso_contact") is True,
+        "arm-arm contact": sim.get("arm_arm_contact") is True,
+    }
+    if any(contacts.values()):
+        found.append(record(
+            "collision",
+            f"{where}: the chosen motion has {', '.join(k for k, bad in contacts.items() if bad)}",
+            **{k.replace(" ", "_").replace("-", "_"): bad for k, bad in contacts.items()},
+        ))  # fmt: skip
+    force = sim.get("max_table_force_n")
+    if force is not None and force > MAX_PLAUSIBLE_TABLE_FORCE_N:
+        found.append(record(
+            "table_force",
+            f"{where}: the chosen motion presses on the table with {force:.0f} N"
+            f" (over {MAX_PLAUSIBLE_TABLE_FORCE_N:.0f} N)",
+            max_table_force_n=force, limit_n=MAX_PLAUSIBLE_TABLE_FORCE_N,
+        ))  # fmt: skip
+    return found
 
 
 @contextlib.contextmanager

@@ -66,6 +66,7 @@ from pydrake.systems.primitives import LogVectorOutput, MatrixGain, TrajectorySo
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_imit.io.scenario import BodySpec, TableScene
+from drake_imit.reproduction.trajectory import JointTrajectory, exported_trajectory
 from drake_imit.robot.description import ArmLayout, describe_body
 from drake_imit.robot.robot_model import ARMS, FINGERTIP_RADIUS_M, build_arms
 from drake_imit.util.errors import InputError, ModelError
@@ -325,12 +326,18 @@ class RobotScene:
     body_kind: dict[int, str]  # body index -> "left" | "right" | "torso" | "table"
     hand_frames: dict[str, Any]
 
-    def plant_positions(self, q_anat: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Plant q, shape (..., nq), from anatomical angles (..., 2, 4), radians."""
-        q = np.zeros((*q_anat.shape[:-2], self.plant.num_positions()))
-        for i, arm in enumerate(ARMS):
-            q[..., self.q_index[arm]] = self.layouts[arm].to_urdf(q_anat[..., i, :])
-        return q
+    def plant_samples(
+        self, exported: JointTrajectory
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Plant q and v, shape (n, nq), of an exported trajectory, joint by joint name
+        (rad, rad/s; joints outside the arms at 0)."""
+        names = [name for arm in ARMS for name in self.layouts[arm].joints]
+        index = np.concatenate([self.q_index[arm] for arm in ARMS])
+        q = np.zeros((len(exported.time_s), self.plant.num_positions()))
+        v = np.zeros_like(q)
+        q[:, index] = exported.columns(names)
+        v[:, index] = exported.velocities[:, [exported.joint_names.index(n) for n in names]]
+        return q, v
 
     def anatomical(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
         """Anatomical angles (..., 2, 4), radians, from plant q (..., nq)."""
@@ -484,30 +491,35 @@ def _check_inputs(
 
 
 def commanded_trajectory(
-    time_s: NDArray[np.float64], q_plant: NDArray[np.float64], settle_s: float
+    time_s: NDArray[np.float64],
+    q_plant: NDArray[np.float64],
+    v_plant: NDArray[np.float64],
+    settle_s: float,
 ) -> tuple[PiecewisePolynomial, PiecewisePolynomial]:
-    """The reference of the controller: a clamped cubic, then a hold for the settle time.
+    """The reference of the controller: the cubic Hermite curve through the exported
+    samples, then a hold for the settle time.
 
     Parameters
     ----------
     time_s : array, shape (T,)
         Strictly increasing, starting at 0, seconds.
-    q_plant : array, shape (T, nq)
-        Plant positions, radians.
+    q_plant, v_plant : array, shape (T, nq)
+        Plant positions (rad) and velocities (rad/s) at ``time_s``; velocities from
+        ``trajectory.clamped_velocities`` make the curve the C2 spline with zero
+        velocity at both ends.
+
     settle_s : float
         Hold time after the motion, seconds (>= 0).
 
     Returns
     -------
     position : PiecewisePolynomial
-        q(t), twice continuously differentiable within the motion (zero
-        velocity at both ends), constant during the hold.
+        q(t) through the samples with their velocities, constant during the hold.
     acceleration : PiecewisePolynomial
         q''(t) of the motion, zero during the hold (the feed-forward input).
     """
     samples = q_plant.T
-    zero = np.zeros(samples.shape[0])
-    position = PiecewisePolynomial.CubicWithContinuousSecondDerivatives(time_s, samples, zero, zero)
+    position = PiecewisePolynomial.CubicHermite(time_s, samples, v_plant.T)
     acceleration = position.derivative(2)
     if settle_s > 0:
         end = time_s[-1]
@@ -775,13 +787,11 @@ def simulate_reproduction(
     arm: str,
     time_s: ArrayLike,
     joint_angles: ArrayLike,
-    *,
-    target_dot_m: ArrayLike | None = None,
-    settle_s: float = 0.5,
-    contact_radius_m: float = 0.02,
-    record_for_replay: bool = False,
+    **options: Any,
 ) -> tuple[SimulationCheck, SimulationRecord]:
-    """Simulate the robot tracking one reproduction and check the result.
+    """Simulate the robot tracking one reproduction of anatomical samples: their
+    ``JointTrajectory`` export (``trajectory.exported_trajectory``), run by
+    :func:`simulate_exported` (its keyword ``options``).
 
     Parameters
     ----------
@@ -796,6 +806,45 @@ def simulate_reproduction(
     joint_angles : array, shape (T, 4)
         Anatomical angles of the moving arm at ``time_s``, radians. The
         simulation starts at rest at ``joint_angles[0]``.
+
+    Raises
+    ------
+    InputError
+        Malformed arrays or arm name, and those of :func:`simulate_exported`.
+    """
+    t, Q_arm, _ = _check_inputs(arm, time_s, joint_angles, None)
+    return simulate_exported(robot, scene, arm, exported_trajectory(robot, arm, t, Q_arm),
+                             **options)  # fmt: skip
+
+
+def simulate_exported(
+    robot: BodySpec,
+    scene: TableScene,
+    arm: str,
+    exported: JointTrajectory,
+    *,
+    target_dot_m: ArrayLike | None = None,
+    settle_s: float = 0.5,
+    contact_radius_m: float = 0.02,
+    record_for_replay: bool = False,
+) -> tuple[SimulationCheck, SimulationRecord]:
+    """Simulate the robot tracking an exported trajectory and check the result.
+
+    The controller tracks the cubic Hermite curve through the export's positions
+    and velocities (:func:`commanded_trajectory`), joint by URDF joint name: the
+    samples that ``reproductions/*.joint_trajectory.json`` holds.
+
+    Parameters
+    ----------
+    robot : BodySpec
+        The robot's model, base pose, arms and rest posture (``Scenario.robot``).
+    scene : TableScene
+        The table and the dots (``Scenario.scene``).
+    arm : {"left", "right"}
+        The moving robot arm (the record's and the dot distance's).
+    exported : JointTrajectory
+        Both arms' URDF joints in time (``trajectory.exported_trajectory``); the
+        simulation starts at rest at its first sample.
     target_dot_m : array, shape (3,), optional
         The dot the reach aims at, in W, metres.
     settle_s : float
@@ -815,23 +864,20 @@ def simulate_reproduction(
     Raises
     ------
     InputError
-        Malformed arrays, arm name, dot, settle time or radius.
+        An arm name, dot, settle time or radius out of range.
     ModelError
         The robot model cannot be tracked (no invertible actuation matrix).
     """
     start = time.perf_counter()
-    t, Q_arm, dot = _check_inputs(arm, time_s, joint_angles, target_dot_m)
+    t = exported.time_s
+    _, _, dot = _check_inputs(arm, t, np.zeros((len(t), 4)), target_dot_m)
     _check_settings(settle_s, contact_radius_m)
-
-    # Commanded anatomical angles of both arms at the samples, (T, 2, 4).
-    Q_both = np.broadcast_to(np.asarray(robot.rest_posture), (len(t), 2, 4)).copy()
-    Q_both[:, ARMS.index(arm)] = Q_arm
 
     builder = DiagramBuilder()
     plant_scene = add_robot_scene(builder, robot, scene)
     plant = plant_scene.plant
-    q_samples = plant_scene.plant_positions(Q_both)
-    position, acceleration = commanded_trajectory(t, q_samples, settle_s)
+    q_samples, v_samples = plant_scene.plant_samples(exported)
+    position, acceleration = commanded_trajectory(t, q_samples, v_samples, settle_s)
     state_log = _add_tracking_controller(builder, plant, position, acceleration)
     diagram = builder.Build()
     root, monitor = _simulate(diagram, plant_scene, q_samples[0], float(t[-1] + settle_s))

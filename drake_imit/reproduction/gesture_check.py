@@ -28,6 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from drake_imit.util.results_input import outcome_record
+
 MADE_TOLERANCE_M = 0.02
 """A gesture is made when the hand ends within this distance (m) of the arm's best reach."""
 
@@ -172,10 +174,13 @@ def chosen_candidate(preference: Mapping[str, Any]) -> Mapping[str, Any]:
     )  # fmt: skip
 
 
-def gesture_warnings(results: Mapping[str, Any]) -> list[str]:
-    """One line per chosen reproduction that does not make its gesture (``results.json``'s
-    ``gesture_check``), for ``results.json``'s ``warnings``."""
-    lines = []
+def gesture_notes(results: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """One record (``results_input.outcome_record``, kind ``"gesture_not_made"``) per chosen
+    reproduction that does not make its gesture (``results.json``'s ``gesture_check``), for
+    ``results.json``'s ``gesture_notes``: an outcome of eq. 4, with the two costs that show
+    it (``J_tot`` of the choice, ``closest_reach_J_tot`` of the motion ending at the best
+    reach; None when no such motion was found)."""
+    notes = []
     for condition in results["conditions"]:
         for name, pref in condition["preferences"].items():
             chosen = chosen_candidate(pref)
@@ -189,10 +194,15 @@ def gesture_warnings(results: Mapping[str, Any]) -> list[str]:
                 if check["closest_reach_J_tot"] is not None
                 else f"no motion ending there was found ({check['closest_reach_status']})"
             )
-            lines.append(
+            message = (
                 f"{condition['id']} ({name}): the chosen {chosen['arm']} arm "
                 f"({chosen['gesture']}) does not make its gesture: it ends "
                 f"{100 * check['final_to_target_m']:.1f} cm from its target, which the arm "
                 f"can reach to {100 * check['best_reach_m']:.1f} cm; {why}"
             )
-    return lines
+            notes.append(outcome_record(
+                "gesture_not_made", message, condition=condition["id"], setting=name,
+                final_to_target_m=check["final_to_target_m"], best_reach_m=check["best_reach_m"],
+                J_tot=chosen["J_tot"], closest_reach_J_tot=check["closest_reach_J_tot"],
+            ))  # fmt: skip
+    return notes

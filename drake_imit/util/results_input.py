@@ -23,7 +23,44 @@ from drake_imit.util.errors import InputError
 from drake_imit.util.input_limits import MAX_JSON_DEPTH, MAX_RESULTS_BYTES, read_regular
 
 N_GOALS = 4
+RESULTS_FORMAT = 2
+"""``results.json``'s ``format`` (2: ``warnings`` and ``gesture_notes`` are records)."""
 _UNSAFE = re.compile(r"[^A-Za-z0-9_-]+")
+
+
+def outcome_record(
+    kind: str,
+    message: str,
+    *,
+    condition: str | None = None,
+    setting: str | None = None,
+    **numbers: float | int | bool | None,
+) -> dict[str, Any]:
+    """One record of ``results.json``'s ``warnings`` or ``gesture_notes``.
+
+    Parameters
+    ----------
+    kind : str
+        What happened, a stable name (``"solver_failed"``, ``"gesture_not_made"``, ...).
+    message : str
+        One readable line, naming the condition and setting when there are ones.
+    condition, setting : str, optional
+        The condition id and the preference setting it is about (None: the whole run).
+    **numbers
+        The measured values behind the message, in SI units as their names say.
+
+    Returns
+    -------
+    dict
+        ``{"kind", "condition", "setting", "message", "numbers"}``.
+    """
+    return {
+        "kind": kind,
+        "condition": condition,
+        "setting": setting,
+        "message": message,
+        "numbers": dict(numbers),
+    }
 
 
 def _depth(text: str) -> int:
