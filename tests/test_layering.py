@@ -76,6 +76,8 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "analysis.bench",
     ),
     "cli": ("cli",),
+    # the Python API a notebook uses: a run and its tables, trajectories and figures
+    "api": ("api",),
 }
 """The stages, bottom to top, and their modules."""
 
@@ -191,7 +193,9 @@ def test_every_module_lives_in_the_subpackage_of_its_layer() -> None:
     for layer, modules in LAYERS.items():
         for module in modules:
             expected = (
-                module if layer in ("experiment", "cli") else f"{layer}.{module.split('.')[-1]}"
+                module
+                if layer in ("experiment", "cli", "api")
+                else f"{layer}.{module.split('.')[-1]}"
             )
             assert module == expected, (layer, module)
 
