@@ -278,11 +278,29 @@ def _cmd_preference_map(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _feedback_labels(args: argparse.Namespace) -> list:
+    """The labels of ``learn-preference``: a feedback file's, then those of ``--label`` on the
+    goal costs of ``--results``."""
+    from drake_imit.analysis.preference import labels_from_choices, load_feedback
+
+    if (args.results is None) != (not args.label):
+        given = "--label" if args.label else "--results"
+        raise InputError.at(None, given, args.label or str(args.results),
+                            "--results FILE and at least one --label, together")  # fmt: skip
+    if args.feedback is None and args.results is None:
+        raise InputError.at(None, "FEEDBACK", None, "a feedback file, or --results with --label")
+    labels = [] if args.feedback is None else load_feedback(args.feedback)
+    if args.results is not None:
+        results = _read_results(args.results)
+        labels += labels_from_choices(results, args.label, args.results)
+    return labels
+
+
 def _cmd_learn_preference(args: argparse.Namespace) -> int:
-    from drake_imit.analysis.preference import GOAL_NAMES, learn_preference, load_feedback
+    from drake_imit.analysis.preference import GOAL_NAMES, learn_preference
     from drake_imit.util import atomic_io
 
-    labels = load_feedback(args.feedback)
+    labels = _feedback_labels(args)
     learned = learn_preference(labels)
     alpha = ", ".join(f"{name} {a:.4f}" for name, a in zip(GOAL_NAMES, learned.alpha, strict=True))
     if learned.feasible:
@@ -349,7 +367,10 @@ EXAMPLES = {
     "bench": ["drake-imit bench", "drake-imit bench --sweep --out results/bench"],
     "preference-map": ["drake-imit preference-map",
                        "drake-imit preference-map --results results/results.json"],
-    "learn-preference": ["drake-imit learn-preference feedback.toml --out alpha.json"],
+    "learn-preference": ["drake-imit learn-preference feedback.toml --out alpha.json",
+                         "drake-imit learn-preference --results results/results.json"
+                         " --label right-contralateral-dots:goal_directed=right"
+                         " --label left-contralateral-dots:goal_directed=left"],
     "sweep": ["drake-imit sweep problems/sweeps/dot_distance.toml --out results/sweep"],
     "kinematics": ["drake-imit kinematics", "drake-imit kinematics dots_close"],
     "import": ["drake-imit import c3d trials/*.c3d --labels labels.toml --out demos",
@@ -426,7 +447,13 @@ def _preference_map_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _learn_preference_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("feedback", type=_path, help="feedback TOML file (see docs)")
+    p.add_argument("feedback", type=_path, nargs="?", default=None,
+                   help="feedback TOML file (see README); optional with --results")  # fmt: skip
+    p.add_argument("--results", type=_path,
+                   help="a results.json whose goal costs the --label choices use")  # fmt: skip
+    p.add_argument("--label", action="append", default=[], metavar="COND:SETTING=ARM",
+                   help="the arm a person would choose for a condition and setting of"
+                   " --results (repeatable)")  # fmt: skip
     p.add_argument(
         "--out",
         type=_path,

@@ -286,6 +286,39 @@ def test_alpha_learned_from_the_goal_directed_choices_reproduces_them(
         assert choose(label.goal_costs, alpha) == label.chosen
 
 
+def test_alpha_is_learned_from_labels_on_the_stored_goal_costs(
+    default_run: Path, results: dict, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``learn-preference --results FILE --label COND:SETTING=ARM``: the goal-directed
+    choices, labelled by arm only, are learned back from the file's own G."""
+    from drake_imit.analysis.preference import choose
+
+    results_file = str(default_run / "results.json")
+    labels = [
+        f"{c['id']}:goal_directed={c['preferences']['goal_directed']['chosen']['arm']}"
+        for c in results["conditions"]
+    ]
+    out = tmp_path / "alpha.json"
+    args = ["learn-preference", "--results", results_file, "--out", str(out)]
+    assert run_cli(*args, *(x for label in labels for x in ("--label", label))) == 0
+    alpha = np.array(json.loads(out.read_text())["alpha"])
+    for condition in results["conditions"]:
+        pref = condition["preferences"]["goal_directed"]
+        costs = [c["goal_costs"] for c in pref["candidates"]]
+        chosen = [c["arm"] for c in pref["candidates"]].index(pref["chosen"]["arm"])
+        assert choose(costs, alpha) == chosen, condition["id"]
+    capsys.readouterr()
+    # a label no candidate has, and a label without --results, are one-line input errors
+    bad = labels[0].rsplit("=", 1)[0] + "=middle"
+    assert run_cli("learn-preference", "--results", results_file, "--label", bad) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--label" in err and "middle" in err
+    assert run_cli("learn-preference", "--label", labels[0]) == 2
+    assert "--results FILE and at least one --label" in capsys.readouterr().err
+    assert run_cli("learn-preference", "--results", results_file, "--label", "x:y=left") == 2
+    assert "a condition of the file" in capsys.readouterr().err
+
+
 def test_preference_map_command_writes_the_margins(default_run: Path, tmp_path: Path) -> None:
     out = tmp_path / "map"
     args = ("preference-map", "--results", str(default_run / "results.json"), "--out", str(out))

@@ -871,6 +871,58 @@ def labels_from_results(results: Mapping[str, Any], preference: str) -> list[Fee
     return labels
 
 
+def labels_from_choices(
+    results: Mapping[str, Any], choices: Sequence[str], source: Path | None = None
+) -> list[FeedbackLabel]:
+    """Feedback labels from a ``results.json`` and the arms a person chose: each choice
+    ``"COND:SETTING=ARM"`` labels the candidates of condition ``COND`` under setting
+    ``SETTING`` (their stored goal costs G) with the candidate of arm ``ARM`` chosen.
+
+    Parameters
+    ----------
+    results : mapping
+        A checked ``results.json`` (``results_input.load_results``).
+    choices : sequence of str
+        ``"right-contralateral-dots:goal_directed=right"``, ...
+    source : Path, optional
+        The results file, for messages.
+
+    Raises
+    ------
+    InputError
+        A choice not of that form, or naming a condition, setting or arm the file lacks
+        (the message lists what it has).
+    """
+    by_id = {c["id"]: c for c in results["conditions"]}
+    labels = []
+    for choice in choices:
+        where, _, arm = str(choice).rpartition("=")
+        condition_id, _, setting = where.rpartition(":")
+        if not (condition_id and setting and arm):
+            raise InputError.at(None, "--label", choice, "COND:SETTING=ARM, e.g."
+                                " right-contralateral-dots:goal_directed=right")  # fmt: skip
+        if condition_id not in by_id:
+            raise InputError.at(source, "--label", choice,
+                                "a condition of the file: " + ", ".join(by_id))  # fmt: skip
+        prefs = by_id[condition_id]["preferences"]
+        if setting not in prefs:
+            raise InputError.at(source, "--label", choice,
+                                "a setting of the file: " + ", ".join(prefs))  # fmt: skip
+        candidates = prefs[setting]["candidates"]
+        arms = [c["arm"] for c in candidates]
+        if arms.count(arm) != 1:
+            raise InputError.at(source, "--label", choice, f"the arm of one candidate: {arms}")
+        labels.append(
+            FeedbackLabel(
+                goal_costs=np.array([c["goal_costs"] for c in candidates], dtype=float),
+                chosen=arms.index(arm),
+                condition=f"{condition_id}:{setting}",
+                arms=tuple(arms),
+            )
+        )
+    return labels
+
+
 def preference_summary(results: Mapping[str, Any]) -> dict[str, Any]:
     """Per condition: each setting's choice, its J_tot gap and its flip margin.
 
