@@ -152,7 +152,34 @@ def test_layout_check_finds_overlaps_clipped_markers_and_covered_line_ends():
 @pytest.mark.parametrize("index", range(2))  # a condition with dots and one without
 def test_fig6_layout_is_clean(experiment, index):
     outcome = experiment.conditions[index]
-    assert layout_problems(figures.plot_condition(outcome, experiment.scenario.dots)) == []
+    limits = figures.robot_limits(experiment.scenario.robot)
+    figure = figures.plot_condition(outcome, experiment.scenario.dots, limits=limits)
+    assert layout_problems(figure) == []
+
+
+def test_fig6_shares_angle_ranges_draws_the_limits_and_plots_x_y_z_against_time(experiment):
+    limits = figures.robot_limits(experiment.scenario.robot)
+    for outcome in experiment.conditions:
+        figure = figures.plot_condition(outcome, experiment.scenario.dots, limits=limits)
+        axes = np.array(figure.axes).reshape(-1, 3)
+        assert axes.shape == (8, 3)
+        for row in axes[: figures.JOINT_ROWS]:  # one angle range per joint across the columns
+            assert row[0].get_ylim() == row[1].get_ylim() == row[2].get_ylim()
+        for k, name in enumerate("xyz"):
+            assert axes[figures.JOINT_ROWS + k, 0].get_ylabel() == f"hand {name} [m]"
+        # the robot column's lines at a joint limit are at the robot's limits
+        lower, upper = limits["left"]
+        bounds = np.degrees(np.concatenate([lower, upper]))
+        flat = [ln for ax in axes[: figures.JOINT_ROWS, 2] for ln in ax.lines
+                if ln.get_linestyle() == ":" and np.ptp(ln.get_ydata()) == 0]  # fmt: skip
+        assert flat, outcome.encoded.condition.id  # the -1 deg abduction bound the arm reaches
+        assert all(np.isclose(ln.get_ydata()[0], bounds).any() for ln in flat)
+        # absent dots are rings in their own colours, not one grey for both
+        top = axes[-1, 0]
+        rings = [ln for ln in top.lines if ln.get_markersize() == 12]
+        assert len({ln.get_color() for ln in rings}) == 2
+        present = outcome.encoded.condition.dots
+        assert all((ln.get_markerfacecolor() == "none") != present for ln in rings)
 
 
 def test_fig6_time_axis_is_not_stretched_by_a_keypoint_past_the_curve(experiment):
@@ -183,8 +210,29 @@ def test_fig6_dots_lie_inside_the_top_views(experiment):
         assert clipped == []
 
 
-def test_fig45_layout_is_clean(experiment):
-    assert layout_problems(figures.plot_hand_paths(experiment)) == []
+def test_fig45_layout_is_clean_and_marks_targets_gestures_and_the_demonstration(experiment):
+    figure = figures.plot_hand_paths(experiment)
+    assert layout_problems(figure) == []
+    panels = [ax for ax in figure.axes if ax.get_visible()]
+    for ax, (outcome, name) in zip(
+        panels, [(o, n) for o in experiment.conditions for n in o.preferences], strict=True
+    ):
+        best = outcome.preferences[name].candidates[outcome.preferences[name].chosen]
+        # the chosen arm's target, a plus at it
+        plus = [ln for ln in ax.lines if ln.get_marker() == "+"]
+        assert len(plus) == 1
+        np.testing.assert_allclose(np.ravel(plus[0].get_xydata()), best.candidate.target_m[:2])
+        # the made / not-made mark says what results.json says
+        mark = "gesture made" if best.gesture_check.made else "not made"
+        assert any(mark in t.get_text() for t in ax.texts), ax.get_title()
+        # the mirrored demonstration is drawn, and the path ends do not hide the dots
+        assert any(np.allclose(ln.get_xydata(), best.candidate.hand_path[:, :2]) for ln in ax.lines)
+        dots = [ln for ln in ax.lines if ln.get_marker() == "o" and ln.get_markersize() >= 12]
+        ends = [ln for ln in ax.lines if ln.get_marker() == "o" and ln.get_markersize() < 12]
+        assert ends and all(ln.get_markerfacecolor() == "white" for ln in ends)
+        assert len(dots) == 2
+        # titles in words, not code names
+        assert "_" not in ax.get_title() and "nodots" not in ax.get_title()
 
 
 def test_table2_heatmap_layout_is_clean_and_frames_stand_out(experiment):

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import io
 import math
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -34,7 +34,7 @@ if TYPE_CHECKING:
         Experiment,
         PreferenceOutcome,
     )
-    from drake_imit.io.scenario import Dot
+    from drake_imit.io.scenario import BodySpec, Dot
     from drake_imit.reproduction.condition_model import EncodedCondition
 
 __all__ = [
@@ -162,6 +162,7 @@ def _draw_demonstrations(
     demos: Sequence[Demonstration],
     *,
     joint_indices: Sequence[int] = range(len(ANATOMICAL_JOINTS)),
+    coordinate_axes: Sequence[Axes] = (),
 ) -> list:
     """Draw the demonstrating arm of each demonstration (Fig. 6, left column).
 
@@ -172,10 +173,12 @@ def _draw_demonstrations(
         (degrees) against time (seconds), one line per demonstration.
     hand_ax : Axes
         The hand path seen by the camera from above (x, y in metres, W), its
-        end a square.
+        end a hollow circle (the dots stay visible under it).
     demos : sequence of Demonstration
     joint_indices : sequence of int
         Joints in :data:`drake_imit.robot.robot_model.ANATOMICAL_JOINTS` order.
+    coordinate_axes : sequence of up to 3 Axes
+        The hand's x, y, z (metres, W) against the camera's time (seconds).
 
     Returns
     -------
@@ -190,9 +193,11 @@ def _draw_demonstrations(
         hand = demo.hand_positions[:, a]
         (line,) = hand_ax.plot(hand[:, 0], hand[:, 1], "-o", ms=2, lw=0.9)
         colour = line.get_color()
-        hand_ax.plot(*hand[-1, :2], "s", ms=5, color=colour)
+        hand_ax.plot(*hand[-1, :2], "o", ms=5, mfc="white", mew=1.2, color=colour, zorder=4)
         for ax, j in zip(joint_axes, joint_indices, strict=True):
             ax.plot(demo.joint_time_s, np.degrees(demo.joint_angles[:, a, j]), lw=1.0, color=colour)
+        for axis, ax in enumerate(coordinate_axes):
+            ax.plot(demo.vision_time_s, hand[:, axis], lw=1.0, color=colour)
         handles.append(Line2D([], [], color=colour, lw=1.0, label=f"demo {number}"))
     return handles
 
@@ -204,16 +209,17 @@ def _dot_names(dots: Sequence[Dot]) -> list[str]:
 def _draw_dots(ax: Axes, names: Sequence[str], positions_m: np.ndarray, *, present: bool) -> None:
     """Mark the dots (positions_m, shape (n_dots, 3), W, metres) seen from above.
 
-    Filled in the dot's colour where present, hollow grey where absent.
+    Filled in the dot's colour where present, a hollow ring in its colour where absent.
     """
     for name, p in zip(names, np.asarray(positions_m), strict=True):
         # the disc, not only its centre, inside the limits: no dot is clipped at an edge
         ax.update_datalim([p[:2] - DOT_MARGIN_M, p[:2] + DOT_MARGIN_M])
+        colour = DOT_COLOURS.get(name, "black")
         if present:
-            colour = DOT_COLOURS.get(name, "black")
             ax.plot(p[0], p[1], "o", ms=12, color=colour, alpha=0.7, zorder=1)
-        else:
-            ax.plot(p[0], p[1], "o", ms=12, mfc="none", color="0.6", zorder=1)
+        else:  # a hollow ring in the dot's colour: which one, and that it was not there
+            ax.plot(p[0], p[1], "o", ms=12, mfc="none", mew=1.5, color=colour, alpha=0.6,
+                    zorder=1)  # fmt: skip
 
 
 def _top_view(ax: Axes, title: str, *, adjustable: str = "datalim") -> None:
@@ -226,24 +232,46 @@ def _chosen(pref: PreferenceOutcome) -> CandidateOutcome:
     return pref.candidates[pref.chosen]
 
 
-def plot_condition(outcome: ConditionOutcome, dots: Sequence[Dot]) -> Figure:
+JOINT_ROWS = len(ANATOMICAL_JOINTS)
+"""Fig. 6's rows: the joint angles, then the hand's x, y, z against time, then the top view."""
+HAND_ROWS = 3
+_TOP_ROW = JOINT_ROWS + HAND_ROWS
+
+
+def robot_limits(robot: BodySpec) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Each robot arm's anatomical joint limits: arm -> (lower (4,), upper (4,)), radians."""
+    from drake_imit.experiment import robot_setup
+
+    return {arm: (lim.lower, lim.upper) for arm, lim in robot_setup(robot).limits.items()}
+
+
+def plot_condition(
+    outcome: ConditionOutcome,
+    dots: Sequence[Dot],
+    *,
+    limits: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
+) -> Figure:
     """Figure 6 analogue for one condition: demonstrations | generalisation | reproduction.
 
-    Rows 1-4 are the anatomical joint angles (degrees against seconds), row 5
-    the hand path seen from above (x, y in metres, W). Left column: the
-    demonstrating arm in each demonstration. Middle: the HMM generalisation
-    (:mod:`drake_imit.encoding.hmm`) with its keypoints marked, over the
-    demonstrations in grey. Right: the robot's chosen reproduction per goal
-    preference (the chosen arm's angles; its hand path with the dots), with
-    the robot-space joint reference dashed grey; where the mirror candidate was not
-    chosen, its hand path too (dotted: the crossing attempt of a contralateral
-    demonstration under a goal-directed alpha).
+    Rows 1-4 are the anatomical joint angles (degrees against seconds), on one
+    y-range per row across the three columns; rows 5-7 the hand's x, y and z
+    (metres, W, against seconds) as the paper plots them; row 8 the hand path
+    seen from above (x, y in metres, W). Left column: the demonstrating arm in
+    each demonstration. Middle: the HMM generalisation (:mod:`drake_imit.encoding.hmm`:
+    the reconstruction through its keypoints, marked) over the demonstrations in
+    grey. Right: the robot's chosen reproduction per goal preference (the chosen
+    arm's angles, with that arm's joint limits dotted where they bound the motion;
+    its hand path with the dots), with the robot-space references dashed grey;
+    where the mirror candidate was not chosen, its hand path too (dotted). Path
+    ends are hollow circles; absent dots hollow rings in their colour.
 
     Parameters
     ----------
     outcome : ConditionOutcome
     dots : sequence of Dot
         The scenario's dots (``Scenario.dots``), for their names and colours.
+    limits : mapping arm -> (lower (4,), upper (4,)), optional
+        The robot's anatomical joint limits, radians (:func:`robot_limits`).
 
     Returns
     -------
@@ -252,12 +280,18 @@ def plot_condition(outcome: ConditionOutcome, dots: Sequence[Dot]) -> Figure:
     encoded = outcome.encoded
     condition = encoded.condition
     figure, axes = _condition_axes()
-    figure.suptitle(f"{condition.id}: demonstrations | HMM generalisation | robot reproduction")
-    demo_handles = _draw_demonstrations(axes[:4, 0], axes[4, 0], encoded.demonstrations)
+    figure.suptitle(f"{condition_title(condition.id)}: demonstrations | HMM generalisation |"
+                    " robot reproduction")  # fmt: skip
+    hand_rows = axes[JOINT_ROWS:_TOP_ROW]
+    demo_handles = _draw_demonstrations(axes[:JOINT_ROWS, 0], axes[_TOP_ROW, 0],
+                                        encoded.demonstrations,
+                                        coordinate_axes=hand_rows[:, 0])  # fmt: skip
     _draw_generalisation(axes[:, 1], encoded)
-    robot_handles = _draw_reproductions(axes[:, 2], outcome)
-    for j in range(4):
+    robot_handles = _draw_reproductions(axes[:, 2], outcome, limits)
+    for j in range(JOINT_ROWS):
         axes[j, 0].set_ylabel(f"{ANATOMICAL_JOINTS[j].replace('_', ' ')} [deg]")
+    for k, name in enumerate("xyz"):
+        hand_rows[k, 0].set_ylabel(f"hand {name} [m]")
     # The time axis spans the curves (demonstrations, generalisation, reproduction), not
     # the markers: a keypoint past the end of its curve does not stretch it.
     ends = [demo.joint_time_s[-1] for demo in encoded.demonstrations]
@@ -265,36 +299,44 @@ def plot_condition(outcome: ConditionOutcome, dots: Sequence[Dot]) -> Figure:
     ends.append(outcome.reference.time_s[-1])
     t_end = float(max(ends))
     axes[0, 0].set_xlim(-0.02 * t_end, 1.02 * t_end)
-    for col, title in enumerate(("demonstrations", "HMM generalisation", "robot, chosen arm")):
+    titles = ("demonstrations", "HMM generalisation", "robot, chosen arm")
+    for col, title in enumerate(titles):
         axes[0, col].set_title(title)
-        axes[3, col].set_xlabel("time [s]")
-        _draw_dots(axes[4, col], _dot_names(dots), encoded.dot_positions,
+        axes[_TOP_ROW - 1, col].set_xlabel("time [s]")
+        _draw_dots(axes[_TOP_ROW, col], _dot_names(dots), encoded.dot_positions,
                    present=condition.dots)  # fmt: skip
-    _top_view(axes[4, 0], "demonstrated hand paths")
-    _top_view(axes[4, 1], "generalised hand path (keypoints)")
-    _top_view(axes[4, 2], "robot hand path (end: square)")
+    hand_rows[0, 2].set_title("robot hand (robot space)", fontsize="medium")
+    _top_view(axes[_TOP_ROW, 0], "demonstrated hand paths")
+    _top_view(axes[_TOP_ROW, 1], "generalised hand path (keypoints)")
+    _top_view(axes[_TOP_ROW, 2], "robot hand path")
     dot_handles = _dot_handles(_dot_names(dots), present=condition.dots)
     # One legend per column, under the figure: none covers a curve.
     columns = ((demo_handles + dot_handles, 3), (_model_handles(), 1), (robot_handles, 1))
     for col, (handles, ncol) in enumerate(columns):
-        box = axes[4, col].get_position()
+        box = axes[_TOP_ROW, col].get_position()
         figure.legend(handles=handles, loc="upper center", ncol=ncol, fontsize="small",
-                      bbox_to_anchor=((box.x0 + box.x1) / 2, 0.075), frameon=False)  # fmt: skip
+                      bbox_to_anchor=((box.x0 + box.x1) / 2, 0.062), frameon=False)  # fmt: skip
     return figure
 
 
 def _condition_axes() -> tuple[Figure, np.ndarray]:
-    """Fig. 6's figure and its (5, 3) axes: four joint rows sharing time, then the top views."""
-    # a fixed layout: constrained layout costs three times the render on 15 axes
-    figure = _new_figure(12.0, 13.0, layout=None)
-    figure.subplots_adjust(left=0.07, right=0.98, bottom=0.13, top=0.94, hspace=0.5, wspace=0.28)
-    axes = figure.subplots(5, 3)
-    for row in range(4):  # the joint rows share time; demonstrations and model share angles
+    """Fig. 6's figure and its (8, 3) axes: four joint rows and three hand rows sharing
+    time, then the top views. Each joint row shares its angle range across the columns;
+    each hand row between the demonstrations and the generalisation (the robot's hand
+    moves in its own space)."""
+    # a fixed layout: constrained layout costs three times the render on 24 axes
+    figure = _new_figure(12.0, 19.0, layout=None)
+    figure.subplots_adjust(left=0.07, right=0.98, bottom=0.095, top=0.955, hspace=0.5,
+                           wspace=0.28)  # fmt: skip
+    axes = figure.subplots(_TOP_ROW + 1, 3)
+    for row in range(_TOP_ROW):
         for col in range(3):
             if (row, col) != (0, 0):
                 axes[row, col].sharex(axes[0, 0])
-            axes[row, col].tick_params(labelbottom=row == 3)
+            axes[row, col].tick_params(labelbottom=row == _TOP_ROW - 1)
         axes[row, 1].sharey(axes[row, 0])
+        if row < JOINT_ROWS:
+            axes[row, 2].sharey(axes[row, 0])
     return figure, axes
 
 
@@ -311,12 +353,15 @@ def _model_handles() -> list:
 
 def _draw_generalisation(column: Sequence[Axes], encoded: EncodedCondition) -> None:
     """Fig. 6's middle column: the HMM generalisation and its keypoints over the
-    demonstrations in grey (rows 0-3: joint angles in degrees; row 4: hand path, top view)."""
+    demonstrations in grey (joint rows: degrees; hand rows: x, y, z in metres against
+    time; last row: hand path, top view)."""
     for demo in encoded.demonstrations:
         a = demo.arm_index
         hand = demo.hand_positions[:, a]
-        column[4].plot(hand[:, 0], hand[:, 1], color="0.75", lw=0.8)
-        for j in range(4):
+        column[_TOP_ROW].plot(hand[:, 0], hand[:, 1], color="0.75", lw=0.8)
+        for k in range(HAND_ROWS):
+            column[JOINT_ROWS + k].plot(demo.vision_time_s, hand[:, k], color="0.75", lw=0.8)
+        for j in range(JOINT_ROWS):
             angle_deg = np.degrees(demo.joint_angles[:, a, j])
             column[j].plot(demo.joint_time_s, angle_deg, color="0.75", lw=0.8)
     for j, variable in enumerate(encoded.joints):
@@ -325,42 +370,95 @@ def _draw_generalisation(column: Sequence[Axes], encoded: EncodedCondition) -> N
         column[j].plot(g.keypoints.time_s, np.degrees(g.keypoints.values[:, 0]), "o",
                        color="tab:red", ms=6)  # fmt: skip
     hand_g = encoded.hand.generalised
-    column[4].plot(hand_g.values[:, 0], hand_g.values[:, 1], color="black", lw=1.8)
-    column[4].plot(hand_g.keypoints.values[:, 0], hand_g.keypoints.values[:, 1], "o",
-                   color="tab:red", ms=6)  # fmt: skip
+    for k in range(HAND_ROWS):
+        ax = column[JOINT_ROWS + k]
+        ax.plot(hand_g.time_base_s, hand_g.values[:, k], color="black", lw=1.8)
+        ax.plot(hand_g.keypoints.time_s, hand_g.keypoints.values[:, k], "o", color="tab:red",
+                ms=6)  # fmt: skip
+    top = column[_TOP_ROW]
+    top.plot(hand_g.values[:, 0], hand_g.values[:, 1], color="black", lw=1.8)
+    top.plot(hand_g.keypoints.values[:, 0], hand_g.keypoints.values[:, 1], "o",
+             color="tab:red", ms=6)  # fmt: skip
 
 
-def _draw_reproductions(column: Sequence[Axes], outcome: ConditionOutcome) -> list:
-    """Fig. 6's right column: the robot-space reference (dashed grey) and the chosen
-    reproduction per setting; where the mirror candidate was not chosen, its hand path
-    dotted. Returns the column's legend entries."""
+LIMIT_MARGIN_DEG = 5.0
+"""A joint limit is drawn when it lies this close (or a quarter of the motion's range) to
+the motion shown, degrees."""
+
+
+def _draw_limits(
+    column: Sequence[Axes], limits: tuple[np.ndarray, np.ndarray], span: np.ndarray, colour: str
+) -> bool:
+    """Dotted lines at joint limits (lower (4,), upper (4,), rad) on the joint rows where a
+    limit lies near the motion (``span`` (4, 2), degrees; :data:`LIMIT_MARGIN_DEG`); whether
+    any was drawn."""
+    drawn = False
+    for j in range(JOINT_ROWS):
+        low, high = span[j]
+        margin = max(0.25 * (high - low), LIMIT_MARGIN_DEG)
+        for bound in (limits[0][j], limits[1][j]):
+            value = float(np.degrees(bound))
+            if low - margin <= value <= high + margin:
+                column[j].axhline(value, color=colour, ls=":", lw=1.4)
+                drawn = True
+    return drawn
+
+
+def _draw_reproductions(
+    column: Sequence[Axes],
+    outcome: ConditionOutcome,
+    limits: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
+) -> list:
+    """Fig. 6's right column: the robot-space references (dashed grey) and the chosen
+    reproduction per setting, with the joint limits that bound it; where the mirror
+    candidate was not chosen, its hand path dotted. Returns the column's legend entries."""
     from matplotlib.lines import Line2D
 
     reference = outcome.reference
-    for j in range(4):
+    for j in range(JOINT_ROWS):
         column[j].plot(reference.time_s, np.degrees(reference.joint_reference[:, j]),
                        color="0.5", ls="--", lw=1.0)  # fmt: skip
     styles = ("-", "--", "-.", ":")
     handles = [Line2D([], [], color="0.5", ls="--", lw=1.0, label="reference (robot space)")]
+    arms = []
     for k, (name, pref) in enumerate(outcome.preferences.items()):
         best = _chosen(pref)
         arm = best.candidate.arm
+        arms.append(arm)
         style = {"ls": styles[k % len(styles)], "color": ARM_COLOURS[arm], "lw": 1.8}
-        for j in range(4):
+        for j in range(JOINT_ROWS):
             column[j].plot(reference.time_s, np.degrees(best.joint_angles[:, j]), **style)
         path = best.hand_path
-        column[4].plot(path[:, 0], path[:, 1], **style)
-        column[4].plot(path[-1, 0], path[-1, 1], "s", ms=6, color=ARM_COLOURS[arm])
-        handles.append(Line2D([], [], label=f"{name}: {arm} arm, {best.candidate.gesture}",
-                              **style))  # fmt: skip
+        for axis in range(HAND_ROWS):
+            column[JOINT_ROWS + axis].plot(reference.time_s, path[:, axis], **style)
+        top = column[_TOP_ROW]
+        top.plot(path[:, 0], path[:, 1], **style)
+        top.plot(path[-1, 0], path[-1, 1], "o", ms=6, mfc="white", mew=1.2,
+                 color=ARM_COLOURS[arm], zorder=4)  # fmt: skip
+        handles.append(Line2D([], [], label=f"{setting_title(name)}: {arm} arm,"
+                              f" {best.candidate.gesture}", **style))  # fmt: skip
         mirror = pref.candidates[0]  # the mirror candidate: its attempt, where not chosen
         if mirror is not best:
             attempt = {"ls": ":", "color": ARM_COLOURS[mirror.candidate.arm], "lw": 1.2}
-            column[4].plot(mirror.hand_path[:, 0], mirror.hand_path[:, 1], **attempt)
-            column[4].plot(*mirror.hand_path[-1, :2], "s", ms=4, mfc="none",
-                           color=ARM_COLOURS[mirror.candidate.arm])  # fmt: skip
-            label = f"{name}: {mirror.candidate.arm} arm, {mirror.candidate.gesture} (not chosen)"
+            top.plot(mirror.hand_path[:, 0], mirror.hand_path[:, 1], **attempt)
+            top.plot(*mirror.hand_path[-1, :2], "o", ms=4, mfc="white",
+                     color=ARM_COLOURS[mirror.candidate.arm], zorder=4)  # fmt: skip
+            label = (f"{setting_title(name)}: {mirror.candidate.arm} arm,"
+                     f" {mirror.candidate.gesture} (not chosen)")  # fmt: skip
             handles.append(Line2D([], [], label=label, **attempt))
+    if limits:
+        moved = np.degrees(
+            np.vstack([_chosen(p).joint_angles for p in outcome.preferences.values()])
+        )
+        span = np.column_stack([moved.min(axis=0), moved.max(axis=0)])
+        shown = list(dict.fromkeys(arms))
+        same = all(np.array_equal(limits[a], limits[shown[0]]) for a in shown)
+        groups = [(shown, "0.2")] if same else [([a], ARM_COLOURS[a]) for a in shown]
+        for group, colour in groups:
+            if _draw_limits(column, limits[group[0]], span, colour):
+                whose = " and ".join(group) + (" arm's" if len(group) == 1 else " arms'")
+                handles.append(Line2D([], [], color=colour, ls=":", lw=1.4,
+                                      label=f"joint limit ({whose})"))  # fmt: skip
     return handles
 
 
@@ -375,8 +473,10 @@ def _dot_handles(names: Sequence[str], *, present: bool) -> list:
             handles.append(Line2D([], [], ls="", marker="o", ms=9, color=colour, alpha=0.7,
                                   label=f"{name} dot"))  # fmt: skip
         else:
-            handles.append(Line2D([], [], ls="", marker="o", ms=9, mfc="none", color="0.6",
-                                  label=f"{name} dot (absent)"))  # fmt: skip
+            colour = DOT_COLOURS.get(name, "black")
+            handles.append(Line2D([], [], ls="", marker="o", ms=9, mfc="none", mew=1.5,
+                                  color=colour, alpha=0.6,
+                                  label=f"{name} dot's place (absent)"))  # fmt: skip
     return handles
 
 
@@ -421,7 +521,8 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
     axes = figure.subplots(len(prefixes), n_cols, squeeze=False, sharex=True, sharey=True)
     view = _hand_path_view(conditions)
     dot_names = _dot_names(experiment.scenario.dots)
-    figure.suptitle("Robot hand paths of every candidate, top view (x towards the demonstrator)")
+    figure.suptitle("Robot hand paths of every candidate, top view (x towards the demonstrator;"
+                    " \u2713/\u2717: the chosen motion makes its gesture or not)")  # fmt: skip
     for ax in axes.flat:
         ax.set_visible(False)
     for outcome in conditions:
@@ -448,6 +549,28 @@ def _hand_path_view(conditions: Sequence[ConditionOutcome]) -> tuple[np.ndarray,
     return (low + high) / 2, 0.56 * float(np.max(high - low))
 
 
+SETTING_TITLES = {"no_preference": "no preference", "goal_directed": "goal-directed"}
+"""How a preference setting is named in a figure's text (others: underscores as spaces)."""
+
+MADE_COLOURS = {True: "#1a7f37", False: "#c0392b"}
+"""The colour of a "gesture made" (True) or "not made" (False) mark."""
+
+_NOTE_BOX = {"boxstyle": "round,pad=0.2", "fc": "white", "ec": "none", "alpha": 0.8}
+
+
+def condition_title(condition_id: str) -> str:
+    """A condition id in words: ``"right-contralateral-dots"`` -> "right hand, contralateral,
+    dots"."""
+    arm, gesture, dots = [*condition_id.split("-"), "", "", ""][:3]
+    dots_text = {"dots": "dots", "nodots": "no dots"}.get(dots, dots)
+    return ", ".join(part for part in (f"{arm} hand", gesture, dots_text) if part.strip())
+
+
+def setting_title(name: str) -> str:
+    """A preference setting's name in words (:data:`SETTING_TITLES`)."""
+    return SETTING_TITLES.get(name, name.replace("_", " "))
+
+
 def _hand_path_panel(
     ax: Axes,
     outcome: ConditionOutcome,
@@ -455,21 +578,40 @@ def _hand_path_panel(
     dot_names: Sequence[str],
     view: tuple[np.ndarray, float],
 ) -> None:
-    """One panel of :func:`plot_hand_paths`: one condition under the setting ``name``."""
+    """One panel of :func:`plot_hand_paths`: one condition under the setting ``name``.
+
+    Drawn: the dots (under everything), the demonstration mirrored into the chosen
+    arm's space (its IK target, grey dotted), every candidate's path (the chosen one
+    bold), each path's end as a small hollow mark, the chosen candidate's target
+    (black plus) and whether the chosen motion makes its gesture (a tick or a cross
+    in the corner, with the distance from the target).
+    """
     condition = outcome.encoded.condition
     centre, half = view
     ax.set_visible(True)
     pref = outcome.preferences[name]
     _draw_dots(ax, dot_names, outcome.encoded.dot_positions, present=condition.dots)
+    best = _chosen(pref)
+    target = best.candidate.hand_path
+    ax.plot(target[:, 0], target[:, 1], ls=":", lw=1.5, color="0.35", zorder=2)
     for index, result in enumerate(pref.candidates):
         chosen = index == pref.chosen
         path = result.hand_path
         ax.plot(path[:, 0], path[:, 1], color=ARM_COLOURS[result.candidate.arm],
-                lw=3.0 if chosen else 1.0, ls="-" if chosen else "--")  # fmt: skip
-        ax.plot(path[-1, 0], path[-1, 1], "s", ms=5 if chosen else 3,
-                color=ARM_COLOURS[result.candidate.arm])  # fmt: skip
-    best = _chosen(pref).candidate
-    title = f"{condition.id}\n{name}: {best.arm} arm, {best.gesture}"
+                lw=2.5 if chosen else 1.0, ls="-" if chosen else "--", zorder=3)  # fmt: skip
+        ax.plot(path[-1, 0], path[-1, 1], "o", ms=5 if chosen else 3, mfc="white", mew=1.2,
+                color=ARM_COLOURS[result.candidate.arm], zorder=4)  # fmt: skip
+    ax.plot(*best.candidate.target_m[:2], "+", ms=10, mew=2.0, color="black", zorder=5)
+    check = best.gesture_check
+    made = bool(check.made) if check is not None else None
+    if made is not None:
+        to_target = 100 * float(check.final_to_target_m)
+        ax.text(0.97, 0.97, ("\u2713 gesture made" if made else "\u2717 not made")
+                + f"\n{to_target:.0f} cm from target", transform=ax.transAxes,
+                fontsize="small", color=MADE_COLOURS[made], ha="right", va="top", zorder=6,
+                bbox=_NOTE_BOX)  # fmt: skip
+    title = (f"{condition_title(condition.id)}\n{setting_title(name)}: "
+             f"{best.candidate.arm} arm, {best.candidate.gesture}")  # fmt: skip
     ax.set(title=title, aspect="equal", facecolor=_TABLE_TOP)
     ax.title.set_fontsize("small")
     ax.set(xlim=(centre[0] - half, centre[0] + half),
@@ -478,27 +620,32 @@ def _hand_path_panel(
 
 
 def _hand_path_legend(figure: Figure, dot_names: Sequence[str], *, absent: bool) -> None:
-    """The legend under :func:`plot_hand_paths`: arms chosen and not, path ends, dots (and,
-    if some panels are without dots, ``absent``, the hollow marks of where they would be)."""
+    """The legend under :func:`plot_hand_paths`: arms chosen and not, the mirrored
+    demonstration, path ends, the target, dots (and, if some panels are without dots,
+    ``absent``, the hollow marks of where they would be)."""
     from matplotlib.lines import Line2D
 
-    handles = [Line2D([], [], color=ARM_COLOURS[arm], lw=3.0, label=f"{arm} arm, chosen")
+    handles = [Line2D([], [], color=ARM_COLOURS[arm], lw=2.5, label=f"{arm} arm, chosen")
                for arm in ARM_COLOURS]  # fmt: skip
     handles += [Line2D([], [], color=ARM_COLOURS[arm], lw=1.0, ls="--",
                        label=f"{arm} arm, not chosen") for arm in ARM_COLOURS]  # fmt: skip
-    handles.append(Line2D([], [], ls="", marker="s", ms=5, color="0.3", label="end of the path"))
+    handles.append(Line2D([], [], color="0.35", lw=1.5, ls=":",
+                          label="demonstration, mirrored to the chosen arm"))  # fmt: skip
+    handles.append(Line2D([], [], ls="", marker="o", ms=5, mfc="white", color="0.3",
+                          label="end of the path"))  # fmt: skip
+    handles.append(Line2D([], [], ls="", marker="+", ms=10, mew=2.0, color="black",
+                          label="the chosen arm's target"))  # fmt: skip
     handles += _dot_handles(dot_names, present=True)
     if absent:
-        handles.append(Line2D([], [], ls="", marker="o", ms=9, mfc="none", color="0.6",
-                              label="a dot's place (dots absent)"))  # fmt: skip
-    rows = 1 if len(handles) <= LEGEND_ROW else 2  # one row is as wide as 4 panels
-    if rows == 2:  # room for the second row under the x labels
-        figure.subplots_adjust(bottom=1.15 / figure.get_figheight())
+        handles += _dot_handles(dot_names, present=False)
+    rows = math.ceil(len(handles) / LEGEND_ROW)  # a row of entries is as wide as 4 panels
+    if rows > 1:  # room for the rows under the x labels
+        figure.subplots_adjust(bottom=(0.75 + 0.2 * rows) / figure.get_figheight())
     figure.legend(handles=handles, loc="lower center", ncol=math.ceil(len(handles) / rows),
                   fontsize="small", bbox_to_anchor=(0.5, 0.01), frameon=False)  # fmt: skip
 
 
-LEGEND_ROW = 7
+LEGEND_ROW = 5
 """Entries the hand-path legend fits in one row under four panels."""
 
 
@@ -752,9 +899,11 @@ def write_figures(experiment: Experiment, folder: str | Path) -> list[Path]:
     jobs: list[tuple[str, Callable[[], Figure]]] = [
         ("fig45_hand_paths.png", partial(plot_hand_paths, experiment))
     ]
+    limits = robot_limits(experiment.scenario.robot)
     for outcome in experiment.conditions:
         jobs.append((f"fig6_{outcome.encoded.condition.id}.png",
-                     partial(plot_condition, outcome, experiment.scenario.dots)))  # fmt: skip
+                     partial(plot_condition, outcome, experiment.scenario.dots,
+                             limits=limits)))  # fmt: skip
     jobs += [
         ("table2_heatmap.png", partial(plot_table2_heatmap, experiment)),
         ("table1_weights.png", partial(plot_table1_weights, experiment.results)),
