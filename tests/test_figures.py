@@ -241,6 +241,18 @@ def test_table2_heatmap_layout_is_clean_and_frames_stand_out(experiment):
 
     figure = figures.plot_table2_heatmap(experiment)
     assert layout_problems(figure) == []
+    # a log scale: the smallest and the largest J_tot are the two ends of the colour map
+    values = figures.table2_matrix(experiment)[0]
+    norm = figure.axes[0].images[0].norm
+    assert norm.vmin == pytest.approx(np.nanmin(values)) and norm(np.nanmax(values)) == 1.0
+    assert 0.3 < norm(np.sqrt(np.nanmin(values) * np.nanmax(values))) < 0.7
+    # every number in the colour that reads on its cell
+    cmap = figure.axes[0].images[0].get_cmap()
+    for text in figure.axes[0].texts:
+        v = float(text.get_text().split("\n")[0])
+        r, g, b, _ = cmap(norm(v))
+        luminance = 0.299 * r + 0.587 * g + 0.114 * b
+        assert text.get_color() == ("black" if luminance > 0.5 else "white"), text.get_text()
     _, chosen, _, _, _ = figures.table2_matrix(experiment)
     ax = figure.axes[0]
     frames = [p for p in ax.patches if isinstance(p, Rectangle) and p.get_label() == "chosen"]
@@ -258,8 +270,14 @@ def test_table2_heatmap_layout_is_clean_and_frames_stand_out(experiment):
         assert j - 0.5 < x and x + frame.get_width() < j + 0.5
 
 
-def test_table1_weights_layout_is_clean(experiment):
-    assert layout_problems(figures.plot_table1_weights(experiment.results)) == []
+def test_table1_weights_layout_is_clean_and_the_no_dots_zeros_say_so(experiment):
+    figure = figures.plot_table1_weights(experiment.results)
+    assert layout_problems(figure) == []
+    ax = figure.axes[0]
+    labels = [t.get_text() for t in ax.get_xticklabels()]
+    assert labels[0] == "w1,1\nshoulder\nflexion" and "dot 1 x" in labels[7]
+    # without dots w3 is 0 by design: each of its six bars is labelled so
+    assert sum(t.get_text() == "0: no dots" for t in ax.texts) == 6
 
 
 def test_preference_map_layout_is_clean_and_rows_say_what_they_are(experiment):

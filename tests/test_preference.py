@@ -401,3 +401,44 @@ def test_plot_preference_map_writes_nonblank_png(tmp_path: Path) -> None:
 def test_plot_preference_map_checks_labels() -> None:
     with pytest.raises(InputError, match="candidate_labels"):
         pref.plot_preference_map(np.zeros((2, 4)), ["only one"])
+
+
+def _two_settings_results() -> dict:
+    """A results.json condition whose two settings' reproductions have different G."""
+    costs = {
+        "no_preference": [[0.10, 0.05, 0.60, 0.00], [0.30, 0.20, 0.05, 1.00]],
+        "goal_directed": [[0.12, 0.06, 0.50, 0.00], [0.25, 0.18, 0.04, 1.00]],
+    }
+    alphas = {"no_preference": [0.25] * 4, "goal_directed": list(pref.GOAL_DIRECTED)}
+    prefs = {}
+    for name, g in costs.items():
+        arms = (("left", "contralateral"), ("right", "ipsilateral"))
+        cands = [{"arm": arm, "gesture": gesture, "goal_costs": c}
+                 for (arm, gesture), c in zip(arms, g, strict=True)]  # fmt: skip
+        chosen = cands[pref.choose(np.array(g), alphas[name])]
+        prefs[name] = {"alpha": alphas[name], "candidates": cands,
+                       "chosen": {"arm": chosen["arm"], "gesture": chosen["gesture"]}}  # fmt: skip
+    return {
+        "scenario": "s",
+        "conditions": [{"id": "right-contralateral-dots", "preferences": prefs}],
+    }
+
+
+def test_every_map_gives_each_setting_the_delta_j_of_its_own_reproductions(tmp_path: Path) -> None:
+    """One ΔJ everywhere: the maps' numbers are preference_map.md's (each setting's gap on
+    its own reproductions), written only in that setting's row, with α ticks and a title."""
+    results = _two_settings_results()
+    summary = pref.preference_summary(results)
+    settings = summary["conditions"][0]["settings"]
+    rows = [(n, np.asarray(s["alpha"]), np.asarray(s["goal_costs"])) for n, s in settings.items()]
+    figure = pref.plot_preference_rows(rows, ["left arm", "right arm"], "right hand")
+    assert figure.get_suptitle().startswith("right hand: which arm")
+    axes = np.array(figure.axes).reshape(len(rows), -1)
+    for (name, _, _), row in zip(rows, axes, strict=True):
+        texts = [t.get_text() for ax in row for t in ax.texts]
+        with_gap = [t for t in texts if "ΔJ" in t]
+        assert len(with_gap) == 1 and with_gap[0].startswith(name)
+        assert f"ΔJ {settings[name]['J_tot_gap']:.3f}" in with_gap[0]
+        assert any(t in ("0.25", "0.5", "0.75", "0.19", "0.38", "0.56") for t in texts)  # ticks
+    written = pref.write_preference_report(results, tmp_path)
+    assert (tmp_path / "preference_map_right-contralateral-dots.png") in written

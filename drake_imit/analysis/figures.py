@@ -692,27 +692,38 @@ CHOSEN_FRAME_INSET = 0.07
 """How far inside its cell a chosen cell's frame is drawn, in cells."""
 
 
+def _text_colour(rgba: Sequence[float]) -> str:
+    """Black or white, whichever reads on a cell of colour ``rgba`` (its luminance)."""
+    r, g, b = rgba[:3]
+    return "black" if 0.299 * r + 0.587 * g + 0.114 * b > 0.5 else "white"
+
+
 def plot_table2_heatmap(experiment: Experiment) -> Figure:
     """Table II as a heat map: J_tot (eq. 4) of each candidate, the chosen one boxed.
 
     Rows are the conditions, columns (preference setting, robot arm); each cell
-    gives J_tot and the candidate's gesture; the chosen (lowest J_tot) cell of
-    each setting is framed (a thick frame in :data:`CHOSEN_FRAME_COLOUR`, a colour the
-    colour map does not use, inside a white cell border) and its number bold.
+    gives J_tot and the candidate's gesture, in black or white by the cell's
+    luminance; the colour scale is logarithmic (J_tot spans two orders of magnitude:
+    0.002 and 0.1 differ in colour). The chosen (lowest J_tot) cell of each setting is
+    framed (a thick frame in :data:`CHOSEN_FRAME_COLOUR`, a colour the colour map does
+    not use, inside a white cell border) and its number bold.
     """
+    from matplotlib.colors import LogNorm
     from matplotlib.patches import Rectangle
 
     values, chosen, rows, columns, gestures = table2_matrix(experiment)
-    figure = _new_figure(1.6 * len(columns) + 3.0, 0.55 * len(rows) + 2.0)
+    figure = _new_figure(1.6 * len(columns) + 3.6, 0.55 * len(rows) + 2.0)
     ax = figure.add_subplot()
-    image = ax.imshow(values, cmap="viridis_r", aspect="auto", vmin=0.0,
-                      vmax=max(float(np.nanmax(values)), 1e-9))  # fmt: skip
-    figure.colorbar(image, ax=ax, label="J_tot")
+    positive = values[np.isfinite(values) & (values > 0)]
+    low = float(positive.min()) if positive.size else 1e-6
+    norm = LogNorm(vmin=low, vmax=max(float(np.nanmax(values)), 10 * low))
+    image = ax.imshow(np.clip(values, low, None), cmap="viridis_r", aspect="auto", norm=norm)
+    figure.colorbar(image, ax=ax, label="J_tot (log scale)")
     for (i, j), v in np.ndenumerate(values):
         if not np.isfinite(v):
             continue
-        text = f"{v:.3f}\n{_SHORT_GESTURE.get(gestures[i][j], gestures[i][j])}"
-        colour = "white" if v > 0.6 * np.nanmax(values) else "black"
+        text = f"{v:.3g}\n{_SHORT_GESTURE.get(gestures[i][j], gestures[i][j])}"
+        colour = _text_colour(image.cmap(norm(max(v, low))))
         ax.text(j, i, text, ha="center", va="center", fontsize=8, color=colour,
                 fontweight="bold" if chosen[i, j] else "normal")  # fmt: skip
     # white borders between the cells, so a frame belongs to one cell only (and wider
@@ -727,8 +738,9 @@ def plot_table2_heatmap(experiment: Experiment) -> Figure:
         ax.add_patch(Rectangle((j - 0.5 + inset, i - 0.5 + inset), 1 - 2 * inset, 1 - 2 * inset,
                                fill=False, lw=3.0, ec=CHOSEN_FRAME_COLOUR,
                                label="chosen"))  # fmt: skip
-    ax.set_xticks(range(len(columns)), columns, fontsize=8)
-    ax.set_yticks(range(len(rows)), rows, fontsize=8)
+    names = [setting_title(c.split("\n")[0]) + "\n" + c.split("\n")[1] for c in columns]
+    ax.set_xticks(range(len(columns)), names, fontsize=8)
+    ax.set_yticks(range(len(rows)), [condition_title(r) for r in rows], fontsize=8)
     ax.tick_params(length=0)
     ax.set_title("Table II: J_tot of each candidate (chosen: red frame, bold)")
     return figure
@@ -752,17 +764,32 @@ def plot_table1_weights(results: dict) -> Figure:
         if ours:
             flat = [v for kind, _ in TABLE_I_ROWS for v in ours[kind]]
             series.append((f"ours, {'dots' if dots else 'no dots'}", flat, colour))
-    figure = _new_figure(11.0, 4.2)
+    figure = _new_figure(11.0, 4.6)
     ax = figure.add_subplot()
     x = np.arange(len(labels))
     width = 0.8 / len(series)
     for k, (name, heights, colour) in enumerate(series):
-        ax.bar(x + (k - (len(series) - 1) / 2) * width, heights, width, label=name, color=colour)
-    ax.set_xticks(x, [label.split(" ", 1)[0] for label in labels], fontsize=8)
+        offset = (k - (len(series) - 1) / 2) * width
+        ax.bar(x + offset, heights, width, label=name, color=colour)
+        if name == "ours, no dots":  # w3 is 0 without dots by design: say so, not a gap
+            for i in np.flatnonzero(np.asarray(heights) == 0.0):
+                ax.text(x[i] + offset, 0.02, "0: no dots", rotation=90, ha="center",
+                        va="bottom", fontsize=7, color=colour)  # fmt: skip
+    ax.set_xticks(x, [_weight_label(label) for label in labels], fontsize=7)
     ax.set(ylabel="weight w (eq. 3)", ylim=(0.0, 1.08),
            title="Table I: weights of the cost function, ours against the paper's")  # fmt: skip
     ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))  # beside the bars
     return figure
+
+
+def _weight_label(label: str) -> str:
+    """A Table I row name as a tick label: ``"w1_1 shoulder flexion"`` -> "w1,1\\nshoulder\\n
+    flexion" (the weight's indices, then the variable in words, a word a line)."""
+    code, _, words = label.partition(" ")
+    name = code.replace("_", ",", 1)
+    if words.startswith(("hand ", "dot ")):  # short: one line
+        return f"{name}\n{words}"
+    return "\n".join([name, *words.split()])
 
 
 def preference_map_conditions(experiment: Experiment) -> list[ConditionOutcome]:
@@ -775,37 +802,24 @@ def preference_map_conditions(experiment: Experiment) -> list[ConditionOutcome]:
 
 
 def plot_preference_maps(outcome: ConditionOutcome) -> Figure:
-    """The goal-preference map of one condition (:func:`preference.plot_preference_map`).
+    """The goal-preference map of one condition (:func:`preference.plot_preference_rows`).
 
     The candidates' goal costs differ per setting (each reproduction is
     optimised for its alpha), so there is one row of ternary slices per setting,
     drawn from the goal costs of that setting's reproductions; every row marks
-    all the settings.
+    all the settings, each with its margin and ΔJ in its own row.
     """
-    from drake_imit.analysis.preference import plot_preference_map, slice_values
+    from drake_imit.analysis.preference import plot_preference_rows, slice_values
 
-    settings = {name: pref.alpha for name, pref in outcome.preferences.items()}
-    slices = slice_values(settings.values())
-    figure = _new_figure(4.2 * len(slices) + 0.4, 3.6 * len(settings) + 1.0)
-    axes = figure.subplots(len(settings), len(slices), squeeze=False)
-    for row, (name, pref) in enumerate(outcome.preferences.items()):
-        goal_costs = np.array([r.goal_costs for r in pref.candidates])
-        labels = [f"{r.candidate.arm} arm ({r.candidate.gesture})" for r in pref.candidates]
-        plot_preference_map(goal_costs, labels, settings=settings, slices=slices,
-                            axes=list(axes[row]))  # fmt: skip
-        alpha = ", ".join(f"{a:.2g}" for a in pref.alpha)
-        axes[row, 0].annotate(f"reproductions optimised for\n{name} (α = {alpha})",
-                              (0.0, 0.5), xycoords="axes fraction", xytext=(-4, 0),
-                              textcoords="offset points", rotation=90, ha="right",
-                              va="center", fontsize=9)  # fmt: skip
-    figure.suptitle(f"{outcome.encoded.condition.id}: which arm each goal preference α chooses")
-    figure.supxlabel(
-        "Regions: the α (each panel a slice at fixed α4) where that arm's reproduction has the\n"
-        "lowest J_tot = α·G, with G from the reproductions of that row.  ★: the settings, with\n"
-        "their distance to the nearest change of choice (margin) and their J_tot gap (ΔJ).",
-        fontsize=8,
-    )
-    return figure
+    prefs = outcome.preferences
+    rows = [(name, pref.alpha, np.array([r.goal_costs for r in pref.candidates]))
+            for name, pref in prefs.items()]  # fmt: skip
+    first = next(iter(prefs.values()))
+    labels = [f"{r.candidate.arm} arm ({r.candidate.gesture})" for r in first.candidates]
+    slices = slice_values(pref.alpha for pref in prefs.values())
+    figure = _new_figure(4.2 * len(slices) + 0.4, 3.6 * len(rows) + 1.0)
+    return plot_preference_rows(rows, labels, condition_title(outcome.encoded.condition.id),
+                                figure=figure)  # fmt: skip
 
 
 def _truthy(value: object) -> bool:

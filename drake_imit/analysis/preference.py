@@ -706,6 +706,26 @@ def slice_values(alphas: Iterable[ArrayLike], fixed_index: int = 3) -> list[floa
     return sorted(v for v in values if v < 1.0 - 1e-9) or [0.0, 0.25]
 
 
+def _region_colours(n: int) -> list[str]:
+    """The fill colour of each candidate's region."""
+    return [f"C{c % 10}" for c in range(n)]
+
+
+def candidate_handles(labels: Sequence[str]) -> list:
+    """Legend entries of the candidates' regions, as :func:`_draw_regions` fills them."""
+    from matplotlib.patches import Patch
+
+    colours = _region_colours(len(labels))
+    return [Patch(facecolor=colour, edgecolor="black", alpha=0.55, label=label)
+            for colour, label in zip(colours, labels, strict=True)]  # fmt: skip
+
+
+def _legend(ax: Any, labels: Sequence[str]) -> None:
+    """The candidates' legend in one row above the slice's apex."""
+    ax.legend(handles=candidate_handles(labels), loc="upper center", ncol=len(labels),
+              fontsize=8, framealpha=0.8, borderaxespad=0.1, columnspacing=0.8)  # fmt: skip
+
+
 def _draw_regions(
     ax: Any,
     g: np.ndarray,
@@ -744,19 +764,58 @@ def _draw_corners(ax: Any, free: Sequence[int]) -> None:
         )
 
 
+TICKS = (0.25, 0.5, 0.75)
+"""Where each free goal's grid lines cross a slice (fractions of the free alpha, 1 - value)."""
+
+
+def _draw_ticks(ax: Any, free: Sequence[int], value: float) -> None:
+    """Light grid lines of each free goal's alpha at :data:`TICKS` of the slice (one line
+    collection), each labelled with its alpha on the triangle's edge where it starts."""
+    from matplotlib.collections import LineCollection
+
+    segments = []
+    for k in range(3):
+        others = [m for m in range(3) if m != k]
+        for t in TICKS:
+            ends = np.zeros((2, 3))
+            ends[:, k] = t
+            ends[0, others[0]], ends[1, others[1]] = 1.0 - t, 1.0 - t
+            xy = _ternary_xy(ends)
+            segments.append(xy)
+            # the label at the edge from this goal's corner to the next (counter-clockwise)
+            ax.annotate(f"{t * (1.0 - value):.2g}", xy[_TICK_END[k]], fontsize=7, color="0.35",
+                        ha="center", va="center",
+                        xytext=_TICK_OFFSETS[k], textcoords="offset points")  # fmt: skip
+    ax.add_collection(LineCollection(segments, colors="0.55", linewidths=0.5, alpha=0.6))
+
+
+_TICK_END = (0, 1, 0)
+"""Which end of a goal's grid line lies on the edge from its corner to the next one."""
+
+_TICK_OFFSETS = ((0, -22), (12, 4), (-12, 4))
+"""Where a grid line's alpha label sits from its end (points): below the base (under the
+corner labels) for the first free goal, right of the right edge and left of the left edge
+for the others."""
+
+
 def _mark_setting(
-    ax: Any, name: str, alpha: np.ndarray, free: Sequence[int], value: float, margin: FlipMargin
+    ax: Any,
+    name: str,
+    alpha: np.ndarray,
+    free: Sequence[int],
+    value: float,
+    margin: FlipMargin | None,
 ) -> None:
-    """A star at the setting ``alpha`` (4,) in its slice, with its flip margin and J_tot gap."""
+    """A star at the setting ``alpha`` (4,) in its slice; with its flip margin and J_tot gap
+    when ``margin`` is given (the row's goal costs are this setting's own)."""
     xy = _ternary_xy((alpha[list(free)] / (1.0 - value))[None])[0]
     ax.plot(*xy, marker="*", markersize=12, color="black")
-    ax.annotate(
-        f"{name}\nmargin {margin.distance:.3f}, ΔJ {margin.jtot_gap:.3f}",
-        xy,
-        xytext=(6, 6),
-        textcoords="offset points",
-        fontsize=8,
-    )
+    text = name if margin is None else (
+        f"{name}\nmargin {margin.distance:.3f}, ΔJ {margin.jtot_gap:.3f}"
+    )  # fmt: skip
+    ax.annotate(text, xy, xytext=(6, 6), textcoords="offset points", fontsize=8,
+                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
+                      "alpha": 0.7})  # fmt: skip
 
 
 def plot_preference_map(
@@ -768,6 +827,8 @@ def plot_preference_map(
     slices: Sequence[float] | None = None,
     axes: Sequence[Any] | None = None,
     out: str | Path | None = None,
+    annotate: Sequence[str] | None = None,
+    title: str | None = None,
 ) -> Any:
     """Draw ternary slices of the preference map, with the settings and their margins.
 
@@ -792,13 +853,17 @@ def plot_preference_map(
         One per slice; when omitted a new Figure is made (no pyplot state).
     out : path, optional
         Write the figure there (format from the suffix, e.g. PNG).
+    annotate : sequence of str, optional
+        The settings whose margin and J_tot gap ΔJ are written beside their star (the
+        settings whose own reproductions ``goal_costs`` are: ΔJ is always a setting's
+        gap on its own reproductions); default: every setting.
+    title : str, optional
+        The figure's title, when a new figure is made.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    from matplotlib.figure import Figure
-
     from drake_imit.util.atomic_io import write_bytes
 
     g = _goal_costs(goal_costs)
@@ -812,29 +877,32 @@ def plot_preference_map(
     setting_alphas = {k: _alpha(v, on_simplex=True) for k, v in settings.items()}
     if slices is None:
         slices = slice_values(setting_alphas.values(), fixed_index)
+    made = axes is None
     if axes is None:
-        fig = Figure(figsize=(5.0 * len(slices), 4.8), layout="constrained")
-        axes = [fig.add_subplot(1, len(slices), k + 1) for k in range(len(slices))]
+        axes = _slice_axes(len(slices), title)
     elif len(axes) != len(slices):
         raise InputError.at(None, "axes", len(axes), f"{len(slices)} axes, one per slice")
     fig = axes[0].figure
-    colours = [f"C{c % 10}" for c in range(g.shape[0])]
+    colours = _region_colours(g.shape[0])
     margins = {k: flip_margin(g, a) for k, a in setting_alphas.items()}
     for ax, value in zip(axes, slices, strict=True):
         free = _check_slice(fixed_index, value)
         _draw_regions(ax, g, fixed_index, value, colours, candidate_labels)
         _draw_corners(ax, free)
+        _draw_ticks(ax, free, value)
         for name, a in setting_alphas.items():
             if abs(a[fixed_index] - value) <= 1e-9:
-                _mark_setting(ax, name, a, free, value, margins[name])
+                shown = annotate is None or name in annotate
+                _mark_setting(ax, name, a, free, value, margins[name] if shown else None)
         ax.set_title(f"α{fixed_index + 1} ({GOAL_NAMES[fixed_index]}) = {value:g}", fontsize=10)
         # room inside the axes for the corner labels (so neither the title above nor the
         # figure's edge cuts them) and, top right, for the legend beside the apex
         ax.set_xlim(-0.25, 1.25)
-        ax.set_ylim(-0.12, 1.0)
+        ax.set_ylim(-0.2, 1.14)
         ax.set_aspect("equal")
         ax.set_axis_off()
-        ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+    if made:  # one legend, above the first slice (a caller's axes: the caller's)
+        _legend(axes[0], candidate_labels)
     if out is not None:
         import io
 
@@ -842,6 +910,16 @@ def plot_preference_map(
         fig.savefig(buf, format=Path(out).suffix.lstrip(".") or "png", dpi=120)
         write_bytes(out, buf.getvalue())
     return fig
+
+
+def _slice_axes(n: int, title: str | None) -> list[Any]:
+    """A new figure (no pyplot state) of ``n`` slices side by side, titled ``title``."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(5.0 * n, 5.2), layout="constrained")
+    if title:
+        fig.suptitle(title)
+    return [fig.add_subplot(1, n, k + 1) for k in range(n)]
 
 
 # -- reports over an experiment's results --------------------------------------------
@@ -975,6 +1053,64 @@ def preference_markdown(summary: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def plot_preference_rows(
+    rows: Sequence[tuple[str, ArrayLike, ArrayLike]],
+    candidate_labels: Sequence[str],
+    title: str,
+    figure: Any = None,
+) -> Any:
+    """The preference map of one condition: a row of slices (:func:`plot_preference_map`)
+    per setting, drawn from that setting's own reproductions' goal costs.
+
+    Every row marks every setting; a setting's margin and ΔJ are written in its own row
+    only, so ΔJ has one meaning everywhere: the setting's J_tot gap on its own
+    reproductions (``preference_map.md``'s).
+
+    Parameters
+    ----------
+    rows : sequence of (name, alpha (4,), goal costs (n_candidates, 4))
+    candidate_labels : sequence of str
+    title : str
+        What the map is of (a condition), for the figure's title.
+    figure : matplotlib Figure, optional
+        Draw into this (empty, constrained-layout) figure; a new one when None.
+    """
+    from matplotlib.figure import Figure
+
+    settings = {name: np.asarray(alpha, dtype=float) for name, alpha, _ in rows}
+    slices = slice_values(settings.values())
+    if figure is None:
+        figure = Figure(figsize=(4.2 * len(slices) + 0.4, 3.6 * len(rows) + 1.0),
+                        layout="constrained")  # fmt: skip
+    axes = figure.subplots(len(rows), len(slices), squeeze=False)
+    for row, (name, alpha, goal_costs) in enumerate(rows):
+        plot_preference_map(goal_costs, candidate_labels, settings=settings, slices=slices,
+                            axes=list(axes[row]), annotate=[name])  # fmt: skip
+        shown = ", ".join(f"{a:.2g}" for a in np.asarray(alpha, dtype=float))
+        axes[row, 0].annotate(f"reproductions optimised for\n{name} (α = {shown})",
+                              (0.0, 0.5), xycoords="axes fraction", xytext=(-4, 0),
+                              textcoords="offset points", rotation=90, ha="right",
+                              va="center", fontsize=9)  # fmt: skip
+    figure.suptitle(f"{title}: which arm each goal preference α chooses")
+    _legend(axes[0, 0], candidate_labels)
+    figure.supxlabel(
+        "Regions: the α (each panel a slice at fixed α4) where that arm's reproduction has the\n"
+        "lowest J_tot = α·G, with G from the reproductions of that row.  ★: the settings; in\n"
+        "its own row each gives its distance to the nearest change of choice (margin) and its\n"
+        "J_tot gap to the other arm (ΔJ), as preference_map.md does.",
+        fontsize=8,
+    )
+    return figure
+
+
+def _png(figure: Any) -> bytes:
+    import io
+
+    buffer = io.BytesIO()
+    figure.savefig(buffer, format="png", dpi=80)
+    return buffer.getvalue()
+
+
 def write_preference_report(results: Mapping[str, Any], out: str | Path) -> list[Path]:
     """Write ``preference_map.json``, ``preference_map.md`` and one PNG per condition."""
     from drake_imit.util import atomic_io
@@ -984,15 +1120,12 @@ def write_preference_report(results: Mapping[str, Any], out: str | Path) -> list
     summary = preference_summary(results)
     written = []
     for condition in summary["conditions"]:
-        settings = {n: np.asarray(s["alpha"]) for n, s in condition["settings"].items()}
+        rows = [(name, np.asarray(s["alpha"]), np.asarray(s["goal_costs"]))
+                for name, s in condition["settings"].items()]  # fmt: skip
         # the id comes from a results.json that may be crafted: a slug, checked inside out/
         path = inside(out, f"preference_map_{safe_slug(str(condition['id']))}.png")
-        plot_preference_map(
-            np.asarray(condition["goal_costs"]),
-            condition["candidates"],
-            settings=settings,
-            out=path,
-        )
+        figure = plot_preference_rows(rows, condition["candidates"], str(condition["id"]))
+        atomic_io.write_bytes(path, _png(figure))
         written.append(path)
     written.append(atomic_io.write_text(out / "preference_map.md", preference_markdown(summary)))
     written.append(atomic_io.write_json(out / "preference_map.json", summary))
