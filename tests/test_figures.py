@@ -334,3 +334,45 @@ def test_solver_comparison_layout_is_clean_and_failures_are_crosses():
     discs = [line for line in cost_ax.get_lines() if line.get_marker() == "o"]
     assert sum(len(line.get_xdata()) for line in crosses) == 1  # the one failed run
     assert sum(len(line.get_xdata()) for line in discs) == 7
+
+
+def _bench_rows() -> list[dict]:
+    """bench.json-like rows: two solvers at three K, one warm run that did not succeed."""
+    rows = []
+    for solver, scale in (("gauss_newton", 0.01), ("ipopt", 0.2)):
+        for start in ("cold", "warm"):
+            for K in (15, 25, 50):
+                failed = solver == "ipopt" and start == "warm" and K == 50
+                rows.append({"solver": solver, "knots": K, "start": start,
+                             "median_s": scale * (K / 15) ** 1.5, "iterations": K // 3,
+                             "success": not failed})  # fmt: skip
+    rows[-1]["iterations"] = None  # a solver that does not count its iterations
+    return rows
+
+
+def test_bench_plot_has_time_against_k_on_log_axes_and_iterations():
+    figure = figures.plot_bench(_bench_rows())
+    assert layout_problems(figure) == []
+    time_ax, iter_ax = figure.axes
+    assert time_ax.get_xscale() == time_ax.get_yscale() == "log"
+    assert iter_ax.get_xscale() == "log" and "iterations" in iter_ax.get_ylabel()
+    hollow = [ln for ln in time_ax.lines if ln.get_markerfacecolor() == "white"]
+    assert sum(len(ln.get_xdata()) for ln in hollow) == 1  # the run that did not succeed
+    # one curve per (solver, start), through its medians
+    curves = [ln for ln in time_ax.lines if ln.get_marker() in ("None", "", None)]
+    assert len(curves) == 4
+    np.testing.assert_allclose(curves[0].get_ydata(), 0.01 * (np.array([15, 25, 50]) / 15) ** 1.5)
+
+
+def test_optimality_gap_plot_has_a_row_per_candidate_and_skips_runs_without_a_gap():
+    rows = []
+    for case, arm in (("a/goal_directed", "left"), ("a/goal_directed", "right"), ("b/x", "left")):
+        for solver, gap in (("gauss_newton", 0.0), ("snopt", 0.05), ("scipy", float("nan"))):
+            rows.append({"case": case, "arm": arm, "solver": solver, "start": "warm", "gap": gap})
+    figure = figures.plot_optimality_gaps(rows)
+    assert layout_problems(figure) == []
+    ax = figure.axes[0]
+    assert [t.get_text() for t in ax.get_yticklabels()][-1] == "a, goal_directed: left arm"
+    points = [ln for ln in ax.lines if len(ln.get_xdata()) == 1]
+    assert len(points) == 6 and sorted({float(ln.get_xdata()[0]) for ln in points}) == [0.0, 5.0]
+    assert "3 runs without a gap" in ax.get_title()

@@ -31,6 +31,12 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_imit.analysis.figures import (
+    figure_png,
+    plot_bench,
+    plot_optimality_gaps,
+    plot_solver_comparison,
+)
 from drake_imit.io.scenario import DEFAULT_ORDER, Scenario, SolverSettings
 from drake_imit.reproduction.baseline import (
     BaselineResult,
@@ -48,7 +54,7 @@ from drake_imit.reproduction.program import (
 )
 from drake_imit.reproduction.solvers import SOLVER_FUNCTIONS, solve_program
 from drake_imit.robot.robot_model import ARMS, ArmKinematics, ArmLimits
-from drake_imit.util.atomic_io import ensure_writable_dir, write_json, write_text
+from drake_imit.util.atomic_io import ensure_writable_dir, write_bytes, write_json, write_text
 from drake_imit.util.parallel import fork_map
 from drake_imit.util.progress import bar
 
@@ -581,9 +587,11 @@ def bench_command(out_dir: str | Path, *, repeats: int = 5) -> int:
     bench = run_bench(synthetic_case(), repeats=repeats)
     write_json(out / "bench.json", bench)
     write_text(out / "bench.md", bench_markdown(bench))
+    write_bytes(out / "bench.png", figure_png(plot_bench(bench["rows"])))
     print(f"benched {len(bench['solvers'])} solvers at K = "
           f"{', '.join(str(K) for K in sorted({r['knots'] for r in bench['rows']}))};"
-          f" wrote {out / 'bench.md'} and bench.json")  # fmt: skip
+          f" wrote {out / 'bench.md'}, bench.json and bench.png (time and iterations"
+          " against K)")  # fmt: skip
     return 0
 
 
@@ -1095,8 +1103,9 @@ def compare_solvers(
 
 
 def _write_comparison(rows: list[dict], out: Path) -> None:
-    """``compare_solvers.csv`` (every row) and ``compare_solvers.md`` (the summary, then every
-    row) into ``out``."""
+    """``compare_solvers.csv`` (every row), ``compare_solvers.md`` (the summary, then every
+    row), ``compare_solvers.png`` (cost and time per solver) and ``compare_solvers_gaps.png``
+    (the optimality gap per candidate) into ``out``."""
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else ["case"])
     writer.writeheader()
@@ -1118,3 +1127,6 @@ def _write_comparison(rows: list[dict], out: Path) -> None:
             f"{short_status(r['status'])} |"
         )
     write_text(out / "compare_solvers.md", "\n".join(lines) + "\n")
+    if rows:
+        write_bytes(out / "compare_solvers.png", figure_png(plot_solver_comparison(rows)))
+        write_bytes(out / "compare_solvers_gaps.png", figure_png(plot_optimality_gaps(rows)))

@@ -39,9 +39,11 @@ if TYPE_CHECKING:
 
 __all__ = [
     "figure_png",
+    "plot_bench",
     "plot_condition",
     "plot_demonstrations",
     "plot_hand_paths",
+    "plot_optimality_gaps",
     "plot_preference_maps",
     "plot_solver_comparison",
     "plot_table1_weights",
@@ -890,6 +892,116 @@ def plot_solver_comparison(rows: Sequence[dict]) -> Figure:
                 for s, c in START_COLOURS.items()]  # fmt: skip
     handles.append(Line2D([], [], color="black", lw=2.0, label="median of the successes"))
     figure.legend(handles=handles, loc="outside lower center", ncol=5, fontsize="small",
+                  frameon=False)  # fmt: skip
+    return figure
+
+
+def _solver_styles(solvers: Sequence[str]) -> dict[str, str]:
+    """One colour per solver, in the order given."""
+    return {solver: f"C{k % 10}" for k, solver in enumerate(solvers)}
+
+
+def plot_bench(rows: Sequence[dict]) -> Figure:
+    """``drake-imit bench``: each solver's median time and iterations against the knots K.
+
+    Left: median solve time (seconds) against K on log-log axes, one line per solver
+    and start (cold solid, warm dashed); a hollow marker where that run did not succeed.
+    Right: the iterations of the last run, same lines (log K).
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        ``bench.json``'s ``rows``: ``solver``, ``knots``, ``start``, ``median_s``,
+        ``iterations`` (None where the solver does not count them), ``success``.
+    """
+    from matplotlib.lines import Line2D
+
+    if not rows:
+        raise InputError.at(None, "rows", [], "at least one bench row")
+    solvers = list(dict.fromkeys(r["solver"] for r in rows))
+    colours = _solver_styles(solvers)
+    figure = _new_figure(11.0, 4.6)
+    time_ax, iter_ax = figure.subplots(1, 2)
+    for solver in solvers:
+        for start, ls in (("cold", "-"), ("warm", "--")):
+            mine = sorted((r for r in rows if r["solver"] == solver and r["start"] == start),
+                          key=lambda r: r["knots"])  # fmt: skip
+            if not mine:
+                continue
+            K = np.array([r["knots"] for r in mine], dtype=float)
+            ok = np.array([_truthy(r["success"]) for r in mine])
+            for ax, values in ((time_ax, [r["median_s"] for r in mine]),
+                               (iter_ax, [r.get("iterations") for r in mine])):  # fmt: skip
+                v = np.array([np.nan if x is None else float(x) for x in values])
+                ax.plot(K, v, ls=ls, color=colours[solver], lw=1.4)
+                ax.plot(K[ok], v[ok], "o", ms=5, color=colours[solver])
+                ax.plot(K[~ok], v[~ok], "o", ms=6, mfc="white", color=colours[solver])
+    time_ax.set(xscale="log", yscale="log", xlabel="knots K", ylabel="median time [s]",
+                title="solve time against K (log-log)")  # fmt: skip
+    iter_ax.set(xscale="log", xlabel="knots K", ylabel="iterations (last run)",
+                title="iterations against K")  # fmt: skip
+    knots = sorted({int(r["knots"]) for r in rows})
+    for ax in (time_ax, iter_ax):
+        ax.grid(color="0.9", which="both")
+        ax.set_xticks(knots, [str(K) for K in knots])  # the K benched, not powers of ten
+        ax.xaxis.set_minor_formatter("")
+    handles = [Line2D([], [], color=colours[s], lw=1.4, label=s) for s in solvers]
+    handles += [Line2D([], [], color="0.3", ls="-", label="cold start"),
+                Line2D([], [], color="0.3", ls="--", label="warm start"),
+                Line2D([], [], ls="", marker="o", mfc="white", color="0.3",
+                       label="did not succeed")]  # fmt: skip
+    figure.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6),
+                  fontsize="small", frameon=False)  # fmt: skip
+    return figure
+
+
+def plot_optimality_gaps(rows: Sequence[dict]) -> Figure:
+    """``drake-imit compare-solvers``: each solver's optimality gap on each candidate.
+
+    One row per candidate (case and arm); a point per successful solver run at its gap
+    (its exact J_tot over the lowest any successful run found on that candidate, minus
+    1, in per cent) on a symmetric-log axis: 0 is "the best found". Cold starts are
+    circles, warm starts squares; runs without a gap (failed, or solving another
+    program) are not drawn, and counted in the title.
+
+    Parameters
+    ----------
+    rows : sequence of dict
+        Rows of :func:`bench.compare_solvers` (or ``compare_solvers.csv``): ``case``,
+        ``arm``, ``solver``, ``start``, ``gap``.
+    """
+    from matplotlib.lines import Line2D
+
+    if not rows:
+        raise InputError.at(None, "rows", [], "at least one compare-solvers row")
+    candidates = list(dict.fromkeys((r["case"], r["arm"]) for r in rows))
+    solvers = list(dict.fromkeys(r["solver"] for r in rows))
+    colours = _solver_styles(solvers)
+    figure = _new_figure(11.0, 1.8 + 0.26 * len(candidates), layout="constrained")
+    ax = figure.add_subplot()
+    skipped = 0
+    for r in rows:
+        gap = float(r["gap"])
+        if not math.isfinite(gap):
+            skipped += 1
+            continue
+        y = len(candidates) - 1 - candidates.index((r["case"], r["arm"]))
+        marker = "s" if r["start"] == "warm" else "o"
+        ax.plot(100 * max(gap, 0.0), y, marker, ms=5, color=colours[r["solver"]], alpha=0.75)
+    ax.set_xscale("symlog", linthresh=0.1)
+    ax.set_xlim(left=-0.02)
+    labels = [f"{case.replace('/', ', ')}: {arm} arm" for case, arm in candidates]
+    ax.set_yticks(range(len(candidates)), labels[::-1], fontsize=7)
+    ax.set_ylim(-0.6, len(candidates) - 0.4)
+    ax.grid(axis="x", color="0.9", which="both")
+    ax.set(
+        xlabel="optimality gap [%] (exact J_tot over the best found on the candidate, - 1)",
+        title=f"optimality gap per candidate ({skipped} runs without a gap not drawn)",
+    )
+    handles = [Line2D([], [], ls="", marker="o", color=colours[s], label=s) for s in solvers]
+    handles += [Line2D([], [], ls="", marker="o", color="0.3", label="cold start"),
+                Line2D([], [], ls="", marker="s", color="0.3", label="warm start")]  # fmt: skip
+    figure.legend(handles=handles, loc="outside lower center", ncol=3, fontsize="small",
                   frameon=False)  # fmt: skip
     return figure
 
