@@ -241,3 +241,72 @@ def test_replay_scene_tree_holds_both_bodies_and_traces_and_legend_is_compact(
     assert "right-to-green" in legend and "goal_directed" in legend
     assert "robot: right arm, ipsilateral; demonstrator: right arm" in legend
     assert legend.count("right-to-green") == 1  # shown once: in the selector, not again
+
+
+def _in_view(camera: np.ndarray, target: np.ndarray, point: np.ndarray, aspect: float) -> bool:
+    """Whether ``point`` lies inside a perspective camera at ``camera`` looking at ``target``
+    with Meshcat's vertical field of view and ``aspect`` (width / height), with 5 % to spare."""
+    from drake_imit.analysis.replay import CAMERA_FOV_DEG
+
+    look = (target - camera) / np.linalg.norm(target - camera)
+    right = np.cross(look, [0.0, 0.0, 1.0])
+    right /= np.linalg.norm(right)
+    up = np.cross(right, look)
+    d = point - camera
+    depth = d @ look
+    half = np.tan(np.radians(CAMERA_FOV_DEG) / 2) * 0.95
+    return depth > 0 and abs(d @ up) / depth < half and abs(d @ right) / depth < half * aspect
+
+
+def test_the_camera_frames_the_robot_in_front_the_dots_and_the_whole_demonstrator(
+    scenario: Scenario,
+) -> None:
+    from pydrake.systems.framework import DiagramBuilder
+
+    from drake_imit.analysis.replay import _Scene, camera_pose
+
+    robot, demonstrator, scene = set_up(scenario)
+    bodies = _Scene({"robot": robot, "demonstrator": demonstrator}, scene, DiagramBuilder())
+    heights = bodies.height_m("robot"), bodies.height_m("demonstrator")
+    camera, target = camera_pose(robot, demonstrator, scene, *heights)
+    p_robot = np.asarray(robot.base_position_m)
+    p_human = np.asarray(demonstrator.base_position_m)
+    assert heights[1] > 0.6  # the demonstrator's head sphere's top, above its shoulders
+    head = np.array([*p_human[:2], heights[1]])
+    points = [head, p_human, p_robot, *(np.asarray(d.position_m) for d in scene.dots)]
+    assert all(_in_view(camera, target, p, 800 / 600) for p in points)  # the test's window
+    # the robot nearer the camera than the demonstrator (in front); the camera at its side
+    # more than behind it, and above: its torso does not stand between it and its hands
+    assert np.linalg.norm(camera - p_robot) < np.linalg.norm(camera - p_human)
+    yaw = robot.base_yaw
+    offset = camera - p_robot
+    sideways = abs(offset @ np.array([np.sin(yaw), -np.cos(yaw), 0.0]))
+    behind = -(offset @ np.array([np.cos(yaw), np.sin(yaw), 0.0]))
+    assert sideways > 2 * max(behind, 0.0) and offset[2] > 0.5 * sideways
+
+
+def test_dots_are_shown_in_clips_with_dots_and_faint_in_clips_without(scenario: Scenario) -> None:
+    from drake_imit.analysis.replay import ABSENT_DOT_ALPHA, DOTS_PATH, _add_dots, _quiet_meshcat
+
+    class Recording:
+        def __init__(self) -> None:
+            self.calls: list[tuple] = []
+
+        def frame(self, t: float) -> int:
+            return round(30 * t)
+
+        def SetProperty(self, frame: int, path: str, prop: str, value: bool) -> None:
+            self.calls.append((frame, path, prop, value))
+
+    recording = Recording()
+    meshcat = _quiet_meshcat()
+    _add_dots(meshcat, recording, scenario.scene, [(0.0, True), (2.0, False), (4.0, True)])
+    for dot in scenario.scene.dots:
+        present = [
+            (f, v) for f, p, _, v in recording.calls if p == f"{DOTS_PATH}/{dot.name}/present"
+        ]
+        absent = [(f, v) for f, p, _, v in recording.calls if p == f"{DOTS_PATH}/{dot.name}/absent"]
+        assert present == [(0, True), (60, False), (120, True)]
+        assert absent == [(0, False), (60, True), (120, False)]
+        assert meshcat.HasPath(f"{DOTS_PATH}/{dot.name}/absent")
+    assert 0.0 < ABSENT_DOT_ALPHA < 0.5

@@ -17,7 +17,9 @@ On screen:
 - a compact legend (top left): a selector of the clip (every clip in turn, or
   one clip looped), the clock (time within the clip), the condition, the
   setting, which arm each body moves, and the colours of the traces;
-- the camera looks at the table from the robot's right, both bodies in view.
+- the dots are discs on the table, faint in the clips of a condition without dots;
+- the camera looks down across the table from the robot's right, the robot in front,
+  its hands and the dots in the open, the whole demonstrator in view.
 
 The page also reads its address's fragment: ``replay.html#clip=3&t=0.8``
 opens clip 3 (0-based) paused 0.8 s into it (for screenshots and links);
@@ -33,6 +35,7 @@ from __future__ import annotations
 import html
 import json
 import logging
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,6 +44,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydrake.geometry import (
+    Box,
+    Capsule,
+    Cylinder,
     Meshcat,
     MeshcatParams,
     MeshcatVisualizer,
@@ -52,7 +58,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_imit.checks.simulation import add_table_and_dots
+from drake_imit.checks.simulation import DOT_COLOURS, add_table_and_dots
 from drake_imit.io.scenario import BodySpec, TableScene
 from drake_imit.robot.description import describe_body
 from drake_imit.robot.robot_model import ARMS, build_arms
@@ -80,6 +86,16 @@ DEMONSTRATOR_TRACE_RGBA = (0.95, 0.5, 0.0, 1.0)
 
 TRACES_PATH = "/traces"
 """Meshcat path of the traces: ``/traces/<clip>/<robot|demonstrator>/<k>``."""
+
+DOT_RADIUS_M = 0.03
+"""Radius of a dot in the replay, metres (twice the simulation's marker: visible at the
+camera's distance)."""
+
+ABSENT_DOT_ALPHA = 0.18
+"""Opacity of an absent dot: a faint disc where it would lie."""
+
+DOTS_PATH = "/dots"
+"""Meshcat path of the dots: ``/dots/<name>/present`` and ``/dots/<name>/absent``."""
 
 VISUALIZER_PREFIX = "visualizer"
 """Meshcat prefix of the plant's geometry: ``/drake/visualizer/<model>/<body>``."""
@@ -112,6 +128,8 @@ class ReplayClip:
         Times of ``demonstrator_angles``, seconds (from the same start as ``time_s``).
     demonstrator_angles : array, shape (T', 4) or (T', 2, 4), optional
         The demonstrator's anatomical angles, radians (e.g. the generalised demonstration).
+    dots : bool
+        Whether the dots are on the table in this clip (absent: faint discs).
     """
 
     condition: str
@@ -123,6 +141,7 @@ class ReplayClip:
     demonstrator_arm: str | None = None
     demonstrator_time_s: Any = None
     demonstrator_angles: Any = None
+    dots: bool = True
 
 
 @dataclass(frozen=True)
@@ -211,6 +230,20 @@ def _clip_frames(
     return _Frames(clip, frames, robot, demonstrator)
 
 
+def _bounding_radius(shape: Any) -> float:
+    """The radius (m) of a sphere round a shape's centre that holds it (0 for a shape this
+    does not know, e.g. a mesh: its centre then counts)."""
+    if isinstance(shape, Sphere):
+        return shape.radius()
+    if isinstance(shape, Box):
+        return 0.5 * float(np.linalg.norm([shape.width(), shape.depth(), shape.height()]))
+    if isinstance(shape, Cylinder):
+        return math.hypot(shape.radius(), 0.5 * shape.length())
+    if isinstance(shape, Capsule):
+        return shape.radius() + 0.5 * shape.length()
+    return 0.0
+
+
 class _Scene:
     """The robot, the demonstrator, the table and the dots in one plant (Drake objects)."""
 
@@ -227,7 +260,7 @@ class _Scene:
                 plant, description, base_position_m=spec.base_position_m, base_yaw_rad=spec.base_yaw
             )
             self.layouts.update({(body, arm): description.arm(arm) for arm in ARMS})
-        add_table_and_dots(plant, scene)
+        add_table_and_dots(plant, scene, dots=False)  # the replay's own, shown per clip
         plant.Finalize()
         self.q_index = {
             (body, arm): np.array(
@@ -254,39 +287,76 @@ class _Scene:
                 q[self.q_index[body, arm]] = self.layouts[body, arm].to_urdf(angles[i])
         return q
 
-    def robot_height_m(self) -> float:
-        """The robot's highest link origin above the table top (z = 0) at rest, metres."""
+    def height_m(self, body: str) -> float:
+        """How high a body reaches above the table top (z = 0) at rest, metres: the top of
+        its highest visual geometry (each bounded by a sphere round its centre; a head
+        sphere stands above the link it hangs on), or of its highest link origin."""
         context = self.plant.CreateDefaultContext()
-        return max(
-            self.plant.get_body(b).body_frame().CalcPoseInWorld(context).translation()[2]
-            for b in self.plant.GetBodyIndices(self.instances["robot"])
-        )
+        inspector = self.scene_graph.model_inspector()
+        top = -math.inf
+        for index in self.plant.GetBodyIndices(self.instances[body]):
+            b = self.plant.get_body(index)
+            X_WB = b.body_frame().CalcPoseInWorld(context)
+            top = max(top, X_WB.translation()[2])
+            for geometry in self.plant.GetVisualGeometriesForBody(b):
+                centre = (X_WB @ inspector.GetPoseInFrame(geometry)).translation()
+                top = max(top, centre[2] + _bounding_radius(inspector.GetShape(geometry)))
+        return float(top)
 
     def model_name(self, body: str) -> str:
         return self.plant.GetModelInstanceName(self.instances[body])
 
 
+CAMERA_FOV_DEG = 75.0
+"""Meshcat's default vertical field of view, degrees."""
+
+
 def camera_pose(
-    robot: BodySpec, demonstrator: BodySpec, scene: TableScene, robot_height_m: float = 0.0
+    robot: BodySpec,
+    demonstrator: BodySpec,
+    scene: TableScene,
+    robot_height_m: float = 0.0,
+    demonstrator_height_m: float = 0.0,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Where the camera stands and what it looks at, in W, metres.
 
-    It looks at the table between the two bodies from the robot's right side,
-    above the table, far enough back for both bodies and the dots, and at least
-    twice the robot's height above the table (``robot_height_m``: its highest
-    link origin; a humanoid's head) from it, so a tall robot does not fill the view.
+    From the robot's right, a little behind its shoulders and well above the table,
+    it looks down across the table (the robot in front, nearer the camera; the
+    demonstrator beyond): the robot's hands and the dots lie over the table, in the
+    open, not behind its torso. It stands far enough back that the whole
+    demonstrator, up to its highest link (``demonstrator_height_m`` above the table,
+    its head's top), and the whole robot (``robot_height_m``) fit in Meshcat's
+    :data:`CAMERA_FOV_DEG` with a margin.
     """
     p_robot = np.asarray(robot.base_position_m, dtype=float)
     p_human = np.asarray(demonstrator.base_position_m, dtype=float)
     dots = np.array([d.position_m for d in scene.dots], dtype=float).reshape(-1, 3)
-    points = np.vstack([p_robot, p_human, dots])
-    target = np.array([points[:, 0].mean(), points[:, 1].mean(), 0.0])
-    span = max(float(np.ptp(points[:, 0])), 2.0 * float(robot_height_m))
+    top = max(float(robot_height_m), float(demonstrator_height_m), float(p_human[2]))
+    ground = np.vstack([p_robot[:2], p_human[:2], dots[:, :2]])
+    centre = ground.mean(axis=0)
+    target = np.array([centre[0], centre[1], 0.3 * top])
+    extent = max(float(np.ptp(ground[:, 0])), float(np.ptp(ground[:, 1])), top) + 0.1
+    distance = extent / math.tan(math.radians(CAMERA_FOV_DEG) / 2)
     yaw = robot.base_yaw
     right = np.array([np.sin(yaw), -np.cos(yaw), 0.0])  # the robot's right in W
     forward = np.array([np.cos(yaw), np.sin(yaw), 0.0])  # where the robot faces
-    camera = target + span * (0.6 * right - 0.55 * forward + np.array([0.0, 0.0, 1.0]))
-    return camera, target
+    direction = 0.8 * right - 0.3 * forward + np.array([0.0, 0.0, 0.65])
+    return target + distance * direction / np.linalg.norm(direction), target
+
+
+def _add_dots(meshcat: Meshcat, recording: Any, scene: TableScene, shown: list[tuple]) -> None:
+    """The dots, each as a disc shown where it is on the table and a faint one where it is
+    absent; ``shown``: (start time s, dots present) of each clip, in order."""
+    for dot in scene.dots:
+        rgba = DOT_COLOURS.get(dot.name.lower(), (0.2, 0.2, 0.2, 1.0))
+        x, y, z = dot.position_m
+        for state, alpha in (("present", rgba[3]), ("absent", ABSENT_DOT_ALPHA)):
+            where = f"{DOTS_PATH}/{dot.name}/{state}"
+            meshcat.SetObject(where, Cylinder(DOT_RADIUS_M, 0.002), Rgba(*rgba[:3], alpha))
+            meshcat.SetTransform(where, RigidTransform([x, y, z + 0.001]))
+            for start_s, present in shown:
+                recording.SetProperty(recording.frame(start_s), where, "visible",
+                                      present == (state == "present"))  # fmt: skip
 
 
 def _trace_points(path_m: NDArray[np.float64], spacing_m: float) -> list[int]:
@@ -529,7 +599,8 @@ def write_replay(
     visualizer = MeshcatVisualizer.AddToBuilder(builder, bodies.scene_graph, meshcat, params)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
-    camera, target = camera_pose(robot, demonstrator, scene, bodies.robot_height_m())
+    camera, target = camera_pose(robot, demonstrator, scene, bodies.height_m("robot"),
+                                 bodies.height_m("demonstrator"))  # fmt: skip
     meshcat.SetCameraPose(camera, target)
     meshcat.SetProperty("/Axes", "visible", False)
 
@@ -544,6 +615,8 @@ def write_replay(
                     clear_s)  # fmt: skip
         clips.append(_clip_entry(frames.clip, offset, float(frames.time_s[-1]), float(times[-1])))
         offset += float(times[-1]) + 1.0 / frame_rate_hz
+    shown = [(c["start"], f.clip.dots) for c, f in zip(clips, checked, strict=True)]
+    _add_dots(meshcat, recording, scene, shown)
     recording.set_loop_mode(recording.LoopMode.kLoopRepeat)
     recording.set_repetitions(1_000_000)  # loop until the page is closed
     visualizer.StopRecording()

@@ -387,6 +387,7 @@ def write_outputs(experiment: Any, out: Path) -> list[Path]:
                     demonstrator_arm=encoded.condition.arm,
                     demonstrator_time_s=encoded.time_s,
                     demonstrator_angles=encoded.joint_angles,
+                    dots=encoded.condition.dots,
                 )
             )
     scenario = experiment.scenario

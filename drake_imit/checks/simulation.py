@@ -272,7 +272,7 @@ class SimulationRecord:
 
 
 # -- the plant ----------------------------------------------------------------
-def add_table_and_dots(plant: MultibodyPlant, scene: TableScene) -> list:
+def add_table_and_dots(plant: MultibodyPlant, scene: TableScene, *, dots: bool = True) -> list:
     """Register the table (collision + visual box, top face z = 0) and the dots (visual) on W.
 
     Parameters
@@ -281,6 +281,8 @@ def add_table_and_dots(plant: MultibodyPlant, scene: TableScene) -> list:
         Not yet finalized, registered with a SceneGraph.
     scene : TableScene
         Supplies ``table.centre_m`` / ``table.size_m`` and ``dots``, metres.
+    dots : bool
+        Register the dots too (the replay draws its own, shown or not per clip).
 
     Returns
     -------
@@ -296,7 +298,7 @@ def add_table_and_dots(plant: MultibodyPlant, scene: TableScene) -> list:
         world, X_WT, box, "table_collision", CoulombFriction(0.5, 0.4)
     )
     plant.RegisterVisualGeometry(world, X_WT, box, "table_visual", np.array(TABLE_RGBA))
-    for dot in scene.dots:
+    for dot in scene.dots if dots else ():
         x, y, z = dot.position_m
         rgba = DOT_COLOURS.get(dot.name.lower(), (0.2, 0.2, 0.2, 1.0))
         plant.RegisterVisualGeometry(
