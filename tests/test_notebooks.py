@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import re
 import sys
 import time
@@ -50,6 +51,8 @@ def test_notebook_runs_and_shows_a_figure_and_a_table(name, kernel_env):
     from jupyter_client.kernelspec import KernelSpecManager
     from nbclient import NotebookClient
 
+    # run where a user would, not from the repository: every path comes from the package
+    assert not kernel_env.resolve().is_relative_to(NOTEBOOKS.parent.resolve())
     spec = KernelSpecManager().get_kernel_spec("python3")
     assert spec.argv[0] == sys.executable
     nb = nbformat.read(NOTEBOOKS / f"{name}.ipynb", as_version=4)
@@ -76,3 +79,10 @@ def test_notebook_runs_and_shows_a_figure_and_a_table(name, kernel_env):
                                for a, b in choices), printed[-2000:]  # fmt: skip
     if name == "solver_comparison":
         assert "runs failed:" in printed
+        assert f"compare-solvers output: {os.environ['DRAKE_IMIT_COMPARE_DIR']}" in printed
+        shown = "".join(data.get("text/markdown", "") for data in rich)
+        assert "Each time is the median of 1 run (" in shown  # what repeats=1 measured
+    if name == "goal_preference":  # the learned alpha explained from this run's numbers
+        assert "goals in which every chosen arm costs less:" in printed
+    if name == "bekkering":
+        assert "warning:" not in printed  # the shipped scenario: notes, no problems

@@ -452,9 +452,7 @@ def bench_markdown(bench: dict) -> str:
     lines = [
         f"# Solver bench: synthetic reach ({bench['condition']}), {bench['arm']} arm",
         "",
-        f"Medians of {bench['repeats']} runs (SNOPT/IPOPT/NLopt: {SLOW_RUNS_AT_50} at K = 50, 1 "
-        f"past it, capped at "
-        f"{bench['max_time_s']:g} s, none past K = {bench['slow_solver_max_knots']}).",
+        _runs_text(bench),
         f"Baseline: {1e3 * bench['baseline_s']:.1f} ms, J_tot {bench['baseline_J_tot']:.4f}.",
         "",
         *_bench_table(bench["rows"]),
@@ -464,6 +462,26 @@ def bench_markdown(bench: dict) -> str:
         *_like_for_like_lines(bench),
     ]
     return "\n".join(lines) + "\n"
+
+
+def _runs_text(bench: dict) -> str:
+    """How many runs each time is the median of, read from the rows themselves."""
+    groups: dict[int, dict[str, list[int]]] = {}
+    for r in bench["rows"]:
+        knots = groups.setdefault(int(r["runs"]), {}).setdefault(r["solver"], [])
+        if r["knots"] not in knots:
+            knots.append(r["knots"])
+    parts = []
+    for runs, solvers in sorted(groups.items(), reverse=True):
+        where = "; ".join(f"{solver} at K = {', '.join(map(str, ks))}"
+                          for solver, ks in solvers.items())  # fmt: skip
+        parts.append(f"{runs} run{'s' if runs != 1 else ''} ({where})")
+    slow = bench.get("slow_solver_max_knots")
+    return (
+        "Each time is the median of " + ", ".join(parts) + f"; every run capped at"
+        f" {bench['max_time_s']:g} s" + (f", SNOPT/IPOPT/NLopt none past K = {slow}." if slow
+                                         else ".")
+    )  # fmt: skip
 
 
 def _like_for_like_lines(bench: dict) -> list[str]:

@@ -586,7 +586,7 @@ def _hand_path_panel(
     arm's space (its IK target, grey dotted), every candidate's path (the chosen one
     bold), each path's end as a small hollow mark, the chosen candidate's target
     (black plus) and whether the chosen motion makes its gesture (a tick or a cross
-    in the corner, with the distance from the target).
+    at the right edge, with the distance from the target).
     """
     condition = outcome.encoded.condition
     centre, half = view
@@ -608,9 +608,10 @@ def _hand_path_panel(
     made = bool(check.made) if check is not None else None
     if made is not None:
         to_target = 100 * float(check.final_to_target_m)
-        ax.text(0.97, 0.97, ("\u2713 gesture made" if made else "\u2717 not made")
+        # at the right, half way up: between the two dots' sides, where no path runs
+        ax.text(0.97, 0.5, ("\u2713 gesture made" if made else "\u2717 not made")
                 + f"\n{to_target:.0f} cm from target", transform=ax.transAxes,
-                fontsize="small", color=MADE_COLOURS[made], ha="right", va="top", zorder=6,
+                fontsize="small", color=MADE_COLOURS[made], ha="right", va="center", zorder=6,
                 bbox=_NOTE_BOX)  # fmt: skip
     title = (f"{condition_title(condition.id)}\n{setting_title(name)}: "
              f"{best.candidate.arm} arm, {best.candidate.gesture}")  # fmt: skip
