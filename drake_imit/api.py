@@ -333,7 +333,9 @@ class Run:
         if condition not in by_id:
             raise InputError.at(None, "condition", condition, "one of " + ", ".join(by_id))
         if name == "fig6":
-            return Picture(figures.plot_condition(by_id[condition], self.scenario.dots))
+            limits = figures.robot_limits(self.scenario.robot)
+            return Picture(figures.plot_condition(by_id[condition], self.scenario.dots,
+                                                  limits=limits))  # fmt: skip
         return Picture(figures.plot_preference_maps(by_id[condition]))
 
     def write(self, out: str | Path) -> list[Path]:
