@@ -175,7 +175,9 @@ def test_replay_renders_demonstrator_robot_and_growing_traces(
     human = [_count(p, DEMONSTRATOR_TRACE_RGBA, 50.0) for p in shots]
     # (the legend's swatch of each colour, a 9-pixel disc, is in every shot)
     assert robot[0] < robot[1] < robot[2] and robot[2] > robot[0] + 40, robot
-    assert human[0] < human[1] < human[2] and human[2] > human[0] + 200, human
+    # (from the robot's side the demonstrator's forearm covers part of its own trace: a
+    # smaller growth in pixels than from behind the robot, still over a hundred)
+    assert human[0] < human[1] < human[2] and human[2] > human[0] + 100, human
 
 
 SCENE_PROBE = """<script>

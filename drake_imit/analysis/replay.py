@@ -336,7 +336,7 @@ def camera_pose(
     centre = ground.mean(axis=0)
     target = np.array([centre[0], centre[1], 0.3 * top])
     extent = max(float(np.ptp(ground[:, 0])), float(np.ptp(ground[:, 1])), top) + 0.1
-    distance = extent / math.tan(math.radians(CAMERA_FOV_DEG) / 2)
+    distance = 0.85 * extent / math.tan(math.radians(CAMERA_FOV_DEG) / 2)
     yaw = robot.base_yaw
     right = np.array([np.sin(yaw), -np.cos(yaw), 0.0])  # the robot's right in W
     forward = np.array([np.cos(yaw), np.sin(yaw), 0.0])  # where the robot faces
