@@ -633,7 +633,15 @@ def test_a_second_sweep_into_a_locked_folder_is_refused(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(
-    "text", ["{}", "[]", "[" * 100_000 + "]" * 100_000, '{"conditions": [{"id": 1}]}']
+    "text",
+    [
+        "{}",
+        "[]",
+        "[" * 100_000 + "]" * 100_000,
+        '{"conditions": [{"id": 1}]}',
+        '{"format": 3, "conditions": []}',  # a later format than this version reads
+        '{"format": 2, "warnings": ["free text"], "conditions": []}',  # format 2: records
+    ],
 )
 def test_results_files_that_are_not_results_exit_2(tmp_path: Path, text: str) -> None:
     path = tmp_path / "results.json"
@@ -644,6 +652,8 @@ def test_results_files_that_are_not_results_exit_2(tmp_path: Path, text: str) ->
     )
     assert outcome == "rejected", err
     assert str(path) in err
+    if '"format"' in text:
+        assert ("format = 3" in err) or ("warnings[0]" in err), err
 
 
 @pytest.mark.parametrize(

@@ -100,10 +100,35 @@ ALPHA_TOLERANCE = 1e-9
 """How far a stored alpha may stray from the simplex (the preference map's own test)."""
 
 
+def _check_records(records: Any, source: Path, key: str, *, strings: bool) -> None:
+    """``results.json``'s ``warnings`` / ``gesture_notes``: a list of :func:`outcome_record`
+    records (format 1: of strings)."""
+    if not isinstance(records, list):
+        raise InputError.at(source, key, type(records).__name__, "a list of records")
+    for i, record in enumerate(records):
+        if strings and isinstance(record, str):
+            continue
+        fields = {"kind", "condition", "setting", "message", "numbers"}
+        if not isinstance(record, dict) or not fields <= set(record):
+            shown = sorted(record) if isinstance(record, dict) else record
+            raise InputError.at(source, f"{key}[{i}]", shown,
+                                "a record with " + ", ".join(sorted(fields)))  # fmt: skip
+
+
 def check_results(results: Any, source: Path) -> dict[str, Any]:
     """``results`` if it has what the preference map reads; else an InputError."""
     if not isinstance(results, dict):
         raise InputError.at(source, "<top>", type(results).__name__, "a results.json object")
+    version = results.get("format", 1)  # files before format 2 have no field
+    if (
+        isinstance(version, bool)
+        or not isinstance(version, int)
+        or not 1 <= version <= RESULTS_FORMAT
+    ):
+        expected = f"a results.json format from 1 to {RESULTS_FORMAT} (this version's)"
+        raise InputError.at(source, "format", version, expected)
+    for key in ("warnings", "gesture_notes"):
+        _check_records(results.get(key, []), source, key, strings=version == 1)
     conditions = results.get("conditions")
     if not isinstance(conditions, list) or not conditions:
         raise InputError.at(source, "conditions", conditions, "a non-empty list of conditions")
