@@ -152,7 +152,34 @@ def test_layout_check_finds_overlaps_clipped_markers_and_covered_line_ends():
 @pytest.mark.parametrize("index", range(2))  # a condition with dots and one without
 def test_fig6_layout_is_clean(experiment, index):
     outcome = experiment.conditions[index]
-    assert layout_problems(figures.plot_condition(outcome, experiment.scenario.dots)) == []
+    limits = figures.robot_limits(experiment.scenario.robot)
+    figure = figures.plot_condition(outcome, experiment.scenario.dots, limits=limits)
+    assert layout_problems(figure) == []
+
+
+def test_fig6_shares_angle_ranges_draws_the_limits_and_plots_x_y_z_against_time(experiment):
+    limits = figures.robot_limits(experiment.scenario.robot)
+    for outcome in experiment.conditions:
+        figure = figures.plot_condition(outcome, experiment.scenario.dots, limits=limits)
+        axes = np.array(figure.axes).reshape(-1, 3)
+        assert axes.shape == (8, 3)
+        for row in axes[: figures.JOINT_ROWS]:  # one angle range per joint across the columns
+            assert row[0].get_ylim() == row[1].get_ylim() == row[2].get_ylim()
+        for k, name in enumerate("xyz"):
+            assert axes[figures.JOINT_ROWS + k, 0].get_ylabel() == f"hand {name} [m]"
+        # the robot column's lines at a joint limit are at the robot's limits
+        lower, upper = limits["left"]
+        bounds = np.degrees(np.concatenate([lower, upper]))
+        flat = [ln for ax in axes[: figures.JOINT_ROWS, 2] for ln in ax.lines
+                if ln.get_linestyle() == ":" and np.ptp(ln.get_ydata()) == 0]  # fmt: skip
+        assert flat, outcome.encoded.condition.id  # the -1 deg abduction bound the arm reaches
+        assert all(np.isclose(ln.get_ydata()[0], bounds).any() for ln in flat)
+        # absent dots are rings in their own colours, not one grey for both
+        top = axes[-1, 0]
+        rings = [ln for ln in top.lines if ln.get_markersize() == 12]
+        assert len({ln.get_color() for ln in rings}) == 2
+        present = outcome.encoded.condition.dots
+        assert all((ln.get_markerfacecolor() == "none") != present for ln in rings)
 
 
 def test_fig6_time_axis_is_not_stretched_by_a_keypoint_past_the_curve(experiment):
@@ -183,8 +210,29 @@ def test_fig6_dots_lie_inside_the_top_views(experiment):
         assert clipped == []
 
 
-def test_fig45_layout_is_clean(experiment):
-    assert layout_problems(figures.plot_hand_paths(experiment)) == []
+def test_fig45_layout_is_clean_and_marks_targets_gestures_and_the_demonstration(experiment):
+    figure = figures.plot_hand_paths(experiment)
+    assert layout_problems(figure) == []
+    panels = [ax for ax in figure.axes if ax.get_visible()]
+    for ax, (outcome, name) in zip(
+        panels, [(o, n) for o in experiment.conditions for n in o.preferences], strict=True
+    ):
+        best = outcome.preferences[name].candidates[outcome.preferences[name].chosen]
+        # the chosen arm's target, a plus at it
+        plus = [ln for ln in ax.lines if ln.get_marker() == "+"]
+        assert len(plus) == 1
+        np.testing.assert_allclose(np.ravel(plus[0].get_xydata()), best.candidate.target_m[:2])
+        # the made / not-made mark says what results.json says
+        mark = "gesture made" if best.gesture_check.made else "not made"
+        assert any(mark in t.get_text() for t in ax.texts), ax.get_title()
+        # the mirrored demonstration is drawn, and the path ends do not hide the dots
+        assert any(np.allclose(ln.get_xydata(), best.candidate.hand_path[:, :2]) for ln in ax.lines)
+        dots = [ln for ln in ax.lines if ln.get_marker() == "o" and ln.get_markersize() >= 12]
+        ends = [ln for ln in ax.lines if ln.get_marker() == "o" and ln.get_markersize() < 12]
+        assert ends and all(ln.get_markerfacecolor() == "white" for ln in ends)
+        assert len(dots) == 2
+        # titles in words, not code names
+        assert "_" not in ax.get_title() and "nodots" not in ax.get_title()
 
 
 def test_table2_heatmap_layout_is_clean_and_frames_stand_out(experiment):
@@ -193,6 +241,18 @@ def test_table2_heatmap_layout_is_clean_and_frames_stand_out(experiment):
 
     figure = figures.plot_table2_heatmap(experiment)
     assert layout_problems(figure) == []
+    # a log scale: the smallest and the largest J_tot are the two ends of the colour map
+    values = figures.table2_matrix(experiment)[0]
+    norm = figure.axes[0].images[0].norm
+    assert norm.vmin == pytest.approx(np.nanmin(values)) and norm(np.nanmax(values)) == 1.0
+    assert 0.3 < norm(np.sqrt(np.nanmin(values) * np.nanmax(values))) < 0.7
+    # every number in the colour that reads on its cell
+    cmap = figure.axes[0].images[0].get_cmap()
+    for text in figure.axes[0].texts:
+        v = float(text.get_text().split("\n")[0])
+        r, g, b, _ = cmap(norm(v))
+        luminance = 0.299 * r + 0.587 * g + 0.114 * b
+        assert text.get_color() == ("black" if luminance > 0.5 else "white"), text.get_text()
     _, chosen, _, _, _ = figures.table2_matrix(experiment)
     ax = figure.axes[0]
     frames = [p for p in ax.patches if isinstance(p, Rectangle) and p.get_label() == "chosen"]
@@ -210,8 +270,14 @@ def test_table2_heatmap_layout_is_clean_and_frames_stand_out(experiment):
         assert j - 0.5 < x and x + frame.get_width() < j + 0.5
 
 
-def test_table1_weights_layout_is_clean(experiment):
-    assert layout_problems(figures.plot_table1_weights(experiment.results)) == []
+def test_table1_weights_layout_is_clean_and_the_no_dots_zeros_say_so(experiment):
+    figure = figures.plot_table1_weights(experiment.results)
+    assert layout_problems(figure) == []
+    ax = figure.axes[0]
+    labels = [t.get_text() for t in ax.get_xticklabels()]
+    assert labels[0] == "w1,1\nshoulder\nflexion" and "dot 1 x" in labels[7]
+    # without dots w3 is 0 by design: each of its six bars is labelled so
+    assert sum(t.get_text() == "0: no dots" for t in ax.texts) == 6
 
 
 def test_preference_map_layout_is_clean_and_rows_say_what_they_are(experiment):
@@ -268,3 +334,45 @@ def test_solver_comparison_layout_is_clean_and_failures_are_crosses():
     discs = [line for line in cost_ax.get_lines() if line.get_marker() == "o"]
     assert sum(len(line.get_xdata()) for line in crosses) == 1  # the one failed run
     assert sum(len(line.get_xdata()) for line in discs) == 7
+
+
+def _bench_rows() -> list[dict]:
+    """bench.json-like rows: two solvers at three K, one warm run that did not succeed."""
+    rows = []
+    for solver, scale in (("gauss_newton", 0.01), ("ipopt", 0.2)):
+        for start in ("cold", "warm"):
+            for K in (15, 25, 50):
+                failed = solver == "ipopt" and start == "warm" and K == 50
+                rows.append({"solver": solver, "knots": K, "start": start,
+                             "median_s": scale * (K / 15) ** 1.5, "iterations": K // 3,
+                             "success": not failed})  # fmt: skip
+    rows[-1]["iterations"] = None  # a solver that does not count its iterations
+    return rows
+
+
+def test_bench_plot_has_time_against_k_on_log_axes_and_iterations():
+    figure = figures.plot_bench(_bench_rows())
+    assert layout_problems(figure) == []
+    time_ax, iter_ax = figure.axes
+    assert time_ax.get_xscale() == time_ax.get_yscale() == "log"
+    assert iter_ax.get_xscale() == "log" and "iterations" in iter_ax.get_ylabel()
+    hollow = [ln for ln in time_ax.lines if ln.get_markerfacecolor() == "white"]
+    assert sum(len(ln.get_xdata()) for ln in hollow) == 1  # the run that did not succeed
+    # one curve per (solver, start), through its medians
+    curves = [ln for ln in time_ax.lines if ln.get_marker() in ("None", "", None)]
+    assert len(curves) == 4
+    np.testing.assert_allclose(curves[0].get_ydata(), 0.01 * (np.array([15, 25, 50]) / 15) ** 1.5)
+
+
+def test_optimality_gap_plot_has_a_row_per_candidate_and_skips_runs_without_a_gap():
+    rows = []
+    for case, arm in (("a/goal_directed", "left"), ("a/goal_directed", "right"), ("b/x", "left")):
+        for solver, gap in (("gauss_newton", 0.0), ("snopt", 0.05), ("scipy", float("nan"))):
+            rows.append({"case": case, "arm": arm, "solver": solver, "start": "warm", "gap": gap})
+    figure = figures.plot_optimality_gaps(rows)
+    assert layout_problems(figure) == []
+    ax = figure.axes[0]
+    assert [t.get_text() for t in ax.get_yticklabels()][-1] == "a, goal_directed: left arm"
+    points = [ln for ln in ax.lines if len(ln.get_xdata()) == 1]
+    assert len(points) == 6 and sorted({float(ln.get_xdata()[0]) for ln in points}) == [0.0, 5.0]
+    assert "3 runs without a gap" in ax.get_title()

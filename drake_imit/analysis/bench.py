@@ -31,6 +31,12 @@ from pathlib import Path
 
 import numpy as np
 
+from drake_imit.analysis.figures import (
+    figure_png,
+    plot_bench,
+    plot_optimality_gaps,
+    plot_solver_comparison,
+)
 from drake_imit.io.scenario import DEFAULT_ORDER, Scenario, SolverSettings
 from drake_imit.reproduction.baseline import (
     BaselineResult,
@@ -48,7 +54,7 @@ from drake_imit.reproduction.program import (
 )
 from drake_imit.reproduction.solvers import SOLVER_FUNCTIONS, solve_program
 from drake_imit.robot.robot_model import ARMS, ArmKinematics, ArmLimits
-from drake_imit.util.atomic_io import ensure_writable_dir, write_json, write_text
+from drake_imit.util.atomic_io import ensure_writable_dir, write_bytes, write_json, write_text
 from drake_imit.util.parallel import fork_map
 from drake_imit.util.progress import bar
 
@@ -446,9 +452,7 @@ def bench_markdown(bench: dict) -> str:
     lines = [
         f"# Solver bench: synthetic reach ({bench['condition']}), {bench['arm']} arm",
         "",
-        f"Medians of {bench['repeats']} runs (SNOPT/IPOPT/NLopt: {SLOW_RUNS_AT_50} at K = 50, 1 "
-        f"past it, capped at "
-        f"{bench['max_time_s']:g} s, none past K = {bench['slow_solver_max_knots']}).",
+        _runs_text(bench),
         f"Baseline: {1e3 * bench['baseline_s']:.1f} ms, J_tot {bench['baseline_J_tot']:.4f}.",
         "",
         *_bench_table(bench["rows"]),
@@ -458,6 +462,26 @@ def bench_markdown(bench: dict) -> str:
         *_like_for_like_lines(bench),
     ]
     return "\n".join(lines) + "\n"
+
+
+def _runs_text(bench: dict) -> str:
+    """How many runs each time is the median of, read from the rows themselves."""
+    groups: dict[int, dict[str, list[int]]] = {}
+    for r in bench["rows"]:
+        knots = groups.setdefault(int(r["runs"]), {}).setdefault(r["solver"], [])
+        if r["knots"] not in knots:
+            knots.append(r["knots"])
+    parts = []
+    for runs, solvers in sorted(groups.items(), reverse=True):
+        where = "; ".join(f"{solver} at K = {', '.join(map(str, ks))}"
+                          for solver, ks in solvers.items())  # fmt: skip
+        parts.append(f"{runs} run{'s' if runs != 1 else ''} ({where})")
+    slow = bench.get("slow_solver_max_knots")
+    return (
+        "Each time is the median of " + ", ".join(parts) + f"; every run capped at"
+        f" {bench['max_time_s']:g} s" + (f", SNOPT/IPOPT/NLopt none past K = {slow}." if slow
+                                         else ".")
+    )  # fmt: skip
 
 
 def _like_for_like_lines(bench: dict) -> list[str]:
@@ -581,9 +605,11 @@ def bench_command(out_dir: str | Path, *, repeats: int = 5) -> int:
     bench = run_bench(synthetic_case(), repeats=repeats)
     write_json(out / "bench.json", bench)
     write_text(out / "bench.md", bench_markdown(bench))
+    write_bytes(out / "bench.png", figure_png(plot_bench(bench["rows"])))
     print(f"benched {len(bench['solvers'])} solvers at K = "
           f"{', '.join(str(K) for K in sorted({r['knots'] for r in bench['rows']}))};"
-          f" wrote {out / 'bench.md'} and bench.json")  # fmt: skip
+          f" wrote {out / 'bench.md'}, bench.json and bench.png (time and iterations"
+          " against K)")  # fmt: skip
     return 0
 
 
@@ -1095,8 +1121,9 @@ def compare_solvers(
 
 
 def _write_comparison(rows: list[dict], out: Path) -> None:
-    """``compare_solvers.csv`` (every row) and ``compare_solvers.md`` (the summary, then every
-    row) into ``out``."""
+    """``compare_solvers.csv`` (every row), ``compare_solvers.md`` (the summary, then every
+    row), ``compare_solvers.png`` (cost and time per solver) and ``compare_solvers_gaps.png``
+    (the optimality gap per candidate) into ``out``."""
     buffer = io.StringIO()
     writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else ["case"])
     writer.writeheader()
@@ -1118,3 +1145,6 @@ def _write_comparison(rows: list[dict], out: Path) -> None:
             f"{short_status(r['status'])} |"
         )
     write_text(out / "compare_solvers.md", "\n".join(lines) + "\n")
+    if rows:
+        write_bytes(out / "compare_solvers.png", figure_png(plot_solver_comparison(rows)))
+        write_bytes(out / "compare_solvers_gaps.png", figure_png(plot_optimality_gaps(rows)))

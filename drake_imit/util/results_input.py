@@ -23,7 +23,44 @@ from drake_imit.util.errors import InputError
 from drake_imit.util.input_limits import MAX_JSON_DEPTH, MAX_RESULTS_BYTES, read_regular
 
 N_GOALS = 4
+RESULTS_FORMAT = 2
+"""``results.json``'s ``format`` (2: ``warnings`` and ``gesture_notes`` are records)."""
 _UNSAFE = re.compile(r"[^A-Za-z0-9_-]+")
+
+
+def outcome_record(
+    kind: str,
+    message: str,
+    *,
+    condition: str | None = None,
+    setting: str | None = None,
+    **numbers: float | int | bool | None,
+) -> dict[str, Any]:
+    """One record of ``results.json``'s ``warnings`` or ``gesture_notes``.
+
+    Parameters
+    ----------
+    kind : str
+        What happened, a stable name (``"solver_failed"``, ``"gesture_not_made"``, ...).
+    message : str
+        One readable line, naming the condition and setting when there are ones.
+    condition, setting : str, optional
+        The condition id and the preference setting it is about (None: the whole run).
+    **numbers
+        The measured values behind the message, in SI units as their names say.
+
+    Returns
+    -------
+    dict
+        ``{"kind", "condition", "setting", "message", "numbers"}``.
+    """
+    return {
+        "kind": kind,
+        "condition": condition,
+        "setting": setting,
+        "message": message,
+        "numbers": dict(numbers),
+    }
 
 
 def _depth(text: str) -> int:
@@ -63,10 +100,35 @@ ALPHA_TOLERANCE = 1e-9
 """How far a stored alpha may stray from the simplex (the preference map's own test)."""
 
 
+def _check_records(records: Any, source: Path, key: str, *, strings: bool) -> None:
+    """``results.json``'s ``warnings`` / ``gesture_notes``: a list of :func:`outcome_record`
+    records (format 1: of strings)."""
+    if not isinstance(records, list):
+        raise InputError.at(source, key, type(records).__name__, "a list of records")
+    for i, record in enumerate(records):
+        if strings and isinstance(record, str):
+            continue
+        fields = {"kind", "condition", "setting", "message", "numbers"}
+        if not isinstance(record, dict) or not fields <= set(record):
+            shown = sorted(record) if isinstance(record, dict) else record
+            raise InputError.at(source, f"{key}[{i}]", shown,
+                                "a record with " + ", ".join(sorted(fields)))  # fmt: skip
+
+
 def check_results(results: Any, source: Path) -> dict[str, Any]:
     """``results`` if it has what the preference map reads; else an InputError."""
     if not isinstance(results, dict):
         raise InputError.at(source, "<top>", type(results).__name__, "a results.json object")
+    version = results.get("format", 1)  # files before format 2 have no field
+    if (
+        isinstance(version, bool)
+        or not isinstance(version, int)
+        or not 1 <= version <= RESULTS_FORMAT
+    ):
+        expected = f"a results.json format from 1 to {RESULTS_FORMAT} (this version's)"
+        raise InputError.at(source, "format", version, expected)
+    for key in ("warnings", "gesture_notes"):
+        _check_records(results.get(key, []), source, key, strings=version == 1)
     conditions = results.get("conditions")
     if not isinstance(conditions, list) or not conditions:
         raise InputError.at(source, "conditions", conditions, "a non-empty list of conditions")
