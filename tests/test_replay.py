@@ -202,7 +202,7 @@ window.setTimeout(function probe() {
     return names.length === 0 ? 1 : names.reduce((s, k) => s + leaves(n.children[k]), 0);
   }
   const legend = document.getElementById("drake-imit-legend").getBoundingClientRect();
-  const probe = {
+  const found = {  // (not "probe": that name would shadow the function the retry calls)
     paths: PATHS.map(p => node(p) === null ? 0 : leaves(node(p))),
     legend_fraction: legend.width * legend.height / (window.innerWidth * window.innerHeight),
     clock: document.getElementById("drake-imit-clock").textContent,
@@ -210,7 +210,7 @@ window.setTimeout(function probe() {
   };
   const out = document.createElement("pre");
   out.id = "probe";
-  out.textContent = JSON.stringify(probe);
+  out.textContent = JSON.stringify(found);
   document.body.appendChild(out);
 }, 1500);
 </script>"""
