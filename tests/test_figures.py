@@ -85,18 +85,31 @@ def test_write_figures_regenerates_identical_files(experiment, written):
         assert p.read_bytes() == content[p.name], p.name
 
 
-def test_table2_matrix_frames_the_lowest_jtot_of_each_setting(experiment):
+def test_table2_matrix_is_the_papers_layout_and_frames_the_lowest_jtot(experiment):
+    """Per demonstration (arm, gesture) its mirror and other candidate in two rows, the
+    settings with and without dots in columns (the paper's Table II); in each cell the
+    candidate's J_tot from results.json, and the chosen one of each pair framed."""
     values, chosen, rows, columns, _ = figures.table2_matrix(experiment)
-    assert rows == [c["id"] for c in experiment.results["conditions"]]
     names = list(experiment.conditions[0].preferences)
-    assert len(columns) == 2 * len(names)
-    for i, condition in enumerate(experiment.results["conditions"]):
-        for k, name in enumerate(names):
-            block = values[i, 2 * k : 2 * k + 2]
-            candidates = condition["preferences"][name]["candidates"]
-            assert sorted(block) == pytest.approx(sorted(c["J_tot"] for c in candidates))
-            assert chosen[i, 2 * k : 2 * k + 2].sum() == 1
-            assert block[chosen[i, 2 * k : 2 * k + 2]][0] == pytest.approx(block.min())
+    assert columns == [(name, dots) for name in names for dots in (True, False)]
+    demonstrations = {
+        (c["demonstrated_arm"], c["gesture"]) for c in experiment.results["conditions"]
+    }
+    assert len(rows) == 2 * len(demonstrations)
+    assert [role for *_, role in rows] == ["mirror", "other"] * len(demonstrations)
+    for condition in experiment.results["conditions"]:
+        pair = rows.index((condition["demonstrated_arm"], condition["gesture"], "mirror"))
+        mirror = "left" if condition["demonstrated_arm"] == "right" else "right"
+        for name in names:
+            j = columns.index((name, condition["dots"]))
+            by_arm = {c["arm"]: c["J_tot"] for c in condition["preferences"][name]["candidates"]}
+            assert values[pair, j] == pytest.approx(by_arm[mirror])
+            other = next(arm for arm in by_arm if arm != mirror)
+            assert values[pair + 1, j] == pytest.approx(by_arm[other])
+            block = chosen[pair : pair + 2, j]
+            assert block.sum() == 1
+            picked = condition["preferences"][name]["chosen"]["arm"]
+            assert block[0] == (picked == mirror)
 
 
 def test_write_outputs_writes_figures_and_replay_then_results_last(experiment, tmp_path):

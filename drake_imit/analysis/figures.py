@@ -654,38 +654,50 @@ LEGEND_ROW = 5
 
 def table2_matrix(
     experiment: Experiment,
-) -> tuple[np.ndarray, np.ndarray, list[str], list[str], list[list[str]]]:
-    """Table II as a matrix: J_tot per condition (rows) and (preference, robot arm) (columns).
+) -> tuple[np.ndarray, np.ndarray, list[tuple], list[tuple], list[list[str]]]:
+    """Table II in the paper's layout: per demonstration (arm, gesture) two rows, the
+    mirror arm's candidate and the other arm's; columns (preference setting, dots present
+    or absent), as the paper's Table II gives one demonstration.
 
     Returns
     -------
-    J_tot : array, shape (n_conditions, n_preferences * 2)
-        NaN where a condition lacks a candidate for that arm.
+    J_tot : array, shape (2 * n_demonstrations, n_preferences * n_dots)
+        NaN where a condition lacks that candidate or column.
     chosen : array of bool, same shape
-    rows : list of str
-        Condition ids.
-    columns : list of str
-        ``"<preference>\\n<arm> arm"``.
+        The chosen candidate of each (demonstration, column): one of its two rows.
+    rows : list of (demonstrated arm, gesture, "mirror" | "other")
+    columns : list of (preference name, dots present)
     gestures : list of list of str
         The candidate's gesture in each cell ("" where missing).
     """
-    from drake_imit.io.scenario import ARMS
-
+    conditions = [outcome.encoded.condition for outcome in experiment.conditions]
     names = list(experiment.conditions[0].preferences) if experiment.conditions else []
-    columns = [f"{name}\n{arm} arm" for name in names for arm in ARMS]
-    shape = (len(experiment.conditions), len(columns))
+    dots = sorted({c.dots for c in conditions}, reverse=True)  # present first
+    columns = [(name, present) for name in names for present in dots]
+    demonstrations = list(dict.fromkeys((c.arm, c.gesture) for c in conditions))
+    rows = [(arm, gesture, role) for arm, gesture in demonstrations for role in ("mirror", "other")]
+    shape = (len(rows), len(columns))
     values, chosen = np.full(shape, np.nan), np.zeros(shape, dtype=bool)
-    gestures = [["" for _ in columns] for _ in experiment.conditions]
-    for i, outcome in enumerate(experiment.conditions):
-        for k, name in enumerate(names):
-            pref = outcome.preferences[name]
+    gestures = [["" for _ in columns] for _ in rows]
+    for outcome, condition in zip(experiment.conditions, conditions, strict=True):
+        first = 2 * demonstrations.index((condition.arm, condition.gesture))
+        for name, pref in outcome.preferences.items():
+            j = columns.index((name, condition.dots))
             for index, result in enumerate(pref.candidates):
-                col = k * len(ARMS) + ARMS.index(result.candidate.arm)
-                values[i, col] = result.J_tot
-                chosen[i, col] = index == pref.chosen
-                gestures[i][col] = result.candidate.gesture
-    rows = [outcome.encoded.condition.id for outcome in experiment.conditions]
+                i = first + (0 if result.candidate.is_mirror else 1)
+                values[i, j] = result.J_tot
+                chosen[i, j] = index == pref.chosen
+                gestures[i][j] = result.candidate.gesture
     return values, chosen, rows, columns, gestures
+
+
+def _table2_row_title(row: tuple) -> str:
+    """A row of :func:`table2_matrix` in words: the demonstration, then the robot arm."""
+    from drake_imit.io.scenario import other_arm
+
+    arm, gesture, role = row
+    robot = other_arm(arm) if role == "mirror" else arm
+    return f"{arm} hand, {gesture}:\n{role} arm ({robot})"
 
 
 CHOSEN_FRAME_COLOUR = "#e4002b"
@@ -704,12 +716,13 @@ def _text_colour(rgba: Sequence[float]) -> str:
 def plot_table2_heatmap(experiment: Experiment) -> Figure:
     """Table II as a heat map: J_tot (eq. 4) of each candidate, the chosen one boxed.
 
-    Rows are the conditions, columns (preference setting, robot arm); each cell
-    gives J_tot and the candidate's gesture, in black or white by the cell's
-    luminance; the colour scale is logarithmic (J_tot spans two orders of magnitude:
-    0.002 and 0.1 differ in colour). The chosen (lowest J_tot) cell of each setting is
-    framed (a thick frame in :data:`CHOSEN_FRAME_COLOUR`, a colour the colour map does
-    not use, inside a white cell border) and its number bold.
+    The paper's layout (:func:`table2_matrix`): per demonstration its two candidates
+    (the mirror arm, the other arm) in rows, the settings with and without dots in
+    columns. Each cell gives J_tot and the candidate's gesture, in black or white by the
+    cell's luminance; the colour scale is logarithmic (J_tot spans two orders of
+    magnitude: 0.002 and 0.1 differ in colour). The chosen (lowest J_tot) cell of each
+    demonstration and column is framed (a thick frame in :data:`CHOSEN_FRAME_COLOUR`, a
+    colour the colour map does not use, inside a white cell border) and its number bold.
     """
     from matplotlib.colors import LogNorm
     from matplotlib.patches import Rectangle
@@ -719,7 +732,8 @@ def plot_table2_heatmap(experiment: Experiment) -> Figure:
     ax = figure.add_subplot()
     positive = values[np.isfinite(values) & (values > 0)]
     low = float(positive.min()) if positive.size else 1e-6
-    norm = LogNorm(vmin=low, vmax=max(float(np.nanmax(values)), 10 * low))
+    high = float(np.nanmax(values)) if np.isfinite(values).any() else low
+    norm = LogNorm(vmin=low, vmax=high if high > low else 10 * low)
     image = ax.imshow(np.clip(values, low, None), cmap="viridis_r", aspect="auto", norm=norm)
     figure.colorbar(image, ax=ax, label="J_tot (log scale)")
     for (i, j), v in np.ndenumerate(values):
@@ -730,20 +744,21 @@ def plot_table2_heatmap(experiment: Experiment) -> Figure:
         ax.text(j, i, text, ha="center", va="center", fontsize=8, color=colour,
                 fontweight="bold" if chosen[i, j] else "normal")  # fmt: skip
     # white borders between the cells, so a frame belongs to one cell only (and wider
-    # between two preference settings)
-    n_arms = len(columns) // max(len(experiment.conditions[0].preferences), 1)
+    # between two preference settings, and between two demonstrations)
+    n_dots = len({present for _, present in columns}) or 1
     for x in np.arange(-0.5, len(columns) + 0.5):
-        ax.axvline(x, color="white", lw=5.0 if (x + 0.5) % n_arms == 0 else 2.0)
+        ax.axvline(x, color="white", lw=5.0 if (x + 0.5) % n_dots == 0 else 2.0)
     for y in np.arange(-0.5, len(rows) + 0.5):
-        ax.axhline(y, color="white", lw=2.0)
+        ax.axhline(y, color="white", lw=5.0 if (y + 0.5) % 2 == 0 else 2.0)
     for i, j in zip(*np.nonzero(chosen), strict=True):
         inset = CHOSEN_FRAME_INSET
         ax.add_patch(Rectangle((j - 0.5 + inset, i - 0.5 + inset), 1 - 2 * inset, 1 - 2 * inset,
                                fill=False, lw=3.0, ec=CHOSEN_FRAME_COLOUR,
                                label="chosen"))  # fmt: skip
-    names = [setting_title(c.split("\n")[0]) + "\n" + c.split("\n")[1] for c in columns]
+    names = [f"{setting_title(name)}\n{'dots' if present else 'no dots'}"
+             for name, present in columns]  # fmt: skip
     ax.set_xticks(range(len(columns)), names, fontsize=8)
-    ax.set_yticks(range(len(rows)), [condition_title(r) for r in rows], fontsize=8)
+    ax.set_yticks(range(len(rows)), [_table2_row_title(r) for r in rows], fontsize=8)
     ax.tick_params(length=0)
     ax.set_title("Table II: J_tot of each candidate (chosen: red frame, bold)")
     return figure
