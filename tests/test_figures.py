@@ -244,6 +244,9 @@ def test_fig45_layout_is_clean_and_marks_targets_gestures_and_the_demonstration(
         ends = [ln for ln in ax.lines if ln.get_marker() == "o" and ln.get_markersize() < 12]
         assert ends and all(ln.get_markerfacecolor() == "white" for ln in ends)
         assert len(dots) == 2
+        # the chosen arm at its end pose: from its shoulder to where its hand path ends
+        (outline,) = [ln for ln in ax.lines if ln.get_marker() == "."]
+        assert np.allclose(outline.get_xydata()[-1], best.hand_path[-1, :2], atol=1e-9)
         # titles in words, not code names
         assert "_" not in ax.get_title() and "nodots" not in ax.get_title()
 

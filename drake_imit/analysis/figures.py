@@ -499,7 +499,8 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
 
     One panel per (demonstration, dots, preference setting), seen from above
     (x, y in metres, W): the reproduction of each candidate in its arm's colour,
-    the chosen one bold, the others thin dashed; dots filled when present.
+    the chosen one bold, the others thin dashed, the chosen arm drawn at its end pose
+    (shoulder, elbow, hand); dots filled when present.
 
     Parameters
     ----------
@@ -521,7 +522,8 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
     figure.subplots_adjust(left=0.06, right=0.98, bottom=0.95 / height, top=1 - 0.85 / height,
                            hspace=0.35, wspace=0.12)  # fmt: skip
     axes = figure.subplots(len(prefixes), n_cols, squeeze=False, sharex=True, sharey=True)
-    view = _hand_path_view(conditions)
+    arm_at_end = _arm_outline(experiment)
+    view = _hand_path_view(conditions, arm_at_end)
     dot_names = _dot_names(experiment.scenario.dots)
     figure.suptitle("Robot hand paths of every candidate, top view (x towards the demonstrator;"
                     " \u2713/\u2717: the chosen motion makes its gesture or not)")  # fmt: skip
@@ -533,6 +535,10 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
         for k, name in enumerate(names):
             ax = axes[row, dots.index(condition.dots) * len(names) + k]
             _hand_path_panel(ax, outcome, name, dot_names, view)
+            best = _chosen(outcome.preferences[name])
+            outline = arm_at_end(best.candidate.arm, best.joint_angles[-1])
+            ax.plot(outline[:, 0], outline[:, 1], ls="-", marker=".", color="0.15", lw=1.2, ms=6,
+                    zorder=4.5)  # fmt: skip
     for ax in axes[-1]:
         ax.set_xlabel("x [m]")
     for ax in axes[:, 0]:
@@ -541,12 +547,31 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
     return figure
 
 
-def _hand_path_view(conditions: Sequence[ConditionOutcome]) -> tuple[np.ndarray, float]:
+def _arm_outline(experiment: Experiment) -> Callable[[str, np.ndarray], np.ndarray]:
+    """``outline(arm, q)``: the robot arm's shoulder, elbow and hand (3, 3) in W, metres, at
+    anatomical angles q (4,) rad: the arm drawn at its end pose."""
+    from drake_imit.experiment import robot_setup
+
+    kinematics = robot_setup(experiment.scenario.robot).kinematics
+
+    def outline(arm: str, q: np.ndarray) -> np.ndarray:
+        return np.array([kinematics.shoulder_position(arm), kinematics.elbow_position(arm, q),
+                         kinematics.hand_position(arm, q)])  # fmt: skip
+
+    return outline
+
+
+def _hand_path_view(
+    conditions: Sequence[ConditionOutcome], arm_at_end: Callable | None = None
+) -> tuple[np.ndarray, float]:
     """The square every hand-path panel shows: centre (2,) and half width, metres, around
-    the dots (with a margin) and every candidate's path."""
+    the dots (with a margin), every candidate's path and the chosen arms at their end."""
     points = [conditions[0].encoded.dot_positions[:, :2] + s * DOT_MARGIN_M for s in (-1, 1)]
     points += [r.hand_path[:, :2] for c in conditions for p in c.preferences.values()
                for r in p.candidates]  # fmt: skip
+    if arm_at_end is not None:
+        chosen = [_chosen(p) for c in conditions for p in c.preferences.values()]
+        points += [arm_at_end(r.candidate.arm, r.joint_angles[-1])[:, :2] for r in chosen]
     low, high = np.min(np.vstack(points), axis=0), np.max(np.vstack(points), axis=0)
     return (low + high) / 2, 0.56 * float(np.max(high - low))
 
@@ -638,6 +663,8 @@ def _hand_path_legend(figure: Figure, dot_names: Sequence[str], *, absent: bool)
                           label="end of the path"))  # fmt: skip
     handles.append(Line2D([], [], ls="", marker="+", ms=10, mew=2.0, color="black",
                           label="the chosen arm's target"))  # fmt: skip
+    handles.append(Line2D([], [], ls="-", marker=".", ms=6, lw=1.2, color="0.15",
+                          label="the chosen arm at its end: shoulder, elbow, hand"))  # fmt: skip
     handles += _dot_handles(dot_names, present=True)
     if absent:
         handles += _dot_handles(dot_names, present=False)
