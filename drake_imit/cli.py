@@ -69,34 +69,26 @@ def run_experiment_command(
     """
     from drake_imit import experiment
     from drake_imit.analysis import report
-    from drake_imit.checks.setup_checks import check_demonstrations, naming_the_scenario
+    from drake_imit.checks.setup_checks import naming_the_scenario
     from drake_imit.io.scenario import SOLVER_NAMES, load_scenario
     from drake_imit.robot.model_source import check_scenario_models
-    from drake_imit.util.output_folder import staged_output
+    from drake_imit.util.output_folder import refuse_input_inside, staged_output
 
     scenario = load_scenario(scenario_path)
+    inputs = [("--demos", demos), ("scenario", scenario.source)]
+    refuse_input_inside(out, inputs)  # before any work
     check_scenario_models(scenario)
     scenario.refuse_unknown_preferences(preferences or (), None, "--preference")  # before work
     if solver is not None and solver not in SOLVER_NAMES:
         raise InputError.at(None, "--solver", solver, "one of " + ", ".join(SOLVER_NAMES))
-    demonstrations = None
-    if demos is not None:
-        from drake_imit.encoding.recordings import load_demonstrations
-
-        demonstrations = load_demonstrations(demos)
-        check_demonstrations(
-            scenario.dots,
-            demonstrations,
-            demos / "manifest.toml",
-            scenario_source=scenario.source,
-            conditions=scenario.conditions,
-        )
+    demonstrations = None if demos is None else _checked_demonstrations(scenario, demos)
 
     def progress(line: str) -> None:
         if not quiet:
             print(f"  {line}", file=sys.stderr, flush=True)
 
-    with staged_output(out) as staging, naming_the_scenario(scenario.source):
+    staged = staged_output(out, kind="experiment results", inputs=inputs)
+    with staged as staging, naming_the_scenario(scenario.source):
         outcome = experiment.run_experiment(
             scenario,
             demonstrations=demonstrations,
@@ -111,6 +103,22 @@ def run_experiment_command(
         print(f"drake-imit: warning: {warning}", file=sys.stderr)
     print("\n" + report.outputs_text(written, out))
     return EXIT_OK
+
+
+def _checked_demonstrations(scenario: Any, demos: Path) -> list:
+    """The set in ``demos``, checked against ``scenario`` (its dots and conditions)."""
+    from drake_imit.checks.setup_checks import check_demonstrations
+    from drake_imit.encoding.recordings import load_demonstrations
+
+    demonstrations = load_demonstrations(demos)
+    check_demonstrations(
+        scenario.dots,
+        demonstrations,
+        demos / "manifest.toml",
+        scenario_source=scenario.source,
+        conditions=scenario.conditions,
+    )
+    return demonstrations
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
@@ -133,7 +141,8 @@ def _cmd_demonstrate(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     check_output_folder(args.out)  # before the synthesis
     demos = synthesise_demonstrations(scenario)
-    with staged_output(args.out) as staging:  # the whole set or the folder as it was
+    inputs = [("scenario", scenario.source)]
+    with staged_output(args.out, kind="demonstration set", inputs=inputs) as staging:
         write_demonstrations(demos, staging, scenario=scenario)
     print(f"wrote {len(demos)} demonstrations to {args.out}")
     return EXIT_OK

@@ -390,18 +390,21 @@ def import_command(
     """``drake-imit import c3d|bvh FILE... --labels LABELS --out DIR``."""
     from drake_imit.encoding.recordings import load_demonstrations, write_demonstrations
     from drake_imit.io.scenario import load_scenario
-    from drake_imit.util.output_folder import staged_output
+    from drake_imit.util.output_folder import refuse_input_inside, staged_output
 
     started = time.perf_counter()
     files = [Path(f) for f in files]
     _check_files(kind, files)
     scenario = load_scenario(scenario_path)
+    inputs = [*((f"{kind.upper()} file", f) for f in files), ("--labels", labels_path)]
+    inputs += [("--scenario", scenario.source), ("--reference", reference)]
+    refuse_input_inside(out, inputs)  # before any work
     labels = load_labels(labels_path)
     _check_labels(labels, files)
     recordings = read_recordings(kind, files, labels, [dot.name for dot in scenario.dots])
     extra = load_demonstrations(reference) if reference is not None else ()
     demos = import_recordings(recordings, labels, scenario, reference=extra)
-    with staged_output(out) as staging:  # the whole set or the folder as it was
+    with staged_output(out, kind="demonstration set", inputs=inputs) as staging:
         write_demonstrations(demos, staging, scenario=scenario)
     recognised = sum(label.gesture is None for label in labels.trials)
     note = f" ({recognised} gesture(s) recognised)" if recognised else ""

@@ -52,6 +52,41 @@ def check() -> None:
 
 
 @contextmanager
+def deferred() -> Iterator[None]:
+    """Within: SIGINT and SIGTERM are held, not acted on; on leaving, a held one is raised
+    again, to the handler then in force.
+
+    For a step that must finish once begun (the swap of an output folder). Python runs
+    signal handlers in the main thread, so holding them there holds them for the
+    process, whichever thread the kernel picked; elsewhere this holds nothing.
+    """
+    held: list[int] = []
+
+    def hold(signum: int, frame: object) -> None:
+        held.append(signum)
+
+    try:
+        previous = {sig: signal.signal(sig, hold) for sig in SIGNALS}
+    except ValueError:  # not the main thread: it cannot set handlers
+        previous = {}
+    try:
+        yield
+    finally:
+        _restore(list(previous.items()))
+        if held:
+            signal.raise_signal(held[0])
+
+
+def _restore(handlers: list[tuple[int, Any]]) -> None:
+    """Set each (signal, handler); every one, even if a signal raises in between."""
+    if handlers:
+        try:
+            signal.signal(*handlers[0])
+        finally:
+            _restore(handlers[1:])
+
+
+@contextmanager
 def handled() -> Iterator[None]:
     """Within: SIGINT and SIGTERM raise :class:`KeyboardInterrupt` and are recorded."""
     _RECEIVED.clear()
