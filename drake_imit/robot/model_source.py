@@ -38,7 +38,13 @@ from pydrake.multibody.parsing import PackageMap
 
 from drake_imit.io.scenario import model_file, packaged_models_folder
 from drake_imit.util.atomic_io import write_text
-from drake_imit.util.errors import ModelError
+from drake_imit.util.errors import InputError, ModelError
+from drake_imit.util.input_limits import (
+    MAX_MESH_BYTES,
+    MAX_MODEL_BYTES,
+    check_regular,
+    read_regular,
+)
 
 PACKAGE_NAME = "drake_imit_models"
 """The ROS package name of ``models/package.xml`` (``package://drake_imit_models/...``)."""
@@ -167,17 +173,63 @@ def visual_obj(mesh_file: Path) -> Path:
 def _cached_obj(mesh_file: Path, kind: str, make: Callable[[Any, Any], str]) -> Path:
     """``make(trimesh, mesh) -> OBJ text`` of a mesh file, written once into the user's cache
     folder (``<kind>`` without its ``=...`` tag), keyed by the file's content and ``kind``."""
-    data = mesh_file.read_bytes()
+    data = _read_model_file(mesh_file, kind="mesh", limit=MAX_MESH_BYTES)
     key = hashlib.sha256(data + kind.encode()).hexdigest()[:24]
     target = _cache_dir() / kind.split("/")[0] / f"{key}.obj"
-    if not target.is_file():
+    if not _verified_entry(target):
         trimesh = _trimesh(mesh_file)
         try:
             text = make(trimesh, trimesh.load(str(mesh_file), force="mesh"))
         except Exception as error:  # trimesh raises many types on a bad file
             raise ModelError(f"{mesh_file}: unreadable mesh: {error}") from None
-        write_text(target, text)
+        body = text.encode()
+        write_text(target, text + f"{CACHE_SEAL}{hashlib.sha256(body).hexdigest()}\n")
     return target
+
+
+CACHE_SEAL = "# drake-imit sha256 "
+"""The last line of a cached OBJ: the SHA-256 of the lines above it (an OBJ comment)."""
+
+
+def _verified_entry(entry: Path) -> bool:
+    """Whether the cache file ``entry`` is one this module wrote whole: a regular file
+    whose last line seals the rest. Anything else (truncated, edited, a FIFO, a folder,
+    a link elsewhere) is written again."""
+    try:
+        if entry.is_symlink():
+            return False
+        blob = read_regular(entry, kind="cached mesh", limit=MAX_MESH_BYTES)
+    except InputError:
+        return False
+    body, _, seal = blob.rstrip(b"\n").rpartition(b"\n")
+    expected = (CACHE_SEAL + hashlib.sha256(body + b"\n").hexdigest()).encode()
+    return seal == expected
+
+
+def _read_model_file(path: Path, *, kind: str, limit: int) -> bytes:
+    """The bytes of a model or mesh file (a regular file, at most ``limit`` bytes), as a
+    ModelError naming it."""
+    try:
+        return read_regular(path, kind=kind, limit=limit)
+    except InputError as error:
+        raise ModelError(str(error)) from None
+
+
+def check_model_file(path: Path) -> None:
+    """Refuse (ModelError) a model file that is not a regular file, before Drake opens it."""
+    try:
+        check_regular(path, kind="model file")
+    except InputError as error:
+        raise ModelError(str(error)) from None
+
+
+def _check_mesh(path: Path) -> Path:
+    """``path``, a mesh file Drake will read itself: refused unless a regular file."""
+    try:
+        check_regular(path, kind="mesh")
+    except InputError as error:
+        raise ModelError(str(error)) from None
+    return path
 
 
 def _trimesh(mesh_file: Path):
@@ -218,13 +270,32 @@ def _mesh_path(filename: str, base: Path, packages: PackageMap) -> Path:
     return base / filename
 
 
-def _children(root: ET.Element) -> dict[str, list[str]]:
-    """The child links of each link (from the joints)."""
+def _children(root: ET.Element, path: Path) -> dict[str, list[str]]:
+    """The child links of each link (from the joints), checked to form a tree: no link the
+    child of two joints, no cycle (else a ModelError naming the file and the joint)."""
     children: dict[str, list[str]] = {}
+    parent_of: dict[str, str] = {}
     for joint in root.iter("joint"):
         p, c = joint.find("parent"), joint.find("child")
         if p is not None and c is not None:
-            children.setdefault(p.get("link"), []).append(c.get("link"))
+            parent, child = p.get("link"), c.get("link")
+            if child in parent_of or child == parent:
+                raise ModelError(
+                    f"{path}: joint {joint.get('name')!r}: link {child!r} already has a parent"
+                    f" ({parent_of.get(child, child)!r}); a URDF's links form a tree"
+                )
+            parent_of[child] = parent
+            children.setdefault(parent, []).append(child)
+    for start in parent_of:  # one parent each: a cycle is a walk up that comes back
+        seen, here = {start}, parent_of[start]
+        while here in parent_of:
+            if here in seen:
+                raise ModelError(
+                    f"{path}: the joints form a cycle through link {here!r}; a URDF's links "
+                    "form a tree"
+                )
+            seen.add(here)
+            here = parent_of[here]
     return children
 
 
@@ -273,8 +344,8 @@ def prepared_urdf(description: Any) -> str:
     """
     path = description.path
     try:
-        root = ET.parse(path).getroot()
-    except (ET.ParseError, OSError) as error:
+        root = ET.fromstring(_read_model_file(path, kind="model file", limit=MAX_MODEL_BYTES))
+    except ET.ParseError as error:
         raise ModelError(f"{path}: malformed model file: {error}") from None
     if root.tag != "robot":
         raise ModelError(f"{path}: a [robot.arms] description needs a URDF model")
@@ -287,7 +358,8 @@ def prepared_urdf(description: Any) -> str:
                     f"{description.field}.arms.{arm}[{index}].joint = {name!r}: "
                     f"no such joint in {path.name}"
                 )
-    children = _children(root)
+    children = _children(root, path)
+    _check_arm_joints(path, description, joints)
     arm_links = set().union(*(_below(joints[a.joints[0]].find("child").get("link"), children)
                               for a in description.arms))  # fmt: skip
     _weld_the_rest(root, joints, set(arm_joints), dict(description.hold))
@@ -311,9 +383,29 @@ def prepared_urdf(description: Any) -> str:
                 file = _mesh_path(mesh.get("filename"), path.parent, packages)
                 if file.suffix.lower() not in VISUAL_MESH_SUFFIXES:
                     file = visual_obj(file)
+                _check_mesh(file)
                 mesh.set("filename", file.resolve().as_uri())
     _ignore_collisions(root, description, links)
     return ET.tostring(root, encoding="unicode")
+
+
+def _check_arm_joints(path: Path, description: Any, joints: dict[str, ET.Element]) -> None:
+    """Each arm joint turns within finite limits: a continuous joint, or a limit that is
+    missing or not a finite lower <= upper, is a ModelError naming the joint."""
+    for arm, layout in zip(("left", "right"), description.arms, strict=True):
+        for index, name in enumerate(layout.joints):
+            joint = joints[name]
+            limit = joint.find("limit")
+            try:
+                low, high = (float(limit.get(k, "nan")) for k in ("lower", "upper"))
+            except (AttributeError, ValueError):
+                low = high = float("nan")
+            if joint.get("type") != "revolute" or not np.isfinite([low, high]).all() or low > high:
+                raise ModelError(
+                    f"{path}: {description.field}.arms.{arm}[{index}].joint = {name!r} is a "
+                    f"{joint.get('type')} joint (limits {low} to {high}): expected a revolute "
+                    "joint with finite limits"
+                )
 
 
 def _ignore_collisions(root: ET.Element, description: Any, links: set[str]) -> None:
@@ -363,6 +455,7 @@ def _convex_collision(collision: ET.Element, base: Path, packages: PackageMap) -
     file = _mesh_path(mesh.get("filename"), base, packages)
     if file.suffix.lower() not in CONVEX_MESH_SUFFIXES:
         file = convex_hull_obj(file)
+    _check_mesh(file)
     mesh.set("filename", file.resolve().as_uri())
     if mesh.find(f"{{{DRAKE_NAMESPACE}}}declare_convex") is None:
         ET.SubElement(mesh, f"{{{DRAKE_NAMESPACE}}}declare_convex")

@@ -43,7 +43,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_imit.io.scenario import ANATOMICAL_ANGLES, BodySpec
 from drake_imit.robot.description import ArmLayout, RobotDescription, describe, describe_body
-from drake_imit.robot.model_source import package_map, prepared_urdf
+from drake_imit.robot.model_source import check_model_file, package_map, prepared_urdf
 from drake_imit.util.errors import InputError, ModelError
 
 ARMS: tuple[str, str] = ("left", "right")
@@ -170,6 +170,7 @@ def build_arms(
         raise InputError.at(path, "base_position_m", base_position_m, "3 finite numbers in m")
     try:
         if description.is_packaged_layout:
+            check_model_file(path)  # Drake opens it: not a FIFO, a device or a folder
             instances = make_parser(plant).AddModels(file_name=str(path))
         else:
             instances = _parse_lenient(plant, prepared_urdf(description))

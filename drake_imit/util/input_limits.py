@@ -25,6 +25,10 @@ MAX_RESULTS_BYTES = 200_000_000
 """A ``results.json`` given to ``preference-map --results``."""
 MAX_JSONL_BYTES = 1_000_000_000
 """A sweep's ``results.jsonl`` or ``failures.jsonl``."""
+MAX_MODEL_BYTES = 50_000_000
+"""A robot or demonstrator model file (URDF, SDFormat, MJCF)."""
+MAX_MESH_BYTES = 200_000_000
+"""One mesh file a model names (collision or visual)."""
 MAX_JSON_DEPTH = 64
 """Nesting of a ``results.json`` (the package writes at most 8 levels)."""
 
