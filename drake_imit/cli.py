@@ -25,6 +25,8 @@ EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def _cmd_kinematics(args: argparse.Namespace) -> int:
+    from drake_imit.checks.setup_checks import naming_the_scenario
+    from drake_imit.experiment import checked_robot_setup
     from drake_imit.io.scenario import load_scenario
     from drake_imit.robot.clearance import torso_clearance
     from drake_imit.robot.description import describe_body
@@ -48,6 +50,9 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
             else None
         )
         print(f"{field}: " + kinematics_summary(kin, body.rest_posture, dots, clear))
+    sys.stdout.flush()  # the report helps find what is wrong; then the experiment's checks
+    with naming_the_scenario(scenario.source):
+        checked_robot_setup(scenario)
     return EXIT_OK
 
 
@@ -506,6 +511,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _run(args)
 
 
+def _quiet_stdout() -> None:
+    """Point the standard output at /dev/null: its reader is gone, and the flush at exit
+    would raise BrokenPipeError again."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # not a real file (a test's StringIO)
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    os.close(devnull)
+
+
 def _interrupted_text(args: argparse.Namespace) -> str:
     """What an interrupt left: a sweep keeps its finished points; the rest wrote nothing."""
     if getattr(args, "command", None) == "sweep":
@@ -522,6 +539,9 @@ def _run(args: argparse.Namespace) -> int:
         status = int(args.handler(args) or EXIT_OK)
         interrupts.check()  # an interrupt whose exception Python swallowed
         return status
+    except BrokenPipeError:  # the reader went away (``drake-imit kinematics | head``)
+        _quiet_stdout()
+        return EXIT_OK
     except InputError as exc:
         print(f"drake-imit: error: {exc}", file=sys.stderr)
         return EXIT_INPUT

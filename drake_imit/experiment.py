@@ -194,6 +194,19 @@ def robot_setup(robot: BodySpec) -> RobotSetup:
     )
 
 
+def checked_robot_setup(scenario: Scenario) -> tuple[RobotSetup, BestReach]:
+    """The robot's set-up, refused (InputError naming the scenario) unless it can perform
+    the experiment (:func:`~drake_imit.checks.setup_checks.check_robot_setup`); with the
+    memoised closest reach it measured. ``experiment`` and ``kinematics`` both check so."""
+    setup = robot_setup(scenario.robot)
+    best_reach = BestReach(setup.kinematics, setup.rest_posture)
+    check_robot_setup(
+        scenario.robot, scenario.scene, setup.rest_hand_m, setup.limits, best_reach,
+        best_reach.rest_clearance, source=scenario.source,
+    )  # fmt: skip
+    return setup, best_reach
+
+
 REACH_START_HEIGHT_M = 0.01
 """The closest-reach solve starts from the posture that reaches this far (m) above the
 target (within the solve's 2 cm): a fingertip on the table top often lays the forearm
@@ -287,12 +300,7 @@ def run_experiment(
 
     with timings.stage("models"):
         check_sensors(scenario.sensors, scenario.source)
-        setup = robot_setup(scenario.robot)
-        best_reach = BestReach(setup.kinematics, setup.rest_posture)
-        check_robot_setup(
-            scenario.robot, scenario.scene, setup.rest_hand_m, setup.limits, best_reach,
-            best_reach.rest_clearance, source=scenario.source,
-        )  # fmt: skip
+        setup, best_reach = checked_robot_setup(scenario)
 
     with timings.stage("demonstrations"):
         demonstrations = _demonstrations(scenario, demonstrations, progress)
