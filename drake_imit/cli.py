@@ -194,6 +194,8 @@ def _bench_sweep(out: Path, max_points: int) -> int:
     from drake_imit.analysis.sweep import bench_sweep, load_sweep
     from drake_imit.util import atomic_io
 
+    if max_points < 1:  # a slice [:0] would run every point, [:-3] all but three
+        raise InputError.at(None, "--sweep-points", max_points, "at least 1 point")
     folder = atomic_io.ensure_writable_dir(out)
     report = bench_sweep(load_sweep(), (1, 2), max_points=max_points)
     atomic_io.write_json(folder / "sweep_bench.json", report)

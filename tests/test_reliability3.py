@@ -16,6 +16,7 @@ import pytest
 from reliability import LEDGER, bounded, classify_exit
 
 from drake_imit import cli
+from drake_imit.util.errors import DrakeImitError, InputError
 
 PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 ENTRY = Path(sys.executable).with_name("drake-imit")
@@ -78,3 +79,113 @@ def test_kinematics_refuses_what_the_experiment_refuses(
         )
     )
     rejected("kinematics of a set-up experiment refuses", ["kinematics", str(bad)], str(bad), field)
+
+
+# ---------------------------------------------------------------- Dask faults
+
+
+def test_a_sweep_on_a_scheduler_without_workers_says_so_and_exits_1(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from distributed import LocalCluster
+    from test_sweep import FOUR_POINTS, make_task, write_sweep
+
+    from drake_imit.analysis import sweep as sw
+
+    monkeypatch.setattr(sw, "WORKER_WAIT_S", 3.0)
+    sweep = sw.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
+    with (
+        sw._dask_quietly(),
+        LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster,
+        bounded(60),
+        pytest.raises(DrakeImitError, match="no worker for 3 s; 4 point") as error,
+    ):
+        sw.run_sweep(sweep, tmp_path / "out", scheduler=cluster.scheduler_address,
+                     task=make_task(tmp_path))  # fmt: skip
+    LEDGER.attack("sweep on a scheduler with no worker", "handled")
+    assert cluster.scheduler_address in str(error.value)
+    # exit 1 from the command line: a DrakeImitError that is not bad input
+    assert not isinstance(error.value, InputError)
+
+
+class _LostFuture:
+    """What distributed gives for a point whose scheduler died: no exception, status lost."""
+
+    status = "lost"
+
+    def exception(self, timeout: float | None = None) -> None:
+        return None
+
+
+class _CancelledFuture:
+    status = "cancelled"
+
+    def exception(self, timeout: float | None = None) -> None:
+        from concurrent.futures import CancelledError
+
+        raise CancelledError
+
+
+@pytest.mark.parametrize("future", [_LostFuture(), _CancelledFuture()], ids=["lost", "cancelled"])
+def test_a_point_a_dead_scheduler_lost_is_recorded_with_a_real_error(future: object) -> None:
+    from drake_imit.analysis import sweep as sw
+
+    text = sw._error_text(sw._failure_of(future))
+    behaved = "NoneType" not in text and "scheduler died" in text and future.status in text
+    LEDGER.attack("dead scheduler's point error", "handled" if behaved else "crash")
+    assert behaved, text
+
+
+# ---------------------------------------------------------------- memory in proportion
+
+
+@pytest.mark.parametrize("seconds", [6.0])  # 60 s: the experiment, measured in the README
+def test_smoothing_a_long_dense_signal_takes_memory_in_proportion_to_it(seconds: float) -> None:
+    import tracemalloc
+
+    import numpy as np
+    from scipy.signal import savgol_filter
+
+    from drake_imit.encoding import keypoints
+
+    keypoints._savgol_operator.cache_clear()
+    t = np.arange(0.0, seconds, 0.001)  # 1000 Hz
+    x = np.column_stack([np.sin(t * k) for k in (1.0, 2.0, 3.0, 4.0)])
+    tracemalloc.start()
+    smoothed = keypoints.smooth(t, x)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    keypoints._savgol_operator.cache_clear()
+    window = round(keypoints.SMOOTHING_S / 0.001) | 1
+    assert np.allclose(smoothed, savgol_filter(x, window, 2, axis=0, mode="interp"), atol=1e-12)
+    # a dense (n, n) operator: 288 MB at 6 s (28.8 GB at 60 s); the input: 192 kB
+    budget = 40 * x.nbytes + 20_000_000
+    LEDGER.attack(f"smoothing {seconds:g} s at 1000 Hz", "handled" if peak < budget else "blow-up")
+    assert peak < budget, peak
+
+
+# ---------------------------------------------------------------- arguments and labels
+
+
+@pytest.mark.parametrize("points", ["0", "-3"])
+def test_bench_sweep_points_out_of_range_exit_2(tmp_path: Path, points: str) -> None:
+    argv = ["bench", "--sweep", "--sweep-points", points, "--out", str(tmp_path / "b")]
+    rejected(f"bench --sweep-points {points}", argv, "--sweep-points", points)
+    assert not (tmp_path / "b").exists()
+
+
+@pytest.mark.parametrize(
+    ("line", "field"),
+    [("hold_s = 1e308", "cut.hold_s"), ("move_speed_m_s = 1e300", "cut.move_speed_m_s")],
+)
+def test_labels_cut_values_past_any_arm_motion_are_refused(
+    tmp_path: Path, line: str, field: str
+) -> None:
+    from drake_imit.capture.mocap_trials import load_labels
+
+    path = tmp_path / "labels.toml"
+    path.write_text(f'[[trial]]\ntrial = "a"\narm = "left"\ndots = true\n[cut]\n{line}\n')
+    with pytest.raises(InputError) as error:
+        load_labels(path)
+    LEDGER.attack(f"labels {line}", "rejected")
+    assert str(path) in str(error.value) and field in str(error.value)

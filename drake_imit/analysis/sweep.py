@@ -55,7 +55,7 @@ import sys
 import time
 import uuid
 import warnings
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -779,7 +779,7 @@ def _run_dask(
     n_workers: int,
 ) -> None:
     """On a Dask cluster: a new local one, or the scheduler at ``scheduler``."""
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, LocalCluster
 
     with _dask_quietly(), contextlib.ExitStack() as stack:
         if scheduler is None:
@@ -814,17 +814,71 @@ def _run_dask(
             for point in todo
         }
         try:
-            for future in as_completed(futures):
+            for future in _as_completed(client, futures, scheduler or "local"):
                 point = futures[future]
                 if future.status == "finished":
                     stop = on_result(point, future.result())
                 else:
-                    stop = on_failure(point, future.exception())
+                    stop = on_failure(point, _failure_of(future))
                 future.release()
                 if stop:
                     break
         finally:
             client.cancel(list(futures))
+
+
+WORKER_WAIT_S = 60.0
+"""How long a sweep on Dask waits without a worker (none joined yet, or the last one left)
+before it ends, exit 1, saying so; the points not run stay pending for a rerun."""
+POLL_S = 1.0
+"""How often a sweep waiting for its points looks at the scheduler's workers, seconds."""
+
+
+def _as_completed(client: Any, futures: Iterable[Any], address: str) -> Iterator[Any]:
+    """The futures as they finish; a DrakeImitError once the scheduler has had no worker
+    for :data:`WORKER_WAIT_S` (a queue that would otherwise wait forever, saying nothing)."""
+    from distributed import wait
+
+    pending, idle_since = set(futures), None
+    while pending:
+        try:
+            done, pending = wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
+        except TimeoutError:  # none finished in this poll
+            done = set()
+        yield from done
+        if done or _n_workers(client):
+            idle_since = None
+            continue
+        idle_since = idle_since if idle_since is not None else time.monotonic()
+        if time.monotonic() - idle_since >= WORKER_WAIT_S:
+            raise DrakeImitError(
+                f"the Dask scheduler {address} has had no worker for {WORKER_WAIT_S:g} s; "
+                f"{len(pending)} point(s) not run (start workers, e.g. `dask worker "
+                f"{address}`; a rerun resumes)"
+            )
+
+
+def _n_workers(client: Any) -> int:
+    """Workers the scheduler has now (0 if it cannot be asked: it died)."""
+    try:
+        return len(client.scheduler_info(n_workers=-1).get("workers", {}))
+    except Exception:  # a scheduler gone: distributed raises several types
+        return 0
+
+
+def _failure_of(future: Any) -> BaseException:
+    """The error of a future that did not finish: its exception, or, for one the scheduler
+    lost or cancelled (it died), an error saying so (distributed gives None)."""
+    try:
+        error = future.exception(timeout=POLL_S)
+    except Exception as exc:  # a cancelled or lost future raises instead
+        error = exc
+    if error is None or not str(error):
+        return RuntimeError(
+            f"the point was lost: its Dask future is {future.status!r} (the scheduler "
+            f"died or cancelled it{f', {type(error).__name__}' if error is not None else ''})"
+        )
+    return error
 
 
 def run_sweep(
@@ -1058,7 +1112,9 @@ def bench_sweep(
     """
     import tempfile
 
-    points = sweep.points[:max_points] if max_points else sweep.points
+    if max_points is not None and max_points < 1:
+        raise InputError.at(None, "max_points", max_points, "at least 1 point (or None: all)")
+    points = sweep.points[:max_points] if max_points is not None else sweep.points
     bench = Sweep(
         name=sweep.name,
         source=sweep.source,

@@ -164,9 +164,22 @@ def _table(data: Mapping[str, Any], key: str, known: set[str] | None, source: Pa
     return value
 
 
+_HIGHEST = {
+    "lab.bvh_unit_m": 1.0,
+    "subject.": 1.0,
+    "cut.rest_speed_m_s": 10.0,
+    "cut.move_speed_m_s": 10.0,
+    "cut.hold_s": 60.0,
+}
+"""The largest value a positive field of the labels file takes (by name, or prefix ending
+in "."): lengths of a human arm in m, hand speeds in m/s, a hold no longer than the
+longest demonstration, 60 s."""
+
+
 def _positive(value: Any, source: Path, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not 0 < value < math.inf:
-        raise InputError.at(source, where, value, "a positive number")
+    high = _HIGHEST.get(where, _HIGHEST.get(where.split(".")[0] + ".", math.inf))
+    if isinstance(value, bool) or not isinstance(value, int | float) or not 0 < value <= high:
+        raise InputError.at(source, where, value, f"a positive number up to {high:g}")
     return float(value)
 
 

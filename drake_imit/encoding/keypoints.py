@@ -30,7 +30,8 @@ import functools
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import find_peaks, savgol_filter
+from scipy import sparse
+from scipy.signal import find_peaks, savgol_coeffs, savgol_filter
 
 from drake_imit.util.errors import InputError
 
@@ -146,20 +147,42 @@ def smooth(
         window = n if n % 2 == 1 else n - 1
     if window < 5:
         return values.copy()
+    if n * window > MAX_CACHED_OPERATOR_ENTRIES:  # a long or dense signal: scipy's own pass
+        return savgol_filter(values, window_length=window, polyorder=2, axis=0, mode="interp")
     return _savgol_operator(n, window) @ values
 
 
-@functools.lru_cache(maxsize=64)
-def _savgol_operator(n: int, window: int) -> np.ndarray:
-    """The (n, n) matrix of scipy's quadratic Savitzky-Golay filter (mode "interp").
+MAX_CACHED_OPERATOR_ENTRIES = 1_000_000
+"""Non-zero entries (n x window) of the largest Savitzky-Golay operator kept (12 MB)."""
 
-    The filter is linear, so filtering the identity gives its matrix; applying it is
-    one product instead of scipy's per-call edge polynomial fits (eq. 1's alignment
-    smooths every reproduction it scores).
+
+@functools.lru_cache(maxsize=32)
+def _savgol_operator(n: int, window: int) -> sparse.csr_array:
+    """The (n, n) banded matrix of scipy's quadratic Savitzky-Golay filter (mode "interp"),
+    sparse: n x ``window`` entries, in proportion to the signal.
+
+    The filter is linear: inside, each row is the filter's ``window`` coefficients; the
+    first and last ``window // 2`` rows are the polynomial fitted to the first and last
+    ``window`` samples. Applying it is one product instead of scipy's per-call edge
+    polynomial fits (eq. 1's alignment smooths every reproduction it scores).
     """
-    operator = savgol_filter(np.eye(n), window_length=window, polyorder=2, axis=0, mode="interp")
-    operator.flags.writeable = False
-    return operator
+    half = window // 2
+    inside = savgol_coeffs(window, 2, use="dot")
+    edges = savgol_filter(np.eye(window), window_length=window, polyorder=2, axis=0, mode="interp")
+    centres = np.arange(half, n - half)
+    rows = [np.repeat(np.arange(half), window), np.repeat(centres, window)]
+    cols = [
+        np.tile(np.arange(window), half),
+        (centres[:, None] + np.arange(-half, half + 1)).ravel(),
+    ]
+    data = [edges[:half].ravel(), np.tile(inside, len(centres))]
+    rows.append(np.repeat(np.arange(n - half, n), window))
+    cols.append(np.tile(np.arange(n - window, n), half))
+    data.append(edges[window - half :].ravel())
+    shape = (n, n)
+    return sparse.csr_array(
+        (np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))), shape
+    )
 
 
 def _component_extrema(x: np.ndarray, prominence: float) -> tuple[np.ndarray, np.ndarray]:
