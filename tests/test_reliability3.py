@@ -189,3 +189,54 @@ def test_labels_cut_values_past_any_arm_motion_are_refused(
         load_labels(path)
     LEDGER.attack(f"labels {line}", "rejected")
     assert str(path) in str(error.value) and field in str(error.value)
+
+
+# ---------------------------------------------------------------- the preference map
+
+
+def _results_with(candidates: list[dict]) -> dict:
+    pref = {"alpha": [0.25] * 4, "candidates": candidates, "chosen": {"arm": "left"}}
+    return {"conditions": [{"id": "c", "preferences": {"no_preference": pref}}]}
+
+
+@pytest.mark.parametrize(
+    ("costs", "n"),
+    [([1e300, -1e300, 0.1, 0.2], 2), ([1.5, 0.1, 0.1, 0.0], 2), ([0.1, 0.2, 0.3, 0.4], 2000)],
+    ids=["huge", "above 1", "2000 candidates"],
+)
+def test_preference_map_results_outside_what_eq_4_gives_exit_2(
+    tmp_path: Path, costs: list[float], n: int
+) -> None:
+    import json
+
+    candidates = [{"arm": "left", "gesture": "contralateral", "goal_costs": costs}]
+    candidates += [{"arm": "right", "gesture": "ipsilateral", "goal_costs": [0.2, 0.1, 0.1, 1.0]}]
+    candidates += candidates[-1:] * (n - 2)
+    path = tmp_path / "results.json"
+    path.write_text(json.dumps(_results_with(candidates)))
+    argv = ["preference-map", "--results", str(path), "--out", str(tmp_path / "o")]
+    rejected(
+        f"preference-map goal costs {costs[0]:g}, {n} candidates", argv, str(path), "candidates"
+    )
+
+
+@pytest.mark.parametrize("n", [9, 20, 50])
+def test_many_candidates_regions_found_at_once_equal_the_exact_enumeration(n: int) -> None:
+    import numpy as np
+
+    from drake_imit.analysis import preference
+
+    rng = np.random.default_rng(n)
+    g = rng.uniform(size=(n, 4))
+    g[1] = g[0]  # a tie: two regions equal
+    g[2] = g[3] * 0.5 + g[4] * 0.5  # a candidate on the others' boundary
+    with bounded(30):
+        fast = preference.preference_regions(g)
+    exact = []
+    for c in range(n):
+        a, b = preference._region_halfspaces(g, c)
+        exact.append(preference._polytope_vertices(a, b, np.ones((1, 4)), np.ones(1)))
+    for region, vertices in zip(fast, exact, strict=True):
+        assert region.vertices.shape == vertices.shape, region.candidate
+        for v in vertices:
+            assert np.linalg.norm(region.vertices - v, axis=1).min() < 1e-7

@@ -149,17 +149,20 @@ def _polytope_vertices(
     possibly (0, 4).
     """
     n_act = N_GOALS - a_eq.shape[0]
-    found: list[NDArray[np.float64]] = []
-    for rows in itertools.combinations(range(a_ub.shape[0]), n_act):
-        m = np.vstack([a_ub[list(rows)], a_eq])
-        if np.linalg.matrix_rank(m, tol=1e-12) < N_GOALS:
-            continue
-        x = np.linalg.solve(m, np.concatenate([b_ub[list(rows)], b_eq]))
-        if np.all(a_ub @ x <= b_ub + _GEOM_TOL) and not any(
-            np.linalg.norm(x - v) < 1e-8 for v in found
-        ):
-            found.append(x + 0.0)  # + 0.0 turns -0.0 into 0.0
-    return np.array(found).reshape(-1, N_GOALS)
+    combos = np.array(list(itertools.combinations(range(a_ub.shape[0]), n_act)), dtype=int)
+    found = [np.zeros((0, N_GOALS))]
+    for chunk in np.array_split(combos.reshape(-1, n_act), max(1, len(combos) // 20_000)):
+        m = np.concatenate([a_ub[chunk], np.broadcast_to(a_eq, (len(chunk), *a_eq.shape))], 1)
+        rhs = np.concatenate([b_ub[chunk], np.broadcast_to(b_eq, (len(chunk), len(b_eq)))], 1)
+        square = np.linalg.svd(m, compute_uv=False)[:, -1] > 1e-12  # rank N_GOALS
+        x = np.linalg.solve(m[square], rhs[square][..., None])[..., 0]
+        found.append(x[np.all(x @ a_ub.T <= b_ub + _GEOM_TOL, axis=1)])
+    candidates = np.concatenate(found) + 0.0  # + 0.0 turns -0.0 into 0.0
+    vertices: list[NDArray[np.float64]] = []
+    for x in candidates:  # distinct, in the order found
+        if not any(np.linalg.norm(x - v) < 1e-8 for v in vertices):
+            vertices.append(x)
+    return np.array(vertices).reshape(-1, N_GOALS)
 
 
 def _region_halfspaces(g: NDArray[np.float64], c: int) -> tuple[NDArray, NDArray]:
@@ -233,13 +236,60 @@ def preference_regions(goal_costs: ArrayLike) -> list[Region]:
     """
     g = _goal_costs(goal_costs)
     ones = np.ones((1, N_GOALS))
+    envelope = _envelope_vertices(g) if g.shape[0] > EXACT_MAX_CANDIDATES else None
+    if envelope is not None:
+        j_tot = envelope @ g.T  # (n_vertices, n_candidates)
+        least = j_tot.min(axis=1)
     regions = []
     for c in range(g.shape[0]):
         a, b = _region_halfspaces(g, c)
-        verts = _polytope_vertices(a, b, ones, np.ones(1))
+        if envelope is None:
+            verts = _polytope_vertices(a, b, ones, np.ones(1))
+        else:  # the envelope's vertices where candidate c's J_tot is the least
+            verts = envelope[j_tot[:, c] <= least + _GEOM_TOL]
         rivals = tuple(d for d in range(g.shape[0]) if d != c)
         regions.append(Region(c, a, b, rivals, verts, _affine_dimension(verts)))
     return regions
+
+
+EXACT_MAX_CANDIDATES = 8
+"""Up to this many candidates (the experiment has 2 per condition) each region's vertices
+are enumerated exactly, O(n^4); beyond, :func:`_envelope_vertices` finds them all at once."""
+
+
+def _envelope_vertices(g: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """The vertices (n_vertices, 4) of all the regions at once, or None if qhull fails.
+
+    The least J_tot, ``min_c alpha . G_c`` over the simplex, is concave and piecewise
+    linear; the polytope under it, ``{(alpha, t) : t <= alpha . G_c for all c}``, has one
+    top facet per region, so its top vertices (one halfspace intersection, qhull,
+    O(n log n)) are the regions' vertices.
+    """
+    from scipy.spatial import HalfspaceIntersection, QhullError
+
+    slope = g[:, :3] - g[:, 3:]  # alpha = (y, 1 - sum(y)): alpha . G_c = slope . y + G_c[3]
+    bottom = float(g.min()) - 1.0
+    halfspaces = np.vstack(
+        [
+            np.column_stack([-slope, np.ones(len(g)), -g[:, 3]]),  # t <= alpha . G_c
+            np.column_stack([-np.eye(3), np.zeros((3, 1)), np.zeros((3, 1))]),  # y >= 0
+            [[1.0, 1.0, 1.0, 0.0, -1.0]],  # sum(y) <= 1
+            [[0.0, 0.0, 0.0, -1.0, bottom]],  # t >= bottom (closes the polytope)
+        ]
+    )
+    try:
+        points = HalfspaceIntersection(halfspaces, np.array([0.25, 0.25, 0.25, bottom + 0.5]))
+    except (QhullError, ValueError):
+        return None
+    top = points.intersections[points.intersections[:, 3] > bottom + 0.25]
+    alpha = np.column_stack([top[:, :3], 1.0 - top[:, :3].sum(axis=1)])
+    alpha = np.clip(alpha, 0.0, None)
+    alpha /= alpha.sum(axis=1, keepdims=True)
+    vertices: list[NDArray[np.float64]] = []
+    for x in alpha:
+        if not any(np.linalg.norm(x - v) < 1e-8 for v in vertices):
+            vertices.append(x + 0.0)
+    return np.array(vertices).reshape(-1, N_GOALS)
 
 
 # ---------------------------------------------------------------- flip margin

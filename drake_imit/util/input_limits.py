@@ -51,6 +51,9 @@ MAX_DEMONSTRATION_SAMPLES = 2_000_000
 # -- work -----------------------------------------------------------------------------
 MAX_GRID_POINTS = 10_000
 """Points of one sweep grid (the product of its value lists), counted before expanding."""
+MAX_MAP_CANDIDATES = 50
+"""Candidates of one preference setting in a ``preference-map --results`` file (the
+experiment writes 2; the map's slices enumerate vertices exactly, O(n^3) per region)."""
 MAX_FEEDBACK_LABELS = 1_000
 """Labels of one feedback file (each is a row of the preference LP)."""
 

@@ -20,7 +20,12 @@ from pathlib import Path
 from typing import Any
 
 from drake_imit.util.errors import InputError
-from drake_imit.util.input_limits import MAX_JSON_DEPTH, MAX_RESULTS_BYTES, read_regular
+from drake_imit.util.input_limits import (
+    MAX_JSON_DEPTH,
+    MAX_MAP_CANDIDATES,
+    MAX_RESULTS_BYTES,
+    read_regular,
+)
 
 N_GOALS = 4
 _UNSAFE = re.compile(r"[^A-Za-z0-9_-]+")
@@ -89,16 +94,20 @@ def check_results(results: Any, source: Path) -> dict[str, Any]:
             if min(alpha) < -ALPHA_TOLERANCE or abs(sum(alpha) - 1.0) > ALPHA_TOLERANCE:
                 raise InputError.at(source, f"{at}.alpha", alpha, "alpha >= 0 with sum(alpha) = 1")
             candidates = pref.get("candidates")
-            if not isinstance(candidates, list) or len(candidates) < 2:
-                raise InputError.at(source, f"{at}.candidates", candidates, ">= 2 candidates")
+            n = len(candidates) if isinstance(candidates, list) else 0
+            if not 2 <= n <= MAX_MAP_CANDIDATES:
+                shown = f"{n} candidates" if n else candidates
+                wanted = f"2 to {MAX_MAP_CANDIDATES} candidates"
+                raise InputError.at(source, f"{at}.candidates", shown, wanted)
             arms = []
             for j, candidate in enumerate(candidates):
                 cw = f"{at}.candidates[{j}]"
                 if not isinstance(candidate, dict):
                     raise InputError.at(source, cw, candidate, "a candidate object")
-                if not _number_list(candidate.get("goal_costs"), N_GOALS):
+                costs = candidate.get("goal_costs")
+                if not _number_list(costs, N_GOALS) or not all(0.0 <= v <= 1.0 for v in costs):
                     raise InputError.at(
-                        source, f"{cw}.goal_costs", candidate.get("goal_costs"), "4 numbers"
+                        source, f"{cw}.goal_costs", costs, "4 numbers in [0, 1] (eq. 4's G_g)"
                     )
                 for key in ("arm", "gesture"):
                     if not isinstance(candidate.get(key), str):
