@@ -44,6 +44,7 @@ from drake_imit.capture.mocap_c3d import MarkerRecording, require
 from drake_imit.capture.mocap_markers import LabFrame, arm_marker
 from drake_imit.io.scenario import ARMS
 from drake_imit.util.errors import InputError
+from drake_imit.util.input_limits import MAX_RATE_HZ, MIN_RATE_HZ
 
 __all__ = ["ROLES", "SKELETONS", "read_bvh", "skeleton_map", "skeleton_positions"]
 
@@ -103,6 +104,76 @@ def _check_text(path: Path) -> None:
         raise InputError(
             f"{path}: truncated BVH file: {frames} frames announced, {len(lines) - 2} present"
         )
+    if len(lines) - 2 > frames:
+        raise InputError(
+            f"{path}: Frames = {frames}, but the MOTION section has {len(lines) - 2} frame lines"
+        )
+    rate = 1.0 / frame_time
+    if not MIN_RATE_HZ <= rate <= MAX_RATE_HZ:
+        raise InputError.at(
+            path, "Frame Time", frame_time, f"a frame rate of {MIN_RATE_HZ:g} to {MAX_RATE_HZ:g} Hz"
+        )
+    n_channels = _check_hierarchy(path, head)
+    _check_motion(path, lines[2:], n_channels)
+
+
+MAX_BVH_JOINTS = 1_000
+"""Joints of one BVH skeleton (CMU's has 31, Mixamo's about 65 with the fingers)."""
+MAX_BVH_DEPTH = 100
+"""Nesting of one BVH hierarchy (a human skeleton: about 10 from the hips to a fingertip)."""
+_CHANNEL_NAMES = {f"{axis}{kind}" for axis in "XYZ" for kind in ("position", "rotation")}
+
+
+def _check_hierarchy(path: Path, head: str) -> int:
+    """The channel count the HIERARCHY declares, after checking it in one pass: joint names
+    unique, at most :data:`MAX_BVH_JOINTS` joints nested at most :data:`MAX_BVH_DEPTH`
+    deep, each CHANNELS a count of known channel names."""
+    tokens = head.split()
+    names: set[str] = set()
+    depth, total, i = 0, 0, 0
+    while i < len(tokens):
+        token = tokens[i]
+        if token in ("ROOT", "JOINT"):
+            name = tokens[i + 1] if i + 1 < len(tokens) else ""
+            if name in names:
+                raise InputError.at(path, "JOINT", name, "unique joint names (it appears twice)")
+            names.add(name)
+            if len(names) > MAX_BVH_JOINTS:
+                raise InputError.at(path, "joints", f"over {MAX_BVH_JOINTS}",
+                                    f"at most {MAX_BVH_JOINTS} joints")  # fmt: skip
+        elif token == "{":
+            depth += 1
+            if depth > MAX_BVH_DEPTH:
+                raise InputError.at(path, "HIERARCHY", f"nested over {MAX_BVH_DEPTH} deep",
+                                    f"at most {MAX_BVH_DEPTH} levels")  # fmt: skip
+        elif token == "}":
+            depth -= 1
+        elif token == "CHANNELS":
+            count = tokens[i + 1] if i + 1 < len(tokens) else ""
+            listed = tokens[i + 2 : i + 2 + int(count)] if count.isdigit() else []
+            if not count.isdigit() or int(count) > 6 or not set(listed) <= _CHANNEL_NAMES:
+                raise InputError.at(path, "CHANNELS", " ".join(tokens[i + 1 : i + 8]),
+                                    "a count up to 6, then that many channel names")  # fmt: skip
+            total += int(count)
+            i += 1 + int(count)
+        i += 1
+    return total
+
+
+def _check_motion(path: Path, frames: list[list[str]], n_channels: int) -> None:
+    """Every frame line holds ``n_channels`` finite numbers (what the HIERARCHY declares)."""
+    for index, values in enumerate(frames):
+        if len(values) != n_channels:
+            raise InputError(
+                f"{path}: frame {index} has {len(values)} values, but the HIERARCHY's CHANNELS "
+                f"declare {n_channels}"
+            )
+        try:
+            finite = all(math.isfinite(float(v)) for v in values)
+        except ValueError:
+            finite = False
+        if not finite:
+            raise InputError.at(path, f"frame {index}", " ".join(values[:8]), "finite numbers")
 
 
 def _joints(root: Any) -> dict[str, Any]:

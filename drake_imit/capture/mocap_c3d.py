@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 
 from drake_imit.capture.mocap_markers import LabFrame
 from drake_imit.util.errors import InputError
+from drake_imit.util.input_limits import MAX_POSITION_M, MAX_RATE_HZ, MIN_RATE_HZ
 
 __all__ = ["MarkerRecording", "check_c3d_header", "read_c3d", "require"]
 
@@ -115,6 +116,8 @@ def check_c3d_header(path: Path) -> tuple[int, float]:
     if len(parameters) < 4:
         raise InputError(f"{path}: truncated C3D file: {size} bytes, no parameter section")
     processor = parameters[3]
+    if processor not in (84, 85, 86):
+        raise InputError.at(path, "processor type", processor, "84 (Intel), 85 (DEC) or 86 (MIPS)")
     endian = ">" if processor == 86 else "<"  # 84 Intel, 85 DEC (little-endian ints), 86 MIPS
     words = struct.unpack(f"{endian}12H", header[2:26])
     n_points, n_analog, first, last = words[0], words[1], words[2], words[3]
@@ -184,8 +187,10 @@ def read_c3d(
         raise InputError(f"{source}: malformed C3D file ({first})") from None
     rate_values = np.atleast_1d(_parameter(c3d, "POINT", "RATE", source))
     rate = float(rate_values[0]) if rate_values.size else math.nan
-    if not math.isfinite(rate) or rate <= 0:
-        raise InputError.at(source, "POINT:RATE", rate, "a positive frame rate in Hz")
+    if not MIN_RATE_HZ <= rate <= MAX_RATE_HZ:  # NaN too
+        raise InputError.at(
+            source, "POINT:RATE", rate, f"a frame rate of {MIN_RATE_HZ:g} to {MAX_RATE_HZ:g} Hz"
+        )
     if math.isfinite(header_rate) and abs(header_rate - rate) > 1e-3 * rate:
         raise InputError(
             f"{source}: inconsistent frame rates: header {header_rate:g} Hz, POINT:RATE {rate:g} Hz"
@@ -195,12 +200,17 @@ def read_c3d(
     if unit not in _UNITS_M:
         raise InputError.at(source, "POINT:UNITS", unit, "one of " + ", ".join(_UNITS_M))
     labels = [str(label).strip() for label in _parameter(c3d, "POINT", "LABELS", source)]
-    points = np.asarray(c3d["data"]["points"], dtype=float)[:3]  # (3, n_labels, n)
-    if points.shape[2] < 2:
-        raise InputError.at(source, "frames", points.shape[2], "at least 2 frames")
+    points = np.asarray(c3d["data"]["points"], dtype=float)[:3]  # (3, n_points, n)
+    if len(labels) != points.shape[1]:
+        raise InputError(
+            f"{source}: POINT:LABELS names {len(labels)} points, the file holds "
+            f"{points.shape[1]} (POINT:USED)"
+        )
+    if points.shape[2] < MIN_FRAMES:
+        raise InputError.at(source, "frames", points.shape[2], f"at least {MIN_FRAMES} frames")
     residuals = np.asarray(c3d["data"]["meta_points"]["residuals"], dtype=float)[0]
     frame = LabFrame(up=lab.up, yaw=lab.yaw, origin_m=lab.origin_m, unit_m=_UNITS_M[unit])
-    index = {label: i for i, label in enumerate(labels)}
+    index = _label_index(labels, names, source)
     markers = {}
     for canonical, label in names.items():
         if label is None or label not in index:
@@ -209,4 +219,44 @@ def read_c3d(
         xyz = points[:, i, :].T.copy()
         xyz[residuals[i] < 0] = np.nan
         markers[canonical] = frame.to_world(xyz)
+        _check_spikes(source, label, markers[canonical])
     return MarkerRecording.sampled(source, rate, points.shape[2], markers, tuple(labels))
+
+
+MIN_FRAMES = 10
+"""Frames of the shortest capture file imported (a trial needs a rest, a motion, a hold)."""
+
+
+def _label_index(
+    labels: list[str], names: Mapping[str, str | None], source: Path
+) -> dict[str, int]:
+    """Label -> point index; refused if a label the markers use names two points, or two
+    markers of the set are mapped to one label (one hand path would be the other's)."""
+    used: dict[str, str] = {}
+    for canonical, label in names.items():
+        if label is None or label not in labels:
+            continue
+        if label in used:
+            raise InputError(
+                f"{source}: markers {used[label]} and {canonical} are both mapped to the "
+                f"label {label!r}; each marker needs its own"
+            )
+        used[label] = canonical
+        if labels.count(label) > 1:
+            where = [i for i, name in enumerate(labels) if name == label]
+            raise InputError(
+                f"{source}: POINT:LABELS: {label!r} labels {len(where)} points ({where}); "
+                "a marker's label must be unique"
+            )
+    return {label: i for i, label in enumerate(labels)}
+
+
+def _check_spikes(source: Path, label: str, xyz: NDArray[np.float64]) -> None:
+    """Refuse a marker that leaves the world (+-MAX_POSITION_M): a spike, or wrong units."""
+    far = np.abs(np.nan_to_num(xyz)) > MAX_POSITION_M
+    if far.any():
+        frame = int(np.argmax(far.any(axis=1)))
+        raise InputError(
+            f"{source}: marker {label!r} at frame {frame} is at {xyz[frame].round(3).tolist()} m"
+            f" in W: expected within +-{MAX_POSITION_M:g} m (a spike, or POINT:UNITS wrong?)"
+        )

@@ -264,7 +264,7 @@ def solve_arm_angles(
     *,
     start: NDArray | None = None,
     rate_hz: float = 100.0,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+) -> tuple[NDArray[np.float64], NDArray[np.float64], dict[str, NDArray[np.float64]]]:
     """Anatomical angles of one arm over a trial from its markers (see the module docstring).
 
     The first seen frame is solved by Drake's ``InverseKinematics``; then frames
@@ -294,6 +294,8 @@ def solve_arm_angles(
         Radians; NaN rows where no marker of the forearm was seen.
     residual_m : array, shape (n,)
         RMS marker misfit per frame, metres (NaN where no marker).
+    misfit_m : dict marker -> array, shape (n,)
+        Each marker's distance from its place on the fitted arm, metres (NaN where unseen).
     """
     from drake_imit.robot.clearance import PointKinematics
 
@@ -304,9 +306,10 @@ def solve_arm_angles(
     points = PointKinematics(kin, arm, ((f"{arm}_forearm", frames.p_FQ),))
     angles = np.full((n, 4), np.nan)
     residual = np.full(n, np.nan)
+    misfit = {name: np.full(n, np.nan) for name in frames.names}
     any_seen = frames.seen.any(axis=1)
     if not any_seen.any():
-        return angles, residual
+        return angles, residual, misfit
     first = int(np.argmax(any_seen))
     seen0 = frames.seen[first]
     starts = [] if start is None else [np.clip(start, lower, upper)]
@@ -330,8 +333,10 @@ def solve_arm_angles(
         frames.seen[rows], np.sum((p - np.nan_to_num(frames.m_WQ[rows])) ** 2, axis=2), 0
     )
     residual[rows] = np.sqrt(miss.sum(axis=1) / frames.seen[rows].sum(axis=1))
+    for k, name in enumerate(frames.names):
+        misfit[name][rows] = np.where(frames.seen[rows, k], np.sqrt(miss[:, k]), np.nan)
     angles[rows] = q_all
-    return angles, residual
+    return angles, residual, misfit
 
 
 def make_kinematics(model_file: Path, shoulders_m: NDArray) -> ArmKinematics:

@@ -151,7 +151,20 @@ def segment_lengths(
                     f"{source}: {arm} arm: {name} cannot be measured (its markers are never "
                     "seen together)"
                 )
+            low, high = HUMAN_SEGMENT_M.get(name, (0.0, np.inf))
+            if not low <= value <= high:
+                raise InputError(
+                    f"{source}: {arm} arm: {name} = {value:.4g} m measured from the markers: "
+                    f"expected {low:g} to {high:g} m for a human arm (are the file's units, "
+                    "POINT:UNITS or [lab] bvh_unit_m, right? are marker labels swapped?)"
+                )
     return lengths
+
+
+HUMAN_SEGMENT_M = {"upper_arm_m": (0.12, 0.6), "forearm_m": (0.1, 0.5), "hand_m": (0.03, 0.35)}
+"""The segment lengths of a human arm (m), from a child's to the tallest adult's: a length
+outside shows units or labels that are wrong (a file in metres read as millimetres gives
+0.3 mm)."""
 
 
 def _trial_slices(
@@ -187,7 +200,7 @@ def recording_demonstrations(
     """The labelled trials of one file as demonstrations (steps 1-5 of the module docstring)."""
     t = recording.time_s
     markers = {name: fill_gaps(t, p) for name, p in recording.markers.items()}
-    angles = _recording_angles(recording, markers, labels, scenario)
+    angles, misfits = _recording_angles(recording, markers, labels, scenario)
 
     def cut(time_s: NDArray, tips: NDArray) -> list[tuple[int, int]]:
         return cut_trials(time_s, tips, labels.cut)
@@ -196,6 +209,7 @@ def recording_demonstrations(
     dot_names = tuple(dot.name for dot in scenario.dots)
     out = []
     for label, first, last in _trial_slices(recording, labels, cut):
+        _check_misfit(recording, label, misfits, slice(first, last + 1))
         local = t[first : last + 1] - t[first]
         duration = float(local[-1])
         joint_t = sample_times(duration, sensors.joint_rate_hz)
@@ -209,6 +223,7 @@ def recording_demonstrations(
             dot_positions = _trial_dots(recording, markers, labels, label, first, last, local,
                                         vision_t, dot_names)  # fmt: skip
         else:
+            _refuse_seen_dots(recording, label, first, last, dot_names)
             dot_positions = np.empty((len(vision_t), 0, 3))
         demo = Demonstration(
             arm=label.arm,
@@ -230,8 +245,9 @@ def _recording_angles(
     markers: dict[str, NDArray],
     labels: Labels,
     scenario: Scenario,
-) -> NDArray:
-    """Anatomical angles of both arms at every frame, (n, 2, 4) rad (steps 2-3).
+) -> tuple[NDArray, dict[str, NDArray]]:
+    """Anatomical angles of both arms at every frame, (n, 2, 4) rad (steps 2-3), and each
+    marker's misfit to the fitted arm, (n,) m (NaN where unseen).
 
     The demonstrator model is scaled to the segment lengths measured from the
     (gap-filled) ``markers``, and each arm is solved by IK from rest.
@@ -244,16 +260,57 @@ def _recording_angles(
     kin = scaled_kinematics(scenario.demonstrator.model, lengths, shoulders)
     rest = np.asarray(scenario.demonstrator.rest_posture, dtype=float)
     angles = np.empty((len(t), 2, 4))
+    misfits = {}
     for a, arm in enumerate(ARMS):
         own = {
             name.split("_", 1)[1]: p
             for name, p in markers.items()
             if name.startswith(f"{arm[0].upper()}_")
         }
-        angles[:, a], _ = solve_arm_angles(
+        angles[:, a], _, misfit = solve_arm_angles(
             kin, arm, own, lengths[arm], start=rest, rate_hz=recording.rate_hz
         )
-    return angles
+        misfits.update({f"{arm[0].upper()}_{name}": m for name, m in misfit.items()})
+    return angles, misfits
+
+
+MAX_MARKER_MISFIT_M = 0.04
+"""The largest median distance (m) over a trial between a marker and its place on the
+fitted arm model: 2 mm marker noise gives about 2 mm; a marker labelled on the wrong
+landmark (lateral epicondyle and radial styloid swapped) about 150 mm."""
+
+
+def _check_misfit(
+    recording: MarkerRecording, label: TrialLabel, misfits: Mapping[str, NDArray], span: slice
+) -> None:
+    """Refuse a trial whose markers the arm model cannot fit (one line naming the marker)."""
+    for name, misfit in misfits.items():
+        seen = misfit[span][np.isfinite(misfit[span])]
+        if seen.size and float(np.median(seen)) > MAX_MARKER_MISFIT_M:
+            raise InputError(
+                f"{recording.source}: {label.where} ({label.trial}): marker {name} is "
+                f"{1000 * float(np.median(seen)):.0f} mm from its place on the fitted arm "
+                f"(median over the trial; at most {1000 * MAX_MARKER_MISFIT_M:.0f} mm): is it "
+                "labelled on the wrong landmark, or are two labels swapped?"
+            )
+
+
+def _refuse_seen_dots(
+    recording: MarkerRecording, label: TrialLabel, first: int, last: int, names: Sequence[str]
+) -> None:
+    """A trial labelled ``dots = false`` in which a dot marker is seen (in over half its
+    frames) contradicts its label: refused, rather than the dots dropped unsaid."""
+    for name in names:
+        marker = recording.markers.get(dot_marker(name))
+        if marker is None:
+            continue
+        seen = np.isfinite(marker[first : last + 1]).all(axis=1)
+        if seen.mean() > 0.5:
+            raise InputError(
+                f"{recording.source}: {label.where} ({label.trial}) has dots = false, but the "
+                f"{dot_marker(name)} marker is seen in {100 * seen.mean():.0f} % of its frames; "
+                "label it dots = true, or leave the dot markers out of the file"
+            )
 
 
 def _trial_dots(
