@@ -240,3 +240,20 @@ def test_many_candidates_regions_found_at_once_equal_the_exact_enumeration(n: in
         assert region.vertices.shape == vertices.shape, region.candidate
         for v in vertices:
             assert np.linalg.norm(region.vertices - v, axis=1).min() < 1e-7
+
+
+@pytest.mark.parametrize("ids", [["a/b", "a_b"], ["x", "x"], ["Right-dots", "right-dots"]])
+def test_condition_ids_whose_file_names_collide_exit_2(tmp_path: Path, ids: list[str]) -> None:
+    import json
+
+    candidates = [
+        {"arm": "left", "gesture": "contralateral", "goal_costs": [0.1, 0.2, 0.3, 0.0]},
+        {"arm": "right", "gesture": "ipsilateral", "goal_costs": [0.2, 0.1, 0.1, 1.0]},
+    ]
+    results = _results_with(candidates)
+    results["conditions"] = [{**results["conditions"][0], "id": i} for i in ids]
+    path = tmp_path / "results.json"
+    path.write_text(json.dumps(results))
+    argv = ["preference-map", "--results", str(path), "--out", str(tmp_path / "o")]
+    rejected(f"condition ids {ids} sharing a file name", argv, str(path), "conditions[1].id")
+    assert not (tmp_path / "o").exists()

@@ -81,6 +81,7 @@ def check_results(results: Any, source: Path) -> dict[str, Any]:
             raise InputError.at(source, where, condition, "a condition object")
         if not isinstance(condition.get("id"), str) or not condition["id"]:
             raise InputError.at(source, f"{where}.id", condition.get("id"), "a condition id")
+        _refuse_a_shared_slug(source, where, condition["id"], conditions[:i])
         preferences = condition.get("preferences")
         if not isinstance(preferences, dict) or not preferences:
             raise InputError.at(source, f"{where}.preferences", preferences, "settings by name")
@@ -142,6 +143,19 @@ def load_results(path: str | Path) -> dict[str, Any]:
     except ValueError as exc:
         raise InputError(f"{source}: not JSON ({exc})") from None
     return check_results(results, source)
+
+
+def _refuse_a_shared_slug(source: Path, where: str, name: str, before: list) -> None:
+    """Refuse a condition id whose file name (:func:`safe_slug`, in any letter case) is an
+    earlier condition's: its outputs would overwrite that one's."""
+    slug = safe_slug(name).lower()
+    for j, other in enumerate(before):
+        if safe_slug(str(other.get("id"))).lower() == slug:
+            raise InputError.at(
+                source, f"{where}.id", name,
+                f"an id whose file name {safe_slug(name)!r} is not also conditions[{j}]'s "
+                f"({other.get('id')!r}); ids must differ in letters, digits, - and _",
+            )  # fmt: skip
 
 
 def safe_slug(name: str) -> str:
