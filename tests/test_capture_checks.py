@@ -193,3 +193,14 @@ def test_a_well_formed_bvh_passes_the_checks_with_its_channel_count(tmp_path) ->
     mocap_bvh._check_text(path)  # no error
     head = path.read_text().partition("\nMOTION")[0]
     assert mocap_bvh._check_hierarchy(path, head) == 15
+
+
+def test_a_trial_too_short_for_the_set_is_refused_naming_the_capture_file(
+    tmp_path,
+    truth,  # noqa: F811
+    capsys,
+) -> None:
+    file, entries = _one(tmp_path, truth, edit=lambda m: {k: v[:12] for k, v in m.items()})
+    err = _import("C3D of 12 frames (a set the loader refuses)", tmp_path, file, entries, capsys)
+    assert err.startswith(f"drake-imit: error: {file}: trial[0] (trial): imported, it is not")
+    assert "drake-imit-check-" not in err

@@ -257,3 +257,43 @@ def test_condition_ids_whose_file_names_collide_exit_2(tmp_path: Path, ids: list
     argv = ["preference-map", "--results", str(path), "--out", str(tmp_path / "o")]
     rejected(f"condition ids {ids} sharing a file name", argv, str(path), "conditions[1].id")
     assert not (tmp_path / "o").exists()
+
+
+# ---------------------------------------------------------------- resumes and caches
+
+
+def test_a_resumed_sweep_notices_a_changed_model_file(tmp_path: Path) -> None:
+    from drake_imit.analysis import sweep as sw
+    from drake_imit.io.scenario import packaged_models_folder
+
+    model = tmp_path / "robot.urdf"
+    model.write_text((packaged_models_folder() / "hoap2_arms.urdf").read_text())
+    base = tmp_path / "base.toml"
+    base.write_text(f'extends = "{PROBLEMS / "bekkering.toml"}"\n[robot]\nmodel = "{model}"\n')
+    sweep_file = tmp_path / "sweep.toml"
+    sweep_file.write_text(f'base = "{base}"\nsimulate = false\n[grid]\nseed = [1, 2]\n')
+    before = [p.id for p in sw.load_sweep(sweep_file).points]
+    assert before == [p.id for p in sw.load_sweep(sweep_file).points]  # stable
+    model.write_text(model.read_text().replace("</robot>", "<!-- edited -->\n</robot>"))
+    after = [p.id for p in sw.load_sweep(sweep_file).points]
+    behaved = not set(before) & set(after)
+    LEDGER.attack("resumed sweep with a changed model file", "handled" if behaved else "crash")
+    assert behaved
+
+
+def test_the_model_digest_covers_every_mesh_a_urdf_names(tmp_path: Path) -> None:
+    from drake_imit.robot.model_source import model_files_digest
+
+    mesh = tmp_path / "part.obj"
+    mesh.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    urdf = tmp_path / "r.urdf"
+    urdf.write_text(
+        '<robot name="r"><link name="a"><visual><geometry><mesh filename="part.obj"/>'
+        "</geometry></visual></link></robot>"
+    )
+    first = model_files_digest((str(urdf),))
+    mesh.write_text("v 0 0 0\nv 2 0 0\nv 0 1 0\nf 1 2 3\n")
+    assert model_files_digest((str(urdf),)) != first
+    mesh.unlink()
+    with pytest.raises(InputError, match=r"part\.obj"):
+        model_files_digest((str(urdf),))

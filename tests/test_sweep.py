@@ -520,7 +520,7 @@ def test_point_checks_build_each_robot_once(tmp_path: Path) -> None:
     for point in sweep.points:
         checks(scenario_from_dict(point.scenario_data, source=sweep.base))
     assert len(sweep.points) == 4 and len(checks.robots) == 1
-    assert checks.models == {("hoap2_arms.urdf", "human_arms.urdf")}
+    assert set(checks.models) == {("hoap2_arms.urdf", "human_arms.urdf")}  # with their digest
 
 
 def test_a_sweep_preference_the_base_lacks_names_the_sweep_field(tmp_path: Path) -> None:

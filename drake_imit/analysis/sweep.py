@@ -147,14 +147,17 @@ def canonical_json(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
-def point_id(scenario_data: Mapping[str, Any], options: Mapping[str, Any]) -> str:
+def point_id(scenario_data: Mapping[str, Any], options: Mapping[str, Any], inputs: str = "") -> str:
     """Stable id of a sweep point: sha256 of its canonical JSON, first 16 hex digits.
 
     ``options["source"]`` is left out: the same scenario data is the same point
-    wherever the base file lives (a moved checkout keeps its results).
+    wherever the base file lives (a moved checkout keeps its results). ``inputs``, the
+    digest of the files the point reads (its models and their meshes), is in: a
+    resumed sweep recomputes the points whose files changed.
     """
     hashed = {key: value for key, value in options.items() if key != "source"}
-    text = canonical_json({"scenario": scenario_data, "options": hashed})
+    data = {"scenario": scenario_data, "options": hashed}
+    text = canonical_json({**data, "inputs": inputs} if inputs else data)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
@@ -288,18 +291,21 @@ class PointChecks:
     """
 
     def __init__(self) -> None:
-        self.models: set[tuple[str, str]] = set()  # (robot, demonstrator) models found
+        self.models: dict[tuple[str, str], str] = {}  # (robot, demonstrator) -> their digest
         self.robots: dict[Any, tuple[Any, Any]] = {}  # [robot] -> (its set-up, best reach)
 
     def __call__(self, scenario: Scenario) -> None:
         """Raise the experiment's own InputError for a point it would refuse."""
         from drake_imit.checks.setup_checks import check_robot_setup, check_sensors
-        from drake_imit.robot.model_source import check_scenario_models
+        from drake_imit.robot.model_source import check_scenario_models, model_files_digest
 
         models = (scenario.robot.model, scenario.demonstrator.model)
         if models not in self.models:
             check_scenario_models(scenario)
-            self.models.add(models)
+            try:
+                self.models[models] = model_files_digest(models)
+            except InputError as exc:
+                raise InputError(f"{scenario.source}: {exc}") from None
         check_sensors(scenario.sensors, scenario.source)
         setup, best_reach = self._robot(scenario.robot)
         check_robot_setup(
@@ -352,8 +358,9 @@ def _grid_point(
         checks(scenario)
     except InputError as exc:
         raise InputError(f"{source}: grid point {canonical_json(values)}: {exc}") from None
+    inputs = checks.models[(scenario.robot.model, scenario.demonstrator.model)]
     return SweepPoint(
-        id=point_id(scenario_data, options),
+        id=point_id(scenario_data, options, inputs),
         values=values,
         scenario_data=scenario_data,
         dot_y_m=_dot_y_m(scenario_data),

@@ -435,6 +435,48 @@ def read_recordings(
     raise InputError.at(None, "kind", kind, "'c3d' or 'bvh'")
 
 
+def _check_readable(
+    folder: Path,
+    demos: Sequence[Demonstration],
+    labels: Labels,
+    files: Sequence[Path],
+    scenario: Scenario,
+) -> None:
+    """Load the set written in ``folder`` as the experiment will; a refusal names the capture
+    file and trial it came from (each trial is then tried alone to find it), not the set.
+
+    Raises
+    ------
+    InputError
+        ``<capture file>: <trial>: ...`` with the loader's reason.
+    """
+    import tempfile
+
+    from drake_imit.encoding.recordings import load_demonstrations, write_demonstrations
+
+    try:
+        load_demonstrations(folder)
+        return
+    except InputError as whole:
+        error = whole
+    by_stem = {Path(f).stem: Path(f) for f in files}
+    for demo, label in zip(demos, labels.trials, strict=True):
+        with tempfile.TemporaryDirectory(prefix="drake-imit-check-") as alone:
+            write_demonstrations([demo], alone, scenario=scenario)
+            try:
+                load_demonstrations(alone)
+            except InputError as exc:
+                reason = str(exc).replace(f"{alone}/", "")
+                raise InputError(
+                    f"{by_stem.get(label.stem, labels.source)}: {label.where} ({label.trial}): "
+                    f"imported, it is not a demonstration the experiment can read: {reason}"
+                ) from None
+    raise InputError(
+        f"{labels.source}: the set imported is not one the experiment can read: "
+        + str(error).replace(f"{folder}/", "")
+    )
+
+
 def import_command(
     kind: str,
     files: Sequence[Path],
@@ -463,6 +505,7 @@ def import_command(
     demos = import_recordings(recordings, labels, scenario, reference=extra)
     with staged_output(out, kind="demonstration set", inputs=inputs) as staging:
         write_demonstrations(demos, staging, scenario=scenario)
+        _check_readable(staging, demos, labels, files, scenario)
     recognised = sum(label.gesture is None for label in labels.trials)
     note = f" ({recognised} gesture(s) recognised)" if recognised else ""
     print(

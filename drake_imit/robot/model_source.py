@@ -138,6 +138,32 @@ def check_scenario_models(scenario: Any) -> None:
             raise ModelError(f"{scenario.source}: {exc}") from None
 
 
+def model_files_digest(models: tuple[str, ...]) -> str:
+    """SHA-256 (hex) of the model files ``models`` name (scenario ``model`` values) and of
+    every mesh file each URDF names: what a result computed on them depends on, so a
+    resumed run notices any change to them.
+
+    Raises
+    ------
+    ModelError
+        A model or mesh file that is missing or not a regular file.
+    """
+    digest = hashlib.sha256()
+    for model in models:
+        path = resolve_model(model)
+        data = _read_model_file(path, kind="model file", limit=MAX_MODEL_BYTES)
+        digest.update(hashlib.sha256(data).digest())
+        try:
+            meshes = [m.get("filename") for m in ET.fromstring(data).iter("mesh")]
+        except ET.ParseError:
+            continue  # not a URDF (Drake reads it): the file itself is hashed
+        for filename in dict.fromkeys(m for m in meshes if m):
+            mesh = _mesh_path(filename, path.parent, package_map())
+            blob = _read_model_file(mesh, kind="mesh", limit=MAX_MESH_BYTES)
+            digest.update(hashlib.sha256(blob).digest())
+    return digest.hexdigest()
+
+
 # -- the prepared URDF -------------------------------------------------------------------
 
 
