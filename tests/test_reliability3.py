@@ -297,3 +297,31 @@ def test_the_model_digest_covers_every_mesh_a_urdf_names(tmp_path: Path) -> None
     mesh.unlink()
     with pytest.raises(InputError, match=r"part\.obj"):
         model_files_digest((str(urdf),))
+
+
+def test_a_sweep_result_line_that_is_not_its_points_is_redone(tmp_path: Path) -> None:
+    import json
+    import shutil
+
+    from test_sweep import FOUR_POINTS, invocations, make_task, write_sweep
+
+    from drake_imit.analysis import sweep as sw
+
+    markers = tmp_path / "m"
+    markers.mkdir()
+    sweep = sw.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
+    out = tmp_path / "out"
+    sw.run_sweep(sweep, out, task=make_task(markers), serial=True)
+    results = out / "results.jsonl"
+    lines = [json.loads(line) for line in results.read_text().splitlines()]
+    lines[1]["values"] = lines[2]["values"]  # an entry claiming a point it is not the result of
+    results.write_text("".join(json.dumps(line) + "\n" for line in lines))
+    shutil.rmtree(markers)
+    markers.mkdir()
+    report = sw.run_sweep(sweep, out, task=make_task(markers), serial=True)
+    behaved = report.computed_ids == (lines[1]["id"],) and invocations(markers) == {
+        lines[1]["id"]: 1
+    }
+    LEDGER.attack("sweep result line not what it claims", "handled" if behaved else "crash")
+    assert behaved, report.computed_ids
+    assert report.summary["n_done"] == 4

@@ -933,6 +933,7 @@ def run_sweep(
     out = _sweep_folder(out_dir)
     with locked(out / LOCK_FILE, out):  # a second sweep into this folder fails at once
         state = _SweepState(sweep, out, limit, progress)
+        state.records = _verified(state.records, sweep, progress)
         done = {r["id"] for r in state.records}
         todo = [p for p in sweep.points if p.id not in done]
         n_skipped = len(sweep.points) - len(todo)
@@ -963,6 +964,16 @@ def run_sweep(
             elapsed_s=time.perf_counter() - begin,
             computed_ids=tuple(state.computed),
         )
+
+
+def _verified(records: list[dict], sweep: Sweep, progress: Progress) -> list[dict]:
+    """The records that are what they claim: the result of a point of ``sweep`` with that
+    point's values. Any other (edited, or left by a sweep of other points) is not reused."""
+    points = {point.id: canonical_json(point.values) for point in sweep.points}
+    kept = [r for r in records if points.get(r["id"]) == canonical_json(r["values"])]
+    if len(kept) < len(records):
+        progress(f"{len(records) - len(kept)} result line(s) not of this sweep's points: redone")
+    return kept
 
 
 def _sweep_folder(out_dir: str | Path) -> Path:
