@@ -8,6 +8,7 @@ file. Each is now exit 2 with one line naming the capture file.
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 from mocap_files import label_of, labels_toml, marker_motion, write_c3d
 from reliability import LEDGER, bounded, classify_exit
@@ -204,3 +205,63 @@ def test_a_trial_too_short_for_the_set_is_refused_naming_the_capture_file(
     err = _import("C3D of 12 frames (a set the loader refuses)", tmp_path, file, entries, capsys)
     assert err.startswith(f"drake-imit: error: {file}: trial[0] (trial): imported, it is not")
     assert "drake-imit-check-" not in err
+
+
+# ---------------------------------------------------------------- C3D headers and parameters
+
+
+@pytest.fixture
+def small_c3d(tmp_path):
+    import ezc3d
+
+    c3d = ezc3d.c3d()
+    c3d["parameters"]["POINT"]["RATE"]["value"] = [100.0]
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = ["A", "B", "C"]
+    c3d["parameters"]["POINT"]["UNITS"]["value"] = ["mm"]
+    c3d["data"]["points"] = np.ones((4, 3, 20))
+    c3d.write(str(tmp_path / "ok.c3d"))
+    return bytearray((tmp_path / "ok.c3d").read_bytes())
+
+
+def _parameters_at(blob) -> int:
+    return (blob[0] - 1) * 512
+
+
+def _processor(kind: int):
+    def edit(blob):
+        blob[_parameters_at(blob) + 3] = kind
+        return blob
+
+    return edit
+
+
+def _ungrouped(blob):
+    """The first parameter record after the POINT group's USED made to name group 50."""
+    import re
+
+    hits = list(re.finditer(rb"\x04(.)USED", bytes(blob), re.S))
+    blob[hits[-1].start() + 1] = 50
+    return blob
+
+
+@pytest.mark.parametrize(
+    ("kind", "edit", "needle"),
+    [
+        ("processor DEC on an Intel file", _processor(85), "POINT:RATE"),
+        ("processor type 99", _processor(99), "processor type = 99"),
+        ("a parameter naming no group", _ungrouped, "malformed C3D file"),
+    ],
+)
+def test_c3d_headers_that_lie_are_refused_not_crashed_on(
+    tmp_path, small_c3d, kind, edit, needle
+) -> None:
+    from drake_imit.capture.mocap_c3d import read_c3d
+    from drake_imit.capture.mocap_markers import LabFrame
+
+    path = tmp_path / "bad.c3d"
+    path.write_bytes(bytes(edit(bytearray(small_c3d))))
+    lab = LabFrame(up="z", yaw=0.0, origin_m=(0.0, 0.0, 0.0), unit_m=1e-3)
+    with bounded(30), pytest.raises(InputError) as error:
+        read_c3d(path, {"X": "A"}, lab)
+    LEDGER.attack(f"C3D {kind}", "rejected")
+    assert str(path) in str(error.value) and needle in str(error.value), str(error.value)
