@@ -32,6 +32,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from drake_imit.checks.setup_checks import (
+    check_arm_drives,
     check_demonstrations,
     check_robot_setup,
     check_sensors,
@@ -204,6 +205,7 @@ def checked_robot_setup(scenario: Scenario) -> tuple[RobotSetup, BestReach]:
         scenario.robot, scenario.scene, setup.rest_hand_m, setup.limits, best_reach,
         best_reach.rest_clearance, source=scenario.source,
     )  # fmt: skip
+    check_arm_drives(setup.kinematics, scenario.robot, scenario.source)
     return setup, best_reach
 
 

@@ -57,6 +57,11 @@ def test_kinematics_into_a_closed_pipe_ends_quietly() -> None:
 
 
 REST = "rest_posture_deg = [-25.0, 10.0, 0.0, 115.0]"
+ELBOW = '"left_elbow_joint", drive = "elbow_flexion"'
+FLEXION = '{ joint = "left_shoulder_pitch_joint", drive = "shoulder_flexion", sign = -1 }'
+_G1 = (PROBLEMS / "g1.toml").read_text()
+LEFT = _G1[_G1.index("left = [") : _G1.index("]\nright = [")]
+LEFT_REVERSED = "left = [\n" + "\n".join(reversed(LEFT.splitlines()[1:])) + "\n"
 
 
 @pytest.mark.parametrize(
@@ -64,9 +69,13 @@ REST = "rest_posture_deg = [-25.0, 10.0, 0.0, 115.0]"
     [
         (REST, REST.replace("115.0]", "170.0]"), "robot.rest_posture_deg"),
         ("base_position_m = [-0.30, 0.0, -0.032]", "base_position_m = [-1.5, 0.0, -0.032]", "dots"),
+        (FLEXION, FLEXION.replace("sign = -1", "sign = 1"), "shoulder_flexion"),
+        (ELBOW, ELBOW.replace("left_elbow", "right_elbow"), "robot."),  # refused, either way
+        (LEFT, LEFT_REVERSED, "robot.arms.left"),
     ],
-    ids=["rest past a limit", "no dot reached"],
-)
+    ids=["rest past a limit", "no dot reached", "flipped sign", "other arm's joint",
+         "hand to shoulder"],
+)  # fmt: skip
 def test_kinematics_refuses_what_the_experiment_refuses(
     tmp_path: Path, old: str, new: str, field: str
 ) -> None:

@@ -154,6 +154,66 @@ def check_robot_setup(
             )
 
 
+DRIVE_PROBE_RAD = 0.05
+"""The step of each anatomical angle with which :func:`check_arm_drives` probes the hand."""
+
+
+def check_arm_drives(kin: Any, body: BodySpec, source: Path | None, field: str = "robot") -> None:
+    """Refuse an arm description whose anatomical angles do not drive the arm as named.
+
+    ``kin`` is ``body``'s ArmKinematics. From the rest posture (inside the limits), a
+    small positive step of each angle must move the hand: shoulder flexion forward or
+    up, abduction and humeral (outward) rotation away from the body's mid-line, elbow
+    flexion towards the shoulder. A
+    flipped sign, a joint of the other arm, or joints listed hand to shoulder fail
+    one of these (the shipped robots pass each by a wide margin).
+
+    Raises
+    ------
+    InputError
+        Naming ``source``, ``<field>.arms.<arm>`` and the joint.
+    """
+    yaw, rest = float(body.base_yaw), np.asarray(body.rest_posture, dtype=float)
+    forward = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+    for arm in ARMS:
+        outward = np.array([-math.sin(yaw), math.cos(yaw), 0.0]) * (1.0 if arm == "left" else -1.0)
+        lower, upper = kin.joint_limits(arm)
+        q0 = np.clip(rest, lower + DRIVE_PROBE_RAD, upper - DRIVE_PROBE_RAD)
+        shoulder, hand = kin.shoulder_position(arm), kin.hand_position(arm, q0)
+        layout = kin.layout(arm)
+        for k, (drive, wanted) in enumerate(_DRIVE_MOTIONS):
+            q = q0.copy()
+            q[k] += DRIVE_PROBE_RAD
+            moved = kin.hand_position(arm, q)
+            step = float(np.linalg.norm(moved - hand))
+            along = {
+                "forward or up": float((moved - hand) @ (forward + np.array([0.0, 0.0, 1.0]))),
+                "outward": float((moved - hand) @ outward),
+                "towards the shoulder": float(
+                    np.linalg.norm(hand - shoulder) - np.linalg.norm(moved - shoulder)
+                ),
+            }[wanted]
+            if drive == "humeral_rotation" and step < 1e-4:
+                continue  # a straight elbow at rest: the rotation does not move the hand
+            if step < 1e-4 or along < 0.1 * step:
+                joint = layout.joints[layout.driven[k]]
+                raise InputError(
+                    f"{source}: {field}.arms.{arm}: {drive} (joint {joint!r}) moves the hand "
+                    f"{'not at all' if step < 1e-4 else 'the other way'}; expected {wanted} "
+                    "for a positive angle (check its sign, that the joints are listed shoulder "
+                    f"to hand, and that they are the {arm} arm's)"
+                )
+
+
+_DRIVE_MOTIONS = (
+    ("shoulder_flexion", "forward or up"),
+    ("shoulder_abduction", "outward"),
+    ("humeral_rotation", "outward"),
+    ("elbow_flexion", "towards the shoulder"),
+)
+"""Each anatomical angle, in order, and where a positive step of it moves the hand."""
+
+
 def check_demonstrations(
     dots: Sequence[Dot],
     demonstrations: Sequence[Any],
