@@ -1,6 +1,7 @@
 """Output-folder swaps in a loop, for the signal test (``test_swap_signals.py``).
 
 Run as ``python swap_harness.py OUT KIND``: it swaps a new version of KIND's files
+(KIND: what a command writes, :data:`KIND`)
 into OUT again and again through :func:`~drake_imit.util.output_folder.staged_output`,
 exactly as the commands do (``experiment`` writes "experiment results",
 ``demonstrate`` and ``import`` a "demonstration set"). It prints ``ready`` once,
@@ -37,6 +38,13 @@ FILES = {
     ],
 }
 """The files each kind of run writes (their layout, not their contents)."""
+
+KIND = {
+    "experiment": "experiment results",
+    "demonstrate": "demonstration set",
+    "import": "demonstration set",
+}
+"""What each command that stages its output writes."""
 
 USER_FILES = {
     "notes.txt": "my own notes\n",

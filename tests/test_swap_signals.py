@@ -1,7 +1,7 @@
 """Output-folder swaps under signals (issue 37): all or nothing, and no file of the user's lost.
 
 201 signals at random instants of the swaps that ``experiment`` ("experiment
-results") and ``demonstrate`` / ``import`` ("demonstration set") make: per kind, 50
+results"), ``demonstrate`` and ``import`` ("demonstration set") make: per command, 50
 SIGINT/SIGTERM to one process swapping in a loop (``swap_harness.py``, which checks
 the folder after each), and 17 SIGKILLs, each to a fresh process, after which this
 test checks the folder and the next process cleans up what the killed one left.
@@ -57,13 +57,15 @@ def _beside(out: Path) -> list[str]:
     return sorted(p.name for p in out.parent.iterdir() if p.name.startswith(f".{out.name}."))
 
 
-@pytest.mark.parametrize("kind", sorted(harness.FILES))
+@pytest.mark.parametrize("command", sorted(harness.KIND))
 def test_sigint_and_sigterm_at_random_instants_leave_one_whole_version(
-    tmp_path: Path, kind: str
+    tmp_path: Path, command: str
 ) -> None:
+    kind = harness.KIND[command]
     out = _folder_with_a_first_version(tmp_path, kind)
-    rng = random.Random(37)
-    print(f"seed 37, kind {kind}")
+    seed = 37 + sorted(harness.KIND).index(command)
+    rng = random.Random(seed)
+    print(f"seed {seed}, {command}: {kind}")
     process = _start(out, kind)
     phases, lines = [], []
     try:
@@ -74,7 +76,9 @@ def test_sigint_and_sigterm_at_random_instants_leave_one_whole_version(
             line = process.stdout.readline().strip()
             lines.append(line)
             behaved = line.startswith("ok ")
-            LEDGER.attack("signal during an output swap", "handled" if behaved else "data lost")
+            LEDGER.attack(
+                "SIGINT/SIGTERM during an output swap", "handled" if behaved else "data lost"
+            )
             if not behaved:
                 Path("/tmp/harness_err.txt").write_text(process.communicate(timeout=30)[1])
             assert behaved, line
@@ -87,13 +91,15 @@ def test_sigint_and_sigterm_at_random_instants_leave_one_whole_version(
     assert phases.count("swap") >= 5 and phases.count("writing") >= 5, lines
 
 
-@pytest.mark.parametrize("kind", sorted(harness.FILES))
+@pytest.mark.parametrize("command", sorted(harness.KIND))
 def test_sigkill_at_random_instants_leaves_one_whole_version_and_the_users_files(
-    tmp_path: Path, kind: str
+    tmp_path: Path, command: str
 ) -> None:
+    kind = harness.KIND[command]
     out = _folder_with_a_first_version(tmp_path, kind)
-    rng = random.Random(370)
-    print(f"seed 370, kind {kind}")
+    seed = 370 + sorted(harness.KIND).index(command)
+    rng = random.Random(seed)
+    print(f"seed {seed}, {command}: {kind}")
     versions = []
     for _ in range(KILLS_PER_KIND):
         process = _start(out, kind)
