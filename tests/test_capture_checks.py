@@ -244,9 +244,28 @@ def _ungrouped(blob):
     return blob
 
 
+def _used(n: int):
+    """POINT:USED (a locked int16 parameter named USED with the value 3) set to ``n``."""
+
+    def edit(blob):
+        import re
+        import struct
+
+        for hit in re.finditer(rb"USED", bytes(blob)):
+            k = hit.start()
+            value = k + 4 + 2 + 2  # after the name, the offset, the type and the 0 dimensions
+            if blob[k - 2] in (4, 252) and struct.unpack_from("<h", blob, value)[0] == 3:
+                struct.pack_into("<h", blob, value, n)
+                return blob
+        raise AssertionError("no POINT:USED = 3 in the file")
+
+    return edit
+
+
 @pytest.mark.parametrize(
     ("kind", "edit", "needle"),
     [
+        ("POINT:USED below the labels", _used(2), "names 3 points, the file holds 2"),
         ("processor DEC on an Intel file", _processor(85), "POINT:RATE"),
         ("processor type 99", _processor(99), "processor type = 99"),
         ("a parameter naming no group", _ungrouped, "malformed C3D file"),
@@ -262,6 +281,6 @@ def test_c3d_headers_that_lie_are_refused_not_crashed_on(
     path.write_bytes(bytes(edit(bytearray(small_c3d))))
     lab = LabFrame(up="z", yaw=0.0, origin_m=(0.0, 0.0, 0.0), unit_m=1e-3)
     with bounded(30), pytest.raises(InputError) as error:
-        read_c3d(path, {"X": "A"}, lab)
+        read_c3d(path, {"X": "C"}, lab)  # the last point's label
     LEDGER.attack(f"C3D {kind}", "rejected")
     assert str(path) in str(error.value) and needle in str(error.value), str(error.value)
