@@ -25,6 +25,8 @@ EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def _cmd_kinematics(args: argparse.Namespace) -> int:
+    from drake_imit.checks.setup_checks import naming_the_scenario
+    from drake_imit.experiment import checked_robot_setup
     from drake_imit.io.scenario import load_scenario
     from drake_imit.robot.clearance import torso_clearance
     from drake_imit.robot.description import describe_body
@@ -48,23 +50,10 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
             else None
         )
         print(f"{field}: " + kinematics_summary(kin, body.rest_posture, dots, clear))
+    sys.stdout.flush()  # the report helps find what is wrong; then the experiment's checks
+    with naming_the_scenario(scenario.source):
+        checked_robot_setup(scenario)
     return EXIT_OK
-
-
-def _recorded_demonstrations(demos: Path, scenario: Any) -> tuple:
-    """The demonstration set in ``demos``, checked against the scenario."""
-    from drake_imit.checks.setup_checks import check_demonstrations
-    from drake_imit.encoding.recordings import load_demonstrations
-
-    demonstrations = load_demonstrations(demos)
-    check_demonstrations(
-        scenario.dots,
-        demonstrations,
-        demos / "manifest.toml",
-        scenario_source=scenario.source,
-        conditions=scenario.conditions,
-    )
-    return demonstrations
 
 
 def run_experiment_command(
@@ -90,23 +79,26 @@ def run_experiment_command(
     from drake_imit.checks.setup_checks import naming_the_scenario
     from drake_imit.io.scenario import SOLVER_NAMES, load_scenario
     from drake_imit.robot.model_source import check_scenario_models
-    from drake_imit.util.output_folder import staged_output
+    from drake_imit.util.output_folder import refuse_input_inside, staged_output
     from drake_imit.util.parallel import worker_limit
 
     if workers < 1:
         raise InputError.at(None, "--workers", workers, "a whole number of at least 1")
     scenario = load_scenario(scenario_path)
+    inputs = [("--demos", demos), ("scenario", scenario.source)]
+    refuse_input_inside(out, inputs)  # before any work
     check_scenario_models(scenario)
     scenario.refuse_unknown_preferences(preferences or (), None, "--preference")  # before work
     if solver is not None and solver not in SOLVER_NAMES:
         raise InputError.at(None, "--solver", solver, "one of " + ", ".join(SOLVER_NAMES))
-    demonstrations = None if demos is None else _recorded_demonstrations(demos, scenario)
+    demonstrations = None if demos is None else _checked_demonstrations(scenario, demos)
 
     def progress(line: str) -> None:
         if not quiet:
             print(f"  {line}", file=sys.stderr, flush=True)
 
-    with staged_output(out) as staging, naming_the_scenario(scenario.source), worker_limit(workers):
+    staged = staged_output(out, kind="experiment results", inputs=inputs)
+    with staged as staging, naming_the_scenario(scenario.source), worker_limit(workers):
         outcome = experiment.run_experiment(
             scenario,
             demonstrations=demonstrations,
@@ -121,6 +113,22 @@ def run_experiment_command(
         print(f"drake-imit: warning: {warning['message']}", file=sys.stderr)
     print("\n" + report.outputs_text(written, out))
     return EXIT_OK
+
+
+def _checked_demonstrations(scenario: Any, demos: Path) -> list:
+    """The set in ``demos``, checked against ``scenario`` (its dots and conditions)."""
+    from drake_imit.checks.setup_checks import check_demonstrations
+    from drake_imit.encoding.recordings import load_demonstrations
+
+    demonstrations = load_demonstrations(demos)
+    check_demonstrations(
+        scenario.dots,
+        demonstrations,
+        demos / "manifest.toml",
+        scenario_source=scenario.source,
+        conditions=scenario.conditions,
+    )
+    return demonstrations
 
 
 def _cmd_experiment(args: argparse.Namespace) -> int:
@@ -144,7 +152,8 @@ def _cmd_demonstrate(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     check_output_folder(args.out)  # before the synthesis
     demos = synthesise_demonstrations(scenario)
-    with staged_output(args.out) as staging:  # the whole set or the folder as it was
+    inputs = [("scenario", scenario.source)]
+    with staged_output(args.out, kind="demonstration set", inputs=inputs) as staging:
         write_demonstrations(demos, staging, scenario=scenario)
     print(f"wrote {len(demos)} demonstrations to {args.out}")
     return EXIT_OK
@@ -191,6 +200,8 @@ def _bench_sweep(out: Path, max_points: int) -> int:
     from drake_imit.analysis.sweep import bench_sweep, load_sweep
     from drake_imit.util import atomic_io
 
+    if max_points < 1:  # a slice [:0] would run every point, [:-3] all but three
+        raise InputError.at(None, "--sweep-points", max_points, "at least 1 point")
     folder = atomic_io.ensure_writable_dir(out)
     report = bench_sweep(load_sweep(), (1, 2), max_points=max_points)
     atomic_io.write_json(folder / "sweep_bench.json", report)
@@ -562,6 +573,18 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _run(args)
 
 
+def _quiet_stdout() -> None:
+    """Point the standard output at /dev/null: its reader is gone, and the flush at exit
+    would raise BrokenPipeError again."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # not a real file (a test's StringIO)
+        return
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, fd)
+    os.close(devnull)
+
+
 def _interrupted_text(args: argparse.Namespace) -> str:
     """What an interrupt left: a sweep keeps its finished points; the rest wrote nothing."""
     if getattr(args, "command", None) == "sweep":
@@ -578,6 +601,9 @@ def _run(args: argparse.Namespace) -> int:
         status = int(args.handler(args) or EXIT_OK)
         interrupts.check()  # an interrupt whose exception Python swallowed
         return status
+    except BrokenPipeError:  # the reader went away (``drake-imit kinematics | head``)
+        _quiet_stdout()
+        return EXIT_OK
     except InputError as exc:
         print(f"drake-imit: error: {exc}", file=sys.stderr)
         return EXIT_INPUT

@@ -367,14 +367,16 @@ def robustness_command(
     from drake_imit.io.scenario import load_scenario
     from drake_imit.robot.model_source import check_scenario_models
     from drake_imit.util import atomic_io
-    from drake_imit.util.output_folder import staged_output
+    from drake_imit.util.output_folder import refuse_input_inside, staged_output
 
     if not 0 <= seed < 2**32:
         raise InputError.at(None, "--seed", seed, "a whole number from 0 to 2**32 - 1")
     draw_demonstrators(n_draws, seed)  # checks --draws before any work
     scenario = load_scenario(scenario_path)
+    inputs = [("scenario", scenario.source)]
+    refuse_input_inside(out, inputs)
     check_scenario_models(scenario)
-    with staged_output(out) as staging:
+    with staged_output(out, kind="robustness results", inputs=inputs) as staging:
         report = run_robustness(scenario, n_draws, seed=seed, n_workers=workers)
         table = robustness_markdown(report["summary"], n_draws, len(report["failures"]))
         atomic_io.write_json(staging / "robustness.json", report)

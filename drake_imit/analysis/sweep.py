@@ -55,7 +55,7 @@ import sys
 import time
 import uuid
 import warnings
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -147,14 +147,17 @@ def canonical_json(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
-def point_id(scenario_data: Mapping[str, Any], options: Mapping[str, Any]) -> str:
+def point_id(scenario_data: Mapping[str, Any], options: Mapping[str, Any], inputs: str = "") -> str:
     """Stable id of a sweep point: sha256 of its canonical JSON, first 16 hex digits.
 
     ``options["source"]`` is left out: the same scenario data is the same point
-    wherever the base file lives (a moved checkout keeps its results).
+    wherever the base file lives (a moved checkout keeps its results). ``inputs``, the
+    digest of the files the point reads (its models and their meshes), is in: a
+    resumed sweep recomputes the points whose files changed.
     """
     hashed = {key: value for key, value in options.items() if key != "source"}
-    text = canonical_json({"scenario": scenario_data, "options": hashed})
+    data = {"scenario": scenario_data, "options": hashed}
+    text = canonical_json({**data, "inputs": inputs} if inputs else data)
     return hashlib.sha256(text.encode("utf-8")).hexdigest()[:16]
 
 
@@ -288,18 +291,21 @@ class PointChecks:
     """
 
     def __init__(self) -> None:
-        self.models: set[tuple[str, str]] = set()  # (robot, demonstrator) models found
+        self.models: dict[tuple[str, str], str] = {}  # (robot, demonstrator) -> their digest
         self.robots: dict[Any, tuple[Any, Any]] = {}  # [robot] -> (its set-up, best reach)
 
     def __call__(self, scenario: Scenario) -> None:
         """Raise the experiment's own InputError for a point it would refuse."""
         from drake_imit.checks.setup_checks import check_robot_setup, check_sensors
-        from drake_imit.robot.model_source import check_scenario_models
+        from drake_imit.robot.model_source import check_scenario_models, model_files_digest
 
         models = (scenario.robot.model, scenario.demonstrator.model)
         if models not in self.models:
             check_scenario_models(scenario)
-            self.models.add(models)
+            try:
+                self.models[models] = model_files_digest(models)
+            except InputError as exc:
+                raise InputError(f"{scenario.source}: {exc}") from None
         check_sensors(scenario.sensors, scenario.source)
         setup, best_reach = self._robot(scenario.robot)
         check_robot_setup(
@@ -352,8 +358,9 @@ def _grid_point(
         checks(scenario)
     except InputError as exc:
         raise InputError(f"{source}: grid point {canonical_json(values)}: {exc}") from None
+    inputs = checks.models[(scenario.robot.model, scenario.demonstrator.model)]
     return SweepPoint(
-        id=point_id(scenario_data, options),
+        id=point_id(scenario_data, options, inputs),
         values=values,
         scenario_data=scenario_data,
         dot_y_m=_dot_y_m(scenario_data),
@@ -779,7 +786,7 @@ def _run_dask(
     n_workers: int,
 ) -> None:
     """On a Dask cluster: a new local one, or the scheduler at ``scheduler``."""
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import Client, LocalCluster
 
     with _dask_quietly(), contextlib.ExitStack() as stack:
         if scheduler is None:
@@ -814,17 +821,71 @@ def _run_dask(
             for point in todo
         }
         try:
-            for future in as_completed(futures):
+            for future in _as_completed(client, futures, scheduler or "local"):
                 point = futures[future]
                 if future.status == "finished":
                     stop = on_result(point, future.result())
                 else:
-                    stop = on_failure(point, future.exception())
+                    stop = on_failure(point, _failure_of(future))
                 future.release()
                 if stop:
                     break
         finally:
             client.cancel(list(futures))
+
+
+WORKER_WAIT_S = 60.0
+"""How long a sweep on Dask waits without a worker (none joined yet, or the last one left)
+before it ends, exit 1, saying so; the points not run stay pending for a rerun."""
+POLL_S = 1.0
+"""How often a sweep waiting for its points looks at the scheduler's workers, seconds."""
+
+
+def _as_completed(client: Any, futures: Iterable[Any], address: str) -> Iterator[Any]:
+    """The futures as they finish; a DrakeImitError once the scheduler has had no worker
+    for :data:`WORKER_WAIT_S` (a queue that would otherwise wait forever, saying nothing)."""
+    from distributed import wait
+
+    pending, idle_since = set(futures), None
+    while pending:
+        try:
+            done, pending = wait(pending, timeout=POLL_S, return_when="FIRST_COMPLETED")
+        except TimeoutError:  # none finished in this poll
+            done = set()
+        yield from done
+        if done or _n_workers(client):
+            idle_since = None
+            continue
+        idle_since = idle_since if idle_since is not None else time.monotonic()
+        if time.monotonic() - idle_since >= WORKER_WAIT_S:
+            raise DrakeImitError(
+                f"the Dask scheduler {address} has had no worker for {WORKER_WAIT_S:g} s; "
+                f"{len(pending)} point(s) not run (start workers, e.g. `dask worker "
+                f"{address}`; a rerun resumes)"
+            )
+
+
+def _n_workers(client: Any) -> int:
+    """Workers the scheduler has now (0 if it cannot be asked: it died)."""
+    try:
+        return len(client.scheduler_info(n_workers=-1).get("workers", {}))
+    except Exception:  # a scheduler gone: distributed raises several types
+        return 0
+
+
+def _failure_of(future: Any) -> BaseException:
+    """The error of a future that did not finish: its exception, or, for one the scheduler
+    lost or cancelled (it died), an error saying so (distributed gives None)."""
+    try:
+        error = future.exception(timeout=POLL_S)
+    except Exception as exc:  # a cancelled or lost future raises instead
+        error = exc
+    if error is None or not str(error):
+        return RuntimeError(
+            f"the point was lost: its Dask future is {future.status!r} (the scheduler "
+            f"died or cancelled it{f', {type(error).__name__}' if error is not None else ''})"
+        )
+    return error
 
 
 def run_sweep(
@@ -872,6 +933,7 @@ def run_sweep(
     out = _sweep_folder(out_dir)
     with locked(out / LOCK_FILE, out):  # a second sweep into this folder fails at once
         state = _SweepState(sweep, out, limit, progress)
+        state.records = _verified(state.records, sweep, progress)
         done = {r["id"] for r in state.records}
         todo = [p for p in sweep.points if p.id not in done]
         n_skipped = len(sweep.points) - len(todo)
@@ -902,6 +964,16 @@ def run_sweep(
             elapsed_s=time.perf_counter() - begin,
             computed_ids=tuple(state.computed),
         )
+
+
+def _verified(records: list[dict], sweep: Sweep, progress: Progress) -> list[dict]:
+    """The records that are what they claim: the result of a point of ``sweep`` with that
+    point's values. Any other (edited, or left by a sweep of other points) is not reused."""
+    points = {point.id: canonical_json(point.values) for point in sweep.points}
+    kept = [r for r in records if points.get(r["id"]) == canonical_json(r["values"])]
+    if len(kept) < len(records):
+        progress(f"{len(records) - len(kept)} result line(s) not of this sweep's points: redone")
+    return kept
 
 
 def _sweep_folder(out_dir: str | Path) -> Path:
@@ -1058,7 +1130,9 @@ def bench_sweep(
     """
     import tempfile
 
-    points = sweep.points[:max_points] if max_points else sweep.points
+    if max_points is not None and max_points < 1:
+        raise InputError.at(None, "max_points", max_points, "at least 1 point (or None: all)")
+    points = sweep.points[:max_points] if max_points is not None else sweep.points
     bench = Sweep(
         name=sweep.name,
         source=sweep.source,

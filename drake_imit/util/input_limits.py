@@ -25,6 +25,10 @@ MAX_RESULTS_BYTES = 200_000_000
 """A ``results.json`` given to ``preference-map --results``."""
 MAX_JSONL_BYTES = 1_000_000_000
 """A sweep's ``results.jsonl`` or ``failures.jsonl``."""
+MAX_MODEL_BYTES = 50_000_000
+"""A robot or demonstrator model file (URDF, SDFormat, MJCF)."""
+MAX_MESH_BYTES = 200_000_000
+"""One mesh file a model names (collision or visual)."""
 MAX_JSON_DEPTH = 64
 """Nesting of a ``results.json`` (the package writes at most 8 levels)."""
 
@@ -47,6 +51,9 @@ MAX_DEMONSTRATION_SAMPLES = 2_000_000
 # -- work -----------------------------------------------------------------------------
 MAX_GRID_POINTS = 10_000
 """Points of one sweep grid (the product of its value lists), counted before expanding."""
+MAX_MAP_CANDIDATES = 50
+"""Candidates of one preference setting in a ``preference-map --results`` file (the
+experiment writes 2; the map's slices enumerate vertices exactly, O(n^3) per region)."""
 MAX_FEEDBACK_LABELS = 1_000
 """Labels of one feedback file (each is a row of the preference LP)."""
 
