@@ -17,6 +17,7 @@ import uuid
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from reliability import LEDGER
 
@@ -540,3 +541,31 @@ def test_a_sweep_preference_the_base_lacks_names_the_sweep_field(tmp_path: Path)
         "g.toml",
     )
     assert len(sw.load_sweep(good).points) == 1
+
+
+def test_the_substitution_plot_shows_every_series_apart_with_its_uncertainty() -> None:
+    """Equal rates (all zero) are drawn side by side, not on top of each other; each mark
+    has its Wilson interval (2 of 2 is 0.34-1.0, not certainty); no line joins the
+    measured distances; the layout is clean."""
+    from layout import layout_problems
+    from matplotlib.collections import LineCollection
+
+    from drake_imit.analysis.sweep import substitution_figure, wilson_interval
+
+    low, high = wilson_interval(2, 2)
+    assert low == pytest.approx(0.342, abs=1e-3) and high == 1.0
+    rates = [
+        {"dot_y_m": y, "preference": p, "dots": d, "n_contralateral": 2,
+         "n_substitutions": k, "rate": k / 2}
+        for y in (0.03, 0.06) for p in ("goal_directed", "no_preference") for d in (True, False)
+        for k in [2 if (p == "goal_directed" and d and y > 0.04) else 0]
+    ]  # fmt: skip
+    figure = substitution_figure(rates)
+    assert layout_problems(figure) == []
+    ax = figure.axes[0]
+    marks = [line for line in ax.lines if line.get_marker() in ("o", "s")]
+    assert len(marks) == 4 and all(line.get_linestyle() == "None" for line in marks)
+    at_3cm = sorted(float(line.get_xdata()[0]) for line in marks)
+    assert min(np.diff(at_3cm)) > 0.1  # apart, in cm
+    bars = [c for c in ax.collections if isinstance(c, LineCollection)]
+    assert len(bars) == 4  # one interval per series

@@ -655,31 +655,59 @@ def substitution_table(rates: Sequence[Mapping[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def substitution_plot(rates: Sequence[Mapping[str, Any]]) -> bytes:
-    """PNG: substitution rate vs dot distance, one line per preference (dots solid)."""
+def wilson_interval(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval (low, high) of a rate of ``k`` in ``n`` (95 % by default):
+    honest for the few demonstrations a sweep point has (2 of 2 is not certainty)."""
+    p, z2 = k / n, z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n)) / (1 + z2 / n)
+    return max(centre - half, 0.0), min(centre + half, 1.0)
+
+
+SERIES_OFFSET_CM = 0.18
+"""How far apart (cm) the series' marks are drawn at one distance, so equal rates (all zero,
+say) do not hide each other."""
+
+
+def substitution_figure(rates: Sequence[Mapping[str, Any]]) -> Any:
+    """Substitution rate against dot distance: per (preference, dots present) one series of
+    marks, set slightly apart, each with its 95 % Wilson interval; no lines join the
+    measured distances (nothing was measured between them)."""
+    import numpy as np
     from matplotlib.figure import Figure
 
-    figure = Figure(figsize=(6.0, 4.0), layout="constrained")
+    figure = Figure(figsize=(8.0, 4.2), layout="constrained")
     axes = figure.add_subplot()
-    for preference in sorted({r["preference"] for r in rates}):
-        for dots, style in ((True, "-o"), (False, "--s")):
-            rows = [r for r in rates if r["preference"] == preference and r["dots"] == dots]
-            if rows:
-                axes.plot(
-                    [100 * r["dot_y_m"] for r in rows],
-                    [r["rate"] for r in rows],
-                    style,
-                    label=f"{preference} ({'dots' if dots else 'no dots'})",
-                )
+    series = [(p, d) for p in sorted({r["preference"] for r in rates}) for d in (True, False)]
+    series = [(p, d) for p, d in series if any(r["preference"] == p and r["dots"] == d
+                                               for r in rates)]  # fmt: skip
+    for index, (preference, dots) in enumerate(series):
+        rows = [r for r in rates if r["preference"] == preference and r["dots"] == dots]
+        shift = SERIES_OFFSET_CM * (index - (len(series) - 1) / 2)
+        x = np.array([100 * r["dot_y_m"] for r in rows]) + shift
+        y = np.array([r["rate"] for r in rows])
+        bounds = np.array([wilson_interval(r["n_substitutions"], r["n_contralateral"])
+                           for r in rows])  # fmt: skip
+        label = f"{preference.replace('_', ' ')}, {'dots' if dots else 'no dots'}"
+        axes.errorbar(x, y, yerr=np.abs(bounds.T - y), fmt="o" if dots else "s", ms=5,
+                      capsize=2, lw=0.8, ls="none", label=label)  # fmt: skip
+    counts = sorted({r["n_contralateral"] for r in rates})
     axes.set_xlabel("dot distance from the mid-line |y| (cm)")
-    axes.set_ylabel("substitution rate")
+    axes.set_ylabel("substitution rate (95 % interval)")
     axes.set_ylim(-0.05, 1.05)
-    axes.set_title("Contralateral demonstrations imitated ipsilaterally")
+    axes.set_title("Contralateral demonstrations imitated with the other arm\n"
+                   f"(each rate from {', '.join(map(str, counts))} demonstrations)",
+                   fontsize=10)  # fmt: skip
     axes.grid(alpha=0.3)
-    if rates:
-        axes.legend(fontsize=8)
+    if rates:  # beside the axes: no mark or interval under it
+        axes.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    return figure
+
+
+def substitution_plot(rates: Sequence[Mapping[str, Any]]) -> bytes:
+    """PNG of :func:`substitution_figure`."""
     buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=110)
+    substitution_figure(rates).savefig(buffer, format="png", dpi=110)
     return buffer.getvalue()
 
 
