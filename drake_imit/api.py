@@ -23,6 +23,7 @@ trajectory or a figure is asked for.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -46,6 +47,21 @@ FIGURES = ("fig45", "fig6", "table2", "table1", "preference_map")
 """The figures :meth:`Run.figure` draws (``fig6`` and ``preference_map`` per condition)."""
 
 
+def _as_file_value(value: Any) -> Any:
+    """A typed section (a scenario dataclass, or a sequence of them: ``dots``) as the file
+    table(s) it loads from, to be checked like a file's; any other value as it is."""
+    from drake_imit.util.schema import as_table
+
+    def typed(item: Any) -> bool:
+        return dataclasses.is_dataclass(item) and not isinstance(item, type)
+
+    if typed(value):
+        return as_table(value)
+    if isinstance(value, tuple | list) and value and all(typed(item) for item in value):
+        return [as_table(item) for item in value]
+    return value
+
+
 def scenario_with(
     scenario: str | Path | Scenario | None, overrides: Mapping[str, Any] | None = None
 ) -> Scenario:
@@ -60,7 +76,8 @@ def scenario_with(
         Dotted field paths of the scenario file and their new values, in the file's
         units: ``{"solver.knots": 50, "sensors.joint_noise_deg": 1.0,
         "dots[0].position_m": [0.3, 0.1, 0.0]}`` (``"dots.y_m"`` moves both dots to
-        +-y, as in a sweep).
+        +-y, as in a sweep); or a section and a typed value of it, in the class's units:
+        ``{"solver": dataclasses.replace(scenario.solver, knots=50)}``.
 
     Raises
     ------
@@ -75,6 +92,7 @@ def scenario_with(
     data = copy.deepcopy(dict(loaded.raw))
     where = loaded.source or loaded.name
     for key, value in overrides.items():
+        value = _as_file_value(value)
         try:
             apply_edit(data, str(key), value, loaded.source)
         except InputError:

@@ -47,6 +47,29 @@ def run() -> di.Run:
 
 
 @pytest.mark.slow
+def test_a_typed_section_overrides_like_its_dotted_keys_and_is_validated_alike() -> None:
+    """A section given as its dataclass (class units: radians) is the same scenario as the
+    dotted keys of the file (file units: degrees), and a bad value is refused alike."""
+    import dataclasses
+    import math
+
+    base = di.scenario_with("bekkering")
+    for section in ("robot", "sensors", "demonstrations", "ramp", "solver", "dots"):
+        assert getattr(di.scenario_with(base, {section: getattr(base, section)}), section) == (
+            getattr(base, section)
+        ), section
+    rest = (math.radians(-20.0), math.radians(10.0), 0.0, math.radians(100.0))
+    robot = dataclasses.replace(base.robot, rest_posture=rest)
+    typed = di.scenario_with(
+        base, {"robot": robot, "solver": dataclasses.replace(base.solver, knots=40)}
+    )
+    dotted = di.scenario_with(base, {"robot.rest_posture_deg": [-20.0, 10.0, 0.0, 100.0],
+                                     "solver.knots": 40})  # fmt: skip
+    assert typed.robot == dotted.robot and typed.solver == dotted.solver
+    with pytest.raises(InputError, match=r"solver\.knots = 3: expected a whole number"):
+        di.scenario_with(base, {"solver": dataclasses.replace(base.solver, knots=3)})
+
+
 def test_a_notebook_run_gives_table_two_as_a_dataframe(run: di.Run) -> None:
     assert run.results["solver"]["knots"] == KNOTS
     table = run.table2()

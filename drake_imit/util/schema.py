@@ -496,3 +496,36 @@ def load_table(
         an unknown key, or a broken cross-field rule.
     """
     return _load(schema, data, _Place(source, ""), None, {}, extra)
+
+
+FILE_UNITS: dict[str, Callable[[float], float]] = {
+    "deg": lambda rad: float(f"{math.degrees(rad):.12g}")
+}
+"""The inverse of :data:`UNITS`: a class value back in the file's unit (to 12 significant
+digits, so that a value the file gave in degrees comes back exactly: 1.5, not
+1.5000000000000002)."""
+
+
+def as_table(value: Any) -> dict[str, Any]:
+    """A loaded schema dataclass back as the file table it loads from (file keys and
+    units: ``<name>_deg`` in degrees), e.g. to check a typed value like a file's."""
+
+    def plain(spec: Spec, item: Any) -> Any:
+        if dataclasses.is_dataclass(item):
+            return as_table(item)
+        if isinstance(item, tuple | list):
+            if isinstance(spec, NamedVectors):
+                return {name: plain(spec.vector, vector) for name, vector in item}
+            return [plain(spec, each) for each in item]
+        if item is None and getattr(spec, "word", None) is not None:
+            return spec.word
+        if spec.unit in FILE_UNITS and _is_number(item):
+            return FILE_UNITS[spec.unit](item)
+        return item
+
+    table = {}
+    for name, spec, _ in _specs(type(value)):
+        if spec is None or isinstance(spec, Computed):
+            continue
+        table[spec.key(name)] = plain(spec, getattr(value, name))
+    return table
