@@ -585,8 +585,11 @@ def _quiet_stdout() -> None:
     os.close(devnull)
 
 
-def _interrupted_text(args: argparse.Namespace) -> str:
-    """What an interrupt left: a sweep keeps its finished points; the rest wrote nothing."""
+def _interrupted_text(args: argparse.Namespace, interrupt: BaseException | None = None) -> str:
+    """What an interrupt left: a sweep keeps its finished points; one that came during the
+    swap of the outputs left them whole; the rest wrote nothing."""
+    if isinstance(interrupt, interrupts.InterruptedAfterWriting):
+        return "drake-imit: interrupted after the outputs were written (they are whole)"
     if getattr(args, "command", None) == "sweep":
         return "drake-imit: interrupted; the finished points are kept (a rerun resumes)"
     return "drake-imit: interrupted; no partial result was written"
@@ -610,8 +613,8 @@ def _run(args: argparse.Namespace) -> int:
     except DrakeImitError as exc:
         print(f"drake-imit: failed: {exc}", file=sys.stderr)
         return EXIT_INTERNAL
-    except KeyboardInterrupt:
-        print(_interrupted_text(args), file=sys.stderr)
+    except KeyboardInterrupt as interrupt:
+        print(_interrupted_text(args, interrupt), file=sys.stderr)
         return EXIT_INTERRUPTED
     except Exception as exc:  # the last line of defence of a CLI
         if interrupts.received():  # one inside a C extension's import surfaces as ImportError

@@ -204,3 +204,36 @@ def test_the_command_line_exits_130_after_a_swallowed_interrupt(
     assert "Exception ignored" not in err and "Traceback" not in err
     assert not (out / "results.json").exists() and not leftovers(out)
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # handlers restored
+
+
+def test_an_interrupt_held_during_the_swap_says_the_outputs_are_whole(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A signal that lands while the outputs are swapped in is held until the swap is done:
+    the new outputs are whole in --out, and the command says so (exit 130), not that
+    nothing was written."""
+    from drake_imit.util import output_folder
+
+    swap = output_folder._commit
+
+    def signalled_swap(*args: object, **kwargs: object) -> None:
+        signal.raise_signal(signal.SIGTERM)  # held: the swap goes on
+        swap(*args, **kwargs)
+
+    monkeypatch.setattr(output_folder, "_commit", signalled_swap)
+    out = tmp_path / "out"
+
+    def writes(*args: object, **kwargs: object) -> int:
+        with output_folder.staged_output(out, kind="experiment results") as staging:
+            atomic_io.write_json(staging / "results.json", {"complete": True})
+        return cli.EXIT_OK
+
+    monkeypatch.setattr(cli, "run_experiment_command", writes)
+    status = cli.main(["experiment", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == cli.EXIT_INTERRUPTED, err
+    assert err.strip().splitlines()[-1] == (
+        "drake-imit: interrupted after the outputs were written (they are whole)"
+    )
+    assert json.loads((out / "results.json").read_text()) == {"complete": True}
+    assert not leftovers(out)

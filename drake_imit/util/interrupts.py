@@ -40,6 +40,11 @@ def _unraisable(hook: Any) -> Any:
     return quiet
 
 
+class InterruptedAfterWriting(KeyboardInterrupt):
+    """An interrupt held while a run's outputs were swapped in, raised once they were:
+    the outputs are whole and in place, only the rest of the run was not done."""
+
+
 def received() -> bool:
     """Whether an interrupt arrived, whether or not its exception was swallowed."""
     return bool(_RECEIVED)

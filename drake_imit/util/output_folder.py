@@ -460,8 +460,11 @@ def staged_output(
                 _recover(parent, target)
                 staging = _make_staging(parent, target)
             yield staging
-            with interrupts.deferred():
-                _commit(staging, target, kind)
+            try:
+                with interrupts.deferred():
+                    _commit(staging, target, kind)
+            except KeyboardInterrupt:  # held during the swap, which is done: say so
+                raise interrupts.InterruptedAfterWriting from None
         finally:
             if staging is not None:
                 with interrupts.deferred():
