@@ -53,6 +53,16 @@ def _folder_with_a_first_version(tmp_path: Path, kind: str) -> Path:
     return out
 
 
+def _set_up(tmp_path: Path, command: str, base_seed: int) -> tuple[str, Path, random.Random]:
+    """The command's output kind, a folder holding a first version of it, and a seeded
+    random source (its seed printed)."""
+    kind = harness.KIND[command]
+    out = _folder_with_a_first_version(tmp_path, kind)
+    seed = base_seed + sorted(harness.KIND).index(command)
+    print(f"seed {seed}, {command}: {kind}")
+    return kind, out, random.Random(seed)
+
+
 def _beside(out: Path) -> list[str]:
     return sorted(p.name for p in out.parent.iterdir() if p.name.startswith(f".{out.name}."))
 
@@ -61,11 +71,7 @@ def _beside(out: Path) -> list[str]:
 def test_sigint_and_sigterm_at_random_instants_leave_one_whole_version(
     tmp_path: Path, command: str
 ) -> None:
-    kind = harness.KIND[command]
-    out = _folder_with_a_first_version(tmp_path, kind)
-    seed = 37 + sorted(harness.KIND).index(command)
-    rng = random.Random(seed)
-    print(f"seed {seed}, {command}: {kind}")
+    kind, out, rng = _set_up(tmp_path, command, 37)
     process = _start(out, kind)
     phases, lines = [], []
     try:
@@ -79,8 +85,8 @@ def test_sigint_and_sigterm_at_random_instants_leave_one_whole_version(
             LEDGER.attack(
                 "SIGINT/SIGTERM during an output swap", "handled" if behaved else "data lost"
             )
-            if not behaved:
-                Path("/tmp/harness_err.txt").write_text(process.communicate(timeout=30)[1])
+            if not behaved:  # the harness's own account of what went wrong
+                line += "\n" + process.communicate(timeout=30)[1]
             assert behaved, line
             phases.append(line.split()[2])
     finally:
@@ -95,11 +101,7 @@ def test_sigint_and_sigterm_at_random_instants_leave_one_whole_version(
 def test_sigkill_at_random_instants_leaves_one_whole_version_and_the_users_files(
     tmp_path: Path, command: str
 ) -> None:
-    kind = harness.KIND[command]
-    out = _folder_with_a_first_version(tmp_path, kind)
-    seed = 370 + sorted(harness.KIND).index(command)
-    rng = random.Random(seed)
-    print(f"seed {seed}, {command}: {kind}")
+    kind, out, rng = _set_up(tmp_path, command, 370)
     versions = []
     for _ in range(KILLS_PER_KIND):
         process = _start(out, kind)
