@@ -55,12 +55,12 @@ from drake_imit.reproduction.condition_model import (
     needs_calibration,
     robot_reference,
 )
-from drake_imit.reproduction.cost import ConditionReference
 from drake_imit.reproduction.gesture_check import (
     gesture_notes,
     other_dot,
     reproduce_with_gesture_check,
 )
+from drake_imit.reproduction.reference import ConditionReference
 from drake_imit.robot.robot_model import ArmLimits
 from drake_imit.util.errors import InputError
 from drake_imit.util.progress import bar

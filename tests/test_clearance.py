@@ -7,6 +7,7 @@ import pytest
 
 from drake_imit.analysis.bench import synthetic_case
 from drake_imit.reproduction.program import build_program, constraint_violations
+from drake_imit.reproduction.terms import JointAngles
 from drake_imit.robot.robot_model import ArmLimits
 
 
@@ -79,7 +80,7 @@ def touching():
     name, points = program.table.frame_points[0]
     hand_only = TableClearance(((name, points[:1]),), program.table.lower[:1], ("fingertip",), 0.3)
     loose = dataclasses.replace(program, table=hand_only, cache={})
-    warm = np.clip(program.terms.joint_target, program.lower, program.upper)
+    warm = np.clip(program.terms.goal(JointAngles).target, program.lower, program.upper)
     results = {}
     for name, prog in (("arm", program), ("fingertip", loose)):
         results[name] = solve_program(prog, "gauss_newton", warm)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from drake_imit.reproduction.terms import JointAngles
+
 KNOTS = 10
 
 
@@ -16,7 +18,7 @@ def program(case):
 @pytest.fixture(scope="module")
 def knots(program):
     rng = np.random.default_rng(5)
-    X = program.terms.joint_target + rng.normal(scale=0.05, size=(KNOTS, 4))
+    X = program.terms.goal(JointAngles).target + rng.normal(scale=0.05, size=(KNOTS, 4))
     X[0] = program.rest_posture
     return np.clip(X, program.lower, program.upper)
 
@@ -70,7 +72,7 @@ def test_gauss_newton_blocks_are_the_residual_jacobians_knot_blocks(program, kno
     P, J = _kinematics(program, knots)
     H, g = program.terms.gauss_newton(knots, P, J)
     Jr = program.terms.residual_jacobian(knots, J).toarray()
-    n_goal = 4 * KNOTS + 3 * KNOTS + 3 * len(program.terms.dot_weight)
+    n_goal = sum(goal.residuals(knots, P).size for goal in program.terms.goals)
     goal = Jr[:n_goal]
     for k in (1, KNOTS // 2, KNOTS - 1):
         block = goal[:, 4 * (k - 1) : 4 * k]

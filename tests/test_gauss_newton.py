@@ -12,6 +12,7 @@ from drake_imit.reproduction.program import (
     hand_at_knots,
 )
 from drake_imit.reproduction.solvers import solve_program
+from drake_imit.reproduction.terms import HandPath, JointAngles
 
 
 def test_gauss_newton_lowers_the_exact_cost_well_below_the_baseline(left):
@@ -170,20 +171,25 @@ def test_exact_objective_is_the_scored_cost_and_its_targets_are_the_aligned_refe
     model = Objective(program, "exact")
     _, _, G, _ = exact_cost(program, X)
     smooth = program.terms.smooth_weight * np.sum(np.diff(X, axis=0) ** 2)
-    assert model.value(X, P) == pytest.approx(np.dot(program.alpha[:3], G[:3]) + smooth, rel=1e-12)
+    varies = [i for i, goal in enumerate(program.goals) if goal.varies]
+    assert model.value(X, P) == pytest.approx(
+        np.dot(program.alpha[varies], G[varies]) + smooth, rel=1e-12
+    )
     reference, t = program.reference, program.reference.time_s
     Q = densify(program.knot_times, X, t)
     H = hand_positions(program.kinematics, program.arm, Q)
     joint_times, hand_times = reference.align(t, Q, H)
     W = model.weights(X, P)
+    joint_target = next(m for m in W if isinstance(m, JointAngles)).target
+    hand_target = next(m for m in W if isinstance(m, HandPath)).target
     for k in (3, len(X) // 2, len(X) - 1):
         expected = reference.reference_at(
             np.array([[np.interp(program.knot_times[k], t, joint_times[:, i]) for i in range(4)]]),
             np.array([np.interp(program.knot_times[k], t, hand_times)]),
         )
-        np.testing.assert_allclose(W.joint_target[k], expected[0][0], atol=1e-12)
-        np.testing.assert_allclose(W.hand_target[k], expected[1][0], atol=1e-12)
-    assert np.max(np.abs(W.hand_target - program.terms.hand_target)) > 1e-4  # it re-aligned
+        np.testing.assert_allclose(joint_target[k], expected[0][0], atol=1e-12)
+        np.testing.assert_allclose(hand_target[k], expected[1][0], atol=1e-12)
+    assert np.max(np.abs(hand_target - program.terms.goal(HandPath).target)) > 1e-4  # it re-aligned
 
 
 def test_the_fixed_time_objective_is_a_close_stand_in_for_the_exact_one(scenario_reach):

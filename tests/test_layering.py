@@ -33,6 +33,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "util.output_folder",
         "util.results_input",
         "util.schema",
+        "util.goal_layout",
     ),
     "io": ("io.scenario",),
     "robot": ("robot.model_source", "robot.description", "robot.robot_model", "robot.clearance"),
@@ -55,6 +56,8 @@ LAYERS: dict[str, tuple[str, ...]] = {
     "reproduction": (
         "reproduction.condition_model",
         "reproduction.candidates",
+        "reproduction.reference",
+        "reproduction.terms",
         "reproduction.cost",
         "reproduction.baseline",
         "reproduction.evaluators",

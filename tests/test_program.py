@@ -13,6 +13,7 @@ from drake_imit.reproduction.program import (
     drake_program,
     hand_at_knots,
 )
+from drake_imit.reproduction.terms import JointAngles
 from drake_imit.robot.robot_model import ArmLimits
 from drake_imit.util.errors import InputError
 
@@ -26,7 +27,7 @@ def program(case):
 
 def _reach_knots(program, case) -> np.ndarray:
     """A plausible knot trajectory: the joint reference, clipped to the bounds."""
-    return np.clip(program.terms.joint_target, program.lower, program.upper)
+    return np.clip(program.terms.goal(JointAngles).target, program.lower, program.upper)
 
 
 @pytest.fixture(scope="module")
@@ -42,8 +43,12 @@ def test_variables_are_the_free_knots_of_the_moving_arm(program, drake, case):
 
 
 def test_one_binding_per_term_over_all_knots(program, drake):
-    assert set(drake.bindings) == {"cost", "limits", "motion", "table", "collision"}
-    assert len(drake.prog.GetAllCosts()) == 1
+    costs = {goal.name for goal in program.terms.goals} | {"smoothness"}
+    assert costs == {"joint_angles", "hand_path", "hand_dot", "smoothness"}
+    assert set(drake.bindings) == costs | {"limits", "motion", "table", "collision"}
+    assert len(drake.prog.GetAllCosts()) == len(costs)
+    for name in costs:
+        assert drake.bindings[name].evaluator().get_description() == name
     assert len(drake.prog.GetAllConstraints()) == 4
     n_table = TableRows(program.kinematics, program.arm, program.table).per_knot
     assert drake.bindings["table"].evaluator().num_constraints() == n_table * (KNOTS - 1)
@@ -52,7 +57,8 @@ def test_one_binding_per_term_over_all_knots(program, drake):
 
 def test_program_cost_is_the_scaled_least_squares_objective(program, drake, case):
     X = np.clip(_reach_knots(program, case) + 0.03, program.lower, program.upper)
-    value = drake.prog.EvalBinding(drake.bindings["cost"], drake.guess(X))[0]
+    costs = drake.prog.GetAllCosts()
+    value = sum(drake.prog.EvalBinding(cost, drake.guess(X))[0] for cost in costs)
     assert value == pytest.approx(drake.scale * program.terms.value(X, hand_at_knots(program, X)))
 
 
@@ -86,7 +92,9 @@ def test_table_rows_are_each_shapes_lowest_point(program, case):
     np.testing.assert_array_equal(jacobians[k, s], JM_all[k, point])
 
 
-@pytest.mark.parametrize("term", ["cost", "table", "collision"])
+@pytest.mark.parametrize(
+    "term", ["joint_angles", "hand_path", "hand_dot", "smoothness", "table", "collision"]
+)
 def test_binding_gradient_matches_finite_differences(program, drake, case, term):
     """AutoDiff through each binding, with a non-identity input derivative (the chain
     rule), against central differences of its double evaluation."""
@@ -140,7 +148,7 @@ def test_constraint_check_flags_a_speed_and_table_violation(program, case):
 def test_knot_goal_cost_is_the_fixed_time_cost_when_knots_are_the_samples(case):
     """With K = T the knot cost is cost.goal_costs(exact=False) without laterality."""
     from drake_imit.reproduction.cost import goal_costs
-    from drake_imit.reproduction.program import knot_errors, knot_goal_cost
+    from drake_imit.reproduction.program import knot_goal_cost
 
     candidate = case.candidates[0]
     limits = ArmLimits(*case.kinematics.joint_limits(candidate.arm))
@@ -148,41 +156,33 @@ def test_knot_goal_cost_is_the_fixed_time_cost_when_knots_are_the_samples(case):
     prog = build_program(
         case.kinematics, candidate, case.reference, case.alpha, case.rest_posture, limits, knots=T
     )
-    X = np.clip(prog.terms.joint_target + 0.05, prog.lower, prog.upper)
+    X = np.clip(prog.terms.goal(JointAngles).target + 0.05, prog.lower, prog.upper)
     P = hand_at_knots(prog, X)
     G = goal_costs(case.reference, candidate.arm, case.reference.time_s, X, P, exact=False)
-    expected = float(np.dot(case.alpha[:3], G[:3]))
-    assert knot_goal_cost(prog.ramps, knot_errors(prog.terms, X, P)) == pytest.approx(
-        expected, rel=1e-9
-    )
+    varies = [i for i, goal in enumerate(prog.goals) if goal.varies]
+    expected = float(np.dot(case.alpha[varies], G[varies]))
+    assert knot_goal_cost(prog.terms, X, P) == pytest.approx(expected, rel=1e-9)
 
 
 def test_irls_weights_give_the_ramp_cost_gradient(program):
-    """d/de sum W e^2 at the current errors equals the finite-difference gradient of the
-    ramp cost in the linear region (errors kept away from the IRLS floor)."""
-    from drake_imit.reproduction.program import KnotErrors, irls_weights, knot_goal_cost
-
+    """d/de sum W e^2 at the current errors equals the finite-difference gradient of each
+    goal's ramp cost in the linear region (errors kept away from the IRLS floor)."""
     rng = np.random.default_rng(3)
-    ramps = program.ramps
-    jr, pr = ramps.joint_ramp, ramps.position_ramp
-    K = program.knots
-    mid_j = 0.5 * (jr.sigma_min + jr.sigma_max)
-    mid_p = 0.5 * (pr.sigma_min + pr.sigma_max)
-    sign = rng.choice([-1.0, 1.0], size=(K, 4))
-    errors = KnotErrors(
-        joint=sign * mid_j * rng.uniform(0.8, 1.2, (K, 4)),
-        hand=rng.choice([-1.0, 1.0], (K, 3)) * mid_p * rng.uniform(0.8, 1.2, (K, 3)),
-        dot=np.full((2, 3), mid_p),
-    )
-    wj, wh, wd = irls_weights(ramps, errors, off_slope=0.05, floor_fraction=0.25)
     h = 1e-7
-    for name, weight in (("joint", wj), ("hand", wh), ("dot", wd)):
-        e = getattr(errors, name)
-        for index in [(0, 0), (K // 2, 1), (1, 2)] if name != "dot" else [(0, 0), (1, 2)]:
-            bumped = {n: getattr(errors, n).copy() for n in ("joint", "hand", "dot")}
-            bumped[name][index] += h
-            up = knot_goal_cost(ramps, KnotErrors(**bumped))
-            bumped[name][index] -= 2 * h
-            down = knot_goal_cost(ramps, KnotErrors(**bumped))
+    for goal in program.terms.goals:
+        ramp = goal.ramp
+        mid = 0.5 * (ramp.sigma_min + ramp.sigma_max)
+        shape = goal.target.shape
+        E = rng.choice([-1.0, 1.0], size=shape) * mid * rng.uniform(0.8, 1.2, shape)
+        weight = goal.irls_weight(E, off_slope=0.05, floor_fraction=0.25)
+        for index in {(0, 0), (shape[0] // 2, 1), (1, 2)}:
+            bumped = E.copy()
+            bumped[index] += h
+            up = goal.ramp_cost(bumped)
+            bumped[index] -= 2 * h
+            down = goal.ramp_cost(bumped)
             numeric = (up - down) / (2 * h)
-            assert 2 * weight[index] * e[index] == pytest.approx(numeric, rel=1e-5), (name, index)
+            assert 2 * weight[index] * E[index] == pytest.approx(numeric, rel=1e-5), (
+                goal.name,
+                index,
+            )

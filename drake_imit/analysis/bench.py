@@ -37,6 +37,7 @@ from drake_imit.analysis.figures import (
     plot_optimality_gaps,
     plot_solver_comparison,
 )
+from drake_imit.encoding.weights import GoalWeights
 from drake_imit.io.scenario import DEFAULT_ORDER, Scenario, SolverSettings
 from drake_imit.reproduction.baseline import (
     BaselineResult,
@@ -45,13 +46,13 @@ from drake_imit.reproduction.baseline import (
     reproduce_baseline,
 )
 from drake_imit.reproduction.candidates import Candidate, make_candidates, mirror
-from drake_imit.reproduction.cost import ConditionReference, GoalWeights, RampLimits
 from drake_imit.reproduction.program import (
     ReproductionProgram,
     build_program,
     hessian_conditioning,
     start_knots,
 )
+from drake_imit.reproduction.reference import ConditionReference, RampLimits
 from drake_imit.reproduction.solvers import SOLVER_FUNCTIONS, solve_program
 from drake_imit.robot.robot_model import ARMS, ArmKinematics, ArmLimits
 from drake_imit.util.atomic_io import ensure_writable_dir, write_bytes, write_json, write_text

@@ -33,6 +33,7 @@ lie on the diagonal and w is the identity, so :func:`exact_cost` equals
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -42,6 +43,7 @@ from drake_imit.encoding.keypoints import Keypoints, as_variable, keypoints_of_s
 from drake_imit.util.errors import InputError
 
 __all__ = [
+    "GoalWeights",
     "arm_probability",
     "end_point_cost",
     "end_point_model",
@@ -58,6 +60,37 @@ __all__ = [
     "viterbi_time_warps",
     "weight_from_spread",
 ]
+
+
+@dataclass(frozen=True)
+class GoalWeights:
+    """The weights w of eq. 4 (Table I), each in [0, 1].
+
+    Attributes
+    ----------
+    joint : array, shape (4,)
+        w1, one per anatomical joint angle.
+    hand : array, shape (3,)
+        w2, one per hand-path coordinate x, y, z.
+    dot : array, shape (O, 3)
+        w3, hand-dot difference per dot and coordinate; 0 where a dot is missing.
+    laterality : float
+        w4 = 2 |p(left) - 0.5|.
+    """
+
+    joint: np.ndarray
+    hand: np.ndarray
+    dot: np.ndarray
+    laterality: float
+
+    def as_dict(self) -> dict:
+        """The ``weights`` entry of ``results.json``."""
+        return {
+            "joint": [float(v) for v in self.joint],
+            "hand": [float(v) for v in self.hand],
+            "dot": [[float(v) for v in row] for row in self.dot],
+            "laterality": float(self.laterality),
+        }
 
 
 def ramp(x: np.ndarray | float, sigma_min: np.ndarray | float, sigma_max: np.ndarray | float):

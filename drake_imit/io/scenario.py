@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Annotated, Any
 
 from drake_imit.util.errors import InputError
+from drake_imit.util.goal_layout import N_GOALS
 from drake_imit.util.input_limits import (
     MAX_CALIBRATION_SAMPLES,
     MAX_DEMONSTRATION_SAMPLES,
@@ -58,7 +59,6 @@ SOLVER_NAMES = ("gauss_newton", "snopt", "ipopt", "nlopt", "scipy")
 DEFAULT_ORDER = ("gauss_newton", "scipy", "snopt", "ipopt", "nlopt")
 """The solver order of ``problems/bekkering.toml`` (a scenario without ``[solver]`` gets it):
 scipy (milliseconds) before the NLP solvers (seconds) as fallbacks."""
-N_GOALS = 4
 MAX_SCENARIO_BYTES = 1_000_000
 ALPHA_SUM_TOLERANCE = 1e-6
 WORLD_M = 10.0

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from drake_imit.reproduction.candidates import Candidate
-from drake_imit.reproduction.cost import ConditionReference, goal_costs, total_cost
+from drake_imit.reproduction.cost import goal_costs, total_cost
+from drake_imit.reproduction.reference import ConditionReference
 from drake_imit.robot.robot_model import ArmLimits
 
 

@@ -39,6 +39,7 @@ import numpy as np
 from drake_imit.encoding.demonstrations import Demonstration, RandomMotion
 from drake_imit.encoding.hmm import EncodedVariable, encode_variable
 from drake_imit.encoding.weights import (
+    GoalWeights,
     arm_probability,
     end_point_model,
     end_point_weight,
@@ -49,7 +50,7 @@ from drake_imit.encoding.weights import (
 )
 from drake_imit.io.scenario import ARMS, Condition, Dot, Ramp, Sensors
 from drake_imit.reproduction.candidates import Candidate, make_candidates, mirror, target_location
-from drake_imit.reproduction.cost import ConditionReference, GoalWeights, RampLimits
+from drake_imit.reproduction.reference import ConditionReference, RampLimits
 from drake_imit.util.errors import InputError
 
 END_WINDOW_S = 0.2

@@ -3,8 +3,8 @@
 Every solver uses these and nothing else for the objective and the nonlinear
 constraints:
 
-- :class:`LeastSquaresTerms` is the least-squares objective (the joint,
-  hand-path, hand-dot and smoothness terms) with its value, gradient, residuals,
+- :class:`LeastSquaresTerms` is the least-squares objective (the goal terms'
+  knot models, :mod:`terms`, and the smoothness) with its value, gradient, residuals,
   residual Jacobian and Gauss-Newton model. The Drake program binds its value and
   gradient (SNOPT, IPOPT, NLopt), ``scipy.optimize.least_squares`` takes its
   residuals, and the Gauss-Newton SQP its model; the exact eq. 4 is the same terms
@@ -25,60 +25,64 @@ is the fixed start, so the constraint rows start at knot 1.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import scipy.sparse
 
+from drake_imit.reproduction.terms import GoalTerm, Smoothness
 from drake_imit.robot.clearance import CollisionModel, TableClearance
 from drake_imit.robot.robot_model import ArmKinematics
 
 
 @dataclass(frozen=True)
 class LeastSquaresTerms:
-    """The least-squares objective over the moving arm's knots::
+    """The least-squares objective over the moving arm's knots: the goals' squared errors
+    and the smoothness regulariser::
 
-        sum_k sum_i wj_ki (x_ki - tj_ki)^2 + sum_k sum_j wh_kj (p_kj - th_kj)^2
-      + sum_o sum_j wd_oj (p_Kj - td_oj)^2 + ws sum_k |x_k+1 - x_k|^2
+        sum_g sum_r weight_g,r e_g,r(X)^2 + ws sum_k |x_k+1 - x_k|^2
 
-    with p_k the hand position at knot k. All joint quantities anatomical (rad);
-    positions in W (m). The weights are per knot and coordinate, or one row that
-    holds at every knot.
+    with each goal's errors e_g those of its knot model (:mod:`terms`: joint angles
+    against their targets, the hand path, the final hand against ``dot + mu``).
 
     Attributes
     ----------
     knot_times : array, shape (K,), seconds
-    joint_target : array, shape (K, 4), radians
-    joint_weight : array, shape (4,) or (K, 4), 1/rad^2
-    hand_target : array, shape (K, 3), metres
-    hand_weight : array, shape (3,) or (K, 3), 1/m^2
-    dot_target : array, shape (O, 3), metres
-        Where eq. 4's hand-dot term wants the final hand: ``dot + mu``.
-    dot_weight : array, shape (O, 3), 1/m^2
-    smooth_weight : float
-        Coefficient of each squared knot difference, 1/rad^2.
+    goals : tuple of GoalTerm
+        The knot models of the goals that vary within a candidate, in eq. 4's order.
+    smoothness : Smoothness
     """
 
     knot_times: np.ndarray
-    joint_target: np.ndarray
-    joint_weight: np.ndarray
-    hand_target: np.ndarray
-    hand_weight: np.ndarray
-    dot_target: np.ndarray
-    dot_weight: np.ndarray
-    smooth_weight: float
+    goals: tuple[GoalTerm, ...]
+    smoothness: Smoothness
 
     @property
     def knots(self) -> int:
         return len(self.knot_times)
 
+    @property
+    def smooth_weight(self) -> float:
+        """Coefficient of each squared knot difference, 1/rad^2."""
+        return self.smoothness.weight
+
+    def goal(self, kind: type[GoalTerm]) -> GoalTerm:
+        """The knot model of one goal, by its class."""
+        for goal in self.goals:
+            if isinstance(goal, kind):
+                return goal
+        raise KeyError(kind.name)
+
+    def with_goals(self, goals: tuple[GoalTerm, ...]) -> LeastSquaresTerms:
+        """The same objective with other knot models (one Gauss-Newton model's weights)."""
+        return replace(self, goals=tuple(goals))
+
     def value(self, X: np.ndarray, P: np.ndarray) -> float:
         """The objective at knots X (K, 4) rad with hand positions P (K, 3) m."""
-        joint = np.sum(self.joint_weight * (X - self.joint_target) ** 2)
-        hand = np.sum(self.hand_weight * (P - self.hand_target) ** 2)
-        dot = np.sum(self.dot_weight * (P[-1] - self.dot_target) ** 2)
-        smooth = self.smooth_weight * np.sum(np.diff(X, axis=0) ** 2)
-        return float(joint + hand + dot + smooth)
+        total = 0.0
+        for goal in self.goals:
+            total = total + goal.value(X, P)
+        return float(total + self.smoothness.value(X))
 
     def gauss_newton(
         self, X: np.ndarray, P: np.ndarray, J: np.ndarray, *, smooth: bool = True
@@ -96,27 +100,18 @@ class LeastSquaresTerms:
         Returns
         -------
         H : array, shape (K, 4, 4)
-            ``sum w (d e / d x_k)' (d e / d x_k)`` of the joint, hand and hand-dot
-            residuals at each knot (the objective's Hessian is 2 H plus the
-            smoothness, up to second derivatives of P).
+            ``sum w (d e / d x_k)' (d e / d x_k)`` of the goals' residuals at each knot
+            (the objective's Hessian is 2 H plus the smoothness, up to second
+            derivatives of P).
         g : array, shape (K, 4)
             Half the objective's gradient (without the smoothness unless ``smooth``).
         """
-        wj = np.broadcast_to(self.joint_weight, X.shape)
-        wh = np.broadcast_to(self.hand_weight, P.shape)
-        g = wj * (X - self.joint_target)
-        g += np.einsum("kji,kj->ki", J, wh * (P - self.hand_target))
-        H = np.einsum("kji,kj,kjl->kil", J, wh, J)
-        idx = np.arange(X.shape[1])
-        H[:, idx, idx] += wj
-        if len(self.dot_weight):
-            wd = self.dot_weight.sum(axis=0)
-            H[-1] += J[-1].T @ (wd[:, None] * J[-1])
-            g[-1] += J[-1].T @ np.sum(self.dot_weight * (P[-1] - self.dot_target), axis=0)
+        H = np.zeros((len(X), X.shape[1], X.shape[1]))
+        g = np.zeros(X.shape)
+        for goal in self.goals:
+            goal.add_normal_equations(H, g, X, P, J)
         if smooth:
-            dX = np.diff(X, axis=0) * self.smooth_weight
-            g[:-1] -= dX
-            g[1:] += dX
+            self.smoothness.add_gradient(g, X)
         return H, g
 
     def gradient(self, X: np.ndarray, P: np.ndarray, J: np.ndarray) -> np.ndarray:
@@ -124,54 +119,29 @@ class LeastSquaresTerms:
         return 2.0 * self.gauss_newton(X, P, J)[1]
 
     def residuals(self, X: np.ndarray, P: np.ndarray) -> np.ndarray:
-        """The residuals r with ``value = |r|^2``: joint (4K), hand (3K), hand-dot (3 O),
-        smoothness (4 (K - 1)), in that order."""
-        wj = np.broadcast_to(self.joint_weight, X.shape)
-        wh = np.broadcast_to(self.hand_weight, P.shape)
-        return np.concatenate(
-            [
-                (np.sqrt(wj) * (X - self.joint_target)).ravel(),
-                (np.sqrt(wh) * (P - self.hand_target)).ravel(),
-                (np.sqrt(self.dot_weight) * (P[-1] - self.dot_target)).ravel(),
-                (np.sqrt(self.smooth_weight) * np.diff(X, axis=0)).ravel(),
-            ]
-        )
+        """The residuals r with ``value = |r|^2``: each goal's in turn, then the
+        smoothness (4 (K - 1))."""
+        parts = [goal.residuals(X, P) for goal in self.goals]
+        return np.concatenate([*parts, self.smoothness.residuals(X)])
 
     def residual_jacobian(self, X: np.ndarray, J: np.ndarray) -> scipy.sparse.csr_matrix:
         """d residuals / d X[1:].ravel(): the sparse Jacobian over the free knots (the first
         knot is the fixed start), rows in the order of :meth:`residuals`."""
         K, n = X.shape
-        nd = len(self.dot_weight)
-        wj = np.sqrt(np.broadcast_to(self.joint_weight, X.shape))
-        wh = np.sqrt(np.broadcast_to(self.hand_weight, (K, 3)))
-        free = np.arange(1, K)
-        col = n * (free[:, None] - 1) + np.arange(n)  # (K-1, n): the columns of knot k
-        rows, cols, vals = [], [], []
-        rows.append((n * free[:, None] + np.arange(n)).ravel())  # joint: diagonal
-        cols.append(col.ravel())
-        vals.append(wj[1:].ravel())
-        r0 = n * K  # hand: 3 rows per knot, n columns each
-        rh = r0 + 3 * free[:, None, None] + np.arange(3)[None, :, None]
-        rh, ch = np.broadcast_arrays(rh, col[:, None, :])
-        rows.append(rh.ravel())
-        cols.append(ch.ravel())
-        vals.append((wh[1:, :, None] * J[1:]).ravel())
-        r1 = r0 + 3 * K  # hand-dot: 3 rows per dot, on the last knot
-        rd, cd = np.broadcast_arrays(
-            r1 + np.arange(3 * nd).reshape(nd, 3)[:, :, None], col[-1][None, None, :]
-        )
-        rows.append(rd.ravel())
-        cols.append(cd.ravel())
-        vals.append((np.sqrt(self.dot_weight)[:, :, None] * J[-1][None]).ravel())
-        r2 = r1 + 3 * nd  # smoothness: x_k+1 - x_k, k = 0 .. K-2
-        i = np.arange(n * (K - 1))
-        ss = np.sqrt(self.smooth_weight)
-        rows += [r2 + i, r2 + i[n:]]
-        cols += [i, i[:-n]]
-        vals += [np.full(len(i), ss), np.full(len(i) - n, -ss)]
+        rows, cols, vals, row0 = [], [], [], 0
+        for goal in self.goals:
+            r, c, v, count = goal.residual_jacobian(X, J, row0)
+            rows.append(r)
+            cols.append(c)
+            vals.append(v)
+            row0 += count
+        r, c, v, count = self.smoothness.residual_jacobian(X, row0)
+        rows += r
+        cols += c
+        vals += v
         return scipy.sparse.csr_matrix(
             (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-            shape=(r2 + n * (K - 1), n * (K - 1)),
+            shape=(row0 + count, n * (K - 1)),
         )
 
 

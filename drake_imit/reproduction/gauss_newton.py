@@ -6,7 +6,7 @@ constant laterality term left out), plus the smoothness term. Each iteration
 builds a least-squares model of it (:class:`Objective`): the Viterbi alignment of
 the current knots gives the model times at which the reference is the target
 (held fixed within the step), and the squared errors are re-weighted (IRLS for a
-mean absolute error, ``program.irls_weights``: weight
+mean absolute error, ``terms.GoalTerm.irls_weight``: weight
 ``c / (2 span K max(|e|, sigma_min/4))`` in a ramp's linear region, 5 % of it in
 the dead zone or saturation); a step is kept only if the exact merit falls.
 ``"fixed_time"`` (an :class:`Objective`, not a listed solver) is the same on the
@@ -72,17 +72,15 @@ from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, Sol
 from drake_imit.reproduction.cost import goal_costs
 from drake_imit.reproduction.program import (
     FEASIBILITY_TOLERANCE,
-    KnotErrors,
     RawSolution,
     ReproductionProgram,
     collision_rows,
     dense_table_violation,
     densify,
-    irls_weights,
-    knot_errors,
     knot_goal_cost,
     motion_rows,
 )
+from drake_imit.reproduction.terms import GoalTerm
 from drake_imit.robot.clearance import arm_corners, corner_positions, hand_positions, pair_penalty
 from drake_imit.util.errors import SolveError
 
@@ -241,34 +239,13 @@ def _evaluate(
 
 
 # -- Gauss-Newton SQP over a Drake QP --------------------------------------------------
-@dataclass(frozen=True)
-class Weights:
-    """Per-sample coefficients of the squared errors in one Gauss-Newton model, and the
-    targets they pull toward.
-
-    Attributes
-    ----------
-    joint : array, shape (K, 4) or (4,), 1/rad^2
-    hand : array, shape (K, 3) or (3,), 1/m^2
-    dot : array, shape (O, 3), 1/m^2
-    joint_target, hand_target : array (K, 4) rad / (K, 3) m, optional
-        Default: the program's fixed-time targets (``program.terms``).
-    """
-
-    joint: np.ndarray
-    hand: np.ndarray
-    dot: np.ndarray
-    joint_target: np.ndarray | None = None
-    hand_target: np.ndarray | None = None
-
-
 class Objective:
     """What a Gauss-Newton run minimises: its merit value and its model's weights.
 
     ``"surrogate"``: the least-squares surrogate (fixed weights, the program's
     costs). ``"fixed_time"``: eq. 4 at the knots (``program.knot_goal_cost``, the
     fixed time base) plus the same smoothness term, with iteratively reweighted
-    least-squares models (``program.irls_weights``). ``"exact"``: the exact eq. 4
+    least-squares models (``terms.GoalTerm.irls_weight``). ``"exact"``: the exact eq. 4
     cost that the result is scored by (dense trajectory, Viterbi-aligned, without
     the constant laterality term) plus the smoothness; each model re-aligns: its
     targets are the reference at the model times the Viterbi alignment of the
@@ -282,13 +259,11 @@ class Objective:
         if kind not in self.KINDS:
             raise SolveError(f"unknown objective {kind!r}", solver="gauss_newton", status=kind)
         self.program, self.kind = program, kind
-        t = program.terms
-        self.fixed = Weights(t.joint_weight, t.hand_weight, t.dot_weight)
-        self._aligned: dict[bytes, tuple[float, np.ndarray, np.ndarray]] = {}
+        self._aligned: dict[bytes, tuple[float, tuple[np.ndarray, ...]]] = {}
 
-    def _alignment(self, X: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
-        """Exact goal cost (alpha . G without laterality) of knots X and the reference's
-        joint (K, 4) and hand (K, 3) targets at the knots' aligned model times."""
+    def _alignment(self, X: np.ndarray) -> tuple[float, tuple[np.ndarray, ...]]:
+        """Exact goal cost (alpha . G over the goals that vary within a candidate) of knots X
+        and each knot model's targets at the knots' aligned model times."""
         key = X.tobytes()
         if key not in self._aligned:
             program = self.program
@@ -297,18 +272,27 @@ class Objective:
             H = hand_positions(program.kinematics, program.arm, Q)
             joint_times, hand_times = reference.model_times(time_s, Q, H)
             G = goal_costs(
-                reference, program.arm, time_s, Q, H, alignment=(joint_times, hand_times)
+                reference,
+                program.arm,
+                time_s,
+                Q,
+                H,
+                alignment=(joint_times, hand_times),
+                goals=program.goals,
             )
             knots = program.knot_times
             joint_at = np.column_stack(
                 [np.interp(knots, time_s, joint_times[:, i]) for i in range(4)]
             )
             hand_at = np.interp(knots, time_s, hand_times)
-            targets = reference.reference_at(joint_at, hand_at)
-            value = float(np.dot(program.alpha[:3], G[:3]))
+            targets = tuple(
+                goal.target_at(reference, joint_at, hand_at) for goal in program.terms.goals
+            )
+            varies = [i for i, goal in enumerate(program.goals) if goal.varies]
+            value = float(np.dot(program.alpha[varies], G[varies]))
             if len(self._aligned) >= 2:  # keep the current and the trial knots
                 del self._aligned[next(iter(self._aligned))]
-            self._aligned[key] = (value, *targets)
+            self._aligned[key] = (value, targets)
         return self._aligned[key]
 
     def predicted_decrease(self, X: np.ndarray, evaluation: tuple, Y: np.ndarray) -> float:
@@ -329,25 +313,26 @@ class Objective:
         smooth = terms.smooth_weight * float(np.sum(np.diff(X, axis=0) ** 2))
         if self.kind == "exact":
             return self._alignment(X)[0] + smooth
-        return knot_goal_cost(self.program.ramps, knot_errors(terms, X, P)) + smooth
+        return knot_goal_cost(terms, X, P) + smooth
 
-    def weights(self, X: np.ndarray, P: np.ndarray, *, align: bool = True) -> Weights:
-        """The model at knots X with hand P; ``align=False`` keeps the fixed-time targets
-        (while an infeasible start is restored, only the constraints matter)."""
+    def weights(self, X: np.ndarray, P: np.ndarray, *, align: bool = True) -> tuple[GoalTerm, ...]:
+        """The model at knots X with hand P: each goal's knot model with its weights and
+        targets; ``align=False`` keeps the fixed-time targets (while an infeasible start is
+        restored, only the constraints matter)."""
+        goals = self.program.terms.goals
         if self.kind == "surrogate":
-            return self.fixed
-        terms = self.program.terms
-        joint_target, hand_target = terms.joint_target, terms.hand_target
+            return goals
+        targets = tuple(goal.target for goal in goals)
         if self.kind == "exact" and align:
-            _, joint_target, hand_target = self._alignment(X)
-        errors = KnotErrors(X - joint_target, P - hand_target, P[-1] - terms.dot_target)
-        weights = irls_weights(
-            self.program.ramps,
-            errors,
-            off_slope=IRLS_OFF_SLOPE,
-            floor_fraction=IRLS_FLOOR_FRACTION,
-        )
-        return Weights(*weights, joint_target=joint_target, hand_target=hand_target)
+            targets = self._alignment(X)[1]
+        models = []
+        for goal, target in zip(goals, targets, strict=True):
+            model = goal.with_model(goal.weight, target)
+            weight = model.irls_weight(
+                model.errors(X, P), off_slope=IRLS_OFF_SLOPE, floor_fraction=IRLS_FLOOR_FRACTION
+            )
+            models.append(model.with_model(weight))
+        return tuple(models)
 
 
 def step_qp_solver(name: str) -> tuple[object, SolverOptions]:
@@ -571,7 +556,7 @@ class GaussNewtonQP:
         self,
         X: np.ndarray,
         evaluation: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray],
-        W: Weights,
+        W: tuple[GoalTerm, ...],
         mu: float,
         rows: list,
     ) -> tuple[np.ndarray | None, str]:
@@ -582,15 +567,7 @@ class GaussNewtonQP:
         smoothness exactly) over y; ``evaluation`` is ``_evaluate(program, X)``.
         """
         P, J = evaluation[:2]
-        terms = self.program.terms
-        model = replace(
-            terms,
-            joint_weight=W.joint,
-            hand_weight=W.hand,
-            dot_weight=W.dot,
-            joint_target=terms.joint_target if W.joint_target is None else W.joint_target,
-            hand_target=terms.hand_target if W.hand_target is None else W.hand_target,
-        )
+        model = self.program.terms.with_goals(W)
         H, g = model.gauss_newton(X, P, J, smooth=False)
         idx = np.arange(4)
         H[:, idx, idx] += mu * float(np.mean(H[:, idx, idx]))  # damping relative to the model

@@ -21,7 +21,9 @@ f)::
 
 The squared error over the ramp span replaces the ramp of a mean absolute error
 (smooth, least-squares form); the laterality term is constant per candidate and
-left out. The smoothness term, ``SMOOTHNESS_WEIGHT (K-1) sum |dx|^2 ~
+left out. Each goal's terms are its class in :mod:`drake_imit.reproduction.terms`,
+and the program is built from a sequence of them (``build_program(goals=...)``). The
+smoothness term, ``SMOOTHNESS_WEIGHT (K-1) sum |dx|^2 ~
 SMOOTHNESS_WEIGHT * int |dx/dtau|^2 dtau`` over normalised time tau in [0, 1],
 does not change with K; its weight 1e-3 (per rad^2) is small next to the goal
 terms (~0.1) and only removes knot-to-knot jitter the goal terms do not see.
@@ -53,16 +55,10 @@ from pydrake.solvers import MathematicalProgram
 
 from drake_imit.io.scenario import other_arm
 from drake_imit.reproduction.candidates import Candidate
-from drake_imit.reproduction.cost import (
-    N_COORDS,
-    N_JOINTS,
-    ConditionReference,
-    RampLimits,
-    fixed_times,
-    goal_costs,
-    total_cost,
-)
+from drake_imit.reproduction.cost import goal_costs, total_cost
 from drake_imit.reproduction.evaluators import CollisionRows, LeastSquaresTerms, TableRows
+from drake_imit.reproduction.reference import ConditionReference
+from drake_imit.reproduction.terms import EQ4_TERMS, GoalTerm, Smoothness
 from drake_imit.robot.clearance import (
     TABLE_BOX_M,
     CollisionModel,
@@ -97,148 +93,33 @@ START_TOLERANCE = 1e-9
 
 
 def least_squares_terms(
-    reference: ConditionReference, alpha: np.ndarray, knots: int
+    reference: ConditionReference,
+    alpha: np.ndarray,
+    knots: int,
+    goals: tuple[type[GoalTerm], ...] = EQ4_TERMS,
 ) -> LeastSquaresTerms:
-    """The surrogate's targets and weights (module docstring) at ``knots`` knots."""
+    """The surrogate's knot models (module docstring) at ``knots`` knots: one per goal that
+    varies within a candidate, with its entry of alpha (n_goals,)."""
     alpha = np.asarray(alpha, dtype=float)
+    if alpha.shape != (len(goals),):
+        names = ", ".join(goal.name for goal in goals)
+        raise InputError.at(None, "alpha", alpha.tolist(), f"{len(goals)} numbers ({names})")
     t = np.linspace(reference.time_s[0], reference.time_s[-1], knots)
-    joint_target, hand_target = reference.reference_at(*fixed_times(t))
-    s_joint = reference.joint_ramp.sigma_max - reference.joint_ramp.sigma_min
-    s_pos = reference.position_ramp.sigma_max - reference.position_ramp.sigma_min
-    w = reference.weights
-    n_dots = max(len(reference.dot_positions), 1)
-    dot_weight = alpha[2] * np.asarray(w.dot, dtype=float) / (n_dots * N_COORDS) / s_pos**2
+    models = tuple(
+        goal.at_knots(reference, alpha[i], t) for i, goal in enumerate(goals) if goal.varies
+    )
     return LeastSquaresTerms(
-        knot_times=t,
-        joint_target=joint_target,
-        joint_weight=alpha[0] * np.asarray(w.joint, dtype=float) / N_JOINTS / s_joint**2 / knots,
-        hand_target=hand_target,
-        hand_weight=alpha[1] * np.asarray(w.hand, dtype=float) / N_COORDS / s_pos**2 / knots,
-        dot_target=np.asarray(reference.dot_positions, float).reshape(-1, 3)
-        + np.asarray(reference.dot_reference, float).reshape(-1, 3),
-        dot_weight=dot_weight.reshape(-1, 3),
-        smooth_weight=SMOOTHNESS_WEIGHT * (knots - 1),
+        knot_times=t, goals=models, smoothness=Smoothness(SMOOTHNESS_WEIGHT * (knots - 1))
     )
 
 
-@dataclass(frozen=True)
-class RampTerms:
-    """Eq. 4's goal terms at the knots, for the Gauss-Newton solver's reweighting.
-
-    Each term is ``coef * f(error)`` with f the ramp of its kind; the errors are
-    those of :class:`LeastSquaresTerms` (same targets), taken as the mean over
-    the knots of the absolute error (joint, hand path) or the absolute final
-    error (hand-dot): the fixed-time cost of ``cost.goal_costs`` with the knots
-    as the samples. The laterality term is constant per candidate and left out.
-
-    Attributes
-    ----------
-    joint_coef : array, shape (4,)
-        ``a1 w1_i / N``.
-    hand_coef : array, shape (3,)
-        ``a2 w2_j / P``.
-    dot_coef : array, shape (O, 3)
-        ``a3 w3_oj / (O P)``.
-    joint_ramp, position_ramp : RampLimits
-        Radians and metres.
-    """
-
-    joint_coef: np.ndarray
-    hand_coef: np.ndarray
-    dot_coef: np.ndarray
-    joint_ramp: RampLimits
-    position_ramp: RampLimits
-
-
-def ramp_terms(reference: ConditionReference, alpha: np.ndarray) -> RampTerms:
-    """The coefficients of eq. 4's joint, hand-path and hand-dot terms (see RampTerms)."""
-    alpha = np.asarray(alpha, dtype=float)
-    w = reference.weights
-    n_dots = max(len(reference.dot_positions), 1)
-    return RampTerms(
-        joint_coef=alpha[0] * np.asarray(w.joint, dtype=float) / N_JOINTS,
-        hand_coef=alpha[1] * np.asarray(w.hand, dtype=float) / N_COORDS,
-        dot_coef=(alpha[2] * np.asarray(w.dot, dtype=float) / (n_dots * N_COORDS)).reshape(-1, 3),
-        joint_ramp=reference.joint_ramp,
-        position_ramp=reference.position_ramp,
-    )
-
-
-@dataclass(frozen=True)
-class KnotErrors:
-    """Signed errors of a knot trajectory against the surrogate's targets.
-
-    Attributes
-    ----------
-    joint : array, shape (K, 4), radians
-    hand : array, shape (K, 3), metres
-    dot : array, shape (O, 3), metres (final hand minus ``dot + mu``)
-    """
-
-    joint: np.ndarray
-    hand: np.ndarray
-    dot: np.ndarray
-
-
-def knot_errors(terms: LeastSquaresTerms, X: np.ndarray, P: np.ndarray) -> KnotErrors:
-    """The errors at knots X (K, 4) rad with hand positions P (K, 3) m."""
-    return KnotErrors(X - terms.joint_target, P - terms.hand_target, P[-1] - terms.dot_target)
-
-
-def knot_goal_cost(ramps: RampTerms, errors: KnotErrors) -> float:
-    """Eq. 4 without laterality, on the knots as samples (fixed time base)."""
-    joint = ramps.joint_ramp(np.mean(np.abs(errors.joint), axis=0))
-    hand = ramps.position_ramp(np.mean(np.abs(errors.hand), axis=0))
-    dot = ramps.position_ramp(np.abs(errors.dot))
-    return float(
-        np.dot(ramps.joint_coef, joint)
-        + np.dot(ramps.hand_coef, hand)
-        + np.sum(ramps.dot_coef * dot)
-    )
-
-
-def _ramp_slope(limits: RampLimits, value: np.ndarray, off_slope: float) -> np.ndarray:
-    """The ramp's slope (per unit of ``value``) where it is linear, ``off_slope`` times it
-    in the dead zone and in saturation (where it is 0: kept small, not 0, so every
-    error stays weighted and the step problem well posed)."""
-    span = limits.sigma_max - limits.sigma_min
-    linear = (value >= limits.sigma_min) & (value <= limits.sigma_max)
-    return np.where(linear, 1.0, off_slope) / span
-
-
-def irls_weights(
-    ramps: RampTerms,
-    errors: KnotErrors,
-    *,
-    off_slope: float,
-    floor_fraction: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per-sample weights of the squared errors whose gradient is that of the ramp cost.
-
-    For a term ``c f(mean_k |e_k|)`` in the ramp's linear region the gradient
-    with respect to ``e_k`` is ``c / (span K) sign(e_k)``; the weight
-    ``W_k = c / (2 span K max(|e_k|, delta))`` gives ``d/de_k sum W_k e_k^2`` the same
-    value (iteratively reweighted least squares for a mean absolute error; the
-    quadratic majorises ``|e|`` at the current error). ``delta = floor_fraction *
-    sigma_min`` keeps the weights finite near zero error.
-
-    Returns
-    -------
-    joint : array, shape (K, 4), 1/rad^2
-    hand : array, shape (K, 3), 1/m^2
-    dot : array, shape (O, 3), 1/m^2
-    """
-    K = len(errors.joint)
-    jr, pr = ramps.joint_ramp, ramps.position_ramp
-    aj, ah, ad = np.abs(errors.joint), np.abs(errors.hand), np.abs(errors.dot)
-    sj = ramps.joint_coef * _ramp_slope(jr, aj.mean(axis=0), off_slope) / K
-    sh = ramps.hand_coef * _ramp_slope(pr, ah.mean(axis=0), off_slope) / K
-    sd = ramps.dot_coef * _ramp_slope(pr, ad, off_slope)
-    return (
-        sj / (2.0 * np.maximum(aj, floor_fraction * jr.sigma_min)),
-        sh / (2.0 * np.maximum(ah, floor_fraction * pr.sigma_min)),
-        sd / (2.0 * np.maximum(ad, floor_fraction * pr.sigma_min)),
-    )
+def knot_goal_cost(terms: LeastSquaresTerms, X: np.ndarray, P: np.ndarray) -> float:
+    """Eq. 4 without the goals constant within a candidate (laterality), on the knots as
+    samples (fixed time base): the sum of the knot models' ramp costs."""
+    total = 0.0
+    for goal in terms.goals:
+        total = total + goal.ramp_cost(goal.errors(X, P))
+    return float(total)
 
 
 def dense_table_violation(
@@ -279,7 +160,7 @@ class ReproductionProgram:
 
     The Drake ``MathematicalProgram`` itself (``prog``, ``q``, ``bindings``) is
     built on first use and kept: the Gauss-Newton and scipy solvers work on
-    ``terms`` / ``ramps`` and the kinematics directly and never need it, and
+    ``terms`` and the kinematics directly and never need it, and
     building its ~400 bindings costs ~20 ms at K = 50.
 
     Attributes
@@ -292,9 +173,10 @@ class ReproductionProgram:
     moving_index, idle_index : array of int, shape (n,)
         Indices of each arm's joints in the plant position vector.
     terms : LeastSquaresTerms
-        The surrogate in residual form (same weights as the bound costs).
-    ramps : RampTerms
-        Eq. 4's terms at the knots (what the Gauss-Newton reweighting follows).
+        The goals' knot models: the surrogate in residual form (same weights as the
+        bound costs), and what the Gauss-Newton reweighting follows.
+    goals : tuple of GoalTerm subclasses
+        The goals of the cost, in the order of alpha (eq. 4's by default).
     lower, upper : array, shape (K, 4)
         Anatomical bounds of the moving arm per knot (knot 0 fixed at rest), rad.
     velocity_limit : float
@@ -321,7 +203,7 @@ class ReproductionProgram:
     moving_index: np.ndarray
     idle_index: np.ndarray
     terms: LeastSquaresTerms
-    ramps: RampTerms
+    goals: tuple[type[GoalTerm], ...]
     lower: np.ndarray
     upper: np.ndarray
     velocity_limit: float
@@ -402,6 +284,7 @@ def build_program(
     with_collision: bool = True,
     with_table: bool = True,
     end_reach: tuple[np.ndarray, float] | None = None,
+    goals: tuple[type[GoalTerm], ...] = EQ4_TERMS,
 ) -> ReproductionProgram:
     """Build the reproduction program of one candidate (see the module docstring).
 
@@ -411,8 +294,8 @@ def build_program(
     candidate : Candidate
         Gives the moving arm.
     reference : ConditionReference
-    alpha : array, shape (4,)
-        Goal preference of eq. 4.
+    alpha : array, shape (n_goals,)
+        Goal preference of eq. 4, one entry per goal.
     rest_posture : array, shape (4,)
         Anatomical start posture of both arms, radians.
     limits : ArmLimits
@@ -437,6 +320,8 @@ def build_program(
     end_reach : (array (3,), float), optional
         ``(target, radius)``: end the motion with the hand within ``radius`` m of
         ``target`` (m, in W).
+    goals : tuple of GoalTerm subclasses
+        The goals of the cost (:data:`terms.EQ4_TERMS`: eq. 4's four).
 
     Raises
     ------
@@ -446,7 +331,7 @@ def build_program(
     knots = _checked_knots(knots, velocity_limit, acceleration_limit)
     rest = check_start(rest_posture, limits)
     arm = candidate.arm
-    terms = least_squares_terms(reference, alpha, knots)
+    terms = least_squares_terms(reference, alpha, knots, goals)
     collision = collision_model(kinematics, candidate.arm) if with_collision else None
     plant = collision.plant if collision else kinematics.plant
     moving, idle = (
@@ -466,7 +351,7 @@ def build_program(
         moving_index=moving,
         idle_index=idle,
         terms=terms,
-        ramps=ramp_terms(reference, alpha),
+        goals=tuple(goals),
         lower=lower,
         upper=upper,
         velocity_limit=float(velocity_limit),
@@ -607,8 +492,9 @@ class DrakeProgram:
     scale : float
         The objective's scale (1 / its value at the initial guess).
     bindings : dict str -> Binding
-        ``cost``, ``limits``, ``motion``, ``table``, ``collision``, ``end_reach`` (those
-        the program has).
+        One cost per term, by its name (``joint_angles``, ``hand_path``, ``hand_dot``,
+        ``smoothness`` for eq. 4's goals), and ``limits``, ``motion``, ``table``,
+        ``collision``, ``end_reach`` (those the program has).
     """
 
     prog: MathematicalProgram
@@ -693,6 +579,13 @@ class _FreeKnots:
         free = (self.S_sparse @ zv).reshape(-1, 4)
         return np.vstack([self.program.rest_posture, free])
 
+    def hand(self, zv: np.ndarray) -> np.ndarray:
+        """The hand positions (K, 3) at the knots of z (kept for the next term's cost)."""
+        key = zv.tobytes()
+        if self.last.get("hand_key") != key:
+            self.last.update(hand_key=key, hand=hand_at_knots(self.program, self.knots(zv)))
+        return self.last["hand"]
+
     def kinematics(self, zv: np.ndarray) -> tuple[np.ndarray, ...]:
         """Knots X (K, 4) and ``TableClearance.evaluate`` at them: P, J, M, JM."""
         key = zv.tobytes()
@@ -708,7 +601,8 @@ def drake_program(
 ) -> DrakeProgram:
     """The reproduction as a ``MathematicalProgram``, preconditioned at knots X0 (K, 4) rad.
 
-    One cost (the least-squares terms, their analytic gradient), the joint limits (a
+    One cost per term (each goal's knot model and the smoothness, with their analytic
+    gradients, named after the term: ``bindings[term.name]``), the joint limits (a
     bounding box in z, or linear rows when the preconditioner mixes the joints), the
     motion rows (one sparse linear constraint), the table rows and the collision rows
     (one constraint each over all knots, with its gradient sparsity pattern), and the end
@@ -721,7 +615,7 @@ def drake_program(
     z = prog.NewContinuousVariables(4 * (program.knots - 1), "z")
     free = _FreeKnots(program, S)
     evaluations = [0]
-    bindings = {"cost": _add_cost(prog, z, free, scale, evaluations)}
+    bindings = _add_costs(prog, z, free, scale, evaluations)
     bindings.update(_add_linear_rows(prog, z, free, precondition == "cholesky"))
     if program.table.lower.min() > -TABLE_BOX_M:  # a table to stay above
         bindings["table"] = _add_table_rows(prog, z, free)
@@ -732,20 +626,42 @@ def drake_program(
     return DrakeProgram(prog, z, S, scale, bindings, evaluations)
 
 
-def _add_cost(prog, z, free: _FreeKnots, scale: float, evaluations: list) -> object:
-    """The least-squares terms times ``scale``, with their gradient (counted)."""
-    program, terms = free.program, free.program.terms
+def _add_costs(prog, z, free: _FreeKnots, scale: float, evaluations: list) -> dict:
+    """One cost per goal term and one for the smoothness, each times ``scale`` with its
+    analytic gradient and named after its term (``set_description``); the gradient
+    evaluations of the objective are counted once per point."""
+    program = free.program
+    bindings = {}
+    for goal in program.terms.goals:
+        bindings[goal.name] = _add_term_cost(prog, z, free, scale, goal, None)
+    smoothness = program.terms.smoothness
+    bindings[smoothness.name] = _add_term_cost(prog, z, free, scale, smoothness, evaluations)
+    return bindings
+
+
+def _add_term_cost(prog, z, free: _FreeKnots, scale: float, term, evaluations) -> object:
+    """The cost of one term (a goal's knot model or the smoothness) times ``scale``."""
+    is_goal = not isinstance(term, Smoothness)
 
     def cost(zv: np.ndarray, gradient: bool) -> tuple[np.ndarray, np.ndarray | None]:
         if not gradient:
             X = free.knots(zv)
-            return np.array([scale * terms.value(X, hand_at_knots(program, X))]), None
-        evaluations[0] += 1
+            value = term.value(X, free.hand(zv)) if is_goal else term.value(X)
+            return np.array([scale * value]), None
+        if evaluations is not None:
+            evaluations[0] += 1
         X, P, J, _, _ = free.kinematics(zv)
-        g = free.S_sparse.T @ terms.gradient(X, P, J)[1:].ravel()
-        return np.array([scale * terms.value(X, P)]), scale * g[None, :]
+        g = np.zeros(X.shape)
+        if is_goal:
+            term.add_normal_equations(np.zeros((*X.shape, X.shape[1])), g, X, P, J)
+        else:
+            term.add_gradient(g, X)
+        value = term.value(X, P) if is_goal else term.value(X)
+        return np.array([scale * value]), 2.0 * scale * (free.S_sparse.T @ g[1:].ravel())[None]
 
-    return prog.AddCost(_scalar(_with_gradient(cost)), z)
+    binding = prog.AddCost(_scalar(_with_gradient(cost)), z)
+    binding.evaluator().set_description(term.name)
+    return binding
 
 
 def _add_linear_rows(prog, z, free: _FreeKnots, mixed: bool) -> dict:
@@ -868,13 +784,13 @@ def exact_cost(
     -------
     joint_angles : array, shape (T, 4), radians, on ``reference.time_s``
     hand_path : array, shape (T, 3), metres
-    goal_costs : array, shape (4,)
+    goal_costs : array, shape (n_goals,)
     J_tot : float
     """
     time_s = program.reference.time_s
     Q = densify(program.knot_times, X, time_s)
     H = hand_positions(program.kinematics, program.arm, Q)
-    G = goal_costs(program.reference, program.arm, time_s, Q, H)
+    G = goal_costs(program.reference, program.arm, time_s, Q, H, goals=program.goals)
     return Q, H, G, total_cost(program.alpha, G)
 
 

@@ -31,7 +31,7 @@ from pydrake.solvers import IpoptSolver, NloptSolver, SnoptSolver, SolverOptions
 from drake_imit.io.scenario import SOLVER_NAMES, SolverSettings
 from drake_imit.reproduction.baseline import BaselineResult
 from drake_imit.reproduction.candidates import Candidate
-from drake_imit.reproduction.cost import ConditionReference, goal_costs, total_cost
+from drake_imit.reproduction.cost import goal_costs, total_cost
 from drake_imit.reproduction.gauss_newton import gauss_newton, gauss_newton_surrogate
 from drake_imit.reproduction.program import (
     FEASIBILITY_TOLERANCE,
@@ -46,6 +46,7 @@ from drake_imit.reproduction.program import (
     knots_from_dense,
     start_knots,
 )
+from drake_imit.reproduction.reference import ConditionReference
 from drake_imit.robot.robot_model import ArmKinematics, ArmLimits
 from drake_imit.util.errors import SolveError
 
@@ -447,7 +448,13 @@ class _Scored:
         if fallback is None:
             fallback = exact_cost(program, X0)[:2]
         if fallback_goal_costs is None:
-            G = goal_costs(program.reference, program.arm, program.reference.time_s, *fallback)
+            G = goal_costs(
+                program.reference,
+                program.arm,
+                program.reference.time_s,
+                *fallback,
+                goals=program.goals,
+            )
         else:
             G = np.asarray(fallback_goal_costs, dtype=float)
         X = knots_from_dense(program.reference.time_s, fallback[0], program.knot_times)

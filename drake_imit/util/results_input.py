@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from drake_imit.util.errors import InputError
+from drake_imit.util.goal_layout import N_GOALS
 from drake_imit.util.input_limits import (
     MAX_JSON_DEPTH,
     MAX_MAP_CANDIDATES,
@@ -27,7 +28,6 @@ from drake_imit.util.input_limits import (
     read_regular,
 )
 
-N_GOALS = 4
 RESULTS_FORMAT = 2
 """``results.json``'s ``format`` (2: ``warnings`` and ``gesture_notes`` are records)."""
 _UNSAFE = re.compile(r"[^A-Za-z0-9_-]+")
