@@ -64,7 +64,7 @@ from drake_imit.reproduction.reference import ConditionReference
 from drake_imit.robot.robot_model import ArmLimits
 from drake_imit.util.errors import InputError
 from drake_imit.util.progress import bar
-from drake_imit.util.results_input import RESULTS_FORMAT
+from drake_imit.util.results_input import RESULTS_FORMAT, RESULTS_FORMAT_VERSION
 
 if TYPE_CHECKING:
     from drake_imit.reproduction.solvers import ReproductionRequest
@@ -650,12 +650,13 @@ def results_dict(
     timings: dict[str, float],
     ramps: Ramps,
 ) -> dict[str, Any]:
-    """The ``results.json`` contract of ``docs/design.md``: with the calibrated ramps and
-    the solver settings, so that the costs and weights can be read from the file alone."""
+    """The ``results.json`` contract (``docs/results.schema.json``): with the calibrated ramps
+    and the solver settings, so that the costs and weights can be read from the file alone."""
     conditions = [_condition_dict(outcome) for outcome in outcomes]
     solver = scenario.solver
     return {
         "format": RESULTS_FORMAT,
+        "format_version": RESULTS_FORMAT_VERSION,
         "scenario": scenario.name,
         "scenario_file": str(scenario.source) if scenario.source else None,
         "seed": scenario.seed,

@@ -177,7 +177,7 @@ def test_every_output_is_written(default_run: Path, results: dict) -> None:
     # the shipped set-up works: no real problem; the gestures eq. 4 prefers not to make are
     # notes, each with its two costs
     assert results["warnings"] == [], results["warnings"]
-    assert results["format"] == 2
+    assert (results["format"], results["format_version"]) == ("drake-imit-results", 3)
     for note in results["gesture_notes"]:
         assert note["kind"] == "gesture_not_made", note
         condition = next(c for c in results["conditions"] if c["id"] == note["condition"])

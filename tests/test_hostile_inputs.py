@@ -642,7 +642,8 @@ def test_a_second_sweep_into_a_locked_folder_is_refused(tmp_path: Path) -> None:
         "[]",
         "[" * 100_000 + "]" * 100_000,
         '{"conditions": [{"id": 1}]}',
-        '{"format": 3, "conditions": []}',  # a later format than this version reads
+        '{"format": 3, "conditions": []}',  # an integer format is a version 1-2 file's
+        '{"format": "drake-imit-results", "format_version": 4, "conditions": []}',  # later
         '{"format": 2, "warnings": ["free text"], "conditions": []}',  # format 2: records
     ],
 )
@@ -656,7 +657,7 @@ def test_results_files_that_are_not_results_exit_2(tmp_path: Path, text: str) ->
     assert outcome == "rejected", err
     assert str(path) in err
     if '"format"' in text:
-        assert ("format = 3" in err) or ("warnings[0]" in err), err
+        assert any(s in err for s in ("format = 3", "format_version = 4", "warnings[0]")), err
 
 
 @pytest.mark.parametrize(

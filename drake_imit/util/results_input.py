@@ -28,8 +28,11 @@ from drake_imit.util.input_limits import (
     read_regular,
 )
 
-RESULTS_FORMAT = 2
-"""``results.json``'s ``format`` (2: ``warnings`` and ``gesture_notes`` are records)."""
+RESULTS_FORMAT = "drake-imit-results"
+"""``results.json``'s ``format``: what the file is."""
+RESULTS_FORMAT_VERSION = 3
+"""``results.json``'s ``format_version`` (``docs/results.schema.json``). Files of versions 1
+and 2 carry the version as ``format`` (1: none), and warnings as strings in version 1."""
 _UNSAFE = re.compile(r"[^A-Za-z0-9_-]+")
 
 
@@ -120,18 +123,26 @@ def _check_records(records: Any, source: Path, key: str, *, strings: bool) -> No
                                 "a record with " + ", ".join(sorted(fields)))  # fmt: skip
 
 
+def _format_version(results: dict[str, Any], source: Path) -> int:
+    """The file's format version: ``format_version`` with ``format`` naming the file, or a
+    version 1-2 file's integer ``format`` (none: 1); an InputError for any other."""
+    if "format_version" in results:
+        field, version, latest = "format_version", results["format_version"], RESULTS_FORMAT_VERSION
+        if results.get("format") != RESULTS_FORMAT:
+            raise InputError.at(source, "format", results.get("format"), repr(RESULTS_FORMAT))
+    else:
+        field, version, latest = "format", results.get("format", 1), 2
+    if isinstance(version, bool) or not isinstance(version, int) or not 1 <= version <= latest:
+        expected = f"a results.json format from 1 to {RESULTS_FORMAT_VERSION} (this version's)"
+        raise InputError.at(source, field, version, expected)
+    return version
+
+
 def check_results(results: Any, source: Path) -> dict[str, Any]:
     """``results`` if it has what the preference map reads; else an InputError."""
     if not isinstance(results, dict):
         raise InputError.at(source, "<top>", type(results).__name__, "a results.json object")
-    version = results.get("format", 1)  # files before format 2 have no field
-    if (
-        isinstance(version, bool)
-        or not isinstance(version, int)
-        or not 1 <= version <= RESULTS_FORMAT
-    ):
-        expected = f"a results.json format from 1 to {RESULTS_FORMAT} (this version's)"
-        raise InputError.at(source, "format", version, expected)
+    version = _format_version(results, source)
     for key in ("warnings", "gesture_notes"):
         _check_records(results.get(key, []), source, key, strings=version == 1)
     conditions = results.get("conditions")
