@@ -183,9 +183,9 @@ class RobotSetup:
 def robot_setup(robot: BodySpec) -> RobotSetup:
     """The robot's kinematics, rest posture, joint limits and rest hand positions
     (``robot``: the scenario's ``[robot]``)."""
-    from drake_imit.robot.robot_model import body_kinematics
+    from drake_imit.robot.scene import RobotScene
 
-    kinematics = body_kinematics(robot, "robot")
+    kinematics = RobotScene.of_body(robot, "robot").kinematics
     rest = np.asarray(robot.rest_posture, dtype=float)
     return RobotSetup(
         kinematics=kinematics,
@@ -344,7 +344,9 @@ def _run_experiment(
     if simulate:
         progress(f"simulating the {2 * len(outcomes)} chosen reproductions")
         with timings.stage("simulation"):
-            _simulate_choices(scenario.robot, scenario.scene, outcomes)
+            _simulate_choices(
+                scenario.robot, scenario.scene, setup.kinematics.description, outcomes
+            )
 
     results = results_dict(scenario, outcomes, timings.as_dict(), ramps)
     results["warnings"] = result_warnings(results)  # real problems, printed
@@ -602,7 +604,11 @@ def reproduce_candidate(
 
 
 def _simulation_check(
-    robot: BodySpec, scene: TableScene, outcome: ConditionOutcome, preference: PreferenceOutcome
+    robot: BodySpec,
+    scene: TableScene,
+    description: Any,
+    outcome: ConditionOutcome,
+    preference: PreferenceOutcome,
 ) -> Any:
     """The simulation check (``simulation.SimulationCheck``) of one chosen reproduction."""
     from drake_imit.checks.simulation import simulate_exported
@@ -611,12 +617,14 @@ def _simulation_check(
     best = preference.candidates[preference.chosen]
     dot = best.candidate.target_m if outcome.encoded.condition.dots else None
     exported = exported_trajectory(robot, best.candidate.arm, *best.trajectory)  # as written
-    check, _ = simulate_exported(robot, scene, best.candidate.arm, exported, target_dot_m=dot)
+    check, _ = simulate_exported(
+        robot, scene, best.candidate.arm, exported, target_dot_m=dot, description=description
+    )
     return check
 
 
 def _simulate_choices(
-    robot: BodySpec, scene: TableScene, outcomes: Sequence[ConditionOutcome]
+    robot: BodySpec, scene: TableScene, description: Any, outcomes: Sequence[ConditionOutcome]
 ) -> None:
     """Check every chosen reproduction in simulation, on the machine's cores.
 
@@ -626,7 +634,10 @@ def _simulate_choices(
     from drake_imit.util.parallel import fork_map
 
     pairs = [(o, name) for o in outcomes for name in o.preferences]
-    jobs = [partial(_simulation_check, robot, scene, o, o.preferences[name]) for o, name in pairs]
+    jobs = [
+        partial(_simulation_check, robot, scene, description, o, o.preferences[name])
+        for o, name in pairs
+    ]
     with bar(len(jobs), "simulation", unit="reproductions") as done:
         checks = fork_map(jobs, stage="simulation", on_done=done)
     for (outcome, name), check in zip(pairs, checks, strict=True):

@@ -41,12 +41,12 @@ def test_collision_value_is_at_least_its_nearest_pairs_penalty(left):
 def _box_heights(kinematics, arm: str, Q: np.ndarray) -> dict[str, np.ndarray]:
     """Lowest corner height (T,) m of every upper-arm / forearm collision box, computed
     independently from the model's shapes (rigid transforms, not the program's points)."""
-    from drake_imit.robot.robot_model import collision_shapes
+    from drake_imit.robot.scene import scene_of
 
     plant = kinematics.plant
     context = plant.CreateDefaultContext()
     out = {}
-    for shape in collision_shapes(kinematics.model_file):
+    for shape in scene_of(kinematics).shapes:
         if not shape.body.startswith(f"{arm}_") or "palm" in shape.body:
             continue
         half = 0.5 * shape.size_m

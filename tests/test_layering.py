@@ -36,7 +36,13 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "util.goal_layout",
     ),
     "io": ("io.scenario",),
-    "robot": ("robot.model_source", "robot.description", "robot.robot_model", "robot.clearance"),
+    "robot": (
+        "robot.model_source",
+        "robot.description",
+        "robot.robot_model",
+        "robot.scene",
+        "robot.clearance",
+    ),
     "encoding": (
         "encoding.demonstrations",
         "encoding.recordings",

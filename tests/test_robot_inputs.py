@@ -49,7 +49,6 @@ def _kinematics(kind: str, scenario: Path) -> str:
 
 @pytest.fixture(scope="module")
 def g1_text() -> str:
-    model_source.prepared_urdf.cache_clear()
     return resolve_model(G1).read_text()
 
 

@@ -379,9 +379,9 @@ def test_kinematics_summary_reports_reach_and_rest_hands(robot: ArmKinematics) -
 
 
 def test_collision_shapes_are_the_urdf_boxes():
-    from drake_imit.robot.robot_model import collision_shapes
+    from drake_imit.robot.scene import RobotScene
 
-    shapes = {s.name.split("::")[-1]: s for s in collision_shapes("hoap2_arms.urdf")}
+    shapes = {s.name.split("::")[-1]: s for s in RobotScene("hoap2_arms.urdf").shapes}
     forearm = shapes["right_forearm_collision"]
     assert forearm.body == "right_forearm" and forearm.kind == "box"
     np.testing.assert_allclose(forearm.size_m, [0.06, 0.042, 0.03])

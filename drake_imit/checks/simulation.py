@@ -67,8 +67,9 @@ from pydrake.trajectories import PiecewisePolynomial
 
 from drake_imit.io.scenario import BodySpec, TableScene
 from drake_imit.reproduction.trajectory import JointTrajectory, exported_trajectory
-from drake_imit.robot.description import ArmLayout, describe_body
+from drake_imit.robot.description import ArmLayout, RobotDescription, describe_body
 from drake_imit.robot.robot_model import ARMS, FINGERTIP_RADIUS_M, build_arms
+from drake_imit.robot.scene import exclude_within_arms
 from drake_imit.util.errors import InputError, ModelError
 
 TIME_STEP_S = 4e-3
@@ -312,7 +313,7 @@ def add_table_and_dots(plant: MultibodyPlant, scene: TableScene, *, dots: bool =
 
 
 @dataclass
-class RobotScene:
+class SimulatedRobot:
     """The robot, the table and the dots in one finalized plant, with index maps.
 
     Holds Drake objects: lives within one call, never crosses a process boundary.
@@ -348,7 +349,12 @@ class RobotScene:
         )
 
 
-def add_robot_scene(builder: DiagramBuilder, robot: BodySpec, scene: TableScene) -> RobotScene:
+def add_robot_scene(
+    builder: DiagramBuilder,
+    robot: BodySpec,
+    scene: TableScene,
+    description: RobotDescription | None = None,
+) -> SimulatedRobot:
     """Add the discrete plant of the robot (torso welded), table, dots and fingertips.
 
     Parameters
@@ -357,10 +363,13 @@ def add_robot_scene(builder: DiagramBuilder, robot: BodySpec, scene: TableScene)
     robot : BodySpec
         The robot's model, base pose and arms.
     scene : TableScene
+    description : RobotDescription, optional
+        The robot's description (default: described from ``robot``); one object for a
+        run's simulations keeps its prepared URDF text.
 
     Returns
     -------
-    RobotScene
+    SimulatedRobot
         With the plant finalized and the palm boxes filtered against the table.
     """
     config = MultibodyPlantConfig(
@@ -369,7 +378,7 @@ def add_robot_scene(builder: DiagramBuilder, robot: BodySpec, scene: TableScene)
         discrete_contact_approximation=CONTACT_APPROXIMATION,
     )
     plant, scene_graph = AddMultibodyPlant(config, builder)
-    description = describe_body(robot)
+    description = description or describe_body(robot)
     instance = build_arms(
         plant,
         description,
@@ -387,13 +396,9 @@ def add_robot_scene(builder: DiagramBuilder, robot: BodySpec, scene: TableScene)
     q_index = {
         arm: np.array([j.position_start() for j in joints[arm]], dtype=np.intp) for arm in ARMS
     }
-    body_kind = {int(index): TORSO for index in plant.GetBodyIndices(instance)}
-    body_kind[int(plant.world_body().index())] = TABLE
-    for arm in ARMS:
-        for index in plant.GetBodiesKinematicallyAffectedBy([joints[arm][0].index()]):
-            body_kind[int(index)] = arm
+    body_kind = _body_kinds(plant, instance, joints)
     _filter_within_arms(plant, scene_graph, body_kind)
-    return RobotScene(
+    return SimulatedRobot(
         plant=plant,
         scene_graph=scene_graph,
         instance=instance,
@@ -404,6 +409,17 @@ def add_robot_scene(builder: DiagramBuilder, robot: BodySpec, scene: TableScene)
         body_kind=body_kind,
         hand_frames=hand_frames,
     )
+
+
+def _body_kinds(plant: MultibodyPlant, instance: Any, joints: dict[str, list]) -> dict[int, str]:
+    """Each body's kind by index: an arm (the links its first joint moves), the torso (the
+    rest of the robot) or the table (the world body)."""
+    body_kind = {int(index): TORSO for index in plant.GetBodyIndices(instance)}
+    body_kind[int(plant.world_body().index())] = TABLE
+    for arm in ARMS:
+        for index in plant.GetBodiesKinematicallyAffectedBy([joints[arm][0].index()]):
+            body_kind[int(index)] = arm
+    return body_kind
 
 
 def add_fingertip(plant: MultibodyPlant, hand_frame: Any) -> None:
@@ -427,18 +443,18 @@ def add_fingertip(plant: MultibodyPlant, hand_frame: Any) -> None:
 def _filter_within_arms(
     plant: MultibodyPlant, scene_graph: SceneGraph, body_kind: dict[int, str]
 ) -> None:
-    """Exclude contact between the links of one arm (finalized): they are chained, as the
-    program's minimum-distance constraint has them (``clearance.collision_model``); a
-    whole humanoid's coarse link hulls overlap around the joints (Romeo's by 2-3 cm)."""
-    manager = scene_graph.collision_filter_manager()
-    for arm in ARMS:
-        ids = [
+    """Exclude contact between the links of one arm (finalized), as the program's
+    minimum-distance constraint does (``scene.exclude_within_arms``, one rule for both)."""
+    geometries = {
+        arm: [
             g
             for index, kind in body_kind.items()
             if kind == arm
             for g in plant.GetCollisionGeometriesForBody(plant.get_body(BodyIndex(index)))
         ]
-        manager.Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(ids)))
+        for arm in ARMS
+    }
+    exclude_within_arms(scene_graph.collision_filter_manager(), geometries)
 
 
 def _filter_palms_against_table(
@@ -535,7 +551,7 @@ def commanded_trajectory(
 
 
 # -- commanded-posture check --------------------------------------------------
-def _penetrations(robot: RobotScene, query: QueryObject) -> list[tuple[str, str, float]]:
+def _penetrations(robot: SimulatedRobot, query: QueryObject) -> list[tuple[str, str, float]]:
     """(kind A, kind B, depth in m) of every penetrating geometry pair at the current q."""
     inspector = query.inspector()
     out = []
@@ -549,7 +565,7 @@ def _penetrations(robot: RobotScene, query: QueryObject) -> list[tuple[str, str,
 
 
 def _commanded_contacts(
-    robot: RobotScene, diagram: Diagram, q_cmd: NDArray[np.float64]
+    robot: SimulatedRobot, diagram: Diagram, q_cmd: NDArray[np.float64]
 ) -> tuple[float, bool, bool]:
     """Table depth (m), torso contact, arm-arm contact over commanded postures q_cmd (k, nq)."""
     context = diagram.CreateDefaultContext()
@@ -574,7 +590,7 @@ def _commanded_contacts(
 class _ContactMonitor:
     """Simulator monitor: logs the plant's point contacts after every step."""
 
-    def __init__(self, robot: RobotScene) -> None:
+    def __init__(self, robot: SimulatedRobot) -> None:
         self.robot = robot
         self.port = robot.plant.get_contact_results_output_port()
         self.rows: list[tuple[float, str, str, str, NDArray, float, float]] = []
@@ -616,7 +632,7 @@ class _ContactMonitor:
         )
 
 
-def _hand_positions(robot: RobotScene, q: NDArray[np.float64]) -> NDArray[np.float64]:
+def _hand_positions(robot: SimulatedRobot, q: NDArray[np.float64]) -> NDArray[np.float64]:
     """Fingertip positions, shape (n, 2, 3), metres, for plant positions q (n, nq)."""
     context = robot.plant.CreateDefaultContext()
     out = np.empty((len(q), 2, 3))
@@ -660,7 +676,7 @@ def _add_tracking_controller(
 
 
 def _simulate(
-    diagram: Any, robot: RobotScene, q_start: NDArray[np.float64], end_s: float
+    diagram: Any, robot: SimulatedRobot, q_start: NDArray[np.float64], end_s: float
 ) -> tuple[Any, _ContactMonitor]:
     """Run the diagram from rest at ``q_start`` to ``end_s`` seconds, watching every contact.
 
@@ -677,7 +693,7 @@ def _simulate(
 
 
 def _distances_to_dot(
-    robot: RobotScene,
+    robot: SimulatedRobot,
     arm: str,
     hands: NDArray[np.float64],
     contacts: ContactLog,
@@ -699,7 +715,7 @@ def _distances_to_dot(
 
 
 def _collisions(
-    robot: RobotScene, diagram: Diagram, position: Any, end_s: float, contacts: ContactLog
+    robot: SimulatedRobot, diagram: Diagram, position: Any, end_s: float, contacts: ContactLog
 ) -> dict[str, Any]:
     """The collision fields of :class:`SimulationCheck`, simulated and commanded.
 
@@ -728,7 +744,7 @@ def _collisions(
 
 
 def _record(
-    robot: RobotScene,
+    robot: SimulatedRobot,
     arm: str,
     rate_hz: float,
     log_t: NDArray[np.float64],
@@ -773,7 +789,7 @@ def _check_settings(settle_s: float, contact_radius_m: float) -> None:
         raise InputError.at(None, "contact_radius_m", contact_radius_m, "a radius > 0 in m")
 
 
-def _within_limits(robot: RobotScene, q_commanded: NDArray, q_simulated: NDArray) -> bool:
+def _within_limits(robot: SimulatedRobot, q_commanded: NDArray, q_simulated: NDArray) -> bool:
     """The commanded samples within the model's limits, the simulated angles nearly so."""
     return bool(
         np.all(q_commanded >= robot.lower - COMMANDED_LIMIT_TOLERANCE_RAD)
@@ -829,6 +845,7 @@ def simulate_exported(
     settle_s: float = 0.5,
     contact_radius_m: float = 0.02,
     record_for_replay: bool = False,
+    description: RobotDescription | None = None,
 ) -> tuple[SimulationCheck, SimulationRecord]:
     """Simulate the robot tracking an exported trajectory and check the result.
 
@@ -857,6 +874,8 @@ def simulate_exported(
     record_for_replay : bool
         Store the record at :data:`REPLAY_RATE_HZ` instead of
         :data:`CHECK_RATE_HZ`.
+    description : RobotDescription, optional
+        See :func:`add_robot_scene`.
 
     Returns
     -------
@@ -876,7 +895,7 @@ def simulate_exported(
     _check_settings(settle_s, contact_radius_m)
 
     builder = DiagramBuilder()
-    plant_scene = add_robot_scene(builder, robot, scene)
+    plant_scene = add_robot_scene(builder, robot, scene, description)
     plant = plant_scene.plant
     q_samples, v_samples = plant_scene.plant_samples(exported)
     position, acceleration = commanded_trajectory(t, q_samples, v_samples, settle_s)

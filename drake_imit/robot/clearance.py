@@ -33,18 +33,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.autodiffutils import InitializeAutoDiff
-from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
-from pydrake.systems.framework import DiagramBuilder
 
-from drake_imit.robot.robot_model import (
-    ARMS,
-    FINGERTIP_RADIUS_M,
-    ArmKinematics,
-    build_arms,
-    collision_shapes,
-)
+from drake_imit.robot.robot_model import ARMS, FINGERTIP_RADIUS_M, ArmKinematics
+from drake_imit.robot.scene import scene_of
 from drake_imit.util.errors import InputError
 
 MIN_DISTANCE_M = 0.006
@@ -71,7 +63,8 @@ FINGERTIP_TOUCH_M = 0.002
 # -- collision geometry -------------------------------------------------------
 @dataclass
 class CollisionModel:
-    """A plant with a scene graph for the minimum-distance constraint (built once per model).
+    """A plant with a scene graph for the minimum-distance constraint (one per scene and
+    moving arm).
 
     The constraint sees the pairs moving arm - torso and moving arm - idle arm.
     """
@@ -80,6 +73,8 @@ class CollisionModel:
     plant: object
     context: object
     constraint: MinimumDistanceLowerBoundConstraint
+    root_context: object = None
+    """The diagram context that owns ``context`` (and the collision filters)."""
 
     def value_and_gradient(self, q_plant: np.ndarray) -> tuple[float, np.ndarray]:
         """The constraint's penalty value (<= 1 is feasible) and its gradient (nq,)."""
@@ -136,53 +131,25 @@ def pair_penalty(distance_m: float) -> float:
     return 0.0 if x >= 0.0 else float(-x * math.exp(1.0 / x) / math.exp(-1.0))
 
 
-_COLLISION_CACHE: dict[tuple, CollisionModel] = {}
-
-
 def collision_model(kinematics: ArmKinematics, arm_moving: str) -> CollisionModel:
-    """The (cached) collision model of the arms, welded where ``kinematics`` has them.
+    """The collision model of the arms of ``kinematics``' scene (built once per scene and
+    moving arm).
 
     Only pairs that can change when ``arm_moving`` moves are kept: collisions
-    within each arm, and between the idle arm and the torso, are filtered out.
+    within each arm, and between the idle arm and the torso, are filtered out
+    (``RobotScene.filtered_context``).
     """
-    p_WB, yaw = kinematics.base_position_m, kinematics.base_yaw_rad
-    key = (kinematics.description, tuple(np.round(p_WB, 12)), round(yaw, 12), arm_moving)
-    if key not in _COLLISION_CACHE:
-        builder = DiagramBuilder()
-        plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
-        instance = build_arms(plant, kinematics.description, base_position_m=p_WB, base_yaw_rad=yaw)
-        plant.Finalize()
-        diagram = builder.Build()
-        root_context = diagram.CreateDefaultContext()
-        manager = scene_graph.collision_filter_manager(
-            scene_graph.GetMyMutableContextFromRoot(root_context)
-        )
-        geometries_of = {}
-        for arm in ARMS:
-            bodies = kinematics.arm_bodies(arm)
-            geometries_of[arm] = [
-                g
-                for b in plant.GetBodyIndices(instance)
-                if plant.get_body(b).name() in bodies
-                for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))
-            ]
-            manager.Apply(
-                CollisionFilterDeclaration().ExcludeWithin(GeometrySet(geometries_of[arm]))
-            )
-        moving = set(geometries_of[arm_moving])
-        fixed = [  # the idle arm, the torso and whatever else keeps collision geometry
-            g
-            for b in plant.GetBodyIndices(instance)
-            for g in plant.GetCollisionGeometriesForBody(plant.get_body(b))
-            if g not in moving
-        ]
-        manager.Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(fixed)))
-        context = plant.GetMyMutableContextFromRoot(root_context)
+    scene = scene_of(kinematics)
+
+    def build() -> CollisionModel:
+        root_context = scene.filtered_context(arm_moving)
+        context = scene.plant.GetMyMutableContextFromRoot(root_context)
         constraint = MinimumDistanceLowerBoundConstraint(
-            plant, MIN_DISTANCE_M, context, None, INFLUENCE_OFFSET_M
+            scene.plant, MIN_DISTANCE_M, context, None, INFLUENCE_OFFSET_M
         )
-        _COLLISION_CACHE[key] = CollisionModel(diagram, plant, context, constraint)
-    return _COLLISION_CACHE[key]
+        return CollisionModel(scene.diagram, scene.plant, context, constraint, root_context)
+
+    return scene.table(("collision_model", arm_moving), build)
 
 
 # -- table clearance ------------------------------------------------------------
@@ -370,39 +337,31 @@ def _joint_on_previous_link(context, joints: list, j: int) -> np.ndarray:
     return frame.CalcPose(context, joints[j - 1].child_body().body_frame()).GetAsMatrix4()
 
 
-_POINT_KINEMATICS: dict[tuple, PointKinematics] = {}
-
-
 def point_kinematics(kinematics: ArmKinematics, arm: str, frame_points: tuple) -> PointKinematics:
-    key = (id(kinematics), arm, id(frame_points))
-    if key not in _POINT_KINEMATICS:
-        _POINT_KINEMATICS[key] = PointKinematics(kinematics, arm, frame_points)
-    return _POINT_KINEMATICS[key]
-
-
-_CORNERS_CACHE: dict[tuple, tuple | None] = {}
+    """The :class:`PointKinematics` of ``frame_points`` on ``arm`` (kept in the scene)."""
+    key = ("point_kinematics", id(kinematics), arm, id(frame_points))
+    return scene_of(kinematics).table(key, lambda: PointKinematics(kinematics, arm, frame_points))
 
 
 def arm_corners(kinematics: ArmKinematics, arm: str) -> tuple | None:
-    """The corners of every collision box of ``arm`` as frame points (cached), or None
-    when the arm has a shape that is not a box.
+    """The corners of every collision box of ``arm`` as frame points (kept in the scene),
+    or None when the arm has a shape that is not a box.
 
     A rigid motion moves the points of a box by an affine function of their body
     coordinates, so no point of the box moves farther than its farthest-moving
     corner: the largest corner displacement bounds how much any distance between
     the arm and fixed geometry can have changed.
     """
-    key = (kinematics.description, arm)
-    if key not in _CORNERS_CACHE:
+    scene = scene_of(kinematics)
+
+    def build() -> tuple | None:
         bodies = kinematics.arm_bodies(arm)
-        shapes = [s for s in collision_shapes(kinematics.description) if s.body in bodies]
+        shapes = [s for s in scene.shapes if s.body in bodies]
         if any(s.kind != "box" for s in shapes):
-            _CORNERS_CACHE[key] = None
-        else:
-            _CORNERS_CACHE[key] = tuple(
-                _merge_frames([(s.body, s.support_points()) for s in shapes])
-            )
-    return _CORNERS_CACHE[key]
+            return None
+        return tuple(_merge_frames([(s.body, s.support_points()) for s in shapes]))
+
+    return scene.table(("arm_corners", arm), build)
 
 
 def corner_positions(kinematics: ArmKinematics, arm: str, X: np.ndarray) -> np.ndarray:
@@ -411,17 +370,14 @@ def corner_positions(kinematics: ArmKinematics, arm: str, X: np.ndarray) -> np.n
     return point_kinematics(kinematics, arm, points).evaluate(X, jacobian=False)[0]
 
 
-_CLEARANCE_CACHE: dict[tuple, TableClearance] = {}
-
-
 def table_clearance(kinematics: ArmKinematics, arm: str) -> TableClearance:
-    """The (cached) table-clearance points of ``arm`` (see the module docstring).
+    """The table-clearance points of ``arm`` (see the module docstring; kept in the scene).
 
     Every collision shape on the arm's links except the palm (the link the hand
     frame hangs on, and the hand link itself) contributes its lowest-point candidates.
     """
-    key = (kinematics.description, arm)
-    if key not in _CLEARANCE_CACHE:
+    scene, key = scene_of(kinematics), ("table_clearance", arm)
+    if key not in scene.tables:
         plant = kinematics.plant
         hand = plant.GetFrameByName(f"{arm}_hand")
         palm = {hand.body().name()} | {
@@ -436,7 +392,7 @@ def table_clearance(kinematics: ArmKinematics, arm: str) -> TableClearance:
         lower = [0.0, FINGERTIP_RADIUS_M - FINGERTIP_TOUCH_M]
         labels = ["fingertip", "fingertip_sphere"]
         bodies = kinematics.arm_bodies(arm)
-        for shape in collision_shapes(kinematics.description):
+        for shape in scene.shapes:
             if shape.body not in bodies or shape.body in palm:
                 continue
             points = shape.support_points()
@@ -450,24 +406,22 @@ def table_clearance(kinematics: ArmKinematics, arm: str) -> TableClearance:
         shoulder = kinematics.shoulder_position(arm)
         elbow = kinematics.elbow_position(arm, rest)
         lever = np.linalg.norm(elbow - shoulder) + np.max(np.linalg.norm(p - elbow, axis=1))
-        _CLEARANCE_CACHE[key] = TableClearance(
+        scene.tables[key] = TableClearance(
             tuple(frame_points), np.array(lower), tuple(labels), float(lever)
         )
-    return _CLEARANCE_CACHE[key]
+    return scene.tables[key]
 
 
 def no_table(kinematics: ArmKinematics, arm: str) -> TableClearance:
     """A :class:`TableClearance` that bounds nothing: the fingertip alone (which
     ``TableClearance.evaluate`` returns as the hand), ``TABLE_BOX_M`` below any table."""
-    key = (kinematics.description, arm, "none")
-    if key not in _CLEARANCE_CACHE:
-        _CLEARANCE_CACHE[key] = TableClearance(
-            ((f"{arm}_hand", np.zeros((1, 3))),),
-            np.array([-TABLE_BOX_M]),
-            ("fingertip",),
-            table_clearance(kinematics, arm).lever_m,
-        )
-    return _CLEARANCE_CACHE[key]
+    build = lambda: TableClearance(  # noqa: E731
+        ((f"{arm}_hand", np.zeros((1, 3))),),
+        np.array([-TABLE_BOX_M]),
+        ("fingertip",),
+        table_clearance(kinematics, arm).lever_m,
+    )
+    return scene_of(kinematics).table(("no_table", arm), build)
 
 
 def _merge_frames(frame_points: list) -> list[tuple[str, np.ndarray]]:

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from drake_imit.io.scenario import ANATOMICAL_ANGLES, ARMS, BodySpec
-from drake_imit.robot.model_source import resolve_model
+from drake_imit.robot.model_source import prepared_urdf, resolve_model
 
 
 @dataclass(frozen=True)
@@ -123,6 +123,12 @@ class RobotDescription:
     def arm(self, arm: str) -> ArmLayout:
         """The layout of ``arm`` ("left" or "right")."""
         return self.arms[ARMS.index(arm)]
+
+    @cached_property
+    def prepared_urdf(self) -> str:
+        """The model's URDF text as every plant of this description parses it
+        (``model_source.prepared_urdf``), prepared on first use and kept."""
+        return prepared_urdf(self)
 
     @property
     def is_packaged_layout(self) -> bool:

@@ -22,7 +22,6 @@ the experiment needs, without editing the file:
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import os
 import sysconfig
@@ -357,10 +356,10 @@ def _weld(joint: ET.Element, angle: float) -> None:
             joint.remove(child)
 
 
-@functools.cache
 def prepared_urdf(description: Any) -> str:
     """The URDF text of a ``description.RobotDescription``'s model, prepared as the module
-    docstring says (once per description and process: every plant of it parses this text).
+    docstring says (``RobotDescription.prepared_urdf`` keeps it: every plant of one
+    description parses the same text).
 
     Raises
     ------

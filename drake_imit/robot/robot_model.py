@@ -23,11 +23,12 @@ import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
-from pydrake.geometry import Box, Convex, Cylinder, SceneGraph, Sphere
+from pydrake.geometry import Box, Convex, Cylinder, Sphere
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
@@ -43,7 +44,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from drake_imit.io.scenario import ANATOMICAL_ANGLES, BodySpec
 from drake_imit.robot.description import ArmLayout, RobotDescription, describe, describe_body
-from drake_imit.robot.model_source import check_model_file, package_map, prepared_urdf
+from drake_imit.robot.model_source import check_model_file, package_map
 from drake_imit.util.errors import InputError, ModelError
 
 ARMS: tuple[str, str] = ("left", "right")
@@ -173,7 +174,7 @@ def build_arms(
             check_model_file(path)  # Drake opens it: not a FIFO, a device or a folder
             instances = make_parser(plant).AddModels(file_name=str(path))
         else:
-            instances = _parse_lenient(plant, prepared_urdf(description))
+            instances = _parse_lenient(plant, description.prepared_urdf)
     except RuntimeError as error:
         raise ModelError(f"{path}: malformed model file: {_first_line(error)}") from None
     if len(instances) != 1:
@@ -224,7 +225,7 @@ def _add_arm(
     plant.AddFrame(FixedOffsetFrame(f"{arm}_hand", parent, RigidTransform(R_BH, p_BH)))
 
 
-def _finalize(plant: MultibodyPlant, path: Path) -> None:
+def finalize_plant(plant: MultibodyPlant, path: Path) -> None:
     """Finalize ``plant``; a model Drake rejects only now (e.g. bad inertia) is a ModelError."""
     try:
         plant.Finalize()
@@ -264,7 +265,7 @@ def make_discrete_plant(
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, time_step=time_step)
     build_arms(plant, model, base_position_m=base_position_m, base_yaw_rad=base_yaw_rad)
-    _finalize(plant, model_path(model))
+    finalize_plant(plant, model_path(model))
     return builder, plant, scene_graph
 
 
@@ -286,8 +287,9 @@ class _ArmIndex:
 class ArmKinematics:
     """Forward kinematics, Jacobians and limits of both arms, in anatomical angles.
 
-    Builds one continuous (time step 0) plant and one context, once; every
-    query reuses them, so FK calls in inner loops stay cheap. The arms' held
+    Builds one continuous (time step 0) plant (or takes a finalized one: a
+    ``scene.RobotScene``'s) and one context, once; every query reuses them, so FK calls
+    in inner loops stay cheap. The arms' held
     joints (``description.ArmLayout``) stay at their held angles.
 
     Parameters
@@ -298,6 +300,9 @@ class ArmKinematics:
         Root-link position in W, in metres.
     base_yaw_rad : float
         Root-link yaw about W's z axis, in radians.
+    plant, model_instance : MultibodyPlant, ModelInstanceIndex, optional
+        A finalized continuous plant holding the robot at this pose, and its instance
+        (default: these kinematics parse their own).
 
     Attributes
     ----------
@@ -317,16 +322,22 @@ class ArmKinematics:
         *,
         base_position_m: ArrayLike = (0.0, 0.0, 0.0),
         base_yaw_rad: float = 0.0,
+        plant: MultibodyPlant | None = None,
+        model_instance: ModelInstanceIndex | None = None,
     ) -> None:
         self.description = describe(model)
         self.model_file = self.description.path
         self.base_position_m = np.asarray(base_position_m, dtype=float).copy()
         self.base_yaw_rad = float(base_yaw_rad)
-        self.plant = MultibodyPlant(time_step=0.0)
-        self.model_instance = build_arms(
-            self.plant, self.description, base_position_m=base_position_m, base_yaw_rad=base_yaw_rad
-        )
-        _finalize(self.plant, self.model_file)
+        self.scene = None
+        """The ``scene.RobotScene`` these kinematics belong to (set by the scene)."""
+        if plant is None:
+            plant = MultibodyPlant(time_step=0.0)
+            model_instance = build_arms(
+                plant, self.description, base_position_m=base_position_m, base_yaw_rad=base_yaw_rad
+            )
+            finalize_plant(plant, self.model_file)
+        self.plant, self.model_instance = plant, model_instance
         self._context = self.plant.CreateDefaultContext()
         self._world = self.plant.world_frame()
         self._origin = np.zeros(3)
@@ -655,12 +666,11 @@ def _cylinder_rims(radius: float, length: float) -> NDArray[np.float64]:
     )
 
 
-_SHAPES_CACHE: dict[RobotDescription, tuple[CollisionShape, ...]] = {}
-
-
-def collision_shapes(model: str | Path | RobotDescription) -> tuple[CollisionShape, ...]:
-    """The collision geometries (boxes, spheres, convex hulls) of every link of a model
-    (cached).
+def shapes_of(
+    plant: MultibodyPlant, inspector: Any, model_instance: ModelInstanceIndex, path: Path
+) -> tuple[CollisionShape, ...]:
+    """The collision geometries (boxes, spheres, convex hulls) of every link of a model in
+    a plant registered with a scene graph (``inspector``: its model inspector).
 
     Raises
     ------
@@ -668,39 +678,32 @@ def collision_shapes(model: str | Path | RobotDescription) -> tuple[CollisionSha
         A collision geometry of another shape (the table clearance of
         ``drake_imit.reproduction.program`` needs each shape's lowest point).
     """
-    description = describe(model)
-    path = description.path
-    if description not in _SHAPES_CACHE:
-        plant = MultibodyPlant(time_step=0.0)
-        scene_graph = SceneGraph()
-        plant.RegisterAsSourceForSceneGraph(scene_graph)
-        instance = build_arms(plant, description, base_position_m=np.zeros(3))
-        _finalize(plant, path)
-        inspector = scene_graph.model_inspector()
-        shapes = []
-        for b in plant.GetBodyIndices(instance):
-            body = plant.get_body(b)
-            for gid in plant.GetCollisionGeometriesForBody(body):
-                shape = inspector.GetShape(gid)
-                X_BG = inspector.GetPoseInFrame(gid).GetAsMatrix4()
-                if isinstance(shape, Box):
-                    kind, size = "box", np.array([shape.width(), shape.depth(), shape.height()])
-                elif isinstance(shape, Sphere):
-                    kind, size = "sphere", np.array([shape.radius()])
-                elif isinstance(shape, Cylinder):
-                    kind, size = "convex", _cylinder_rims(shape.radius(), shape.length())
-                elif isinstance(shape, Convex):
-                    hull = shape.GetConvexHull()
-                    kind = "convex"
-                    size = np.array([hull.vertex(i) for i in range(hull.num_vertices())])
-                else:
-                    raise ModelError(
-                        f"{path}: collision geometry {inspector.GetName(gid)!r} is a "
-                        f"{type(shape).__name__}; boxes, spheres and convex meshes are supported"
-                    )
-                shapes.append(CollisionShape(inspector.GetName(gid), body.name(), X_BG, kind, size))
-        _SHAPES_CACHE[description] = tuple(shapes)
-    return _SHAPES_CACHE[description]
+    shapes = []
+    for b in plant.GetBodyIndices(model_instance):
+        body = plant.get_body(b)
+        for gid in plant.GetCollisionGeometriesForBody(body):
+            shape = inspector.GetShape(gid)
+            X_BG = inspector.GetPoseInFrame(gid).GetAsMatrix4()
+            kind, size = _shape_kind_and_size(shape, path, inspector.GetName(gid))
+            shapes.append(CollisionShape(inspector.GetName(gid), body.name(), X_BG, kind, size))
+    return tuple(shapes)
+
+
+def _shape_kind_and_size(shape: Any, path: Path, name: str) -> tuple[str, NDArray[np.float64]]:
+    """A collision shape's kind (box, sphere, convex) and its size (``CollisionShape``)."""
+    if isinstance(shape, Box):
+        return "box", np.array([shape.width(), shape.depth(), shape.height()])
+    if isinstance(shape, Sphere):
+        return "sphere", np.array([shape.radius()])
+    if isinstance(shape, Cylinder):
+        return "convex", _cylinder_rims(shape.radius(), shape.length())
+    if isinstance(shape, Convex):
+        hull = shape.GetConvexHull()
+        return "convex", np.array([hull.vertex(i) for i in range(hull.num_vertices())])
+    raise ModelError(
+        f"{path}: collision geometry {name!r} is a "
+        f"{type(shape).__name__}; boxes, spheres and convex meshes are supported"
+    )
 
 
 def kinematics_summary(
