@@ -84,7 +84,7 @@ def scenario_with(
     InputError
         One line naming the scenario file, the field and the value.
     """
-    from drake_imit.analysis.sweep import apply_edit
+    from drake_imit.analysis.sweep_grid import apply_edit
 
     loaded = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
     if not overrides:
@@ -183,7 +183,7 @@ class Picture:
         self.figure = figure
 
     def _repr_png_(self) -> bytes:
-        from drake_imit.analysis.figures import figure_png
+        from drake_imit.analysis.figure_style import figure_png
 
         return figure_png(self.figure)
 
@@ -337,7 +337,7 @@ class Run:
         condition : str, optional
             The condition of ``fig6`` and ``preference_map``.
         """
-        from drake_imit.analysis import figures
+        from drake_imit.analysis import condition_figures, figures
 
         if name not in FIGURES:
             raise InputError.at(None, "figure", name, "one of " + ", ".join(FIGURES))
@@ -351,7 +351,7 @@ class Run:
         if condition not in by_id:
             raise InputError.at(None, "condition", condition, "one of " + ", ".join(by_id))
         if name == "fig6":
-            limits = figures.robot_limits(self.scenario.robot)
+            limits = condition_figures.robot_limits(self.scenario.robot)
             return Picture(figures.plot_condition(by_id[condition], self.scenario.dots,
                                                   limits=limits))  # fmt: skip
         return Picture(figures.plot_preference_maps(by_id[condition]))

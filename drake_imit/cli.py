@@ -176,7 +176,7 @@ def _cmd_import(args: argparse.Namespace) -> int:
 
 
 def _cmd_compare_solvers(args: argparse.Namespace) -> int:
-    from drake_imit.analysis.bench import compare_solvers_command
+    from drake_imit.analysis.compare import compare_solvers_command
     from drake_imit.util.output_folder import check_output_folder
 
     check_output_folder(args.out)
@@ -190,14 +190,15 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     check_output_folder(args.out)
     if args.sweep:
         return _bench_sweep(args.out, args.sweep_points)
-    from drake_imit.analysis.bench import bench_command
+    from drake_imit.analysis.bench_report import bench_command
 
     return bench_command(args.out)
 
 
 def _bench_sweep(out: Path, max_points: int) -> int:
     """``drake-imit bench --sweep``: the shipped sweep's throughput on 1 and 2 workers."""
-    from drake_imit.analysis.sweep import bench_sweep, load_sweep
+    from drake_imit.analysis.sweep_grid import load_sweep
+    from drake_imit.analysis.sweep_runner import bench_sweep
     from drake_imit.util import atomic_io
 
     if max_points < 1:  # a slice [:0] would run every point, [:-3] all but three
@@ -281,7 +282,7 @@ def _experiment_results(scenario: str | None, results_file: Path | None) -> dict
 
 
 def _cmd_preference_map(args: argparse.Namespace) -> int:
-    from drake_imit.analysis.preference import (
+    from drake_imit.analysis.preference_plots import (
         preference_markdown,
         preference_summary,
         write_preference_report,
@@ -303,7 +304,7 @@ def _cmd_preference_map(args: argparse.Namespace) -> int:
 def _feedback_labels(args: argparse.Namespace) -> list:
     """The labels of ``learn-preference``: a feedback file's, then those of ``--label`` on the
     goal costs of ``--results``."""
-    from drake_imit.analysis.preference import labels_from_choices, load_feedback
+    from drake_imit.analysis.preference_learning import labels_from_choices, load_feedback
 
     if (args.results is None) != (not args.label):
         given = "--label" if args.label else "--results"
@@ -319,7 +320,8 @@ def _feedback_labels(args: argparse.Namespace) -> list:
 
 
 def _cmd_learn_preference(args: argparse.Namespace) -> int:
-    from drake_imit.analysis.preference import GOAL_NAMES, learn_preference
+    from drake_imit.analysis.preference_geometry import GOAL_NAMES
+    from drake_imit.analysis.preference_learning import learn_preference
     from drake_imit.util import atomic_io
 
     labels = _feedback_labels(args)
@@ -351,7 +353,7 @@ def _cmd_learn_preference(args: argparse.Namespace) -> int:
 
 
 def _cmd_sweep(args: argparse.Namespace) -> int:
-    from drake_imit.analysis.sweep import sweep_command
+    from drake_imit.analysis.sweep_runner import sweep_command
 
     return sweep_command(args.sweep, args.out, args.scheduler, args.workers)
 

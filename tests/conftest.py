@@ -36,9 +36,7 @@ def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
 @pytest.fixture(scope="module")
 def case():
     """The synthetic benchmark case (``bench.synthetic_case``)."""
-    from drake_imit.analysis.bench import (
-        synthetic_case,
-    )  # (Drake loads only for the tests that use it)
+    from drake_imit.analysis.bench import synthetic_case  # Drake loads only for its tests
 
     return synthetic_case()
 

@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.analysis.bench import RELAXED, bench_summary, compare_summary, fitted_growth
+from drake_imit.analysis.bench import bench_summary, fitted_growth
+from drake_imit.analysis.compare import RELAXED, compare_summary
 
 
 def _row(solver, knots, seconds, J, success=True, start="warm"):
@@ -98,7 +99,7 @@ def test_growth_is_fitted_over_the_runs_that_stopped_before_their_cap():
 
 
 def test_compare_summary_counts_successes_gaps_and_feasible_baselines():
-    from drake_imit.analysis.bench import MULTI_START, _with_gaps
+    from drake_imit.analysis.compare import MULTI_START, _with_gaps
 
     def row(case, solver, own, base, feasible, success=True, start="warm"):
         return {
@@ -147,8 +148,8 @@ def test_disagreeing_solvers_are_restarted_from_the_lowest_surrogate_answer(left
     where they agree, nothing is re-run."""
     from dataclasses import replace
 
-    from drake_imit.analysis import bench
-    from drake_imit.analysis.bench import AGREEMENT_TOLERANCE, cross_starts
+    from drake_imit.analysis import compare
+    from drake_imit.analysis.compare import AGREEMENT_TOLERANCE, cross_starts
     from drake_imit.reproduction.solvers import solve_program
 
     program, warm, _ = left
@@ -158,7 +159,7 @@ def test_disagreeing_solvers_are_restarted_from_the_lowest_surrogate_answer(left
         starts.append(initial_guess)
         return solve_program(program, solver, initial_guess, **options)
 
-    monkeypatch.setattr(bench, "solve_program", recorded)
+    monkeypatch.setattr(compare, "solve_program", recorded)
     optimum = solve_program(program, "gauss_newton_surrogate", warm)
     assert cross_starts(program, {"gauss_newton_surrogate": optimum, "snopt": optimum}) == []
     # a second answer 1 % higher on both costs (where another solver's run would have ended)
@@ -181,7 +182,8 @@ def test_the_experiment_row_is_the_experiments_own_reproduction(default_cases, r
     experiment`` does, gesture check and restart included: the J_tot of ``results.json``
     (here a candidate whose reproduction went on from its closest-reach motion, 34 % below
     the default path's own answer)."""
-    from drake_imit.analysis.bench import EXPERIMENT, _experiment_row, baseline_of
+    from drake_imit.analysis.bench import baseline_of
+    from drake_imit.analysis.compare import EXPERIMENT, _experiment_row
     from drake_imit.io.scenario import load_scenario
 
     label = "left-ipsilateral-nodots/no_preference"
@@ -200,7 +202,7 @@ def test_the_experiment_row_is_the_experiments_own_reproduction(default_cases, r
 
 
 def test_the_default_path_and_the_experiment_are_measured_against_the_multi_start():
-    from drake_imit.analysis.bench import (
+    from drake_imit.analysis.compare import (
         DEFAULT_STARTS,
         EXPERIMENT,
         MULTI_START,
@@ -216,3 +218,80 @@ def test_the_default_path_and_the_experiment_are_measured_against_the_multi_star
     default, experiment = _against_the_multi_start(rows)
     assert "on 1 of 2, below it on 0, at most +10.00 %" in default
     assert "on 2 of 2, below it on 1, at most +0.00 %" in experiment
+
+
+def _hand_written_bench_case():
+    """The bench's reach written out by hand (the HOAP-2 set-up of problems/bench_hoap2.toml):
+    the reference the scenario file must reproduce exactly."""
+    from drake_imit.analysis.bench import Case
+    from drake_imit.reproduction.candidates import make_candidates, mirror
+    from drake_imit.reproduction.cost import ConditionReference, GoalWeights, RampLimits
+    from drake_imit.robot.robot_model import ARMS, ArmKinematics
+
+    kin = ArmKinematics("hoap2_arms.urdf", base_position_m=(-0.106, 0.0, 0.03))
+    rest = np.radians([20.0, 10.0, 0.0, 80.0])
+    dots = np.array([[0.0, 0.09, 0.0], [0.0, -0.09, 0.0]])
+    q_end, _ = kin.closest_reach("left", dots[0])
+    t = np.linspace(0.0, 1.5, 151)
+    s = 0.5 * (1.0 - np.cos(np.pi * t / 1.5))
+    Q = rest + s[:, None] * (q_end - rest)
+    H = kin.hand_positions("left", Q)
+    H[:, 2] += 0.03 * np.sin(np.pi * s)
+    reference = ConditionReference(
+        condition_id="right-ipsilateral-dots",
+        time_s=t,
+        joint_reference=Q + s[:, None] * np.array([0.0, -0.08, 0.15, -0.1]),
+        hand_reference=H,
+        dot_positions=dots,
+        dot_reference=H[-1] - dots,
+        weights=GoalWeights(np.ones(4), np.ones(3), np.ones((2, 3)), 1.0),
+        p_left=1.0,
+        joint_ramp=RampLimits(np.radians(1.5), np.radians(40.0)),
+        position_ramp=RampLimits(0.01, 0.06),
+    )
+    rest_hand = {arm: kin.hand_position(arm, rest) for arm in ARMS}
+    candidates = make_candidates(mirror(H), "right", rest_hand, dots[0])
+    return Case(kin, reference, candidates, rest, np.array([1 / 7, 2 / 7, 4 / 7, 0.0]))
+
+
+def _assert_same_value(a, b, where):
+    """``a`` and ``b`` equal to the bit: arrays, numbers, strings, dataclasses, tuples."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(a) and not isinstance(a, type):
+        assert type(a) is type(b), where
+        for f in dataclasses.fields(a):
+            _assert_same_value(getattr(a, f.name), getattr(b, f.name), f"{where}.{f.name}")
+    elif isinstance(a, tuple | list):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _assert_same_value(x, y, f"{where}[{i}]")
+    elif isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for key in a:
+            _assert_same_value(a[key], b[key], f"{where}[{key!r}]")
+    elif isinstance(a, np.ndarray | float | int | np.floating):
+        assert np.array_equal(np.asarray(a), np.asarray(b)), where
+    else:
+        assert a == b, where
+
+
+def test_the_bench_scenario_file_makes_the_hand_written_bench_case():
+    from drake_imit.analysis.bench import synthetic_case
+
+    made, written = synthetic_case(), _hand_written_bench_case()
+    _assert_same_value(made.reference, written.reference, "reference")
+    _assert_same_value(made.candidates, written.candidates, "candidates")
+    _assert_same_value(made.rest_posture, written.rest_posture, "rest_posture")
+    _assert_same_value(made.alpha, written.alpha, "alpha")
+    assert made.kinematics.model_file == written.kinematics.model_file
+    assert np.array_equal(made.kinematics.base_position_m, written.kinematics.base_position_m)
+    assert made.kinematics.base_yaw_rad == written.kinematics.base_yaw_rad
+
+
+def test_a_scenario_without_a_bench_section_is_refused_in_one_line():
+    from drake_imit.analysis.bench import synthetic_case
+    from drake_imit.util.errors import InputError
+
+    with pytest.raises(InputError, match=r"bench.*\[bench\] section"):
+        synthetic_case("bekkering")

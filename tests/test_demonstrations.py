@@ -327,7 +327,7 @@ def test_plot_demonstrations_draws_figure_6_left_column(
 def plot_and_close(group: list[Demonstration], out: Path):
     import matplotlib.pyplot as plt
 
-    from drake_imit.analysis.figures import plot_demonstrations
+    from drake_imit.analysis.condition_figures import plot_demonstrations
 
     figure = plot_demonstrations(group, joint_index=0, out=out)
     plt.close(figure)

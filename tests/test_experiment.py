@@ -287,7 +287,8 @@ def test_recorded_demonstrations_give_the_same_results_as_synthesised_ones(
 def test_alpha_learned_from_the_goal_directed_choices_reproduces_them(
     results: dict, tmp_path: Path
 ) -> None:
-    from drake_imit.analysis.preference import choose, labels_from_results
+    from drake_imit.analysis.preference_geometry import choose
+    from drake_imit.analysis.preference_learning import labels_from_results
 
     labels = labels_from_results(results, "goal_directed")
     lines = []
@@ -312,7 +313,7 @@ def test_alpha_is_learned_from_labels_on_the_stored_goal_costs(
 ) -> None:
     """``learn-preference --results FILE --label COND:SETTING=ARM``: the goal-directed
     choices, labelled by arm only, are learned back from the file's own G."""
-    from drake_imit.analysis.preference import choose
+    from drake_imit.analysis.preference_geometry import choose
 
     results_file = str(default_run / "results.json")
     labels = [
@@ -346,7 +347,7 @@ def test_preference_map_command_writes_the_margins(default_run: Path, tmp_path: 
     assert run_cli(*args) == 0
     summary = json.loads((out / "preference_map.json").read_text())
     assert len(summary["conditions"]) == 8
-    from drake_imit.analysis.preference import flip_margin
+    from drake_imit.analysis.preference_geometry import flip_margin
 
     results = json.loads((default_run / "results.json").read_text())
     for condition, stored in zip(summary["conditions"], results["conditions"], strict=True):

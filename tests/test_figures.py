@@ -12,7 +12,14 @@ import numpy as np
 import pytest
 from layout import layout_problems
 
-from drake_imit.analysis import figures, report
+from drake_imit.analysis import (
+    condition_figures,
+    figures,
+    hand_path_figures,
+    report,
+    solver_figures,
+    table_figures,
+)
 from drake_imit.experiment import Experiment, run_experiment
 from drake_imit.io.scenario import default_scenario_path, scenario_from_dict
 
@@ -89,7 +96,7 @@ def test_table2_matrix_is_the_papers_layout_and_frames_the_lowest_jtot(experimen
     """Per demonstration (arm, gesture) its mirror and other candidate in two rows, the
     settings with and without dots in columns (the paper's Table II); in each cell the
     candidate's J_tot from results.json, and the chosen one of each pair framed."""
-    values, chosen, rows, columns, _ = figures.table2_matrix(experiment)
+    values, chosen, rows, columns, _ = table_figures.table2_matrix(experiment)
     names = list(experiment.conditions[0].preferences)
     assert columns == [(name, dots) for name in names for dots in (True, False)]
     demonstrations = {
@@ -165,25 +172,26 @@ def test_layout_check_finds_overlaps_clipped_markers_and_covered_line_ends():
 @pytest.mark.parametrize("index", range(2))  # a condition with dots and one without
 def test_fig6_layout_is_clean(experiment, index):
     outcome = experiment.conditions[index]
-    limits = figures.robot_limits(experiment.scenario.robot)
-    figure = figures.plot_condition(outcome, experiment.scenario.dots, limits=limits)
+    limits = condition_figures.robot_limits(experiment.scenario.robot)
+    figure = condition_figures.plot_condition(outcome, experiment.scenario.dots, limits=limits)
     assert layout_problems(figure) == []
 
 
 def test_fig6_shares_angle_ranges_draws_the_limits_and_plots_x_y_z_against_time(experiment):
-    limits = figures.robot_limits(experiment.scenario.robot)
+    limits = condition_figures.robot_limits(experiment.scenario.robot)
     for outcome in experiment.conditions:
-        figure = figures.plot_condition(outcome, experiment.scenario.dots, limits=limits)
+        figure = condition_figures.plot_condition(outcome, experiment.scenario.dots, limits=limits)
         axes = np.array(figure.axes).reshape(-1, 3)
         assert axes.shape == (8, 3)
-        for row in axes[: figures.JOINT_ROWS]:  # one angle range per joint across the columns
+        # one angle range per joint across the columns
+        for row in axes[: condition_figures.JOINT_ROWS]:
             assert row[0].get_ylim() == row[1].get_ylim() == row[2].get_ylim()
         for k, name in enumerate("xyz"):
-            assert axes[figures.JOINT_ROWS + k, 0].get_ylabel() == f"hand {name} [m]"
+            assert axes[condition_figures.JOINT_ROWS + k, 0].get_ylabel() == f"hand {name} [m]"
         # the robot column's lines at a joint limit are at the robot's limits
         lower, upper = limits["left"]
         bounds = np.degrees(np.concatenate([lower, upper]))
-        flat = [ln for ax in axes[: figures.JOINT_ROWS, 2] for ln in ax.lines
+        flat = [ln for ax in axes[: condition_figures.JOINT_ROWS, 2] for ln in ax.lines
                 if ln.get_linestyle() == ":" and np.ptp(ln.get_ydata()) == 0]  # fmt: skip
         assert flat, outcome.encoded.condition.id  # the -1 deg abduction bound the arm reaches
         assert all(np.isclose(ln.get_ydata()[0], bounds).any() for ln in flat)
@@ -205,7 +213,7 @@ def test_fig6_time_axis_is_not_stretched_by_a_keypoint_past_the_curve(experiment
     shifted = replace(variable, generalised=replace(g, keypoints=replace(g.keypoints, time_s=late)))
     joints = (shifted, *encoded.joints[1:])
     outcome = replace(outcome, encoded=replace(encoded, joints=joints))
-    figure = figures.plot_condition(outcome, experiment.scenario.dots)
+    figure = condition_figures.plot_condition(outcome, experiment.scenario.dots)
     t_end = max(
         [d.joint_time_s[-1] for d in encoded.demonstrations]
         + [v.generalised.time_base_s[-1] for v in encoded.joints]
@@ -218,13 +226,13 @@ def test_fig6_time_axis_is_not_stretched_by_a_keypoint_past_the_curve(experiment
 def test_fig6_dots_lie_inside_the_top_views(experiment):
     """No dot's disc is cut by a panel's edge (the left-ipsilateral red dot was)."""
     for outcome in experiment.conditions:
-        figure = figures.plot_condition(outcome, experiment.scenario.dots)
+        figure = condition_figures.plot_condition(outcome, experiment.scenario.dots)
         clipped = [p for p in layout_problems(figure) if p.startswith("marker")]
         assert clipped == []
 
 
 def test_fig45_layout_is_clean_and_marks_targets_gestures_and_the_demonstration(experiment):
-    figure = figures.plot_hand_paths(experiment)
+    figure = hand_path_figures.plot_hand_paths(experiment)
     assert layout_problems(figure) == []
     panels = [ax for ax in figure.axes if ax.get_visible()]
     for ax, (outcome, name) in zip(
@@ -255,10 +263,10 @@ def test_table2_heatmap_layout_is_clean_and_frames_stand_out(experiment):
     from matplotlib.colors import to_rgb
     from matplotlib.patches import Rectangle
 
-    figure = figures.plot_table2_heatmap(experiment)
+    figure = table_figures.plot_table2_heatmap(experiment)
     assert layout_problems(figure) == []
     # a log scale: the smallest and the largest J_tot are the two ends of the colour map
-    values = figures.table2_matrix(experiment)[0]
+    values = table_figures.table2_matrix(experiment)[0]
     norm = figure.axes[0].images[0].norm
     assert norm.vmin == pytest.approx(np.nanmin(values)) and norm(np.nanmax(values)) == 1.0
     assert 0.3 < norm(np.sqrt(np.nanmin(values) * np.nanmax(values))) < 0.7
@@ -269,7 +277,7 @@ def test_table2_heatmap_layout_is_clean_and_frames_stand_out(experiment):
         r, g, b, _ = cmap(norm(v))
         luminance = 0.299 * r + 0.587 * g + 0.114 * b
         assert text.get_color() == ("black" if luminance > 0.5 else "white"), text.get_text()
-    _, chosen, _, _, _ = figures.table2_matrix(experiment)
+    _, chosen, _, _, _ = table_figures.table2_matrix(experiment)
     ax = figure.axes[0]
     frames = [p for p in ax.patches if isinstance(p, Rectangle) and p.get_label() == "chosen"]
     assert len(frames) == chosen.sum()
@@ -287,7 +295,7 @@ def test_table2_heatmap_layout_is_clean_and_frames_stand_out(experiment):
 
 
 def test_table1_weights_layout_is_clean_and_the_no_dots_zeros_say_so(experiment):
-    figure = figures.plot_table1_weights(experiment.results)
+    figure = table_figures.plot_table1_weights(experiment.results)
     assert layout_problems(figure) == []
     ax = figure.axes[0]
     labels = [t.get_text() for t in ax.get_xticklabels()]
@@ -307,7 +315,7 @@ def test_preference_map_layout_is_clean_and_rows_say_what_they_are(experiment):
 
 
 def test_standalone_preference_map_layout_is_clean(experiment):
-    from drake_imit.analysis.preference import plot_preference_map
+    from drake_imit.analysis.preference_plots import plot_preference_map
 
     pref = figures.preference_map_conditions(experiment)[0].preferences["goal_directed"]
     goal_costs = np.array([r.goal_costs for r in pref.candidates])
@@ -318,7 +326,7 @@ def test_standalone_preference_map_layout_is_clean(experiment):
 def test_plot_demonstrations_layout_is_clean(experiment):
     import matplotlib.pyplot as plt
 
-    figure = figures.plot_demonstrations(experiment.conditions[0].encoded.demonstrations)
+    figure = condition_figures.plot_demonstrations(experiment.conditions[0].encoded.demonstrations)
     try:
         assert layout_problems(figure) == []
     finally:
@@ -339,7 +347,7 @@ def _compare_rows() -> list[dict]:
 
 
 def test_solver_comparison_layout_is_clean_and_failures_are_crosses():
-    figure = figures.plot_solver_comparison(_compare_rows())
+    figure = solver_figures.plot_solver_comparison(_compare_rows())
     assert layout_problems(figure) == []
     cost_ax = figure.axes[0]
     assert [t.get_text() for t in cost_ax.get_yticklabels()] == [
@@ -367,7 +375,7 @@ def _bench_rows() -> list[dict]:
 
 
 def test_bench_plot_has_time_against_k_on_log_axes_and_iterations():
-    figure = figures.plot_bench(_bench_rows())
+    figure = solver_figures.plot_bench(_bench_rows())
     assert layout_problems(figure) == []
     time_ax, iter_ax = figure.axes
     assert time_ax.get_xscale() == time_ax.get_yscale() == "log"
@@ -385,7 +393,7 @@ def test_optimality_gap_plot_has_a_row_per_candidate_and_skips_runs_without_a_ga
     for case, arm in (("a/goal_directed", "left"), ("a/goal_directed", "right"), ("b/x", "left")):
         for solver, gap in (("gauss_newton", 0.0), ("snopt", 0.05), ("scipy", float("nan"))):
             rows.append({"case": case, "arm": arm, "solver": solver, "start": "warm", "gap": gap})
-    figure = figures.plot_optimality_gaps(rows)
+    figure = solver_figures.plot_optimality_gaps(rows)
     assert layout_problems(figure) == []
     ax = figure.axes[0]
     assert [t.get_text() for t in ax.get_yticklabels()][-1] == "a, goal_directed: left arm"

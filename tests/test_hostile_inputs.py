@@ -24,9 +24,9 @@ import pytest
 from reliability import LEDGER, bounded, classify_exit, hostile
 
 from drake_imit import cli, experiment
-from drake_imit.analysis import report
-from drake_imit.analysis import sweep as sw
-from drake_imit.analysis.preference import learn_preference, load_feedback, plot_preference_map
+from drake_imit.analysis import report, sweep_grid, sweep_runner
+from drake_imit.analysis.preference_learning import learn_preference, load_feedback
+from drake_imit.analysis.preference_plots import plot_preference_map
 from drake_imit.checks.setup_checks import check_demonstrations, result_warnings
 from drake_imit.encoding.demonstrations import synthesise_demonstrations
 from drake_imit.encoding.recordings import load_demonstrations, write_demonstrations
@@ -428,7 +428,7 @@ def test_fifos_in_place_of_any_input_are_refused_without_blocking(
         "extends target": lambda: load_scenario(_extends(tmp_path, fifo)),
         "feedback": lambda: load_feedback(fifo),
         "results.json": lambda: _results_input(fifo),
-        "results.jsonl": lambda: sw.read_lines(fifo),
+        "results.jsonl": lambda: sweep_runner.read_lines(fifo),
     }
     for name in ("manifest.toml", "000_joints.csv"):
         folder = tmp_path / f"set-{name}"
@@ -467,7 +467,7 @@ def test_an_endless_device_as_an_input_is_refused_at_once(
     (csv_set / "000_vision.csv").symlink_to("/dev/zero")
     for name, load in {
         "results.json": lambda: _results_input(zero),
-        "results.jsonl": lambda: sw.read_lines(zero),
+        "results.jsonl": lambda: sweep_runner.read_lines(zero),
         "scenario": lambda: load_scenario(zero),
         "demonstration CSV": lambda: load_demonstrations(csv_set),
     }.items():
@@ -494,11 +494,11 @@ def test_a_grid_of_a_million_points_is_refused_before_expanding(tmp_path: Path) 
         f'base = "bekkering"\n[grid]\nseed = [{values}]\n'
         f'"demonstrations.per_condition" = [{values}]\n"solver.knots" = [{values}]\n'
     )
-    load = lambda: sw.load_sweep(path)  # noqa: E731
+    load = lambda: sweep_grid.load_sweep(path)  # noqa: E731
     outcome = hostile("1M-point sweep grid", load, seconds=10, hang="blow-up")
     assert outcome == "rejected"
     with pytest.raises(InputError, match=r"grid = '1000000 points .*at most 10000"):
-        sw.load_sweep(path)
+        sweep_grid.load_sweep(path)
 
 
 def test_thousands_of_conflicting_labels_are_capped_and_a_thousand_solve_fast(
@@ -621,15 +621,17 @@ def test_a_run_leaves_no_lock_file_and_a_lock_taken_on_a_removed_file_is_retaken
 def test_a_second_sweep_into_a_locked_folder_is_refused(tmp_path: Path) -> None:
     path = tmp_path / "s.toml"
     path.write_text('base = "bekkering"\n[grid]\nseed = [1]\n')
-    sweep = sw.load_sweep(path)
+    sweep = sweep_grid.load_sweep(path)
     out = tmp_path / "out"
     out.mkdir()
-    with output_folder.locked(out / sw.LOCK_FILE, out):
+    with output_folder.locked(out / sweep_runner.LOCK_FILE, out):
         outcome = hostile(
-            "two sweeps into one folder", lambda: sw.run_sweep(sweep, out, serial=True), seconds=10
+            "two sweeps into one folder",
+            lambda: sweep_runner.run_sweep(sweep, out, serial=True),
+            seconds=10,
         )
     assert outcome == "rejected"
-    assert not (out / sw.RESULTS_FILE).exists()
+    assert not (out / sweep_runner.RESULTS_FILE).exists()
 
 
 # ---------------------------------------------------------------- 6. crashes that must be exit 2
@@ -776,7 +778,7 @@ def test_an_interrupted_sweep_says_its_finished_points_are_kept(
     def interrupted(*args: Any, **kwargs: Any) -> int:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(sw, "sweep_command", interrupted)
+    monkeypatch.setattr(sweep_runner, "sweep_command", interrupted)
     status, _, err = run_cli(["sweep", str(path), "--out", str(tmp_path / "o")])
     assert status == cli.EXIT_INTERRUPTED
     assert "finished points are kept" in err and "no partial result" not in err
@@ -812,8 +814,8 @@ def test_a_sweep_point_no_arm_reaches_exits_2_naming_the_sweep_file_before_any_w
     def no_worker(*args: Any, **kwargs: Any) -> None:
         raise AssertionError("a worker was started")
 
-    monkeypatch.setattr(sw, "_run_dask", no_worker)
-    monkeypatch.setattr(sw, "_run_serial", no_worker)
+    monkeypatch.setattr(sweep_runner, "_run_dask", no_worker)
+    monkeypatch.setattr(sweep_runner, "_run_serial", no_worker)
     outcome, _status, err = cli_attack(
         "sweep point that no arm reaches", ["sweep", str(path), "--out", str(tmp_path / "o")]
     )

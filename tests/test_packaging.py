@@ -21,7 +21,7 @@ for name in ("hoap2_arms.urdf", "human_arms.urdf", "package.xml"):
     assert model_path(name).is_file()
 scenario = load_scenario()
 assert load_scenario("dots_close").dots != scenario.dots
-from drake_imit.analysis.sweep import load_sweep
+from drake_imit.analysis.sweep_grid import load_sweep
 assert len(load_sweep().points) > 1
 kin = ArmKinematics(scenario.robot.model, base_position_m=scenario.robot.base_position_m)
 print(round(kin.reach("left"), 3))

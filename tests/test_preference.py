@@ -10,7 +10,7 @@ import pytest
 from scipy.optimize import linprog, minimize
 from scipy.spatial import Delaunay
 
-from drake_imit.analysis import preference as pref
+from drake_imit.analysis import preference_geometry, preference_learning, preference_plots
 from drake_imit.util.errors import InputError
 
 SEEDS = [0, 1, 2, 3]
@@ -51,21 +51,25 @@ def in_plane_directions(rng: np.random.Generator, n: int) -> np.ndarray:
 
 def test_choose_takes_lowest_index_on_exact_tie() -> None:
     g = np.array([[0.5, 0.5, 0.5, 0.5], [0.5, 0.5, 0.5, 0.5], [0.9, 0.9, 0.9, 0.9]])
-    assert pref.choose(g, pref.NO_PREFERENCE) == 0
-    assert pref.choose(g[::-1], pref.NO_PREFERENCE) == 1
+    assert preference_geometry.choose(g, preference_geometry.NO_PREFERENCE) == 0
+    assert preference_geometry.choose(g[::-1], preference_geometry.NO_PREFERENCE) == 1
 
 
 def test_choose_rejects_bad_shapes() -> None:
     with pytest.raises(InputError, match="goal_costs"):
-        pref.choose(np.zeros((2, 3)), pref.NO_PREFERENCE)
+        preference_geometry.choose(np.zeros((2, 3)), preference_geometry.NO_PREFERENCE)
     with pytest.raises(InputError, match="alpha"):
-        pref.choose(np.zeros((2, 4)), [0.5, 0.5])
+        preference_geometry.choose(np.zeros((2, 4)), [0.5, 0.5])
 
 
 def test_jtot_gap_is_signed() -> None:
     g = np.array([[0.1, 0.1, 0.1, 0.1], [0.3, 0.3, 0.3, 0.3]])
-    assert pref.jtot_gap(g, pref.NO_PREFERENCE, 0) == pytest.approx(0.2)
-    assert pref.jtot_gap(g, pref.NO_PREFERENCE, 1) == pytest.approx(-0.2)
+    assert preference_geometry.jtot_gap(g, preference_geometry.NO_PREFERENCE, 0) == pytest.approx(
+        0.2
+    )
+    assert preference_geometry.jtot_gap(g, preference_geometry.NO_PREFERENCE, 1) == pytest.approx(
+        -0.2
+    )
 
 
 # ---------------------------------------------------------------- regions
@@ -75,7 +79,7 @@ def test_jtot_gap_is_signed() -> None:
 @pytest.mark.parametrize("seed", SEEDS)
 def test_regions_match_brute_force_choice_on_grid(seed: int, n_candidates: int) -> None:
     g = random_goal_costs(seed, n_candidates)
-    regions = pref.preference_regions(g)
+    regions = preference_geometry.preference_regions(g)
     alphas = simplex_grid(60)
     away = boundary_distance(g, alphas) > 1e-9
     choices = np.argmin(alphas @ g.T, axis=1)
@@ -97,7 +101,7 @@ def test_region_vertices_span_exactly_the_chosen_points(seed: int, n_candidates:
     alphas = simplex_grid(30)
     alphas = alphas[(alphas.min(axis=1) > 0) & (boundary_distance(g, alphas) > 1e-9)]
     choices = np.argmin(alphas @ g.T, axis=1)
-    for r in pref.preference_regions(g):
+    for r in preference_geometry.preference_regions(g):
         if r.dimension < 3:
             continue
         hull = Delaunay(r.vertices[:, :3])  # alpha_4 = 1 - sum of the others
@@ -111,7 +115,7 @@ def test_region_vertices_lie_in_simplex_and_satisfy_inequalities(
     seed: int, n_candidates: int
 ) -> None:
     g = random_goal_costs(seed, n_candidates)
-    for r in pref.preference_regions(g):
+    for r in preference_geometry.preference_regions(g):
         v = r.vertices
         assert np.all(v >= -1e-12)
         np.testing.assert_allclose(v.sum(axis=1), 1.0, atol=1e-12)
@@ -123,7 +127,7 @@ def test_region_vertices_lie_in_simplex_and_satisfy_inequalities(
 
 def test_dominated_candidate_has_empty_region() -> None:
     g = np.array([[0.2, 0.6, 0.3, 0.5], [0.6, 0.2, 0.5, 0.3], [0.3, 0.7, 0.4, 0.6]])
-    regions = pref.preference_regions(g)  # candidate 2 is worse than 0 in every goal
+    regions = preference_geometry.preference_regions(g)  # candidate 2 is worse than 0 in every goal
     assert regions[2].empty and regions[2].vertices.shape == (0, 4)
     assert regions[0].dimension == 3 and regions[1].dimension == 3
 
@@ -144,21 +148,21 @@ def test_flip_margin_crossing_the_nearest_boundary_flips(seed: int, n_candidates
     rng = np.random.default_rng(100 + seed)
     checked = 0
     for alpha in interior_alphas(g, 40, seed):
-        m = pref.flip_margin(g, alpha)
+        m = preference_geometry.flip_margin(g, alpha)
         if not np.isfinite(m.distance):
             continue
         assert m.distance > 0 and m.jtot_gap > 0
         assert abs((g[m.chosen] - g[m.rival]) @ m.nearest) < 1e-10
         u = (m.nearest - alpha) / m.distance
-        assert pref.choose(g, alpha + (m.distance * (1 + 1e-6)) * u) != m.chosen
-        assert pref.choose(g, alpha + (m.distance * (1 - 1e-6)) * u) == m.chosen
+        assert preference_geometry.choose(g, alpha + (m.distance * (1 + 1e-6)) * u) != m.chosen
+        assert preference_geometry.choose(g, alpha + (m.distance * (1 - 1e-6)) * u) == m.chosen
         # no alpha on the simplex closer than the margin changes the choice
         for v in in_plane_directions(rng, 50):
             moved = alpha + m.distance * (1 - 1e-6) * v
             if moved.min() >= 0:
-                assert pref.choose(g, moved) == m.chosen
+                assert preference_geometry.choose(g, moved) == m.chosen
         checked += 1
-    if sum(r.dimension == 3 for r in pref.preference_regions(g)) >= 2:
+    if sum(r.dimension == 3 for r in preference_geometry.preference_regions(g)) >= 2:
         assert checked >= 10
     else:  # one candidate wins on the whole simplex: nothing flips
         assert checked == 0
@@ -168,7 +172,7 @@ def test_flip_margin_crossing_the_nearest_boundary_flips(seed: int, n_candidates
 def test_flip_margin_matches_independent_projection(n_candidates: int) -> None:
     g = random_goal_costs(11, n_candidates)
     for alpha in interior_alphas(g, 8, 11):
-        m = pref.flip_margin(g, alpha)
+        m = preference_geometry.flip_margin(g, alpha)
         dists = []
         for d in range(n_candidates):
             if d == m.chosen:
@@ -194,20 +198,20 @@ def test_flip_margin_matches_independent_projection(n_candidates: int) -> None:
 def test_flip_margin_is_zero_on_a_boundary() -> None:
     g = random_goal_costs(2, 2)
     for alpha in interior_alphas(g, 10, 2):
-        m = pref.flip_margin(g, alpha)
+        m = preference_geometry.flip_margin(g, alpha)
         if np.isfinite(m.distance):
-            assert pref.flip_margin(g, m.nearest).distance < 1e-9
+            assert preference_geometry.flip_margin(g, m.nearest).distance < 1e-9
 
 
 def test_flip_margin_is_infinite_when_nothing_can_flip() -> None:
     g = np.array([[0.1, 0.1, 0.1, 0.1], [0.2, 0.3, 0.4, 0.5]])
-    m = pref.flip_margin(g, pref.GOAL_DIRECTED)
+    m = preference_geometry.flip_margin(g, preference_geometry.GOAL_DIRECTED)
     assert m.chosen == 0 and m.distance == np.inf and m.rival is None
 
 
 def test_flip_margin_rejects_alpha_off_the_simplex() -> None:
     with pytest.raises(InputError, match="alpha"):
-        pref.flip_margin(random_goal_costs(0, 2), [0.5, 0.5, 0.5, 0.0])
+        preference_geometry.flip_margin(random_goal_costs(0, 2), [0.5, 0.5, 0.5, 0.0])
 
 
 # ---------------------------------------------------------------- learning
@@ -234,21 +238,23 @@ def labels_from(alpha: np.ndarray, seed: int, n: int) -> list[tuple[np.ndarray, 
     out = []
     for _ in range(n):
         g = rng.uniform(size=(int(rng.integers(2, 4)), 4))
-        out.append((g, pref.choose(g, alpha)))
+        out.append((g, preference_geometry.choose(g, alpha)))
     return out
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_learned_alpha_reproduces_goal_directed_choices(seed: int) -> None:
-    labelled = labels_from(pref.GOAL_DIRECTED, seed, 12)
-    learned = pref.learn_preference(labelled)
+    labelled = labels_from(preference_geometry.GOAL_DIRECTED, seed, 12)
+    learned = preference_learning.learn_preference(labelled)
     assert learned.feasible and learned.conflicting == ()
     assert np.all(learned.alpha >= 0) and learned.alpha.sum() == pytest.approx(1.0, abs=1e-12)
     for g, k in labelled:
-        assert pref.choose(g, learned.alpha) == k
+        assert preference_geometry.choose(g, learned.alpha) == k
     assert learned.margin == pytest.approx(linprog_margin(labelled), abs=1e-6)
     # the LP's margin is at least that of the alpha that generated the labels
-    gd_margin = min(((np.delete(g, k, 0) - g[k]) @ pref.GOAL_DIRECTED).min() for g, k in labelled)
+    gd_margin = min(
+        ((np.delete(g, k, 0) - g[k]) @ preference_geometry.GOAL_DIRECTED).min() for g, k in labelled
+    )
     assert learned.margin >= gd_margin - 1e-7
 
 
@@ -262,7 +268,7 @@ def dominating_label(seed: int) -> tuple[np.ndarray, int]:
 def test_same_costs_labelled_twice_differently_conflict() -> None:
     g = random_goal_costs(7, 2)
     labelled = [dominating_label(1), (g, 0), dominating_label(2), (g, 1), dominating_label(3)]
-    learned = pref.learn_preference(labelled)
+    learned = preference_learning.learn_preference(labelled)
     assert not learned.feasible
     assert learned.margin == pytest.approx(linprog_margin(labelled), abs=1e-6)
     assert learned.conflicting == (1, 3)
@@ -277,22 +283,22 @@ def test_cyclic_preferences_conflict() -> None:
         (np.array([b, c]), 0),  # b beats c
         (np.array([c, a]), 0),  # c beats a
     ]
-    learned = pref.learn_preference(labelled)
+    learned = preference_learning.learn_preference(labelled)
     assert not learned.feasible
     assert learned.conflicting == (0, 2, 3)
     # each proper subset of the conflict is consistent (the subset is minimal)
     for drop in learned.conflicting:
         rest = [labelled[i] for i in learned.conflicting if i != drop]
-        assert pref.learn_preference(rest).feasible
+        assert preference_learning.learn_preference(rest).feasible
 
 
 def test_learn_preference_rejects_bad_labels() -> None:
     with pytest.raises(InputError, match="candidates"):
-        pref.learn_preference([(np.zeros((1, 4)), 0)])
+        preference_learning.learn_preference([(np.zeros((1, 4)), 0)])
     with pytest.raises(InputError, match=r"labelled\[0\].chosen"):
-        pref.learn_preference([(np.zeros((2, 4)), 2)])
+        preference_learning.learn_preference([(np.zeros((2, 4)), 2)])
     with pytest.raises(InputError, match="at least one label"):
-        pref.learn_preference([])
+        preference_learning.learn_preference([])
 
 
 # ---------------------------------------------------------------- feedback files
@@ -322,12 +328,12 @@ goal_costs = [0.2, 0.2, 0.2, 1]
 def test_load_feedback_reads_labels_by_arm_and_index(tmp_path: Path) -> None:
     path = tmp_path / "feedback.toml"
     path.write_text(GOOD_FEEDBACK)
-    labels = pref.load_feedback(path)
+    labels = preference_learning.load_feedback(path)
     assert [lab.chosen for lab in labels] == [1, 0]
     assert labels[0].condition == "right-contralateral-dots"
     assert labels[0].arms == ("left", "right")
     np.testing.assert_array_equal(labels[1].goal_costs[1], [0.2, 0.2, 0.2, 1.0])
-    learned = pref.learn_preference(labels)
+    learned = preference_learning.learn_preference(labels)
     assert learned.feasible
 
 
@@ -351,14 +357,14 @@ def test_load_feedback_bad_file_gives_one_line_error(
     path = tmp_path / "bad.toml"
     path.write_text(GOOD_FEEDBACK.replace(old, new))
     with pytest.raises(InputError) as info:
-        pref.load_feedback(path)
+        preference_learning.load_feedback(path)
     message = str(info.value)
     assert "\n" not in message and str(path) in message and field in message
 
 
 def test_load_feedback_missing_file(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="feedback file not found"):
-        pref.load_feedback(tmp_path / "nope.toml")
+        preference_learning.load_feedback(tmp_path / "nope.toml")
 
 
 # ---------------------------------------------------------------- slices and figure
@@ -370,19 +376,19 @@ def test_slice_grid_matches_slice_polygons(fixed_index: int, value: float) -> No
 
     g = random_goal_costs(3, 3)
     n = 40
-    grid = pref.simplex_slice_grid(g, fixed_index, value, n)
+    grid = preference_geometry.simplex_slice_grid(g, fixed_index, value, n)
     assert len(grid.alphas) == (n + 1) * (n + 2) // 2
     np.testing.assert_allclose(grid.alphas.sum(axis=1), 1.0, atol=1e-12)
     np.testing.assert_allclose(grid.alphas[:, fixed_index], value)
     np.testing.assert_array_equal(grid.choices, np.argmin(grid.alphas @ g.T, axis=1))
-    xy = pref._ternary_xy(grid.barycentric)
+    xy = preference_geometry.ternary_xy(grid.barycentric)
     away = boundary_distance(g, grid.alphas) > 1e-6
     inner = grid.barycentric.min(axis=1) > 1e-9
-    for c, poly in enumerate(pref.slice_polygons(g, fixed_index, value)):
+    for c, poly in enumerate(preference_geometry.slice_polygons(g, fixed_index, value)):
         if poly.shape[0] == 0:
             assert not np.any(grid.choices[away & inner] == c)
             continue
-        inside = MplPath(pref._ternary_xy(poly)).contains_points(xy[away & inner])
+        inside = MplPath(preference_geometry.ternary_xy(poly)).contains_points(xy[away & inner])
         np.testing.assert_array_equal(inside, grid.choices[away & inner] == c)
 
 
@@ -391,7 +397,9 @@ def test_plot_preference_map_writes_nonblank_png(tmp_path: Path) -> None:
 
     g = np.array([[0.10, 0.05, 0.60, 0.00], [0.30, 0.20, 0.05, 1.00]])
     out = tmp_path / "map.png"
-    fig = pref.plot_preference_map(g, ["left, contralateral", "right, ipsilateral"], out=out)
+    fig = preference_plots.plot_preference_map(
+        g, ["left, contralateral", "right, ipsilateral"], out=out
+    )
     assert len(fig.axes) == 2  # slices alpha_4 = 0 and 0.25 from the paper's settings
     image = matplotlib.image.imread(out)
     assert image.shape[0] > 100 and image.shape[1] > 100
@@ -400,7 +408,7 @@ def test_plot_preference_map_writes_nonblank_png(tmp_path: Path) -> None:
 
 def test_plot_preference_map_checks_labels() -> None:
     with pytest.raises(InputError, match="candidate_labels"):
-        pref.plot_preference_map(np.zeros((2, 4)), ["only one"])
+        preference_plots.plot_preference_map(np.zeros((2, 4)), ["only one"])
 
 
 def _two_settings_results() -> dict:
@@ -409,13 +417,13 @@ def _two_settings_results() -> dict:
         "no_preference": [[0.10, 0.05, 0.60, 0.00], [0.30, 0.20, 0.05, 1.00]],
         "goal_directed": [[0.12, 0.06, 0.50, 0.00], [0.25, 0.18, 0.04, 1.00]],
     }
-    alphas = {"no_preference": [0.25] * 4, "goal_directed": list(pref.GOAL_DIRECTED)}
+    alphas = {"no_preference": [0.25] * 4, "goal_directed": list(preference_geometry.GOAL_DIRECTED)}
     prefs = {}
     for name, g in costs.items():
         arms = (("left", "contralateral"), ("right", "ipsilateral"))
         cands = [{"arm": arm, "gesture": gesture, "goal_costs": c}
                  for (arm, gesture), c in zip(arms, g, strict=True)]  # fmt: skip
-        chosen = cands[pref.choose(np.array(g), alphas[name])]
+        chosen = cands[preference_geometry.choose(np.array(g), alphas[name])]
         prefs[name] = {"alpha": alphas[name], "candidates": cands,
                        "chosen": {"arm": chosen["arm"], "gesture": chosen["gesture"]}}  # fmt: skip
     return {
@@ -428,10 +436,10 @@ def test_every_map_gives_each_setting_the_delta_j_of_its_own_reproductions(tmp_p
     """One ΔJ everywhere: the maps' numbers are preference_map.md's (each setting's gap on
     its own reproductions), written only in that setting's row, with α ticks and a title."""
     results = _two_settings_results()
-    summary = pref.preference_summary(results)
+    summary = preference_plots.preference_summary(results)
     settings = summary["conditions"][0]["settings"]
     rows = [(n, np.asarray(s["alpha"]), np.asarray(s["goal_costs"])) for n, s in settings.items()]
-    figure = pref.plot_preference_rows(rows, ["left arm", "right arm"], "right hand")
+    figure = preference_plots.plot_preference_rows(rows, ["left arm", "right arm"], "right hand")
     assert figure.get_suptitle().startswith("right hand: which arm")
     axes = np.array(figure.axes).reshape(len(rows), -1)
     for (name, _, _), row in zip(rows, axes, strict=True):
@@ -440,5 +448,5 @@ def test_every_map_gives_each_setting_the_delta_j_of_its_own_reproductions(tmp_p
         assert len(with_gap) == 1 and with_gap[0].startswith(name)
         assert f"ΔJ {settings[name]['J_tot_gap']:.3f}" in with_gap[0]
         assert any(t in ("0.25", "0.5", "0.75", "0.19", "0.38", "0.56") for t in texts)  # ticks
-    written = pref.write_preference_report(results, tmp_path)
+    written = preference_plots.write_preference_report(results, tmp_path)
     assert (tmp_path / "preference_map_right-contralateral-dots.png") in written

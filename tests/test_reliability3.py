@@ -99,17 +99,17 @@ def test_a_sweep_on_a_scheduler_without_workers_says_so_and_exits_1(
     from distributed import LocalCluster
     from test_sweep import FOUR_POINTS, make_task, write_sweep
 
-    from drake_imit.analysis import sweep as sw
+    from drake_imit.analysis import sweep_grid, sweep_runner
 
-    monkeypatch.setattr(sw, "WORKER_WAIT_S", 3.0)
-    sweep = sw.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
+    monkeypatch.setattr(sweep_runner, "WORKER_WAIT_S", 3.0)
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
     with (
-        sw._dask_quietly(),
+        sweep_runner._dask_quietly(),
         LocalCluster(n_workers=0, processes=False, dashboard_address=None) as cluster,
         bounded(60),
         pytest.raises(DrakeImitError, match="no worker for 3 s; 4 point") as error,
     ):
-        sw.run_sweep(sweep, tmp_path / "out", scheduler=cluster.scheduler_address,
+        sweep_runner.run_sweep(sweep, tmp_path / "out", scheduler=cluster.scheduler_address,
                      task=make_task(tmp_path))  # fmt: skip
     LEDGER.attack("sweep on a scheduler with no worker", "handled")
     assert cluster.scheduler_address in str(error.value)
@@ -137,9 +137,9 @@ class _CancelledFuture:
 
 @pytest.mark.parametrize("future", [_LostFuture(), _CancelledFuture()], ids=["lost", "cancelled"])
 def test_a_point_a_dead_scheduler_lost_is_recorded_with_a_real_error(future: object) -> None:
-    from drake_imit.analysis import sweep as sw
+    from drake_imit.analysis import sweep_runner
 
-    text = sw._error_text(sw._failure_of(future))
+    text = sweep_runner._error_text(sweep_runner._failure_of(future))
     behaved = "NoneType" not in text and "scheduler died" in text and future.status in text
     LEDGER.attack("dead scheduler's point error", "handled" if behaved else "crash")
     assert behaved, text
@@ -233,18 +233,18 @@ def test_preference_map_results_outside_what_eq_4_gives_exit_2(
 def test_many_candidates_regions_found_at_once_equal_the_exact_enumeration(n: int) -> None:
     import numpy as np
 
-    from drake_imit.analysis import preference
+    from drake_imit.analysis import preference_geometry
 
     rng = np.random.default_rng(n)
     g = rng.uniform(size=(n, 4))
     g[1] = g[0]  # a tie: two regions equal
     g[2] = g[3] * 0.5 + g[4] * 0.5  # a candidate on the others' boundary
     with bounded(30):
-        fast = preference.preference_regions(g)
+        fast = preference_geometry.preference_regions(g)
     exact = []
     for c in range(n):
-        a, b = preference._region_halfspaces(g, c)
-        exact.append(preference._polytope_vertices(a, b, np.ones((1, 4)), np.ones(1)))
+        a, b = preference_geometry._region_halfspaces(g, c)
+        exact.append(preference_geometry._polytope_vertices(a, b, np.ones((1, 4)), np.ones(1)))
     for region, vertices in zip(fast, exact, strict=True):
         assert region.vertices.shape == vertices.shape, region.candidate
         for v in vertices:
@@ -272,7 +272,7 @@ def test_condition_ids_whose_file_names_collide_exit_2(tmp_path: Path, ids: list
 
 
 def test_a_resumed_sweep_notices_a_changed_model_file(tmp_path: Path) -> None:
-    from drake_imit.analysis import sweep as sw
+    from drake_imit.analysis import sweep_grid
     from drake_imit.io.scenario import packaged_models_folder
 
     model = tmp_path / "robot.urdf"
@@ -281,10 +281,10 @@ def test_a_resumed_sweep_notices_a_changed_model_file(tmp_path: Path) -> None:
     base.write_text(f'extends = "{PROBLEMS / "bekkering.toml"}"\n[robot]\nmodel = "{model}"\n')
     sweep_file = tmp_path / "sweep.toml"
     sweep_file.write_text(f'base = "{base}"\nsimulate = false\n[grid]\nseed = [1, 2]\n')
-    before = [p.id for p in sw.load_sweep(sweep_file).points]
-    assert before == [p.id for p in sw.load_sweep(sweep_file).points]  # stable
+    before = [p.id for p in sweep_grid.load_sweep(sweep_file).points]
+    assert before == [p.id for p in sweep_grid.load_sweep(sweep_file).points]  # stable
     model.write_text(model.read_text().replace("</robot>", "<!-- edited -->\n</robot>"))
-    after = [p.id for p in sw.load_sweep(sweep_file).points]
+    after = [p.id for p in sweep_grid.load_sweep(sweep_file).points]
     behaved = not set(before) & set(after)
     LEDGER.attack("resumed sweep with a changed model file", "handled" if behaved else "crash")
     assert behaved
@@ -314,20 +314,20 @@ def test_a_sweep_result_line_that_is_not_its_points_is_redone(tmp_path: Path) ->
 
     from test_sweep import FOUR_POINTS, invocations, make_task, write_sweep
 
-    from drake_imit.analysis import sweep as sw
+    from drake_imit.analysis import sweep_grid, sweep_runner
 
     markers = tmp_path / "m"
     markers.mkdir()
-    sweep = sw.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
     out = tmp_path / "out"
-    sw.run_sweep(sweep, out, task=make_task(markers), serial=True)
+    sweep_runner.run_sweep(sweep, out, task=make_task(markers), serial=True)
     results = out / "results.jsonl"
     lines = [json.loads(line) for line in results.read_text().splitlines()]
     lines[1]["values"] = lines[2]["values"]  # an entry claiming a point it is not the result of
     results.write_text("".join(json.dumps(line) + "\n" for line in lines))
     shutil.rmtree(markers)
     markers.mkdir()
-    report = sw.run_sweep(sweep, out, task=make_task(markers), serial=True)
+    report = sweep_runner.run_sweep(sweep, out, task=make_task(markers), serial=True)
     behaved = report.computed_ids == (lines[1]["id"],) and invocations(markers) == {
         lines[1]["id"]: 1
     }

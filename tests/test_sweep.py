@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 from reliability import LEDGER
 
-from drake_imit.analysis import sweep as sw
+from drake_imit.analysis import sweep_grid, sweep_runner
 from drake_imit.io.scenario import default_scenario_path, scenario_from_dict
 from drake_imit.reproduction.candidates import mirror_arm
 from drake_imit.util.errors import InputError
@@ -54,7 +54,7 @@ def fake_task(
     if mode.startswith("fail:") and scenario_data["seed"] == int(mode[5:]):
         raise ValueError("injected failure")
     scenario = scenario_from_dict(scenario_data)
-    y = sw._dot_y_m(scenario_data)
+    y = sweep_grid._dot_y_m(scenario_data)
     names = options["preferences"] or [name for name, _ in scenario.preferences]
     conditions = []
     for condition in scenario.conditions:
@@ -83,7 +83,7 @@ def fake_task(
     return {"point_id": point_id, "conditions": conditions, "worker": {"pid": os.getpid()}}
 
 
-def make_task(marker_dir: Path, mode: str = "ok") -> sw.Task:
+def make_task(marker_dir: Path, mode: str = "ok") -> sweep_runner.Task:
     return functools.partial(fake_task, marker_dir=str(marker_dir), mode=mode)
 
 
@@ -140,7 +140,7 @@ seed = [7, 8, 9]
 "dots[0].name" = ["blue"]
 """,
     )
-    sweep = sw.load_sweep(path)
+    sweep = sweep_grid.load_sweep(path)
     assert len(sweep.points) == 6
     assert [(p.values["dots.y_m"], p.values["seed"]) for p in sweep.points] == [
         (0.04, 7), (0.04, 8), (0.04, 9), (0.1, 7), (0.1, 8), (0.1, 9)
@@ -159,10 +159,10 @@ seed = [7, 8, 9]
 
 
 def test_point_ids_are_stable_and_depend_on_the_options(tmp_path: Path) -> None:
-    first = sw.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
-    again = sw.load_sweep(write_sweep(tmp_path, FOUR_POINTS, "again.toml"))
+    first = sweep_grid.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
+    again = sweep_grid.load_sweep(write_sweep(tmp_path, FOUR_POINTS, "again.toml"))
     assert [p.id for p in first.points] == [p.id for p in again.points]
-    simulated = sw.load_sweep(
+    simulated = sweep_grid.load_sweep(
         write_sweep(tmp_path, FOUR_POINTS.replace("simulate = false", "simulate = true"), "s.toml")
     )
     assert not {p.id for p in first.points} & {p.id for p in simulated.points}
@@ -172,16 +172,18 @@ def test_base_path_is_relative_to_the_sweep_file(tmp_path: Path) -> None:
     (tmp_path / "sub").mkdir()
     shutil.copy(default_scenario_path(), tmp_path / "sub" / "mine.toml")
     path = write_sweep(tmp_path / "sub", 'base = "mine.toml"\n[grid]\nseed = [1, 2]\n')
-    sweep = sw.load_sweep(path)
+    sweep = sweep_grid.load_sweep(path)
     assert sweep.base == tmp_path / "sub" / "mine.toml"
     assert [p.scenario_data["seed"] for p in sweep.points] == [1, 2]
     # same scenario data from another file location: the same points (results are reused)
-    shipped = sw.load_sweep(write_sweep(tmp_path, 'base = "bekkering"\n[grid]\nseed = [1, 2]\n'))
+    shipped = sweep_grid.load_sweep(
+        write_sweep(tmp_path, 'base = "bekkering"\n[grid]\nseed = [1, 2]\n')
+    )
     assert [p.id for p in sweep.points] == [p.id for p in shipped.points]
 
 
 def test_shipped_dot_distance_sweep_covers_3_to_12_cm_with_both_preferences() -> None:
-    sweep = sw.load_sweep()
+    sweep = sweep_grid.load_sweep()
     ys = sorted(p.dot_y_m for p in sweep.points)
     assert 5 <= len(ys) <= 7
     assert ys[0] == pytest.approx(0.03) and ys[-1] == pytest.approx(0.12)
@@ -212,7 +214,7 @@ def test_bad_sweep_files_fail_with_one_line_naming_file_field_value(
 ) -> None:
     path = write_sweep(tmp_path, text)
     with pytest.raises(InputError) as info:
-        sw.load_sweep(path)
+        sweep_grid.load_sweep(path)
     message = str(info.value)
     assert "\n" not in message
     assert message.startswith(str(path))
@@ -223,11 +225,11 @@ def test_bad_sweep_files_fail_with_one_line_naming_file_field_value(
 
 
 def test_serial_run_writes_results_summary_table_and_plot(tmp_path: Path, markers: Path) -> None:
-    sweep = sw.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
     out = tmp_path / "out"
-    report = sw.run_sweep(sweep, out, task=make_task(markers), serial=True)
+    report = sweep_runner.run_sweep(sweep, out, task=make_task(markers), serial=True)
     assert report.exit_status == 0 and report.n_computed == 4 and report.n_skipped == 0
-    records = sw.read_lines(out / "results.jsonl")
+    records = sweep_runner.read_lines(out / "results.jsonl")
     assert sorted(r["id"] for r in records) == sorted(p.id for p in sweep.points)
     summary = json.loads((out / "summary.json").read_text())
     assert summary["complete"] and summary["n_done"] == 4 and summary["n_failed"] == 0
@@ -243,25 +245,25 @@ def test_serial_run_writes_results_summary_table_and_plot(tmp_path: Path, marker
 
 
 def test_interrupted_run_resumes_without_recomputing(tmp_path: Path, markers: Path) -> None:
-    sweep = sw.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
     out = tmp_path / "out"
     with pytest.raises(KeyboardInterrupt):
-        sw.run_sweep(sweep, out, task=make_task(markers, "interrupt_third"), serial=True)
-    first = [r["id"] for r in sw.read_lines(out / "results.jsonl")]
+        sweep_runner.run_sweep(sweep, out, task=make_task(markers, "interrupt_third"), serial=True)
+    first = [r["id"] for r in sweep_runner.read_lines(out / "results.jsonl")]
     assert first == [p.id for p in sweep.points[:2]]
     assert json.loads((out / "summary.json").read_text())["n_done"] == 2
 
     shutil.rmtree(markers)
     markers.mkdir()
-    report = sw.run_sweep(sweep, out, task=make_task(markers), serial=True)
+    report = sweep_runner.run_sweep(sweep, out, task=make_task(markers), serial=True)
     assert report.n_skipped == 2 and report.n_computed == 2 and report.complete
     assert invocations(markers) == {p.id: 1 for p in sweep.points[2:]}
 
 
 def test_truncated_last_line_is_ignored_and_recomputed(tmp_path: Path, markers: Path) -> None:
-    sweep = sw.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
     out = tmp_path / "out"
-    sw.run_sweep(sweep, out, task=make_task(markers), serial=True)
+    sweep_runner.run_sweep(sweep, out, task=make_task(markers), serial=True)
     results = out / "results.jsonl"
     blob = results.read_bytes()
     results.write_bytes(blob[:-25])  # a crash in the middle of the last append
@@ -269,7 +271,7 @@ def test_truncated_last_line_is_ignored_and_recomputed(tmp_path: Path, markers: 
 
     shutil.rmtree(markers)
     markers.mkdir()
-    report = sw.run_sweep(sweep, out, task=make_task(markers), serial=True)
+    report = sweep_runner.run_sweep(sweep, out, task=make_task(markers), serial=True)
     assert report.computed_ids == (lost,)
     assert invocations(markers) == {lost: 1}
     lines = results.read_bytes().splitlines()
@@ -280,9 +282,9 @@ def test_failed_points_are_recorded_reported_and_retried_on_rerun(
     tmp_path: Path, markers: Path
 ) -> None:
     text = 'base = "bekkering"\nretries = 2\n[grid]\nseed = [1, 2, 3]\n'
-    sweep = sw.load_sweep(write_sweep(tmp_path, text))
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, text))
     out = tmp_path / "out"
-    report = sw.run_sweep(sweep, out, task=make_task(markers, "fail:2"), serial=True)
+    report = sweep_runner.run_sweep(sweep, out, task=make_task(markers, "fail:2"), serial=True)
     bad = sweep.points[1].id
     assert report.exit_status == 1 and report.n_computed == 2
     assert [f["id"] for f in report.failures] == [bad]
@@ -291,18 +293,18 @@ def test_failed_points_are_recorded_reported_and_retried_on_rerun(
     summary = json.loads((out / "summary.json").read_text())
     assert summary["n_failed"] == 1 and summary["failures"][0]["values"] == {"seed": 2}
 
-    report = sw.run_sweep(sweep, out, task=make_task(markers), serial=True)
+    report = sweep_runner.run_sweep(sweep, out, task=make_task(markers), serial=True)
     assert report.computed_ids == (bad,) and report.exit_status == 0
     assert report.summary["n_failed"] == 0 and report.summary["failures"] == []
 
 
 def test_a_foreign_line_in_results_is_an_input_error(tmp_path: Path) -> None:
-    sweep = sw.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
     out = tmp_path / "out"
     out.mkdir()
     (out / "results.jsonl").write_text("not json\n")
     with pytest.raises(InputError, match="line 1"):
-        sw.run_sweep(sweep, out, task=make_task(tmp_path), serial=True)
+        sweep_runner.run_sweep(sweep, out, task=make_task(tmp_path), serial=True)
 
 
 def test_sweep_command_exit_status_and_table(
@@ -310,14 +312,14 @@ def test_sweep_command_exit_status_and_table(
 ) -> None:
     markers = tmp_path / "m"
     markers.mkdir()
-    real = sw.run_sweep
+    real = sweep_runner.run_sweep
     monkeypatch.setattr(
-        sw,
+        sweep_runner,
         "run_sweep",
         lambda *a, **k: real(*a, **{**k, "task": make_task(markers, "fail:3"), "serial": True}),
     )
     path = write_sweep(tmp_path, 'base = "bekkering"\nretries = 0\n[grid]\nseed = [1, 3]\n')
-    assert sw.sweep_command(path, tmp_path / "out", None, 2) == 1
+    assert sweep_runner.sweep_command(path, tmp_path / "out", None, 2) == 1
     captured = capsys.readouterr()
     assert "| dot abs(y) (m)" in captured.out
     assert '{"seed":3} failed: ValueError: injected failure' in captured.err
@@ -328,12 +330,14 @@ def test_sweep_command_exit_status_and_table(
 
 @pytest.mark.slow
 def test_two_worker_local_cluster_matches_the_serial_run(tmp_path: Path, markers: Path) -> None:
-    sweep = sw.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
-    serial = sw.run_sweep(sweep, tmp_path / "serial", task=make_task(markers), serial=True)
-    dask = sw.run_sweep(sweep, tmp_path / "dask", n_workers=2, task=make_task(markers))
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
+    serial = sweep_runner.run_sweep(
+        sweep, tmp_path / "serial", task=make_task(markers), serial=True
+    )
+    dask = sweep_runner.run_sweep(sweep, tmp_path / "dask", n_workers=2, task=make_task(markers))
     assert dask.exit_status == 0 and dask.n_computed == 4
-    a = sw.read_lines(tmp_path / "serial" / "results.jsonl")
-    b = sw.read_lines(tmp_path / "dask" / "results.jsonl")
+    a = sweep_runner.read_lines(tmp_path / "serial" / "results.jsonl")
+    b = sweep_runner.read_lines(tmp_path / "dask" / "results.jsonl")
     assert stable(a) == stable(b)
     assert serial.summary["substitution"] == dask.summary["substitution"]
     pids = {r["worker"]["pid"] for r in b}
@@ -344,28 +348,28 @@ def test_two_worker_local_cluster_matches_the_serial_run(tmp_path: Path, markers
 def test_a_worker_killed_mid_run_is_retried_and_the_sweep_completes(
     tmp_path: Path, markers: Path
 ) -> None:
-    sweep = sw.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
-    report = sw.run_sweep(
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
+    report = sweep_runner.run_sweep(
         sweep, tmp_path / "out", n_workers=2, task=make_task(markers, "kill_once")
     )
     assert (markers / "killed").exists()
     assert report.exit_status == 0 and report.n_computed == 4 and not report.failures
     counts = invocations(markers)
     assert sorted(counts.values()) == [1, 1, 1, 2]  # the killed task ran again
-    assert len(sw.read_lines(tmp_path / "out" / "results.jsonl")) == 4
+    assert len(sweep_runner.read_lines(tmp_path / "out" / "results.jsonl")) == 4
 
 
 @pytest.mark.slow
 def test_dask_run_stopped_early_resumes_only_the_missing_points(
     tmp_path: Path, markers: Path
 ) -> None:
-    sweep = sw.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
     out = tmp_path / "out"
-    first = sw.run_sweep(sweep, out, n_workers=2, task=make_task(markers), limit=2)
+    first = sweep_runner.run_sweep(sweep, out, n_workers=2, task=make_task(markers), limit=2)
     assert first.n_computed == 2 and not first.complete and first.exit_status == 1
     shutil.rmtree(markers)
     markers.mkdir()
-    second = sw.run_sweep(sweep, out, n_workers=2, task=make_task(markers))
+    second = sweep_runner.run_sweep(sweep, out, n_workers=2, task=make_task(markers))
     missing = {p.id for p in sweep.points} - set(first.computed_ids)
     assert set(second.computed_ids) == missing and second.n_skipped == 2
     assert invocations(markers) == dict.fromkeys(missing, 1)
@@ -377,8 +381,10 @@ def test_dask_failures_after_retries_are_reported_not_dropped(
     tmp_path: Path, markers: Path
 ) -> None:
     text = 'base = "bekkering"\nretries = 1\n[grid]\nseed = [1, 2, 3]\n'
-    sweep = sw.load_sweep(write_sweep(tmp_path, text))
-    report = sw.run_sweep(sweep, tmp_path / "out", n_workers=2, task=make_task(markers, "fail:2"))
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, text))
+    report = sweep_runner.run_sweep(
+        sweep, tmp_path / "out", n_workers=2, task=make_task(markers, "fail:2")
+    )
     bad = sweep.points[1].id
     assert [f["id"] for f in report.failures] == [bad] and report.exit_status == 1
     assert "injected failure" in report.failures[0]["error"]
@@ -406,10 +412,10 @@ retries = 0
 
 @pytest.mark.slow
 def test_run_point_on_the_real_pipeline_reports_consistent_choices(tmp_path: Path) -> None:
-    sweep = sw.load_sweep(write_sweep(tmp_path, TINY))
-    report = sw.run_sweep(sweep, tmp_path / "out", serial=True)
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, TINY))
+    report = sweep_runner.run_sweep(sweep, tmp_path / "out", serial=True)
     assert report.exit_status == 0, report.failures
-    for record in sw.read_lines(tmp_path / "out" / "results.jsonl"):
+    for record in sweep_runner.read_lines(tmp_path / "out" / "results.jsonl"):
         (condition,) = record["conditions"]
         assert condition["id"] == "right-contralateral-dots"
         assert condition["mirror_arm"] == "left"
@@ -429,14 +435,14 @@ def test_real_pipeline_points_finish_on_a_two_worker_local_cluster(tmp_path: Pat
     """Issue 18: every point failed with "daemonic processes are not allowed to have
     children" (fork_map inside a Dask worker); the points now run, in the workers,
     with the serial run's choices."""
-    sweep = sw.load_sweep(write_sweep(tmp_path, TINY))
-    serial = sw.run_sweep(sweep, tmp_path / "serial", serial=True)
-    dask = sw.run_sweep(sweep, tmp_path / "dask", n_workers=2)
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, TINY))
+    serial = sweep_runner.run_sweep(sweep, tmp_path / "serial", serial=True)
+    dask = sweep_runner.run_sweep(sweep, tmp_path / "dask", n_workers=2)
     LEDGER.attack("real sweep points on a 2-worker Dask cluster",
                   "handled" if dask.exit_status == 0 else "crash")  # fmt: skip
     assert dask.exit_status == 0 and not dask.failures, dask.failures
     assert dask.n_computed == 2
-    records = sw.read_lines(tmp_path / "dask" / "results.jsonl")
+    records = sweep_runner.read_lines(tmp_path / "dask" / "results.jsonl")
     assert os.getpid() not in {r["worker"]["pid"] for r in records}
     assert serial.summary["substitution"] == dask.summary["substitution"]
     chosen = {
@@ -445,21 +451,21 @@ def test_real_pipeline_points_finish_on_a_two_worker_local_cluster(tmp_path: Pat
     }
     assert chosen == {
         r["id"]: [c["preferences"]["goal_directed"]["chosen_arm"] for c in r["conditions"]]
-        for r in sw.read_lines(tmp_path / "serial" / "results.jsonl")
+        for r in sweep_runner.read_lines(tmp_path / "serial" / "results.jsonl")
     }
 
 
 def test_bench_sweep_fails_loudly_when_no_point_finishes(tmp_path: Path, markers: Path) -> None:
-    sweep = sw.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, FOUR_POINTS))
 
-    def serial_run(*args: Any, **kwargs: Any) -> sw.SweepReport:
+    def serial_run(*args: Any, **kwargs: Any) -> sweep_runner.SweepReport:
         return real_run(*args, **{**kwargs, "serial": True})
 
-    real_run = sw.run_sweep
+    real_run = sweep_runner.run_sweep
     with pytest.MonkeyPatch.context() as patch:
-        patch.setattr(sw, "run_sweep", serial_run)
-        with pytest.raises(sw.SweepBenchError, match="4 of 4 points did not finish"):
-            sw.bench_sweep(sweep, (1,), task=make_task(markers, "fail_all"))
+        patch.setattr(sweep_runner, "run_sweep", serial_run)
+        with pytest.raises(sweep_runner.SweepBenchError, match="4 of 4 points did not finish"):
+            sweep_runner.bench_sweep(sweep, (1,), task=make_task(markers, "fail_all"))
 
 
 @pytest.mark.slow
@@ -467,8 +473,10 @@ def test_a_failing_point_is_reported_once_without_dask_tracebacks(
     tmp_path: Path, markers: Path, capfd: pytest.CaptureFixture[str]
 ) -> None:
     text = 'base = "bekkering"\nretries = 2\n[grid]\nseed = [1, 2]\n'
-    sweep = sw.load_sweep(write_sweep(tmp_path, text))
-    report = sw.run_sweep(sweep, tmp_path / "out", n_workers=2, task=make_task(markers, "fail:2"))
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, text))
+    report = sweep_runner.run_sweep(
+        sweep, tmp_path / "out", n_workers=2, task=make_task(markers, "fail:2")
+    )
     assert len(report.failures) == 1
     err = capfd.readouterr().err
     assert "Compute Failed" not in err and "Traceback" not in err, err
@@ -479,12 +487,14 @@ def test_real_pipeline_points_finish_on_an_external_scheduler(tmp_path: Path) ->
     """``--scheduler ADDRESS``: a cluster the sweep did not start (nanny workers, daemonic)."""
     from distributed import LocalCluster
 
-    sweep = sw.load_sweep(write_sweep(tmp_path, TINY))
+    sweep = sweep_grid.load_sweep(write_sweep(tmp_path, TINY))
     with (
-        sw._dask_quietly(),
+        sweep_runner._dask_quietly(),
         LocalCluster(n_workers=2, threads_per_worker=1, dashboard_address=None) as cluster,
     ):
-        report = sw.run_sweep(sweep, tmp_path / "out", scheduler=cluster.scheduler_address)
+        report = sweep_runner.run_sweep(
+            sweep, tmp_path / "out", scheduler=cluster.scheduler_address
+        )
     LEDGER.attack("real sweep points on an external Dask scheduler",
                   "handled" if report.exit_status == 0 else "crash")  # fmt: skip
     assert report.exit_status == 0 and report.n_computed == 2, report.failures
@@ -504,7 +514,7 @@ def test_points_the_experiment_would_refuse_are_refused_when_the_sweep_is_loaded
     noise) run on every point at load: exit 2 naming the sweep file, not a failed task."""
     path = write_sweep(tmp_path, f'base = "bekkering"\n[grid]\n{grid}\n')
     with pytest.raises(InputError) as info:
-        sw.load_sweep(path)
+        sweep_grid.load_sweep(path)
     message = str(info.value)
     assert "\n" not in message and message.startswith(f"{path}: grid point ")
     assert needle in message
@@ -516,8 +526,8 @@ def test_point_checks_build_each_robot_once(tmp_path: Path) -> None:
     path = write_sweep(
         tmp_path, 'base = "bekkering"\n[grid]\n"dots.y_m" = [0.05, 0.07]\nseed = [1, 2]\n'
     )
-    checks = sw.PointChecks()
-    sweep = sw.load_sweep(path)
+    checks = sweep_grid.PointChecks()
+    sweep = sweep_grid.load_sweep(path)
     for point in sweep.points:
         checks(scenario_from_dict(point.scenario_data, source=sweep.base))
     assert len(sweep.points) == 4 and len(checks.robots) == 1
@@ -531,7 +541,7 @@ def test_a_sweep_preference_the_base_lacks_names_the_sweep_field(tmp_path: Path)
         tmp_path, 'base = "bekkering"\npreferences = ["goal_direct"]\n[grid]\nseed = [1, 2]\n'
     )
     with pytest.raises(InputError) as info:
-        sw.load_sweep(path)
+        sweep_grid.load_sweep(path)
     message = str(info.value)
     assert message.startswith(f"{path}: preferences = 'goal_direct': expected one of the settings")
     assert "goal_directed" in message and "grid point" not in message
@@ -540,7 +550,7 @@ def test_a_sweep_preference_the_base_lacks_names_the_sweep_field(tmp_path: Path)
         'base = "bekkering"\npreferences = ["goal_directed"]\n[grid]\nseed = [1]\n',
         "g.toml",
     )
-    assert len(sw.load_sweep(good).points) == 1
+    assert len(sweep_grid.load_sweep(good).points) == 1
 
 
 def test_the_substitution_plot_shows_every_series_apart_with_its_uncertainty() -> None:
@@ -550,7 +560,7 @@ def test_the_substitution_plot_shows_every_series_apart_with_its_uncertainty() -
     from layout import layout_problems
     from matplotlib.collections import LineCollection
 
-    from drake_imit.analysis.sweep import substitution_figure, wilson_interval
+    from drake_imit.analysis.sweep_summary import substitution_figure, wilson_interval
 
     low, high = wilson_interval(2, 2)
     assert low == pytest.approx(0.342, abs=1e-3) and high == 1.0

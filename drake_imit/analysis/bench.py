@@ -1,49 +1,35 @@
-"""Benchmarks of the reproduction solvers: timings, scaling in K, solver comparison.
+"""The solver bench: every solver timed cold and warm against K, and its bench cases.
 
 Benchmarks report ratios and scaling; they do not pass or fail on wall-clock
-times. ``run_bench`` times every solver cold (rest posture at every knot) and
+times. :func:`run_bench` times every solver cold (rest posture at every knot) and
 warm (from the baseline), the baseline itself, side by side in one process,
 medians of ``repeats`` runs taken in turn (a change in the machine's load falls on
-every solver alike), and fits the log-log slope of time against K.
-``compare_solvers`` writes one table of exact J_tot, time, iterations and
-status per solver per candidate.
+every solver alike), and fits the log-log slope of time against K;
+:func:`bench_summary` answers the performance questions from its rows.
 
-``bench`` runs on :func:`synthetic_case`, a reach that needs no HMM encoding (so
-the bench times the solvers alone): the robot's left arm from rest to the
-ipsilateral dot, whose demonstrated joint angles and hand path disagree a
-little (a lifted hand path, a different elbow/humeral posture), so no term can
-be met exactly. Its reference has no Viterbi alignment, so on it the exact and
-the fixed-time cost coincide; ``compare-solvers`` runs on the scenario's own
-conditions.
+The bench runs on :func:`synthetic_case`, the reach that ``problems/bench_hoap2.toml``'s
+``[bench]`` describes (:class:`~drake_imit.io.scenario.BenchReach`): it needs no HMM
+encoding, so the bench times the solvers alone. Its reference has no Viterbi
+alignment, so on it the exact and the fixed-time cost coincide. :func:`prepare_cases`
+makes a scenario's own conditions into cases (``compare-solvers``,
+:mod:`drake_imit.analysis.compare`); the Markdown report is
+:mod:`drake_imit.analysis.bench_report`.
 """
 
 from __future__ import annotations
 
-import csv
-import io
 import math
-import textwrap
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from drake_imit.analysis.figures import (
-    figure_png,
-    plot_bench,
-    plot_optimality_gaps,
-    plot_solver_comparison,
-)
-from drake_imit.io.scenario import DEFAULT_ORDER, Scenario, SolverSettings
-from drake_imit.reproduction.baseline import (
-    BaselineResult,
-    Rollouts,
-    named_other_starts,
-    reproduce_baseline,
-)
+from drake_imit.io.scenario import BenchReach, Scenario, load_scenario
+from drake_imit.reproduction.baseline import BaselineResult, Rollouts, reproduce_baseline
 from drake_imit.reproduction.candidates import Candidate, make_candidates, mirror
 from drake_imit.reproduction.cost import ConditionReference, GoalWeights, RampLimits
 from drake_imit.reproduction.program import (
@@ -53,13 +39,12 @@ from drake_imit.reproduction.program import (
     start_knots,
 )
 from drake_imit.reproduction.solvers import SOLVER_FUNCTIONS, solve_program
-from drake_imit.robot.robot_model import ARMS, ArmKinematics, ArmLimits
-from drake_imit.util.atomic_io import ensure_writable_dir, write_bytes, write_json, write_text
-from drake_imit.util.parallel import fork_map
+from drake_imit.robot.robot_model import ARMS, ArmKinematics, ArmLimits, body_kinematics
+from drake_imit.util.errors import InputError
 from drake_imit.util.progress import bar
 
-GOAL_DIRECTED = np.array([1 / 7, 2 / 7, 4 / 7, 0.0])
-"""alpha of the paper's goal-directed setting."""
+BENCH_SCENARIO = "bench_hoap2.toml"
+"""The shipped scenario whose ``[bench]`` is the bench's case (in ``problems/``)."""
 
 
 @dataclass(frozen=True)
@@ -72,6 +57,10 @@ class Case:
     rest_posture: np.ndarray
     alpha: np.ndarray
 
+    def limits(self, arm: str) -> ArmLimits:
+        """The joint limits of ``arm`` (rad)."""
+        return ArmLimits(*self.kinematics.joint_limits(arm))
+
     def program(self, candidate: Candidate, knots: int, **options) -> ReproductionProgram:
         """The reproduction program of one of this case's candidates with ``knots`` knots."""
         return build_program(
@@ -80,7 +69,7 @@ class Case:
             self.reference,
             self.alpha,
             self.rest_posture,
-            _limits(self.kinematics, candidate.arm),
+            self.limits(candidate.arm),
             knots=knots,
             **options,
         )
@@ -91,60 +80,100 @@ def warm_knots(program: ReproductionProgram, baseline: BaselineResult) -> np.nda
     return start_knots(program, baseline.joint_angles)
 
 
-def synthetic_case(
-    *,
-    duration_s: float = 1.5,
-    samples: int = 151,
-    lift_m: float = 0.03,
-    posture_offset: tuple[float, float, float, float] = (0.0, -0.08, 0.15, -0.1),
-) -> Case:
-    """A default-scenario-like condition built from a smooth reach (see module docstring).
+def synthetic_case(scenario: Scenario | str | Path = BENCH_SCENARIO, **changes: Any) -> Case:
+    """The bench's case: the reach of a scenario's ``[bench]``, built without an encoding.
+
+    The robot's arm that mirrors the condition's demonstrator arm goes from its rest
+    posture to the closest reach of the target dot on a cosine-interpolated joint path;
+    that path is the joint reference, with ``posture_offset`` added by the end, and its
+    hand path, lifted ``lift_m`` half-way, the hand reference. Every goal weight is 1,
+    the ramps are the scenario's ``[ramp]`` limits (none calibrated).
 
     Parameters
     ----------
-    duration_s : float
-        Length of the reach, seconds.
-    samples : int
-        T, samples of the reference time base.
-    lift_m : float
-        Height of the bump added to the hand path half-way, metres.
-    posture_offset : tuple of 4 float
-        Added to the demonstrated joint angles at the end of the reach, radians.
+    scenario : Scenario or str or Path
+        A scenario with a ``[bench]`` section, or its file; by default the shipped
+        ``problems/bench_hoap2.toml``.
+    **changes
+        Fields of its :class:`~drake_imit.io.scenario.BenchReach` to change, in its units
+        (e.g. ``posture_offset=(0.0, -0.2, 1.0, 0.0)``, radians).
+
+    Raises
+    ------
+    InputError
+        The scenario has no ``[bench]``, names no such dot, condition or preference, or
+        its ramps are to be calibrated.
     """
-    kin = ArmKinematics("hoap2_arms.urdf", base_position_m=(-0.106, 0.0, 0.03))
-    rest = np.radians([20.0, 10.0, 0.0, 80.0])
-    dots = np.array([[0.0, 0.09, 0.0], [0.0, -0.09, 0.0]])
-    q_end, _ = kin.closest_reach("left", dots[0])
-    t = np.linspace(0.0, duration_s, samples)
-    s = 0.5 * (1.0 - np.cos(np.pi * t / duration_s))  # cosine interpolation
-    Q = rest + s[:, None] * (q_end - rest)
-    H = kin.hand_positions("left", Q)
-    H[:, 2] += lift_m * np.sin(np.pi * s)
-    joint_reference = Q + s[:, None] * np.asarray(posture_offset)
+    if not isinstance(scenario, Scenario):
+        scenario = load_scenario(scenario)
+    reach = _bench_reach(scenario, changes)
+    kin = body_kinematics(scenario.robot)
+    rest = np.asarray(scenario.robot.rest_posture, dtype=float)
+    dots = np.array([dot.position_m for dot in scenario.dots], dtype=float)
+    target = dots[[dot.name for dot in scenario.dots].index(reach.target_dot)]
+    demonstrator_arm = scenario.condition(reach.condition).arm
+    robot_arm = "left" if demonstrator_arm == "right" else "right"  # mirror imitation
+    Q, H = _reach_paths(kin, robot_arm, rest, target, reach)
     reference = ConditionReference(
-        condition_id="right-ipsilateral-dots",
-        time_s=t,
-        joint_reference=joint_reference,
+        condition_id=reach.condition,
+        time_s=np.linspace(0.0, reach.duration_s, reach.samples),
+        joint_reference=Q + _ramp_in(reach)[:, None] * np.asarray(reach.posture_offset),
         hand_reference=H,
         dot_positions=dots,
         dot_reference=H[-1] - dots,
         weights=GoalWeights(np.ones(4), np.ones(3), np.ones((2, 3)), 1.0),
         p_left=1.0,
-        joint_ramp=RampLimits(np.radians(1.5), np.radians(40.0)),
-        position_ramp=RampLimits(0.01, 0.06),
+        joint_ramp=RampLimits(scenario.ramp.joint_sigma_min, scenario.ramp.joint_sigma_max),
+        position_ramp=RampLimits(
+            scenario.ramp.position_sigma_min_m, scenario.ramp.position_sigma_max_m
+        ),
     )
     rest_hand = {arm: kin.hand_position(arm, rest) for arm in ARMS}
-    candidates = make_candidates(mirror(H), "right", rest_hand, dots[0])
-    return Case(kin, reference, candidates, rest, GOAL_DIRECTED)
+    candidates = make_candidates(mirror(H), demonstrator_arm, rest_hand, target)
+    alpha = np.asarray(scenario.preference(reach.preference), dtype=float)
+    return Case(kin, reference, candidates, rest, alpha)
 
 
-def _limits(kinematics: ArmKinematics, arm: str) -> ArmLimits:
-    return ArmLimits(*kinematics.joint_limits(arm))
+def _bench_reach(scenario: Scenario, changes: dict[str, Any]) -> BenchReach:
+    """The scenario's ``[bench]`` with ``changes``, checked against its dots and ramps."""
+    if scenario.bench is None:
+        raise InputError.at(scenario.source, "bench", None, "a [bench] section")
+    reach = replace(scenario.bench, **changes)
+    names = [dot.name for dot in scenario.dots]
+    if reach.target_dot not in names:
+        raise InputError.at(
+            scenario.source, "bench.target_dot", reach.target_dot, f"one of: {', '.join(names)}"
+        )
+    ramp = scenario.ramp
+    if ramp.joint_sigma_max is None or ramp.position_sigma_max_m is None:
+        raise InputError.at(
+            scenario.source, "ramp", "calibrate", "given sigma_max (the bench calibrates none)"
+        )
+    return reach
+
+
+def _ramp_in(reach: BenchReach) -> np.ndarray:
+    """The reach's progress s(t) in [0, 1] over its samples (cosine interpolation), (T,)."""
+    t = np.linspace(0.0, reach.duration_s, reach.samples)
+    return 0.5 * (1.0 - np.cos(np.pi * t / reach.duration_s))
+
+
+def _reach_paths(
+    kin: ArmKinematics, arm: str, rest: np.ndarray, target: np.ndarray, reach: BenchReach
+) -> tuple[np.ndarray, np.ndarray]:
+    """The reach's joint path (T, 4) rad from ``rest`` to the closest reach of ``target``,
+    and its hand path (T, 3) m lifted by ``reach.lift_m`` half-way."""
+    q_end, _ = kin.closest_reach(arm, target)
+    s = _ramp_in(reach)
+    Q = rest + s[:, None] * (q_end - rest)
+    H = kin.hand_positions(arm, Q)
+    H[:, 2] += reach.lift_m * np.sin(np.pi * s)
+    return Q, H
 
 
 def rollouts_of(case: Case, candidate: Candidate) -> Rollouts:
     """Fresh baseline roll-outs of ``candidate`` (nothing memoised yet, so they can be timed)."""
-    limits = _limits(case.kinematics, candidate.arm)
+    limits = case.limits(candidate.arm)
     return Rollouts(case.kinematics, candidate, case.reference, case.rest_posture, limits)
 
 
@@ -359,17 +388,6 @@ SURROGATE_SOLVERS = ("gauss_newton_surrogate", "snopt", "ipopt", "nlopt", "scipy
 """The solvers that minimise the least-squares surrogate (the program's bound costs)."""
 
 
-STATUS_WIDTH = 72
-"""Characters of a solver's status shown in a Markdown table (cut at a word, marked)."""
-
-
-def short_status(status: str, width: int = STATUS_WIDTH) -> str:
-    """A solver's status on one line, cut at a word boundary (``" ..."``) when too long; the
-    ``|`` of a Markdown table escaped."""
-    text = textwrap.shorten(" ".join(str(status).split()), width=width, placeholder=" ...")
-    return text.replace("|", "\\|")
-
-
 def bench_summary(bench: dict) -> dict:
     """The issue's performance questions answered from the bench rows.
 
@@ -443,176 +461,6 @@ def _like_for_like_summary(like_for_like: dict | None) -> dict:
     return {"like_for_like_at_50": out}
 
 
-def _count(value: int | None) -> str:
-    return "-" if value is None else str(value)
-
-
-def bench_markdown(bench: dict) -> str:
-    """The bench result as a Markdown report (times in ms)."""
-    lines = [
-        f"# Solver bench: synthetic reach ({bench['condition']}), {bench['arm']} arm",
-        "",
-        _runs_text(bench),
-        f"Baseline: {1e3 * bench['baseline_s']:.1f} ms, J_tot {bench['baseline_J_tot']:.4f}.",
-        "",
-        *_bench_table(bench["rows"]),
-        *_conditioning_table(bench.get("conditioning")),
-        *_scaling_lines(bench),
-        *_bench_summary_lines(bench.get("summary", {})),
-        *_like_for_like_lines(bench),
-    ]
-    return "\n".join(lines) + "\n"
-
-
-def _runs_text(bench: dict) -> str:
-    """How many runs each time is the median of, read from the rows themselves."""
-    groups: dict[int, dict[str, list[int]]] = {}
-    for r in bench["rows"]:
-        knots = groups.setdefault(int(r["runs"]), {}).setdefault(r["solver"], [])
-        if r["knots"] not in knots:
-            knots.append(r["knots"])
-    parts = []
-    for runs, solvers in sorted(groups.items(), reverse=True):
-        where = "; ".join(f"{solver} at K = {', '.join(map(str, ks))}"
-                          for solver, ks in solvers.items())  # fmt: skip
-        parts.append(f"{runs} run{'s' if runs != 1 else ''} ({where})")
-    slow = bench.get("slow_solver_max_knots")
-    return (
-        "Each time is the median of " + ", ".join(parts) + f"; every run capped at"
-        f" {bench['max_time_s']:g} s" + (f", SNOPT/IPOPT/NLopt none past K = {slow}." if slow
-                                         else ".")
-    )  # fmt: skip
-
-
-def _like_for_like_lines(bench: dict) -> list[str]:
-    """The ``BOUNDS_ONLY`` table and the default path's Gauss-Newton SQP against scipy on it."""
-    like = bench.get("like_for_like")
-    if not like or not like["rows"]:
-        return []
-    lines = [
-        "",
-        "## Like for like: the problem scipy solves",
-        "",
-        "scipy's `least_squares` holds the joint limits and the start only; on the full program"
-        " its answer breaks the velocity, acceleration and table rows. Here every solver gets"
-        " that problem (`bench.BOUNDS_ONLY`): the default path's Gauss-Newton SQP on scipy's"
-        " objective (`gauss_newton_surrogate`) and on the exact cost (`gauss_newton`, 6"
-        " re-weighted iterations), and scipy.",
-        "",
-        *_bench_table(like["rows"]),
-        "",
-        "Fitted growth (warm):",
-        "",
-        *(f"- {name}: K^{slope:.2f}" for name, slope in like["scaling"].items()),
-    ]
-    s = bench.get("summary", {}).get("like_for_like_at_50")
-    if s and "gauss_newton_surrogate" in s:
-        g = s["gauss_newton_surrogate"]
-        lines += [
-            "",
-            f"At K = 50 (warm), on the same problem and objective: the Gauss-Newton SQP"
-            f" {1e3 * g['median_s']:.1f} ms, scipy {1e3 * s['scipy_s']:.1f} ms: ratio"
-            f" {g['ratio_to_scipy']:.2f}; their answers' surrogate differs by"
-            f" {s.get('surrogate_difference', float('nan')):+.1e} (relative).",
-        ]
-    return lines
-
-
-def _bench_table(rows: list[dict]) -> list[str]:
-    """One row per solver, knot count and start."""
-    lines = [
-        "`iterations`: Gauss-Newton steps (scipy: Jacobian evaluations); `evaluations`: the"
-        " objective with its gradient (SNOPT, IPOPT, NLopt: counted in the Drake program's"
-        " cost; scipy: residual evaluations).",
-        "",
-        "| solver | K | start | time (ms) | exact J_tot | surrogate | success | iterations |"
-        " evaluations | status |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        lines.append(
-            f"| {r['solver']} | {r['knots']} | {r['start']} | {1e3 * r['median_s']:.1f} | "
-            f"{r['J_tot']:.5f} | {r['surrogate']:.7f} | {r['success']} |"
-            f" {_count(r.get('iterations'))} | {_count(r.get('evaluations'))} |"
-            f" {short_status(r['status'])} |"
-        )
-    return lines
-
-
-def _conditioning_table(conditioning: dict | None) -> list[str]:
-    """The Gauss-Newton Hessian's condition numbers per K (nothing when not measured)."""
-    if not conditioning:
-        return []
-    return [
-        "",
-        "Condition number of the Gauss-Newton Hessian at the warm start, in the knots and"
-        " in the Drake program's preconditioned variables:",
-        "",
-        "| K | knots | preconditioned |",
-        "|---|---|---|",
-        *(f"| {K} | {c['raw']:.2g} | {c['preconditioned']:.2g} |" for K, c in conditioning.items()),
-    ]
-
-
-def _scaling_lines(bench: dict) -> list[str]:
-    """The fitted growth of each solver's warm time with K."""
-    lines = ["", "Fitted growth (log-log slope of warm time vs K, runs under the cap):", ""]
-    fitted = bench.get("scaling_knots", {})
-    for name, slope in bench["scaling"].items():
-        over = f" (K = {', '.join(map(str, fitted[name]))})" if name in fitted else ""
-        lines.append(f"- {name}: K^{slope:.2f}{over}")
-    unfitted = [name for name in bench.get("solvers", ()) if name not in bench["scaling"]]
-    if unfitted:
-        lines.append(f"- not fitted (under the cap at fewer than two K): {', '.join(unfitted)}")
-    return lines
-
-
-def _bench_summary_lines(summary: dict) -> list[str]:
-    """The fastest Drake path and the default one against scipy, and the agreement."""
-    lines = []
-    if "ratio_to_scipy" in summary:
-        best = summary["fastest_drake_at_50"]
-        lines += [
-            "",
-            f"Fastest Drake-solved path at K = 50 (warm): {best['solver']}, "
-            f"{1e3 * best['median_s']:.1f} ms; scipy least_squares "
-            f"{1e3 * summary['scipy_at_50']['median_s']:.1f} ms (ratio "
-            f"{summary['ratio_to_scipy']:.2f}; scipy bounds the joints only).",
-        ]
-    if "default_at_50" in summary:
-        d = summary["default_at_50"]
-        growth = f", growth K^{d['growth']:.2f}" if d.get("growth") is not None else ""
-        lines += [
-            "",
-            f"Default path (gauss_newton, warm) at K = 50: {1e3 * d['median_s']:.1f} ms,"
-            f" {d['ratio_to_scipy']:.2f}x scipy least_squares{growth}.",
-        ]
-    if summary.get("agreement"):
-        lines += ["", "Agreement of the successful surrogate solvers (warm), exact J_tot:", ""]
-        lines += [
-            f"- K = {K}: {a['solvers']} solvers within {a['spread']:.1e}"
-            for K, a in summary["agreement"].items()
-        ]
-    return lines
-
-
-def bench_command(out_dir: str | Path, *, repeats: int = 5) -> int:
-    """``drake-imit bench``: the bench on :func:`synthetic_case` into ``bench.json`` / ``.md``.
-
-    Returns the exit code (0); the report is in the files.
-    """
-    out = ensure_writable_dir(out_dir)
-    bench = run_bench(synthetic_case(), repeats=repeats)
-    write_json(out / "bench.json", bench)
-    write_text(out / "bench.md", bench_markdown(bench))
-    write_bytes(out / "bench.png", figure_png(plot_bench(bench["rows"])))
-    print(f"benched {len(bench['solvers'])} solvers at K = "
-          f"{', '.join(str(K) for K in sorted({r['knots'] for r in bench['rows']}))};"
-          f" wrote {out / 'bench.md'}, bench.json and bench.png (time and iterations"
-          " against K)")  # fmt: skip
-    return 0
-
-
 def prepare_cases(scenario: Scenario) -> list[tuple[Case, str]]:
     """The experiment's stages up to the candidates, as one :class:`Case` per condition and
     preference setting (label ``"<condition id>/<preference name>"``).
@@ -643,508 +491,3 @@ def prepare_cases(scenario: Scenario) -> list[tuple[Case, str]]:
                 cases.append((case, f"{condition.id}/{name}"))
             advance()
     return cases
-
-
-def compare_solvers_command(scenario_paths: list, out_dir: str | Path) -> int:
-    """``drake-imit compare-solvers``: :func:`compare_solvers` on each scenario's cases.
-
-    Parameters
-    ----------
-    scenario_paths : list of path or None
-        Scenario files; ``None`` is the default scenario (``bekkering``).
-    out_dir : path
-        Gets ``compare_solvers.md`` and ``compare_solvers.csv``.
-
-    Returns the exit code (0).
-    """
-    from drake_imit.io.scenario import load_scenario
-
-    solvers: tuple[str, ...] = tuple(SOLVER_FUNCTIONS)
-    scenarios = [load_scenario(path) for path in scenario_paths]  # bad input fails first
-    ensure_writable_dir(out_dir)
-    prepared = []
-    for scenario in scenarios:
-        prefix = "" if len(scenarios) == 1 else f"{scenario.name}:"
-        prepared += [(case, prefix + label) for case, label in prepare_cases(scenario)]
-    settings = scenarios[-1].solver
-    rows = compare_solvers(
-        prepared,
-        out_dir,
-        solvers=solvers,
-        knots=settings.knots,
-        tolerance=settings.tolerance,
-        max_time_s=settings.max_time_s,
-        solver_order=settings.solvers,
-    )
-    candidates = len({(r["case"], r["arm"]) for r in rows})
-    print(f"compared {len(solvers)} solvers on {candidates} candidates;"
-          f" wrote {Path(out_dir) / 'compare_solvers.md'}")  # fmt: skip
-    return 0
-
-
-DEFAULT_STARTS = "gauss_newton, default starts"
-"""The ``compare-solvers`` row of the experiment's program as the experiment solves it (the
-default path): Gauss-Newton from the baseline, its gamma = 0 roll-out and a minimum-jerk
-reach to its final posture (``baseline.other_starts``)."""
-
-RELAXED = "gauss_newton, default starts, baseline's constraints"
-"""The ``compare-solvers`` row of the like-for-like run: the experiment's program without
-the table, collision, acceleration and end-at-rest constraints, i.e. with the constraints
-the baseline also meets (joint limits, start at rest, velocity limits)."""
-
-EXPERIMENT = "the experiment (default starts, gesture check)"
-"""The ``compare-solvers`` row of the candidate's reproduction exactly as ``drake-imit
-experiment`` makes it (``experiment.reproduce_candidate``): the default path and, where its
-motion stops short of the arm's best reach, the gesture check's closest-reach solve and the
-run that goes on from it when that is cheaper (so its J_tot is the one in
-``results.json``)."""
-
-MULTI_START = "multi-start"
-"""The ``compare-solvers`` row of the best of ``MULTI_STARTS`` default-path runs."""
-
-MULTI_STARTS = 10
-"""Starts of the multi-start: the baseline, the default path's other starts
-(``baseline.named_other_starts``), the rest posture held, and random ones
-(:func:`random_starts`)."""
-
-AGREEMENT_TOLERANCE = 1e-3
-"""Successful surrogate solvers agree on a candidate when their answers' exact J_tot are
-within this of each other (absolute); where they are not, each is restarted from the
-answer with the lowest surrogate (``CROSS_START``)."""
-
-CROSS_START = "from the lowest surrogate answer"
-"""The ``compare-solvers`` start of the cross-start check: where the surrogate solvers'
-warm answers disagree, each surrogate solver restarted from the one with the lowest
-surrogate. A solver that stays there (within ``AGREEMENT_TOLERANCE``, relative, on the
-surrogate) finds it a local optimum of the program it solves: the answers differ by which
-optimum each solver went to, not by what each solves."""
-
-GAP_TOLERANCE = 0.01
-"""An optimality gap (exact J_tot over the multi-start best, minus 1) up to this is "at the
-best found"."""
-
-
-def random_starts(
-    program: ReproductionProgram, n: int, rng: np.random.Generator
-) -> list[np.ndarray]:
-    """``n`` minimum-jerk motions (K, 4) rad from rest to random postures, uniform within the
-    joint limits, whose end posture clears the table and the torso (drawn until ``n`` do,
-    at most ``50 n`` draws; fewer if they run out)."""
-    from drake_imit.reproduction.baseline import reach_motion
-
-    lower, upper = program.lower[-1], program.upper[-1]
-    starts = []
-    for _ in range(50 * n):
-        if len(starts) == n:
-            break
-        posture = rng.uniform(lower, upper)
-        margins = program.table.margins(program.kinematics, program.arm, posture[None])
-        collides = program.collision is not None and (
-            program.collision.value(program.plant_positions(posture[None])[0]) > 1.0
-        )
-        if np.min(margins) < 0.0 or collides:
-            continue
-        starts.append(reach_motion(program.knot_times, program.rest_posture, posture))
-    return starts
-
-
-def _row(
-    label: str, candidate: Candidate, solver: str, start: str, r, baseline: BaselineResult
-) -> dict:
-    return {
-        "case": label,
-        "arm": candidate.arm,
-        "mirror": candidate.is_mirror,
-        "solver": solver,
-        "start": start,
-        "J_tot": r.J_tot,
-        "solution_J_tot": r.solution_J_tot,
-        "solution_surrogate": r.solution_surrogate,
-        "baseline_J_tot": baseline.J_tot,
-        "ratio_to_baseline": r.J_tot / baseline.J_tot if baseline.J_tot > 0 else float("nan"),
-        "solution_ratio": r.solution_J_tot / baseline.J_tot if baseline.J_tot > 0 else float("nan"),
-        "baseline_feasible": r.warm_start_feasible,
-        "time_s": r.time_s,
-        "iterations": r.iterations,
-        "evaluations": r.evaluations,
-        "success": r.success,
-        "status": r.status,
-        "gap": float("nan"),
-    }
-
-
-def _with_gaps(rows: list[dict]) -> list[dict]:
-    """Each row's optimality gap: its own exact J_tot over the lowest any successful run
-    found on its candidate (the multi-start's included, on the experiment's program), minus
-    1; NaN for failed runs and for the like-for-like rows (another program)."""
-    best: dict[tuple, float] = {}
-    for r in rows:
-        if r["success"] and r["solver"] != RELAXED:
-            key = (r["case"], r["arm"])
-            best[key] = min(best.get(key, math.inf), r["solution_J_tot"])
-    for r in rows:
-        key = (r["case"], r["arm"])
-        if r["success"] and r["solver"] != RELAXED and best.get(key, 0.0) > 0.0:
-            r["gap"] = r["solution_J_tot"] / best[key] - 1.0
-        r["best_J_tot"] = best.get(key, float("nan"))
-    return rows
-
-
-def compare_summary(rows: list[dict]) -> list[str]:
-    """Markdown lines: per solver and start, how often it succeeds, how far its own
-    solutions are from the best found (the optimality gap) and from the baseline, how long
-    it takes; how far the successful surrogate solvers are apart; the like-for-like ratio."""
-    warm = [r for r in rows if r["start"] == "warm"]
-    return [
-        *_solver_table(rows),
-        "",
-        *_baseline_and_agreement(warm),
-        *_cross_start_lines(rows),
-        *_against_the_multi_start(rows),
-        *_ratios_by_arm(warm),
-    ]
-
-
-def _solver_table(rows: list[dict]) -> list[str]:
-    """The summary's table: one row per solver and start."""
-    lines = [
-        "`gap`: a run's exact J_tot over the lowest found on its candidate by any successful"
-        f" run (the {MULTI_STARTS}-start `{MULTI_START}` included), minus 1, over its"
-        " successful runs. `own / baseline`: the solver's own solution (before the"
-        " never-worse-than-the-warm-start guard). Surrogate solvers minimise the"
-        " least-squares stand-in of eq. 4, the Gauss-Newton rows eq. 4 itself.",
-        "",
-        "| solver | start | success | gap median | gap max | within 1 % |"
-        " own / baseline (mean) | median time |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for solver, start in dict.fromkeys((r["solver"], r["start"]) for r in rows):
-        mine = [r for r in rows if r["solver"] == solver and r["start"] == start]
-        ok = [r for r in mine if r["success"]]
-        gaps = [r["gap"] for r in ok if math.isfinite(r["gap"])]
-        ratio = f"{np.mean([r['solution_ratio'] for r in ok]):.3f}" if ok else "-"
-        time_ms = 1e3 * float(np.median([r["time_s"] for r in mine]))
-        gap_cells = (
-            f"{100 * np.median(gaps):.2f} % | {100 * max(gaps):.2f} % |"
-            f" {sum(g <= GAP_TOLERANCE for g in gaps)}/{len(mine)}"
-            if gaps
-            else "- | - | -"
-        )
-        lines.append(
-            f"| {solver} | {start} | {len(ok)}/{len(mine)} | {gap_cells} | {ratio} |"
-            f" {time_ms:.1f} ms |"
-        )
-    return lines
-
-
-def _baseline_and_agreement(warm: list[dict]) -> list[str]:
-    """How often the baseline is feasible, and how far apart the successful surrogate
-    solvers' answers are (warm starts)."""
-    full = [r for r in warm if r["solver"] != RELAXED]
-    candidates = {(r["case"], r["arm"]) for r in full}
-    feasible = {(r["case"], r["arm"]) for r in full if r["baseline_feasible"]}
-    lines = [
-        f"The baseline satisfies the program's constraints on {len(feasible)} of"
-        f" {len(candidates)} candidates.",
-    ]
-    spreads, surrogate_spreads = [], []
-    for key in candidates:
-        mine = _surrogate_answers(warm, key)
-        if len(mine) >= 2:
-            values = [r["solution_J_tot"] for r in mine]
-            spreads.append(max(values) - min(values))
-            surrogate = [r["solution_surrogate"] for r in mine]
-            surrogate_spreads.append(max(surrogate) / min(surrogate) - 1.0)
-    if spreads:
-        agree = sum(s <= AGREEMENT_TOLERANCE for s in spreads)
-        agree_surrogate = sum(s <= AGREEMENT_TOLERANCE for s in surrogate_spreads)
-        lines.append(
-            f"Successful surrogate solvers (warm) agree on exact J_tot within"
-            f" {AGREEMENT_TOLERANCE:g} on {agree} of {len(spreads)} candidates (largest spread"
-            f" {max(spreads):.1e}, median {float(np.median(spreads)):.1e}), on their own"
-            f" objective (the surrogate) within {AGREEMENT_TOLERANCE:g} (relative) on"
-            f" {agree_surrogate}."
-        )
-    return lines
-
-
-def _surrogate_answers(warm: list[dict], key: tuple) -> list[dict]:
-    """The successful surrogate solvers' warm rows of candidate ``key`` (case, arm)."""
-    return [
-        r
-        for r in warm
-        if (r["case"], r["arm"]) == key and r["success"] and r["solver"] in SURROGATE_SOLVERS
-    ]
-
-
-def _against_the_multi_start(rows: list[dict]) -> list[str]:
-    """The default path's and the experiment's exact J_tot against the multi-start's best, per
-    candidate: how many are within ``GAP_TOLERANCE`` (or below), and the largest excess."""
-    best = {(r["case"], r["arm"]): r["solution_J_tot"] for r in rows if r["solver"] == MULTI_START}
-    lines = []
-    for name in (DEFAULT_STARTS, EXPERIMENT):
-        mine = [r for r in rows if r["solver"] == name and (r["case"], r["arm"]) in best]
-        if not mine:
-            continue
-        ratios = [r["solution_J_tot"] / best[r["case"], r["arm"]] - 1.0 for r in mine]
-        lines.append(
-            f"`{name}` against the multi-start's best: within {100 * GAP_TOLERANCE:g} % (or"
-            f" below) on {sum(g <= GAP_TOLERANCE for g in ratios)} of {len(ratios)}, below it"
-            f" on {sum(g < -1e-9 for g in ratios)}, at most {100 * max(ratios):+.2f} %."
-        )
-    return lines
-
-
-def _cross_start_lines(rows: list[dict]) -> list[str]:
-    """How the ``CROSS_START`` runs ended: how many stayed at the lowest surrogate answer."""
-    warm = [r for r in rows if r["start"] == "warm"]
-    from_lowest = [r for r in rows if r["start"] == CROSS_START]
-    if not from_lowest:
-        return []
-    by_key: dict[tuple, list[dict]] = {}
-    for r in from_lowest:
-        by_key.setdefault((r["case"], r["arm"]), []).append(r)
-    stayed, runs, exact_spreads = 0, 0, []
-    for key, mine in by_key.items():
-        lowest = min(r["solution_surrogate"] for r in _surrogate_answers(warm, key))
-        ok = [r for r in mine if r["success"]]
-        runs += len(mine)
-        stayed += sum(r["solution_surrogate"] <= lowest * (1 + AGREEMENT_TOLERANCE) for r in ok)
-        if len(ok) >= 2:
-            values = [r["solution_J_tot"] for r in ok]
-            exact_spreads.append(max(values) - min(values))
-    exact = (
-        f" their exact J_tot then agree within {AGREEMENT_TOLERANCE:g} on"
-        f" {sum(s <= AGREEMENT_TOLERANCE for s in exact_spreads)} of {len(exact_spreads)}"
-        f" (largest spread {max(exact_spreads):.1e}: the exact cost still varies along"
-        " directions the surrogate barely sees)."
-        if exact_spreads
-        else ""
-    )
-    return [
-        f"Where they disagree ({len(by_key)} candidates), each surrogate solver restarted from"
-        f" the answer with the lowest surrogate stays within {AGREEMENT_TOLERANCE:g} of it"
-        f" (relative) in {stayed} of {runs} runs: it is a local optimum of the program each"
-        f" solves, and the warm answers differ by which optimum a solver went to;{exact}"
-    ]
-
-
-def _ratios_by_arm(warm: list[dict]) -> list[str]:
-    """Own / baseline of the like-for-like solvers, mirror arm and other arm apart."""
-    parts = []
-    for solver in (DEFAULT_STARTS, RELAXED):
-        ok = [r for r in warm if r["solver"] == solver and r["success"] and "mirror" in r]
-        groups = [
-            f"{name} {np.mean(ratios):.3f} ({len(ratios)})"
-            for name, ratios in (
-                ("mirror arm", [r["solution_ratio"] for r in ok if r["mirror"]]),
-                ("other arm", [r["solution_ratio"] for r in ok if not r["mirror"]]),
-            )
-            if ratios
-        ]
-        if groups:
-            parts.append(f"`{solver}`: " + ", ".join(groups))
-    if not parts:
-        return []
-    return [
-        "Own / baseline by candidate (the mirror arm imitates in mirror fashion): "
-        + "; ".join(parts)
-        + "."
-    ]
-
-
-def _compare_candidate(
-    case: Case,
-    label: str,
-    candidate: Candidate,
-    solvers: tuple[str, ...],
-    settings: SolverSettings,
-    seed: tuple[int, int],
-) -> list[dict]:
-    """The ``compare-solvers`` rows of one candidate: every solver cold and warm (and, where
-    the surrogate solvers disagree, restarted from the lowest surrogate answer:
-    :func:`cross_starts`), the experiment's program as the experiment solves it (the
-    default path, and the experiment's whole reproduction with its gesture check), the
-    same with the baseline's constraints only, and the best of the multi-start."""
-    knots, tolerance, max_time_s = settings.knots, settings.tolerance, settings.max_time_s
-    rows = []
-    rollouts = rollouts_of(case, candidate)
-    baseline = reproduce_baseline(rollouts, case.alpha)
-    named = named_other_starts(rollouts, baseline)  # the default path's other starts
-    others = [Q for _, Q in named]
-    program = case.program(candidate, knots)
-    warm = warm_knots(program, baseline)
-    cold = np.tile(case.rest_posture, (knots, 1))
-    fallback = (baseline.joint_angles, baseline.hand_path)
-    gauss_newton_runs, warm_runs = {}, {}
-    for solver in solvers:
-        for start_label, guess in (("cold", cold), ("warm", warm)):
-            r = solve_program(program, solver, guess, tolerance=tolerance, max_time_s=max_time_s,
-                              fallback=fallback)  # fmt: skip
-            rows.append(_row(label, candidate, solver, start_label, r, baseline))
-            if solver == "gauss_newton":  # also two of the multi-start's runs
-                gauss_newton_runs[start_label] = r
-        warm_runs[solver] = r
-    options = {"tolerance": tolerance, "max_time_s": max_time_s, "fallback": fallback}
-    for solver, r in cross_starts(program, warm_runs, **options):
-        rows.append(_row(label, candidate, solver, CROSS_START, r, baseline))
-    # the experiment's program, and the same with the baseline's constraints only
-    # (limits, start, velocity; no table, torso, acceleration or held end): like for like
-    relaxed = case.program(
-        candidate, knots, with_collision=False, with_table=False,
-        acceleration_limit=None, end_at_rest=False,
-    )  # fmt: skip
-    for name, built in ((DEFAULT_STARTS, program), (RELAXED, relaxed)):
-        r = solve_program(built, "gauss_newton", warm_knots(built, baseline), tolerance=tolerance,
-                          max_time_s=max_time_s, fallback=fallback,
-                          starts=[start_knots(built, Q) for Q in others])  # fmt: skip
-        rows.append(_row(label, candidate, name, "warm", r, baseline))
-    rows.append(_experiment_row(case, label, candidate, settings, baseline))
-    starts = [("baseline", warm), *((name, start_knots(program, Q)) for name, Q in named),
-              ("rest", cold)]  # fmt: skip
-    rng = np.random.default_rng(seed)
-    starts += [("random", X) for X in random_starts(program, MULTI_STARTS - len(starts), rng)]
-    # the gauss_newton rows' own solves are two of the multi-start's runs
-    done = {"baseline": gauss_newton_runs.get("warm"), "rest": gauss_newton_runs.get("cold")}
-    runs = [
-        done.get(name) or solve_program(program, "gauss_newton", X0, **options)
-        for name, X0 in starts
-    ]
-    rows.append(_multi_start_row(label, candidate, baseline, [name for name, _ in starts], runs))
-    return rows
-
-
-def _experiment_row(
-    case: Case, label: str, candidate: Candidate, settings: SolverSettings,
-    baseline: BaselineResult,
-) -> dict:  # fmt: skip
-    """The ``EXPERIMENT`` row: the candidate reproduced by ``experiment.reproduce_candidate``
-    under the scenario's solver settings (``settings``), with its own best reach."""
-    from drake_imit.experiment import BestReach, reproduce_candidate
-    from drake_imit.reproduction.gesture_check import other_dot
-    from drake_imit.reproduction.solvers import ReproductionRequest
-
-    request = ReproductionRequest(
-        case.kinematics, candidate, case.reference, case.rest_posture,
-        _limits(case.kinematics, candidate.arm), settings,
-    )  # fmt: skip
-    best_reach_m = BestReach(case.kinematics, case.rest_posture)(candidate.arm, candidate.target_m)
-    other = other_dot(candidate.target_m, case.reference.dot_positions)
-    reproduced = reproduce_candidate(request, [("alpha", case.alpha)], best_reach_m, other)
-    _, result, check = reproduced.results["alpha"]
-    row = _row(label, candidate, EXPERIMENT, "warm", result, baseline)
-    row["solution_J_tot"] = result.J_tot  # what results.json reports
-    row["solution_ratio"] = row["ratio_to_baseline"]
-    row["time_s"] = reproduced.solve_s + reproduced.check_s
-    if check.restarted:
-        row["status"] = f"went on from the closest-reach motion: {result.status}"
-    return row
-
-
-def _multi_start_row(
-    label: str, candidate: Candidate, baseline: BaselineResult, names: list[str], runs: list
-) -> dict:
-    """The ``MULTI_START`` row: the successful run (any run, if none succeeded) with the lowest
-    exact J_tot, the time of them all, and the start it came from (``names``, in order)."""
-    ok = [i for i, r in enumerate(runs) if r.success] or list(range(len(runs)))
-    i = min(ok, key=lambda i: runs[i].solution_J_tot)
-    row = _row(label, candidate, MULTI_START, f"{len(runs)} starts", runs[i], baseline)
-    row["time_s"] = sum(r.time_s for r in runs)
-    row["status"] = f"best from the {names[i]} start ({i + 1}/{len(runs)}): {runs[i].status}"
-    return row
-
-
-def cross_starts(program: ReproductionProgram, warm_runs: dict, **options) -> list[tuple]:
-    """(solver, ProgramResult) of each surrogate solver restarted from the lowest surrogate
-    answer among ``warm_runs`` (solver -> its warm ``ProgramResult``), where the successful
-    ones disagree on exact J_tot by more than ``AGREEMENT_TOLERANCE``; none otherwise.
-    ``options`` go to ``solve_program``."""
-    ok = {name: r for name, r in warm_runs.items() if name in SURROGATE_SOLVERS and r.success}
-    values = [r.solution_J_tot for r in ok.values()]
-    if len(values) < 2 or max(values) - min(values) <= AGREEMENT_TOLERANCE:
-        return []
-    lowest = min(ok.values(), key=lambda r: r.solution_surrogate)
-    return [
-        (name, solve_program(program, name, lowest.knot_angles, **options))
-        for name in warm_runs
-        if name in SURROGATE_SOLVERS and name != "scipy"  # scipy holds the bounds only
-    ]
-
-
-def compare_solvers(
-    prepared_conditions: list[tuple[Case, str]],
-    out_dir: str | Path,
-    *,
-    solvers: tuple[str, ...] = tuple(SOLVER_FUNCTIONS),
-    knots: int = 50,
-    tolerance: float = 1e-6,
-    max_time_s: float = 10.0,
-    solver_order: tuple[str, ...] = DEFAULT_ORDER,
-) -> list[dict]:
-    """Every solver on every candidate, cold and warm; a Markdown and a CSV table.
-
-    Parameters
-    ----------
-    prepared_conditions : list of (Case, label)
-        Each case's candidates are solved under its ``alpha``; ``label`` names it.
-    out_dir : path
-        Gets ``compare_solvers.md`` and ``compare_solvers.csv``.
-    knots, tolerance, max_time_s, solver_order
-        The scenario's solver settings (``[solver]``); ``solver_order`` is the fallback
-        order of the ``EXPERIMENT`` row.
-
-    Returns
-    -------
-    list of dict
-        One row per (case, candidate, solver, start): exact J_tot, its ratio to
-        the baseline's, its optimality gap against the best found on the candidate
-        (``_with_gaps``), time, iterations, status, success. The candidates run on the
-        machine's cores (``parallel.fork_map``); each multi-start's random starts are
-        seeded by its case's and candidate's indices.
-    """
-    out = ensure_writable_dir(out_dir)
-    settings = SolverSettings(
-        solvers=tuple(solver_order), knots=knots, tolerance=tolerance, max_time_s=max_time_s
-    )
-    jobs = [
-        partial(_compare_candidate, case, label, candidate, solvers, settings, (i, j))
-        for i, (case, label) in enumerate(prepared_conditions)
-        for j, candidate in enumerate(case.candidates)
-    ]  # fmt: skip
-    with bar(len(jobs), "compare-solvers", unit="candidates") as advance:
-        rows = _with_gaps(
-            [row for rows in fork_map(jobs, stage="compare-solvers", on_done=advance)
-             for row in rows]
-        )  # fmt: skip
-    _write_comparison(rows, out)
-    return rows
-
-
-def _write_comparison(rows: list[dict], out: Path) -> None:
-    """``compare_solvers.csv`` (every row), ``compare_solvers.md`` (the summary, then every
-    row), ``compare_solvers.png`` (cost and time per solver) and ``compare_solvers_gaps.png``
-    (the optimality gap per candidate) into ``out``."""
-    buffer = io.StringIO()
-    writer = csv.DictWriter(buffer, fieldnames=list(rows[0]) if rows else ["case"])
-    writer.writeheader()
-    writer.writerows(rows)
-    write_text(out / "compare_solvers.csv", buffer.getvalue())
-    lines = ["# Solvers compared (exact J_tot of eq. 4; time in ms)", ""]
-    lines += compare_summary(rows)
-    lines += [
-        "",
-        "| case | arm | solver | start | J_tot | / baseline | gap | time | iterations | status |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for r in rows:
-        gap = f"{100 * r['gap']:.2f} %" if math.isfinite(r["gap"]) else "-"
-        lines.append(
-            f"| {r['case']} | {r['arm']} | {r['solver']} | {r['start']} | {r['J_tot']:.5f} | "
-            f"{r['ratio_to_baseline']:.3f} | {gap} | {1e3 * r['time_s']:.1f} |"
-            f" {_count(r['iterations'])} | "
-            f"{short_status(r['status'])} |"
-        )
-    write_text(out / "compare_solvers.md", "\n".join(lines) + "\n")
-    if rows:
-        write_bytes(out / "compare_solvers.png", figure_png(plot_solver_comparison(rows)))
-        write_bytes(out / "compare_solvers_gaps.png", figure_png(plot_optimality_gaps(rows)))

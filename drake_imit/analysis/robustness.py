@@ -256,7 +256,7 @@ def robustness_plot(summary: Sequence[Mapping[str, Any]], records: Sequence[Mapp
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from drake_imit.analysis.figures import figure_png
+    from drake_imit.analysis.figure_style import figure_png
 
     fig, ax = plt.subplots(figsize=(9.5, 0.32 * len(summary) + 1.4))
     widest = max(max(abs(r["margin_p5"]), abs(r["margin_p95"])) for r in summary)

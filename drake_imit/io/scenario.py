@@ -506,6 +506,48 @@ class SolverSettings:
     max_time_s: Annotated[float, Real(low=0.0, high=3600.0, low_open=True, default=60.0)]
 
 
+@dataclass(frozen=True)
+class BenchReach:
+    """The solver bench's reach (``[bench]``, read by ``drake-imit bench``).
+
+    A reach that needs no HMM encoding, so that the bench times the solvers alone: the
+    robot's arm that mirrors ``condition``'s demonstrator arm goes from rest to the dot
+    ``target_dot`` along a cosine-interpolated joint path, whose hand path is lifted by
+    ``lift_m`` half-way and whose demonstrated joint angles end ``posture_offset`` away,
+    so that no goal can be met exactly.
+
+    Attributes
+    ----------
+    condition : str
+        The condition id the reference is named after, e.g. ``"right-ipsilateral-dots"``
+        (one of the scenario's conditions).
+    target_dot : str
+        Name of the dot reached (one of the scenario's ``[[dots]]``).
+    preference : str
+        Name of the goal preference alpha the bench solves under.
+    duration_s : float
+        Length of the reach, seconds.
+    samples : int
+        T, samples of the reference time base.
+    lift_m : float
+        Height of the bump added to the hand path half-way, metres.
+    posture_offset : tuple of 4 float
+        Added to the demonstrated joint angles at the end of the reach, radians; the file
+        gives ``posture_offset_deg``.
+    """
+
+    condition: Annotated[str, Text()]
+    target_dot: Annotated[str, Text()]
+    preference: Annotated[str, Text(default="goal_directed")]
+    duration_s: Annotated[float, Real(low=0.0, high=60.0, low_open=True)]
+    samples: Annotated[int, Whole(low=2, high=MAX_DEMONSTRATION_SAMPLES)]
+    lift_m: Annotated[float, Real(low=-1.0, high=1.0, default=0.0)]
+    posture_offset: Annotated[
+        tuple[float, float, float, float],
+        Vector(n=4, low=-180.0, high=180.0, unit="deg", default=[0.0, 0.0, 0.0, 0.0]),
+    ]
+
+
 DEFAULT_PREFERENCES = {
     "no_preference": [0.25, 0.25, 0.25, 0.25],
     "goal_directed": [1 / 7, 2 / 7, 4 / 7, 0.0],
@@ -553,6 +595,7 @@ class Scenario:
         ),
     ]
     solver: Annotated[SolverSettings, Section(default={})]
+    bench: Annotated[BenchReach | None, Section(default=None)] = None
     raw: Mapping[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
     @property
