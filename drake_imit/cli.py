@@ -455,7 +455,7 @@ def _demonstrate_arguments(p: argparse.ArgumentParser) -> None:
 def _import_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("kind", choices=("c3d", "bvh"), help="file format")
     p.add_argument("files", nargs="+", type=_path, help="capture files (trials named by stem)")
-    p.add_argument("--labels", type=_path, required=True, help="labels TOML file (see README)")
+    p.add_argument("--labels", type=_path, required=True, help="labels TOML file (docs/mocap.md)")
     p.add_argument(
         "--out", type=_path, required=True, help="output demonstration folder (required)"
     )
@@ -492,7 +492,7 @@ def _preference_map_arguments(p: argparse.ArgumentParser) -> None:
 
 def _learn_preference_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("feedback", type=_path, nargs="?", default=None,
-                   help="feedback TOML file (see README); optional with --results")  # fmt: skip
+                   help="feedback TOML (docs/preferences.md); optional with --results")  # fmt: skip
     p.add_argument("--results", type=_path,
                    help="a results.json whose goal costs the --label choices use")  # fmt: skip
     p.add_argument("--label", action="append", default=[], metavar="COND:SETTING=ARM",

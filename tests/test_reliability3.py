@@ -148,7 +148,7 @@ def test_a_point_a_dead_scheduler_lost_is_recorded_with_a_real_error(future: obj
 # ---------------------------------------------------------------- memory in proportion
 
 
-@pytest.mark.parametrize("seconds", [6.0])  # 60 s: the experiment, measured in the README
+@pytest.mark.parametrize("seconds", [6.0])  # 60 s: the experiment, docs/performance.md
 def test_smoothing_a_long_dense_signal_takes_memory_in_proportion_to_it(seconds: float) -> None:
     import tracemalloc
 

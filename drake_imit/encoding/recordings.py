@@ -246,7 +246,7 @@ def _manifest_header(
     """The manifest's lines before its ``[[demonstrations]]``: format, origin (scenario
     name and seed), dots, units, rates and the sensors' noise (the last two when given)."""
     lines = [
-        "# drake-imit demonstration set (format: README.md, Demonstration files)",
+        "# drake-imit demonstration set (format: docs/demonstrations.md)",
         f"format = {_toml_value(FORMAT)}",
         f"format_version = {FORMAT_VERSION}",
     ]

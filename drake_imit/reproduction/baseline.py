@@ -296,7 +296,7 @@ def other_starts(rollouts: Rollouts, result: BaselineResult) -> tuple[np.ndarray
     The IK's roll-outs (gamma > 0) carry its postures into the table, and restoring them
     can end in a worse basin of the saturating ramps; on the default scenario the three
     starts end within 1 % of a 10-start multi-start on 31 of 32 candidates, the first two
-    on 29, the first alone on 18 (README, "Three starts")."""
+    on 29, the first alone on 18 (``docs/solvers.md``, "Three starts")."""
     return tuple(Q for _, Q in named_other_starts(rollouts, result))
 
 

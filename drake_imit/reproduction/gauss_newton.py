@@ -203,8 +203,8 @@ STEP_QP_SOLVER = "clarabel"
 """Drake's solver of the step QPs: ``"clarabel"`` (interior point: meets the rows to about
 1e-8, so a step needs no repair beyond :meth:`GaussNewtonQP._exactly_within_limits`) or
 ``"osqp"`` (ADMM, 1e-5). On the default experiment Clarabel took 0.9x the time of the
-hand-written active-set method it replaced, OSQP 1.2x (README, "Solvers: the default path,
-SNOPT and IPOPT")."""
+hand-written active-set method it replaced, OSQP 1.2x (``docs/solvers.md``, "The default
+path is a Drake solve")."""
 
 CLARABEL_OPTIONS = {
     "tol_gap_abs": 1e-10,

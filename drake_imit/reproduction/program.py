@@ -38,8 +38,8 @@ out), at every knot after the first.
 
 The Drake program has one binding per term over all knots, its variables the free knots
 preconditioned by the Cholesky factors of the Gauss-Newton Hessian's knot blocks and its
-objective scaled to about 1 at the initial guess (``drake_program``; README, "What
-made SNOPT fast").
+objective scaled to about 1 at the initial guess (``drake_program``; ``docs/solvers.md``,
+"What made SNOPT and IPOPT fast").
 """
 
 from __future__ import annotations

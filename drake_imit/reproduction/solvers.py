@@ -233,7 +233,7 @@ current point cannot be improved": at 1e-6 it did so on Romeo's right-ipsilatera
 goal-directed right-arm program (convex-hull distance rows, whose gradient jumps across
 hull faces) at the point IPOPT reports optimal (surrogate equal to 9 digits). On the
 synthetic bench 1e-5 ends at the objective of 1e-6 to 7 digits in 0.6x the evaluations
-(README, "Solvers")."""
+(``docs/solvers.md``, "What made SNOPT and IPOPT fast")."""
 
 
 def _drake_solver(name: str, tolerance: float, max_time_s: float) -> tuple[object, SolverOptions]:

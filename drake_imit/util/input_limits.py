@@ -1,11 +1,11 @@
 """The bounds every input is held to, and reading input files safely.
 
 Every number here is a bound the pipeline really handles, checked when a file
-is loaded (the README's "Limits" table lists them). Inputs are read through
-:func:`read_regular`: it refuses anything that is not a regular file (a FIFO
-would block forever, ``/dev/zero`` never ends, a device may have side effects)
-before opening it for reading, opens it without blocking, and reads at most a
-cap of bytes.
+is loaded (``docs/scenarios.md``, "Limits, checks and output folders", lists
+them). Inputs are read through :func:`read_regular`: it refuses anything that is
+not a regular file (a FIFO would block forever, ``/dev/zero`` never ends, a device
+may have side effects) before opening it for reading, opens it without blocking,
+and reads at most a cap of bytes.
 """
 
 from __future__ import annotations
