@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from drake_imit.analysis.bench import synthetic_case
-from drake_imit.reproduction.program import build_program, constraint_violations
+from drake_imit.reproduction.feasibility import constraint_violations
+from drake_imit.reproduction.program import build_program
 from drake_imit.reproduction.terms import JointAngles
 from drake_imit.robot.robot_model import ArmLimits
 

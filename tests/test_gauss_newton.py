@@ -6,11 +6,8 @@ import numpy as np
 import pytest
 
 from drake_imit.analysis.bench import baseline_of, warm_knots
-from drake_imit.reproduction.program import (
-    FEASIBILITY_TOLERANCE,
-    constraint_violations,
-    hand_at_knots,
-)
+from drake_imit.reproduction.feasibility import FEASIBILITY_TOLERANCE, constraint_violations
+from drake_imit.reproduction.program import hand_at_knots
 from drake_imit.reproduction.solvers import solve_program
 from drake_imit.reproduction.terms import HandPath, JointAngles
 

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from drake_imit.encoding.weights import GoalWeights
-from drake_imit.reproduction.program import build_program, drake_program, start_knots
+from drake_imit.reproduction.drake_nlp import drake_program
+from drake_imit.reproduction.program import build_program, start_knots
 from drake_imit.reproduction.reference import ConditionReference, RampLimits
 from drake_imit.reproduction.solvers import solve_program
 from drake_imit.reproduction.terms import EQ4_TERMS, GoalTerm, Sample

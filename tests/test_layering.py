@@ -68,6 +68,8 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "reproduction.baseline",
         "reproduction.evaluators",
         "reproduction.program",
+        "reproduction.feasibility",
+        "reproduction.drake_nlp",
         "reproduction.gauss_newton",
         "reproduction.solvers",
         "reproduction.gesture_check",

@@ -6,13 +6,10 @@ import numpy as np
 import pytest
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 
+from drake_imit.reproduction.drake_nlp import drake_program
 from drake_imit.reproduction.evaluators import TableRows
-from drake_imit.reproduction.program import (
-    build_program,
-    constraint_violations,
-    drake_program,
-    hand_at_knots,
-)
+from drake_imit.reproduction.feasibility import constraint_violations
+from drake_imit.reproduction.program import build_program, hand_at_knots
 from drake_imit.reproduction.terms import JointAngles
 from drake_imit.robot.robot_model import ArmLimits
 from drake_imit.util.errors import InputError

@@ -123,7 +123,7 @@ def test_each_arm_reaches_its_own_dot_and_the_crossing_arm_falls_short(robot) ->
 @pytest.mark.parametrize("name", ROBOTS)
 def test_every_robots_program_is_solved_by_the_default_path_and_snopt(name: str) -> None:
     from drake_imit.analysis.bench import baseline_of, prepare_cases, warm_knots
-    from drake_imit.reproduction.program import FEASIBILITY_TOLERANCE
+    from drake_imit.reproduction.feasibility import FEASIBILITY_TOLERANCE
     from drake_imit.reproduction.solvers import solve_program
 
     cases = dict(

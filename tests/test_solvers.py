@@ -7,10 +7,8 @@ import pytest
 
 from drake_imit.analysis.bench import baseline_of, warm_knots
 from drake_imit.io.scenario import SolverSettings
-from drake_imit.reproduction.program import (
-    FEASIBILITY_TOLERANCE,
-    RawSolution,
-)
+from drake_imit.reproduction.feasibility import FEASIBILITY_TOLERANCE
+from drake_imit.reproduction.program import RawSolution
 from drake_imit.reproduction.solvers import (
     SOLVER_FUNCTIONS,
     ReproductionRequest,

@@ -32,12 +32,8 @@ from drake_imit.encoding.weights import GoalWeights
 from drake_imit.io.scenario import BenchReach, Scenario, load_scenario
 from drake_imit.reproduction.baseline import BaselineResult, Rollouts, reproduce_baseline
 from drake_imit.reproduction.candidates import Candidate, make_candidates, mirror
-from drake_imit.reproduction.program import (
-    ReproductionProgram,
-    build_program,
-    hessian_conditioning,
-    start_knots,
-)
+from drake_imit.reproduction.drake_nlp import hessian_conditioning
+from drake_imit.reproduction.program import ReproductionProgram, build_program, start_knots
 from drake_imit.reproduction.reference import ConditionReference, RampLimits
 from drake_imit.reproduction.solvers import SOLVER_FUNCTIONS, solve_program
 from drake_imit.robot.robot_model import ARMS, ArmKinematics, ArmLimits, body_kinematics

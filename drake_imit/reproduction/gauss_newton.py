@@ -70,8 +70,8 @@ import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
 
 from drake_imit.reproduction.cost import goal_costs
+from drake_imit.reproduction.feasibility import FEASIBILITY_TOLERANCE
 from drake_imit.reproduction.program import (
-    FEASIBILITY_TOLERANCE,
     RawSolution,
     ReproductionProgram,
     collision_rows,

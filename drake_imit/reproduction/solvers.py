@@ -32,17 +32,19 @@ from drake_imit.io.scenario import SOLVER_NAMES, SolverSettings
 from drake_imit.reproduction.baseline import BaselineResult
 from drake_imit.reproduction.candidates import Candidate
 from drake_imit.reproduction.cost import goal_costs, total_cost
+from drake_imit.reproduction.drake_nlp import drake_program
+from drake_imit.reproduction.feasibility import (
+    FEASIBILITY_TOLERANCE,
+    constraint_violations,
+    is_feasible,
+)
 from drake_imit.reproduction.gauss_newton import gauss_newton, gauss_newton_surrogate
 from drake_imit.reproduction.program import (
-    FEASIBILITY_TOLERANCE,
     RawSolution,
     ReproductionProgram,
     build_program,
-    constraint_violations,
-    drake_program,
     exact_cost,
     hand_at_knots,
-    is_feasible,
     knots_from_dense,
     start_knots,
 )
@@ -106,7 +108,7 @@ class ProgramResult:
         The solver's own solution's exact cost and surrogate (equal to the
         above unless ``used_warm_start``).
     violations : dict str -> float
-        See ``program.constraint_violations`` (of the solver's own solution).
+        See ``feasibility.constraint_violations`` (of the solver's own solution).
     attempts : tuple of (str, str)
         (solver, status) of every solver tried, in order.
     solve_time_s : float

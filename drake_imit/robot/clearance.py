@@ -17,7 +17,7 @@ fingertip sphere (lower ``radius - FINGERTIP_TOUCH_M``: the fingertip may press
 the simulation, which filters it against the table (it is a coarse bound of a
 hand that tapers to the fingers). The plane is unbounded in x, y: the table
 (1.2 m x 1.0 m in the scenarios) lies under every reach. Since the knots are
-interpolated (PCHIP), ``program.constraint_violations`` also checks the dense
+interpolated (PCHIP), ``feasibility.constraint_violations`` also checks the dense
 trajectory (``table_dense``); the knot margin keeps its dips small.
 
 The table points, the corners of the collision boxes (:func:`arm_corners`) and
