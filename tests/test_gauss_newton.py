@@ -69,7 +69,7 @@ def test_a_knot_that_moves_away_from_the_torso_leaves_the_collision_rows(left):
     """A knot linearised near contact is dropped once its arm is far: the constraint's
     value never falls to 0 (Drake's smooth maximum has a floor), so "value > 0" would
     keep it, and re-linearise it at every iteration, for good."""
-    from drake_imit.reproduction.gauss_newton import NEAR_CONTACT_M, GaussNewtonQP
+    from drake_imit.reproduction.step_qp import NEAR_CONTACT_M, GaussNewtonQP
 
     program, warm, _ = left
     rng = np.random.default_rng(5)
@@ -90,13 +90,10 @@ def test_step_is_the_step_qps_optimum_by_two_drake_solvers(left):
     """A Gauss-Newton step solved by Clarabel (the default) meets every linear row exactly
     and the linearised rows to 1e-7, some of them active, and OSQP on the same Drake program
     finds the same step and no lower objective."""
-    from drake_imit.reproduction.gauss_newton import (
-        GaussNewtonQP,
-        Objective,
-        _evaluate,
-        step_qp_solver,
-    )
+    from drake_imit.reproduction.gauss_newton import _evaluate
+    from drake_imit.reproduction.objective import Objective
     from drake_imit.reproduction.program import motion_rows
+    from drake_imit.reproduction.step_qp import GaussNewtonQP, step_qp_solver
 
     program, warm, _ = left
     qp = GaussNewtonQP(program)
@@ -128,8 +125,8 @@ def test_step_is_the_step_qps_optimum_by_two_drake_solvers(left):
 
 def test_default_path_solves_its_steps_with_a_drake_solver(left):
     """Every step of the default solver goes through the Drake program's QP solver."""
-    from drake_imit.reproduction.gauss_newton import GaussNewtonQP
     from drake_imit.reproduction.solvers import solve_program
+    from drake_imit.reproduction.step_qp import GaussNewtonQP
 
     program, warm, _ = left
 
@@ -158,7 +155,7 @@ def test_exact_objective_is_the_scored_cost_and_its_targets_are_the_aligned_refe
     """The "exact" merit equals eq. 4 as ``solve_program`` scores it (without the
     constant laterality term) plus the smoothness; its targets are the reference at
     the model times of the Viterbi alignment of the same knots."""
-    from drake_imit.reproduction.gauss_newton import Objective
+    from drake_imit.reproduction.objective import Objective
     from drake_imit.reproduction.program import densify, exact_cost
     from drake_imit.robot.clearance import hand_positions
 
@@ -209,7 +206,8 @@ def test_the_fixed_time_objective_is_a_close_stand_in_for_the_exact_one(scenario
 def test_the_correction_projects_onto_the_linearised_constraints(left):
     """``GaussNewtonQP.project``: knots below the table come back onto the constraints
     linearised at them; knots that already satisfy them stay where they are."""
-    from drake_imit.reproduction.gauss_newton import GaussNewtonQP, _evaluate
+    from drake_imit.reproduction.gauss_newton import _evaluate
+    from drake_imit.reproduction.step_qp import GaussNewtonQP
 
     program, warm, _ = left
     qp = GaussNewtonQP(program)
@@ -254,7 +252,8 @@ def test_restoration_alone_stops_at_the_first_feasible_knots(scenario_reach):
 def test_several_starts_go_on_from_the_one_with_the_lowest_merit(scenario_reach):
     """Given the baseline and a better feasible start (a finished run), the run goes on
     from the better one, whatever their order, and ends no higher than it."""
-    from drake_imit.reproduction.gauss_newton import Objective, gauss_newton
+    from drake_imit.reproduction.gauss_newton import gauss_newton
+    from drake_imit.reproduction.objective import Objective
 
     program, warm = scenario_reach
     good = gauss_newton(program, warm, tolerance=1e-6, max_time_s=10.0).knots
@@ -276,7 +275,8 @@ def test_a_feasible_start_no_step_improves_on_is_its_own_answer(default_cases):
     """Solving again from a solution is a success, no worse on the merit (here the
     crossing candidate of a goal-directed reach, where no second step is kept: it
     used to count as a failure and cost a SNOPT fallback)."""
-    from drake_imit.reproduction.gauss_newton import Objective, gauss_newton
+    from drake_imit.reproduction.gauss_newton import gauss_newton
+    from drake_imit.reproduction.objective import Objective
 
     case = default_cases["left-ipsilateral-dots/goal_directed"]
     candidate = case.candidates[1]
@@ -311,7 +311,7 @@ def test_steps_from_osqp_meet_the_motion_limits_exactly(case):
 def test_a_failed_step_qp_is_retried_with_more_damping(left, monkeypatch):
     """The step QP fails once (as OSQP did on a cold start at K = 400); the run retries the
     step with more damping instead of stopping where it is."""
-    from drake_imit.reproduction.gauss_newton import GaussNewtonQP
+    from drake_imit.reproduction.step_qp import GaussNewtonQP
 
     program, warm, baseline = left
     original, calls = GaussNewtonQP._solve, []

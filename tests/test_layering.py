@@ -70,6 +70,8 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "reproduction.program",
         "reproduction.feasibility",
         "reproduction.drake_nlp",
+        "reproduction.objective",
+        "reproduction.step_qp",
         "reproduction.gauss_newton",
         "reproduction.solvers",
         "reproduction.gesture_check",

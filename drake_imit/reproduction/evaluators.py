@@ -8,7 +8,7 @@ constraints:
   residual Jacobian and Gauss-Newton model. The Drake program binds its value and
   gradient (SNOPT, IPOPT, NLopt), ``scipy.optimize.least_squares`` takes its
   residuals, and the Gauss-Newton SQP its model; the exact eq. 4 is the same terms
-  re-weighted and re-aligned (``gauss_newton.Objective``: an outer loop that only
+  re-weighted and re-aligned (``objective.Objective``: an outer loop that only
   changes the weights and targets).
 - :class:`TableRows` keeps the moving arm above the table: the height of every
   clearance point above its bound (``clearance.TableClearance``), reduced to the
