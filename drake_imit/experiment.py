@@ -202,9 +202,14 @@ def checked_robot_setup(scenario: Scenario) -> tuple[RobotSetup, BestReach]:
     setup = robot_setup(scenario.robot)
     best_reach = BestReach(setup.kinematics, setup.rest_posture)
     check_robot_setup(
-        scenario.robot, scenario.scene, setup.rest_hand_m, setup.limits, best_reach,
-        best_reach.rest_clearance, source=scenario.source,
-    )  # fmt: skip
+        scenario.robot,
+        scenario.scene,
+        setup.rest_hand_m,
+        setup.limits,
+        best_reach,
+        best_reach.rest_clearance,
+        source=scenario.source,
+    )
     check_arm_drives(setup.kinematics, scenario.robot, scenario.source)
     return setup, best_reach
 
@@ -315,8 +320,10 @@ def _run_experiment(
 ) -> Experiment:
     """:func:`run_experiment`'s stages, in order."""
     timings = Timings()
-    settings = [(name, np.asarray(scenario.preference(name))) for name in
-                (preferences or [n for n, _ in scenario.preferences])]  # fmt: skip
+    settings = [
+        (name, np.asarray(scenario.preference(name)))
+        for name in (preferences or [n for n, _ in scenario.preferences])
+    ]
 
     with timings.stage("models"):
         check_sensors(scenario.sensors, scenario.source)
@@ -330,15 +337,17 @@ def _run_experiment(
 
     encode = partial(encode_condition, **encoding_inputs(scenario))
     prepared = [
-        _encode_and_map(condition, demonstrations, encode, ramps, setup, best_reach, timings,
-                        progress)
+        _encode_and_map(
+            condition, demonstrations, encode, ramps, setup, best_reach, timings, progress
+        )
         for condition in scenario.conditions
-    ]  # fmt: skip
+    ]
     with timings.stage("candidates"):
         prepared = _with_best_reaches(prepared, best_reach)
 
-    reproduced = _reproduce_candidates(prepared, setup, scenario.solver, settings, solver,
-                                       timings, progress)  # fmt: skip
+    reproduced = _reproduce_candidates(
+        prepared, setup, scenario.solver, settings, solver, timings, progress
+    )
     outcomes = _choose_all(prepared, reproduced, settings, timings)
 
     if simulate:
@@ -467,16 +476,26 @@ def _reproduce_candidates(
 
     def request(reference: ConditionReference, candidate: Candidate) -> ReproductionRequest:
         return ReproductionRequest(
-            setup.kinematics, candidate, reference, setup.rest_posture,
-            setup.limits[candidate.arm], solver_settings, solver=solver,
-        )  # fmt: skip
+            setup.kinematics,
+            candidate,
+            reference,
+            setup.rest_posture,
+            setup.limits[candidate.arm],
+            solver_settings,
+            solver=solver,
+        )
 
     jobs = [
-        partial(reproduce_candidate, request(c.reference, cand), settings, reach_m,
-                other_dot(cand.target_m, c.reference.dot_positions))
+        partial(
+            reproduce_candidate,
+            request(c.reference, cand),
+            settings,
+            reach_m,
+            other_dot(cand.target_m, c.reference.dot_positions),
+        )
         for c in prepared
         for cand, reach_m in zip(c.candidates, c.best_reach_m, strict=True)
-    ]  # fmt: skip
+    ]
     progress(f"reproducing {len(jobs)} candidates under {len(settings)} settings")
     with timings.stage("reproduction"), bar(len(jobs), "reproduction", unit="candidates") as done:
         return fork_map(jobs, stage="reproduction", on_done=done)
@@ -580,14 +599,17 @@ def reproduce_candidate(
         middle = time.perf_counter()
         capped = []  # per solve: stopped by the wall-clock safety net
 
-        def solve(end_reach=None, starts=None, initial=None, alpha=alpha, base=base,
-                  capped=capped):  # fmt: skip
+        def solve(end_reach=None, starts=None, initial=None, alpha=alpha, base=base, capped=capped):
             if starts is None:  # the baseline's gamma = 0 roll-out
                 starts = other_starts(rollouts, base)
             result = reproduce(
-                request, alpha, base,
-                end_reach=end_reach, initial=initial, other_starts=starts,
-            )  # fmt: skip
+                request,
+                alpha,
+                base,
+                end_reach=end_reach,
+                initial=initial,
+                other_starts=starts,
+            )
             gesture_check = end_reach is not None or initial is not None
             solve_s[1 if gesture_check else 0] += result.solve_time_s
             capped.append(result.time_capped)

@@ -149,9 +149,13 @@ def roll_out(
             break
         xdot = path_velocity[k] + settings.position_gain * (path[k] - H[k])
         qdot_c = pseudo_inverse_velocity(
-            J, xdot, q, limits.middle,
-            null_space_gain=settings.null_space_gain, damping_m=settings.damping_m,
-        )  # fmt: skip
+            J,
+            xdot,
+            q,
+            limits.middle,
+            null_space_gain=settings.null_space_gain,
+            damping_m=settings.damping_m,
+        )
         q = limits.clip(q + dt[k] * (gamma * qdot_c + (1.0 - gamma) * demo_velocity[k]))
     if gamma == 0.0:
         H = kinematics.hand_positions(candidate.arm, Q)

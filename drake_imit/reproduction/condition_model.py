@@ -192,8 +192,9 @@ def _dots_at_the_end(
     """
     n_dots = len(dots)
     ends, seen_dots = zip(*(_end_of_motion(d, a) for d in demos), strict=True)
-    dot_seen = np.array([dd if dd.shape[0] == n_dots else np.full((n_dots, 3), np.nan)
-                         for dd in seen_dots])  # fmt: skip
+    dot_seen = np.array(
+        [dd if dd.shape[0] == n_dots else np.full((n_dots, 3), np.nan) for dd in seen_dots]
+    )
     with np.errstate(invalid="ignore"):
         differences = np.array(ends)[:, None, :] - dot_seen  # (n_demos, O, 3)
     models = [end_point_model(differences[:, k], min_std=0.0) for k in range(n_dots)]

@@ -397,6 +397,10 @@ def gauss_newton_surrogate(
 ) -> RawSolution:
     """:func:`gauss_newton` on the least-squares surrogate (to compare with the other solvers)."""
     return gauss_newton(
-        program, X0, tolerance=tolerance, max_time_s=max_time_s, objective="surrogate",
+        program,
+        X0,
+        tolerance=tolerance,
+        max_time_s=max_time_s,
+        objective="surrogate",
         starts=starts,
-    )  # fmt: skip
+    )

@@ -164,9 +164,10 @@ def chosen_candidate(preference: Mapping[str, Any]) -> Mapping[str, Any]:
     """The chosen candidate's entry of one setting of a ``results.json`` condition."""
     choice = preference["chosen"]
     return next(
-        c for c in preference["candidates"]
+        c
+        for c in preference["candidates"]
         if (c["arm"], c["gesture"]) == (choice["arm"], choice["gesture"])
-    )  # fmt: skip
+    )
 
 
 def gesture_notes(results: Mapping[str, Any]) -> list[dict[str, Any]]:
@@ -195,9 +196,16 @@ def gesture_notes(results: Mapping[str, Any]) -> list[dict[str, Any]]:
                 f"{100 * check['final_to_target_m']:.1f} cm from its target, which the arm "
                 f"can reach to {100 * check['best_reach_m']:.1f} cm; {why}"
             )
-            notes.append(outcome_record(
-                "gesture_not_made", message, condition=condition["id"], setting=name,
-                final_to_target_m=check["final_to_target_m"], best_reach_m=check["best_reach_m"],
-                J_tot=chosen["J_tot"], closest_reach_J_tot=check["closest_reach_J_tot"],
-            ))  # fmt: skip
+            notes.append(
+                outcome_record(
+                    "gesture_not_made",
+                    message,
+                    condition=condition["id"],
+                    setting=name,
+                    final_to_target_m=check["final_to_target_m"],
+                    best_reach_m=check["best_reach_m"],
+                    J_tot=chosen["J_tot"],
+                    closest_reach_J_tot=check["closest_reach_J_tot"],
+                )
+            )
     return notes

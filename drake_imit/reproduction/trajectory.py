@@ -193,11 +193,16 @@ class JointTrajectory:
         points = []
         for t, q, v in zip(self.time_s, self.positions, self.velocities, strict=True):
             nanoseconds = round(float(t) * 1e9)
-            points.append({
-                "positions": [float(x) for x in q],
-                "velocities": [float(x) for x in v],
-                "time_from_start": {"sec": nanoseconds // 10**9, "nanosec": nanoseconds % 10**9},
-            })  # fmt: skip
+            points.append(
+                {
+                    "positions": [float(x) for x in q],
+                    "velocities": [float(x) for x in v],
+                    "time_from_start": {
+                        "sec": nanoseconds // 10**9,
+                        "nanosec": nanoseconds % 10**9,
+                    },
+                }
+            )
         return {"joint_names": list(self.joint_names), "points": points}
 
     @classmethod
@@ -223,16 +228,21 @@ class JointTrajectory:
                 v = np.asarray(point["velocities"], dtype=float)
                 t = int(stamp["sec"]) + int(stamp["nanosec"]) * 1e-9
             except (KeyError, TypeError, ValueError):
-                raise InputError.at(source, f"points[{i}]", point, "positions, velocities"
-                                    " and time_from_start {sec, nanosec}") from None  # fmt: skip
+                raise InputError.at(
+                    source,
+                    f"points[{i}]",
+                    point,
+                    "positions, velocities and time_from_start {sec, nanosec}",
+                ) from None
             if q.shape != (len(names),) or v.shape != q.shape or not np.all(np.isfinite([*q, *v])):
                 raise InputError.at(source, f"points[{i}]", point, f"{len(names)} finite values")
             rows.append((t, q, v))
         time_s = np.array([r[0] for r in rows])
         if np.any(np.diff(time_s) <= 0):
             raise InputError.at(source, "points.time_from_start", "not increasing", "increasing")
-        return cls(tuple(names), time_s, np.array([r[1] for r in rows]),
-                   np.array([r[2] for r in rows]))  # fmt: skip
+        return cls(
+            tuple(names), time_s, np.array([r[1] for r in rows]), np.array([r[2] for r in rows])
+        )
 
 
 def joint_trajectory(
