@@ -40,7 +40,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
     from pydrake.trajectories import PiecewisePolynomial
 
-    from drake_imit.experiment import CandidateOutcome, Experiment
+    from drake_imit.experiment import Experiment
+    from drake_imit.outcomes import CandidateOutcome
     from drake_imit.reproduction.trajectory import JointTrajectory
 
 FIGURES = ("fig45", "fig6", "table2", "table1", "preference_map")

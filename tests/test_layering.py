@@ -78,7 +78,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "reproduction.trajectory",
     ),
     "checks": ("checks.simulation", "checks.setup_checks"),
-    "experiment": ("experiment",),
+    "experiment": ("outcomes", "experiment"),
     # downstream of a run: its outputs, and what runs many (sweep, bench)
     "analysis": (
         "analysis.report",

@@ -34,8 +34,8 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from drake_imit.encoding.demonstrations import Demonstration
-    from drake_imit.experiment import ConditionOutcome
     from drake_imit.io.scenario import BodySpec, Dot
+    from drake_imit.outcomes import ConditionOutcome
     from drake_imit.reproduction.condition_model import EncodedCondition
 
 

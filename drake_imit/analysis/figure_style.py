@@ -24,12 +24,8 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from drake_imit.experiment import (
-        CandidateOutcome,
-        ConditionOutcome,
-        PreferenceOutcome,
-    )
     from drake_imit.io.scenario import Dot
+    from drake_imit.outcomes import CandidateOutcome, ConditionOutcome, PreferenceOutcome
 
 DOT_COLOURS = {"red": "tab:red", "green": "tab:green", "blue": "tab:blue", "yellow": "gold"}
 

@@ -38,10 +38,8 @@ from drake_imit.util.progress import bar
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-    from drake_imit.experiment import (
-        ConditionOutcome,
-        Experiment,
-    )
+    from drake_imit.experiment import Experiment
+    from drake_imit.outcomes import ConditionOutcome
 
 __all__ = [
     "figure_png",

@@ -31,10 +31,8 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from drake_imit.experiment import (
-        ConditionOutcome,
-        Experiment,
-    )
+    from drake_imit.experiment import Experiment
+    from drake_imit.outcomes import ConditionOutcome
 
 
 def plot_hand_paths(experiment: Experiment) -> Figure:
