@@ -43,8 +43,8 @@ from drake_imit.outcomes import (
     ConditionOutcome,
     PreferenceOutcome,
     Timings,
+    experiment_results,
     reproduction_trajectory,
-    results_dict,
 )
 from drake_imit.reproduction.baseline import (
     BaselineResult,
@@ -283,7 +283,7 @@ def _run_experiment(
                 scenario.robot, scenario.scene, setup.kinematics.description, outcomes
             )
 
-    results = results_dict(scenario, outcomes, timings.as_dict(), ramps)
+    results = experiment_results(scenario, outcomes, timings.as_dict(), ramps).to_dict()
     results["warnings"] = result_warnings(results)  # real problems, printed
     results["gesture_notes"] = gesture_notes(results)  # outcomes of eq. 4, in table2.md
     return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
@@ -519,15 +519,16 @@ def reproduce_candidate(
         posture, _ = BestReach(kinematics, request.rest_posture).posture(candidate.arm, above)
         return reach_motion(reference.time_s, request.rest_posture, posture)
 
-    for name, alpha in settings:
-        begin = time.perf_counter()
+    for name, alpha in settings:  # CPU seconds of this process (BLAS on one thread)
+        begin = time.process_time()
         base = reproduce_baseline(rollouts, alpha)
-        middle = time.perf_counter()
+        middle = time.process_time()
         capped = []  # per solve: stopped by the wall-clock safety net
 
         def solve(end_reach=None, starts=None, initial=None, alpha=alpha, base=base, capped=capped):
             if starts is None:  # the baseline's gamma = 0 roll-out
                 starts = other_starts(rollouts, base)
+            cpu = time.process_time()
             result = reproduce(
                 request,
                 alpha,
@@ -537,7 +538,7 @@ def reproduce_candidate(
                 other_starts=starts,
             )
             gesture_check = end_reach is not None or initial is not None
-            solve_s[1 if gesture_check else 0] += result.solve_time_s
+            solve_s[1 if gesture_check else 0] += time.process_time() - cpu
             capped.append(result.time_capped)
             return result
 
@@ -546,7 +547,7 @@ def reproduce_candidate(
         )
         program = replace(program, time_capped=any(capped))  # the gesture check's solves too
         baseline_s += middle - begin
-        program_s += time.perf_counter() - middle
+        program_s += time.process_time() - middle
         results[name] = (base, program, check)
     return _Reproduced(results, baseline_s, program_s, *solve_s)
 

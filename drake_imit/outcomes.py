@@ -5,6 +5,7 @@ timings of a run.
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -13,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from drake_imit.io.results import CandidateResult, ConditionResult, Results, SettingResult
 from drake_imit.io.scenario import Scenario
 from drake_imit.reproduction.baseline import BaselineResult
 from drake_imit.reproduction.candidates import Candidate
@@ -20,13 +22,26 @@ from drake_imit.reproduction.condition_model import EncodedCondition, Ramps
 from drake_imit.reproduction.reference import ConditionReference
 from drake_imit.util.results_input import RESULTS_FORMAT, RESULTS_FORMAT_VERSION
 
+CPU_STAGES = frozenset({"baseline", "program", "optimisation", "gesture_check"})
+"""The stages whose time is CPU time, summed over the worker processes."""
+
+
+def process_cpu_s() -> float:
+    """CPU seconds of this process and of its finished worker processes (user + system)."""
+    t = os.times()
+    return t.user + t.system + t.children_user + t.children_system
+
 
 @dataclass
 class Timings:
-    """Wall time per stage, seconds, in the order the stages ran."""
+    """Seconds per stage, in the order the stages ran: wall time, except the stages
+    :data:`CPU_STAGES` (CPU time of the candidates' solves, summed over the workers);
+    ``total`` is the run's wall time, ``cpu_total`` its CPU time (this process and its
+    workers)."""
 
     stages: dict[str, float] = field(default_factory=dict)
     start: float = field(default_factory=time.perf_counter)
+    cpu_start: float = field(default_factory=process_cpu_s)
 
     @contextmanager
     def stage(self, name: str) -> Iterator[None]:
@@ -41,7 +56,11 @@ class Timings:
         self.stages[name] = self.stages.get(name, 0.0) + seconds
 
     def as_dict(self) -> dict[str, float]:
-        return {"total": time.perf_counter() - self.start, **self.stages}
+        return {
+            "total": time.perf_counter() - self.start,
+            "cpu_total": process_cpu_s() - self.cpu_start,
+            **self.stages,
+        }
 
 
 @dataclass(frozen=True, eq=False)
@@ -113,65 +132,67 @@ def drake_version() -> str:
         return "unknown"
 
 
-def results_dict(
+def experiment_results(
     scenario: Scenario,
     outcomes: Sequence[ConditionOutcome],
     timings: dict[str, float],
     ramps: Ramps,
-) -> dict[str, Any]:
-    """The ``results.json`` contract (``docs/results.schema.json``): with the calibrated ramps
-    and the solver settings, so that the costs and weights can be read from the file alone."""
-    conditions = [_condition_dict(outcome) for outcome in outcomes]
+) -> Results:
+    """The results of a run (``io.results``; ``results.json`` is their ``to_dict()``): with
+    the calibrated ramps and the solver settings, so that the costs and weights can be read
+    from the file alone."""
     solver = scenario.solver
-    return {
-        "format": RESULTS_FORMAT,
-        "format_version": RESULTS_FORMAT_VERSION,
-        "scenario": scenario.name,
-        "scenario_file": str(scenario.source) if scenario.source else None,
-        "seed": scenario.seed,
-        "drake_version": drake_version(),
-        "timings_s": timings,
-        "ramps": {
+    return Results(
+        format=RESULTS_FORMAT,
+        format_version=RESULTS_FORMAT_VERSION,
+        scenario=scenario.name,
+        scenario_file=str(scenario.source) if scenario.source else None,
+        seed=scenario.seed,
+        drake_version=drake_version(),
+        timings_s=timings,
+        ramps={
             "joint_rad": {"sigma_min": ramps.joint.sigma_min, "sigma_max": ramps.joint.sigma_max},
             "position_m": {
                 "sigma_min": ramps.position.sigma_min,
                 "sigma_max": ramps.position.sigma_max,
             },
         },
-        "solver": {
+        solver={
             "knots": solver.knots,
             "tolerance": solver.tolerance,
             "max_time_s": solver.max_time_s,
             "solvers": list(solver.solvers),
         },
-        "conditions": conditions,
-    }
+        conditions=tuple(_condition_result(outcome) for outcome in outcomes),
+    )
 
 
-def _condition_dict(outcome: ConditionOutcome) -> dict[str, Any]:
-    """One condition of ``results.json``: its weights and, per setting, the candidates."""
+def _condition_result(outcome: ConditionOutcome) -> ConditionResult:
+    """One condition's results: its weights and, per setting, the candidates."""
     condition = outcome.encoded.condition
     preferences = {}
     for name, pref in outcome.preferences.items():
         chosen = pref.candidates[pref.chosen].candidate
-        preferences[name] = {
-            "alpha": [float(a) for a in pref.alpha],
-            "candidates": [_candidate_dict(r, outcome, name) for r in pref.candidates],
-            "chosen": {"arm": chosen.arm, "gesture": chosen.gesture},
-            "simulation": pref.simulation.as_dict() if pref.simulation is not None else None,
-        }
-    return {
-        "id": condition.id,
-        "demonstrated_arm": condition.arm,
-        "gesture": condition.gesture,
-        "dots": condition.dots,
-        "weights": outcome.encoded.weights.as_dict(),
-        "preferences": preferences,
-    }
+        preferences[name] = SettingResult(
+            alpha=tuple(float(a) for a in pref.alpha),
+            candidates=tuple(_candidate_result(r, outcome, name) for r in pref.candidates),
+            chosen={"arm": chosen.arm, "gesture": chosen.gesture},
+            simulation=pref.simulation.as_dict() if pref.simulation is not None else None,
+        )
+    return ConditionResult(
+        id=condition.id,
+        demonstrated_arm=condition.arm,
+        gesture=condition.gesture,
+        dots=condition.dots,
+        weights=outcome.encoded.weights.as_dict(),
+        preferences=preferences,
+    )
 
 
-def _candidate_dict(r: CandidateOutcome, outcome: ConditionOutcome, setting: str) -> dict:
-    """One candidate of ``results.json`` under the setting ``setting``."""
+def _candidate_result(
+    r: CandidateOutcome, outcome: ConditionOutcome, setting: str
+) -> CandidateResult:
+    """One candidate's results under the setting ``setting``."""
     from drake_imit.reproduction.cost import goal_terms
     from drake_imit.reproduction.trajectory import (
         dense_motion,
@@ -184,28 +205,28 @@ def _candidate_dict(r: CandidateOutcome, outcome: ConditionOutcome, setting: str
     baseline_motion = dense_motion(reference.time_s, r.baseline.joint_angles)
     terms = goal_terms(reference, r.candidate.arm, reference.time_s, r.joint_angles, r.hand_path)
     csv = file_name(outcome.encoded.condition.id, setting, r.candidate.arm, r.candidate.gesture)
-    return {
-        "arm": r.candidate.arm,
-        "gesture": r.candidate.gesture,
-        "goal_costs": [float(g) for g in r.goal_costs],
-        "J_terms": terms.as_dict(),
-        "J_tot": r.J_tot,
-        "baseline": {
+    return CandidateResult(
+        arm=r.candidate.arm,
+        gesture=r.candidate.gesture,
+        goal_costs=tuple(float(g) for g in r.goal_costs),
+        J_terms=terms.as_dict(),
+        J_tot=r.J_tot,
+        baseline={
             "J_tot": r.baseline.J_tot,
             "gamma": r.baseline.gamma,
             "time_s": r.baseline.time_s,
             "feasible": bool(program.warm_start_feasible),
             "motion": motion_check(*baseline_motion).as_dict(),
         },
-        "program": program.as_dict(),
-        "final_hand_m": [float(v) for v in r.hand_path[-1]],
-        "target_m": [float(v) for v in r.candidate.target_m],
-        "target": {
+        program=program.as_dict(),
+        final_hand_m=tuple(float(v) for v in r.hand_path[-1]),
+        target_m=tuple(float(v) for v in r.candidate.target_m),
+        target={
             "reachable": bool(r.best_reach_m <= REACHABLE_TOLERANCE_M),
             "best_reach_distance_m": r.best_reach_m,
         },
-        "gesture_check": r.gesture_check.as_dict(),
-        "motion": motion_check(*r.trajectory).as_dict(),
-        "trajectory_file": csv,
-        "joint_trajectory_file": ros_file_name(csv),
-    }
+        gesture_check=r.gesture_check.as_dict(),
+        motion=motion_check(*r.trajectory).as_dict(),
+        trajectory_file=csv,
+        joint_trajectory_file=ros_file_name(csv),
+    )

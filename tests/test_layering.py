@@ -35,7 +35,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "util.schema",
         "util.goal_layout",
     ),
-    "io": ("io.scenario",),
+    "io": ("io.scenario", "io.results"),
     "robot": (
         "robot.model_source",
         "robot.description",

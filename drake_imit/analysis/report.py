@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from drake_imit.encoding.weights import PAPER_TABLE_I, TABLE_I_ROWS, mean_weights
+from drake_imit.outcomes import CPU_STAGES, process_cpu_s
 from drake_imit.reproduction.candidates import mirror_arm
 from drake_imit.reproduction.gesture_check import MADE_TOLERANCE_M, chosen_candidate
 from drake_imit.util import atomic_io
@@ -286,15 +287,20 @@ def summary_text(results: Mapping[str, Any]) -> str:
             cells.append(f"{chosen['arm']:>5} {chosen['gesture']:<13} J={j:.3f}")
         lines.append(f"{condition['id']:<{width}}  " + "  ".join(f"{c:<28}" for c in cells))
     timings = results["timings_s"]
-    cpu = {"baseline", "program", "optimisation", "gesture_check"}
-    cpu = cpu if "reproduction" in timings else set()
+    cpu = CPU_STAGES if "reproduction" in timings else set()
     stages = ", ".join(
-        f"{k} {v:.2f}" + (" cpu" if k in cpu else "") for k, v in timings.items() if k != "total"
+        f"{k} {v:.2f}" + (" cpu" if k in cpu else "")
+        for k, v in timings.items()
+        if k not in ("total", "cpu_total")
     )
     lines += ["", f"Program against baseline: {program_against_baseline_text(results)}."]
     if (gestures := gesture_summary(results)) is not None:
         lines += ["", gestures[:1].upper() + gestures[1:] + "."]
-    lines += ["", f"time {timings['total']:.2f} s ({stages})"]
+    cpu_total = timings.get("cpu_total")
+    spent = f"{timings['total']:.2f} s wall" + (
+        f", {cpu_total:.2f} s cpu" if cpu_total is not None else ""
+    )
+    lines += ["", f"time {spent}; stages in s, wall unless marked cpu: {stages}"]
     return "\n".join(lines)
 
 
@@ -367,7 +373,7 @@ def write_outputs(experiment: Any, out: Path) -> list[Path]:
     out = Path(out)
     results = experiment.results
     timings = results["timings_s"]
-    begin = time.perf_counter()
+    cpu_begin, begin = process_cpu_s(), time.perf_counter()
     written = figures.write_figures(experiment, out / "figures")
     timings["figures"] = time.perf_counter() - begin
     begin = time.perf_counter()
@@ -397,6 +403,8 @@ def write_outputs(experiment: Any, out: Path) -> list[Path]:
     timings["replay"] = time.perf_counter() - begin
     written += write_reproductions(experiment, out)
     timings["total"] += timings["figures"] + timings["replay"]
+    if "cpu_total" in timings:
+        timings["cpu_total"] += process_cpu_s() - cpu_begin
     return written + write_tables(results, out)
 
 
