@@ -97,9 +97,11 @@ def scenario_with(
             apply_edit(data, str(key), value, loaded.source)
         except InputError:
             raise InputError.at(
-                where, f"overrides[{key!r}]", value, "a dotted path of scenario fields,"
-                " e.g. 'solver.knots' or 'dots[0].position_m'"
-            ) from None  # fmt: skip
+                where,
+                f"overrides[{key!r}]",
+                value,
+                "a dotted path of scenario fields, e.g. 'solver.knots' or 'dots[0].position_m'",
+            ) from None
     try:
         return scenario_from_dict(data, source=loaded.source)
     except InputError as error:
@@ -235,9 +237,11 @@ class Run:
         if not wide:
             return frame
         return frame.pivot_table(
-            index=["condition", "arm", "gesture"], columns="preference", values="J_tot",
+            index=["condition", "arm", "gesture"],
+            columns="preference",
+            values="J_tot",
             sort=False,
-        )  # fmt: skip
+        )
 
     def candidates(self) -> pandas.DataFrame:
         """Every candidate of every condition and setting: what it cost, how it was solved,
@@ -352,8 +356,9 @@ class Run:
             raise InputError.at(None, "condition", condition, "one of " + ", ".join(by_id))
         if name == "fig6":
             limits = condition_figures.robot_limits(self.scenario.robot)
-            return Picture(figures.plot_condition(by_id[condition], self.scenario.dots,
-                                                  limits=limits))  # fmt: skip
+            return Picture(
+                figures.plot_condition(by_id[condition], self.scenario.dots, limits=limits)
+            )
         return Picture(figures.plot_preference_maps(by_id[condition]))
 
     def write(self, out: str | Path) -> list[Path]:

@@ -227,8 +227,10 @@ def _read_results(results_file: Path) -> dict:
 def _stale_reason(results: dict, results_file: Path, scenario: Any) -> str | None:
     """Why ``results`` (read from ``results_file``) are not the scenario's; None if they are."""
     if results.get("scenario") != scenario.name or results.get("seed") != scenario.seed:
-        return (f"it is for scenario {results.get('scenario')!r} seed {results.get('seed')},"
-                f" not {scenario.name!r} seed {scenario.seed}")  # fmt: skip
+        return (
+            f"it is for scenario {results.get('scenario')!r} seed {results.get('seed')},"
+            f" not {scenario.name!r} seed {scenario.seed}"
+        )
     source = scenario.source
     if source is not None and results.get("scenario_file") not in (None, str(source)):
         return f"it was computed from {results.get('scenario_file')}, not {source}"
@@ -271,11 +273,17 @@ def _experiment_results(scenario: str | None, results_file: Path | None) -> dict
         results = _read_results(DEFAULT_RESULTS)
         reason = _stale_reason(results, DEFAULT_RESULTS, loaded)
         if reason is None:
-            print(f"drake-imit: using {DEFAULT_RESULTS} (scenario {loaded.name}, seed"
-                  f" {loaded.seed}); --results FILE reads another", file=sys.stderr)  # fmt: skip
+            print(
+                f"drake-imit: using {DEFAULT_RESULTS} (scenario {loaded.name}, seed"
+                f" {loaded.seed}); --results FILE reads another",
+                file=sys.stderr,
+            )
             return results
-    print(f"drake-imit: not using {DEFAULT_RESULTS} ({reason}); running the experiment on"
-          f" {loaded.name} without simulation (about a minute)", file=sys.stderr)  # fmt: skip
+    print(
+        f"drake-imit: not using {DEFAULT_RESULTS} ({reason}); running the experiment on"
+        f" {loaded.name} without simulation (about a minute)",
+        file=sys.stderr,
+    )
     from drake_imit.experiment import run_experiment
 
     return run_experiment(loaded, simulate=False).results
@@ -296,8 +304,10 @@ def _cmd_preference_map(args: argparse.Namespace) -> int:
     written = write_preference_report(results, out)
     print(preference_markdown(preference_summary(results)))
     pictures = sum(path.suffix == ".png" for path in written)
-    print(f"wrote {len(written)} files into {out}/: preference_map.json, preference_map.md"
-          f" and {pictures} maps (PNG)")  # fmt: skip
+    print(
+        f"wrote {len(written)} files into {out}/: preference_map.json, preference_map.md"
+        f" and {pictures} maps (PNG)"
+    )
     return EXIT_OK
 
 
@@ -308,8 +318,12 @@ def _feedback_labels(args: argparse.Namespace) -> list:
 
     if (args.results is None) != (not args.label):
         given = "--label" if args.label else "--results"
-        raise InputError.at(None, given, args.label or str(args.results),
-                            "--results FILE and at least one --label, together")  # fmt: skip
+        raise InputError.at(
+            None,
+            given,
+            args.label or str(args.results),
+            "--results FILE and at least one --label, together",
+        )
     if args.feedback is None and args.results is None:
         raise InputError.at(None, "FEEDBACK", None, "a feedback file, or --results with --label")
     labels = [] if args.feedback is None else load_feedback(args.feedback)
@@ -369,8 +383,12 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
 def _robustness_arguments(p: argparse.ArgumentParser) -> None:
     _add_common_scenario(p)
     p.add_argument("--draws", type=int, default=20, help="demonstrators to draw (default: 20)")
-    p.add_argument("--out", type=_path, default=Path("results/robustness"),
-                   help="output folder (default: results/robustness)")  # fmt: skip
+    p.add_argument(
+        "--out",
+        type=_path,
+        default=Path("results/robustness"),
+        help="output folder (default: results/robustness)",
+    )
     p.add_argument("--workers", type=int, default=2, help="local Dask workers (default: 2)")
     p.add_argument("--seed", type=int, default=0, help="seed of the draws (default: 0)")
     _add_quiet(p)
@@ -401,24 +419,35 @@ class _Parser(argparse.ArgumentParser):
 
 
 EXAMPLES = {
-    "experiment": ["drake-imit experiment", "drake-imit experiment dots_close --out results/close",
-                   "drake-imit experiment --demos my_recordings --preference goal_directed"],
+    "experiment": [
+        "drake-imit experiment",
+        "drake-imit experiment dots_close --out results/close",
+        "drake-imit experiment --demos my_recordings --preference goal_directed",
+    ],
     "demonstrate": ["drake-imit demonstrate --out demos"],
-    "compare-solvers": ["drake-imit compare-solvers --out results/solvers",
-                        "drake-imit compare-solvers bekkering dots_close --out results/solvers"],
+    "compare-solvers": [
+        "drake-imit compare-solvers --out results/solvers",
+        "drake-imit compare-solvers bekkering dots_close --out results/solvers",
+    ],
     "bench": ["drake-imit bench", "drake-imit bench --sweep --out results/bench"],
-    "preference-map": ["drake-imit preference-map",
-                       "drake-imit preference-map --results results/results.json"],
-    "learn-preference": ["drake-imit learn-preference feedback.toml --out alpha.json",
-                         "drake-imit learn-preference --results results/results.json"
-                         " --label right-contralateral-dots:goal_directed=right"
-                         " --label left-contralateral-dots:goal_directed=left"],
+    "preference-map": [
+        "drake-imit preference-map",
+        "drake-imit preference-map --results results/results.json",
+    ],
+    "learn-preference": [
+        "drake-imit learn-preference feedback.toml --out alpha.json",
+        "drake-imit learn-preference --results results/results.json"
+        " --label right-contralateral-dots:goal_directed=right"
+        " --label left-contralateral-dots:goal_directed=left",
+    ],
     "sweep": ["drake-imit sweep problems/sweeps/dot_distance.toml --out results/sweep"],
     "kinematics": ["drake-imit kinematics", "drake-imit kinematics dots_close"],
     "robustness": ["drake-imit robustness --draws 20 --out results/robustness"],
-    "import": ["drake-imit import c3d trials/*.c3d --labels labels.toml --out demos",
-               "drake-imit import bvh takes/*.bvh --labels labels.toml --out demos"],
-}  # fmt: skip
+    "import": [
+        "drake-imit import c3d trials/*.c3d --labels labels.toml --out demos",
+        "drake-imit import bvh takes/*.bvh --labels labels.toml --out demos",
+    ],
+}
 """An example command line (or a few) per sub-command, shown by its ``--help``."""
 
 
@@ -431,8 +460,9 @@ def _experiment_arguments(p: argparse.ArgumentParser) -> None:
 
     _add_common_scenario(p)
     p.add_argument("--demos", type=_path, help="a recorded demonstration folder to use")
-    p.add_argument("--out", type=_path, default=Path("results"),
-                   help="output folder (default: results)")  # fmt: skip
+    p.add_argument(
+        "--out", type=_path, default=Path("results"), help="output folder (default: results)"
+    )
     p.add_argument(
         "--solver",
         choices=SOLVER_NAMES,
@@ -443,9 +473,12 @@ def _experiment_arguments(p: argparse.ArgumentParser) -> None:
         action="append",
         help="only this goal-preference setting (repeatable; default: all in the scenario)",
     )
-    p.add_argument("--workers", type=int, default=2,
-                   help="worker processes, at most 2 (default: 2); the results do not depend"
-                        " on it")  # fmt: skip
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=2,
+        help="worker processes, at most 2 (default: 2); the results do not depend on it",
+    )
     _add_quiet(p, "print only the summary (no stage lines, no progress bars)")
 
 
@@ -472,34 +505,56 @@ def _compare_solvers_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def _bench_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", type=_path, default=Path("results/bench"),
-                   help="output folder (default: results/bench)")  # fmt: skip
+    p.add_argument(
+        "--out",
+        type=_path,
+        default=Path("results/bench"),
+        help="output folder (default: results/bench)",
+    )
     p.add_argument(
         "--sweep", action="store_true", help="instead: sweep throughput, 1 and 2 workers"
     )
-    p.add_argument("--sweep-points", type=int, default=4,
-                   help="grid points of the sweep bench (default: 4)")  # fmt: skip
+    p.add_argument(
+        "--sweep-points", type=int, default=4, help="grid points of the sweep bench (default: 4)"
+    )
     _add_quiet(p)
 
 
 def _preference_map_arguments(p: argparse.ArgumentParser) -> None:
     _add_common_scenario(p)
-    p.add_argument("--results", type=_path,
-                   help=f"read this results.json (default: {DEFAULT_RESULTS} when it belongs"
-                   " to the scenario, else the experiment is run without simulation)")  # fmt: skip
-    p.add_argument("--out", type=_path, default=Path("results/preference"),
-                   help="output folder (default: results/preference)")  # fmt: skip
+    p.add_argument(
+        "--results",
+        type=_path,
+        help=f"read this results.json (default: {DEFAULT_RESULTS} when it belongs"
+        " to the scenario, else the experiment is run without simulation)",
+    )
+    p.add_argument(
+        "--out",
+        type=_path,
+        default=Path("results/preference"),
+        help="output folder (default: results/preference)",
+    )
     _add_quiet(p)
 
 
 def _learn_preference_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("feedback", type=_path, nargs="?", default=None,
-                   help="feedback TOML file (see README); optional with --results")  # fmt: skip
-    p.add_argument("--results", type=_path,
-                   help="a results.json whose goal costs the --label choices use")  # fmt: skip
-    p.add_argument("--label", action="append", default=[], metavar="COND:SETTING=ARM",
-                   help="the arm a person would choose for a condition and setting of"
-                   " --results (repeatable)")  # fmt: skip
+    p.add_argument(
+        "feedback",
+        type=_path,
+        nargs="?",
+        default=None,
+        help="feedback TOML file (see README); optional with --results",
+    )
+    p.add_argument(
+        "--results", type=_path, help="a results.json whose goal costs the --label choices use"
+    )
+    p.add_argument(
+        "--label",
+        action="append",
+        default=[],
+        metavar="COND:SETTING=ARM",
+        help="the arm a person would choose for a condition and setting of --results (repeatable)",
+    )
     p.add_argument(
         "--out",
         type=_path,
@@ -516,26 +571,57 @@ def _sweep_arguments(p: argparse.ArgumentParser) -> None:
 
 
 COMMANDS = (
-    ("experiment", "run the Bekkering experiment end to end", _experiment_arguments,
-     _cmd_experiment),
-    ("demonstrate", "write synthetic demonstrations to a folder", _demonstrate_arguments,
-     _cmd_demonstrate),
-    ("import", "motion-capture files (C3D, BVH) -> a demonstration set", _import_arguments,
-     _cmd_import),
-    ("compare-solvers", "every solver on every candidate, cold and warm",
-     _compare_solvers_arguments, _cmd_compare_solvers),
-    ("bench", "solver time and cost against the number of knots", _bench_arguments,
-     _cmd_bench),
-    ("preference-map", "where in the alpha simplex each hand is chosen",
-     _preference_map_arguments, _cmd_preference_map),
-    ("learn-preference", "the alpha that reproduces labelled choices",
-     _learn_preference_arguments, _cmd_learn_preference),
+    (
+        "experiment",
+        "run the Bekkering experiment end to end",
+        _experiment_arguments,
+        _cmd_experiment,
+    ),
+    (
+        "demonstrate",
+        "write synthetic demonstrations to a folder",
+        _demonstrate_arguments,
+        _cmd_demonstrate,
+    ),
+    (
+        "import",
+        "motion-capture files (C3D, BVH) -> a demonstration set",
+        _import_arguments,
+        _cmd_import,
+    ),
+    (
+        "compare-solvers",
+        "every solver on every candidate, cold and warm",
+        _compare_solvers_arguments,
+        _cmd_compare_solvers,
+    ),
+    ("bench", "solver time and cost against the number of knots", _bench_arguments, _cmd_bench),
+    (
+        "preference-map",
+        "where in the alpha simplex each hand is chosen",
+        _preference_map_arguments,
+        _cmd_preference_map,
+    ),
+    (
+        "learn-preference",
+        "the alpha that reproduces labelled choices",
+        _learn_preference_arguments,
+        _cmd_learn_preference,
+    ),
     ("sweep", "many scenarios through the pipeline, on Dask", _sweep_arguments, _cmd_sweep),
-    ("robustness", "Table II's hand choices over drawn demonstrators, on Dask",
-     _robustness_arguments, _cmd_robustness),
-    ("kinematics", "print each arm's reach and rest hand position", _add_common_scenario,
-     _cmd_kinematics),
-)  # fmt: skip
+    (
+        "robustness",
+        "Table II's hand choices over drawn demonstrators, on Dask",
+        _robustness_arguments,
+        _cmd_robustness,
+    ),
+    (
+        "kinematics",
+        "print each arm's reach and rest hand position",
+        _add_common_scenario,
+        _cmd_kinematics,
+    ),
+)
 """Each sub-command: name, one-line help, the function adding its arguments, its handler."""
 
 
@@ -555,9 +641,13 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for name, help_text, add_arguments, handler in COMMANDS:
         examples = "\n".join(f"  {line}" for line in EXAMPLES[name])
-        p = sub.add_parser(name, help=help_text, description=help_text[:1].upper()
-                           + help_text[1:] + ".", epilog=f"example:\n{examples}",
-                           formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+        p = sub.add_parser(
+            name,
+            help=help_text,
+            description=help_text[:1].upper() + help_text[1:] + ".",
+            epilog=f"example:\n{examples}",
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
         add_arguments(p)
         p.set_defaults(handler=handler)
     return parser

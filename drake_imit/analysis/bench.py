@@ -319,27 +319,20 @@ def run_bench(
         (a capped run times the cap), where there are two or more.
     """
     candidate = case.candidates[candidate_index]
-    runs_at = partial(_runs_at, solvers=solvers, repeats=repeats,
-                      slow_solver_max_knots=slow_solver_max_knots)  # fmt: skip
+    runs_at = partial(
+        _runs_at, solvers=solvers, repeats=repeats, slow_solver_max_knots=slow_solver_max_knots
+    )
     like_for_like = {solver: repeats for solver in LIKE_FOR_LIKE_SOLVERS if solver in solvers}
     n_solves = sum(2 * (sum(runs_at(K).values()) + sum(like_for_like.values())) for K in knots)
     with bar(repeats + n_solves, "bench", unit="solves") as advance:
-        baseline_times = []
-        for _ in range(repeats):
-            start = time.perf_counter()
-            baseline = baseline_of(case, candidate)
-            baseline_times.append(time.perf_counter() - start)
-            advance()
+        baseline, baseline_s = _timed_baseline(case, candidate, repeats, advance)
         rows, bounds_rows, conditioning = [], [], {}
         for K in knots:
-            rows += _bench_rows(case, candidate, baseline, K, runs_at(K), tolerance, max_time_s,
-                                advance)  # fmt: skip
-            bounds_rows += _bench_rows(case, candidate, baseline, K, like_for_like, tolerance,
-                                       max_time_s, advance, **BOUNDS_ONLY)  # fmt: skip
+            solve_at = partial(_bench_rows, case, candidate, baseline, K)
+            rows += solve_at(runs_at(K), tolerance, max_time_s, advance)
+            bounds_rows += solve_at(like_for_like, tolerance, max_time_s, advance, **BOUNDS_ONLY)
             program = case.program(candidate, K)
             conditioning[str(K)] = hessian_conditioning(program, warm_knots(program, baseline))
-    scaling, scaling_knots = fitted_growth(rows, solvers, max_time_s)
-    bounds_scaling, bounds_knots = fitted_growth(bounds_rows, tuple(like_for_like), max_time_s)
     bench = {
         "condition": case.reference.condition_id,
         "arm": candidate.arm,
@@ -348,20 +341,35 @@ def run_bench(
         "repeats": repeats,
         "max_time_s": max_time_s,
         "slow_solver_max_knots": slow_solver_max_knots,
-        "baseline_s": float(np.median(baseline_times)),
+        "baseline_s": baseline_s,
         "baseline_J_tot": baseline.J_tot,
-        "rows": rows,
-        "scaling": scaling,
-        "scaling_knots": scaling_knots,
+        **_growth_table(rows, solvers, max_time_s),
         "conditioning": conditioning,
-        "like_for_like": {
-            "rows": bounds_rows,
-            "scaling": bounds_scaling,
-            "scaling_knots": bounds_knots,
-        },
+        "like_for_like": _growth_table(bounds_rows, tuple(like_for_like), max_time_s),
     }
     bench["summary"] = bench_summary(bench)
     return bench
+
+
+def _timed_baseline(
+    case: Case, candidate: Candidate, repeats: int, advance: Callable[[], None]
+) -> tuple[BaselineResult, float]:
+    """The baseline of ``candidate``, made ``repeats`` times from fresh roll-outs, and the
+    median time of one (s)."""
+    seconds = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        baseline = baseline_of(case, candidate)
+        seconds.append(time.perf_counter() - start)
+        advance()
+    return baseline, float(np.median(seconds))
+
+
+def _growth_table(rows: list[dict], solvers: Sequence[str], max_time_s: float) -> dict:
+    """``{"rows", "scaling", "scaling_knots"}``: the bench rows with each solver's fitted
+    growth of warm time against K (:func:`fitted_growth`)."""
+    scaling, scaling_knots = fitted_growth(rows, solvers, max_time_s)
+    return {"rows": rows, "scaling": scaling, "scaling_knots": scaling_knots}
 
 
 def _runs_at(
@@ -440,8 +448,9 @@ def _like_for_like_summary(like_for_like: dict | None) -> dict:
     run's answer is from scipy's on their shared objective (relative)."""
     if not like_for_like:
         return {}
-    warm50 = {r["solver"]: r for r in like_for_like["rows"] if r["knots"] == 50
-              and r["start"] == "warm"}  # fmt: skip
+    warm50 = {
+        r["solver"]: r for r in like_for_like["rows"] if r["knots"] == 50 and r["start"] == "warm"
+    }
     scipy_row = warm50.get("scipy")
     if scipy_row is None:
         return {}

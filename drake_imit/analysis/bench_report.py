@@ -58,15 +58,16 @@ def _runs_text(bench: dict) -> str:
             knots.append(r["knots"])
     parts = []
     for runs, solvers in sorted(groups.items(), reverse=True):
-        where = "; ".join(f"{solver} at K = {', '.join(map(str, ks))}"
-                          for solver, ks in solvers.items())  # fmt: skip
+        where = "; ".join(
+            f"{solver} at K = {', '.join(map(str, ks))}" for solver, ks in solvers.items()
+        )
         parts.append(f"{runs} run{'s' if runs != 1 else ''} ({where})")
     slow = bench.get("slow_solver_max_knots")
     return (
         "Each time is the median of " + ", ".join(parts) + f"; every run capped at"
-        f" {bench['max_time_s']:g} s" + (f", SNOPT/IPOPT/NLopt none past K = {slow}." if slow
-                                         else ".")
-    )  # fmt: skip
+        f" {bench['max_time_s']:g} s"
+        + (f", SNOPT/IPOPT/NLopt none past K = {slow}." if slow else ".")
+    )
 
 
 def _like_for_like_lines(bench: dict) -> list[str]:
@@ -191,8 +192,10 @@ def bench_command(out_dir: str | Path, *, repeats: int = 5) -> int:
     write_json(out / "bench.json", bench)
     write_text(out / "bench.md", bench_markdown(bench))
     write_bytes(out / "bench.png", figure_png(plot_bench(bench["rows"])))
-    print(f"benched {len(bench['solvers'])} solvers at K = "
-          f"{', '.join(str(K) for K in sorted({r['knots'] for r in bench['rows']}))};"
-          f" wrote {out / 'bench.md'}, bench.json and bench.png (time and iterations"
-          " against K)")  # fmt: skip
+    print(
+        f"benched {len(bench['solvers'])} solvers at K = "
+        f"{', '.join(str(K) for K in sorted({r['knots'] for r in bench['rows']}))};"
+        f" wrote {out / 'bench.md'}, bench.json and bench.png (time and iterations"
+        " against K)"
+    )
     return 0

@@ -36,7 +36,7 @@ from drake_imit.reproduction.baseline import (
 )
 from drake_imit.reproduction.candidates import Candidate
 from drake_imit.reproduction.program import ReproductionProgram, start_knots
-from drake_imit.reproduction.solvers import SOLVER_FUNCTIONS, solve_program
+from drake_imit.reproduction.solvers import SOLVER_FUNCTIONS, ProgramResult, solve_program
 from drake_imit.util.atomic_io import ensure_writable_dir, write_bytes, write_text
 from drake_imit.util.parallel import fork_map
 from drake_imit.util.progress import bar
@@ -74,8 +74,10 @@ def compare_solvers_command(scenario_paths: list, out_dir: str | Path) -> int:
         solver_order=settings.solvers,
     )
     candidates = len({(r["case"], r["arm"]) for r in rows})
-    print(f"compared {len(solvers)} solvers on {candidates} candidates;"
-          f" wrote {Path(out_dir) / 'compare_solvers.md'}")  # fmt: skip
+    print(
+        f"compared {len(solvers)} solvers on {candidates} candidates;"
+        f" wrote {Path(out_dir) / 'compare_solvers.md'}"
+    )
     return 0
 
 
@@ -363,58 +365,117 @@ def _compare_candidate(
     :func:`cross_starts`), the experiment's program as the experiment solves it (the
     default path, and the experiment's whole reproduction with its gesture check), the
     same with the baseline's constraints only, and the best of the multi-start."""
-    knots, tolerance, max_time_s = settings.knots, settings.tolerance, settings.max_time_s
-    rows = []
     rollouts = rollouts_of(case, candidate)
     baseline = reproduce_baseline(rollouts, case.alpha)
     named = named_other_starts(rollouts, baseline)  # the default path's other starts
-    others = [Q for _, Q in named]
-    program = case.program(candidate, knots)
-    warm = warm_knots(program, baseline)
-    cold = np.tile(case.rest_posture, (knots, 1))
-    fallback = (baseline.joint_angles, baseline.hand_path)
-    gauss_newton_runs, warm_runs = {}, {}
-    for solver in solvers:
-        for start_label, guess in (("cold", cold), ("warm", warm)):
-            r = solve_program(program, solver, guess, tolerance=tolerance, max_time_s=max_time_s,
-                              fallback=fallback)  # fmt: skip
-            rows.append(_row(label, candidate, solver, start_label, r, baseline))
-            if solver == "gauss_newton":  # also two of the multi-start's runs
-                gauss_newton_runs[start_label] = r
-        warm_runs[solver] = r
-    options = {"tolerance": tolerance, "max_time_s": max_time_s, "fallback": fallback}
+    program = case.program(candidate, settings.knots)
+    guesses = {
+        "cold": np.tile(case.rest_posture, (settings.knots, 1)),
+        "warm": warm_knots(program, baseline),
+    }
+    options = {
+        "tolerance": settings.tolerance,
+        "max_time_s": settings.max_time_s,
+        "fallback": (baseline.joint_angles, baseline.hand_path),
+    }
+    runs = {
+        (solver, start): solve_program(program, solver, guess, **options)
+        for solver in solvers
+        for start, guess in guesses.items()
+    }
+    warm_runs = {solver: runs[solver, "warm"] for solver in solvers}
     for solver, r in cross_starts(program, warm_runs, **options):
-        rows.append(_row(label, candidate, solver, CROSS_START, r, baseline))
-    # the experiment's program, and the same with the baseline's constraints only
-    # (limits, start, velocity; no table, torso, acceleration or held end): like for like
-    relaxed = case.program(
-        candidate, knots, with_collision=False, with_table=False,
-        acceleration_limit=None, end_at_rest=False,
-    )  # fmt: skip
-    for name, built in ((DEFAULT_STARTS, program), (RELAXED, relaxed)):
-        r = solve_program(built, "gauss_newton", warm_knots(built, baseline), tolerance=tolerance,
-                          max_time_s=max_time_s, fallback=fallback,
-                          starts=[start_knots(built, Q) for Q in others])  # fmt: skip
+        runs[solver, CROSS_START] = r
+    rows = [
+        _row(label, candidate, solver, start, r, baseline) for (solver, start), r in runs.items()
+    ]
+    others = [Q for _, Q in named]
+    default_path = _default_path_runs(
+        case, candidate, settings.knots, program, baseline, others, options
+    )
+    for name, r in default_path:
         rows.append(_row(label, candidate, name, "warm", r, baseline))
     rows.append(_experiment_row(case, label, candidate, settings, baseline))
-    starts = [("baseline", warm), *((name, start_knots(program, Q)) for name, Q in named),
-              ("rest", cold)]  # fmt: skip
+    # the gauss_newton rows' own solves are two of the multi-start's runs
+    done = {
+        "baseline": runs.get(("gauss_newton", "warm")),
+        "rest": runs.get(("gauss_newton", "cold")),
+    }
+    names, multi = _multi_start_runs(program, named, guesses, seed, done, options)
+    rows.append(_multi_start_row(label, candidate, baseline, names, multi))
+    return rows
+
+
+def _default_path_runs(
+    case: Case,
+    candidate: Candidate,
+    knots: int,
+    program: ReproductionProgram,
+    baseline: BaselineResult,
+    others: list[np.ndarray],
+    options: dict,
+) -> list[tuple[str, ProgramResult]]:
+    """(row name, result) of the default path (Gauss-Newton from the baseline and the
+    ``others`` starts, (T, 4) rad each) on the experiment's ``program`` of ``knots`` knots
+    (``DEFAULT_STARTS``)
+    and on the same with the baseline's constraints only (``RELAXED``): the limits, the
+    start and the velocity; no table, torso, acceleration or held end (like for like)."""
+    relaxed = case.program(
+        candidate,
+        knots,
+        with_collision=False,
+        with_table=False,
+        acceleration_limit=None,
+        end_at_rest=False,
+    )
+    runs = []
+    for name, built in ((DEFAULT_STARTS, program), (RELAXED, relaxed)):
+        starts = [start_knots(built, Q) for Q in others]
+        runs.append(
+            (
+                name,
+                solve_program(
+                    built, "gauss_newton", warm_knots(built, baseline), **options, starts=starts
+                ),
+            )
+        )
+    return runs
+
+
+def _multi_start_runs(
+    program: ReproductionProgram,
+    named: list[tuple[str, np.ndarray]],
+    guesses: dict[str, np.ndarray],
+    seed: tuple[int, int],
+    done: dict,
+    options: dict,
+) -> tuple[list[str], list[ProgramResult]]:
+    """The multi-start's start names and runs: Gauss-Newton from the baseline
+    (``guesses["warm"]``), the default path's ``named`` other starts, the rest posture held
+    (``guesses["cold"]``) and random reaches (:func:`random_starts`, drawn from ``seed``) up
+    to ``MULTI_STARTS``; a start whose run is ``done`` already (name -> result) is not
+    solved again."""
+    starts = [
+        ("baseline", guesses["warm"]),
+        *((name, start_knots(program, Q)) for name, Q in named),
+        ("rest", guesses["cold"]),
+    ]
     rng = np.random.default_rng(seed)
     starts += [("random", X) for X in random_starts(program, MULTI_STARTS - len(starts), rng)]
-    # the gauss_newton rows' own solves are two of the multi-start's runs
-    done = {"baseline": gauss_newton_runs.get("warm"), "rest": gauss_newton_runs.get("cold")}
     runs = [
         done.get(name) or solve_program(program, "gauss_newton", X0, **options)
         for name, X0 in starts
     ]
-    rows.append(_multi_start_row(label, candidate, baseline, [name for name, _ in starts], runs))
-    return rows
+    return [name for name, _ in starts], runs
 
 
 def _experiment_row(
-    case: Case, label: str, candidate: Candidate, settings: SolverSettings,
+    case: Case,
+    label: str,
+    candidate: Candidate,
+    settings: SolverSettings,
     baseline: BaselineResult,
-) -> dict:  # fmt: skip
+) -> dict:
     """The ``EXPERIMENT`` row: the candidate reproduced by ``experiment.reproduce_candidate``
     under the scenario's solver settings (``settings``), with its own best reach."""
     from drake_imit.experiment import BestReach, reproduce_candidate
@@ -422,9 +483,13 @@ def _experiment_row(
     from drake_imit.reproduction.solvers import ReproductionRequest
 
     request = ReproductionRequest(
-        case.kinematics, candidate, case.reference, case.rest_posture,
-        case.limits(candidate.arm), settings,
-    )  # fmt: skip
+        case.kinematics,
+        candidate,
+        case.reference,
+        case.rest_posture,
+        case.limits(candidate.arm),
+        settings,
+    )
     best_reach_m = BestReach(case.kinematics, case.rest_posture)(candidate.arm, candidate.target_m)
     other = other_dot(candidate.target_m, case.reference.dot_positions)
     reproduced = reproduce_candidate(request, [("alpha", case.alpha)], best_reach_m, other)
@@ -507,12 +572,15 @@ def compare_solvers(
         partial(_compare_candidate, case, label, candidate, solvers, settings, (i, j))
         for i, (case, label) in enumerate(prepared_conditions)
         for j, candidate in enumerate(case.candidates)
-    ]  # fmt: skip
+    ]
     with bar(len(jobs), "compare-solvers", unit="candidates") as advance:
         rows = _with_gaps(
-            [row for rows in fork_map(jobs, stage="compare-solvers", on_done=advance)
-             for row in rows]
-        )  # fmt: skip
+            [
+                row
+                for rows in fork_map(jobs, stage="compare-solvers", on_done=advance)
+                for row in rows
+            ]
+        )
     _write_comparison(rows, out)
     return rows
 

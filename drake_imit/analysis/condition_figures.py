@@ -32,9 +32,10 @@ from drake_imit.util.errors import InputError
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
 
     from drake_imit.encoding.demonstrations import Demonstration
-    from drake_imit.experiment import ConditionOutcome
+    from drake_imit.experiment import CandidateOutcome, ConditionOutcome
     from drake_imit.io.scenario import BodySpec, Dot
     from drake_imit.reproduction.condition_model import EncodedCondition
 
@@ -200,12 +201,16 @@ def plot_condition(
     encoded = outcome.encoded
     condition = encoded.condition
     figure, axes = _condition_axes()
-    figure.suptitle(f"{condition_title(condition.id)}: demonstrations | HMM generalisation |"
-                    " robot reproduction")  # fmt: skip
+    figure.suptitle(
+        f"{condition_title(condition.id)}: demonstrations | HMM generalisation | robot reproduction"
+    )
     hand_rows = axes[JOINT_ROWS:_TOP_ROW]
-    demo_handles = _draw_demonstrations(axes[:JOINT_ROWS, 0], axes[_TOP_ROW, 0],
-                                        encoded.demonstrations,
-                                        coordinate_axes=hand_rows[:, 0])  # fmt: skip
+    demo_handles = _draw_demonstrations(
+        axes[:JOINT_ROWS, 0],
+        axes[_TOP_ROW, 0],
+        encoded.demonstrations,
+        coordinate_axes=hand_rows[:, 0],
+    )
     _draw_generalisation(axes[:, 1], encoded)
     robot_handles = _draw_reproductions(axes[:, 2], outcome, limits)
     for j in range(JOINT_ROWS):
@@ -223,8 +228,9 @@ def plot_condition(
     for col, title in enumerate(titles):
         axes[0, col].set_title(title)
         axes[_TOP_ROW - 1, col].set_xlabel("time [s]")
-        draw_dots(axes[_TOP_ROW, col], dot_names_of(dots), encoded.dot_positions,
-                   present=condition.dots)  # fmt: skip
+        draw_dots(
+            axes[_TOP_ROW, col], dot_names_of(dots), encoded.dot_positions, present=condition.dots
+        )
     hand_rows[0, 2].set_title("robot hand (robot space)", fontsize="medium")
     _top_view(axes[_TOP_ROW, 0], "demonstrated hand paths")
     _top_view(axes[_TOP_ROW, 1], "generalised hand path (keypoints)")
@@ -234,8 +240,14 @@ def plot_condition(
     columns = ((demo_handles + dot_handles, 3), (_model_handles(), 1), (robot_handles, 1))
     for col, (handles, ncol) in enumerate(columns):
         box = axes[_TOP_ROW, col].get_position()
-        figure.legend(handles=handles, loc="upper center", ncol=ncol, fontsize="small",
-                      bbox_to_anchor=((box.x0 + box.x1) / 2, 0.062), frameon=False)  # fmt: skip
+        figure.legend(
+            handles=handles,
+            loc="upper center",
+            ncol=ncol,
+            fontsize="small",
+            bbox_to_anchor=((box.x0 + box.x1) / 2, 0.062),
+            frameon=False,
+        )
     return figure
 
 
@@ -246,8 +258,7 @@ def _condition_axes() -> tuple[Figure, np.ndarray]:
     moves in its own space)."""
     # a fixed layout: constrained layout costs three times the render on 24 axes
     figure = new_figure(12.0, 19.0, layout=None)
-    figure.subplots_adjust(left=0.07, right=0.98, bottom=0.095, top=0.955, hspace=0.5,
-                           wspace=0.28)  # fmt: skip
+    figure.subplots_adjust(left=0.07, right=0.98, bottom=0.095, top=0.955, hspace=0.5, wspace=0.28)
     axes = figure.subplots(_TOP_ROW + 1, 3)
     for row in range(_TOP_ROW):
         for col in range(3):
@@ -287,18 +298,19 @@ def _draw_generalisation(column: Sequence[Axes], encoded: EncodedCondition) -> N
     for j, variable in enumerate(encoded.joints):
         g = variable.generalised
         column[j].plot(g.time_base_s, np.degrees(g.values[:, 0]), color="black", lw=1.8)
-        column[j].plot(g.keypoints.time_s, np.degrees(g.keypoints.values[:, 0]), "o",
-                       color="tab:red", ms=6)  # fmt: skip
+        column[j].plot(
+            g.keypoints.time_s, np.degrees(g.keypoints.values[:, 0]), "o", color="tab:red", ms=6
+        )
     hand_g = encoded.hand.generalised
     for k in range(HAND_ROWS):
         ax = column[JOINT_ROWS + k]
         ax.plot(hand_g.time_base_s, hand_g.values[:, k], color="black", lw=1.8)
-        ax.plot(hand_g.keypoints.time_s, hand_g.keypoints.values[:, k], "o", color="tab:red",
-                ms=6)  # fmt: skip
+        ax.plot(hand_g.keypoints.time_s, hand_g.keypoints.values[:, k], "o", color="tab:red", ms=6)
     top = column[_TOP_ROW]
     top.plot(hand_g.values[:, 0], hand_g.values[:, 1], color="black", lw=1.8)
-    top.plot(hand_g.keypoints.values[:, 0], hand_g.keypoints.values[:, 1], "o",
-             color="tab:red", ms=6)  # fmt: skip
+    top.plot(
+        hand_g.keypoints.values[:, 0], hand_g.keypoints.values[:, 1], "o", color="tab:red", ms=6
+    )
 
 
 LIMIT_MARGIN_DEG = 5.0
@@ -336,47 +348,106 @@ def _draw_reproductions(
 
     reference = outcome.reference
     for j in range(JOINT_ROWS):
-        column[j].plot(reference.time_s, np.degrees(reference.joint_reference[:, j]),
-                       color="0.5", ls="--", lw=1.0)  # fmt: skip
+        column[j].plot(
+            reference.time_s,
+            np.degrees(reference.joint_reference[:, j]),
+            color="0.5",
+            ls="--",
+            lw=1.0,
+        )
     styles = ("-", "--", "-.", ":")
     handles = [Line2D([], [], color="0.5", ls="--", lw=1.0, label="reference (robot space)")]
     arms = []
     for k, (name, pref) in enumerate(outcome.preferences.items()):
         best = chosen_candidate(pref)
-        arm = best.candidate.arm
-        arms.append(arm)
-        style = {"ls": styles[k % len(styles)], "color": ARM_COLOURS[arm], "lw": 1.8}
-        for j in range(JOINT_ROWS):
-            column[j].plot(reference.time_s, np.degrees(best.joint_angles[:, j]), **style)
-        path = best.hand_path
-        for axis in range(HAND_ROWS):
-            column[JOINT_ROWS + axis].plot(reference.time_s, path[:, axis], **style)
-        top = column[_TOP_ROW]
-        top.plot(path[:, 0], path[:, 1], **style)
-        top.plot(path[-1, 0], path[-1, 1], "o", ms=6, mfc="white", mew=1.2,
-                 color=ARM_COLOURS[arm], zorder=4)  # fmt: skip
-        handles.append(Line2D([], [], label=f"{setting_title(name)}: {arm} arm,"
-                              f" {best.candidate.gesture}", **style))  # fmt: skip
+        arms.append(best.candidate.arm)
+        style = {"ls": styles[k % len(styles)], "color": ARM_COLOURS[best.candidate.arm], "lw": 1.8}
+        handles.append(_draw_chosen(column, reference.time_s, name, best, style))
         mirror = pref.candidates[0]  # the mirror candidate: its attempt, where not chosen
         if mirror is not best:
-            attempt = {"ls": ":", "color": ARM_COLOURS[mirror.candidate.arm], "lw": 1.2}
-            top.plot(mirror.hand_path[:, 0], mirror.hand_path[:, 1], **attempt)
-            top.plot(*mirror.hand_path[-1, :2], "o", ms=4, mfc="white",
-                     color=ARM_COLOURS[mirror.candidate.arm], zorder=4)  # fmt: skip
-            label = (f"{setting_title(name)}: {mirror.candidate.arm} arm,"
-                     f" {mirror.candidate.gesture} (not chosen)")  # fmt: skip
-            handles.append(Line2D([], [], label=label, **attempt))
+            handles.append(_draw_unchosen(column[_TOP_ROW], name, mirror))
     if limits:
-        moved = np.degrees(
-            np.vstack([chosen_candidate(p).joint_angles for p in outcome.preferences.values()])
-        )
-        span = np.column_stack([moved.min(axis=0), moved.max(axis=0)])
-        shown = list(dict.fromkeys(arms))
-        same = all(np.array_equal(limits[a], limits[shown[0]]) for a in shown)
-        groups = [(shown, "0.2")] if same else [([a], ARM_COLOURS[a]) for a in shown]
-        for group, colour in groups:
-            if _draw_limits(column, limits[group[0]], span, colour):
-                whose = " and ".join(group) + (" arm's" if len(group) == 1 else " arms'")
-                handles.append(Line2D([], [], color=colour, ls=":", lw=1.4,
-                                      label=f"joint limit ({whose})"))  # fmt: skip
+        handles += _limit_handles(column, outcome, arms, limits)
+    return handles
+
+
+def _draw_chosen(
+    column: Sequence[Axes],
+    time_s: np.ndarray,
+    name: str,
+    best: CandidateOutcome,
+    style: dict,
+) -> Line2D:
+    """The chosen reproduction of setting ``name`` in Fig. 6's right column: its joint
+    angles (deg) and hand x, y, z (m) against ``time_s`` (T,) s, its hand path from above
+    ending in a hollow circle. Returns its legend entry."""
+    from matplotlib.lines import Line2D
+
+    for j in range(JOINT_ROWS):
+        column[j].plot(time_s, np.degrees(best.joint_angles[:, j]), **style)
+    path = best.hand_path
+    for axis in range(HAND_ROWS):
+        column[JOINT_ROWS + axis].plot(time_s, path[:, axis], **style)
+    top = column[_TOP_ROW]
+    top.plot(path[:, 0], path[:, 1], **style)
+    top.plot(
+        path[-1, 0],
+        path[-1, 1],
+        "o",
+        ms=6,
+        mfc="white",
+        mew=1.2,
+        color=style["color"],
+        zorder=4,
+    )
+    label = f"{setting_title(name)}: {best.candidate.arm} arm, {best.candidate.gesture}"
+    return Line2D([], [], label=label, **style)
+
+
+def _draw_unchosen(top: Axes, name: str, mirror: CandidateOutcome) -> Line2D:
+    """The mirror candidate's hand path under setting ``name``, not chosen, dotted in the top
+    view (m) and ending in a small hollow circle. Returns its legend entry."""
+    from matplotlib.lines import Line2D
+
+    attempt = {"ls": ":", "color": ARM_COLOURS[mirror.candidate.arm], "lw": 1.2}
+    top.plot(mirror.hand_path[:, 0], mirror.hand_path[:, 1], **attempt)
+    top.plot(
+        *mirror.hand_path[-1, :2],
+        "o",
+        ms=4,
+        mfc="white",
+        color=ARM_COLOURS[mirror.candidate.arm],
+        zorder=4,
+    )
+    label = (
+        f"{setting_title(name)}: {mirror.candidate.arm} arm,"
+        f" {mirror.candidate.gesture} (not chosen)"
+    )
+    return Line2D([], [], label=label, **attempt)
+
+
+def _limit_handles(
+    column: Sequence[Axes],
+    outcome: ConditionOutcome,
+    arms: Sequence[str],
+    limits: Mapping[str, tuple[np.ndarray, np.ndarray]],
+) -> list[Line2D]:
+    """The joint limits (rad) of the chosen ``arms`` that bound their motion, dotted in the
+    joint rows (one grey set when the arms share them); their legend entries."""
+    from matplotlib.lines import Line2D
+
+    moved = np.degrees(
+        np.vstack([chosen_candidate(p).joint_angles for p in outcome.preferences.values()])
+    )
+    span = np.column_stack([moved.min(axis=0), moved.max(axis=0)])
+    shown = list(dict.fromkeys(arms))
+    same = all(np.array_equal(limits[a], limits[shown[0]]) for a in shown)
+    groups = [(shown, "0.2")] if same else [([a], ARM_COLOURS[a]) for a in shown]
+    handles = []
+    for group, colour in groups:
+        if _draw_limits(column, limits[group[0]], span, colour):
+            whose = " and ".join(group) + (" arm's" if len(group) == 1 else " arms'")
+            handles.append(
+                Line2D([], [], color=colour, ls=":", lw=1.4, label=f"joint limit ({whose})")
+            )
     return handles

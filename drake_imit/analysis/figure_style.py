@@ -93,8 +93,7 @@ def draw_dots(ax: Axes, names: Sequence[str], positions_m: np.ndarray, *, presen
         if present:
             ax.plot(p[0], p[1], "o", ms=12, color=colour, alpha=0.7, zorder=1)
         else:  # a hollow ring in the dot's colour: which one, and that it was not there
-            ax.plot(p[0], p[1], "o", ms=12, mfc="none", mew=1.5, color=colour, alpha=0.6,
-                    zorder=1)  # fmt: skip
+            ax.plot(p[0], p[1], "o", ms=12, mfc="none", mew=1.5, color=colour, alpha=0.6, zorder=1)
 
 
 def chosen_candidate(pref: PreferenceOutcome) -> CandidateOutcome:
@@ -110,13 +109,27 @@ def dot_legend_handles(names: Sequence[str], *, present: bool) -> list:
     for name in names:
         if present:
             colour = DOT_COLOURS.get(name, "black")
-            handles.append(Line2D([], [], ls="", marker="o", ms=9, color=colour, alpha=0.7,
-                                  label=f"{name} dot"))  # fmt: skip
+            handles.append(
+                Line2D(
+                    [], [], ls="", marker="o", ms=9, color=colour, alpha=0.7, label=f"{name} dot"
+                )
+            )
         else:
             colour = DOT_COLOURS.get(name, "black")
-            handles.append(Line2D([], [], ls="", marker="o", ms=9, mfc="none", mew=1.5,
-                                  color=colour, alpha=0.6,
-                                  label=f"{name} dot's place (absent)"))  # fmt: skip
+            handles.append(
+                Line2D(
+                    [],
+                    [],
+                    ls="",
+                    marker="o",
+                    ms=9,
+                    mfc="none",
+                    mew=1.5,
+                    color=colour,
+                    alpha=0.6,
+                    label=f"{name} dot's place (absent)",
+                )
+            )
     return handles
 
 

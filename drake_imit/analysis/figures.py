@@ -80,14 +80,17 @@ def plot_preference_maps(outcome: ConditionOutcome) -> Figure:
     from drake_imit.analysis.preference_plots import plot_preference_rows
 
     prefs = outcome.preferences
-    rows = [(name, pref.alpha, np.array([r.goal_costs for r in pref.candidates]))
-            for name, pref in prefs.items()]  # fmt: skip
+    rows = [
+        (name, pref.alpha, np.array([r.goal_costs for r in pref.candidates]))
+        for name, pref in prefs.items()
+    ]
     first = next(iter(prefs.values()))
     labels = [f"{r.candidate.arm} arm ({r.candidate.gesture})" for r in first.candidates]
     slices = slice_values(pref.alpha for pref in prefs.values())
     figure = new_figure(4.2 * len(slices) + 0.4, 3.6 * len(rows) + 1.0)
-    return plot_preference_rows(rows, labels, condition_title(outcome.encoded.condition.id),
-                                figure=figure)  # fmt: skip
+    return plot_preference_rows(
+        rows, labels, condition_title(outcome.encoded.condition.id), figure=figure
+    )
 
 
 def write_figures(experiment: Experiment, folder: str | Path) -> list[Path]:
@@ -111,16 +114,23 @@ def write_figures(experiment: Experiment, folder: str | Path) -> list[Path]:
     ]
     limits = robot_limits(experiment.scenario.robot)
     for outcome in experiment.conditions:
-        jobs.append((f"fig6_{outcome.encoded.condition.id}.png",
-                     partial(plot_condition, outcome, experiment.scenario.dots,
-                             limits=limits)))  # fmt: skip
+        jobs.append(
+            (
+                f"fig6_{outcome.encoded.condition.id}.png",
+                partial(plot_condition, outcome, experiment.scenario.dots, limits=limits),
+            )
+        )
     jobs += [
         ("table2_heatmap.png", partial(plot_table2_heatmap, experiment)),
         ("table1_weights.png", partial(plot_table1_weights, experiment.results)),
     ]
     for outcome in preference_map_conditions(experiment):
-        jobs.append((f"preference_map_{outcome.encoded.condition.id}.png",
-                     partial(plot_preference_maps, outcome)))  # fmt: skip
+        jobs.append(
+            (
+                f"preference_map_{outcome.encoded.condition.id}.png",
+                partial(plot_preference_maps, outcome),
+            )
+        )
     return _render(jobs, folder)
 
 

@@ -31,10 +31,8 @@ if TYPE_CHECKING:
     from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
-    from drake_imit.experiment import (
-        ConditionOutcome,
-        Experiment,
-    )
+    from drake_imit.experiment import ConditionOutcome, Experiment, PreferenceOutcome
+    from drake_imit.reproduction.gesture_check import GestureCheck
 
 
 def plot_hand_paths(experiment: Experiment) -> Figure:
@@ -58,18 +56,14 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
         raise InputError.at(None, "experiment.conditions", (), "at least one condition")
     prefixes, dots = condition_grid(conditions)
     names = list(conditions[0].preferences)
-    n_cols = len(dots) * len(names)
-    # a fixed layout: constrained layout triples the render time of 16 panels
-    figure = new_figure(3.0 * n_cols, 3.0 * len(prefixes) + 1.8, layout=None)
-    height = figure.get_figheight()  # inches: 0.85 above for the titles, 0.95 below for the legend
-    figure.subplots_adjust(left=0.06, right=0.98, bottom=0.95 / height, top=1 - 0.85 / height,
-                           hspace=0.35, wspace=0.12)  # fmt: skip
-    axes = figure.subplots(len(prefixes), n_cols, squeeze=False, sharex=True, sharey=True)
+    figure, axes = _panel_grid(len(prefixes), len(dots) * len(names))
     arm_at_end = _arm_outline(experiment)
     view = _hand_path_view(conditions, arm_at_end)
     dot_names = dot_names_of(experiment.scenario.dots)
-    figure.suptitle("Robot hand paths of every candidate, top view (x towards the demonstrator;"
-                    " \u2713/\u2717: the chosen motion makes its gesture or not)")  # fmt: skip
+    figure.suptitle(
+        "Robot hand paths of every candidate, top view (x towards the demonstrator;"
+        " \u2713/\u2717: the chosen motion makes its gesture or not)"
+    )
     for ax in axes.flat:
         ax.set_visible(False)
     for outcome in conditions:
@@ -80,14 +74,26 @@ def plot_hand_paths(experiment: Experiment) -> Figure:
             _hand_path_panel(ax, outcome, name, dot_names, view)
             best = chosen_candidate(outcome.preferences[name])
             outline = arm_at_end(best.candidate.arm, best.joint_angles[-1])
-            ax.plot(outline[:, 0], outline[:, 1], ls="-", marker=".", color="0.15", lw=1.2, ms=6,
-                    zorder=4.5)  # fmt: skip
+            ax.plot(*outline[:, :2].T, ls="-", marker=".", color="0.15", lw=1.2, ms=6, zorder=4.5)
     for ax in axes[-1]:
         ax.set_xlabel("x [m]")
     for ax in axes[:, 0]:
         ax.set_ylabel("y [m]")
     _hand_path_legend(figure, dot_names, absent=False in dots)
     return figure
+
+
+def _panel_grid(n_rows: int, n_cols: int) -> tuple[Figure, np.ndarray]:
+    """The figure of :func:`plot_hand_paths` and its (n_rows, n_cols) panels, sharing their
+    axes, with room above for the titles and below for the legend."""
+    # a fixed layout: constrained layout triples the render time of 16 panels
+    figure = new_figure(3.0 * n_cols, 3.0 * n_rows + 1.8, layout=None)
+    height = figure.get_figheight()  # inches: 0.85 above for the titles, 0.95 below for the legend
+    figure.subplots_adjust(
+        left=0.06, right=0.98, bottom=0.95 / height, top=1 - 0.85 / height, hspace=0.35, wspace=0.12
+    )
+    axes = figure.subplots(n_rows, n_cols, squeeze=False, sharex=True, sharey=True)
+    return figure, axes
 
 
 def _arm_outline(experiment: Experiment) -> Callable[[str, np.ndarray], np.ndarray]:
@@ -98,8 +104,13 @@ def _arm_outline(experiment: Experiment) -> Callable[[str, np.ndarray], np.ndarr
     kinematics = robot_setup(experiment.scenario.robot).kinematics
 
     def outline(arm: str, q: np.ndarray) -> np.ndarray:
-        return np.array([kinematics.shoulder_position(arm), kinematics.elbow_position(arm, q),
-                         kinematics.hand_position(arm, q)])  # fmt: skip
+        return np.array(
+            [
+                kinematics.shoulder_position(arm),
+                kinematics.elbow_position(arm, q),
+                kinematics.hand_position(arm, q),
+            ]
+        )
 
     return outline
 
@@ -110,8 +121,9 @@ def _hand_path_view(
     """The square every hand-path panel shows: centre (2,) and half width, metres, around
     the dots (with a margin), every candidate's path and the chosen arms at their end."""
     points = [conditions[0].encoded.dot_positions[:, :2] + s * DOT_MARGIN_M for s in (-1, 1)]
-    points += [r.hand_path[:, :2] for c in conditions for p in c.preferences.values()
-               for r in p.candidates]  # fmt: skip
+    points += [
+        r.hand_path[:, :2] for c in conditions for p in c.preferences.values() for r in p.candidates
+    ]
     if arm_at_end is not None:
         chosen = [chosen_candidate(p) for c in conditions for p in c.preferences.values()]
         points += [arm_at_end(r.candidate.arm, r.joint_angles[-1])[:, :2] for r in chosen]
@@ -148,30 +160,65 @@ def _hand_path_panel(
     best = chosen_candidate(pref)
     target = best.candidate.hand_path
     ax.plot(target[:, 0], target[:, 1], ls=":", lw=1.5, color="0.35", zorder=2)
+    _draw_candidate_paths(ax, pref)
+    ax.plot(*best.candidate.target_m[:2], "+", ms=10, mew=2.0, color="black", zorder=5)
+    if best.gesture_check is not None:
+        _gesture_note(ax, best.gesture_check)
+    title = (
+        f"{condition_title(condition.id)}\n{setting_title(name)}: "
+        f"{best.candidate.arm} arm, {best.candidate.gesture}"
+    )
+    ax.set(title=title, aspect="equal", facecolor=TABLE_TOP)
+    ax.title.set_fontsize("small")
+    ax.set(xlim=(centre[0] - half, centre[0] + half), ylim=(centre[1] - half, centre[1] + half))
+    ax.tick_params(labelsize="small")
+
+
+def _draw_candidate_paths(ax: Axes, pref: PreferenceOutcome) -> None:
+    """Every candidate's hand path (m, top view) in its arm's colour, the chosen one bold,
+    each ending in a small hollow mark."""
     for index, result in enumerate(pref.candidates):
         chosen = index == pref.chosen
         path = result.hand_path
-        ax.plot(path[:, 0], path[:, 1], color=ARM_COLOURS[result.candidate.arm],
-                lw=2.5 if chosen else 1.0, ls="-" if chosen else "--", zorder=3)  # fmt: skip
-        ax.plot(path[-1, 0], path[-1, 1], "o", ms=5 if chosen else 3, mfc="white", mew=1.2,
-                color=ARM_COLOURS[result.candidate.arm], zorder=4)  # fmt: skip
-    ax.plot(*best.candidate.target_m[:2], "+", ms=10, mew=2.0, color="black", zorder=5)
-    check = best.gesture_check
-    made = bool(check.made) if check is not None else None
-    if made is not None:
-        to_target = 100 * float(check.final_to_target_m)
-        # at the right, half way up: between the two dots' sides, where no path runs
-        ax.text(0.97, 0.5, ("\u2713 gesture made" if made else "\u2717 not made")
-                + f"\n{to_target:.0f} cm from target", transform=ax.transAxes,
-                fontsize="small", color=MADE_COLOURS[made], ha="right", va="center", zorder=6,
-                bbox=_NOTE_BOX)  # fmt: skip
-    title = (f"{condition_title(condition.id)}\n{setting_title(name)}: "
-             f"{best.candidate.arm} arm, {best.candidate.gesture}")  # fmt: skip
-    ax.set(title=title, aspect="equal", facecolor=TABLE_TOP)
-    ax.title.set_fontsize("small")
-    ax.set(xlim=(centre[0] - half, centre[0] + half),
-           ylim=(centre[1] - half, centre[1] + half))  # fmt: skip
-    ax.tick_params(labelsize="small")
+        ax.plot(
+            path[:, 0],
+            path[:, 1],
+            color=ARM_COLOURS[result.candidate.arm],
+            lw=2.5 if chosen else 1.0,
+            ls="-" if chosen else "--",
+            zorder=3,
+        )
+        ax.plot(
+            path[-1, 0],
+            path[-1, 1],
+            "o",
+            ms=5 if chosen else 3,
+            mfc="white",
+            mew=1.2,
+            color=ARM_COLOURS[result.candidate.arm],
+            zorder=4,
+        )
+
+
+def _gesture_note(ax: Axes, check: GestureCheck) -> None:
+    """Whether the chosen motion makes its gesture: a tick or a cross at the panel's right
+    edge, with its final distance from the target (cm)."""
+    made = bool(check.made)
+    to_target = 100 * float(check.final_to_target_m)
+    # at the right, half way up: between the two dots' sides, where no path runs
+    ax.text(
+        0.97,
+        0.5,
+        ("\u2713 gesture made" if made else "\u2717 not made")
+        + f"\n{to_target:.0f} cm from target",
+        transform=ax.transAxes,
+        fontsize="small",
+        color=MADE_COLOURS[made],
+        ha="right",
+        va="center",
+        zorder=6,
+        bbox=_NOTE_BOX,
+    )
 
 
 def _hand_path_legend(figure: Figure, dot_names: Sequence[str], *, absent: bool) -> None:
@@ -180,26 +227,60 @@ def _hand_path_legend(figure: Figure, dot_names: Sequence[str], *, absent: bool)
     ``absent``, the hollow marks of where they would be)."""
     from matplotlib.lines import Line2D
 
-    handles = [Line2D([], [], color=ARM_COLOURS[arm], lw=2.5, label=f"{arm} arm, chosen")
-               for arm in ARM_COLOURS]  # fmt: skip
-    handles += [Line2D([], [], color=ARM_COLOURS[arm], lw=1.0, ls="--",
-                       label=f"{arm} arm, not chosen") for arm in ARM_COLOURS]  # fmt: skip
-    handles.append(Line2D([], [], color="0.35", lw=1.5, ls=":",
-                          label="demonstration, mirrored to the chosen arm"))  # fmt: skip
-    handles.append(Line2D([], [], ls="", marker="o", ms=5, mfc="white", color="0.3",
-                          label="end of the path"))  # fmt: skip
-    handles.append(Line2D([], [], ls="", marker="+", ms=10, mew=2.0, color="black",
-                          label="the chosen arm's target"))  # fmt: skip
-    handles.append(Line2D([], [], ls="-", marker=".", ms=6, lw=1.2, color="0.15",
-                          label="the chosen arm at its end: shoulder, elbow, hand"))  # fmt: skip
+    handles = [
+        Line2D([], [], color=ARM_COLOURS[arm], lw=2.5, label=f"{arm} arm, chosen")
+        for arm in ARM_COLOURS
+    ]
+    handles += [
+        Line2D([], [], color=ARM_COLOURS[arm], lw=1.0, ls="--", label=f"{arm} arm, not chosen")
+        for arm in ARM_COLOURS
+    ]
+    handles.append(
+        Line2D(
+            [], [], color="0.35", lw=1.5, ls=":", label="demonstration, mirrored to the chosen arm"
+        )
+    )
+    handles.append(
+        Line2D([], [], ls="", marker="o", ms=5, mfc="white", color="0.3", label="end of the path")
+    )
+    handles.append(
+        Line2D(
+            [],
+            [],
+            ls="",
+            marker="+",
+            ms=10,
+            mew=2.0,
+            color="black",
+            label="the chosen arm's target",
+        )
+    )
+    handles.append(
+        Line2D(
+            [],
+            [],
+            ls="-",
+            marker=".",
+            ms=6,
+            lw=1.2,
+            color="0.15",
+            label="the chosen arm at its end: shoulder, elbow, hand",
+        )
+    )
     handles += dot_legend_handles(dot_names, present=True)
     if absent:
         handles += dot_legend_handles(dot_names, present=False)
     rows = math.ceil(len(handles) / LEGEND_ROW)  # a row of entries is as wide as 4 panels
     if rows > 1:  # room for the rows under the x labels
         figure.subplots_adjust(bottom=(0.75 + 0.2 * rows) / figure.get_figheight())
-    figure.legend(handles=handles, loc="lower center", ncol=math.ceil(len(handles) / rows),
-                  fontsize="small", bbox_to_anchor=(0.5, 0.01), frameon=False)  # fmt: skip
+    figure.legend(
+        handles=handles,
+        loc="lower center",
+        ncol=math.ceil(len(handles) / rows),
+        fontsize="small",
+        bbox_to_anchor=(0.5, 0.01),
+        frameon=False,
+    )
 
 
 LEGEND_ROW = 5

@@ -260,8 +260,9 @@ def _feedback_label(raw: Any, i: int, path: Path) -> FeedbackLabel:
     cands = _field(raw, "candidates", path, where, list)
     if len(cands) < 2:
         raise InputError.at(path, f"{where}.candidates", len(cands), ">= 2 candidates")
-    checked = [_feedback_candidate(cand, f"{where}.candidates[{j}]", path)
-               for j, cand in enumerate(cands)]  # fmt: skip
+    checked = [
+        _feedback_candidate(cand, f"{where}.candidates[{j}]", path) for j, cand in enumerate(cands)
+    ]
     costs, arms = [c for c, _ in checked], [a for _, a in checked]
     chosen = _field(raw, "chosen", path, where, (int, str))
     if isinstance(chosen, str):
@@ -356,15 +357,21 @@ def labels_from_choices(
         where, _, arm = str(choice).rpartition("=")
         condition_id, _, setting = where.rpartition(":")
         if not (condition_id and setting and arm):
-            raise InputError.at(None, "--label", choice, "COND:SETTING=ARM, e.g."
-                                " right-contralateral-dots:goal_directed=right")  # fmt: skip
+            raise InputError.at(
+                None,
+                "--label",
+                choice,
+                "COND:SETTING=ARM, e.g. right-contralateral-dots:goal_directed=right",
+            )
         if condition_id not in by_id:
-            raise InputError.at(source, "--label", choice,
-                                "a condition of the file: " + ", ".join(by_id))  # fmt: skip
+            raise InputError.at(
+                source, "--label", choice, "a condition of the file: " + ", ".join(by_id)
+            )
         prefs = by_id[condition_id]["preferences"]
         if setting not in prefs:
-            raise InputError.at(source, "--label", choice,
-                                "a setting of the file: " + ", ".join(prefs))  # fmt: skip
+            raise InputError.at(
+                source, "--label", choice, "a setting of the file: " + ", ".join(prefs)
+            )
         candidates = prefs[setting]["candidates"]
         arms = [c["arm"] for c in candidates]
         if arms.count(arm) != 1:

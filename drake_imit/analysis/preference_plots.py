@@ -39,14 +39,23 @@ def candidate_handles(labels: Sequence[str]) -> list:
     from matplotlib.patches import Patch
 
     colours = _region_colours(len(labels))
-    return [Patch(facecolor=colour, edgecolor="black", alpha=0.55, label=label)
-            for colour, label in zip(colours, labels, strict=True)]  # fmt: skip
+    return [
+        Patch(facecolor=colour, edgecolor="black", alpha=0.55, label=label)
+        for colour, label in zip(colours, labels, strict=True)
+    ]
 
 
 def _legend(ax: Any, labels: Sequence[str]) -> None:
     """The candidates' legend in one row above the slice's apex."""
-    ax.legend(handles=candidate_handles(labels), loc="upper center", ncol=len(labels),
-              fontsize=8, framealpha=0.8, borderaxespad=0.1, columnspacing=0.8)  # fmt: skip
+    ax.legend(
+        handles=candidate_handles(labels),
+        loc="upper center",
+        ncol=len(labels),
+        fontsize=8,
+        framealpha=0.8,
+        borderaxespad=0.1,
+        columnspacing=0.8,
+    )
 
 
 def _draw_regions(
@@ -106,9 +115,16 @@ def _draw_ticks(ax: Any, free: Sequence[int], value: float) -> None:
             xy = ternary_xy(ends)
             segments.append(xy)
             # the label at the edge from this goal's corner to the next (counter-clockwise)
-            ax.annotate(f"{t * (1.0 - value):.2g}", xy[_TICK_END[k]], fontsize=7, color="0.35",
-                        ha="center", va="center",
-                        xytext=_TICK_OFFSETS[k], textcoords="offset points")  # fmt: skip
+            ax.annotate(
+                f"{t * (1.0 - value):.2g}",
+                xy[_TICK_END[k]],
+                fontsize=7,
+                color="0.35",
+                ha="center",
+                va="center",
+                xytext=_TICK_OFFSETS[k],
+                textcoords="offset points",
+            )
     ax.add_collection(LineCollection(segments, colors="0.55", linewidths=0.5, alpha=0.6))
 
 
@@ -133,12 +149,19 @@ def _mark_setting(
     when ``margin`` is given (the row's goal costs are this setting's own)."""
     xy = ternary_xy((alpha[list(free)] / (1.0 - value))[None])[0]
     ax.plot(*xy, marker="*", markersize=12, color="black")
-    text = name if margin is None else (
-        f"{name}\nmargin {margin.distance:.3f}, ΔJ {margin.jtot_gap:.3f}"
-    )  # fmt: skip
-    ax.annotate(text, xy, xytext=(6, 6), textcoords="offset points", fontsize=8,
-                bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none",
-                      "alpha": 0.7})  # fmt: skip
+    text = (
+        name
+        if margin is None
+        else (f"{name}\nmargin {margin.distance:.3f}, ΔJ {margin.jtot_gap:.3f}")
+    )
+    ax.annotate(
+        text,
+        xy,
+        xytext=(6, 6),
+        textcoords="offset points",
+        fontsize=8,
+        bbox={"boxstyle": "round,pad=0.15", "fc": "white", "ec": "none", "alpha": 0.7},
+    )
 
 
 def plot_preference_map(
@@ -324,17 +347,20 @@ def plot_preference_rows(
     settings = {name: np.asarray(alpha, dtype=float) for name, alpha, _ in rows}
     slices = slice_values(settings.values())
     if figure is None:
-        figure = Figure(figsize=(4.2 * len(slices) + 0.4, 3.6 * len(rows) + 1.0),
-                        layout="constrained")  # fmt: skip
+        figure = Figure(
+            figsize=(4.2 * len(slices) + 0.4, 3.6 * len(rows) + 1.0), layout="constrained"
+        )
     axes = figure.subplots(len(rows), len(slices), squeeze=False)
     for row, (name, alpha, goal_costs) in enumerate(rows):
-        plot_preference_map(goal_costs, candidate_labels, settings=settings, slices=slices,
-                            axes=list(axes[row]), annotate=[name])  # fmt: skip
-        shown = ", ".join(f"{a:.2g}" for a in np.asarray(alpha, dtype=float))
-        axes[row, 0].annotate(f"reproductions optimised for\n{name} (α = {shown})",
-                              (0.0, 0.5), xycoords="axes fraction", xytext=(-4, 0),
-                              textcoords="offset points", rotation=90, ha="right",
-                              va="center", fontsize=9)  # fmt: skip
+        plot_preference_map(
+            goal_costs,
+            candidate_labels,
+            settings=settings,
+            slices=slices,
+            axes=list(axes[row]),
+            annotate=[name],
+        )
+        _row_title(axes[row, 0], name, alpha)
     figure.suptitle(f"{title}: which arm each goal preference α chooses")
     _legend(axes[0, 0], candidate_labels)
     figure.supxlabel(
@@ -345,6 +371,23 @@ def plot_preference_rows(
         fontsize=8,
     )
     return figure
+
+
+def _row_title(ax: Any, name: str, alpha: ArrayLike) -> None:
+    """What a row of :func:`plot_preference_rows` shows, left of its first slice: the
+    reproductions optimised for the setting ``name`` and its alpha (4,)."""
+    shown = ", ".join(f"{a:.2g}" for a in np.asarray(alpha, dtype=float))
+    ax.annotate(
+        f"reproductions optimised for\n{name} (α = {shown})",
+        (0.0, 0.5),
+        xycoords="axes fraction",
+        xytext=(-4, 0),
+        textcoords="offset points",
+        rotation=90,
+        ha="right",
+        va="center",
+        fontsize=9,
+    )
 
 
 def _png(figure: Any) -> bytes:
@@ -364,8 +407,10 @@ def write_preference_report(results: Mapping[str, Any], out: str | Path) -> list
     summary = preference_summary(results)
     written = []
     for condition in summary["conditions"]:
-        rows = [(name, np.asarray(s["alpha"]), np.asarray(s["goal_costs"]))
-                for name, s in condition["settings"].items()]  # fmt: skip
+        rows = [
+            (name, np.asarray(s["alpha"]), np.asarray(s["goal_costs"]))
+            for name, s in condition["settings"].items()
+        ]
         # the id comes from a results.json that may be crafted: a slug, checked inside out/
         path = inside(out, f"preference_map_{safe_slug(str(condition['id']))}.png")
         figure = plot_preference_rows(rows, condition["candidates"], str(condition["id"]))

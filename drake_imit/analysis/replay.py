@@ -219,14 +219,21 @@ def _clip_frames(
     if not np.isfinite(end) or end <= 0:
         raise InputError.at(None, f"{where}.time_s", end, "a motion of positive duration")
     frames = np.append(np.arange(0.0, end, 1.0 / frame_rate_hz), end)
-    robot = _resample(where, "robot", clip.robot_arm, clip.time_s, clip.robot_angles,
-                      robot_rest, frames)  # fmt: skip
+    robot = _resample(
+        where, "robot", clip.robot_arm, clip.time_s, clip.robot_angles, robot_rest, frames
+    )
     if clip.demonstrator_arm is None:
         demonstrator = np.broadcast_to(demonstrator_rest, (len(frames), 2, 4)).copy()
     else:
-        demonstrator = _resample(where, "demonstrator", clip.demonstrator_arm,
-                                 clip.demonstrator_time_s, clip.demonstrator_angles,
-                                 demonstrator_rest, frames)  # fmt: skip
+        demonstrator = _resample(
+            where,
+            "demonstrator",
+            clip.demonstrator_arm,
+            clip.demonstrator_time_s,
+            clip.demonstrator_angles,
+            demonstrator_rest,
+            frames,
+        )
     return _Frames(clip, frames, robot, demonstrator)
 
 
@@ -355,8 +362,9 @@ def _add_dots(meshcat: Meshcat, recording: Any, scene: TableScene, shown: list[t
             meshcat.SetObject(where, Cylinder(DOT_RADIUS_M, 0.002), Rgba(*rgba[:3], alpha))
             meshcat.SetTransform(where, RigidTransform([x, y, z + 0.001]))
             for start_s, present in shown:
-                recording.SetProperty(recording.frame(start_s), where, "visible",
-                                      present == (state == "present"))  # fmt: skip
+                recording.SetProperty(
+                    recording.frame(start_s), where, "visible", present == (state == "present")
+                )
 
 
 def _trace_points(path_m: NDArray[np.float64], spacing_m: float) -> list[int]:
@@ -599,8 +607,9 @@ def write_replay(
     visualizer = MeshcatVisualizer.AddToBuilder(builder, bodies.scene_graph, meshcat, params)
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
-    camera, target = camera_pose(robot, demonstrator, scene, bodies.height_m("robot"),
-                                 bodies.height_m("demonstrator"))  # fmt: skip
+    camera, target = camera_pose(
+        robot, demonstrator, scene, bodies.height_m("robot"), bodies.height_m("demonstrator")
+    )
     meshcat.SetCameraPose(camera, target)
     meshcat.SetProperty("/Axes", "visible", False)
 
@@ -611,8 +620,9 @@ def write_replay(
         times = np.concatenate([frames.time_s, frames.time_s[-1] + hold])
         hands = _play(diagram, context, bodies, frames, times, offset)
         clear_s = offset + float(times[-1]) + 1.0 / frame_rate_hz
-        _add_traces(meshcat, recording, f"{TRACES_PATH}/clip{number}", hands, frames, offset,
-                    clear_s)  # fmt: skip
+        _add_traces(
+            meshcat, recording, f"{TRACES_PATH}/clip{number}", hands, frames, offset, clear_s
+        )
         clips.append(_clip_entry(frames.clip, offset, float(frames.time_s[-1]), float(times[-1])))
         offset += float(times[-1]) + 1.0 / frame_rate_hz
     shown = [(c["start"], f.clip.dots) for c, f in zip(clips, checked, strict=True)]

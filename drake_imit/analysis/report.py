@@ -432,8 +432,9 @@ def outputs_text(written: Sequence[Path], out: Path) -> str:
         The output folder.
     """
     out = Path(out)
-    names = {str(Path(p).relative_to(out)) if Path(p).is_relative_to(out) else str(p)
-             for p in written}  # fmt: skip
+    names = {
+        str(Path(p).relative_to(out)) if Path(p).is_relative_to(out) else str(p) for p in written
+    }
     lines = [f"wrote {len(names)} files into {out}/:"]
     width = max(len(name) for name, _ in OUTPUT_GUIDE)
     listed = set()
@@ -447,8 +448,11 @@ def outputs_text(written: Sequence[Path], out: Path) -> str:
             lines.append(f"  {name:<{width}}  {what}")
             listed.add(name)
     lines += [f"  {name}" for name in sorted(names - listed)]
-    first = [f"{out}/{n}" for n in ("table2.md", "figures/fig45_hand_paths.png", "replay.html")
-             if n in names]  # fmt: skip
+    first = [
+        f"{out}/{n}"
+        for n in ("table2.md", "figures/fig45_hand_paths.png", "replay.html")
+        if n in names
+    ]
     if first:
         lines.append("look first at " + ", then ".join(first))
     return "\n".join(lines)

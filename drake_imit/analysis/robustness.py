@@ -98,9 +98,11 @@ def scaled_body(urdf_text: str, parameters: Mapping[str, float], source: str) ->
             origin = None if joint is None else joint.find("origin")
             if origin is None:
                 raise InputError.at(
-                    source, "demonstrator.model", f"no joint {arm}_{suffix} with an origin",
+                    source,
+                    "demonstrator.model",
+                    f"no joint {arm}_{suffix} with an origin",
                     "the packaged human model's joint layout (robustness scales its segments)",
-                )  # fmt: skip
+                )
             xyz = np.array([float(v) for v in origin.get("xyz", "0 0 0").split()])
             origin.set("xyz", " ".join(repr(float(v)) for v in parameters[key] * xyz))
     return ET.tostring(root, encoding="unicode")
@@ -268,17 +270,26 @@ def robustness_plot(summary: Sequence[Mapping[str, Any]], records: Sequence[Mapp
         colour = "tab:blue" if mirror_expected else "tab:orange"
         margins = [c["margin"] for c in cells]
         ax.scatter(margins, np.full(len(margins), i), s=14, color=colour, alpha=0.7, lw=0)
-        ax.text(1.01, i, f"{row['paper_share']:.0%}", transform=ax.get_yaxis_transform(),
-                va="center", fontsize=8)  # fmt: skip
+        ax.text(
+            1.01,
+            i,
+            f"{row['paper_share']:.0%}",
+            transform=ax.get_yaxis_transform(),
+            va="center",
+            fontsize=8,
+        )
     ax.axvline(0.0, color="black", lw=0.8)
     labels = [f"{row['condition']} / {row['setting'].replace('_', ' ')}" for row in summary]
     ax.set_yticks(range(len(summary)), labels, fontsize=8)
     ax.invert_yaxis()
     ax.set_xscale("symlog", linthresh=0.01)
-    ax.set_xlabel("J_tot(other arm) - J_tot(mirror arm):   < 0 the other arm wins  |  > 0 the"
-                  " mirror arm wins")  # fmt: skip
-    ax.set_title("Hand-choice margins over the drawn demonstrators; right: share choosing"
-                 " the paper's hand", fontsize=9)  # fmt: skip
+    ax.set_xlabel(
+        "J_tot(other arm) - J_tot(mirror arm):   < 0 the other arm wins  |  > 0 the mirror arm wins"
+    )
+    ax.set_title(
+        "Hand-choice margins over the drawn demonstrators; right: share choosing the paper's hand",
+        fontsize=9,
+    )
     fig.tight_layout()
     png = figure_png(fig)
     plt.close(fig)
@@ -337,11 +348,16 @@ def _on_dask(
     from drake_imit.util.progress import bar
 
     with (
-        LocalCluster(n_workers=n_workers, threads_per_worker=1, processes=True,
-                     dashboard_address=None, silence_logs=logging.CRITICAL) as cluster,
+        LocalCluster(
+            n_workers=n_workers,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.CRITICAL,
+        ) as cluster,
         Client(cluster) as client,
         bar(len(draws), "robustness draws", unit="draw") as advance,
-    ):  # fmt: skip
+    ):
         futures = {client.submit(run_draw, data, source, d, pure=False): d for d in draws}
         outcomes: dict[int, dict[str, Any]] = {}
         for future in as_completed(futures):
@@ -386,7 +402,9 @@ def robustness_command(
         )
     print(table)
     for failure in report["failures"]:
-        print(f"drake-imit: warning: draw {failure['draw']['index']} failed: {failure['error']}",
-              file=sys.stderr)  # fmt: skip
+        print(
+            f"drake-imit: warning: draw {failure['draw']['index']} failed: {failure['error']}",
+            file=sys.stderr,
+        )
     print(f"wrote robustness.json, robustness.md, robustness.png into {out}/")
     return 1 if report["failures"] else 0

@@ -17,6 +17,7 @@ from drake_imit.analysis.figure_style import new_figure
 from drake_imit.util.errors import InputError
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
 
@@ -72,23 +73,33 @@ def plot_solver_comparison(rows: Sequence[dict]) -> Figure:
                 ax.plot(values[ok], y[ok], "o", ms=5, color=colour, alpha=0.7)
                 ax.plot(values[~ok], y[~ok], "x", ms=7, mew=1.8, color=colour)
                 if ok.any():
-                    ax.plot([np.median(values[ok])] * 2, [y0 + dy - 0.14, y0 + dy + 0.14],
-                            color="black", lw=2.0)  # fmt: skip
+                    ax.plot(
+                        [np.median(values[ok])] * 2,
+                        [y0 + dy - 0.14, y0 + dy + 0.14],
+                        color="black",
+                        lw=2.0,
+                    )
     cost_ax.axvline(1.0, color="0.3", lw=1.0, ls="--")
-    cost_ax.set(xlabel="exact J_tot / baseline's J_tot (below 1: better than the baseline)",
-                title="cost")  # fmt: skip
+    cost_ax.set(
+        xlabel="exact J_tot / baseline's J_tot (below 1: better than the baseline)", title="cost"
+    )
     time_ax.set(xlabel="time [ms]", xscale="log", title="time")
     cost_ax.set_yticks(range(len(solvers)), solvers[::-1], fontsize="small")
     cost_ax.set_ylim(-0.6, len(solvers) - 0.4)
     for ax in (cost_ax, time_ax):
         ax.grid(axis="x", color="0.9")
-    handles = [Line2D([], [], ls="", marker="o", color=c, label=f"{s} start, success")
-               for s, c in START_COLOURS.items()]  # fmt: skip
-    handles += [Line2D([], [], ls="", marker="x", mew=1.8, color=c, label=f"{s} start, failed")
-                for s, c in START_COLOURS.items()]  # fmt: skip
+    handles = [
+        Line2D([], [], ls="", marker="o", color=c, label=f"{s} start, success")
+        for s, c in START_COLOURS.items()
+    ]
+    handles += [
+        Line2D([], [], ls="", marker="x", mew=1.8, color=c, label=f"{s} start, failed")
+        for s, c in START_COLOURS.items()
+    ]
     handles.append(Line2D([], [], color="black", lw=2.0, label="median of the successes"))
-    figure.legend(handles=handles, loc="outside lower center", ncol=5, fontsize="small",
-                  frameon=False)  # fmt: skip
+    figure.legend(
+        handles=handles, loc="outside lower center", ncol=5, fontsize="small", frameon=False
+    )
     return figure
 
 
@@ -120,35 +131,58 @@ def plot_bench(rows: Sequence[dict]) -> Figure:
     time_ax, iter_ax = figure.subplots(1, 2)
     for solver in solvers:
         for start, ls in (("cold", "-"), ("warm", "--")):
-            mine = sorted((r for r in rows if r["solver"] == solver and r["start"] == start),
-                          key=lambda r: r["knots"])  # fmt: skip
-            if not mine:
-                continue
-            K = np.array([r["knots"] for r in mine], dtype=float)
-            ok = np.array([_truthy(r["success"]) for r in mine])
-            for ax, values in ((time_ax, [r["median_s"] for r in mine]),
-                               (iter_ax, [r.get("iterations") for r in mine])):  # fmt: skip
-                v = np.array([np.nan if x is None else float(x) for x in values])
-                ax.plot(K, v, ls=ls, color=colours[solver], lw=1.4)
-                ax.plot(K[ok], v[ok], "o", ms=5, color=colours[solver])
-                ax.plot(K[~ok], v[~ok], "o", ms=6, mfc="white", color=colours[solver])
-    time_ax.set(xscale="log", yscale="log", xlabel="knots K", ylabel="median time [s]",
-                title="solve time against K (log-log)")  # fmt: skip
-    iter_ax.set(xscale="log", xlabel="knots K", ylabel="iterations (last run)",
-                title="iterations against K")  # fmt: skip
+            mine = sorted(
+                (r for r in rows if r["solver"] == solver and r["start"] == start),
+                key=lambda r: r["knots"],
+            )
+            if mine:
+                _draw_bench_lines(time_ax, iter_ax, mine, ls=ls, colour=colours[solver])
+    time_ax.set(
+        xscale="log",
+        yscale="log",
+        xlabel="knots K",
+        ylabel="median time [s]",
+        title="solve time against K (log-log)",
+    )
+    iter_ax.set(
+        xscale="log", xlabel="knots K", ylabel="iterations (last run)", title="iterations against K"
+    )
     knots = sorted({int(r["knots"]) for r in rows})
     for ax in (time_ax, iter_ax):
         ax.grid(color="0.9", which="both")
         ax.set_xticks(knots, [str(K) for K in knots])  # the K benched, not powers of ten
         ax.xaxis.set_minor_formatter("")
     handles = [Line2D([], [], color=colours[s], lw=1.4, label=s) for s in solvers]
-    handles += [Line2D([], [], color="0.3", ls="-", label="cold start"),
-                Line2D([], [], color="0.3", ls="--", label="warm start"),
-                Line2D([], [], ls="", marker="o", mfc="white", color="0.3",
-                       label="did not succeed")]  # fmt: skip
-    figure.legend(handles=handles, loc="outside lower center", ncol=min(len(handles), 6),
-                  fontsize="small", frameon=False)  # fmt: skip
+    handles += [
+        Line2D([], [], color="0.3", ls="-", label="cold start"),
+        Line2D([], [], color="0.3", ls="--", label="warm start"),
+        Line2D([], [], ls="", marker="o", mfc="white", color="0.3", label="did not succeed"),
+    ]
+    figure.legend(
+        handles=handles,
+        loc="outside lower center",
+        ncol=min(len(handles), 6),
+        fontsize="small",
+        frameon=False,
+    )
     return figure
+
+
+def _draw_bench_lines(
+    time_ax: Axes, iter_ax: Axes, mine: Sequence[dict], *, ls: str, colour: str
+) -> None:
+    """One solver's and start's bench rows (sorted by K) as a line in both panels: median
+    time (s) and iterations against K, a hollow marker where the run did not succeed."""
+    K = np.array([r["knots"] for r in mine], dtype=float)
+    ok = np.array([_truthy(r["success"]) for r in mine])
+    for ax, values in (
+        (time_ax, [r["median_s"] for r in mine]),
+        (iter_ax, [r.get("iterations") for r in mine]),
+    ):
+        v = np.array([np.nan if x is None else float(x) for x in values])
+        ax.plot(K, v, ls=ls, color=colour, lw=1.4)
+        ax.plot(K[ok], v[ok], "o", ms=5, color=colour)
+        ax.plot(K[~ok], v[~ok], "o", ms=6, mfc="white", color=colour)
 
 
 def plot_optimality_gaps(rows: Sequence[dict]) -> Figure:
@@ -195,8 +229,11 @@ def plot_optimality_gaps(rows: Sequence[dict]) -> Figure:
         title=f"optimality gap per candidate ({skipped} runs without a gap not drawn)",
     )
     handles = [Line2D([], [], ls="", marker="o", color=colours[s], label=s) for s in solvers]
-    handles += [Line2D([], [], ls="", marker="o", color="0.3", label="cold start"),
-                Line2D([], [], ls="", marker="s", color="0.3", label="warm start")]  # fmt: skip
-    figure.legend(handles=handles, loc="outside lower center", ncol=3, fontsize="small",
-                  frameon=False)  # fmt: skip
+    handles += [
+        Line2D([], [], ls="", marker="o", color="0.3", label="cold start"),
+        Line2D([], [], ls="", marker="s", color="0.3", label="warm start"),
+    ]
+    figure.legend(
+        handles=handles, loc="outside lower center", ncol=3, fontsize="small", frameon=False
+    )
     return figure

@@ -360,10 +360,17 @@ def sweep_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -> S
     checks = PointChecks()  # model files, robot set-ups and reaches: each checked once
     keys = [key for key, _ in grid]
     points = [
-        _grid_point(base, dict(zip(keys, combination, strict=True)), base_path, source,
-                    preferences, options, checks)
+        _grid_point(
+            base,
+            dict(zip(keys, combination, strict=True)),
+            base_path,
+            source,
+            preferences,
+            options,
+            checks,
+        )
         for combination in itertools.product(*(values for _, values in grid))
-    ]  # fmt: skip
+    ]
     ids = [p.id for p in points]
     if len(set(ids)) != len(ids):
         raise InputError.at(source, "grid", dict(grid), "grid points that differ from each other")

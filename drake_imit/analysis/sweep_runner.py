@@ -443,8 +443,15 @@ def run_sweep(
                 if serial:
                     _run_serial(todo, sweep, task, on_result, on_failure)
                 else:
-                    _run_dask(todo, sweep, task, on_result, on_failure,
-                              scheduler=scheduler, n_workers=n_workers)  # fmt: skip
+                    _run_dask(
+                        todo,
+                        sweep,
+                        task,
+                        on_result,
+                        on_failure,
+                        scheduler=scheduler,
+                        n_workers=n_workers,
+                    )
         summary = sweep_summary(sweep, state.records, state.failures)
         atomic_io.write_json(out / SUMMARY_FILE, summary)
         atomic_io.write_text(out / TABLE_FILE, substitution_table(summary["substitution"]))

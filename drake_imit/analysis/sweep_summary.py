@@ -115,25 +115,38 @@ def substitution_figure(rates: Sequence[Mapping[str, Any]]) -> Any:
     figure = Figure(figsize=(8.0, 4.2), layout="constrained")
     axes = figure.add_subplot()
     series = [(p, d) for p in sorted({r["preference"] for r in rates}) for d in (True, False)]
-    series = [(p, d) for p, d in series if any(r["preference"] == p and r["dots"] == d
-                                               for r in rates)]  # fmt: skip
+    series = [
+        (p, d) for p, d in series if any(r["preference"] == p and r["dots"] == d for r in rates)
+    ]
     for index, (preference, dots) in enumerate(series):
         rows = [r for r in rates if r["preference"] == preference and r["dots"] == dots]
         shift = SERIES_OFFSET_CM * (index - (len(series) - 1) / 2)
         x = np.array([100 * r["dot_y_m"] for r in rows]) + shift
         y = np.array([r["rate"] for r in rows])
-        bounds = np.array([wilson_interval(r["n_substitutions"], r["n_contralateral"])
-                           for r in rows])  # fmt: skip
+        bounds = np.array(
+            [wilson_interval(r["n_substitutions"], r["n_contralateral"]) for r in rows]
+        )
         label = f"{preference.replace('_', ' ')}, {'dots' if dots else 'no dots'}"
-        axes.errorbar(x, y, yerr=np.abs(bounds.T - y), fmt="o" if dots else "s", ms=5,
-                      capsize=2, lw=0.8, ls="none", label=label)  # fmt: skip
+        axes.errorbar(
+            x,
+            y,
+            yerr=np.abs(bounds.T - y),
+            fmt="o" if dots else "s",
+            ms=5,
+            capsize=2,
+            lw=0.8,
+            ls="none",
+            label=label,
+        )
     counts = sorted({r["n_contralateral"] for r in rates})
     axes.set_xlabel("dot distance from the mid-line |y| (cm)")
     axes.set_ylabel("substitution rate (95 % interval)")
     axes.set_ylim(-0.05, 1.05)
-    axes.set_title("Contralateral demonstrations imitated with the other arm\n"
-                   f"(each rate from {', '.join(map(str, counts))} demonstrations)",
-                   fontsize=10)  # fmt: skip
+    axes.set_title(
+        "Contralateral demonstrations imitated with the other arm\n"
+        f"(each rate from {', '.join(map(str, counts))} demonstrations)",
+        fontsize=10,
+    )
     axes.grid(alpha=0.3)
     if rates:  # beside the axes: no mark or interval under it
         axes.legend(fontsize=8, loc="center left", bbox_to_anchor=(1.01, 0.5))

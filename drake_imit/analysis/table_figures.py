@@ -10,6 +10,7 @@ import numpy as np
 from drake_imit.analysis.figure_style import SHORT_GESTURE, new_figure, setting_title
 
 if TYPE_CHECKING:
+    from matplotlib.axes import Axes
     from matplotlib.figure import Figure
 
     from drake_imit.experiment import Experiment
@@ -88,7 +89,6 @@ def plot_table2_heatmap(experiment: Experiment) -> Figure:
     colour the colour map does not use, inside a white cell border) and its number bold.
     """
     from matplotlib.colors import LogNorm
-    from matplotlib.patches import Rectangle
 
     values, chosen, rows, columns, gestures = table2_matrix(experiment)
     figure = new_figure(1.6 * len(columns) + 3.6, 0.55 * len(rows) + 2.0)
@@ -104,27 +104,57 @@ def plot_table2_heatmap(experiment: Experiment) -> Figure:
             continue
         text = f"{v:.3g}\n{SHORT_GESTURE.get(gestures[i][j], gestures[i][j])}"
         colour = _text_colour(image.cmap(norm(max(v, low))))
-        ax.text(j, i, text, ha="center", va="center", fontsize=8, color=colour,
-                fontweight="bold" if chosen[i, j] else "normal")  # fmt: skip
-    # white borders between the cells, so a frame belongs to one cell only (and wider
-    # between two preference settings, and between two demonstrations)
-    n_dots = len({present for _, present in columns}) or 1
-    for x in np.arange(-0.5, len(columns) + 0.5):
-        ax.axvline(x, color="white", lw=5.0 if (x + 0.5) % n_dots == 0 else 2.0)
-    for y in np.arange(-0.5, len(rows) + 0.5):
-        ax.axhline(y, color="white", lw=5.0 if (y + 0.5) % 2 == 0 else 2.0)
-    for i, j in zip(*np.nonzero(chosen), strict=True):
-        inset = CHOSEN_FRAME_INSET
-        ax.add_patch(Rectangle((j - 0.5 + inset, i - 0.5 + inset), 1 - 2 * inset, 1 - 2 * inset,
-                               fill=False, lw=3.0, ec=CHOSEN_FRAME_COLOUR,
-                               label="chosen"))  # fmt: skip
-    names = [f"{setting_title(name)}\n{'dots' if present else 'no dots'}"
-             for name, present in columns]  # fmt: skip
+        ax.text(
+            j,
+            i,
+            text,
+            ha="center",
+            va="center",
+            fontsize=8,
+            color=colour,
+            fontweight="bold" if chosen[i, j] else "normal",
+        )
+    _draw_cell_borders(ax, len(rows), columns)
+    _frame_chosen(ax, chosen)
+    names = [
+        f"{setting_title(name)}\n{'dots' if present else 'no dots'}" for name, present in columns
+    ]
     ax.set_xticks(range(len(columns)), names, fontsize=8)
     ax.set_yticks(range(len(rows)), [_table2_row_title(r) for r in rows], fontsize=8)
     ax.tick_params(length=0)
     ax.set_title("Table II: J_tot of each candidate (chosen: red frame, bold)")
     return figure
+
+
+def _draw_cell_borders(ax: Axes, n_rows: int, columns: list[tuple]) -> None:
+    """White borders between the heat map's cells, so a frame belongs to one cell only:
+    wider between two preference settings (``columns`` are (setting, dots) pairs) and
+    between two demonstrations (two rows each)."""
+    n_dots = len({present for _, present in columns}) or 1
+    for x in np.arange(-0.5, len(columns) + 0.5):
+        ax.axvline(x, color="white", lw=5.0 if (x + 0.5) % n_dots == 0 else 2.0)
+    for y in np.arange(-0.5, n_rows + 0.5):
+        ax.axhline(y, color="white", lw=5.0 if (y + 0.5) % 2 == 0 else 2.0)
+
+
+def _frame_chosen(ax: Axes, chosen: np.ndarray) -> None:
+    """A frame in :data:`CHOSEN_FRAME_COLOUR` inside each chosen cell (``chosen``, bool,
+    (n_rows, n_columns))."""
+    from matplotlib.patches import Rectangle
+
+    for i, j in zip(*np.nonzero(chosen), strict=True):
+        inset = CHOSEN_FRAME_INSET
+        ax.add_patch(
+            Rectangle(
+                (j - 0.5 + inset, i - 0.5 + inset),
+                1 - 2 * inset,
+                1 - 2 * inset,
+                fill=False,
+                lw=3.0,
+                ec=CHOSEN_FRAME_COLOUR,
+                label="chosen",
+            )
+        )
 
 
 def plot_table1_weights(results: dict) -> Figure:
@@ -154,11 +184,22 @@ def plot_table1_weights(results: dict) -> Figure:
         ax.bar(x + offset, heights, width, label=name, color=colour)
         if name == "ours, no dots":  # w3 is 0 without dots by design: say so, not a gap
             for i in np.flatnonzero(np.asarray(heights) == 0.0):
-                ax.text(x[i] + offset, 0.02, "0: no dots", rotation=90, ha="center",
-                        va="bottom", fontsize=7, color=colour)  # fmt: skip
+                ax.text(
+                    x[i] + offset,
+                    0.02,
+                    "0: no dots",
+                    rotation=90,
+                    ha="center",
+                    va="bottom",
+                    fontsize=7,
+                    color=colour,
+                )
     ax.set_xticks(x, [_weight_label(label) for label in labels], fontsize=7)
-    ax.set(ylabel="weight w (eq. 3)", ylim=(0.0, 1.08),
-           title="Table I: weights of the cost function, ours against the paper's")  # fmt: skip
+    ax.set(
+        ylabel="weight w (eq. 3)",
+        ylim=(0.0, 1.08),
+        title="Table I: weights of the cost function, ours against the paper's",
+    )
     ax.legend(fontsize="small", loc="upper left", bbox_to_anchor=(1.01, 1.0))  # beside the bars
     return figure
 

@@ -139,21 +139,30 @@ def _check_hierarchy(path: Path, head: str) -> int:
                 raise InputError.at(path, "JOINT", name, "unique joint names (it appears twice)")
             names.add(name)
             if len(names) > MAX_BVH_JOINTS:
-                raise InputError.at(path, "joints", f"over {MAX_BVH_JOINTS}",
-                                    f"at most {MAX_BVH_JOINTS} joints")  # fmt: skip
+                raise InputError.at(
+                    path, "joints", f"over {MAX_BVH_JOINTS}", f"at most {MAX_BVH_JOINTS} joints"
+                )
         elif token == "{":
             depth += 1
             if depth > MAX_BVH_DEPTH:
-                raise InputError.at(path, "HIERARCHY", f"nested over {MAX_BVH_DEPTH} deep",
-                                    f"at most {MAX_BVH_DEPTH} levels")  # fmt: skip
+                raise InputError.at(
+                    path,
+                    "HIERARCHY",
+                    f"nested over {MAX_BVH_DEPTH} deep",
+                    f"at most {MAX_BVH_DEPTH} levels",
+                )
         elif token == "}":
             depth -= 1
         elif token == "CHANNELS":
             count = tokens[i + 1] if i + 1 < len(tokens) else ""
             listed = tokens[i + 2 : i + 2 + int(count)] if count.isdigit() else []
             if not count.isdigit() or int(count) > 6 or not set(listed) <= _CHANNEL_NAMES:
-                raise InputError.at(path, "CHANNELS", " ".join(tokens[i + 1 : i + 8]),
-                                    "a count up to 6, then that many channel names")  # fmt: skip
+                raise InputError.at(
+                    path,
+                    "CHANNELS",
+                    " ".join(tokens[i + 1 : i + 8]),
+                    "a count up to 6, then that many channel names",
+                )
             total += int(count)
             i += 1 + int(count)
         i += 1
@@ -208,8 +217,12 @@ def skeleton_map(
         raise InputError.at(path, "bvh.preset", preset, "one of " + ", ".join(SKELETONS))
     for role in overrides:
         if role not in SKELETONS["cmu"]:
-            raise InputError.at(path, f"bvh.joints.{role}", overrides[role],
-                                "a role: " + ", ".join(SKELETONS["cmu"]))  # fmt: skip
+            raise InputError.at(
+                path,
+                f"bvh.joints.{role}",
+                overrides[role],
+                "a role: " + ", ".join(SKELETONS["cmu"]),
+            )
     candidates = [preset] if preset is not None else list(SKELETONS)
     best: tuple[int, str, str, str] | None = None
     for name in candidates:

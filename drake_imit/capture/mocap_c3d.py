@@ -85,8 +85,9 @@ class MarkerRecording:
     ) -> MarkerRecording:
         """A recording of ``n_frames`` frames at ``rate_hz``, the first at time 0."""
         time_s = np.arange(n_frames) / rate_hz
-        return cls(source=source, rate_hz=rate_hz, time_s=time_s, markers=markers,
-                   file_names=file_names)  # fmt: skip
+        return cls(
+            source=source, rate_hz=rate_hz, time_s=time_s, markers=markers, file_names=file_names
+        )
 
 
 def check_c3d_header(path: Path) -> tuple[int, float]:

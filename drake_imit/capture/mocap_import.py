@@ -220,8 +220,9 @@ def recording_demonstrations(
         )
         hands = resample_points(local, tips, vision_t)
         if label.dots:
-            dot_positions = _trial_dots(recording, markers, labels, label, first, last, local,
-                                        vision_t, dot_names)  # fmt: skip
+            dot_positions = _trial_dots(
+                recording, markers, labels, label, first, last, local, vision_t, dot_names
+            )
         else:
             _refuse_seen_dots(recording, label, first, last, dot_names)
             dot_positions = np.empty((len(vision_t), 0, 3))
@@ -388,8 +389,10 @@ def _check_labels(labels: Labels, files: Sequence[Path]) -> None:
     labelled = {label.stem for label in labels.trials}
     for f in files:
         if Path(f).stem not in labelled:
-            raise InputError(f"{f}: no trial of this file in {labels.source} ([[trial]] trial = "
-                             f"{Path(f).stem!r})")  # fmt: skip
+            raise InputError(
+                f"{f}: no trial of this file in {labels.source} ([[trial]] trial = "
+                f"{Path(f).stem!r})"
+            )
 
 
 def import_recordings(
@@ -423,8 +426,9 @@ def read_recordings(
         from drake_imit.capture.mocap_c3d import read_c3d
 
         names = resolve_names(labels.marker_preset, labels.marker_names, labels.source)
-        names |= {dot_marker(n): labels.marker_names.get(dot_marker(n), dot_marker(n))
-                  for n in dot_names}  # fmt: skip
+        names |= {
+            dot_marker(n): labels.marker_names.get(dot_marker(n), dot_marker(n)) for n in dot_names
+        }
         lab = labels.lab_frame(default_up="z")
         return [read_c3d(f, names, lab) for f in files]
     if kind == "bvh":

@@ -260,8 +260,9 @@ def load_labels(path: str | Path) -> Labels:
     """
     source = Path(path)
     data, entries = read_entries(source, kind="labels file", entries="trial", known=_TOP)
-    trials = _unique_trials(tuple(_trial(entry, i, source) for i, entry in enumerate(entries)),
-                            source)  # fmt: skip
+    trials = _unique_trials(
+        tuple(_trial(entry, i, source) for i, entry in enumerate(entries)), source
+    )
     markers = _table(data, "markers", None, source)
     preset = markers.pop("preset", "drake-imit")
     for key, value in markers.items():

@@ -386,10 +386,12 @@ def result_warnings(results: Mapping[str, Any]) -> list[dict[str, Any]]:
         warnings.insert(
             0,
             outcome_record(
-                "solver_failed", f"every solver failed on {share} reproductions",
-                failed=failed, total=total,
+                "solver_failed",
+                f"every solver failed on {share} reproductions",
+                failed=failed,
+                total=total,
             ),
-        )  # fmt: skip
+        )
     return warnings
 
 
@@ -403,21 +405,28 @@ def _setting_warnings(
     if condition["dots"]:
         closest = min(math.dist(c["final_hand_m"], c["target_m"]) for c in pref["candidates"])
         if closest > MISSED_DOT_M:
-            found.append(record(
-                "dot_missed",
-                f"{where}: no reproduction ends within {100 * MISSED_DOT_M:.0f} cm of its dot"
-                f" (closest {100 * closest:.1f} cm)",
-                closest_m=closest, tolerance_m=MISSED_DOT_M,
-            ))  # fmt: skip
+            found.append(
+                record(
+                    "dot_missed",
+                    f"{where}: no reproduction ends within {100 * MISSED_DOT_M:.0f} cm of its dot"
+                    f" (closest {100 * closest:.1f} cm)",
+                    closest_m=closest,
+                    tolerance_m=MISSED_DOT_M,
+                )
+            )
     for c in pref["candidates"]:  # any candidate's: it is compared with the chosen one
         if c["program"].get("time_capped"):
-            found.append(record(
-                "time_cap",
-                f"{where}: a solve of the {c.get('arm')} arm ({c.get('gesture')}) stopped at"
-                " the wall-clock safety net ([solver] max_time_s), not on its iteration caps:"
-                f" its answer depends on this machine's speed (status {c['program']['status']!r})",
-                arm=c.get("arm"), status=c["program"]["status"],
-            ))  # fmt: skip
+            found.append(
+                record(
+                    "time_cap",
+                    f"{where}: a solve of the {c.get('arm')} arm ({c.get('gesture')}) stopped at"
+                    " the wall-clock safety net ([solver] max_time_s), not on its iteration caps:"
+                    " its answer depends on this machine's speed"
+                    f" (status {c['program']['status']!r})",
+                    arm=c.get("arm"),
+                    status=c["program"]["status"],
+                )
+            )
     sim = pref.get("simulation") or {}
     contacts = {
         "collision": sim.get("collision_free") is False,
@@ -425,19 +434,25 @@ def _setting_warnings(
         "arm-arm contact": sim.get("arm_arm_contact") is True,
     }
     if any(contacts.values()):
-        found.append(record(
-            "collision",
-            f"{where}: the chosen motion has {', '.join(k for k, bad in contacts.items() if bad)}",
-            **{k.replace(" ", "_").replace("-", "_"): bad for k, bad in contacts.items()},
-        ))  # fmt: skip
+        found.append(
+            record(
+                "collision",
+                f"{where}: the chosen motion has"
+                f" {', '.join(k for k, bad in contacts.items() if bad)}",
+                **{k.replace(" ", "_").replace("-", "_"): bad for k, bad in contacts.items()},
+            )
+        )
     force = sim.get("max_table_force_n")
     if force is not None and force > MAX_PLAUSIBLE_TABLE_FORCE_N:
-        found.append(record(
-            "table_force",
-            f"{where}: the chosen motion presses on the table with {force:.0f} N"
-            f" (over {MAX_PLAUSIBLE_TABLE_FORCE_N:.0f} N)",
-            max_table_force_n=force, limit_n=MAX_PLAUSIBLE_TABLE_FORCE_N,
-        ))  # fmt: skip
+        found.append(
+            record(
+                "table_force",
+                f"{where}: the chosen motion presses on the table with {force:.0f} N"
+                f" (over {MAX_PLAUSIBLE_TABLE_FORCE_N:.0f} N)",
+                max_table_force_n=force,
+                limit_n=MAX_PLAUSIBLE_TABLE_FORCE_N,
+            )
+        )
     return found
 
 

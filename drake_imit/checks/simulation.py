@@ -815,8 +815,9 @@ def simulate_reproduction(
         Malformed arrays or arm name, and those of :func:`simulate_exported`.
     """
     t, Q_arm, _ = _check_inputs(arm, time_s, joint_angles, None)
-    return simulate_exported(robot, scene, arm, exported_trajectory(robot, arm, t, Q_arm),
-                             **options)  # fmt: skip
+    return simulate_exported(
+        robot, scene, arm, exported_trajectory(robot, arm, t, Q_arm), **options
+    )
 
 
 def simulate_exported(

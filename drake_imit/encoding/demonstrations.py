@@ -668,8 +668,9 @@ def synthesise_reach(
         q_arm = track_path(kin, condition.arm, start_q, path, posture)
         seen = partial(_hands_seen, kin, condition.arm, joint_t)
     else:
-        q_arm, seen = _moving_body_reach(kin, condition.arm, start_q, motion, phase,
-                                         (joint_t, path, posture, end))  # fmt: skip
+        q_arm, seen = _moving_body_reach(
+            kin, condition.arm, start_q, motion, phase, (joint_t, path, posture, end)
+        )
 
     joints = np.broadcast_to(rest, (len(joint_t), 2, 4)).copy()
     joints[:, arm] = q_arm

@@ -626,23 +626,29 @@ def _check_recorded_motion(
     that does not move, joints that travel too little for the hand (radians)."""
     (joint_t, angles), (vision_t, hands) = joints, vision
     joints_path, vision_path = root / entry["joints_file"], root / entry["vision_file"]
-    _check_steps(joint_t, angles.reshape(len(angles), 8), joint_columns()[1:], joints_path,
-                 JOINT_JUMP, "deg")  # fmt: skip
-    _check_steps(vision_t, hands.reshape(len(hands), 6), vision_columns(())[1:], vision_path,
-                 HAND_JUMP, "m")  # fmt: skip
+    _check_steps(
+        joint_t, angles.reshape(len(angles), 8), joint_columns()[1:], joints_path, JOINT_JUMP, "deg"
+    )
+    _check_steps(
+        vision_t, hands.reshape(len(hands), 6), vision_columns(())[1:], vision_path, HAND_JUMP, "m"
+    )
     joint_span, vision_span = joint_t[-1] - joint_t[0], vision_t[-1] - vision_t[0]
     if joint_span < vision_span - 2.0 * float(np.max(np.diff(vision_t), initial=0.0)):
         raise InputError.at(
-            joints_path, "time_s", f"{joint_span:.3g} s of samples",
+            joints_path,
+            "time_s",
+            f"{joint_span:.3g} s of samples",
             f"about the {vision_span:.3g} s that {entry['vision_file']} covers",
-        )  # fmt: skip
+        )
     arm = ARMS.index(entry["arm"])
     seen = int(np.sum(np.all(np.isfinite(hands[:, arm]), axis=1)))
     if seen < MIN_HAND_FRAMES:
         raise InputError.at(
-            vision_path, f"{entry['arm']}_hand_* columns", f"{seen} frames with the hand seen",
+            vision_path,
+            f"{entry['arm']}_hand_* columns",
+            f"{seen} frames with the hand seen",
             f"at least {MIN_HAND_FRAMES} (the encoding follows the moving hand's path)",
-        )  # fmt: skip
+        )
     travel = np.sum(np.ptp(angles, axis=0), axis=1)  # per arm, rad
     if travel[arm] < travel[1 - arm]:
         raise InputError.at(

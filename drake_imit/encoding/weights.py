@@ -425,13 +425,29 @@ PAPER_TABLE_I = {
 """Table I of the paper: mean weights with the dots present."""
 
 TABLE_I_ROWS = (
-    ("joint", ("w1_1 shoulder flexion", "w1_2 shoulder abduction", "w1_3 humeral rotation",
-               "w1_4 elbow flexion")),
+    (
+        "joint",
+        (
+            "w1_1 shoulder flexion",
+            "w1_2 shoulder abduction",
+            "w1_3 humeral rotation",
+            "w1_4 elbow flexion",
+        ),
+    ),
     ("hand", ("w2_1 hand x", "w2_2 hand y", "w2_3 hand z")),
-    ("dot", ("w3_11 dot 1 x", "w3_12 dot 1 y", "w3_13 dot 1 z",
-             "w3_21 dot 2 x", "w3_22 dot 2 y", "w3_23 dot 2 z")),
+    (
+        "dot",
+        (
+            "w3_11 dot 1 x",
+            "w3_12 dot 1 y",
+            "w3_13 dot 1 z",
+            "w3_21 dot 2 x",
+            "w3_22 dot 2 y",
+            "w3_23 dot 2 z",
+        ),
+    ),
     ("laterality", ("w4 laterality",)),
-)  # fmt: skip
+)
 
 
 def _flat_weights(weights: Mapping[str, Any], kind: str) -> list[float]:

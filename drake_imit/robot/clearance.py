@@ -267,8 +267,9 @@ class PointKinematics:
                 )
         X_WC = joints[0].parent_body().body_frame().CalcPoseInWorld(context).GetAsMatrix4()
         X_PF = np.array([_joint_on_previous_link(context, joints, j) for j in range(len(joints))])
-        X_MB = np.array([j.frame_on_child().GetFixedPoseInBodyFrame().inverse().GetAsMatrix4()
-                         for j in joints])  # fmt: skip
+        X_MB = np.array(
+            [j.frame_on_child().GetFixedPoseInBodyFrame().inverse().GetAsMatrix4() for j in joints]
+        )
         self.R_WC, self.p_WC = X_WC[:3, :3], X_WC[:3, 3]
         self.R_PF, self.p_PF = X_PF[:, :3, :3], X_PF[:, :3, 3]
         self.R_MB, self.p_MB = X_MB[:, :3, :3], X_MB[:, :3, 3]
@@ -276,8 +277,9 @@ class PointKinematics:
         self.child_at_joint = [np.array_equal(X, np.eye(4)) for X in X_MB]
         self.parallel_frame = [np.array_equal(R, np.eye(3)) for R in self.R_PF]
         self.axes = np.array([j.revolute_axis() for j in joints])  # in F_j (= in M_j)
-        self.cross = np.array([[[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]]
-                               for a in self.axes])  # fmt: skip
+        self.cross = np.array(
+            [[[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]] for a in self.axes]
+        )
         self.cross2 = self.cross @ self.cross
         affected = [
             {int(b) for b in plant.GetBodiesKinematicallyAffectedBy([j.index()])} for j in joints

@@ -343,8 +343,9 @@ def _weld(joint: ET.Element, angle: float) -> None:
         if origin is None:
             origin = ET.SubElement(joint, "origin")
         axis_el = joint.find("axis")
-        axis = np.array([float(v) for v in (axis_el.get("xyz") if axis_el is not None
-                                            else "1 0 0").split()])  # fmt: skip
+        axis = np.array(
+            [float(v) for v in (axis_el.get("xyz") if axis_el is not None else "1 0 0").split()]
+        )
         rpy = [float(v) for v in origin.get("rpy", "0 0 0").split()]
         R = RotationMatrix(RollPitchYaw(rpy)).multiply(
             RotationMatrix(AngleAxis(angle, axis / np.linalg.norm(axis)))
@@ -386,8 +387,9 @@ def prepared_urdf(description: Any) -> str:
                 )
     children = _children(root, path)
     _check_arm_joints(path, description, joints)
-    arm_links = set().union(*(_below(joints[a.joints[0]].find("child").get("link"), children)
-                              for a in description.arms))  # fmt: skip
+    arm_links = set().union(
+        *(_below(joints[a.joints[0]].find("child").get("link"), children) for a in description.arms)
+    )
     _weld_the_rest(root, joints, set(arm_joints), dict(description.hold))
     keep = arm_links | set(description.clearance_bodies or ())
     links = {link.get("name") for link in root.findall("link")}

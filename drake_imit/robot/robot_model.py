@@ -201,8 +201,10 @@ def _add_arm(
         joint = plant.GetJointByName(name, instance)
         if not isinstance(joint, RevoluteJoint):
             raise ModelError(f"{where} = {name!r}: a {joint.type_name()} joint, not revolute")
-        actuated = {int(plant.get_joint_actuator(JointActuatorIndex(a)).joint().index())
-                    for a in range(plant.num_actuators())}  # fmt: skip
+        actuated = {
+            int(plant.get_joint_actuator(JointActuatorIndex(a)).joint().index())
+            for a in range(plant.num_actuators())
+        }
         if int(joint.index()) not in actuated:
             plant.AddJointActuator(f"{name}_actuator", joint)
     if layout.hand is None:

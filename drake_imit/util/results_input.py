@@ -116,8 +116,9 @@ def _check_records(records: Any, source: Path, key: str, *, strings: bool) -> No
         fields = {"kind", "condition", "setting", "message", "numbers"}
         if not isinstance(record, dict) or not fields <= set(record):
             shown = sorted(record) if isinstance(record, dict) else record
-            raise InputError.at(source, f"{key}[{i}]", shown,
-                                "a record with " + ", ".join(sorted(fields)))  # fmt: skip
+            raise InputError.at(
+                source, f"{key}[{i}]", shown, "a record with " + ", ".join(sorted(fields))
+            )
 
 
 def check_results(results: Any, source: Path) -> dict[str, Any]:
@@ -214,10 +215,12 @@ def _refuse_a_shared_slug(source: Path, where: str, name: str, before: list) -> 
     for j, other in enumerate(before):
         if safe_slug(str(other.get("id"))).lower() == slug:
             raise InputError.at(
-                source, f"{where}.id", name,
+                source,
+                f"{where}.id",
+                name,
                 f"an id whose file name {safe_slug(name)!r} is not also conditions[{j}]'s "
                 f"({other.get('id')!r}); ids must differ in letters, digits, - and _",
-            )  # fmt: skip
+            )
 
 
 def safe_slug(name: str) -> str:
