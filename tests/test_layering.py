@@ -13,6 +13,7 @@ module must be placed in a layer before this test passes.
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -280,3 +281,23 @@ def test_imports_in_subpackages_resolve_to_their_modules(tmp_path: Path) -> None
     assert graph["robot.model"] == {"io.scenario", "io.schema"}
     assert graph["io"] == {"io.scenario"}
     assert find_cycle(graph) == []
+
+
+# -- docs/internals.md's module table names the package's modules ----------------------
+
+
+def documented_modules(text: str) -> list[str]:
+    """The modules named in the first column of internals.md's "Modules" table."""
+    section = text.split("## Modules, in pipeline order", 1)[1].split("\n## ", 1)[0]
+    cells = [line.split("|")[1] for line in section.splitlines() if line.startswith("| `")]
+    return [name for cell in cells for name in re.findall(r"`([\w.]+)`", cell)]
+
+
+def test_internals_lists_every_module_once_and_no_other():
+    """The table a reader finds a module in is the package as it is, not as it was."""
+    text = (PACKAGE.parent / "docs" / "internals.md").read_text(encoding="utf-8")
+    listed = documented_modules(text)
+    placed = [m for mods in LAYERS.values() for m in mods]
+    assert sorted(m for m in set(listed) if listed.count(m) > 1) == [], "listed twice"
+    assert sorted(set(placed) - set(listed)) == [], "modules missing from docs/internals.md"
+    assert sorted(set(listed) - set(placed)) == [], "docs/internals.md lists no such module"
