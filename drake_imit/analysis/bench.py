@@ -276,8 +276,9 @@ LIKE_FOR_LIKE_SOLVERS = ("gauss_newton_surrogate", "gauss_newton", "scipy")
 objective (the least-squares surrogate) and on the exact cost, and scipy."""
 
 SLOW_RUNS_AT_50 = 3
-"""Runs of SNOPT, IPOPT and NLopt at K = 50 (their median is reported): one run took
-between 1.6 and 2.7 s for the same IPOPT solve on this 2-core virtual machine."""
+"""Runs of SNOPT, IPOPT and NLopt at K = 50 (their median is reported): one of their solves
+takes seconds, and the same solve's time varies by more than half with the machine's load,
+so a median of three is what a ratio can rest on, at a fraction of ``repeats`` runs' cost."""
 
 
 def run_bench(
@@ -304,9 +305,9 @@ def run_bench(
     repeats : int
         Runs per (solver, K, start); the median is reported.
     slow_solver_max_knots : int
-        SNOPT / IPOPT / NLopt are run only up to this K (three runs each at K = 50, the
-        K of the issue's targets, one past it: they take seconds there, see
-        ``docs/prototype_findings.md``).
+        SNOPT / IPOPT / NLopt are run only up to this K (``SLOW_RUNS_AT_50`` runs each at
+        K = 50, the K :func:`bench_summary` compares at, one past it: they take seconds
+        there, see ``docs/prototype_findings.md``).
 
     Returns
     -------
@@ -397,7 +398,8 @@ SURROGATE_SOLVERS = ("gauss_newton_surrogate", "snopt", "ipopt", "nlopt", "scipy
 
 
 def bench_summary(bench: dict) -> dict:
-    """The issue's performance questions answered from the bench rows.
+    """The bench's performance questions answered from its rows: the fastest Drake-solved
+    path and the default one against scipy at K = 50, and how far the solvers agree.
 
     Returns
     -------

@@ -146,8 +146,9 @@ class LeftRightHMM:
     random_state : int or None
         Passed to hmmlearn (the initialisation here is deterministic).
     covariance_type : {"diag"}
-        Only diagonal covariances are supported (full ones failed often in
-        the prototype and need more data than 5 demonstrations give).
+        Only diagonal covariances are supported: full ones need more data than
+        5 demonstrations give (with k-means initialisation, about one fit in three
+        fails on them; ``docs/prototype_findings.md``).
     max_skip : int
         How many states a transition may jump over (0: only self and next).
     transition_prior : float
@@ -603,8 +604,8 @@ def _keypoint_times(model: LeftRightHMM, states: np.ndarray) -> np.ndarray:
 
     Not the running sum of the states' mean lags: a demonstration whose path skips a
     state that the generalisation keeps carries the skipped interval in its next lag,
-    so that sum counts it twice and ran past the motion's end (the default scenario's
-    right-contralateral humeral rotation ended at 2.1 s on a 1.9 s motion). A mean of
+    so that sum counts it twice and runs past the motion's end (on the default scenario's
+    right-contralateral humeral rotation it ends at 2.1 s of a 1.9 s motion). A mean of
     times within the demonstrations stays within their mean duration.
     """
     times: list[list[float]] = [[] for _ in range(model.n_states_)]

@@ -7,8 +7,8 @@ experiment they close over) in memory, so only job indices and the jobs'
 plain results (paths, frozen dataclasses of numbers) cross the process
 boundary; no Drake object is pickled. Each worker keeps BLAS to one thread: the
 workers already fill the cores, and OpenBLAS threads of their own oversubscribe
-them (on the 2-core machine the reproduction stage took 1.40-1.45 s with one
-BLAS thread per worker against 1.55 s without the limit).
+them (with one worker per core, the reproduction stage is 7-11 % slower without
+the limit).
 
 The jobs run in this process, one after the other (with BLAS on one thread),
 when fork is unavailable, when there is a single core or job, and when this
