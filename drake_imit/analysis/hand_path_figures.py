@@ -221,6 +221,29 @@ def _gesture_note(ax: Axes, check: GestureCheck) -> None:
     )
 
 
+LEGEND_MARKS = (
+    {"color": "0.35", "lw": 1.5, "ls": ":", "label": "demonstration, mirrored to the chosen arm"},
+    {"ls": "", "marker": "o", "ms": 5, "mfc": "white", "color": "0.3", "label": "end of the path"},
+    {
+        "ls": "",
+        "marker": "+",
+        "ms": 10,
+        "mew": 2.0,
+        "color": "black",
+        "label": "the chosen arm's target",
+    },
+    {
+        "ls": "-",
+        "marker": ".",
+        "ms": 6,
+        "lw": 1.2,
+        "color": "0.15",
+        "label": "the chosen arm at its end: shoulder, elbow, hand",
+    },
+)
+"""The hand-path legend's entries after the arms' (Line2D styles, each with its label)."""
+
+
 def _hand_path_legend(figure: Figure, dot_names: Sequence[str], *, absent: bool) -> None:
     """The legend under :func:`plot_hand_paths`: arms chosen and not, the mirrored
     demonstration, path ends, the target, dots (and, if some panels are without dots,
@@ -235,38 +258,7 @@ def _hand_path_legend(figure: Figure, dot_names: Sequence[str], *, absent: bool)
         Line2D([], [], color=ARM_COLOURS[arm], lw=1.0, ls="--", label=f"{arm} arm, not chosen")
         for arm in ARM_COLOURS
     ]
-    handles.append(
-        Line2D(
-            [], [], color="0.35", lw=1.5, ls=":", label="demonstration, mirrored to the chosen arm"
-        )
-    )
-    handles.append(
-        Line2D([], [], ls="", marker="o", ms=5, mfc="white", color="0.3", label="end of the path")
-    )
-    handles.append(
-        Line2D(
-            [],
-            [],
-            ls="",
-            marker="+",
-            ms=10,
-            mew=2.0,
-            color="black",
-            label="the chosen arm's target",
-        )
-    )
-    handles.append(
-        Line2D(
-            [],
-            [],
-            ls="-",
-            marker=".",
-            ms=6,
-            lw=1.2,
-            color="0.15",
-            label="the chosen arm at its end: shoulder, elbow, hand",
-        )
-    )
+    handles += [Line2D([], [], **style) for style in LEGEND_MARKS]
     handles += dot_legend_handles(dot_names, present=True)
     if absent:
         handles += dot_legend_handles(dot_names, present=False)
