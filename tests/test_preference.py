@@ -1,4 +1,4 @@
-"""Tests of the goal-preference map and of learning alpha (drake_imit.analysis.preference)."""
+"""Tests of the goal-preference map and of learning alpha (drake_imit.analysis.preference_*)."""
 
 from __future__ import annotations
 

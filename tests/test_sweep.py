@@ -1,4 +1,5 @@
-"""Tests of sweeps (drake_imit.analysis.sweep): grid expansion, streaming, resuming, Dask retries.
+"""Tests of sweeps (analysis.sweep_grid, sweep_runner, sweep_summary): grid, streaming, resuming,
+Dask retries.
 
 Most tests use a fast fake task with the same contract as ``run_point``: it
 validates the shipped scenario data in the worker and decides each

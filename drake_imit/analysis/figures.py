@@ -69,7 +69,8 @@ def preference_map_conditions(experiment: Experiment) -> list[ConditionOutcome]:
 
 
 def plot_preference_maps(outcome: ConditionOutcome) -> Figure:
-    """The goal-preference map of one condition (:func:`preference.plot_preference_rows`).
+    """The goal-preference map of one condition
+    (:func:`~drake_imit.analysis.preference_plots.plot_preference_rows`).
 
     The candidates' goal costs differ per setting (each reproduction is
     optimised for its alpha), so there is one row of ternary slices per setting,

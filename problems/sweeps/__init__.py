@@ -1,1 +1,1 @@
-"""Shipped sweep files: many scenarios from one base scenario (see drake_imit.analysis.sweep)."""
+"""Shipped sweep files: many scenarios from one base scenario (analysis.sweep_grid)."""
