@@ -5,15 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.encoding.hmm import (
-    LeftRightHMM,
-    cosine_interpolation,
-    encode_variable,
-    left_right_mask,
-    recognise,
-    spline_interpolation,
-)
+from drake_imit.encoding.generalisation import cosine_interpolation, spline_interpolation
+from drake_imit.encoding.hmm import encode_variable, recognise
 from drake_imit.encoding.keypoints import find_keypoints
+from drake_imit.encoding.left_right_hmm import LeftRightHMM, left_right_mask
 from drake_imit.util.errors import InputError
 
 NOISE_RAD = np.deg2rad(1.5)

@@ -41,6 +41,8 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "encoding.demonstrations",
         "encoding.recordings",
         "encoding.keypoints",
+        "encoding.left_right_hmm",
+        "encoding.generalisation",
         "encoding.hmm",
         "encoding.weights",
     ),

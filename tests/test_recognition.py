@@ -6,8 +6,9 @@ import numpy as np
 import pytest
 
 from drake_imit.encoding.demonstrations import Demonstration, synthesise_demonstrations
-from drake_imit.encoding.hmm import LeftRightHMM, encode_variable, recognise
+from drake_imit.encoding.hmm import encode_variable, recognise
 from drake_imit.encoding.keypoints import find_keypoints
+from drake_imit.encoding.left_right_hmm import LeftRightHMM
 from drake_imit.io.scenario import ARMS, load_scenario, scenario_from_dict
 
 JOINT_VARIABLES = [(a, i) for a in range(2) for i in range(4)]
