@@ -295,3 +295,15 @@ def test_a_scenario_without_a_bench_section_is_refused_in_one_line():
 
     with pytest.raises(InputError, match=r"bench.*\[bench\] section"):
         synthetic_case("bekkering")
+
+
+@pytest.mark.parametrize(
+    ("field", "value"),
+    [("target_dot", "blue"), ("condition", "left-sideways-dots"), ("preference", "none")],
+)
+def test_a_bench_reach_naming_nothing_in_its_scenario_is_refused_by_its_field(field, value):
+    from drake_imit.analysis.bench import synthetic_case
+    from drake_imit.util.errors import InputError
+
+    with pytest.raises(InputError, match=rf"bench_hoap2.toml: bench\.{field} = '{value}'"):
+        synthetic_case(**{field: value})

@@ -135,15 +135,24 @@ def synthetic_case(scenario: Scenario | str | Path = BENCH_SCENARIO, **changes: 
 
 
 def _bench_reach(scenario: Scenario, changes: dict[str, Any]) -> BenchReach:
-    """The scenario's ``[bench]`` with ``changes``, checked against its dots and ramps."""
+    """The scenario's ``[bench]`` with ``changes``, checked against its conditions, dots,
+    preferences and ramps."""
     if scenario.bench is None:
         raise InputError.at(scenario.source, "bench", None, "a [bench] section")
     reach = replace(scenario.bench, **changes)
-    names = [dot.name for dot in scenario.dots]
-    if reach.target_dot not in names:
-        raise InputError.at(
-            scenario.source, "bench.target_dot", reach.target_dot, f"one of: {', '.join(names)}"
-        )
+    known = {
+        "condition": [condition.id for condition in scenario.conditions],
+        "target_dot": [dot.name for dot in scenario.dots],
+        "preference": [name for name, _ in scenario.preferences],
+    }
+    for field, names in known.items():
+        if getattr(reach, field) not in names:
+            raise InputError.at(
+                scenario.source,
+                f"bench.{field}",
+                getattr(reach, field),
+                f"one of: {', '.join(names)}",
+            )
     ramp = scenario.ramp
     if ramp.joint_sigma_max is None or ramp.position_sigma_max_m is None:
         raise InputError.at(
