@@ -132,15 +132,24 @@ def synthetic_case(scenario: Scenario | str | Path = BENCH_SCENARIO, **changes: 
 
 
 def _bench_reach(scenario: Scenario, changes: dict[str, Any]) -> BenchReach:
-    """The scenario's ``[bench]`` with ``changes``, checked against its dots and ramps."""
+    """The scenario's ``[bench]`` with ``changes``, checked against its conditions, dots,
+    preferences and ramps."""
     if scenario.bench is None:
         raise InputError.at(scenario.source, "bench", None, "a [bench] section")
     reach = replace(scenario.bench, **changes)
-    names = [dot.name for dot in scenario.dots]
-    if reach.target_dot not in names:
-        raise InputError.at(
-            scenario.source, "bench.target_dot", reach.target_dot, f"one of: {', '.join(names)}"
-        )
+    known = {
+        "condition": [condition.id for condition in scenario.conditions],
+        "target_dot": [dot.name for dot in scenario.dots],
+        "preference": [name for name, _ in scenario.preferences],
+    }
+    for field, names in known.items():
+        if getattr(reach, field) not in names:
+            raise InputError.at(
+                scenario.source,
+                f"bench.{field}",
+                getattr(reach, field),
+                f"one of: {', '.join(names)}",
+            )
     ramp = scenario.ramp
     if ramp.joint_sigma_max is None or ramp.position_sigma_max_m is None:
         raise InputError.at(
@@ -273,8 +282,9 @@ LIKE_FOR_LIKE_SOLVERS = ("gauss_newton_surrogate", "gauss_newton", "scipy")
 objective (the least-squares surrogate) and on the exact cost, and scipy."""
 
 SLOW_RUNS_AT_50 = 3
-"""Runs of SNOPT, IPOPT and NLopt at K = 50 (their median is reported): one run took
-between 1.6 and 2.7 s for the same IPOPT solve on this 2-core virtual machine."""
+"""Runs of SNOPT, IPOPT and NLopt at K = 50 (their median is reported): one of their solves
+takes seconds, and the same solve's time varies by more than half with the machine's load,
+so a median of three is what a ratio can rest on, at a fraction of ``repeats`` runs' cost."""
 
 
 def run_bench(
@@ -301,9 +311,9 @@ def run_bench(
     repeats : int
         Runs per (solver, K, start); the median is reported.
     slow_solver_max_knots : int
-        SNOPT / IPOPT / NLopt are run only up to this K (three runs each at K = 50, the
-        K of the issue's targets, one past it: they take seconds there, see
-        ``docs/prototype_findings.md``).
+        SNOPT / IPOPT / NLopt are run only up to this K (``SLOW_RUNS_AT_50`` runs each at
+        K = 50, the K :func:`bench_summary` compares at, one past it: they take seconds
+        there, see ``docs/prototype_findings.md``).
 
     Returns
     -------
@@ -316,27 +326,20 @@ def run_bench(
         (a capped run times the cap), where there are two or more.
     """
     candidate = case.candidates[candidate_index]
-    runs_at = partial(_runs_at, solvers=solvers, repeats=repeats,
-                      slow_solver_max_knots=slow_solver_max_knots)  # fmt: skip
+    runs_at = partial(
+        _runs_at, solvers=solvers, repeats=repeats, slow_solver_max_knots=slow_solver_max_knots
+    )
     like_for_like = {solver: repeats for solver in LIKE_FOR_LIKE_SOLVERS if solver in solvers}
     n_solves = sum(2 * (sum(runs_at(K).values()) + sum(like_for_like.values())) for K in knots)
     with bar(repeats + n_solves, "bench", unit="solves") as advance:
-        baseline_times = []
-        for _ in range(repeats):
-            start = time.perf_counter()
-            baseline = baseline_of(case, candidate)
-            baseline_times.append(time.perf_counter() - start)
-            advance()
+        baseline, baseline_s = _timed_baseline(case, candidate, repeats, advance)
         rows, bounds_rows, conditioning = [], [], {}
         for K in knots:
-            rows += _bench_rows(case, candidate, baseline, K, runs_at(K), tolerance, max_time_s,
-                                advance)  # fmt: skip
-            bounds_rows += _bench_rows(case, candidate, baseline, K, like_for_like, tolerance,
-                                       max_time_s, advance, **BOUNDS_ONLY)  # fmt: skip
+            solve_at = partial(_bench_rows, case, candidate, baseline, K)
+            rows += solve_at(runs_at(K), tolerance, max_time_s, advance)
+            bounds_rows += solve_at(like_for_like, tolerance, max_time_s, advance, **BOUNDS_ONLY)
             program = case.program(candidate, K)
             conditioning[str(K)] = hessian_conditioning(program, warm_knots(program, baseline))
-    scaling, scaling_knots = fitted_growth(rows, solvers, max_time_s)
-    bounds_scaling, bounds_knots = fitted_growth(bounds_rows, tuple(like_for_like), max_time_s)
     bench = {
         "condition": case.reference.condition_id,
         "arm": candidate.arm,
@@ -345,20 +348,35 @@ def run_bench(
         "repeats": repeats,
         "max_time_s": max_time_s,
         "slow_solver_max_knots": slow_solver_max_knots,
-        "baseline_s": float(np.median(baseline_times)),
+        "baseline_s": baseline_s,
         "baseline_J_tot": baseline.J_tot,
-        "rows": rows,
-        "scaling": scaling,
-        "scaling_knots": scaling_knots,
+        **_growth_table(rows, solvers, max_time_s),
         "conditioning": conditioning,
-        "like_for_like": {
-            "rows": bounds_rows,
-            "scaling": bounds_scaling,
-            "scaling_knots": bounds_knots,
-        },
+        "like_for_like": _growth_table(bounds_rows, tuple(like_for_like), max_time_s),
     }
     bench["summary"] = bench_summary(bench)
     return bench
+
+
+def _timed_baseline(
+    case: Case, candidate: Candidate, repeats: int, advance: Callable[[], None]
+) -> tuple[BaselineResult, float]:
+    """The baseline of ``candidate``, made ``repeats`` times from fresh roll-outs, and the
+    median time of one (s)."""
+    seconds = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        baseline = baseline_of(case, candidate)
+        seconds.append(time.perf_counter() - start)
+        advance()
+    return baseline, float(np.median(seconds))
+
+
+def _growth_table(rows: list[dict], solvers: Sequence[str], max_time_s: float) -> dict:
+    """``{"rows", "scaling", "scaling_knots"}``: the bench rows with each solver's fitted
+    growth of warm time against K (:func:`fitted_growth`)."""
+    scaling, scaling_knots = fitted_growth(rows, solvers, max_time_s)
+    return {"rows": rows, "scaling": scaling, "scaling_knots": scaling_knots}
 
 
 def _runs_at(
@@ -386,7 +404,8 @@ SURROGATE_SOLVERS = ("gauss_newton_surrogate", "snopt", "ipopt", "nlopt", "scipy
 
 
 def bench_summary(bench: dict) -> dict:
-    """The issue's performance questions answered from the bench rows.
+    """The bench's performance questions answered from its rows: the fastest Drake-solved
+    path and the default one against scipy at K = 50, and how far the solvers agree.
 
     Returns
     -------
@@ -437,8 +456,9 @@ def _like_for_like_summary(like_for_like: dict | None) -> dict:
     run's answer is from scipy's on their shared objective (relative)."""
     if not like_for_like:
         return {}
-    warm50 = {r["solver"]: r for r in like_for_like["rows"] if r["knots"] == 50
-              and r["start"] == "warm"}  # fmt: skip
+    warm50 = {
+        r["solver"]: r for r in like_for_like["rows"] if r["knots"] == 50 and r["start"] == "warm"
+    }
     scipy_row = warm50.get("scipy")
     if scipy_row is None:
         return {}
