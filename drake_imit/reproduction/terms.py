@@ -233,35 +233,55 @@ class GoalTerm:
 
 # -- the four goals of eq. 4 ----------------------------------------------------------
 @dataclass(frozen=True)
-class JointAngles(GoalTerm):
-    """G1: the anatomical joint angles against the reference, one variable per joint."""
+class _TrackedPath(GoalTerm):
+    """A goal that tracks a path of the reference over time: the mean absolute error of each
+    of its ``count`` variables (eq. 1), through the ramp named ``ramp_name``."""
 
-    name: ClassVar[str] = "joint_angles"
-    key: ClassVar[str] = "joint"
-    symbol: ClassVar[str] = "G1"
-
-    @classmethod
-    def goal_weights(cls, w: GoalWeights) -> np.ndarray:
-        return w.joint
+    moved: ClassVar[str]
+    """The ``Sample`` field of the reproduction's path (T, count)."""
+    reference_path: ClassVar[str]
+    """The ``Sample`` field of the reference at the aligned times (T, count)."""
+    ramp_name: ClassVar[str]
+    count: ClassVar[int]
+    reference_index: ClassVar[int]
+    """Which of ``reference.reference_at``'s (joints, hand) the knot target is."""
 
     @classmethod
     def ramp_of(cls, reference: ConditionReference) -> RampLimits:
-        return reference.joint_ramp
+        return getattr(reference, cls.ramp_name)
 
     @classmethod
     def variable_costs(cls, sample: Sample) -> np.ndarray:
-        error = np.mean(np.abs(sample.joint_angles - sample.joint_reference), axis=0)
-        return sample.reference.joint_ramp(error)
+        moved, reference = getattr(sample, cls.moved), getattr(sample, cls.reference_path)
+        return cls.ramp_of(sample.reference)(np.mean(np.abs(moved - reference), axis=0))
 
     @classmethod
     def variable_count(cls, reference: ConditionReference, weights: np.ndarray) -> int:
-        return N_JOINTS
+        return cls.count
 
     @classmethod
     def target_at(
         cls, reference: ConditionReference, joint_times: np.ndarray, hand_times: np.ndarray
     ) -> np.ndarray:
-        return reference.reference_at(joint_times, hand_times)[0]
+        return reference.reference_at(joint_times, hand_times)[cls.reference_index]
+
+
+@dataclass(frozen=True)
+class JointAngles(_TrackedPath):
+    """G1: the anatomical joint angles against the reference, one variable per joint."""
+
+    name: ClassVar[str] = "joint_angles"
+    key: ClassVar[str] = "joint"
+    symbol: ClassVar[str] = "G1"
+    moved: ClassVar[str] = "joint_angles"
+    reference_path: ClassVar[str] = "joint_reference"
+    ramp_name: ClassVar[str] = "joint_ramp"
+    count: ClassVar[int] = N_JOINTS
+    reference_index: ClassVar[int] = 0
+
+    @classmethod
+    def goal_weights(cls, w: GoalWeights) -> np.ndarray:
+        return w.joint
 
     def errors(self, X: np.ndarray, P: np.ndarray) -> np.ndarray:
         return X - self.target
@@ -286,31 +306,21 @@ class JointAngles(GoalTerm):
 
 
 @dataclass(frozen=True)
-class HandPath(GoalTerm):
+class HandPath(_TrackedPath):
     """G2: the hand path against the reference, one variable per coordinate x, y, z."""
 
     name: ClassVar[str] = "hand_path"
     key: ClassVar[str] = "hand"
     symbol: ClassVar[str] = "G2"
+    moved: ClassVar[str] = "hand_path"
+    reference_path: ClassVar[str] = "hand_reference"
+    ramp_name: ClassVar[str] = "position_ramp"
+    count: ClassVar[int] = N_COORDS
+    reference_index: ClassVar[int] = 1
 
     @classmethod
     def goal_weights(cls, w: GoalWeights) -> np.ndarray:
         return w.hand
-
-    @classmethod
-    def variable_costs(cls, sample: Sample) -> np.ndarray:
-        error = np.mean(np.abs(sample.hand_path - sample.hand_reference), axis=0)
-        return sample.reference.position_ramp(error)
-
-    @classmethod
-    def variable_count(cls, reference: ConditionReference, weights: np.ndarray) -> int:
-        return N_COORDS
-
-    @classmethod
-    def target_at(
-        cls, reference: ConditionReference, joint_times: np.ndarray, hand_times: np.ndarray
-    ) -> np.ndarray:
-        return reference.reference_at(joint_times, hand_times)[1]
 
     def errors(self, X: np.ndarray, P: np.ndarray) -> np.ndarray:
         return P - self.target
