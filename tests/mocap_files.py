@@ -20,9 +20,12 @@ from scipy.interpolate import CubicSpline
 from drake_imit.capture.mocap_c3d import require
 from drake_imit.capture.mocap_markers import LabFrame, sample_times
 from drake_imit.encoding.demonstrations import (
+    BodyMotion,
+    BodyTrack,
     Demonstration,
     body_kinematics,
     synthesise_demonstrations,
+    synthesise_with_bodies,
 )
 from drake_imit.io.scenario import ARMS, Scenario, load_scenario, scenario_from_dict
 from drake_imit.robot.robot_model import ArmKinematics
@@ -52,6 +55,19 @@ def true_demonstrations(scenario: Scenario) -> tuple[Demonstration, ...]:
     return synthesise_demonstrations(scenario)
 
 
+MOVING_BODY = BodyMotion(girdle_protraction_m=0.04, trunk_lean=math.radians(6.0))
+"""A demonstrator unlike the project's: the moving arm's girdle protracts 4 cm towards the
+target and the trunk leans 6 deg forward about the hip during the reach."""
+
+
+def moving_body_demonstrations(
+    scenario: Scenario, motion: BodyMotion = MOVING_BODY
+) -> tuple[tuple[Demonstration, BodyTrack], ...]:
+    """The scenario's demonstrations made by a demonstrator whose girdle and trunk move,
+    each with its body's track (the truth: angles relative to the moving trunk)."""
+    return synthesise_with_bodies(scenario, motion=motion)
+
+
 def joints_at(demo: Demonstration, time_s: np.ndarray) -> np.ndarray:
     """Joint angles (n, 2, 4) at ``time_s`` (a cubic spline through the 100 Hz samples)."""
     spline = CubicSpline(demo.joint_time_s, demo.joint_angles.reshape(-1, 8), axis=0)
@@ -78,10 +94,82 @@ def arm_markers(kin: ArmKinematics, arm: str, q: np.ndarray) -> dict[str, np.nda
     }
 
 
+KNUCKLE_ON_FOREARM_M = np.array([FOREARM_M + 0.45 * HAND_M, 0.02, 0.015])
+"""Plug-in Gait's FIN marker (head of the second metacarpal) on the model's forearm frame:
+45 % along the hand, 2 cm to the radial side, 1.5 cm off the axis (the back of the hand);
+x-y of the left arm (y is mirrored on the right)."""
+
+
+def knuckle(kin: ArmKinematics, arm: str, q: np.ndarray) -> np.ndarray:
+    """The knuckle marker (3,) in W at anatomical angles q (4,), metres."""
+    kin.hand_position(arm, q)
+    X_WF = kin.plant.GetFrameByName(f"{arm}_forearm").CalcPoseInWorld(kin._context)
+    lateral = 1.0 if arm == "left" else -1.0
+    p = KNUCKLE_ON_FOREARM_M * np.array([1.0, lateral, 1.0])
+    return X_WF.rotation().matrix() @ p + X_WF.translation()
+
+
+def trunk_markers(kin: ArmKinematics) -> dict[str, np.ndarray]:
+    """Thorax, head and pelvis markers (Plug-in Gait's names) on the still body, W, m."""
+    left, right = kin.shoulder_position("left"), kin.shoulder_position("right")
+    mid, across = 0.5 * (left + right), left - right
+    up = np.array([0.0, 0.0, 1.0])
+    side = across / np.linalg.norm(across)
+    forward = np.cross(side, up)
+    at = {
+        "C7": (-0.09, 0.0, 0.06),
+        "T10": (-0.11, 0.0, -0.20),
+        "CLAV": (0.07, 0.0, 0.0),
+        "STRN": (0.09, 0.0, -0.15),
+        "RBAK": (-0.10, -0.08, -0.10),
+        "LFHD": (0.07, 0.05, 0.25),
+        "RFHD": (0.07, -0.05, 0.25),
+        "LBHD": (-0.07, 0.05, 0.23),
+        "RBHD": (-0.07, -0.05, 0.23),
+    }
+    out = {name: mid + f * forward + s * side + u * up for name, (f, s, u) in at.items()}
+    return out
+
+
+PELVIS = ("LASI", "RASI", "LPSI", "RPSI")
+HEAD_AND_BACK = ("RBAK", "LFHD", "RFHD", "LBHD", "RBHD")
+"""Markers a Plug-in Gait upper-body session has that the import does not use."""
+
+
+def pelvis_markers(hip: np.ndarray, kin: ArmKinematics) -> dict[str, np.ndarray]:
+    """The pelvis markers about the hip (the trunk leans about it; the pelvis stays)."""
+    left, right = kin.shoulder_position("left"), kin.shoulder_position("right")
+    side = (left - right) / np.linalg.norm(left - right)
+    forward = np.cross(side, [0.0, 0.0, 1.0])
+    return {
+        "LASI": hip + 0.12 * side + 0.1 * forward,
+        "RASI": hip - 0.12 * side + 0.1 * forward,
+        "LPSI": hip + 0.05 * side - 0.08 * forward,
+        "RPSI": hip - 0.05 * side - 0.08 * forward,
+    }
+
+
+def _moved(points: np.ndarray, R: np.ndarray, hip: np.ndarray, shift: np.ndarray | None):
+    """Points (n, 3) of the still body where the moving body puts them (BodyMotion)."""
+    out = np.einsum("nij,nj->ni", R, points - hip) + hip
+    return out if shift is None else out + shift
+
+
 def marker_motion(
-    scenario: Scenario, demo: Demonstration, rate_hz: float
+    scenario: Scenario,
+    demo: Demonstration,
+    rate_hz: float,
+    *,
+    body: BodyTrack | None = None,
+    trunk: bool = False,
+    with_knuckle: bool = False,
 ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    """Frame times (n,) and markers name -> (n, 3) in W of one demonstration at ``rate_hz``."""
+    """Frame times (n,) and markers name -> (n, 3) in W of one demonstration at ``rate_hz``.
+
+    ``body``: the demonstrator's trunk and girdle moved (its track from
+    ``synthesise_with_bodies``); ``trunk``: thorax, head and pelvis markers too;
+    ``with_knuckle``: a ``<S>_KNUCKLE`` marker per arm.
+    """
     kin = body_kinematics(scenario.demonstrator, "demonstrator")
     t = sample_times(demo.duration_s, rate_hz)
     q = joints_at(demo, t)
@@ -90,7 +178,28 @@ def marker_motion(
         for a, arm in enumerate(ARMS):
             for name, point in arm_markers(kin, arm, q[i, a]).items():
                 markers.setdefault(name, []).append(point)
+            if with_knuckle:
+                markers.setdefault(f"{arm[0].upper()}_KNUCKLE", []).append(
+                    knuckle(kin, arm, q[i, a])
+                )
     out = {name: np.array(points) for name, points in markers.items()}
+    still = trunk_markers(kin) if trunk else {}
+    out |= {name: np.broadcast_to(p, (len(t), 3)).copy() for name, p in still.items()}
+    if body is not None:
+        R, hip, shift = body.poses(kin, t)
+        moving = body.arm[0].upper() + "_"
+        out = {
+            name: _moved(p, R, hip, shift if name.startswith(moving) else None)
+            for name, p in out.items()
+        }
+    else:
+        hip = 0.5 * (kin.shoulder_position("left") + kin.shoulder_position("right"))
+        hip = hip - np.array([0.0, 0.0, 0.45])
+    if trunk:
+        out |= {
+            name: np.broadcast_to(p, (len(t), 3)).copy()
+            for name, p in pelvis_markers(hip, kin).items()
+        }
     if demo.dots_present:
         for dot in scenario.dots:
             out[f"DOT_{dot.name}"] = np.broadcast_to(dot.position_m, (len(t), 3)).copy()
@@ -179,14 +288,18 @@ BVH_LAB = LabFrame(up="y", yaw=0.0, origin_m=(0.0, 0.0, 0.0), unit_m=0.01)
 
 def write_bvh(path: Path, scenario: Scenario, demo: Demonstration, rate_hz: float,
               *, prefix: str = "", names: dict[str, str] | None = None,
-              rotation_noise_deg: float = 0.0, seed: int = 0) -> Path:  # fmt: skip
+              rotation_noise_deg: float = 0.0, seed: int = 0,
+              body: BodyTrack | None = None) -> Path:  # fmt: skip
     """A CMU-like BVH skeleton (bvhio) whose arms make the demonstration's motion.
 
     T-pose rest (arms straight out), Hips at the shoulders' mid-point; each arm
     joint's global rotation is the model link's, composed with the constant
     rotation that takes the rest bone direction to the link's x axis;
     ``rotation_noise_deg`` jitters each arm joint's global rotation per frame
-    (a random rotation vector of that standard deviation per axis).
+    (a random rotation vector of that standard deviation per axis). With a
+    moving ``body``, Hips sits at its hip and turns with the trunk's lean, and
+    the moving arm's clavicle joint (``LeftShoulder``) carries the girdle's
+    shift in position channels.
     """
     from pyglm import glm
     from scipy.spatial.transform import Rotation
@@ -213,10 +326,15 @@ def write_bvh(path: Path, scenario: Scenario, demo: Demonstration, rate_hz: floa
         return j
 
     rot = ["Zrotation", "Xrotation", "Yrotation"]
+    pos = ["Xposition", "Yposition", "Zposition"]
     identity = np.tile([0.0, 0.0, 0.0, 1.0], (len(t), 1))
-    hips = joint("Hips", BVH_LAB.to_lab(torso), ["Xposition", "Yposition", "Zposition", *rot],
-                 identity)  # fmt: skip
-    spine = joint("Spine1", (0.0, 0.0, 0.0), rot, identity)
+    lean = Rotation.identity(len(t))
+    hip, shift = torso, np.zeros((len(t), 3))
+    if body is not None:
+        R, hip, shift = body.poses(kin, t)
+        lean = Rotation.from_matrix(R_LW @ R @ R_LW.T)
+    hips = joint("Hips", BVH_LAB.to_lab(hip), [*pos, *rot], lean.as_quat())
+    spine = joint("Spine1", R_LW @ (torso - hip) / unit, rot, identity)
     hips.Children.append(spine)
     for arm, side in (("left", "Left"), ("right", "Right")):
         out = R_LW @ (kin.shoulder_position(arm) - torso) / unit  # lab units
@@ -235,7 +353,13 @@ def write_bvh(path: Path, scenario: Scenario, demo: Demonstration, rate_hz: floa
             sigma = np.radians(rotation_noise_deg)
             G_upper = Rotation.from_rotvec(rng.normal(0, sigma, (len(t), 3))) * G_upper
             G_fore = Rotation.from_rotvec(rng.normal(0, sigma, (len(t), 3))) * G_fore
-        clavicle = joint(f"{side}Shoulder", 0.3 * out, rot, identity)
+        if body is not None and body.arm == arm:  # the girdle's shift, in the trunk's axes
+            girdle = 0.3 * out + lean.inv().apply(shift @ R_LW.T / unit)
+            clavicle = joint(f"{side}Shoulder", 0.3 * out, [*pos, *rot], identity)
+            for k, key in enumerate(clavicle.Keyframes):
+                key.Position = glm.vec3(*girdle[k])
+        else:
+            clavicle = joint(f"{side}Shoulder", 0.3 * out, rot, identity)
         upper = joint(f"{side}Arm", 0.7 * out, rot, G_upper.as_quat())
         fore = joint(f"{side}ForeArm", UPPER_ARM_M / unit * d_rest, rot,
                      (G_upper.inv() * G_fore).as_quat())  # fmt: skip

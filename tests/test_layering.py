@@ -56,6 +56,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "capture.mocap_c3d",
         "capture.mocap_bvh",
         "capture.mocap_ik",
+        "capture.mocap_trunk",
         "capture.mocap_trials",
         "capture.mocap_import",
     ),

@@ -293,6 +293,36 @@ def elbow_axis(
     return G_forearm.apply(np.tile(axis, (len(elbow), 1)))
 
 
+TRUNK_AXIS_M = 0.1
+"""The virtual trunk markers lie this far along the trunk joint's axes, metres."""
+
+
+def _trunk_joint(joints: Mapping[str, Any], left: str, right: str) -> str:
+    """The trunk: the joint both arms hang from (the nearest common ancestor of the two
+    upper-arm joints: ``Spine2`` in Mixamo's skeleton, ``Spine1`` in CMU's)."""
+    parent = {child.Name: joint.Name for joint in joints.values() for child in joint.Children}
+
+    def ancestors(name: str) -> list[str]:
+        chain = []
+        while name in parent:
+            name = parent[name]
+            chain.append(name)
+        return chain
+
+    on_right = set(ancestors(right))
+    return next(name for name in ancestors(left) if name in on_right)
+
+
+def _trunk_markers(p: NDArray, G: Rotation, lab: LabFrame) -> dict[str, NDArray]:
+    """The virtual trunk markers (``mocap_trunk``) of a trunk joint at ``p`` (n, 3), file
+    units, with global orientations ``G``: its centre and a point along each axis, in W."""
+    step = TRUNK_AXIS_M / lab.unit_m
+    out = {"TRUNK_O": lab.to_world(p)}
+    for name, axis in zip(("TRUNK_X", "TRUNK_Y", "TRUNK_Z"), np.eye(3), strict=True):
+        out[name] = lab.to_world(p + G.apply(np.tile(step * axis, (len(p), 1))))
+    return out
+
+
 def read_bvh(path: str | Path, labels: Any, lab: LabFrame) -> MarkerRecording:
     """The virtual markers of one BVH file, in W (see the module docstring).
 
@@ -340,6 +370,8 @@ def read_bvh(path: str | Path, labels: Any, lab: LabFrame) -> MarkerRecording:
         markers[arm_marker(arm, "ELBOW_MED")] = points["forearm"] - half * lateral
         markers[arm_marker(arm, "WRIST")] = points["hand"]
         markers[arm_marker(arm, "FINGERTIP")] = points["fingertip"]
+    trunk = _trunk_joint(joints, roles["left_upper_arm"][0], roles["right_upper_arm"][0])
+    markers |= _trunk_markers(positions[trunk], rotations[trunk], lab)
     rate = 1.0 / float(bvh.FrameTime)
     n_frames = len(next(iter(positions.values())))
     return MarkerRecording.sampled(source, rate, n_frames, markers, tuple(joints))

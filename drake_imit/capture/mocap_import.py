@@ -48,6 +48,7 @@ from drake_imit.capture.mocap_trials import (
     load_labels,
     recognise_gestures,
 )
+from drake_imit.capture.mocap_trunk import body_frames
 from drake_imit.encoding.demonstrations import Demonstration
 from drake_imit.io.scenario import ARMS, Scenario
 from drake_imit.util.errors import InputError
@@ -80,18 +81,6 @@ def _side_point(
     if first is not None:
         return first, width / 2, width
     return second, width / 2, width
-
-
-def _shoulder_centres(markers: Mapping[str, NDArray], drop_m: float) -> NDArray[np.float64]:
-    """Per arm the shoulder joint centre (2, 3) in W, metres, the median over the file."""
-    centres = []
-    for arm in ARMS:
-        if arm_marker(arm, "SHOULDER") in markers:  # a skeleton's joint centre
-            p = markers[arm_marker(arm, "SHOULDER")]
-        else:
-            p = markers[arm_marker(arm, "ACROMION")] - np.array([0.0, 0.0, drop_m])
-        centres.append(np.nanmedian(p, axis=0))
-    return np.array(centres)
 
 
 def _required(recording: MarkerRecording, names: Mapping[str, str | None]) -> None:
@@ -255,8 +244,15 @@ def _recording_angles(
     t = recording.time_s
     names = resolve_names(labels.marker_preset, labels.marker_names, labels.source)
     _required(recording, names)
-    shoulders = _shoulder_centres(markers, labels.subject.acromion_drop_m)
-    lengths = segment_lengths(markers, shoulders, labels, recording.source)
+    body = body_frames(t, markers, labels.subject.acromion_drop_m)
+    in_body = {
+        name: body.to_body(arm, p)
+        for arm in ARMS
+        for name, p in markers.items()
+        if name.startswith(f"{arm[0].upper()}_")
+    }
+    shoulders = body.reference
+    lengths = segment_lengths(in_body, shoulders, labels, recording.source)
     kin = scaled_kinematics(scenario.demonstrator.model, lengths, shoulders)
     rest = np.asarray(scenario.demonstrator.rest_posture, dtype=float)
     angles = np.empty((len(t), 2, 4))
@@ -264,7 +260,7 @@ def _recording_angles(
     for a, arm in enumerate(ARMS):
         own = {
             name.split("_", 1)[1]: p
-            for name, p in markers.items()
+            for name, p in in_body.items()
             if name.startswith(f"{arm[0].upper()}_")
         }
         angles[:, a], _, misfit = solve_arm_angles(

@@ -50,6 +50,7 @@ __all__ = [
     "DEFAULT_WIDTHS_M",
     "MAX_FILLED_GAP_S",
     "PRESETS",
+    "TRUNK_MARKERS",
     "LabFrame",
     "arm_marker",
     "dot_marker",
@@ -69,6 +70,11 @@ ARM_MARKERS: tuple[str, ...] = (
     "FINGERTIP",
 )
 """The six markers of one arm, proximal to distal (canonical names without the side)."""
+
+TRUNK_MARKERS: tuple[str, ...] = ("C7", "T10", "CLAV", "STRN")
+"""Thorax markers (Plug-in Gait's names, the same in every preset), optional: with 3 or
+more the trunk's rotation is followed (``mocap_trunk``): 7th cervical and 10th thoracic
+vertebrae, jugular notch, xiphoid process."""
 
 MARKER_MEANING: dict[str, str] = {
     "ACROMION": "acromion",
@@ -117,9 +123,12 @@ def _plug_in_gait() -> dict[str, str | None]:
     }
 
 
+_THORAX = {name: name for name in TRUNK_MARKERS}
+
 PRESETS: dict[str, dict[str, str | None]] = {
-    "drake-imit": {arm_marker(arm, m): arm_marker(arm, m) for arm in ARMS for m in ARM_MARKERS},
-    "plug-in-gait": _plug_in_gait(),
+    "drake-imit": {arm_marker(arm, m): arm_marker(arm, m) for arm in ARMS for m in ARM_MARKERS}
+    | _THORAX,
+    "plug-in-gait": _plug_in_gait() | _THORAX,
 }
 """Canonical name -> name in the file (None: the convention has no such marker)."""
 

@@ -62,6 +62,7 @@ from drake_imit.util.errors import InputError
 __all__ = [
     "ARC_HEIGHT_M",
     "BodyMotion",
+    "BodyTrack",
     "Demonstration",
     "Demonstrator",
     "RandomMotion",
@@ -69,6 +70,7 @@ __all__ = [
     "minimum_jerk",
     "random_motion",
     "synthesise_demonstrations",
+    "synthesise_with_bodies",
     "target_dot",
     "time_warp",
     "warp_coefficient",
@@ -455,6 +457,38 @@ class BodyMotion:
         return R, hip, shift
 
 
+@dataclass(frozen=True, eq=False)
+class BodyTrack:
+    """Where a moving-body demonstrator's trunk and girdle were during one reach.
+
+    Attributes
+    ----------
+    motion : BodyMotion
+    arm : {"left", "right"}
+        The moving arm (its girdle is the one that protracts).
+    target_m : array, shape (3,)
+        The reach's end point in W, metres (the girdle slides towards it).
+    time_s : array, shape (n,)
+        The joint samples' times, seconds.
+    phase : array, shape (n,)
+        The reach's progress at those times, in [0, 1].
+    """
+
+    motion: BodyMotion
+    arm: str
+    target_m: NDArray[np.float64]
+    time_s: NDArray[np.float64]
+    phase: NDArray[np.float64]
+
+    def poses(
+        self, kin: ArmKinematics, at_s: NDArray
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """The body's poses at times ``at_s`` (k,), s: as :meth:`BodyMotion.body_poses`
+        (R (k, 3, 3), hip (3,), the moving arm's girdle shift (k, 3), W, metres)."""
+        phase = np.interp(np.asarray(at_s, dtype=float), self.time_s, self.phase)
+        return self.motion.body_poses(kin, self.arm, self.target_m, phase)
+
+
 def _rotation_about(axis: NDArray, angle: float) -> NDArray[np.float64]:
     """Rotation matrix (3, 3) by ``angle`` rad about the unit ``axis`` (Rodrigues)."""
     K = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
@@ -648,6 +682,13 @@ def synthesise_reach(
     rng : numpy Generator
         Source of the variation and of the sensor noise.
     """
+    return _reach_and_body(demonstrator, condition, rng)[0]
+
+
+def _reach_and_body(
+    demonstrator: Demonstrator, condition: Condition, rng: np.random.Generator
+) -> tuple[Demonstration, BodyTrack | None]:
+    """One demonstration and, for a moving-body demonstrator, its body's track."""
     kin, sensors, settings = demonstrator.kinematics, demonstrator.sensors, demonstrator.settings
     motion = demonstrator.motion
     variation = draw_variation(settings, rng)
@@ -664,10 +705,12 @@ def synthesise_reach(
     end = np.asarray(dot.position_m) + variation.end_offset_m
     path, phase = hand_path(joint_t, start, end, variation)
     posture = start_q + np.outer(phase, rest + variation.posture_offset - start_q)
+    body = None
     if motion is None:
         q_arm = track_path(kin, condition.arm, start_q, path, posture)
         seen = partial(_hands_seen, kin, condition.arm, joint_t)
     else:
+        body = BodyTrack(motion, condition.arm, end, joint_t, phase)
         q_arm, seen = _moving_body_reach(kin, condition.arm, start_q, motion, phase,
                                          (joint_t, path, posture, end))  # fmt: skip
 
@@ -679,7 +722,7 @@ def synthesise_reach(
     hands = seen(q_arm, vision_t, rest)
     seen_hands = _observe_points(hands, sensors, rng)
     seen_dots, names = _dots_seen(demonstrator, condition.dots, len(vision_t), rng)
-    return Demonstration(
+    demo = Demonstration(
         arm=condition.arm,
         gesture=condition.gesture,
         dots_present=condition.dots,
@@ -690,6 +733,7 @@ def synthesise_reach(
         dot_positions=seen_dots,
         dot_names=names,
     )
+    return demo, body
 
 
 def synthesise_demonstrations(
@@ -713,6 +757,15 @@ def synthesise_demonstrations(
         ``len(scenario.conditions) * per_condition`` records, grouped by
         condition in ``scenario.conditions`` order.
     """
+    return tuple(demo for demo, _ in synthesise_with_bodies(scenario, seed=seed, motion=motion))
+
+
+def synthesise_with_bodies(
+    scenario: Scenario, *, seed: int | None = None, motion: BodyMotion | None = None
+) -> tuple[tuple[Demonstration, BodyTrack | None], ...]:
+    """:func:`synthesise_demonstrations`, each demonstration with its body's track (None
+    for the default, still-bodied demonstrator): what a motion-capture writer needs to
+    put markers on a moving trunk and girdle."""
     seed = scenario.seed if seed is None else int(seed)
     spec = scenario.demonstrator
     demonstrator = Demonstrator(
@@ -724,11 +777,11 @@ def synthesise_demonstrations(
         robot=scenario.robot,
         motion=motion,
     )
-    demos: list[Demonstration] = []
+    demos: list[tuple[Demonstration, BodyTrack | None]] = []
     for condition in scenario.conditions:
         rng = _stream(seed, condition.id)
         demos.extend(
-            synthesise_reach(demonstrator, condition, rng)
+            _reach_and_body(demonstrator, condition, rng)
             for _ in range(demonstrator.settings.per_condition)
         )
     return tuple(demos)
