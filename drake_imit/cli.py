@@ -160,7 +160,7 @@ def _cmd_demonstrate(args: argparse.Namespace) -> int:
 
 
 def _cmd_import(args: argparse.Namespace) -> int:
-    from drake_imit.capture.mocap_import import import_command
+    from drake_imit.capture.mocap_sessions import import_command
     from drake_imit.util.output_folder import check_output_folder
 
     check_output_folder(args.out)
@@ -457,7 +457,13 @@ def _demonstrate_arguments(p: argparse.ArgumentParser) -> None:
 def _import_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("kind", choices=("c3d", "bvh"), help="file format")
     p.add_argument("files", nargs="+", type=_path, help="capture files (trials named by stem)")
-    p.add_argument("--labels", type=_path, required=True, help="labels TOML file (docs/mocap.md)")
+    p.add_argument(
+        "--labels",
+        type=_path,
+        required=True,
+        action="append",
+        help="labels TOML file, one per session (docs/mocap.md)",
+    )
     p.add_argument(
         "--out", type=_path, required=True, help="output demonstration folder (required)"
     )

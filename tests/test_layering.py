@@ -57,8 +57,11 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "capture.mocap_bvh",
         "capture.mocap_ik",
         "capture.mocap_trunk",
+        "capture.hand_contact",
         "capture.mocap_trials",
         "capture.mocap_import",
+        "capture.import_report",
+        "capture.mocap_sessions",
     ),
     "reproduction": (
         "reproduction.condition_model",

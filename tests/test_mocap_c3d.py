@@ -101,10 +101,13 @@ def test_c3d_dots_come_from_their_markers(tmp_path, truth) -> None:
 
 
 def test_plug_in_gait_names_without_the_medial_epicondyle(tmp_path, truth) -> None:
+    """Plug-in Gait's names, with a fingertip marker of the lab's own (``LIDX``) mapped."""
     scenario, demos = truth
     names = {k: v for k, v in PRESETS["plug-in-gait"].items()}
+    names |= {"L_FINGERTIP": "LIDX", "R_FINGERTIP": "RIDX"}
     files, entries = write_set(tmp_path, scenario, demos, PICKED[:2], spoilt=False, names=names)
-    extra = LAB_TOML + "[markers]\npreset = 'plug-in-gait'\n"
+    extra = LAB_TOML + "[markers]\npreset = 'plug-in-gait'\nL_FINGERTIP = 'LIDX'\n"
+    extra += "R_FINGERTIP = 'RIDX'\n"
     out = imported(tmp_path, files, entries, scenario, extra)
     for angle, idle, hand, _ in errors(out, [demos[i] for i in PICKED[:2]]):
         assert angle < 2.0 and idle < 2.0 and hand < 0.005

@@ -66,6 +66,8 @@ class MarkerRecording:
         Positions in W, metres; NaN rows where the marker was not seen.
     file_names : tuple of str
         Every marker (or joint) name the file holds, for error messages.
+    ignored : tuple of str
+        The file's marker labels that no marker of the set uses (for the report).
     """
 
     source: Path
@@ -73,6 +75,7 @@ class MarkerRecording:
     time_s: NDArray[np.float64]
     markers: Mapping[str, NDArray[np.float64]]
     file_names: tuple[str, ...] = ()
+    ignored: tuple[str, ...] = ()
 
     @classmethod
     def sampled(
@@ -82,11 +85,12 @@ class MarkerRecording:
         n_frames: int,
         markers: Mapping[str, NDArray[np.float64]],
         file_names: tuple[str, ...],
+        ignored: tuple[str, ...] = (),
     ) -> MarkerRecording:
         """A recording of ``n_frames`` frames at ``rate_hz``, the first at time 0."""
         time_s = np.arange(n_frames) / rate_hz
         return cls(source=source, rate_hz=rate_hz, time_s=time_s, markers=markers,
-                   file_names=file_names)  # fmt: skip
+                   file_names=file_names, ignored=ignored)  # fmt: skip
 
 
 def check_c3d_header(path: Path) -> tuple[int, float]:
@@ -220,7 +224,9 @@ def read_c3d(
         xyz[residuals[i] < 0] = np.nan
         markers[canonical] = frame.to_world(xyz)
         _check_spikes(source, label, markers[canonical])
-    return MarkerRecording.sampled(source, rate, points.shape[2], markers, tuple(labels))
+    used = {label for label in names.values() if label is not None}
+    ignored = tuple(label for label in labels if label not in used)
+    return MarkerRecording.sampled(source, rate, points.shape[2], markers, tuple(labels), ignored)
 
 
 MIN_FRAMES = 10

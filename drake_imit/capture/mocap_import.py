@@ -21,14 +21,14 @@ The set is written by :func:`drake_imit.encoding.recordings.write_demonstrations
 
 from __future__ import annotations
 
-import sys
-import time
 from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
+from drake_imit.capture.hand_contact import HandContact, ReachEnd, calibrate_contact, end_window
 from drake_imit.capture.mocap_c3d import MarkerRecording
 from drake_imit.capture.mocap_ik import SegmentLengths, scaled_kinematics, solve_arm_angles
 from drake_imit.capture.mocap_markers import (
@@ -45,16 +45,21 @@ from drake_imit.capture.mocap_trials import (
     Labels,
     TrialLabel,
     cut_trials,
-    load_labels,
     recognise_gestures,
 )
 from drake_imit.capture.mocap_trunk import body_frames
 from drake_imit.encoding.demonstrations import Demonstration
 from drake_imit.io.scenario import ARMS, Scenario
 from drake_imit.util.errors import InputError
-from drake_imit.util.input_limits import check_regular
 
-__all__ = ["import_command", "import_recordings", "recording_demonstrations"]
+__all__ = [
+    "check_rates",
+    "import_recordings",
+    "prepare_recording",
+    "read_recordings",
+    "recording_demonstrations",
+    "session_trials",
+]
 
 RECOGNITION_NOISE_FLOOR = np.radians(1.0)
 """The keypoints of recognition take the joints' noise as at least this, radians (the IK
@@ -84,14 +89,15 @@ def _side_point(
 
 
 def _required(recording: MarkerRecording, names: Mapping[str, str | None]) -> None:
-    """Each arm needs a shoulder, an elbow and a wrist marker, and its fingertip."""
+    """Each arm needs a shoulder, an elbow and a wrist marker, and its fingertip (or
+    knuckle: the hand path is then the contact point, ``hand_contact``)."""
     markers = recording.markers
     for arm in ARMS:
         groups = [
             ("ACROMION", "SHOULDER"),
             ("ELBOW_LAT", "ELBOW_MED", "ELBOW"),
             ("WRIST_RAD", "WRIST_ULN", "WRIST"),
-            ("FINGERTIP",),
+            ("FINGERTIP", "KNUCKLE"),
         ]
         for group in groups:
             if any(arm_marker(arm, m) in markers for m in group):
@@ -123,10 +129,11 @@ def segment_lengths(
             if arm_marker(arm, "WRIST") in markers
             else _side_point(markers, arm, ("WRIST_RAD", "WRIST_ULN"), subject.wrist_width_m)
         )
-        tip = markers[arm_marker(arm, "FINGERTIP")]
+        tip = markers.get(arm_marker(arm, "FINGERTIP"))
         upper = _median_distance(elbow, np.broadcast_to(shoulders[a], elbow.shape))
         fore = _median_distance(elbow, wrist)
-        hand = _median_distance(wrist, tip)
+        # without a fingertip marker the model's hand is the subject's (no marker sits on it)
+        hand = subject.hand_length_m if tip is None else _median_distance(wrist, tip)
         lengths[arm] = SegmentLengths(
             upper_arm_m=float(np.sqrt(max(upper**2 - e_off**2, 1e-6))),
             forearm_m=float(np.sqrt(max(fore**2 - (e_off - w_off) ** 2, 1e-6))),
@@ -167,7 +174,8 @@ def _trial_slices(
     n = len(recording.time_s)
     out = [(label, 0, n - 1) for label in whole]
     if parts:
-        tips = np.stack([recording.markers[arm_marker(arm, "FINGERTIP")] for arm in ARMS], axis=1)
+        hands = [recording.markers[hand_marker(recording.markers, arm)] for arm in ARMS]
+        tips = np.stack(hands, axis=1)
         found = cut(recording.time_s, tips)
         for label in parts:
             if label.index > len(found):
@@ -181,12 +189,39 @@ def _trial_slices(
     return out
 
 
-def recording_demonstrations(
-    recording: MarkerRecording,
-    labels: Labels,
-    scenario: Scenario,
-) -> list[tuple[TrialLabel, Demonstration]]:
-    """The labelled trials of one file as demonstrations (steps 1-5 of the module docstring)."""
+def hand_marker(markers: Mapping[str, NDArray], arm: str) -> str:
+    """The marker an arm's hand path comes from: its fingertip, else its knuckle."""
+    tip = arm_marker(arm, "FINGERTIP")
+    return tip if tip in markers else arm_marker(arm, "KNUCKLE")
+
+
+@dataclass(frozen=True, eq=False)
+class PreparedRecording:
+    """One file's gap-filled markers, both arms' angles and its trials (steps 1-4).
+
+    Attributes
+    ----------
+    recording : MarkerRecording
+    markers : mapping canonical marker -> array, shape (n, 3)
+        Gap-filled positions in W, metres.
+    angles : array, shape (n, 2, 4)
+        Anatomical angles of both arms, radians (relative to the moving trunk).
+    misfits : mapping marker -> array, shape (n,)
+        Each marker's distance from its place on the fitted arm, metres.
+    slices : list of (TrialLabel, first frame, last frame)
+    """
+
+    recording: MarkerRecording
+    markers: Mapping[str, NDArray]
+    angles: NDArray
+    misfits: Mapping[str, NDArray]
+    slices: list[tuple[TrialLabel, int, int]]
+
+
+def prepare_recording(
+    recording: MarkerRecording, labels: Labels, scenario: Scenario
+) -> PreparedRecording:
+    """Steps 1-4 of the module docstring for one file."""
     t = recording.time_s
     markers = {name: fill_gaps(t, p) for name, p in recording.markers.items()}
     angles, misfits = _recording_angles(recording, markers, labels, scenario)
@@ -194,20 +229,72 @@ def recording_demonstrations(
     def cut(time_s: NDArray, tips: NDArray) -> list[tuple[int, int]]:
         return cut_trials(time_s, tips, labels.cut)
 
+    slices = _trial_slices(recording, labels, cut)
+    for label, first, last in slices:
+        _check_misfit(recording, label, misfits, slice(first, last + 1))
+    return PreparedRecording(recording, markers, angles, misfits, slices)
+
+
+def hand_contacts(
+    prepared: Sequence[PreparedRecording], labels: Labels, dot_names: Sequence[str]
+) -> dict[str, HandContact]:
+    """Per arm without a fingertip marker, its contact point (``hand_contact``), calibrated
+    on the ends of that arm's reaches with dots in all the files of ``labels``."""
+    contacts = {}
+    for arm in ARMS:
+        if all(arm_marker(arm, "FINGERTIP") in p.markers for p in prepared):
+            continue
+        ends = [
+            ReachEnd(
+                p.markers,
+                end_window(p.recording.time_s, first, last),
+                static_dots(p, labels, label, first, last, dot_names),
+                p.recording.time_s,
+            )
+            for p in prepared
+            for label, first, last in p.slices
+            if label.dots and label.arm == arm
+        ]
+        contacts[arm] = calibrate_contact(arm, ends, labels.subject.hand_length_m)
+    return contacts
+
+
+def hand_paths(
+    prepared: PreparedRecording, contacts: Mapping[str, HandContact]
+) -> NDArray[np.float64]:
+    """Both hands' paths (n, 2, 3) in W, metres: the fingertip, or the contact point."""
+    paths = []
+    for arm in ARMS:
+        tip = arm_marker(arm, "FINGERTIP")
+        has_tip = tip in prepared.markers
+        paths.append(
+            prepared.markers[tip]
+            if has_tip
+            else contacts[arm].path(prepared.markers, prepared.recording.time_s)
+        )
+    return np.stack(paths, axis=1)
+
+
+def recording_demonstrations(
+    prepared: PreparedRecording,
+    labels: Labels,
+    scenario: Scenario,
+    contacts: Mapping[str, HandContact],
+) -> list[tuple[TrialLabel, Demonstration]]:
+    """The labelled trials of one file as demonstrations (step 5 of the module docstring)."""
+    recording, markers, angles = prepared.recording, prepared.markers, prepared.angles
+    t = recording.time_s
     sensors = scenario.sensors
     dot_names = tuple(dot.name for dot in scenario.dots)
+    paths = hand_paths(prepared, contacts)
     out = []
-    for label, first, last in _trial_slices(recording, labels, cut):
-        _check_misfit(recording, label, misfits, slice(first, last + 1))
+    for label, first, last in prepared.slices:
         local = t[first : last + 1] - t[first]
         duration = float(local[-1])
         joint_t = sample_times(duration, sensors.joint_rate_hz)
         vision_t = sample_times(duration, sensors.vision_rate_hz)
         q = resample_angles(local, angles[first : last + 1].reshape(-1, 8), joint_t)
-        tips = np.stack(
-            [markers[arm_marker(arm, "FINGERTIP")][first : last + 1] for arm in ARMS], axis=1
-        )
-        hands = resample_points(local, tips, vision_t)
+        hands = resample_points(local, paths[first : last + 1], vision_t)
         if label.dots:
             dot_positions = _trial_dots(recording, markers, labels, label, first, last, local,
                                         vision_t, dot_names)  # fmt: skip
@@ -227,6 +314,23 @@ def recording_demonstrations(
         )
         out.append((label, demo))
     return out
+
+
+def static_dots(
+    prepared: PreparedRecording,
+    labels: Labels,
+    label: TrialLabel,
+    first: int,
+    last: int,
+    dot_names: Sequence[str],
+) -> NDArray[np.float64]:
+    """The dots (k, 3) in W, metres, during one trial: their markers' medians, else the
+    labels file's ``[dots]``."""
+    t = prepared.recording.time_s
+    local = t[first : last + 1] - t[first]
+    trial = (label, first, last, local, local, tuple(dot_names))
+    seen = _trial_dots(prepared.recording, prepared.markers, labels, *trial)
+    return np.array([np.nanmedian(seen[:, k], axis=0) for k in range(seen.shape[1])])
 
 
 def _recording_angles(
@@ -347,7 +451,8 @@ def _trial_dots(
     return np.stack(dots, axis=1)
 
 
-def _check_rates(recordings: Sequence[MarkerRecording]) -> None:
+def check_rates(recordings: Sequence[MarkerRecording]) -> None:
+    """All recordings of one import share one frame rate (else one line naming the file)."""
     first = recordings[0]
     for recording in recordings[1:]:
         if abs(recording.rate_hz - first.rate_hz) > 1e-6 * first.rate_hz:
@@ -358,34 +463,36 @@ def _check_rates(recordings: Sequence[MarkerRecording]) -> None:
             )
 
 
-def _check_files(kind: str, files: Sequence[Path]) -> None:
-    """Each capture file given exists and is a regular file (before the labels name them).
+def session_trials(
+    recordings: Sequence[MarkerRecording], labels: Labels, scenario: Scenario
+) -> tuple[tuple[Demonstration, ...], dict[str, HandContact]]:
+    """Every labelled trial of one session's recordings as a demonstration, in labels order
+    (gestures not yet recognised), and the contact points of its hands without a
+    fingertip marker."""
+    check_rates(recordings)
+    prepared = [prepare_recording(recording, labels, scenario) for recording in recordings]
+    contacts = hand_contacts(prepared, labels, [dot.name for dot in scenario.dots])
+    done: dict[str, Demonstration] = {}
+    for one in prepared:
+        for label, demo in recording_demonstrations(one, labels, scenario, contacts):
+            done[label.trial] = demo
+    return tuple(done[label.trial] for label in labels.trials), contacts
 
-    Raises
-    ------
-    InputError
-        Naming the first file that is missing, a folder or not a regular file.
-    """
-    for f in files:
-        check_regular(f, kind=f"{kind.upper()} file")
 
-
-def _check_labels(labels: Labels, files: Sequence[Path]) -> None:
-    stems = {Path(f).stem for f in files}
-    if len(stems) != len(files):
-        raise InputError(f"{labels.source}: two files given share a stem; trials are named by it")
-    for label in labels.trials:
-        if label.stem not in stems:
-            shown = ", ".join(sorted(stems)[:8])
-            raise InputError(
-                f"{labels.source}: {label.where}.trial = {label.trial!r}: no such trial "
-                f"(the files given are {shown}{', ...' if len(stems) > 8 else ''})"
-            )
-    labelled = {label.stem for label in labels.trials}
-    for f in files:
-        if Path(f).stem not in labelled:
-            raise InputError(f"{f}: no trial of this file in {labels.source} ([[trial]] trial = "
-                             f"{Path(f).stem!r})")  # fmt: skip
+def recognise(
+    demos: Sequence[Demonstration],
+    labels: Labels,
+    scenario: Scenario,
+    reference: Sequence[Demonstration],
+) -> tuple[Demonstration, ...]:
+    """``demos`` of one session with every missing gesture recognised (step 6)."""
+    return recognise_gestures(
+        demos,
+        labels.trials,
+        reference=reference,
+        joint_noise=max(scenario.sensors.joint_noise, RECOGNITION_NOISE_FLOOR),
+        source=labels.source,
+    )
 
 
 def import_recordings(
@@ -396,19 +503,8 @@ def import_recordings(
     reference: Sequence[Demonstration] = (),
 ) -> tuple[Demonstration, ...]:
     """Every labelled trial of the recordings as a demonstration, in labels order."""
-    _check_rates(recordings)
-    done: dict[str, Demonstration] = {}
-    for recording in recordings:
-        for label, demo in recording_demonstrations(recording, labels, scenario):
-            done[label.trial] = demo
-    demos = tuple(done[label.trial] for label in labels.trials)
-    return recognise_gestures(
-        demos,
-        labels.trials,
-        reference=reference,
-        joint_noise=max(scenario.sensors.joint_noise, RECOGNITION_NOISE_FLOOR),
-        source=labels.source,
-    )
+    demos, _ = session_trials(recordings, labels, scenario)
+    return recognise(demos, labels, scenario, reference)
 
 
 def read_recordings(
@@ -429,84 +525,3 @@ def read_recordings(
         lab = labels.lab_frame(default_up="y", unit_m=labels.lab.get("bvh_unit_m", 0.01))
         return [read_bvh(f, labels, lab) for f in files]
     raise InputError.at(None, "kind", kind, "'c3d' or 'bvh'")
-
-
-def _check_readable(
-    folder: Path,
-    demos: Sequence[Demonstration],
-    labels: Labels,
-    files: Sequence[Path],
-    scenario: Scenario,
-) -> None:
-    """Load the set written in ``folder`` as the experiment will; a refusal names the capture
-    file and trial it came from (each trial is then tried alone to find it), not the set.
-
-    Raises
-    ------
-    InputError
-        ``<capture file>: <trial>: ...`` with the loader's reason.
-    """
-    import tempfile
-
-    from drake_imit.encoding.recordings import load_demonstrations, write_demonstrations
-
-    try:
-        load_demonstrations(folder)
-        return
-    except InputError as whole:
-        error = whole
-    by_stem = {Path(f).stem: Path(f) for f in files}
-    for demo, label in zip(demos, labels.trials, strict=True):
-        with tempfile.TemporaryDirectory(prefix="drake-imit-check-") as alone:
-            write_demonstrations([demo], alone, scenario=scenario)
-            try:
-                load_demonstrations(alone)
-            except InputError as exc:
-                reason = str(exc).replace(f"{alone}/", "")
-                raise InputError(
-                    f"{by_stem.get(label.stem, labels.source)}: {label.where} ({label.trial}): "
-                    f"imported, it is not a demonstration the experiment can read: {reason}"
-                ) from None
-    raise InputError(
-        f"{labels.source}: the set imported is not one the experiment can read: "
-        + str(error).replace(f"{folder}/", "")
-    )
-
-
-def import_command(
-    kind: str,
-    files: Sequence[Path],
-    labels_path: Path,
-    out: Path,
-    *,
-    scenario_path: str | Path | None = None,
-    reference: Path | None = None,
-) -> int:
-    """``drake-imit import c3d|bvh FILE... --labels LABELS --out DIR``."""
-    from drake_imit.encoding.recordings import load_demonstrations, write_demonstrations
-    from drake_imit.io.scenario import load_scenario
-    from drake_imit.util.output_folder import refuse_input_inside, staged_output
-
-    started = time.perf_counter()
-    files = [Path(f) for f in files]
-    _check_files(kind, files)
-    scenario = load_scenario(scenario_path)
-    inputs = [*((f"{kind.upper()} file", f) for f in files), ("--labels", labels_path)]
-    inputs += [("--scenario", scenario.source), ("--reference", reference)]
-    refuse_input_inside(out, inputs)  # before any work
-    labels = load_labels(labels_path)
-    _check_labels(labels, files)
-    recordings = read_recordings(kind, files, labels, [dot.name for dot in scenario.dots])
-    extra = load_demonstrations(reference) if reference is not None else ()
-    demos = import_recordings(recordings, labels, scenario, reference=extra)
-    with staged_output(out, kind="demonstration set", inputs=inputs) as staging:
-        write_demonstrations(demos, staging, scenario=scenario)
-        _check_readable(staging, demos, labels, files, scenario)
-    recognised = sum(label.gesture is None for label in labels.trials)
-    note = f" ({recognised} gesture(s) recognised)" if recognised else ""
-    print(
-        f"imported {len(demos)} trials from {len(files)} {kind.upper()} file(s) into {out}"
-        f"{note} in {time.perf_counter() - started:.1f} s",
-        file=sys.stdout,
-    )
-    return 0

@@ -83,6 +83,7 @@ MARKER_MEANING: dict[str, str] = {
     "WRIST_RAD": "radial styloid",
     "WRIST_ULN": "ulnar styloid",
     "FINGERTIP": "fingertip",
+    "KNUCKLE": "index knuckle",
 }
 
 PAIRS: dict[str, tuple[str, str]] = {
@@ -115,7 +116,7 @@ def dot_marker(dot: str) -> str:
 
 def _plug_in_gait() -> dict[str, str | None]:
     names = {"ACROMION": "SHO", "ELBOW_LAT": "ELB", "ELBOW_MED": None}
-    names |= {"WRIST_RAD": "WRA", "WRIST_ULN": "WRB", "FINGERTIP": "FIN"}
+    names |= {"WRIST_RAD": "WRA", "WRIST_ULN": "WRB", "FINGERTIP": None, "KNUCKLE": "FIN"}
     return {
         arm_marker(arm, key): (None if value is None else f"{_SIDE[arm]}{value}")
         for arm in ARMS
@@ -126,7 +127,9 @@ def _plug_in_gait() -> dict[str, str | None]:
 _THORAX = {name: name for name in TRUNK_MARKERS}
 
 PRESETS: dict[str, dict[str, str | None]] = {
-    "drake-imit": {arm_marker(arm, m): arm_marker(arm, m) for arm in ARMS for m in ARM_MARKERS}
+    "drake-imit": {
+        arm_marker(arm, m): arm_marker(arm, m) for arm in ARMS for m in (*ARM_MARKERS, "KNUCKLE")
+    }
     | _THORAX,
     "plug-in-gait": _plug_in_gait() | _THORAX,
 }

@@ -61,6 +61,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from drake_imit.capture.hand_contact import DEFAULT_HAND_LENGTH_M
 from drake_imit.capture.mocap_markers import ACROMION_DROP_M, DEFAULT_WIDTHS_M, LabFrame
 from drake_imit.encoding.demonstrations import Demonstration
 from drake_imit.io.scenario import ARMS, GESTURES
@@ -121,6 +122,7 @@ class Subject:
     acromion_drop_m: float = ACROMION_DROP_M
     elbow_width_m: float = DEFAULT_WIDTHS_M["elbow"]
     wrist_width_m: float = DEFAULT_WIDTHS_M["wrist"]
+    hand_length_m: float = DEFAULT_HAND_LENGTH_M
 
 
 @dataclass(frozen=True)
@@ -151,7 +153,7 @@ class Labels:
 _TOP = {"trial", "markers", "lab", "subject", "dots", "cut", "bvh"}
 _TRIAL = {"trial", "arm", "gesture", "dots"}
 _LAB = {"up", "yaw_deg", "origin_m", "bvh_unit_m"}
-_SUBJECT = {"acromion_drop_m", "elbow_width_m", "wrist_width_m"}
+_SUBJECT = {"acromion_drop_m", "elbow_width_m", "wrist_width_m", "hand_length_m"}
 _CUT = {"rest_speed_m_s", "move_speed_m_s", "hold_s"}
 
 

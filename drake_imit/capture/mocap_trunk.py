@@ -48,6 +48,7 @@ __all__ = [
     "VIRTUAL_TRUNK_MARKERS",
     "BodyFrames",
     "body_frames",
+    "smooth_frames",
     "trunk_rotation",
 ]
 
@@ -96,8 +97,9 @@ class BodyFrames:
         return moved + self.shoulders[:, a]
 
 
-def _smooth(time_s: NDArray, values: NDArray) -> NDArray[np.float64]:
-    """Values (n, d) with NaN rows bridged linearly (ends held), then Savitzky-Golay."""
+def smooth_frames(time_s: NDArray, values: NDArray) -> NDArray[np.float64]:
+    """Values (n, d) at frame times (n,), s, with NaN rows bridged linearly (the ends
+    held), then smoothed by a quadratic Savitzky-Golay filter over :data:`SMOOTHING_S`."""
     t = np.asarray(time_s, dtype=float)
     v = np.array(values, dtype=float)
     ok = np.all(np.isfinite(v), axis=1)
@@ -164,7 +166,7 @@ def trunk_rotation(
         rotvec[ok] = Rotation.from_matrix(R[ok]).as_rotvec()
     else:
         rotvec[:] = 0.0
-    smooth = _smooth(time_s, rotvec)
+    smooth = smooth_frames(time_s, rotvec)
     return Rotation.from_rotvec(smooth).as_matrix(), tuple(names)
 
 
@@ -193,7 +195,7 @@ def body_frames(
             raw = np.asarray(markers[arm_marker(arm, "SHOULDER")], dtype=float)
         else:
             raw = np.asarray(markers[arm_marker(arm, "ACROMION")], dtype=float) + down
-        shoulders[:, a] = _smooth(time_s, raw)
+        shoulders[:, a] = smooth_frames(time_s, raw)
         reference[a] = np.median(shoulders[ref, a], axis=0)
     return BodyFrames(rotation, shoulders, _level(reference), names)
 
