@@ -236,8 +236,12 @@ def write_c3d(
     *,
     lab: LabFrame = LAB,
     names: dict[str, str] | None = None,
+    analogs: int = 0,
+    events: Sequence[tuple[str, float]] = (),
 ) -> Path:
-    """A C3D file (ezc3d) of markers given in W, metres, written in the lab frame in mm."""
+    """A C3D file (ezc3d) of markers given in W, metres, written in the lab frame in mm;
+    ``analogs`` channels of random signal at 10 samples per frame (EMG, force plates), and
+    ``events`` (label, time s) in the EVENT group."""
     import ezc3d
 
     names = names or {}
@@ -250,8 +254,41 @@ def write_c3d(
     data = np.ones((4, points.shape[1], points.shape[0]))
     data[:3] = np.transpose(points, (2, 1, 0))
     c3d["data"]["points"] = data
+    if analogs:
+        c3d["parameters"]["ANALOG"]["RATE"]["value"] = [10.0 * rate_hz]
+        c3d["parameters"]["ANALOG"]["LABELS"]["value"] = [f"EMG{k}" for k in range(analogs)]
+        rng = np.random.default_rng(0)
+        c3d["data"]["analogs"] = rng.normal(size=(1, analogs, 10 * points.shape[0]))
+    if events:
+        c3d.add_parameter("EVENT", "USED", [len(events)])
+        c3d.add_parameter("EVENT", "LABELS", [label for label, _ in events])
+        c3d.add_parameter("EVENT", "CONTEXTS", ["General"] * len(events))
+        times = np.array([[0.0] * len(events), [at for _, at in events]])
+        c3d.add_parameter("EVENT", "TIMES", times)
     c3d.write(str(path))
     return path
+
+
+def session_markers(
+    motions: Sequence[dict[str, np.ndarray]], rate_hz: float
+) -> tuple[dict[str, np.ndarray], list[tuple[float, float]]]:
+    """One session file's markers from single reaches' (name -> (n, 3)): before each, a
+    0.5 s rest; after it, 0.8 s back to the next one's start. And the (start, end) times
+    of each reach with its hold, seconds."""
+    s = np.linspace(0, 1, int(0.8 * rate_hz))[:, None]
+    s = s**3 * (10 - 15 * s + 6 * s**2)
+    pieces, spans, at = [], [], 0.0
+    for n, m in enumerate(motions):
+        following = motions[min(n + 1, len(motions) - 1)]
+        rest = {k: np.repeat(v[:1], int(0.5 * rate_hz), axis=0) for k, v in m.items()}
+        back = {k: v[-1] + s * (following[k][0] - v[-1]) for k, v in m.items()}
+        pieces.append({k: np.concatenate([rest[k], m[k], back[k]]) for k in m})
+        length = len(next(iter(m.values())))
+        start = at + int(0.5 * rate_hz) / rate_hz
+        spans.append((start, start + (length - 1) / rate_hz))
+        at = start + (length + len(s)) / rate_hz
+    markers = {k: np.concatenate([p[k] for p in pieces]) for k in pieces[0]}
+    return markers, spans
 
 
 def labels_toml(entries: Sequence[dict], extra: str = LAB_TOML) -> str:

@@ -68,6 +68,8 @@ class MarkerRecording:
         Every marker (or joint) name the file holds, for error messages.
     ignored : tuple of str
         The file's marker labels that no marker of the set uses (for the report).
+    events : tuple of (label, time s)
+        The file's C3D events, times from its first frame (``[cut] events``).
     """
 
     source: Path
@@ -76,6 +78,7 @@ class MarkerRecording:
     markers: Mapping[str, NDArray[np.float64]]
     file_names: tuple[str, ...] = ()
     ignored: tuple[str, ...] = ()
+    events: tuple[tuple[str, float], ...] = ()
 
     @classmethod
     def sampled(
@@ -86,11 +89,12 @@ class MarkerRecording:
         markers: Mapping[str, NDArray[np.float64]],
         file_names: tuple[str, ...],
         ignored: tuple[str, ...] = (),
+        events: tuple[tuple[str, float], ...] = (),
     ) -> MarkerRecording:
         """A recording of ``n_frames`` frames at ``rate_hz``, the first at time 0."""
         time_s = np.arange(n_frames) / rate_hz
         return cls(source=source, rate_hz=rate_hz, time_s=time_s, markers=markers,
-                   file_names=file_names, ignored=ignored)  # fmt: skip
+                   file_names=file_names, ignored=ignored, events=events)  # fmt: skip
 
 
 def check_c3d_header(path: Path) -> tuple[int, float]:
@@ -226,7 +230,26 @@ def read_c3d(
         _check_spikes(source, label, markers[canonical])
     used = {label for label in names.values() if label is not None}
     ignored = tuple(label for label in labels if label not in used)
-    return MarkerRecording.sampled(source, rate, points.shape[2], markers, tuple(labels), ignored)
+    events = _events(c3d, rate, source)
+    return MarkerRecording.sampled(
+        source, rate, points.shape[2], markers, tuple(labels), ignored, events
+    )
+
+
+def _events(c3d: Any, rate: float, source: Path) -> tuple[tuple[str, float], ...]:
+    """The file's events as (label, seconds from its first frame); none without an EVENT
+    group. ``EVENT:TIMES`` holds (minutes, seconds) from the capture's frame 1, and the
+    file's first frame is header frame ``first_frame`` (0-based in ezc3d)."""
+    group = c3d["parameters"].get("EVENT", {})
+    if "LABELS" not in group or "TIMES" not in group:
+        return ()
+    labels = [str(label).strip() for label in group["LABELS"]["value"]]
+    times = np.asarray(group["TIMES"]["value"], dtype=float).reshape(2, -1)
+    if times.shape[1] < len(labels) or not np.all(np.isfinite(times)):
+        raise InputError.at(source, "EVENT:TIMES", times.shape, f"(2, {len(labels)}) finite")
+    first = float(c3d["header"]["points"]["first_frame"]) / rate
+    seconds = 60.0 * times[0] + times[1] - first
+    return tuple((label, float(at)) for label, at in zip(labels, seconds, strict=False))
 
 
 MIN_FRAMES = 10

@@ -45,6 +45,7 @@ from drake_imit.capture.mocap_trials import (
     Labels,
     TrialLabel,
     cut_trials,
+    event_trials,
     recognise_gestures,
 )
 from drake_imit.capture.mocap_trunk import body_frames
@@ -173,19 +174,25 @@ def _trial_slices(
     parts = [label for label in mine if label.index is not None]
     n = len(recording.time_s)
     out = [(label, 0, n - 1) for label in whole]
-    if parts:
+    if not parts:
+        return out
+    rule = labels.cut
+    if rule.events:
+        found = event_trials(recording.events, recording.time_s, rule)
+        how = f"by its C3D events {rule.start_event!r} to {rule.end_event!r}"
+    else:
         hands = [recording.markers[hand_marker(recording.markers, arm)] for arm in ARMS]
-        tips = np.stack(hands, axis=1)
-        found = cut(recording.time_s, tips)
-        for label in parts:
-            if label.index > len(found):
-                raise InputError(
-                    f"{labels.source}: {label.where}.trial = {label.trial!r}: no such trial: "
-                    f"{recording.source.name} cuts into {len(found)} trial(s) "
-                    f"({stem}:1 ... {stem}:{len(found)})"
-                )
-            first, last = found[label.index - 1]
-            out.append((label, first, last))
+        found = cut(recording.time_s, np.stack(hands, axis=1))
+        how = "by the rest / motion / hold rule"
+    for label in parts:
+        if label.index > len(found):
+            raise InputError(
+                f"{labels.source}: {label.where}.trial = {label.trial!r}: no such trial: "
+                f"{recording.source.name} cuts into {len(found)} trial(s) {how} "
+                f"({stem}:1 ... {stem}:{len(found)})"
+            )
+        first, last = found[label.index - 1]
+        out.append((label, first, last))
     return out
 
 
@@ -330,7 +337,19 @@ def static_dots(
     local = t[first : last + 1] - t[first]
     trial = (label, first, last, local, local, tuple(dot_names))
     seen = _trial_dots(prepared.recording, prepared.markers, labels, *trial)
-    return np.array([np.nanmedian(seen[:, k], axis=0) for k in range(seen.shape[1])])
+    dots = []
+    for k, name in enumerate(dot_names):
+        ok = np.all(np.isfinite(seen[:, k]), axis=1)
+        if ok.any():
+            dots.append(np.median(seen[ok, k], axis=0))
+        elif name in labels.dots:
+            dots.append(np.asarray(labels.dots[name], dtype=float))
+        else:
+            raise InputError(
+                f"{prepared.recording.source}: {label.where} ({label.trial}) has dots = true, "
+                f"but its {dot_marker(name)} marker is never seen during the trial"
+            )
+    return np.array(dots)
 
 
 def _recording_angles(

@@ -74,6 +74,7 @@ __all__ = [
     "Subject",
     "TrialLabel",
     "cut_trials",
+    "event_trials",
     "load_labels",
     "recognise_gestures",
 ]
@@ -108,11 +109,19 @@ class TrialLabel:
 
 @dataclass(frozen=True)
 class CutRule:
-    """Thresholds of the rest / motion / hold rule (m/s, s)."""
+    """Thresholds of the rest / motion / hold rule (m/s, s), or the C3D events that cut.
+
+    With ``events`` true, a C3D file is cut by its events instead: trial k runs from
+    its k-th ``start_event`` to the first ``end_event`` after it (with the two the
+    same label, to the next such event, the last one to the file's end).
+    """
 
     rest_speed_m_s: float = 0.05
     move_speed_m_s: float = 0.15
     hold_s: float = 0.4
+    events: bool = False
+    start_event: str = "Start"
+    end_event: str = "End"
 
 
 @dataclass(frozen=True)
@@ -154,7 +163,7 @@ _TOP = {"trial", "markers", "lab", "subject", "dots", "cut", "bvh"}
 _TRIAL = {"trial", "arm", "gesture", "dots"}
 _LAB = {"up", "yaw_deg", "origin_m", "bvh_unit_m"}
 _SUBJECT = {"acromion_drop_m", "elbow_width_m", "wrist_width_m", "hand_length_m"}
-_CUT = {"rest_speed_m_s", "move_speed_m_s", "hold_s"}
+_CUT = {"rest_speed_m_s", "move_speed_m_s", "hold_s", "events", "start_event", "end_event"}
 
 
 def _table(data: Mapping[str, Any], key: str, known: set[str] | None, source: Path) -> dict:
@@ -252,6 +261,54 @@ def _lab(data: dict, source: Path) -> dict:
     return lab
 
 
+def _cut_rule(cut: dict, source: Path) -> CutRule:
+    """The ``[cut]`` table, checked: positive thresholds, ``events`` a boolean, event labels."""
+    values: dict[str, Any] = {}
+    for key, value in cut.items():
+        if key == "events":
+            if not isinstance(value, bool):
+                raise InputError.at(source, "cut.events", value, "true or false")
+            values[key] = value
+        elif key in ("start_event", "end_event"):
+            if not isinstance(value, str) or not value.strip():
+                raise InputError.at(source, f"cut.{key}", value, "a C3D event label")
+            values[key] = value.strip()
+        else:
+            values[key] = _positive(value, source, f"cut.{key}")
+    return CutRule(**values)
+
+
+def event_trials(
+    events: Sequence[tuple[str, float]], time_s: NDArray, rule: CutRule
+) -> list[tuple[int, int]]:
+    """The trials (first, last frame, inclusive) that a file's C3D events cut (CutRule).
+
+    Parameters
+    ----------
+    events : sequence of (label, time s from the file's first frame)
+    time_s : array, shape (n,)
+        Frame times, seconds.
+    """
+    t = np.asarray(time_s, dtype=float)
+
+    def frame(at: float) -> int:
+        return int(np.clip(np.searchsorted(t, at - 1e-9), 0, len(t) - 1))
+
+    starts = sorted(at for label, at in events if label == rule.start_event)
+    ends = sorted(at for label, at in events if label == rule.end_event)
+    trials = []
+    for k, start in enumerate(starts):
+        if rule.end_event == rule.start_event:
+            stop = starts[k + 1] if k + 1 < len(starts) else t[-1]
+        else:
+            later = [at for at in ends if at > start]
+            if not later:
+                break
+            stop = later[0]
+        trials.append((frame(start), frame(stop)))
+    return trials
+
+
 def load_labels(path: str | Path) -> Labels:
     """Read and check a labels file (format: the module docstring).
 
@@ -288,7 +345,7 @@ def load_labels(path: str | Path) -> Labels:
         lab=lab,
         subject=Subject(**{k: _positive(v, source, f"subject.{k}") for k, v in subject.items()}),
         dots=dots,
-        cut=CutRule(**{k: _positive(v, source, f"cut.{k}") for k, v in cut.items()}),
+        cut=_cut_rule(cut, source),
         bvh_preset=bvh.get("preset"),
         bvh_joints=joints,
     )
@@ -319,6 +376,18 @@ def fingertip_speed(time_s: NDArray, fingertips: NDArray) -> NDArray[np.float64]
     return np.max(speeds, axis=0)
 
 
+def _mean_hand(fingertips: NDArray) -> NDArray[np.float64]:
+    """The mean (n, 3) of the hands seen in each frame of (n, k, 3), NaN where none is
+    (a frame in which every hand marker is in a gap is no hand, not a warning)."""
+    p = np.asarray(fingertips, dtype=float)
+    seen = np.all(np.isfinite(p), axis=2)
+    count = seen.sum(axis=1)
+    total = np.where(seen[..., None], p, 0.0).sum(axis=1)
+    out = total / np.maximum(count, 1)[:, None]
+    out[count == 0] = np.nan
+    return out
+
+
 def cut_trials(time_s: NDArray, fingertips: NDArray, rule: CutRule) -> list[tuple[int, int]]:
     """The trials of a recording by the rest / motion / hold rule (module docstring).
 
@@ -343,7 +412,7 @@ def cut_trials(time_s: NDArray, fingertips: NDArray, rule: CutRule) -> list[tupl
         for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True)
         if speed[a:b].max() > rule.move_speed_m_s
     ]
-    hand = np.nanmean(np.asarray(fingertips, dtype=float), axis=1)  # (n, 3), the mean hand
+    hand = _mean_hand(fingertips)
     trials: list[tuple[int, int]] = []
     last: tuple[int, int] | None = None
     for number, (start, stop) in enumerate(motions):
