@@ -52,14 +52,32 @@ def main() -> Path:
                         ha="left" if arm == "left" else "right", va="center",
                         arrowprops={"arrowstyle": "-", "color": "0.6", "lw": 0.6})  # fmt: skip
         ax.plot(shoulder[1], shoulder[2], "+", ms=12, color="k")
+        # Plug-in Gait's FIN: on the back of the hand, at the head of the 2nd metacarpal
+        knuckle = wrist + 0.45 * (p[4] - wrist)
+        ax.plot(knuckle[1], knuckle[2], "s", ms=7, color="tab:blue", mec="k", zorder=3)
+        column = 0.62 if arm == "left" else -0.62
+        ax.annotate(f"{arm_marker(arm, 'KNUCKLE')} ({pig[arm_marker(arm, 'KNUCKLE')]})",
+                    (knuckle[1], knuckle[2]), (column, 0.12 - 0.1 * 6), fontsize=8,
+                    ha="left" if arm == "left" else "right", va="center", color="tab:blue",
+                    arrowprops={"arrowstyle": "-", "color": "0.6", "lw": 0.6})  # fmt: skip
+    mid = 0.5 * (kin.shoulder_position("left") + kin.shoulder_position("right"))
+    thorax = {"C7": (0.06, False), "CLAV": (0.0, True), "STRN": (-0.15, True),
+              "T10": (-0.2, False)}  # fmt: skip
+    for k, (name, (height, front)) in enumerate(thorax.items()):
+        y, z = mid[1] + (0.0 if front else 0.03), mid[2] + height
+        ax.plot(y, z, "D", ms=6, mfc="tab:green" if front else "white", mec="tab:green")
+        ax.annotate(name, (y, z), (0.2, 0.1 - 0.1 * k), fontsize=8, color="tab:green",
+                    va="center", arrowprops={"arrowstyle": "-", "color": "0.6", "lw": 0.6})  # fmt: skip
     ax.text(0, -0.72, "front view of the subject; + = shoulder joint centre "
-            f"({ACROMION_DROP_M * 100:.0f} cm below the acromion); (Plug-in Gait name)",
+            f"({ACROMION_DROP_M * 100:.0f} cm below the acromion); (Plug-in Gait name); "
+            "square: knuckle (instead of a fingertip); diamonds: thorax (hollow: on the back)",
             ha="center", fontsize=8)  # fmt: skip
     ax.set_aspect("equal")
     ax.set_xlim(-1.05, 1.05)
     ax.set_ylim(-0.76, 0.33)
     ax.axis("off")
-    ax.set_title("drake-imit marker set (per arm: acromion, epicondyles, styloids, fingertip)")
+    ax.set_title("drake-imit marker set (per arm: acromion, epicondyles, styloids, fingertip"
+                 " or knuckle; optional thorax)")  # fmt: skip
     out = Path(__file__).with_name("marker_set.png")
     fig.savefig(out, dpi=110, bbox_inches="tight")
     return out

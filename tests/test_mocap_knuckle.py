@@ -99,3 +99,64 @@ def test_without_reaches_with_dots_the_hand_length_line_is_the_path(tmp_path, mo
         path = contacts[demo.arm].path(m, recording.time_s)
         length = np.linalg.norm(path - wrist, axis=1)
         assert np.nanmax(np.abs(length - DEFAULT_HAND_LENGTH_M)) < 1e-9
+
+
+def _choices_and_ends(results: dict) -> tuple[dict, dict]:
+    """Table II's hand choices {(condition, preference): arm}, and per goal-directed
+    condition with dots the chosen reproduction's end distance to its target, m."""
+    choices, ends = {}, {}
+    for condition in results["conditions"]:
+        for name, preference in condition["preferences"].items():
+            arm = preference["chosen"]["arm"]
+            choices[(condition["id"], name)] = arm
+            if name == "goal_directed" and condition["dots"]:
+                (chosen,) = [c for c in preference["candidates"] if c["arm"] == arm]
+                ends[condition["id"]] = chosen["gesture_check"]["final_to_target_m"]
+    return choices, ends
+
+
+@pytest.mark.slow
+def test_experiment_on_a_knuckle_only_session_reaches_the_dots_and_chooses_as_without_noise(
+    tmp_path, moving, capsys
+) -> None:
+    """The 40 reaches as a Plug-in Gait session (knuckle-only, protracting girdle, leaning
+    trunk), imported with 2 mm noise, 5 % dropouts and a 0.3 s knuckle gap, and without
+    noise: the robot's goal-directed reproductions with dots end within 1.5 cm of their
+    dot, and Table II's hand choices are those of the session without noise."""
+    from drake_imit.encoding.recordings import load_demonstrations
+    from drake_imit.experiment import run_experiment
+    from drake_imit.io.scenario import load_scenario
+
+    scenario, pairs = moving
+    names = {k: v for k, v in PRESETS["plug-in-gait"].items() if v is not None}
+    runs = {}
+    for spoilt in (False, True):
+        folder = tmp_path / ("spoilt" if spoilt else "clean")
+        folder.mkdir()
+        rng = np.random.default_rng(35)
+        files, entries = [], []
+        for i, (demo, body) in enumerate(pairs):
+            t, markers = marker_motion(
+                scenario, demo, RATE_HZ, body=body, trunk=True, with_knuckle=True
+            )
+            for name in ("L_FINGERTIP", "R_FINGERTIP", "L_ELBOW_MED", "R_ELBOW_MED"):
+                del markers[name]
+            if spoilt:
+                gap = (f"{demo.arm[0].upper()}_KNUCKLE", 0.6, 0.3)
+                markers = spoil(t, markers, rng, gap=gap)
+            files.append(write_c3d(folder / f"t{i:02d}.c3d", markers, RATE_HZ, names=names))
+            entries.append(label_of(f"t{i:02d}", demo))
+        (folder / "labels.toml").write_text(labels_toml(entries, PIG))
+        from drake_imit.cli import main
+
+        args = ["import", "c3d", *map(str, files), "--labels", str(folder / "labels.toml")]
+        assert main([*args, "--out", str(folder / "set")]) == 0
+        print(capsys.readouterr().out)
+        demos = load_demonstrations(folder / "set")
+        result = run_experiment(load_scenario(), demonstrations=demos, simulate=False)
+        runs[spoilt] = _choices_and_ends(result.results)
+    (clean, clean_ends), (noisy, noisy_ends) = runs[False], runs[True]
+    print("choices:", noisy)
+    print("ends (m):", noisy_ends, "without noise:", clean_ends)
+    assert len(noisy) == 16 and noisy == clean
+    assert len(noisy_ends) == 4 and max(noisy_ends.values()) < 0.015

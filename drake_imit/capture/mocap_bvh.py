@@ -15,6 +15,12 @@ Mixamo's (any ``prefix:`` such as ``mixamorig:`` is accepted); the labels
 file's ``[bvh] preset`` picks one (default: the one whose joints the file has)
 and ``[bvh.joints]`` renames single roles (``left_forearm = "L_Elbow"``).
 
+The trunk is the joint both upper arms hang from (their nearest common
+ancestor: ``Spine2`` in Mixamo's rig, ``Spine1`` in CMU's); its position and
+orientation become the virtual trunk markers of ``mocap_trunk``, so the arms'
+angles are relative to the moving trunk, and the shoulder centre is the
+upper_arm joint in every frame.
+
 The skeleton's shoulder and elbow rotations become the anatomical angles
 through the same IK as markers (:mod:`drake_imit.capture.mocap_ik`), on virtual
 markers: the shoulder, elbow and wrist centres, the fingertip (the hand path),
@@ -46,9 +52,18 @@ from drake_imit.io.scenario import ARMS
 from drake_imit.util.errors import InputError
 from drake_imit.util.input_limits import MAX_RATE_HZ, MIN_RATE_HZ
 
-__all__ = ["ROLES", "SKELETONS", "read_bvh", "skeleton_map", "skeleton_positions"]
+__all__ = [
+    "DEFAULT_BVH_UNIT_M",
+    "ROLES",
+    "SKELETONS",
+    "read_bvh",
+    "skeleton_map",
+    "skeleton_positions",
+]
 
 ROLES = ("upper_arm", "forearm", "hand", "fingertip")
+DEFAULT_BVH_UNIT_M = 0.01
+"""A BVH file's length unit unless ``[lab] bvh_unit_m`` says otherwise: centimetres, metres."""
 AXIS_CALIBRATION_DEG = 20.0
 """Frames whose elbow bends more than this calibrate the elbow axis, degrees."""
 

@@ -19,8 +19,8 @@ anatomical angles of one arm, frame by frame:
   from those (interpolated) and all are refined together, batched
   (``clearance.PointKinematics``: the plant's own chain in numpy, tested
   against Drake's FK and Jacobians). A frame whose markers are all missing
-  gets NaN angles (bridged later by the resampling spline). The 40 trials of
-  the default set, 100 Hz C3D files, import in about 8 s.
+  gets NaN angles (bridged later by the resampling spline). The import rate,
+  measured, is in ``docs/mocap.md``.
 
 Lengths in metres, angles in radians (anatomical convention of
 ``docs/internals.md``).

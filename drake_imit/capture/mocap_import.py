@@ -4,16 +4,20 @@ For every file (a :class:`~drake_imit.capture.mocap_c3d.MarkerRecording`, from C
 markers or from a BVH skeleton's virtual markers):
 
 1. short marker gaps are filled (``mocap_markers.fill_gaps``);
-2. the subject's segments are measured from the markers (medians over the
-   file) and the demonstrator's model is scaled to them, its torso welded at
-   the subject's shoulders (``mocap_ik``);
-3. both arms' anatomical angles are solved frame by frame (``mocap_ik``);
-4. the file is one trial, or is cut into trials (``mocap_trials.cut_trials``)
-   when its labels name trials ``stem:k``;
+2. the trunk's rotation and the shoulder centres are followed frame by frame
+   and the arms' markers carried into the body frame (``mocap_trunk``); the
+   subject's segments are measured there (medians over the file) and the
+   demonstrator's model is scaled to them, its torso welded at the subject's
+   shoulders (``mocap_ik``);
+3. both arms' anatomical angles are solved frame by frame (``mocap_ik``),
+   relative to the moving trunk;
+4. the file is one trial, or is cut into trials (``mocap_trials.cut_trials``,
+   or its C3D events) when its labels name trials ``stem:k``;
 5. each trial is resampled to the scenario's rates: angles by a cubic spline
-   at ``joint_rate_hz``, the fingertip markers (the hand path) and the dot
-   markers linearly at ``vision_rate_hz`` (a longer gap stays a missed
-   detection);
+   at ``joint_rate_hz``, the hand paths (the fingertip markers, or the contact
+   points of a knuckle-only set, ``hand_contact``, calibrated over the whole
+   session) and the dot markers linearly at ``vision_rate_hz`` (a longer gap
+   stays a missed detection);
 6. trials without a gesture are recognised (``mocap_trials.recognise_gestures``).
 
 The set is written by :func:`drake_imit.encoding.recordings.write_demonstrations`.
@@ -539,8 +543,9 @@ def read_recordings(
         lab = labels.lab_frame(default_up="z")
         return [read_c3d(f, names, lab) for f in files]
     if kind == "bvh":
-        from drake_imit.capture.mocap_bvh import read_bvh
+        from drake_imit.capture.mocap_bvh import DEFAULT_BVH_UNIT_M, read_bvh
 
-        lab = labels.lab_frame(default_up="y", unit_m=labels.lab.get("bvh_unit_m", 0.01))
+        unit = labels.lab.get("bvh_unit_m", DEFAULT_BVH_UNIT_M)
+        lab = labels.lab_frame(default_up="y", unit_m=unit)
         return [read_bvh(f, labels, lab) for f in files]
     raise InputError.at(None, "kind", kind, "'c3d' or 'bvh'")

@@ -9,21 +9,25 @@ The marker set (per arm; ``L_`` left, ``R_`` right, the subject's own sides)::
     L_WRIST_ULN    ulnar styloid (little-finger side) /
     L_FINGERTIP    tip of the index finger            -> the hand path
 
+    L_KNUCKLE      head of the 2nd metacarpal         -> instead of a fingertip: the hand
+                                                     path is then the contact point
+
 plus one marker per dot, ``DOT_<name>`` (``DOT_red``), unless the labels file
-gives the dots' positions. ``docs/marker_set.png`` shows them (drawn by
-``docs/marker_set.py``). The shoulder joint centre is taken
-:data:`ACROMION_DROP_M` below the acromion marker (along the vertical; the
-torso is still during a reach, as in the paper). Each arm needs its acromion,
-its fingertip, and at least one marker of each pair (Plug-in Gait has only the
-lateral epicondyle, ``LELB``): a missing partner is then replaced by the
-segment widths of :data:`DEFAULT_WIDTHS_M` (or the labels file's
-``[subject]``).
+gives the dots' positions, and optionally the thorax markers
+:data:`TRUNK_MARKERS` (the trunk's rotation, ``mocap_trunk``).
+``docs/marker_set.png`` shows them (drawn by ``docs/marker_set.py``). The
+shoulder joint centre is taken :data:`ACROMION_DROP_M` below the acromion
+marker, along the trunk's vertical, in every frame (``mocap_trunk``). Each arm
+needs its acromion, its fingertip or knuckle, and at least one marker of each
+pair (Plug-in Gait has only the lateral epicondyle, ``LELB``): a missing
+partner is then replaced by the segment widths of :data:`DEFAULT_WIDTHS_M` (or
+the labels file's ``[subject]``).
 
 Name maps (:data:`PRESETS`) give, per canonical name, the name in the file:
 ``"drake-imit"`` (the names above) and ``"plug-in-gait"`` (Vicon's upper-body
-model: ``LSHO``, ``LELB``, ``LWRA``, ``LWRB``, ``LFIN``; note that ``LFIN`` sits
-on the head of the second metacarpal, so the hand path is the knuckle). The
-labels file's ``[markers]`` table names a preset and overrides single names.
+model: ``LSHO``, ``LELB``, ``LWRA``, ``LWRB``, and ``LFIN`` as the knuckle: it
+sits on the head of the second metacarpal, ``hand_contact``). The labels
+file's ``[markers]`` table names a preset and overrides single names.
 
 Gaps: runs of missing samples shorter than :data:`MAX_FILLED_GAP_S` are filled
 by a cubic spline through the marker's other samples; longer runs stay missing

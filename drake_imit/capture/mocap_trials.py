@@ -20,12 +20,16 @@ The labels file (TOML) says what each trial is, and how to read the files::
     acromion_drop_m = 0.04      # shoulder joint centre below the acromion marker
     elbow_width_m = 0.07        # used when one marker of a pair is missing
     wrist_width_m = 0.055
+    hand_length_m = 0.19        # wrist centre to fingertip (a knuckle-only arm, no dots)
     [dots]                      # optional: dot positions in W (else DOT_<name> markers)
     red = [0.0, 0.07, 0.0]
     [cut]                       # optional: the cutting rule's thresholds
     rest_speed_m_s = 0.05
     move_speed_m_s = 0.15
     hold_s = 0.4
+    events = false              # true: cut a C3D file by its events instead
+    start_event = "Start"
+    end_event = "End"
     [bvh]                       # optional: BVH joint names (drake_imit.capture.mocap_bvh)
     preset = "cmu"              # "cmu" or "mixamo"; default: the one whose joints the file has
     [bvh.joints]
@@ -39,8 +43,9 @@ above ``move_speed_m_s``; it starts where the speed was last below a fifth of
 first falls below that fifth after it (the hand has arrived); it is a reach when
 the hand then holds (no next motion) for ``hold_s``, or until the file ends at
 least 0.1 s later. The trial runs from the motion's start to the end of the hold. A motion that
-brings the hand back within ``return_radius_m`` of where the last reach
-started is the return, not a trial.
+brings the hand back nearer where the last reach started than where it ended
+is the return, not a trial. With ``[cut] events`` the C3D events cut instead
+(:func:`event_trials`).
 
 **Recognition** (:func:`recognise_gestures`): a trial without a gesture is given
 the gesture whose left-right HMMs (``encoding.encode_variable`` on the moving
