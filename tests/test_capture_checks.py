@@ -203,7 +203,8 @@ def test_a_trial_too_short_for_the_set_is_refused_naming_the_capture_file(
 ) -> None:
     file, entries = _one(tmp_path, truth, edit=lambda m: {k: v[:12] for k, v in m.items()})
     err = _import("C3D of 12 frames (a set the loader refuses)", tmp_path, file, entries, capsys)
-    assert err.startswith(f"drake-imit: error: {file}: trial[0] (trial): imported, it is not")
+    # 0.06 s of a reach's slow start: refused as a trial without motion, before the loader
+    assert err.startswith(f"drake-imit: error: {file}: trial[0] (trial): no motion")
     assert "drake-imit-check-" not in err
 
 

@@ -152,7 +152,7 @@ def test_hands_all_in_a_gap_warn_nothing_and_a_still_trial_is_named(
     tmp_path, truth, capsys
 ) -> None:
     """Both fingertips missing for 0.3 s in a session's rest (warnings are errors in the
-    tests), and a trial whose hand never moves: it is imported and named in the report."""
+    tests) import; a trial whose hand never moves is refused, naming it."""
     scenario, demos = truth
     markers, spans = _session(scenario, demos, (0, 1))
     t = np.arange(len(markers["L_FINGERTIP"])) / RATE_HZ
@@ -166,7 +166,9 @@ def test_hands_all_in_a_gap_warn_nothing_and_a_still_trial_is_named(
     entries = [label_of("session:1", demos[0]), label_of("session:2", demos[1])]
     entries.append(label_of("still", demos[2]))
     (tmp_path / "labels.toml").write_text(labels_toml(entries))
-    assert _import(tmp_path, files, tmp_path / "labels.toml") == 0
-    out = capsys.readouterr().out
-    (line,) = [line for line in out.splitlines() if "no motion" in line]
-    assert "still" in line and "session:" not in line
+    assert _import(tmp_path, files, tmp_path / "labels.toml") == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "still.c3d: trial[2] (still): no motion" in err
+    del entries[2]
+    (tmp_path / "labels.toml").write_text(labels_toml(entries))
+    assert _import(tmp_path, files[:1], tmp_path / "labels.toml") == 0

@@ -149,3 +149,15 @@ def test_bvh_round_trip_with_a_moving_girdle_and_trunk(tmp_path, moving, jitter_
     for angle, idle, hand in errors(out, pairs):
         assert angle < 1.0 and idle < 1.0
         assert hand < 0.005
+
+
+@pytest.mark.parametrize("window", [5, 31])
+def test_the_smoothing_is_scipys_savitzky_golay(window) -> None:
+    from scipy.signal import savgol_filter
+
+    from drake_imit.capture.mocap_trunk import savgol_quadratic
+
+    rng = np.random.default_rng(window)
+    values = np.cumsum(rng.normal(size=(200, 3)), axis=0)
+    expected = savgol_filter(values, window, 2, axis=0, mode="interp")
+    assert np.allclose(savgol_quadratic(values, window), expected, atol=1e-9)

@@ -15,7 +15,8 @@
   set) and ghost or unlabelled ones (``*12``, ``Unlabeled 3``, an empty
   label: :func:`unlabelled`);
 - **trials without motion**: a trial whose moving hand is never seen, or
-  never moves :data:`MIN_MOTION_M` from where it was first seen.
+  never moves :data:`MIN_MOTION_M` from where it was first seen (the command
+  refuses it, naming it: ``mocap_sessions``).
 """
 
 from __future__ import annotations
@@ -117,11 +118,6 @@ class SessionReport:
         if self.ghosts:
             shown = ", ".join(repr(g) for g in self.ghosts)
             out.append(f"  ignored {len(self.ghosts)} ghost / unlabelled marker(s): {shown}")
-        for trial, travel in self.still:
-            out.append(
-                f"  no motion: {trial}: its hand moves {1e3 * travel:.0f} mm (a reach moves "
-                f"over {1e3 * MIN_MOTION_M:.0f} mm); check its label and markers"
-            )
         return out
 
 

@@ -56,12 +56,16 @@ __all__ = [
     "torso_pose",
 ]
 
-WARM_START_HZ = 25.0
+WARM_START_HZ = 10.0
 """Frames this far apart are solved in turn, each warm started at the last, Hz."""
 FIRST_FRAME_RMS_M = 0.01
 """The first frame's IK stops trying starts once the markers fit this well (RMS), metres."""
 GAUSS_NEWTON_STEPS = 8
 """At most this many damped Gauss-Newton steps per frame."""
+KEY_FRAME_STEPS = 8
+"""At most this many steps per key frame of the warm-start chain: a key frame is only a
+start for the batched refinement, which then takes its full steps (the chain is most of
+the import's time, one small solve per key frame)."""
 STEP_TOLERANCE_RAD = 1e-7
 """A frame is done when the step is below this, radians."""
 SMOOTHING_WEIGHT = 1e-4
@@ -236,13 +240,15 @@ def _gauss_newton(
     seen: NDArray,
     anchor: NDArray,
     limits: tuple[NDArray, NDArray],
+    steps: int = GAUSS_NEWTON_STEPS,
 ) -> NDArray[np.float64]:
-    """Damped Gauss-Newton on K frames at once: q (K, 4), targets (K, k, 3), seen (K, k)."""
+    """Damped Gauss-Newton on K frames at once: q (K, 4), targets (K, k, 3), seen (K, k);
+    at most ``steps`` steps."""
     lower, upper = limits
     mask = seen[..., None].astype(float)
     goal = np.where(seen[..., None], targets, 0.0)
     damping = SMOOTHING_WEIGHT * np.eye(4)
-    for _ in range(GAUSS_NEWTON_STEPS):
+    for _ in range(steps):
         p, J = points.evaluate(q)
         r = ((p - goal) * mask).reshape(len(q), -1)
         A = (J * mask[..., None]).reshape(len(q), -1, 4)
@@ -320,7 +326,13 @@ def solve_arm_angles(
     key_q = []
     for i in keys:  # in turn, warm started
         q = _gauss_newton(
-            points, q[None], frames.m_WQ[i : i + 1], frames.seen[i : i + 1], q[None], limits
+            points,
+            q[None],
+            frames.m_WQ[i : i + 1],
+            frames.seen[i : i + 1],
+            q[None],
+            limits,
+            steps=KEY_FRAME_STEPS,
         )[0]
         key_q.append(q)
     key_q = np.array(key_q)

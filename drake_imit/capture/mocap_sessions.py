@@ -20,7 +20,7 @@ import time
 from collections.abc import Sequence
 from pathlib import Path
 
-from drake_imit.capture.import_report import SessionReport, session_report
+from drake_imit.capture.import_report import MIN_MOTION_M, SessionReport, session_report
 from drake_imit.capture.mocap_import import (
     check_rates,
     read_recordings,
@@ -166,8 +166,23 @@ def import_sessions(
         ]
         ignored = [name for recording in recordings for name in recording.ignored]
         names = [label.trial for label in labels.trials]
-        reports.append(session_report(str(labels.source), names, demos, contacts, ignored))
+        report = session_report(str(labels.source), names, demos, contacts, ignored)
+        _refuse_still(report, labels, by_stem)
+        reports.append(report)
     return trials, reports
+
+
+def _refuse_still(report: SessionReport, labels: Labels, files: dict[str, Path]) -> None:
+    """A trial without motion is no demonstration (the loader could not tell which arm
+    moved): refused, naming its file and trial."""
+    for trial, travel in report.still:
+        label = next(label for label in labels.trials if label.trial == trial)
+        raise InputError(
+            f"{files.get(label.stem, labels.source)}: {label.where} ({trial}): no motion: its "
+            f"{label.arm} hand moves {1e3 * travel:.0f} mm (a reach moves over "
+            f"{1e3 * MIN_MOTION_M:.0f} mm); is its arm right, its hand marker stuck, or is it "
+            "not a reach?"
+        )
 
 
 def import_command(

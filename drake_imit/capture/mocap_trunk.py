@@ -35,7 +35,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import savgol_filter
 from scipy.spatial.transform import Rotation
 
 from drake_imit.capture.mocap_markers import TRUNK_MARKERS, arm_marker
@@ -48,6 +47,7 @@ __all__ = [
     "VIRTUAL_TRUNK_MARKERS",
     "BodyFrames",
     "body_frames",
+    "savgol_quadratic",
     "smooth_frames",
     "trunk_rotation",
 ]
@@ -110,7 +110,28 @@ def smooth_frames(time_s: NDArray, values: NDArray) -> NDArray[np.float64]:
     window = min(round(SMOOTHING_S * rate) | 1, len(t) if len(t) % 2 else len(t) - 1)
     if window <= 3:
         return v
-    return savgol_filter(v, window, 2, axis=0, mode="interp")
+    return savgol_quadratic(v, window)
+
+
+def savgol_quadratic(values: NDArray, window: int) -> NDArray[np.float64]:
+    """Savitzky-Golay smoothing of (n, d) values along axis 0: the quadratic least-squares
+    fit over ``window`` (odd, <= n) samples centred on each one; the first and last
+    ``window // 2`` samples from the fits to the first and last windows (what
+    ``scipy.signal.savgol_filter(values, window, 2, axis=0, mode="interp")`` does,
+    written out: ``scipy.signal`` costs over a second to import, each command)."""
+    v = np.asarray(values, dtype=float)
+    half = window // 2
+    x = np.arange(-half, half + 1, dtype=float)
+    A = np.vander(x, 3, increasing=True)  # (window, 3): 1, x, x^2
+    fit = np.linalg.pinv(A)  # (3, window): the polynomial's coefficients from the samples
+    centre = fit[0]  # the fitted value at x = 0
+    out = np.empty_like(v)
+    n = len(v)
+    windows = np.lib.stride_tricks.sliding_window_view(v, window, axis=0)  # (n-w+1, d, w)
+    out[half : n - half] = windows @ centre
+    out[:half] = A[:half] @ (fit @ v[:window])
+    out[n - half :] = A[half + 1 :] @ (fit @ v[n - window :])
+    return out
 
 
 def _reference_rows(time_s: NDArray) -> NDArray[np.bool_]:
