@@ -172,3 +172,19 @@ def test_hands_all_in_a_gap_warn_nothing_and_a_still_trial_is_named(
     del entries[2]
     (tmp_path / "labels.toml").write_text(labels_toml(entries))
     assert _import(tmp_path, files[:1], tmp_path / "labels.toml") == 0
+
+
+def test_a_trial_labelled_with_the_other_arm_is_refused_naming_the_file(
+    tmp_path, truth, capsys
+) -> None:
+    """The labelled arm's hand does not move: one line naming the capture file and trial,
+    asking whether the arm is right."""
+    scenario, demos = truth
+    _, markers = marker_motion(scenario, demos[0], RATE_HZ)
+    files = [write_c3d(tmp_path / "trial00.c3d", markers, RATE_HZ)]
+    entry = label_of("trial00", demos[0]) | {"arm": "right" if demos[0].arm == "left" else "left"}
+    (tmp_path / "labels.toml").write_text(labels_toml([entry]))
+    assert _import(tmp_path, files, tmp_path / "labels.toml") == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"drake-imit: error: {files[0]}: trial[0] (trial00): no motion")
+    assert "is its arm right" in err and len(err.splitlines()) == 1
