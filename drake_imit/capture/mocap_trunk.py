@@ -18,8 +18,9 @@ it would be had the trunk and girdle stayed as they were at the start.
   :data:`REFERENCE_S`.
 - Both are smoothed by a Savitzky-Golay filter over :data:`SMOOTHING_S`
   (quadratic): 2 mm of marker noise on 15 cm between thorax markers is about
-  0.5 deg of rotation per frame, which the arm's angles would inherit; the
-  trunk and girdle move far slower than the filter's window.
+  0.5 deg of rotation per frame, and on the acromion 0.1 deg of the arm's
+  angles, which the arm would inherit; the trunk and girdle move far slower
+  than the filter's window.
 - A marker p of an arm in W is at ``R_WT(t)^T (p - s(t)) + s_0`` in the body
   frame (:meth:`BodyFrames.to_body`): the arm's angles solved there are
   relative to the moving trunk, with the shoulder where the acromion put it.
@@ -57,8 +58,12 @@ VIRTUAL_TRUNK_MARKERS: tuple[str, ...] = ("TRUNK_O", "TRUNK_X", "TRUNK_Y", "TRUN
 REFERENCE_S = 0.2
 """The trunk's and shoulders' reference pose is their pose over the file's first this
 many seconds (the subject at rest), seconds."""
-SMOOTHING_S = 0.2
-"""Window of the Savitzky-Golay filter on the trunk's rotation and the shoulders, seconds."""
+SMOOTHING_S = 0.5
+"""Window of the Savitzky-Golay filter on the trunk's rotation and the shoulders, seconds:
+long, as 2 mm of noise on the acromion moves the arm's angles by 0.1 deg per frame (a
+marginal hand choice of Table II turns on that), and short against the girdle's and
+trunk's motion (a 4 cm protraction over a 1.5 s minimum-jerk reach is followed to
+0.1 mm: the filter is exact for cubics)."""
 MIN_TRUNK_MARKERS = 3
 """A frame's trunk rotation needs this many thorax markers seen (3 non-collinear points)."""
 
