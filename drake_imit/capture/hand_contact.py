@@ -23,9 +23,10 @@ point fixed on the hand:
 Why the dot contact first: it measures the hand's own geometry, where the
 lab put the marker and how the subject points, with no assumption about
 either. The hand-segment line assumes the fingertip lies on the wrist-knuckle
-line; a knuckle marker 1.5 cm off the metacarpal's axis (it sits on the back
-of the hand) turns that line by about 10 deg, 3 cm at the fingertip, twice
-the robot's tolerance at the dot. The price: the dot contact takes the mean
+line; a knuckle marker 2 cm radial of the hand's axis and 1.5 cm above it (it
+sits on the back of the hand, over the second metacarpal) turns that line by
+some 16 deg: the tests measure its path 54-55 mm RMS from the fingertip's,
+against 3-5 mm for the dot contact. The price: the dot contact takes the mean
 reach as touching its dot, so a subject who stops short of every dot reads
 as one who touches them; the report gives each reach's end distance and the
 spread of the calibration over reaches, which shows a reach unlike the others.
