@@ -9,21 +9,25 @@ The marker set (per arm; ``L_`` left, ``R_`` right, the subject's own sides)::
     L_WRIST_ULN    ulnar styloid (little-finger side) /
     L_FINGERTIP    tip of the index finger            -> the hand path
 
+    L_KNUCKLE      head of the 2nd metacarpal         -> instead of a fingertip: the hand
+                                                     path is then the contact point
+
 plus one marker per dot, ``DOT_<name>`` (``DOT_red``), unless the labels file
-gives the dots' positions. ``docs/marker_set.png`` shows them (drawn by
-``docs/marker_set.py``). The shoulder joint centre is taken
-:data:`ACROMION_DROP_M` below the acromion marker (along the vertical; the
-torso is still during a reach, as in the paper). Each arm needs its acromion,
-its fingertip, and at least one marker of each pair (Plug-in Gait has only the
-lateral epicondyle, ``LELB``): a missing partner is then replaced by the
-segment widths of :data:`DEFAULT_WIDTHS_M` (or the labels file's
-``[subject]``).
+gives the dots' positions, and optionally the thorax markers
+:data:`TRUNK_MARKERS` (the trunk's rotation, ``mocap_trunk``).
+``docs/marker_set.png`` shows them (drawn by ``docs/marker_set.py``). The
+shoulder joint centre is taken :data:`ACROMION_DROP_M` below the acromion
+marker, along the trunk's vertical, in every frame (``mocap_trunk``). Each arm
+needs its acromion, its fingertip or knuckle, and at least one marker of each
+pair (Plug-in Gait has only the lateral epicondyle, ``LELB``): a missing
+partner is then replaced by the segment widths of :data:`DEFAULT_WIDTHS_M` (or
+the labels file's ``[subject]``).
 
 Name maps (:data:`PRESETS`) give, per canonical name, the name in the file:
 ``"drake-imit"`` (the names above) and ``"plug-in-gait"`` (Vicon's upper-body
-model: ``LSHO``, ``LELB``, ``LWRA``, ``LWRB``, ``LFIN``; note that ``LFIN`` sits
-on the head of the second metacarpal, so the hand path is the knuckle). The
-labels file's ``[markers]`` table names a preset and overrides single names.
+model: ``LSHO``, ``LELB``, ``LWRA``, ``LWRB``, and ``LFIN`` as the knuckle: it
+sits on the head of the second metacarpal, ``hand_contact``). The labels
+file's ``[markers]`` table names a preset and overrides single names.
 
 Gaps: runs of missing samples shorter than :data:`MAX_FILLED_GAP_S` are filled
 by a cubic spline through the marker's other samples; longer runs stay missing
@@ -50,6 +54,7 @@ __all__ = [
     "DEFAULT_WIDTHS_M",
     "MAX_FILLED_GAP_S",
     "PRESETS",
+    "TRUNK_MARKERS",
     "LabFrame",
     "arm_marker",
     "dot_marker",
@@ -70,6 +75,11 @@ ARM_MARKERS: tuple[str, ...] = (
 )
 """The six markers of one arm, proximal to distal (canonical names without the side)."""
 
+TRUNK_MARKERS: tuple[str, ...] = ("C7", "T10", "CLAV", "STRN")
+"""Thorax markers (Plug-in Gait's names, the same in every preset), optional: with 3 or
+more the trunk's rotation is followed (``mocap_trunk``): 7th cervical and 10th thoracic
+vertebrae, jugular notch, xiphoid process."""
+
 MARKER_MEANING: dict[str, str] = {
     "ACROMION": "acromion",
     "ELBOW_LAT": "lateral epicondyle",
@@ -77,6 +87,7 @@ MARKER_MEANING: dict[str, str] = {
     "WRIST_RAD": "radial styloid",
     "WRIST_ULN": "ulnar styloid",
     "FINGERTIP": "fingertip",
+    "KNUCKLE": "index knuckle",
 }
 
 PAIRS: dict[str, tuple[str, str]] = {
@@ -109,7 +120,7 @@ def dot_marker(dot: str) -> str:
 
 def _plug_in_gait() -> dict[str, str | None]:
     names = {"ACROMION": "SHO", "ELBOW_LAT": "ELB", "ELBOW_MED": None}
-    names |= {"WRIST_RAD": "WRA", "WRIST_ULN": "WRB", "FINGERTIP": "FIN"}
+    names |= {"WRIST_RAD": "WRA", "WRIST_ULN": "WRB", "FINGERTIP": None, "KNUCKLE": "FIN"}
     return {
         arm_marker(arm, key): (None if value is None else f"{_SIDE[arm]}{value}")
         for arm in ARMS
@@ -117,9 +128,14 @@ def _plug_in_gait() -> dict[str, str | None]:
     }
 
 
+_THORAX = {name: name for name in TRUNK_MARKERS}
+
 PRESETS: dict[str, dict[str, str | None]] = {
-    "drake-imit": {arm_marker(arm, m): arm_marker(arm, m) for arm in ARMS for m in ARM_MARKERS},
-    "plug-in-gait": _plug_in_gait(),
+    "drake-imit": {
+        arm_marker(arm, m): arm_marker(arm, m) for arm in ARMS for m in (*ARM_MARKERS, "KNUCKLE")
+    }
+    | _THORAX,
+    "plug-in-gait": _plug_in_gait() | _THORAX,
 }
 """Canonical name -> name in the file (None: the convention has no such marker)."""
 
