@@ -18,6 +18,20 @@ from typing import Any, NoReturn
 
 import numpy as np
 
+from drake_imit.cli_arguments import (
+    DEFAULT_RESULTS,
+    EXAMPLES,
+    add_common_scenario,
+    bench_arguments,
+    compare_solvers_arguments,
+    demonstrate_arguments,
+    experiment_arguments,
+    import_arguments,
+    learn_preference_arguments,
+    preference_map_arguments,
+    robustness_arguments,
+    sweep_arguments,
+)
 from drake_imit.util import interrupts
 from drake_imit.util.errors import DrakeImitError, InputError
 
@@ -213,10 +227,6 @@ def _bench_sweep(out: Path, max_points: int) -> int:
     return EXIT_OK
 
 
-DEFAULT_RESULTS = Path("results/results.json")
-"""Where ``drake-imit experiment`` writes its results by default (``preference-map`` reads it)."""
-
-
 def _read_results(results_file: Path) -> dict:
     """A checked ``results.json`` (``results_input.load_results``)."""
     from drake_imit.util.results_input import load_results
@@ -380,36 +390,6 @@ def _cmd_robustness(args: argparse.Namespace) -> int:
     )
 
 
-def _robustness_arguments(p: argparse.ArgumentParser) -> None:
-    _add_common_scenario(p)
-    p.add_argument("--draws", type=int, default=20, help="demonstrators to draw (default: 20)")
-    p.add_argument(
-        "--out",
-        type=_path,
-        default=Path("results/robustness"),
-        help="output folder (default: results/robustness)",
-    )
-    p.add_argument("--workers", type=int, default=2, help="local Dask workers (default: 2)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the draws (default: 0)")
-    _add_quiet(p)
-
-
-def _path(text: str) -> Path:
-    """A path option's value; an empty one (``Path("")`` is the current folder) is refused."""
-    if not text:
-        raise argparse.ArgumentTypeError("'': expected a path, not an empty one")
-    return Path(text)
-
-
-def _add_common_scenario(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument(
-        "scenario",
-        nargs="?",
-        default=None,
-        help="scenario TOML file, or a name in problems/ (default: bekkering)",
-    )
-
-
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose usage errors are one line, like input errors (status 2)."""
 
@@ -418,207 +398,55 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_INPUT, f"drake-imit: error: {first} (see {self.prog} --help)\n")
 
 
-EXAMPLES = {
-    "experiment": [
-        "drake-imit experiment",
-        "drake-imit experiment dots_close --out results/close",
-        "drake-imit experiment --demos my_recordings --preference goal_directed",
-    ],
-    "demonstrate": ["drake-imit demonstrate --out demos"],
-    "compare-solvers": [
-        "drake-imit compare-solvers --out results/solvers",
-        "drake-imit compare-solvers bekkering dots_close --out results/solvers",
-    ],
-    "bench": ["drake-imit bench", "drake-imit bench --sweep --out results/bench"],
-    "preference-map": [
-        "drake-imit preference-map",
-        "drake-imit preference-map --results results/results.json",
-    ],
-    "learn-preference": [
-        "drake-imit learn-preference feedback.toml --out alpha.json",
-        "drake-imit learn-preference --results results/results.json"
-        " --label right-contralateral-dots:goal_directed=right"
-        " --label left-contralateral-dots:goal_directed=left",
-    ],
-    "sweep": ["drake-imit sweep problems/sweeps/dot_distance.toml --out results/sweep"],
-    "kinematics": ["drake-imit kinematics", "drake-imit kinematics dots_close"],
-    "robustness": ["drake-imit robustness --draws 20 --out results/robustness"],
-    "import": [
-        "drake-imit import c3d trials/*.c3d --labels labels.toml --out demos",
-        "drake-imit import bvh takes/*.bvh --labels labels.toml --out demos",
-    ],
-}
-"""An example command line (or a few) per sub-command, shown by its ``--help``."""
-
-
-def _add_quiet(parser: argparse.ArgumentParser, what: str = "print no progress bars") -> None:
-    parser.add_argument("--quiet", action="store_true", help=what)
-
-
-def _experiment_arguments(p: argparse.ArgumentParser) -> None:
-    from drake_imit.io.scenario import SOLVER_NAMES
-
-    _add_common_scenario(p)
-    p.add_argument("--demos", type=_path, help="a recorded demonstration folder to use")
-    p.add_argument(
-        "--out", type=_path, default=Path("results"), help="output folder (default: results)"
-    )
-    p.add_argument(
-        "--solver",
-        choices=SOLVER_NAMES,
-        help="reproduce with this solver first (default: scenario order)",
-    )
-    p.add_argument(
-        "--preference",
-        action="append",
-        help="only this goal-preference setting (repeatable; default: all in the scenario)",
-    )
-    p.add_argument(
-        "--workers",
-        type=int,
-        default=2,
-        help="worker processes, at most 2 (default: 2); the results do not depend on it",
-    )
-    _add_quiet(p, "print only the summary (no stage lines, no progress bars)")
-
-
-def _demonstrate_arguments(p: argparse.ArgumentParser) -> None:
-    _add_common_scenario(p)
-    p.add_argument("--out", type=_path, required=True, help="output folder (required)")
-
-
-def _import_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("kind", choices=("c3d", "bvh"), help="file format")
-    p.add_argument("files", nargs="+", type=_path, help="capture files (trials named by stem)")
-    p.add_argument("--labels", type=_path, required=True, help="labels TOML file (see README)")
-    p.add_argument(
-        "--out", type=_path, required=True, help="output demonstration folder (required)"
-    )
-    p.add_argument("--scenario", help="scenario (rates, dots, demonstrator model)")
-    p.add_argument("--reference", type=_path, help="a labelled set to recognise gestures with")
-
-
-def _compare_solvers_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenarios", nargs="*", help="scenario files (default: bekkering)")
-    p.add_argument("--out", type=_path, required=True, help="output folder (required)")
-    _add_quiet(p)
-
-
-def _bench_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--out",
-        type=_path,
-        default=Path("results/bench"),
-        help="output folder (default: results/bench)",
-    )
-    p.add_argument(
-        "--sweep", action="store_true", help="instead: sweep throughput, 1 and 2 workers"
-    )
-    p.add_argument(
-        "--sweep-points", type=int, default=4, help="grid points of the sweep bench (default: 4)"
-    )
-    _add_quiet(p)
-
-
-def _preference_map_arguments(p: argparse.ArgumentParser) -> None:
-    _add_common_scenario(p)
-    p.add_argument(
-        "--results",
-        type=_path,
-        help=f"read this results.json (default: {DEFAULT_RESULTS} when it belongs"
-        " to the scenario, else the experiment is run without simulation)",
-    )
-    p.add_argument(
-        "--out",
-        type=_path,
-        default=Path("results/preference"),
-        help="output folder (default: results/preference)",
-    )
-    _add_quiet(p)
-
-
-def _learn_preference_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "feedback",
-        type=_path,
-        nargs="?",
-        default=None,
-        help="feedback TOML file (see README); optional with --results",
-    )
-    p.add_argument(
-        "--results", type=_path, help="a results.json whose goal costs the --label choices use"
-    )
-    p.add_argument(
-        "--label",
-        action="append",
-        default=[],
-        metavar="COND:SETTING=ARM",
-        help="the arm a person would choose for a condition and setting of --results (repeatable)",
-    )
-    p.add_argument(
-        "--out",
-        type=_path,
-        help="also write the learned alpha to this JSON file (default: no file)",
-    )
-
-
-def _sweep_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("sweep", type=_path, help="sweep TOML file")
-    p.add_argument("--out", type=_path, required=True, help="output folder, resumable (required)")
-    p.add_argument("--scheduler", help="address of an existing Dask scheduler")
-    p.add_argument("--workers", type=int, default=2, help="local workers (default: 2)")
-    _add_quiet(p)
-
-
 COMMANDS = (
     (
         "experiment",
         "run the Bekkering experiment end to end",
-        _experiment_arguments,
+        experiment_arguments,
         _cmd_experiment,
     ),
     (
         "demonstrate",
         "write synthetic demonstrations to a folder",
-        _demonstrate_arguments,
+        demonstrate_arguments,
         _cmd_demonstrate,
     ),
     (
         "import",
         "motion-capture files (C3D, BVH) -> a demonstration set",
-        _import_arguments,
+        import_arguments,
         _cmd_import,
     ),
     (
         "compare-solvers",
         "every solver on every candidate, cold and warm",
-        _compare_solvers_arguments,
+        compare_solvers_arguments,
         _cmd_compare_solvers,
     ),
-    ("bench", "solver time and cost against the number of knots", _bench_arguments, _cmd_bench),
+    ("bench", "solver time and cost against the number of knots", bench_arguments, _cmd_bench),
     (
         "preference-map",
         "where in the alpha simplex each hand is chosen",
-        _preference_map_arguments,
+        preference_map_arguments,
         _cmd_preference_map,
     ),
     (
         "learn-preference",
         "the alpha that reproduces labelled choices",
-        _learn_preference_arguments,
+        learn_preference_arguments,
         _cmd_learn_preference,
     ),
-    ("sweep", "many scenarios through the pipeline, on Dask", _sweep_arguments, _cmd_sweep),
+    ("sweep", "many scenarios through the pipeline, on Dask", sweep_arguments, _cmd_sweep),
     (
         "robustness",
         "Table II's hand choices over drawn demonstrators, on Dask",
-        _robustness_arguments,
+        robustness_arguments,
         _cmd_robustness,
     ),
     (
         "kinematics",
         "print each arm's reach and rest hand position",
-        _add_common_scenario,
+        add_common_scenario,
         _cmd_kinematics,
     ),
 )

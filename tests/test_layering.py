@@ -90,7 +90,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "analysis.bench_report",
         "analysis.compare",
     ),
-    "cli": ("cli",),
+    "cli": ("cli_arguments", "cli"),
     # the Python API a notebook uses: a run and its tables, trajectories and figures
     "api": ("api",),
 }
