@@ -17,12 +17,7 @@ DEFAULT_RESULTS = Path("results/results.json")
 def robustness_arguments(p: argparse.ArgumentParser) -> None:
     add_common_scenario(p)
     p.add_argument("--draws", type=int, default=20, help="demonstrators to draw (default: 20)")
-    p.add_argument(
-        "--out",
-        type=path_argument,
-        default=Path("results/robustness"),
-        help="output folder (default: results/robustness)",
-    )
+    add_out_folder(p, "results/robustness")
     p.add_argument("--workers", type=int, default=2, help="local Dask workers (default: 2)")
     p.add_argument("--seed", type=int, default=0, help="seed of the draws (default: 0)")
     add_quiet(p)
@@ -77,6 +72,19 @@ EXAMPLES = {
 """An example command line (or a few) per sub-command, shown by its ``--help``."""
 
 
+def add_out_folder(
+    parser: argparse.ArgumentParser, default: str | None = None, *, what: str = "output folder"
+) -> None:
+    """``--out``: the folder a command writes, ``default`` when not given (required when
+    None); ``what`` says what it is in the help."""
+    if default is None:
+        parser.add_argument("--out", type=path_argument, required=True, help=f"{what} (required)")
+    else:
+        parser.add_argument(
+            "--out", type=path_argument, default=Path(default), help=f"{what} (default: {default})"
+        )
+
+
 def add_quiet(parser: argparse.ArgumentParser, what: str = "print no progress bars") -> None:
     parser.add_argument("--quiet", action="store_true", help=what)
 
@@ -86,12 +94,7 @@ def experiment_arguments(p: argparse.ArgumentParser) -> None:
 
     add_common_scenario(p)
     p.add_argument("--demos", type=path_argument, help="a recorded demonstration folder to use")
-    p.add_argument(
-        "--out",
-        type=path_argument,
-        default=Path("results"),
-        help="output folder (default: results)",
-    )
+    add_out_folder(p, "results")
     p.add_argument(
         "--solver",
         choices=SOLVER_NAMES,
@@ -113,7 +116,7 @@ def experiment_arguments(p: argparse.ArgumentParser) -> None:
 
 def demonstrate_arguments(p: argparse.ArgumentParser) -> None:
     add_common_scenario(p)
-    p.add_argument("--out", type=path_argument, required=True, help="output folder (required)")
+    add_out_folder(p)
 
 
 def import_arguments(p: argparse.ArgumentParser) -> None:
@@ -124,9 +127,7 @@ def import_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--labels", type=path_argument, required=True, help="labels TOML file (see README)"
     )
-    p.add_argument(
-        "--out", type=path_argument, required=True, help="output demonstration folder (required)"
-    )
+    add_out_folder(p, what="output demonstration folder")
     p.add_argument("--scenario", help="scenario (rates, dots, demonstrator model)")
     p.add_argument(
         "--reference", type=path_argument, help="a labelled set to recognise gestures with"
@@ -135,17 +136,12 @@ def import_arguments(p: argparse.ArgumentParser) -> None:
 
 def compare_solvers_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenarios", nargs="*", help="scenario files (default: bekkering)")
-    p.add_argument("--out", type=path_argument, required=True, help="output folder (required)")
+    add_out_folder(p)
     add_quiet(p)
 
 
 def bench_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--out",
-        type=path_argument,
-        default=Path("results/bench"),
-        help="output folder (default: results/bench)",
-    )
+    add_out_folder(p, "results/bench")
     p.add_argument(
         "--sweep", action="store_true", help="instead: sweep throughput, 1 and 2 workers"
     )
@@ -163,12 +159,7 @@ def preference_map_arguments(p: argparse.ArgumentParser) -> None:
         help=f"read this results.json (default: {DEFAULT_RESULTS} when it belongs"
         " to the scenario, else the experiment is run without simulation)",
     )
-    p.add_argument(
-        "--out",
-        type=path_argument,
-        default=Path("results/preference"),
-        help="output folder (default: results/preference)",
-    )
+    add_out_folder(p, "results/preference")
     add_quiet(p)
 
 
@@ -201,9 +192,7 @@ def learn_preference_arguments(p: argparse.ArgumentParser) -> None:
 
 def sweep_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("sweep", type=path_argument, help="sweep TOML file")
-    p.add_argument(
-        "--out", type=path_argument, required=True, help="output folder, resumable (required)"
-    )
+    add_out_folder(p, what="output folder, resumable")
     p.add_argument("--scheduler", help="address of an existing Dask scheduler")
     p.add_argument("--workers", type=int, default=2, help="local workers (default: 2)")
     add_quiet(p)
