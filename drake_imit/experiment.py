@@ -335,7 +335,7 @@ def calibrated_ramps(scenario: Scenario) -> Ramps:
     """The paper's one ramp f: the scenario's ``[ramp]``, a sigma_max given as
     ``"calibrate"`` measured on the demonstrator's random motion (``random_motion``, the
     ramp's ``calibration_duration_s``)."""
-    from drake_imit.encoding.demonstrations import random_motion
+    from drake_imit.encoding.random_motion import random_motion
 
     motion = random_motion(scenario, "demonstrator") if needs_calibration(scenario.ramp) else None
     return calibrate_ramps(scenario.ramp, motion)

@@ -19,10 +19,10 @@ from scipy.interpolate import CubicSpline
 
 from drake_imit.capture.mocap_c3d import require
 from drake_imit.capture.mocap_markers import LabFrame, sample_times
+from drake_imit.encoding.demonstration import Demonstration
 from drake_imit.encoding.demonstrations import (
     BodyMotion,
     BodyTrack,
-    Demonstration,
     body_kinematics,
     synthesise_demonstrations,
     synthesise_with_bodies,

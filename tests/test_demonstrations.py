@@ -8,15 +8,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from drake_imit.encoding.demonstration import Demonstration
 from drake_imit.encoding.demonstrations import (
-    Demonstration,
     body_kinematics,
     minimum_jerk,
-    random_motion,
     synthesise_demonstrations,
     target_dot,
     time_warp,
 )
+from drake_imit.encoding.random_motion import random_motion
 from drake_imit.io.scenario import Scenario, load_scenario
 from drake_imit.robot.robot_model import ArmKinematics
 from drake_imit.util.errors import InputError

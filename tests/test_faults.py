@@ -32,7 +32,8 @@ from reliability import LEDGER
 
 from drake_imit import experiment
 from drake_imit.cli import main
-from drake_imit.encoding.demonstrations import Demonstration, synthesise_demonstrations
+from drake_imit.encoding.demonstration import Demonstration
+from drake_imit.encoding.demonstrations import synthesise_demonstrations
 from drake_imit.experiment import calibrated_ramps, encoding_inputs, robot_setup
 from drake_imit.io.scenario import ARMS, Scenario, default_scenario_path, scenario_from_dict
 from drake_imit.reproduction import solvers

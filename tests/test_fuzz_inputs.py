@@ -28,7 +28,8 @@ from hypothesis import strategies as st
 from reliability import attempt
 
 from drake_imit.cli import main
-from drake_imit.encoding.demonstrations import Demonstration, synthesise_demonstrations
+from drake_imit.encoding.demonstration import Demonstration
+from drake_imit.encoding.demonstrations import synthesise_demonstrations
 from drake_imit.encoding.recordings import load_demonstrations, write_demonstrations
 from drake_imit.io.scenario import (
     Scenario,

@@ -45,7 +45,9 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "robot.clearance",
     ),
     "encoding": (
+        "encoding.demonstration",
         "encoding.demonstrations",
+        "encoding.random_motion",
         "encoding.recordings",
         "encoding.keypoints",
         "encoding.left_right_hmm",

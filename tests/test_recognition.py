@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drake_imit.encoding.demonstrations import Demonstration, synthesise_demonstrations
+from drake_imit.encoding.demonstration import Demonstration
+from drake_imit.encoding.demonstrations import synthesise_demonstrations
 from drake_imit.encoding.hmm import encode_variable, recognise
 from drake_imit.encoding.keypoints import find_keypoints
 from drake_imit.encoding.left_right_hmm import LeftRightHMM

@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drake_imit.encoding.demonstrations import Demonstration, synthesise_demonstrations
+from drake_imit.encoding.demonstration import Demonstration
+from drake_imit.encoding.demonstrations import synthesise_demonstrations
 from drake_imit.encoding.recordings import (
     MANIFEST,
     degree_text,

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from drake_imit.capture.hand_contact import CONTACT_WINDOW_S, HandContact, nearest_dot
-from drake_imit.encoding.demonstrations import Demonstration
+from drake_imit.encoding.demonstration import Demonstration
 
 __all__ = [
     "MIN_MOTION_M",

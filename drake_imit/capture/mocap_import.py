@@ -53,7 +53,7 @@ from drake_imit.capture.mocap_trials import (
     recognise_gestures,
 )
 from drake_imit.capture.mocap_trunk import body_frames
-from drake_imit.encoding.demonstrations import Demonstration
+from drake_imit.encoding.demonstration import Demonstration
 from drake_imit.io.scenario import ARMS, Scenario
 from drake_imit.util.errors import InputError
 

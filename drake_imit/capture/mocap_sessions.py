@@ -28,7 +28,7 @@ from drake_imit.capture.mocap_import import (
     session_trials,
 )
 from drake_imit.capture.mocap_trials import Labels, TrialLabel, load_labels
-from drake_imit.encoding.demonstrations import Demonstration
+from drake_imit.encoding.demonstration import Demonstration
 from drake_imit.io.scenario import Scenario
 from drake_imit.util.errors import InputError
 from drake_imit.util.input_limits import check_regular

@@ -68,7 +68,7 @@ from numpy.typing import NDArray
 
 from drake_imit.capture.hand_contact import DEFAULT_HAND_LENGTH_M
 from drake_imit.capture.mocap_markers import ACROMION_DROP_M, DEFAULT_WIDTHS_M, LabFrame
-from drake_imit.encoding.demonstrations import Demonstration
+from drake_imit.encoding.demonstration import Demonstration
 from drake_imit.io.scenario import ARMS, GESTURES
 from drake_imit.util.errors import InputError
 from drake_imit.util.toml_input import read_entries, refuse_unknown_keys

@@ -1,4 +1,4 @@
-"""The synthetic human demonstrator and the random-motion recordings.
+"""The synthetic human demonstrator (its demonstrations; random motion is ``random_motion``).
 
 A demonstration is one reach of the demonstrator's arm from the common rest
 posture to a dot on the table (Bekkering's task, Section IV of the paper), seen
@@ -45,9 +45,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from drake_imit.encoding.demonstration import Demonstration
 from drake_imit.io.scenario import (
     ARMS,
-    GESTURES,
     BodySpec,
     Condition,
     DemonstrationSettings,
@@ -57,18 +57,14 @@ from drake_imit.io.scenario import (
     side_of_robot,
 )
 from drake_imit.robot.robot_model import ArmKinematics, body_kinematics
-from drake_imit.util.errors import InputError
 
 __all__ = [
     "ARC_HEIGHT_M",
     "BodyMotion",
     "BodyTrack",
-    "Demonstration",
     "Demonstrator",
-    "RandomMotion",
     "body_kinematics",
     "minimum_jerk",
-    "random_motion",
     "synthesise_demonstrations",
     "synthesise_with_bodies",
     "target_dot",
@@ -76,175 +72,37 @@ __all__ = [
     "warp_coefficient",
 ]
 
+
 ARC_HEIGHT_M = 0.05
 """Mean height of the reach's arc above the straight rest-to-dot line, metres."""
+
+
 ARC_HEIGHT_SPREAD = 0.25
 """Standard deviation of the arc height, as a fraction of :data:`ARC_HEIGHT_M`."""
+
+
 IK_DAMPING_M = 0.02
 """Damping of the least-squares IK, metres (regularises near-singular postures)."""
+
+
 NULL_SPACE_GAIN = 0.1
 """Fraction of the posture error removed per joint sample in the IK's null space."""
+
+
 MAX_TIME_WARP = 0.6
 """Largest |k| of the time warp ``u + k u (1 - u)`` (|k| < 1 keeps it monotone)."""
+
+
 RANDOM_SEGMENT_RANGE = (0.6, 1.4)
 """Random-motion segment durations, as fractions of the mean reach duration."""
+
+
 MIN_START_HEIGHT_M = 0.01
 """A varied start posture keeps the hand at least this far above the table, metres."""
+
+
 RANDOM_IK_ITERATIONS = 30
 """IK steps from rest towards each random hand target of the calibration motion."""
-
-_FLOAT = np.float64
-
-
-def _frozen(array: NDArray | Sequence, shape_tail: tuple[int, ...], field: str) -> NDArray:
-    """A read-only float64 copy of ``array``, checked to end in ``shape_tail``."""
-    out = np.array(array, dtype=_FLOAT)
-    tail = out.shape[out.ndim - len(shape_tail) :] if out.ndim >= len(shape_tail) else ()
-    if out.ndim != len(shape_tail) + 1 or tuple(tail) != shape_tail:
-        expected = ", ".join(["n", *map(str, shape_tail)])
-        raise InputError.at("<demonstration>", field, out.shape, f"shape ({expected})")
-    out.flags.writeable = False
-    return out
-
-
-def _check_times(time_s: NDArray, field: str) -> None:
-    if time_s.size and (not np.all(np.isfinite(time_s)) or np.any(np.diff(time_s) <= 0)):
-        raise InputError.at("<demonstration>", field, "not strictly increasing", "increasing s")
-
-
-@dataclass(frozen=True, eq=False)
-class Demonstration:
-    """One demonstration: both arms' joint angles and the camera's view.
-
-    Attributes
-    ----------
-    arm : {"left", "right"}
-        The demonstrator's arm that moves (its own point of view).
-    gesture : {"ipsilateral", "contralateral"} or None
-        Towards the dot on the arm's own side or the other one; None if unknown.
-    dots_present : bool
-        Whether the dots were in view.
-    joint_time_s : array, shape (n,)
-        Joint sample times, seconds, strictly increasing, from 0.
-    joint_angles : array, shape (n, 2, 4)
-        Anatomical joint angles, radians; ``[:, 0]`` left arm, ``[:, 1]`` right arm.
-    vision_time_s : array, shape (m,)
-        Camera frame times, seconds, strictly increasing.
-    hand_positions : array, shape (m, 2, 3)
-        p_WH of the left / right hand, metres; a NaN point is a missed detection.
-    dot_positions : array, shape (m, n_dots, 3)
-        Dot positions in W, metres, NaN = missed; ``(m, 0, 3)`` when no dots.
-    dot_names : tuple of str
-        The names of the ``n_dots`` dots (empty when no dots are in view).
-
-    Arrays are stored as read-only float64 copies; two records are compared with
-    :meth:`same_as` (``==`` is identity, as arrays have no single truth value).
-    """
-
-    arm: str
-    gesture: str | None
-    dots_present: bool
-    joint_time_s: NDArray[np.float64]
-    joint_angles: NDArray[np.float64]
-    vision_time_s: NDArray[np.float64]
-    hand_positions: NDArray[np.float64]
-    dot_positions: NDArray[np.float64]
-    dot_names: tuple[str, ...]
-
-    def __post_init__(self) -> None:
-        where = "<demonstration>"
-        if self.arm not in ARMS:
-            raise InputError.at(where, "arm", self.arm, "'left' or 'right'")
-        if self.gesture is not None and self.gesture not in GESTURES:
-            raise InputError.at(where, "gesture", self.gesture, "one of " + ", ".join(GESTURES))
-        object.__setattr__(self, "dots_present", bool(self.dots_present))
-        object.__setattr__(self, "dot_names", tuple(str(n) for n in self.dot_names))
-        fields = {
-            "joint_time_s": (),
-            "joint_angles": (2, 4),
-            "vision_time_s": (),
-            "hand_positions": (2, 3),
-            "dot_positions": (len(self.dot_names), 3),
-        }
-        for name, tail in fields.items():
-            object.__setattr__(self, name, _frozen(getattr(self, name), tail, name))
-        n, m = len(self.joint_time_s), len(self.vision_time_s)
-        if len(self.joint_angles) != n or n < 2:
-            raise InputError.at(
-                where, "joint_angles", self.joint_angles.shape, f"({n}, 2, 4), n>=2"
-            )
-        for name in ("hand_positions", "dot_positions"):
-            if len(getattr(self, name)) != m:
-                raise InputError.at(where, name, getattr(self, name).shape, f"{m} camera frames")
-        _check_times(self.joint_time_s, "joint_time_s")
-        _check_times(self.vision_time_s, "vision_time_s")
-        if self.joint_time_s[0] != 0.0:
-            raise InputError.at(where, "joint_time_s[0]", float(self.joint_time_s[0]), "0 s")
-        if not np.all(np.isfinite(self.joint_angles)):
-            raise InputError.at(where, "joint_angles", "NaN or inf", "finite angles in rad")
-        if self.dots_present != bool(self.dot_names):
-            raise InputError.at(
-                where, "dot_names", self.dot_names, "names exactly when dots_present is true"
-            )
-
-    @property
-    def condition_id(self) -> str:
-        """``f"{arm}-{gesture}-{dots|nodots}"``; the gesture reads ``unknown`` when None."""
-        dots = "dots" if self.dots_present else "nodots"
-        return f"{self.arm}-{self.gesture or 'unknown'}-{dots}"
-
-    @property
-    def arm_index(self) -> int:
-        """0 for the left arm, 1 for the right one (the index into axis 1 of the arrays)."""
-        return ARMS.index(self.arm)
-
-    @property
-    def duration_s(self) -> float:
-        """Time of the last joint sample, seconds."""
-        return float(self.joint_time_s[-1])
-
-    def same_as(self, other: Demonstration) -> bool:
-        """Whether ``other`` holds identical metadata and bit-identical arrays (NaN = NaN)."""
-        meta = ("arm", "gesture", "dots_present", "dot_names")
-        if any(getattr(self, key) != getattr(other, key) for key in meta):
-            return False
-        arrays = (
-            "joint_time_s",
-            "joint_angles",
-            "vision_time_s",
-            "hand_positions",
-            "dot_positions",
-        )
-        return all(
-            getattr(self, key).shape == getattr(other, key).shape
-            and np.array_equal(getattr(self, key), getattr(other, key), equal_nan=True)
-            for key in arrays
-        )
-
-
-@dataclass(frozen=True, eq=False)
-class RandomMotion:
-    """Random arm motion of one body, sampled like the sensors (sigma_max calibration).
-
-    Attributes
-    ----------
-    joint_time_s : array, shape (n,)
-        Joint sample times, seconds, from 0.
-    joint_angles : array, shape (n, 2, 4)
-        Anatomical joint angles with sensor noise, radians; [:, 0] left, [:, 1] right.
-    vision_time_s : array, shape (m,)
-        Camera frame times, seconds.
-    hand_positions : array, shape (m, 2, 3)
-        Left / right hand positions in W with camera noise, metres; NaN = missed.
-    """
-
-    joint_time_s: NDArray[np.float64]
-    joint_angles: NDArray[np.float64]
-    vision_time_s: NDArray[np.float64]
-    hand_positions: NDArray[np.float64]
-
-
-# -- small pure pieces --------------------------------------------------------
 
 
 def minimum_jerk(s: NDArray | float) -> NDArray[np.float64]:
@@ -345,9 +203,6 @@ def _observe_points(
     missed = rng.random(points.shape[:2]) < sensors.missed_detection_probability
     seen[missed] = np.nan
     return seen
-
-
-# -- the reach ---------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -786,135 +641,3 @@ def synthesise_with_bodies(
             for _ in range(demonstrator.settings.per_condition)
         )
     return tuple(demos)
-
-
-# -- random motion -------------------------------------------------------------
-
-
-def set_up_workspace(
-    dots: Sequence[Dot], kin: ArmKinematics, rest: NDArray, margin: float
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The box (lower (3,), upper (3,)) in W, metres, that the set-up's motions span.
-
-    The box around both rest hands and both dots, grown by ``margin`` times the
-    arm's reach on every side, from the table top (z = 0) up to shoulder height
-    plus the margin. The paper's sigma_max comes from arms moving randomly
-    "around the set-up": this is that region, for each body at its own scale.
-    """
-    points = [kin.hand_position(arm, rest) for arm in ARMS]
-    points += [np.asarray(dot.position_m, dtype=float) for dot in dots]
-    points = np.array(points)
-    grow = margin * kin.reach(ARMS[0])
-    lower = points.min(axis=0) - grow
-    upper = points.max(axis=0) + grow
-    lower[2] = 0.0
-    upper[2] = max(kin.shoulder_position(arm)[2] for arm in ARMS) + grow
-    return lower, upper
-
-
-def _random_targets(
-    kin: ArmKinematics,
-    arm: str,
-    count: int,
-    workspace: tuple[NDArray, NDArray],
-    rest: NDArray,
-    rng: np.random.Generator,
-) -> NDArray[np.float64]:
-    """``count`` joint targets (count, 4), radians: the arm's natural postures for
-    hand targets drawn uniformly in the set-up's workspace box.
-
-    Each hand target is reached by damped least-squares IK from the rest posture
-    with a null-space pull back to rest (:data:`RANDOM_IK_ITERATIONS` steps), the
-    way a person moves the hand about without contorting the arm; targets out of
-    reach end at the closest posture the IK finds within the joint limits.
-    """
-    lower, upper = kin.joint_limits(arm)
-    box_low, box_high = workspace
-    damping = IK_DAMPING_M**2 * np.eye(3)
-    targets = np.empty((count, 4))
-    for i, hand_target in enumerate(rng.uniform(box_low, box_high, size=(count, 3))):
-        q = np.asarray(rest, dtype=float).copy()
-        for _ in range(RANDOM_IK_ITERATIONS):
-            p, J = kin.hand_position_and_jacobian(arm, q)
-            J_pinv = np.linalg.solve(J @ J.T + damping, J).T
-            pull = NULL_SPACE_GAIN * (rest - q)
-            q = np.clip(q + J_pinv @ (hand_target - p) + pull - J_pinv @ (J @ pull), lower, upper)
-        targets[i] = q
-    return targets
-
-
-def _piecewise_minimum_jerk(
-    knot_time_s: NDArray, knots: NDArray, at_s: NDArray
-) -> NDArray[np.float64]:
-    """Minimum-jerk motion through ``knots`` (k, 4) at ``knot_time_s`` (k,), at times (n,)."""
-    segment = np.clip(np.searchsorted(knot_time_s, at_s, side="right") - 1, 0, len(knots) - 2)
-    t0, t1 = knot_time_s[segment], knot_time_s[segment + 1]
-    s = minimum_jerk((at_s - t0) / (t1 - t0))[:, None]
-    return knots[segment] + s * (knots[segment + 1] - knots[segment])
-
-
-def random_motion(
-    scenario: Scenario,
-    body: str,
-    *,
-    duration_s: float | None = None,
-    seed: int | None = None,
-) -> RandomMotion:
-    """Smooth random motion of both arms of a body, sampled like the sensors.
-
-    Each arm moves by minimum-jerk segments (durations 0.6-1.4 times the mean
-    reach duration) between the postures that reach random hand targets in the
-    set-up's workspace (:func:`set_up_workspace`: around the rest hands and the
-    dots, above the table), found by IK from rest (:func:`_random_targets`). The motion
-    starts at the rest posture. Joint noise, camera noise and missed detections
-    are those of ``scenario.sensors``.
-
-    Parameters
-    ----------
-    scenario : Scenario
-    body : {"demonstrator", "robot"}
-    duration_s : float, optional
-        Length of the recording, seconds; default ``scenario.ramp.calibration_duration_s``.
-    seed : int, optional
-        Overrides ``scenario.seed``.
-
-    Returns
-    -------
-    RandomMotion
-    """
-    specs = {"demonstrator": scenario.demonstrator, "robot": scenario.robot}
-    if body not in specs:
-        raise InputError.at(scenario.source, "body", body, "'demonstrator' or 'robot'")
-    spec = specs[body]
-    kin = body_kinematics(spec, body)
-    duration = scenario.ramp.calibration_duration_s if duration_s is None else float(duration_s)
-    if not math.isfinite(duration) or duration <= 0.0:
-        raise InputError.at(scenario.source, "duration_s", duration_s, "a positive duration in s")
-    seed = scenario.seed if seed is None else int(seed)
-    rng = _stream(seed, f"random-motion-{body}")
-    sensors = scenario.sensors
-    rest = np.asarray(spec.rest_posture, dtype=float)
-    workspace = set_up_workspace(scenario.dots, kin, rest, scenario.ramp.calibration_margin)
-    mean_segment = scenario.demonstrations.duration_s
-
-    joint_t = sample_times(duration, sensors.joint_rate_hz)
-    vision_t = sample_times(duration, sensors.vision_rate_hz)
-    joints = np.empty((len(joint_t), 2, 4))
-    hands = np.empty((len(vision_t), 2, 3))
-    low, high = RANDOM_SEGMENT_RANGE
-    for index, arm in enumerate(ARMS):
-        count = math.ceil(duration / (low * mean_segment)) + 1
-        steps = rng.uniform(low, high, size=count) * mean_segment
-        knot_t = np.concatenate([[0.0], np.cumsum(steps)])
-        used = int(np.searchsorted(knot_t, duration)) + 1
-        knot_t = knot_t[: used + 1]
-        knots = np.vstack([rest, _random_targets(kin, arm, used, workspace, rest, rng)])
-        joints[:, index] = _piecewise_minimum_jerk(knot_t, knots, joint_t)
-        hands[:, index] = kin.hand_positions(arm, _piecewise_minimum_jerk(knot_t, knots, vision_t))
-    noisy = joints + rng.normal(0.0, sensors.joint_noise, size=joints.shape)
-    return RandomMotion(
-        joint_time_s=joint_t,
-        joint_angles=noisy,
-        vision_time_s=vision_t,
-        hand_positions=_observe_points(hands, sensors, rng),
-    )

@@ -72,7 +72,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from drake_imit.encoding.demonstrations import Demonstration
+from drake_imit.encoding.demonstration import Demonstration
 from drake_imit.io.scenario import ARMS, GESTURES, Scenario, Sensors
 from drake_imit.robot.robot_model import ANATOMICAL_JOINTS
 from drake_imit.util.atomic_io import ensure_writable_dir, write_text

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_imit.encoding.demonstrations import Demonstration, RandomMotion
+from drake_imit.encoding.demonstration import Demonstration, RandomMotion
 from drake_imit.encoding.hmm import EncodedVariable, encode_variable
 from drake_imit.encoding.weights import (
     GoalWeights,
@@ -138,7 +138,7 @@ def calibrate_ramps(ramp: Ramp, motion: RandomMotion | None) -> Ramps:
 
     sigma_max is, as in the paper, the largest standard deviation measured while
     the arms move randomly around the set-up: ``motion``, ``calibration_duration_s``
-    of it (``demonstrations.random_motion``). A number given in the scenario's
+    of it (``random_motion.random_motion``). A number given in the scenario's
     ``[ramp]`` is used instead; ``motion`` may be None when both are given
     (:func:`needs_calibration`).
     """
