@@ -37,6 +37,13 @@ from drake_imit.checks.setup_checks import (
     check_sensors,
     result_warnings,
 )
+from drake_imit.encoding.condition import (
+    EncodedCondition,
+    Ramps,
+    calibrate_ramps,
+    encode_condition,
+    needs_calibration,
+)
 from drake_imit.io.scenario import ARMS, BodySpec, Scenario, SolverSettings, TableScene
 from drake_imit.outcomes import (
     CandidateOutcome,
@@ -54,14 +61,7 @@ from drake_imit.reproduction.baseline import (
     reproduce_baseline,
 )
 from drake_imit.reproduction.candidates import Candidate
-from drake_imit.reproduction.condition_model import (
-    EncodedCondition,
-    Ramps,
-    calibrate_ramps,
-    encode_condition,
-    needs_calibration,
-    robot_reference,
-)
+from drake_imit.reproduction.condition_model import robot_reference
 from drake_imit.reproduction.gesture_check import (
     gesture_notes,
     other_dot,

@@ -14,11 +14,11 @@ from typing import Any
 
 import numpy as np
 
+from drake_imit.encoding.condition import EncodedCondition, Ramps
 from drake_imit.io.results import CandidateResult, ConditionResult, Results, SettingResult
 from drake_imit.io.scenario import Scenario
 from drake_imit.reproduction.baseline import BaselineResult
 from drake_imit.reproduction.candidates import Candidate
-from drake_imit.reproduction.condition_model import EncodedCondition, Ramps
 from drake_imit.reproduction.reference import ConditionReference
 from drake_imit.util.results_input import RESULTS_FORMAT, RESULTS_FORMAT_VERSION
 

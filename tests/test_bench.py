@@ -224,9 +224,9 @@ def _hand_written_bench_case():
     """The bench's reach written out by hand (the HOAP-2 set-up of problems/bench_hoap2.toml):
     the reference the scenario file must reproduce exactly."""
     from drake_imit.analysis.bench import Case
-    from drake_imit.encoding.weights import GoalWeights
+    from drake_imit.encoding.weights import GoalWeights, RampLimits
     from drake_imit.reproduction.candidates import make_candidates, mirror
-    from drake_imit.reproduction.reference import ConditionReference, RampLimits
+    from drake_imit.reproduction.reference import ConditionReference
     from drake_imit.robot.robot_model import ARMS, ArmKinematics
 
     kin = ArmKinematics("hoap2_arms.urdf", base_position_m=(-0.106, 0.0, 0.03))

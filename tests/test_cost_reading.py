@@ -16,10 +16,11 @@ from drake_imit.reproduction.cost import goal_costs
 @pytest.fixture(scope="module")
 def contralateral():
     """(reference, mirror candidate, ramps, encoded) of right-contralateral-dots."""
+    from drake_imit.encoding.condition import encode_condition
     from drake_imit.encoding.demonstrations import synthesise_demonstrations
     from drake_imit.experiment import calibrated_ramps, encoding_inputs, robot_setup
     from drake_imit.io.scenario import load_scenario
-    from drake_imit.reproduction.condition_model import encode_condition, robot_reference
+    from drake_imit.reproduction.condition_model import robot_reference
 
     scenario = load_scenario()
     setup = robot_setup(scenario.robot)

@@ -299,10 +299,10 @@ def test_generalised_keypoints_lie_within_the_generalised_motion():
     duration of the demonstrations): on the default scenario's
     right-contralateral demonstrations the running sum of the states' mean lags put the
     humeral rotation's last keypoint at 2.1 s on a 1.9 s motion."""
+    from drake_imit.encoding.condition import encode_condition
     from drake_imit.encoding.demonstrations import synthesise_demonstrations
     from drake_imit.experiment import calibrated_ramps, encoding_inputs
     from drake_imit.io.scenario import load_scenario
-    from drake_imit.reproduction.condition_model import encode_condition
 
     scenario = load_scenario()
     ramps = calibrated_ramps(scenario)

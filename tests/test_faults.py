@@ -32,13 +32,14 @@ from reliability import LEDGER
 
 from drake_imit import experiment
 from drake_imit.cli import main
+from drake_imit.encoding.condition import encode_condition
 from drake_imit.encoding.demonstration import Demonstration
 from drake_imit.encoding.demonstrations import synthesise_demonstrations
 from drake_imit.experiment import calibrated_ramps, encoding_inputs, robot_setup
 from drake_imit.io.scenario import ARMS, Scenario, default_scenario_path, scenario_from_dict
 from drake_imit.reproduction import solvers
 from drake_imit.reproduction.baseline import Rollouts, reproduce_baseline
-from drake_imit.reproduction.condition_model import encode_condition, robot_reference
+from drake_imit.reproduction.condition_model import robot_reference
 from drake_imit.reproduction.cost import goal_costs, total_cost
 from drake_imit.reproduction.program import RawSolution
 from drake_imit.util import atomic_io

@@ -9,10 +9,10 @@ from typing import ClassVar
 import numpy as np
 import pytest
 
-from drake_imit.encoding.weights import GoalWeights
+from drake_imit.encoding.weights import GoalWeights, RampLimits
 from drake_imit.reproduction.drake_nlp import drake_program
 from drake_imit.reproduction.program import build_program, start_knots
-from drake_imit.reproduction.reference import ConditionReference, RampLimits
+from drake_imit.reproduction.reference import ConditionReference
 from drake_imit.reproduction.solvers import solve_program
 from drake_imit.reproduction.terms import EQ4_TERMS, GoalTerm, Sample
 from drake_imit.robot.robot_model import ArmLimits

@@ -45,6 +45,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "robot.clearance",
     ),
     "encoding": (
+        "encoding.condition",
         "encoding.demonstration",
         "encoding.demonstrations",
         "encoding.random_motion",

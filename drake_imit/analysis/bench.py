@@ -28,13 +28,13 @@ from typing import Any
 
 import numpy as np
 
-from drake_imit.encoding.weights import GoalWeights
+from drake_imit.encoding.weights import GoalWeights, RampLimits
 from drake_imit.io.scenario import BenchReach, Scenario, load_scenario
 from drake_imit.reproduction.baseline import BaselineResult, Rollouts, reproduce_baseline
 from drake_imit.reproduction.candidates import Candidate, make_candidates, mirror
 from drake_imit.reproduction.drake_nlp import hessian_conditioning
 from drake_imit.reproduction.program import ReproductionProgram, build_program, start_knots
-from drake_imit.reproduction.reference import ConditionReference, RampLimits
+from drake_imit.reproduction.reference import ConditionReference
 from drake_imit.reproduction.solvers import SOLVER_FUNCTIONS, solve_program
 from drake_imit.robot.robot_model import ARMS, ArmKinematics, ArmLimits, body_kinematics
 from drake_imit.util.errors import InputError
@@ -486,9 +486,10 @@ def prepare_cases(scenario: Scenario) -> list[tuple[Case, str]]:
     synthetic demonstrations, calibration, encoding, robot reference); the
     baseline is left to :func:`baseline_of`, so it can be timed.
     """
+    from drake_imit.encoding.condition import encode_condition
     from drake_imit.encoding.demonstrations import synthesise_demonstrations
     from drake_imit.experiment import calibrated_ramps, encoding_inputs, robot_setup
-    from drake_imit.reproduction.condition_model import encode_condition, robot_reference
+    from drake_imit.reproduction.condition_model import robot_reference
 
     setup = robot_setup(scenario.robot)
     kinematics, rest, rest_hand = setup.kinematics, setup.rest_posture, setup.rest_hand_m

@@ -34,10 +34,10 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
     from matplotlib.lines import Line2D
 
+    from drake_imit.encoding.condition import EncodedCondition
     from drake_imit.encoding.demonstration import Demonstration
     from drake_imit.io.scenario import BodySpec, Dot
     from drake_imit.outcomes import CandidateOutcome, ConditionOutcome
-    from drake_imit.reproduction.condition_model import EncodedCondition
 
 
 def plot_demonstrations(

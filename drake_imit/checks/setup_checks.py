@@ -298,7 +298,7 @@ def _check_dot_places(index: int, demo: Any, dots: Sequence[Dot], source: Any, w
 
 
 MIN_DEMONSTRATIONS = 2
-"""Demonstrations a condition needs to be encoded (``condition_model.encode_condition``)."""
+"""Demonstrations a condition needs to be encoded (``encoding.condition.encode_condition``)."""
 
 
 def _check_counts(

@@ -44,6 +44,7 @@ from drake_imit.util.errors import InputError
 
 __all__ = [
     "GoalWeights",
+    "RampLimits",
     "arm_probability",
     "end_point_cost",
     "end_point_model",
@@ -60,6 +61,17 @@ __all__ = [
     "viterbi_time_warps",
     "weight_from_spread",
 ]
+
+
+@dataclass(frozen=True)
+class RampLimits:
+    """The ramp f of Section III: 0 up to ``sigma_min``, 1 from ``sigma_max``, linear between."""
+
+    sigma_min: float
+    sigma_max: float
+
+    def __call__(self, error: np.ndarray | float) -> np.ndarray:
+        return ramp(error, self.sigma_min, self.sigma_max)
 
 
 @dataclass(frozen=True)

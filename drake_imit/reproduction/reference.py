@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from drake_imit.encoding.weights import GoalWeights, ramp
+from drake_imit.encoding.weights import GoalWeights, RampLimits
 
 N_JOINTS, N_COORDS = 4, 3
 
@@ -23,17 +23,6 @@ Alignment = Callable[[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.
 """``align(time_s (T,), joint_angles (T, 4), hand_path (T, 3))`` ->
 ``(joint_model_times (T, 4), hand_model_times (T,))``: for each sample of a
 reproduction, the time on the reference's time base it is compared with."""
-
-
-@dataclass(frozen=True)
-class RampLimits:
-    """The ramp f of Section III: 0 up to ``sigma_min``, 1 from ``sigma_max``, linear between."""
-
-    sigma_min: float
-    sigma_max: float
-
-    def __call__(self, error: np.ndarray | float) -> np.ndarray:
-        return ramp(error, self.sigma_min, self.sigma_max)
 
 
 def fixed_times(time_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

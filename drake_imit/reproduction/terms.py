@@ -30,14 +30,8 @@ from typing import ClassVar
 
 import numpy as np
 
-from drake_imit.encoding.weights import GoalWeights, laterality_cost
-from drake_imit.reproduction.reference import (
-    N_COORDS,
-    N_JOINTS,
-    ConditionReference,
-    RampLimits,
-    fixed_times,
-)
+from drake_imit.encoding.weights import GoalWeights, RampLimits, laterality_cost
+from drake_imit.reproduction.reference import N_COORDS, N_JOINTS, ConditionReference, fixed_times
 from drake_imit.util.goal_layout import GOAL_NAMES
 
 
