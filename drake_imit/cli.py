@@ -159,7 +159,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 
 def _cmd_demonstrate(args: argparse.Namespace) -> int:
     from drake_imit.encoding.demonstrations import synthesise_demonstrations
-    from drake_imit.encoding.recordings import write_demonstrations
+    from drake_imit.encoding.recordings_write import write_demonstrations
     from drake_imit.io.scenario import load_scenario
     from drake_imit.util.output_folder import check_output_folder, staged_output
 

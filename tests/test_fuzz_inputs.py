@@ -30,7 +30,8 @@ from reliability import attempt
 from drake_imit.cli import main
 from drake_imit.encoding.demonstration import Demonstration
 from drake_imit.encoding.demonstrations import synthesise_demonstrations
-from drake_imit.encoding.recordings import load_demonstrations, write_demonstrations
+from drake_imit.encoding.recordings import load_demonstrations
+from drake_imit.encoding.recordings_write import write_demonstrations
 from drake_imit.io.scenario import (
     Scenario,
     default_scenario_path,

@@ -29,7 +29,8 @@ from drake_imit.analysis.preference_learning import learn_preference, load_feedb
 from drake_imit.analysis.preference_plots import plot_preference_map
 from drake_imit.checks.setup_checks import check_demonstrations, result_warnings
 from drake_imit.encoding.demonstrations import synthesise_demonstrations
-from drake_imit.encoding.recordings import load_demonstrations, write_demonstrations
+from drake_imit.encoding.recordings import load_demonstrations
+from drake_imit.encoding.recordings_write import write_demonstrations
 from drake_imit.io.scenario import default_scenario_path, load_scenario, scenario_from_dict
 from drake_imit.util import output_folder
 from drake_imit.util.errors import InputError
@@ -944,7 +945,7 @@ def test_demonstrate_writes_its_set_whole_and_never_over_one_it_did_not_write(
     under the old manifest (and said nothing had been written), and it overwrote a
     hand-recorded set without a word. Now the set is staged and swapped in whole, a rerun
     replaces its own set, and a folder holding files no run wrote is refused."""
-    from drake_imit.encoding import recordings
+    from drake_imit.encoding import recordings_write as recordings
 
     out = tmp_path / "demos"
     assert run_cli(["demonstrate", "--out", str(out)])[0] == 0

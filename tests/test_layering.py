@@ -50,6 +50,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "encoding.demonstrations",
         "encoding.random_motion",
         "encoding.recordings",
+        "encoding.recordings_write",
         "encoding.keypoints",
         "encoding.left_right_hmm",
         "encoding.generalisation",

@@ -17,8 +17,8 @@ from drake_imit.encoding.recordings import (
     load_demonstrations,
     radians_from_degree_text,
     vision_columns,
-    write_demonstrations,
 )
+from drake_imit.encoding.recordings_write import write_demonstrations
 from drake_imit.io.scenario import Scenario, load_scenario
 from drake_imit.util.errors import InputError
 

@@ -20,7 +20,7 @@ markers or from a BVH skeleton's virtual markers):
    stays a missed detection);
 6. trials without a gesture are recognised (``mocap_trials.recognise_gestures``).
 
-The set is written by :func:`drake_imit.encoding.recordings.write_demonstrations`.
+The set is written by :func:`drake_imit.encoding.recordings_write.write_demonstrations`.
 """
 
 from __future__ import annotations

@@ -108,7 +108,8 @@ def _check_readable(
     InputError
         ``<capture file>: <trial>: ...`` with the loader's reason.
     """
-    from drake_imit.encoding.recordings import load_demonstrations, write_demonstrations
+    from drake_imit.encoding.recordings import load_demonstrations
+    from drake_imit.encoding.recordings_write import write_demonstrations
 
     try:
         load_demonstrations(folder)
@@ -195,7 +196,8 @@ def import_command(
     reference: Path | None = None,
 ) -> int:
     """``drake-imit import c3d|bvh FILE... --labels LABELS [--labels ...] --out DIR``."""
-    from drake_imit.encoding.recordings import load_demonstrations, write_demonstrations
+    from drake_imit.encoding.recordings import load_demonstrations
+    from drake_imit.encoding.recordings_write import write_demonstrations
     from drake_imit.io.scenario import load_scenario
     from drake_imit.util.output_folder import refuse_input_inside, staged_output
 
