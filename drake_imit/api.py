@@ -32,7 +32,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from drake_imit.io.scenario import ARMS, Scenario, load_scenario, scenario_from_dict
+from drake_imit.io.scenario import ARMS, Scenario
+from drake_imit.io.scenario_files import load_scenario, scenario_from_dict
 from drake_imit.util.errors import InputError
 
 if TYPE_CHECKING:

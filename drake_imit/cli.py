@@ -41,7 +41,7 @@ EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 def _cmd_kinematics(args: argparse.Namespace) -> int:
     from drake_imit.checks.setup_checks import naming_the_scenario
     from drake_imit.experiment import checked_robot_setup
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
     from drake_imit.robot.clearance import torso_clearance
     from drake_imit.robot.description import describe_body
     from drake_imit.robot.model_source import check_scenario_models
@@ -91,7 +91,8 @@ def run_experiment_command(
     from drake_imit import experiment
     from drake_imit.analysis import report
     from drake_imit.checks.setup_checks import naming_the_scenario
-    from drake_imit.io.scenario import SOLVER_NAMES, load_scenario
+    from drake_imit.io.scenario import SOLVER_NAMES
+    from drake_imit.io.scenario_files import load_scenario
     from drake_imit.robot.model_source import check_scenario_models
     from drake_imit.util.output_folder import refuse_input_inside, staged_output
     from drake_imit.util.parallel import worker_limit
@@ -160,7 +161,7 @@ def _cmd_experiment(args: argparse.Namespace) -> int:
 def _cmd_demonstrate(args: argparse.Namespace) -> int:
     from drake_imit.encoding.demonstrations import synthesise_demonstrations
     from drake_imit.encoding.recordings_write import write_demonstrations
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
     from drake_imit.util.output_folder import check_output_folder, staged_output
 
     scenario = load_scenario(args.scenario)
@@ -270,7 +271,7 @@ def _experiment_results(scenario: str | None, results_file: Path | None) -> dict
     """Results of a run: read from ``results_file``; else from ``results/results.json`` when
     it exists and belongs to the scenario; else computed (without simulation). Says which
     on stderr."""
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
 
     if results_file is not None:
         results = _read_results(results_file)

@@ -57,7 +57,7 @@ def left(case):
 def default_cases() -> dict:
     """The default scenario's bench cases by label (``bench.prepare_cases``)."""
     from drake_imit.analysis.bench import prepare_cases
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
 
     return dict((label, case) for case, label in prepare_cases(load_scenario()))
 

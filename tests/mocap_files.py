@@ -27,7 +27,8 @@ from drake_imit.encoding.demonstrations import (
     synthesise_demonstrations,
     synthesise_with_bodies,
 )
-from drake_imit.io.scenario import ARMS, Scenario, load_scenario, scenario_from_dict
+from drake_imit.io.scenario import ARMS, Scenario
+from drake_imit.io.scenario_files import load_scenario, scenario_from_dict
 from drake_imit.robot.robot_model import ArmKinematics
 
 UPPER_ARM_M, FOREARM_M, HAND_M = 0.326, 0.256, 0.189  # models/human_arms.urdf

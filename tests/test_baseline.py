@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from drake_imit.io.scenario import load_scenario
+from drake_imit.io.scenario_files import load_scenario
 from drake_imit.reproduction.baseline import (
     BaselineSettings,
     descend_gamma,

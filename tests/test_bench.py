@@ -184,7 +184,7 @@ def test_the_experiment_row_is_the_experiments_own_reproduction(default_cases, r
     the default path's own answer)."""
     from drake_imit.analysis.bench import baseline_of
     from drake_imit.analysis.compare import EXPERIMENT, _experiment_row
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
 
     label = "left-ipsilateral-nodots/no_preference"
     case = default_cases[label]

@@ -19,7 +19,7 @@ import pytest
 from drake_imit import __version__
 from drake_imit.cli import build_parser, main
 from drake_imit.cli_arguments import DEFAULT_RESULTS, EXAMPLES
-from drake_imit.io.scenario import load_scenario
+from drake_imit.io.scenario_files import load_scenario
 from drake_imit.util import progress
 
 

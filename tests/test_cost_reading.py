@@ -19,7 +19,7 @@ def contralateral():
     from drake_imit.encoding.condition import encode_condition
     from drake_imit.encoding.demonstrations import synthesise_demonstrations
     from drake_imit.experiment import calibrated_ramps, encoding_inputs, robot_setup
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
     from drake_imit.reproduction.condition_model import robot_reference
 
     scenario = load_scenario()

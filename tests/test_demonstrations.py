@@ -17,7 +17,8 @@ from drake_imit.encoding.demonstrations import (
     time_warp,
 )
 from drake_imit.encoding.random_motion import random_motion
-from drake_imit.io.scenario import Scenario, load_scenario
+from drake_imit.io.scenario import Scenario
+from drake_imit.io.scenario_files import load_scenario
 from drake_imit.robot.robot_model import ArmKinematics
 from drake_imit.util.errors import InputError
 

@@ -302,7 +302,7 @@ def test_generalised_keypoints_lie_within_the_generalised_motion():
     from drake_imit.encoding.condition import encode_condition
     from drake_imit.encoding.demonstrations import synthesise_demonstrations
     from drake_imit.experiment import calibrated_ramps, encoding_inputs
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
 
     scenario = load_scenario()
     ramps = calibrated_ramps(scenario)

@@ -167,7 +167,7 @@ def test_every_output_is_written(default_run: Path, results: dict) -> None:
 
     assert results["drake_version"] == version("drake")  # pydrake has no __version__
     from drake_imit.experiment import calibrated_ramps
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
 
     scenario = load_scenario()
     ramps = calibrated_ramps(scenario)  # the file alone says what the costs were made with
@@ -363,7 +363,7 @@ def test_preference_map_command_writes_the_margins(default_run: Path, tmp_path: 
 
 def test_hand_choice_is_invariant_to_a_rigid_shift_of_the_whole_scene() -> None:
     from drake_imit.experiment import run_experiment
-    from drake_imit.io.scenario import load_scenario, scenario_from_dict
+    from drake_imit.io.scenario_files import load_scenario, scenario_from_dict
 
     base = load_scenario()
     data = dict(base.raw)

@@ -68,7 +68,7 @@ def test_exported_trajectories_end_at_rest_within_limits(default_run: Path, resu
     """Each candidate's CSV: 10 ms rows, URDF joint columns, at rest at the end
     (<= 0.05 rad/s), |acceleration| <= 20 rad/s^2, within the URDF's joint limits."""
     from drake_imit.experiment import robot_setup
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
     from drake_imit.reproduction.trajectory import read_trajectory
 
     setup = robot_setup(load_scenario().robot)
@@ -121,7 +121,7 @@ def test_each_joint_trajectory_export_is_its_csv_with_both_arms(
 ) -> None:
     """The ROS-shaped JSON beside each CSV: the CSV's times and moving-arm joints, the idle
     arm's joints at rest, velocities of the spline the simulation tracks through them."""
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
     from drake_imit.reproduction.trajectory import (
         clamped_velocities,
         read_joint_trajectory,
@@ -158,7 +158,7 @@ def test_the_simulation_check_is_that_of_the_exported_file(
     """Simulating the chosen reproduction's JSON export as read back gives the check that
     results.json stores: the simulation ran exactly those samples."""
     from drake_imit.checks.simulation import simulate_exported
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
     from drake_imit.reproduction.gesture_check import chosen_candidate
     from drake_imit.reproduction.trajectory import read_joint_trajectory
 

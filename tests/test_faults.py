@@ -36,7 +36,8 @@ from drake_imit.encoding.condition import encode_condition
 from drake_imit.encoding.demonstration import Demonstration
 from drake_imit.encoding.demonstrations import synthesise_demonstrations
 from drake_imit.experiment import calibrated_ramps, encoding_inputs, robot_setup
-from drake_imit.io.scenario import ARMS, Scenario, default_scenario_path, scenario_from_dict
+from drake_imit.io.scenario import ARMS, Scenario, default_scenario_path
+from drake_imit.io.scenario_files import scenario_from_dict
 from drake_imit.reproduction import solvers
 from drake_imit.reproduction.baseline import Rollouts, reproduce_baseline
 from drake_imit.reproduction.condition_model import robot_reference

@@ -21,7 +21,8 @@ from drake_imit.analysis import (
     table_figures,
 )
 from drake_imit.experiment import Experiment, run_experiment
-from drake_imit.io.scenario import default_scenario_path, scenario_from_dict
+from drake_imit.io.scenario import default_scenario_path
+from drake_imit.io.scenario_files import scenario_from_dict
 
 pytestmark = pytest.mark.slow  # one reduced experiment per module (~5 s)
 

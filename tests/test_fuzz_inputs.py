@@ -32,12 +32,8 @@ from drake_imit.encoding.demonstration import Demonstration
 from drake_imit.encoding.demonstrations import synthesise_demonstrations
 from drake_imit.encoding.recordings import load_demonstrations
 from drake_imit.encoding.recordings_write import write_demonstrations
-from drake_imit.io.scenario import (
-    Scenario,
-    default_scenario_path,
-    load_scenario,
-    scenario_from_dict,
-)
+from drake_imit.io.scenario import Scenario, default_scenario_path
+from drake_imit.io.scenario_files import load_scenario, scenario_from_dict
 from drake_imit.util.errors import InputError
 
 BOUND_S = 20.0

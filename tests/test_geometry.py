@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from drake_imit.encoding.demonstrations import body_kinematics, target_dot
-from drake_imit.io.scenario import ARMS, Scenario, load_scenario
+from drake_imit.io.scenario import ARMS, Scenario
+from drake_imit.io.scenario_files import load_scenario
 from drake_imit.robot.robot_model import ArmKinematics
 
 TOUCH_M = 1e-3

@@ -31,7 +31,8 @@ from drake_imit.checks.setup_checks import check_demonstrations, result_warnings
 from drake_imit.encoding.demonstrations import synthesise_demonstrations
 from drake_imit.encoding.recordings import load_demonstrations
 from drake_imit.encoding.recordings_write import write_demonstrations
-from drake_imit.io.scenario import default_scenario_path, load_scenario, scenario_from_dict
+from drake_imit.io.scenario import default_scenario_path
+from drake_imit.io.scenario_files import load_scenario, scenario_from_dict
 from drake_imit.util import output_folder
 from drake_imit.util.errors import InputError
 

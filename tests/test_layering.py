@@ -36,7 +36,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "util.schema",
         "util.goal_layout",
     ),
-    "io": ("io.scenario", "io.results"),
+    "io": ("io.scenario", "io.scenario_files", "io.results"),
     "robot": (
         "robot.model_source",
         "robot.description",

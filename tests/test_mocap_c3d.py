@@ -266,7 +266,7 @@ def test_labels_file_errors_name_the_field(one_file, capsys) -> None:
 def test_reference_set_models_recognise_an_unlabelled_trial(tmp_path, truth, capsys) -> None:
     from drake_imit.encoding.demonstrations import synthesise_demonstrations
     from drake_imit.encoding.recordings_write import write_demonstrations
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
 
     scenario, demos = truth
     reference = write_demonstrations(

@@ -11,7 +11,7 @@ from mocap_files import label_of, labels_toml, marker_motion, noise_free_scenari
 from drake_imit.cli import main
 from drake_imit.encoding.recordings import load_demonstrations
 from drake_imit.experiment import run_experiment
-from drake_imit.io.scenario import load_scenario
+from drake_imit.io.scenario_files import load_scenario
 
 RATE_HZ = 100.0
 

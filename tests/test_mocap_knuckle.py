@@ -125,7 +125,7 @@ def test_experiment_on_a_knuckle_only_session_reaches_the_dots_and_chooses_as_wi
     dot, and Table II's hand choices are those of the session without noise."""
     from drake_imit.encoding.recordings import load_demonstrations
     from drake_imit.experiment import run_experiment
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
 
     scenario, pairs = moving
     names = {k: v for k, v in PRESETS["plug-in-gait"].items() if v is not None}

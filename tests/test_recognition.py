@@ -10,7 +10,8 @@ from drake_imit.encoding.demonstrations import synthesise_demonstrations
 from drake_imit.encoding.hmm import encode_variable, recognise
 from drake_imit.encoding.keypoints import find_keypoints
 from drake_imit.encoding.left_right_hmm import LeftRightHMM
-from drake_imit.io.scenario import ARMS, load_scenario, scenario_from_dict
+from drake_imit.io.scenario import ARMS
+from drake_imit.io.scenario_files import load_scenario, scenario_from_dict
 
 JOINT_VARIABLES = [(a, i) for a in range(2) for i in range(4)]
 

@@ -19,7 +19,8 @@ from drake_imit.encoding.recordings import (
     vision_columns,
 )
 from drake_imit.encoding.recordings_write import write_demonstrations
-from drake_imit.io.scenario import Scenario, load_scenario
+from drake_imit.io.scenario import Scenario
+from drake_imit.io.scenario_files import load_scenario
 from drake_imit.util.errors import InputError
 
 

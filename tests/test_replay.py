@@ -20,7 +20,8 @@ from drake_imit.analysis.replay import (
     scene_paths,
     write_replay,
 )
-from drake_imit.io.scenario import Scenario, load_scenario
+from drake_imit.io.scenario import Scenario
+from drake_imit.io.scenario_files import load_scenario
 from drake_imit.robot.robot_model import ArmKinematics
 from drake_imit.util.errors import InputError
 

@@ -57,7 +57,7 @@ def test_the_robot_is_parsed_once_per_run(monkeypatch):
     discrete plant with the table, and nothing else parses the robot."""
     from drake_imit.checks import simulation
     from drake_imit.experiment import run_experiment
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
     from drake_imit.util.parallel import worker_limit
 
     scenes, own_plants, simulated = [], [], []

@@ -20,7 +20,8 @@ from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import MultibodyPlant
 
 from drake_imit.experiment import BestReach, robot_setup
-from drake_imit.io.scenario import ARMS, load_scenario
+from drake_imit.io.scenario import ARMS
+from drake_imit.io.scenario_files import load_scenario
 from drake_imit.robot.clearance import hand_positions
 from drake_imit.robot.model_source import package_map
 

@@ -19,7 +19,7 @@ from drake_imit.analysis.robustness import (
     summarise,
 )
 from drake_imit.encoding.demonstrations import BodyMotion, synthesise_demonstrations
-from drake_imit.io.scenario import load_scenario, scenario_from_dict
+from drake_imit.io.scenario_files import load_scenario, scenario_from_dict
 from drake_imit.robot.model_source import resolve_model
 from drake_imit.robot.robot_model import body_kinematics
 

@@ -8,7 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from drake_imit.io.scenario import default_scenario_path, load_scenario
+from drake_imit.io.scenario import default_scenario_path
+from drake_imit.io.scenario_files import load_scenario
 from drake_imit.util.errors import InputError
 
 DEFAULT_TEXT = default_scenario_path().read_text()
@@ -143,7 +144,8 @@ def test_tables_left_out_of_a_scenario_take_the_papers_experiment() -> None:
     import dataclasses
     import tomllib
 
-    from drake_imit.io.scenario import default_scenario_path, load_scenario, scenario_from_dict
+    from drake_imit.io.scenario import default_scenario_path
+    from drake_imit.io.scenario_files import load_scenario, scenario_from_dict
 
     full = tomllib.loads(default_scenario_path().read_text())
     minimal = {key: full[key] for key in ("seed", "robot", "demonstrator", "table", "dots")}

@@ -192,7 +192,9 @@ def test_every_scenario_field_states_its_spec(schema: type) -> None:
 
 
 def test_the_scenario_loader_keeps_the_units_of_the_file() -> None:
-    loaded = scenario.load_scenario()
+    from drake_imit.io.scenario_files import load_scenario
+
+    loaded = load_scenario()
     raw = loaded.raw
     assert loaded.sensors.joint_noise == math.radians(raw["sensors"]["joint_noise_deg"])
     assert loaded.robot.rest_posture == tuple(

@@ -11,7 +11,8 @@ from drake_imit.checks.simulation import (
     SimulationRecord,
     simulate_reproduction,
 )
-from drake_imit.io.scenario import Scenario, load_scenario
+from drake_imit.io.scenario import Scenario
+from drake_imit.io.scenario_files import load_scenario
 from drake_imit.robot.robot_model import ARMS, ArmKinematics
 from drake_imit.util.errors import InputError
 

@@ -23,7 +23,8 @@ import pytest
 from reliability import LEDGER
 
 from drake_imit.analysis import sweep_grid, sweep_runner
-from drake_imit.io.scenario import default_scenario_path, scenario_from_dict
+from drake_imit.io.scenario import default_scenario_path
+from drake_imit.io.scenario_files import scenario_from_dict
 from drake_imit.reproduction.candidates import mirror_arm
 from drake_imit.util.errors import InputError
 

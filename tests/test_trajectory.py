@@ -85,7 +85,7 @@ def test_reach_motion_starts_at_rest_and_arrives_still():
 
 
 def _exported():
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
     from drake_imit.reproduction.trajectory import exported_trajectory
 
     scenario = load_scenario()

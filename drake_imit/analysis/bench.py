@@ -29,7 +29,8 @@ from typing import Any
 import numpy as np
 
 from drake_imit.encoding.weights import GoalWeights, RampLimits
-from drake_imit.io.scenario import BenchReach, Scenario, load_scenario
+from drake_imit.io.scenario import BenchReach, Scenario
+from drake_imit.io.scenario_files import load_scenario
 from drake_imit.reproduction.baseline import BaselineResult, Rollouts, reproduce_baseline
 from drake_imit.reproduction.candidates import Candidate, make_candidates, mirror
 from drake_imit.reproduction.drake_nlp import hessian_conditioning

@@ -54,7 +54,7 @@ def compare_solvers_command(scenario_paths: list, out_dir: str | Path) -> int:
 
     Returns the exit code (0).
     """
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
 
     solvers: tuple[str, ...] = tuple(SOLVER_FUNCTIONS)
     scenarios = [load_scenario(path) for path in scenario_paths]  # bad input fails first

@@ -33,7 +33,8 @@ from typing import Any
 
 import numpy as np
 
-from drake_imit.io.scenario import Scenario, scenario_from_dict
+from drake_imit.io.scenario import Scenario
+from drake_imit.io.scenario_files import scenario_from_dict
 from drake_imit.reproduction.candidates import mirror_arm
 from drake_imit.util.errors import DrakeImitError, InputError
 
@@ -380,7 +381,7 @@ def robustness_command(
     ``robustness.md`` and ``robustness.png`` into ``out`` (staged and swapped in whole)."""
     import sys
 
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
     from drake_imit.robot.model_source import check_scenario_models
     from drake_imit.util import atomic_io
     from drake_imit.util.output_folder import refuse_input_inside, staged_output

@@ -37,12 +37,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from drake_imit.io.scenario import (
-    Scenario,
-    load_scenario,
-    resolve_scenario_path,
-    scenario_from_dict,
-)
+from drake_imit.io.scenario import Scenario
+from drake_imit.io.scenario_files import load_scenario, resolve_scenario_path, scenario_from_dict
 from drake_imit.util.errors import InputError
 from drake_imit.util.input_limits import MAX_GRID_POINTS
 from drake_imit.util.toml_input import read_toml

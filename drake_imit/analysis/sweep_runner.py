@@ -38,7 +38,7 @@ from drake_imit.analysis.sweep_summary import (
     substitution_table,
     sweep_summary,
 )
-from drake_imit.io.scenario import scenario_from_dict
+from drake_imit.io.scenario_files import scenario_from_dict
 from drake_imit.reproduction.candidates import mirror_arm
 from drake_imit.util import atomic_io
 from drake_imit.util.errors import DrakeImitError, InputError

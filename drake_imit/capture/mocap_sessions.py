@@ -198,7 +198,7 @@ def import_command(
     """``drake-imit import c3d|bvh FILE... --labels LABELS [--labels ...] --out DIR``."""
     from drake_imit.encoding.recordings import load_demonstrations
     from drake_imit.encoding.recordings_write import write_demonstrations
-    from drake_imit.io.scenario import load_scenario
+    from drake_imit.io.scenario_files import load_scenario
     from drake_imit.util.output_folder import refuse_input_inside, staged_output
 
     started = time.perf_counter()

@@ -49,20 +49,31 @@ from drake_imit.util.schema import (
     Vector,
     Whole,
     display_key,
-    load_table,
 )
-from drake_imit.util.toml_input import read_toml
 
 ARMS = ("left", "right")
+
+
 GESTURES = ("ipsilateral", "contralateral")
+
+
 SOLVER_NAMES = ("gauss_newton", "snopt", "ipopt", "nlopt", "scipy")
+
+
 DEFAULT_ORDER = ("gauss_newton", "scipy", "snopt", "ipopt", "nlopt")
 """The solver order of ``problems/bekkering.toml`` (a scenario without ``[solver]`` gets it):
 scipy (milliseconds) before the NLP solvers (seconds) as fallbacks."""
+
+
 MAX_SCENARIO_BYTES = 1_000_000
+
+
 ALPHA_SUM_TOLERANCE = 1e-6
+
+
 WORLD_M = 10.0
 """Every position in a scenario lies within +-10 m of W's origin."""
+
 
 ANATOMICAL_ANGLES: tuple[str, str, str, str] = (
     "shoulder_flexion",
@@ -72,6 +83,7 @@ ANATOMICAL_ANGLES: tuple[str, str, str, str] = (
 )
 """The demonstrator's four anatomical joint angles, in the order of every ``(..., 4)`` array."""
 
+
 HELD = "held"
 """The ``drive`` of an arm joint that no anatomical angle drives (held at its ``angle``)."""
 
@@ -79,9 +91,6 @@ HELD = "held"
 def other_arm(arm: str) -> str:
     """``"left"`` <-> ``"right"``."""
     return ARMS[1 - ARMS.index(arm)]
-
-
-# -- defaults and rules that span fields (the loader runs them; see the annotations) ---
 
 
 def _above_table(base_m: tuple[float, ...], scope: Scope) -> None:
@@ -199,9 +208,6 @@ def _one_joint_per_angle(joints: tuple[JointSpec, ...], scope: Scope) -> None:
         driven = [j.joint for j in joints if j.drive == angle]
         if len(driven) != 1:
             raise Invalid(driven, f"exactly one joint driven by {angle}")
-
-
-# -- the schema --------------------------------------------------------------------------
 
 
 @dataclass(frozen=True)
@@ -660,9 +666,6 @@ def side_of_robot(robot: BodySpec, point_m: Iterable[float]) -> float:
     return (x - robot.base_position_m[0]) * left[0] + (y - robot.base_position_m[1]) * left[1]
 
 
-# -- files -------------------------------------------------------------------------------
-
-
 def default_scenario_path() -> Path:
     """The shipped default scenario, ``problems/bekkering.toml`` (also when installed)."""
     return Path(str(resources.files("drake_imit.problems").joinpath("bekkering.toml")))
@@ -686,89 +689,4 @@ def model_file(model: str | Path) -> Path | None:
     return given if given.is_file() else None
 
 
-def resolve_scenario_path(name: str | Path | None) -> Path:
-    """A scenario path: ``None`` is the default, a bare name looks in ``problems/``."""
-    if name is None:
-        return default_scenario_path()
-    path = Path(name)
-    if not path.exists() and path.parent == Path("."):
-        shipped = Path(str(resources.files("drake_imit.problems").joinpath(path.name)))
-        for candidate in (shipped, shipped.with_suffix(".toml")):
-            if candidate.exists():
-                return candidate
-    return path
-
-
 MAX_EXTENDS_DEPTH = 5
-
-
-def _merge(base: Mapping[str, Any], override: Mapping[str, Any]) -> dict[str, Any]:
-    """Deep merge: tables merge key by key; any other value (arrays too) replaces."""
-    merged = dict(base)
-    for key, value in override.items():
-        if isinstance(value, dict) and isinstance(merged.get(key), dict):
-            merged[key] = _merge(merged[key], value)
-        else:
-            merged[key] = value
-    return merged
-
-
-def _resolve_extends(
-    data: dict[str, Any], source: Path, *, seen: tuple[Path, ...]
-) -> dict[str, Any]:
-    """Apply ``extends = "other.toml"``: this file's tables over the other's.
-
-    The other file is looked up next to this one, then in the shipped
-    ``problems/``. A variant then states only what it changes.
-    """
-    if "extends" not in data:
-        return data
-    parent = data.pop("extends")
-    if not isinstance(parent, str) or not parent.strip():
-        raise InputError.at(source, "extends", parent, "the name of a scenario file")
-    candidate = source.parent / parent
-    path = candidate if candidate.exists() else resolve_scenario_path(parent)
-    try:
-        real = path.resolve(strict=True)
-    except FileNotFoundError:
-        where = f"beside {source.name} or in problems/"
-        raise InputError.at(
-            source, "extends", parent, f"an existing scenario file ({where})"
-        ) from None
-    except (OSError, RuntimeError):  # a symbolic link loop
-        raise InputError.at(
-            source, "extends", parent, "a scenario file (not a loop of symbolic links)"
-        ) from None
-    if real in seen or len(seen) > MAX_EXTENDS_DEPTH:
-        raise InputError.at(source, "extends", parent, "no cycle of extends (and at most 5)")
-    base = read_toml(path, kind="extended scenario file", max_bytes=MAX_SCENARIO_BYTES)
-    base = _resolve_extends(base, path, seen=(*seen, real))
-    return _merge(base, data)
-
-
-def load_scenario(path: str | Path | None = None) -> Scenario:
-    """Load and validate a scenario file.
-
-    Parameters
-    ----------
-    path : str or Path or None
-        A TOML file; ``None`` loads ``problems/bekkering.toml``; a bare name such
-        as ``"bekkering"`` is looked up in the shipped ``problems/``. A file may
-        start with ``extends = "bekkering.toml"`` and give only what it changes.
-
-    Raises
-    ------
-    InputError
-        Missing, unreadable or undecodable file, a TOML syntax error, or any field
-        with a wrong type, a value out of range or an unknown key.
-    """
-    source = resolve_scenario_path(path)
-    data = read_toml(source, kind="scenario file", max_bytes=MAX_SCENARIO_BYTES)
-    data = _resolve_extends(data, source, seen=(source.resolve(),))
-    return scenario_from_dict(data, source=source)
-
-
-def scenario_from_dict(data: Mapping[str, Any], *, source: Path | None = None) -> Scenario:
-    """Validate an already parsed scenario table (see :func:`load_scenario`)."""
-    table = dict(data)
-    return load_table(Scenario, table, source=source, extra={"source": source, "raw": dict(data)})
