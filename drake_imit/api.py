@@ -215,15 +215,15 @@ class Run:
     Attributes
     ----------
     experiment : drake_imit.experiment.Experiment
-        Every stage's outcome; ``experiment.results`` is the ``results.json`` dict.
+        Every stage's outcome; ``experiment.results`` the run's results (``io.results``).
     """
 
     experiment: Experiment
 
     @property
     def results(self) -> dict[str, Any]:
-        """The ``results.json`` contract (``docs/design.md``) as a dict."""
-        return self.experiment.results
+        """``results.json`` as a dict (``docs/results.schema.json``)."""
+        return self.experiment.results.to_dict()
 
     @property
     def scenario(self) -> Scenario:
@@ -235,7 +235,7 @@ class Run:
         with a column per setting and a row per condition and candidate, as in the paper."""
         from drake_imit.analysis.report import table2_rows
 
-        frame = _pandas().DataFrame(table2_rows(self.results))
+        frame = _pandas().DataFrame(table2_rows(self.experiment.results))
         if not wide:
             return frame
         return frame.pivot_table(
@@ -352,7 +352,7 @@ class Run:
         if name == "table2":
             return Picture(figures.plot_table2_heatmap(self.experiment))
         if name == "table1":
-            return Picture(figures.plot_table1_weights(self.results))
+            return Picture(figures.plot_table1_weights(self.experiment.results))
         by_id = {c.encoded.condition.id: c for c in self.experiment.conditions}
         if condition not in by_id:
             raise InputError.at(None, "condition", condition, "one of " + ", ".join(by_id))

@@ -124,8 +124,8 @@ def run_experiment_command(
         written = report.write_outputs(outcome, staging)
     written = [out / Path(p).relative_to(staging) for p in written]
     print(report.summary_text(outcome.results))
-    for warning in outcome.results["warnings"]:
-        print(f"drake-imit: warning: {warning['message']}", file=sys.stderr)
+    for warning in outcome.results.warnings:
+        print(f"drake-imit: warning: {warning.message}", file=sys.stderr)
     print("\n" + report.outputs_text(written, out))
     return EXIT_OK
 
@@ -297,7 +297,7 @@ def _experiment_results(scenario: str | None, results_file: Path | None) -> dict
     )
     from drake_imit.experiment import run_experiment
 
-    return run_experiment(loaded, simulate=False).results
+    return run_experiment(loaded, simulate=False).results.to_dict()
 
 
 def _cmd_preference_map(args: argparse.Namespace) -> int:
@@ -326,6 +326,7 @@ def _feedback_labels(args: argparse.Namespace) -> list:
     """The labels of ``learn-preference``: a feedback file's, then those of ``--label`` on the
     goal costs of ``--results``."""
     from drake_imit.analysis.preference_learning import labels_from_choices, load_feedback
+    from drake_imit.io.results import Results
 
     if (args.results is None) != (not args.label):
         given = "--label" if args.label else "--results"
@@ -340,7 +341,7 @@ def _feedback_labels(args: argparse.Namespace) -> list:
     labels = [] if args.feedback is None else load_feedback(args.feedback)
     if args.results is not None:
         results = _read_results(args.results)
-        labels += labels_from_choices(results, args.label, args.results)
+        labels += labels_from_choices(Results.from_dict(results), args.label, args.results)
     return labels
 
 

@@ -44,6 +44,7 @@ from drake_imit.encoding.condition import (
     encode_condition,
     needs_calibration,
 )
+from drake_imit.io.results import Results
 from drake_imit.io.scenario import ARMS, BodySpec, Scenario, SolverSettings, TableScene
 from drake_imit.outcomes import (
     CandidateOutcome,
@@ -78,11 +79,12 @@ if TYPE_CHECKING:
 
 @dataclass(frozen=True, eq=False)
 class Experiment:
-    """The outcome of :func:`run_experiment`; ``results`` is the ``results.json`` dict."""
+    """The outcome of :func:`run_experiment`: every stage's outcome per condition, and the
+    results (``results.json`` is ``results.to_dict()``)."""
 
     scenario: Scenario
     conditions: tuple[ConditionOutcome, ...]
-    results: dict[str, Any]
+    results: Results
 
 
 Progress = Callable[[str], None]
@@ -283,9 +285,9 @@ def _run_experiment(
                 scenario.robot, scenario.scene, setup.kinematics.description, outcomes
             )
 
-    results = experiment_results(scenario, outcomes, timings.as_dict(), ramps).to_dict()
-    results["warnings"] = result_warnings(results)  # real problems, printed
-    results["gesture_notes"] = gesture_notes(results)  # outcomes of eq. 4, in table2.md
+    results = experiment_results(scenario, outcomes, timings.as_dict(), ramps)
+    # the real problems (printed) and the outcomes of eq. 4 (in table2.md)
+    results = results.with_records(result_warnings(results), gesture_notes(results))
     return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
 
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from cli_run import run_cli
 
-from drake_imit.reproduction.gesture_check import chosen_candidate
+from drake_imit.io.results import Results
 
 pytestmark = pytest.mark.slow
 
@@ -134,12 +134,12 @@ def test_baseline_gamma_stays_in_range_and_program_never_loses_to_a_valid_baseli
 def test_table_one_weights_match_the_paper_within_tolerance(results: dict) -> None:
     from drake_imit.encoding.weights import PAPER_TABLE_I, mean_weights
 
-    ours = mean_weights(results["conditions"], dots=True)
+    ours = mean_weights(Results.from_dict(results).conditions, dots=True)
     for kind in ("joint", "hand"):
         np.testing.assert_allclose(ours[kind], PAPER_TABLE_I[kind], atol=0.15)
     np.testing.assert_allclose(ours["dot"], 1.0, atol=0.01)
     assert ours["laterality"] == [1.0]
-    without = mean_weights(results["conditions"], dots=False)
+    without = mean_weights(Results.from_dict(results).conditions, dots=False)
     assert without["dot"] == [0.0] * 6
 
 
@@ -180,11 +180,11 @@ def test_every_output_is_written(default_run: Path, results: dict) -> None:
     assert (results["format"], results["format_version"]) == ("drake-imit-results", 3)
     for note in results["gesture_notes"]:
         assert note["kind"] == "gesture_not_made", note
-        condition = next(c for c in results["conditions"] if c["id"] == note["condition"])
-        chosen = chosen_candidate(condition["preferences"][note["setting"]])
-        assert not chosen["gesture_check"]["made"]
-        assert note["numbers"]["J_tot"] == chosen["J_tot"]
-        stored = chosen["gesture_check"]["closest_reach_J_tot"]
+        condition = Results.from_dict(results).condition(note["condition"])
+        chosen = condition.preferences[note["setting"]].chosen_candidate
+        assert not chosen.gesture_check["made"]
+        assert note["numbers"]["J_tot"] == chosen.J_tot
+        stored = chosen.gesture_check["closest_reach_J_tot"]
         assert note["numbers"]["closest_reach_J_tot"] in (None, stored)
 
 
@@ -290,7 +290,7 @@ def test_alpha_learned_from_the_goal_directed_choices_reproduces_them(
     from drake_imit.analysis.preference_geometry import choose
     from drake_imit.analysis.preference_learning import labels_from_results
 
-    labels = labels_from_results(results, "goal_directed")
+    labels = labels_from_results(Results.from_dict(results), "goal_directed")
     lines = []
     for label in labels:
         lines += [f'[[label]]\ncondition = "{label.condition}"\nchosen = {label.chosen}']
@@ -386,7 +386,7 @@ def test_hand_choice_is_invariant_to_a_rigid_shift_of_the_whole_scene() -> None:
         for dot in data["dots"]
     ]
     runs = [
-        run_experiment(scenario_from_dict(d, source=base.source), simulate=False).results
+        run_experiment(scenario_from_dict(d, source=base.source), simulate=False).results.to_dict()
         for d in (data, moved)
     ]
     for a, b in zip(runs[0]["conditions"], runs[1]["conditions"], strict=True):

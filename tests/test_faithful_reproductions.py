@@ -158,19 +158,19 @@ def test_the_simulation_check_is_that_of_the_exported_file(
     """Simulating the chosen reproduction's JSON export as read back gives the check that
     results.json stores: the simulation ran exactly those samples."""
     from drake_imit.checks.simulation import simulate_exported
+    from drake_imit.io.results import Results
     from drake_imit.io.scenario_files import load_scenario
-    from drake_imit.reproduction.gesture_check import chosen_candidate
     from drake_imit.reproduction.trajectory import read_joint_trajectory
 
     scenario = load_scenario()
-    condition = next(c for c in results["conditions"] if c["id"] == "right-contralateral-dots")
-    pref = condition["preferences"]["goal_directed"]
-    chosen = chosen_candidate(pref)
-    exported = read_joint_trajectory(default_run / chosen["joint_trajectory_file"])
-    check, _ = simulate_exported(scenario.robot, scenario.scene, chosen["arm"], exported,
-                                 target_dot_m=chosen["target_m"])  # fmt: skip
+    condition = Results.from_dict(results).condition("right-contralateral-dots")
+    pref = condition.preferences["goal_directed"]
+    chosen = pref.chosen_candidate
+    exported = read_joint_trajectory(default_run / chosen.joint_trajectory_file)
+    check, _ = simulate_exported(scenario.robot, scenario.scene, chosen.arm, exported,
+                                 target_dot_m=chosen.target_m)  # fmt: skip
     again = check.as_dict()
-    stored = pref["simulation"]
+    stored = pref.simulation
     for key in ("max_tracking_error_rad", "final_hand_dot_distance_m", "max_table_force_n",
                 "collision_free", "joint_limits_respected"):  # fmt: skip
         assert again[key] == pytest.approx(stored[key], rel=1e-9, abs=1e-12), key

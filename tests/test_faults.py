@@ -207,7 +207,7 @@ def finite_everywhere(obj: Any) -> bool:
 
 
 def run(scenario: Scenario, demos: tuple[Demonstration, ...] | None = None) -> dict[str, Any]:
-    return experiment.run_experiment(scenario, demonstrations=demos, simulate=False).results
+    return experiment.run_experiment(scenario, demonstrations=demos, simulate=False).results.to_dict()
 
 
 def with_vision(demo: Demonstration, hands: np.ndarray, dots: np.ndarray) -> Demonstration:

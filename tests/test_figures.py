@@ -100,23 +100,21 @@ def test_table2_matrix_is_the_papers_layout_and_frames_the_lowest_jtot(experimen
     values, chosen, rows, columns, _ = table_figures.table2_matrix(experiment)
     names = list(experiment.conditions[0].preferences)
     assert columns == [(name, dots) for name in names for dots in (True, False)]
-    demonstrations = {
-        (c["demonstrated_arm"], c["gesture"]) for c in experiment.results["conditions"]
-    }
+    demonstrations = {(c.demonstrated_arm, c.gesture) for c in experiment.results.conditions}
     assert len(rows) == 2 * len(demonstrations)
     assert [role for *_, role in rows] == ["mirror", "other"] * len(demonstrations)
-    for condition in experiment.results["conditions"]:
-        pair = rows.index((condition["demonstrated_arm"], condition["gesture"], "mirror"))
-        mirror = "left" if condition["demonstrated_arm"] == "right" else "right"
+    for condition in experiment.results.conditions:
+        pair = rows.index((condition.demonstrated_arm, condition.gesture, "mirror"))
+        mirror = "left" if condition.demonstrated_arm == "right" else "right"
         for name in names:
-            j = columns.index((name, condition["dots"]))
-            by_arm = {c["arm"]: c["J_tot"] for c in condition["preferences"][name]["candidates"]}
+            j = columns.index((name, condition.dots))
+            by_arm = {c.arm: c.J_tot for c in condition.preferences[name].candidates}
             assert values[pair, j] == pytest.approx(by_arm[mirror])
             other = next(arm for arm in by_arm if arm != mirror)
             assert values[pair + 1, j] == pytest.approx(by_arm[other])
             block = chosen[pair : pair + 2, j]
             assert block.sum() == 1
-            picked = condition["preferences"][name]["chosen"]["arm"]
+            picked = condition.preferences[name].chosen["arm"]
             assert block[0] == (picked == mirror)
 
 
@@ -139,11 +137,13 @@ def test_write_outputs_writes_figures_and_replay_then_results_last(experiment, t
     results = json.loads(results_path.read_text())
     timings = results["timings_s"]
     assert timings["figures"] > 0 and timings["replay"] > 0
-    # baseline, program and optimisation are CPU seconds summed over the workers ("reproduction" is
-    # their wall time), so only the wall-time stages add up to at most the total.
-    cpu = {"baseline", "program", "optimisation", "gesture_check"}
-    stages = sum(v for k, v in timings.items() if k != "total" and k not in cpu)
-    assert timings["total"] >= stages - 1e-9
+    # the solve stages are CPU seconds summed over the workers ("reproduction" is their wall
+    # time), so only the wall-time stages add up to at most the total
+    from drake_imit.outcomes import CPU_STAGES
+
+    wall = {k: v for k, v in timings.items() if k not in {"total", "cpu_total", *CPU_STAGES}}
+    assert timings["total"] >= sum(wall.values()) - 1e-9
+    assert timings["cpu_total"] > 0
     assert {p.name for p in (tmp_path / "figures").iterdir()} == _expected_names(experiment)
 
 

@@ -22,6 +22,7 @@ from typing import Any
 import numpy as np
 import pytest
 from reliability import LEDGER, bounded, classify_exit, hostile
+from typed_results import typed
 
 from drake_imit import cli, experiment
 from drake_imit.analysis import report, sweep_grid, sweep_runner
@@ -204,25 +205,27 @@ def _results(**overrides: Any) -> dict[str, Any]:
 
 
 def test_result_level_problems_become_warning_records_and_a_sound_run_has_none() -> None:
-    assert result_warnings(_results()) == []
-    failing = result_warnings(_results(program={"success": False}))
-    assert [(w["kind"], w["condition"], w["numbers"]) for w in failing] == [
+    assert result_warnings(typed(_results())) == ()
+    failing = result_warnings(typed(_results(program={"success": False})))
+    assert [(w.kind, w.condition, w.numbers) for w in failing] == [
         ("solver_failed", None, {"failed": 2, "total": 2})
     ]
-    assert failing[0]["message"] == "every solver failed on all 2 reproductions"
-    pressed = result_warnings(_results(simulation={"max_table_force_n": 40_000.0}))
-    assert len(pressed) == 1 and "40000 N" in pressed[0]["message"]
-    assert pressed[0]["kind"] == "table_force" and pressed[0]["setting"] == "p"
-    assert pressed[0]["numbers"]["max_table_force_n"] == 40_000.0
-    collided = result_warnings(_results(simulation={"collision_free": False}))
-    assert len(collided) == 1 and "collision" in collided[0]["message"]
-    assert collided[0]["kind"] == "collision"
-    assert collided[0]["condition"] == "right-contralateral-dots"
-    assert result_warnings(_results(program={"status": "stopped at its iteration cap"})) == []
-    capped = result_warnings(_results(program={"time_capped": True, "status": "time limit"}))
-    assert [w["kind"] for w in capped] == ["time_cap", "time_cap"]  # both candidates
-    assert all("safety net" in w["message"] for w in capped)
-    assert capped[0]["numbers"]["status"] == "time limit"
+    assert failing[0].message == "every solver failed on all 2 reproductions"
+    pressed = result_warnings(typed(_results(simulation={"max_table_force_n": 40_000.0})))
+    assert len(pressed) == 1 and "40000 N" in pressed[0].message
+    assert pressed[0].kind == "table_force" and pressed[0].setting == "p"
+    assert pressed[0].numbers["max_table_force_n"] == 40_000.0
+    collided = result_warnings(typed(_results(simulation={"collision_free": False})))
+    assert len(collided) == 1 and "collision" in collided[0].message
+    assert collided[0].kind == "collision"
+    assert collided[0].condition == "right-contralateral-dots"
+    assert (
+        result_warnings(typed(_results(program={"status": "stopped at its iteration cap"}))) == ()
+    )
+    capped = result_warnings(typed(_results(program={"time_capped": True, "status": "time limit"})))
+    assert [w.kind for w in capped] == ["time_cap", "time_cap"]  # both candidates
+    assert all("safety net" in w.message for w in capped)
+    assert capped[0].numbers["status"] == "time limit"
     missed = _results()
     missed["conditions"][0]["preferences"]["p"]["candidates"][0] = {
         "final_hand_m": [0.0, 0.4, 0.0], "target_m": [0.0, 0.07, 0.0], "program": {"success": True},
@@ -231,9 +234,9 @@ def test_result_level_problems_become_warning_records_and_a_sound_run_has_none()
     missed["conditions"][0]["preferences"]["p"]["candidates"][1] = missed["conditions"][0][
         "preferences"
     ]["p"]["candidates"][0]
-    missed_dot = result_warnings(missed)[0]
-    assert "no reproduction ends within 10 cm" in missed_dot["message"]
-    assert missed_dot["kind"] == "dot_missed" and missed_dot["numbers"]["closest_m"] > 0.3
+    missed_dot = result_warnings(typed(missed))[0]
+    assert "no reproduction ends within 10 cm" in missed_dot.message
+    assert missed_dot.kind == "dot_missed" and missed_dot.numbers["closest_m"] > 0.3
     LEDGER.attack("result-level problems kept as warnings", "handled")
 
 
@@ -532,7 +535,7 @@ def test_thousands_of_conflicting_labels_are_capped_and_a_thousand_solve_fast(
 
 class _FakeExperiment:
     def __init__(self) -> None:
-        self.results = {"conditions": [], "warnings": []}
+        self.results = typed({"conditions": []})
 
 
 def _fake_outputs(monkeypatch: pytest.MonkeyPatch, figure: str, *, interrupt: bool) -> None:

@@ -45,10 +45,10 @@ def test_experiment_on_imported_c3d_set_makes_the_same_16_hand_choices(tmp_path)
     assert status == 0
 
     scenario = load_scenario()
-    original = run_experiment(scenario, simulate=False).results
+    original = run_experiment(scenario, simulate=False).results.to_dict()
     imported = run_experiment(
         scenario, demonstrations=load_demonstrations(tmp_path / "set"), simulate=False
-    ).results
+    ).results.to_dict()
     want, got = choices(original), choices(imported)
     print("original:", want)
     print("imported:", got)

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import pytest
+from typed_results import typed
 
 from drake_imit.analysis.report import (
     program_against_baseline,
@@ -28,7 +31,7 @@ def _candidate(arm: str, j: float, baseline_j: float, feasible: bool, solved=Tru
     }
 
 
-def _results() -> dict:
+def _results():
     """Two settings of one right-arm demonstration: the left arm is the mirror arm."""
     candidates = {
         "no_preference": [
@@ -40,19 +43,27 @@ def _results() -> dict:
             _candidate("right", 0.2, 0.4, False, solved=False),  # other, ratio 0.5
         ],
     }
-    return {
-        "conditions": [
-            {
-                "id": "right-contralateral-dots",
-                "demonstrated_arm": "right",
-                "dots": True,
-                "preferences": {
-                    name: {"candidates": cands, "chosen": min(cands, key=lambda c: c["J_tot"])}
-                    for name, cands in candidates.items()
-                },
-            }
-        ]
-    }
+    return typed(
+        {
+            "conditions": [
+                {
+                    "id": "right-contralateral-dots",
+                    "demonstrated_arm": "right",
+                    "dots": True,
+                    "preferences": {
+                        name: {
+                            "candidates": cands,
+                            "chosen": {
+                                k: min(cands, key=lambda c: c["J_tot"])[k]
+                                for k in ("arm", "gesture")
+                            },
+                        }
+                        for name, cands in candidates.items()
+                    },
+                }
+            ]
+        }
+    )
 
 
 def test_program_against_baseline_splits_mirror_and_other_arm() -> None:
@@ -101,23 +112,21 @@ def test_gesture_notes_give_one_summary_line_and_none_when_every_gesture_is_made
 
     results = _results()
     notes = gesture_notes(results)
-    assert [(n["kind"], n["setting"]) for n in notes] == [("gesture_not_made", "no_preference")]
-    assert notes[0]["numbers"]["J_tot"] == 0.1
-    assert notes[0]["numbers"]["closest_reach_J_tot"] == pytest.approx(0.15)
-    results["gesture_notes"] = notes
+    assert [(n.kind, n.setting) for n in notes] == [("gesture_not_made", "no_preference")]
+    assert notes[0].numbers["J_tot"] == 0.1
+    assert notes[0].numbers["closest_reach_J_tot"] == pytest.approx(0.15)
+    results = replace(results.with_records((), notes), scenario="s", seed=1)
     line = gesture_summary(results)
     assert line is not None and line.startswith("gestures: 1 of 2 chosen reproductions")
-    results["timings_s"] = {"total": 1.0}
-    results.update(scenario="s", seed=1)
     printed = summary_text(results)
     assert sum("gesture" in row.lower() for row in printed.splitlines()) == 1
-    results["gesture_notes"] = []
+    results = results.with_records((), ())
     assert gesture_summary(results) is None
     assert "gesture" not in summary_text(results).lower()
 
 
 def test_summary_without_candidates_says_so() -> None:
-    empty = {"conditions": []}
+    empty = typed({"conditions": []})
     assert program_against_baseline(empty)["mean_ratio"] is None
     assert "no candidates" in program_against_baseline_text(empty)
 

@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from drake_imit.analysis.preference_geometry import MARGIN_TOL, N_GOALS, as_goal_costs
+from drake_imit.io.results import Results
 from drake_imit.util.errors import InputError, SolveError
 from drake_imit.util.input_limits import MAX_FEEDBACK_LABELS
 from drake_imit.util.toml_input import read_entries, refuse_unknown_keys
@@ -305,32 +306,32 @@ def _feedback_candidate(cand: Any, cw: str, path: Path) -> tuple[list[float], st
 # -- reports over an experiment's results --------------------------------------------
 
 
-def labels_from_results(results: Mapping[str, Any], preference: str) -> list[FeedbackLabel]:
-    """The choices one preference setting made in ``results.json``, as feedback labels.
+def labels_from_results(results: Results, preference: str) -> list[FeedbackLabel]:
+    """The choices one preference setting made in a run, as feedback labels.
 
     Learning alpha back from them (:func:`learn_preference`) must find a setting
     that reproduces every one of those choices.
     """
     labels = []
-    for condition in results["conditions"]:
-        pref = condition["preferences"].get(preference)
+    for condition in results.conditions:
+        pref = condition.preferences.get(preference)
         if pref is None:
             raise InputError.at(None, "preference", preference, "a setting present in results")
-        candidates = pref["candidates"]
-        chosen = [c["arm"] for c in candidates].index(pref["chosen"]["arm"])
+        candidates = pref.candidates
+        chosen = [c.arm for c in candidates].index(pref.chosen["arm"])
         labels.append(
             FeedbackLabel(
-                goal_costs=np.array([c["goal_costs"] for c in candidates], dtype=float),
+                goal_costs=np.array([c.goal_costs for c in candidates], dtype=float),
                 chosen=chosen,
-                condition=condition["id"],
-                arms=tuple(c["arm"] for c in candidates),
+                condition=condition.id,
+                arms=tuple(c.arm for c in candidates),
             )
         )
     return labels
 
 
 def labels_from_choices(
-    results: Mapping[str, Any], choices: Sequence[str], source: Path | None = None
+    results: Results, choices: Sequence[str], source: Path | None = None
 ) -> list[FeedbackLabel]:
     """Feedback labels from a ``results.json`` and the arms a person chose: each choice
     ``"COND:SETTING=ARM"`` labels the candidates of condition ``COND`` under setting
@@ -338,8 +339,9 @@ def labels_from_choices(
 
     Parameters
     ----------
-    results : mapping
-        A checked ``results.json`` (``results_input.load_results``).
+    results : io.results.Results
+        A run's results, or a ``results.json`` read back (``Results.from_dict`` of
+        ``results_input.load_results``).
     choices : sequence of str
         ``"right-contralateral-dots:goal_directed=right"``, ...
     source : Path, optional
@@ -351,7 +353,7 @@ def labels_from_choices(
         A choice not of that form, or naming a condition, setting or arm the file lacks
         (the message lists what it has).
     """
-    by_id = {c["id"]: c for c in results["conditions"]}
+    by_id = {c.id: c for c in results.conditions}
     labels = []
     for choice in choices:
         where, _, arm = str(choice).rpartition("=")
@@ -367,18 +369,18 @@ def labels_from_choices(
             raise InputError.at(
                 source, "--label", choice, "a condition of the file: " + ", ".join(by_id)
             )
-        prefs = by_id[condition_id]["preferences"]
+        prefs = by_id[condition_id].preferences
         if setting not in prefs:
             raise InputError.at(
                 source, "--label", choice, "a setting of the file: " + ", ".join(prefs)
             )
-        candidates = prefs[setting]["candidates"]
-        arms = [c["arm"] for c in candidates]
+        candidates = prefs[setting].candidates
+        arms = [c.arm for c in candidates]
         if arms.count(arm) != 1:
             raise InputError.at(source, "--label", choice, f"the arm of one candidate: {arms}")
         labels.append(
             FeedbackLabel(
-                goal_costs=np.array([c["goal_costs"] for c in candidates], dtype=float),
+                goal_costs=np.array([c.goal_costs for c in candidates], dtype=float),
                 chosen=arms.index(arm),
                 condition=f"{condition_id}:{setting}",
                 arms=tuple(arms),

@@ -9,30 +9,31 @@ from __future__ import annotations
 
 import csv
 import io
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from drake_imit.encoding.weights import PAPER_TABLE_I, TABLE_I_ROWS, mean_weights
+from drake_imit.io.results import CandidateResult, ConditionResult, Results
 from drake_imit.outcomes import CPU_STAGES, process_cpu_s
 from drake_imit.reproduction.candidates import mirror_arm
-from drake_imit.reproduction.gesture_check import MADE_TOLERANCE_M, chosen_candidate
+from drake_imit.reproduction.gesture_check import MADE_TOLERANCE_M
 from drake_imit.util import atomic_io
 
 PAPER_TABLE_II_CONDITION = "right-contralateral"
 """Table II of the paper: a right-arm contralateral demonstration."""
 
 
-def table1_markdown(results: Mapping[str, Any]) -> str:
+def table1_markdown(results: Results) -> str:
     """Table I: mean weights with and without dots, beside the paper's values."""
-    with_dots = mean_weights(results["conditions"], True)
-    without = mean_weights(results["conditions"], False)
+    with_dots = mean_weights(results.conditions, True)
+    without = mean_weights(results.conditions, False)
     lines = [
         "# Table I: weights of the cost function",
         "",
-        f"Scenario `{results['scenario']}`, seed {results['seed']}: the mean over the "
+        f"Scenario `{results.scenario}`, seed {results.seed}: the mean over the "
         "demonstrated conditions of each weight w (eq. 3), from the HMM spreads.",
         "",
         "| variable | paper (dots) | ours, dots | ours, no dots |",
@@ -47,32 +48,29 @@ def table1_markdown(results: Mapping[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
-def table2_rows(results: Mapping[str, Any]) -> list[dict[str, Any]]:
+def table2_rows(results: Results) -> list[dict[str, Any]]:
     """One row per condition, preference and candidate: J_tot, goal costs, chosen or not."""
     rows = []
-    for condition in results["conditions"]:
-        for name, pref in condition["preferences"].items():
-            chosen = pref["chosen"]
-            for cand in pref["candidates"]:
+    for condition in results.conditions:
+        for name, pref in condition.preferences.items():
+            chosen = pref.chosen
+            for cand in pref.candidates:
                 rows.append(
                     {
-                        "condition": condition["id"],
+                        "condition": condition.id,
                         "preference": name,
-                        "arm": cand["arm"],
-                        "gesture": cand["gesture"],
-                        "J_tot": cand["J_tot"],
-                        "G1": cand["goal_costs"][0],
-                        "G2": cand["goal_costs"][1],
-                        "G3": cand["goal_costs"][2],
-                        "G4": cand["goal_costs"][3],
-                        "baseline_J_tot": cand["baseline"]["J_tot"],
-                        "chosen": cand["arm"] == chosen["arm"],
+                        "arm": cand.arm,
+                        "gesture": cand.gesture,
+                        "J_tot": cand.J_tot,
+                        **{f"G{i + 1}": g for i, g in enumerate(cand.goal_costs)},
+                        "baseline_J_tot": cand.baseline["J_tot"],
+                        "chosen": cand.arm == chosen["arm"],
                     }
                 )
     return rows
 
 
-def table2_csv(results: Mapping[str, Any]) -> str:
+def table2_csv(results: Results) -> str:
     """Table II for every condition, as CSV."""
     rows = table2_rows(results)
     buffer = io.StringIO()
@@ -83,7 +81,7 @@ def table2_csv(results: Mapping[str, Any]) -> str:
     return buffer.getvalue()
 
 
-def program_against_baseline(results: Mapping[str, Any]) -> dict[str, Any]:
+def program_against_baseline(results: Results) -> dict[str, Any]:
     """How the program's exact J_tot compares with the baseline's, over every candidate.
 
     Returns a dict with ``candidates`` (count), ``mean_ratio`` (mean program /
@@ -96,15 +94,15 @@ def program_against_baseline(results: Mapping[str, Any]) -> dict[str, Any]:
     whose program answer met every constraint).
     """
     ratios, mirror, better, feasible, better_feasible, solved = [], [], 0, 0, 0, 0
-    for condition in results["conditions"]:
-        for pref in condition["preferences"].values():
-            for cand in pref["candidates"]:
-                baseline = cand["baseline"]
-                ratios.append(cand["J_tot"] / max(baseline["J_tot"], 1e-12))
-                mirror.append(cand["arm"] == mirror_arm(condition["demonstrated_arm"]))
-                no_worse = cand["J_tot"] <= baseline["J_tot"]
+    for condition in results.conditions:
+        for pref in condition.preferences.values():
+            for cand in pref.candidates:
+                baseline = cand.baseline
+                ratios.append(cand.J_tot / max(baseline["J_tot"], 1e-12))
+                mirror.append(cand.arm == mirror_arm(condition.demonstrated_arm))
+                no_worse = cand.J_tot <= baseline["J_tot"]
                 better += no_worse
-                solved += bool(cand["program"]["success"])
+                solved += bool(cand.program["success"])
                 if baseline.get("feasible", False):
                     feasible += 1
                     better_feasible += no_worse
@@ -144,7 +142,7 @@ def _sentence(text: str) -> str:
     return text[:1].upper() + text[1:] + "."
 
 
-def program_against_baseline_text(results: Mapping[str, Any]) -> str:
+def program_against_baseline_text(results: Results) -> str:
     """One sentence (no final stop): :func:`program_against_baseline` in words."""
     c = program_against_baseline(results)
     if not c["candidates"]:
@@ -166,13 +164,13 @@ def program_against_baseline_text(results: Mapping[str, Any]) -> str:
     )
 
 
-def _candidate_label(cand: Mapping[str, Any]) -> str:
-    return f"{cand['arm']} arm, {cand['gesture']}"
+def _candidate_label(cand: CandidateResult) -> str:
+    return f"{cand.arm} arm, {cand.gesture}"
 
 
-def table2_markdown(results: Mapping[str, Any]) -> str:
+def table2_markdown(results: Results) -> str:
     """Table II: J_tot of each candidate per setting, dots and no dots; chosen in bold."""
-    names = list(results["conditions"][0]["preferences"]) if results["conditions"] else []
+    names = list(results.conditions[0].preferences) if results.conditions else []
     lines = [
         "# Table II: J_tot of the candidate reproductions",
         "",
@@ -182,26 +180,26 @@ def table2_markdown(results: Mapping[str, Any]) -> str:
         "goal-directed -> the closest hand (right arm, ipsilateral) with dots, mirror without.",
         "",
     ]
-    by_prefix: dict[str, list[Mapping[str, Any]]] = {}
-    for condition in results["conditions"]:
-        prefix = condition["id"].rsplit("-", 1)[0]
+    by_prefix: dict[str, list[ConditionResult]] = {}
+    for condition in results.conditions:
+        prefix = condition.id.rsplit("-", 1)[0]
         by_prefix.setdefault(prefix, []).append(condition)
     ordered = sorted(by_prefix, key=lambda p: (p != PAPER_TABLE_II_CONDITION, p))
     for prefix in ordered:
         header = "| candidate | " + " | ".join(
-            f"{n} ({'dots' if c['dots'] else 'no dots'})" for c in by_prefix[prefix] for n in names
+            f"{n} ({'dots' if c.dots else 'no dots'})" for c in by_prefix[prefix] for n in names
         )
         lines += [f"## Demonstration: {prefix}", "", header + " |"]
         lines.append("|---" * (1 + len(names) * len(by_prefix[prefix])) + "|")
-        first = by_prefix[prefix][0]["preferences"][names[0]]["candidates"]
+        first = by_prefix[prefix][0].preferences[names[0]].candidates
         for index, cand in enumerate(first):
             cells = []
             for condition in by_prefix[prefix]:
                 for n in names:
-                    pref = condition["preferences"][n]
-                    this = pref["candidates"][index]
-                    text = f"{this['J_tot']:.3f}"
-                    cells.append(f"**{text}**" if this["arm"] == pref["chosen"]["arm"] else text)
+                    pref = condition.preferences[n]
+                    this = pref.candidates[index]
+                    text = f"{this.J_tot:.3f}"
+                    cells.append(f"**{text}**" if this.arm == pref.chosen["arm"] else text)
             lines.append(f"| {_candidate_label(cand)} | " + " | ".join(cells) + " |")
         lines.append("")
     lines += [
@@ -219,7 +217,7 @@ def table2_markdown(results: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def gesture_markdown(results: Mapping[str, Any]) -> list[str]:
+def gesture_markdown(results: Results) -> list[str]:
     """What each chosen reproduction does at its end (``gesture_check``), as Markdown lines."""
     lines = [
         "## What the robot does",
@@ -235,13 +233,13 @@ def gesture_markdown(results: Mapping[str, Any]) -> list[str]:
         " | to other dot [cm] | gesture made | J_tot / ending there |",
         "|---|---|---|---|---|---|---|---|",
     ]
-    for condition in results["conditions"]:
-        for name, pref in condition["preferences"].items():
-            chosen = chosen_candidate(pref)
-            g = chosen["gesture_check"]
+    for condition in results.conditions:
+        for name, pref in condition.preferences.items():
+            chosen = pref.chosen_candidate
+            g = chosen.gesture_check
             other = g["final_to_other_dot_m"]
             lines.append(
-                f"| {condition['id']} | {name} | {_candidate_label(chosen)} |"
+                f"| {condition.id} | {name} | {_candidate_label(chosen)} |"
                 f" {100 * g['final_to_target_m']:.1f} | {100 * g['best_reach_m']:.1f} |"
                 f" {'-' if other is None else f'{100 * other:.1f}'} |"
                 f" {'yes' if g['made'] else 'no'} | {_two_costs(chosen)} |"
@@ -249,44 +247,44 @@ def gesture_markdown(results: Mapping[str, Any]) -> list[str]:
     return [*lines, ""]
 
 
-def _two_costs(chosen: Mapping[str, Any]) -> str:
+def _two_costs(chosen: CandidateResult) -> str:
     """A chosen candidate's J_tot and that of its closest motion ending at its best reach
     (``gesture_check``), for a gesture not made; ``-`` for one made."""
-    g = chosen["gesture_check"]
+    g = chosen.gesture_check
     if g["made"]:
         return "-"
     other = g["closest_reach_J_tot"]
-    return f"{chosen['J_tot']:.3g} / {'none found' if other is None else f'{other:.3g}'}"
+    return f"{chosen.J_tot:.3g} / {'none found' if other is None else f'{other:.3g}'}"
 
 
-def gesture_summary(results: Mapping[str, Any]) -> str | None:
+def gesture_summary(results: Results) -> str | None:
     """One line about the gestures eq. 4 does not make (``results.json``'s
     ``gesture_notes``), or None when every chosen reproduction makes its gesture."""
-    notes = results.get("gesture_notes", [])
+    notes = results.gesture_notes
     if not notes:
         return None
-    chosen = sum(len(c["preferences"]) for c in results["conditions"])
+    chosen = sum(len(c.preferences) for c in results.conditions)
     return (
         f"gestures: {len(notes)} of {chosen} chosen reproductions stop short of their gesture,"
         " where eq. 4 costs less (both costs in table2.md, 'What the robot does')"
     )
 
 
-def summary_text(results: Mapping[str, Any]) -> str:
+def summary_text(results: Results) -> str:
     """The short summary the command prints: hand choices and timings."""
-    lines = [f"scenario {results['scenario']} (seed {results['seed']})", ""]
-    names = list(results["conditions"][0]["preferences"]) if results["conditions"] else []
-    width = max((len(c["id"]) for c in results["conditions"]), default=10)
+    lines = [f"scenario {results.scenario} (seed {results.seed})", ""]
+    names = list(results.conditions[0].preferences) if results.conditions else []
+    width = max((len(c.id) for c in results.conditions), default=10)
     lines.append(f"{'demonstration':<{width}}  " + "  ".join(f"{n:<28}" for n in names))
-    for condition in results["conditions"]:
+    for condition in results.conditions:
         cells = []
         for n in names:
-            pref = condition["preferences"][n]
-            chosen = pref["chosen"]
-            j = min(c["J_tot"] for c in pref["candidates"])
+            pref = condition.preferences[n]
+            chosen = pref.chosen
+            j = min(c.J_tot for c in pref.candidates)
             cells.append(f"{chosen['arm']:>5} {chosen['gesture']:<13} J={j:.3f}")
-        lines.append(f"{condition['id']:<{width}}  " + "  ".join(f"{c:<28}" for c in cells))
-    timings = results["timings_s"]
+        lines.append(f"{condition.id:<{width}}  " + "  ".join(f"{c:<28}" for c in cells))
+    timings = results.timings_s
     cpu = CPU_STAGES if "reproduction" in timings else set()
     stages = ", ".join(
         f"{k} {v:.2f}" + (" cpu" if k in cpu else "")
@@ -304,7 +302,7 @@ def summary_text(results: Mapping[str, Any]) -> str:
     return "\n".join(lines)
 
 
-def write_tables(results: Mapping[str, Any], out: Path) -> list[Path]:
+def write_tables(results: Results, out: Path) -> list[Path]:
     """Write ``results.json``, ``table1.md``, ``table2.md`` and ``table2.csv`` atomically.
 
     ``results.json`` is written last, so its presence means the set is complete.
@@ -315,7 +313,7 @@ def write_tables(results: Mapping[str, Any], out: Path) -> list[Path]:
         atomic_io.write_text(out / "table2.md", table2_markdown(results)),
         atomic_io.write_text(out / "table2.csv", table2_csv(results)),
     ]
-    written.append(atomic_io.write_json(out / "results.json", results))
+    written.append(atomic_io.write_json(out / "results.json", results.to_dict()))
     return written
 
 
@@ -338,20 +336,19 @@ def write_reproductions(experiment: Any, out: Path) -> list[Path]:
     spec = experiment.scenario.robot
     robot = describe_body(spec)
     written = []
-    by_id = {c["id"]: c for c in experiment.results["conditions"]}
     for outcome in experiment.conditions:
-        entry = by_id[outcome.encoded.condition.id]
+        entry = experiment.results.condition(outcome.encoded.condition.id)
         for name, pref in outcome.preferences.items():
             for result, row in zip(
-                pref.candidates, entry["preferences"][name]["candidates"], strict=True
+                pref.candidates, entry.preferences[name].candidates, strict=True
             ):
-                path = Path(out) / row["trajectory_file"]
+                path = Path(out) / row.trajectory_file
                 path.parent.mkdir(parents=True, exist_ok=True)
                 arm = result.candidate.arm
                 written.append(write_trajectory(path, robot.arm(arm), *result.trajectory))
                 exported = exported_trajectory(spec, arm, *result.trajectory)
                 written.append(
-                    write_joint_trajectory(Path(out) / row["joint_trajectory_file"], exported)
+                    write_joint_trajectory(Path(out) / row.joint_trajectory_file, exported)
                 )
     return written
 
@@ -360,7 +357,7 @@ def write_outputs(experiment: Any, out: Path) -> list[Path]:
     """Write every output of an experiment into ``out``; ``results.json`` last.
 
     Figures and the replay go first; the stage timings of this report are
-    added to ``results["timings_s"]`` before ``results.json`` is written, so a
+    added to ``results.timings_s`` before ``results.json`` is written, so a
     complete ``results.json`` always describes a complete output folder.
     The replay (``replay.html``) plays the chosen reproduction of every
     condition under every preference setting, in that order, each beside the
@@ -372,7 +369,7 @@ def write_outputs(experiment: Any, out: Path) -> list[Path]:
 
     out = Path(out)
     results = experiment.results
-    timings = results["timings_s"]
+    timings = results.timings_s
     cpu_begin, begin = process_cpu_s(), time.perf_counter()
     written = figures.write_figures(experiment, out / "figures")
     timings["figures"] = time.perf_counter() - begin

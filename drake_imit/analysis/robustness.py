@@ -150,7 +150,8 @@ def run_draw(scenario_data: dict[str, Any], source: str | None, draw: Draw) -> d
             _draw_scenario(scenario_data, draw, model), source=base.source
         )
         demonstrations = synthesise_demonstrations(scenario, motion=body_motion(draw.parameters))
-        results = run_experiment(scenario, demonstrations=demonstrations, simulate=False).results
+        experiment = run_experiment(scenario, demonstrations=demonstrations, simulate=False)
+        results = experiment.results.to_dict()
     return {"draw": asdict(draw), "cells": cells_of(results), "warnings": results["warnings"]}
 
 

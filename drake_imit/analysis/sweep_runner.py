@@ -38,6 +38,7 @@ from drake_imit.analysis.sweep_summary import (
     substitution_table,
     sweep_summary,
 )
+from drake_imit.io.results import Results
 from drake_imit.io.scenario_files import scenario_from_dict
 from drake_imit.reproduction.candidates import mirror_arm
 from drake_imit.util import atomic_io
@@ -64,13 +65,13 @@ def _quiet(_: str) -> None:
 # ---------------------------------------------------------------- the task
 
 
-def compact_results(results: Mapping[str, Any]) -> list[dict[str, Any]]:
+def compact_results(results: Results) -> list[dict[str, Any]]:
     """Per condition and preference, the choice and each candidate's J_tot.
 
     Parameters
     ----------
-    results : dict
-        The ``results.json`` dict of :func:`drake_imit.experiment.run_experiment`.
+    results : io.results.Results
+        The results of :func:`drake_imit.experiment.run_experiment`.
 
     Returns
     -------
@@ -81,27 +82,27 @@ def compact_results(results: Mapping[str, Any]) -> list[dict[str, Any]]:
         ``candidates`` [{``arm``, ``gesture``, ``J_tot``}], ``simulation``}}.
     """
     conditions = []
-    for condition in results["conditions"]:
-        mirror = mirror_arm(condition["demonstrated_arm"])
+    for condition in results.conditions:
+        mirror = mirror_arm(condition.demonstrated_arm)
         preferences = {}
-        for name, pref in condition["preferences"].items():
-            chosen = pref["chosen"]
+        for name, pref in condition.preferences.items():
+            chosen = pref.chosen
             preferences[name] = {
                 "chosen_arm": chosen["arm"],
                 "chosen_gesture": chosen["gesture"],
                 "substitution": chosen["arm"] != mirror,
                 "candidates": [
-                    {"arm": c["arm"], "gesture": c["gesture"], "J_tot": float(c["J_tot"])}
-                    for c in pref["candidates"]
+                    {"arm": c.arm, "gesture": c.gesture, "J_tot": float(c.J_tot)}
+                    for c in pref.candidates
                 ],
-                "simulation": pref.get("simulation"),
+                "simulation": pref.simulation,
             }
         conditions.append(
             {
-                "id": condition["id"],
-                "demonstrated_arm": condition["demonstrated_arm"],
-                "gesture": condition["gesture"],
-                "dots": condition["dots"],
+                "id": condition.id,
+                "demonstrated_arm": condition.demonstrated_arm,
+                "gesture": condition.gesture,
+                "dots": condition.dots,
                 "mirror_arm": mirror,
                 "preferences": preferences,
             }
@@ -145,8 +146,8 @@ def run_point(point_id: str, scenario_data: dict[str, Any], options: dict[str, A
     return {
         "point_id": point_id,
         "conditions": compact_results(experiment.results),
-        "timings_s": experiment.results["timings_s"],
-        "warnings": experiment.results["warnings"],
+        "timings_s": experiment.results.timings_s,
+        "warnings": experiment.results.to_dict()["warnings"],
         "worker": {"host": os.uname().nodename, "pid": os.getpid()},
     }
 

@@ -8,6 +8,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from drake_imit.analysis.figure_style import SHORT_GESTURE, new_figure, setting_title
+from drake_imit.io.results import Results
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -157,13 +158,13 @@ def _frame_chosen(ax: Axes, chosen: np.ndarray) -> None:
         )
 
 
-def plot_table1_weights(results: dict) -> Figure:
+def plot_table1_weights(results: Results) -> Figure:
     """Table I as bars: our mean weights with and without dots beside the paper's.
 
     Parameters
     ----------
-    results : dict
-        The ``results.json`` dict (``Experiment.results``).
+    results : io.results.Results
+        A run's results (``Experiment.results``).
     """
     from drake_imit.encoding.weights import PAPER_TABLE_I, TABLE_I_ROWS, mean_weights
 
@@ -171,7 +172,7 @@ def plot_table1_weights(results: dict) -> Figure:
     paper = [v for kind, _ in TABLE_I_ROWS for v in PAPER_TABLE_I[kind]]
     series = [("paper (dots)", paper, "0.55")]
     for dots, colour in ((True, "tab:green"), (False, "tab:purple")):
-        ours = mean_weights(results["conditions"], dots)
+        ours = mean_weights(results.conditions, dots)
         if ours:
             flat = [v for kind, _ in TABLE_I_ROWS for v in ours[kind]]
             series.append((f"ours, {'dots' if dots else 'no dots'}", flat, colour))

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from drake_imit.io.results import ConditionResult, Record, Results, SettingResult
 from drake_imit.io.scenario import ARMS, GESTURES, BodySpec, Dot, Sensors, TableScene
 from drake_imit.robot.clearance import MIN_DISTANCE_M as MIN_CLEARANCE_M
 from drake_imit.util.errors import InputError
@@ -369,17 +370,17 @@ def _gesture_mismatch(demo: Any, dots: Sequence[Dot]) -> str | None:
     )
 
 
-def result_warnings(results: Mapping[str, Any]) -> list[dict[str, Any]]:
+def result_warnings(results: Results) -> tuple[Record, ...]:
     """One record per real problem with a run's outcome (``results.json``'s ``warnings``,
     each ``results_input.outcome_record``): every solver failing, no reproduction near
     its dot, a chosen motion stopped by its time cap, colliding or pressing on the table."""
     warnings: list[dict[str, Any]] = []
     failed = total = 0
-    for condition in results["conditions"]:
-        for name, pref in condition["preferences"].items():
-            candidates = pref["candidates"]
+    for condition in results.conditions:
+        for name, pref in condition.preferences.items():
+            candidates = pref.candidates
             total += len(candidates)
-            failed += sum(not c["program"].get("success", True) for c in candidates)
+            failed += sum(not c.program.get("success", True) for c in candidates)
             warnings += _setting_warnings(condition, name, pref)
     if failed:
         share = f"all {total}" if failed == total else f"{failed} of {total}"
@@ -392,18 +393,18 @@ def result_warnings(results: Mapping[str, Any]) -> list[dict[str, Any]]:
                 total=total,
             ),
         )
-    return warnings
+    return tuple(Record(**w) for w in warnings)
 
 
 def _setting_warnings(
-    condition: Mapping[str, Any], name: str, pref: Mapping[str, Any]
+    condition: ConditionResult, name: str, pref: SettingResult
 ) -> list[dict[str, Any]]:
     """The warnings of one condition under one setting (:func:`result_warnings`)."""
-    where = f"{condition['id']} ({name})"
-    record = partial(outcome_record, condition=condition["id"], setting=name)
+    where = f"{condition.id} ({name})"
+    record = partial(outcome_record, condition=condition.id, setting=name)
     found = []
-    if condition["dots"]:
-        closest = min(math.dist(c["final_hand_m"], c["target_m"]) for c in pref["candidates"])
+    if condition.dots:
+        closest = min(math.dist(c.final_hand_m, c.target_m) for c in pref.candidates)
         if closest > MISSED_DOT_M:
             found.append(
                 record(
@@ -414,20 +415,20 @@ def _setting_warnings(
                     tolerance_m=MISSED_DOT_M,
                 )
             )
-    for c in pref["candidates"]:  # any candidate's: it is compared with the chosen one
-        if c["program"].get("time_capped"):
+    for c in pref.candidates:  # any candidate's: it is compared with the chosen one
+        if c.program.get("time_capped"):
             found.append(
                 record(
                     "time_cap",
-                    f"{where}: a solve of the {c.get('arm')} arm ({c.get('gesture')}) stopped at"
+                    f"{where}: a solve of the {c.arm} arm ({c.gesture}) stopped at"
                     " the wall-clock safety net ([solver] max_time_s), not on its iteration caps:"
                     " its answer depends on this machine's speed"
-                    f" (status {c['program']['status']!r})",
-                    arm=c.get("arm"),
-                    status=c["program"]["status"],
+                    f" (status {c.program['status']!r})",
+                    arm=c.arm,
+                    status=c.program["status"],
                 )
             )
-    sim = pref.get("simulation") or {}
+    sim = pref.simulation or {}
     contacts = {
         "collision": sim.get("collision_free") is False,
         "torso contact": sim.get("torso_contact") is True,

@@ -500,17 +500,17 @@ def _flat_weights(weights: Mapping[str, Any], kind: str) -> list[float]:
     return [float(v) for v in np.ravel(value)]
 
 
-def mean_weights(conditions: Sequence[Mapping[str, Any]], dots: bool) -> dict[str, list[float]]:
+def mean_weights(conditions: Sequence[Any], dots: bool) -> dict[str, list[float]]:
     """Mean of each weight over the conditions with (or without) dots (Table I).
 
-    ``conditions`` are the ``results.json`` conditions (``dots``, ``weights``);
+    ``conditions`` are a run's (``io.results.ConditionResult``: ``dots``, ``weights``);
     returns kind -> the mean weights, in :data:`TABLE_I_ROWS` order (empty
     when no condition matches).
     """
-    chosen = [c for c in conditions if c["dots"] == dots]
+    chosen = [c for c in conditions if c.dots == dots]
     if not chosen:
         return {}
     return {
-        kind: list(np.mean([_flat_weights(c["weights"], kind) for c in chosen], axis=0))
+        kind: list(np.mean([_flat_weights(c.weights, kind) for c in chosen], axis=0))
         for kind, _ in TABLE_I_ROWS
     }

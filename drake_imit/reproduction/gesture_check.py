@@ -22,12 +22,12 @@ least as high means eq. 4, under that alpha, honestly prefers the compromise.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
 
+from drake_imit.io.results import Record, Results
 from drake_imit.util.results_input import outcome_record
 
 MADE_TOLERANCE_M = 0.02
@@ -160,39 +160,29 @@ def reproduce_with_gesture_check(
     )
 
 
-def chosen_candidate(preference: Mapping[str, Any]) -> Mapping[str, Any]:
-    """The chosen candidate's entry of one setting of a ``results.json`` condition."""
-    choice = preference["chosen"]
-    return next(
-        c
-        for c in preference["candidates"]
-        if (c["arm"], c["gesture"]) == (choice["arm"], choice["gesture"])
-    )
-
-
-def gesture_notes(results: Mapping[str, Any]) -> list[dict[str, Any]]:
+def gesture_notes(results: Results) -> tuple[Record, ...]:
     """One record (``results_input.outcome_record``, kind ``"gesture_not_made"``) per chosen
     reproduction that does not make its gesture (``results.json``'s ``gesture_check``), for
     ``results.json``'s ``gesture_notes``: an outcome of eq. 4, with the two costs that show
     it (``J_tot`` of the choice, ``closest_reach_J_tot`` of the motion ending at the best
     reach; None when no such motion was found)."""
     notes = []
-    for condition in results["conditions"]:
-        for name, pref in condition["preferences"].items():
-            chosen = chosen_candidate(pref)
-            check = chosen["gesture_check"]
+    for condition in results.conditions:
+        for name, pref in condition.preferences.items():
+            chosen = pref.chosen_candidate
+            check = chosen.gesture_check
             if check["made"]:
                 continue
             why = (
                 f"eq. 4 prefers it: ending within {100 * MADE_TOLERANCE_M:g} cm of the best reach"
                 " costs "
-                f"J_tot {check['closest_reach_J_tot']:.3g} against {chosen['J_tot']:.3g}"
+                f"J_tot {check['closest_reach_J_tot']:.3g} against {chosen.J_tot:.3g}"
                 if check["closest_reach_J_tot"] is not None
                 else f"no motion ending there was found ({check['closest_reach_status']})"
             )
             message = (
-                f"{condition['id']} ({name}): the chosen {chosen['arm']} arm "
-                f"({chosen['gesture']}) does not make its gesture: it ends "
+                f"{condition.id} ({name}): the chosen {chosen.arm} arm "
+                f"({chosen.gesture}) does not make its gesture: it ends "
                 f"{100 * check['final_to_target_m']:.1f} cm from its target, which the arm "
                 f"can reach to {100 * check['best_reach_m']:.1f} cm; {why}"
             )
@@ -200,12 +190,12 @@ def gesture_notes(results: Mapping[str, Any]) -> list[dict[str, Any]]:
                 outcome_record(
                     "gesture_not_made",
                     message,
-                    condition=condition["id"],
+                    condition=condition.id,
                     setting=name,
                     final_to_target_m=check["final_to_target_m"],
                     best_reach_m=check["best_reach_m"],
-                    J_tot=chosen["J_tot"],
+                    J_tot=chosen.J_tot,
                     closest_reach_J_tot=check["closest_reach_J_tot"],
                 )
             )
-    return notes
+    return tuple(Record(**note) for note in notes)
