@@ -154,7 +154,7 @@ def test_experiment_on_a_knuckle_only_session_reaches_the_dots_and_chooses_as_wi
         print(capsys.readouterr().out)
         demos = load_demonstrations(folder / "set")
         result = run_experiment(load_scenario(), demonstrations=demos, simulate=False)
-        runs[spoilt] = _choices_and_ends(result.results)
+        runs[spoilt] = _choices_and_ends(result.results.to_dict())
     (clean, clean_ends), (noisy, noisy_ends) = runs[False], runs[True]
     print("choices:", noisy)
     print("ends (m):", noisy_ends, "without noise:", clean_ends)
