@@ -632,9 +632,11 @@ def _add_tracking_controller(
 ) -> Any:
     """Inverse-dynamics tracking of ``position`` (with its derivative) and ``acceleration``.
 
-    The controller outputs generalised forces; the plant takes ``u = B^-1 tau``
-    (B = I for the HOAP-2 URDF). Returns the logger of the plant's state, one
-    sample per plant step.
+    The controller's generalised forces tau go to the plant as ``u = B^-1 tau``: a URDF's
+    ``<transmission>`` elements make Drake's actuators in the file's order, so B is a
+    permutation of the joints (the identity for the HOAP-2 URDF). The controller's own
+    ``control`` port already maps tau to u; its generalised-force port is the one to
+    map here. Returns the logger of the plant's state, one sample per plant step.
     """
     nq = plant.num_positions()
     kp, kd = np.full(nq, KP_PER_S2), np.full(nq, KD_PER_S)
@@ -654,7 +656,7 @@ def _add_tracking_controller(
         builder.Connect(controller.get_output_port_control(), plant.get_actuation_input_port())
     else:
         gain = builder.AddSystem(MatrixGain(B_inv))
-        builder.Connect(controller.get_output_port_control(), gain.get_input_port())
+        builder.Connect(controller.get_output_port_generalized_force(), gain.get_input_port())
         builder.Connect(gain.get_output_port(), plant.get_actuation_input_port())
     return LogVectorOutput(plant.get_state_output_port(), builder, TIME_STEP_S)
 
