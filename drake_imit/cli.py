@@ -30,6 +30,7 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
     from drake_imit.io.scenario import load_scenario
     from drake_imit.robot.clearance import torso_clearance
     from drake_imit.robot.description import describe_body
+    from drake_imit.robot.hand_contact import hand_point_warnings
     from drake_imit.robot.model_source import check_scenario_models
     from drake_imit.robot.robot_model import ArmKinematics, kinematics_summary
 
@@ -50,6 +51,8 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
             else None
         )
         print(f"{field}: " + kinematics_summary(kin, body.rest_posture, dots, clear))
+        for line in hand_point_warnings(kin, field):  # the table rule's consequence, named
+            print(f"drake-imit: warning: {line}", file=sys.stderr)
     sys.stdout.flush()  # the report helps find what is wrong; then the experiment's checks
     with naming_the_scenario(scenario.source):
         checked_robot_setup(scenario)

@@ -61,10 +61,11 @@ from drake_imit.reproduction.gesture_check import (
     other_dot,
     reproduce_with_gesture_check,
 )
+from drake_imit.robot.hand_contact import hand_point_warnings
 from drake_imit.robot.robot_model import ArmLimits
 from drake_imit.util.errors import InputError
 from drake_imit.util.progress import bar
-from drake_imit.util.results_input import RESULTS_FORMAT
+from drake_imit.util.results_input import RESULTS_FORMAT, outcome_record
 
 if TYPE_CHECKING:
     from drake_imit.reproduction.solvers import ReproductionRequest
@@ -321,6 +322,9 @@ def _run_experiment(
     with timings.stage("models"):
         check_sensors(scenario.sensors, scenario.source)
         setup, best_reach = checked_robot_setup(scenario)
+    hand_warnings = [outcome_record("hand_point", m) for m in hand_point_warnings(setup.kinematics)]
+    for record in hand_warnings:  # before any solve; in results.json and printed again at the end
+        progress(f"warning: {record['message']}")
 
     with timings.stage("demonstrations"):
         demonstrations = _demonstrations(scenario, demonstrations, progress)
@@ -347,7 +351,7 @@ def _run_experiment(
             _simulate_choices(scenario.robot, scenario.scene, outcomes)
 
     results = results_dict(scenario, outcomes, timings.as_dict(), ramps)
-    results["warnings"] = result_warnings(results)  # real problems, printed
+    results["warnings"] = hand_warnings + result_warnings(results)  # real problems, printed
     results["gesture_notes"] = gesture_notes(results)  # outcomes of eq. 4, in table2.md
     return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
 

@@ -35,7 +35,13 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "util.schema",
     ),
     "io": ("io.scenario",),
-    "robot": ("robot.model_source", "robot.description", "robot.robot_model", "robot.clearance"),
+    "robot": (
+        "robot.model_source",
+        "robot.description",
+        "robot.robot_model",
+        "robot.hand_contact",
+        "robot.clearance",
+    ),
     "encoding": (
         "encoding.demonstrations",
         "encoding.recordings",

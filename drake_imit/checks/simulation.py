@@ -15,8 +15,9 @@ palm box is a coarse bound of the HOAP-2 hand, which tapers to the fingers:
 with the hand tilted towards a dot its lower edge lies ~18 mm below a fingertip
 at z = 0. So each hand gets a fingertip sphere (radius
 :data:`FINGERTIP_RADIUS_M`, its far surface at the ``<arm>_hand`` frame) that
-touches the table, and the palm box is filtered against the table only (it still
-collides with the torso and the other arm).
+touches the table, and the hand's contact surface (the hand link and its parent,
+the program's rule: :mod:`~drake_imit.robot.hand_contact`) is filtered against the
+table only (it still collides with the torso and the other arm).
 
 Checks (:class:`SimulationCheck`), each able to fail:
 
@@ -68,6 +69,7 @@ from pydrake.trajectories import PiecewisePolynomial
 from drake_imit.io.scenario import BodySpec, TableScene
 from drake_imit.reproduction.trajectory import JointTrajectory, exported_trajectory
 from drake_imit.robot.description import ArmLayout, describe_body
+from drake_imit.robot.hand_contact import hand_contact_bodies
 from drake_imit.robot.robot_model import ARMS, FINGERTIP_RADIUS_M, build_arms
 from drake_imit.util.errors import InputError, ModelError
 
@@ -444,16 +446,17 @@ def _filter_within_arms(
 def _filter_palms_against_table(
     plant: MultibodyPlant, scene_graph: SceneGraph, hand_frames: dict[str, Any], table_ids: list
 ) -> None:
-    """Exclude table contact of the palm boxes (the bodies the hand frames hang on; finalized)."""
+    """Exclude table contact of the hands' contact surfaces but their fingertip spheres
+    (``hand_contact.hand_contact_bodies``: the program's rule; finalized)."""
     palm_ids = []
     for frame in hand_frames.values():
-        hand = frame.body()
-        palm = next(
-            plant.get_joint(j).parent_body()
-            for j in plant.GetJointIndices(hand.model_instance())
-            if plant.get_joint(j).child_body().index() == hand.index()
-        )
-        palm_ids += list(plant.GetCollisionGeometriesForBody(palm))
+        for name in sorted(hand_contact_bodies(plant, frame)):
+            body = plant.GetBodyByName(name, frame.body().model_instance())
+            palm_ids += [
+                g
+                for g in plant.GetCollisionGeometriesForBody(body)
+                if not scene_graph.model_inspector().GetName(g).endswith("_fingertip")
+            ]
     scene_graph.collision_filter_manager().Apply(
         CollisionFilterDeclaration().ExcludeBetween(GeometrySet(palm_ids), GeometrySet(table_ids))
     )

@@ -13,9 +13,10 @@ constraint is ``z_WQ >= lower`` for a few points Q per shape: the 8 corners of
 every collision box of the upper arm and forearm (lower ``TABLE_MARGIN_M``), the
 fingertip (the hand frame, lower 0) and the centre of the simulation's
 fingertip sphere (lower ``radius - FINGERTIP_TOUCH_M``: the fingertip may press
-2 mm into the table, the arm may not touch it). The palm box is left out, as in
-the simulation, which filters it against the table (it is a coarse bound of a
-hand that tapers to the fingers). The plane is unbounded in x, y: the table
+2 mm into the table, the arm may not touch it). The hand's contact surface (the
+hand link and its parent, :mod:`~drake_imit.robot.hand_contact`) is left out, as
+in the simulation, which filters it against the table (a coarse bound of a hand
+that tapers to the fingers). The plane is unbounded in x, y: the table
 (1.2 m x 1.0 m in the scenarios) lies under every reach. Since the knots are
 interpolated (PCHIP), ``program.constraint_violations`` also checks the dense
 trajectory (``table_dense``); the knot margin keeps its dips small.
@@ -38,6 +39,7 @@ from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstr
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
+from drake_imit.robot.hand_contact import hand_contact_bodies
 from drake_imit.robot.robot_model import (
     ARMS,
     FINGERTIP_RADIUS_M,
@@ -417,18 +419,15 @@ _CLEARANCE_CACHE: dict[tuple, TableClearance] = {}
 def table_clearance(kinematics: ArmKinematics, arm: str) -> TableClearance:
     """The (cached) table-clearance points of ``arm`` (see the module docstring).
 
-    Every collision shape on the arm's links except the palm (the link the hand
-    frame hangs on, and the hand link itself) contributes its lowest-point candidates.
+    Every collision shape on the arm's links except the hand's contact surface (the hand
+    link and its parent: ``hand_contact`` states the rule) contributes its lowest-point
+    candidates.
     """
     key = (kinematics.description, arm)
     if key not in _CLEARANCE_CACHE:
         plant = kinematics.plant
         hand = plant.GetFrameByName(f"{arm}_hand")
-        palm = {hand.body().name()} | {
-            plant.get_joint(j).parent_body().name()
-            for j in plant.GetJointIndices(hand.body().model_instance())
-            if plant.get_joint(j).child_body().index() == hand.body().index()
-        }
+        palm = hand_contact_bodies(plant, hand)
         frame_points = [  # the fingertip first (TableClearance.evaluate returns it as P)
             (hand.name(), np.zeros((1, 3))),
             (hand.name(), np.array([[-FINGERTIP_RADIUS_M, 0.0, 0.0]])),
