@@ -200,17 +200,53 @@ def _cached_obj(mesh_file: Path, kind: str, make: Callable[[Any, Any], str]) -> 
     """``make(trimesh, mesh) -> OBJ text`` of a mesh file, written once into the user's cache
     folder (``<kind>`` without its ``=...`` tag), keyed by the file's content and ``kind``."""
     data = _read_model_file(mesh_file, kind="mesh", limit=MAX_MESH_BYTES)
-    key = hashlib.sha256(data + kind.encode()).hexdigest()[:24]
+    up = collada_up_axis(mesh_file, data)
+    tag = kind if up == "Z_UP" else f"{kind}/{up}"
+    key = hashlib.sha256(data + tag.encode()).hexdigest()[:24]
     target = _cache_dir() / kind.split("/")[0] / f"{key}.obj"
     if not _verified_entry(target):
         trimesh = _trimesh(mesh_file)
         try:
-            text = make(trimesh, trimesh.load(str(mesh_file), force="mesh"))
+            mesh = trimesh.load(str(mesh_file), force="mesh")
+            if up == "Y_UP":  # the file's y is up; the link frame's z is
+                mesh.apply_transform(Y_UP_TO_Z_UP)
+            text = make(trimesh, mesh)
         except Exception as error:  # trimesh raises many types on a bad file
             raise ModelError(f"{mesh_file}: unreadable mesh: {error}") from None
         body = text.encode()
         write_text(target, text + f"{CACHE_SEAL}{hashlib.sha256(body).hexdigest()}\n")
     return target
+
+
+Y_UP_TO_Z_UP = np.array(
+    [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+)
+"""The rotation (+90 deg about x) that takes a COLLADA file's Y_UP axes to Z_UP ones."""
+
+
+def collada_up_axis(mesh_file: Path, data: bytes) -> str:
+    """The ``<up_axis>`` of a COLLADA file ("Z_UP" for any other mesh, and by default).
+
+    COLLADA puts its vertices in axes with this one up; a viewer turns them so that
+    it is the model's z. trimesh reads the vertices as they stand, so a Y_UP mesh
+    (the iCub's) would lie turned 90 deg about x in its link: :func:`_cached_obj`
+    turns it. X_UP is refused (no shipped model has it).
+
+    Raises
+    ------
+    ModelError
+        An X_UP file, naming it.
+    """
+    if mesh_file.suffix.lower() != ".dae":
+        return "Z_UP"
+    head = data[:4096].decode("utf-8", errors="replace")
+    start = head.find("<up_axis>")
+    if start < 0:
+        return "Z_UP"  # as trimesh reads it (COLLADA says Y_UP; no shipped mesh omits it)
+    up = head[start + len("<up_axis>") :].split("<", 1)[0].strip()
+    if up not in ("Y_UP", "Z_UP"):
+        raise ModelError(f"{mesh_file}: COLLADA up_axis {up!r}: expected Y_UP or Z_UP")
+    return up
 
 
 CACHE_SEAL = "# drake-imit sha256 "
