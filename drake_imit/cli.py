@@ -25,12 +25,11 @@ EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def _cmd_kinematics(args: argparse.Namespace) -> int:
-    from drake_imit.checks.setup_checks import naming_the_scenario
+    from drake_imit.checks.setup_checks import naming_the_scenario, robot_setup_warnings
     from drake_imit.experiment import checked_robot_setup
     from drake_imit.io.scenario import load_scenario
     from drake_imit.robot.clearance import torso_clearance
     from drake_imit.robot.description import describe_body
-    from drake_imit.robot.hand_contact import hand_point_warnings
     from drake_imit.robot.model_source import check_scenario_models
     from drake_imit.robot.robot_model import ArmKinematics, kinematics_summary
 
@@ -51,8 +50,8 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
             else None
         )
         print(f"{field}: " + kinematics_summary(kin, body.rest_posture, dots, clear))
-        for line in hand_point_warnings(kin, field):  # the table rule's consequence, named
-            print(f"drake-imit: warning: {line}", file=sys.stderr)
+        for record in robot_setup_warnings(kin, field) if field == "robot" else ():
+            print(f"drake-imit: warning: {record['message']}", file=sys.stderr)
     sys.stdout.flush()  # the report helps find what is wrong; then the experiment's checks
     with naming_the_scenario(scenario.source):
         checked_robot_setup(scenario)

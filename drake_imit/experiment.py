@@ -37,6 +37,7 @@ from drake_imit.checks.setup_checks import (
     check_robot_setup,
     check_sensors,
     result_warnings,
+    robot_setup_warnings,
 )
 from drake_imit.io.scenario import ARMS, BodySpec, Scenario, SolverSettings, TableScene
 from drake_imit.reproduction.baseline import (
@@ -61,11 +62,10 @@ from drake_imit.reproduction.gesture_check import (
     other_dot,
     reproduce_with_gesture_check,
 )
-from drake_imit.robot.hand_contact import hand_point_warnings
 from drake_imit.robot.robot_model import ArmLimits
 from drake_imit.util.errors import InputError
 from drake_imit.util.progress import bar
-from drake_imit.util.results_input import RESULTS_FORMAT, outcome_record
+from drake_imit.util.results_input import RESULTS_FORMAT
 
 if TYPE_CHECKING:
     from drake_imit.reproduction.solvers import ReproductionRequest
@@ -322,8 +322,8 @@ def _run_experiment(
     with timings.stage("models"):
         check_sensors(scenario.sensors, scenario.source)
         setup, best_reach = checked_robot_setup(scenario)
-    hand_warnings = [outcome_record("hand_point", m) for m in hand_point_warnings(setup.kinematics)]
-    for record in hand_warnings:  # before any solve; in results.json and printed again at the end
+    setup_warnings = robot_setup_warnings(setup.kinematics)
+    for record in setup_warnings:  # before any solve; in results.json and printed at the end
         progress(f"warning: {record['message']}")
 
     with timings.stage("demonstrations"):
@@ -351,7 +351,7 @@ def _run_experiment(
             _simulate_choices(scenario.robot, scenario.scene, outcomes)
 
     results = results_dict(scenario, outcomes, timings.as_dict(), ramps)
-    results["warnings"] = hand_warnings + result_warnings(results)  # real problems, printed
+    results["warnings"] = setup_warnings + result_warnings(results)  # real problems, printed
     results["gesture_notes"] = gesture_notes(results)  # outcomes of eq. 4, in table2.md
     return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
 

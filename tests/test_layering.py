@@ -36,6 +36,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
     ),
     "io": ("io.scenario",),
     "robot": (
+        "robot.inertia_repair",
         "robot.model_source",
         "robot.description",
         "robot.robot_model",

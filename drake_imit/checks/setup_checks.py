@@ -10,6 +10,8 @@ normal-looking table. Hence, before any work:
 - :func:`check_robot_setup`: each rest hand above the table top, the rest
   posture inside every joint's limits, each dot reachable by at least one arm
   (Drake IK, :meth:`~drake_imit.robot.robot_model.ArmKinematics.closest_reach`);
+  and :func:`robot_setup_warnings`: what it repaired or doubts without refusing
+  (link inertias, hand points behind other geometry of the hand);
 - :func:`check_demonstrations`: recorded demonstrations that name the
   scenario's dots and give each demonstration's gesture, a gesture the hand makes
   (it ends nearer its gesture's dot than the other);
@@ -35,6 +37,8 @@ import numpy as np
 
 from drake_imit.io.scenario import ARMS, GESTURES, BodySpec, Dot, Sensors, TableScene
 from drake_imit.robot.clearance import MIN_DISTANCE_M as MIN_CLEARANCE_M
+from drake_imit.robot.hand_contact import hand_point_warnings
+from drake_imit.robot.model_source import inertia_repairs
 from drake_imit.util.errors import InputError
 from drake_imit.util.results_input import outcome_record
 
@@ -156,6 +160,24 @@ def check_robot_setup(
                 f"a dot that one arm of {robot.model} reaches (the closest hand stays "
                 f"{100 * min(distances.values()):.1f} cm away)",
             )
+
+
+def robot_setup_warnings(kin: Any, field: str = "robot") -> list[dict[str, Any]]:
+    """What the set-up check tells about a model before any solve, without refusing it
+    (``results.json``'s ``warnings`` records, each ``results_input.outcome_record``).
+
+    - ``inertia_repaired``: a link inertia no body could have, and what it became
+      (:mod:`~drake_imit.robot.inertia_repair`);
+    - ``hand_point``: other collision geometry of a hand reaching beyond its hand
+      point, which then touches the table first
+      (:func:`~drake_imit.robot.hand_contact.hand_point_warnings`).
+    """
+    records = [
+        outcome_record("inertia_repaired", f"{field}.model: {line}")
+        for line in inertia_repairs(kin.description)
+    ]
+    records += [outcome_record("hand_point", line) for line in hand_point_warnings(kin, field)]
+    return records
 
 
 DRIVE_PROBE_RAD = 0.05

@@ -257,6 +257,11 @@ class ArmsSpec:
         Pairs of links whose collision geometries overlap by construction (a
         coarse hull around a joint, e.g. an SRDF's "Adjacent" pairs): never
         checked against each other.
+    root_yaw : float
+        Yaw of the model's root link in the robot's own frame (x forward, y to its
+        left), radians (the file gives ``root_yaw_deg``; default 0): the iCub's
+        root link points its x axis backwards (180 deg). ``base_yaw_deg`` stays the
+        direction the robot faces.
     """
 
     left: Annotated[
@@ -275,6 +280,7 @@ class ArmsSpec:
         NamedVectors(vector=Vector(n=1, low=-360.0, high=360.0, unit="deg"), default={}),
     ]
     ignore_collisions: Annotated[tuple[tuple[str, str], ...], TextPairs(default=[])]
+    root_yaw: Annotated[float, Real(low=-360.0, high=360.0, unit="deg", default=0.0)] = 0.0
 
     def joints(self, arm: str) -> tuple[JointSpec, ...]:
         """The joints of ``arm``, shoulder to hand."""

@@ -110,6 +110,9 @@ class RobotDescription:
         Link pairs never checked against each other (overlapping by construction).
     field : str
         The scenario field the model came from, for messages (``"robot"``).
+    root_yaw : float
+        Yaw (rad) of the root link in the robot's own frame (x forward): the weld's
+        yaw is the base yaw plus this.
     """
 
     model: str
@@ -119,6 +122,7 @@ class RobotDescription:
     hold: tuple[tuple[str, float], ...] = ()
     ignore_collisions: tuple[tuple[str, str], ...] = ()
     field: str = "robot"
+    root_yaw: float = 0.0
 
     def arm(self, arm: str) -> ArmLayout:
         """The layout of ``arm`` ("left" or "right")."""
@@ -131,6 +135,7 @@ class RobotDescription:
             self.clearance_bodies is None
             and not self.hold
             and not self.ignore_collisions
+            and not self.root_yaw
             and all(a.hand is None for a in self.arms)
         )
 
@@ -198,4 +203,5 @@ def describe_body(body: BodySpec, field: str = "robot") -> RobotDescription:
         hold=tuple((name, float(v[0])) for name, v in arms.hold),
         ignore_collisions=arms.ignore_collisions,
         field=field,
+        root_yaw=float(arms.root_yaw),
     )

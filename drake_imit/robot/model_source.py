@@ -17,7 +17,9 @@ the experiment needs, without editing the file:
 - pairs of links the description names as overlapping by construction get a
   Drake collision filter group, so no plant checks them;
 - visual meshes Meshcat cannot show (STL) become OBJ copies, cached beside the hulls;
-- relative mesh paths become absolute (the text is parsed from a string).
+- relative mesh paths become absolute (the text is parsed from a string);
+- link inertias that no body could have are repaired and reported
+  (:mod:`~drake_imit.robot.inertia_repair`).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import PackageMap
 
 from drake_imit.io.scenario import model_file, packaged_models_folder
+from drake_imit.robot.inertia_repair import repair_inertias
 from drake_imit.util.atomic_io import write_text
 from drake_imit.util.errors import InputError, ModelError
 from drake_imit.util.input_limits import (
@@ -393,6 +396,18 @@ def _weld(joint: ET.Element, angle: float) -> None:
             joint.remove(child)
 
 
+_INERTIA_REPAIRS: dict[Any, tuple[str, ...]] = {}
+
+
+def inertia_repairs(description: Any) -> tuple[str, ...]:
+    """The lines :func:`prepared_urdf` reports for the link inertias it repaired
+    (``inertia_repair``; empty for a model used as its file stands)."""
+    if description.is_packaged_layout:
+        return ()
+    prepared_urdf(description)
+    return _INERTIA_REPAIRS[description]
+
+
 @functools.cache
 def prepared_urdf(description: Any) -> str:
     """The URDF text of a ``description.RobotDescription``'s model, prepared as the module
@@ -411,6 +426,7 @@ def prepared_urdf(description: Any) -> str:
         raise ModelError(f"{path}: malformed model file: {error}") from None
     if root.tag != "robot":
         raise ModelError(f"{path}: a [robot.arms] description needs a URDF model")
+    _INERTIA_REPAIRS[description] = tuple(repair_inertias(root))
     joints = {j.get("name"): j for j in root.findall("joint")}
     arm_joints = [name for layout in description.arms for name in layout.joints]
     for arm, layout in zip(("left", "right"), description.arms, strict=True):

@@ -184,7 +184,8 @@ def build_arms(
     root = _root_body_name(plant, instance)
     if root is None:
         raise ModelError(f"{path}: expected one root link (a tree of links)")
-    X_WB = RigidTransform(RotationMatrix.MakeZRotation(float(base_yaw_rad)), p_WB)
+    yaw = float(base_yaw_rad) + description.root_yaw  # the robot faces base_yaw
+    X_WB = RigidTransform(RotationMatrix.MakeZRotation(yaw), p_WB)
     plant.WeldFrames(plant.world_frame(), plant.GetFrameByName(root, instance), X_WB)
     return instance
 
