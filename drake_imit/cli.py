@@ -32,6 +32,7 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
     from drake_imit.robot.description import describe_body
     from drake_imit.robot.model_source import check_scenario_models
     from drake_imit.robot.robot_model import ArmKinematics, kinematics_summary
+    from drake_imit.robot.shoulder_map import suggestion_lines
 
     scenario = load_scenario(args.scenario)
     check_scenario_models(scenario)
@@ -50,6 +51,8 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
             else None
         )
         print(f"{field}: " + kinematics_summary(kin, body.rest_posture, dots, clear))
+        if field == "robot":  # a start for a new robot's [robot.arms]
+            print("\n".join(suggestion_lines(kin, rest)))
         for record in robot_setup_warnings(kin, field) if field == "robot" else ():
             print(f"drake-imit: warning: {record['message']}", file=sys.stderr)
     sys.stdout.flush()  # the report helps find what is wrong; then the experiment's checks

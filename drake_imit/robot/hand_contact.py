@@ -64,10 +64,9 @@ def hand_overreach(kinematics: Any, arm: str) -> list[tuple[str, float]]:
     """The links of ``arm``'s hand, outside its contact surface, whose collision geometry
     reaches beyond the hand point along the hand's direction, and by how much.
 
-    The hand's direction is the x axis of the ``<arm>_hand`` frame (from the hand
-    link's origin towards the hand point; the palm's long axis on the packaged
-    models): the direction in which the hand approaches a dot. The links checked
-    are those rigidly attached to the hand link (fingers welded to it).
+    The hand's direction is from the arm's last joint (the wrist, or the elbow on the
+    HOAP-2) to the hand point: the direction in which the hand approaches a dot. The
+    links checked are those rigidly attached to the hand link (fingers welded to it).
 
     Parameters
     ----------
@@ -85,6 +84,7 @@ def hand_overreach(kinematics: Any, arm: str) -> list[tuple[str, float]]:
     contact = hand_contact_bodies(plant, hand)
     attached = {body.name() for body in plant.GetBodiesWeldedTo(hand.body())}
     context = plant.CreateDefaultContext()
+    u_H = _hand_direction(kinematics, arm, context)
     X_HB = {  # pose of each attached link's frame in the hand frame (constant: welded)
         name: plant.GetBodyByName(name, kinematics.model_instance)
         .body_frame()
@@ -98,10 +98,22 @@ def hand_overreach(kinematics: Any, arm: str) -> list[tuple[str, float]]:
             continue
         p_BQ = shape.support_points()
         radius = float(shape.size_m[0]) if shape.kind == "sphere" else 0.0
-        x_H = p_BQ @ X_HB[shape.body][0, :3] + X_HB[shape.body][0, 3] + radius
+        X = X_HB[shape.body]
+        x_H = (p_BQ @ X[:3, :3].T + X[:3, 3]) @ u_H + radius
         beyond[shape.body] = max(beyond.get(shape.body, -np.inf), float(x_H.max()))
     found = [(name, x) for name, x in beyond.items() if x > HAND_OVERREACH_TOLERANCE_M]
     return sorted(found, key=lambda item: -item[1])
+
+
+def _hand_direction(kinematics: Any, arm: str, context: Any) -> np.ndarray:
+    """The unit vector (3,) in the hand frame from the arm's last joint to the hand point
+    (the hand frame's x axis if the two coincide)."""
+    plant = kinematics.plant
+    hand = plant.GetFrameByName(f"{arm}_hand", kinematics.model_instance)
+    last = plant.GetJointByName(kinematics.layout(arm).joints[-1], kinematics.model_instance)
+    p_HJ = last.frame_on_child().CalcPose(context, hand).translation()
+    norm = float(np.linalg.norm(p_HJ))
+    return -p_HJ / norm if norm > 1e-9 else np.array([1.0, 0.0, 0.0])
 
 
 def hand_point_warnings(kinematics: Any, field: str = "robot") -> list[str]:

@@ -280,7 +280,7 @@ class _ArmIndex:
     sign: NDArray[np.float64]  # (4,) d q_urdf / d q_anat of the driven joints
     offset: NDArray[np.float64]  # (4,) their URDF angles at anatomical zero
     hand_frame: object
-    shoulder_frame: object  # first joint's frame on the torso
+    shoulder_frame: object  # the shoulder-flexion joint's frame on its parent
     elbow_frame: object  # the elbow-flexion joint's frame on the forearm
 
 
@@ -358,7 +358,7 @@ class ArmKinematics:
             sign=np.asarray(layout.signs, dtype=float),
             offset=np.asarray(layout.angles, dtype=float)[list(layout.driven)],
             hand_frame=self.plant.GetFrameByName(f"{arm}_hand", self.model_instance),
-            shoulder_frame=joints[0].frame_on_parent(),
+            shoulder_frame=joints[layout.driven[0]].frame_on_parent(),
             elbow_frame=joints[layout.driven[3]].frame_on_child(),
         )
 
@@ -481,9 +481,13 @@ class ArmKinematics:
         return np.hstack(positions).T, np.concatenate(jacobians)
 
     def shoulder_position(self, arm: str) -> NDArray[np.float64]:
-        """Shoulder joint centre in W, shape (3,), in metres (independent of q)."""
-        frame = self._arms[_check_arm(arm)].shoulder_frame
-        return frame.CalcPoseInWorld(self._context).translation().copy()
+        """Shoulder centre in W, shape (3,), in metres: the shoulder-flexion joint's frame,
+        with the joints before it at anatomical zero (the first joint on the HOAP-2, G1,
+        Romeo and iCub; Baxter's s1, above the yaw joint s0 that carries it)."""
+        index = self._arms[_check_arm(arm)]
+        if index.layout.driven[0] != 0:  # a joint before it moves it: fix them at zero
+            self._set(arm, np.zeros(4))
+        return index.shoulder_frame.CalcPoseInWorld(self._context).translation().copy()
 
     def elbow_position(self, arm: str, q: ArrayLike) -> NDArray[np.float64]:
         """Elbow joint centre in W, shape (3,), in metres, at anatomical q (4,)."""
