@@ -41,6 +41,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "robot.description",
         "robot.robot_model",
         "robot.hand_contact",
+        "robot.shoulder_map",
         "robot.clearance",
     ),
     "encoding": (

@@ -69,7 +69,9 @@ def anatomical_axes(kinematics: Any, arm: str, q_rest: np.ndarray) -> np.ndarray
     shoulder = kinematics.shoulder_position(arm)
     elbow = kinematics.elbow_position(arm, q_rest)
     hand = kinematics.hand_position(arm, q_rest)
-    u = (elbow - shoulder) / np.linalg.norm(elbow - shoulder)
+    upper = elbow - shoulder
+    length = float(np.linalg.norm(upper))
+    u = upper / length if length > 1e-9 else np.array([0.0, 0.0, -1.0])  # an elbow at the shoulder
     bend = np.cross(u, hand - elbow)
     elbow_axis = bend / np.linalg.norm(bend) if np.linalg.norm(bend) > 1e-6 else -left
     return np.array([-left, side * forward, -side * u, elbow_axis])
@@ -99,7 +101,7 @@ def _path_fractions(kinematics: Any, arm: str, names: tuple[str, ...], context: 
     points.append(hand.CalcPoseInWorld(context).translation())
     steps = np.linalg.norm(np.diff(np.array(points), axis=0), axis=1)
     path = np.concatenate([[0.0], np.cumsum(steps)])
-    return path[:-1] / path[-1]
+    return path[:-1] / path[-1] if path[-1] > 1e-9 else np.zeros(len(names))
 
 
 def suggest_drives(kinematics: Any, arm: str, q_rest: np.ndarray) -> list[DriveSuggestion]:
