@@ -33,7 +33,7 @@ DOTS_REACHED_M = 0.005
 """An arm reaches its own dot: Drake IK puts its hand this close."""
 SHORT_OF_FAR_DOT_M = 0.03
 """The crossing arm stays at least this far from the far dot (the HOAP-2's: 5.4 cm; the
-G1's 8.7 cm, Romeo's 3.3 cm, the iCub's 4.7 cm, Baxter's 8.2 cm)."""
+G1's 8.7 cm, Romeo's 3.3 cm, the iCub's 3.8 cm, Baxter's 8.2 cm)."""
 
 
 @pytest.fixture(scope="module", params=ROBOTS)
@@ -271,7 +271,9 @@ def test_where_the_crossing_arm_reaches_the_robot_imitates_in_mirror_fashion(nam
     best = BestReach(setup.kinematics, setup.rest_posture)
     for arm in ARMS:  # each arm reaches both dots
         assert all(best(arm, np.asarray(d.position_m)) < DOTS_REACHED_M for d in scenario.dots)
-    results = run_experiment(scenario, simulate=False).results
+    # goal-directed only: the setting in which the paper's robot crosses (without a goal
+    # preference it imitates in mirror fashion on every scenario); half the time
+    results = run_experiment(scenario, simulate=False, preferences=["goal_directed"]).results
     for condition in results["conditions"]:
         for setting, outcome in condition["preferences"].items():
             assert outcome["chosen"]["arm"] == MIRROR[condition["demonstrated_arm"]], (
