@@ -27,6 +27,7 @@ to make is an expected outcome of the method, not a problem
 from __future__ import annotations
 
 import contextlib
+import itertools
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from functools import partial
@@ -202,6 +203,8 @@ def check_arm_drives(kin: Any, body: BodySpec, source: Path | None, field: str =
     yaw, rest = float(body.base_yaw), np.asarray(body.rest_posture, dtype=float)
     forward = np.array([math.cos(yaw), math.sin(yaw), 0.0])
     for arm in ARMS:
+        _check_chain_order(kin, arm, source, field)
+    for arm in ARMS:
         outward = np.array([-math.sin(yaw), math.cos(yaw), 0.0]) * (1.0 if arm == "left" else -1.0)
         lower, upper = kin.joint_limits(arm)
         q0 = np.clip(rest, lower + DRIVE_PROBE_RAD, upper - DRIVE_PROBE_RAD)
@@ -229,6 +232,21 @@ def check_arm_drives(kin: Any, body: BodySpec, source: Path | None, field: str =
                     "for a positive angle (check its sign, that the joints are listed shoulder "
                     f"to hand, and that they are the {arm} arm's)"
                 )
+
+
+def _check_chain_order(kin: Any, arm: str, source: Path | None, field: str) -> None:
+    """Refuse an arm whose joints are not listed shoulder to hand: each joint must move
+    the next one (the probes below measure from the shoulder-flexion joint, wherever the
+    list puts it, so they do not see the order)."""
+    plant, joints = kin.plant, kin.layout(arm).joints
+    for here, after in itertools.pairwise(joints):
+        joint = plant.GetJointByName(here, kin.model_instance)
+        moved = plant.GetBodiesKinematicallyAffectedBy([joint.index()])
+        if plant.GetJointByName(after, kin.model_instance).child_body().index() not in moved:
+            raise InputError(
+                f"{source}: {field}.arms.{arm}: joint {after!r} does not follow {here!r} "
+                "towards the hand; expected the joints listed shoulder to hand"
+            )
 
 
 _DRIVE_MOTIONS = (
