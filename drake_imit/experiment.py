@@ -36,6 +36,7 @@ from drake_imit.checks.setup_checks import (
     check_robot_setup,
     check_sensors,
     result_warnings,
+    robot_setup_warnings,
 )
 from drake_imit.encoding.condition import (
     EncodedCondition,
@@ -44,7 +45,7 @@ from drake_imit.encoding.condition import (
     encode_condition,
     needs_calibration,
 )
-from drake_imit.io.results import Results
+from drake_imit.io.results import Record, Results
 from drake_imit.io.scenario import ARMS, BodySpec, Scenario, SolverSettings, TableScene
 from drake_imit.outcomes import (
     CandidateOutcome,
@@ -256,6 +257,9 @@ def _run_experiment(
     with timings.stage("models"):
         check_sensors(scenario.sensors, scenario.source)
         setup, best_reach = checked_robot_setup(scenario)
+    setup_warnings = robot_setup_warnings(setup.kinematics)
+    for record in setup_warnings:  # before any solve; in results.json and printed at the end
+        progress(f"warning: {record['message']}")
 
     with timings.stage("demonstrations"):
         demonstrations = _demonstrations(scenario, demonstrations, progress)
@@ -286,8 +290,9 @@ def _run_experiment(
             )
 
     results = experiment_results(scenario, outcomes, timings.as_dict(), ramps)
-    # the real problems (printed) and the outcomes of eq. 4 (in table2.md)
-    results = results.with_records(result_warnings(results), gesture_notes(results))
+    # the real problems (the set-up's first; printed) and the outcomes of eq. 4 (in table2.md)
+    warnings = (*(Record(**w) for w in setup_warnings), *result_warnings(results))
+    results = results.with_records(warnings, gesture_notes(results))
     return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
 
 

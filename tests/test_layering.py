@@ -38,10 +38,13 @@ LAYERS: dict[str, tuple[str, ...]] = {
     ),
     "io": ("io.scenario", "io.scenario_files", "io.results"),
     "robot": (
+        "robot.inertia_repair",
         "robot.model_source",
         "robot.description",
         "robot.robot_model",
         "robot.scene",
+        "robot.hand_contact",
+        "robot.shoulder_map",
         "robot.clearance",
     ),
     "encoding": (

@@ -10,6 +10,8 @@ normal-looking table. Hence, before any work:
 - :func:`check_robot_setup`: each rest hand above the table top, the rest
   posture inside every joint's limits, each dot reachable by at least one arm
   (Drake IK, :meth:`~drake_imit.robot.robot_model.ArmKinematics.closest_reach`);
+  and :func:`robot_setup_warnings`: what it repaired or doubts without refusing
+  (link inertias, hand points behind other geometry of the hand);
 - :func:`check_demonstrations`: recorded demonstrations that name the
   scenario's dots and give each demonstration's gesture, a gesture the hand makes
   (it ends nearer its gesture's dot than the other);
@@ -25,6 +27,7 @@ to make is an expected outcome of the method, not a problem
 from __future__ import annotations
 
 import contextlib
+import itertools
 import math
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from functools import partial
@@ -36,6 +39,8 @@ import numpy as np
 from drake_imit.io.results import ConditionResult, Record, Results, SettingResult
 from drake_imit.io.scenario import ARMS, GESTURES, BodySpec, Dot, Sensors, TableScene
 from drake_imit.robot.clearance import MIN_DISTANCE_M as MIN_CLEARANCE_M
+from drake_imit.robot.hand_contact import hand_point_warnings
+from drake_imit.robot.model_source import inertia_repairs
 from drake_imit.util.errors import InputError
 from drake_imit.util.results_input import outcome_record
 
@@ -159,6 +164,24 @@ def check_robot_setup(
             )
 
 
+def robot_setup_warnings(kin: Any, field: str = "robot") -> list[dict[str, Any]]:
+    """What the set-up check tells about a model before any solve, without refusing it
+    (``results.json``'s ``warnings`` records, each ``results_input.outcome_record``).
+
+    - ``inertia_repaired``: a link inertia no body could have, and what it became
+      (:mod:`~drake_imit.robot.inertia_repair`);
+    - ``hand_point``: other collision geometry of a hand reaching beyond its hand
+      point, which then touches the table first
+      (:func:`~drake_imit.robot.hand_contact.hand_point_warnings`).
+    """
+    records = [
+        outcome_record("inertia_repaired", f"{field}.model: {line}")
+        for line in inertia_repairs(kin.description)
+    ]
+    records += [outcome_record("hand_point", line) for line in hand_point_warnings(kin, field)]
+    return records
+
+
 DRIVE_PROBE_RAD = 0.05
 """The step of each anatomical angle with which :func:`check_arm_drives` probes the hand."""
 
@@ -180,6 +203,8 @@ def check_arm_drives(kin: Any, body: BodySpec, source: Path | None, field: str =
     """
     yaw, rest = float(body.base_yaw), np.asarray(body.rest_posture, dtype=float)
     forward = np.array([math.cos(yaw), math.sin(yaw), 0.0])
+    for arm in ARMS:
+        _check_chain_order(kin, arm, source, field)
     for arm in ARMS:
         outward = np.array([-math.sin(yaw), math.cos(yaw), 0.0]) * (1.0 if arm == "left" else -1.0)
         lower, upper = kin.joint_limits(arm)
@@ -208,6 +233,21 @@ def check_arm_drives(kin: Any, body: BodySpec, source: Path | None, field: str =
                     "for a positive angle (check its sign, that the joints are listed shoulder "
                     f"to hand, and that they are the {arm} arm's)"
                 )
+
+
+def _check_chain_order(kin: Any, arm: str, source: Path | None, field: str) -> None:
+    """Refuse an arm whose joints are not listed shoulder to hand: each joint must move
+    the next one (the probes below measure from the shoulder-flexion joint, wherever the
+    list puts it, so they do not see the order)."""
+    plant, joints = kin.plant, kin.layout(arm).joints
+    for here, after in itertools.pairwise(joints):
+        joint = plant.GetJointByName(here, kin.model_instance)
+        moved = plant.GetBodiesKinematicallyAffectedBy([joint.index()])
+        if plant.GetJointByName(after, kin.model_instance).child_body().index() not in moved:
+            raise InputError(
+                f"{source}: {field}.arms.{arm}: joint {after!r} does not follow {here!r} "
+                "towards the hand; expected the joints listed shoulder to hand"
+            )
 
 
 _DRIVE_MOTIONS = (

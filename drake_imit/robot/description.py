@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from drake_imit.io.scenario import ANATOMICAL_ANGLES, ARMS, BodySpec
-from drake_imit.robot.model_source import prepared_urdf, resolve_model
+from drake_imit.robot.model_source import PreparedURDF, prepare_urdf, resolve_model
 
 
 @dataclass(frozen=True)
@@ -110,6 +110,9 @@ class RobotDescription:
         Link pairs never checked against each other (overlapping by construction).
     field : str
         The scenario field the model came from, for messages (``"robot"``).
+    root_yaw : float
+        Yaw (rad) of the root link in the robot's own frame (x forward): the weld's
+        yaw is the base yaw plus this.
     """
 
     model: str
@@ -119,16 +122,23 @@ class RobotDescription:
     hold: tuple[tuple[str, float], ...] = ()
     ignore_collisions: tuple[tuple[str, str], ...] = ()
     field: str = "robot"
+    root_yaw: float = 0.0
 
     def arm(self, arm: str) -> ArmLayout:
         """The layout of ``arm`` ("left" or "right")."""
         return self.arms[ARMS.index(arm)]
 
     @cached_property
+    def prepared(self) -> PreparedURDF:
+        """The model's URDF as every plant of this description parses it, with what
+        preparing it repaired (``model_source.prepare_urdf``), prepared on first use and
+        kept."""
+        return prepare_urdf(self)
+
+    @property
     def prepared_urdf(self) -> str:
-        """The model's URDF text as every plant of this description parses it
-        (``model_source.prepared_urdf``), prepared on first use and kept."""
-        return prepared_urdf(self)
+        """The prepared URDF text (:attr:`prepared`)."""
+        return self.prepared.text
 
     @property
     def is_packaged_layout(self) -> bool:
@@ -137,6 +147,7 @@ class RobotDescription:
             self.clearance_bodies is None
             and not self.hold
             and not self.ignore_collisions
+            and not self.root_yaw
             and all(a.hand is None for a in self.arms)
         )
 
@@ -204,4 +215,5 @@ def describe_body(body: BodySpec, field: str = "robot") -> RobotDescription:
         hold=tuple((name, float(v[0])) for name, v in arms.hold),
         ignore_collisions=arms.ignore_collisions,
         field=field,
+        root_yaw=float(arms.root_yaw),
     )

@@ -17,7 +17,9 @@ the experiment needs, without editing the file:
 - pairs of links the description names as overlapping by construction get a
   Drake collision filter group, so no plant checks them;
 - visual meshes Meshcat cannot show (STL) become OBJ copies, cached beside the hulls;
-- relative mesh paths become absolute (the text is parsed from a string).
+- relative mesh paths become absolute (the text is parsed from a string);
+- link inertias that no body could have are repaired and reported
+  (:mod:`~drake_imit.robot.inertia_repair`).
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ import os
 import sysconfig
 import xml.etree.ElementTree as ET
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -36,6 +39,7 @@ from pydrake.math import RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import PackageMap
 
 from drake_imit.io.scenario import model_file, packaged_models_folder
+from drake_imit.robot.inertia_repair import repair_inertias
 from drake_imit.util.atomic_io import write_text
 from drake_imit.util.errors import InputError, ModelError
 from drake_imit.util.input_limits import (
@@ -199,17 +203,53 @@ def _cached_obj(mesh_file: Path, kind: str, make: Callable[[Any, Any], str]) -> 
     """``make(trimesh, mesh) -> OBJ text`` of a mesh file, written once into the user's cache
     folder (``<kind>`` without its ``=...`` tag), keyed by the file's content and ``kind``."""
     data = _read_model_file(mesh_file, kind="mesh", limit=MAX_MESH_BYTES)
-    key = hashlib.sha256(data + kind.encode()).hexdigest()[:24]
+    up = collada_up_axis(mesh_file, data)
+    tag = kind if up == "Z_UP" else f"{kind}/{up}"
+    key = hashlib.sha256(data + tag.encode()).hexdigest()[:24]
     target = _cache_dir() / kind.split("/")[0] / f"{key}.obj"
     if not _verified_entry(target):
         trimesh = _trimesh(mesh_file)
         try:
-            text = make(trimesh, trimesh.load(str(mesh_file), force="mesh"))
+            mesh = trimesh.load(str(mesh_file), force="mesh")
+            if up == "Y_UP":  # the file's y is up; the link frame's z is
+                mesh.apply_transform(Y_UP_TO_Z_UP)
+            text = make(trimesh, mesh)
         except Exception as error:  # trimesh raises many types on a bad file
             raise ModelError(f"{mesh_file}: unreadable mesh: {error}") from None
         body = text.encode()
         write_text(target, text + f"{CACHE_SEAL}{hashlib.sha256(body).hexdigest()}\n")
     return target
+
+
+Y_UP_TO_Z_UP = np.array(
+    [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+)
+"""The rotation (+90 deg about x) that takes a COLLADA file's Y_UP axes to Z_UP ones."""
+
+
+def collada_up_axis(mesh_file: Path, data: bytes) -> str:
+    """The ``<up_axis>`` of a COLLADA file ("Z_UP" for any other mesh, and by default).
+
+    COLLADA puts its vertices in axes with this one up; a viewer turns them so that
+    it is the model's z. trimesh reads the vertices as they stand, so a Y_UP mesh
+    (the iCub's) would lie turned 90 deg about x in its link: :func:`_cached_obj`
+    turns it. X_UP is refused (no shipped model has it).
+
+    Raises
+    ------
+    ModelError
+        An X_UP file, naming it.
+    """
+    if mesh_file.suffix.lower() != ".dae":
+        return "Z_UP"
+    head = data[:4096].decode("utf-8", errors="replace")
+    start = head.find("<up_axis>")
+    if start < 0:
+        return "Z_UP"  # as trimesh reads it (COLLADA says Y_UP; no shipped mesh omits it)
+    up = head[start + len("<up_axis>") :].split("<", 1)[0].strip()
+    if up not in ("Y_UP", "Z_UP"):
+        raise ModelError(f"{mesh_file}: COLLADA up_axis {up!r}: expected Y_UP or Z_UP")
+    return up
 
 
 CACHE_SEAL = "# drake-imit sha256 "
@@ -357,10 +397,35 @@ def _weld(joint: ET.Element, angle: float) -> None:
             joint.remove(child)
 
 
-def prepared_urdf(description: Any) -> str:
-    """The URDF text of a ``description.RobotDescription``'s model, prepared as the module
-    docstring says (``RobotDescription.prepared_urdf`` keeps it: every plant of one
-    description parses the same text).
+@dataclass(frozen=True)
+class PreparedURDF:
+    """A description's model as every plant of it parses it, and what preparing it repaired.
+
+    Attributes
+    ----------
+    text : str
+        The prepared URDF (module docstring).
+    inertia_repairs : tuple of str
+        One line per link inertia no body could have, and what it became
+        (:mod:`~drake_imit.robot.inertia_repair`).
+    """
+
+    text: str
+    inertia_repairs: tuple[str, ...]
+
+
+def inertia_repairs(description: Any) -> tuple[str, ...]:
+    """The lines reporting the link inertias preparing the model repaired (empty for a
+    model used as its file stands); ``RobotDescription.prepared`` keeps them."""
+    if description.is_packaged_layout:
+        return ()
+    return description.prepared.inertia_repairs
+
+
+def prepare_urdf(description: Any) -> PreparedURDF:
+    """The URDF of a ``description.RobotDescription``'s model, prepared as the module
+    docstring says, with the inertias it repaired (``RobotDescription.prepared`` keeps it:
+    every plant of one description parses the same text).
 
     Raises
     ------
@@ -375,6 +440,7 @@ def prepared_urdf(description: Any) -> str:
         raise ModelError(f"{path}: malformed model file: {error}") from None
     if root.tag != "robot":
         raise ModelError(f"{path}: a [robot.arms] description needs a URDF model")
+    repairs = tuple(repair_inertias(root))
     joints = {j.get("name"): j for j in root.findall("joint")}
     arm_joints = [name for layout in description.arms for name in layout.joints]
     for arm, layout in zip(("left", "right"), description.arms, strict=True):
@@ -413,7 +479,7 @@ def prepared_urdf(description: Any) -> str:
                 _check_mesh(file)
                 mesh.set("filename", file.resolve().as_uri())
     _ignore_collisions(root, description, links)
-    return ET.tostring(root, encoding="unicode")
+    return PreparedURDF(ET.tostring(root, encoding="unicode"), repairs)
 
 
 def _check_arm_joints(path: Path, description: Any, joints: dict[str, ET.Element]) -> None:
