@@ -13,7 +13,7 @@ import pytest
 from pydrake.multibody.tree import BodyIndex
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_imit.checks.simulation import add_robot_scene
+from drake_imit.checks.simulation_plant import add_robot_scene
 from drake_imit.experiment import robot_setup
 from drake_imit.io.scenario import ARMS
 from drake_imit.io.scenario_files import load_scenario

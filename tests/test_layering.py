@@ -42,6 +42,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "robot.model_source",
         "robot.description",
         "robot.robot_model",
+        "robot.collision_shapes",
         "robot.scene",
         "robot.hand_contact",
         "robot.shoulder_map",
@@ -91,7 +92,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "reproduction.gesture_check",
         "reproduction.trajectory",
     ),
-    "checks": ("checks.simulation", "checks.setup_checks"),
+    "checks": ("checks.simulation_plant", "checks.simulation", "checks.setup_checks"),
     "experiment": ("outcomes", "experiment"),
     # downstream of a run: its outputs, and what runs many (sweep, bench)
     "analysis": (

@@ -118,8 +118,8 @@ def test_the_collision_filters_keep_only_pairs_the_moving_arm_changes(arm_moving
 
 def test_within_arm_filtering_is_one_rule():
     """The simulation and the program filter the same pairs within an arm: one function."""
-    from drake_imit.checks import simulation
+    from drake_imit.checks import simulation_plant
 
-    source = Path(simulation.__file__).read_text(encoding="utf-8")
+    source = Path(simulation_plant.__file__).read_text(encoding="utf-8")
     assert "exclude_within_arms" in source and "ExcludeWithin" not in source
     assert scene.exclude_within_arms.__module__ == "drake_imit.robot.scene"

@@ -58,7 +58,7 @@ from pydrake.math import RigidTransform
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
-from drake_imit.checks.simulation import DOT_COLOURS, add_table_and_dots
+from drake_imit.checks.simulation_plant import DOT_COLOURS, add_table_and_dots
 from drake_imit.io.scenario import BodySpec, TableScene
 from drake_imit.robot.description import describe_body
 from drake_imit.robot.robot_model import ARMS, build_arms

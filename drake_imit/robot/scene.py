@@ -28,15 +28,9 @@ from pydrake.geometry import CollisionFilterDeclaration, GeometrySet
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 
+from drake_imit.robot.collision_shapes import CollisionShape, shapes_of
 from drake_imit.robot.description import RobotDescription, describe, describe_body
-from drake_imit.robot.robot_model import (
-    ARMS,
-    ArmKinematics,
-    CollisionShape,
-    build_arms,
-    finalize_plant,
-    shapes_of,
-)
+from drake_imit.robot.robot_model import ARMS, ArmKinematics, build_arms, finalize_plant
 
 
 def arm_geometries(
