@@ -129,10 +129,19 @@ def robot_setup(robot: BodySpec) -> RobotSetup:
 
 def checked_robot_setup(scenario: Scenario) -> tuple[RobotSetup, BestReach]:
     """The robot's set-up, refused (InputError naming the scenario) unless it can perform
-    the experiment (:func:`~drake_imit.checks.setup_checks.check_robot_setup`); with the
-    memoised closest reach it measured. ``experiment`` and ``kinematics`` both check so."""
+    the experiment (:func:`check_setup`); with the memoised closest reach it measured.
+    ``experiment`` and ``kinematics`` both check so."""
     setup = robot_setup(scenario.robot)
     best_reach = BestReach(setup.kinematics, setup.rest_posture)
+    check_setup(scenario, setup, best_reach)
+    check_arm_drives(setup.kinematics, scenario.robot, scenario.source)
+    return setup, best_reach
+
+
+def check_setup(scenario: Scenario, setup: RobotSetup, best_reach: BestReach) -> None:
+    """Refuse a scenario whose robot, at this set-up, cannot perform the experiment
+    (:func:`~drake_imit.checks.setup_checks.check_robot_setup`: rest hands, limits,
+    the dots within reach, the arms clear at rest)."""
     check_robot_setup(
         scenario.robot,
         scenario.scene,
@@ -142,8 +151,6 @@ def checked_robot_setup(scenario: Scenario) -> tuple[RobotSetup, BestReach]:
         best_reach.rest_clearance,
         source=scenario.source,
     )
-    check_arm_drives(setup.kinematics, scenario.robot, scenario.source)
-    return setup, best_reach
 
 
 REACH_START_HEIGHT_M = 0.01

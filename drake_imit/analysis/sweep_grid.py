@@ -248,7 +248,7 @@ class PointChecks:
 
     def __call__(self, scenario: Scenario) -> None:
         """Raise the experiment's own InputError for a point it would refuse."""
-        from drake_imit.checks.setup_checks import check_robot_setup, check_sensors
+        from drake_imit.checks.setup_checks import check_sensors
         from drake_imit.robot.model_source import check_scenario_models, model_files_digest
 
         models = (scenario.robot.model, scenario.demonstrator.model)
@@ -259,16 +259,9 @@ class PointChecks:
             except InputError as exc:
                 raise InputError(f"{scenario.source}: {exc}") from None
         check_sensors(scenario.sensors, scenario.source)
-        setup, best_reach = self._robot(scenario.robot)
-        check_robot_setup(
-            scenario.robot,
-            scenario.scene,
-            setup.rest_hand_m,
-            setup.limits,
-            best_reach,
-            best_reach.rest_clearance,
-            source=scenario.source,
-        )
+        from drake_imit.experiment import check_setup
+
+        check_setup(scenario, *self._robot(scenario.robot))
 
     def _robot(self, robot: Any) -> tuple[Any, Any]:
         """The experiment's robot set-up and best-reach solver for ``robot`` (built once)."""
