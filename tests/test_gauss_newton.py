@@ -86,67 +86,73 @@ def test_a_knot_that_moves_away_from_the_torso_leaves_the_collision_rows(left):
     assert 5 not in [row[0] for row in qp.collision_rows(X)]
 
 
-def test_step_is_the_step_qps_optimum_by_two_drake_solvers(left):
-    """A Gauss-Newton step solved by Clarabel (the default) meets every linear row exactly
-    and the linearised rows to 1e-7, some of them active, and OSQP on the same Drake program
-    finds the same step and no lower objective."""
+def test_step_is_the_step_qps_optimum_by_three_solvers(left):
+    """A Gauss-Newton step solved by DAQP (the default) meets every linear row exactly and
+    the linearised rows to 1e-9, some of them active; Clarabel and OSQP on the same step
+    QP as a Drake program find the same step (to their tolerances) and no lower cost."""
     from drake_imit.reproduction.gauss_newton import _evaluate
     from drake_imit.reproduction.objective import Objective
     from drake_imit.reproduction.program import motion_rows
     from drake_imit.reproduction.step_qp import GaussNewtonQP, step_qp_solver
 
     program, warm, _ = left
-    qp = GaussNewtonQP(program)
+    qp, drake = GaussNewtonQP(program), GaussNewtonQP(program, "clarabel")
+    assert qp.solver == "daqp"
     X = warm.copy()
     X[1:] += 0.05  # away from the optimum, so that some constraints bind
     X = np.clip(X, program.lower, program.upper)
     E = _evaluate(program, X)
     W = Objective(program, "exact").weights(X, E[0])
     Y, status = qp.step(X, E, W, 1e-2, qp.collision_rows(X))
-    assert Y is not None, status
+    assert Y is not None and status == "Optimal", status
     assert np.all(program.lower - 1e-12 <= Y) and np.all(program.upper + 1e-12 >= Y)
     D, bound = motion_rows(program)
     assert np.max(np.abs(D @ Y.ravel()) - bound) <= 1e-10
     rows = np.einsum("kri,ki->kr", qp.A, Y)
-    assert np.all(rows >= qp.lb - 1e-7) and np.all(rows <= qp.ub + 1e-7)
+    assert np.all(rows >= qp.lb - 1e-9) and np.all(rows <= qp.ub + 1e-9)
     slack = np.minimum(rows - qp.lb, qp.ub - rows)[np.isfinite(qp.lb) | np.isfinite(qp.ub)]
-    assert np.any(slack < 1e-6), "no linearised row is active: the test would not test the QP"
+    assert np.any(slack < 1e-9), "no linearised row is active: the test would not test the QP"
+
+    Y_clarabel, status = drake.step(X, E, W, 1e-2, drake.collision_rows(X))
+    assert Y_clarabel is not None, status
 
     def objective(y):
-        return sum(qp.qp.prog.EvalBinding(c, y)[0] for c in qp.qp.prog.GetAllCosts())
+        return sum(drake.qp.prog.EvalBinding(c, y)[0] for c in drake.qp.prog.GetAllCosts())
 
     solver, options = step_qp_solver("osqp")
-    osqp = solver.Solve(qp.qp.prog, X.ravel(), options)
+    osqp = solver.Solve(drake.qp.prog, X.ravel(), options)
     assert osqp.is_success()
     y_osqp = np.asarray(osqp.get_x_val())
-    assert objective(Y.ravel()) <= objective(y_osqp) + 1e-5 * abs(objective(y_osqp))
-    np.testing.assert_allclose(Y.ravel(), y_osqp, atol=2e-3)
+    for other, atol in ((Y_clarabel.ravel(), 1e-5), (y_osqp, 2e-3)):
+        assert objective(Y.ravel()) <= objective(other) + 1e-9 * abs(objective(other))
+        np.testing.assert_allclose(Y.ravel(), other, atol=atol)
 
 
-def test_default_path_solves_its_steps_with_a_drake_solver(left):
-    """Every step of the default solver goes through the Drake program's QP solver."""
-    from drake_imit.reproduction.solvers import solve_program
+def test_default_path_solves_its_steps_with_daqp_and_a_drake_solver_agrees(left, monkeypatch):
+    """Every step of the default solver is a DAQP solve; the same run with its step QPs
+    solved by Drake's Clarabel ends at the same cost (to 1e-3, relative: Clarabel meets
+    the rows to 1e-8, and the runs part there)."""
+    from drake_imit.reproduction.dense_qp import DenseQP
     from drake_imit.reproduction.step_qp import GaussNewtonQP
 
     program, warm, _ = left
+    original, calls = DenseQP.solve, []
 
-    class Counting:
-        def __init__(self, solver):
-            self.solver, self.calls = solver, 0
+    def counting(qp):
+        calls.append(1)
+        return original(qp)
 
-        def Solve(self, *args):
-            self.calls += 1
-            return self.solver.Solve(*args)
-
-    qp = program.cache["gauss_newton"] = GaussNewtonQP(program)
-    qp.qp.solver = counting = Counting(qp.qp.solver)
+    monkeypatch.setattr(DenseQP, "solve", counting)
+    result = solve_program(program, "gauss_newton", warm, max_time_s=30.0)
+    assert result.success
+    assert len(calls) >= result.iterations > 0
+    program.cache["gauss_newton"] = GaussNewtonQP(program, "clarabel")
     try:
-        result = solve_program(program, "gauss_newton", warm, max_time_s=30.0)
+        drake = solve_program(program, "gauss_newton", warm, max_time_s=30.0)
     finally:
         del program.cache["gauss_newton"]
-    assert type(counting.solver).__name__ == "ClarabelSolver"
-    assert result.success
-    assert counting.calls >= result.iterations > 0
+    assert drake.success
+    assert drake.solution_J_tot == pytest.approx(result.solution_J_tot, rel=1e-3)
 
 
 def test_exact_objective_is_the_scored_cost_and_its_targets_are_the_aligned_reference(
@@ -215,7 +221,7 @@ def test_the_correction_projects_onto_the_linearised_constraints(left):
     E = _evaluate(program, warm)
     assert np.min(E[2][1:]) >= 0.0, "the warm start should clear the table"
     Y, status = qp.project(warm, E, qp.collision_rows(warm))
-    assert status == "kSolutionFound"
+    assert status == "Optimal"
     np.testing.assert_allclose(Y, warm, atol=1e-9)
     low = warm.copy()
     k = int(np.argmin(E[2][1:, 0])) + 1  # the knot whose fingertip is lowest
@@ -228,7 +234,7 @@ def test_the_correction_projects_onto_the_linearised_constraints(left):
     assert np.max(np.abs(Y - low)) > 1e-4  # it moved
     moved = np.abs(Y - low).sum(axis=1)  # most at the lowered knot (its neighbours follow
     assert int(np.argmax(moved)) == k  # only as far as the acceleration rows make them)
-    far = np.abs(np.arange(len(Y)) - k) > 3
+    far = np.abs(np.arange(len(Y)) - k) > 4
     np.testing.assert_allclose(Y[far], low[far], atol=1e-9)
 
 

@@ -86,6 +86,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "reproduction.feasibility",
         "reproduction.drake_nlp",
         "reproduction.objective",
+        "reproduction.dense_qp",
         "reproduction.step_qp",
         "reproduction.gauss_newton",
         "reproduction.solvers",

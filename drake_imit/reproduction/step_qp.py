@@ -1,7 +1,8 @@
-"""One step of the Gauss-Newton SQP: the step QP over Drake's Clarabel, built once per
-program and updated in place, with the table, collision and end-reach rows linearised
-at the current knots (:class:`GaussNewtonQP`; the SQP loop is
-:mod:`drake_imit.reproduction.gauss_newton`).
+"""One step of the Gauss-Newton SQP: the step QP, with the table, collision and end-reach
+rows linearised at the current knots (:class:`GaussNewtonQP`; the SQP loop is
+:mod:`drake_imit.reproduction.gauss_newton`), solved by DAQP as one dense QP
+(:mod:`drake_imit.reproduction.dense_qp`) or by a Drake QP solver on one Drake program
+built once per program and updated in place (:class:`StepProgram`).
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, OsqpSolver, SolverOptions
 
+from drake_imit.reproduction.dense_qp import DenseStepQP
 from drake_imit.reproduction.feasibility import FEASIBILITY_TOLERANCE
 from drake_imit.reproduction.program import (
     ReproductionProgram,
@@ -69,12 +71,15 @@ MOTION_TOLERANCE = 1e-10
 that fails a step."""
 
 
-STEP_QP_SOLVER = "clarabel"
-"""Drake's solver of the step QPs: ``"clarabel"`` (interior point: meets the rows to about
-1e-8, so a step needs no repair beyond :meth:`GaussNewtonQP._exactly_within_limits`) or
-``"osqp"`` (ADMM, 1e-5). On the default experiment Clarabel took 0.9x the time of the
-hand-written active-set method it replaced, OSQP 1.2x (``docs/solvers.md``, "The default
-path is a Drake solve")."""
+STEP_QP_SOLVERS = ("daqp", "clarabel", "osqp")
+"""The solvers of the step QPs: ``"daqp"`` (a dual active-set method for small dense QPs:
+exact, to rounding, on its final active set), or, on the step QP as a Drake program,
+Drake's ``"clarabel"`` (interior point: meets the rows to about 1e-8) or ``"osqp"``
+(ADMM, 1e-5). ``docs/solvers.md``, "The step QPs", has their times and accuracy."""
+
+
+STEP_QP_SOLVER = "daqp"
+"""The default solver of the step QPs (one of ``STEP_QP_SOLVERS``)."""
 
 
 CLARABEL_OPTIONS = {
@@ -112,7 +117,11 @@ def step_qp_solver(name: str) -> tuple[object, SolverOptions]:
             options.SetOption(solver.solver_id(), key, value)
         return solver, options
     if name != "osqp":
-        raise SolveError(f"unknown step QP solver {name!r}", solver="gauss_newton", status=name)
+        raise SolveError(
+            f"unknown Drake step QP solver {name!r} (one of clarabel, osqp)",
+            solver="gauss_newton",
+            status=name,
+        )
     solver = OsqpSolver()
     for key, value in OSQP_OPTIONS.items():
         options.SetOption(solver.solver_id(), key, value)
@@ -135,6 +144,7 @@ class StepProgram:
         program: ReproductionProgram,
         smooth: np.ndarray,
         n_rows: int,
+        solver: str,
     ) -> None:
         K = program.knots
         self.prog = MathematicalProgram()
@@ -155,7 +165,7 @@ class StepProgram:
             )
             for y in self.y[1:]
         ]
-        self.solver, self.options = step_qp_solver(STEP_QP_SOLVER)
+        self.solver, self.options = step_qp_solver(solver)
 
     def clear_rows(self) -> None:
         """Every knot's linearised rows back to none (0 within (-inf, inf))."""
@@ -171,12 +181,19 @@ class GaussNewtonQP:
     the start and the velocity limits are constant bounds. Each knot has its
     linearised table-clearance rows (the ``TABLE_ROWS`` lowest points within
     ``TABLE_WINDOW_M`` of their bounds) and its linearised collision row. The QP is
-    one Drake program (:class:`StepProgram`), solved by ``STEP_QP_SOLVER``.
+    solved by ``solver`` (one of ``STEP_QP_SOLVERS``): DAQP on the dense QP, or a Drake
+    solver on one Drake program (:class:`StepProgram`, built at its first solve).
     """
 
-    def __init__(self, program: ReproductionProgram) -> None:
+    def __init__(self, program: ReproductionProgram, solver: str = STEP_QP_SOLVER) -> None:
+        if solver not in STEP_QP_SOLVERS:
+            raise SolveError(
+                f"unknown step QP solver {solver!r} (one of {', '.join(STEP_QP_SOLVERS)})",
+                solver="gauss_newton",
+                status=solver,
+            )
         K = program.knots
-        self.program = program
+        self.program, self.solver = program, solver
         ws = program.terms.smooth_weight
         eye = np.eye(4)
         self.smooth = 2.0 * ws * np.block([[eye, -eye], [-eye, eye]])  # (8, 8) per interval
@@ -192,8 +209,18 @@ class GaussNewtonQP:
         self.b8 = np.zeros((K, 8))
         self.reach = program.kinematics.reach(program.arm)
         self.collision = None if program.collision is None else collision_rows(program)
-        self.qp = StepProgram(program, self.smooth, n_rows)
+        self.n_rows = n_rows
+        self.dense = DenseStepQP(program.lower, program.upper, *self.motion)
+        self._drake: StepProgram | None = None
         self.reset()
+
+    @property
+    def qp(self) -> StepProgram:
+        """The step QP as one Drake program (built at first use; a Drake solver's)."""
+        if self._drake is None:
+            self._drake = StepProgram(self.program, self.smooth, self.n_rows, self.solver)
+            self.on = np.zeros(self.program.knots, dtype=bool)  # its rows are all clear
+        return self._drake
 
     def tighten_dense_dips(self, X: np.ndarray) -> bool:
         """Raise the knot bounds of the table-clearance points that dip below their bound
@@ -246,7 +273,8 @@ class GaussNewtonQP:
         self.A[:] = 0.0
         self.lb[:] = -np.inf
         self.ub[:] = np.inf
-        self.qp.clear_rows()
+        if self._drake is not None:
+            self._drake.clear_rows()
 
     def collision_rows(self, X: np.ndarray) -> list[tuple[int, float, np.ndarray, np.ndarray]]:
         """(knot, penalty, gradient (4,) per rad, x_k (4,)) at knots that may be near contact.
@@ -301,15 +329,20 @@ class GaussNewtonQP:
                 rows.append(self.row_at[k])
         return rows
 
+    def _pair_costs(self, H: np.ndarray, b: np.ndarray, *, smooth: bool) -> None:
+        """The per-interval costs (``H8``, ``b8``) of the step model (H, b) over knot pairs."""
+        H8, b8 = self.H8, self.b8
+        H8[1:] = self.smooth if smooth else 0.0
+        H8[1:, 4:, 4:] += 2.0 * H[1:]
+        b8[1:, 4:] = 2.0 * b[1:]
+
     def push(
         self, H: np.ndarray, b: np.ndarray, active: np.ndarray, *, smooth: bool = True
     ) -> None:
         """Write the step model (H, b) and the active rows into the step program's bindings."""
         K = len(H)
+        self._pair_costs(H, b, smooth=smooth)
         H8, b8 = self.H8, self.b8
-        H8[1:] = self.smooth if smooth else 0.0
-        H8[1:, 4:, 4:] += 2.0 * H[1:]
-        b8[1:, 4:] = 2.0 * b[1:]
         qp = self.qp
         qp.costs[0].evaluator().UpdateCoefficients(2.0 * H[0], 2.0 * b[0])
         for k in range(1, K):
@@ -405,16 +438,23 @@ class GaussNewtonQP:
         self, X: np.ndarray, H: np.ndarray, b: np.ndarray, active: np.ndarray, *, smooth: bool
     ) -> tuple[np.ndarray | None, str]:
         """Minimise ``sum_k y_k' H_k y_k + 2 b_k' y_k`` (plus the smoothness, if ``smooth``)
-        over the rows set by :meth:`_linearise`, with Drake's ``STEP_QP_SOLVER``."""
-        self.push(H, b, active, smooth=smooth)
-        qp = self.qp
-        result = qp.solver.Solve(qp.prog, X.ravel(), qp.options)
-        status = result.get_solution_result().name
-        if not result.is_success():
+        over the rows set by :meth:`_linearise`, with the QP's ``solver``."""
+        if self.solver == "daqp":
+            self._pair_costs(H, b, smooth=smooth)
+            rows = (self.A, self.lb, self.ub)
+            dense = self.dense.assemble(2.0 * H[0], 2.0 * b[0], self.H8, self.b8, rows, active)
+            y, _, status = dense.solve()
+        else:
+            self.push(H, b, active, smooth=smooth)
+            qp = self.qp
+            result = qp.solver.Solve(qp.prog, X.ravel(), qp.options)
+            status = result.get_solution_result().name
+            y = np.asarray(result.get_x_val()) if result.is_success() else None
+        if y is None:
             return None, status
         # the QP solver meets the rows to its tolerance: the nearest knots that meet the
         # linear ones exactly
-        Y = self._exactly_within_limits(np.asarray(result.get_x_val()).reshape(len(X), 4))
+        Y = self._exactly_within_limits(y.reshape(len(X), 4))
         if self._motion_violation(Y) > MOTION_TOLERANCE:  # a failed step, not a bad one
             return None, f"{status}, off the motion limits"
         return Y, status
