@@ -13,6 +13,7 @@ import sys
 import termios
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import pytest
 
@@ -100,8 +101,8 @@ def test_preference_map_says_it_reruns_when_the_default_results_are_another_scen
 ) -> None:
     import drake_imit.experiment
 
-    class Rerun:
-        results = _hand_made_results("rerun")
+    class Rerun:  # an experiment whose results (io.results.Results) give this dict
+        results = SimpleNamespace(to_dict=lambda: _hand_made_results("rerun"))
 
     monkeypatch.setattr(drake_imit.experiment, "run_experiment", lambda *a, **k: Rerun())
     monkeypatch.chdir(tmp_path)

@@ -15,7 +15,7 @@ pytestmark = pytest.mark.slow
 CHECK = """
 import drake_imit, pathlib, sys
 from drake_imit.robot.robot_model import ArmKinematics, model_path
-from drake_imit.io.scenario import load_scenario
+from drake_imit.io.scenario_files import load_scenario
 assert drake_imit.__file__.startswith(sys.argv[1]), drake_imit.__file__
 for name in ("hoap2_arms.urdf", "human_arms.urdf", "package.xml"):
     assert model_path(name).is_file()
