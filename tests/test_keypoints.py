@@ -87,3 +87,29 @@ def test_bad_input_is_rejected_with_input_error() -> None:
         find_keypoints(np.arange(4.0), np.zeros(4), noise_std=0.0)
     with pytest.raises(InputError):
         find_keypoints(np.arange(4.0), np.zeros(3), noise_std=0.01)
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_prominent_peaks_are_scipys_find_peaks(seed: int) -> None:
+    """The compiled steps called directly give find_peaks' peaks and prominences exactly,
+    on smooth, noisy, plateaued and constant signals."""
+    from scipy.signal import find_peaks
+
+    from drake_imit.encoding.keypoints import prominent_peaks
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(3, 300))
+    t = np.linspace(0.0, 1.0, n)
+    kind = seed % 4
+    x = np.sin(2 * np.pi * rng.uniform(0.5, 6.0) * t) + rng.normal(0.0, 0.05 * (kind > 0), n)
+    if kind == 2:
+        x = np.round(x, 1)  # plateaus
+    if kind == 3:
+        x[: n // 2] = 0.0
+    for signal in (x, -x):
+        signal = np.ascontiguousarray(signal)
+        prominence = float(rng.uniform(0.0, 0.5))
+        expected, properties = find_peaks(signal, prominence=prominence)
+        peaks, prominences = prominent_peaks(signal, prominence)
+        np.testing.assert_array_equal(peaks, expected)
+        np.testing.assert_array_equal(prominences, properties["prominences"])

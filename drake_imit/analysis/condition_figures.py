@@ -251,15 +251,24 @@ def plot_condition(
     return figure
 
 
+TICKS = 4
+"""Fig. 6's ticks per axis, at most (``MaxNLocator`` bins)."""
+
+
 def _condition_axes() -> tuple[Figure, np.ndarray]:
     """Fig. 6's figure and its (8, 3) axes: four joint rows and three hand rows sharing
     time, then the top views. Each joint row shares its angle range across the columns;
     each hand row between the demonstrations and the generalisation (the robot's hand
     moves in its own space)."""
+    from matplotlib.ticker import MaxNLocator
+
     # a fixed layout: constrained layout costs three times the render on 24 axes
     figure = new_figure(12.0, 19.0, layout=None)
     figure.subplots_adjust(left=0.07, right=0.98, bottom=0.095, top=0.955, hspace=0.5, wspace=0.28)
     axes = figure.subplots(_TOP_ROW + 1, 3)
+    for ax in axes.flat:  # few ticks: making and drawing them was half of the render
+        ax.xaxis.set_major_locator(MaxNLocator(nbins=TICKS))
+        ax.yaxis.set_major_locator(MaxNLocator(nbins=TICKS))
     for row in range(_TOP_ROW):
         for col in range(3):
             if (row, col) != (0, 0):

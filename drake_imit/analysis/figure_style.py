@@ -45,6 +45,11 @@ ARM_COLOURS = {"left": "tab:blue", "right": "tab:orange"}
 FIGURE_DPI = 80
 """Resolution of the experiment's PNGs (the whole set renders in a few seconds)."""
 
+
+PNG_COMPRESSION = 1
+"""zlib level of the experiment's PNGs: level 1 encodes several times faster than
+Pillow's default 6, for files about a third larger (line art compresses well at either)."""
+
 TABLE_TOP = "#f3ead8"
 SHORT_GESTURE = {"ipsilateral": "ipsi.", "contralateral": "contra."}
 
@@ -59,7 +64,7 @@ def new_figure(width_in: float, height_in: float, *, layout: str | None = "const
 def figure_png(figure: Figure, *, dpi: int = FIGURE_DPI) -> bytes:
     """The PNG bytes of a figure (one render, no tight bbox); e.g. to show it in a notebook."""
     buffer = io.BytesIO()
-    figure.savefig(buffer, format="png", dpi=dpi)
+    figure.savefig(buffer, format="png", dpi=dpi, pil_kwargs={"compress_level": PNG_COMPRESSION})
     return buffer.getvalue()
 
 

@@ -31,7 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import sparse
-from scipy.signal import find_peaks, savgol_coeffs, savgol_filter
+from scipy.signal import savgol_coeffs, savgol_filter
+from scipy.signal._peak_finding_utils import _local_maxima_1d, _peak_prominences
 
 from drake_imit.util.errors import InputError
 
@@ -190,11 +191,22 @@ def _component_extrema(x: np.ndarray, prominence: float) -> tuple[np.ndarray, np
     trend = np.diff(np.sign(np.diff(x)))
     if not np.any(trend):  # monotone (or constant): no extremum, skip the peak search
         return np.zeros(0, dtype=int), np.zeros(0)
-    idx_max, p_max = find_peaks(x, prominence=prominence)
-    idx_min, p_min = find_peaks(-x, prominence=prominence)
-    idx = np.concatenate([idx_max, idx_min])
-    prom = np.concatenate([p_max["prominences"], p_min["prominences"]])
-    return idx, prom
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    idx_max, p_max = prominent_peaks(x, prominence)
+    idx_min, p_min = prominent_peaks(-x, prominence)
+    return np.concatenate([idx_max, idx_min]), np.concatenate([p_max, p_min])
+
+
+def prominent_peaks(x: np.ndarray, prominence: float) -> tuple[np.ndarray, np.ndarray]:
+    """The maxima of a 1-D float64 C-contiguous signal x whose prominence is at least
+    ``prominence``, and their prominences: ``scipy.signal.find_peaks(x,
+    prominence=prominence)`` as scipy computes it, its two compiled steps called
+    directly (eq. 1's alignment finds peaks about 16,000 times per experiment, and the
+    Python checks around them cost more than the search)."""
+    peaks, _, _ = _local_maxima_1d(x)
+    prominences = _peak_prominences(x, peaks, -1)[0]  # wlen -1: the whole signal
+    keep = prominence <= prominences
+    return peaks[keep], prominences[keep]
 
 
 def find_keypoints(

@@ -314,6 +314,7 @@ class LeftRightHMM:
         self.stds_ = np.sqrt(model._covars_) * scale
         self.log_likelihoods_ = np.asarray(history) - log_jac
         self.end_prob_ = end_prob / end_prob.sum()
+        self._log_tables: dict[bool, tuple[np.ndarray, ...]] = {}  # (see _log_parameters)
         self.training_sequences_ = tuple(seqs)
         self.fit_messages_ = tuple(messages)
         finite = all(
@@ -359,7 +360,14 @@ class LeftRightHMM:
 
     def _log_parameters(self, use_end: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """log start (n,), log transitions (n, n) and log end (n,; zeros without
-        ``use_end``) probabilities, -inf where a probability is 0."""
+        ``use_end``) probabilities, -inf where a probability is 0; computed once per fit
+        (eq. 1's alignment decodes thousands of sequences with one model)."""
+        tables = self.__dict__.setdefault("_log_tables", {})
+        if use_end not in tables:
+            tables[use_end] = self._log_parameters_now(use_end)
+        return tables[use_end]
+
+    def _log_parameters_now(self, use_end: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         with np.errstate(divide="ignore"):
             log_start = np.log(self.model_.startprob_)
             log_a = np.log(self.model_.transmat_)
