@@ -308,3 +308,26 @@ def test_a_bench_reach_naming_nothing_in_its_scenario_is_refused_by_its_field(fi
 
     with pytest.raises(InputError, match=rf"bench_hoap2.toml: bench\.{field} = '{value}'"):
         synthetic_case(**{field: value})
+
+
+def test_the_experiment_row_reads_every_stage_of_a_run_and_its_ratios(results):
+    """The bench's experiment row from a real run's ``timings_s``: every stage with its
+    clock (the CPU ones summed over workers), the totals, and the solves' CPU over the
+    baseline's, each an independent division of the run's own numbers."""
+    from drake_imit.analysis.bench_stages import RATIO_STAGES, stage_row, stages_markdown
+    from drake_imit.outcomes import CPU_STAGES
+
+    timings = results["timings_s"]
+    row = stage_row(timings)
+    assert set(row["stages"]) == set(timings) - {"total", "cpu_total"}
+    for name in ("simulation", "figures", "replay", "optimisation", "gesture_check"):
+        assert name in row["stages"], name
+    assert {n for n, s in row["stages"].items() if s["clock"] == "cpu"} == CPU_STAGES & set(timings)
+    assert row["wall_s"] == timings["total"] and row["cpu_s"] == timings["cpu_total"]
+    for name in RATIO_STAGES:
+        assert row["ratio_to_baseline_cpu"][name] == pytest.approx(
+            timings[name] / timings["baseline"]
+        )
+    table = "\n".join(stages_markdown(row))
+    assert table.count("\n| ") == len(row["stages"]) + 1  # the header and one line per stage
+    assert f"| optimisation | {timings['optimisation']:.2f} | cpu |" in table

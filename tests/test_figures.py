@@ -204,6 +204,24 @@ def test_fig6_shares_angle_ranges_draws_the_limits_and_plots_x_y_z_against_time(
         assert all((ln.get_markerfacecolor() == "none") != present for ln in rings)
 
 
+def test_fig6_on_a_shared_canvas_is_byte_identical_to_fig6_on_a_new_figure(experiment):
+    """A canvas drawn on again (the experiment's Fig. 6 batches) leaves nothing of the
+    condition before: each PNG is the one a new figure gives, in either order."""
+    from drake_imit.analysis.figure_style import figure_png
+
+    limits = condition_figures.robot_limits(experiment.scenario.robot)
+    dots = experiment.scenario.dots
+    outcomes = [experiment.conditions[0], experiment.conditions[-1], experiment.conditions[0]]
+    new = [figure_png(condition_figures.plot_condition(o, dots, limits=limits)) for o in outcomes]
+    canvas = condition_figures.ConditionCanvas()
+    shared = [
+        figure_png(condition_figures.plot_condition(o, dots, limits=limits, canvas=canvas))
+        for o in outcomes
+    ]
+    assert new[0] != new[1]  # two different conditions: the comparison can fail
+    assert shared == new
+
+
 def test_fig6_time_axis_is_not_stretched_by_a_keypoint_past_the_curve(experiment):
     outcome = experiment.conditions[0]
     encoded = outcome.encoded

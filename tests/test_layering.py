@@ -113,6 +113,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "analysis.sweep_runner",
         "analysis.robustness",
         "analysis.bench",
+        "analysis.bench_stages",
         "analysis.bench_report",
         "analysis.compare",
     ),

@@ -12,6 +12,7 @@ import textwrap
 from pathlib import Path
 
 from drake_imit.analysis.bench import run_bench, synthetic_case
+from drake_imit.analysis.bench_stages import experiment_stages, stages_markdown
 from drake_imit.analysis.figure_style import figure_png
 from drake_imit.analysis.solver_figures import plot_bench
 from drake_imit.util.atomic_io import ensure_writable_dir, write_bytes, write_json, write_text
@@ -45,6 +46,7 @@ def bench_markdown(bench: dict) -> str:
         *_scaling_lines(bench),
         *_bench_summary_lines(bench.get("summary", {})),
         *_like_for_like_lines(bench),
+        *(stages_markdown(bench["experiment"]) if "experiment" in bench else []),
     ]
     return "\n".join(lines) + "\n"
 
@@ -183,12 +185,15 @@ def _bench_summary_lines(summary: dict) -> list[str]:
 
 
 def bench_command(out_dir: str | Path, *, repeats: int = 5) -> int:
-    """``drake-imit bench``: the bench on :func:`synthetic_case` into ``bench.json`` / ``.md``.
+    """``drake-imit bench``: the bench on :func:`synthetic_case`, and the row of the whole
+    experiment's stages (:func:`~drake_imit.analysis.bench_stages.experiment_stages`), into
+    ``bench.json`` / ``.md``.
 
     Returns the exit code (0); the report is in the files.
     """
     out = ensure_writable_dir(out_dir)
     bench = run_bench(synthetic_case(), repeats=repeats)
+    bench["experiment"] = experiment_stages()
     write_json(out / "bench.json", bench)
     write_text(out / "bench.md", bench_markdown(bench))
     write_bytes(out / "bench.png", figure_png(plot_bench(bench["rows"])))

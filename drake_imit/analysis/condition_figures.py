@@ -171,6 +171,7 @@ def plot_condition(
     dots: Sequence[Dot],
     *,
     limits: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
+    canvas: ConditionCanvas | None = None,
 ) -> Figure:
     """Figure 6 analogue for one condition: demonstrations | generalisation | reproduction.
 
@@ -193,6 +194,9 @@ def plot_condition(
         The scenario's dots (``Scenario.dots``), for their names and colours.
     limits : mapping arm -> (lower (4,), upper (4,)), optional
         The robot's anatomical joint limits, radians (:func:`robot_limits`).
+    canvas : ConditionCanvas, optional
+        Draw on this figure (cleared of the condition drawn on it before) instead of a
+        new one: the figures of several conditions share their axes and ticks.
 
     Returns
     -------
@@ -200,7 +204,7 @@ def plot_condition(
     """
     encoded = outcome.encoded
     condition = encoded.condition
-    figure, axes = _condition_axes()
+    figure, axes = (canvas or ConditionCanvas()).fresh()
     figure.suptitle(
         f"{condition_title(condition.id)}: demonstrations | HMM generalisation | robot reproduction"
     )
@@ -253,6 +257,39 @@ def plot_condition(
 
 TICKS = 4
 """Fig. 6's ticks per axis, at most (``MaxNLocator`` bins)."""
+
+
+class ConditionCanvas:
+    """Fig. 6's figure and axes (:func:`_condition_axes`), drawn on again for the next
+    condition.
+
+    Making the 24 axes and their tick artists is about 40 % of drawing a Fig. 6; a canvas
+    makes them once. :meth:`fresh` removes what a condition drew (its lines, the figure's
+    legends) and resets each axes' data limits, autoscaling and colour cycle, so the next
+    condition draws as on a new figure: the PNGs are byte-identical to those of new
+    figures (``tests/test_figures.py``).
+    """
+
+    def __init__(self) -> None:
+        self.figure, self.axes = _condition_axes()
+        self._drawn = False
+
+    def fresh(self) -> tuple[Figure, np.ndarray]:
+        """The figure and its (8, 3) axes, cleared of the previous condition."""
+        from matplotlib.transforms import Bbox
+
+        if self._drawn:
+            for legend in list(self.figure.legends):
+                legend.remove()
+            for ax in self.axes.flat:
+                for artist in [*ax.lines, *ax.collections, *ax.patches, *ax.texts, *ax.images]:
+                    artist.remove()
+                ax.dataLim.set_points(Bbox.null().get_points())
+                ax.ignore_existing_data_limits = True
+                ax.set_prop_cycle(None)
+                ax.set_autoscale_on(True)
+        self._drawn = True
+        return self.figure, self.axes
 
 
 def _condition_axes() -> tuple[Figure, np.ndarray]:

@@ -17,7 +17,12 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from drake_imit.analysis.condition_figures import plot_condition, plot_demonstrations, robot_limits
+from drake_imit.analysis.condition_figures import (
+    ConditionCanvas,
+    plot_condition,
+    plot_demonstrations,
+    robot_limits,
+)
 from drake_imit.analysis.figure_style import (
     condition_title,
     figure_png,
@@ -32,7 +37,7 @@ from drake_imit.analysis.solver_figures import (
     plot_solver_comparison,
 )
 from drake_imit.analysis.table_figures import plot_table1_weights, plot_table2_heatmap
-from drake_imit.util.parallel import fork_map
+from drake_imit.util.parallel import MAX_WORKERS, fork_map
 from drake_imit.util.progress import bar
 
 if TYPE_CHECKING:
@@ -107,18 +112,23 @@ def write_figures(experiment: Experiment, folder: str | Path) -> list[Path]:
         The files written, in that order.
     """
     folder = Path(folder)
-    # The slowest figure first, so that the two workers finish together.
-    jobs: list[tuple[str, Callable[[], Figure]]] = [
-        ("fig45_hand_paths.png", partial(plot_hand_paths, experiment))
-    ]
     limits = robot_limits(experiment.scenario.robot)
-    for outcome in experiment.conditions:
-        jobs.append(
+    # Fig. 6 in one batch per worker, each on one canvas (its axes made once); the
+    # batches first, the slowest single figure next, so that the workers finish together.
+    conditions = experiment.conditions
+    batches: list[list[tuple[str, Callable[[], Figure]]]] = [
+        [
             (
                 f"fig6_{outcome.encoded.condition.id}.png",
                 partial(plot_condition, outcome, experiment.scenario.dots, limits=limits),
             )
-        )
+            for outcome in conditions[first::MAX_WORKERS]
+        ]
+        for first in range(min(MAX_WORKERS, len(conditions)))
+    ]
+    jobs: list[tuple[str, Callable[[], Figure]]] = [
+        ("fig45_hand_paths.png", partial(plot_hand_paths, experiment))
+    ]
     jobs += [
         ("table2_heatmap.png", partial(plot_table2_heatmap, experiment)),
         ("table1_weights.png", partial(plot_table1_weights, experiment.results)),
@@ -130,21 +140,35 @@ def write_figures(experiment: Experiment, folder: str | Path) -> list[Path]:
                 partial(plot_preference_maps, outcome),
             )
         )
-    return _render(jobs, folder)
+    written = _render(batches, jobs, folder)
+    order = [f"fig6_{outcome.encoded.condition.id}.png" for outcome in conditions]
+    order += [name for name, _ in jobs]
+    return sorted(written, key=lambda path: order.index(path.name))
 
 
-def _render(jobs: list[tuple[str, Callable[[], Figure]]], folder: Path) -> list[Path]:
-    """Render and save the jobs on the machine's cores (:func:`parallel.fork_map`).
+def _render(
+    batches: list[list[tuple[str, Callable[..., Figure]]]],
+    jobs: list[tuple[str, Callable[[], Figure]]],
+    folder: Path,
+) -> list[Path]:
+    """Render and save the Fig. 6 batches (each on one :class:`ConditionCanvas`) and the
+    other jobs on the machine's cores (:func:`parallel.fork_map`).
 
     Each file is written atomically by the process that renders it.
     """
-    with bar(len(jobs), "figures", unit="figures") as done:
-        return fork_map(
-            [partial(_render_and_save, make, folder / name) for name, make in jobs],
-            stage="figures",
-            on_done=done,
-        )
+    tasks = [partial(_render_batch, batch, folder) for batch in batches]
+    tasks += [partial(_render_batch, [job], folder, canvas=False) for job in jobs]
+    with bar(len(tasks), "figures", unit="figure jobs") as done:
+        return [path for paths in fork_map(tasks, stage="figures", on_done=done) for path in paths]
 
 
-def _render_and_save(make: Callable[[], Figure], out: Path) -> Path:
-    return save_png(make(), out)
+def _render_batch(
+    batch: list[tuple[str, Callable[..., Figure]]], folder: Path, *, canvas: bool = True
+) -> list[Path]:
+    """Render and save each job of a batch in turn, on one shared canvas if ``canvas``."""
+    shared = ConditionCanvas() if canvas else None
+    written = []
+    for name, make in batch:
+        figure = make(canvas=shared) if canvas else make()
+        written.append(save_png(figure, folder / name))
+    return written

@@ -1,4 +1,4 @@
-"""The Gauss-Newton SQP over Drake's Clarabel: the default solver of a reproduction program.
+"""The Gauss-Newton SQP: the default solver of a reproduction program.
 
 ``gauss_newton`` (the solver ``"gauss_newton"``) minimises the *exact* eq. 4 cost,
 the one the result is scored by (the dense trajectory, Viterbi-aligned; the
@@ -46,9 +46,10 @@ Each iteration solves ``min |r + J dx|^2 + mu |dx|^2`` subject to the
 linearised constraints (limits, velocity limits, table clearance of the whole
 arm (``clearance.TableClearance``), minimum distance, start fixed); the model comes
 from the program's least-squares terms (``evaluators.LeastSquaresTerms.gauss_newton``)
-with the weights and targets of the objective. The step QP is one Drake
-``MathematicalProgram`` built once per program and updated in place
-(``step_qp.StepProgram``), solved by Clarabel. Levenberg damping mu is relative to the model's
+with the weights and targets of the objective. The step QP is one dense QP solved by
+DAQP (``dense_qp``; Drake's Clarabel or OSQP on ``step_qp.StepProgram``, a Drake
+``MathematicalProgram`` built once per program and updated in place, are the
+alternatives: ``step_qp.STEP_QP_SOLVERS``). Levenberg damping mu is relative to the model's
 mean diagonal. The minimum-distance constraint is only linearised at knots
 that can be near contact: a knot whose last evaluation found every pair farther
 than ``NEAR_CONTACT_M`` is skipped until a corner of the arm's collision boxes
