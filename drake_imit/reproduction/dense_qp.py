@@ -101,7 +101,8 @@ class DenseStepQP:
     The cost is a per-knot term over ``(y_k-1, y_k)`` ((8, 8) ``H8[k]``, (8,) ``b8[k]``,
     k >= 1) plus one over ``y_0`` ((4, 4), (4,)); the rows are the motion rows ``|D y| <=
     bound`` (held fixed) and, at the active knots, each knot's rows ``lb <= A_k y_k <=
-    ub``.
+    ub``. The assembly is vectorised over the knots: each Hessian entry is summed in the
+    order a sum over the pairs would (pair k's, then pair k + 1's, then y_0's term).
     """
 
     def __init__(
@@ -112,10 +113,13 @@ class DenseStepQP:
         self.lower, self.upper = lower.ravel().astype(float), upper.ravel().astype(float)
         self.D = np.asarray(D.toarray() if hasattr(D, "toarray") else D, dtype=float)
         self.bound = np.asarray(bound, dtype=float)
-        # where each (8, 8) pair block and each (8,) pair vector lands in H (n, n) and f (n,)
-        pair = (4 * np.arange(K - 1)[:, None] + np.arange(8)[None, :]).astype(np.intp)
-        self._pair_f = pair.ravel()
-        self._pair_H = (pair[:, :, None] * self.n + pair[:, None, :]).ravel()
+        k = np.arange(K)
+        block = 4 * k[:, None, None] * (self.n + 1) + (
+            np.arange(4)[:, None] * self.n + np.arange(4)[None, :]
+        )  # (K, 4, 4): the flat index of knot k's diagonal block in H
+        self._diagonal = block
+        self._above = block[:-1] + 4  # (K - 1, 4, 4): block (k, k + 1)
+        self._below = block[:-1] + 4 * self.n  # block (k + 1, k)
 
     def assemble(
         self,
@@ -130,27 +134,28 @@ class DenseStepQP:
         per-knot rows ``rows = (A (K, r, 4), lb (K, r), ub (K, r))`` of the ``active``
         knots (k >= 1; a row unbounded on both sides is left out)."""
         n = self.n
-        H = np.bincount(self._pair_H, weights=H8[1:].ravel(), minlength=n * n).reshape(n, n)
-        H[:4, :4] += H0
-        f = np.bincount(self._pair_f, weights=b8[1:].ravel(), minlength=n)
-        f[:4] += b0
+        H = np.zeros(n * n)
+        diagonal = np.zeros((self.K, 4, 4))
+        diagonal[1:] = H8[1:, 4:, 4:]  # pair k's block at y_k, then pair k + 1's
+        diagonal[:-1] += H8[1:, :4, :4]
+        diagonal[0] += H0
+        H[self._diagonal] = diagonal
+        H[self._above] = H8[1:, :4, 4:]
+        H[self._below] = H8[1:, 4:, :4]
+        f = np.zeros((self.K, 4))
+        f[1:] = b8[1:, 4:]
+        f[:-1] += b8[1:, :4]
+        f[0] += b0
         A_k, lb_k, ub_k = rows
-        blocks, lows, highs = [self.D], [-self.bound], [self.bound]
-        for k in np.flatnonzero(active):
-            if k == 0:
-                continue
-            keep = np.isfinite(lb_k[k]) | np.isfinite(ub_k[k])
-            if not keep.any():
-                continue
-            block = np.zeros((int(keep.sum()), n))
-            block[:, 4 * k : 4 * k + 4] = A_k[k][keep]
-            blocks.append(block)
-            lows.append(lb_k[k][keep])
-            highs.append(ub_k[k][keep])
+        use = active.copy()
+        use[0] = False
+        knot, row = np.nonzero(use[:, None] & (np.isfinite(lb_k) | np.isfinite(ub_k)))
+        A_rows = np.zeros((len(knot), self.K, 4))
+        A_rows[np.arange(len(knot)), knot] = A_k[knot, row]
         return DenseQP(
-            H=H,
-            f=f,
-            A=np.vstack(blocks),
-            lower=np.concatenate([self.lower, *lows]),
-            upper=np.concatenate([self.upper, *highs]),
+            H=H.reshape(n, n),
+            f=f.ravel(),
+            A=np.vstack([self.D, A_rows.reshape(len(knot), n)]),
+            lower=np.concatenate([self.lower, -self.bound, lb_k[knot, row]]),
+            upper=np.concatenate([self.upper, self.bound, ub_k[knot, row]]),
         )
