@@ -37,7 +37,7 @@ from pydrake.multibody.tree import (
     ModelInstanceIndex,
     RevoluteJoint,
 )
-from pydrake.solvers import MathematicalProgram, Solve
+from pydrake.solvers import MathematicalProgram, SnoptSolver, Solve, SolverOptions
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_imit.io.scenario import ANATOMICAL_ANGLES, BodySpec
@@ -602,7 +602,7 @@ class ArmKinematics:
         ``keep_clear`` if given)."""
         best_q, best_d = starts[0], np.inf
         for start in starts:
-            result = Solve(prog, start)
+            result = _solve_best_reach(prog, start)
             q = np.clip(result.GetSolution(q_var), lower, upper)
             if keep_clear is not None and keep_clear(q)[0] > 1.0 + 1e-6:
                 continue
@@ -610,6 +610,27 @@ class ArmKinematics:
             if d < best_d:
                 best_q, best_d = q, d
         return best_q, best_d
+
+
+BEST_REACH_MAJOR_ITERATIONS = 100
+"""SNOPT's major-iteration limit in a best-reach solve (four variables; an iteration count,
+not a clock). On the G1, whose minimum-distance constraint runs over mesh hulls, a few
+starts spend up to 0.9 s in line searches at a hull edge before SNOPT stops with info 41
+("current point cannot be improved"); with the limit the 31 best reaches of its experiment
+take 14.9 instead of 28.4 s of CPU, 24 of them identical and the other 7 within 2.1e-5
+rad and 9e-9 m of the unlimited ones (no better or worse: the hull edge is where they
+stop). A solve that converges takes far fewer iterations."""
+
+
+def _solve_best_reach(prog: MathematicalProgram, start: NDArray) -> object:
+    """One best-reach solve from ``start``: SNOPT with ``BEST_REACH_MAJOR_ITERATIONS``
+    (Drake's choice of solver, with its defaults, where SNOPT is missing)."""
+    solver = SnoptSolver()
+    if not solver.available():
+        return Solve(prog, start)
+    options = SolverOptions()
+    options.SetOption(solver.solver_id(), "Major iterations limit", BEST_REACH_MAJOR_ITERATIONS)
+    return solver.Solve(prog, start, options)
 
 
 def body_kinematics(body: BodySpec, field: str = "robot") -> ArmKinematics:
