@@ -330,3 +330,16 @@ def test_internals_lists_every_module_once_and_no_other():
     assert sorted(m for m in set(listed) if listed.count(m) > 1) == [], "listed twice"
     assert sorted(set(placed) - set(listed)) == [], "modules missing from docs/internals.md"
     assert sorted(set(listed) - set(placed)) == [], "docs/internals.md lists no such module"
+
+
+MAX_MODULE_LINES = 700
+"""The longest a module may be (issue 32: modules small and named after their stage)."""
+
+
+def test_no_module_is_over_the_line_limit():
+    long = {
+        name: n
+        for name, path in module_files(PACKAGE).items()
+        if (n := len(path.read_text().splitlines())) > MAX_MODULE_LINES
+    }
+    assert long == {}, f"over {MAX_MODULE_LINES} lines: {long}"

@@ -613,13 +613,10 @@ class ArmKinematics:
 
 
 BEST_REACH_MAJOR_ITERATIONS = 100
-"""SNOPT's major-iteration limit in a best-reach solve (four variables; an iteration count,
-not a clock). On the G1, whose minimum-distance constraint runs over mesh hulls, a few
-starts spend up to 0.9 s in line searches at a hull edge before SNOPT stops with info 41
-("current point cannot be improved"); with the limit the 31 best reaches of its experiment
-take 14.9 instead of 28.4 s of CPU, 24 of them identical and the other 7 within 2.1e-5
-rad and 9e-9 m of the unlimited ones (no better or worse: the hull edge is where they
-stop). A solve that converges takes far fewer iterations."""
+"""SNOPT's major-iteration limit in a best-reach solve (an iteration count, not a clock). On
+the G1 (minimum distance over mesh hulls) some starts spent up to 0.9 s at a hull edge
+before info 41; with the limit its 31 best reaches take 14.9 s of CPU instead of 28.4 s,
+24 identical, 7 within 2.1e-5 rad and 9e-9 m ("Best reach" in ``docs/performance.md``)."""
 
 
 def _solve_best_reach(prog: MathematicalProgram, start: NDArray) -> object:
