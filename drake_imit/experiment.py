@@ -275,12 +275,9 @@ def _run_experiment(
         ramps = calibrated_ramps(scenario)
 
     encode = partial(encode_condition, **encoding_inputs(scenario))
-    prepared = [
-        _encode_and_map(
-            condition, demonstrations, encode, ramps, setup, best_reach, timings, progress
-        )
-        for condition in scenario.conditions
-    ]
+    prepared = _encode_and_map(
+        scenario.conditions, demonstrations, encode, ramps, setup, timings, progress
+    )
     with timings.stage("candidates"):
         prepared = _with_best_reaches(prepared, best_reach)
 
@@ -376,25 +373,32 @@ class _Prepared:
 
 
 def _encode_and_map(
-    condition: Any,
+    conditions: Sequence[Any],
     demonstrations: Sequence[Any],
     encode: Callable[..., EncodedCondition],
     ramps: Ramps,
     setup: RobotSetup,
-    best_reach: BestReach,
     timings: Timings,
     progress: Progress,
-) -> _Prepared:
-    """Sections II-III for one condition: HMMs and weights (``encode``: ``encode_condition``
-    with the scenario's sensors, dots and seed), then the robot's candidates."""
-    progress(f"{condition.id}: encoding")
-    with timings.stage("encoding"):
-        encoded = encode(condition, demonstrations, ramps)
+) -> list[_Prepared]:
+    """Sections II-III for each condition: HMMs and weights (``encode``: ``encode_condition``
+    with the scenario's sensors, dots and seed; the conditions on the machine's cores, each
+    from its own seed), then the robot's candidates."""
+    from drake_imit.util.parallel import fork_map
+
+    for condition in conditions:
+        progress(f"{condition.id}: encoding")
+    with timings.stage("encoding"), bar(len(conditions), "encoding", unit="conditions") as done:
+        jobs = [partial(encode, condition, demonstrations, ramps) for condition in conditions]
+        encoded_all = fork_map(jobs, stage="encoding", on_done=done)
+    prepared = []
     with timings.stage("candidates"):
-        reference, candidates = robot_reference(
-            encoded, setup.rest_hand_m, setup.rest_posture, ramps
-        )
-    return _Prepared(encoded, reference, tuple(candidates), ())
+        for encoded in encoded_all:
+            reference, candidates = robot_reference(
+                encoded, setup.rest_hand_m, setup.rest_posture, ramps
+            )
+            prepared.append(_Prepared(encoded, reference, tuple(candidates), ()))
+    return prepared
 
 
 def _reproduce_candidates(
