@@ -76,6 +76,16 @@ def test_the_body_really_moves(moving) -> None:
     assert np.linalg.norm(c7[-1] - c7[0]) > 0.03  # the trunk leans
 
 
+def _imported(tmp_path, kind: str, files: list, labels_text: str, scenario) -> tuple:
+    """The demonstrations ``drake-imit import`` makes of ``files`` (``kind``: c3d or bvh)
+    with the labels file ``labels_text``, read back as the experiment reads them."""
+    (tmp_path / "labels.toml").write_text(labels_text)
+    labels = load_labels(tmp_path / "labels.toml")
+    return import_recordings(
+        read_recordings(kind, files, labels, ["red", "green"]), labels, scenario
+    )
+
+
 @pytest.mark.parametrize("spoilt", [False, True], ids=["clean", "noise-dropouts-gap"])
 def test_c3d_round_trip_with_a_moving_girdle_and_trunk(tmp_path, moving, spoilt) -> None:
     """With 2 mm noise, 5 % dropouts and a 0.3 s fingertip gap: angles within 1 deg RMS
@@ -90,11 +100,7 @@ def test_c3d_round_trip_with_a_moving_girdle_and_trunk(tmp_path, moving, spoilt)
             markers = spoil(t, markers, rng, gap=(f"{demo.arm[0].upper()}_FINGERTIP", 0.6, 0.3))
         files.append(write_c3d(tmp_path / f"trial{i:02d}.c3d", markers, C3D_RATE_HZ))
         entries.append(label_of(f"trial{i:02d}", demo))
-    (tmp_path / "labels.toml").write_text(labels_toml(entries))
-    labels = load_labels(tmp_path / "labels.toml")
-    out = import_recordings(
-        read_recordings("c3d", files, labels, ["red", "green"]), labels, scenario
-    )
+    out = _imported(tmp_path, "c3d", files, labels_toml(entries), scenario)
     for angle, idle, hand in errors(out, pairs):
         assert angle < 1.0 and idle < 1.0
         assert hand < 0.005
@@ -110,11 +116,8 @@ def test_without_thorax_markers_the_trunk_is_held_still_and_the_lean_shows(
     demo, body = pairs[i]
     _, markers = marker_motion(scenario, demo, C3D_RATE_HZ, body=body, trunk=False)
     files = [write_c3d(tmp_path / f"trial{i:02d}.c3d", markers, C3D_RATE_HZ)]
-    (tmp_path / "labels.toml").write_text(labels_toml([label_of(f"trial{i:02d}", demo)]))
-    labels = load_labels(tmp_path / "labels.toml")
-    (out,) = import_recordings(
-        read_recordings("c3d", files, labels, ["red", "green"]), labels, scenario
-    )
+    labels = labels_toml([label_of(f"trial{i:02d}", demo)])
+    (out,) = _imported(tmp_path, "c3d", files, labels, scenario)
     a = demo.arm_index
     idle = rms_angle_deg(out.joint_angles[:, 1 - a], demo.joint_angles[:, 1 - a])
     assert idle > 1.0
@@ -141,11 +144,7 @@ def test_bvh_round_trip_with_a_moving_girdle_and_trunk(tmp_path, moving, jitter_
             )
         )
         entries.append(label_of(f"take{i:02d}", demo))
-    (tmp_path / "labels.toml").write_text(labels_toml(entries, DOTS_TOML))
-    labels = load_labels(tmp_path / "labels.toml")
-    out = import_recordings(
-        read_recordings("bvh", files, labels, ["red", "green"]), labels, scenario
-    )
+    out = _imported(tmp_path, "bvh", files, labels_toml(entries, DOTS_TOML), scenario)
     for angle, idle, hand in errors(out, pairs):
         assert angle < 1.0 and idle < 1.0
         assert hand < 0.005

@@ -25,7 +25,7 @@ import time
 import uuid
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -636,14 +636,7 @@ def bench_sweep(
     if max_points is not None and max_points < 1:
         raise InputError.at(None, "max_points", max_points, "at least 1 point (or None: all)")
     points = sweep.points[:max_points] if max_points is not None else sweep.points
-    bench = Sweep(
-        name=sweep.name,
-        source=sweep.source,
-        base=sweep.base,
-        points=points,
-        options=sweep.options,
-        retries=sweep.retries,
-    )
+    bench = replace(sweep, points=points)
     runs = []
     for n_workers in n_workers_list:
         with tempfile.TemporaryDirectory(prefix="drake-imit-bench-") as folder:
