@@ -113,18 +113,20 @@ def write_figures(experiment: Experiment, folder: str | Path) -> list[Path]:
     """
     folder = Path(folder)
     limits = robot_limits(experiment.scenario.robot)
-    # Fig. 6 in one batch per worker, each on one canvas (its axes made once); the
-    # batches first, the slowest single figure next, so that the workers finish together.
+    # Fig. 6 in one batch per worker (consecutive conditions), each on one canvas (its axes
+    # made once); the batches first, the slowest single figure next, so that the workers
+    # finish together.
     conditions = experiment.conditions
-    batches: list[list[tuple[str, Callable[[], Figure]]]] = [
+    per_batch = max(1, -(-len(conditions) // MAX_WORKERS))  # ceiling division
+    batches: list[list[tuple[str, Callable[..., Figure]]]] = [
         [
             (
                 f"fig6_{outcome.encoded.condition.id}.png",
                 partial(plot_condition, outcome, experiment.scenario.dots, limits=limits),
             )
-            for outcome in conditions[first::MAX_WORKERS]
+            for outcome in conditions[first : first + per_batch]
         ]
-        for first in range(min(MAX_WORKERS, len(conditions)))
+        for first in range(0, len(conditions), per_batch)
     ]
     jobs: list[tuple[str, Callable[[], Figure]]] = [
         ("fig45_hand_paths.png", partial(plot_hand_paths, experiment))
@@ -140,10 +142,7 @@ def write_figures(experiment: Experiment, folder: str | Path) -> list[Path]:
                 partial(plot_preference_maps, outcome),
             )
         )
-    written = _render(batches, jobs, folder)
-    order = [f"fig6_{outcome.encoded.condition.id}.png" for outcome in conditions]
-    order += [name for name, _ in jobs]
-    return sorted(written, key=lambda path: order.index(path.name))
+    return _render(batches, jobs, folder)
 
 
 def _render(

@@ -362,7 +362,7 @@ class LeftRightHMM:
         """log start (n,), log transitions (n, n) and log end (n,; zeros without
         ``use_end``) probabilities, -inf where a probability is 0; computed once per fit
         (eq. 1's alignment decodes thousands of sequences with one model)."""
-        tables = self.__dict__.setdefault("_log_tables", {})
+        tables = self._log_tables  # set by fit (log_emission has checked the model is fitted)
         if use_end not in tables:
             tables[use_end] = self._log_parameters_now(use_end)
         return tables[use_end]

@@ -75,7 +75,8 @@ STEP_QP_SOLVERS = ("daqp", "clarabel", "osqp")
 """The solvers of the step QPs: ``"daqp"`` (a dual active-set method for small dense QPs:
 exact, to rounding, on its final active set), or, on the step QP as a Drake program,
 Drake's ``"clarabel"`` (interior point: meets the rows to about 1e-8) or ``"osqp"``
-(ADMM, 1e-5). ``docs/solvers.md``, "The step QPs", has their times and accuracy."""
+(ADMM, 1e-5). ``docs/solvers.md``, "The default path is a Drake program, its steps dense
+QPs", has their times and accuracy."""
 
 
 STEP_QP_SOLVER = "daqp"
