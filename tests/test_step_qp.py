@@ -8,12 +8,15 @@ Drake program.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 import pytest
 from pydrake.solvers import ClarabelSolver, MathematicalProgram, SolverOptions
 
 from drake_imit.analysis.bench import baseline_of, warm_knots
 from drake_imit.reproduction.dense_qp import DenseQP, kkt_residual
+from drake_imit.reproduction.program import motion_rows
 from drake_imit.reproduction.solvers import solve_program
 
 RECORDED = 100
@@ -29,16 +32,26 @@ LABELS = (
 """The conditions whose reaches (both candidate arms) the QPs are recorded from."""
 
 
+class Recorded(NamedTuple):
+    """One recorded step QP, DAQP's solution and multipliers (simple bounds, then the
+    motion rows, then the linearised rows from ``linearised`` on)."""
+
+    qp: DenseQP
+    x: np.ndarray
+    lam: np.ndarray
+    linearised: int
+
+
 @pytest.fixture(scope="module")
-def recorded(default_cases) -> list[tuple[DenseQP, np.ndarray, np.ndarray]]:
-    """(QP, DAQP's solution, its multipliers) of the step QPs of a few real runs."""
-    seen = []
+def recorded(default_cases) -> list[Recorded]:
+    """The step QPs of a few real runs, with DAQP's answers."""
+    seen, motion = [], [0]
     original = DenseQP.solve
 
     def recording(qp):
         x, lam, status = original(qp)
         if x is not None:
-            seen.append((qp, x, lam))
+            seen.append(Recorded(qp, x, lam, len(x) + motion[0]))
         return x, lam, status
 
     DenseQP.solve = recording
@@ -47,6 +60,7 @@ def recorded(default_cases) -> list[tuple[DenseQP, np.ndarray, np.ndarray]]:
             case = default_cases[f"{condition}/goal_directed"]
             for candidate in case.candidates:
                 program = case.program(candidate, 25)
+                motion[0] = len(motion_rows(program)[1])
                 warm = warm_knots(program, baseline_of(case, candidate))
                 solve_program(program, "gauss_newton", warm)
     finally:
@@ -72,15 +86,16 @@ def _clarabel(qp: DenseQP) -> np.ndarray:
 
 def test_enough_step_qps_are_recorded_and_many_bind_a_linearised_row(recorded):
     assert len(recorded) >= RECORDED
-    # a QP whose optimum binds none of its rows would only test an unconstrained solve
-    binding = sum(np.any(np.abs(lam[len(x) :]) > 1e-9) for qp, x, lam in recorded)
+    # a QP whose optimum binds none of its linearised rows (table, collision, end reach)
+    # would not test them
+    binding = sum(np.any(np.abs(r.lam[r.linearised :]) > 1e-9) for r in recorded)
     assert binding >= RECORDED // 4, binding
 
 
 def test_every_recorded_step_meets_its_kkt_conditions(recorded):
     """Stationarity, feasibility, signs and complementarity to rounding (scaled by the
     size of the QP's data)."""
-    for qp, x, lam in recorded:
+    for qp, x, lam, _ in recorded:
         scale = 1.0 + np.max(np.abs(qp.H)) * (1.0 + np.max(np.abs(x))) + np.max(np.abs(qp.f))
         residual = kkt_residual(qp, x, lam)
         assert residual["stationarity"] <= 1e-9 * scale, residual
@@ -93,7 +108,7 @@ def test_every_recorded_step_is_clarabels_answer_and_no_costlier(recorded):
     """Clarabel (interior point, tolerances 1e-12) on the same QP: the same minimiser to
     1e-5 rad and no lower cost (the QP is strictly convex: one minimiser)."""
     worst = 0.0
-    for qp, x, _ in recorded[:: max(1, len(recorded) // RECORDED)]:
+    for qp, x, _, _ in recorded[:: max(1, len(recorded) // RECORDED)]:
         y = _clarabel(qp)
         cost = 0.5 * x @ qp.H @ x + qp.f @ x
         reference = 0.5 * y @ qp.H @ y + qp.f @ y
@@ -104,7 +119,7 @@ def test_every_recorded_step_is_clarabels_answer_and_no_costlier(recorded):
 
 def test_the_certificate_rejects_a_step_that_is_not_the_optimum(recorded):
     """The KKT check can fail: a step moved off the optimum, or its multipliers dropped."""
-    qp, x, lam = next(item for item in recorded if np.any(np.abs(item[2][len(item[1]) :]) > 1e-6))
+    qp, x, lam, _ = next(r for r in recorded if np.any(np.abs(r.lam[r.linearised :]) > 1e-6))
     moved = kkt_residual(qp, x + 1e-4, lam)
     assert moved["stationarity"] > 1e-6 or moved["primal"] > 1e-6
     dropped = kkt_residual(qp, x, np.zeros_like(lam))
