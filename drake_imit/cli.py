@@ -39,10 +39,14 @@ EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def _cmd_kinematics(args: argparse.Namespace) -> int:
-    from drake_imit.checks.setup_checks import naming_the_scenario, robot_setup_warnings
+    from drake_imit.checks.setup_checks import (
+        check_arm_chains,
+        naming_the_scenario,
+        robot_setup_warnings,
+    )
     from drake_imit.experiment import checked_robot_setup
     from drake_imit.io.scenario_files import load_scenario
-    from drake_imit.robot.clearance import torso_clearance
+    from drake_imit.robot.clearance import table_rows, torso_clearance
     from drake_imit.robot.description import describe_body
     from drake_imit.robot.model_source import check_scenario_models
     from drake_imit.robot.robot_model import ArmKinematics, kinematics_summary
@@ -64,7 +68,11 @@ def _cmd_kinematics(args: argparse.Namespace) -> int:
             if field == "robot"
             else None
         )
-        print(f"{field}: " + kinematics_summary(kin, body.rest_posture, dots, clear))
+        above = None
+        if field == "robot":  # the table rows measure the arm as a chain
+            check_arm_chains(kin, scenario.source)
+            above = lambda arm, kin=kin: table_rows(kin, arm)  # noqa: E731
+        print(f"{field}: " + kinematics_summary(kin, body.rest_posture, dots, clear, above))
         if field == "robot":  # a start for a new robot's [robot.arms]
             print("\n".join(suggestion_lines(kin, rest)))
         for record in robot_setup_warnings(kin, field) if field == "robot" else ():

@@ -31,6 +31,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from drake_imit.checks.setup_checks import (
+    check_arm_chains,
     check_arm_drives,
     check_demonstrations,
     check_robot_setup,
@@ -133,6 +134,7 @@ def checked_robot_setup(scenario: Scenario) -> tuple[RobotSetup, BestReach]:
     ``experiment`` and ``kinematics`` both check so."""
     setup = robot_setup(scenario.robot)
     best_reach = BestReach(setup.kinematics, setup.rest_posture)
+    check_arm_chains(setup.kinematics, scenario.source)  # the best reach needs a chain
     check_setup(scenario, setup, best_reach)
     check_arm_drives(setup.kinematics, scenario.robot, scenario.source)
     return setup, best_reach
@@ -160,7 +162,9 @@ on it too, a start the restoration could not always free."""
 
 
 class BestReach:
-    """The closest any posture of an arm comes to a target (Drake IK), memoised."""
+    """The closest any posture of an arm comes to a target (Drake IK), memoised: within
+    the joint limits, clear of the torso and the other arm at rest, and with the arm's
+    geometry above the table as in the reproduction program (``robot.best_reach``)."""
 
     def __init__(self, kinematics: Any, rest_posture: np.ndarray) -> None:
         self.kinematics = kinematics
@@ -170,11 +174,17 @@ class BestReach:
 
     def posture(self, arm: str, target_m: np.ndarray) -> tuple[np.ndarray, float]:
         """The posture (4,) rad within the limits, clear of the torso and the other arm at
-        rest, whose hand comes closest to ``target_m``, and that distance (m)."""
+        rest and above the table, whose hand comes closest to ``target_m``, and that
+        distance (m)."""
+        from drake_imit.robot.clearance import table_rows
+
         key = self._key(arm, target_m)
         if key not in self.cache:
             self.cache[key] = self.kinematics.closest_reach(
-                arm, target_m, keep_clear=self._keep_clear(arm)
+                arm,
+                target_m,
+                keep_clear=self._keep_clear(arm),
+                keep_above=table_rows(self.kinematics, arm),
             )
         return self.cache[key]
 

@@ -47,6 +47,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
         "robot.hand_contact",
         "robot.shoulder_map",
         "robot.clearance",
+        "robot.best_reach",
     ),
     "encoding": (
         "encoding.condition",

@@ -203,8 +203,7 @@ def check_arm_drives(kin: Any, body: BodySpec, source: Path | None, field: str =
     """
     yaw, rest = float(body.base_yaw), np.asarray(body.rest_posture, dtype=float)
     forward = np.array([math.cos(yaw), math.sin(yaw), 0.0])
-    for arm in ARMS:
-        _check_chain_order(kin, arm, source, field)
+    check_arm_chains(kin, source, field)
     for arm in ARMS:
         outward = np.array([-math.sin(yaw), math.cos(yaw), 0.0]) * (1.0 if arm == "left" else -1.0)
         lower, upper = kin.joint_limits(arm)
@@ -233,6 +232,19 @@ def check_arm_drives(kin: Any, body: BodySpec, source: Path | None, field: str =
                     "for a positive angle (check its sign, that the joints are listed shoulder "
                     f"to hand, and that they are the {arm} arm's)"
                 )
+
+
+def check_arm_chains(kin: Any, source: Path | None, field: str = "robot") -> None:
+    """Refuse an arm whose joints are not listed shoulder to hand (each must move the
+    next), before anything measures the arm as a chain (the best reach, the table rows).
+
+    Raises
+    ------
+    InputError
+        Naming ``source``, ``<field>.arms.<arm>`` and the two joints.
+    """
+    for arm in ARMS:
+        _check_chain_order(kin, arm, source, field)
 
 
 def _check_chain_order(kin: Any, arm: str, source: Path | None, field: str) -> None:

@@ -29,6 +29,7 @@ kinematics).
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass
 
@@ -119,6 +120,28 @@ def torso_clearance(kinematics: ArmKinematics, arm: str, idle_posture: np.ndarra
         return value, gradient[driven] * signs
 
     return keep_clear
+
+
+def table_rows(kinematics: ArmKinematics, arm: str):
+    """``keep_above(q, rows=None) -> (margins (N,) m, Jacobian (N, 4) m/rad)`` of the table
+    rows of ``arm`` (:func:`table_clearance`) at anatomical q (4,) rad, or of the rows of
+    the mask ``rows`` (for ``ArmKinematics.closest_reach``: the best reach of an arm whose
+    other geometry stays above the table, as in the reproduction program)."""
+    table = table_clearance(kinematics, arm)
+    points = point_kinematics(kinematics, arm, table.frame_points)
+    subsets: dict[bytes, tuple[PointKinematics, np.ndarray]] = {}
+
+    def keep_above(q: np.ndarray, rows: np.ndarray | None = None) -> tuple:
+        chain, lower = points, table.lower
+        if rows is not None:
+            key = np.asarray(rows, dtype=bool).tobytes()
+            if key not in subsets:
+                subsets[key] = (points.subset(rows), table.lower[rows])
+            chain, lower = subsets[key]
+        p, J = chain.evaluate(np.asarray(q, dtype=float)[None])
+        return p[0, :, 2] - lower, J[0, :, 2, :]
+
+    return keep_above
 
 
 def pair_penalty(distance_m: float) -> float:
@@ -272,6 +295,13 @@ class PointKinematics:
         self.moves = (self.driven[None, :] <= self.links[:, None]).astype(float)
         self.zero = layout.to_urdf(np.zeros(4))
         self.sign = np.asarray(layout.signs, dtype=float)
+
+    def subset(self, rows: np.ndarray) -> PointKinematics:
+        """The same chain for the points of the mask ``rows`` (N,) only."""
+        chain = copy.copy(self)
+        chain.links, chain.points = self.links[rows], self.points[rows]
+        chain.moves = self.moves[rows]
+        return chain
 
     def evaluate(
         self, X: np.ndarray, *, jacobian: bool = True

@@ -26,7 +26,6 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, MultibodyPlant
@@ -37,7 +36,6 @@ from pydrake.multibody.tree import (
     ModelInstanceIndex,
     RevoluteJoint,
 )
-from pydrake.solvers import MathematicalProgram, SnoptSolver, Solve, SolverOptions
 from pydrake.systems.framework import DiagramBuilder
 
 from drake_imit.io.scenario import ANATOMICAL_ANGLES, BodySpec
@@ -526,8 +524,10 @@ class ArmKinematics:
         seeds: int = 8,
         rng: np.random.Generator | None = None,
         keep_clear: Callable[[NDArray], tuple[float, NDArray]] | None = None,
+        keep_above: Callable[[NDArray], tuple[NDArray, NDArray]] | None = None,
     ) -> tuple[NDArray[np.float64], float]:
-        """The posture within the joint limits whose fingertip comes closest to a target.
+        """The posture within the joint limits whose fingertip comes closest to a target
+        (:func:`drake_imit.robot.best_reach.closest_reach`).
 
         Solves ``min |p_WH(q) - p_W_target|^2`` subject to the anatomical joint
         limits as a small Drake ``MathematicalProgram`` (the double-plant FK and
@@ -549,6 +549,10 @@ class ArmKinematics:
             (e.g. ``clearance.torso_clearance``). When the best posture within the
             limits breaks it, the solves are repeated with it as a constraint and
             the best posture that meets it is kept.
+        keep_above : callable, optional
+            ``keep_above(q) -> (margins (N,), Jacobian (N, 4))``, feasible where every
+            margin >= 0 (e.g. the table rows, ``clearance.table_clearance``); used as
+            ``keep_clear`` is, and together with it.
 
         Returns
         -------
@@ -557,77 +561,17 @@ class ArmKinematics:
         distance_m : float
             Fingertip-to-target distance at ``q``, in metres.
         """
-        target = np.asarray(p_W_target, dtype=float)
-        if target.shape != (3,) or not np.all(np.isfinite(target)):
-            raise InputError.at(None, "p_W_target", p_W_target, "3 finite numbers in m")
-        if seeds < 1:
-            raise InputError.at(None, "seeds", seeds, "at least 1")
-        rng = np.random.default_rng(0) if rng is None else rng
-        lower, upper = self.joint_limits(arm)
-        scale = 1.0 / self.reach(arm) ** 2  # a dimensionless cost of order 1
+        from drake_imit.robot.best_reach import closest_reach
 
-        def cost(x: NDArray) -> float | AutoDiffXd:
-            if x.dtype == object:
-                p, J = self.hand_position_and_jacobian(arm, ExtractValue(x).ravel())
-                d = p - target
-                gradient = (2.0 * scale * d @ J) @ ExtractGradient(x)
-                return AutoDiffXd(scale * float(d @ d), gradient)
-            d = self.hand_position(arm, x) - target
-            return scale * float(d @ d)
-
-        prog = MathematicalProgram()
-        q_var = prog.NewContinuousVariables(4, "q")
-        prog.AddBoundingBoxConstraint(lower, upper, q_var)
-        prog.AddCost(cost, q_var)
-        starts = [0.5 * (lower + upper)] + [rng.uniform(lower, upper) for _ in range(seeds - 1)]
-        best_q, best_d = self._best_of(arm, prog, q_var, starts, target, lower, upper, None)
-        if keep_clear is not None and keep_clear(best_q)[0] > 1.0:
-
-            def clear(x: NDArray) -> NDArray:
-                if x.dtype == object:
-                    value, gradient = keep_clear(ExtractValue(x).ravel())
-                    return np.array([AutoDiffXd(value, gradient @ ExtractGradient(x))])
-                return np.array([keep_clear(x)[0]])
-
-            prog.AddConstraint(clear, [-np.inf], [1.0], q_var)
-            clear_q, clear_d = self._best_of(
-                arm, prog, q_var, starts, target, lower, upper, keep_clear
-            )
-            if np.isfinite(clear_d):  # else no start found a clear posture: keep the best
-                best_q, best_d = clear_q, clear_d
-        return best_q, best_d
-
-    def _best_of(self, arm, prog, q_var, starts, target, lower, upper, keep_clear) -> tuple:
-        """The solve of ``prog`` from ``starts`` whose hand comes closest (and meets
-        ``keep_clear`` if given)."""
-        best_q, best_d = starts[0], np.inf
-        for start in starts:
-            result = _solve_best_reach(prog, start)
-            q = np.clip(result.GetSolution(q_var), lower, upper)
-            if keep_clear is not None and keep_clear(q)[0] > 1.0 + 1e-6:
-                continue
-            d = float(np.linalg.norm(self.hand_position(arm, q) - target))
-            if d < best_d:
-                best_q, best_d = q, d
-        return best_q, best_d
-
-
-BEST_REACH_MAJOR_ITERATIONS = 100
-"""SNOPT's major-iteration limit in a best-reach solve (an iteration count, not a clock). On
-the G1 (minimum distance over mesh hulls) some starts spent up to 0.9 s at a hull edge
-before info 41; with the limit its 31 best reaches take 14.9 s of CPU instead of 28.4 s,
-24 identical, 7 within 2.1e-5 rad and 9e-9 m ("Best reach" in ``docs/performance.md``)."""
-
-
-def _solve_best_reach(prog: MathematicalProgram, start: NDArray) -> object:
-    """One best-reach solve from ``start``: SNOPT with ``BEST_REACH_MAJOR_ITERATIONS``
-    (Drake's choice of solver, with its defaults, where SNOPT is missing)."""
-    solver = SnoptSolver()
-    if not solver.available():
-        return Solve(prog, start)
-    options = SolverOptions()
-    options.SetOption(solver.solver_id(), "Major iterations limit", BEST_REACH_MAJOR_ITERATIONS)
-    return solver.Solve(prog, start, options)
+        return closest_reach(
+            self,
+            arm,
+            p_W_target,
+            seeds=seeds,
+            rng=rng,
+            keep_clear=keep_clear,
+            keep_above=keep_above,
+        )
 
 
 def body_kinematics(body: BodySpec, field: str = "robot") -> ArmKinematics:
@@ -643,6 +587,7 @@ def kinematics_summary(
     rest_posture: Sequence[float] | NDArray,
     targets: Sequence[tuple[str, ArrayLike]] = (),
     keep_clear: Callable[[str], Callable] | None = None,
+    keep_above: Callable[[str], Callable] | None = None,
 ) -> str:
     """Lines on the model: per arm its joints (drive, limits), reach, shoulder, rest hand,
     and how close it comes to each target (Drake IK, :meth:`ArmKinematics.closest_reach`).
@@ -656,6 +601,8 @@ def kinematics_summary(
         Points in W (metres), e.g. the dots.
     keep_clear : callable, optional
         ``keep_clear(arm)``: the ``closest_reach`` constraint of that arm.
+    keep_above : callable, optional
+        ``keep_above(arm)``: the ``closest_reach`` table rows of that arm.
 
     Returns
     -------
@@ -694,6 +641,7 @@ def kinematics_summary(
             lines.append(f"    {name:28s} {limits}  = {how}")
         for target_name, target in targets:
             clear = keep_clear(arm) if keep_clear else None
-            _, distance = kin.closest_reach(arm, target, keep_clear=clear)
+            above = keep_above(arm) if keep_above else None
+            _, distance = kin.closest_reach(arm, target, keep_clear=clear, keep_above=above)
             lines.append(f"    closest to {target_name}: {100 * distance:.1f} cm")
     return "\n".join(lines)

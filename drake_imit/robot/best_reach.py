@@ -1,0 +1,242 @@
+"""The best reach: the posture of an arm whose hand comes closest to a target.
+
+The gesture check measures where a reproduction ends against this (``made``: within
+2 cm of it), the set-up check refuses a dot no arm reaches, and the closest-reach solve
+of a candidate starts from its posture. It is a small Drake ``MathematicalProgram``,
+``min |p_WH(q) - p_W_target|^2`` within the anatomical joint limits, solved by SNOPT
+from several starts, with the constraints the reproduction program itself has where
+the best posture without them breaks them:
+
+- ``keep_clear``: the minimum-distance constraint against the torso and the other arm
+  (``clearance.torso_clearance``);
+- ``keep_above``: the table rows (``clearance.table_clearance``): every point of the
+  arm's collision geometry except the hand's contact surface above the table top.
+
+Without the table rows the best reach of a dot on the table could lay a forearm or a
+gripper body into the table (the Baxter's gripper 11-13 mm, an iCub hull 25 mm below
+the top), a posture no reproduction may end in: the gesture check then called a
+reach that ends as close as the arm can "short" of a best reach it cannot have.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.solvers import MathematicalProgram, SnoptSolver, Solve, SolverOptions
+
+from drake_imit.util.errors import InputError
+
+BEST_REACH_MAJOR_ITERATIONS = 100
+"""SNOPT's major-iteration limit in a best-reach solve (an iteration count, not a clock). On
+the G1 (minimum distance over mesh hulls) some starts spent up to 0.9 s at a hull edge
+before info 41; with the limit its 31 best reaches take 14.9 s of CPU instead of 28.4 s,
+24 identical, 7 within 2.1e-5 rad and 9e-9 m ("Best reach" in ``docs/performance.md``)."""
+
+TABLE_TOLERANCE_M = 1e-6
+"""How far (m) a table row may be broken at a best-reach posture and still count as met
+(SNOPT's default feasibility tolerance)."""
+
+NEAR_TABLE_M = 0.03
+"""A constrained best-reach solve carries the table rows within this height (m) of their
+bound (``_constrained_solve``)."""
+
+GAP_M = 0.001
+"""A constrained best-reach search ends at the first answer within this distance (m) of
+the best reach without the constraints, which no constrained answer can beat (on a
+reachable target most starts reach it, each with another posture)."""
+
+SCREENING_ROUNDS = 6
+"""At most this many solves, each with the rows its last answer came near, per start."""
+
+CLEAR_SLACK = 1e-6
+"""How far above 1 the minimum-distance penalty of a solved posture may be and count as
+clear (the re-solve is made whenever the unconstrained best is above 1)."""
+
+KeepClear = Callable[[NDArray], tuple[float, NDArray]]
+"""``keep_clear(q) -> (value, gradient (4,))``, feasible where value <= 1."""
+
+KeepAbove = Callable[..., tuple[NDArray, NDArray]]
+"""``keep_above(q, rows=None) -> (margins (N,) m, Jacobian (N, 4) m/rad)``, feasible where
+every margin >= 0; with a mask ``rows`` (N,), those rows only."""
+
+
+def closest_reach(
+    kinematics: Any,
+    arm: str,
+    p_W_target: ArrayLike,
+    *,
+    seeds: int = 8,
+    rng: np.random.Generator | None = None,
+    keep_clear: KeepClear | None = None,
+    keep_above: KeepAbove | None = None,
+) -> tuple[NDArray[np.float64], float]:
+    """The posture within the joint limits whose fingertip comes closest to a target
+    (``ArmKinematics.closest_reach``, which documents the parameters).
+
+    The solves start from the middle of the limits, then from uniform draws within them;
+    the best result is kept. When the best posture breaks ``keep_clear`` or
+    ``keep_above``, the solves are repeated with both as constraints and the best
+    posture that meets them is kept (the unconstrained one when no start meets them).
+    """
+    target = np.asarray(p_W_target, dtype=float)
+    if target.shape != (3,) or not np.all(np.isfinite(target)):
+        raise InputError.at(None, "p_W_target", p_W_target, "3 finite numbers in m")
+    if seeds < 1:
+        raise InputError.at(None, "seeds", seeds, "at least 1")
+    rng = np.random.default_rng(0) if rng is None else rng
+    lower, upper = kinematics.joint_limits(arm)
+    cost = _distance_cost(kinematics, arm, target)
+
+    def program() -> tuple[MathematicalProgram, object]:
+        prog = MathematicalProgram()
+        q_var = prog.NewContinuousVariables(4, "q")
+        prog.AddBoundingBoxConstraint(lower, upper, q_var)
+        prog.AddCost(cost, q_var)
+        return prog, q_var
+
+    def free(start: NDArray) -> NDArray:
+        prog, q_var = program()
+        return np.clip(_solve_best_reach(prog, start).GetSolution(q_var), lower, upper)
+
+    def constrained(seed: tuple[NDArray, bool]) -> NDArray:
+        start, fresh = seed
+        return _constrained_solve(program, start, fresh, keep_clear, keep_above, lower, upper)
+
+    starts = [0.5 * (lower + upper)] + [rng.uniform(lower, upper) for _ in range(seeds - 1)]
+    best, ends = _best_of(kinematics, arm, free, starts, target, None)
+    if (keep_clear or keep_above) and not _meets(best[0], keep_clear, keep_above, 0.0):
+
+        def feasible(q: NDArray) -> bool:
+            return _meets(q, keep_clear, keep_above, CLEAR_SLACK)
+
+        # a start whose answer breaks only the table rows goes on from that answer (the
+        # same basin, a few iterations away); one inside the torso starts afresh with
+        # keep_clear carried
+        seeds_again = [
+            (end, False) if _meets(end, keep_clear, None, 0.0) else (start, True)
+            for start, end in zip(starts, ends, strict=True)
+        ]
+        met, _ = _best_of(
+            kinematics, arm, constrained, seeds_again, target, feasible, best[1] + GAP_M
+        )
+        if np.isfinite(met[1]):  # else no start met them: keep the best
+            best = met
+    return best
+
+
+def _distance_cost(kinematics, arm: str, target: NDArray) -> Callable:
+    """``|p_WH(q) - target|^2`` over the squared reach (a dimensionless cost of order 1),
+    for doubles and AutoDiff (the double-plant FK and Jacobian supply the gradient)."""
+    scale = 1.0 / kinematics.reach(arm) ** 2
+
+    def cost(x: NDArray) -> float | AutoDiffXd:
+        if x.dtype == object:
+            p, J = kinematics.hand_position_and_jacobian(arm, ExtractValue(x).ravel())
+            d = p - target
+            gradient = (2.0 * scale * d @ J) @ ExtractGradient(x)
+            return AutoDiffXd(scale * float(d @ d), gradient)
+        d = kinematics.hand_position(arm, x) - target
+        return scale * float(d @ d)
+
+    return cost
+
+
+def _meets(
+    q: NDArray, keep_clear: KeepClear | None, keep_above: KeepAbove | None, slack: float
+) -> bool:
+    """Whether posture q meets ``keep_clear <= 1 + slack`` and the table rows (to
+    ``TABLE_TOLERANCE_M``), those of the two that are given."""
+    if keep_clear is not None and keep_clear(q)[0] > 1.0 + slack:
+        return False
+    return keep_above is None or bool(np.min(keep_above(q)[0]) >= -TABLE_TOLERANCE_M)
+
+
+def _constrained_solve(program, start, fresh, keep_clear, keep_above, lower, upper) -> NDArray:
+    """One solve from ``start`` with ``keep_clear`` and the table rows as constraints.
+
+    A constraint is carried where it can bind. From a ``fresh`` start (a start whose
+    unconstrained answer was inside the torso) that is ``keep_clear`` alone; from an
+    unconstrained answer, the table rows (hundreds on a mesh arm) within
+    ``NEAR_TABLE_M`` of their bound there, and ``keep_clear`` if it breaks it. Where an
+    answer breaks what it does not carry, that is added (the table rows within
+    ``NEAR_TABLE_M`` at the answer, which the next solve starts from; ``keep_clear``
+    from the start), at most ``SCREENING_ROUNDS`` times. An answer that meets what it
+    carries and breaks nothing else is the answer with every constraint carried (the
+    others are not active).
+    """
+    origin = start
+    clear = keep_clear is not None and (fresh or keep_clear(start)[0] > 1.0)
+    near = None if keep_above is None else (keep_above(start)[0] < NEAR_TABLE_M) & (not fresh)
+    for _ in range(SCREENING_ROUNDS):
+        prog, q_var = program()
+        _add_constraints(prog, q_var, keep_clear if clear else None, keep_above, near)
+        q = np.clip(_solve_best_reach(prog, start).GetSolution(q_var), lower, upper)
+        broken_table = keep_above is not None and np.any(
+            (keep_above(q)[0] < -TABLE_TOLERANCE_M) & ~near
+        )
+        broken_clear = not clear and keep_clear is not None and keep_clear(q)[0] > 1.0
+        if not (broken_table or broken_clear):
+            return q
+        if broken_table:
+            near |= keep_above(q)[0] < NEAR_TABLE_M
+            start = q
+        if broken_clear:
+            clear, start = True, origin
+    return q
+
+
+def _add_constraints(prog, q_var, keep_clear, keep_above, rows) -> None:
+    """``keep_clear <= 1`` and the table rows ``rows`` (a mask) ``>= 0`` as constraints of
+    ``prog``, those that are given."""
+    if keep_clear is not None:
+
+        def clear(x: NDArray) -> NDArray:
+            if x.dtype == object:
+                value, gradient = keep_clear(ExtractValue(x).ravel())
+                return np.array([AutoDiffXd(value, gradient @ ExtractGradient(x))])
+            return np.array([keep_clear(x)[0]])
+
+        prog.AddConstraint(clear, [-np.inf], [1.0], q_var)
+    if keep_above is not None and np.any(rows):
+
+        def above(x: NDArray) -> NDArray:
+            if x.dtype == object:
+                margins, jacobian = keep_above(ExtractValue(x).ravel(), rows)
+                return InitializeAutoDiff(margins, jacobian @ ExtractGradient(x)).ravel()
+            return keep_above(x, rows)[0]
+
+        n = int(np.count_nonzero(rows))
+        prog.AddConstraint(above, np.zeros(n), np.full(n, np.inf), q_var)
+
+
+def _best_of(kinematics, arm, solve, starts, target, feasible, good_enough_m=-1.0) -> tuple:
+    """Of ``solve(start) -> q`` from each of ``starts``, the answer whose hand comes
+    closest (and is ``feasible`` if given), as (q, distance), and every start's answer
+    (up to the first that comes within ``good_enough_m``)."""
+    best_q, best_d, ends = None, np.inf, []
+    for start in starts:
+        if best_d <= good_enough_m:
+            break
+        q = solve(start)
+        ends.append(q)
+        if feasible is not None and not feasible(q):
+            continue
+        d = float(np.linalg.norm(kinematics.hand_position(arm, q) - target))
+        if d < best_d:
+            best_q, best_d = q, d
+    return (best_q, best_d), ends
+
+
+def _solve_best_reach(prog: MathematicalProgram, start: NDArray) -> object:
+    """One best-reach solve from ``start``: SNOPT with ``BEST_REACH_MAJOR_ITERATIONS``
+    (Drake's choice of solver, with its defaults, where SNOPT is missing)."""
+    solver = SnoptSolver()
+    if not solver.available():
+        return Solve(prog, start)
+    options = SolverOptions()
+    options.SetOption(solver.solver_id(), "Major iterations limit", BEST_REACH_MAJOR_ITERATIONS)
+    return solver.Solve(prog, start, options)
