@@ -24,7 +24,8 @@ PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 def _own_dots(scenario) -> list[tuple[str, np.ndarray]]:
     """(arm, the dot on its own side) for both arms (y > 0 is the left)."""
     dots = [np.asarray(dot.position_m, dtype=float) for dot in scenario.dots]
-    return [(arm, max(dots, key=lambda p: sign * p[1])) for arm, sign in (("left", 1), ("right", -1))]
+    sides = (("left", 1.0), ("right", -1.0))
+    return [(arm, max(dots, key=lambda p: sign * p[1])) for arm, sign in sides]
 
 
 @pytest.mark.parametrize(("name", "sunk_m"), [("bekkering", 0.001), ("baxter", 0.008)])
@@ -67,7 +68,7 @@ def test_the_best_reach_of_a_far_dot_is_unchanged_where_the_table_does_not_bind(
     for arm, own in _own_dots(scenario):
         far = next(np.asarray(d.position_m) for d in scenario.dots if d.position_m[1] != own[1])
         clear = torso_clearance(kin, arm, rest)
-        q_free, d_free = kin.closest_reach(arm, far, keep_clear=clear)
+        _, d_free = kin.closest_reach(arm, far, keep_clear=clear)
         q, distance = BestReach(kin, rest).posture(arm, far)
         assert abs(distance - d_free) < 1e-6
         assert np.min(table_clearance(kin, arm).margins(kin, arm, q[None])) > 0.01

@@ -30,8 +30,10 @@ PROBLEMS = Path(__file__).resolve().parents[1] / "problems"
 ROBOTS = ("g1", "romeo", "icub", "baxter")
 PAPER_ROBOTS = ("g1", "romeo", "icub")
 """The robots that make the paper's 16 hand choices (docs/robots.md: Baxter makes 14)."""
-DOTS_REACHED_M = 0.005
-"""An arm reaches its own dot: Drake IK puts its hand this close."""
+DOTS_REACHED_M = {"baxter": 0.012}
+"""An arm reaches its own dot: Drake IK puts its hand this close (0.5 cm) with its geometry
+above the table. Baxter's finger links meet the table first: its left arm's best reach of
+any dot ahead of it is 0.8-1.2 cm, its right arm's 0.3-0.4 cm (docs/robots.md)."""
 SHORT_OF_FAR_DOT_M = 0.03
 """The crossing arm stays at least this far from the far dot (the HOAP-2's: 5.4 cm; the
 G1's 8.7 cm, Romeo's 3.3 cm, the iCub's 3.8 cm, Baxter's 8.2 cm)."""
@@ -121,7 +123,7 @@ def test_each_arm_reaches_its_own_dot_and_the_crossing_arm_falls_short(robot) ->
             d for d in scenario.dots if np.sign(d.position_m[1]) == (1 if arm == "left" else -1)
         )
         far = next(d for d in scenario.dots if d is not own)
-        assert best(arm, np.asarray(own.position_m)) < DOTS_REACHED_M
+        assert best(arm, np.asarray(own.position_m)) < DOTS_REACHED_M.get(scenario.name, 0.005)
         assert best(arm, np.asarray(far.position_m)) > SHORT_OF_FAR_DOT_M
     for arm in ARMS:  # the rest hands are above the table, in front of the torso
         assert setup.rest_hand_m[arm][2] > 0.02
@@ -194,8 +196,9 @@ def test_a_bad_description_exits_2_with_one_line_naming_the_field(tmp_path, chan
 # -- the experiment end to end on each robot ------------------------------------------
 MIRROR = {"left": "right", "right": "left"}
 REACHED_M = {"icub": 0.021}
-"""A reachable target is reached this close (1.5 cm, as on the HOAP-2): one of the
-iCub's own-side reaches ends 2.0 cm from its dot (docs/robots.md, "Measured")."""
+"""A reachable target is reached this close to the arm's best reach of it (1.5 cm, as on
+the HOAP-2): one of the iCub's own-side reaches ends 2.0 cm from its dot, where eq. 4
+prefers it (docs/robots.md, "Measured")."""
 MADE_BEYOND_BEST_M = 0.02
 """A crossing candidate makes its gesture: it ends within this of its best reach."""
 
@@ -238,7 +241,8 @@ def test_each_robot_makes_the_papers_16_hand_choices_and_passes_its_checks(robot
                             check["final_to_target_m"] <= check["best_reach_m"] + MADE_BEYOND_BEST_M
                         )
                     elif candidate["target"]["reachable"]:
-                        assert check["final_to_target_m"] <= REACHED_M.get(name, 0.015)
+                        beyond = check["final_to_target_m"] - check["best_reach_m"]
+                        assert beyond <= REACHED_M.get(name, 0.015)
                 elif not check["made"]:  # eq. 4 prefers where it ends
                     assert check["closest_reach_J_tot"] is not None
                     assert check["closest_reach_J_tot"] >= candidate["J_tot"] - 1e-12
@@ -247,9 +251,10 @@ def test_each_robot_makes_the_papers_16_hand_choices_and_passes_its_checks(robot
 
 @pytest.mark.parametrize("robot_run", ["baxter"], indirect=True)
 def test_baxter_passes_its_checks_and_misses_only_goal_directed_crossings(robot_run) -> None:
-    """Baxter's arm (1.135 m) ends 5-6 cm short of the far dot at a cost below its own-side
-    reach's: after a crossing demonstration with dots, goal-directed, eq. 4 may keep the
-    crossing (docs/robots.md). Every other choice is the paper's, and every chosen
+    """Baxter's crossing arm (1.135 m) ends 8.3-8.4 cm from the far dot, as close as it can,
+    at a cost below its own-side reach's: after a crossing demonstration with dots,
+    goal-directed, eq. 4 may keep the crossing (docs/robots.md). Every other choice is the
+    paper's, its own-side reaches end within 1.5 cm of their best reach, and every chosen
     motion passes the simulation check."""
     _, results = robot_run
     misses, passed = [], 0
@@ -259,6 +264,14 @@ def test_baxter_passes_its_checks_and_misses_only_goal_directed_crossings(robot_
             passed += simulation["collision_free"] and simulation["joint_limits_respected"]
             if outcome["chosen"]["arm"] != _paper_choice(condition, setting):
                 misses.append((condition["gesture"], condition["dots"], setting))
+            elif setting == "goal_directed" and condition["dots"]:  # its own-side reach
+                chosen = next(
+                    c
+                    for c in outcome["candidates"]
+                    if c["arm"] == _paper_choice(condition, setting)
+                )
+                check = chosen["gesture_check"]
+                assert check["final_to_target_m"] <= check["best_reach_m"] + 0.015
     assert passed >= 15
     assert len(misses) <= 2
     assert set(misses) <= {("contralateral", True, "goal_directed")}
@@ -272,7 +285,8 @@ def test_where_the_crossing_arm_reaches_the_robot_imitates_in_mirror_fashion(nam
     setup = robot_setup(scenario.robot)
     best = BestReach(setup.kinematics, setup.rest_posture)
     for arm in ARMS:  # each arm reaches both dots
-        assert all(best(arm, np.asarray(d.position_m)) < DOTS_REACHED_M for d in scenario.dots)
+        reached = DOTS_REACHED_M.get(name.removesuffix("_dots_close"), 0.005)
+        assert all(best(arm, np.asarray(d.position_m)) < reached for d in scenario.dots)
     # goal-directed only: the setting in which the paper's robot crosses (without a goal
     # preference it imitates in mirror fashion on every scenario); half the time
     results = run_experiment(scenario, simulate=False, preferences=["goal_directed"])
