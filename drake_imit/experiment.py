@@ -171,20 +171,16 @@ class BestReach:
         self.rest_posture = rest_posture
         self.cache: dict[tuple, tuple[np.ndarray, float]] = {}
         self.clear: dict[str, Callable] = {}
+        self.above: dict[str, Callable] = {}
 
     def posture(self, arm: str, target_m: np.ndarray) -> tuple[np.ndarray, float]:
         """The posture (4,) rad within the limits, clear of the torso and the other arm at
         rest and above the table, whose hand comes closest to ``target_m``, and that
         distance (m)."""
-        from drake_imit.robot.clearance import table_rows
-
         key = self._key(arm, target_m)
         if key not in self.cache:
             self.cache[key] = self.kinematics.closest_reach(
-                arm,
-                target_m,
-                keep_clear=self._keep_clear(arm),
-                keep_above=table_rows(self.kinematics, arm),
+                arm, target_m, keep_clear=self._keep_clear(arm), keep_above=self._keep_above(arm)
             )
         return self.cache[key]
 
@@ -216,6 +212,15 @@ class BestReach:
         if arm not in self.clear:
             self.clear[arm] = torso_clearance(self.kinematics, arm, self.rest_posture)
         return self.clear[arm]
+
+    def _keep_above(self, arm: str) -> Callable:
+        """The table rows of ``arm`` (built once: their row subsets are shared by every
+        target)."""
+        from drake_imit.robot.clearance import table_rows
+
+        if arm not in self.above:
+            self.above[arm] = table_rows(self.kinematics, arm)
+        return self.above[arm]
 
 
 def _quiet(_: str) -> None:

@@ -195,10 +195,12 @@ def test_a_bad_description_exits_2_with_one_line_naming_the_field(tmp_path, chan
 
 # -- the experiment end to end on each robot ------------------------------------------
 MIRROR = {"left": "right", "right": "left"}
+REACHED_BEYOND_BEST_M = 0.015
+"""A reachable target is reached this close to the arm's best reach of it (as on the
+HOAP-2)."""
 REACHED_M = {"icub": 0.021}
-"""A reachable target is reached this close to the arm's best reach of it (1.5 cm, as on
-the HOAP-2): one of the iCub's own-side reaches ends 2.0 cm from its dot, where eq. 4
-prefers it (docs/robots.md, "Measured")."""
+"""Where eq. 4 prefers a reach that ends farther: one of the iCub's own-side reaches ends
+2.0 cm from its dot (docs/robots.md, "Measured")."""
 MADE_BEYOND_BEST_M = 0.02
 """A crossing candidate makes its gesture: it ends within this of its best reach."""
 
@@ -242,7 +244,7 @@ def test_each_robot_makes_the_papers_16_hand_choices_and_passes_its_checks(robot
                         )
                     elif candidate["target"]["reachable"]:
                         beyond = check["final_to_target_m"] - check["best_reach_m"]
-                        assert beyond <= REACHED_M.get(name, 0.015)
+                        assert beyond <= REACHED_M.get(name, REACHED_BEYOND_BEST_M)
                 elif not check["made"]:  # eq. 4 prefers where it ends
                     assert check["closest_reach_J_tot"] is not None
                     assert check["closest_reach_J_tot"] >= candidate["J_tot"] - 1e-12
@@ -271,7 +273,7 @@ def test_baxter_passes_its_checks_and_misses_only_goal_directed_crossings(robot_
                     if c["arm"] == _paper_choice(condition, setting)
                 )
                 check = chosen["gesture_check"]
-                assert check["final_to_target_m"] <= check["best_reach_m"] + 0.015
+                assert check["final_to_target_m"] <= check["best_reach_m"] + REACHED_BEYOND_BEST_M
     assert passed >= 15
     assert len(misses) <= 2
     assert set(misses) <= {("contralateral", True, "goal_directed")}

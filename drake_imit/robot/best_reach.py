@@ -12,9 +12,9 @@ the best posture without them breaks them:
 - ``keep_above``: the table rows (``clearance.table_clearance``): every point of the
   arm's collision geometry except the hand's contact surface above the table top.
 
-Without the table rows the best reach of a dot on the table could lay a forearm or a
-gripper body into the table (the Baxter's gripper 11-13 mm, an iCub hull 25 mm below
-the top), a posture no reproduction may end in: the gesture check then called a
+Without the table rows the best reach of a dot on the table could lay a forearm, a
+finger or a hull into the table (Baxter's finger links 11-13 mm, an iCub hull 25 mm
+below the top), a posture no reproduction may end in: the gesture check then called a
 reach that ends as close as the arm can "short" of a best reach it cannot have.
 """
 
@@ -170,19 +170,21 @@ def _constrained_solve(program, start, fresh, keep_clear, keep_above, lower, upp
     """
     origin = start
     clear = keep_clear is not None and (fresh or keep_clear(start)[0] > 1.0)
-    near = None if keep_above is None else (keep_above(start)[0] < NEAR_TABLE_M) & (not fresh)
+    near = None
+    if keep_above is not None:
+        near = keep_above(start)[0] < NEAR_TABLE_M
+        near &= not fresh  # a fresh start carries no table row until an answer breaks one
     for _ in range(SCREENING_ROUNDS):
         prog, q_var = program()
         _add_constraints(prog, q_var, keep_clear if clear else None, keep_above, near)
         q = np.clip(_solve_best_reach(prog, start).GetSolution(q_var), lower, upper)
-        broken_table = keep_above is not None and np.any(
-            (keep_above(q)[0] < -TABLE_TOLERANCE_M) & ~near
-        )
+        margins = None if keep_above is None else keep_above(q)[0]
+        broken_table = margins is not None and np.any((margins < -TABLE_TOLERANCE_M) & ~near)
         broken_clear = not clear and keep_clear is not None and keep_clear(q)[0] > 1.0
         if not (broken_table or broken_clear):
             return q
         if broken_table:
-            near |= keep_above(q)[0] < NEAR_TABLE_M
+            near |= margins < NEAR_TABLE_M
             start = q
         if broken_clear:
             clear, start = True, origin
