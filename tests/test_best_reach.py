@@ -73,3 +73,53 @@ def test_the_best_reach_of_a_far_dot_is_unchanged_where_the_table_does_not_bind(
         assert abs(distance - d_free) < 1e-6
         assert np.min(table_clearance(kin, arm).margins(kin, arm, q[None])) > 0.01
         assert 0.04 < distance < 0.07  # the HOAP-2 cannot adduct past -1 deg
+
+
+@pytest.mark.parametrize("name", ["bekkering", "baxter"])
+def test_the_constrained_program_is_drakes_evaluators_and_matches_the_python_ones(name) -> None:
+    """The constrained best-reach program on the plant positions (``ReachProgram``) holds
+    only Drake's own evaluators (SNOPT calls no Python), and at random postures its cost,
+    minimum-distance and table rows equal the anatomical-angle functions the checks use."""
+    from pydrake.solvers import BoundingBoxConstraint
+
+    from drake_imit.robot.best_reach import ReachProgram
+
+    scenario = load_scenario(PROBLEMS / f"{name}.toml")
+    setup = robot_setup(scenario.robot)
+    kin, rest = setup.kinematics, setup.rest_posture
+    rng = np.random.default_rng(1)
+    for arm in ("left", "right"):
+        clear, above = torso_clearance(kin, arm, rest), table_rows(kin, arm)
+        target = np.asarray(scenario.dots[0].position_m, dtype=float)
+        reach = ReachProgram(kin, arm, target, clear)
+        rows = np.zeros(above.table.size, dtype=bool)
+        rows[rng.choice(above.table.size, size=min(6, above.table.size), replace=False)] = True
+        prog, _ = reach.program(clear, above, rows)
+        kinds = {type(b.evaluator()).__name__ for b in prog.GetAllConstraints()}
+        kinds |= {type(b.evaluator()).__name__ for b in prog.GetAllCosts()}
+        assert kinds == {
+            "BoundingBoxConstraint",
+            "PositionConstraint",
+            "MinimumDistanceLowerBoundConstraint",
+            "PositionCost",
+        }
+        box = prog.bounding_box_constraints()[0].evaluator()
+        assert isinstance(box, BoundingBoxConstraint)
+        bindings = [b.evaluator() for b in prog.generic_constraints()]
+        distance = [e for e in bindings if type(e).__name__.startswith("MinimumDistance")]
+        positions = [e for e in bindings if type(e).__name__ == "PositionConstraint"]
+        assert len(distance) == 1 and len(positions) == np.count_nonzero(rows)
+        lower, upper = kin.joint_limits(arm)
+        scale = 1.0 / kin.reach(arm) ** 2
+        for _ in range(5):
+            q = rng.uniform(lower, upper)
+            x0 = reach.held.copy()
+            x0[reach.index] = kin.layout(arm).to_urdf(q)
+            assert np.all(box.lower_bound() <= x0) and np.all(x0 <= box.upper_bound())
+            d = kin.hand_position(arm, q) - target
+            cost = prog.GetAllCosts()[0].evaluator().Eval(x0)[0]
+            assert cost == pytest.approx(scale * float(d @ d), rel=1e-12, abs=1e-15)
+            assert distance[0].Eval(x0)[0] == pytest.approx(clear(q)[0], abs=1e-12)
+            heights = [e.Eval(x0)[2] for e in positions]  # in the order of the rows
+            margins = above(q)[0][rows] + above.table.lower[rows]
+            np.testing.assert_allclose(heights, margins, atol=1e-12)

@@ -12,6 +12,13 @@ the best posture without them breaks them:
 - ``keep_above``: the table rows (``clearance.table_clearance``): every point of the
   arm's collision geometry except the hand's contact surface above the table top.
 
+The free solves are in the four anatomical angles (one FK and Jacobian per evaluation,
+a Python cost). The constrained ones (:class:`ReachProgram`) are on the plant's positions,
+every cost and constraint a Drake evaluator (``PositionCost``, the
+``MinimumDistanceLowerBoundConstraint``, a ``PositionConstraint`` per table row), so
+SNOPT calls no Python: the HOAP-2 experiment's 33 best reaches take 1.4 s of CPU instead
+of 4.6 s ("Best reach" in ``docs/performance.md``).
+
 Without the table rows the best reach of a dot on the table could lay a forearm, a
 finger or a hull into the table (Baxter's finger links 11-13 mm, an iCub hull 25 mm
 below the top), a posture no reproduction may end in: the gesture check then called a
@@ -25,7 +32,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
 from pydrake.solvers import MathematicalProgram, SnoptSolver, Solve, SolverOptions
 
 from drake_imit.util.errors import InputError
@@ -90,21 +97,18 @@ def closest_reach(
     rng = np.random.default_rng(0) if rng is None else rng
     lower, upper = kinematics.joint_limits(arm)
     cost = _distance_cost(kinematics, arm, target)
+    reach = ReachProgram(kinematics, arm, target, keep_clear)
 
-    def program() -> tuple[MathematicalProgram, object]:
+    def free(start: NDArray) -> NDArray:
         prog = MathematicalProgram()
         q_var = prog.NewContinuousVariables(4, "q")
         prog.AddBoundingBoxConstraint(lower, upper, q_var)
         prog.AddCost(cost, q_var)
-        return prog, q_var
-
-    def free(start: NDArray) -> NDArray:
-        prog, q_var = program()
         return np.clip(_solve_best_reach(prog, start).GetSolution(q_var), lower, upper)
 
     def constrained(seed: tuple[NDArray, bool]) -> NDArray:
         start, fresh = seed
-        return _constrained_solve(program, start, fresh, keep_clear, keep_above, lower, upper)
+        return _constrained_solve(reach, start, fresh, keep_clear, keep_above)
 
     starts = [0.5 * (lower + upper)] + [rng.uniform(lower, upper) for _ in range(seeds - 1)]
     best, ends = _best_of(kinematics, arm, free, starts, target, None)
@@ -130,7 +134,8 @@ def closest_reach(
 
 def _distance_cost(kinematics, arm: str, target: NDArray) -> Callable:
     """``|p_WH(q) - target|^2`` over the squared reach (a dimensionless cost of order 1),
-    for doubles and AutoDiff (the double-plant FK and Jacobian supply the gradient)."""
+    for doubles and AutoDiff (the double-plant FK and Jacobian supply the gradient): the
+    free solves' cost, in anatomical angles."""
     scale = 1.0 / kinematics.reach(arm) ** 2
 
     def cost(x: NDArray) -> float | AutoDiffXd:
@@ -155,7 +160,7 @@ def _meets(
     return keep_above is None or bool(np.min(keep_above(q)[0]) >= -TABLE_TOLERANCE_M)
 
 
-def _constrained_solve(program, start, fresh, keep_clear, keep_above, lower, upper) -> NDArray:
+def _constrained_solve(reach, start, fresh, keep_clear, keep_above) -> NDArray:
     """One solve from ``start`` with ``keep_clear`` and the table rows as constraints.
 
     A constraint is carried where it can bind. From a ``fresh`` start (a start whose
@@ -175,9 +180,8 @@ def _constrained_solve(program, start, fresh, keep_clear, keep_above, lower, upp
         near = keep_above(start)[0] < NEAR_TABLE_M
         near &= not fresh  # a fresh start carries no table row until an answer breaks one
     for _ in range(SCREENING_ROUNDS):
-        prog, q_var = program()
-        _add_constraints(prog, q_var, keep_clear if clear else None, keep_above, near)
-        q = np.clip(_solve_best_reach(prog, start).GetSolution(q_var), lower, upper)
+        prog = reach.program(keep_clear if clear else None, keep_above, near)
+        q = reach.solve(prog, start)
         margins = None if keep_above is None else keep_above(q)[0]
         broken_table = margins is not None and np.any((margins < -TABLE_TOLERANCE_M) & ~near)
         broken_clear = not clear and keep_clear is not None and keep_clear(q)[0] > 1.0
@@ -191,28 +195,63 @@ def _constrained_solve(program, start, fresh, keep_clear, keep_above, lower, upp
     return q
 
 
-def _add_constraints(prog, q_var, keep_clear, keep_above, rows) -> None:
-    """``keep_clear <= 1`` and the table rows ``rows`` (a mask) ``>= 0`` as constraints of
-    ``prog``, those that are given."""
-    if keep_clear is not None:
+class ReachProgram:
+    """The best-reach program of one arm and target on the plant positions of the
+    kinematics' plant: ``min |p_WH - target|^2 / reach^2`` (a Drake ``PositionCost``), the
+    arm's driven joints within the joint limits and every other position held (the other
+    arm at the idle posture of ``keep_clear``, else at anatomical zero; held joints at their
+    angles), with the constraints as Drake evaluators: SNOPT calls no Python.
 
-        def clear(x: NDArray) -> NDArray:
-            if x.dtype == object:
-                value, gradient = keep_clear(ExtractValue(x).ravel())
-                return np.array([AutoDiffXd(value, gradient @ ExtractGradient(x))])
-            return np.array([keep_clear(x)[0]])
+    The anatomical angles map onto the plant's by a shift and a sign per joint
+    (``description.ArmLayout``), so the program is the one in anatomical angles, solved
+    in the plant's.
+    """
 
-        prog.AddConstraint(clear, [-np.inf], [1.0], q_var)
-    if keep_above is not None and np.any(rows):
+    def __init__(self, kinematics: Any, arm: str, target: NDArray, keep_clear: Any) -> None:
+        from pydrake.multibody.inverse_kinematics import PositionCost
 
-        def above(x: NDArray) -> NDArray:
-            if x.dtype == object:
-                margins, jacobian = keep_above(ExtractValue(x).ravel(), rows)
-                return InitializeAutoDiff(margins, jacobian @ ExtractGradient(x)).ravel()
-            return keep_above(x, rows)[0]
+        plant = kinematics.plant
+        self.layout = kinematics.layout(arm)
+        self.index = kinematics.position_indices(arm)
+        self.lower, self.upper = kinematics.joint_limits(arm)
+        if keep_clear is not None:
+            if not np.array_equal(keep_clear.index, self.index):
+                raise ValueError("keep_clear is of a plant with another position layout")
+            held = keep_clear.q_plant.copy()
+        else:
+            held = kinematics.to_plant_positions(np.zeros(4), np.zeros(4))
+        a, b = self.layout.to_urdf(self.lower), self.layout.to_urdf(self.upper)
+        self.x_lower, self.x_upper, self.held = held.copy(), held.copy(), held
+        self.x_lower[self.index] = np.minimum(a, b)
+        self.x_upper[self.index] = np.maximum(a, b)
+        scale = 1.0 / kinematics.reach(arm) ** 2
+        self.context = plant.CreateDefaultContext()
+        hand = plant.GetFrameByName(f"{arm}_hand", kinematics.model_instance)
+        self.cost = PositionCost(
+            plant, plant.world_frame(), target, hand, np.zeros(3), scale * np.eye(3), self.context
+        )
 
-        n = int(np.count_nonzero(rows))
-        prog.AddConstraint(above, np.zeros(n), np.full(n, np.inf), q_var)
+    def program(self, keep_clear: Any = None, keep_above: Any = None, rows: NDArray | None = None):
+        """The program (and its variables), with ``keep_clear <= 1`` and the table rows of
+        the mask ``rows`` as constraints, those that are given."""
+        prog = MathematicalProgram()
+        x = prog.NewContinuousVariables(len(self.held), "q")
+        prog.AddBoundingBoxConstraint(self.x_lower, self.x_upper, x)
+        prog.AddCost(self.cost, x)
+        if keep_clear is not None:
+            prog.AddConstraint(keep_clear.model.constraint, x)
+        if keep_above is not None and rows is not None:
+            for row in np.flatnonzero(rows):
+                prog.AddConstraint(keep_above.constraint(int(row)), x)
+        return prog, x
+
+    def solve(self, program: tuple, start: NDArray) -> NDArray:
+        """The anatomical posture (4,) rad, within the limits, of a solve from ``start``."""
+        prog, x = program
+        x0 = self.held.copy()
+        x0[self.index] = self.layout.to_urdf(start)
+        q = self.layout.to_anatomical(_solve_best_reach(prog, x0).GetSolution(x)[self.index])
+        return np.clip(q, self.lower, self.upper)
 
 
 def _best_of(kinematics, arm, solve, starts, target, feasible, good_enough_m=-1.0) -> tuple:

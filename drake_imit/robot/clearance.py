@@ -35,7 +35,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.autodiffutils import InitializeAutoDiff
-from pydrake.multibody.inverse_kinematics import MinimumDistanceLowerBoundConstraint
+from pydrake.multibody.inverse_kinematics import (
+    MinimumDistanceLowerBoundConstraint,
+    PositionConstraint,
+)
 
 from drake_imit.robot.hand_contact import hand_contact_bodies
 from drake_imit.robot.robot_model import ARMS, FINGERTIP_RADIUS_M, ArmKinematics
@@ -96,52 +99,103 @@ class CollisionModel:
         return min((pair.distance for pair in pairs), default=horizon_m)
 
 
-def torso_clearance(kinematics: ArmKinematics, arm: str, idle_posture: np.ndarray):
-    """``keep_clear(q) -> (penalty, gradient (4,))`` of the minimum-distance constraint for
-    ``arm`` at anatomical q (4,) rad, the other arm at ``idle_posture`` (for
-    ``ArmKinematics.closest_reach``: the best reach of an arm that cannot pass through
-    its torso)."""
-    model = collision_model(kinematics, arm)
-    plant = model.plant
-    index = {
+def arm_position_index(plant, kinematics: ArmKinematics) -> dict[str, np.ndarray]:
+    """Each arm's joints' indices (n,) in ``plant``'s position vector (a plant of the same
+    robot as ``kinematics``: its own, or its scene's)."""
+    return {
         side: np.array(
             [plant.GetJointByName(j).position_start() for j in kinematics.layout(side).joints]
         )
         for side in ARMS
     }
-    layout, other = kinematics.layout(arm), ARMS[1 - ARMS.index(arm)]
-    driven, signs = index[arm][list(layout.driven)], np.asarray(layout.signs, dtype=float)
-    q_plant = np.zeros(plant.num_positions())
-    q_plant[index[other]] = kinematics.layout(other).to_urdf(np.asarray(idle_posture, float))
-
-    def keep_clear(q: np.ndarray) -> tuple[float, np.ndarray]:
-        q_plant[index[arm]] = layout.to_urdf(q)
-        value, gradient = model.value_and_gradient(q_plant)
-        return value, gradient[driven] * signs
-
-    return keep_clear
 
 
-def table_rows(kinematics: ArmKinematics, arm: str):
-    """``keep_above(q, rows=None) -> (margins (N,) m, Jacobian (N, 4) m/rad)`` of the table
-    rows of ``arm`` (:func:`table_clearance`) at anatomical q (4,) rad, or of the rows of
-    the mask ``rows`` (for ``ArmKinematics.closest_reach``: the best reach of an arm whose
-    other geometry stays above the table, as in the reproduction program)."""
-    table = table_clearance(kinematics, arm)
-    points = point_kinematics(kinematics, arm, table.frame_points)
-    subsets: dict[bytes, tuple[PointKinematics, np.ndarray]] = {}
+class TorsoClearance:
+    """``keep_clear(q) -> (penalty, gradient (4,))``: the minimum-distance constraint of an
+    arm at anatomical q (4,) rad, the other arm at an idle posture (for
+    ``ArmKinematics.closest_reach``: the best reach of an arm that cannot pass through its
+    torso).
 
-    def keep_above(q: np.ndarray, rows: np.ndarray | None = None) -> tuple:
-        chain, lower = points, table.lower
+    The best-reach program binds :attr:`model`'s Drake constraint to the plant positions
+    :attr:`q_plant` (the idle arm's, and the moving arm's where the program puts them).
+    """
+
+    def __init__(self, kinematics: ArmKinematics, arm: str, idle_posture: np.ndarray) -> None:
+        self.model = model = collision_model(kinematics, arm)
+        index = arm_position_index(model.plant, kinematics)
+        self.layout, other = kinematics.layout(arm), ARMS[1 - ARMS.index(arm)]
+        self.index = index[arm]
+        self.driven = index[arm][list(self.layout.driven)]
+        self.signs = np.asarray(self.layout.signs, dtype=float)
+        self.q_plant = np.zeros(model.plant.num_positions())
+        """Plant positions: the idle arm at its posture, the moving arm at the last q."""
+        self.q_plant[index[other]] = kinematics.layout(other).to_urdf(
+            np.asarray(idle_posture, float)
+        )
+
+    def __call__(self, q: np.ndarray) -> tuple[float, np.ndarray]:
+        self.q_plant[self.index] = self.layout.to_urdf(q)
+        value, gradient = self.model.value_and_gradient(self.q_plant)
+        return value, gradient[self.driven] * self.signs
+
+
+def torso_clearance(
+    kinematics: ArmKinematics, arm: str, idle_posture: np.ndarray
+) -> TorsoClearance:
+    """The :class:`TorsoClearance` of ``arm``, the other arm at ``idle_posture``."""
+    return TorsoClearance(kinematics, arm, idle_posture)
+
+
+class TableRows:
+    """``keep_above(q, rows=None) -> (margins (N,) m, Jacobian (N, 4) m/rad)``: the table
+    rows of an arm (:func:`table_clearance`) at anatomical q (4,) rad, or the rows of the
+    mask ``rows`` (for ``ArmKinematics.closest_reach``: the best reach of an arm whose
+    other geometry stays above the table, as in the reproduction program).
+
+    :meth:`constraint` is a row as a Drake ``PositionConstraint`` on the plant positions,
+    for the best-reach program.
+    """
+
+    def __init__(self, kinematics: ArmKinematics, arm: str) -> None:
+        self.kinematics, self.arm = kinematics, arm
+        self.table = table = table_clearance(kinematics, arm)
+        self.points = point_kinematics(kinematics, arm, table.frame_points)
+        self.subsets: dict[bytes, tuple[PointKinematics, np.ndarray]] = {}
+        self.row_points = [(name, p) for name, ps in table.frame_points for p in ps]
+        self.made: dict[int, PositionConstraint] = {}
+        self.context = None
+
+    def __call__(self, q: np.ndarray, rows: np.ndarray | None = None) -> tuple:
+        chain, lower = self.points, self.table.lower
         if rows is not None:
             key = np.asarray(rows, dtype=bool).tobytes()
-            if key not in subsets:
-                subsets[key] = (points.subset(rows), table.lower[rows])
-            chain, lower = subsets[key]
+            if key not in self.subsets:
+                self.subsets[key] = (self.points.subset(rows), self.table.lower[rows])
+            chain, lower = self.subsets[key]
         p, J = chain.evaluate(np.asarray(q, dtype=float)[None])
         return p[0, :, 2] - lower, J[0, :, 2, :]
 
-    return keep_above
+    def constraint(self, row: int) -> PositionConstraint:
+        """Row ``row`` as ``lower <= z_WQ`` (x, y within ``TABLE_BOX_M``) on the positions
+        of the kinematics' plant (made once per row; the rows share a context, so a posture's
+        kinematics are computed once for all of them)."""
+        if row not in self.made:
+            plant = self.kinematics.plant
+            if self.context is None:
+                self.context = plant.CreateDefaultContext()
+            name, p_FQ = self.row_points[row]
+            box = np.full(3, TABLE_BOX_M)
+            low = np.array([-TABLE_BOX_M, -TABLE_BOX_M, self.table.lower[row]])
+            frame = plant.GetFrameByName(name, self.kinematics.model_instance)
+            self.made[row] = PositionConstraint(
+                plant, plant.world_frame(), low, box, frame, p_FQ, self.context
+            )
+        return self.made[row]
+
+
+def table_rows(kinematics: ArmKinematics, arm: str) -> TableRows:
+    """The :class:`TableRows` of ``arm``."""
+    return TableRows(kinematics, arm)
 
 
 def pair_penalty(distance_m: float) -> float:

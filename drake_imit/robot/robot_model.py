@@ -389,6 +389,10 @@ class ArmKinematics:
         """The joints of ``arm`` and the map from the anatomical angles onto them."""
         return self._arms[_check_arm(arm)].layout
 
+    def position_indices(self, arm: str) -> NDArray[np.intp]:
+        """Indices (n,) of the arm's joints in the plant's position vector."""
+        return self._arms[_check_arm(arm)].q_start.copy()
+
     def arm_bodies(self, arm: str) -> frozenset[str]:
         """Names of the links the arm's first joint moves (the arm's links)."""
         first = self.plant.GetJointByName(self.layout(arm).joints[0], self.model_instance)
