@@ -222,6 +222,25 @@ def test_fig6_on_a_shared_canvas_is_byte_identical_to_fig6_on_a_new_figure(exper
     assert shared == new
 
 
+def test_fig6_with_its_empty_labels_placed_is_byte_identical(experiment, monkeypatch):
+    """Fixing the place of the empty axis labels (``figure_style.fix_empty_labels``, which
+    spares matplotlib a layout of their tick labels) changes no pixel; the labels that say
+    something are still placed by matplotlib."""
+    from drake_imit.analysis.figure_style import figure_png
+
+    limits = condition_figures.robot_limits(experiment.scenario.robot)
+    outcome, dots = experiment.conditions[0], experiment.scenario.dots
+    figure = condition_figures.plot_condition(outcome, dots, limits=limits)
+    placed = figure_png(figure)
+    labelled = [a for ax in figure.axes for a in (ax.xaxis, ax.yaxis) if a.label.get_text()]
+    assert labelled and all(a._autolabelpos for a in labelled)
+    assert not any(
+        a._autolabelpos for ax in figure.axes for a in (ax.xaxis, ax.yaxis) if a not in labelled
+    )
+    monkeypatch.setattr(condition_figures, "fix_empty_labels", lambda axes: None)
+    assert figure_png(condition_figures.plot_condition(outcome, dots, limits=limits)) == placed
+
+
 def test_fig6_time_axis_is_not_stretched_by_a_keypoint_past_the_curve(experiment):
     outcome = experiment.conditions[0]
     encoded = outcome.encoded

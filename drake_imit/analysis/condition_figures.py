@@ -22,6 +22,7 @@ from drake_imit.analysis.figure_style import (
     dot_legend_handles,
     dot_names_of,
     draw_dots,
+    fix_empty_labels,
     new_figure,
     save_figure,
     setting_title,
@@ -252,6 +253,7 @@ def plot_condition(
             bbox_to_anchor=((box.x0 + box.x1) / 2, 0.062),
             frameon=False,
         )
+    fix_empty_labels(axes)
     return figure
 
 

@@ -73,6 +73,20 @@ def save_png(figure: Figure, out: str | Path) -> Path:
     return write_bytes(out, figure_png(figure))
 
 
+def fix_empty_labels(axes) -> None:
+    """Give every empty axis label of ``axes`` a fixed place (``Axis.set_label_coords``).
+
+    At each draw matplotlib places an axis label beside the boxes of its tick labels,
+    which it lays out a second time for that, also where the label is empty: about a
+    sixth of a Fig. 6's render, whose 48 axes have 16 labels. An empty label draws
+    nothing wherever it is, so the PNG is the same (``tests/test_figures.py``).
+    """
+    for ax in np.asarray(axes).flat:
+        for axis in (ax.xaxis, ax.yaxis):
+            if not axis.label.get_text():
+                axis.set_label_coords(0.5, 0.5)
+
+
 DOT_MARGIN_M = 0.03
 """Room kept around a dot's centre in a top view (its marker is about 2 cm across), metres."""
 
