@@ -109,6 +109,20 @@ def test_the_constrained_program_is_drakes_evaluators_and_matches_the_python_one
         distance = [e for e in bindings if type(e).__name__.startswith("MinimumDistance")]
         positions = [e for e in bindings if type(e).__name__ == "PositionConstraint"]
         assert len(distance) == 1 and len(positions) == np.count_nonzero(rows)
+        # the box: the arm's driven joints between the plant's own limits, everything else
+        # held (the idle arm at rest, the held joints at their angles)
+        index = kin.position_indices(arm)
+        driven = index[list(kin.layout(arm).driven)]
+        x_lower, x_upper = box.lower_bound(), box.upper_bound()
+        plant_lower = kin.plant.GetPositionLowerLimits()
+        plant_upper = kin.plant.GetPositionUpperLimits()
+        np.testing.assert_allclose(x_lower[driven], plant_lower[driven], atol=1e-12)
+        np.testing.assert_allclose(x_upper[driven], plant_upper[driven], atol=1e-12)
+        held = np.setdiff1d(np.arange(len(x_lower)), driven)
+        np.testing.assert_array_equal(x_lower[held], x_upper[held])
+        idle = kin.to_plant_positions(rest, rest)
+        other = np.setdiff1d(np.arange(len(x_lower)), index)
+        np.testing.assert_allclose(x_lower[other], idle[other], atol=1e-12)
         lower, upper = kin.joint_limits(arm)
         scale = 1.0 / kin.reach(arm) ** 2
         for _ in range(5):

@@ -77,9 +77,11 @@ def fix_empty_labels(axes) -> None:
     """Give every empty axis label of ``axes`` a fixed place (``Axis.set_label_coords``).
 
     At each draw matplotlib places an axis label beside the boxes of its tick labels,
-    which it lays out a second time for that, also where the label is empty: about a
-    sixth of a Fig. 6's render, whose 48 axes have 16 labels. An empty label draws
-    nothing wherever it is, so the PNG is the same (``tests/test_figures.py``).
+    which it lays out a second time for that, also where the label is empty: about 10 %
+    of a Fig. 6's render, whose 24 axes have 16 labels on their 48 axis objects. An empty
+    label draws nothing wherever it is, so the PNG is the same (``tests/test_figures.py``).
+    For a figure whose labels are final: a label given text later would stay at the fixed
+    place (Fig. 6 sets the same labels for every condition it draws on a canvas).
     """
     for ax in np.asarray(axes).flat:
         for axis in (ax.xaxis, ax.yaxis):

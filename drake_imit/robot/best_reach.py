@@ -63,12 +63,14 @@ CLEAR_SLACK = 1e-6
 """How far above 1 the minimum-distance penalty of a solved posture may be and count as
 clear (the re-solve is made whenever the unconstrained best is above 1)."""
 
-KeepClear = Callable[[NDArray], tuple[float, NDArray]]
-"""``keep_clear(q) -> (value, gradient (4,))``, feasible where value <= 1."""
+KeepClear = Any
+"""``clearance.TorsoClearance`` (``torso_clearance``): ``keep_clear(q) -> (value, gradient
+(4,))``, feasible where value <= 1, with the Drake constraint the constrained solves bind."""
 
-KeepAbove = Callable[..., tuple[NDArray, NDArray]]
-"""``keep_above(q, rows=None) -> (margins (N,) m, Jacobian (N, 4) m/rad)``, feasible where
-every margin >= 0; with a mask ``rows`` (N,), those rows only."""
+KeepAbove = Any
+"""``clearance.TableRows`` (``table_rows``): ``keep_above(q, rows=None) -> (margins (N,) m,
+Jacobian (N, 4) m/rad)``, feasible where every margin >= 0 (with a mask ``rows`` (N,), those
+rows only), with each row as the Drake constraint the constrained solves bind."""
 
 
 def closest_reach(
@@ -96,8 +98,8 @@ def closest_reach(
         raise InputError.at(None, "seeds", seeds, "at least 1")
     rng = np.random.default_rng(0) if rng is None else rng
     lower, upper = kinematics.joint_limits(arm)
+    _check_constraints(keep_clear, keep_above)
     cost = _distance_cost(kinematics, arm, target)
-    reach = ReachProgram(kinematics, arm, target, keep_clear)
 
     def free(start: NDArray) -> NDArray:
         prog = MathematicalProgram()
@@ -106,10 +108,6 @@ def closest_reach(
         prog.AddCost(cost, q_var)
         return np.clip(_solve_best_reach(prog, start).GetSolution(q_var), lower, upper)
 
-    def constrained(seed: tuple[NDArray, bool]) -> NDArray:
-        start, fresh = seed
-        return _constrained_solve(reach, start, fresh, keep_clear, keep_above)
-
     starts = [0.5 * (lower + upper)] + [rng.uniform(lower, upper) for _ in range(seeds - 1)]
     best, ends = _best_of(kinematics, arm, free, starts, target, None)
     if (keep_clear or keep_above) and not _meets(best[0], keep_clear, keep_above, 0.0):
@@ -117,9 +115,14 @@ def closest_reach(
         def feasible(q: NDArray) -> bool:
             return _meets(q, keep_clear, keep_above, CLEAR_SLACK)
 
-        # a start whose answer breaks only the table rows goes on from that answer (the
-        # same basin, a few iterations away); one inside the torso starts afresh with
-        # keep_clear carried
+        reach = ReachProgram(kinematics, arm, target, keep_clear)
+
+        def constrained(seed: tuple[NDArray, bool]) -> NDArray:
+            start, fresh = seed
+            return _constrained_solve(reach, start, fresh, keep_clear, keep_above)
+
+        # a start whose answer breaks only the table rows goes on from that answer (the same
+        # basin, a few iterations away); one inside the torso starts afresh, clear carried
         seeds_again = [
             (end, False) if _meets(end, keep_clear, None, 0.0) else (start, True)
             for start, end in zip(starts, ends, strict=True)
@@ -130,6 +133,14 @@ def closest_reach(
         if np.isfinite(met[1]):  # else no start met them: keep the best
             best = met
     return best
+
+
+def _check_constraints(keep_clear: KeepClear | None, keep_above: KeepAbove | None) -> None:
+    """Refuse constraints that do not carry their Drake form (a plain callable)."""
+    if keep_clear is not None and not hasattr(keep_clear, "model"):
+        raise InputError.at(None, "keep_clear", type(keep_clear).__name__, "a TorsoClearance")
+    if keep_above is not None and not hasattr(keep_above, "constraint"):
+        raise InputError.at(None, "keep_above", type(keep_above).__name__, "a TableRows")
 
 
 def _distance_cost(kinematics, arm: str, target: NDArray) -> Callable:
@@ -215,8 +226,10 @@ class ReachProgram:
         self.index = kinematics.position_indices(arm)
         self.lower, self.upper = kinematics.joint_limits(arm)
         if keep_clear is not None:
-            if not np.array_equal(keep_clear.index, self.index):
-                raise ValueError("keep_clear is of a plant with another position layout")
+            if not np.array_equal(keep_clear.index, self.index):  # another arm, or plant
+                raise InputError.at(
+                    None, "keep_clear", keep_clear.index, f"the {arm} arm's joints {self.index}"
+                )
             held = keep_clear.q_plant.copy()
         else:
             held = kinematics.to_plant_positions(np.zeros(4), np.zeros(4))

@@ -23,6 +23,7 @@ import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -527,8 +528,8 @@ class ArmKinematics:
         *,
         seeds: int = 8,
         rng: np.random.Generator | None = None,
-        keep_clear: Callable[[NDArray], tuple[float, NDArray]] | None = None,
-        keep_above: Callable[[NDArray], tuple[NDArray, NDArray]] | None = None,
+        keep_clear: Any = None,
+        keep_above: Any = None,
     ) -> tuple[NDArray[np.float64], float]:
         """The posture within the joint limits whose fingertip comes closest to a target
         (:func:`drake_imit.robot.best_reach.closest_reach`).
@@ -548,15 +549,15 @@ class ArmKinematics:
         rng : numpy Generator, optional
             Source of the random starts; ``np.random.default_rng(0)`` when None
             (deterministic).
-        keep_clear : callable, optional
-            ``keep_clear(q) -> (value, gradient (4,))``, feasible where value <= 1
-            (e.g. ``clearance.torso_clearance``). When the best posture within the
-            limits breaks it, the solves are repeated with it as a constraint and
-            the best posture that meets it is kept.
-        keep_above : callable, optional
-            ``keep_above(q) -> (margins (N,), Jacobian (N, 4))``, feasible where every
-            margin >= 0 (e.g. the table rows, ``clearance.table_clearance``); used as
-            ``keep_clear`` is, and together with it.
+        keep_clear : clearance.TorsoClearance, optional
+            ``clearance.torso_clearance(self, arm, idle_posture)``: ``keep_clear(q) ->
+            (value, gradient (4,))``, feasible where value <= 1. When the best posture
+            within the limits breaks it, the solves are repeated with its Drake
+            constraint and the best posture that meets it is kept.
+        keep_above : clearance.TableRows, optional
+            ``clearance.table_rows(self, arm)``: ``keep_above(q) -> (margins (N,),
+            Jacobian (N, 4))``, feasible where every margin >= 0 (the table rows); used
+            as ``keep_clear`` is, and together with it.
 
         Returns
         -------
