@@ -43,3 +43,16 @@ def test_the_schema_rejects_what_the_contract_does_not_allow(validator, results,
         node = node[key]
     node[path[-1]] = value
     assert not validator.is_valid(broken)
+
+
+def test_the_schema_says_which_timings_are_cpu(results):
+    """A script reading ``timings_s`` by the schema tells CPU from wall: the description
+    names every CPU stage of the run (``outcomes.CPU_STAGES``, ``cpu_total``), and each
+    is a key the run writes."""
+    from drake_imit.outcomes import CPU_STAGES
+
+    description = SCHEMA["properties"]["timings_s"]["description"]
+    words = set(description.replace(",", " ").replace(";", " ").replace("(", " ").split())
+    for key in {*CPU_STAGES, "cpu_total"}:
+        assert key in words, key
+        assert key in results["timings_s"], key
