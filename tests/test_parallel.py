@@ -5,6 +5,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import time
 from functools import partial
 from pathlib import Path
 
@@ -70,6 +71,40 @@ def test_a_worker_killed_mid_map_fails_naming_the_stage_instead_of_hanging(
     finally:
         LEDGER.fault("parallel worker killed (kill -9) mid-map", behaved=behaved)
         LEDGER.attack("parallel worker killed (kill -9)", "handled" if behaved else "hang")
+    assert parallel.fork_map([partial(_pid_and, 1)])[0][1] == 1  # the next map works
+
+
+def _stubborn(pid_file: Path) -> int:
+    """A job whose worker goes on when told to stop (SIGTERM ignored), as a worker does
+    that is signalled before its initializer has run (it has the parent's handlers)."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    pid_file.write_text(str(os.getpid()))
+    time.sleep(120.0)
+    return 0
+
+
+def _fails_once_running(pid_file: Path) -> int:
+    while not pid_file.exists():  # the stubborn job is under way
+        time.sleep(0.01)
+    raise ZeroDivisionError
+
+
+def test_a_worker_that_does_not_stop_when_told_is_killed_instead_of_hanging(
+    two_cores: None, tmp_path: Path
+) -> None:
+    """The stop after an error or an interrupt kills a worker SIGTERM did not end (a CI
+    run hung on one, blocked on the result queue's lock for ever)."""
+    pid_file = tmp_path / "stubborn.pid"
+    jobs = [partial(_fails_once_running, pid_file), partial(_stubborn, pid_file)]
+    behaved = False
+    try:
+        with bounded(60), pytest.raises(ZeroDivisionError):
+            parallel.fork_map(jobs)
+        with pytest.raises(ProcessLookupError):  # killed, and reaped
+            os.kill(int(pid_file.read_text()), 0)
+        behaved = True
+    finally:
+        LEDGER.fault("parallel worker ignoring SIGTERM when the map stops", behaved=behaved)
     assert parallel.fork_map([partial(_pid_and, 1)])[0][1] == 1  # the next map works
 
 

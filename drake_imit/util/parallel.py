@@ -104,12 +104,30 @@ def _serial(jobs: Sequence[Callable[[], Any]], on_done: Callable[[], None] | Non
         return [_done(job(), on_done) for job in jobs]
 
 
+STOP_GRACE_S = 5.0
+"""How long (s) a worker told to stop (SIGTERM) may take to end before it is killed
+(SIGKILL): a safety net of the shutdown, no result depends on it."""
+
+
 def _stop_workers(executor: ProcessPoolExecutor) -> None:
-    """Terminate the executor's workers (after an interrupt or a dead worker)."""
-    processes = getattr(executor, "_processes", None) or {}
-    for process in list(processes.values()):
+    """Stop the executor's workers (after an interrupt or a dead worker): SIGTERM, then
+    SIGKILL for any still alive after ``STOP_GRACE_S``.
+
+    A worker signalled before its initializer has run still has this process's handlers
+    (an interrupt it only records), so it goes on; finishing its job, it can then block
+    for ever on the result queue's lock, held by a worker the signal did end, and the
+    shutdown would wait for it for ever. A kill cannot be caught.
+    """
+    processes = list((getattr(executor, "_processes", None) or {}).values())
+    for process in processes:
         with contextlib.suppress(Exception):
             process.terminate()
+    for process in processes:
+        with contextlib.suppress(Exception):
+            process.join(STOP_GRACE_S)
+            if process.is_alive():
+                process.kill()
+                process.join()
     executor.shutdown(wait=True, cancel_futures=True)
 
 
