@@ -295,6 +295,15 @@ def test_fig45_layout_is_clean_and_marks_targets_gestures_and_the_demonstration(
         assert np.allclose(outline.get_xydata()[-1], best.hand_path[-1, :2], atol=1e-9)
         # titles in words, not code names
         assert "_" not in ax.get_title() and "nodots" not in ax.get_title()
+    # the gesture note covers no drawn point (a path, the arm, a dot): it goes on the side
+    # where none lies (the dashed crossing path ran under it at the right edge)
+    renderer = figure.canvas.get_renderer()
+    for ax in panels:
+        (note,) = [t for t in ax.texts if "made" in t.get_text()]
+        box = note.get_bbox_patch().get_window_extent(renderer)
+        for line in ax.lines:
+            xy = ax.transData.transform(hand_path_figures._along(line.get_xydata(), 1e-4))
+            assert box.count_contains(xy) == 0, ax.get_title()
 
 
 def test_table2_heatmap_layout_is_clean_and_frames_stand_out(experiment):

@@ -6,6 +6,7 @@ demonstration, the candidate each arm made and the one chosen, on the table with
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING
@@ -151,7 +152,7 @@ def _hand_path_panel(
     arm's space (its IK target, grey dotted), every candidate's path (the chosen one
     bold), each path's end as a small hollow mark, the chosen candidate's target
     (black plus) and whether the chosen motion makes its gesture (a tick or a cross
-    at the right edge, with the distance from the target).
+    at an edge where nothing drawn lies under it, with the distance from the target).
     """
     condition = outcome.encoded.condition
     centre, half = view
@@ -163,8 +164,6 @@ def _hand_path_panel(
     ax.plot(target[:, 0], target[:, 1], ls=":", lw=1.5, color="0.35", zorder=2)
     _draw_candidate_paths(ax, pref)
     ax.plot(*best.candidate.target_m[:2], "+", ms=10, mew=2.0, color="black", zorder=5)
-    if best.gesture_check is not None:
-        _gesture_note(ax, best.gesture_check)
     title = (
         f"{condition_title(condition.id)}\n{setting_title(name)}: "
         f"{best.candidate.arm} arm, {best.candidate.gesture}"
@@ -173,6 +172,8 @@ def _hand_path_panel(
     ax.title.set_fontsize("small")
     ax.set(xlim=(centre[0] - half, centre[0] + half), ylim=(centre[1] - half, centre[1] + half))
     ax.tick_params(labelsize="small")
+    if best.gesture_check is not None:  # after the limits: it goes where no point is
+        _gesture_note(ax, best.gesture_check)
 
 
 def _draw_candidate_paths(ax: Axes, pref: PreferenceOutcome) -> None:
@@ -201,25 +202,61 @@ def _draw_candidate_paths(ax: Axes, pref: PreferenceOutcome) -> None:
         )
 
 
+NOTE_PLACES = (
+    ("right", "center", 0.97, 0.5, (0.55, 1.0), (0.38, 0.62)),
+    ("left", "center", 0.03, 0.5, (0.0, 0.45), (0.38, 0.62)),
+    ("left", "top", 0.03, 0.97, (0.0, 0.45), (0.73, 1.0)),
+    ("left", "bottom", 0.03, 0.03, (0.0, 0.45), (0.0, 0.27)),
+    ("right", "top", 0.97, 0.97, (0.55, 1.0), (0.73, 1.0)),
+    ("right", "bottom", 0.97, 0.03, (0.55, 1.0), (0.0, 0.27)),
+)
+"""Where the gesture note may go, in order of preference (half way up, between the two
+dots' sides, first): its alignment, its anchor and the box it may cover, in axes
+fractions."""
+
+
 def _gesture_note(ax: Axes, check: GestureCheck) -> None:
-    """Whether the chosen motion makes its gesture: a tick or a cross at the panel's right
-    edge, with its final distance from the target (cm)."""
+    """Whether the chosen motion makes its gesture: a tick or a cross at the panel's edge,
+    with its final distance from the target (cm); at the first place of
+    :data:`NOTE_PLACES` under which fewest of the points drawn in the panel lie (paths,
+    the arm, dots, marks; call it with the panel's limits set)."""
     made = bool(check.made)
     to_target = 100 * float(check.final_to_target_m)
-    # at the right, half way up: between the two dots' sides, where no path runs
+    points = [_along(ax.transLimits.transform(line.get_xydata())) for line in ax.lines]
+    xy = np.vstack(points) if points else np.zeros((0, 2))
+
+    def covered(place: tuple) -> int:
+        (x0, x1), (y0, y1) = place[4], place[5]
+        inside = (xy[:, 0] >= x0) & (xy[:, 0] <= x1) & (xy[:, 1] >= y0) & (xy[:, 1] <= y1)
+        return int(np.count_nonzero(inside))
+
+    ha, va, x, y, _, _ = min(NOTE_PLACES, key=covered)  # ties: the first
     ax.text(
-        0.97,
-        0.5,
+        x,
+        y,
         ("\u2713 gesture made" if made else "\u2717 not made")
         + f"\n{to_target:.0f} cm from target",
         transform=ax.transAxes,
         fontsize="small",
         color=MADE_COLOURS[made],
-        ha="right",
-        va="center",
+        ha=ha,
+        va=va,
         zorder=6,
         bbox=_NOTE_BOX,
     )
+
+
+def _along(xy: np.ndarray, step: float = 0.01) -> np.ndarray:
+    """The points (n, 2) of a polyline and points on its segments at most ``step`` apart
+    (the arm outline is a few long segments)."""
+    xy = np.asarray(xy, dtype=float).reshape(-1, 2)
+    if len(xy) < 2:
+        return xy
+    out = [xy[:1]]
+    for a, b in itertools.pairwise(xy):
+        n = max(1, int(np.ceil(np.linalg.norm(b - a) / step)))
+        out.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
+    return np.vstack(out)
 
 
 LEGEND_MARKS = (
