@@ -1,4 +1,5 @@
-"""An installed drake-imit (a wheel, not the source tree) finds its models and scenarios."""
+"""An installed drake-imit (a wheel, not the source tree) finds its models and scenarios and
+carries its compiled alignment."""
 
 from __future__ import annotations
 
@@ -23,6 +24,8 @@ scenario = load_scenario()
 assert load_scenario("dots_close").dots != scenario.dots
 from drake_imit.analysis.sweep_grid import load_sweep
 assert len(load_sweep().points) > 1
+from drake_imit.encoding import weights
+assert weights.fast_alignment is not None  # the wheel carries the compiled alignment
 kin = ArmKinematics(scenario.robot.model, base_position_m=scenario.robot.base_position_m)
 print(round(kin.reach("left"), 3))
 """

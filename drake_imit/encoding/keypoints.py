@@ -37,10 +37,12 @@ from scipy.signal._peak_finding_utils import _local_maxima_1d, _peak_prominences
 from drake_imit.util.errors import InputError
 
 __all__ = [
+    "PROMINENCE_FACTOR",
     "SMOOTHING_S",
     "Keypoints",
     "as_variable",
     "find_keypoints",
+    "keypoint_indices",
     "keypoints_of_smoothed",
     "smooth",
 ]
@@ -48,6 +50,9 @@ __all__ = [
 SMOOTHING_S = 0.2
 """Savitzky-Golay window (s) of keypoint extraction, and the distance (s) within which
 extrema merge unless told otherwise."""
+
+PROMINENCE_FACTOR = 3.0
+"""An extremum is a keypoint when its prominence is at least this many noise stds."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -214,7 +219,7 @@ def find_keypoints(
     values: np.ndarray,
     *,
     noise_std: float,
-    prominence_factor: float = 3.0,
+    prominence_factor: float = PROMINENCE_FACTOR,
     smoothing_s: float = SMOOTHING_S,
     min_separation_s: float | None = None,
 ) -> Keypoints:
@@ -266,13 +271,36 @@ def keypoints_of_smoothed(
     xs: np.ndarray,
     *,
     noise_std: float,
-    prominence_factor: float = 3.0,
+    prominence_factor: float = PROMINENCE_FACTOR,
     min_separation_s: float = SMOOTHING_S,
 ) -> Keypoints:
     """:func:`find_keypoints` of samples already validated and smoothed.
 
     Several variables sampled at the same times can share one :func:`smooth` (it
     is linear); ``t`` (n,) s and ``xs`` (n, d) are taken as they are.
+    """
+    kept = keypoint_indices(
+        t,
+        xs,
+        noise_std=noise_std,
+        prominence_factor=prominence_factor,
+        min_separation_s=min_separation_s,
+    )
+    return Keypoints.from_times(t[kept], xs[kept])
+
+
+def keypoint_indices(
+    t: np.ndarray,
+    xs: np.ndarray,
+    *,
+    noise_std: float,
+    prominence_factor: float = PROMINENCE_FACTOR,
+    min_separation_s: float = SMOOTHING_S,
+) -> np.ndarray:
+    """The sample indices (sorted) of :func:`keypoints_of_smoothed`'s keypoints.
+
+    The plain reference of ``fast_alignment.keypoint_indices`` (the compiled path of
+    eq. 1's alignment, which must give the same indices).
     """
     idx_all: list[np.ndarray] = []
     prom_all: list[np.ndarray] = []
@@ -289,5 +317,4 @@ def keypoints_of_smoothed(
     for i in idx[np.argsort(-prom, kind="stable")]:
         if np.all(np.abs(t[kept] - t[i]) >= min_separation_s):
             kept.append(int(i))
-    kept_idx = np.array(sorted(set(kept)), dtype=int)
-    return Keypoints.from_times(t[kept_idx], xs[kept_idx])
+    return np.array(sorted(set(kept)), dtype=int)

@@ -314,7 +314,7 @@ class LeftRightHMM:
         self.stds_ = np.sqrt(model._covars_) * scale
         self.log_likelihoods_ = np.asarray(history) - log_jac
         self.end_prob_ = end_prob / end_prob.sum()
-        self._log_tables: dict[bool, tuple[np.ndarray, ...]] = {}  # (see _log_parameters)
+        self._log_tables: dict[bool, tuple[np.ndarray, ...]] = {}  # (see log_parameters)
         self.training_sequences_ = tuple(seqs)
         self.fit_messages_ = tuple(messages)
         finite = all(
@@ -356,9 +356,13 @@ class LeftRightHMM:
         """
         s = self._checked(seq)
         r = (s[:, None, :] - self.means_[None]) / self.stds_[None]
-        return np.sum(-0.5 * r**2 - np.log(self.stds_ * np.sqrt(2.0 * np.pi))[None], axis=2)
+        return np.sum(-0.5 * r**2 - self.log_normalisers()[None], axis=2)
 
-    def _log_parameters(self, use_end: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def log_normalisers(self) -> np.ndarray:
+        """``log(std * sqrt(2 pi))`` of each state's Gaussians, shape (n_states, 1 + d)."""
+        return np.log(self.stds_ * np.sqrt(2.0 * np.pi))
+
+    def log_parameters(self, use_end: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """log start (n,), log transitions (n, n) and log end (n,; zeros without
         ``use_end``) probabilities, -inf where a probability is 0; computed once per fit
         (eq. 1's alignment decodes thousands of sequences with one model)."""
@@ -382,7 +386,7 @@ class LeftRightHMM:
         without it this equals hmmlearn's ``score`` in the original units.
         """
         log_b = self.log_emission(seq)
-        log_start, log_a, log_end = self._log_parameters(use_end)
+        log_start, log_a, log_end = self.log_parameters(use_end)
         alpha = log_start + log_b[0]
         for row in log_b[1:]:
             alpha = logsumexp(alpha[:, None] + log_a, axis=0) + row
@@ -419,7 +423,7 @@ class LeftRightHMM:
         """Max-product Viterbi with the end-state term or the end-state constraint (see
         :meth:`decode`)."""
         log_b = self.log_emission(seq)
-        log_start, log_a, log_end = self._log_parameters(use_end)
+        log_start, log_a, log_end = self.log_parameters(use_end)
         delta = log_start + log_b[0]
         back = np.empty((len(log_b), self.n_states_), dtype=int)
         for t, row in enumerate(log_b[1:], start=1):

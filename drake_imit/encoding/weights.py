@@ -28,6 +28,11 @@ Viterbi state sequence of the reproduction in the model". Concretely:
 When the reproduction's keypoints sit at the model's keypoint times the anchors
 lie on the diagonal and w is the identity, so :func:`exact_cost` equals
 :func:`fixed_time_cost` (the optimiser's smooth variant, identity warp).
+
+Steps 1-3 run compiled (``fast_alignment``, built from Cython at install) beside
+their plain reference (:func:`~drake_imit.encoding.keypoints.keypoint_indices`,
+:func:`decode_anchors`); the two give bit-identical answers
+(``tests/test_fast_alignment.py``).
 """
 
 from __future__ import annotations
@@ -39,8 +44,20 @@ from typing import Any
 import numpy as np
 
 from drake_imit.encoding.hmm import EncodedVariable
-from drake_imit.encoding.keypoints import Keypoints, as_variable, keypoints_of_smoothed, smooth
+from drake_imit.encoding.keypoints import (
+    PROMINENCE_FACTOR,
+    SMOOTHING_S,
+    Keypoints,
+    as_variable,
+    keypoint_indices,
+    smooth,
+)
 from drake_imit.util.errors import InputError
+
+try:
+    from drake_imit.encoding import fast_alignment
+except ImportError:  # an install that could not compile it: the plain path, same answers
+    fast_alignment = None
 
 __all__ = [
     "GoalWeights",
@@ -329,16 +346,53 @@ def viterbi_time_warps(
     xs = smooth(t, x)
     ends = np.cumsum([v.shape[1] for v in values])
     return [
-        _warp(encoded, t, keypoints_of_smoothed(t, part, noise_std=encoded.noise_std))
+        _warp(encoded, t, np.ascontiguousarray(part))
         for encoded, part in zip(variables, np.split(xs, ends[:-1], axis=1), strict=True)
     ]
 
 
-def _warp(encoded: EncodedVariable, t: np.ndarray, kp: Keypoints) -> np.ndarray:
-    """The warp of samples at times t (n,) s whose keypoints are kp, Viterbi-decoded with
+def _warp(encoded: EncodedVariable, t: np.ndarray, xs: np.ndarray) -> np.ndarray:
+    """The warp of smoothed samples xs (n, d) at times t (n,) s, Viterbi-decoded with
     the final-state constraint: the whole reproduction is aligned with the whole model (its
     last keypoint with the generalisation's end state), so one that stops half-way is
     compared with the whole reference, not with the part it got through."""
+    model = encoded.model
+    if fast_alignment is not None and model.means_.shape[1] == 1 + xs.shape[1]:
+        noise = encoded.noise_std
+        kept = fast_alignment.keypoint_indices(t, xs, noise, PROMINENCE_FACTOR * noise, SMOOTHING_S)
+        log_start, log_a, _ = model.log_parameters(use_end=False)
+        ar, am = fast_alignment.decode_anchors(
+            t,
+            xs,
+            kept,
+            model.means_,
+            model.stds_,
+            model.log_normalisers(),
+            log_start,
+            log_a,
+            int(encoded.generalised.states[-1]),
+            encoded.generalised.state_time_s,
+        )
+    else:  # the plain path (which also names what is wrong with a mismatched model)
+        kept = keypoint_indices(t, xs, noise_std=encoded.noise_std)
+        ar, am = decode_anchors(encoded, t, xs, kept)
+    warp = np.interp(t, ar, am)
+    beyond = t > ar[-1]
+    warp[beyond] = am[-1] + (t[beyond] - ar[-1])
+    return warp
+
+
+def decode_anchors(
+    encoded: EncodedVariable, t: np.ndarray, xs: np.ndarray, kept: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The warp's anchors ``(reproduction times, model times)``, each (m,) s: the
+    keypoints ``kept`` (indices into t (n,) s and xs (n, d)) Viterbi-decoded with the
+    final-state constraint, where both times increase strictly.
+
+    The plain reference of ``fast_alignment.decode_anchors`` (the compiled path, which
+    must give the same anchors).
+    """
+    kp = Keypoints.from_times(t[kept], xs[kept])
     end_state = int(encoded.generalised.states[-1])
     _, states = encoded.model.decode(kp.as_sequence(), end_state=end_state)
     model_t = encoded.generalised.state_time_s[states]
@@ -347,11 +401,7 @@ def _warp(encoded: EncodedVariable, t: np.ndarray, kp: Keypoints) -> np.ndarray:
         if tr > anchors_rep[-1] and tm > anchors_model[-1]:
             anchors_rep.append(tr)
             anchors_model.append(tm)
-    ar, am = np.asarray(anchors_rep), np.asarray(anchors_model)
-    warp = np.interp(t, ar, am)
-    beyond = t > ar[-1]
-    warp[beyond] = am[-1] + (t[beyond] - ar[-1])
-    return warp
+    return np.asarray(anchors_rep), np.asarray(anchors_model)
 
 
 def _mean_error(
