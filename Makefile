@@ -12,6 +12,8 @@ $(STAMP): pyproject.toml drake_imit/encoding/fast_alignment.pyx
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e ".[test,mocap,robots]"
+	@# byte-compiled once: where PYTHONDONTWRITEBYTECODE is set (CI) every run would redo it
+	$(BIN)/python -m compileall -q drake_imit > /dev/null
 	touch $(STAMP)
 
 run: $(STAMP)

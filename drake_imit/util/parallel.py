@@ -136,6 +136,7 @@ def fork_map(
     *,
     stage: str = "parallel jobs",
     on_done: Callable[[], None] | None = None,
+    meanwhile: Callable[[], None] | None = None,
 ) -> list[Any]:
     """The results of ``job()`` for every job, in order; in parallel where possible.
 
@@ -143,6 +144,10 @@ def fork_map(
     time, so the workers then finish together. An exception in a job is raised
     here, as it would be in a plain loop. ``on_done()`` is called in this
     process each time a result comes back in order (e.g. to advance a progress bar).
+    ``meanwhile()`` runs in this process once the jobs are handed out (after them
+    when they run here), e.g. writing files while the workers compute. The results are
+    unpickled meanwhile, in another thread of this process: import the modules of their
+    types first, so that this thread imports nothing while ``meanwhile`` runs.
 
     Parameters
     ----------
@@ -151,6 +156,8 @@ def fork_map(
         The pipeline stage the jobs belong to, for the message of a dead worker.
     on_done : callable, optional
         Called with no argument after each result, in order.
+    meanwhile : callable, optional
+        Called with no argument in this process while the workers run.
 
     Raises
     ------
@@ -163,7 +170,10 @@ def fork_map(
         or "fork" not in multiprocessing.get_all_start_methods()
         or inside_parallel_worker()
     ):
-        return _serial(jobs, on_done)
+        results = _serial(jobs, on_done)
+        if meanwhile is not None:
+            meanwhile()
+        return results
     _JOBS[:] = jobs
     executor = ProcessPoolExecutor(
         workers, mp_context=multiprocessing.get_context("fork"), initializer=_worker_init
@@ -171,6 +181,8 @@ def fork_map(
     try:
         futures = [executor.submit(_run, index) for index in range(len(jobs))]
         interrupts.check()  # one that arrived in an at-fork hook was swallowed there
+        if meanwhile is not None:
+            meanwhile()
         results = [_done(future.result(), on_done) for future in futures]
         interrupts.check()
     except BrokenProcessPool:
