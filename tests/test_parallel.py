@@ -5,6 +5,7 @@ from __future__ import annotations
 import multiprocessing
 import os
 import signal
+import sys
 import time
 from functools import partial
 from pathlib import Path
@@ -67,6 +68,47 @@ def test_meanwhile_runs_here_once_while_the_workers_run(two_cores: None, workers
         assert calls[0][1] < ended
     else:
         assert calls[0][1] > max(at for _, at in results)
+
+
+ORPHAN_SCRIPT = """
+import os, sys, time
+from functools import partial
+from drake_imit.util import parallel
+parallel.os.cpu_count = lambda: 2
+
+def job(seconds):
+    print(os.getpid(), flush=True)
+    time.sleep(seconds)
+
+parallel.fork_map([partial(job, 60.0) for _ in range(2)])
+"""
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    status = Path(f"/proc/{pid}/status")  # a zombie is gone too: it only waits to be reaped
+    return not (status.exists() and "State:\tZ" in status.read_text())
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="prctl is Linux's")
+def test_workers_end_when_their_parent_is_killed() -> None:
+    """A parent killed by SIGKILL cannot stop its workers; they end with it instead of
+    waiting on their job queue for ever."""
+    import subprocess
+
+    with subprocess.Popen(
+        [sys.executable, "-c", ORPHAN_SCRIPT], stdout=subprocess.PIPE, text=True
+    ) as parent:
+        workers = [int(parent.stdout.readline()) for _ in range(2)]
+        parent.kill()
+        parent.wait(10)
+    deadline = time.monotonic() + 10.0
+    while any(_alive(pid) for pid in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_alive(pid) for pid in workers)
 
 
 def _fork_map_in_a_daemon(queue: multiprocessing.Queue) -> None:

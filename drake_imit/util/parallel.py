@@ -72,11 +72,30 @@ def _run(index: int) -> Any:
 
 
 def _worker_init() -> None:
-    """Workers leave interrupts to the parent (it stops them: SIGTERM, default action) and
-    run BLAS on one thread."""
+    """Workers leave interrupts to the parent (it stops them: SIGTERM, default action), end
+    with it, and run BLAS on one thread."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _end_with_the_parent()
     threadpool_limits(limits=1)
+
+
+PR_SET_PDEATHSIG = 1
+"""Linux's ``prctl`` option: the signal this process gets when its parent ends."""
+
+
+def _end_with_the_parent() -> None:
+    """On Linux, this worker is killed when the process that forked it ends: a parent
+    killed (``kill -9``) or aborted cannot stop its workers, which would otherwise wait
+    on their job queue for ever."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+
+    ctypes.CDLL(None).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    parent = multiprocessing.parent_process()
+    if parent is not None and os.getppid() != parent.pid:  # it ended before the call
+        os._exit(1)
 
 
 def inside_parallel_worker() -> bool:
