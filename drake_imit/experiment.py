@@ -271,13 +271,15 @@ def run_experiment(
         Receives one line per step of long work.
     alongside : Alongside, optional
         Work run beside the simulation (``drake-imit experiment``: the figures, the
-        replay and the trajectories).
+        replay and the trajectories); needs ``simulate``.
 
     Solves stop on iteration caps (the clock is a safety net) and BLAS runs on one
     thread: the same inputs give the same results under any load and worker count.
     """
     from threadpoolctl import threadpool_limits
 
+    if alongside is not None and not simulate:
+        raise InputError.at(None, "alongside", alongside.name, "a run that simulates")
     with threadpool_limits(limits=1):
         return _run_experiment(
             scenario, demonstrations, solver, preferences, simulate, progress, alongside
@@ -325,7 +327,7 @@ def _run_experiment(
     )
     outcomes = _choose_all(prepared, reproduced, settings, timings)
 
-    def experiment() -> Experiment:
+    def assembled() -> Experiment:
         results = experiment_results(scenario, outcomes, timings.as_dict(), ramps)
         # the real problems (the set-up's first; printed) and the outcomes of eq. 4 (table2.md)
         warnings = (*(Record(**w) for w in setup_warnings), *result_warnings(results))
@@ -334,9 +336,9 @@ def _run_experiment(
 
     beside: tuple = ()
     if simulate:
-        before = experiment() if alongside is not None else None
+        before = assembled() if alongside is not None else None
         beside = _simulate_choices(scenario, setup, outcomes, timings, progress, before, alongside)
-    return replace(experiment(), alongside=beside)
+    return replace(assembled(), alongside=beside)
 
 
 def _with_best_reaches(prepared: list[_Prepared], best_reach: BestReach) -> list[_Prepared]:

@@ -148,6 +148,16 @@ def test_outputs_beside_the_simulation_are_those_written_after_it(tmp_path):
             assert pref["simulation"] is not None
 
 
+def test_outputs_beside_a_run_that_does_not_simulate_are_refused_before_any_work(tmp_path):
+    from drake_imit.util.errors import InputError
+
+    scenario = scenario_from_dict(tomllib.loads(default_scenario_path().read_text()))
+    alongside = report.Outputs(tmp_path).alongside()
+    with pytest.raises(InputError, match="alongside"):
+        run_experiment(scenario, simulate=False, alongside=alongside)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_write_outputs_writes_figures_and_replay_then_results_last(experiment, tmp_path):
     written = report.write_outputs(experiment, tmp_path)
     results_path = tmp_path / "results.json"
