@@ -109,8 +109,6 @@ def test_compiled_anchors_are_the_reference_anchors_on_half_way_reaches(kind, d)
     stop at 20-100 % of the way: the short ones cannot reach the end state and end in the
     latest state they reach."""
     t, shape, encoded = _encoded(kind, d)
-    model = encoded.model
-    log_start, log_a, _ = model.log_parameters(use_end=False)
     rng = np.random.default_rng(1)
     for fraction in np.linspace(0.2, 1.0, 9):
         xs = shape.copy()
@@ -118,18 +116,7 @@ def test_compiled_anchors_are_the_reference_anchors_on_half_way_reaches(kind, d)
         xs[cut:] = xs[cut - 1]
         xs = np.ascontiguousarray(xs + rng.normal(0.0, 0.002, xs.shape))
         kept = keypoint_indices(t, xs, noise_std=encoded.noise_std)
-        got = weights.fast_alignment.decode_anchors(
-            t,
-            xs,
-            kept,
-            model.means_,
-            model.stds_,
-            model.log_normalisers(),
-            log_start,
-            log_a,
-            int(encoded.generalised.states[-1]),
-            encoded.generalised.state_time_s,
-        )
+        got = weights.compiled_anchors(encoded, t, xs, kept)
         expected = weights.decode_anchors(encoded, t, xs, kept)
         for a, b in zip(got, expected, strict=True):
             np.testing.assert_array_equal(a, b)

@@ -356,23 +356,10 @@ def _warp(encoded: EncodedVariable, t: np.ndarray, xs: np.ndarray) -> np.ndarray
     the final-state constraint: the whole reproduction is aligned with the whole model (its
     last keypoint with the generalisation's end state), so one that stops half-way is
     compared with the whole reference, not with the part it got through."""
-    model = encoded.model
-    if fast_alignment is not None and model.means_.shape[1] == 1 + xs.shape[1]:
+    if fast_alignment is not None and encoded.model.means_.shape[1] == 1 + xs.shape[1]:
         noise = encoded.noise_std
         kept = fast_alignment.keypoint_indices(t, xs, noise, PROMINENCE_FACTOR * noise, SMOOTHING_S)
-        log_start, log_a, _ = model.log_parameters(use_end=False)
-        ar, am = fast_alignment.decode_anchors(
-            t,
-            xs,
-            kept,
-            model.means_,
-            model.stds_,
-            model.log_normalisers(),
-            log_start,
-            log_a,
-            int(encoded.generalised.states[-1]),
-            encoded.generalised.state_time_s,
-        )
+        ar, am = compiled_anchors(encoded, t, xs, kept)
     else:  # the plain path (which also names what is wrong with a mismatched model)
         kept = keypoint_indices(t, xs, noise_std=encoded.noise_std)
         ar, am = decode_anchors(encoded, t, xs, kept)
@@ -380,6 +367,27 @@ def _warp(encoded: EncodedVariable, t: np.ndarray, xs: np.ndarray) -> np.ndarray
     beyond = t > ar[-1]
     warp[beyond] = am[-1] + (t[beyond] - ar[-1])
     return warp
+
+
+def compiled_anchors(
+    encoded: EncodedVariable, t: np.ndarray, xs: np.ndarray, kept: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`decode_anchors` by the compiled path (``fast_alignment.decode_anchors``), given
+    the encoded model's tables; xs (n, d) C-contiguous, with d + 1 the model's width."""
+    model = encoded.model
+    log_start, log_a, _ = model.log_parameters(use_end=False)
+    return fast_alignment.decode_anchors(
+        t,
+        xs,
+        kept,
+        model.means_,
+        model.stds_,
+        model.log_normalisers(),
+        log_start,
+        log_a,
+        int(encoded.generalised.states[-1]),
+        encoded.generalised.state_time_s,
+    )
 
 
 def decode_anchors(
