@@ -96,8 +96,7 @@ def run_experiment_command(
     """``drake-imit experiment``: run, print the summary, write the outputs atomically.
 
     The experiment (:func:`drake_imit.experiment.run_experiment`) writes
-    nothing itself; its outputs (:class:`drake_imit.analysis.report.Outputs`: the figures
-    and the replay beside the simulation, then the tables and ``results.json``) go into a
+    nothing; its outputs (:func:`drake_imit.analysis.report.write_outputs`) go into a
     staging folder beside ``out``, swapped in whole at the end and locked
     against a second run. ``workers`` bounds its worker processes
     (:func:`drake_imit.util.parallel.worker_limit`); the results do not depend on it.
@@ -128,16 +127,14 @@ def run_experiment_command(
 
     staged = staged_output(out, kind="experiment results", inputs=inputs)
     with staged as staging, naming_the_scenario(scenario.source), worker_limit(workers):
-        outputs = report.Outputs(staging)  # the figures and the replay beside the simulation
         outcome = experiment.run_experiment(
             scenario,
             demonstrations=demonstrations,
             solver=solver,
             preferences=preferences,
             progress=progress,
-            alongside=outputs.alongside(),
         )
-        written = outputs.finish(outcome, [path for paths in outcome.alongside for path in paths])
+        written = report.write_outputs(outcome, staging)
     written = [out / Path(p).relative_to(staging) for p in written]
     print(report.summary_text(outcome.results))
     for warning in outcome.results.warnings:

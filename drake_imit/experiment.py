@@ -82,28 +82,11 @@ if TYPE_CHECKING:
 @dataclass(frozen=True, eq=False)
 class Experiment:
     """The outcome of :func:`run_experiment`: every stage's outcome per condition, and the
-    results (``results.json`` is ``results.to_dict()``); ``alongside``, the results of
-    the :class:`Alongside` jobs, in order."""
+    results (``results.json`` is ``results.to_dict()``)."""
 
     scenario: Scenario
     conditions: tuple[ConditionOutcome, ...]
     results: Results
-    alongside: tuple = ()
-
-
-@dataclass(frozen=True)
-class Alongside:
-    """Work that does not depend on the simulation, run beside it on the same cores.
-
-    Both are given the experiment before its simulation: ``jobs(experiment)`` go to the
-    workers with the simulations, the slowest first (their results become
-    :attr:`Experiment.alongside`); ``meanwhile(experiment)`` runs in this process while
-    the workers run. The stage is timed as ``simulation_and_<name>``.
-    """
-
-    name: str
-    jobs: Callable[[Experiment], Sequence[Callable[[], Any]]]
-    meanwhile: Callable[[Experiment], None] | None = None
 
 
 Progress = Callable[[str], None]
@@ -252,7 +235,6 @@ def run_experiment(
     preferences: Sequence[str] | None = None,
     simulate: bool = True,
     progress: Progress = _quiet,
-    alongside: Alongside | None = None,
 ) -> Experiment:
     """Run the whole experiment on one scenario.
 
@@ -269,21 +251,14 @@ def run_experiment(
         Check each chosen reproduction in a Drake simulation.
     progress : callable
         Receives one line per step of long work.
-    alongside : Alongside, optional
-        Work run beside the simulation (``drake-imit experiment``: the figures, the
-        replay and the trajectories); needs ``simulate``.
 
     Solves stop on iteration caps (the clock is a safety net) and BLAS runs on one
     thread: the same inputs give the same results under any load and worker count.
     """
     from threadpoolctl import threadpool_limits
 
-    if alongside is not None and not simulate:
-        raise InputError.at(None, "alongside", alongside.name, "a run that simulates")
     with threadpool_limits(limits=1):
-        return _run_experiment(
-            scenario, demonstrations, solver, preferences, simulate, progress, alongside
-        )
+        return _run_experiment(scenario, demonstrations, solver, preferences, simulate, progress)
 
 
 def _run_experiment(
@@ -293,7 +268,6 @@ def _run_experiment(
     preferences: Sequence[str] | None,
     simulate: bool,
     progress: Progress,
-    alongside: Alongside | None = None,
 ) -> Experiment:
     """:func:`run_experiment`'s stages, in order."""
     timings = Timings()
@@ -327,18 +301,18 @@ def _run_experiment(
     )
     outcomes = _choose_all(prepared, reproduced, settings, timings)
 
-    def assembled() -> Experiment:
-        results = experiment_results(scenario, outcomes, timings.as_dict(), ramps)
-        # the real problems (the set-up's first; printed) and the outcomes of eq. 4 (table2.md)
-        warnings = (*(Record(**w) for w in setup_warnings), *result_warnings(results))
-        results = results.with_records(warnings, gesture_notes(results))
-        return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
-
-    beside: tuple = ()
     if simulate:
-        before = assembled() if alongside is not None else None
-        beside = _simulate_choices(scenario, setup, outcomes, timings, progress, before, alongside)
-    return replace(assembled(), alongside=beside)
+        progress(f"simulating the {2 * len(outcomes)} chosen reproductions")
+        with timings.stage("simulation"):
+            _simulate_choices(
+                scenario.robot, scenario.scene, setup.kinematics.description, outcomes
+            )
+
+    results = experiment_results(scenario, outcomes, timings.as_dict(), ramps)
+    # the real problems (the set-up's first; printed) and the outcomes of eq. 4 (in table2.md)
+    warnings = (*(Record(**w) for w in setup_warnings), *result_warnings(results))
+    results = results.with_records(warnings, gesture_notes(results))
+    return Experiment(scenario=scenario, conditions=tuple(outcomes), results=results)
 
 
 def _with_best_reaches(prepared: list[_Prepared], best_reach: BestReach) -> list[_Prepared]:
@@ -632,47 +606,21 @@ def _simulation_check(
 
 
 def _simulate_choices(
-    scenario: Scenario,
-    setup: RobotSetup,
-    outcomes: Sequence[ConditionOutcome],
-    timings: Timings,
-    progress: Progress,
-    before: Experiment | None = None,
-    alongside: Alongside | None = None,
-) -> tuple:
-    """Check every chosen reproduction in simulation, on the machine's cores, with the
-    ``alongside`` jobs (given the experiment ``before`` the simulation) first; returns
-    their results. The stage is timed as ``simulation`` (``simulation_and_<name>`` with
-    ``alongside``).
+    robot: BodySpec, scene: TableScene, description: Any, outcomes: Sequence[ConditionOutcome]
+) -> None:
+    """Check every chosen reproduction in simulation, on the machine's cores.
 
     Each simulation builds its own Drake diagram in the process that runs it;
     only the plain check comes back (:func:`drake_imit.util.parallel.fork_map`).
     """
-    # The checks' module, imported here before the workers fork (they inherit it): a result
-    # is unpickled in a thread of this process, and that thread must not import pydrake
-    # modules while this one works (``meanwhile``): concurrent imports of pydrake's
-    # extension modules abort the process.
-    import drake_imit.checks.simulation  # noqa: F401
     from drake_imit.util.parallel import fork_map
 
-    robot, description = scenario.robot, setup.kinematics.description
     pairs = [(o, name) for o in outcomes for name in o.preferences]
     jobs = [
-        partial(_simulation_check, robot, scenario.scene, description, o, o.preferences[name])
+        partial(_simulation_check, robot, scene, description, o, o.preferences[name])
         for o, name in pairs
     ]
-    extra, meanwhile, label = [], None, "simulation"
-    if alongside is not None:
-        extra, label = list(alongside.jobs(before)), f"simulation and {alongside.name}"
-        if alongside.meanwhile is not None:
-            meanwhile = partial(alongside.meanwhile, before)
-    what = "" if alongside is None else f", the {alongside.name} beside them"
-    progress(f"simulating the {len(jobs)} chosen reproductions{what}")
-    with (
-        timings.stage(label.replace(" ", "_")),
-        bar(len(extra) + len(jobs), label, unit="jobs" if extra else "reproductions") as done,
-    ):
-        results = fork_map([*extra, *jobs], stage=label, on_done=done, meanwhile=meanwhile)
-    for (outcome, name), check in zip(pairs, results[len(extra) :], strict=True):
+    with bar(len(jobs), "simulation", unit="reproductions") as done:
+        checks = fork_map(jobs, stage="simulation", on_done=done)
+    for (outcome, name), check in zip(pairs, checks, strict=True):
         outcome.preferences[name] = replace(outcome.preferences[name], simulation=check)
-    return tuple(results[: len(extra)])

@@ -320,7 +320,7 @@ def test_the_experiment_row_reads_every_stage_of_a_run_and_its_ratios(results):
     timings = results["timings_s"]
     row = stage_row(timings)
     assert set(row["stages"]) == set(timings) - {"total", "cpu_total"}
-    for name in ("simulation_and_outputs", "optimisation", "gesture_check"):
+    for name in ("simulation", "figures", "replay", "optimisation", "gesture_check"):
         assert name in row["stages"], name
     assert {n for n, s in row["stages"].items() if s["clock"] == "cpu"} == CPU_STAGES & set(timings)
     assert row["wall_s"] == timings["total"] and row["cpu_s"] == timings["cpu_total"]

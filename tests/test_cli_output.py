@@ -198,7 +198,7 @@ def test_experiment_shows_its_bars_on_a_terminal_only_and_ends_with_its_outputs(
                "--preference", "goal_directed"]  # fmt: skip
     status, shown = _run_on_terminal([*command, "--out", str(tmp_path / "a")])
     assert status == 0, shown[-3000:]
-    for stage in ("reproduction:", "simulation and outputs:"):  # the figures beside the sims
+    for stage in ("reproduction:", "simulation:", "figures:"):
         assert stage in shown, stage
     assert "candidates" in shown and "<" in shown  # count, elapsed<remaining
     # The last lines list the outputs and where to look first.

@@ -130,3 +130,13 @@ def test_the_plain_path_still_names_a_mismatched_model() -> None:
     t, shape, encoded = _encoded("joint", 1)
     with pytest.raises(InputError, match="seq"):
         weights.viterbi_time_warp(encoded, t, np.column_stack([shape, shape]))
+
+
+def test_a_variable_wider_than_the_compiled_path_takes_the_plain_one(monkeypatch) -> None:
+    """Past ``COMPILED_WIDTH`` numpy sums the emission's terms in another order than the
+    compiled loop: such a variable is aligned by the plain path, whatever is built."""
+    t, shape, encoded = _encoded("position", weights.COMPILED_WIDTH, seed=2)
+    xs = np.ascontiguousarray(shape)
+    expected = weights.viterbi_time_warp(encoded, t, xs)
+    monkeypatch.setattr(weights, "compiled_anchors", None)  # any use of it would fail
+    np.testing.assert_array_equal(weights.viterbi_time_warp(encoded, t, xs), expected)

@@ -380,8 +380,7 @@ def test_an_output_folder_replaced_by_a_file_mid_run(
     scenario_file.write_text(default_scenario_path().read_text())
 
     def run_then_block(scenario: Scenario, **kwargs: Any) -> experiment.Experiment:
-        quick = {**kwargs, "simulate": False, "alongside": None}  # no simulation, no figures
-        done = real(small_scenario(solvers=["scipy"]), **quick)
+        done = real(small_scenario(solvers=["scipy"]), **{**kwargs, "simulate": False})
         out.write_text("in the way\n")  # a file takes the output folder's place mid-run
         return done
 

@@ -118,46 +118,6 @@ def test_table2_matrix_is_the_papers_layout_and_frames_the_lowest_jtot(experimen
             assert block[0] == (picked == mirror)
 
 
-def test_outputs_beside_the_simulation_are_those_written_after_it(tmp_path):
-    """``drake-imit experiment`` draws the figures on the workers with the simulations and
-    writes the replay and trajectories meanwhile (``report.Outputs``): the same files, the
-    figures the same bytes, as :func:`report.write_outputs` after the run, and
-    ``results.json`` last, with the simulation's checks."""
-    data = tomllib.loads(default_scenario_path().read_text())
-    data["demonstrations"]["arms"] = ["left"]
-    data["demonstrations"]["gestures"] = ["ipsilateral"]
-    data["solver"].update(knots=15, solvers=["gauss_newton"], max_time_s=2.0)
-    beside = report.Outputs(tmp_path / "beside")
-    run = run_experiment(scenario_from_dict(data), alongside=beside.alongside())
-    written = beside.finish(run, [path for paths in run.alongside for path in paths])
-    after = report.write_outputs(run, tmp_path / "after")
-    assert [p.relative_to(tmp_path / "beside") for p in written] == [
-        p.relative_to(tmp_path / "after") for p in after
-    ]
-    for path in written:
-        if path.suffix == ".png":
-            twin = tmp_path / "after" / path.relative_to(tmp_path / "beside")
-            assert path.read_bytes() == twin.read_bytes(), path.name
-    assert written[-1].name == "results.json"
-    last = written[-1].stat().st_mtime_ns
-    assert all(p.stat().st_mtime_ns <= last for p in written)
-    results = json.loads(written[-1].read_text())
-    assert "simulation_and_outputs" in results["timings_s"]
-    for condition in results["conditions"]:
-        for pref in condition["preferences"].values():
-            assert pref["simulation"] is not None
-
-
-def test_outputs_beside_a_run_that_does_not_simulate_are_refused_before_any_work(tmp_path):
-    from drake_imit.util.errors import InputError
-
-    scenario = scenario_from_dict(tomllib.loads(default_scenario_path().read_text()))
-    alongside = report.Outputs(tmp_path).alongside()
-    with pytest.raises(InputError, match="alongside"):
-        run_experiment(scenario, simulate=False, alongside=alongside)
-    assert list(tmp_path.iterdir()) == []
-
-
 def test_write_outputs_writes_figures_and_replay_then_results_last(experiment, tmp_path):
     written = report.write_outputs(experiment, tmp_path)
     results_path = tmp_path / "results.json"

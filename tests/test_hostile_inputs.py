@@ -536,29 +536,21 @@ def test_thousands_of_conflicting_labels_are_capped_and_a_thousand_solve_fast(
 class _FakeExperiment:
     def __init__(self) -> None:
         self.results = typed({"conditions": []})
-        self.alongside = ()
 
 
 def _fake_outputs(monkeypatch: pytest.MonkeyPatch, figure: str, *, interrupt: bool) -> None:
     monkeypatch.setattr(experiment, "run_experiment", lambda *a, **k: _FakeExperiment())
     monkeypatch.setattr(report, "summary_text", lambda results: "summary")
 
-    class Outputs:  # report.Outputs: a figure written, then (unless interrupted) the results
-        def __init__(self, out: Path) -> None:
-            self.out = out
+    def write(exp: Any, out: Path) -> list[Path]:
+        (out / "figures").mkdir()
+        (out / "figures" / figure).write_text(figure)
+        if interrupt:
+            raise KeyboardInterrupt
+        (out / "results.json").write_text(json.dumps({"run": figure}))
+        return []
 
-        def alongside(self) -> None:
-            return None
-
-        def finish(self, exp: Any, figures: list[Path]) -> list[Path]:
-            (self.out / "figures").mkdir()
-            (self.out / "figures" / figure).write_text(figure)
-            if interrupt:
-                raise KeyboardInterrupt
-            (self.out / "results.json").write_text(json.dumps({"run": figure}))
-            return []
-
-    monkeypatch.setattr(report, "Outputs", Outputs)
+    monkeypatch.setattr(report, "write_outputs", write)
 
 
 def test_an_interrupted_rerun_leaves_the_previous_folder_whole_and_user_files_kept(

@@ -43,33 +43,6 @@ def test_a_job_error_is_raised_as_in_a_plain_loop(two_cores: None) -> None:
         parallel.fork_map([partial(divmod, 1, 0), partial(divmod, 1, 1)])
 
 
-def _sleep_and_pid(seconds: float) -> tuple[int, float]:
-    time.sleep(seconds)
-    return os.getpid(), time.perf_counter()
-
-
-@pytest.mark.parametrize("workers", [1, 2])
-def test_meanwhile_runs_here_once_while_the_workers_run(two_cores: None, workers: int) -> None:
-    """``meanwhile`` runs in this process, once; with workers, before their jobs end (it
-    overlaps them), and alone, after the jobs."""
-    calls = []
-
-    def meanwhile() -> None:
-        calls.append((os.getpid(), time.perf_counter()))
-
-    with parallel.worker_limit(workers):
-        results = parallel.fork_map(
-            [partial(_sleep_and_pid, 0.5) for _ in range(2)], meanwhile=meanwhile
-        )
-    assert [pid for pid, _ in calls] == [os.getpid()]
-    ended = min(at for _, at in results)
-    if workers == 2:
-        assert os.getpid() not in {pid for pid, _ in results}
-        assert calls[0][1] < ended
-    else:
-        assert calls[0][1] > max(at for _, at in results)
-
-
 ORPHAN_SCRIPT = """
 import os, sys, time
 from functools import partial

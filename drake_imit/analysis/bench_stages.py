@@ -46,15 +46,14 @@ def experiment_stages(scenario_name: str | None = None) -> dict:
     """Run ``drake-imit experiment`` on ``scenario_name`` (default: the shipped default
     scenario) with every output written into a temporary folder, and return its
     :func:`stage_row` with the scenario's name."""
-    from drake_imit.analysis.report import Outputs
+    from drake_imit.analysis.report import write_outputs
     from drake_imit.experiment import run_experiment
     from drake_imit.io.scenario_files import load_scenario
 
     scenario = load_scenario(scenario_name)
+    experiment = run_experiment(scenario)
     with tempfile.TemporaryDirectory(prefix="drake-imit-bench-") as folder:
-        outputs = Outputs(Path(folder))  # as drake-imit experiment: beside the simulation
-        experiment = run_experiment(scenario, alongside=outputs.alongside())
-        outputs.finish(experiment, [path for paths in experiment.alongside for path in paths])
+        write_outputs(experiment, Path(folder))
     row = stage_row(experiment.results.timings_s)
     row["scenario"] = scenario.name
     return row

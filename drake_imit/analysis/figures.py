@@ -48,7 +48,6 @@ if TYPE_CHECKING:
 
 __all__ = [
     "figure_png",
-    "figure_tasks",
     "plot_bench",
     "plot_condition",
     "plot_demonstrations",
@@ -99,8 +98,7 @@ def plot_preference_maps(outcome: ConditionOutcome) -> Figure:
 
 
 def write_figures(experiment: Experiment, folder: str | Path) -> list[Path]:
-    """Write every figure of an experiment as PNGs into ``folder`` (atomically, each), on the
-    machine's cores (:func:`parallel.fork_map`).
+    """Write every figure of an experiment as PNGs into ``folder`` (atomically, each).
 
     Files: ``fig6_<condition>.png`` (:func:`plot_condition`),
     ``fig45_hand_paths.png`` (:func:`plot_hand_paths`), ``table2_heatmap.png``
@@ -113,22 +111,11 @@ def write_figures(experiment: Experiment, folder: str | Path) -> list[Path]:
     list of Path
         The files written, in that order.
     """
-    tasks = figure_tasks(experiment, folder)
-    with bar(len(tasks), "figures", unit="figure jobs") as done:
-        return [path for paths in fork_map(tasks, stage="figures", on_done=done) for path in paths]
-
-
-def figure_tasks(experiment: Experiment, folder: str | Path) -> list[Callable[[], list[Path]]]:
-    """:func:`write_figures`' jobs, each writing some of the PNGs and returning their paths
-    (all of them, in order, over the jobs in order); the slowest first.
-
-    Each file is written atomically by the process that renders it. The Fig. 6s go in one
-    batch per worker (consecutive conditions), each on one canvas (:class:`ConditionCanvas`:
-    its axes made once); the slowest single figure next, so that the workers finish
-    together.
-    """
     folder = Path(folder)
     limits = robot_limits(experiment.scenario.robot)
+    # Fig. 6 in one batch per worker (consecutive conditions), each on one canvas (its axes
+    # made once); the batches first, the slowest single figure next, so that the workers
+    # finish together.
     conditions = experiment.conditions
     per_batch = max(1, -(-len(conditions) // MAX_WORKERS))  # ceiling division
     batches: list[list[tuple[str, Callable[..., Figure]]]] = [
@@ -155,8 +142,23 @@ def figure_tasks(experiment: Experiment, folder: str | Path) -> list[Callable[[]
                 partial(plot_preference_maps, outcome),
             )
         )
+    return _render(batches, jobs, folder)
+
+
+def _render(
+    batches: list[list[tuple[str, Callable[..., Figure]]]],
+    jobs: list[tuple[str, Callable[[], Figure]]],
+    folder: Path,
+) -> list[Path]:
+    """Render and save the Fig. 6 batches (each on one :class:`ConditionCanvas`) and the
+    other jobs on the machine's cores (:func:`parallel.fork_map`).
+
+    Each file is written atomically by the process that renders it.
+    """
     tasks = [partial(_render_batch, batch, folder) for batch in batches]
-    return tasks + [partial(_render_batch, [job], folder, canvas=False) for job in jobs]
+    tasks += [partial(_render_batch, [job], folder, canvas=False) for job in jobs]
+    with bar(len(tasks), "figures", unit="figure jobs") as done:
+        return [path for paths in fork_map(tasks, stage="figures", on_done=done) for path in paths]
 
 
 def _render_batch(

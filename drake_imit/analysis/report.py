@@ -356,79 +356,25 @@ def write_reproductions(experiment: Any, out: Path) -> list[Path]:
 def write_outputs(experiment: Any, out: Path) -> list[Path]:
     """Write every output of an experiment into ``out``; ``results.json`` last.
 
-    Figures and the replay go first; the stage timings of this report (``figures``,
-    ``replay``) are added to ``results.timings_s`` before ``results.json`` is written, so
-    a complete ``results.json`` always describes a complete output folder.
-
-    :class:`Outputs` writes the same files with the figures, the replay and the
-    trajectories beside the simulation (``drake-imit experiment``).
+    Figures and the replay go first; the stage timings of this report are
+    added to ``results.timings_s`` before ``results.json`` is written, so a
+    complete ``results.json`` always describes a complete output folder.
+    The replay (``replay.html``) plays the chosen reproduction of every
+    condition under every preference setting, in that order, each beside the
+    demonstrator performing the condition's generalised demonstration.
     """
     import time
 
-    from drake_imit.analysis import figures
+    from drake_imit.analysis import figures, replay
 
-    outputs = Outputs(out)
-    timings = experiment.results.timings_s
+    out = Path(out)
+    results = experiment.results
+    timings = results.timings_s
     cpu_begin, begin = process_cpu_s(), time.perf_counter()
-    written = figures.write_figures(experiment, outputs.out / "figures")
+    written = figures.write_figures(experiment, out / "figures")
     timings["figures"] = time.perf_counter() - begin
     begin = time.perf_counter()
-    outputs.write_replay_and_trajectories(experiment)
-    timings["replay"] = time.perf_counter() - begin
-    timings["total"] += timings["figures"] + timings["replay"]
-    if "cpu_total" in timings:
-        timings["cpu_total"] += process_cpu_s() - cpu_begin
-    return outputs.finish(experiment, written)
-
-
-class Outputs:
-    """The outputs of an experiment in folder ``out``, beside its simulation.
-
-    :meth:`alongside` is the ``experiment.Alongside`` of ``run_experiment``: the figures
-    on the workers with the simulations, the replay (``replay.html``: the chosen
-    reproduction of every condition and setting beside the demonstrator) and the
-    trajectories written here meanwhile (none of them depends on the simulation; the
-    stage is timed as ``simulation_and_outputs``); :meth:`finish` then writes the tables
-    and ``results.json``, last, so a complete ``results.json`` always describes a
-    complete output folder.
-    """
-
-    def __init__(self, out: Path) -> None:
-        self.out = Path(out)
-        self.written: list[Path] = []
-
-    def alongside(self) -> Any:
-        """The figures' jobs and the replay's and trajectories' writing, for
-        ``run_experiment(alongside=...)``. What they use is imported here, before the
-        workers fork: nothing is imported while they run (``parallel.fork_map``)."""
-        from drake_imit.analysis import figures, replay  # noqa: F401
-        from drake_imit.experiment import Alongside
-        from drake_imit.reproduction import trajectory  # noqa: F401
-
-        return Alongside(
-            name="outputs",
-            jobs=lambda experiment: figures.figure_tasks(experiment, self.out / "figures"),
-            meanwhile=self.write_replay_and_trajectories,
-        )
-
-    def write_replay_and_trajectories(self, experiment: Any) -> None:
-        """``replay.html`` and every candidate's trajectory files."""
-        self.written.append(write_replay(experiment, self.out / "replay.html"))
-        self.written += write_reproductions(experiment, self.out)
-
-    def finish(self, experiment: Any, figures: Sequence[Path]) -> list[Path]:
-        """The tables and ``results.json`` (last); every file written: the ``figures``
-        first, then the replay, the trajectories and the tables."""
-        return [*figures, *self.written, *write_tables(experiment.results, self.out)]
-
-
-def write_replay(experiment: Any, path: Path) -> Path:
-    """The replay of the chosen reproduction of every condition under every preference
-    setting, in that order, each beside the demonstrator performing the condition's
-    generalised demonstration."""
-    from drake_imit.analysis import replay
-
-    clips = []
+    clips = []  # the chosen reproduction of every condition and setting, with the demonstration
     for outcome in experiment.conditions:
         encoded = outcome.encoded
         for name, pref in outcome.preferences.items():
@@ -449,7 +395,14 @@ def write_replay(experiment: Any, path: Path) -> Path:
             )
     scenario = experiment.scenario
     set_up = (scenario.robot, scenario.demonstrator, scenario.scene)
-    return replay.write_replay(*set_up, clips, path, name=scenario.name)
+    path = replay.write_replay(*set_up, clips, out / "replay.html", name=scenario.name)
+    written.append(path)
+    timings["replay"] = time.perf_counter() - begin
+    written += write_reproductions(experiment, out)
+    timings["total"] += timings["figures"] + timings["replay"]
+    if "cpu_total" in timings:
+        timings["cpu_total"] += process_cpu_s() - cpu_begin
+    return written + write_tables(results, out)
 
 
 OUTPUT_GUIDE = (

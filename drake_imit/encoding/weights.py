@@ -31,8 +31,8 @@ lie on the diagonal and w is the identity, so :func:`exact_cost` equals
 
 Steps 1-3 run compiled (``fast_alignment``, built from Cython at install) beside
 their plain reference (:func:`~drake_imit.encoding.keypoints.keypoint_indices`,
-:func:`decode_anchors`); the two give bit-identical answers
-(``tests/test_fast_alignment.py``).
+:func:`decode_anchors`) for observations up to :data:`COMPILED_WIDTH` wide; the two give
+bit-identical answers (``tests/test_fast_alignment.py``).
 """
 
 from __future__ import annotations
@@ -56,8 +56,12 @@ from drake_imit.util.errors import InputError
 
 try:
     from drake_imit.encoding import fast_alignment
-except ImportError:  # an install that could not compile it: the plain path, same answers
+except ImportError:  # a source tree whose extension is not built: the plain path, same answers
     fast_alignment = None
+
+COMPILED_WIDTH = 8
+"""The widest HMM observation (1 + d) the compiled alignment takes: up to 8 terms numpy's
+sum of the emission adds in order, as the compiled path does; beyond, it sums in blocks."""
 
 __all__ = [
     "GoalWeights",
@@ -356,7 +360,8 @@ def _warp(encoded: EncodedVariable, t: np.ndarray, xs: np.ndarray) -> np.ndarray
     the final-state constraint: the whole reproduction is aligned with the whole model (its
     last keypoint with the generalisation's end state), so one that stops half-way is
     compared with the whole reference, not with the part it got through."""
-    if fast_alignment is not None and encoded.model.means_.shape[1] == 1 + xs.shape[1]:
+    width = encoded.model.means_.shape[1]
+    if fast_alignment is not None and width == 1 + xs.shape[1] <= COMPILED_WIDTH:
         noise = encoded.noise_std
         kept = fast_alignment.keypoint_indices(t, xs, noise, PROMINENCE_FACTOR * noise, SMOOTHING_S)
         ar, am = compiled_anchors(encoded, t, xs, kept)

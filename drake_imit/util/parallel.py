@@ -85,9 +85,10 @@ PR_SET_PDEATHSIG = 1
 
 
 def _end_with_the_parent() -> None:
-    """On Linux, this worker is killed when the process that forked it ends: a parent
-    killed (``kill -9``) or aborted cannot stop its workers, which would otherwise wait
-    on their job queue for ever."""
+    """On Linux, this worker is killed when the thread that forked it ends (the caller of
+    :func:`fork_map`, which waits for its workers), so also when its process ends: a
+    parent killed (``kill -9``) or aborted cannot stop its workers, which would otherwise
+    wait on their job queue for ever."""
     if not sys.platform.startswith("linux"):
         return
     import ctypes
@@ -155,7 +156,6 @@ def fork_map(
     *,
     stage: str = "parallel jobs",
     on_done: Callable[[], None] | None = None,
-    meanwhile: Callable[[], None] | None = None,
 ) -> list[Any]:
     """The results of ``job()`` for every job, in order; in parallel where possible.
 
@@ -163,10 +163,6 @@ def fork_map(
     time, so the workers then finish together. An exception in a job is raised
     here, as it would be in a plain loop. ``on_done()`` is called in this
     process each time a result comes back in order (e.g. to advance a progress bar).
-    ``meanwhile()`` runs in this process once the jobs are handed out (after them
-    when they run here), e.g. writing files while the workers compute. The results are
-    unpickled meanwhile, in another thread of this process: import the modules of their
-    types first, so that this thread imports nothing while ``meanwhile`` runs.
 
     Parameters
     ----------
@@ -175,8 +171,6 @@ def fork_map(
         The pipeline stage the jobs belong to, for the message of a dead worker.
     on_done : callable, optional
         Called with no argument after each result, in order.
-    meanwhile : callable, optional
-        Called with no argument in this process while the workers run.
 
     Raises
     ------
@@ -189,10 +183,7 @@ def fork_map(
         or "fork" not in multiprocessing.get_all_start_methods()
         or inside_parallel_worker()
     ):
-        results = _serial(jobs, on_done)
-        if meanwhile is not None:
-            meanwhile()
-        return results
+        return _serial(jobs, on_done)
     _JOBS[:] = jobs
     executor = ProcessPoolExecutor(
         workers, mp_context=multiprocessing.get_context("fork"), initializer=_worker_init
@@ -200,8 +191,6 @@ def fork_map(
     try:
         futures = [executor.submit(_run, index) for index in range(len(jobs))]
         interrupts.check()  # one that arrived in an at-fork hook was swallowed there
-        if meanwhile is not None:
-            meanwhile()
         results = [_done(future.result(), on_done) for future in futures]
         interrupts.check()
     except BrokenProcessPool:
