@@ -147,7 +147,9 @@ def test_every_robots_program_is_solved_by_the_default_path_and_snopt(name: str)
         # SNOPT ends the iCub's mirror candidate with info 41 ("cannot improve"): the
         # default path alone there (compare-solvers problems/icub.toml)
         for solver in ("gauss_newton",) if name == "icub" else ("gauss_newton", "snopt"):
-            result = solve_program(program, solver, warm, max_time_s=10.0)
+            # a safety net only: SNOPT ends Baxter's crossing arm after about 700
+            # evaluations, 10 s of CPU on this machine in a slow stretch (a 10 s net cut it)
+            result = solve_program(program, solver, warm, max_time_s=60.0)
             assert result.success, (name, candidate.arm, solver, result.status)
             for key, value in result.violations.items():
                 assert value <= FEASIBILITY_TOLERANCE[key], (name, candidate.arm, solver, key)
